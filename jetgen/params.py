@@ -1,0 +1,118 @@
+"""Parameters by their thesis names: numeric ones, symbolic in every graph, and options.
+
+A numeric parameter (a gain k, a mass m, a disturbance delta, an initial value
+x3_0) is a CasADi symbol wherever it is used, so the generated C takes it at
+run time.  An option (psi=difference, t2=pd) selects between graph structures
+and is fixed when the controller is built.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+import casadi as ca
+
+from .errors import JetgenError
+
+
+@dataclass(frozen=True)
+class Param:
+    """A numeric parameter with its thesis default."""
+
+    name: str
+    default: float
+    doc: str = ""
+    unit: str = ""
+
+
+@dataclass(frozen=True)
+class Option:
+    """A structural choice, fixed when the controller graph is built."""
+
+    name: str
+    default: str
+    choices: tuple[str, ...]
+    doc: str = ""
+
+
+class Symbols:
+    """The symbols of a parameter table: ``p.k`` and ``p["k"]`` are the same SX."""
+
+    def __init__(self, params: Iterable[Param]):
+        self._sym: dict[str, ca.SX] = {q.name: ca.SX.sym(q.name) for q in params}
+
+    def __getattr__(self, name: str) -> ca.SX:
+        try:
+            return self._sym[name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def __getitem__(self, name: str) -> ca.SX:
+        return self._sym[name]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._sym
+
+    def names(self) -> list[str]:
+        return list(self._sym)
+
+    def vector(self, names: Sequence[str]) -> ca.SX:
+        return ca.vertcat(*(self._sym[n] for n in names)) if names else ca.SX(0, 1)
+
+    def used_by(self, *exprs: ca.SX) -> list[str]:
+        """The parameters (in table order) that any of ``exprs`` depends on."""
+        stacked = ca.vertcat(*(ca.vec(ca.SX(e)) for e in exprs))
+        return [n for n, s in self._sym.items() if ca.depends_on(stacked, s)]
+
+
+def parse_assignment(text: str) -> tuple[str, str]:
+    """Split ``NAME=VALUE`` as given to ``--set``."""
+    name, sep, value = text.partition("=")
+    name, value = name.strip(), value.strip()
+    if not sep or not name or not value:
+        raise JetgenError(f"--set expects NAME=VALUE, got {text!r}")
+    return name, value
+
+
+def parse_number(name: str, value: str) -> float:
+    try:
+        number = float(value)
+    except ValueError:
+        raise JetgenError(f"parameter {name}: {value!r} is not a number") from None
+    if not math.isfinite(number):
+        raise JetgenError(f"parameter {name}: {value!r} is not a finite number")
+    return number
+
+
+def resolve(
+    numeric: Sequence[Param],
+    options: Sequence[Option],
+    *layers: Mapping[str, object],
+) -> tuple[dict[str, float], dict[str, str]]:
+    """Defaults, then each layer of overrides in turn (scenario, then --set).
+
+    Values may be numbers or strings (from the command line).  An unknown name
+    or a malformed value raises JetgenError naming the valid choices.
+    """
+    values = {q.name: float(q.default) for q in numeric}
+    chosen = {o.name: o.default for o in options}
+    by_option = {o.name: o for o in options}
+    for layer in layers:
+        for name, raw in layer.items():
+            if name in values:
+                values[name] = (
+                    parse_number(name, raw) if isinstance(raw, str) else float(raw)  # type: ignore[arg-type]
+                )
+            elif name in by_option:
+                option = by_option[name]
+                if raw not in option.choices:
+                    raise JetgenError(
+                        f"option {name}: {raw!r} is not one of {', '.join(option.choices)}"
+                    )
+                chosen[name] = str(raw)
+            else:
+                valid = ", ".join(sorted([*values, *by_option]))
+                raise JetgenError(f"unknown parameter {name!r}; valid: {valid}")
+    return values, chosen
