@@ -1,0 +1,221 @@
+"""Controller assembly: scheduler + flat maps + low-order law -> one CasADi Function.
+
+The continuous controller is
+
+    (u, dz, status) = continuous(x, ref, z, p)
+
+with x the measured model state, ref the reference jets of the flat output,
+z the scheduler state (the chi's) and p the parameters it uses.  The discrete
+controller that the hardware runs at period h is
+
+    (u, z_next, status) = step(x, ref, z, p),
+
+with the scheduler integrated by explicit Euler (as in the thesis, (4.108)) or
+by the exact zero-order hold of the linear scheduler.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import casadi as ca
+import numpy as np
+
+from .errors import JetgenError
+from .scheduler import JetScheduler
+
+if TYPE_CHECKING:
+    from .flatsys import FlatSystem
+
+DISCRETIZATIONS = ("euler", "zoh")
+
+
+def identifier(name: str) -> str:
+    """A C (and CasADi) identifier from a controller or system name: jsc-p1 -> jsc_p1."""
+    ident = "".join(ch if ch.isalnum() else "_" for ch in name)
+    while "__" in ident:
+        ident = ident.replace("__", "_")
+    return ident if ident[:1].isalpha() else f"c_{ident}"
+
+
+class Scheduled:
+    """Flat maps on the scheduled jet (3.23): hat quantities by substitution and AD.
+
+    ``sj(expr)`` evaluates an expression of the full jet with y^(j <= p) from
+    the measurement, y^(p+1..r) from the chi's and y^(r+1) from the filter;
+    ``sj.d(expr)`` does so for its total time derivative, so that for example
+    dL1_hat is ``sj.d(phi_L1)``: derived, never written by hand.
+    """
+
+    def __init__(self, system: FlatSystem, scheduler: JetScheduler):
+        self.system = system
+        self.scheduler = scheduler
+        self.measured = system.measured_jet([c.level for c in scheduler.chains])
+        self.values = scheduler.scheduled_jet(self.measured)
+
+    def __call__(self, expr: ca.SX) -> ca.SX:
+        return self.system.jet.substitute(expr, self.values)
+
+    def d(self, expr: ca.SX, times: int = 1) -> ca.SX:
+        return self(self.system.jet.d(expr, times))
+
+    @property
+    def x_hat(self) -> ca.SX:
+        return self(self.system.x_of_jet)
+
+    @property
+    def u_hat(self) -> ca.SX:
+        return self(self.system.u_of_jet)
+
+    def actual(self) -> dict[tuple[int, int], ca.SX]:
+        """y_i^(j)(x) for j = 0..r_i: the true jet as a function of the measured state."""
+        orders = [c.order for c in self.scheduler.chains]
+        return self.system.measured_jet(orders)
+
+
+@dataclass(frozen=True)
+class Step:
+    """A discrete controller step at period h."""
+
+    function: ca.Function
+    h: float
+    method: str
+    # For zoh: the scaled matrix norm up to which the series is exact to round-off.
+    squarings: int = 0
+    zoh_norm: ca.Function | None = None
+
+    def check(self, values: np.ndarray) -> None:
+        if self.zoh_norm is None:
+            return
+        norm = float(self.zoh_norm(values))
+        if norm / 2**self.squarings > 1.0:
+            raise JetgenError(
+                f"zoh discretization was built for smaller scheduler gains (|A h| = {norm:.3g}); "
+                "rebuild the step with the current values"
+            )
+
+
+class Controller:
+    """A controller of a flat system as CasADi expressions in (x, ref, z, p)."""
+
+    def __init__(
+        self,
+        system: FlatSystem,
+        name: str,
+        output: ca.SX,
+        scheduler: JetScheduler | None = None,
+        status: ca.SX | None = None,
+        description: str = "",
+    ):
+        self.system = system
+        self.name = name
+        self.ident = identifier(name)
+        self.description = description or system.controller_doc(name)
+        self.scheduler = scheduler
+        self.u = ca.SX(output)
+        if self.u.numel() != len(system.inputs):
+            raise JetgenError(
+                f"{system.name}/{name}: controller gives {self.u.numel()} inputs, "
+                f"the system has {len(system.inputs)}"
+            )
+        if scheduler is not None:
+            measured = system.measured_jet([c.level for c in scheduler.chains])
+            self.z = scheduler.state
+            self.dz = scheduler.rates(measured)
+            self.ref = scheduler.reference
+            self.state_names = scheduler.state_names
+            self.reference_names = [s.name() for s in ca.vertsplit(self.ref)]
+        else:
+            self.z = self.dz = self.ref = ca.SX(0, 1)
+            self.state_names, self.reference_names = [], []
+        self.has_status = status is not None
+        self.status = ca.SX(status) if status is not None else ca.SX(0)
+        outputs = [self.u, self.dz, self.status]
+        self.param_names = system.p.used_by(*outputs)
+        self.p = system.p.vector(self.param_names)
+        self._check_free_symbols(outputs)
+        self.continuous = ca.Function(
+            f"{self.ident}_continuous",
+            [system.x, self.ref, self.z, self.p],
+            [self.u, self.dz, self.status],
+            ["x", "ref", "z", "p"],
+            ["u", "dz", "status"],
+        )
+
+    def _check_free_symbols(self, outputs) -> None:
+        allowed = {
+            s.name()
+            for v in (self.system.x, self.ref, self.z, self.p)
+            for s in ca.vertsplit(v)
+        }
+        used = {s.name() for e in outputs for s in ca.symvar(ca.vec(ca.SX(e)))}
+        stray = sorted(used - allowed)
+        if stray:
+            raise JetgenError(
+                f"{self.system.name}/{self.name}: controller depends on {', '.join(stray)}, "
+                "which is neither measured, scheduled, a reference nor a parameter"
+            )
+
+    def parameter_vector(self, values: dict[str, float]) -> np.ndarray:
+        return np.array([values[n] for n in self.param_names], dtype=float)
+
+    def initial_state(self, values: dict[str, float]) -> np.ndarray:
+        return np.array([values.get(f"{n}_0", 0.0) for n in self.state_names], dtype=float)
+
+    def check(self, values: dict[str, float]) -> None:
+        """Refuse parameter values that make the scheduler unstable."""
+        if self.scheduler is not None:
+            pvec = self.system.p.vector(self.system.p.names())
+            self.scheduler.check_hurwitz(pvec, self.system.values_vector(values))
+
+    def step(self, h: float, method: str = "euler", values: dict[str, float] | None = None) -> Step:
+        """The discrete controller at period h (Euler or exact zero-order hold)."""
+        if not (h > 0 and math.isfinite(h)):
+            raise JetgenError(f"sampling period h must be positive, got {h}")
+        if method not in DISCRETIZATIONS:
+            raise JetgenError(f"discretization {method!r}; valid: {', '.join(DISCRETIZATIONS)}")
+        x, ref, z, p = self.system.x, self.ref, self.z, self.p
+        squarings, norm_fun = 0, None
+        if method == "euler" or z.numel() == 0:
+            z_next = z + h * self.dz
+        else:
+            z_next, squarings, norm_fun = self._zoh(h, values)
+        fun = ca.Function(
+            f"{self.ident}_step",
+            [x, ref, z, p],
+            [self.u, z_next, self.status],
+            ["x", "ref", "z", "p"],
+            ["u", "z_next", "status"],
+        )
+        return Step(fun, h, method, squarings, norm_fun)
+
+    def _zoh(self, h: float, values: dict[str, float] | None):
+        """z_next = Phi z + Gamma b with [Phi Gamma] = expm([[A, I], [0, 0]] h).
+
+        The scheduler is linear, dz = A(p) z + b(x, ref, p); b is held over the
+        sample.  The exponential is a 16-term Taylor series after 2^s scaling,
+        symbolic in p; s is chosen from the nominal values so that the scaled
+        norm is at most 1/2, where the truncation error is below 1e-19.
+        """
+        z, n = self.z, self.z.numel()
+        A = ca.jacobian(self.dz, z)
+        if ca.depends_on(A, ca.vertcat(self.system.x, self.ref, z)):
+            raise JetgenError(f"{self.name}: scheduler is not linear; zoh needs a linear filter")
+        b = ca.substitute(self.dz, z, ca.DM.zeros(n))
+        M = ca.vertcat(ca.horzcat(A, ca.SX.eye(n)), ca.SX.zeros(n, 2 * n)) * h
+        all_params = self.system.p.vector(self.system.p.names())
+        norm_fun = ca.Function("zoh_norm", [all_params], [ca.norm_1(M)])
+        nominal = values or {q.name: q.default for q in self.system.params}
+        norm = float(norm_fun(self.system.values_vector(nominal)))
+        squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
+        X = M / 2**squarings
+        E, term = ca.SX.eye(2 * n), ca.SX.eye(2 * n)
+        for k in range(1, 17):
+            term = ca.mtimes(term, X) / k
+            E = E + term
+        for _ in range(squarings):
+            E = ca.mtimes(E, E)
+        Phi, Gamma = E[:n, :n], E[:n, n:]
+        return ca.mtimes(Phi, z) + ca.mtimes(Gamma, b), squarings, norm_fun

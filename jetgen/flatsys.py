@@ -1,0 +1,245 @@
+"""Flat systems: model, flat output, flat maps, parameters and scenarios.
+
+A system file subclasses ``FlatSystem`` and declares, in the thesis's names,
+
+- ``states``, ``inputs`` and the flat ``outputs`` with their orders r_i, so
+  that x = phi_x(y, ..., y^(r)) and u = phi_u(y, ..., y^(r+1)) (2.10)-(2.11);
+- ``model(x, u, p)``, ``flat_output(x, p)``, ``phi_x(jet, p)``, ``phi_u(jet, p)``;
+- the parameter table with the thesis defaults, and the scenarios;
+- its controllers, each a method decorated with ``@controller(name, doc)``.
+
+The plant used in simulation defaults to the model; a system overrides
+``plant`` (and ``plant_states``/``measure`` when the plant is written in other
+coordinates) to add disturbances or an independent formulation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import casadi as ca
+import numpy as np
+
+from .errors import JetgenError
+from .jets import Jet
+from .params import Option, Param, Symbols
+
+if TYPE_CHECKING:
+    from .controller import Controller
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named set-up from the thesis: parameter values, duration, reference."""
+
+    name: str
+    description: str
+    values: Mapping[str, float | str] = field(default_factory=dict)
+    duration: float = 10.0
+    controller: str | None = None
+    period: float | None = None
+    # y_ref(t, p) as a CasADi expression of the symbol t; its jets come by AD.
+    reference: Callable[[ca.SX, Symbols], ca.SX] | None = None
+
+
+def controller(name: str, doc: str):
+    """Mark a FlatSystem method as the builder of controller ``name``."""
+
+    def mark(method):
+        method._jetgen_controller = (name, doc)
+        return method
+
+    return mark
+
+
+@dataclass(frozen=True)
+class ConsistencyReport:
+    samples: int
+    model_residual: float
+    output_residual: float
+
+    def __str__(self) -> str:
+        return (
+            f"{self.samples} random jets: |d/dt phi_x - f(phi_x, phi_u)| <= "
+            f"{self.model_residual:.2e}, |psi(phi_x) - y| <= {self.output_residual:.2e}"
+        )
+
+
+class FlatSystem:
+    name: str = ""
+    title: str = ""
+    states: tuple[str, ...] = ()
+    inputs: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = ()
+    orders: tuple[int, ...] = ()
+    params: tuple[Param, ...] = ()
+    options: tuple[Option, ...] = ()
+    scenarios: tuple[Scenario, ...] = ()
+
+    _controller_methods: dict[str, tuple[str, str]] = {}
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        found = dict(getattr(cls, "_controller_methods", {}))
+        for attr, value in vars(cls).items():
+            mark = getattr(value, "_jetgen_controller", None)
+            if mark:
+                found[mark[0]] = (attr, mark[1])
+        cls._controller_methods = found
+
+    # -- what a system file provides ------------------------------------------------
+    def model(self, x: ca.SX, u: ca.SX, p: Symbols) -> ca.SX:
+        raise NotImplementedError
+
+    def flat_output(self, x: ca.SX, p: Symbols) -> ca.SX:
+        raise NotImplementedError
+
+    def phi_x(self, jet: Jet, p: Symbols) -> ca.SX:
+        raise NotImplementedError
+
+    def phi_u(self, jet: Jet, p: Symbols) -> ca.SX:
+        raise NotImplementedError
+
+    @property
+    def plant_states(self) -> tuple[str, ...]:
+        return self.states
+
+    def plant(self, xp: ca.SX, u: ca.SX, p: Symbols, t: ca.SX) -> ca.SX:
+        """Right-hand side of the simulated plant; the model unless overridden."""
+        return self.model(xp, u, p)
+
+    def measure(self, xp: ca.SX, p: Symbols) -> ca.SX:
+        """The controller's measurement of the model state from the plant state."""
+        return xp
+
+    # -- symbols and derived maps -------------------------------------------------------
+    def __init__(self):
+        if len(self.orders) != len(self.outputs):
+            raise JetgenError(f"{self.name}: one order r_i per flat output")
+        self.x = ca.vertcat(*(ca.SX.sym(n) for n in self.states))
+        self.u = ca.vertcat(*(ca.SX.sym(n) for n in self.inputs))
+        self.xp = ca.vertcat(*(ca.SX.sym(n) for n in self.plant_states))
+        self.t = ca.SX.sym("t")
+        self.p = Symbols(self.params)
+        # Two orders above r: phi_u uses y^(r+1), and hat derivatives one more.
+        self.jet = Jet(self.outputs, [r + 2 for r in self.orders])
+
+    @cached_property
+    def f(self) -> ca.SX:
+        return ca.SX(self.model(self.x, self.u, self.p))
+
+    @cached_property
+    def y(self) -> ca.SX:
+        return ca.SX(self.flat_output(self.x, self.p))
+
+    @cached_property
+    def x_of_jet(self) -> ca.SX:
+        return ca.SX(self.phi_x(self.jet, self.p))
+
+    @cached_property
+    def u_of_jet(self) -> ca.SX:
+        return ca.SX(self.phi_u(self.jet, self.p))
+
+    def measured_jet(self, levels: Sequence[int]) -> dict[tuple[int, int], ca.SX]:
+        """y_i^(j)(x) for j <= p_i: Lie derivatives of the flat output along the model.
+
+        Refuses a level whose derivative would depend on the input, since that
+        jet is not a function of the measured state.
+        """
+        values: dict[tuple[int, int], ca.SX] = {}
+        for i, level in enumerate(levels):
+            expr = self.y[i]
+            for j in range(level + 1):
+                if ca.depends_on(expr, self.u):
+                    raise JetgenError(
+                        f"{self.name}: {self.jet[i, j]} depends on the input; "
+                        f"level p = {level} is too high for output {self.outputs[i]}"
+                    )
+                values[(i, j)] = expr
+                expr = ca.jtimes(expr, self.x, self.f)
+        return values
+
+    def values_vector(self, values: Mapping[str, float]) -> np.ndarray:
+        return np.array([values[q.name] for q in self.params], dtype=float)
+
+    # -- controllers and scenarios --------------------------------------------------------
+    @classmethod
+    def controller_names(cls) -> list[str]:
+        return list(cls._controller_methods)
+
+    @classmethod
+    def controller_doc(cls, name: str) -> str:
+        return cls._controller_methods[name][1]
+
+    def build_controller(self, name: str | None = None, options: Mapping[str, str] | None = None):
+        """The Controller ``name`` (default: the first declared) with ``options``."""
+        name = name or self.controller_names()[0]
+        if name not in self._controller_methods:
+            raise JetgenError(
+                f"{self.name} has no controller {name!r}; valid: "
+                + ", ".join(self.controller_names())
+            )
+        chosen = {o.name: o.default for o in self.options}
+        chosen.update(options or {})
+        method = getattr(self, self._controller_methods[name][0])
+        result: Controller = method(self.p, chosen)
+        return result
+
+    def scenario(self, name: str | None = None) -> Scenario:
+        if not self.scenarios:
+            raise JetgenError(f"{self.name} declares no scenario")
+        if name is None:
+            return self.scenarios[0]
+        for s in self.scenarios:
+            if s.name == name:
+                return s
+        valid = ", ".join(s.name for s in self.scenarios)
+        raise JetgenError(f"{self.name} has no scenario {name!r}; valid: {valid}")
+
+    # -- the check every system's tests run -------------------------------------------------
+    def check_consistency(
+        self,
+        samples: int = 25,
+        seed: int = 0,
+        tol: float = 1e-9,
+        values: Mapping[str, float] | None = None,
+        scale: float = 1.0,
+    ) -> ConsistencyReport:
+        """Check on random jets that the flat maps invert the model.
+
+        With x = phi_x(jet) and u = phi_u(jet): the total derivative of phi_x
+        along the jet must equal f(x, u), and the flat output of x must be y.
+        """
+        par = {q.name: q.default for q in self.params}
+        par.update(values or {})
+        pvec = self.p.vector(self.p.names())
+        model_at_jet = ca.substitute(
+            self.f, ca.vertcat(self.x, self.u), ca.vertcat(self.x_of_jet, self.u_of_jet)
+        )
+        output_at_jet = ca.substitute(self.y, self.x, self.x_of_jet)
+        model_res = self.jet.d(self.x_of_jet) - model_at_jet
+        output_res = output_at_jet - self.jet.level(0)
+        fun = ca.Function("consistency", [self.jet.vector, pvec], [model_res, output_res])
+        rng = np.random.default_rng(seed)
+        pnum = np.array([par[n] for n in self.p.names()], dtype=float)
+        worst_model = worst_output = 0.0
+        used = 0
+        for _ in range(samples * 4):
+            if used == samples:
+                break
+            point = scale * rng.standard_normal(self.jet.vector.numel())
+            r_model, r_output = (np.asarray(v).ravel() for v in fun(point, pnum))
+            if not (np.all(np.isfinite(r_model)) and np.all(np.isfinite(r_output))):
+                continue  # a random jet may land on a singular configuration
+            used += 1
+            worst_model = max(worst_model, float(np.max(np.abs(r_model), initial=0.0)))
+            worst_output = max(worst_output, float(np.max(np.abs(r_output), initial=0.0)))
+        if used < samples:
+            raise JetgenError(f"{self.name}: too many random jets hit singular configurations")
+        report = ConsistencyReport(used, worst_model, worst_output)
+        if worst_model > tol or worst_output > tol:
+            raise JetgenError(f"{self.name}: flat maps inconsistent with the model: {report}")
+        return report

@@ -1,0 +1,64 @@
+"""Figures: trajectories as the thesis shows them, and pole sweeps (Fig. 3.8)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .sim import Trajectory  # noqa: E402
+
+GROUP_TITLES = {"states": "states", "scheduler": "scheduled jets", "inputs": "inputs"}
+
+
+def plot_trajectories(
+    runs: Sequence[Trajectory], path: str | Path, title: str | None = None
+) -> None:
+    """States, scheduled jets and inputs over time; several runs overlay by label."""
+    groups = [g for g in ("states", "scheduler", "inputs") if any(r.groups.get(g) for r in runs)]
+    fig, axes = plt.subplots(len(groups), 1, figsize=(8, 2.6 * len(groups)), sharex=True)
+    axes = np.atleast_1d(axes)
+    styles = ["-", "--", ":", "-."]
+    for ax, group in zip(axes, groups, strict=True):
+        for k, run in enumerate(runs):
+            for name in run.groups.get(group, []):
+                label = name if len(runs) == 1 else f"{name} ({run.controller})"
+                ax.plot(run.t, run[name], styles[k % len(styles)], label=label)
+        ax.set_ylabel(GROUP_TITLES[group])
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small", ncol=2)
+    axes[-1].set_xlabel("t [s]")
+    first = runs[0]
+    fig.suptitle(title or f"{first.system} / {' vs '.join(r.controller for r in runs)}"
+                 + (f" / {first.scenario}" if first.scenario else ""))  # fmt: skip
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_pole_sweep(
+    grid: np.ndarray,
+    curves: Mapping[str, np.ndarray],
+    path: str | Path,
+    xlabel: str,
+    title: str,
+    dashed: Sequence[str] = (),
+) -> None:
+    """Largest closed-loop pole against a swept parameter, with the stability line."""
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for label, values in curves.items():
+        ax.plot(grid, values, "--" if label in dashed else "-", label=label)
+    ax.axhline(0.0, color="k", linewidth=0.8)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("max Re(lambda_i)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
