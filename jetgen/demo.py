@@ -1,0 +1,95 @@
+"""``make demo``: the thesis's figures that the current pipeline reproduces.
+
+Run as ``python -m jetgen.demo [OUTDIR]`` (default ``out/demo``); prints what
+it measures and writes one PNG per figure plus the trajectories as CSV.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import systems
+from .analysis import closed_loop_poles, largest_pole, largest_pole_sweep, stable_interval
+from .plots import plot_pole_sweep, plot_trajectories
+from .sim import prepare
+
+
+def _say(text: str) -> None:
+    print(text, flush=True)
+
+
+def fig_3_8(out: Path) -> None:
+    """Robustness of JSC vs static state feedback on the perturbed system (3.60)."""
+    system = systems.get("linear2")
+    grid = np.linspace(-5.0, 30.0, 1401)
+    curves, intervals = {}, {}
+    for label, name, kp in [("state feedback", "state-feedback", None),
+                            ("JSC kp=5", "jsc", 5.0), ("JSC kp=10", "jsc", 10.0)]:  # fmt: skip
+        overrides = {"k": 1.0} | ({"kp": kp} if kp is not None else {})
+        run = prepare(system, name, "nominal", overrides)
+        curves[label] = largest_pole_sweep(system, run.controller, "c", grid, run.values)
+        refine = largest_pole(system, run.controller, run.values, "c")
+        intervals[label] = stable_interval(grid, curves[label], refine)
+    path = out / "fig3.8_robustness_linear2.png"
+    plot_pole_sweep(grid, curves, path, "c", "Fig. 3.8: largest closed-loop pole, k = 1",
+                    dashed=["state feedback"])  # fmt: skip
+    for label, iv in intervals.items():
+        _say(f"  {label:<15} stable for c in ({iv[0]:.4f}, {iv[1]:.4f})")
+    _say(f"  wrote {path}")
+
+
+def linear2_perturbed(out: Path) -> None:
+    system = systems.get("linear2")
+    runs = []
+    for name in ("jsc", "state-feedback"):
+        run = prepare(system, name, "perturbed")
+        traj = run.simulate(period=None)
+        traj.to_csv(out / f"linear2_{name}_perturbed.csv")
+        runs.append(traj)
+        _say(f"  {name:<15} c = {run.values['c']:g}: |x(10)| = "
+             f"{np.hypot(traj.final('x1'), traj.final('x2')):.3g}")  # fmt: skip
+    path = out / "linear2_perturbed.png"
+    title = "linear2, c = 4: JSC (kp = 10) converges, state feedback diverges"
+    plot_trajectories(runs, path, title)
+    _say(f"  wrote {path}")
+
+
+def chain3_drift(out: Path) -> None:
+    system = systems.get("chain3")
+    runs = []
+    for name, overrides in [("state-feedback", {}), ("jsc", {}), ("jsc", {"q1": 100, "q2": 30})]:
+        run = prepare(system, name, "drift", overrides)
+        traj = run.simulate()
+        poles = closed_loop_poles(system, run.controller, run.values)
+        slowest = poles[-3:].real.mean()
+        runs.append(traj)
+        _say(f"  {name:<15} q1={run.values['q1']:<5g} steady y = {traj.final('y'):.4f}, "
+             f"slowest poles at {slowest:.4f}")  # fmt: skip
+    path = out / "chain3_drift.png"
+    plot_trajectories(runs, path, "chain3 with drift c = 1: steady error vs tracking gain")
+    _say(f"  wrote {path}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    out = Path(argv[0] if argv else "out/demo")
+    out.mkdir(parents=True, exist_ok=True)
+    steps = [
+        ("Fig. 3.8 robustness sweep (linear2)", fig_3_8),
+        ("linear2 on the perturbed plant", linear2_perturbed),
+        ("chain3 with a constant drift", chain3_drift),
+    ]
+    for k, (title, fn) in enumerate(steps, 1):
+        start = time.perf_counter()
+        _say(f"[{k}/{len(steps)}] {title}")
+        fn(out)
+        _say(f"  ({time.perf_counter() - start:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,120 @@
+"""The command line: list, simulate, --set, and one-line errors with exit code 2."""
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from jetgen import systems
+from jetgen.cli import main
+from jetgen.sim import prepare
+
+BIN = Path(sys.executable).parent
+
+
+def run_cli(capsys, *args):
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_list_names_every_system_controller_and_scenario(capsys):
+    code, out, _ = run_cli(capsys, "list")
+    assert code == 0
+    for name in systems.names():
+        system = systems.get(name)
+        assert f"{name}: " in out
+        for c in system.controller_names():
+            assert c in out
+        for s in system.scenarios:
+            assert s.name in out
+
+
+def test_simulate_writes_csv_with_the_thesis_column_names(tmp_path, capsys):
+    target = tmp_path / "run.csv"
+    code, out, _ = run_cli(capsys, "simulate", "linear2", "--controller", "jsc",
+                           "--scenario", "nominal", "--duration", "2", "--csv", str(target),
+                           "--plot", str(tmp_path / "run.png"))  # fmt: skip
+    assert code == 0 and "linear2/jsc/nominal" in out
+    with open(target) as handle:
+        rows = list(csv.reader(handle))
+    assert rows[0] == ["t", "x1", "x2", "chi1", "u"]
+    assert float(rows[1][0]) == 0.0 and float(rows[1][1]) == 1.0
+    assert float(rows[-1][0]) == pytest.approx(2.0)
+    assert (tmp_path / "run.png").stat().st_size > 10_000
+
+
+def _closed_loop_parameters(system, controller):
+    """Parameters the simulated loop depends on: controller's, plant's, initial values."""
+    pvec = system.p.vector(system.p.names())
+    plant = ca.SX(system.plant(system.xp, system.u, system.p, system.t))
+    plant_used = [n for n, s in zip(system.p.names(), ca.vertsplit(pvec), strict=True)
+                  if ca.depends_on(plant, s)]  # fmt: skip
+    initial = [f"{n}_0" for n in (*system.plant_states, *controller.state_names)]
+    return sorted({*controller.param_names, *plant_used, *initial})
+
+
+@pytest.mark.parametrize("name", systems.names())
+def test_set_reaches_every_parameter_the_closed_loop_uses(name):
+    system = systems.get(name)
+    for cname in system.controller_names():
+        base_run = prepare(system, cname)
+        base = base_run.simulate(duration=1.0)
+        for pname in _closed_loop_parameters(system, base_run.controller):
+            value = base_run.values[pname] * 1.1 + 0.1
+            run = prepare(system, cname, overrides={pname: str(value)})
+            assert run.values[pname] == pytest.approx(value)
+            changed = run.simulate(duration=1.0)
+            difference = max(np.max(np.abs(changed[c] - base[c])) for c in base.columns)
+            assert difference > 1e-9, f"{name}/{cname}: --set {pname} had no effect"
+
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["simulate", "nope"], "unknown system 'nope'; valid: chain3, linear2"),
+        (["simulate", "linear2", "--controller", "pid"], "valid: jsc, state-feedback"),
+        (["simulate", "linear2", "--scenario", "x"], "valid: nominal, perturbed"),
+        (["simulate", "linear2", "--set", "zeta=1"], "unknown parameter 'zeta'; valid: c, chi1_0"),
+        (["simulate", "linear2", "--set", "kp=fast"], "kp: 'fast' is not a number"),
+        (["simulate", "linear2", "--set", "kp=nan"], "not a finite number"),
+        (["simulate", "linear2", "--set", "kp"], "--set expects NAME=VALUE"),
+        (["simulate", "linear2", "--set", "k=-1"], "not Hurwitz: poles 1, 1"),
+        (["simulate", "linear2", "--duration", "-3"], "duration must be positive"),
+        (["simulate", "linear2", "--period", "0"], "--period must be positive"),
+        (["simulate", "linear2", "--csv", "/nonexistent/dir/x.csv"], "does not exist"),
+        (["simulate", "linear2", "--backend", "fortran"], "invalid choice"),
+        (["frobnicate"], "invalid choice"),
+        ([], "required"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(capsys, args, fragment):
+    code, out, err = run_cli(capsys, *args)
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith("jetgen: error: ")
+    assert fragment in err
+    assert "Traceback" not in err
+
+
+def test_a_failed_run_leaves_no_partial_output(tmp_path, capsys):
+    target = tmp_path / "keep.csv"
+    target.write_text("previous\n")
+    code, _, _ = run_cli(capsys, "simulate", "linear2", "--set", "k=-1", "--csv", str(target))
+    assert code == 2
+    assert target.read_text() == "previous\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.csv"]
+
+
+def test_console_script_and_module_entry_point_agree():
+    script = subprocess.run([BIN / "jetgen", "list"], capture_output=True, text=True)
+    module = subprocess.run([sys.executable, "-m", "jetgen", "list"], capture_output=True,
+                            text=True)  # fmt: skip
+    assert script.returncode == module.returncode == 0
+    assert script.stdout == module.stdout
+    bad = subprocess.run([BIN / "jetgen", "simulate", "linear2", "--set", "q=1"],
+                         capture_output=True, text=True)  # fmt: skip
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
