@@ -31,7 +31,7 @@ def closed_loop_matrix(
     point = np.zeros(n) if at is None else np.asarray(at, dtype=float)
     pc = system.values_vector({**_defaults(system), **values})
     pp = system.values_vector({**_defaults(system), **values, **(plant_values or {})})
-    w = np.zeros(system.xp.numel())
+    w = np.zeros(loop.plant.xp.numel())
     return np.asarray(loop.jac(0.0, point, pc, pp, w))
 
 

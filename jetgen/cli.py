@@ -109,7 +109,7 @@ def _cmd_simulate(args) -> int:
     if args.plot:
         from .plots import plot_trajectories
 
-        _atomic_write(args.plot, lambda p: plot_trajectories([traj], p))
+        _atomic_write(args.plot, lambda p: plot_trajectories([traj], p, plane=system.plane))
     final = ", ".join(f"{n}={traj.final(n):.6g}" for n in traj.columns)
     print(f"{system.name}/{run.controller.name}/{run.scenario.name} ({traj.mode}), "
           f"t={traj.t[-1]:g} s: {final}")  # fmt: skip

@@ -17,6 +17,7 @@ by the exact zero-order hold of the linear scheduler.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -97,8 +98,40 @@ class Step:
             )
 
 
+@dataclass(frozen=True)
+class State:
+    """A continuous controller state besides the scheduler's (DFL's gamma)."""
+
+    symbol: ca.SX
+    rate: ca.SX
+    default: float = 0.0
+
+
+@dataclass(frozen=True)
+class Memory:
+    """A discrete controller state: held between samples, latched to ``next`` after each.
+
+    ``next`` is evaluated with the post-jump values; the default holds the value.
+    """
+
+    symbol: ca.SX
+    next: ca.SX | None = None
+    default: float = 0.0
+
+
 class Controller:
-    """A controller of a flat system as CasADi expressions in (x, ref, z, p)."""
+    """A controller of a flat system as CasADi expressions.
+
+    It is a hybrid system on the state z = (scheduler chi's, extra states,
+    memory), read at every sample as
+
+        z+     = jump(x, ref, z, p, h)          (winding counters, switching, resets)
+        u, dz  = flow(x, ref, z+, p)            (the continuous controller)
+        z_next = latch(z+) + h dz               (memory: its next value; states: Euler/ZOH)
+
+    ``h`` is ``system.h``, the sampling period, a symbol until a step is built.
+    Without jumps and memory this is the plain continuous controller.
+    """
 
     def __init__(
         self,
@@ -106,6 +139,11 @@ class Controller:
         name: str,
         output: ca.SX,
         scheduler: JetScheduler | None = None,
+        *,
+        measured: dict[tuple[int, int], ca.SX] | None = None,
+        states: Sequence[State] = (),
+        memory: Sequence[Memory] = (),
+        jump: Mapping[str, ca.SX] | None = None,
         status: ca.SX | None = None,
         description: str = "",
     ):
@@ -120,34 +158,62 @@ class Controller:
                 f"{system.name}/{name}: controller gives {self.u.numel()} inputs, "
                 f"the system has {len(system.inputs)}"
             )
+        syms, rates, defaults = [], [], {}
         if scheduler is not None:
-            measured = system.measured_jet([c.level for c in scheduler.chains])
-            self.z = scheduler.state
-            self.dz = scheduler.rates(measured)
+            if measured is None:
+                measured = system.measured_jet([c.level for c in scheduler.chains])
+            syms += ca.vertsplit(scheduler.state)
+            rates += ca.vertsplit(scheduler.rates(measured))
             self.ref = scheduler.reference
-            self.state_names = scheduler.state_names
-            self.reference_names = [s.name() for s in ca.vertsplit(self.ref)]
         else:
-            self.z = self.dz = self.ref = ca.SX(0, 1)
-            self.state_names, self.reference_names = [], []
+            self.ref = ca.SX(0, 1)
+        self.n_scheduler = len(syms)
+        for st in states:
+            syms.append(st.symbol)
+            rates.append(ca.SX(st.rate))
+            defaults[st.symbol.name()] = st.default
+        self.n_continuous = len(syms)
+        latch = list(syms)
+        for mem in memory:
+            syms.append(mem.symbol)
+            rates.append(ca.SX(0))
+            latch.append(ca.SX(mem.next) if mem.next is not None else mem.symbol)
+            defaults[mem.symbol.name()] = mem.default
+        self.z = ca.vertcat(*syms) if syms else ca.SX(0, 1)
+        self.dz = ca.vertcat(*rates) if rates else ca.SX(0, 1)
+        self.latch = ca.vertcat(*latch) if latch else ca.SX(0, 1)
+        self.state_names = [s.name() for s in syms]
+        self.reference_names = [s.name() for s in ca.vertsplit(self.ref)]
+        self.defaults = defaults
+        jump = dict(jump or {})
+        unknown = sorted(set(jump) - set(self.state_names))
+        if unknown:
+            raise JetgenError(f"{system.name}/{name}: jump of unknown states {', '.join(unknown)}")
+        self.jump = ca.vertcat(*(ca.SX(jump.get(n, s)) for n, s in zip(
+            self.state_names, syms, strict=True))) if syms else ca.SX(0, 1)  # fmt: skip
+        self.is_hybrid = bool(jump) or bool(memory)
         self.has_status = status is not None
         self.status = ca.SX(status) if status is not None else ca.SX(0)
-        outputs = [self.u, self.dz, self.status]
+        outputs = [self.u, self.dz, self.status, self.jump, self.latch]
         self.param_names = system.p.used_by(*outputs)
         self.p = system.p.vector(self.param_names)
         self._check_free_symbols(outputs)
+        args, names = [system.x, self.ref, self.z, self.p], ["x", "ref", "z", "p"]
         self.continuous = ca.Function(
-            f"{self.ident}_continuous",
-            [system.x, self.ref, self.z, self.p],
-            [self.u, self.dz, self.status],
-            ["x", "ref", "z", "p"],
-            ["u", "dz", "status"],
+            f"{self.ident}_flow", [*args, system.h], [self.u, self.dz, self.status],
+            [*names, "h"], ["u", "dz", "status"],
+        )  # fmt: skip
+        self.jump_function = ca.Function(
+            f"{self.ident}_jump", [*args, system.h], [self.jump], [*names, "h"], ["z_plus"]
+        )
+        self.latch_function = ca.Function(
+            f"{self.ident}_latch", [*args, system.h], [self.latch], [*names, "h"], ["z_latched"]
         )
 
     def _check_free_symbols(self, outputs) -> None:
         allowed = {
             s.name()
-            for v in (self.system.x, self.ref, self.z, self.p)
+            for v in (self.system.x, self.ref, self.z, self.p, self.system.h)
             for s in ca.vertsplit(v)
         }
         used = {s.name() for e in outputs for s in ca.symvar(ca.vec(ca.SX(e)))}
@@ -162,7 +228,10 @@ class Controller:
         return np.array([values[n] for n in self.param_names], dtype=float)
 
     def initial_state(self, values: dict[str, float]) -> np.ndarray:
-        return np.array([values.get(f"{n}_0", 0.0) for n in self.state_names], dtype=float)
+        return np.array(
+            [values.get(f"{n}_0", self.defaults.get(n, 0.0)) for n in self.state_names],
+            dtype=float,
+        )
 
     def check(self, values: dict[str, float]) -> None:
         """Refuse parameter values that make the scheduler unstable."""
@@ -177,15 +246,22 @@ class Controller:
         if method not in DISCRETIZATIONS:
             raise JetgenError(f"discretization {method!r}; valid: {', '.join(DISCRETIZATIONS)}")
         x, ref, z, p = self.system.x, self.ref, self.z, self.p
+        hsym = self.system.h
+        z_plus = ca.substitute(self.jump, hsym, ca.SX(h))
         squarings, norm_fun = 0, None
-        if method == "euler" or z.numel() == 0:
-            z_next = z + h * self.dz
+        if method == "euler" or self.n_scheduler == 0:
+            advanced = self.latch + h * self.dz
         else:
-            z_next, squarings, norm_fun = self._zoh(h, values)
+            advanced, squarings, norm_fun = self._zoh(h, values)
+        # Everything after the jump sees the post-jump state; h is now a number.
+        u, z_next, status = (
+            ca.substitute(ca.substitute(e, z, z_plus), hsym, ca.SX(h))
+            for e in (self.u, advanced, self.status)
+        )
         fun = ca.Function(
             f"{self.ident}_step",
             [x, ref, z, p],
-            [self.u, z_next, self.status],
+            [u, z_next, status],
             ["x", "ref", "z", "p"],
             ["u", "z_next", "status"],
         )
@@ -199,11 +275,12 @@ class Controller:
         symbolic in p; s is chosen from the nominal values so that the scaled
         norm is at most 1/2, where the truncation error is below 1e-19.
         """
-        z, n = self.z, self.z.numel()
-        A = ca.jacobian(self.dz, z)
-        if ca.depends_on(A, ca.vertcat(self.system.x, self.ref, z)):
+        n = self.n_scheduler
+        z, dz = self.z[:n, 0], self.dz[:n, 0]
+        A = ca.jacobian(dz, z)
+        if ca.depends_on(A, ca.vertcat(self.system.x, self.ref, self.z)):
             raise JetgenError(f"{self.name}: scheduler is not linear; zoh needs a linear filter")
-        b = ca.substitute(self.dz, z, ca.DM.zeros(n))
+        b = ca.substitute(dz, z, ca.DM.zeros(n))
         M = ca.vertcat(ca.horzcat(A, ca.SX.eye(n)), ca.SX.zeros(n, 2 * n)) * h
         all_params = self.system.p.vector(self.system.p.names())
         norm_fun = ca.Function("zoh_norm", [all_params], [ca.norm_1(M)])
@@ -218,4 +295,6 @@ class Controller:
         for _ in range(squarings):
             E = ca.mtimes(E, E)
         Phi, Gamma = E[:n, :n], E[:n, n:]
-        return ca.mtimes(Phi, z) + ca.mtimes(Gamma, b), squarings, norm_fun
+        scheduled = ca.mtimes(Phi, z) + ca.mtimes(Gamma, b)
+        rest = self.latch[n:, 0] + h * self.dz[n:, 0]  # other states by Euler, memory latched
+        return ca.vertcat(scheduled, rest), squarings, norm_fun

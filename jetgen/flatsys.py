@@ -26,6 +26,7 @@ import numpy as np
 from .errors import JetgenError
 from .jets import Jet
 from .params import Option, Param, Symbols
+from .plant import ModelPlant, Plant
 
 if TYPE_CHECKING:
     from .controller import Controller
@@ -41,6 +42,7 @@ class Scenario:
     duration: float = 10.0
     controller: str | None = None
     period: float | None = None
+    plant: str | None = None
     # y_ref(t, p) as a CasADi expression of the symbol t; its jets come by AD.
     reference: Callable[[ca.SX, Symbols], ca.SX] | None = None
 
@@ -78,6 +80,8 @@ class FlatSystem:
     params: tuple[Param, ...] = ()
     options: tuple[Option, ...] = ()
     scenarios: tuple[Scenario, ...] = ()
+    # Two state names drawn as a path in the plane by the plots (robot, crane load).
+    plane: tuple[str, str] | None = None
 
     _controller_methods: dict[str, tuple[str, str]] = {}
 
@@ -115,15 +119,32 @@ class FlatSystem:
         """The controller's measurement of the model state from the plant state."""
         return xp
 
+    def make_plants(self) -> list[Plant]:
+        """The plants this system can be simulated on; the first is the default."""
+        return [ModelPlant(self)]
+
+    def plants(self) -> dict[str, Plant]:
+        if self._plants is None:
+            self._plants = {pl.name: pl for pl in self.make_plants()}
+        return self._plants
+
+    def default_plant(self) -> Plant:
+        return next(iter(self.plants().values()))
+
+    def plant_option(self, default: str | None = None) -> Option:
+        names = tuple(self.plants())
+        return Option("plant", default or names[0], names, "the simulated plant")
+
     # -- symbols and derived maps -------------------------------------------------------
     def __init__(self):
         if len(self.orders) != len(self.outputs):
             raise JetgenError(f"{self.name}: one order r_i per flat output")
         self.x = ca.vertcat(*(ca.SX.sym(n) for n in self.states))
         self.u = ca.vertcat(*(ca.SX.sym(n) for n in self.inputs))
-        self.xp = ca.vertcat(*(ca.SX.sym(n) for n in self.plant_states))
         self.t = ca.SX.sym("t")
+        self.h = ca.SX.sym("h")  # the sampling period, numeric once a step is built
         self.p = Symbols(self.params)
+        self._plants: dict[str, Plant] | None = None
         # Two orders above r: phi_u uses y^(r+1), and hat derivatives one more.
         self.jet = Jet(self.outputs, [r + 2 for r in self.orders])
 

@@ -17,12 +17,30 @@ GROUP_TITLES = {"states": "states", "scheduler": "scheduled jets", "inputs": "in
 
 
 def plot_trajectories(
-    runs: Sequence[Trajectory], path: str | Path, title: str | None = None
+    runs: Sequence[Trajectory],
+    path: str | Path,
+    title: str | None = None,
+    plane: tuple[str, str] | None = None,
+    reference: Sequence[np.ndarray] | None = None,
 ) -> None:
-    """States, scheduled jets and inputs over time; several runs overlay by label."""
+    """States, scheduled jets and inputs over time; several runs overlay by label.
+
+    With ``plane`` (two state names, e.g. the robot's x1, x2) the path in the
+    plane is drawn on the left, as the thesis's robot and crane figures show
+    it; ``reference`` adds the reference path there.
+    """
     groups = [g for g in ("states", "scheduler", "inputs") if any(r.groups.get(g) for r in runs)]
-    fig, axes = plt.subplots(len(groups), 1, figsize=(8, 2.6 * len(groups)), sharex=True)
-    axes = np.atleast_1d(axes)
+    rows = len(groups)
+    if plane:
+        fig = plt.figure(figsize=(13, 2.6 * rows + 0.4))
+        grid = fig.add_gridspec(rows, 2, width_ratios=[1, 1.5])
+        ax_plane = fig.add_subplot(grid[:, 0])
+        axes = [fig.add_subplot(grid[i, 1]) for i in range(rows)]
+        for ax in axes[1:]:
+            ax.sharex(axes[0])
+    else:
+        fig, axes = plt.subplots(rows, 1, figsize=(8, 2.6 * rows), sharex=True)
+        axes = list(np.atleast_1d(axes))
     styles = ["-", "--", ":", "-."]
     for ax, group in zip(axes, groups, strict=True):
         for k, run in enumerate(runs):
@@ -33,6 +51,20 @@ def plot_trajectories(
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small", ncol=2)
     axes[-1].set_xlabel("t [s]")
+    if plane:
+        a, b = plane
+        if reference is not None:
+            ax_plane.plot(reference[0], reference[1], color="0.6", linewidth=3, alpha=0.5,
+                          label="reference")  # fmt: skip
+        for k, run in enumerate(runs):
+            ax_plane.plot(run[a], run[b], styles[k % len(styles)], label=run.controller)
+            ax_plane.plot(run[a][0], run[b][0], "ko", markersize=4)
+        ax_plane.plot(0.0, 0.0, "k+", markersize=10)
+        ax_plane.set_xlabel(a)
+        ax_plane.set_ylabel(b)
+        ax_plane.set_aspect("equal", adjustable="datalim")
+        ax_plane.grid(True, alpha=0.3)
+        ax_plane.legend(loc="best", fontsize="small")
     first = runs[0]
     fig.suptitle(title or f"{first.system} / {' vs '.join(r.controller for r in runs)}"
                  + (f" / {first.scenario}" if first.scenario else ""))  # fmt: skip

@@ -27,6 +27,7 @@ from .controller import Controller
 from .errors import JetgenError
 from .flatsys import FlatSystem, Scenario
 from .params import Param, resolve
+from .plant import Plant
 
 Disturbance = Callable[[float, np.ndarray], np.ndarray]
 
@@ -65,10 +66,11 @@ class Trajectory:
                 writer.writerow([f"{v:.17g}" for v in row])
 
 
-def initial_params(system: FlatSystem, controller: Controller) -> list[Param]:
+def initial_params(plant: Plant, controller: Controller) -> list[Param]:
     """x_0-style parameters for every plant and controller state."""
-    return [Param(f"{n}_0", 0.0, f"initial value of {n}") for n in system.plant_states] + [
-        Param(f"{n}_0", 0.0, f"initial value of {n}") for n in controller.state_names
+    return [Param(f"{n}_0", 0.0, f"initial value of {n}") for n in plant.states] + [
+        Param(f"{n}_0", controller.defaults.get(n, 0.0), f"initial value of {n}")
+        for n in controller.state_names
     ]
 
 
@@ -93,58 +95,105 @@ def reference_jets(
     return ca.vertcat(*jets)
 
 
-class ClosedLoop:
-    """Plant + controller as CasADi Functions of (t, plant state, controller state)."""
+def _rk4(f, t, x, dt: float, substeps: int):
+    """Fixed-step RK4 of x' = f(t, x) over dt, as a CasADi expression."""
+    step = dt / substeps
+    for _ in range(substeps):
+        k1 = f(t, x)
+        k2 = f(t + step / 2, x + step / 2 * k1)
+        k3 = f(t + step / 2, x + step / 2 * k2)
+        k4 = f(t + step, x + step * k3)
+        x = x + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        t = t + step
+    return x
 
-    def __init__(self, system: FlatSystem, controller: Controller, scenario: Scenario | None):
-        self.system, self.controller = system, controller
+
+class ClosedLoop:
+    """Plant + controller as CasADi Functions of (t, plant state, controller state).
+
+    ``pc`` and ``pp`` are the full parameter vectors seen by the controller and
+    by the plant; ``w`` is an additive disturbance on the plant's rates.
+    """
+
+    def __init__(
+        self,
+        system: FlatSystem,
+        controller: Controller,
+        scenario: Scenario | None,
+        plant: Plant | None = None,
+    ):
         s = system
-        self.pc = ca.SX.sym("pc", len(s.params))  # the controller's parameter values
-        self.pp = ca.SX.sym("pp", len(s.params))  # the plant's parameter values
-        self.w = ca.SX.sym("w", s.xp.numel())  # additive disturbance on the plant
-        full = s.p.vector(s.p.names())
-        self.ref = ca.substitute(reference_jets(s, controller, scenario), full, self.pc)
-        meas = ca.substitute(ca.SX(s.measure(s.xp, s.p)), full, self.pp)
-        pc_used = ca.substitute(controller.p, full, self.pc)
-        u, dz, status = controller.continuous(meas, self.ref, controller.z, pc_used)
-        self.meas = meas
-        xdot = ca.substitute(ca.SX(s.plant(s.xp, u, s.p, s.t)), full, self.pp) + self.w
-        self.X = ca.vertcat(s.xp, controller.z)
-        args = [s.t, self.X, self.pc, self.pp, self.w]
-        rhs = ca.vertcat(xdot, dz)
-        self.rhs = ca.Function("closed_loop", args, [rhs])
-        self.jac = ca.Function("closed_loop_jac", args, [ca.jacobian(rhs, self.X)])
-        self.outputs = ca.Function("closed_loop_out", args, [u, status])
+        self.system, self.controller = s, controller
+        self.plant = plant = plant or s.default_plant()
+        n = len(s.params)
+        self.pc, self.pp = ca.SX.sym("pc", n), ca.SX.sym("pp", n)
+        self.w = ca.SX.sym("w", plant.xp.numel())
+        self._full = s.p.vector(s.p.names())
+        self.ref = self._controller_side(reference_jets(s, controller, scenario))
+        self.pc_used = self._controller_side(controller.p)
+        xp, z = plant.xp, controller.z
+        self.X = ca.vertcat(xp, z)
+        if not plant.memory:
+            meas = self._plant_side(plant.measure(xp, s.p))
+            u, dz, status = controller.continuous(meas, self.ref, z, self.pc_used, 0.0)
+            xdot = self._plant_side(plant.rhs(xp, u, s.p, s.t)) + self.w
+            args = [s.t, self.X, self.pc, self.pp, self.w]
+            rhs = ca.vertcat(xdot, dz)
+            self.rhs = ca.Function("closed_loop", args, [rhs])
+            self.jac = ca.Function("closed_loop_jac", args, [ca.jacobian(rhs, self.X)])
+            self.outputs = ca.Function("closed_loop_out", args, [u, status])
+            self.meas = meas
+
+    def _controller_side(self, expr) -> ca.SX:
+        return ca.substitute(ca.SX(expr), self._full, self.pc)
+
+    def _plant_side(self, expr) -> ca.SX:
+        return ca.substitute(ca.SX(expr), self._full, self.pp)
+
+    def _plant_rhs(self) -> ca.Function:
+        s, plant = self.system, self.plant
+        u = ca.SX.sym("u", len(s.inputs))
+        xdot = self._plant_side(plant.rhs(plant.xp, u, s.p, s.t)) + self.w
+        return ca.Function("plant", [s.t, plant.xp, u, self.pp, self.w], [xdot])
 
     def sample_function(self, h: float, method: str, values: dict[str, float], substeps: int):
-        """One sample: controller step, then RK4 over h with the input held."""
-        s, c = self.system, self.controller
+        """One control sample: measure, controller step, plant by RK4 with the input held."""
+        s, c, plant = self.system, self.controller, self.plant
         step = c.step(h, method, values)
         step.check(s.values_vector(values))
-        full = s.p.vector(s.p.names())
-        pc_used = ca.substitute(c.p, full, self.pc)
-        u, z_next, status = step.function(self.meas, self.ref, c.z, pc_used)
-        u_held = ca.SX.sym("u", u.numel())
-        f = ca.Function(
-            "plant",
-            [s.t, s.xp, u_held, self.pp, self.w],
-            [ca.substitute(ca.SX(s.plant(s.xp, u_held, s.p, s.t)), full, self.pp) + self.w],
-        )
-        dt = h / substeps
-        x, t = s.xp, s.t
-        for _ in range(substeps):
-            k1 = f(t, x, u_held, self.pp, self.w)
-            k2 = f(t + dt / 2, x + dt / 2 * k1, u_held, self.pp, self.w)
-            k3 = f(t + dt / 2, x + dt / 2 * k2, u_held, self.pp, self.w)
-            k4 = f(t + dt, x + dt * k3, u_held, self.pp, self.w)
-            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            t = t + dt
-        x_next = ca.substitute(x, u_held, u)
+        meas, mp_next = plant.sample(plant.xp, plant.mp, s.p)
+        meas, mp_next = self._plant_side(meas), self._plant_side(mp_next)
+        u, z_next, status = step.function(meas, self.ref, c.z, self.pc_used)
+        f = self._plant_rhs()
+        x_next = _rk4(lambda t, x: f(t, x, u, self.pp, self.w), s.t, plant.xp, h, substeps)
         return ca.Function(
             "sample",
-            [s.t, s.xp, c.z, self.pc, self.pp, self.w],
-            [u, x_next, z_next, status],
+            [s.t, plant.xp, plant.mp, c.z, self.pc, self.pp, self.w],
+            [u, x_next, mp_next, z_next, status],
         )
+
+    def hybrid_function(self, dt: float, substeps: int = 1):
+        """Continuous flow with the controller's jumps every dt (its logic period)."""
+        s, c, plant = self.system, self.controller, self.plant
+        h_num = ca.SX(dt)
+        z_plus = c.jump_function(self.meas, self.ref, c.z, self.pc_used, h_num)
+        latched = c.latch_function(self.meas, self.ref, z_plus, self.pc_used, h_num)
+        f = self._plant_rhs()
+
+        def flow(t, X):
+            xp, z = X[: plant.xp.numel(), 0], X[plant.xp.numel() :, 0]
+            meas = ca.substitute(self.meas, plant.xp, xp)
+            ref = ca.substitute(self.ref, s.t, t)
+            u, dz, _ = c.continuous(meas, ref, z, self.pc_used, h_num)
+            return ca.vertcat(f(t, xp, u, self.pp, self.w), dz)
+
+        start = ca.vertcat(plant.xp, z_plus)
+        end = _rk4(flow, s.t, start, dt, substeps)
+        nx, ncont = plant.xp.numel(), c.n_continuous
+        end = ca.vertcat(end[: nx + ncont, 0], latched[ncont:, 0])
+        u, _, status = c.continuous(self.meas, self.ref, z_plus, self.pc_used, h_num)
+        args = [s.t, self.X, self.pc, self.pp, self.w]
+        return ca.Function("hybrid_period", args, [end, u, status])
 
 
 def simulate(
@@ -157,27 +206,39 @@ def simulate(
     discretization: str = "euler",
     substeps: int = 10,
     dt_out: float | None = None,
+    plant: Plant | None = None,
     plant_values: Mapping[str, float] | None = None,
     disturbance: Disturbance | None = None,
+    logic_period: float = 1e-3,
     rtol: float = 1e-9,
     atol: float = 1e-11,
 ) -> Trajectory:
-    """Run the closed loop from the ``*_0`` initial values in ``values``."""
+    """Run the closed loop from the ``*_0`` initial values in ``values``.
+
+    ``period=None`` is the continuous loop: solve_ivp for a smooth controller;
+    for a hybrid one (counters, switching, resets) its jumps are applied every
+    ``logic_period`` with the plant and controller flow integrated by RK4 in
+    between.  A period h gives the sampled loop the hardware runs.
+    """
     if not duration > 0:
         raise JetgenError(f"duration must be positive, got {duration}")
     values = dict(values)
     controller.check(values)
+    plant = plant or system.default_plant()
     pvals = {**values, **(plant_values or {})}
-    loop = ClosedLoop(system, controller, scenario)
+    loop = ClosedLoop(system, controller, scenario, plant)
     pc, pp = system.values_vector(values), system.values_vector(pvals)
-    xp0 = np.array([values.get(f"{n}_0", 0.0) for n in system.plant_states])
+    xp0 = np.array([values.get(f"{n}_0", 0.0) for n in plant.states])
     z0 = controller.initial_state(values)
-    nw = len(system.plant_states)
+    nw, nz = len(plant.states), z0.size
+    mp = plant.initial_memory(xp0, values)
 
     def w_at(t, xp):
         return np.zeros(nw) if disturbance is None else np.asarray(disturbance(t, xp), float)
 
-    if period is None:
+    if period is None and plant.memory:
+        raise JetgenError(f"plant {plant.name} is sampled (odometry); give a period")
+    if period is None and not controller.is_hybrid:
         dt = dt_out or min(0.01, duration / 200)
         grid = np.linspace(0.0, duration, int(round(duration / dt)) + 1)
 
@@ -201,27 +262,47 @@ def simulate(
             U.append(np.asarray(u).ravel())
             S.append(float(st))
         U_arr, S_arr = np.array(U), np.array(S)
+        M = np.zeros((len(t), 0))
         mode = "continuous"
     else:
-        sample = loop.sample_function(period, discretization, values, substeps)
-        steps = int(round(duration / period))
-        t = np.arange(steps + 1) * period
-        nz = z0.size
-        X = np.zeros((steps + 1, nw + nz))
-        U_arr = np.zeros((steps + 1, len(system.inputs)))
-        S_arr = np.zeros(steps + 1)
+        if period is None:
+            dt_rec = dt_out or 0.01
+            every = max(1, int(round(dt_rec / logic_period)))
+            h, fun = logic_period, loop.hybrid_function(logic_period)
+            mode = f"continuous, logic every {logic_period:g} s"
+        else:
+            every, h = 1, period
+            fun = loop.sample_function(period, discretization, values, substeps)
+            mode = f"sampled h={period:g} {discretization}"
+        steps = int(round(duration / h))
+        rows = steps // every + 1
+        t = np.arange(rows) * h * every
+        X = np.zeros((rows, nw + nz))
+        M = np.zeros((rows, len(plant.memory)))
+        U_arr = np.zeros((rows, len(system.inputs)))
+        S_arr = np.zeros(rows)
         xp, z = xp0, z0
         for k in range(steps + 1):
-            u, xn, zn, st = sample(t[k], xp, z, pc, pp, w_at(t[k], xp))
-            X[k, :nw], X[k, nw:] = xp, z
-            U_arr[k], S_arr[k] = np.asarray(u).ravel(), float(st)
-            xp, z = np.asarray(xn).ravel(), np.asarray(zn).ravel()
-        mode = f"sampled h={period:g} {discretization}"
+            tk = k * h
+            if period is None:
+                end, u, st = fun(tk, np.concatenate([xp, z]), pc, pp, w_at(tk, xp))
+                end = np.asarray(end).ravel()
+                xn, zn, mn = end[:nw], end[nw:], mp
+            else:
+                u, xn, mn, zn, st = fun(tk, xp, mp, z, pc, pp, w_at(tk, xp))
+                xn, zn, mn = (np.asarray(v).ravel() for v in (xn, zn, mn))
+            if k % every == 0:
+                r = k // every
+                X[r, :nw], X[r, nw:], M[r] = xp, z, mp
+                U_arr[r], S_arr[r] = np.asarray(u).ravel(), float(st)
+            xp, z, mp = xn, zn, mn
     if not np.all(np.isfinite(X)):
         raise JetgenError("the closed loop diverged to a non-finite state")
     columns: dict[str, np.ndarray] = {}
-    for i, n in enumerate(system.plant_states):
+    for i, n in enumerate(plant.states):
         columns[n] = X[:, i]
+    for i, n in enumerate(plant.memory):
+        columns[n] = M[:, i]
     for i, n in enumerate(controller.state_names):
         columns[n] = X[:, nw + i]
     for i, n in enumerate(system.inputs):
@@ -232,7 +313,7 @@ def simulate(
         t=np.asarray(t), columns=columns, system=system.name, controller=controller.name,
         scenario=scenario.name if scenario else None, mode=mode, values=values,
         groups={
-            "states": list(system.plant_states), "scheduler": list(controller.state_names),
+            "states": list(system.states), "scheduler": list(controller.state_names),
             "inputs": list(system.inputs),
         },
     )  # fmt: skip
@@ -247,9 +328,11 @@ class Run:
     scenario: Scenario
     values: dict[str, float]
     options: dict[str, str]
+    plant: Plant
 
     def simulate(self, duration: float | None = None, **kwargs) -> Trajectory:
         kwargs.setdefault("period", self.scenario.period)
+        kwargs.setdefault("plant", self.plant)
         return simulate(
             self.system, self.controller, self.values,
             duration or self.scenario.duration, scenario=self.scenario, **kwargs,
@@ -266,12 +349,14 @@ def prepare(
     sc = system.scenario(scenario)
     name = controller or sc.controller or system.controller_names()[0]
     # Options first: they select the graph whose initial-value names we then know.
-    option_names = {o.name for o in system.options}
+    all_options = [*system.options, system.plant_option(sc.plant)]
+    option_names = {o.name for o in all_options}
     layers = [sc.values, dict(overrides or {})]
     opt_layers = [{k: v for k, v in layer.items() if k in option_names} for layer in layers]
-    _, options = resolve([], system.options, *opt_layers)
+    _, options = resolve([], all_options, *opt_layers)
+    plant = system.plants()[options.pop("plant")]
     ctrl = system.build_controller(name, options)
-    numeric = list(system.params) + initial_params(system, ctrl)
+    numeric = list(system.params) + initial_params(plant, ctrl)
     valid = {q.name for q in numeric} | option_names
     for layer in layers:
         for k in layer:
@@ -282,4 +367,4 @@ def prepare(
                 )
     num_layers = [{k: v for k, v in layer.items() if k not in option_names} for layer in layers]
     values, _ = resolve(numeric, [], *num_layers)
-    return Run(system, ctrl, sc, values, options)
+    return Run(system, ctrl, sc, values, options, plant)

@@ -48,14 +48,24 @@ def test_simulate_writes_csv_with_the_thesis_column_names(tmp_path, capsys):
     assert (tmp_path / "run.png").stat().st_size > 10_000
 
 
-def _closed_loop_parameters(system, controller):
+def _closed_loop_parameters(system, run):
     """Parameters the simulated loop depends on: controller's, plant's, initial values."""
-    pvec = system.p.vector(system.p.names())
-    plant = ca.SX(system.plant(system.xp, system.u, system.p, system.t))
-    plant_used = [n for n, s in zip(system.p.names(), ca.vertsplit(pvec), strict=True)
-                  if ca.depends_on(plant, s)]  # fmt: skip
-    initial = [f"{n}_0" for n in (*system.plant_states, *controller.state_names)]
-    return sorted({*controller.param_names, *plant_used, *initial})
+    plant = run.plant
+    meas, mem = plant.sample(plant.xp, plant.mp, system.p)
+    rates = ca.vertcat(ca.SX(plant.rhs(plant.xp, system.u, system.p, system.t)), meas, mem)
+    plant_used = system.p.used_by(rates)
+    initial = [f"{n}_0" for n in (*plant.states, *run.controller.state_names)]
+    return sorted({*run.controller.param_names, *plant_used, *initial})
+
+
+# Parameters whose effect needs a particular start to show within a second.
+PROBES = {
+    # A dwell time matters once the switching rule asks for a second switch.
+    ("unicycle", "T_beta"): {"x1_0": 0.0, "x2_0": -4.0, "x3_0": 1.0},
+    # DFL's reset acts once gamma is small: start it at rest.
+    ("unicycle", "gamma_min"): {"gamma_0": 0.0},
+    ("unicycle", "gamma_reset"): {"gamma_0": 0.0},
+}
 
 
 @pytest.mark.parametrize("name", systems.names())
@@ -63,10 +73,11 @@ def test_set_reaches_every_parameter_the_closed_loop_uses(name):
     system = systems.get(name)
     for cname in system.controller_names():
         base_run = prepare(system, cname)
-        base = base_run.simulate(duration=1.0)
-        for pname in _closed_loop_parameters(system, base_run.controller):
+        for pname in _closed_loop_parameters(system, base_run):
+            probe = PROBES.get((name, pname), {})
+            base = prepare(system, cname, overrides=probe).simulate(duration=1.0)
             value = base_run.values[pname] * 1.1 + 0.1
-            run = prepare(system, cname, overrides={pname: str(value)})
+            run = prepare(system, cname, overrides={**probe, pname: str(value)})
             assert run.values[pname] == pytest.approx(value)
             changed = run.simulate(duration=1.0)
             difference = max(np.max(np.abs(changed[c] - base[c])) for c in base.columns)

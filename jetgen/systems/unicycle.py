@@ -1,0 +1,234 @@
+"""The nonholonomic mobile robot Fouzy III, thesis chapter 4.
+
+Model (4.2)-(4.4): dx1 = u1 cos x3, dx2 = u1 sin x3, dx3 = u2 (+ delta on the
+plant, (4.25)).  Flat output y = (x1, x2), r = (1, 1); flat maps (4.6)-(4.8)
+with x3 = atan2(dy2, dy1) (the thesis's arctan(dy1, dy2)).
+
+Controllers, all with the scheduler (4.14)-(4.15) in tracking form (4.30)-(4.31):
+
+- ``jsc``: Proposition 4.1, heading x3_bar = x3 + 2 k pi with the winding
+  counter k of (4.24);
+- ``jsc-direct``: Remark 4.7, x3 itself, no counter;
+- ``jsc-switching``: (4.26)-(4.27) with Algorithm 1 and dwell time T_beta;
+- ``dfl``: dynamic feedback linearization (4.11)-(4.13) on the same gains,
+  built as the scheduler with p = r (section 3.5), gamma reset when small
+  (Remark 4.2).
+
+Options: ``psi`` selects the feedforward of u2, (4.110) ``continuous`` (by AD:
+it is u2_hat), (4.111) ``difference`` of consecutive samples, (4.112)
+``reference``; ``wrap=yes`` bounds the heading error to [-pi, pi) as the
+hardware implementation of section 4.6.2 does.
+
+Discrete logic, derived rather than transcribed:
+
+- (4.24) counts crossings of the negative chi1 half-axis: chi2 going from
+  >= 0 to < 0 there lowers k (atan2 jumps by -2 pi), the other way raises
+  it.  Sampled, that is a jump of the heading reference by more than pi
+  between two samples, which is how it is counted; the tangential case
+  (4.24, third line) needs no rule of its own once time is sampled.
+- Algorithm 1's two assignments of beta are swapped with respect to
+  Conjecture 2.  On the manifold, x1 follows dx1 = chi1 with the chain's
+  poles; with the fast pole r_f, c = chi1 - r_f x1 decays with the slow pole
+  and keeps its sign, and the final velocity direction is opposite to
+  sign(c).  Ending at heading 0 therefore needs backward motion (beta = 1)
+  when c >= 0: Conjecture 2's rule, used here.  For the double poles of the
+  thesis's tables r_f = r_1.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+
+from ..controller import Controller, Memory, Scheduled, State
+from ..flatsys import FlatSystem, Scenario, controller
+from ..params import Option, Param
+from ..scheduler import Chain, JetScheduler
+
+TWO_PI = 2.0 * math.pi
+SINGULAR = 1  # status bit: the scheduled velocity vanished, feedforward psi dropped
+
+
+def wrap_angle(e):
+    """e mapped into [-pi, pi)."""
+    return e - TWO_PI * ca.floor((e + math.pi) / TWO_PI)
+
+
+def circle(t, p):
+    return ca.vertcat(p.r_ref * ca.cos(p.w_ref * t), p.r_ref * ca.sin(p.w_ref * t))
+
+
+TABLE_4_1 = {"x1_0": -10.0, "x2_0": 10.0, "x3_0": 0.0, "kp": 10.0,
+             "k1": -4.0, "k2": -4.0, "k3": -16.0, "k4": -8.0}  # fmt: skip
+
+
+class Unicycle(FlatSystem):
+    name = "unicycle"
+    title = "nonholonomic mobile robot Fouzy III (4.2)-(4.4), disturbance delta (4.25)"
+    states = ("x1", "x2", "x3")
+    inputs = ("u1", "u2")
+    outputs = ("x1", "x2")
+    orders = (1, 1)
+    plane = ("x1", "x2")
+    params = (
+        Param("k1", -4.0, "scheduler gain on x1 (4.14)", "1/s^2"),
+        Param("k2", -4.0, "scheduler gain on chi1 (4.14)", "1/s"),
+        Param("k3", -16.0, "scheduler gain on x2 (4.15)", "1/s^2"),
+        Param("k4", -8.0, "scheduler gain on chi2 (4.15)", "1/s"),
+        Param("kp", 10.0, "heading gain of (4.17)", "1/s"),
+        Param("delta", 0.0, "constant disturbance on the rotation (4.25), plant only", "rad/s"),
+        Param("T_beta", 0.5, "dwell time of Algorithm 1 (0: Conjecture 2's rule)", "s"),
+        Param("eps", 1e-6, "|chi| below which the feedforward psi is dropped", "m/s"),
+        Param("gamma_min", 1e-4, "DFL: |gamma| below which gamma is reset (Remark 4.2)", "m/s"),
+        Param("gamma_reset", 1e-3, "DFL: value gamma is reset to, sign kept", "m/s"),
+        Param("r_ref", 1.0, "radius of the reference circle (Table 4.6)", "m"),
+        Param("w_ref", 0.2 * math.pi, "angular rate of the reference circle", "rad/s"),
+    )
+    options = (
+        Option("psi", "continuous", ("continuous", "difference", "reference"),
+               "feedforward of u2: (4.110), (4.111) or (4.112)"),
+        Option("wrap", "no", ("no", "yes"), "heading error bounded to [-pi, pi) (4.6.2)"),
+    )  # fmt: skip
+    scenarios = (
+        Scenario("table4.1", "stabilization from (-10, 10), Fig. 4.4 (delta = 1: Fig. 4.5)",
+                 TABLE_4_1, duration=20.0),
+        Scenario("table4.2", "jsc-direct unwinds from x3(0) = 50 rad, Fig. 4.6",
+                 {**TABLE_4_1, "x3_0": 50.0}, duration=20.0, controller="jsc-direct"),
+        Scenario("table4.3", "jsc-direct, x(0) = (10, 0.1, 50), kp = 10: jumps, Fig. 4.7",
+                 {**TABLE_4_1, "x1_0": 10.0, "x2_0": 0.1, "x3_0": 50.0}, duration=20.0,
+                 controller="jsc-direct"),
+        Scenario("table4.4", "as table4.3 with kp = 100: converges, Fig. 4.8",
+                 {**TABLE_4_1, "x1_0": 10.0, "x2_0": 0.1, "x3_0": 50.0, "kp": 100.0},
+                 duration=20.0, controller="jsc-direct"),
+        Scenario("table4.5", "jsc-direct from (15, 10, 2): ends at heading -pi, Fig. 4.9",
+                 {**TABLE_4_1, "x1_0": 15.0, "x2_0": 10.0, "x3_0": 2.0}, duration=20.0,
+                 controller="jsc-direct"),
+        Scenario("table4.6", "circle tracking from (1, 5), Fig. 4.13 (delta = 3: Fig. 4.14)",
+                 {"x1_0": 1.0, "x2_0": 5.0, "x3_0": 0.0, "kp": 10.0, "k1": -6.0, "k2": -6.0,
+                  "k3": -6.0, "k4": -6.0}, duration=30.0, reference=circle),
+    )  # fmt: skip
+
+    # -- model and flat maps ---------------------------------------------------------------
+    def model(self, x, u, p):
+        return ca.vertcat(u[0] * ca.cos(x[2]), u[0] * ca.sin(x[2]), u[1])
+
+    def plant(self, xp, u, p, t):
+        return ca.vertcat(u[0] * ca.cos(xp[2]), u[0] * ca.sin(xp[2]), u[1] + p.delta)
+
+    def flat_output(self, x, p):
+        return x[0:2]
+
+    def phi_x(self, jet, p):
+        return ca.vertcat(jet[0, 0], jet[1, 0], ca.atan2(jet[1, 1], jet[0, 1]))
+
+    def phi_u(self, jet, p):
+        dy1, dy2, ddy1, ddy2 = jet[0, 1], jet[1, 1], jet[0, 2], jet[1, 2]
+        return ca.vertcat(ca.sqrt(dy1**2 + dy2**2), (dy1 * ddy2 - dy2 * ddy1) / (dy1**2 + dy2**2))
+
+    # -- the jet-scheduling controllers ------------------------------------------------------
+    def _scheduler(self, p, level: int = 0) -> JetScheduler:
+        return JetScheduler(self.outputs, [Chain(1, level, [p.k1, p.k2]),
+                                           Chain(1, level, [p.k3, p.k4])])  # fmt: skip
+
+    def _jsc(self, name, p, options, counter: bool, switching: bool) -> Controller:
+        sched = self._scheduler(p)
+        sj = Scheduled(self, sched)
+        chi1, chi2 = sched.chi[0][0], sched.chi[1][0]
+        x1, x3 = self.x[0], self.x[2]
+        r2 = chi1**2 + chi2**2
+        singular = r2 <= p.eps**2
+        memory, jump = [], {}
+        # Previous sample of the scheduled velocity: for (4.24) and (4.111).
+        pchi1, pchi2, started = ca.SX.sym("pchi1"), ca.SX.sym("pchi2"), ca.SX.sym("started")
+        memory += [Memory(pchi1, chi1), Memory(pchi2, chi2), Memory(started, ca.SX(1))]
+        # Heading reference atan2(chi2, chi1) (4.21).  On the exceptional set (|chi| < eps)
+        # the scheduled velocity is numerically zero and its direction is rounding noise:
+        # hold the last reference (status SINGULAR) instead of chattering across +-pi.
+        ptheta = ca.SX.sym("ptheta")
+        theta = ca.if_else(ca.logic_and(singular, started), ptheta, sj.x_hat[2])
+        memory.append(Memory(ptheta, theta))
+
+        psi_option = options["psi"]
+        if psi_option == "continuous":
+            psi_raw = sj.u_hat[1]  # (4.110), by AD through the flat map
+        elif psi_option == "difference":
+            psi_raw = (pchi1 * chi2 - pchi2 * chi1) / (self.h * r2)  # (4.111)
+            psi_raw = ca.if_else(started, psi_raw, 0)
+        else:
+            ref = sched.ref
+            d1, d2, dd1, dd2 = ref[0][1], ref[1][1], ref[0][2], ref[1][2]
+            rr = d1**2 + d2**2
+            psi_raw = ca.if_else(rr > p.eps**2, (dd2 * d1 - dd1 * d2) / ca.fmax(rr, p.eps**2), 0)
+        psi = ca.if_else(singular, 0, psi_raw)
+
+        heading = x3
+        if counter:
+            # (4.24) on the reference actually used: crossing the negative chi1 half-axis
+            # is atan2 jumping by -+2 pi between two samples.
+            kw = ca.SX.sym("kw")
+            step = theta - ptheta
+            turn = ca.if_else(step < -math.pi, -1, ca.if_else(step > math.pi, 1, 0))
+            jump["kw"] = kw + ca.if_else(started, turn, 0)
+            memory.append(Memory(kw))
+            heading = x3 + TWO_PI * kw
+
+        direction = 1
+        if switching:
+            beta, tb, nsw = ca.SX.sym("beta"), ca.SX.sym("tb"), ca.SX.sym("switches")
+            k1, k2 = p.k1, p.k2
+            fast = (k2 - ca.sqrt(ca.fmax(k2**2 + 4 * k1, 0))) / 2  # fast pole of chain 1
+            want = ca.if_else(chi1 - fast * x1 >= 0, 1, 0)
+            # No decision on the exceptional set: the sign of c is rounding noise there.
+            allowed = ca.logic_and(tb > p.T_beta, ca.logic_not(singular))
+            beta_plus = ca.if_else(allowed, want, beta)
+            switched = beta_plus != beta
+            jump["beta"] = beta_plus
+            jump["tb"] = ca.if_else(switched, 0, tb)
+            jump["switches"] = nsw + switched
+            memory += [Memory(beta), Memory(tb, tb + self.h, default=1e9), Memory(nsw)]
+            direction = 1 - 2 * beta
+            heading = heading + math.pi * beta
+
+        error = heading - theta
+        if options["wrap"] == "yes":
+            error = wrap_angle(error)
+        u1 = direction * ca.sqrt(r2)  # (4.20) / (4.26)
+        u2 = psi - p.kp * error  # (4.21) / (4.27)
+        status = ca.if_else(singular, SINGULAR, 0)
+        return Controller(self, name, ca.vertcat(u1, u2), sched, memory=memory, jump=jump,
+                          status=status)  # fmt: skip
+
+    @controller("jsc", "Prop. 4.1: heading x3 + 2 k pi with the winding counter (4.24)")
+    def jsc(self, p, options):
+        return self._jsc("jsc", p, options, counter=True, switching=False)
+
+    @controller("jsc-direct", "Remark 4.7: heading x3 itself, no counter")
+    def jsc_direct(self, p, options):
+        return self._jsc("jsc-direct", p, options, counter=False, switching=False)
+
+    @controller("jsc-switching", "(4.26)-(4.27), Algorithm 1 with dwell time T_beta")
+    def jsc_switching(self, p, options):
+        return self._jsc("jsc-switching", p, options, counter=True, switching=True)
+
+    @controller("dfl", "dynamic feedback linearization (4.11)-(4.13), gamma reset (Remark 4.2)")
+    def dfl(self, p, options):
+        # Section 3.5: DFL is the scheduler with p = r; its jet y' is (gamma cos x3, gamma sin x3).
+        sched = self._scheduler(p, level=1)
+        x1, x2, x3 = self.x[0], self.x[1], self.x[2]
+        gamma = ca.SX.sym("gamma")
+        measured = {(0, 0): x1, (0, 1): gamma * ca.cos(x3),
+                    (1, 0): x2, (1, 1): gamma * ca.sin(x3)}  # fmt: skip
+        w1, w2 = sched.top(measured)
+        u1 = gamma  # (4.12)
+        u2 = (w2 * ca.cos(x3) - w1 * ca.sin(x3)) / gamma  # (4.13)
+        small = ca.fabs(gamma) < p.gamma_min
+        sign = ca.if_else(gamma < 0, -1, 1)
+        reset = ca.if_else(small, sign * p.gamma_reset, gamma)
+        # gamma = u1 starts at 1 m/s: from rest (gamma = 0) DFL is singular at once.
+        state = State(gamma, w1 * ca.cos(x3) + w2 * ca.sin(x3), default=1.0)  # (4.11)
+        return Controller(self, "dfl", ca.vertcat(u1, u2), sched, measured=measured,
+                          states=[state], jump={"gamma": reset})  # fmt: skip
+
+
+SYSTEM = Unicycle

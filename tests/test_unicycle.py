@@ -1,0 +1,164 @@
+"""Chapter 4: the mobile robot under JSC, its variants, and DFL as the baseline."""
+
+import numpy as np
+import pytest
+
+from jetgen import systems
+from jetgen.sim import prepare
+
+ROBOT = systems.get("unicycle")
+
+
+def run(controller, scenario, duration=None, **overrides):
+    return prepare(ROBOT, controller, scenario, overrides).simulate(duration)
+
+
+def mod2pi(angle):
+    """Angle in [-pi, pi)."""
+    return float(np.mod(angle + np.pi, 2 * np.pi) - np.pi)
+
+
+def position(traj):
+    return np.hypot(traj["x1"], traj["x2"])
+
+
+def test_fig_4_4_without_disturbance_jsc_and_dfl_reach_the_origin():
+    jsc = run("jsc", "table4.1")
+    dfl = run("dfl", "table4.1")
+    assert position(jsc)[-1] < 1e-8
+    assert mod2pi(jsc.final("x3")) == pytest.approx(0.0, abs=1e-6)
+    # DFL's gamma reset (Remark 4.2) leaves it near, not at, the origin: measured 0.36 mm.
+    assert position(dfl)[-1] < 1e-3
+
+
+def test_fig_4_5_under_delta_dfl_keeps_turning_while_jsc_holds_xi_at_delta_over_kp():
+    jsc = run("jsc", "table4.1", 40.0, delta=1.0)
+    dfl = run("dfl", "table4.1", 40.0, delta=1.0)
+    # Both positions converge.
+    assert position(jsc)[-1] < 1e-5 and position(dfl)[-1] < 5e-3
+    # DFL: the heading grows without bound (measured about 0.8 rad/s over 20..40 s).
+    i20 = np.searchsorted(dfl.t, 20.0)
+    assert dfl.final("x3") - dfl["x3"][i20] > 8.0
+    # JSC: xi = x3_bar - atan2(chi2, chi1) settles at delta / kp (Prop. 4.2) until the
+    # robot first enters the exceptional set |chi| < eps (then the reference is held, and
+    # each exit from a hold restarts the transient of xi).
+    xi = jsc["x3"] + 2 * np.pi * jsc["kw"] - jsc["ptheta"]
+    first_singular = jsc.t[(jsc.t > 1.0) & (jsc["status"] == 1)][0]
+    assert first_singular > 6.0  # measured: 7.3 s, with |x| about 1e-6 m
+    window = (jsc.t > 3.0) & (jsc.t < first_singular)
+    assert window.sum() > 100
+    assert np.max(np.abs(xi[window] - 0.1)) < 5e-3
+
+
+def test_prop_4_2_heading_needs_distinct_poles_double_poles_spiral():
+    """With xi = delta/kp the manifold dynamics are x' = R(xi) chi: the double poles of
+    Table 4.1 split into a complex pair (-1.93 +- 0.35j at xi = 0.1), the scheduled
+    velocity spirals in and the heading follows it; well separated real poles stay real
+    and the heading converges as Prop. 4.2 states."""
+    spiral = run("jsc", "table4.1", 8.0, delta=1.0)
+    turned = abs(spiral.final("x3") - spiral["x3"][np.searchsorted(spiral.t, 4.0)])
+    assert turned > 0.5  # still turning at about Im(lambda) = 0.35 rad/s
+    distinct = run("jsc", "table4.1", 20.0, delta=1.0, k1=-3.0, k2=-4.0, k3=-16.0, k4=-10.0)
+    tail = distinct["x3"][distinct.t > 15.0]
+    assert np.ptp(tail) < 1e-3  # measured 1.5e-6: the heading converges
+    # ... to theta_final + delta/kp, where the rotated slow eigenvector tilts the final
+    # approach direction (measured theta_final = -0.234 rad, not 0 as Prop. 4.2 says).
+    theta_final = distinct.final("ptheta") - 2 * np.pi * distinct.final("kw")
+    assert mod2pi(tail[-1] - theta_final) == pytest.approx(0.1, abs=1e-3)
+
+
+def test_fig_4_6_jsc_direct_unwinds_the_heading_from_50_rad_to_zero():
+    traj = run(None, "table4.2")
+    assert traj.controller == "jsc-direct"
+    assert traj.final("x3") == pytest.approx(0.0, abs=1e-6)  # 0, not 50 mod 2 pi
+    assert position(traj)[-1] < 1e-6
+
+
+def _jumps(traj):
+    error = traj["x3"] - traj["ptheta"]
+    return int(np.sum(np.abs(np.diff(error)) > np.pi))
+
+
+def test_figs_4_7_4_8_arctangent_jumps_stall_at_kp_10_and_clear_at_kp_100():
+    slow = run(None, "table4.3")
+    fast = run(None, "table4.4")
+    assert _jumps(slow) > 50 and position(slow)[-1] > 0.05  # measured: 105 jumps, 0.136 m
+    assert _jumps(fast) < 10 and position(fast)[-1] < 1e-8  # measured: 3 jumps
+    assert abs(mod2pi(fast.final("x3"))) == pytest.approx(np.pi, abs=1e-6)
+
+
+def test_fig_4_9_table_4_5_ends_with_heading_pi():
+    traj = run(None, "table4.5")
+    assert position(traj)[-1] < 1e-8
+    assert abs(mod2pi(traj.final("x3"))) == pytest.approx(np.pi, abs=1e-6)
+
+
+def test_prop_4_1_random_starts_end_at_heading_0_or_pi():
+    rng = np.random.default_rng(41)
+    finals = []
+    for _ in range(8):
+        x1, x2 = rng.uniform(-10, 10, 2)
+        traj = run("jsc", "table4.1", 20.0, x1_0=x1, x2_0=x2, x3_0=rng.uniform(-np.pi, np.pi))
+        assert position(traj)[-1] < 1e-6
+        finals.append(abs(mod2pi(traj.final("x3"))))
+    for f in finals:
+        assert min(f, abs(f - np.pi)) < 0.05
+    assert any(f < 0.05 for f in finals) and any(abs(f - np.pi) < 0.05 for f in finals)
+
+
+def test_figs_4_10_4_12_switching_ends_at_heading_zero_and_dwell_time_removes_chatter():
+    # x1(0) = chi1(0) = 0 puts the start on the switching surface (Conjecture 4).
+    zeno = run("jsc-switching", "table4.1", 20.0, x1_0=0.0, x2_0=-4.0, x3_0=1.0, T_beta=0.0)
+    dwell = run("jsc-switching", "table4.1", 20.0, x1_0=0.0, x2_0=-4.0, x3_0=1.0, T_beta=0.5)
+    assert zeno.final("switches") > 1000  # measured: 19999, a switch every logic period
+    assert position(zeno)[-1] > 1.0  # stuck at 4.0 m
+    assert dwell.final("switches") < 20  # measured: 8
+    assert mod2pi(dwell.final("x3")) == pytest.approx(0.0, abs=1e-2)
+    assert position(dwell)[-1] < 1e-5
+    for start in [(-10.0, 10.0, 0.0), (5.0, 5.0, 1.0), (15.0, 10.0, 2.0)]:
+        traj = run("jsc-switching", "table4.1", 20.0, x1_0=start[0], x2_0=start[1],
+                   x3_0=start[2])  # fmt: skip
+        assert mod2pi(traj.final("x3")) == pytest.approx(0.0, abs=1e-2)
+
+
+def _circle_error(traj):
+    w = ROBOT.p.names() and traj.values["w_ref"]
+    r = traj.values["r_ref"]
+    return np.hypot(traj["x1"] - r * np.cos(w * traj.t), traj["x2"] - r * np.sin(w * traj.t))
+
+
+def test_fig_4_13_both_track_the_circle_without_disturbance():
+    for controller in ("jsc", "dfl"):
+        err = _circle_error(run(controller, "table4.6"))
+        assert err[-500:].max() < 1e-3
+
+
+def test_fig_4_14_under_delta_3_jsc_tracks_the_circle_closer_than_dfl():
+    jsc = _circle_error(run("jsc", "table4.6", delta=3.0))
+    dfl = _circle_error(run("dfl", "table4.6", delta=3.0))
+    jsc_res, dfl_res = jsc[-500:].mean(), dfl[-500:].mean()
+    assert jsc_res < dfl_res  # measured: 0.147 m against 0.225 m
+    # The residual is set by kp, not by the scheduler (practical stability).
+    stiffer = _circle_error(run("jsc", "table4.6", delta=3.0, kp=100.0))[-500:].mean()
+    assert stiffer < jsc_res / 5
+
+
+def test_a_start_at_rest_on_the_exceptional_set_is_handled_without_nan():
+    """chi1 = chi2 = 0 at start: u1 = 0, psi dropped and status set, never NaN."""
+    for controller in ("jsc", "jsc-direct", "jsc-switching"):
+        for psi in ("continuous", "difference", "reference"):
+            traj = run(controller, "table4.1", 5.0, psi=psi)
+            assert all(np.all(np.isfinite(traj[n])) for n in traj.names)
+            assert traj["status"][0] == 1 and traj["u1"][0] == 0.0
+            assert position(traj)[-1] < position(traj)[0] / 10
+    # Exactly at the origin with zero jets: everything stays zero and finite.
+    still = run("jsc", "table4.1", 1.0, x1_0=0.0, x2_0=0.0)
+    assert np.all(still["u2"] == 0.0) and np.all(still["status"] == 1)
+
+
+@pytest.mark.parametrize("psi", ["continuous", "difference", "reference"])
+def test_section_4_6_2_discrete_controller_at_100_hz_converges(psi):
+    traj = prepare(ROBOT, "jsc", "table4.1", {"psi": psi, "wrap": "yes"}).simulate(
+        20.0, period=0.01
+    )
+    assert position(traj)[-1] < 1e-4
