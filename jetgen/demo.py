@@ -74,6 +74,53 @@ def chain3_drift(out: Path) -> None:
     _say(f"  wrote {path}")
 
 
+def _robot_runs(scenario, controllers, **overrides):
+    system = systems.get("unicycle")
+    runs = []
+    for name in controllers:
+        traj = prepare(system, name, scenario, overrides).simulate()
+        # Plot the scheduled velocity (and DFL's gamma), not the logic's memory.
+        traj.groups["scheduler"] = [n for n in traj.groups["scheduler"]
+                                    if n in ("chi1", "chi2", "gamma")]  # fmt: skip
+        runs.append(traj)
+    return system, runs
+
+
+def _circle(traj):
+    w, r = traj.values["w_ref"], traj.values["r_ref"]
+    return r * np.cos(w * traj.t), r * np.sin(w * traj.t)
+
+
+def robot_figures(out: Path) -> None:
+    """Figs. 4.4, 4.5, 4.6, 4.14 and the 100 Hz experiment of Table 4.9."""
+    figures = [
+        ("fig4.4", "table4.1", ("jsc", "dfl"), {}, "Fig. 4.4: stabilization, no disturbance"),
+        ("fig4.5", "table4.1", ("jsc", "dfl"), {"delta": 1.0},
+         "Fig. 4.5: delta = 1, DFL keeps turning"),
+        ("fig4.6", "table4.2", ("jsc-direct",), {}, "Fig. 4.6: jsc-direct unwinds from 50 rad"),
+        ("fig4.14", "table4.6", ("jsc", "dfl"), {"delta": 3.0},
+         "Fig. 4.14: circle tracking with delta = 3"),
+        ("table4.9_fouzy", "table4.9", ("jsc",), {},
+         "Table 4.9: circle on the Fouzy plant at 100 Hz"),
+    ]  # fmt: skip
+    for tag, scenario, controllers, overrides, title in figures:
+        system, runs = _robot_runs(scenario, controllers, **overrides)
+        reference = _circle(runs[0]) if scenario in ("table4.6", "table4.9") else None
+        path = out / f"{tag}_unicycle.png"
+        plot_trajectories(runs, path, title, plane=system.plane, reference=reference)
+        for traj in runs:
+            traj.to_csv(out / f"{tag}_unicycle_{traj.controller}.csv")
+            if reference is not None:
+                err = np.hypot(traj["x1"] - reference[0], traj["x2"] - reference[1])
+                tail = err[traj.t > traj.t[-1] - 10.0].mean()
+                _say(f"  {tag:<15} {traj.controller:<11} residual distance {tail:.3g} m")
+            else:
+                _say(f"  {tag:<15} {traj.controller:<11} |x(T)| = "
+                     f"{np.hypot(traj.final('x1'), traj.final('x2')):.3g} m, "
+                     f"x3(T) = {traj.final('x3'):.4g} rad")  # fmt: skip
+        _say(f"  wrote {path}")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     out = Path(argv[0] if argv else "out/demo")
@@ -82,6 +129,7 @@ def main(argv: list[str] | None = None) -> int:
         ("Fig. 3.8 robustness sweep (linear2)", fig_3_8),
         ("linear2 on the perturbed plant", linear2_perturbed),
         ("chain3 with a constant drift", chain3_drift),
+        ("mobile robot, chapter 4", robot_figures),
     ]
     for k, (title, fn) in enumerate(steps, 1):
         start = time.perf_counter()

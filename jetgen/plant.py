@@ -42,6 +42,10 @@ class Plant:
     def initial_memory(self, xp0: np.ndarray, values: dict[str, float]) -> np.ndarray:
         return np.zeros(len(self.memory))
 
+    def noise_std(self, values: dict[str, float]) -> np.ndarray | None:
+        """Standard deviations of Gaussian noise on the measurement, or None."""
+        return None
+
 
 class ModelPlant(Plant):
     """The system's own model (with its disturbances): ``FlatSystem.plant``."""

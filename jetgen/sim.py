@@ -163,12 +163,13 @@ class ClosedLoop:
         step.check(s.values_vector(values))
         meas, mp_next = plant.sample(plant.xp, plant.mp, s.p)
         meas, mp_next = self._plant_side(meas), self._plant_side(mp_next)
-        u, z_next, status = step.function(meas, self.ref, c.z, self.pc_used)
+        nu = ca.SX.sym("nu", meas.numel())  # measurement noise, drawn outside
+        u, z_next, status = step.function(meas + nu, self.ref, c.z, self.pc_used)
         f = self._plant_rhs()
         x_next = _rk4(lambda t, x: f(t, x, u, self.pp, self.w), s.t, plant.xp, h, substeps)
         return ca.Function(
             "sample",
-            [s.t, plant.xp, plant.mp, c.z, self.pc, self.pp, self.w],
+            [s.t, plant.xp, plant.mp, c.z, self.pc, self.pp, self.w, nu],
             [u, x_next, mp_next, z_next, status],
         )
 
@@ -210,6 +211,7 @@ def simulate(
     plant_values: Mapping[str, float] | None = None,
     disturbance: Disturbance | None = None,
     logic_period: float = 1e-3,
+    seed: int = 0,
     rtol: float = 1e-9,
     atol: float = 1e-11,
 ) -> Trajectory:
@@ -218,7 +220,8 @@ def simulate(
     ``period=None`` is the continuous loop: solve_ivp for a smooth controller;
     for a hybrid one (counters, switching, resets) its jumps are applied every
     ``logic_period`` with the plant and controller flow integrated by RK4 in
-    between.  A period h gives the sampled loop the hardware runs.
+    between.  A period h gives the sampled loop the hardware runs; a plant
+    with measurement noise draws it from a generator seeded with ``seed``.
     """
     if not duration > 0:
         raise JetgenError(f"duration must be positive, got {duration}")
@@ -274,6 +277,9 @@ def simulate(
             every, h = 1, period
             fun = loop.sample_function(period, discretization, values, substeps)
             mode = f"sampled h={period:g} {discretization}"
+            std = plant.noise_std(pvals)
+            rng = np.random.default_rng(seed)
+            n_meas = len(system.states)
         steps = int(round(duration / h))
         rows = steps // every + 1
         t = np.arange(rows) * h * every
@@ -289,11 +295,13 @@ def simulate(
                 end = np.asarray(end).ravel()
                 xn, zn, mn = end[:nw], end[nw:], mp
             else:
-                u, xn, mn, zn, st = fun(tk, xp, mp, z, pc, pp, w_at(tk, xp))
+                nu = np.zeros(n_meas) if std is None else std * rng.standard_normal(n_meas)
+                u, xn, mn, zn, st = fun(tk, xp, mp, z, pc, pp, w_at(tk, xp), nu)
                 xn, zn, mn = (np.asarray(v).ravel() for v in (xn, zn, mn))
             if k % every == 0:
                 r = k // every
-                X[r, :nw], X[r, nw:], M[r] = xp, z, mp
+                # The plant memory as measured at t_k (odometry updated with the counts at t_k).
+                X[r, :nw], X[r, nw:], M[r] = xp, z, mn
                 U_arr[r], S_arr[r] = np.asarray(u).ravel(), float(st)
             xp, z, mp = xn, zn, mn
     if not np.all(np.isfinite(X)):

@@ -44,7 +44,9 @@ import casadi as ca
 from ..controller import Controller, Memory, Scheduled, State
 from ..flatsys import FlatSystem, Scenario, controller
 from ..params import Option, Param
+from ..plant import ModelPlant
 from ..scheduler import Chain, JetScheduler
+from . import fouzy
 
 TWO_PI = 2.0 * math.pi
 SINGULAR = 1  # status bit: the scheduled velocity vanished, feedforward psi dropped
@@ -58,6 +60,9 @@ def wrap_angle(e):
 def circle(t, p):
     return ca.vertcat(p.r_ref * ca.cos(p.w_ref * t), p.r_ref * ca.sin(p.w_ref * t))
 
+
+# Section 4.6.2: heading error bounded to [-pi, pi), psi by (4.111), kp = 2, fast poles at -40.
+EXPERIMENT = {"wrap": "yes", "psi": "difference", "kp": 2.0, "k2": -40.0, "k4": -40.0}
 
 TABLE_4_1 = {"x1_0": -10.0, "x2_0": 10.0, "x3_0": 0.0, "kp": 10.0,
              "k1": -4.0, "k2": -4.0, "k3": -16.0, "k4": -8.0}  # fmt: skip
@@ -84,6 +89,7 @@ class Unicycle(FlatSystem):
         Param("gamma_reset", 1e-3, "DFL: value gamma is reset to, sign kept", "m/s"),
         Param("r_ref", 1.0, "radius of the reference circle (Table 4.6)", "m"),
         Param("w_ref", 0.2 * math.pi, "angular rate of the reference circle", "rad/s"),
+        *fouzy.PARAMS,
     )
     options = (
         Option("psi", "continuous", ("continuous", "difference", "reference"),
@@ -107,6 +113,18 @@ class Unicycle(FlatSystem):
         Scenario("table4.6", "circle tracking from (1, 5), Fig. 4.13 (delta = 3: Fig. 4.14)",
                  {"x1_0": 1.0, "x2_0": 5.0, "x3_0": 0.0, "kp": 10.0, "k1": -6.0, "k2": -6.0,
                   "k3": -6.0, "k4": -6.0}, duration=30.0, reference=circle),
+        # Section 4.6: the experiments, on the realistic plant at 100 Hz.
+        Scenario("table4.7", "Fouzy at 100 Hz: stabilization from (-1, 2, -pi), Fig. 4.17",
+                 {**EXPERIMENT, "x1_0": -1.0, "x2_0": 2.0, "x3_0": -math.pi, "k1": -10.0,
+                  "k3": -39.0}, duration=20.0, period=0.01, plant="fouzy"),
+        Scenario("table4.8", "Fouzy at 100 Hz: switching from (0.01, 2, -pi), Fig. 4.19",
+                 {**EXPERIMENT, "x1_0": 0.01, "x2_0": 2.0, "x3_0": -math.pi, "k1": -10.0,
+                  "k3": -39.0}, duration=20.0, period=0.01, plant="fouzy",
+                 controller="jsc-switching"),
+        Scenario("table4.9", "Fouzy at 100 Hz: circle r = 1 at 0.1 pi rad/s, Figs. 4.20-4.21",
+                 {**EXPERIMENT, "x1_0": 0.5, "x2_0": 1.0, "x3_0": -math.pi / 2, "k1": -39.0,
+                  "k3": -39.0, "psi": "reference", "w_ref": 0.1 * math.pi}, duration=40.0,
+                 period=0.01, plant="fouzy", reference=circle),
     )  # fmt: skip
 
     # -- model and flat maps ---------------------------------------------------------------
@@ -115,6 +133,10 @@ class Unicycle(FlatSystem):
 
     def plant(self, xp, u, p, t):
         return ca.vertcat(u[0] * ca.cos(xp[2]), u[0] * ca.sin(xp[2]), u[1] + p.delta)
+
+    def make_plants(self):
+        return [ModelPlant(self, "kinematic", "the kinematic model (4.25), delta on x3"),
+                fouzy.FouzyPlant(self)]  # fmt: skip
 
     def flat_output(self, x, p):
         return x[0:2]
