@@ -65,23 +65,39 @@ PROBES = {
     # DFL's reset acts once gamma is small: start it at rest.
     ("unicycle", "gamma_min"): {"gamma_0": 0.0},
     ("unicycle", "gamma_reset"): {"gamma_0": 0.0},
+    # The singular threshold matters while the scheduled velocity is small: start near 0.
+    ("unicycle", "eps"): {"x1_0": 1e-3, "x2_0": 1e-3},
 }
+
+
+def _scenario_per_plant(system):
+    """The first scenario that runs on each of the system's plants."""
+    chosen = {}
+    for sc in system.scenarios:
+        chosen.setdefault(sc.plant or next(iter(system.plants())), sc.name)
+    return list(chosen.values())
 
 
 @pytest.mark.parametrize("name", systems.names())
 def test_set_reaches_every_parameter_the_closed_loop_uses(name):
     system = systems.get(name)
-    for cname in system.controller_names():
-        base_run = prepare(system, cname)
-        for pname in _closed_loop_parameters(system, base_run):
-            probe = PROBES.get((name, pname), {})
-            base = prepare(system, cname, overrides=probe).simulate(duration=1.0)
-            value = base_run.values[pname] * 1.1 + 0.1
-            run = prepare(system, cname, overrides={**probe, pname: str(value)})
-            assert run.values[pname] == pytest.approx(value)
-            changed = run.simulate(duration=1.0)
-            difference = max(np.max(np.abs(changed[c] - base[c])) for c in base.columns)
-            assert difference > 1e-9, f"{name}/{cname}: --set {pname} had no effect"
+    for scenario in _scenario_per_plant(system):
+        for cname in system.controller_names():
+            _check_each_parameter_has_an_effect(system, scenario, cname)
+
+
+def _check_each_parameter_has_an_effect(system, scenario, cname):
+    name = system.name
+    base_run = prepare(system, cname, scenario)
+    for pname in _closed_loop_parameters(system, base_run):
+        probe = PROBES.get((name, pname), {})
+        base = prepare(system, cname, scenario, probe).simulate(duration=1.0)
+        value = base_run.values[pname] * 1.1 + 0.37  # fixed point -3.7: no default sits there
+        run = prepare(system, cname, scenario, {**probe, pname: str(value)})
+        assert run.values[pname] == pytest.approx(value)
+        changed = run.simulate(duration=1.0)
+        difference = max(np.max(np.abs(changed[c] - base[c])) for c in base.columns)
+        assert difference > 1e-9, f"{name}/{cname}/{scenario}: --set {pname} had no effect"
 
 
 @pytest.mark.parametrize(
