@@ -88,6 +88,8 @@ def _cmd_list(args) -> int:
                 print(f"    {q.name:<16} {q.default:<10g} {q.doc}")
             for o in s.options:
                 print(f"    {o.name:<16} {o.default:<10} {'|'.join(o.choices)}: {o.doc}")
+            plants = ", ".join(f"{n} ({pl.doc})" for n, pl in s.plants().items())
+            print(f"    {'plant':<16} {s.default_plant().name:<10} {plants}")
         else:
             params = ", ".join(f"{q.name}={q.default:g}" for q in s.params)
             print(f"  parameters: {params}")

@@ -143,10 +143,19 @@ class FlatSystem:
         self.u = ca.vertcat(*(ca.SX.sym(n) for n in self.inputs))
         self.t = ca.SX.sym("t")
         self.h = ca.SX.sym("h")  # the sampling period, numeric once a step is built
-        self.p = Symbols(self.params)
+        self.p = Symbols(self.param_table)
         self._plants: dict[str, Plant] | None = None
         # Two orders above r: phi_u uses y^(r+1), and hat derivatives one more.
         self.jet = Jet(self.outputs, [r + 2 for r in self.orders])
+
+    @property
+    def param_table(self) -> list[Param]:
+        """Every numeric parameter: the table, then the runtime options as indices."""
+        return [*self.params, *(o.as_param() for o in self.options if o.runtime)]
+
+    @property
+    def structural_options(self) -> list[Option]:
+        return [o for o in self.options if not o.runtime]
 
     @cached_property
     def f(self) -> ca.SX:
@@ -184,7 +193,7 @@ class FlatSystem:
         return values
 
     def values_vector(self, values: Mapping[str, float]) -> np.ndarray:
-        return np.array([values[q.name] for q in self.params], dtype=float)
+        return np.array([values[q.name] for q in self.param_table], dtype=float)
 
     # -- controllers and scenarios --------------------------------------------------------
     @classmethod
@@ -203,7 +212,7 @@ class FlatSystem:
                 f"{self.name} has no controller {name!r}; valid: "
                 + ", ".join(self.controller_names())
             )
-        chosen = {o.name: o.default for o in self.options}
+        chosen = {o.name: o.default for o in self.structural_options}
         chosen.update(options or {})
         method = getattr(self, self._controller_methods[name][0])
         result: Controller = method(self.p, chosen)
@@ -234,7 +243,7 @@ class FlatSystem:
         With x = phi_x(jet) and u = phi_u(jet): the total derivative of phi_x
         along the jet must equal f(x, u), and the flat output of x must be y.
         """
-        par = {q.name: q.default for q in self.params}
+        par = {q.name: q.default for q in self.param_table}
         par.update(values or {})
         pvec = self.p.vector(self.p.names())
         model_at_jet = ca.substitute(

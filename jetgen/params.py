@@ -29,12 +29,38 @@ class Param:
 
 @dataclass(frozen=True)
 class Option:
-    """A structural choice, fixed when the controller graph is built."""
+    """A choice between named variants.
+
+    Structural (default): fixed when the controller graph is built.  With
+    ``runtime=True`` it is a numeric parameter holding the index of the
+    choice, so one generated controller serves every choice; the graph
+    selects with ``select``.
+    """
 
     name: str
     default: str
     choices: tuple[str, ...]
     doc: str = ""
+    runtime: bool = False
+
+    def as_param(self) -> Param:
+        listed = ", ".join(f"{i} {c}" for i, c in enumerate(self.choices))
+        return Param(self.name, float(self.choices.index(self.default)), f"{self.doc} ({listed})")
+
+    def index(self, value: object) -> float:
+        if isinstance(value, str) and value in self.choices:
+            return float(self.choices.index(value))
+        if not isinstance(value, str) and float(value) in range(len(self.choices)):  # type: ignore[arg-type]
+            return float(value)  # type: ignore[arg-type]
+        raise JetgenError(f"option {self.name}: {value!r} is not one of {', '.join(self.choices)}")
+
+
+def select(index: ca.SX, option: Option, branches: dict[str, ca.SX]) -> ca.SX:
+    """The branch of a runtime option chosen by ``index`` (an if-else chain)."""
+    result = ca.SX(branches[option.choices[-1]])
+    for i in range(len(option.choices) - 2, -1, -1):
+        result = ca.if_else(index == i, branches[option.choices[i]], result)
+    return result
 
 
 class Symbols:
@@ -97,11 +123,14 @@ def resolve(
     or a malformed value raises JetgenError naming the valid choices.
     """
     values = {q.name: float(q.default) for q in numeric}
-    chosen = {o.name: o.default for o in options}
+    values.update({o.name: o.as_param().default for o in options if o.runtime})
+    chosen = {o.name: o.default for o in options if not o.runtime}
     by_option = {o.name: o for o in options}
     for layer in layers:
         for name, raw in layer.items():
-            if name in values:
+            if name in by_option and by_option[name].runtime:
+                values[name] = by_option[name].index(raw)
+            elif name in values:
                 values[name] = (
                     parse_number(name, raw) if isinstance(raw, str) else float(raw)  # type: ignore[arg-type]
                 )

@@ -125,7 +125,7 @@ class ClosedLoop:
         s = system
         self.system, self.controller = s, controller
         self.plant = plant = plant or s.default_plant()
-        n = len(s.params)
+        n = len(s.param_table)
         self.pc, self.pp = ca.SX.sym("pc", n), ca.SX.sym("pp", n)
         self.w = ca.SX.sym("w", plant.xp.numel())
         self._full = s.p.vector(s.p.names())
@@ -357,15 +357,16 @@ def prepare(
     sc = system.scenario(scenario)
     name = controller or sc.controller or system.controller_names()[0]
     # Options first: they select the graph whose initial-value names we then know.
-    all_options = [*system.options, system.plant_option(sc.plant)]
+    all_options = [*system.structural_options, system.plant_option(sc.plant)]
     option_names = {o.name for o in all_options}
     layers = [sc.values, dict(overrides or {})]
     opt_layers = [{k: v for k, v in layer.items() if k in option_names} for layer in layers]
     _, options = resolve([], all_options, *opt_layers)
     plant = system.plants()[options.pop("plant")]
     ctrl = system.build_controller(name, options)
+    runtime = [o for o in system.options if o.runtime]
     numeric = list(system.params) + initial_params(plant, ctrl)
-    valid = {q.name for q in numeric} | option_names
+    valid = {q.name for q in numeric} | option_names | {o.name for o in runtime}
     for layer in layers:
         for k in layer:
             if k not in valid:
@@ -374,5 +375,5 @@ def prepare(
                     f"valid: {', '.join(sorted(valid))}"
                 )
     num_layers = [{k: v for k, v in layer.items() if k not in option_names} for layer in layers]
-    values, _ = resolve(numeric, [], *num_layers)
+    values, _ = resolve(numeric, runtime, *num_layers)
     return Run(system, ctrl, sc, values, options, plant)

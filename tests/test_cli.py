@@ -67,6 +67,8 @@ PROBES = {
     ("unicycle", "gamma_reset"): {"gamma_0": 0.0},
     # The singular threshold matters while the scheduled velocity is small: start near 0.
     ("unicycle", "eps"): {"x1_0": 1e-3, "x2_0": 1e-3},
+    # Wrapping the heading error matters once it exceeds pi (Table 4.2's start).
+    ("unicycle", "wrap"): {"x3_0": 50.0},
 }
 
 
@@ -92,8 +94,15 @@ def _check_each_parameter_has_an_effect(system, scenario, cname):
     for pname in _closed_loop_parameters(system, base_run):
         probe = PROBES.get((name, pname), {})
         base = prepare(system, cname, scenario, probe).simulate(duration=1.0)
-        value = base_run.values[pname] * 1.1 + 0.37  # fixed point -3.7: no default sits there
-        run = prepare(system, cname, scenario, {**probe, pname: str(value)})
+        option = next((o for o in system.options if o.name == pname), None)
+        if option is not None:  # a runtime option: pick the next choice by name
+            index = int(base_run.values[pname])
+            choice = option.choices[(index + 1) % len(option.choices)]
+            value, given = float(option.choices.index(choice)), choice
+        else:
+            value = base_run.values[pname] * 1.1 + 0.37  # fixed point -3.7: no default there
+            given = str(value)
+        run = prepare(system, cname, scenario, {**probe, pname: given})
         assert run.values[pname] == pytest.approx(value)
         changed = run.simulate(duration=1.0)
         difference = max(np.max(np.abs(changed[c] - base[c])) for c in base.columns)

@@ -79,7 +79,8 @@ def velocity_model(q: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
     vw, volts = ca.SX.sym("vw", 2), ca.SX.sym("V", 2)
     dv, dw, _, _ = platform_rates(vw[0], vw[1], volts, q)
     rates = ca.vertcat(dv, dw)
-    jac = ca.Function("velocity_jacobian", [vw, volts], [ca.jacobian(rates, vw), ca.jacobian(rates, volts)])
+    jacobians = [ca.jacobian(rates, vw), ca.jacobian(rates, volts)]
+    jac = ca.Function("velocity_jacobian", [vw, volts], jacobians)
     A, B = jac(np.zeros(2), np.zeros(2))
     return np.asarray(A), np.asarray(B)
 

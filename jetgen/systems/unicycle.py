@@ -43,7 +43,7 @@ import casadi as ca
 
 from ..controller import Controller, Memory, Scheduled, State
 from ..flatsys import FlatSystem, Scenario, controller
-from ..params import Option, Param
+from ..params import Option, Param, select
 from ..plant import ModelPlant
 from ..scheduler import Chain, JetScheduler
 from . import fouzy
@@ -93,8 +93,9 @@ class Unicycle(FlatSystem):
     )
     options = (
         Option("psi", "continuous", ("continuous", "difference", "reference"),
-               "feedforward of u2: (4.110), (4.111) or (4.112)"),
-        Option("wrap", "no", ("no", "yes"), "heading error bounded to [-pi, pi) (4.6.2)"),
+               "feedforward of u2: (4.110), (4.111) or (4.112)", runtime=True),
+        Option("wrap", "no", ("no", "yes"), "heading error bounded to [-pi, pi) (4.6.2)",
+               runtime=True),
     )  # fmt: skip
     scenarios = (
         Scenario("table4.1", "stabilization from (-10, 10), Fig. 4.4 (delta = 1: Fig. 4.5)",
@@ -171,17 +172,17 @@ class Unicycle(FlatSystem):
         theta = ca.if_else(ca.logic_and(singular, started), ptheta, sj.x_hat[2])
         memory.append(Memory(ptheta, theta))
 
-        psi_option = options["psi"]
-        if psi_option == "continuous":
-            psi_raw = sj.u_hat[1]  # (4.110), by AD through the flat map
-        elif psi_option == "difference":
-            psi_raw = (pchi1 * chi2 - pchi2 * chi1) / (self.h * r2)  # (4.111)
-            psi_raw = ca.if_else(started, psi_raw, 0)
-        else:
-            ref = sched.ref
-            d1, d2, dd1, dd2 = ref[0][1], ref[1][1], ref[0][2], ref[1][2]
-            rr = d1**2 + d2**2
-            psi_raw = ca.if_else(rr > p.eps**2, (dd2 * d1 - dd1 * d2) / ca.fmax(rr, p.eps**2), 0)
+        # The feedforward of u2, chosen at run time (one generated controller serves all).
+        ref = sched.ref
+        d1, d2, dd1, dd2 = ref[0][1], ref[1][1], ref[0][2], ref[1][2]
+        rr = d1**2 + d2**2
+        psi_raw = select(p.psi, self.options[0], {
+            "continuous": sj.u_hat[1],  # (4.110), by AD through the flat map
+            "difference": ca.if_else(started, (pchi1 * chi2 - pchi2 * chi1)
+                                     / (self.h * ca.fmax(r2, p.eps**2)), 0),  # (4.111)
+            "reference": ca.if_else(rr > p.eps**2,
+                                    (dd2 * d1 - dd1 * d2) / ca.fmax(rr, p.eps**2), 0),  # (4.112)
+        })  # fmt: skip
         psi = ca.if_else(singular, 0, psi_raw)
 
         heading = x3
@@ -213,8 +214,7 @@ class Unicycle(FlatSystem):
             heading = heading + math.pi * beta
 
         error = heading - theta
-        if options["wrap"] == "yes":
-            error = wrap_angle(error)
+        error = ca.if_else(p.wrap == 1, wrap_angle(error), error)
         u1 = direction * ca.sqrt(r2)  # (4.20) / (4.26)
         u2 = psi - p.kp * error  # (4.21) / (4.27)
         status = ca.if_else(singular, SINGULAR, 0)
