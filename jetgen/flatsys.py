@@ -43,8 +43,19 @@ class Scenario:
     controller: str | None = None
     period: float | None = None
     plant: str | None = None
+    # The controllers the thesis runs this scenario with (default: its controller, else all).
+    controllers: tuple[str, ...] = ()
     # y_ref(t, p) as a CasADi expression of the symbol t; its jets come by AD.
     reference: Callable[[ca.SX, Symbols], ca.SX] | None = None
+
+
+def scenario_controllers(system: FlatSystem, scenario: Scenario) -> list[str]:
+    """The controllers a scenario is meant for, for comparisons and SIL runs."""
+    if scenario.controllers:
+        return list(scenario.controllers)
+    if scenario.controller:
+        return [scenario.controller]
+    return system.controller_names()
 
 
 def controller(name: str, doc: str):
@@ -82,6 +93,12 @@ class FlatSystem:
     scenarios: tuple[Scenario, ...] = ()
     # Two state names drawn as a path in the plane by the plots (robot, crane load).
     plane: tuple[str, str] | None = None
+    # States that are angles (compared with the angle tolerance), and the control period
+    # of the generated C and the sampled loop.
+    angles: tuple[str, ...] = ()
+    period: float = 0.01
+    # Named bits of the controllers' own status output, for the generated C.
+    status_bits: tuple[tuple[str, int], ...] = ()
 
     _controller_methods: dict[str, tuple[str, str]] = {}
 

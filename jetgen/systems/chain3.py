@@ -39,7 +39,7 @@ class Chain3(FlatSystem):
         Param("c", 0.0, "constant drift on the second derivative (Fig. 3.4)"),
     )
     scenarios = (
-        Scenario("drift", "from y = 1 at rest with a drift c = 1", {"y_0": 1.0, "c": 1.0},
+        Scenario("drift", "from rest at the origin, a drift c = 1 pushes y off", {"c": 1.0},
                  duration=30.0),
         Scenario("nominal", "from y = 1 at rest without drift", {"y_0": 1.0}, duration=20.0),
     )  # fmt: skip

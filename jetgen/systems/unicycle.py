@@ -76,6 +76,8 @@ class Unicycle(FlatSystem):
     outputs = ("x1", "x2")
     orders = (1, 1)
     plane = ("x1", "x2")
+    angles = ("x3",)
+    status_bits = (("SINGULAR", 1),)
     params = (
         Param("k1", -4.0, "scheduler gain on x1 (4.14)", "1/s^2"),
         Param("k2", -4.0, "scheduler gain on chi1 (4.14)", "1/s"),
@@ -113,11 +115,12 @@ class Unicycle(FlatSystem):
                  controller="jsc-direct"),
         Scenario("table4.6", "circle tracking from (1, 5), Fig. 4.13 (delta = 3: Fig. 4.14)",
                  {"x1_0": 1.0, "x2_0": 5.0, "x3_0": 0.0, "kp": 10.0, "k1": -6.0, "k2": -6.0,
-                  "k3": -6.0, "k4": -6.0}, duration=30.0, reference=circle),
+                  "k3": -6.0, "k4": -6.0}, duration=30.0, reference=circle,
+                 controllers=("jsc", "dfl")),
         # Section 4.6: the experiments, on the realistic plant at 100 Hz.
         Scenario("table4.7", "Fouzy at 100 Hz: stabilization from (-1, 2, -pi), Fig. 4.17",
                  {**EXPERIMENT, "x1_0": -1.0, "x2_0": 2.0, "x3_0": -math.pi, "k1": -10.0,
-                  "k3": -39.0}, duration=20.0, period=0.01, plant="fouzy"),
+                  "k3": -39.0}, duration=20.0, period=0.01, plant="fouzy", controller="jsc"),
         Scenario("table4.8", "Fouzy at 100 Hz: switching from (0.01, 2, -pi), Fig. 4.19",
                  {**EXPERIMENT, "x1_0": 0.01, "x2_0": 2.0, "x3_0": -math.pi, "k1": -10.0,
                   "k3": -39.0}, duration=20.0, period=0.01, plant="fouzy",
@@ -125,7 +128,7 @@ class Unicycle(FlatSystem):
         Scenario("table4.9", "Fouzy at 100 Hz: circle r = 1 at 0.1 pi rad/s, Figs. 4.20-4.21",
                  {**EXPERIMENT, "x1_0": 0.5, "x2_0": 1.0, "x3_0": -math.pi / 2, "k1": -39.0,
                   "k3": -39.0, "psi": "reference", "w_ref": 0.1 * math.pi}, duration=40.0,
-                 period=0.01, plant="fouzy", reference=circle),
+                 period=0.01, plant="fouzy", reference=circle, controller="jsc"),
     )  # fmt: skip
 
     # -- model and flat maps ---------------------------------------------------------------

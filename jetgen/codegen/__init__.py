@@ -1,0 +1,208 @@
+"""C export: one description of a controller, rendered into every artifact.
+
+``describe`` gathers everything the templates need from the controller's
+discrete step (its CasADi Function at the system's period h): names of the
+parameters, states, measurements and inputs, the emitted body, the workspace
+size taken from the Function, and the scenarios' parameter values.
+``generate`` renders the artifacts into ``generated/SYSTEM/CONTROLLER/VARIANT``,
+replacing the directory atomically so a failure leaves the old one intact.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import jinja2
+
+from .. import __version__, systems
+from ..controller import Controller, identifier
+from ..errors import JetgenError
+from ..flatsys import FlatSystem
+from ..sim import prepare
+from .emit import DOUBLE, FLOAT, Arith, Body, emit_body
+
+VARIANTS = {"double": DOUBLE, "float": FLOAT}
+
+# Status bits of the generated step; the low byte is the controller's own status.
+STATUS_BITS = {
+    "BAD_MEASUREMENT": 0x100,  # a measurement or reference is NaN or infinite
+    "BAD_PARAMS": 0x200,  # a parameter is NaN or infinite
+    "BAD_RESULT": 0x400,  # the step produced a non-finite value
+}
+
+
+@dataclass
+class Field:
+    name: str
+    doc: str = ""
+
+
+@dataclass
+class ControllerC:
+    """Everything the templates render, for one controller in one variant."""
+
+    system: str
+    controller: str
+    variant: str
+    prefix: str
+    arith: Arith
+    h: float
+    method: str
+    description: str
+    params: list[Field]
+    initials: list[Field]
+    states: list[Field]
+    measurements: list[Field]
+    inputs: list[Field]
+    body: Body
+    own_status: list[tuple[str, int]]
+    scenarios: dict[str, dict[str, float]] = field(default_factory=dict)
+    version: str = __version__
+
+    @property
+    def ctype(self) -> str:
+        return self.arith.ctype
+
+    @property
+    def all_params(self) -> list[Field]:
+        return self.params + self.initials
+
+    def const(self, value: float) -> str:
+        return self.arith.const(value)
+
+
+def prefix_of(system: FlatSystem, controller: str, variant: str) -> str:
+    return identifier(f"{system.name}_{controller}_{variant}")
+
+
+def describe(system: FlatSystem, controller: str, variant: str) -> ControllerC:
+    if variant not in VARIANTS:
+        raise JetgenError(f"unknown variant {variant!r}; valid: {', '.join(VARIANTS)}")
+    ctrl: Controller = system.build_controller(controller)
+    arith = VARIANTS[variant]
+    defaults = {q.name: q.default for q in system.param_table}
+    step = ctrl.step(system.period, "euler", defaults)
+    docs = {q.name: q.doc for q in system.param_table}
+    params = [Field(n, docs.get(n, "")) for n in ctrl.param_names]
+    initials = [Field(f"{n}_0", f"initial value of {n}") for n in ctrl.state_names]
+    states = [Field(n) for n in ctrl.state_names]
+    measurements = [Field(n, "measured") for n in system.states] + [
+        Field(n, "reference jet") for n in ctrl.reference_names
+    ]
+    inputs = [Field(n) for n in system.inputs]
+    body = emit_body(
+        step.function,
+        arith,
+        inputs=[
+            [f"m->{n}" for n in system.states],
+            [f"m->{n}" for n in ctrl.reference_names],
+            [f"s->{n}" for n in ctrl.state_names],
+            [f"p->{n}" for n in ctrl.param_names],
+        ],
+        outputs=[
+            [f"u_[{i}]" for i in range(len(system.inputs))],
+            [f"z_[{i}]" for i in range(len(ctrl.state_names))],
+            ["st_[0]"],
+        ],
+    )
+    scenarios = {}
+    wanted = [f.name for f in params + initials]
+    for sc in system.scenarios:
+        run = prepare(system, controller, sc.name)
+        scenarios[identifier(sc.name)] = {n: run.values[n] for n in wanted}
+    return ControllerC(
+        system=system.name, controller=controller, variant=variant,
+        prefix=prefix_of(system, controller, variant), arith=arith, h=system.period,
+        method="euler", description=ctrl.description, params=params, initials=initials,
+        states=states, measurements=measurements, inputs=inputs, body=body,
+        own_status=list(system.status_bits), scenarios=scenarios,
+    )  # fmt: skip
+
+
+def _environment() -> jinja2.Environment:
+    root = importlib.resources.files("jetgen.templates")
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(root)),
+        autoescape=False,
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+
+
+ARTIFACTS = {
+    "controller.h.j2": "{prefix}.h",
+    "controller.c.j2": "{prefix}.c",
+    "scenarios.h.j2": "{prefix}_scenarios.h",
+    "cdef.h.j2": "{prefix}.cdef",
+}
+
+
+def render(model: ControllerC) -> dict[str, str]:
+    env = _environment()
+    context = {"c": model, "status_bits": STATUS_BITS}
+    return {
+        name.format(prefix=model.prefix): env.get_template(template).render(context)
+        for template, name in ARTIFACTS.items()
+    }
+
+
+def default_out(system: str, controller: str, variant: str, root: Path | str = "generated") -> Path:
+    return Path(root) / system / controller / variant
+
+
+def write_directory(target: Path, files: dict[str, str]) -> None:
+    """Replace ``target`` by a directory holding exactly ``files``, all or nothing."""
+    target = Path(target)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    except OSError as exc:
+        raise JetgenError(f"cannot write {target}: {exc.strerror or exc}") from None
+    try:
+        for name, text in files.items():
+            (staging / name).write_text(text)
+        os.chmod(staging, 0o755)
+        old = None
+        if target.exists():
+            old = target.with_name(f".{target.name}.old")
+            if old.exists():
+                shutil.rmtree(old)
+            os.replace(target, old)
+        os.replace(staging, target)
+        if old is not None:
+            shutil.rmtree(old)
+    except OSError as exc:
+        raise JetgenError(f"cannot write {target}: {exc.strerror or exc}") from None
+    finally:
+        if staging.exists():
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+def generate(system: str, controller: str, variant: str, out: Path | str | None = None) -> Path:
+    sys_obj = systems.get(system)
+    if controller not in sys_obj.controller_names():
+        raise JetgenError(
+            f"{system} has no controller {controller!r}; valid: "
+            + ", ".join(sys_obj.controller_names())
+        )
+    model = describe(sys_obj, controller, variant)
+    target = Path(out) if out is not None else default_out(system, controller, variant)
+    write_directory(target, render(model))
+    return target
+
+
+def all_targets() -> list[tuple[str, str, str]]:
+    """Every system x controller x C variant that ``generate --all`` writes."""
+    return [
+        (s, c, v)
+        for s in systems.names()
+        for c in systems.get(s).controller_names()
+        for v in VARIANTS
+    ]
