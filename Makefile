@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.jetgen-installed
 OUT    ?= out/demo
 
-.PHONY: setup venv debs demo test lint clean
+.PHONY: setup venv debs demo test lint clean generate check-generated sil sil-all bench
 
 setup: venv debs
 
@@ -23,8 +23,38 @@ debs:
 demo: setup
 	$(PY) -m jetgen.demo $(OUT)
 
-test: setup lint
+test: setup lint check-generated
 	$(PY) -m pytest -q
+
+# The committed C, regenerated from the current code.
+generate: venv
+	$(VENV)/bin/jetgen generate --all
+
+# Regenerate into a temporary directory; any difference from generated/ fails.
+check-generated: venv
+	@tmp=$$(mktemp -d) && $(VENV)/bin/jetgen generate --all --root $$tmp > /dev/null && \
+	for d in $$(cd $$tmp && ls); do \
+	  diff -r generated/$$d $$tmp/$$d > /dev/null || { echo "generated/$$d differs from a fresh generation: run make generate"; \
+	    diff -r generated/$$d $$tmp/$$d | head -20; rm -rf $$tmp; exit 1; }; \
+	done; \
+	extra=$$(cd generated && ls -d */ 2>/dev/null | tr -d / | while read d; do [ -d $$tmp/$$d ] || echo $$d; done); \
+	rm -rf $$tmp; \
+	[ -z "$$extra" ] || { echo "generated/ holds systems no longer generated: $$extra"; exit 1; }; \
+	echo "generated/ is up to date"
+
+# make sil SYSTEM=unicycle CONTROLLER=jsc VARIANT=float SCENARIO=table4.9
+SYSTEM ?= unicycle
+CONTROLLER ?= jsc
+VARIANT ?= double
+SCENARIO ?= table4.1
+sil: setup
+	$(VENV)/bin/jetgen sil $(SYSTEM) --controller $(CONTROLLER) --variant $(VARIANT) --scenario $(SCENARIO)
+
+sil-all: setup
+	$(VENV)/bin/jetgen sil --all
+
+bench: setup
+	$(PY) -m jetgen.bench
 
 lint: venv
 	$(VENV)/bin/ruff check jetgen tests

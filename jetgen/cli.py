@@ -18,7 +18,8 @@ from .controller import DISCRETIZATIONS
 from .errors import JetgenError
 from .params import parse_assignment
 
-BACKENDS = ("python",)
+BACKENDS = ("python", "c-double", "c-float")
+VARIANTS = ("double", "float")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -51,6 +52,34 @@ def _build_parser() -> argparse.ArgumentParser:
                        help="scheduler discretization in the sampled loop")
     p_sim.add_argument("--csv", type=Path, help="write the trajectory as CSV")
     p_sim.add_argument("--plot", type=Path, help="write a PNG figure of the trajectory")
+
+    p_gen = sub.add_parser("generate", help="emit C for a controller (or --all)")
+    p_gen.add_argument("system", nargs="?")
+    p_gen.add_argument("--controller", help="default: every controller of the system")
+    p_gen.add_argument("--variant", choices=VARIANTS, help="default: every variant")
+    p_gen.add_argument("--out", type=Path, help="default: generated/SYSTEM/CONTROLLER/VARIANT")
+    p_gen.add_argument("--all", action="store_true", help="every system, controller, variant")
+    p_gen.add_argument("--root", type=Path, default=Path("generated"),
+                       help="root of the default output directories")
+
+    p_cmp = sub.add_parser("compare", help="closed loop with the C controller vs Python")
+    p_cmp.add_argument("system")
+    p_cmp.add_argument("--controller")
+    p_cmp.add_argument("--scenario")
+    p_cmp.add_argument("--variant", choices=VARIANTS, required=True)
+    p_cmp.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p_cmp.add_argument("--duration", type=float)
+    p_cmp.add_argument("--generated", type=Path, help="directory of the generated controller")
+
+    p_sil = sub.add_parser("sil", help="build and run the SIL program, check it against Python")
+    p_sil.add_argument("system", nargs="?")
+    p_sil.add_argument("--controller")
+    p_sil.add_argument("--scenario")
+    p_sil.add_argument("--variant", choices=VARIANTS, default="double")
+    p_sil.add_argument("--out", type=Path,
+                       help="default: build/sil/SYSTEM/CONTROLLER/VARIANT/SCENARIO")
+    p_sil.add_argument("--all", action="store_true",
+                       help="every system x controller x variant x scenario meant for it")
     return parser  # fmt: skip
 
 
@@ -105,7 +134,14 @@ def _cmd_simulate(args) -> int:
     if args.period is not None and not args.period > 0:
         raise JetgenError(f"--period must be positive, got {args.period}")
     period = args.period if args.period is not None else run.scenario.period
-    traj = run.simulate(args.duration, period=period, discretization=args.discretization)
+    implementation = None
+    if args.backend != "python":
+        from .sil import c_implementation
+
+        implementation = c_implementation(args.backend.removeprefix("c-"))
+        period = system.period  # the generated C runs at the system's period
+    traj = run.simulate(args.duration, period=period, discretization=args.discretization,
+                        implementation=implementation)  # fmt: skip
     if args.csv:
         _atomic_write(args.csv, traj.to_csv)
     if args.plot:
@@ -118,12 +154,86 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_generate(args) -> int:
+    from .codegen import all_targets, default_out, generate
+
+    if args.all:
+        if args.system or args.controller or args.variant or args.out:
+            raise JetgenError("--all takes no system, --controller, --variant or --out")
+        targets = all_targets()
+    else:
+        if not args.system:
+            raise JetgenError("generate needs a SYSTEM or --all")
+        system = systems.get(args.system)
+        controllers = [args.controller] if args.controller else system.controller_names()
+        variants = [args.variant] if args.variant else list(VARIANTS)
+        targets = [(system.name, c, v) for c in controllers for v in variants]
+        if args.out and len(targets) > 1:
+            raise JetgenError("--out needs one --controller and one --variant")
+    for name, controller, variant in targets:
+        out = args.out or default_out(name, controller, variant, args.root)
+        path = generate(name, controller, variant, out)
+        print(f"generated {path}")
+    return 0
+
+
+def _cmd_compare(args) -> int:
+    from .compare import compare
+    from .sim import prepare
+
+    system = systems.get(args.system)
+    overrides = dict(parse_assignment(a) for a in args.set)
+    run = prepare(system, args.controller, args.scenario, overrides)
+    result = compare(run, args.variant, args.duration, args.generated)
+    print(result.report())
+    if not result.ok:
+        print("jetgen: C and Python differ beyond the tolerance", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _cmd_sil(args) -> int:
+    from .compare import compare_sil
+    from .flatsys import scenario_controllers
+    from .sim import prepare
+
+    if args.all:
+        if args.system or args.controller or args.scenario or args.out:
+            raise JetgenError("--all takes no system, --controller, --scenario or --out")
+        runs = [(name, c, sc.name, v)
+                for name in systems.names() for sc in systems.get(name).scenarios
+                for c in scenario_controllers(systems.get(name), sc) for v in VARIANTS]  # fmt: skip
+    else:
+        if not args.system:
+            raise JetgenError("sil needs a SYSTEM or --all")
+        system = systems.get(args.system)
+        scenario = system.scenario(args.scenario)
+        controller = args.controller or scenario_controllers(system, scenario)[0]
+        runs = [(system.name, controller, scenario.name, args.variant)]
+    failed = 0
+    for k, (name, controller, scenario, variant) in enumerate(runs, 1):
+        run = prepare(systems.get(name), controller, scenario)
+        result, csv_path = compare_sil(run, variant, out=args.out)
+        worst = max((d for d in result.deviations if d.tolerance is not None),
+                    key=lambda d: d.largest / d.tolerance)  # fmt: skip
+        verdict = "ok" if result.ok else "OUTSIDE TOLERANCE"
+        print(f"[{k}/{len(runs)}] {name}/{controller}/{scenario} c-{variant}: {csv_path}; "
+              f"largest {worst.signal} {worst.largest:.2e} (tol {worst.tolerance:.0e}) {verdict}")
+        failed += not result.ok
+    if failed:
+        print(f"jetgen: {failed} SIL run(s) outside tolerance", file=sys.stderr)
+        return 1
+    return 0
+
+
+COMMANDS = {"list": _cmd_list, "simulate": _cmd_simulate, "generate": _cmd_generate,
+            "compare": _cmd_compare, "sil": _cmd_sil}  # fmt: skip
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = _build_parser().parse_args(argv)
-        if args.command == "list":
-            return _cmd_list(args)
-        return _cmd_simulate(args)
+        return COMMANDS[args.command](args)
     except JetgenError as exc:
         print(f"jetgen: error: {exc}", file=sys.stderr)
         return exc.exit_code

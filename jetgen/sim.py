@@ -156,22 +156,24 @@ class ClosedLoop:
         xdot = self._plant_side(plant.rhs(plant.xp, u, s.p, s.t)) + self.w
         return ca.Function("plant", [s.t, plant.xp, u, self.pp, self.w], [xdot])
 
-    def sample_function(self, h: float, method: str, values: dict[str, float], substeps: int):
-        """One control sample: measure, controller step, plant by RK4 with the input held."""
-        s, c, plant = self.system, self.controller, self.plant
-        step = c.step(h, method, values)
-        step.check(s.values_vector(values))
+    def sampled_parts(self, h: float, substeps: int):
+        """The plant side of one control sample, as three Functions.
+
+        measure(xp, mp, pp) -> (measurement, next memory); reference(t, pc) -> ref;
+        advance(t, xp, u, pp, w) -> xp after h with u held (RK4 with substeps).
+        """
+        s, plant = self.system, self.plant
         meas, mp_next = plant.sample(plant.xp, plant.mp, s.p)
-        meas, mp_next = self._plant_side(meas), self._plant_side(mp_next)
-        nu = ca.SX.sym("nu", meas.numel())  # measurement noise, drawn outside
-        u, z_next, status = step.function(meas + nu, self.ref, c.z, self.pc_used)
+        measure = ca.Function(
+            "measure", [plant.xp, plant.mp, self.pp],
+            [self._plant_side(meas), self._plant_side(mp_next)],
+        )  # fmt: skip
+        reference = ca.Function("reference", [s.t, self.pc], [self.ref])
         f = self._plant_rhs()
+        u = ca.SX.sym("u", len(s.inputs))
         x_next = _rk4(lambda t, x: f(t, x, u, self.pp, self.w), s.t, plant.xp, h, substeps)
-        return ca.Function(
-            "sample",
-            [s.t, plant.xp, plant.mp, c.z, self.pc, self.pp, self.w, nu],
-            [u, x_next, mp_next, z_next, status],
-        )
+        advance = ca.Function("advance", [s.t, plant.xp, u, self.pp, self.w], [x_next])
+        return measure, reference, advance
 
     def hybrid_function(self, dt: float, substeps: int = 1):
         """Continuous flow with the controller's jumps every dt (its logic period)."""
@@ -197,6 +199,28 @@ class ClosedLoop:
         return ca.Function("hybrid_period", args, [end, u, status])
 
 
+class PythonStep:
+    """The controller's discrete step evaluated by CasADi: the reference for every C variant."""
+
+    name = "python"
+
+    def __init__(self, controller: Controller, h: float, method: str, values: dict[str, float]):
+        self.controller = controller
+        step = controller.step(h, method, values)
+        step.check(controller.system.values_vector(values))
+        self.function = step.function
+        self.p = controller.parameter_vector(values)
+        self.z = controller.initial_state(values)
+
+    def step(self, meas: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, float]:
+        u, z, st = self.function(meas, ref, self.z, self.p)
+        self.z = np.asarray(z).ravel()
+        return np.asarray(u).ravel(), float(st)
+
+    def state(self) -> np.ndarray:
+        return self.z
+
+
 def simulate(
     system: FlatSystem,
     controller: Controller,
@@ -212,6 +236,7 @@ def simulate(
     disturbance: Disturbance | None = None,
     logic_period: float = 1e-3,
     seed: int = 0,
+    implementation=None,
     rtol: float = 1e-9,
     atol: float = 1e-11,
 ) -> Trajectory:
@@ -222,6 +247,9 @@ def simulate(
     ``logic_period`` with the plant and controller flow integrated by RK4 in
     between.  A period h gives the sampled loop the hardware runs; a plant
     with measurement noise draws it from a generator seeded with ``seed``.
+    ``implementation`` replaces the CasADi controller step in the sampled
+    loop (a generated C controller through cffi, for instance): it is built
+    from (controller, h, method, values) and offers step(meas, ref) and state().
     """
     if not duration > 0:
         raise JetgenError(f"duration must be positive, got {duration}")
@@ -275,8 +303,11 @@ def simulate(
             mode = f"continuous, logic every {logic_period:g} s"
         else:
             every, h = 1, period
-            fun = loop.sample_function(period, discretization, values, substeps)
+            measure, reference, advance = loop.sampled_parts(period, substeps)
+            impl = (implementation or PythonStep)(controller, period, discretization, values)
             mode = f"sampled h={period:g} {discretization}"
+            if implementation is not None:
+                mode += f" {impl.name}"
             std = plant.noise_std(pvals)
             rng = np.random.default_rng(seed)
             n_meas = len(system.states)
@@ -295,9 +326,14 @@ def simulate(
                 end = np.asarray(end).ravel()
                 xn, zn, mn = end[:nw], end[nw:], mp
             else:
-                nu = np.zeros(n_meas) if std is None else std * rng.standard_normal(n_meas)
-                u, xn, mn, zn, st = fun(tk, xp, mp, z, pc, pp, w_at(tk, xp), nu)
-                xn, zn, mn = (np.asarray(v).ravel() for v in (xn, zn, mn))
+                z = np.array(impl.state(), dtype=float)
+                meas, mn = measure(xp, mp, pp)
+                meas = np.asarray(meas).ravel()
+                if std is not None:
+                    meas = meas + std * rng.standard_normal(n_meas)
+                u, st = impl.step(meas, np.asarray(reference(tk, pc)).ravel())
+                xn = np.asarray(advance(tk, xp, u, pp, w_at(tk, xp))).ravel()
+                zn, mn = impl.state(), np.asarray(mn).ravel()
             if k % every == 0:
                 r = k // every
                 # The plant memory as measured at t_k (odometry updated with the counts at t_k).

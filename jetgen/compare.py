@@ -1,0 +1,105 @@
+"""C against Python: both closed loops on the same plant, the largest deviation per signal.
+
+The tolerance table (also in the README) is enforced here and in the tests:
+
+| variant | positions and other states | angles |
+|---|---|---|
+| double  | 1e-9 (round-off)           | 1e-9   |
+| float   | 1e-4 m                     | 1e-4 rad |
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import JetgenError
+from .flatsys import FlatSystem
+from .sil import build_sil, c_implementation, run_sil
+from .sim import Run, Trajectory
+
+TOLERANCES = {
+    "double": {"position": 1e-9, "angle": 1e-9},
+    "float": {"position": 1e-4, "angle": 1e-4},
+}
+
+
+@dataclass
+class Deviation:
+    signal: str
+    largest: float
+    tolerance: float | None  # None: reported, not enforced
+
+    @property
+    def ok(self) -> bool:
+        return self.tolerance is None or self.largest <= self.tolerance
+
+
+@dataclass
+class Comparison:
+    system: str
+    controller: str
+    scenario: str
+    variant: str
+    deviations: list[Deviation]
+    python: Trajectory
+    c: Trajectory
+
+    @property
+    def ok(self) -> bool:
+        return all(d.ok for d in self.deviations)
+
+    def report(self) -> str:
+        lines = [f"{self.system}/{self.controller}/{self.scenario}: c-{self.variant} vs python, "
+                 f"{len(self.python.t)} samples at h = {self.python.t[1] - self.python.t[0]:g} s"]
+        for d in self.deviations:
+            tol = f"{d.tolerance:.0e}" if d.tolerance is not None else "(not enforced)"
+            mark = "ok" if d.ok else "OUTSIDE"
+            lines.append(f"  {d.signal:<10} max |C - Python| = {d.largest:.3e}  tolerance {tol}"
+                         f"  {mark if d.tolerance is not None else ''}".rstrip())  # fmt: skip
+        return "\n".join(lines)
+
+
+def tolerance_of(system: FlatSystem, signal: str, variant: str) -> float | None:
+    if signal not in system.states:
+        return None
+    kind = "angle" if signal in system.angles else "position"
+    return TOLERANCES[variant][kind]
+
+
+def compare(run: Run, variant: str, duration: float | None = None, directory=None) -> Comparison:
+    """Run the scenario with the Python and the C controller; same plant, same period."""
+    system = run.system
+    h = system.period
+    python = run.simulate(duration, period=h)
+    c = run.simulate(duration, period=h, implementation=c_implementation(variant, directory))
+    return _deviations(run, variant, python, c)
+
+
+def compare_sil(run: Run, variant: str, out=None, directory=None) -> tuple[Comparison, Path]:
+    """The SIL program (C controller, C plant) against the Python closed loop."""
+    binary = build_sil(run.system.name, run.controller.name, variant, run.scenario.name,
+                       out=out, generated=directory)  # fmt: skip
+    names, data, csv_path = run_sil(binary)
+    python = run.simulate(period=run.system.period)
+    if names != python.names or data.shape[0] != len(python.t):
+        raise JetgenError(
+            f"SIL output {csv_path} does not match the Python trajectory's columns or length"
+        )
+    c = Trajectory(t=data[:, 0], columns={n: data[:, i + 1] for i, n in enumerate(names[1:])},
+                   system=python.system, controller=python.controller, scenario=python.scenario,
+                   mode=f"sil c-{variant}")  # fmt: skip
+    return _deviations(run, variant, python, c), csv_path
+
+
+def _deviations(run: Run, variant: str, python: Trajectory, c: Trajectory) -> Comparison:
+    system = run.system
+    deviations = []
+    for name in python.columns:
+        largest = float(np.max(np.abs(python[name] - c[name])))
+        deviations.append(Deviation(name, largest, tolerance_of(system, name, variant)))
+    deviations.sort(key=lambda d: (d.tolerance is None, list(python.columns).index(d.signal)))
+    return Comparison(system.name, run.controller.name, run.scenario.name, variant, deviations,
+                      python, c)  # fmt: skip

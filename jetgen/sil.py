@@ -1,0 +1,227 @@
+"""Software-in-the-loop: the generated C controller, through cffi, on a Python plant.
+
+``load`` compiles a generated controller directory into a cffi extension
+module (API mode) under ``build/cffi``, named and cached by the hash of its
+sources and flags, so a regenerated controller is rebuilt and an unchanged
+one is not.  ``CStep`` makes it a drop-in for the CasADi controller step of
+``jetgen.sim.simulate``: same loop, same plant, only the controller differs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .codegen import default_out, prefix_of
+from .controller import Controller, identifier
+from .errors import JetgenError
+
+BUILD_ROOT = Path(os.environ.get("JETGEN_BUILD", "build")) / "cffi"
+CFLAGS = ["-std=c99", "-O2"]
+
+
+def _module_name(directory: Path, prefix: str) -> tuple[str, str, str]:
+    try:
+        header = (directory / f"{prefix}.h").read_text()
+        source = (directory / f"{prefix}.c").read_text()
+        cdef = (directory / f"{prefix}.cdef").read_text()
+    except OSError as exc:
+        raise JetgenError(
+            f"no generated controller in {directory} ({exc.strerror}); run jetgen generate"
+        ) from None
+    digest = hashlib.sha256(
+        "\0".join([header, source, cdef, " ".join(CFLAGS), sys.version]).encode()
+    ).hexdigest()[:16]
+    return f"_jetgen_{prefix}_{digest}", cdef, str((directory / f"{prefix}.c").resolve())
+
+
+def load(directory: Path | str, prefix: str):
+    """The cffi module of the controller generated in ``directory`` (built once)."""
+    import cffi
+
+    directory = Path(directory)
+    name, cdef, source = _module_name(directory, prefix)
+    target = BUILD_ROOT / name
+    built = sorted(target.glob(f"{name}*.so")) if target.exists() else []
+    if not built:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=target.parent))
+        ffi = cffi.FFI()
+        ffi.cdef(cdef)
+        ffi.set_source(name, f'#include "{prefix}.h"', sources=[source],
+                       include_dirs=[str(directory.resolve())], extra_compile_args=CFLAGS,
+                       libraries=["m"])  # fmt: skip
+        try:
+            ffi.compile(tmpdir=str(staging), verbose=False)
+        except (cffi.VerificationError, OSError) as exc:
+            raise JetgenError(f"building the cffi module of {prefix} failed: {exc}") from None
+        try:
+            os.replace(staging, target)
+        except OSError:  # built concurrently by another process: use theirs
+            pass
+        built = sorted(target.glob(f"{name}*.so"))
+    spec = importlib.util.spec_from_file_location(name, built[0])
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+class CStep:
+    """A generated C controller as the controller step of the sampled loop."""
+
+    def __init__(
+        self,
+        controller: Controller,
+        h: float,
+        method: str,
+        values: dict[str, float],
+        variant: str = "double",
+        directory: Path | str | None = None,
+    ):
+        system = controller.system
+        if abs(h - system.period) > 1e-12 or method != "euler":
+            raise JetgenError(
+                f"the generated C runs at h = {system.period} with euler, not h = {h} with {method}"
+            )
+        self.name = f"c-{variant}"
+        self.prefix = prefix_of(system, controller.name, variant)
+        directory = directory or default_out(system.name, controller.name, variant)
+        module = load(directory, self.prefix)
+        self.ffi, self.lib = module.ffi, module.lib
+        self.controller = controller
+        p = self.prefix
+        self.params = self.ffi.new(f"{p}_params_t *")
+        for name in controller.param_names:
+            setattr(self.params, name, values[name])
+        initial = controller.initial_state(values)
+        for name, value in zip(controller.state_names, initial, strict=True):
+            setattr(self.params, f"{name}_0", float(value))
+        self.state_c = self.ffi.new(f"{p}_state_t *")
+        self.meas = self.ffi.new(f"{p}_measurement_t *")
+        self.out = self.ffi.new(f"{p}_output_t *")
+        self._step = getattr(self.lib, f"{p}_step")
+        status = getattr(self.lib, f"{p}_init")(self.state_c, self.params)
+        if status != 0:
+            raise JetgenError(f"{p}_init refused the parameters (status {status:#x})")
+        self.measured_names = list(system.states) + list(controller.reference_names)
+        self.last_status = 0
+
+    def step(self, meas: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, float]:
+        for name, value in zip(self.measured_names, np.concatenate([meas, ref]), strict=True):
+            setattr(self.meas, name, float(value))
+        status = self._step(self.state_c, self.params, self.meas, self.out)
+        self.last_status = status
+        u = np.array([getattr(self.out, n) for n in self.controller.system.inputs], dtype=float)
+        return u, float(status)
+
+    def state(self) -> np.ndarray:
+        return np.array([getattr(self.state_c, n) for n in self.controller.state_names], float)
+
+
+def c_implementation(variant: str, directory: Path | str | None = None):
+    """A factory for ``simulate(implementation=...)`` running the generated ``variant``."""
+
+    def build(controller, h, method, values):
+        return CStep(controller, h, method, values, variant, directory)
+
+    return build
+
+
+# -- the standalone SIL test program ------------------------------------------------------
+SIL_CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wconversion", "-Werror"]
+
+
+def _c_double(value: float) -> str:
+    from .codegen.emit import DOUBLE
+
+    return DOUBLE.const(float(value))
+
+
+def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
+                substeps: int = 10) -> tuple[dict[str, str], str]:  # fmt: skip
+    """The SIL program's main.c and its file name, for one scenario."""
+    from . import systems
+    from .codegen import _environment, describe
+    from .codegen.emit import DOUBLE, emit_body
+    from .sim import ClosedLoop, prepare
+
+    system = systems.get(system_name)
+    run = prepare(system, controller, scenario)
+    model = describe(system, controller, variant)
+    loop = ClosedLoop(system, run.controller, run.scenario, run.plant)
+    measure, reference, advance = loop.sampled_parts(system.period, substeps)
+
+    def arrays(fun, names):
+        return [[f"{n}[{j}]" for j in range(fun.nnz_in(i))] for i, n in enumerate(names)]
+
+    functions = []
+    for fun, name, args, results in [
+        (measure, "measure", ["xp", "mp", "pp"], ["meas", "mp_next"]),
+        (reference, "reference", ["t", "pc"], ["ref"]),
+        (advance, "advance", ["t", "xp", "u", "pp", "dist"], ["xn"]),
+    ]:
+        outs = [[f"{r}[{j}]" for j in range(fun.nnz_out(i))] for i, r in enumerate(results)]
+        body = emit_body(fun, DOUBLE, arrays(fun, args), outs)
+        functions.append({"name": name, "args": args, "results": results, "body": body})
+    values = run.values
+    pvals = system.values_vector(values)
+    xp0 = [values.get(f"{n}_0", 0.0) for n in run.plant.states]
+    mp0 = run.plant.initial_memory(xp0, values)
+    columns = ["t", *run.plant.states, *run.plant.memory, *run.controller.state_names,
+               *system.inputs] + (["status"] if run.controller.has_status else [])  # fmt: skip
+    steps = int(round(run.scenario.duration / system.period))
+    context = {
+        "c": model, "status_bits": {}, "plant": run.plant.name, "scenario": scenario,
+        "scenario_id": identifier(scenario), "substeps": substeps, "functions": functions,
+        "pc": [_c_double(v) for v in pvals], "pp": [_c_double(v) for v in pvals],
+        "xp0": [_c_double(v) for v in xp0], "mp0": [_c_double(v) for v in mp0],
+        "nx": len(run.plant.states), "nm": len(run.plant.memory), "nmeas": len(system.states),
+        "nref": len(run.controller.reference_names), "columns": columns, "steps": steps,
+        "has_status": run.controller.has_status,
+    }  # fmt: skip
+    text = _environment().get_template("sil_main.c.j2").render(context)
+    return {f"{model.prefix}_sil_{identifier(scenario)}.c": text}, model.prefix
+
+
+def build_sil(system_name: str, controller: str, variant: str, scenario: str,
+              out: Path | str | None = None, generated: Path | str | None = None,
+              cc: str = "cc") -> Path:  # fmt: skip
+    """Write and compile the SIL program into ``out`` (build/sil/...); return the binary."""
+    import subprocess
+
+    from .codegen import write_directory
+
+    out = Path(out or Path("build") / "sil" / system_name / controller / variant / scenario)
+    files, prefix = sil_sources(system_name, controller, variant, scenario)
+    gen = Path(generated or default_out(system_name, controller, variant))
+    if not (gen / f"{prefix}.c").exists():
+        raise JetgenError(f"no generated controller in {gen}; run jetgen generate")
+    write_directory(out, files)
+    main = out / next(iter(files))
+    binary = out / main.stem
+    command = [cc, *SIL_CFLAGS, f"-I{gen}", str(main), str(gen / f"{prefix}.c"), "-lm",
+               "-o", str(binary)]  # fmt: skip
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        first = (result.stderr.strip().splitlines() or ["?"])[0]
+        raise JetgenError(f"compiling the SIL program failed: {first}")
+    return binary
+
+
+def run_sil(binary: Path, csv_path: Path | None = None):
+    """Run a SIL program; return its trajectory as (names, array)."""
+    import subprocess
+
+    csv_path = Path(csv_path or binary.with_suffix(".csv"))
+    result = subprocess.run([str(binary), str(csv_path)], capture_output=True, text=True)
+    if result.returncode != 0:
+        raise JetgenError(f"the SIL program failed: {result.stderr.strip()}")
+    with open(csv_path) as handle:
+        names = handle.readline().strip().split(",")
+    return names, np.loadtxt(csv_path, delimiter=",", skiprows=1, ndmin=2), csv_path
