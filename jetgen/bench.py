@@ -1,0 +1,106 @@
+"""``make bench``: ns per step of each generated controller next to CasADi's own codegen.
+
+Both implementations of the same discrete step Function are compiled into one
+program with the same flags, fed the same inputs recorded from the
+scenario's closed loop, and timed in alternation; the best of several
+repetitions is reported, with the ratio ours / CasADi (below 1: faster).
+This is a benchmark, not a test: nothing here asserts a time.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from . import systems
+from .codegen import _environment, default_out, describe, prefix_of
+from .flatsys import scenario_controllers
+from .sim import ClosedLoop, prepare
+
+CFLAGS = ["-std=c99", "-O2"]
+
+
+def _rows(array: np.ndarray) -> str:
+    if array.shape[1] == 0:
+        return ", ".join("{0.0}" for _ in range(array.shape[0]))
+    return ", ".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in array)
+
+
+def bench(system_name: str, controller: str, variant: str, scenario: str, work: Path,
+          samples: int = 1000, reps: int = 30) -> tuple[float, float]:  # fmt: skip
+    system = systems.get(system_name)
+    run = prepare(system, controller, scenario)
+    model = describe(system, controller, variant)
+    ctrl = run.controller
+    step = ctrl.step(system.period, "euler", run.values)
+    # Inputs: the measurements, references and states of the closed loop.
+    traj = run.simulate(period=system.period)
+    n = min(samples, len(traj.t))
+    loop = ClosedLoop(system, ctrl, run.scenario, run.plant)
+    measure, reference, _ = loop.sampled_parts(system.period, 1)
+    pc = system.values_vector(run.values)
+    X, Rf, Z = [], [], []
+    for k in range(n):
+        xp = np.array([traj[s][k] for s in run.plant.states])
+        mp = np.array([traj[s][k] for s in run.plant.memory])
+        X.append(np.asarray(measure(xp, mp, pc)[0]).ravel())
+        Rf.append(np.asarray(reference(traj.t[k], pc)).ravel())
+        Z.append(np.array([traj[s][k] for s in ctrl.state_names]))
+    X, Rf = np.array(X), np.array(Rf).reshape(n, -1)
+    Z = np.array(Z).reshape(n, -1)
+    casadi_real = "float" if variant == "float" else "double"
+    casadi_name = f"casadi_{model.prefix}"
+    # The very SX Function our emitter walked, under CasADi's own code generator.
+    fun = ca.Function(casadi_name, step.function.sx_in(), step.function(*step.function.sx_in()))
+    gen = ca.CodeGenerator(f"{casadi_name}.c", {"with_header": True, "casadi_real": casadi_real})
+    gen.add(fun)
+    gen.generate(str(work) + "/")
+    sz_iw, sz_w = fun.sz_iw(), fun.sz_w()
+    context = {
+        "c": model, "casadi_name": casadi_name, "casadi_header": f"{casadi_name}.h",
+        "casadi_real": casadi_real, "casadi_work": max(int(sz_w), 1),
+        "casadi_iwork": int(sz_iw), "samples": n, "reps": reps, "scenario": scenario,
+        "nx": X.shape[1], "nref": Rf.shape[1], "nz": Z.shape[1], "np": len(ctrl.param_names),
+        "nu": len(system.inputs), "xs": _rows(X), "refs": _rows(Rf), "zs": _rows(Z),
+        "ps": ", ".join(repr(float(v)) for v in ctrl.parameter_vector(run.values)) or "0.0",
+    }  # fmt: skip
+    main = work / "bench_main.c"
+    main.write_text(_environment().get_template("bench_main.c.j2").render(context))
+    gen_dir = default_out(system_name, controller, variant)
+    binary = work / "bench"
+    subprocess.run(["cc", *CFLAGS, f"-I{gen_dir}", f"-I{work}", str(main),
+                    str(gen_dir / f"{prefix_of(system, controller, variant)}.c"),
+                    str(work / f"{casadi_name}.c"), "-lm", "-o", str(binary)],
+                   check=True)  # fmt: skip
+    ours, theirs, _ = subprocess.run([str(binary)], check=True, capture_output=True,
+                                     text=True).stdout.split()  # fmt: skip
+    return float(ours), float(theirs)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    names = argv or systems.names()
+    print(f"{'controller':<34} {'ours ns':>9} {'casadi ns':>10} {'ratio':>7}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in names:
+            system = systems.get(name)
+            for controller in system.controller_names():
+                scenario = next(sc.name for sc in system.scenarios
+                                if controller in scenario_controllers(system, sc))  # fmt: skip
+                for variant in ("double", "float"):
+                    work = Path(tmp) / f"{name}_{controller}_{variant}"
+                    work.mkdir()
+                    ours, theirs = bench(name, controller, variant, scenario, work)
+                    label = f"{name}/{controller}/{variant}"
+                    print(f"{label:<34} {ours:9.1f} {theirs:10.1f} {ours / theirs:7.2f}",
+                          flush=True)  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
