@@ -1,0 +1,118 @@
+"""C export: generation, byte-identical regeneration, and the compile gates."""
+
+import filecmp
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from jetgen import systems
+from jetgen.cli import main
+from jetgen.codegen import VARIANTS, all_targets, default_out, generate, prefix_of
+
+ROOT = Path(__file__).resolve().parents[1]
+GENERATED = ROOT / "generated"
+WARNINGS = ["-std=c99", "-Wall", "-Wextra", "-Wconversion", "-Werror"]
+ARM = ["-mcpu=cortex-m0", "-mthumb", "-mfloat-abi=soft"]
+
+
+def test_generate_all_covers_every_controller_of_every_system_in_both_variants():
+    expected = {(s, c, v) for s in systems.names() for c in systems.get(s).controller_names()
+                for v in ("double", "float")}  # fmt: skip
+    assert set(all_targets()) == expected
+    assert {"unicycle", "linear2", "chain3"} <= {s for s, _, _ in expected}
+    for s, c, v in expected:
+        prefix = prefix_of(systems.get(s), c, v)
+        for name in (f"{prefix}.h", f"{prefix}.c", f"{prefix}_scenarios.h", f"{prefix}.cdef"):
+            assert (GENERATED / s / c / v / name).is_file(), f"{s}/{c}/{v}/{name} not committed"
+
+
+def test_regeneration_is_byte_identical_and_matches_the_committed_tree(tmp_path):
+    for root in ("a", "b"):
+        assert main(["generate", "--all", "--root", str(tmp_path / root)]) == 0
+    for s, c, v in all_targets():
+        first, second = tmp_path / "a" / s / c / v, tmp_path / "b" / s / c / v
+        committed = GENERATED / s / c / v
+        names = sorted(p.name for p in first.iterdir())
+        assert names == sorted(p.name for p in committed.iterdir())
+        _, mismatch, errors = filecmp.cmpfiles(first, second, names, shallow=False)
+        assert not mismatch and not errors
+        _, mismatch, errors = filecmp.cmpfiles(first, committed, names, shallow=False)
+        assert not mismatch and not errors, f"generated/{s}/{c}/{v} is stale: make generate"
+
+
+def _targets_by_variant():
+    return [pytest.param(s, c, v, id=f"{s}-{c}-{v}") for s, c, v in all_targets()]
+
+
+@pytest.mark.parametrize("system, controller, variant", _targets_by_variant())
+def test_generated_c_compiles_clean_for_host_and_cortex_m0(system, controller, variant,
+                                                           tmp_path):  # fmt: skip
+    directory = default_out(system, controller, variant, GENERATED)
+    source = directory / f"{prefix_of(systems.get(system), controller, variant)}.c"
+    extra = ["-Wdouble-promotion"] if variant == "float" else []
+    for cc in ("gcc", "clang"):
+        subprocess.run([cc, *WARNINGS, *extra, "-O2", "-c", str(source), "-I", str(directory),
+                        "-o", str(tmp_path / f"{cc}.o")], check=True)  # fmt: skip
+    obj = tmp_path / "arm.o"
+    subprocess.run(["arm-none-eabi-gcc", *WARNINGS, *extra, *ARM, "-O2", "-c", str(source),
+                    "-I", str(directory), "-o", str(obj)], check=True)  # fmt: skip
+    undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(obj)], check=True,
+                               capture_output=True, text=True).stdout.split()  # fmt: skip
+    if variant == "float":
+        doubles = [s for s in undefined if s.startswith("__aeabi_d")]
+        assert not doubles, f"float build calls soft-double helpers {doubles}"
+        libm = {"sin", "cos", "tan", "atan2", "sqrt", "floor", "fmin", "fmax", "pow", "exp"}
+        assert not libm & set(undefined), "float build calls double libm functions"
+
+
+def test_the_float_variant_is_float_all_the_way():
+    for s, c, _ in all_targets():
+        text = (default_out(s, c, "float", GENERATED)
+                / f"{prefix_of(systems.get(s), c, 'float')}.c").read_text()  # fmt: skip
+        assert "double" not in text
+        for fn in ("sin(", "cos(", "atan2(", "sqrt(", "floor("):
+            assert f" {fn}" not in text and f"({fn}" not in text
+
+
+def test_bad_generate_input_exits_2_and_leaves_previous_output_intact(tmp_path, capsys):
+    target = tmp_path / "out"
+    assert main(["generate", "linear2", "--controller", "jsc", "--variant", "double",
+                 "--out", str(target)]) == 0  # fmt: skip
+    before = {p.name: p.read_bytes() for p in target.iterdir()}
+    capsys.readouterr()
+    cases = [
+        (["generate", "nosuch"], "unknown system"),
+        (["generate", "linear2", "--variant", "fixed"], "invalid choice"),
+        (["generate", "linear2", "--controller", "pid"], "no controller 'pid'"),
+        (["generate", "linear2", "--out", str(target)], "--out needs one --controller"),
+        (["generate"], "needs a SYSTEM or --all"),
+    ]
+    for args, fragment in cases:
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert fragment in err and err.count("\n") == 1
+    # An output directory that cannot be written: its parent is a file.
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["generate", "linear2", "--controller", "jsc", "--variant", "double",
+                 "--out", str(blocker / "sub")]) == 2  # fmt: skip
+    assert "cannot write" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in target.iterdir()} == before
+
+
+def test_generation_replaces_a_directory_whole(tmp_path):
+    target = tmp_path / "gen"
+    generate("linear2", "jsc", "double", target)
+    (target / "stale.txt").write_text("left over")
+    generate("linear2", "jsc", "double", target)
+    assert not (target / "stale.txt").exists()
+    assert sorted(p.name for p in target.iterdir()) == sorted(
+        p.name for p in (GENERATED / "linear2" / "jsc" / "double").iterdir()
+    )
+
+
+def test_variants_are_the_documented_ones():
+    assert list(VARIANTS) == ["double", "float"]
+    assert shutil.which("arm-none-eabi-gcc") and shutil.which("clang")

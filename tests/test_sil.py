@@ -1,0 +1,153 @@
+"""Software-in-the-loop: the generated C against the Python controller, in the same loop."""
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from jetgen import systems
+from jetgen.codegen import generate
+from jetgen.compare import TOLERANCES, compare, compare_sil
+from jetgen.controller import Controller, Scheduled
+from jetgen.flatsys import FlatSystem, Scenario, controller, scenario_controllers
+from jetgen.params import Param
+from jetgen.scheduler import Chain, JetScheduler, binomial_gains
+from jetgen.sil import CStep
+from jetgen.sim import prepare
+
+
+def _matrix():
+    cases = []
+    for name in systems.names():
+        system = systems.get(name)
+        for sc in system.scenarios:
+            for c in scenario_controllers(system, sc):
+                for v in ("double", "float"):
+                    cases.append(pytest.param(name, c, sc.name, v, id=f"{name}-{c}-{sc.name}-{v}"))
+    return cases
+
+
+@pytest.mark.parametrize("system, controller_name, scenario, variant", _matrix())
+def test_c_controller_matches_python_on_every_scenario(system, controller_name, scenario,
+                                                       variant):  # fmt: skip
+    run = prepare(systems.get(system), controller_name, scenario)
+    result = compare(run, variant)
+    assert result.ok, result.report()
+    if variant == "double":  # the same algorithm, op by op: round-off at most
+        for d in result.deviations:
+            if d.tolerance is not None:
+                assert d.largest <= 1e-12, result.report()
+
+
+def _one_scenario_per_controller():
+    seen = {}
+    for name in systems.names():
+        system = systems.get(name)
+        for sc in system.scenarios:
+            for c in scenario_controllers(system, sc):
+                seen.setdefault((name, c), sc.name)
+    return [pytest.param(s, c, sc, v, id=f"{s}-{c}-{sc}-{v}")
+            for (s, c), sc in seen.items() for v in ("double", "float")]  # fmt: skip
+
+
+@pytest.mark.parametrize("system, controller_name, scenario, variant",
+                         _one_scenario_per_controller())  # fmt: skip
+def test_sil_program_reproduces_the_python_trajectory(system, controller_name, scenario,
+                                                      variant, tmp_path):  # fmt: skip
+    run = prepare(systems.get(system), controller_name, scenario)
+    result, csv_path = compare_sil(run, variant, out=tmp_path / "sil")
+    assert csv_path.is_file()
+    assert result.ok, result.report()
+
+
+def _c_robot(values=None):
+    run = prepare(systems.get("unicycle"), "jsc", "table4.1", values or {})
+    return run, CStep(run.controller, 0.01, "euler", run.values, "double")
+
+
+def test_c_step_refuses_a_nan_measurement_with_a_safe_output_and_unchanged_state():
+    run, c = _c_robot()
+    c.step(np.array([-10.0, 10.0, 0.0]), np.zeros(6))
+    before = c.state().copy()
+    u, status = c.step(np.array([math.nan, 10.0, 0.0]), np.zeros(6))
+    assert int(status) == 0x100 and np.all(u == 0.0)
+    assert np.array_equal(c.state(), before)
+    u, status = c.step(np.array([-10.0, math.inf, 0.0]), np.zeros(6))
+    assert int(status) == 0x100 and np.all(u == 0.0)
+
+
+def test_c_init_refuses_non_finite_parameters_and_step_never_outputs_them():
+    run, c = _c_robot()
+    c.params.kp = math.inf
+    assert getattr(c.lib, f"{c.prefix}_reset")(c.state_c, c.params) == 0x200
+    before = c.state().copy()
+    u, status = c.step(np.array([-10.0, 10.0, 0.5]), np.zeros(6))
+    assert int(status) == 0x400 and np.all(u == 0.0)  # BAD_RESULT, safe output
+    assert np.array_equal(c.state(), before)
+
+
+def test_c_step_on_the_exceptional_set_reports_singular_and_stays_finite():
+    run, c = _c_robot({"x1_0": 0.0, "x2_0": 0.0})
+    for _ in range(3):
+        u, status = c.step(np.zeros(3), np.zeros(6))
+        assert int(status) == 1 and np.all(np.isfinite(u))
+
+
+# -- a system that exists only in this test suite --------------------------------------------
+class Pendulum(FlatSystem):
+    """A damped pendulum on a cart-free pivot: dth = om, dom = -g/l sin th - b om + u."""
+
+    name = "testpendulum"
+    title = "test-only pendulum"
+    states = ("th", "om")
+    inputs = ("u",)
+    outputs = ("th",)
+    orders = (1,)
+    angles = ("th",)
+    params = (Param("k", 2.0), Param("kp", 20.0), Param("g_l", 9.81), Param("b", 0.3))
+    scenarios = (Scenario("swing", "from 1 rad", {"th_0": 1.0}, duration=5.0),)
+
+    def model(self, x, u, p):
+        return ca.vertcat(x[1], -p.g_l * ca.sin(x[0]) - p.b * x[1] + u)
+
+    def flat_output(self, x, p):
+        return x[0]
+
+    def phi_x(self, jet, p):
+        return ca.vertcat(jet[0, 0], jet[0, 1])
+
+    def phi_u(self, jet, p):
+        return jet[0, 2] + p.g_l * ca.sin(jet[0, 0]) + p.b * jet[0, 1]
+
+    @controller("jsc", "JSC with a P law on om")
+    def jsc(self, p, options):
+        sched = JetScheduler(self.outputs, [Chain(1, 0, binomial_gains(p.k, 1))])
+        sj = Scheduled(self, sched)
+        return Controller(self, "jsc", sj.u_hat - p.kp * (self.x[1] - sj.x_hat[1]), sched)
+
+
+def test_a_system_file_is_all_it_takes_to_generate_compare_and_sil(tmp_path, monkeypatch):
+    from jetgen import systems as registry
+
+    registry.register(Pendulum)
+    try:
+        system = registry.get("testpendulum")
+        system.check_consistency()
+        run = prepare(system, "jsc", "swing")
+        for variant in ("double", "float"):
+            directory = generate("testpendulum", "jsc", variant, tmp_path / variant)
+            result = compare(run, variant, directory=directory)
+            assert result.ok, result.report()
+            sil, _ = compare_sil(run, variant, out=tmp_path / f"sil-{variant}",
+                                 directory=directory)  # fmt: skip
+            assert sil.ok, sil.report()
+        assert abs(run.simulate(period=0.01).final("th")) < 1e-3
+    finally:
+        registry._classes.pop("testpendulum", None)
+        registry._instances.pop("testpendulum", None)
+
+
+def test_the_tolerance_table_is_the_documented_one():
+    assert TOLERANCES == {"double": {"position": 1e-9, "angle": 1e-9},
+                          "float": {"position": 1e-4, "angle": 1e-4}}  # fmt: skip
