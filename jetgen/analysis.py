@@ -117,4 +117,4 @@ def _loop(system: FlatSystem, controller: Controller) -> ClosedLoop:
 
 
 def _defaults(system: FlatSystem) -> dict[str, float]:
-    return {q.name: q.default for q in system.param_table}
+    return {q.name: q.default for q in system.param_table if q.default is not None}

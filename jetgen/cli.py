@@ -114,13 +114,17 @@ def _cmd_list(args) -> int:
         if args.system:
             print("  parameters (--set NAME=VALUE; also NAME_0 for every state):")
             for q in s.params:
-                print(f"    {q.name:<16} {q.default:<10g} {q.doc}")
+                default = "required" if q.default is None else f"{q.default:g}"
+                print(f"    {q.name:<16} {default:<10} {q.doc}")
             for o in s.options:
                 print(f"    {o.name:<16} {o.default:<10} {'|'.join(o.choices)}: {o.doc}")
             plants = ", ".join(f"{n} ({pl.doc})" for n, pl in s.plants().items())
             print(f"    {'plant':<16} {s.default_plant().name:<10} {plants}")
         else:
-            params = ", ".join(f"{q.name}={q.default:g}" for q in s.params)
+            params = ", ".join(
+                f"{q.name}=" + ("required" if q.default is None else f"{q.default:g}")
+                for q in s.params
+            )
             print(f"  parameters: {params}")
     return 0
 

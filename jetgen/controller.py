@@ -284,7 +284,7 @@ class Controller:
         M = ca.vertcat(ca.horzcat(A, ca.SX.eye(n)), ca.SX.zeros(n, 2 * n)) * h
         all_params = self.system.p.vector(self.system.p.names())
         norm_fun = ca.Function("zoh_norm", [all_params], [ca.norm_1(M)])
-        nominal = values or {q.name: q.default for q in self.system.param_table}
+        nominal = values or self.system.nominal_values()
         norm = float(norm_fun(self.system.values_vector(nominal)))
         squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
         X = M / 2**squarings

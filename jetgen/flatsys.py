@@ -170,6 +170,13 @@ class FlatSystem:
         """Every numeric parameter: the table, then the runtime options as indices."""
         return [*self.params, *(o.as_param() for o in self.options if o.runtime)]
 
+    def nominal_values(self) -> dict[str, float]:
+        """The defaults of every numeric parameter; refuses when one has none."""
+        missing = [q.name for q in self.param_table if q.default is None]
+        if missing:
+            raise JetgenError(f"{self.name}: parameter {', '.join(missing)} has no default")
+        return {q.name: float(q.default) for q in self.param_table}
+
     @property
     def structural_options(self) -> list[Option]:
         return [o for o in self.options if not o.runtime]
@@ -260,8 +267,11 @@ class FlatSystem:
         With x = phi_x(jet) and u = phi_u(jet): the total derivative of phi_x
         along the jet must equal f(x, u), and the flat output of x must be y.
         """
-        par = {q.name: q.default for q in self.param_table}
+        par = {q.name: q.default for q in self.param_table if q.default is not None}
         par.update(values or {})
+        missing = [q.name for q in self.param_table if q.name not in par]
+        if missing:
+            raise JetgenError(f"{self.name}: the consistency check needs {', '.join(missing)}")
         pvec = self.p.vector(self.p.names())
         model_at_jet = ca.substitute(
             self.f, ca.vertcat(self.x, self.u), ca.vertcat(self.x_of_jet, self.u_of_jet)

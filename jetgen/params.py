@@ -19,10 +19,10 @@ from .errors import JetgenError
 
 @dataclass(frozen=True)
 class Param:
-    """A numeric parameter with its thesis default."""
+    """A numeric parameter with its thesis default (None: a scenario or --set must give it)."""
 
     name: str
-    default: float
+    default: float | None
     doc: str = ""
     unit: str = ""
 
@@ -122,15 +122,16 @@ def resolve(
     Values may be numbers or strings (from the command line).  An unknown name
     or a malformed value raises JetgenError naming the valid choices.
     """
-    values = {q.name: float(q.default) for q in numeric}
+    values = {q.name: float(q.default) for q in numeric if q.default is not None}
     values.update({o.name: o.as_param().default for o in options if o.runtime})
+    required = [q.name for q in numeric if q.default is None]
     chosen = {o.name: o.default for o in options if not o.runtime}
     by_option = {o.name: o for o in options}
     for layer in layers:
         for name, raw in layer.items():
             if name in by_option and by_option[name].runtime:
                 values[name] = by_option[name].index(raw)
-            elif name in values:
+            elif name in values or name in required:
                 values[name] = (
                     parse_number(name, raw) if isinstance(raw, str) else float(raw)  # type: ignore[arg-type]
                 )
@@ -142,6 +143,11 @@ def resolve(
                     )
                 chosen[name] = str(raw)
             else:
-                valid = ", ".join(sorted([*values, *by_option]))
+                valid = ", ".join(sorted([*values, *required, *by_option]))
                 raise JetgenError(f"unknown parameter {name!r}; valid: {valid}")
+    missing = [n for n in required if n not in values]
+    if missing:
+        raise JetgenError(
+            f"parameter {', '.join(missing)} has no default: set it in the scenario or by --set"
+        )
     return values, chosen

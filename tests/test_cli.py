@@ -154,3 +154,73 @@ def test_console_script_and_module_entry_point_agree():
     bad = subprocess.run([BIN / "jetgen", "simulate", "linear2", "--set", "q=1"],
                          capture_output=True, text=True)  # fmt: skip
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
+
+
+def test_a_scenario_missing_a_required_parameter_exits_2(capsys):
+    """A parameter without default (a model the user must size) must come from the scenario."""
+    import casadi as ca
+
+    from jetgen import systems as registry
+    from jetgen.controller import Controller
+    from jetgen.flatsys import FlatSystem, Scenario, controller
+    from jetgen.params import Param
+
+    class Cart(FlatSystem):
+        name = "testcart"
+        states = ("q", "dq")
+        inputs = ("f",)
+        outputs = ("q",)
+        orders = (1,)
+        params = (Param("mass", None, "no default: every scenario must give it"),)
+        scenarios = (Scenario("sized", "with a mass", {"mass": 2.0}),
+                     Scenario("unsized", "forgets the mass"))  # fmt: skip
+
+        def model(self, x, u, p):
+            return ca.vertcat(x[1], u / p.mass)
+
+        def flat_output(self, x, p):
+            return x[0]
+
+        def phi_x(self, jet, p):
+            return ca.vertcat(jet[0, 0], jet[0, 1])
+
+        def phi_u(self, jet, p):
+            return p.mass * jet[0, 2]
+
+        @controller("pd", "a PD law")
+        def pd(self, p, options):
+            return Controller(self, "pd", -p.mass * (self.x[0] + 2 * self.x[1]))
+
+    registry.register(Cart)
+    try:
+        assert main(["simulate", "testcart", "--scenario", "sized", "--duration", "1"]) == 0
+        capsys.readouterr()
+        for command in (["simulate", "testcart", "--scenario", "unsized"],
+                        ["compare", "testcart", "--scenario", "unsized", "--variant", "double"],
+                        ["sil", "testcart", "--scenario", "unsized"]):  # fmt: skip
+            assert main(command) == 2
+            err = capsys.readouterr().err
+            assert err.count("\n") == 1 and "mass has no default" in err
+        assert main(["simulate", "testcart", "--scenario", "unsized", "--set", "mass=3",
+                     "--duration", "1"]) == 0  # fmt: skip
+    finally:
+        registry._classes.pop("testcart", None)
+        registry._instances.pop("testcart", None)
+
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["compare", "nope", "--variant", "double"], "unknown system"),
+        (["compare", "linear2", "--variant", "fixed"], "invalid choice"),
+        (["compare", "linear2"], "required"),
+        (["compare", "linear2", "--controller", "x", "--variant", "float"], "no controller 'x'"),
+        (["sil", "nope"], "unknown system"),
+        (["sil", "linear2", "--scenario", "x"], "no scenario 'x'"),
+        (["sil", "linear2", "--variant", "fixed"], "invalid choice"),
+        (["sil"], "needs a SYSTEM or --all"),
+    ],
+)
+def test_bad_compare_and_sil_input_exits_2_with_one_line(capsys, args, fragment):
+    code, _, err = run_cli(capsys, *args)
+    assert code == 2 and err.count("\n") == 1 and fragment in err

@@ -85,8 +85,7 @@ def describe(system: FlatSystem, controller: str, variant: str) -> ControllerC:
         raise JetgenError(f"unknown variant {variant!r}; valid: {', '.join(VARIANTS)}")
     ctrl: Controller = system.build_controller(controller)
     arith = VARIANTS[variant]
-    defaults = {q.name: q.default for q in system.param_table}
-    step = ctrl.step(system.period, "euler", defaults)
+    step = ctrl.step(system.period, "euler")
     docs = {q.name: q.doc for q in system.param_table}
     params = [Field(n, docs.get(n, "")) for n in ctrl.param_names]
     initials = [Field(f"{n}_0", f"initial value of {n}") for n in ctrl.state_names]
