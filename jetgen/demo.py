@@ -14,6 +14,7 @@ import numpy as np
 
 from . import systems
 from .analysis import closed_loop_poles, largest_pole, largest_pole_sweep, stable_interval
+from .controller import identifier
 from .plots import plot_pole_sweep, plot_trajectories
 from .sim import prepare
 
@@ -121,6 +122,41 @@ def robot_figures(out: Path) -> None:
         _say(f"  wrote {path}")
 
 
+def c_export(out: Path) -> None:
+    """Generate the C of every controller, run SIL programs, overlay C on Python."""
+    from .codegen import all_targets, generate
+    from .compare import compare_sil
+
+    targets = all_targets()
+    for name, controller, variant in targets:
+        generate(name, controller, variant, out / "generated" / name / controller / variant)
+    _say(f"  generated {len(targets)} controllers into {out / 'generated'}")
+    cases = [("linear2", "jsc", "perturbed"), ("chain3", "jsc", "drift"),
+             ("unicycle", "jsc", "table4.1"), ("unicycle", "jsc", "table4.9")]  # fmt: skip
+    for name, controller, scenario in cases:
+        system = systems.get(name)
+        run = prepare(system, controller, scenario)
+        overlays = []
+        for variant in ("double", "float"):
+            result, csv_path = compare_sil(run, variant, out=out / "sil" / name / variant)
+            worst = max((d for d in result.deviations if d.tolerance is not None),
+                        key=lambda d: d.largest)  # fmt: skip
+            _say(f"  SIL {name}/{controller}/{scenario} c-{variant}: largest deviation "
+                 f"{worst.signal} {worst.largest:.2e} (tolerance {worst.tolerance:.0e}) "
+                 f"{'ok' if result.ok else 'OUTSIDE'}")  # fmt: skip
+            result.c.controller = f"{controller} c-{variant}"
+            result.c.groups = {"states": list(system.states), "inputs": list(system.inputs)}
+            overlays.append(result.c)
+        python = result.python
+        python.controller = f"{controller} python"
+        python.groups = {"states": list(system.states), "inputs": list(system.inputs)}
+        path = out / f"sil_{name}_{identifier(scenario)}.png"
+        plot_trajectories([python, *overlays], path,
+                          f"{name}/{controller}/{scenario}: SIL programs over Python",
+                          plane=system.plane)  # fmt: skip
+        _say(f"  wrote {path}")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     out = Path(argv[0] if argv else "out/demo")
@@ -130,6 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         ("linear2 on the perturbed plant", linear2_perturbed),
         ("chain3 with a constant drift", chain3_drift),
         ("mobile robot, chapter 4", robot_figures),
+        ("C export and SIL programs", c_export),
     ]
     for k, (title, fn) in enumerate(steps, 1):
         start = time.perf_counter()
