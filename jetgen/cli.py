@@ -129,12 +129,17 @@ def _cmd_list(args) -> int:
     return 0
 
 
-def _cmd_simulate(args) -> int:
+def _run_of(args):
+    """The run named by SYSTEM, --controller, --scenario and --set."""
     from .sim import prepare
 
-    system = systems.get(args.system)
-    overrides = dict(parse_assignment(a) for a in args.set)
-    run = prepare(system, args.controller, args.scenario, overrides)
+    overrides = dict(parse_assignment(a) for a in getattr(args, "set", []))
+    return prepare(systems.get(args.system), args.controller, args.scenario, overrides)
+
+
+def _cmd_simulate(args) -> int:
+    run = _run_of(args)
+    system = run.system
     if args.period is not None and not args.period > 0:
         raise JetgenError(f"--period must be positive, got {args.period}")
     period = args.period if args.period is not None else run.scenario.period
@@ -183,11 +188,8 @@ def _cmd_generate(args) -> int:
 
 def _cmd_compare(args) -> int:
     from .compare import compare
-    from .sim import prepare
 
-    system = systems.get(args.system)
-    overrides = dict(parse_assignment(a) for a in args.set)
-    run = prepare(system, args.controller, args.scenario, overrides)
+    run = _run_of(args)
     result = compare(run, args.variant, args.duration, args.generated)
     print(result.report())
     if not result.ok:
