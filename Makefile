@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.jetgen-installed
 OUT    ?= out/demo
 
-.PHONY: setup venv debs demo test lint clean generate check-generated sil sil-all bench
+.PHONY: setup venv debs demo test lint clean generate check-generated sil sil-all bench count
 
 setup: venv debs
 
@@ -55,6 +55,10 @@ sil-all: setup
 
 bench: setup
 	$(PY) -m jetgen.bench
+
+# make count SYSTEM=unicycle CONTROLLER=jsc VARIANT=float: exact instructions on the Cortex-M0
+count: setup
+	$(VENV)/bin/jetgen count $(SYSTEM) --controller $(CONTROLLER) --variant $(VARIANT)
 
 lint: venv
 	$(VENV)/bin/ruff check jetgen tests

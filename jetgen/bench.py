@@ -31,14 +31,9 @@ def _rows(array: np.ndarray) -> str:
     return ", ".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in array)
 
 
-def bench(system_name: str, controller: str, variant: str, scenario: str, work: Path,
-          samples: int = 1000, reps: int = 30) -> tuple[float, float]:  # fmt: skip
-    system = systems.get(system_name)
-    run = prepare(system, controller, scenario)
-    model = describe(system, controller, variant)
-    ctrl = run.controller
-    step = ctrl.step(system.period, "euler", run.values)
-    # Inputs: the measurements, references and states of the closed loop.
+def record_inputs(run, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Measurements, reference jets and controller states along the scenario's sampled loop."""
+    system, ctrl = run.system, run.controller
     traj = run.simulate(period=system.period)
     n = min(samples, len(traj.t))
     loop = ClosedLoop(system, ctrl, run.scenario, run.plant)
@@ -51,16 +46,30 @@ def bench(system_name: str, controller: str, variant: str, scenario: str, work: 
         X.append(np.asarray(measure(xp, mp, pc)[0]).ravel())
         Rf.append(np.asarray(reference(traj.t[k], pc)).ravel())
         Z.append(np.array([traj[s][k] for s in ctrl.state_names]))
-    X, Rf = np.array(X), np.array(Rf).reshape(n, -1)
-    Z = np.array(Z).reshape(n, -1)
-    casadi_real = "float" if variant == "float" else "double"
-    casadi_name = f"casadi_{model.prefix}"
-    # The very SX Function our emitter walked, under CasADi's own code generator.
-    fun = ca.Function(casadi_name, step.function.sx_in(), step.function(*step.function.sx_in()))
-    gen = ca.CodeGenerator(f"{casadi_name}.c", {"with_header": True, "casadi_real": casadi_real})
+    return np.array(X), np.array(Rf).reshape(n, -1), np.array(Z).reshape(n, -1)
+
+
+def casadi_codegen(step_function, name: str, real: str, work: Path) -> tuple[int, int]:
+    """CasADi's own C for the very SX Function our emitter walks; (iw, w) sizes."""
+    fun = ca.Function(name, step_function.sx_in(), step_function(*step_function.sx_in()))
+    gen = ca.CodeGenerator(f"{name}.c", {"with_header": True, "casadi_real": real})
     gen.add(fun)
     gen.generate(str(work) + "/")
-    sz_iw, sz_w = fun.sz_iw(), fun.sz_w()
+    return int(fun.sz_iw()), int(fun.sz_w())
+
+
+def bench(system_name: str, controller: str, variant: str, scenario: str, work: Path,
+          samples: int = 1000, reps: int = 30) -> tuple[float, float]:  # fmt: skip
+    system = systems.get(system_name)
+    run = prepare(system, controller, scenario)
+    model = describe(system, controller, variant)
+    ctrl = run.controller
+    step = ctrl.step(system.period, "euler", run.values)
+    X, Rf, Z = record_inputs(run, samples)
+    n = X.shape[0]
+    casadi_real = "float" if variant == "float" else "double"
+    casadi_name = f"casadi_{model.prefix}"
+    sz_iw, sz_w = casadi_codegen(step.function, casadi_name, casadi_real, work)
     context = {
         "c": model, "casadi_name": casadi_name, "casadi_header": f"{casadi_name}.h",
         "casadi_real": casadi_real, "casadi_work": max(int(sz_w), 1),

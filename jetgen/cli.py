@@ -80,6 +80,14 @@ def _build_parser() -> argparse.ArgumentParser:
                        help="default: build/sil/SYSTEM/CONTROLLER/VARIANT/SCENARIO")
     p_sil.add_argument("--all", action="store_true",
                        help="every system x controller x variant x scenario meant for it")
+
+    p_cnt = sub.add_parser("count", help="exact instructions per step on the emulated Cortex-M0")
+    p_cnt.add_argument("system")
+    p_cnt.add_argument("--controller")
+    p_cnt.add_argument("--scenario")
+    p_cnt.add_argument("--variant", choices=VARIANTS, default="float")
+    p_cnt.add_argument("--samples", type=int, default=400,
+                       help="closed-loop samples to step over (default 400)")
     return parser  # fmt: skip
 
 
@@ -232,8 +240,30 @@ def _cmd_sil(args) -> int:
     return 0
 
 
+def _cmd_count(args) -> int:
+    from .count import count
+    from .flatsys import scenario_controllers
+
+    system = systems.get(args.system)
+    scenario = system.scenario(args.scenario)
+    controller = args.controller or scenario_controllers(system, scenario)[0]
+    if controller not in system.controller_names():
+        raise JetgenError(f"{system.name} has no controller {controller!r}; valid: "
+                          + ", ".join(system.controller_names()))  # fmt: skip
+    if not 1 <= args.samples <= 2000:
+        raise JetgenError(f"--samples must lie in 1..2000, got {args.samples}")
+    c = count(system.name, controller, args.variant, scenario.name, args.samples)
+    print(f"{system.name}/{controller}/{args.variant} on Cortex-M0 (QEMU microbit, "
+          f"{c.samples} samples of {scenario.name}): instructions per step")
+    print(f"  jetgen        worst {c.worst:7d}  mean {c.mean:9.1f}")
+    print(f"  casadi        worst {c.casadi_worst:7d}  mean {c.casadi_mean:9.1f}")
+    print(f"  ratio         worst {c.worst / c.casadi_worst:7.2f}  mean "
+          f"{c.mean / c.casadi_mean:9.2f}")  # fmt: skip
+    return 0
+
+
 COMMANDS = {"list": _cmd_list, "simulate": _cmd_simulate, "generate": _cmd_generate,
-            "compare": _cmd_compare, "sil": _cmd_sil}  # fmt: skip
+            "compare": _cmd_compare, "sil": _cmd_sil, "count": _cmd_count}  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:

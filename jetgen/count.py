@@ -1,0 +1,86 @@
+"""Exact instruction counts of a generated controller on the emulated Cortex-M0.
+
+A firmware for QEMU's ``microbit`` board (``firmware/common``: vector table,
+reset handler, linker script, semihosting) steps the controller over inputs
+recorded from the scenario's closed loop and reads SysTick, clocked by the
+core, around each call; with ``-icount shift=10`` every instruction advances
+it by 16.384 ticks, so counts are exact and repeat.  CasADi's own codegen of
+the same Function is counted in the same firmware, for the ratio.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import systems
+from .bench import _rows, casadi_codegen, record_inputs
+from .codegen import _environment, default_out, describe, prefix_of
+from .errors import JetgenError
+from .sim import prepare
+
+FIRMWARE = Path(__file__).resolve().parents[1] / "firmware" / "common"
+ARM_FLAGS = ["-std=c99", "-O2", "-mcpu=cortex-m0", "-mthumb", "-mfloat-abi=soft",
+             "-specs=nano.specs", "-nostartfiles"]  # fmt: skip
+QEMU = ["qemu-system-arm", "-M", "microbit", "-nographic", "-monitor", "none", "-serial", "none",
+        "-semihosting-config", "enable=on,target=native", "-icount", "shift=10"]  # fmt: skip
+
+
+REPORT = re.compile(r"(ours|casadi) worst (\d+) total (\d+)")
+
+
+@dataclass
+class Counts:
+    worst: int
+    mean: float
+    casadi_worst: int
+    casadi_mean: float
+    samples: int
+
+
+def count(system_name: str, controller: str, variant: str, scenario: str | None = None,
+          samples: int = 400, out: Path | str | None = None) -> Counts:  # fmt: skip
+    system = systems.get(system_name)
+    run = prepare(system, controller, scenario)
+    model = describe(system, controller, variant)
+    out = Path(out or Path("build") / "count" / system_name / controller / variant)
+    out.mkdir(parents=True, exist_ok=True)
+    X, Rf, Z = record_inputs(run, samples)
+    n = X.shape[0]
+    casadi_name = f"casadi_{model.prefix}"
+    step = run.controller.step(system.period, "euler", run.values)
+    sz_iw, sz_w = casadi_codegen(step.function, casadi_name, model.ctype, out)
+    context = {
+        "c": model, "casadi_name": casadi_name, "casadi_work": max(sz_w, 1),
+        "casadi_iwork": sz_iw, "samples": n, "scenario": run.scenario.name,
+        "nx": X.shape[1], "nref": Rf.shape[1], "nz": Z.shape[1],
+        "np": len(run.controller.param_names), "nu": len(system.inputs),
+        "xs": _rows(X), "refs": _rows(Rf), "zs": _rows(Z),
+        "ps": ", ".join(repr(float(v)) for v in run.controller.parameter_vector(run.values))
+        or "0.0",
+    }  # fmt: skip
+    main = out / "count_main.c"
+    main.write_text(_environment().get_template("count_main.c.j2").render(context))
+    gen = default_out(system_name, controller, variant)
+    elf = out / "count.elf"
+    command = ["arm-none-eabi-gcc", *ARM_FLAGS, f"-T{FIRMWARE / 'microbit.ld'}",
+               f"-I{FIRMWARE}", f"-I{gen}", f"-I{out}", str(main),
+               str(gen / f"{prefix_of(system, controller, variant)}.c"),
+               str(out / f"{casadi_name}.c"), str(FIRMWARE / "startup.c"),
+               str(FIRMWARE / "semihost.c"), "-lm", "-o", str(elf)]  # fmt: skip
+    built = subprocess.run(command, capture_output=True, text=True)
+    if built.returncode != 0:
+        raise JetgenError(f"building the counting firmware failed: {built.stderr.strip()[:300]}")
+    ran = subprocess.run([*QEMU, "-kernel", str(elf)], capture_output=True, text=True,
+                         timeout=600)  # fmt: skip
+    text = ran.stdout + ran.stderr  # semihosting text arrives on stderr
+    found = {who: (int(worst), int(total))
+             for who, worst, total in REPORT.findall(text)}  # fmt: skip
+    if ran.returncode != 0 or set(found) != {"ours", "casadi"}:
+        raise JetgenError(
+            f"the counting firmware did not report (exit {ran.returncode}): {text[:200]}"
+        )
+    (worst, total), (cworst, ctotal) = found["ours"], found["casadi"]
+    return Counts(worst, total / n, cworst, ctotal / n, n)
