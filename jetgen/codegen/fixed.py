@@ -1,0 +1,25 @@
+"""Integer fixed-point support: the library's tables and a host build for testing it."""
+
+from __future__ import annotations
+
+import math
+
+from .. import __version__
+
+
+def sin_table() -> list[int]:
+    """sin over a quarter turn at 257 points, Q30, rounded to nearest."""
+    return [round(math.sin(k * math.pi / 2 / 256) * 2**30) for k in range(257)]
+
+
+def atan_table() -> list[str]:
+    """atan(2^-i) as binary angles (2^32 = one turn), i = 0..15."""
+    return [f"{round(math.atan(2.0**-i) * 2**32 / (2 * math.pi))}u" for i in range(16)]
+
+
+def render_library(prefix: str) -> str:
+    from . import _environment
+
+    return _environment().get_template("fixlib.h.j2").render(
+        p=prefix, version=__version__, sin_table=sin_table(), atan_table=atan_table()
+    )

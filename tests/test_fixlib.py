@@ -1,0 +1,136 @@
+"""The fixed-point library: each bound of issue 5 over dense sweeps against numpy."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from jetgen.codegen.fixed import render_library
+
+WRAPPERS = """
+#include "tfx_fix.h"
+static tfx_fix_ctx_t ctx;
+int32_t w_mul(int32_t a, int32_t b, int s) { return tfx_mul(a, b, s, &ctx); }
+int32_t w_div(int32_t a, int32_t b, int s) { return tfx_div(a, b, s, &ctx); }
+int32_t w_add(int32_t a, int32_t b) { return tfx_add(a, b, &ctx); }
+int32_t w_sin(int32_t a, int fa, int fo) { return tfx_sin(a, fa, fo, &ctx); }
+int32_t w_cos(int32_t a, int fa, int fo) { return tfx_cos(a, fa, fo, &ctx); }
+int32_t w_atan2(int32_t y, int32_t x, int fo) { return tfx_atan2(y, x, fo, &ctx); }
+int32_t w_sqrt(int32_t a, int fa, int fo) { return tfx_sqrt(a, fa, fo, &ctx); }
+int32_t w_floor(int32_t a, int fa, int fo) { return tfx_floor(a, fa, fo, &ctx); }
+uint32_t w_sat(void) { return ctx.saturations; }
+uint32_t w_divz(void) { return ctx.div_by_zero; }
+uint32_t w_domain(void) { return ctx.domain; }
+"""
+CDEF = """
+int32_t w_mul(int32_t, int32_t, int); int32_t w_div(int32_t, int32_t, int);
+int32_t w_add(int32_t, int32_t); int32_t w_sin(int32_t, int, int); int32_t w_cos(int32_t, int, int);
+int32_t w_atan2(int32_t, int32_t, int); int32_t w_sqrt(int32_t, int, int);
+int32_t w_floor(int32_t, int, int); uint32_t w_sat(void); uint32_t w_divz(void);
+uint32_t w_domain(void);
+"""
+
+
+@pytest.fixture(scope="module")
+def fx(tmp_path_factory):
+    import cffi
+
+    work = tmp_path_factory.mktemp("fixlib")
+    (work / "tfx_fix.h").write_text(render_library("tfx"))
+    ffi = cffi.FFI()
+    ffi.cdef(CDEF)
+    ffi.set_source("_tfx", WRAPPERS, include_dirs=[str(work)],
+                   extra_compile_args=["-std=c99", "-O2", "-Wall", "-Wextra", "-Wconversion",
+                                       "-Werror", "-Wno-unused-function"])  # fmt: skip
+    lib_path = ffi.compile(tmpdir=str(work))
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_tfx", lib_path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.lib
+
+
+def q(v, f):
+    return int(round(v * 2**f))
+
+
+def test_sin_cos_from_the_table_within_2e_5_over_a_dense_sweep(fx):
+    angles = np.linspace(-4 * math.pi, 4 * math.pi, 40001)
+    sin_err = max(abs(fx.w_sin(q(a, 16), 16, 30) / 2**30 - math.sin(q(a, 16) / 2**16))
+                  for a in angles)  # fmt: skip
+    cos_err = max(abs(fx.w_cos(q(a, 16), 16, 30) / 2**30 - math.cos(q(a, 16) / 2**16))
+                  for a in angles)  # fmt: skip
+    assert sin_err <= 2e-5 and cos_err <= 2e-5
+    assert sin_err > 1e-7  # a table, not libm: measured about 4.7e-6
+
+
+def test_atan2_by_cordic_within_1e_4_rad_over_a_dense_sweep(fx):
+    worst = 0.0
+    for theta in np.linspace(-math.pi, math.pi, 7201):
+        for radius in (1e-3, 0.3, 7.0, 1500.0):
+            y, x = q(radius * math.sin(theta), 16), q(radius * math.cos(theta), 16)
+            got = fx.w_atan2(y, x, 28) / 2**28
+            want = math.atan2(y, x)
+            worst = max(worst, abs(math.remainder(got - want, 2 * math.pi)))
+    assert worst <= 1e-4
+    assert fx.w_atan2(0, 0, 28) == 0
+
+
+def test_sqrt_is_exactly_rounded(fx):
+    rng = np.random.default_rng(7)
+    for a in [0, 1, 2, 3, 4, 65535, 65536, 2**31 - 1, *rng.integers(0, 2**31 - 1, 5000)]:
+        for fa, fo in ((16, 16), (30, 15), (0, 15), (20, 24)):
+            want = round(math.sqrt(int(a) * 2.0 ** (2 * fo - fa)))
+            exact = math.isqrt(int(a) << (2 * fo - fa)) if 2 * fo >= fa else None
+            if exact is not None:  # exact integer arithmetic decides the rounding
+                n = int(a) << (2 * fo - fa)
+                want = exact + (1 if n - exact * exact > exact else 0)
+            if want < 2**31:
+                assert fx.w_sqrt(int(a), fa, fo) == want, (a, fa, fo)
+    before = fx.w_domain()
+    assert fx.w_sqrt(-5, 16, 16) == 0 and fx.w_domain() == before + 1
+
+
+def test_multiply_rounds_to_nearest_and_saturates(fx):
+    rng = np.random.default_rng(3)
+    for _ in range(5000):
+        a, b = (int(v) for v in rng.integers(-(2**31), 2**31 - 1, 2))
+        s = int(rng.integers(1, 40))
+        exact = a * b / 2**s
+        want = max(-(2**31), min(2**31 - 1, math.floor(exact + 0.5)))
+        assert fx.w_mul(a, b, s) == want
+    before = fx.w_sat()
+    assert fx.w_mul(2**30, 2**30, 16) == 2**31 - 1 and fx.w_sat() == before + 1
+    assert fx.w_add(2**31 - 1, 1) == 2**31 - 1  # saturates, never wraps
+    assert fx.w_add(-(2**31), -1) == -(2**31)
+
+
+def test_division_rounds_and_division_by_zero_saturates_and_counts(fx):
+    rng = np.random.default_rng(5)
+    for _ in range(5000):
+        a = int(rng.integers(-(2**31), 2**31 - 1))
+        b = int(rng.integers(-(2**20), 2**20))
+        if b == 0:
+            continue
+        s = int(rng.integers(0, 20))
+        quotient = abs(a) * 2**s / abs(b)
+        magnitude = math.floor(quotient + 0.5)
+        want = -magnitude if (a < 0) != (b < 0) else magnitude
+        want = max(-(2**31), min(2**31 - 1, want))
+        assert fx.w_div(a, b, s) == want
+    before = fx.w_divz()
+    assert fx.w_div(5, 0, 16) == 2**31 - 1 and fx.w_div(-5, 0, 16) == -(2**31)
+    assert fx.w_div(0, 0, 16) == 0 and fx.w_divz() == before + 3
+
+
+def test_floor(fx):
+    for v in (-2.5, -2.0, -0.25, 0.0, 0.75, 3.0, 1234.9):
+        assert fx.w_floor(q(v, 16), 16, 16) == q(math.floor(v), 16)
+
+
+def test_the_library_is_integer_only():
+    text = render_library("x")
+    assert "float" not in text and "double" not in text and "math.h" not in text
+    assert Path(__file__).exists()
