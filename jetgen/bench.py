@@ -20,7 +20,7 @@ import numpy as np
 from . import systems
 from .codegen import _environment, default_out, describe, prefix_of
 from .flatsys import scenario_controllers
-from .sim import ClosedLoop, prepare
+from .sim import prepare, record_inputs
 
 CFLAGS = ["-std=c99", "-O2"]
 
@@ -29,24 +29,6 @@ def _rows(array: np.ndarray) -> str:
     if array.shape[1] == 0:
         return ", ".join("{0.0}" for _ in range(array.shape[0]))
     return ", ".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in array)
-
-
-def record_inputs(run, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Measurements, reference jets and controller states along the scenario's sampled loop."""
-    system, ctrl = run.system, run.controller
-    traj = run.simulate(period=system.period)
-    n = min(samples, len(traj.t))
-    loop = ClosedLoop(system, ctrl, run.scenario, run.plant)
-    measure, reference, _ = loop.sampled_parts(system.period, 1)
-    pc = system.values_vector(run.values)
-    X, Rf, Z = [], [], []
-    for k in range(n):
-        xp = np.array([traj[s][k] for s in run.plant.states])
-        mp = np.array([traj[s][k] for s in run.plant.memory])
-        X.append(np.asarray(measure(xp, mp, pc)[0]).ravel())
-        Rf.append(np.asarray(reference(traj.t[k], pc)).ravel())
-        Z.append(np.array([traj[s][k] for s in ctrl.state_names]))
-    return np.array(X), np.array(Rf).reshape(n, -1), np.array(Z).reshape(n, -1)
 
 
 def casadi_codegen(step_function, name: str, real: str, work: Path) -> tuple[int, int]:

@@ -19,7 +19,7 @@ from .errors import JetgenError
 from .params import parse_assignment
 
 BACKENDS = ("python", "c-double", "c-float")
-VARIANTS = ("double", "float")
+VARIANTS = ("double", "float", "fixed")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -61,6 +61,8 @@ def _build_parser() -> argparse.ArgumentParser:
     p_gen.add_argument("--all", action="store_true", help="every system, controller, variant")
     p_gen.add_argument("--root", type=Path, default=Path("generated"),
                        help="root of the default output directories")
+    p_gen.add_argument("--report", action="store_true",
+                       help="fixed: print each signal's Q format, observed range and headroom")
 
     p_cmp = sub.add_parser("compare", help="closed loop with the C controller vs Python")
     p_cmp.add_argument("system")
@@ -189,8 +191,17 @@ def _cmd_generate(args) -> int:
             raise JetgenError("--out needs one --controller and one --variant")
     for name, controller, variant in targets:
         out = args.out or default_out(name, controller, variant, args.root)
-        path = generate(name, controller, variant, out)
+        path, model = generate(name, controller, variant, out, with_model=True)
         print(f"generated {path}")
+        if args.report and model.fracs:
+            print(f"  {model.fixed_policy}")
+            print(f"  {'signal':<14} {'format':>8} {'largest |v|':>12} {'full scale':>12} "
+                  f"{'headroom':>9}")  # fmt: skip
+            for signal, largest, frac in model.ranges:
+                full = 2.0 ** (31 - frac)
+                room = f"{full / largest:9.1f}x" if largest > 0 else "        -"
+                print(f"  {signal:<14} {'Q' + str(31 - frac) + '.' + str(frac):>8} "
+                      f"{largest:12.4g} {full:12.4g} {room}")  # fmt: skip
     return 0
 
 

@@ -6,10 +6,14 @@ The tolerance table (also in the README) is enforced here and in the tests:
 |---|---|---|
 | double  | 1e-9 (round-off)           | 1e-9   |
 | float   | 1e-4 m                     | 1e-4 rad |
+| fixed   | 1e-3 m                     | 1e-3 rad |
+
+Angles are compared modulo 2 pi: two headings a turn apart are the same heading.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +27,7 @@ from .sim import Run, Trajectory
 TOLERANCES = {
     "double": {"position": 1e-9, "angle": 1e-9},
     "float": {"position": 1e-4, "angle": 1e-4},
+    "fixed": {"position": 1e-3, "angle": 1e-3},
 }
 
 
@@ -98,7 +103,10 @@ def _deviations(run: Run, variant: str, python: Trajectory, c: Trajectory) -> Co
     system = run.system
     deviations = []
     for name in python.columns:
-        largest = float(np.max(np.abs(python[name] - c[name])))
+        difference = python[name] - c[name]
+        if name in system.angles:
+            difference = np.remainder(difference + math.pi, 2 * math.pi) - math.pi
+        largest = float(np.max(np.abs(difference)))
         deviations.append(Deviation(name, largest, tolerance_of(system, name, variant)))
     deviations.sort(key=lambda d: (d.tolerance is None, list(python.columns).index(d.signal)))
     return Comparison(system.name, run.controller.name, run.scenario.name, variant, deviations,

@@ -15,11 +15,19 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from . import systems
-from .bench import _rows, casadi_codegen, record_inputs
+from .bench import casadi_codegen
 from .codegen import _environment, default_out, describe, prefix_of
 from .errors import JetgenError
-from .sim import prepare
+from .sim import prepare, record_inputs
+
+
+def _rows(array: np.ndarray) -> str:
+    if array.shape[1] == 0:
+        return ", ".join("{0}" for _ in range(array.shape[0]))
+    return ", ".join("{" + ", ".join(_literal(v) for v in row) + "}" for row in array)
 
 FIRMWARE = Path(__file__).resolve().parents[1] / "firmware" / "common"
 ARM_FLAGS = ["-std=c99", "-O2", "-mcpu=cortex-m0", "-mthumb", "-mfloat-abi=soft",
@@ -40,6 +48,19 @@ class Counts:
     samples: int
 
 
+def _scaled(values: np.ndarray, fracs: list[int]) -> np.ndarray:
+    """Rows of values as the int32 Q numbers of their fields (saturated)."""
+    scale = np.array([2.0**f for f in fracs]) if fracs else np.ones(0)
+    q = np.round(values * scale) if values.size else values
+    return np.clip(q, -(2**31), 2**31 - 1).astype(np.int64)
+
+
+def _literal(v) -> str:
+    if isinstance(v, (np.integer, int)):
+        return "INT32_MIN" if int(v) == -(2**31) else str(int(v))
+    return repr(float(v))
+
+
 def count(system_name: str, controller: str, variant: str, scenario: str | None = None,
           samples: int = 400, out: Path | str | None = None) -> Counts:  # fmt: skip
     system = systems.get(system_name)
@@ -49,17 +70,26 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
     out.mkdir(parents=True, exist_ok=True)
     X, Rf, Z = record_inputs(run, samples)
     n = X.shape[0]
-    casadi_name = f"casadi_{model.prefix}"
-    step = run.controller.step(system.period, "euler", run.values)
-    sz_iw, sz_w = casadi_codegen(step.function, casadi_name, model.ctype, out)
+    P = run.controller.parameter_vector(run.values)
+    fixed = variant == "fixed"
+    casadi_name, sz_iw, sz_w = "", 0, 1
+    if fixed:  # the firmware reads Q-scaled integers; there is no CasADi fixed point
+        ctrl = run.controller
+        X = _scaled(X, [model.fracs[m] for m in system.states])
+        Rf = _scaled(Rf, [model.fracs[m] for m in ctrl.reference_names])
+        Z = _scaled(Z, [model.fracs[m] for m in ctrl.state_names])
+        P = _scaled(P[None, :], [model.fracs[m] for m in ctrl.param_names])[0]
+    else:
+        casadi_name = f"casadi_{model.prefix}"
+        step = run.controller.step(system.period, "euler", run.values)
+        sz_iw, sz_w = casadi_codegen(step.function, casadi_name, model.ctype, out)
     context = {
         "c": model, "casadi_name": casadi_name, "casadi_work": max(sz_w, 1),
         "casadi_iwork": sz_iw, "samples": n, "scenario": run.scenario.name,
         "nx": X.shape[1], "nref": Rf.shape[1], "nz": Z.shape[1],
         "np": len(run.controller.param_names), "nu": len(system.inputs),
         "xs": _rows(X), "refs": _rows(Rf), "zs": _rows(Z),
-        "ps": ", ".join(repr(float(v)) for v in run.controller.parameter_vector(run.values))
-        or "0.0",
+        "ps": ", ".join(_literal(v) for v in P) or "0",
     }  # fmt: skip
     main = out / "count_main.c"
     main.write_text(_environment().get_template("count_main.c.j2").render(context))
@@ -68,7 +98,8 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
     command = ["arm-none-eabi-gcc", *ARM_FLAGS, f"-T{FIRMWARE / 'microbit.ld'}",
                f"-I{FIRMWARE}", f"-I{gen}", f"-I{out}", str(main),
                str(gen / f"{prefix_of(system, controller, variant)}.c"),
-               str(out / f"{casadi_name}.c"), str(FIRMWARE / "startup.c"),
+               *([str(out / f"{casadi_name}.c")] if casadi_name else []),
+               str(FIRMWARE / "startup.c"),
                str(FIRMWARE / "semihost.c"), "-lm", "-o", str(elf)]  # fmt: skip
     built = subprocess.run(command, capture_output=True, text=True)
     if built.returncode != 0:
@@ -78,9 +109,9 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
     text = ran.stdout + ran.stderr  # semihosting text arrives on stderr
     found = {who: (int(worst), int(total))
              for who, worst, total in REPORT.findall(text)}  # fmt: skip
-    if ran.returncode != 0 or set(found) != {"ours", "casadi"}:
+    if ran.returncode != 0 or "ours" not in found:
         raise JetgenError(
             f"the counting firmware did not report (exit {ran.returncode}): {text[:200]}"
         )
-    (worst, total), (cworst, ctotal) = found["ours"], found["casadi"]
+    (worst, total), (cworst, ctotal) = found["ours"], found.get("casadi", (0, 0))
     return Counts(worst, total / n, cworst, ctotal / n, n)

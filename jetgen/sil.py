@@ -96,12 +96,13 @@ class CStep:
         self.ffi, self.lib = module.ffi, module.lib
         self.controller = controller
         p = self.prefix
+        self.fixed = variant == "fixed"
         self.params = self.ffi.new(f"{p}_params_t *")
         for name in controller.param_names:
-            setattr(self.params, name, values[name])
+            setattr(self.params, name, self._to_c(name, values[name]))
         initial = controller.initial_state(values)
         for name, value in zip(controller.state_names, initial, strict=True):
-            setattr(self.params, f"{name}_0", float(value))
+            setattr(self.params, f"{name}_0", self._to_c(f"{name}_0", float(value)))
         self.state_c = self.ffi.new(f"{p}_state_t *")
         self.meas = self.ffi.new(f"{p}_measurement_t *")
         self.out = self.ffi.new(f"{p}_output_t *")
@@ -112,16 +113,35 @@ class CStep:
         self.measured_names = list(system.states) + list(controller.reference_names)
         self.last_status = 0
 
+    def _frac(self, name: str) -> int:
+        return int(getattr(self.lib, f"{self.prefix.upper()}_Q_{name}"))
+
+    def _to_c(self, name: str, value: float):
+        """A value for field ``name``: Q-scaled and saturated for the fixed variant."""
+        if not self.fixed:
+            return float(value)
+        q = round(float(value) * 2 ** self._frac(name))
+        return max(-(2**31), min(2**31 - 1, q))
+
+    def _from_c(self, name: str, value) -> float:
+        return value / 2 ** self._frac(name) if self.fixed else float(value)
+
     def step(self, meas: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, float]:
         for name, value in zip(self.measured_names, np.concatenate([meas, ref]), strict=True):
-            setattr(self.meas, name, float(value))
+            setattr(self.meas, name, self._to_c(name, value))
         status = self._step(self.state_c, self.params, self.meas, self.out)
         self.last_status = status
-        u = np.array([getattr(self.out, n) for n in self.controller.system.inputs], dtype=float)
+        u = np.array([self._from_c(n, getattr(self.out, n))
+                      for n in self.controller.system.inputs], dtype=float)  # fmt: skip
         return u, float(status)
 
     def state(self) -> np.ndarray:
-        return np.array([getattr(self.state_c, n) for n in self.controller.state_names], float)
+        return np.array([self._from_c(n, getattr(self.state_c, n))
+                         for n in self.controller.state_names], float)  # fmt: skip
+
+    @property
+    def saturations(self) -> int:
+        return int(self.state_c.saturations) if self.fixed else 0
 
 
 def c_implementation(variant: str, directory: Path | str | None = None):

@@ -413,3 +413,21 @@ def prepare(
     num_layers = [{k: v for k, v in layer.items() if k not in option_names} for layer in layers]
     values, _ = resolve(numeric, runtime, *num_layers)
     return Run(system, ctrl, sc, values, options, plant)
+
+
+def record_inputs(run, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Measurements, reference jets and controller states along the scenario's sampled loop."""
+    system, ctrl = run.system, run.controller
+    traj = run.simulate(period=system.period)
+    n = min(samples, len(traj.t))
+    loop = ClosedLoop(system, ctrl, run.scenario, run.plant)
+    measure, reference, _ = loop.sampled_parts(system.period, 1)
+    pc = system.values_vector(run.values)
+    X, Rf, Z = [], [], []
+    for k in range(n):
+        xp = np.array([traj[s][k] for s in run.plant.states])
+        mp = np.array([traj[s][k] for s in run.plant.memory])
+        X.append(np.asarray(measure(xp, mp, pc)[0]).ravel())
+        Rf.append(np.asarray(reference(traj.t[k], pc)).ravel())
+        Z.append(np.array([traj[s][k] for s in ctrl.state_names]))
+    return np.array(X), np.array(Rf).reshape(n, -1), np.array(Z).reshape(n, -1)

@@ -212,12 +212,12 @@ def test_a_scenario_missing_a_required_parameter_exits_2(capsys):
     "args, fragment",
     [
         (["compare", "nope", "--variant", "double"], "unknown system"),
-        (["compare", "linear2", "--variant", "fixed"], "invalid choice"),
+        (["compare", "linear2", "--variant", "quad"], "invalid choice"),
         (["compare", "linear2"], "required"),
         (["compare", "linear2", "--controller", "x", "--variant", "float"], "no controller 'x'"),
         (["sil", "nope"], "unknown system"),
         (["sil", "linear2", "--scenario", "x"], "no scenario 'x'"),
-        (["sil", "linear2", "--variant", "fixed"], "invalid choice"),
+        (["sil", "linear2", "--variant", "quad"], "invalid choice"),
         (["sil"], "needs a SYSTEM or --all"),
     ],
 )

@@ -19,7 +19,7 @@ ARM = ["-mcpu=cortex-m0", "-mthumb", "-mfloat-abi=soft"]
 
 def test_generate_all_covers_every_controller_of_every_system_in_both_variants():
     expected = {(s, c, v) for s in systems.names() for c in systems.get(s).controller_names()
-                for v in ("double", "float")}  # fmt: skip
+                for v in ("double", "float", "fixed")}  # fmt: skip
     assert set(all_targets()) == expected
     assert {"unicycle", "linear2", "chain3"} <= {s for s, _, _ in expected}
     for s, c, v in expected:
@@ -60,11 +60,16 @@ def test_generated_c_compiles_clean_for_host_and_cortex_m0(system, controller, v
                     "-I", str(directory), "-o", str(obj)], check=True)  # fmt: skip
     undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(obj)], check=True,
                                capture_output=True, text=True).stdout.split()  # fmt: skip
+    libm = {"sin", "cos", "tan", "atan2", "sqrt", "floor", "fmin", "fmax", "pow", "exp"}
     if variant == "float":
         doubles = [s for s in undefined if s.startswith("__aeabi_d")]
         assert not doubles, f"float build calls soft-double helpers {doubles}"
-        libm = {"sin", "cos", "tan", "atan2", "sqrt", "floor", "fmin", "fmax", "pow", "exp"}
         assert not libm & set(undefined), "float build calls double libm functions"
+    if variant == "fixed":
+        soft = [s for s in undefined if s.startswith(("__aeabi_f", "__aeabi_d"))]
+        assert not soft, f"fixed build calls soft-float helpers {soft}"
+        floats = {f"{n}f" for n in libm}
+        assert not (libm | floats) & set(undefined), "fixed build calls libm"
 
 
 def test_the_float_variant_is_float_all_the_way():
@@ -84,7 +89,7 @@ def test_bad_generate_input_exits_2_and_leaves_previous_output_intact(tmp_path, 
     capsys.readouterr()
     cases = [
         (["generate", "nosuch"], "unknown system"),
-        (["generate", "linear2", "--variant", "fixed"], "invalid choice"),
+        (["generate", "linear2", "--variant", "quad"], "invalid choice"),
         (["generate", "linear2", "--controller", "pid"], "no controller 'pid'"),
         (["generate", "linear2", "--out", str(target)], "--out needs one --controller"),
         (["generate"], "needs a SYSTEM or --all"),
@@ -113,6 +118,16 @@ def test_generation_replaces_a_directory_whole(tmp_path):
     )
 
 
+def test_the_fixed_variant_has_no_float_or_double_anywhere():
+    for s, c, _ in all_targets():
+        directory = default_out(s, c, "fixed", GENERATED)
+        for path in directory.iterdir():
+            if path.suffix in (".c", ".h"):
+                text = path.read_text()
+                assert "float" not in text and "double" not in text, path
+                assert "math.h" not in text, path
+
+
 def test_variants_are_the_documented_ones():
-    assert list(VARIANTS) == ["double", "float"]
+    assert list(VARIANTS) == ["double", "float", "fixed"]
     assert shutil.which("arm-none-eabi-gcc") and shutil.which("clang")

@@ -17,6 +17,8 @@ int32_t w_add(int32_t a, int32_t b) { return tfx_add(a, b, &ctx); }
 int32_t w_sin(int32_t a, int fa, int fo) { return tfx_sin(a, fa, fo, &ctx); }
 int32_t w_cos(int32_t a, int fa, int fo) { return tfx_cos(a, fa, fo, &ctx); }
 int32_t w_atan2(int32_t y, int32_t x, int fo) { return tfx_atan2(y, x, fo, &ctx); }
+int32_t w_lin(int32_t a, int sa, int32_t b, int sb, int s)
+{ return tfx_lin(a, sa, b, sb, s, &ctx); }
 int32_t w_sqrt(int32_t a, int fa, int fo) { return tfx_sqrt(a, fa, fo, &ctx); }
 int32_t w_floor(int32_t a, int fa, int fo) { return tfx_floor(a, fa, fo, &ctx); }
 uint32_t w_sat(void) { return ctx.saturations; }
@@ -28,6 +30,7 @@ int32_t w_mul(int32_t, int32_t, int); int32_t w_div(int32_t, int32_t, int);
 int32_t w_add(int32_t, int32_t); int32_t w_sin(int32_t, int, int); int32_t w_cos(int32_t, int, int);
 int32_t w_atan2(int32_t, int32_t, int); int32_t w_sqrt(int32_t, int, int);
 int32_t w_floor(int32_t, int, int); uint32_t w_sat(void); uint32_t w_divz(void);
+int32_t w_lin(int32_t, int, int32_t, int, int);
 uint32_t w_domain(void);
 """
 
@@ -42,7 +45,7 @@ def fx(tmp_path_factory):
     ffi.cdef(CDEF)
     ffi.set_source("_tfx", WRAPPERS, include_dirs=[str(work)],
                    extra_compile_args=["-std=c99", "-O2", "-Wall", "-Wextra", "-Wconversion",
-                                       "-Werror", "-Wno-unused-function"])  # fmt: skip
+                                       "-Werror"])  # fmt: skip
     lib_path = ffi.compile(tmpdir=str(work))
     import importlib.util
 
@@ -123,6 +126,16 @@ def test_division_rounds_and_division_by_zero_saturates_and_counts(fx):
     before = fx.w_divz()
     assert fx.w_div(5, 0, 16) == 2**31 - 1 and fx.w_div(-5, 0, 16) == -(2**31)
     assert fx.w_div(0, 0, 16) == 0 and fx.w_divz() == before + 3
+
+
+def test_aligned_sums_are_exact_then_rounded(fx):
+    rng = np.random.default_rng(11)
+    for _ in range(3000):
+        a, b = (int(v) for v in rng.integers(-(2**31), 2**31 - 1, 2))
+        sa, sb, s = (int(v) for v in rng.integers(0, 20, 3))
+        exact = (a * 2**sa + b * 2**sb) / 2**s
+        want = max(-(2**31), min(2**31 - 1, math.floor(exact + 0.5)))
+        assert fx.w_lin(a, sa, b, sb, s) == want
 
 
 def test_floor(fx):

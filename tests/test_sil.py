@@ -150,4 +150,42 @@ def test_a_system_file_is_all_it_takes_to_generate_compare_and_sil(tmp_path, mon
 
 def test_the_tolerance_table_is_the_documented_one():
     assert TOLERANCES == {"double": {"position": 1e-9, "angle": 1e-9},
-                          "float": {"position": 1e-4, "angle": 1e-4}}  # fmt: skip
+                          "float": {"position": 1e-4, "angle": 1e-4},
+                          "fixed": {"position": 1e-3, "angle": 1e-3}}  # fmt: skip
+
+
+# -- fixed point ---------------------------------------------------------------------------
+FIXED_CASES = [("unicycle", "jsc", "table4.1"), ("unicycle", "jsc", "table4.6"),
+               ("unicycle", "jsc", "table4.9"), ("linear2", "jsc", "perturbed"),
+               ("chain3", "jsc", "drift")]  # fmt: skip
+
+
+@pytest.mark.parametrize("system, controller_name, scenario", FIXED_CASES)
+def test_fixed_point_closed_loop_is_within_1_mm_and_1e_3_rad(system, controller_name, scenario):
+    run = prepare(systems.get(system), controller_name, scenario)
+    result = compare(run, "fixed")
+    assert result.ok, result.report()
+
+
+def test_fixed_point_sil_program_matches_python(tmp_path):
+    run = prepare(systems.get("unicycle"), "jsc", "table4.9")
+    result, _ = compare_sil(run, "fixed", out=tmp_path / "sil")
+    assert result.ok, result.report()
+
+
+def test_outside_the_analysed_range_fixed_point_saturates_counts_and_flags():
+    """x1 in Q6.25 holds 64 m; a start 200 m away saturates instead of wrapping."""
+    run = prepare(systems.get("unicycle"), "jsc", "table4.1", {"x1_0": -200.0})
+    c = CStep(run.controller, 0.01, "euler", run.values, "fixed")
+    u, status = c.step(np.array([-200.0, 10.0, 0.0]), np.zeros(6))
+    assert int(status) & 0x1000  # SATURATED
+    assert c.saturations > 0
+    assert np.all(np.isfinite(u))
+    # Saturated, not wrapped: the measured x1 reads as the most negative value, so the
+    # scheduler still pushes towards +x1.
+    for _ in range(20):
+        u, status = c.step(np.array([-200.0, 10.0, 0.0]), np.zeros(6))
+    assert c.state()[0] > 0  # chi1, the scheduled velocity along x1, points to the origin
+    inside = CStep(run.controller, 0.01, "euler", run.values, "fixed")
+    _, status = inside.step(np.array([-10.0, 10.0, 0.0]), np.zeros(6))
+    assert not int(status) & 0x1000 and inside.saturations == 0

@@ -26,13 +26,18 @@ from ..flatsys import FlatSystem
 from ..sim import prepare
 from .emit import DOUBLE, FLOAT, Arith, Body, emit_body
 
-VARIANTS = {"double": DOUBLE, "float": FLOAT}
+FIXED = Arith("int32_t", "")
+VARIANTS = {"double": DOUBLE, "float": FLOAT, "fixed": FIXED}
 
 # Status bits of the generated step; the low byte is the controller's own status.
 STATUS_BITS = {
     "BAD_MEASUREMENT": 0x100,  # a measurement or reference is NaN or infinite
     "BAD_PARAMS": 0x200,  # a parameter is NaN or infinite
     "BAD_RESULT": 0x400,  # the step produced a non-finite value
+}
+FIXED_STATUS_BITS = {
+    "DIV_BY_ZERO": 0x800,  # a division by zero (or sqrt of a negative) saturated
+    "SATURATED": 0x1000,  # a result saturated; state.saturations counts them
 }
 
 
@@ -62,6 +67,9 @@ class ControllerC:
     body: Body
     own_status: list[tuple[str, int]]
     scenarios: dict[str, dict[str, float]] = field(default_factory=dict)
+    fracs: dict[str, int] = field(default_factory=dict)  # fixed: Q format of every field
+    fixed_policy: str = ""
+    ranges: list[tuple[str, float, int]] = field(default_factory=list)  # name, |max|, frac
     version: str = __version__
 
     @property
@@ -73,6 +81,14 @@ class ControllerC:
         return self.params + self.initials
 
     def const(self, value: float) -> str:
+        return self.arith.const(value)
+
+    def literal(self, name: str, value: float) -> str:
+        """A field's value as a C literal: Q-scaled for fixed point."""
+        if self.fracs:
+            from .fixemit import _q
+
+            return _q(value, self.fracs[name])
         return self.arith.const(value)
 
 
@@ -94,21 +110,26 @@ def describe(system: FlatSystem, controller: str, variant: str) -> ControllerC:
         Field(n, "reference jet") for n in ctrl.reference_names
     ]
     inputs = [Field(n) for n in system.inputs]
-    body = emit_body(
-        step.function,
-        arith,
-        inputs=[
-            [f"m->{n}" for n in system.states],
-            [f"m->{n}" for n in ctrl.reference_names],
-            [f"s->{n}" for n in ctrl.state_names],
-            [f"p->{n}" for n in ctrl.param_names],
-        ],
-        outputs=[
-            [f"u_[{i}]" for i in range(len(system.inputs))],
-            [f"z_[{i}]" for i in range(len(ctrl.state_names))],
-            ["st_[0]"],
-        ],
-    )
+    c_inputs = [
+        [f"m->{n}" for n in system.states],
+        [f"m->{n}" for n in ctrl.reference_names],
+        [f"s->{n}" for n in ctrl.state_names],
+        [f"p->{n}" for n in ctrl.param_names],
+    ]
+    c_outputs = [
+        [f"u_[{i}]" for i in range(len(system.inputs))],
+        [f"z_[{i}]" for i in range(len(ctrl.state_names))],
+        ["st_[0]"],
+    ]
+    fracs, policy, ranges = {}, "", []
+    if variant == "fixed":
+        from .fixemit import fixed_body
+
+        body, fracs, ranges, policy = fixed_body(
+            system, ctrl, step.function, c_inputs, c_outputs, prefix_of(system, controller, variant)
+        )
+    else:
+        body = emit_body(step.function, arith, inputs=c_inputs, outputs=c_outputs)
     scenarios = {}
     wanted = [f.name for f in params + initials]
     for sc in system.scenarios:
@@ -119,7 +140,8 @@ def describe(system: FlatSystem, controller: str, variant: str) -> ControllerC:
         prefix=prefix_of(system, controller, variant), arith=arith, h=system.period,
         method="euler", description=ctrl.description, params=params, initials=initials,
         states=states, measurements=measurements, inputs=inputs, body=body,
-        own_status=list(system.status_bits), scenarios=scenarios,
+        own_status=list(system.status_bits), scenarios=scenarios, fracs=fracs,
+        fixed_policy=policy, ranges=ranges,
     )  # fmt: skip
 
 
@@ -145,11 +167,23 @@ ARTIFACTS = {
 
 def render(model: ControllerC) -> dict[str, str]:
     env = _environment()
-    context = {"c": model, "status_bits": STATUS_BITS}
-    return {
+    fixed = model.variant == "fixed"
+    bits = {**STATUS_BITS, **FIXED_STATUS_BITS} if fixed else STATUS_BITS
+    context = {"c": model, "status_bits": bits}
+    artifacts = dict(ARTIFACTS)
+    if fixed:
+        artifacts["controller.c.j2"] = artifacts.pop("controller.c.j2")
+        artifacts = {("controller_fixed.c.j2" if t == "controller.c.j2" else t): n
+                     for t, n in artifacts.items()}  # fmt: skip
+    files = {
         name.format(prefix=model.prefix): env.get_template(template).render(context)
-        for template, name in ARTIFACTS.items()
+        for template, name in artifacts.items()
     }
+    if fixed:
+        from .fixed import render_library
+
+        files[f"{model.prefix}_fix.h"] = render_library(model.prefix)
+    return files
 
 
 def default_out(system: str, controller: str, variant: str, root: Path | str = "generated") -> Path:
@@ -184,7 +218,8 @@ def write_directory(target: Path, files: dict[str, str]) -> None:
             shutil.rmtree(staging, ignore_errors=True)
 
 
-def generate(system: str, controller: str, variant: str, out: Path | str | None = None) -> Path:
+def generate(system: str, controller: str, variant: str, out: Path | str | None = None,
+             with_model: bool = False):  # fmt: skip
     sys_obj = systems.get(system)
     if controller not in sys_obj.controller_names():
         raise JetgenError(
@@ -194,7 +229,7 @@ def generate(system: str, controller: str, variant: str, out: Path | str | None 
     model = describe(sys_obj, controller, variant)
     target = Path(out) if out is not None else default_out(system, controller, variant)
     write_directory(target, render(model))
-    return target
+    return (target, model) if with_model else target
 
 
 def all_targets() -> list[tuple[str, str, str]]:
