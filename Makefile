@@ -5,7 +5,8 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.jetgen-installed
 OUT    ?= out/demo
 
-.PHONY: setup venv debs demo test lint clean generate check-generated sil sil-all bench count
+.PHONY: setup venv debs demo test lint clean generate check-generated sil sil-all bench count \
+	firmware pil
 
 setup: venv debs
 
@@ -55,6 +56,13 @@ sil-all: setup
 
 bench: setup
 	$(PY) -m jetgen.bench
+
+# The robot's Cortex-M0 firmware (fixed-point jsc) and its lockstep run under QEMU.
+firmware: setup
+	$(VENV)/bin/jetgen firmware
+
+pil: setup
+	$(VENV)/bin/jetgen pil
 
 # make count SYSTEM=unicycle CONTROLLER=jsc VARIANT=float: exact instructions on the Cortex-M0
 count: setup

@@ -90,6 +90,13 @@ def _build_parser() -> argparse.ArgumentParser:
     p_cnt.add_argument("--variant", choices=VARIANTS, default="float")
     p_cnt.add_argument("--samples", type=int, default=400,
                        help="closed-loop samples to step over (default 400)")
+
+    p_fw = sub.add_parser("firmware", help="build the robot's Cortex-M0 firmware (fixed jsc)")
+    p_fw.add_argument("--scenario", default="table4.9", help="the parameters compiled in")
+
+    p_pil = sub.add_parser("pil", help="the robot firmware under QEMU in lockstep with the plant")
+    p_pil.add_argument("--scenario", default="table4.9")
+    p_pil.add_argument("--duration", type=float)
     return parser  # fmt: skip
 
 
@@ -273,8 +280,34 @@ def _cmd_count(args) -> int:
     return 0
 
 
+def _cmd_firmware(args) -> int:
+    from .pil import build_firmware
+
+    fw = build_firmware(args.scenario)
+    print(f"{fw.elf}: text {fw.text} B, data {fw.data} B, bss {fw.bss} B; "
+          f"controller step stack {fw.stack} B; no soft-float helper referenced")  # fmt: skip
+    return 0
+
+
+def _cmd_pil(args) -> int:
+    import numpy as np
+
+    from .pil import run_pil
+
+    traj, pil, fw = run_pil(args.scenario, args.duration)
+    counts = np.array(pil.instructions)
+    print(f"PIL unicycle/jsc/fixed on QEMU microbit, {args.scenario}: {len(counts)} periods")
+    print(f"  commands bit-identical to the host fixed C: "
+          f"{'yes' if pil.mismatches == 0 else f'NO ({pil.mismatches} periods differ)'}")
+    print(f"  instructions per step: worst {counts.max()}, mean {counts.mean():.1f}")
+    print(f"  firmware: text {fw.text} B, data {fw.data} B, bss {fw.bss} B, "
+          f"step stack {fw.stack} B")  # fmt: skip
+    return 0 if pil.mismatches == 0 else 1
+
+
 COMMANDS = {"list": _cmd_list, "simulate": _cmd_simulate, "generate": _cmd_generate,
-            "compare": _cmd_compare, "sil": _cmd_sil, "count": _cmd_count}  # fmt: skip
+            "compare": _cmd_compare, "sil": _cmd_sil, "count": _cmd_count,
+            "firmware": _cmd_firmware, "pil": _cmd_pil}  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:

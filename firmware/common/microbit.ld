@@ -15,6 +15,12 @@ SECTIONS
         *(.text*)
         *(.rodata*)
         . = ALIGN(4);
+    } > FLASH
+
+    .ARM.exidx :
+    {
+        *(.ARM.exidx*)
+        . = ALIGN(4);
         _etext = .;
     } > FLASH
 
