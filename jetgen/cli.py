@@ -274,9 +274,12 @@ def _cmd_count(args) -> int:
     print(f"{system.name}/{controller}/{args.variant} on Cortex-M0 (QEMU microbit, "
           f"{c.samples} samples of {scenario.name}): instructions per step")
     print(f"  jetgen        worst {c.worst:7d}  mean {c.mean:9.1f}")
-    print(f"  casadi        worst {c.casadi_worst:7d}  mean {c.casadi_mean:9.1f}")
-    print(f"  ratio         worst {c.worst / c.casadi_worst:7.2f}  mean "
-          f"{c.mean / c.casadi_mean:9.2f}")  # fmt: skip
+    if c.casadi_worst:
+        print(f"  casadi        worst {c.casadi_worst:7d}  mean {c.casadi_mean:9.1f}")
+        print(f"  ratio         worst {c.worst / c.casadi_worst:7.2f}  mean "
+              f"{c.mean / c.casadi_mean:9.2f}")  # fmt: skip
+    else:
+        print("  (CasADi has no fixed-point code generation to count beside it)")
     return 0
 
 

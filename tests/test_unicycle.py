@@ -162,3 +162,29 @@ def test_section_4_6_2_discrete_controller_at_100_hz_converges(psi):
         20.0, period=0.01
     )
     assert position(traj)[-1] < 1e-4
+
+
+def test_the_guarded_feedforward_is_the_flat_map_u2_hat_by_ad():
+    """psi (4.110), written with a never-zero denominator, equals u2_hat of phi_u by AD."""
+    import casadi as ca
+
+    from jetgen.controller import Scheduled
+
+    c = ROBOT.build_controller("jsc")
+    sj = Scheduled(ROBOT, c.scheduler)
+    psi = c.u[1] + ROBOT.p.kp * 0  # u2 at zero heading error is psi
+    args = [ROBOT.x, c.ref, c.z, ROBOT.p.vector(ROBOT.p.names()), ROBOT.h]
+    f = ca.Function("f", args, [sj.u_hat[1], psi])
+    rng = np.random.default_rng(2)
+    names = ROBOT.p.names()
+    for _ in range(20):
+        x, ref, z = rng.standard_normal(3), rng.standard_normal(6), rng.standard_normal(c.z.numel())
+        z[c.state_names.index("started")] = 1.0
+        z[c.state_names.index("kw")] = 0.0
+        values = {q.name: q.default for q in ROBOT.param_table}
+        pvec = np.array([values[n] for n in names])
+        # zero heading error: x3 on the scheduled direction
+        chi1, chi2 = z[0], z[1]
+        x[2] = np.arctan2(chi2, chi1)
+        hat, got = (float(v) for v in f(x, ref, z, pvec, 0.01))
+        assert got == pytest.approx(hat, rel=1e-9, abs=1e-9)

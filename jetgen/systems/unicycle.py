@@ -176,15 +176,22 @@ class Unicycle(FlatSystem):
         memory.append(Memory(ptheta, theta))
 
         # The feedforward of u2, chosen at run time (one generated controller serves all).
+        # Every division has a denominator that cannot vanish (1 where its branch is
+        # discarded), so branch-free code never divides by zero: in fixed point eps^2 is
+        # below the resolution and a guard by fmax(den, eps^2) would not be one.
         ref = sched.ref
         d1, d2, dd1, dd2 = ref[0][1], ref[1][1], ref[0][2], ref[1][2]
         rr = d1**2 + d2**2
+        dchi1, dchi2 = sj.values[(0, 2)], sj.values[(1, 2)]  # the filter's chi' (4.14)-(4.15)
+        safe_r2 = ca.if_else(singular, 1, r2)
         psi_raw = select(p.psi, self.options[0], {
-            "continuous": sj.u_hat[1],  # (4.110), by AD through the flat map
+            # (4.110): u2_hat of the flat map (4.8) on the scheduled jet; a test checks it
+            # against the AD of phi_u.
+            "continuous": (chi1 * dchi2 - chi2 * dchi1) / safe_r2,
             "difference": ca.if_else(started, (pchi1 * chi2 - pchi2 * chi1)
-                                     / (self.h * ca.fmax(r2, p.eps**2)), 0),  # (4.111)
-            "reference": ca.if_else(rr > p.eps**2,
-                                    (dd2 * d1 - dd1 * d2) / ca.fmax(rr, p.eps**2), 0),  # (4.112)
+                                     / (self.h * safe_r2), 0),  # (4.111)
+            "reference": ca.if_else(rr > p.eps**2, (dd2 * d1 - dd1 * d2)
+                                    / ca.if_else(rr > p.eps**2, rr, 1), 0),  # (4.112)
         })  # fmt: skip
         psi = ca.if_else(singular, 0, psi_raw)
 

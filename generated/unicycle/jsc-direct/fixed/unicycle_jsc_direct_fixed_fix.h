@@ -43,15 +43,15 @@ static inline int32_t unicycle_jsc_direct_fixed_sat(int64_t x, unicycle_jsc_dire
 /* x * 2^-s with rounding (s > 0) or x * 2^-s exactly (s <= 0), saturated. */
 static inline int32_t unicycle_jsc_direct_fixed_shift(int64_t x, int s, unicycle_jsc_direct_fixed_fix_ctx_t *ctx)
 {
+    int64_t limit;
     if (s > 0) {
         return unicycle_jsc_direct_fixed_sat((x + ((int64_t)1 << (s - 1))) >> s, ctx);
     }
-    while (s < 0) {
-        if (x > INT32_MAX || x < INT32_MIN) return unicycle_jsc_direct_fixed_sat(x, ctx);
-        x *= 2;
-        ++s;
-    }
-    return unicycle_jsc_direct_fixed_sat(x, ctx);
+    if (s == 0) return unicycle_jsc_direct_fixed_sat(x, ctx);
+    if (s < -31) return x == 0 ? 0 : unicycle_jsc_direct_fixed_sat(x > 0 ? INT64_MAX : INT64_MIN, ctx);
+    limit = (int64_t)INT32_MAX >> -s; /* the largest x whose product still fits */
+    if (x > limit || x < -limit - 1) return unicycle_jsc_direct_fixed_sat(x > 0 ? INT64_MAX : INT64_MIN, ctx);
+    return (int32_t)(x * ((int64_t)1 << -s));
 }
 
 static inline int32_t unicycle_jsc_direct_fixed_add(int32_t a, int32_t b, unicycle_jsc_direct_fixed_fix_ctx_t *ctx)
@@ -184,7 +184,7 @@ static const uint32_t unicycle_jsc_direct_fixed_atan_table[16] = {
  * caller can align operands of different formats exactly. atan2(0, 0) = 0. */
 static inline int32_t unicycle_jsc_direct_fixed_atan2(int64_t y, int64_t x, int fo, unicycle_jsc_direct_fixed_fix_ctx_t *ctx)
 {
-    int64_t X = x, Y = y, t;
+    int64_t X = x, Y = y;
     uint32_t z = 0u;
     int64_t angle;
     int i;
@@ -202,17 +202,20 @@ static inline int32_t unicycle_jsc_direct_fixed_atan2(int64_t y, int64_t x, int 
         X *= 2; /* and above 2^28 keep the resolution */
         Y *= 2;
     }
-    for (i = 0; i < 16; ++i) {
-        if (Y > 0) {
-            t = X + (Y >> i);
-            Y -= X >> i;
-            X = t;
-            z += unicycle_jsc_direct_fixed_atan_table[i];
-        } else {
-            t = X - (Y >> i);
-            Y += X >> i;
-            X = t;
-            z -= unicycle_jsc_direct_fixed_atan_table[i];
+    { /* below 2^29 the iterations fit in 32 bits: cheap on a core without 64-bit ALU */
+        int32_t x32 = (int32_t)X, y32 = (int32_t)Y, t32;
+        for (i = 0; i < 16; ++i) {
+            if (y32 > 0) {
+                t32 = x32 + (y32 >> i);
+                y32 -= x32 >> i;
+                x32 = t32;
+                z += unicycle_jsc_direct_fixed_atan_table[i];
+            } else {
+                t32 = x32 - (y32 >> i);
+                y32 += x32 >> i;
+                x32 = t32;
+                z -= unicycle_jsc_direct_fixed_atan_table[i];
+            }
         }
     }
     angle = z >= 0x80000000u ? (int64_t)z - ((int64_t)1 << 32) : (int64_t)z;
