@@ -232,9 +232,13 @@ def _cmd_sil(args) -> int:
     if args.all:
         if args.system or args.controller or args.scenario or args.out:
             raise JetgenError("--all takes no system, --controller, --scenario or --out")
+        from .compare import FIXED_SCOPE
+
         runs = [(name, c, sc.name, v)
                 for name in systems.names() for sc in systems.get(name).scenarios
-                for c in scenario_controllers(systems.get(name), sc) for v in VARIANTS]  # fmt: skip
+                for c in scenario_controllers(systems.get(name), sc)
+                for v in ("double", "float")]  # fmt: skip
+        runs += [(name, c, sc, "fixed") for name, c, sc in FIXED_SCOPE]
     else:
         if not args.system:
             raise JetgenError("sil needs a SYSTEM or --all")

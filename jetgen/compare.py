@@ -67,6 +67,16 @@ class Comparison:
         return "\n".join(lines)
 
 
+# Where the fixed-point tolerance is claimed (and tested, and run by sil --all). Switching
+# and DFL flip discrete decisions or divide near their singularity under quantization; their
+# fixed-point deviations are measured, not claimed.
+FIXED_SCOPE = (
+    ("unicycle", "jsc", "table4.1"), ("unicycle", "jsc", "table4.6"),
+    ("unicycle", "jsc", "table4.9"), ("linear2", "jsc", "nominal"),
+    ("linear2", "jsc", "perturbed"), ("chain3", "jsc", "drift"), ("chain3", "jsc-p1", "drift"),
+)  # fmt: skip
+
+
 def tolerance_of(system: FlatSystem, signal: str, variant: str) -> float | None:
     if signal not in system.states:
         return None

@@ -8,7 +8,7 @@ import pytest
 
 from jetgen import systems
 from jetgen.codegen import generate
-from jetgen.compare import TOLERANCES, compare, compare_sil
+from jetgen.compare import FIXED_SCOPE, TOLERANCES, compare, compare_sil
 from jetgen.controller import Controller, Scheduled
 from jetgen.flatsys import FlatSystem, Scenario, controller, scenario_controllers
 from jetgen.params import Param
@@ -155,12 +155,7 @@ def test_the_tolerance_table_is_the_documented_one():
 
 
 # -- fixed point ---------------------------------------------------------------------------
-FIXED_CASES = [("unicycle", "jsc", "table4.1"), ("unicycle", "jsc", "table4.6"),
-               ("unicycle", "jsc", "table4.9"), ("linear2", "jsc", "perturbed"),
-               ("chain3", "jsc", "drift")]  # fmt: skip
-
-
-@pytest.mark.parametrize("system, controller_name, scenario", FIXED_CASES)
+@pytest.mark.parametrize("system, controller_name, scenario", FIXED_SCOPE)
 def test_fixed_point_closed_loop_is_within_1_mm_and_1e_3_rad(system, controller_name, scenario):
     run = prepare(systems.get(system), controller_name, scenario)
     result = compare(run, "fixed")
