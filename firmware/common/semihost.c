@@ -1,6 +1,6 @@
 #include "semihost.h"
 
-static int semihost(int op, const void *arg)
+int sh_call(int op, const void *arg)
 {
     register int r0 __asm__("r0") = op;
     register const void *r1 __asm__("r1") = arg;
@@ -8,7 +8,7 @@ static int semihost(int op, const void *arg)
     return r0;
 }
 
-void sh_write(const char *text) { (void)semihost(0x04, text); }
+void sh_write(const char *text) { (void)sh_call(0x04, text); }
 
 void sh_write_u32(uint32_t value)
 {
@@ -25,7 +25,7 @@ void sh_write_u32(uint32_t value)
 void sh_exit(int code)
 {
     uint32_t block[2] = {0x20026u, (uint32_t)code}; /* ADP_Stopped_ApplicationExit */
-    (void)semihost(0x20, block);
+    (void)sh_call(0x20, block);
     for (;;) {
     }
 }

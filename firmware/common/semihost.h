@@ -4,6 +4,7 @@
 
 #include <stdint.h>
 
+int sh_call(int op, const void *arg);  /* the semihosting trap: bkpt 0xab, r0 = op, r1 = arg */
 void sh_write(const char *text);       /* SYS_WRITE0: text to QEMU's stderr */
 void sh_write_u32(uint32_t value);     /* decimal */
 void sh_exit(int code);                /* SYS_EXIT_EXTENDED: QEMU's exit status */

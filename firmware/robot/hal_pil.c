@@ -4,14 +4,6 @@
 #include "hal.h"
 #include "semihost.h"
 
-static int semihost(int op, const void *arg)
-{
-    register int r0 __asm__("r0") = op;
-    register const void *r1 __asm__("r1") = arg;
-    __asm__ volatile("bkpt 0xab" : "+r"(r0) : "r"(r1) : "memory");
-    return r0;
-}
-
 static int console = -1;
 
 int hal_read_measurement(unicycle_jsc_fixed_measurement_t *m)
@@ -23,13 +15,13 @@ int hal_read_measurement(unicycle_jsc_fixed_measurement_t *m)
         args[0] = (uint32_t)":tt";
         args[1] = 0u; /* "r" */
         args[2] = 3u;
-        console = semihost(0x01, args); /* SYS_OPEN */
+        console = sh_call(0x01, args); /* SYS_OPEN */
     }
     while (done < size) {
         args[0] = (uint32_t)console;
         args[1] = (uint32_t)(dst + done);
         args[2] = size - done;
-        left = semihost(0x06, args); /* SYS_READ: returns the bytes not read */
+        left = sh_call(0x06, args); /* SYS_READ: returns the bytes not read */
         if (left < 0 || (uint32_t)left == size - done) return 0; /* end of input */
         done += size - done - (uint32_t)left;
     }
