@@ -25,10 +25,18 @@ from .sim import prepare, record_inputs
 CFLAGS = ["-std=c99", "-O2"]
 
 
-def _rows(array: np.ndarray) -> str:
+def c_literal(v) -> str:
+    """A number as a C literal: integers as they are (INT32_MIN spelled), reals by repr."""
+    if isinstance(v, (np.integer, int)):
+        return "INT32_MIN" if int(v) == -(2**31) else str(int(v))
+    return repr(float(v))
+
+
+def c_rows(array: np.ndarray) -> str:
+    """A 2-D array as the initializer of a C array of rows (a zero row where a row is empty)."""
     if array.shape[1] == 0:
-        return ", ".join("{0.0}" for _ in range(array.shape[0]))
-    return ", ".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in array)
+        return ", ".join("{0}" for _ in range(array.shape[0]))
+    return ", ".join("{" + ", ".join(c_literal(v) for v in row) + "}" for row in array)
 
 
 def casadi_codegen(step_function, name: str, real: str, work: Path) -> tuple[int, int]:
@@ -57,7 +65,7 @@ def bench(system_name: str, controller: str, variant: str, scenario: str, work: 
         "casadi_real": casadi_real, "casadi_work": max(int(sz_w), 1),
         "casadi_iwork": int(sz_iw), "samples": n, "reps": reps, "scenario": scenario,
         "nx": X.shape[1], "nref": Rf.shape[1], "nz": Z.shape[1], "np": len(ctrl.param_names),
-        "nu": len(system.inputs), "xs": _rows(X), "refs": _rows(Rf), "zs": _rows(Z),
+        "nu": len(system.inputs), "xs": c_rows(X), "refs": c_rows(Rf), "zs": c_rows(Z),
         "ps": ", ".join(repr(float(v)) for v in ctrl.parameter_vector(run.values)) or "0.0",
     }  # fmt: skip
     main = work / "bench_main.c"

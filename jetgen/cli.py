@@ -269,9 +269,6 @@ def _cmd_count(args) -> int:
     system = systems.get(args.system)
     scenario = system.scenario(args.scenario)
     controller = args.controller or scenario_controllers(system, scenario)[0]
-    if controller not in system.controller_names():
-        raise JetgenError(f"{system.name} has no controller {controller!r}; valid: "
-                          + ", ".join(system.controller_names()))  # fmt: skip
     if not 1 <= args.samples <= 2000:
         raise JetgenError(f"--samples must lie in 1..2000, got {args.samples}")
     c = count(system.name, controller, args.variant, scenario.name, args.samples)

@@ -18,16 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from . import systems
-from .bench import casadi_codegen
+from .bench import c_literal, c_rows, casadi_codegen
 from .codegen import _environment, default_out, describe, prefix_of
 from .errors import JetgenError
 from .sim import prepare, record_inputs
-
-
-def _rows(array: np.ndarray) -> str:
-    if array.shape[1] == 0:
-        return ", ".join("{0}" for _ in range(array.shape[0]))
-    return ", ".join("{" + ", ".join(_literal(v) for v in row) + "}" for row in array)
 
 FIRMWARE = Path(__file__).resolve().parents[1] / "firmware" / "common"
 ARM_FLAGS = ["-std=c99", "-O2", "-mcpu=cortex-m0", "-mthumb", "-mfloat-abi=soft",
@@ -53,12 +47,6 @@ def _scaled(values: np.ndarray, fracs: list[int]) -> np.ndarray:
     scale = np.array([2.0**f for f in fracs]) if fracs else np.ones(0)
     q = np.round(values * scale) if values.size else values
     return np.clip(q, -(2**31), 2**31 - 1).astype(np.int64)
-
-
-def _literal(v) -> str:
-    if isinstance(v, (np.integer, int)):
-        return "INT32_MIN" if int(v) == -(2**31) else str(int(v))
-    return repr(float(v))
 
 
 def count(system_name: str, controller: str, variant: str, scenario: str | None = None,
@@ -88,8 +76,8 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
         "casadi_iwork": sz_iw, "samples": n, "scenario": run.scenario.name,
         "nx": X.shape[1], "nref": Rf.shape[1], "nz": Z.shape[1],
         "np": len(run.controller.param_names), "nu": len(system.inputs),
-        "xs": _rows(X), "refs": _rows(Rf), "zs": _rows(Z),
-        "ps": ", ".join(_literal(v) for v in P) or "0",
+        "xs": c_rows(X), "refs": c_rows(Rf), "zs": c_rows(Z),
+        "ps": ", ".join(c_literal(v) for v in P) or "0",
     }  # fmt: skip
     main = out / "count_main.c"
     main.write_text(_environment().get_template("count_main.c.j2").render(context))

@@ -112,7 +112,7 @@ class PILStep:
     def step(self, meas: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, float]:
         u, status = self.host.step(meas, ref)  # host fixed C on the same inputs
         host_raw = [int(getattr(self.host.out, n)) for n in self.controller.system.inputs]
-        values = [self.host.meas.__getattribute__(n) for n in self.fields]
+        values = [getattr(self.host.meas, n) for n in self.fields]
         self.process.stdin.write(struct.pack(f"<{len(values)}i", *values))
         self.process.stdin.flush()
         line = self.process.stderr.readline().decode().strip()

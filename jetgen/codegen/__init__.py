@@ -170,11 +170,8 @@ def render(model: ControllerC) -> dict[str, str]:
     fixed = model.variant == "fixed"
     bits = {**STATUS_BITS, **FIXED_STATUS_BITS} if fixed else STATUS_BITS
     context = {"c": model, "status_bits": bits}
-    artifacts = dict(ARTIFACTS)
-    if fixed:
-        artifacts["controller.c.j2"] = artifacts.pop("controller.c.j2")
-        artifacts = {("controller_fixed.c.j2" if t == "controller.c.j2" else t): n
-                     for t, n in artifacts.items()}  # fmt: skip
+    artifacts = {("controller_fixed.c.j2" if fixed and t == "controller.c.j2" else t): n
+                 for t, n in ARTIFACTS.items()}  # fmt: skip
     files = {
         name.format(prefix=model.prefix): env.get_template(template).render(context)
         for template, name in artifacts.items()

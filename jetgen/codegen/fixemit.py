@@ -167,14 +167,13 @@ def emit_fixed(
         name = op_name(op)
         ops[name] = ops.get(name, 0) + 1
         one = _q(1.0, fo)
-        if op in (ca.OP_ADD, ca.OP_SUB):
+        if op == ca.OP_ADD:
             F = max(fa)
-            b = a[1] if op == ca.OP_ADD else f"(-{a[1]})"
-            if op == ca.OP_SUB:  # negate in 64 bits: -INT32_MIN does not fit in 32
-                expr = (f"{p}_shift((int64_t){a[0]} * ((int64_t)1 << {F - fa[0]}) - "
-                        f"(int64_t){a[1]} * ((int64_t)1 << {F - fa[1]}), {F - fo}, {ctx})")
-            else:
-                expr = f"{p}_lin({a[0]}, {F - fa[0]}, {b}, {F - fa[1]}, {F - fo}, {ctx})"
+            expr = f"{p}_lin({a[0]}, {F - fa[0]}, {a[1]}, {F - fa[1]}, {F - fo}, {ctx})"
+        elif op == ca.OP_SUB:  # negate in 64 bits: -INT32_MIN does not fit in 32
+            F = max(fa)
+            expr = (f"{p}_shift((int64_t){a[0]} * ((int64_t)1 << {F - fa[0]}) - "
+                    f"(int64_t){a[1]} * ((int64_t)1 << {F - fa[1]}), {F - fo}, {ctx})")
         elif op == ca.OP_ASSIGN:
             expr = conv(a[0], fa[0], fo)
         elif op == ca.OP_NEG:
