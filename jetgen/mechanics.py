@@ -1,0 +1,155 @@
+"""Lagrange equations of point masses on generalized coordinates, with holonomic constraints.
+
+A mechanism is described by what the thesis's Theorem 5.1 starts from:
+
+- point masses with their positions as expressions of the coordinates q
+  (gravity acts along ``-e_vertical``), and inertias on coordinate
+  expressions (a winch of equivalent mass m_i on a cable length L_i);
+- generalized forces: a force F pulling on a coordinate expression c(q)
+  contributes F * grad c to Q (a motor torque on its cable, a friction);
+- holonomic constraints C(q) = 0 with multipliers lambda.
+
+The equations are
+
+    M(q) ddq + b(q, dq) = Q + J(q)^T lambda,        J = dC/dq,
+
+with b the Coriolis, centrifugal and gravity terms.  The multipliers are
+eliminated as the thesis does for lambda3 (5.17): differentiating C = 0
+twice, J ddq + dJ dq = 0, gives
+
+    (J M^-1 J^T) lambda = -dJ dq - J M^-1 (Q - b).
+
+For simulation the constraint drift is held by Baumgarte stabilization,
+which asks J ddq + dJ dq = -2 alpha dC - alpha^2 C instead; ``residual``
+reports |C| and |dC| along a trajectory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import casadi as ca
+
+from .errors import JetgenError
+
+
+@dataclass
+class Mechanism:
+    """Coordinates q with velocities dq; add masses, forces and constraints, then solve."""
+
+    q: ca.SX
+    dq: ca.SX
+    g: ca.SX | float = 9.81
+    vertical: int = -1  # index of the upward axis in the positions given to point_mass
+    kinetic: ca.SX = field(default_factory=lambda: ca.SX(0))
+    potential: ca.SX = field(default_factory=lambda: ca.SX(0))
+    forces: ca.SX | None = None
+    constraints: list[ca.SX] = field(default_factory=list)
+
+    def __post_init__(self):
+        if self.q.numel() != self.dq.numel():
+            raise JetgenError("one velocity per generalized coordinate")
+        if self.forces is None:
+            self.forces = ca.SX.zeros(self.q.numel())
+
+    @classmethod
+    def with_coordinates(cls, names: Sequence[str], g=9.81, vertical: int = -1) -> Mechanism:
+        q = ca.vertcat(*(ca.SX.sym(n) for n in names))
+        dq = ca.vertcat(*(ca.SX.sym("d" + n) for n in names))
+        return cls(q, dq, g, vertical)
+
+    # -- description --------------------------------------------------------------------------
+    def velocity(self, expr) -> ca.SX:
+        """Time derivative of an expression of q."""
+        return ca.jtimes(ca.SX(expr), self.q, self.dq)
+
+    def point_mass(self, m, position) -> Mechanism:
+        """A mass m at ``position(q)``: kinetic m |d position|^2 / 2, weight m g."""
+        position = ca.SX(position)
+        v = self.velocity(position)
+        self.kinetic = self.kinetic + m * ca.dot(v, v) / 2
+        self.potential = self.potential + m * self.g * position[self.vertical]
+        return self
+
+    def inertia(self, m, coordinate) -> Mechanism:
+        """An equivalent mass m moving with ``coordinate(q)`` (a winch on its cable), no weight."""
+        v = self.velocity(coordinate)
+        self.kinetic = self.kinetic + m * v**2 / 2
+        return self
+
+    def pull(self, force, coordinate) -> Mechanism:
+        """A force doing work ``force * d coordinate``: its generalized force is force * grad."""
+        self.forces = self.forces + force * ca.gradient(ca.SX(coordinate), self.q)
+        return self
+
+    def constrain(self, constraint) -> Mechanism:
+        self.constraints.append(ca.SX(constraint))
+        return self
+
+    # -- equations ------------------------------------------------------------------------------
+    @property
+    def C(self) -> ca.SX:
+        return ca.vertcat(*self.constraints) if self.constraints else ca.SX(0, 1)
+
+    @property
+    def J(self) -> ca.SX:
+        return ca.jacobian(self.C, self.q)
+
+    @property
+    def M(self) -> ca.SX:
+        return ca.hessian(self.kinetic, self.dq)[0]
+
+    @property
+    def b(self) -> ca.SX:
+        """d/dt dT/d(dq) - M ddq - dT/dq + dV/dq: everything of the Lagrange equations but M ddq."""
+        p = ca.gradient(self.kinetic, self.dq)
+        dp_dq = ca.jtimes(p, self.q, self.dq)
+        return dp_dq - ca.gradient(self.kinetic, self.q) + ca.gradient(self.potential, self.q)
+
+    def multipliers(self, forces=None, baumgarte: float = 0.0) -> ca.SX:
+        """lambda from the twice differentiated constraints (with Baumgarte rate alpha)."""
+        if not self.constraints:
+            return ca.SX(0, 1)
+        Q = self.forces if forces is None else ca.SX(forces)
+        M, J = self.M, self.J
+        Minv_J = ca.solve(M, J.T)
+        Minv_f = ca.solve(M, Q - self.b)
+        dC = ca.mtimes(J, self.dq)
+        drift = ca.jtimes(dC, self.q, self.dq)  # dJ dq
+        target = -drift
+        if not (isinstance(baumgarte, (int, float)) and baumgarte == 0):
+            target = target - 2 * baumgarte * dC - baumgarte**2 * self.C
+        return ca.solve(ca.mtimes(J, Minv_J), target - ca.mtimes(J, Minv_f))
+
+    def accelerations(self, forces=None, baumgarte: float = 0.0) -> ca.SX:
+        """ddq with the multipliers eliminated."""
+        Q = self.forces if forces is None else ca.SX(forces)
+        total = Q - self.b
+        if self.constraints:
+            total = total + ca.mtimes(self.J.T, self.multipliers(Q, baumgarte))
+        return ca.solve(self.M, total)
+
+    def rhs(self, baumgarte: float = 0.0) -> ca.SX:
+        """First-order form d(q, dq)/dt."""
+        return ca.vertcat(self.dq, self.accelerations(baumgarte=baumgarte))
+
+    def generalized_force(self, ddq, lam=None) -> ca.SX:
+        """Inverse dynamics: the Q that produces ddq with multipliers lam."""
+        Q = ca.mtimes(self.M, ca.SX(ddq)) + self.b
+        if self.constraints:
+            Q = Q - ca.mtimes(self.J.T, ca.SX(lam))
+        return Q
+
+    def residual(self) -> ca.Function:
+        """(q, dq) -> (C, dC/dt): how far a state is from the constraint manifold."""
+        return ca.Function("constraint_residual", [self.q, self.dq],
+                           [self.C, ca.mtimes(self.J, self.dq)])  # fmt: skip
+
+    def depends_only_on(self, allowed: Sequence[ca.SX]) -> None:
+        """Refuse a mechanism whose expressions use symbols other than q, dq and ``allowed``."""
+        known = {s.name() for v in (self.q, self.dq, *allowed) for s in ca.vertsplit(ca.SX(v))}
+        exprs = ca.vertcat(self.kinetic, self.potential, self.forces, self.C)
+        stray = sorted({s.name() for s in ca.symvar(exprs)} - known)
+        if stray:
+            raise JetgenError(f"mechanism depends on unknown symbols {', '.join(stray)}")
