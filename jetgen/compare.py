@@ -22,7 +22,7 @@ import numpy as np
 from .errors import JetgenError
 from .flatsys import FlatSystem
 from .sil import build_sil, c_implementation, run_sil
-from .sim import Run, Trajectory
+from .sim import ClosedLoop, Run, Trajectory
 
 TOLERANCES = {
     "double": {"position": 1e-9, "angle": 1e-9},
@@ -74,11 +74,14 @@ FIXED_SCOPE = (
     ("unicycle", "jsc", "table4.1"), ("unicycle", "jsc", "table4.6"),
     ("unicycle", "jsc", "table4.9"), ("linear2", "jsc", "nominal"),
     ("linear2", "jsc", "perturbed"), ("chain3", "jsc", "drift"), ("chain3", "jsc-p1", "drift"),
+    ("overhead-crane", "jsc", "table5.1"), ("overhead-crane", "jsc", "table5.2"),
+    ("overhead-crane", "jsc", "table5.3"), ("overhead-crane", "dfl", "table5.1"),
+    ("overhead-crane", "dfl", "table5.2"),
 )  # fmt: skip
 
 
 def tolerance_of(system: FlatSystem, signal: str, variant: str) -> float | None:
-    if signal not in system.states:
+    if signal not in system.compared:
         return None
     kind = "angle" if signal in system.angles else "position"
     return TOLERANCES[variant][kind]
@@ -99,13 +102,16 @@ def compare_sil(run: Run, variant: str, out=None, directory=None) -> tuple[Compa
                        out=out, generated=directory)  # fmt: skip
     names, data, csv_path = run_sil(binary)
     python = run.simulate(period=run.system.period)
-    if names != python.names or data.shape[0] != len(python.t):
+    written = [n for n in python.names if n not in python.derived]
+    if names != written or data.shape[0] != len(python.t):
         raise JetgenError(
             f"SIL output {csv_path} does not match the Python trajectory's columns or length"
         )
     c = Trajectory(t=data[:, 0], columns={n: data[:, i + 1] for i, n in enumerate(names[1:])},
                    system=python.system, controller=python.controller, scenario=python.scenario,
                    mode=f"sil c-{variant}")  # fmt: skip
+    loop = ClosedLoop(run.system, run.controller, run.scenario, run.plant)
+    c = loop.add_model_columns(c, run.system.values_vector(run.values))
     return _deviations(run, variant, python, c), csv_path
 
 

@@ -99,6 +99,13 @@ class FlatSystem:
     period: float = 0.01
     # Named bits of the controllers' own status output, for the generated C.
     status_bits: tuple[tuple[str, int], ...] = ()
+    # The states C-vs-Python comparisons hold to the tolerance table (None: all states);
+    # the others are reported.
+    compared_states: tuple[str, ...] | None = None
+
+    @property
+    def compared(self) -> tuple[str, ...]:
+        return self.states if self.compared_states is None else self.compared_states
 
     _controller_methods: dict[str, tuple[str, str]] = {}
 

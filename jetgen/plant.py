@@ -23,6 +23,8 @@ class Plant:
     doc: str = ""
     states: tuple[str, ...] = ()
     memory: tuple[str, ...] = ()
+    # RK4 substeps per control period (a stiff friction model asks for more).
+    substeps: int = 10
 
     def __init__(self, system: FlatSystem):
         self.system = system
@@ -31,6 +33,16 @@ class Plant:
 
     def rhs(self, xp: ca.SX, u: ca.SX, p: Symbols, t: ca.SX) -> ca.SX:
         raise NotImplementedError
+
+    @property
+    def initial_names(self) -> tuple[str, ...]:
+        """The states whose ``*_0`` parameters set the initial plant state."""
+        return self.states
+
+    def initial_state(self, values: dict[str, float]) -> np.ndarray:
+        """The plant state at t = 0 from the ``*_0`` values (a plant in its own
+        coordinates converts, or completes a state from its constraints)."""
+        return np.array([values.get(f"{n}_0", 0.0) for n in self.states], dtype=float)
 
     def sample(self, xp: ca.SX, mp: ca.SX, p: Symbols) -> tuple[ca.SX, ca.SX]:
         """(measurement of the model state, next memory) at a control sample."""

@@ -164,7 +164,7 @@ def _c_double(value: float) -> str:
 
 
 def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
-                substeps: int = 10) -> tuple[dict[str, str], str]:  # fmt: skip
+                substeps: int | None = None) -> tuple[dict[str, str], str]:  # fmt: skip
     """The SIL program's main.c and its file name, for one scenario."""
     from . import systems
     from .codegen import _environment, describe
@@ -175,6 +175,7 @@ def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
     run = prepare(system, controller, scenario)
     model = describe(system, controller, variant)
     loop = ClosedLoop(system, run.controller, run.scenario, run.plant)
+    substeps = substeps or run.plant.substeps
     measure, reference, advance = loop.sampled_parts(system.period, substeps)
 
     def arrays(fun, names):
@@ -191,7 +192,7 @@ def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
         functions.append({"name": name, "args": args, "results": results, "body": body})
     values = run.values
     pvals = system.values_vector(values)
-    xp0 = [values.get(f"{n}_0", 0.0) for n in run.plant.states]
+    xp0 = list(run.plant.initial_state(values))
     mp0 = run.plant.initial_memory(xp0, values)
     columns = ["t", *run.plant.states, *run.plant.memory, *run.controller.state_names,
                *system.inputs] + (["status"] if run.controller.has_status else [])  # fmt: skip

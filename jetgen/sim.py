@@ -44,6 +44,9 @@ class Trajectory:
     mode: str = "continuous"
     values: dict[str, float] = field(default_factory=dict)
     groups: dict[str, list[str]] = field(default_factory=dict)
+    # Columns computed from the others after the run (the model state of a plant that is
+    # written in its own coordinates); a C program does not write them.
+    derived: list[str] = field(default_factory=list)
 
     @property
     def names(self) -> list[str]:
@@ -68,7 +71,7 @@ class Trajectory:
 
 def initial_params(plant: Plant, controller: Controller) -> list[Param]:
     """x_0-style parameters for every plant and controller state."""
-    return [Param(f"{n}_0", 0.0, f"initial value of {n}") for n in plant.states] + [
+    return [Param(f"{n}_0", 0.0, f"initial value of {n}") for n in plant.initial_names] + [
         Param(f"{n}_0", controller.defaults.get(n, 0.0), f"initial value of {n}")
         for n in controller.state_names
     ]
@@ -175,6 +178,27 @@ class ClosedLoop:
         advance = ca.Function("advance", [s.t, plant.xp, u, self.pp, self.w], [x_next])
         return measure, reference, advance
 
+    def model_state(self) -> ca.Function:
+        """(xp, pp) -> the model state the plant is in, without measurement noise."""
+        s, plant = self.system, self.plant
+        return ca.Function("model_state", [plant.xp, self.pp],
+                           [self._plant_side(plant.measure(plant.xp, s.p))])  # fmt: skip
+
+    def add_model_columns(self, traj: Trajectory, pp: np.ndarray) -> Trajectory:
+        """Add the model's states (thesis names) when the plant has coordinates of its own."""
+        s, plant = self.system, self.plant
+        missing = [n for n in s.states if n not in traj.columns]
+        if not missing or plant.memory:
+            return traj
+        fun = self.model_state().map(len(traj.t))
+        XP = np.array([traj[n] for n in plant.states])
+        X = np.asarray(fun(XP, np.tile(pp[:, None], (1, len(traj.t)))))
+        for i, n in enumerate(s.states):
+            if n in missing:
+                traj.columns[n] = X[i]
+                traj.derived.append(n)
+        return traj
+
     def hybrid_function(self, dt: float, substeps: int = 1):
         """Continuous flow with the controller's jumps every dt (its logic period)."""
         s, c, plant = self.system, self.controller, self.plant
@@ -229,7 +253,7 @@ def simulate(
     scenario: Scenario | None = None,
     period: float | None = None,
     discretization: str = "euler",
-    substeps: int = 10,
+    substeps: int | None = None,
     dt_out: float | None = None,
     plant: Plant | None = None,
     plant_values: Mapping[str, float] | None = None,
@@ -257,9 +281,10 @@ def simulate(
     controller.check(values)
     plant = plant or system.default_plant()
     pvals = {**values, **(plant_values or {})}
+    substeps = substeps or plant.substeps
     loop = ClosedLoop(system, controller, scenario, plant)
     pc, pp = system.values_vector(values), system.values_vector(pvals)
-    xp0 = np.array([values.get(f"{n}_0", 0.0) for n in plant.states])
+    xp0 = plant.initial_state(values)
     z0 = controller.initial_state(values)
     nw, nz = len(plant.states), z0.size
     mp = plant.initial_memory(xp0, values)
@@ -353,7 +378,7 @@ def simulate(
         columns[n] = U_arr[:, i]
     if controller.has_status:
         columns["status"] = S_arr
-    return Trajectory(
+    traj = Trajectory(
         t=np.asarray(t), columns=columns, system=system.name, controller=controller.name,
         scenario=scenario.name if scenario else None, mode=mode, values=values,
         groups={
@@ -361,6 +386,7 @@ def simulate(
             "inputs": list(system.inputs),
         },
     )  # fmt: skip
+    return loop.add_model_columns(traj, pp)
 
 
 @dataclass

@@ -22,7 +22,7 @@ import jinja2
 from .. import __version__, systems
 from ..controller import Controller, identifier
 from ..errors import JetgenError
-from ..flatsys import FlatSystem
+from ..flatsys import FlatSystem, scenario_controllers
 from ..sim import prepare
 from .emit import DOUBLE, FLOAT, Arith, Body, emit_body
 
@@ -133,6 +133,8 @@ def describe(system: FlatSystem, controller: str, variant: str) -> ControllerC:
     scenarios = {}
     wanted = [f.name for f in params + initials]
     for sc in system.scenarios:
+        if controller not in scenario_controllers(system, sc):
+            continue  # a scenario may set initial values of another controller's states
         run = prepare(system, controller, sc.name)
         scenarios[identifier(sc.name)] = {n: run.values[n] for n in wanted}
     return ControllerC(
