@@ -54,12 +54,17 @@ def _closed_loop_parameters(system, run):
     meas, mem = plant.sample(plant.xp, plant.mp, system.p)
     rates = ca.vertcat(ca.SX(plant.rhs(plant.xp, system.u, system.p, system.t)), meas, mem)
     plant_used = system.p.used_by(rates)
-    initial = [f"{n}_0" for n in (*plant.states, *run.controller.state_names)]
+    initial = [f"{n}_0" for n in (*plant.initial_names, *run.controller.state_names)]
     return sorted({*run.controller.param_names, *plant_used, *initial})
 
 
 # Parameters whose effect needs a particular start to show within a second.
 PROBES = {
+    # The crane's singularity guards act near the rail and near free fall; the friction's
+    # smoothing needs a friction.
+    ("overhead-crane", "x2_min"): {"x2_0": -0.3},
+    ("overhead-crane", "a_min"): {"chi2_0": -7.0},
+    ("overhead-crane", "v_f"): {"delta": 1.5},
     # A dwell time matters once the switching rule asks for a second switch.
     ("unicycle", "T_beta"): {"x1_0": 0.0, "x2_0": -4.0, "x3_0": 1.0},
     # DFL's reset acts once gamma is small: start it at rest.
