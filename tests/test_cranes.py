@@ -1,0 +1,119 @@
+"""The Lagrange helper and the crane builder (Definition 5.1, Theorems 5.1-5.2)."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from jetgen import cranes, systems
+from jetgen.errors import JetgenError
+from jetgen.mechanics import Mechanism
+from jetgen.sim import prepare
+
+HAND = systems.get("overhead-crane")
+BUILT = cranes.build(cranes.OVERHEAD)()
+SPIDER = cranes.build(cranes.SPIDER_DESIGN)()
+
+
+def _fun(system, expr, *args):
+    return ca.Function("f", [*args, system.p.vector(system.p.names())], [expr])
+
+
+def _pvec(system, **values):
+    nominal = {q.name: q.default for q in system.param_table}
+    nominal.update(values)
+    return np.array([nominal[n] for n in system.p.names()], dtype=float)
+
+
+def _to_hand(xb, ell=5.0):
+    """Builder state (x1, x2, x01, rates) -> hand state (x1, x2, L1, L2, rates)."""
+    x1, x2, x01, dx1, dx2, dx01 = xb
+    rho = np.hypot(x1 - x01, x2)
+    drho = ((x1 - x01) * (dx1 - dx01) + x2 * dx2) / rho
+    return np.array([x1, x2, ell - x01, x01 + rho, dx1, dx2, -dx01, dx01 + drho])
+
+
+def test_a_pendulum_constrained_in_cartesian_coordinates_swings_as_in_its_angle():
+    """Constraint (multiplier eliminated by two differentiations) vs minimal coordinate."""
+    cart = Mechanism.with_coordinates(["x", "y"], g=9.81)
+    cart.point_mass(1.0, cart.q).constrain((cart.q[0] ** 2 + cart.q[1] ** 2 - 4.0) / 2)
+    angle = Mechanism.with_coordinates(["th"], g=9.81)
+    angle.point_mass(1.0, ca.vertcat(2 * ca.sin(angle.q[0]), -2 * ca.cos(angle.q[0])))
+    fc = ca.Function("fc", [ca.vertcat(cart.q, cart.dq)], [cart.rhs(baumgarte=10.0)])
+    fa = ca.Function("fa", [ca.vertcat(angle.q, angle.dq)], [angle.rhs()])
+    xc, xa, dt = np.array([2 * np.sin(1.0), -2 * np.cos(1.0), 0.0, 0.0]), np.array([1.0, 0.0]), 1e-3
+    residual = cart.residual()
+    for _ in range(3000):  # 3 s of RK4
+        for f, name in ((fc, "c"), (fa, "a")):
+            x = xc if name == "c" else xa
+            k1 = np.asarray(f(x)).ravel()
+            k2 = np.asarray(f(x + dt / 2 * k1)).ravel()
+            k3 = np.asarray(f(x + dt / 2 * k2)).ravel()
+            k4 = np.asarray(f(x + dt * k3)).ravel()
+            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            if name == "c":
+                xc = x
+            else:
+                xa = x
+    assert xc[0] == pytest.approx(2 * np.sin(xa[0]), abs=1e-8)
+    assert xc[1] == pytest.approx(-2 * np.cos(xa[0]), abs=1e-8)
+    C, dC = (float(v) for v in residual(xc[:2], xc[2:]))
+    assert abs(C) < 1e-10 and abs(dC) < 1e-9
+
+
+def test_the_built_overhead_crane_has_the_hand_described_dynamics():
+    fb, fh = _fun(BUILT, BUILT.f, BUILT.x, BUILT.u), _fun(HAND, HAND.f, HAND.x, HAND.u)
+    pb, ph = _pvec(BUILT), _pvec(HAND)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        xb = np.r_[rng.uniform(0, 4), rng.uniform(-6, -1), rng.uniform(0.5, 4.5),
+                   rng.normal(size=3)]  # fmt: skip
+        T = rng.normal(size=2) * 20
+        ab = np.asarray(fb(xb, T, pb)).ravel()[3:]
+        ah = np.asarray(fh(_to_hand(xb), T, ph)).ravel()[4:]
+        assert ab[0] == pytest.approx(ah[0], abs=1e-9) and ab[1] == pytest.approx(ah[1], abs=1e-9)
+        assert -ab[2] == pytest.approx(ah[2], abs=1e-9)  # trolley x01 = l - L1
+
+
+def test_the_built_overhead_crane_has_the_hand_described_flat_maps_and_jsc():
+    jet_b, jet_h = BUILT.jet.vector, HAND.jet.vector
+    phib = _fun(BUILT, ca.vertcat(BUILT.x_of_jet, BUILT.u_of_jet), jet_b)
+    phih = _fun(HAND, ca.vertcat(HAND.x_of_jet, HAND.u_of_jet), jet_h)
+    cb, ch = BUILT.build_controller("jsc"), HAND.build_controller("jsc")
+    pb, ph = _pvec(BUILT), _pvec(HAND)
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        jet = 0.3 * rng.normal(size=jet_b.numel())
+        jet[0], jet[6] = 2.0 + jet[0], -4.0 + jet[6]  # y1, y2 (orders 5: six entries a chain)
+        b, h = np.asarray(phib(jet, pb)).ravel(), np.asarray(phih(jet, ph)).ravel()
+        assert b[:2] == pytest.approx(h[:2]) and b[2] == pytest.approx(5.0 - h[2])
+        assert b[-2:] == pytest.approx(h[-2:], rel=1e-9, abs=1e-9)  # T1, T2
+        xb = np.r_[jet[0], jet[6], b[2], jet[1], jet[7], b[5]]
+        ref, z = rng.normal(size=10), rng.normal(size=4)
+        ub = cb.continuous(xb, ref, z, cb.parameter_vector(_named(BUILT, pb)), 0.01)[0]
+        uh = ch.continuous(_to_hand(xb), ref, z, ch.parameter_vector(_named(HAND, ph)), 0.01)[0]
+        assert np.asarray(ub).ravel() == pytest.approx(np.asarray(uh).ravel(), rel=1e-9)
+
+
+def _named(system, pvec):
+    return dict(zip(system.p.names(), pvec, strict=True))
+
+
+def test_the_builder_refuses_a_crane_outside_definition_5_1():
+    with pytest.raises(JetgenError, match="needs h = q - d - c = 2"):
+        cranes.CraneGeometry("bad", "", q=3, secondary=((0, 0, 0),), main=(0, 0, 1), rail=0.0)
+    with pytest.raises(JetgenError, match="q is 2 or 3"):
+        cranes.CraneGeometry("bad", "", q=4, secondary=(), main=(0, 0, 0, 0))
+
+
+def test_the_spidercrane_design_is_flat_and_its_jsc_stabilizes_the_load_and_the_ring():
+    """Four cables, no rail: flat output (x1, x2, x3, x03), Theorem 5.2."""
+    assert SPIDER.outputs == ("x1", "x2", "x3", "x03") and SPIDER.orders == (3, 3, 3, 1)
+    report = SPIDER.check_consistency(values={}, scale=0.2, tol=1e-6)
+    assert report.model_residual < 1e-6
+    traj = prepare(SPIDER, "jsc", "stabilize").simulate(period=0.01)
+    target = {"x1": 0.0, "x2": 0.0, "x3": -3.0, "x03": -1.0}
+    assert abs(traj["x3"][0] + 3.5) < 1e-12
+    for n, value in target.items():
+        assert np.max(np.abs(traj[n][1000:] - value)) < 1e-3  # within 1 mm from 10 s on
+    # The cables pull (negative force on their lengths) in the final hanging state.
+    assert all(traj[f"T{i}"][-1] < 0 for i in range(1, 5))
