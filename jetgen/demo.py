@@ -15,7 +15,7 @@ import numpy as np
 from . import systems
 from .analysis import closed_loop_poles, largest_pole, largest_pole_sweep, stable_interval
 from .controller import identifier
-from .plots import plot_pole_sweep, plot_trajectories
+from .plots import plot_curves, plot_pole_sweep, plot_trajectories
 from .sim import prepare
 
 
@@ -122,6 +122,60 @@ def robot_figures(out: Path) -> None:
         _say(f"  wrote {path}")
 
 
+def _load_error(traj):
+    if traj.scenario == "table5.2":
+        w = 0.2 * np.pi
+        return np.hypot(traj["x1"] - 2 - np.cos(w * traj.t), traj["x2"] + 3 - np.sin(w * traj.t))
+    return np.hypot(traj["x1"] - 1.0, traj["x2"] + 3.0)
+
+
+def crane_figures(out: Path) -> None:
+    """Figs 5.5-5.9 (JSC against DFL, Coulomb friction) and the T2 laws on Tables 5.1-5.3."""
+    system = systems.get("overhead-crane")
+    figures = [
+        ("fig5.5", "table5.1", {}, "Fig. 5.5: stabilization at (1, -3), no friction"),
+        ("fig5.6", "table5.1", {"delta": 1.5}, "Fig. 5.6: delta = 1.5 N on the trolley"),
+        ("fig5.7", "table5.2", {}, "Fig. 5.7: circle tracking, no friction"),
+        ("fig5.8", "table5.2", {"delta": 1.5}, "Fig. 5.8: circle tracking, delta = 1.5 N"),
+    ]
+    for tag, scenario, overrides, title in figures:
+        runs = [prepare(system, c, scenario, overrides).simulate(period=system.period)
+                for c in ("jsc", "dfl")]  # fmt: skip
+        reference = None
+        if scenario == "table5.2":
+            w = 0.2 * np.pi
+            reference = (2 + np.cos(w * runs[0].t), -3 + np.sin(w * runs[0].t))
+        for traj in runs:
+            traj.groups["states"] = ["x1", "x2", "L1", "L2"]
+            traj.groups["scheduler"] = [n for n in traj.groups["scheduler"] if "chi" in n]
+            traj.to_csv(out / f"{tag}_crane_{traj.controller}.csv")
+        path = out / f"{tag}_overhead_crane.png"
+        plot_trajectories(runs, path, title, plane=system.plane, reference=reference)
+        errors = {t.controller: _load_error(t) for t in runs}
+        for name, e in errors.items():
+            _say(f"  {tag:<7} {name:<4} |e|(10 s) = {e[1000]:.4g} m, mean |e| over the last "
+                 f"5 s = {e[-500:].mean():.4g} m")  # fmt: skip
+        if tag == "fig5.8":
+            path9 = out / "fig5.9_overhead_crane_distance.png"
+            plot_curves(runs[0].t, errors, path9, "t [s]", "distance to the reference [m]",
+                        "Fig. 5.9: distance error (5.74), delta = 1.5 N", log=True)  # fmt: skip
+            _say(f"  wrote {path9}")
+        _say(f"  wrote {path}")
+    _say("  T2 laws (jsc, t1=simple), |e| at the end / largest |e| after 5 s:")
+    curves = {}
+    for scenario in ("table5.1", "table5.2", "table5.3"):
+        for t2 in ("pd", "ff", "ratio", "exact", "approx"):
+            traj = prepare(system, "jsc", scenario, {"t2": t2}).simulate(period=system.period)
+            e = _load_error(traj)
+            if scenario == "table5.3":
+                curves[f"t2={t2}"] = e
+            _say(f"    {scenario} t2={t2:<7} {e[-1]:.2e} m / {e[500:].max():.2e} m")
+    path = out / "fig5.11-5.12_overhead_crane_t2_laws.png"
+    plot_curves(traj.t, curves, path, "t [s]", "distance to (1, -3) [m]",
+                "Table 5.3 (m2 = 10): every T2 law converges here", log=True)  # fmt: skip
+    _say(f"  wrote {path}")
+
+
 def c_export(out: Path) -> None:
     """Generate the C of every controller, run SIL programs, overlay C on Python."""
     from .codegen import all_targets, generate
@@ -132,7 +186,8 @@ def c_export(out: Path) -> None:
         generate(name, controller, variant, out / "generated" / name / controller / variant)
     _say(f"  generated {len(targets)} controllers into {out / 'generated'}")
     cases = [("linear2", "jsc", "perturbed"), ("chain3", "jsc", "drift"),
-             ("unicycle", "jsc", "table4.1"), ("unicycle", "jsc", "table4.9")]  # fmt: skip
+             ("unicycle", "jsc", "table4.1"), ("unicycle", "jsc", "table4.9"),
+             ("overhead-crane", "jsc", "table5.1")]  # fmt: skip
     for name, controller, scenario in cases:
         system = systems.get(name)
         run = prepare(system, controller, scenario)
@@ -166,6 +221,7 @@ def main(argv: list[str] | None = None) -> int:
         ("linear2 on the perturbed plant", linear2_perturbed),
         ("chain3 with a constant drift", chain3_drift),
         ("mobile robot, chapter 4", robot_figures),
+        ("overhead crane, chapter 5", crane_figures),
         ("C export and SIL programs", c_export),
     ]
     for k, (title, fn) in enumerate(steps, 1):

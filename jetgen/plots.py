@@ -73,6 +73,31 @@ def plot_trajectories(
     plt.close(fig)
 
 
+def plot_curves(
+    x: np.ndarray,
+    curves: Mapping[str, np.ndarray],
+    path: str | Path,
+    xlabel: str,
+    ylabel: str,
+    title: str,
+    log: bool = False,
+) -> None:
+    """Several named curves over one axis (distance errors over time, for instance)."""
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for k, (label, values) in enumerate(curves.items()):
+        ax.plot(x, values, ["-", "--", ":", "-."][k % 4], label=label)
+    if log:
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def plot_pole_sweep(
     grid: np.ndarray,
     curves: Mapping[str, np.ndarray],
