@@ -31,7 +31,7 @@ int main(void)
         t0 = systick_now();
         status = unicycle_jsc_fixed_step(&state, &params, &m, &out);
         t1 = systick_now();
-        hal_write_command(&out, status, ((t0 - t1 - empty) * 1000u + 8192u) / 16384u);
+        hal_write_command(&out, status, systick_instructions(t0, t1, empty));
         hal_wait_period();
     }
     sh_exit(0);
