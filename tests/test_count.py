@@ -26,3 +26,28 @@ def test_count_command_reports_and_refuses_bad_input(capsys):
     assert main(["count", "linear2", "--samples", "0"]) == 2
     assert "--samples" in capsys.readouterr().err
     assert main(["count", "linear2", "--controller", "pid"]) == 2
+
+
+def test_a_step_across_a_systick_reload_counts_the_same(tmp_path):
+    """The 24-bit down-counter reloads every 2^24 ticks; a span across it must not wrap."""
+    import subprocess
+    from pathlib import Path
+
+    header = Path(__file__).resolve().parent.parent / "firmware" / "common"
+    source = tmp_path / "wrap.c"
+    source.write_text(
+        '#include <stdio.h>\n#include "semihost.h"\n'
+        "int main(void) {\n"
+        "    /* 5000 instructions = 81920 ticks; empty read costs 3 ticks. */\n"
+        '    printf("%u %u %u\\n", systick_instructions(100000u, 100000u - 81923u, 3u),\n'
+        "           systick_instructions(1000u, (1000u - 81923u) & 0xFFFFFFu, 3u),\n"
+        "           systick_instructions(0xFFFFFFu, 0u, 0u));\n"
+        "    return 0;\n}\n"
+    )
+    binary = tmp_path / "wrap"
+    subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Wconversion", "-Werror",
+                    f"-I{header}", str(source), "-o", str(binary)], check=True)  # fmt: skip
+    inside, across, longest = map(int, subprocess.run(
+        [str(binary)], capture_output=True, text=True, check=True).stdout.split())  # fmt: skip
+    assert inside == across == 5000
+    assert longest == round(0xFFFFFF / 16.384)  # no overflow over the longest span
