@@ -19,7 +19,7 @@ import numpy as np
 
 from . import systems
 from .codegen import _environment, default_out, describe, prefix_of
-from .flatsys import scenario_controllers
+from .flatsys import controller_scenarios
 from .sim import prepare, record_inputs
 
 CFLAGS = ["-std=c99", "-O2"]
@@ -89,8 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         for name in names:
             system = systems.get(name)
             for controller in system.controller_names():
-                scenario = next(sc.name for sc in system.scenarios
-                                if controller in scenario_controllers(system, sc))  # fmt: skip
+                scenario = controller_scenarios(system, controller)[0].name
                 for variant in ("double", "float"):
                     work = Path(tmp) / f"{name}_{controller}_{variant}"
                     work.mkdir()

@@ -197,17 +197,12 @@ def build(geometry: CraneGeometry) -> type[FlatSystem]:
             qv, dq = self.x[: len(coords)], self.x[len(coords) :]
             L = self.cables(qv, p)
             dL = ca.jtimes(L, qv, dq)
-            xh = sj.x_hat
-            Lh = ca.substitute(L, qv, xh[: len(coords)])
-            dLh = ca.jtimes(L, qv, dq)
-            dLh = ca.substitute(dLh, self.x, xh)
+            Lh, dLh = ca.substitute([L, dL], [self.x], [sj.x_hat])  # on the scheduled jet
             Th = sj.u_hat
-            T = [Th[i] - p.kp * (L[i] - Lh[i]) - p.kd * (dL[i] - dLh[i]) for i in range(h)]
-            if options["t2"] == "pd":
-                T.append(Th[h] - p.kp * (L[h] - Lh[h]) - p.kd * (dL[h] - dLh[h]))
-            else:
-                T.append(Th[h])
-            return Controller(self, "jsc", ca.vertcat(*T), sched)
+            pd = Th - p.kp * (L - Lh) - p.kd * (dL - dLh)
+            if options["t2"] == "ff":
+                pd[h] = Th[h]  # the main cable by its feed-forward alone
+            return Controller(self, "jsc", pd, sched)
 
     Crane.params = params
     Crane.options = (Option("t2", "pd", ("pd", "ff"), "main cable: (5.138) or T_hat"),)

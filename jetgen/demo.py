@@ -16,7 +16,7 @@ from . import systems
 from .analysis import closed_loop_poles, largest_pole, largest_pole_sweep, stable_interval
 from .controller import identifier
 from .plots import plot_curves, plot_pole_sweep, plot_trajectories
-from .sim import prepare
+from .sim import prepare, reference_path
 
 
 def _say(text: str) -> None:
@@ -87,9 +87,9 @@ def _robot_runs(scenario, controllers, **overrides):
     return system, runs
 
 
-def _circle(traj):
-    w, r = traj.values["w_ref"], traj.values["r_ref"]
-    return r * np.cos(w * traj.t), r * np.sin(w * traj.t)
+def _reference(system, traj):
+    """The scenario's reference path at the trajectory's samples (rows y1_ref, y2_ref)."""
+    return reference_path(system, system.scenario(traj.scenario), traj.values, traj.t)
 
 
 def robot_figures(out: Path) -> None:
@@ -106,7 +106,7 @@ def robot_figures(out: Path) -> None:
     ]  # fmt: skip
     for tag, scenario, controllers, overrides, title in figures:
         system, runs = _robot_runs(scenario, controllers, **overrides)
-        reference = _circle(runs[0]) if scenario in ("table4.6", "table4.9") else None
+        reference = _reference(system, runs[0]) if scenario in ("table4.6", "table4.9") else None
         path = out / f"{tag}_unicycle.png"
         plot_trajectories(runs, path, title, plane=system.plane, reference=reference)
         for traj in runs:
@@ -122,11 +122,9 @@ def robot_figures(out: Path) -> None:
         _say(f"  wrote {path}")
 
 
-def _load_error(traj):
-    if traj.scenario == "table5.2":
-        w = 0.2 * np.pi
-        return np.hypot(traj["x1"] - 2 - np.cos(w * traj.t), traj["x2"] + 3 - np.sin(w * traj.t))
-    return np.hypot(traj["x1"] - 1.0, traj["x2"] + 3.0)
+def _load_error(system, traj):
+    ref = _reference(system, traj)
+    return np.hypot(traj["x1"] - ref[0], traj["x2"] - ref[1])
 
 
 def crane_figures(out: Path) -> None:
@@ -141,17 +139,14 @@ def crane_figures(out: Path) -> None:
     for tag, scenario, overrides, title in figures:
         runs = [prepare(system, c, scenario, overrides).simulate(period=system.period)
                 for c in ("jsc", "dfl")]  # fmt: skip
-        reference = None
-        if scenario == "table5.2":
-            w = 0.2 * np.pi
-            reference = (2 + np.cos(w * runs[0].t), -3 + np.sin(w * runs[0].t))
+        reference = _reference(system, runs[0]) if scenario == "table5.2" else None
         for traj in runs:
             traj.groups["states"] = ["x1", "x2", "L1", "L2"]
             traj.groups["scheduler"] = [n for n in traj.groups["scheduler"] if "chi" in n]
             traj.to_csv(out / f"{tag}_crane_{traj.controller}.csv")
         path = out / f"{tag}_overhead_crane.png"
         plot_trajectories(runs, path, title, plane=system.plane, reference=reference)
-        errors = {t.controller: _load_error(t) for t in runs}
+        errors = {t.controller: _load_error(system, t) for t in runs}
         for name, e in errors.items():
             _say(f"  {tag:<7} {name:<4} |e|(10 s) = {e[1000]:.4g} m, mean |e| over the last "
                  f"5 s = {e[-500:].mean():.4g} m")  # fmt: skip
@@ -166,7 +161,7 @@ def crane_figures(out: Path) -> None:
     for scenario in ("table5.1", "table5.2", "table5.3"):
         for t2 in ("pd", "ff", "ratio", "exact", "approx"):
             traj = prepare(system, "jsc", scenario, {"t2": t2}).simulate(period=system.period)
-            e = _load_error(traj)
+            e = _load_error(system, traj)
             if scenario == "table5.3":
                 curves[f"t2={t2}"] = e
             _say(f"    {scenario} t2={t2:<7} {e[-1]:.2e} m / {e[500:].max():.2e} m")

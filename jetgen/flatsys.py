@@ -58,6 +58,11 @@ def scenario_controllers(system: FlatSystem, scenario: Scenario) -> list[str]:
     return system.controller_names()
 
 
+def controller_scenarios(system: FlatSystem, controller: str) -> list[Scenario]:
+    """The scenarios meant for ``controller``, in declaration order."""
+    return [sc for sc in system.scenarios if controller in scenario_controllers(system, sc)]
+
+
 def controller(name: str, doc: str):
     """Mark a FlatSystem method as the builder of controller ``name``."""
 

@@ -141,15 +141,7 @@ class Mechanism:
             Q = Q - ca.mtimes(self.J.T, ca.SX(lam))
         return Q
 
-    def residual(self) -> ca.Function:
-        """(q, dq) -> (C, dC/dt): how far a state is from the constraint manifold."""
-        return ca.Function("constraint_residual", [self.q, self.dq],
+    def residual(self, *params: ca.SX) -> ca.Function:
+        """(q, dq, *params) -> (C, dC/dt): how far a state is from the constraint manifold."""
+        return ca.Function("constraint_residual", [self.q, self.dq, *params],
                            [self.C, ca.mtimes(self.J, self.dq)])  # fmt: skip
-
-    def depends_only_on(self, allowed: Sequence[ca.SX]) -> None:
-        """Refuse a mechanism whose expressions use symbols other than q, dq and ``allowed``."""
-        known = {s.name() for v in (self.q, self.dq, *allowed) for s in ca.vertsplit(ca.SX(v))}
-        exprs = ca.vertcat(self.kinetic, self.potential, self.forces, self.C)
-        stray = sorted({s.name() for s in ca.symvar(exprs)} - known)
-        if stray:
-            raise JetgenError(f"mechanism depends on unknown symbols {', '.join(stray)}")

@@ -77,6 +77,37 @@ def initial_params(plant: Plant, controller: Controller) -> list[Param]:
     ]
 
 
+def add_model_columns(system: FlatSystem, plant: Plant, traj: Trajectory,
+                      pp: np.ndarray) -> Trajectory:  # fmt: skip
+    """Add the model's states (thesis names) when the plant has coordinates of its own.
+
+    They are the plant's noise-free measurement of its state, marked ``derived``.
+    """
+    missing = [n for n in system.states if n not in traj.columns]
+    if not missing or plant.memory:
+        return traj
+    pvec = system.p.vector(system.p.names())
+    fun = ca.Function("model_state", [plant.xp, pvec], [plant.measure(plant.xp, system.p)])
+    XP = np.array([traj[n] for n in plant.states])
+    X = np.asarray(fun.map(len(traj.t))(XP, np.tile(pp[:, None], (1, len(traj.t)))))
+    for i, n in enumerate(system.states):
+        if n in missing:
+            traj.columns[n] = X[i]
+            traj.derived.append(n)
+    return traj
+
+
+def reference_path(system: FlatSystem, scenario: Scenario, values: Mapping[str, float],
+                   t: np.ndarray) -> np.ndarray:  # fmt: skip
+    """The scenario's y_ref at the times t, one row per flat output (zero without one)."""
+    if scenario.reference is None:
+        return np.zeros((len(system.outputs), len(t)))
+    pvec = system.p.vector(system.p.names())
+    fun = ca.Function("y_ref", [system.t, pvec], [ca.SX(scenario.reference(system.t, system.p))])
+    return np.asarray(fun.map(len(t))(np.asarray(t)[None, :],
+                                      np.tile(system.values_vector(values)[:, None], (1, len(t)))))
+
+
 def reference_jets(
     system: FlatSystem, controller: Controller, scenario: Scenario | None
 ) -> ca.SX:
@@ -177,27 +208,6 @@ class ClosedLoop:
         x_next = _rk4(lambda t, x: f(t, x, u, self.pp, self.w), s.t, plant.xp, h, substeps)
         advance = ca.Function("advance", [s.t, plant.xp, u, self.pp, self.w], [x_next])
         return measure, reference, advance
-
-    def model_state(self) -> ca.Function:
-        """(xp, pp) -> the model state the plant is in, without measurement noise."""
-        s, plant = self.system, self.plant
-        return ca.Function("model_state", [plant.xp, self.pp],
-                           [self._plant_side(plant.measure(plant.xp, s.p))])  # fmt: skip
-
-    def add_model_columns(self, traj: Trajectory, pp: np.ndarray) -> Trajectory:
-        """Add the model's states (thesis names) when the plant has coordinates of its own."""
-        s, plant = self.system, self.plant
-        missing = [n for n in s.states if n not in traj.columns]
-        if not missing or plant.memory:
-            return traj
-        fun = self.model_state().map(len(traj.t))
-        XP = np.array([traj[n] for n in plant.states])
-        X = np.asarray(fun(XP, np.tile(pp[:, None], (1, len(traj.t)))))
-        for i, n in enumerate(s.states):
-            if n in missing:
-                traj.columns[n] = X[i]
-                traj.derived.append(n)
-        return traj
 
     def hybrid_function(self, dt: float, substeps: int = 1):
         """Continuous flow with the controller's jumps every dt (its logic period)."""
@@ -386,7 +396,7 @@ def simulate(
             "inputs": list(system.inputs),
         },
     )  # fmt: skip
-    return loop.add_model_columns(traj, pp)
+    return add_model_columns(system, plant, traj, pp)
 
 
 @dataclass

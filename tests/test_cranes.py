@@ -42,18 +42,16 @@ def test_a_pendulum_constrained_in_cartesian_coordinates_swings_as_in_its_angle(
     fa = ca.Function("fa", [ca.vertcat(angle.q, angle.dq)], [angle.rhs()])
     xc, xa, dt = np.array([2 * np.sin(1.0), -2 * np.cos(1.0), 0.0, 0.0]), np.array([1.0, 0.0]), 1e-3
     residual = cart.residual()
-    for _ in range(3000):  # 3 s of RK4
-        for f, name in ((fc, "c"), (fa, "a")):
-            x = xc if name == "c" else xa
-            k1 = np.asarray(f(x)).ravel()
-            k2 = np.asarray(f(x + dt / 2 * k1)).ravel()
-            k3 = np.asarray(f(x + dt / 2 * k2)).ravel()
-            k4 = np.asarray(f(x + dt * k3)).ravel()
-            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            if name == "c":
-                xc = x
-            else:
-                xa = x
+
+    def rk4(f, x):
+        k1 = np.asarray(f(x)).ravel()
+        k2 = np.asarray(f(x + dt / 2 * k1)).ravel()
+        k3 = np.asarray(f(x + dt / 2 * k2)).ravel()
+        k4 = np.asarray(f(x + dt * k3)).ravel()
+        return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    for _ in range(3000):  # 3 s
+        xc, xa = rk4(fc, xc), rk4(fa, xa)
     assert xc[0] == pytest.approx(2 * np.sin(xa[0]), abs=1e-8)
     assert xc[1] == pytest.approx(-2 * np.cos(xa[0]), abs=1e-8)
     C, dC = (float(v) for v in residual(xc[:2], xc[2:]))

@@ -22,7 +22,7 @@ import jinja2
 from .. import __version__, systems
 from ..controller import Controller, identifier
 from ..errors import JetgenError
-from ..flatsys import FlatSystem, scenario_controllers
+from ..flatsys import FlatSystem, controller_scenarios
 from ..sim import prepare
 from .emit import DOUBLE, FLOAT, Arith, Body, emit_body
 
@@ -132,9 +132,8 @@ def describe(system: FlatSystem, controller: str, variant: str) -> ControllerC:
         body = emit_body(step.function, arith, inputs=c_inputs, outputs=c_outputs)
     scenarios = {}
     wanted = [f.name for f in params + initials]
-    for sc in system.scenarios:
-        if controller not in scenario_controllers(system, sc):
-            continue  # a scenario may set initial values of another controller's states
+    # Only the controller's own scenarios: one may set initial values of another's states.
+    for sc in controller_scenarios(system, controller):
         run = prepare(system, controller, sc.name)
         scenarios[identifier(sc.name)] = {n: run.values[n] for n in wanted}
     return ControllerC(

@@ -244,12 +244,11 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
     (its sampled closed loops) are run through the algorithm; ``uniform``: Q16.16.
     Returns (body, field formats, report rows, policy description).
     """
-    from ..flatsys import scenario_controllers
+    from ..flatsys import controller_scenarios
     from ..sim import prepare, record_inputs
 
     columns = {"x": [], "ref": [], "z": [], "p": []}
-    scenarios = [sc.name for sc in system.scenarios
-                 if ctrl.name in scenario_controllers(system, sc)]  # fmt: skip
+    scenarios = [sc.name for sc in controller_scenarios(system, ctrl.name)]
     if not scenarios:
         raise JetgenError(f"{system.name}/{ctrl.name}: no scenario to record ranges on")
     for name in scenarios:

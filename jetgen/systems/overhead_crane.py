@@ -74,6 +74,23 @@ def smooth_floor(z, c):
     return ca.if_else(z >= c, z, ca.if_else(z <= -c, 0, inner))
 
 
+def coulomb(dL1, p):
+    """The trolley's friction -delta sgn(dL1) of (5.72), viscous below v_f."""
+    return -p.delta * dL1 / ca.sqrt(dL1**2 + p.v_f**2)
+
+
+def _model_of_swing() -> ca.Function:
+    """(s, rho, theta and rates; l) -> (x1, x2, L1, L2 and rates): the load hangs at rho
+    from the trolley at s; L1 runs from motor 1 at l, L2 from motor 2 at 0 over the trolley."""
+    xp, ell = ca.SX.sym("xp", 6), ca.SX.sym("l")
+    s, rho, theta = ca.vertsplit(xp[:3])
+    q = ca.vertcat(s + rho * ca.sin(theta), -rho * ca.cos(theta), ell - s, s + rho)
+    return ca.Function("model_of_swing", [xp, ell], [ca.vertcat(q, ca.jtimes(q, xp[:3], xp[3:]))])
+
+
+MODEL_OF_SWING = _model_of_swing()
+
+
 def circle(t, p):
     w = 0.2 * np.pi
     return ca.vertcat(2.0 + ca.cos(w * t), -3.0 + ca.sin(w * t))
@@ -161,8 +178,7 @@ class OverheadCrane(FlatSystem):
         return self.mechanism(x, p, u).multipliers()[0]
 
     def plant(self, xp, u, p, t):
-        friction = -p.delta * xp[6] / ca.sqrt(xp[6] ** 2 + p.v_f**2)
-        forces = ca.vertcat(u[0] + friction, u[1])
+        forces = ca.vertcat(u[0] + coulomb(xp[6], p), u[1])
         return self.mechanism(xp, p, forces).rhs(baumgarte=p.baumgarte)
 
     def make_plants(self):
@@ -322,24 +338,19 @@ class SwingPlant(_FromModelState, Plant):
 
     def mechanism(self, xp, p, forces) -> Mechanism:
         q, dq = xp[:3], xp[3:]
-        s, rho, theta = ca.vertsplit(q)
         mech = Mechanism(q, dq, p.g, vertical=1)
-        mech.point_mass(p.m, ca.vertcat(s + rho * ca.sin(theta), -rho * ca.cos(theta)))
-        mech.point_mass(p.m01, ca.vertcat(s, 0))  # trolley with motor 1's inertia
-        L1, L2 = p.l - s, s + rho  # the cables: motor 1 at l, motor 2 at 0 over the trolley
+        x1, x2, L1, L2 = ca.vertsplit(MODEL_OF_SWING(xp, p.l)[:4])
+        mech.point_mass(p.m, ca.vertcat(x1, x2))
+        mech.point_mass(p.m01, ca.vertcat(q[0], 0))  # trolley at s, with motor 1's inertia
         mech.inertia(p.m2, L2)
-        dL1 = mech.velocity(L1)
-        friction = -p.delta * dL1 / ca.sqrt(dL1**2 + p.v_f**2)
-        mech.pull(forces[0] + friction, L1).pull(forces[1], L2)
+        mech.pull(forces[0] + coulomb(mech.velocity(L1), p), L1).pull(forces[1], L2)
         return mech
 
     def rhs(self, xp, u, p, t):
         return self.mechanism(xp, p, u).rhs()
 
     def measure(self, xp, p):
-        s, rho, theta, ds, drho, dtheta = ca.vertsplit(xp)
-        q = ca.vertcat(s + rho * ca.sin(theta), -rho * ca.cos(theta), p.l - s, s + rho)
-        return ca.vertcat(q, ca.jtimes(q, xp[:3], xp[3:]))
+        return MODEL_OF_SWING(xp, p.l)
 
     def initial_state(self, values):
         return self.swing_state(values)
@@ -354,18 +365,16 @@ class ConstrainedPlant(_FromModelState, ModelPlant):
         super().__init__(system, "model", "the constrained model (5.70)-(5.73), Baumgarte")
 
     def initial_state(self, values):
-        s, rho, theta, ds, drho, dtheta = self.swing_state(values)
-        x1, x2 = s + rho * np.sin(theta), -rho * np.cos(theta)
-        dx1 = ds + drho * np.sin(theta) + rho * np.cos(theta) * dtheta
-        dx2 = -drho * np.cos(theta) + rho * np.sin(theta) * dtheta
-        ell = values["l"]
-        return np.array([x1, x2, ell - s, s + rho, dx1, dx2, -ds, ds + drho])
+        return np.asarray(MODEL_OF_SWING(self.swing_state(values), values["l"])).ravel()
 
     def constraint_residual(self, traj, values) -> np.ndarray:
         """|C| of (5.16) along a trajectory of this plant."""
-        ell = values["l"]
-        x1, x2, L1, L2 = (traj[n] for n in ("x1", "x2", "L1", "L2"))
-        return np.abs(((x1 - ell + L1) ** 2 + x2**2 - (L1 + L2 - ell) ** 2) / 2)
+        s = self.system
+        pvec = s.p.vector(s.p.names())
+        fun = s.mechanism(s.x, s.p).residual(pvec).map(len(traj.t))
+        X = np.array([traj[n] for n in s.states])
+        C, _ = fun(X[:4], X[4:], np.tile(s.values_vector(values)[:, None], (1, len(traj.t))))
+        return np.abs(np.asarray(C)).ravel()
 
 
 SYSTEM = OverheadCrane
