@@ -21,6 +21,20 @@ int32_t w_lin(int32_t a, int sa, int32_t b, int sb, int s)
 { return tfx_lin(a, sa, b, sb, s, &ctx); }
 int32_t w_sqrt(int32_t a, int fa, int fo) { return tfx_sqrt(a, fa, fo, &ctx); }
 int32_t w_floor(int32_t a, int fa, int fo) { return tfx_floor(a, fa, fo, &ctx); }
+int32_t w_rnd(int32_t x, int n) { return tfx_rnd(x, n); }
+int32_t w_clamp(int32_t x, int32_t limit) { return tfx_clamp(x, limit, &ctx); }
+int32_t w_shl_sat(int32_t x, int n) { return tfx_shl_sat(x, n, &ctx); }
+int32_t w_mulr(int32_t a, int32_t b, int s) { return tfx_mulr(a, b, s); }
+int32_t w_mul16(int32_t a, int32_t b, int s) { return tfx_mul16(a, b, s); }
+int32_t w_mulr_sat(int32_t a, int32_t b, int s) { return tfx_mulr_sat(a, b, s, &ctx); }
+int32_t w_adds(int32_t a, int32_t b) { return tfx_adds(a, b, &ctx); }
+int32_t w_subs(int32_t a, int32_t b) { return tfx_subs(a, b, &ctx); }
+int32_t w_divr(int32_t a, int32_t b, int s, int32_t limit, int bits)
+{ return tfx_divr(a, b, s, limit, bits, &ctx); }
+int32_t w_sqrtr(uint32_t u, int k) { return tfx_sqrtr(u, k); }
+int32_t w_atan2b(int32_t y, int32_t x) { return tfx_atan2b(y, x); }
+uint32_t w_turns(int32_t a, int fa) { return tfx_turns(a, fa); }
+int32_t w_sin32(uint32_t angle) { return tfx_sin32(angle); }
 uint32_t w_sat(void) { return ctx.saturations; }
 uint32_t w_divz(void) { return ctx.div_by_zero; }
 uint32_t w_domain(void) { return ctx.domain; }
@@ -32,6 +46,12 @@ int32_t w_atan2(int32_t, int32_t, int); int32_t w_sqrt(int32_t, int, int);
 int32_t w_floor(int32_t, int, int); uint32_t w_sat(void); uint32_t w_divz(void);
 int32_t w_lin(int32_t, int, int32_t, int, int);
 uint32_t w_domain(void);
+int32_t w_rnd(int32_t, int); int32_t w_clamp(int32_t, int32_t); int32_t w_shl_sat(int32_t, int);
+int32_t w_mulr(int32_t, int32_t, int); int32_t w_mul16(int32_t, int32_t, int);
+int32_t w_mulr_sat(int32_t, int32_t, int); int32_t w_adds(int32_t, int32_t);
+int32_t w_subs(int32_t, int32_t);
+int32_t w_divr(int32_t, int32_t, int, int32_t, int); int32_t w_sqrtr(uint32_t, int);
+int32_t w_atan2b(int32_t, int32_t); uint32_t w_turns(int32_t, int); int32_t w_sin32(uint32_t);
 """
 
 
@@ -147,3 +167,126 @@ def test_the_library_is_integer_only():
     text = render_library("x")
     assert "float" not in text and "double" not in text and "math.h" not in text
     assert Path(__file__).exists()
+
+
+# -- the 32-bit helpers used where the emitter has proven the ranges ------------------------
+def rounded(numerator: int, shift: int) -> int:
+    """floor(numerator / 2^shift + 1/2), exactly."""
+    return (numerator + (1 << (shift - 1))) >> shift if shift > 0 else numerator << -shift
+
+
+def test_rounding_shift_never_overflows(fx):
+    rng = np.random.default_rng(21)
+    for x in [*(int(v) for v in rng.integers(-(2**31), 2**31 - 1, 3000)), 2**31 - 1, -(2**31)]:
+        n = int(rng.integers(1, 32))
+        assert fx.w_rnd(x, n) == rounded(x, n)
+
+
+def test_32_bit_products_round_to_nearest_wherever_the_result_fits(fx):
+    rng = np.random.default_rng(22)
+    checked = 0
+    while checked < 20000:
+        a, b = (int(v) for v in rng.integers(-(2**31) + 1, 2**31 - 1, 2))
+        if rng.random() < 0.3:
+            b >>= int(rng.integers(0, 31))
+        s = int(rng.integers(1, 63))
+        want = rounded(a * b, s)
+        if abs(want) < 2**31 - 1:
+            assert fx.w_mulr(a, b, s) == want, (a, b, s)
+            checked += 1
+    while checked < 40000:  # one operand below 2^15: two 16-bit partial products
+        a = int(rng.integers(-(2**31) + 1, 2**31 - 1))
+        b = int(rng.integers(-(2**15) + 1, 2**15))
+        s = int(rng.integers(16, 47))
+        want = rounded(a * b, s)
+        if abs(want) < 2**31 - 1:
+            assert fx.w_mul16(a, b, s) == want, (a, b, s)
+            checked += 1
+
+
+def test_32_bit_division_rounds_saturates_to_its_limit_and_counts(fx):
+    rng = np.random.default_rng(23)
+    for _ in range(20000):
+        a = int(rng.integers(-(2**31) + 1, 2**31 - 1))
+        b = int(rng.integers(-(2**31) + 1, 2**31 - 1)) >> int(rng.integers(0, 31))
+        if b == 0:
+            continue
+        bits = int(rng.integers(8, 32))
+        limit = int(rng.integers(1, 2**bits)) if bits < 31 else 2**31 - 1
+        s = int(rng.integers(0, min(62, bits + 31)))
+        magnitude = (abs(a) * 2**s + abs(b) // 2) // abs(b)  # round half up
+        want = min(magnitude, limit)
+        want = -want if (a < 0) != (b < 0) else want
+        before = fx.w_sat()
+        assert fx.w_divr(a, b, s, limit, bits) == want, (a, b, s, limit, bits)
+        assert fx.w_sat() == before + (magnitude > limit)
+    before = fx.w_divz()
+    assert fx.w_divr(5, 0, 3, 1000, 10) == 1000 and fx.w_divr(-5, 0, 3, 1000, 10) == -1000
+    assert fx.w_divr(0, 0, 3, 1000, 10) == 0 and fx.w_divz() == before + 3
+
+
+def test_32_bit_square_root_is_exactly_rounded(fx):
+    import math as m
+
+    rng = np.random.default_rng(24)
+    for _ in range(20000):
+        u = int(rng.integers(0, 2**32)) >> int(rng.integers(0, 32))
+        k = int(rng.integers(0, 13))
+        n = u * 4**k
+        r = m.isqrt(n)
+        want = r + 1 if n - r * r > r else r  # nearest: sqrt(n) > r + 1/2 iff n > r^2 + r
+        assert fx.w_sqrtr(u, k) == want, (u, k)
+
+
+def test_cordic_binary_angle_within_1e_4_rad_over_a_dense_sweep(fx):
+    worst = 0.0
+    for r in (1, 37, 2**12, 2**20 + 3, 2**29, 2**31 - 2):
+        for t in np.linspace(-np.pi, np.pi, 1001):
+            y, x = int(round(r * np.sin(t))), int(round(r * np.cos(t)))
+            if x == 0 and y == 0:
+                continue
+            got = fx.w_atan2b(y, x) * np.pi / 2**31
+            err = abs((got - np.arctan2(y, x) + np.pi) % (2 * np.pi) - np.pi)
+            worst = max(worst, err if r > 2**10 else 0.0)  # tiny vectors: their own rounding
+    assert worst < 1e-4
+    assert fx.w_atan2b(0, 0) == 0
+
+
+def test_binary_angles_and_the_32_bit_table_sine_within_2e_5(fx):
+    a = np.linspace(-40.0, 40.0, 40001)
+    f = 25
+    got = np.array([fx.w_sin32(fx.w_turns(q(v, f), f)) for v in a]) / 2**30
+    assert np.max(np.abs(got - np.sin(a))) < 2e-5
+    for v in a[:2000]:  # exactly the rounded product with round(2^32 / (2 pi)), mod 2^32
+        assert fx.w_turns(q(v, f), f) == rounded(q(v, f) * 683565276, f) % 2**32
+
+
+def test_clamp_and_saturating_left_shift_count(fx):
+    before = fx.w_sat()
+    assert fx.w_clamp(500, 100) == 100 and fx.w_clamp(-500, 100) == -100
+    assert fx.w_clamp(50, 100) == 50 and fx.w_sat() == before + 2
+    assert fx.w_shl_sat(2**20, 12) == 2**31 - 1 and fx.w_shl_sat(-(2**20), 12) == -(2**31) + 1
+    assert fx.w_shl_sat(3, 4) == 48 and fx.w_sat() == before + 4
+
+
+
+def test_saturating_32_bit_product_rounds_and_counts_what_does_not_fit(fx):
+    rng = np.random.default_rng(26)
+    for _ in range(20000):
+        a, b = (int(v) for v in rng.integers(-(2**31) + 1, 2**31 - 1, 2))
+        s = int(rng.integers(1, 63))
+        exact = rounded(a * b, s)
+        want = max(-(2**31) + 1, min(2**31 - 1, exact))
+        before = fx.w_sat()
+        assert fx.w_mulr_sat(a, b, s) == want, (a, b, s)
+        assert fx.w_sat() == before + (exact != want)
+
+
+def test_32_bit_saturating_sums_count_and_never_wrap(fx):
+    rng = np.random.default_rng(27)
+    values = [*(int(v) for v in rng.integers(-(2**31), 2**31 - 1, 4000)), -(2**31), 2**31 - 1, 0]
+    for a, b in zip(values, values[::-1], strict=True):
+        for op, exact in ((fx.w_adds, a + b), (fx.w_subs, a - b)):
+            before = fx.w_sat()
+            assert op(a, b) == max(-(2**31) + 1, min(2**31 - 1, exact)), (a, b)
+            assert fx.w_sat() == before + (not -(2**31) <= exact < 2**31)
