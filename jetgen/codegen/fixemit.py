@@ -1,13 +1,19 @@
-"""Integer-only C from a CasADi SX algorithm: Q formats from recorded ranges.
+"""Integer-only C from a CasADi SX algorithm: Q formats from recorded ranges and intervals.
 
 Range analysis: the step Function's algorithm is interpreted in numpy over
-inputs recorded from every scenario the controller is meant for; each
-instruction's output gets the largest fraction f whose int32 range holds
-its observed magnitude times ``HEADROOM``.  Values that never leave zero get
-f = 30.  ``uniform`` instead gives every value Q16.16, the fallback.
+inputs recorded from every scenario the controller is meant for; each value's
+observed magnitude times ``HEADROOM`` gives its format (the largest fraction f
+whose int32 range holds it).  ``uniform`` instead gives every value Q16.16,
+the fallback, emitted with 64-bit saturating operations (``emit_fixed``).
 
-Then every instruction becomes one statement on int32 values of known
-formats, calling the rounding, saturating library of ``fixlib.h.j2``.
+With ``ranges`` the step is emitted by ``ProvenEmitter`` on the graph of
+``fixir`` (common subexpressions merged, every branch computed only when it is
+taken): interval arithmetic from the inputs' ranges (measurements and
+references clamped to the analysed range, other fields by their formats)
+proves which sums, products and shifts fit in 32 bits.  Those are emitted as
+plain 32-bit code; a value whose proven range exceeds its observed format
+saturates there, with a counted 32-bit check.  Nothing calls a 64-bit helper:
+on the Cortex-M0 each costs 40 to 450 instructions.
 """
 
 from __future__ import annotations
@@ -278,21 +284,355 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
         mags[n] = max(magnitude(data["z"], i), magnitude(z_next, i))
     for i, n in enumerate(system.inputs):
         mags[n] = magnitude(u, i)
+    for option in system.options:
+        if option.runtime and option.name in mags:  # every choice must be representable
+            mags[option.name] = max(mags[option.name], len(option.choices) - 1.0)
+    for n in ctrl.state_names:
+        mags[f"{n}_0"] = mags[n]
     if policy == "uniform":
         fracs = {n: 16 for n in mags}
-        instr = [16] * fun.n_instructions()
         description = "uniform Q16.16"
     elif policy == "ranges":
         fracs = {n: frac_for(m) for n, m in mags.items()}
-        instr = [frac_for(m) for m in observed_ranges(fun, args)]
         description = (f"per-value formats from the ranges seen on {', '.join(scenarios)}, "
-                       f"headroom x{HEADROOM:g}")  # fmt: skip
+                       f"headroom x{HEADROOM:g}, and interval bounds in between")  # fmt: skip
     else:
         raise JetgenError(f"unknown fixed-point policy {policy!r}; valid: ranges, uniform")
-    for n in ctrl.state_names:
-        fracs[f"{n}_0"] = fracs[n]
     input_fracs = [[fracs[n] for n in names[k]] for k in ("x", "ref", "z", "p")]
     output_fracs = [[fracs[n] for n in system.inputs], [fracs[n] for n in names["z"]], [0]]
-    body = emit_fixed(fun, instr, prefix, c_inputs, c_outputs, output_fracs, input_fracs)
+    if policy == "uniform":
+        instr = [16] * fun.n_instructions()
+        body = emit_fixed(fun, instr, prefix, c_inputs, c_outputs, output_fracs, input_fracs)
+    else:
+        def limit(n: str) -> float | None:  # measurements and references: the analysed range
+            q = math.floor(mags[n] * HEADROOM * 2.0 ** fracs[n])
+            return q if 0 < q < LIMIT else None
+
+        clamp = [[limit(n) for n in names[k]] if k in ("x", "ref") else [None] * len(names[k])
+                 for k in ("x", "ref", "z", "p")]  # fmt: skip
+        emitter = ProvenEmitter(fun, prefix, observed_ranges(fun, args), input_fracs, clamp,
+                                output_fracs)  # fmt: skip
+        body = emitter.emit(c_inputs, c_outputs)
     report = [(n, mags.get(n, 0.0), f) for n, f in fracs.items()]
     return body, fracs, report, description
+
+
+# -- formats from proven ranges: 32-bit code -------------------------------------------------
+LIMIT = 2**31 - 1
+SLACK = 8  # integer units kept free above a proven bound: the rounding of the node itself
+DIV_BITS = 20  # quotient bits of a division (its format keeps this many, not 31)
+SQRT_BITS = 20  # result bits a square root aims for (16 + k iterations)
+ATAN2_ERROR = 1e-4  # CORDIC error bound, rad: widens atan2's interval
+
+
+def frac_for_bound(magnitude: float, bits: int = 31) -> int:
+    """The largest f <= MAX_FRAC with magnitude * 2^f + SLACK < 2^bits (at least 0)."""
+    if magnitude <= 0:
+        return MAX_FRAC
+    f = MAX_FRAC
+    while f > 0 and magnitude * 2.0**f + SLACK > 2.0**bits - 1:
+        f -= 1
+    return f
+
+
+class ProvenEmitter:
+    """Integer statements on formats chosen from interval bounds (``fixir``).
+
+    Every value's format leaves its proven magnitude below 2^31, so sums, products
+    and shifts are emitted in 32 bits without saturation; only the inputs from
+    outside (clamped to the analysed range), quotients and outputs can saturate.
+    """
+
+    def __init__(self, fun: ca.Function, p: str, observed: np.ndarray,
+                 input_fracs: Sequence[Sequence[int]], clamp: Sequence[Sequence[float | None]],
+                 output_fracs: Sequence[Sequence[int]]):  # fmt: skip
+        from . import fixir
+
+        self.p, self.ctx = p, "&ctx"
+        self.observed = observed
+        self.input_fracs, self.clamp, self.output_fracs = input_fracs, clamp, output_fracs
+        self.graph = fixir.from_function(fun)
+        fixir.assign_guards(self.graph)
+        self.f: dict[int, int] = {}
+        self.ops: dict[str, int] = {}
+        self.saturating: set[int] = set()  # nodes whose proven range exceeds their format
+        self.raw: dict[int, float] = {}
+        fixir.assign_intervals(self.graph, self._input_range, self._unbounded, self._settle)
+
+    # -- formats -----------------------------------------------------------------------------
+    def _input_range(self, node) -> tuple[float, float]:
+        i, j = node.where
+        f = self.input_fracs[i][j]
+        limit = self.clamp[i][j]
+        capacity = 2.0**31 / 2.0**f if limit is None else limit / 2.0**f  # INT32_MIN too
+        return -capacity, capacity
+
+    def _unbounded(self, node) -> tuple[float, float]:
+        m = self.observed[node.k] * HEADROOM
+        m = m if m > 0 else 1.0
+        return -m, m
+
+    def _settle(self, i: int, node) -> None:
+        """The format of node i: the finer of the observed range's (with headroom) and the
+        proven range's.  Where the proven range exceeds the format, the node saturates."""
+        if node.op == ca.OP_INPUT:
+            self.f[i] = self.input_fracs[node.where[0]][node.where[1]]
+            return
+        if node.op in BOOLEAN_OPS:
+            self.f[i] = 0  # exactly 0 or 1
+            return
+        m = node.magnitude
+        if node.op == ca.OP_ATAN2:
+            m += ATAN2_ERROR
+        bits = {ca.OP_DIV: DIV_BITS, ca.OP_INV: DIV_BITS, ca.OP_SQRT: SQRT_BITS}.get(node.op, 31)
+        proven = frac_for_bound(m, bits)
+        if node.op == ca.OP_CONST:
+            f = proven
+        else:
+            seen = self.observed[node.k]
+            f = max(proven, min(frac_for(seen), frac_for_bound(seen * HEADROOM, bits)))
+        finest = f
+        if node.op in (ca.OP_ADD, ca.OP_SUB, ca.OP_FMIN, ca.OP_FMAX):
+            finest = min(f, self.width(*node.args)[0])  # operands rounded to W first
+        err = 4.0 / 2.0**finest  # the node's own rounding, in real units
+        capacity = (2.0**bits - 1 - SLACK) / 2.0**f
+        if (m + err) > capacity:
+            capacity = (2.0**bits - 1) / 2.0**f  # saturated values reach the limit itself
+            self.saturating.add(i)
+            lo, hi = max(node.lo - err, -capacity), min(node.hi + err, capacity)
+        else:
+            lo, hi = node.lo - err, node.hi + err
+        self.f[i] = f
+        node.lo, node.hi = lo, hi
+        self.raw[i] = m + err  # the range before saturation
+
+    def bound(self, i: int) -> int:
+        """The proven largest |q| of node i."""
+        return self.bound_in(i, self.f[i])
+
+    def bound_in(self, i: int, f: int) -> int:
+        """The proven largest |q| of node i's value in format f."""
+        return math.ceil(self.graph.nodes[i].magnitude * 2.0**f)
+
+    # -- conversions ---------------------------------------------------------------------
+    def conv(self, expr: str, f_from: int, f_to: int, bound: int) -> str:
+        """expr (|value| <= bound, format f_from) in format f_to, rounded; proven to fit."""
+        if f_from == f_to:
+            return expr
+        if f_from > f_to:
+            n = f_from - f_to
+            if n >= 32:
+                return "0"
+            if bound + 2 ** (n - 1) <= LIMIT:
+                return f"((({expr}) + {2 ** (n - 1)}) >> {n})"
+            return f"{self.p}_rnd({expr}, {n})"
+        n = f_to - f_from
+        if bound * 2**n > LIMIT:  # the proven range exceeds the format: saturate
+            return f"{self.p}_shl_sat({expr}, {n}, {self.ctx})"
+        return f"(({expr}) * {2**n})"
+
+    def width(self, i: int, j: int) -> tuple[int, int]:
+        """The highest format W <= both arguments' in which each of them fits, and the bound
+        of their sum there (it may exceed int32: the sum then saturates)."""
+        fa, fb = self.f[i], self.f[j]
+        ba, bb = self.bound(i), self.bound(j)
+        W = max(fa, fb)
+        while True:
+            sa = ba * 2.0 ** (W - fa) + (1 if W < fa else 0)
+            sb = bb * 2.0 ** (W - fb) + (1 if W < fb else 0)
+            if max(sa, sb) <= LIMIT:
+                return W, math.ceil(sa + sb)
+            W -= 1
+
+    def aligned(self, i: int, j: int) -> tuple[str, str, int, int]:
+        """Two arguments in their common format W: (a, b, W, bound of a +- b)."""
+        W, b = self.width(i, j)
+        x = self.conv(self.var(i), self.f[i], W, self.bound(i))
+        y = self.conv(self.var(j), self.f[j], W, self.bound(j))
+        return x, y, W, b
+
+    def var(self, i: int) -> str:
+        return f"v{i}"
+
+    # -- statements ----------------------------------------------------------------------
+    def expression(self, i: int) -> str:
+        node = self.graph.nodes[i]
+        op, args, fo, p = node.op, node.args, self.f[i], self.p
+        name = op_name(op)
+        if op not in (ca.OP_INPUT, ca.OP_CONST):
+            self.ops[name] = self.ops.get(name, 0) + 1
+        if op == ca.OP_INPUT:
+            k, j = node.where
+            src = self.inputs[k][j]
+            limit = self.clamp[k][j]
+            return src if limit is None else f"{p}_clamp({src}, {int(limit)}, {self.ctx})"
+        if op == ca.OP_CONST:
+            return _q(node.value, fo)
+        a = [self.var(j) for j in args]
+        fa = [self.f[j] for j in args]
+        ba = [self.bound(j) for j in args]
+        if op in (ca.OP_ADD, ca.OP_SUB):
+            x, y, W, b = self.aligned(args[0], args[1])
+            if b > LIMIT:  # 32-bit saturating sum
+                name = "adds" if op == ca.OP_ADD else "subs"
+                return self.conv(f"{p}_{name}({x}, {y}, {self.ctx})", W, fo, LIMIT)
+            sign = "+" if op == ca.OP_ADD else "-"
+            return self.conv(f"{x} {sign} {y}", W, fo, b)
+        if op == ca.OP_NEG:
+            if ba[0] > LIMIT:  # an input field may hold INT32_MIN
+                return self.conv(f"({a[0]} == INT32_MIN ? INT32_MAX : -{a[0]})", fa[0], fo, LIMIT)
+            return self.conv(f"-{a[0]}", fa[0], fo, ba[0])
+        if op == ca.OP_TWICE:  # 2 q 2^-f is q in format f - 1
+            return self.conv(a[0], fa[0] - 1, fo, ba[0]) if fa[0] >= 1 else \
+                self.conv(f"{a[0]} * 2", fa[0], fo, 2 * ba[0])
+        if op in (ca.OP_MUL, ca.OP_SQ):
+            j0, j1 = (args[0], args[0]) if op == ca.OP_SQ else args
+            return self.product(j0, j1, fo)
+        if op in (ca.OP_DIV, ca.OP_INV):
+            return self.quotient(node, i, fo)
+        if op in (ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE):
+            x, y, _, _ = self.aligned(args[0], args[1])
+            rel = {ca.OP_LT: "<", ca.OP_LE: "<=", ca.OP_EQ: "==", ca.OP_NE: "!="}[op]
+            return f"{x} {rel} {y}"
+        if op in (ca.OP_FMIN, ca.OP_FMAX):
+            x, y, W, b = self.aligned(args[0], args[1])
+            pick = "<" if op == ca.OP_FMIN else ">"
+            expr = f"(({x}) {pick} ({y}) ? ({x}) : ({y}))"
+            return self.conv(expr, W, fo, min(b, self.bound_in(i, W)))
+        if op == ca.OP_NOT:
+            return f"{a[0]} == 0"
+        if op == ca.OP_AND:
+            return f"{a[0]} != 0 && {a[1]} != 0"
+        if op == ca.OP_OR:
+            return f"{a[0]} != 0 || {a[1]} != 0"
+        if op == ca.OP_IF_ELSE_ZERO:
+            return f"{a[0]} != 0 ? {self.conv(a[1], fa[1], fo, ba[1])} : 0"
+        if op == ca.OP_FABS:
+            if ba[0] > LIMIT:  # an input field may hold INT32_MIN
+                wide = f"({a[0]} == INT32_MIN ? INT32_MAX : ({a[0]} < 0 ? -{a[0]} : {a[0]}))"
+                return self.conv(wide, fa[0], fo, LIMIT)
+            return self.conv(f"({a[0]} < 0 ? -{a[0]} : {a[0]})", fa[0], fo, ba[0])
+        if op == ca.OP_SIGN:
+            one = 2**fo
+            return f"{a[0]} > 0 ? {one} : ({a[0]} < 0 ? -{one} : 0)"
+        if op == ca.OP_FLOOR:
+            whole = f"({a[0]} & -{2 ** fa[0]})" if fa[0] > 0 else a[0]
+            return self.conv(whole, fa[0], fo, ba[0] + 2 ** fa[0])
+        if op == ca.OP_SQRT:
+            return self.root(args[0], fo)
+        if op in (ca.OP_SIN, ca.OP_COS):
+            turns = f"{p}_turns({a[0]}, {fa[0]})"
+            if op == ca.OP_COS:
+                turns = f"{turns} + 0x40000000u"
+            return self.conv(f"{p}_sin32({turns})", 30, fo, 2**30)
+        if op == ca.OP_ATAN2:
+            fy, fx = fa
+            y = self.conv(a[0], fy, min(fy, fx), ba[0])
+            x = self.conv(a[1], fx, min(fy, fx), ba[1])
+            if ba[1] > LIMIT and fx <= fy:  # atan2b negates x: keep INT32_MIN out
+                x = f"({x} == INT32_MIN ? -INT32_MAX : {x})"
+            # binary angle (2^31 = pi) to radians: times pi 2^29, shifted by 60 - fo
+            return f"{p}_mulr({p}_atan2b({y}, {x}), 1686629713, {60 - fo})"
+        raise JetgenError(f"fixed point: {name} has no fixed-point spelling yet")
+
+    def product(self, i: int, j: int, fo: int) -> str:
+        p = self.p
+        a, b = self.var(i), self.var(j)
+        ba, bb = self.bound(i), self.bound(j)
+        s = self.f[i] + self.f[j] - fo
+        if ba * bb + (2 ** (s - 1) if s > 0 else 0) <= LIMIT:
+            if s > 0:
+                return f"((({a} * {b}) + {2 ** (s - 1)}) >> {s})"
+            return self.conv(f"({a} * {b})", 0, -s, ba * bb)
+        if s < 1:
+            raise JetgenError("fixed point: a product needs more than 64 bits")
+        fits = ba * bb / 2**s + 2 <= LIMIT
+        if bb > ba:
+            a, b, ba, bb = b, a, bb, ba
+        narrow = bb < 2**15 and 16 <= s <= 46
+        if fits and narrow and ba * bb / 2**16 + 2 ** max(s - 17, 0) + 4 <= LIMIT:
+            return f"{p}_mul16({a}, {b}, {s})"
+        if s > 62:
+            return "0"
+        return f"{p}_mulr({a}, {b}, {s})" if fits else f"{p}_mulr_sat({a}, {b}, {s}, {self.ctx})"
+
+    def quotient(self, node, i: int, fo: int) -> str:
+        p = self.p
+        if node.op == ca.OP_DIV:
+            num, den = node.args
+            a, fa, ba = self.var(num), self.f[num], self.bound(num)
+        else:
+            den = node.args[0]
+            a, fa, ba = "1", 0, 1
+        d, fd = self.var(den), self.f[den]
+        s = fo - fa + fd
+        if s < 0:  # the numerator has more fraction than the quotient needs
+            a, fa, s = self.conv(a, fa, fa + s, ba), fa + s, 0
+        limit = self.bound(i) - 4  # the node's interval was widened by 4 LSB
+        bits = max(1, limit.bit_length())
+        if s - bits > 31:
+            raise JetgenError("fixed point: a quotient needs a pre-shift beyond 31 bits")
+        return f"{p}_divr({a}, {d}, {s}, {limit}, {bits}, {self.ctx})"
+
+    def root(self, j: int, fo: int) -> str:
+        """round(sqrt(u 2^-fa) 2^fo) = round(sqrt(u 4^k)) with 2 fo - fa = 2 k."""
+        p, node = self.p, self.graph.nodes[j]
+        u, fa = self.var(j), self.f[j]
+        e = 2 * fo - fa
+        if node.lo < 0:
+            u = f"({u} < 0 ? (ctx.domain++, 0u) : (uint32_t){u})"
+        else:
+            u = f"(uint32_t){u}"
+        if e < 0:
+            n = -e
+            u = f"(({u} + {2 ** (n - 1)}u) >> {n})"
+            return f"{p}_sqrtr({u}, 0)"
+        if e % 2:  # uint32 has room for one more bit: |u| < 2^31
+            u, e = f"({u} << 1)", e - 1
+        if e // 2 > 12:
+            raise JetgenError("fixed point: internal error, a square root needs > 28 iterations")
+        return f"{p}_sqrtr({u}, {e // 2})"
+
+    def emit(self, inputs: Sequence[Sequence[str]], outputs: Sequence[Sequence[str]]) -> FixedBody:
+        from .fixir import ALWAYS
+
+        self.inputs = inputs
+        order = self.graph.order()
+        lines: list[str] = []
+        guarded: set[int] = set()
+        current = ALWAYS
+        for i in order:
+            node = self.graph.nodes[i]
+            if node.guard != current:
+                if current != ALWAYS:
+                    lines.append("}")
+                if node.guard != ALWAYS:
+                    lines.append(f"if ({self.condition(node.guard)}) {{")
+                current = node.guard
+            indent = "    " if current != ALWAYS else ""
+            if current != ALWAYS:
+                guarded.add(i)
+            lines.append(f"{indent}{self.var(i)} = {self.expression(i)};")
+        if current != ALWAYS:
+            lines.append("}")
+        for (k, j), i in self.graph.outputs:
+            f_out = self.output_fracs[k][j]
+            lines.append(f"{outputs[k][j]} = {self.output(i, f_out)};")
+        variables = [self.var(i) + (" = 0" if i in guarded else "") for i in order]
+        return FixedBody(lines, variables, ops=self.ops)
+
+    def output(self, i: int, f_out: int) -> str:
+        fo, b = self.f[i], self.bound(i)
+        if f_out > fo and b * 2 ** (f_out - fo) > LIMIT:
+            return f"{self.p}_shl_sat({self.var(i)}, {f_out - fo}, {self.ctx})"
+        return self.conv(self.var(i), fo, f_out, b)
+
+    def condition(self, guard) -> str:
+        terms = []
+        for term in sorted(guard, key=lambda t: sorted(t)):
+            lits = [f"{self.var(n)} {'!=' if truth else '=='} 0" for n, truth in sorted(term)]
+            terms.append(" && ".join(lits) if len(lits) > 0 else "1")
+        return " || ".join(f"({t})" if len(guard) > 1 and "&&" in t else t for t in terms)
+
+
+BOOLEAN_OPS = {ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE, ca.OP_NOT, ca.OP_AND, ca.OP_OR}
