@@ -40,7 +40,7 @@ extern "C" {
 #define CHAIN3_JSC_P1_FIXED_Q_v 28
 #define CHAIN3_JSC_P1_FIXED_Q_chi1_0 30
 #define CHAIN3_JSC_P1_FIXED_N_INPUTS 1
-#define CHAIN3_JSC_P1_FIXED_WORK_SIZE 13 /* int32_t work variables, locals of step() */
+#define CHAIN3_JSC_P1_FIXED_WORK_SIZE 31 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int32_t k; /* scheduler / state feedback: all three poles at -k */

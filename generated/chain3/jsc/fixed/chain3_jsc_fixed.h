@@ -43,7 +43,7 @@ extern "C" {
 #define CHAIN3_JSC_FIXED_Q_chi1_0 30
 #define CHAIN3_JSC_FIXED_Q_dchi1_0 30
 #define CHAIN3_JSC_FIXED_N_INPUTS 1
-#define CHAIN3_JSC_FIXED_WORK_SIZE 13 /* int32_t work variables, locals of step() */
+#define CHAIN3_JSC_FIXED_WORK_SIZE 38 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int32_t k; /* scheduler / state feedback: all three poles at -k */

@@ -33,7 +33,7 @@ extern "C" {
 #define CHAIN3_STATE_FEEDBACK_FIXED_Q_k 29
 #define CHAIN3_STATE_FEEDBACK_FIXED_Q_v 28
 #define CHAIN3_STATE_FEEDBACK_FIXED_N_INPUTS 1
-#define CHAIN3_STATE_FEEDBACK_FIXED_WORK_SIZE 4 /* int32_t work variables, locals of step() */
+#define CHAIN3_STATE_FEEDBACK_FIXED_WORK_SIZE 15 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int32_t k; /* scheduler / state feedback: all three poles at -k */

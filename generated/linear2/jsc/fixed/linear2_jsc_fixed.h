@@ -38,7 +38,7 @@ extern "C" {
 #define LINEAR2_JSC_FIXED_Q_u 25
 #define LINEAR2_JSC_FIXED_Q_chi1_0 30
 #define LINEAR2_JSC_FIXED_N_INPUTS 1
-#define LINEAR2_JSC_FIXED_WORK_SIZE 11 /* int32_t work variables, locals of step() */
+#define LINEAR2_JSC_FIXED_WORK_SIZE 28 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int32_t k; /* scheduler: both poles at -k (3.56) */

@@ -32,7 +32,7 @@ extern "C" {
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_k 29
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_u 18
 #define LINEAR2_STATE_FEEDBACK_FIXED_N_INPUTS 1
-#define LINEAR2_STATE_FEEDBACK_FIXED_WORK_SIZE 3 /* int32_t work variables, locals of step() */
+#define LINEAR2_STATE_FEEDBACK_FIXED_WORK_SIZE 15 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int32_t k; /* scheduler: both poles at -k (3.56) */

@@ -66,7 +66,7 @@ extern "C" {
 #define OVERHEAD_CRANE_DFL_FIXED_Q_dlam_0 28
 #define OVERHEAD_CRANE_DFL_FIXED_Q_started_0 29
 #define OVERHEAD_CRANE_DFL_FIXED_N_INPUTS 2
-#define OVERHEAD_CRANE_DFL_FIXED_WORK_SIZE 26 /* int32_t work variables, locals of step() */
+#define OVERHEAD_CRANE_DFL_FIXED_WORK_SIZE 148 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int32_t l; /* distance of the trolley's motor from the origin (5.1) */

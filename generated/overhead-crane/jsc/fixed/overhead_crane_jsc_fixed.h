@@ -71,7 +71,7 @@ extern "C" {
 #define OVERHEAD_CRANE_JSC_FIXED_Q_chi2_0 27
 #define OVERHEAD_CRANE_JSC_FIXED_Q_dchi2_0 25
 #define OVERHEAD_CRANE_JSC_FIXED_N_INPUTS 2
-#define OVERHEAD_CRANE_JSC_FIXED_WORK_SIZE 50 /* int32_t work variables, locals of step() */
+#define OVERHEAD_CRANE_JSC_FIXED_WORK_SIZE 233 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int32_t l; /* distance of the trolley's motor from the origin (5.1) */

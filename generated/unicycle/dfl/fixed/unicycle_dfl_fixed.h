@@ -48,7 +48,7 @@ extern "C" {
 #define UNICYCLE_DFL_FIXED_Q_u2 21
 #define UNICYCLE_DFL_FIXED_Q_gamma_0 24
 #define UNICYCLE_DFL_FIXED_N_INPUTS 2
-#define UNICYCLE_DFL_FIXED_WORK_SIZE 14 /* int32_t work variables, locals of step() */
+#define UNICYCLE_DFL_FIXED_WORK_SIZE 57 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int32_t k1; /* scheduler gain on x1 (4.14) */

@@ -43,8 +43,8 @@ extern "C" {
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_k4 26
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_kp 22
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_eps 30
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_psi 30
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_wrap 30
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_psi 28
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_wrap 29
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_chi1 25
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_chi2 24
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_pchi1 25
@@ -60,7 +60,7 @@ extern "C" {
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_started_0 29
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_ptheta_0 27
 #define UNICYCLE_JSC_DIRECT_FIXED_N_INPUTS 2
-#define UNICYCLE_JSC_DIRECT_FIXED_WORK_SIZE 28 /* int32_t work variables, locals of step() */
+#define UNICYCLE_JSC_DIRECT_FIXED_WORK_SIZE 107 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int32_t k1; /* scheduler gain on x1 (4.14) */

@@ -44,7 +44,7 @@ extern "C" {
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_kp 25
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_T_beta 30
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_eps 30
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_psi 29
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_psi 28
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_wrap 29
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_chi1 26
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_chi2 25
@@ -69,7 +69,7 @@ extern "C" {
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_tb_0 0
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_switches_0 29
 #define UNICYCLE_JSC_SWITCHING_FIXED_N_INPUTS 2
-#define UNICYCLE_JSC_SWITCHING_FIXED_WORK_SIZE 32 /* int32_t work variables, locals of step() */
+#define UNICYCLE_JSC_SWITCHING_FIXED_WORK_SIZE 155 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int32_t k1; /* scheduler gain on x1 (4.14) */

@@ -263,4 +263,454 @@ static inline int32_t unicycle_jsc_switching_fixed_floor(int32_t a, int fa, int 
     return unicycle_jsc_switching_fixed_shift(whole, -fo, ctx);
 }
 
+/* ---- 32-bit arithmetic on proven ranges ------------------------------------------------
+ * The controller's formats come from interval bounds (see the generated step): every sum,
+ * product and shift below is proven not to overflow where it is called, so these helpers
+ * do not saturate.  They exist because the Cortex-M0 has no 32x32->64 multiply, no divider
+ * and no CLZ: int64_t arithmetic there costs library calls of about 40 to 450 instructions.
+ * Saturation is left to the places where a range cannot be proven: inputs outside the
+ * analysed range (unicycle_jsc_switching_fixed_clamp), quotients (unicycle_jsc_switching_fixed_divr) and outputs (unicycle_jsc_switching_fixed_shl_sat). */
+
+typedef char unicycle_jsc_switching_fixed_modular_conversion_check[(int32_t)0xFFFFFFFFu == -1 ? 1 : -1];
+
+/* a + b and a - b saturated to +-INT32_MAX (counted): the sum wraps in uint32 (well defined),
+ * reads back as int32 (modulo, checked at compile time above), and overflowed iff its sign
+ * differs from both operands' (for a - b: from a's and from -b's). */
+static inline int32_t unicycle_jsc_switching_fixed_adds(int32_t a, int32_t b, unicycle_jsc_switching_fixed_fix_ctx_t *ctx)
+{
+    int32_t r = (int32_t)((uint32_t)a + (uint32_t)b);
+    if (((a ^ r) & (b ^ r)) < 0) {
+        ctx->saturations++;
+        return a < 0 ? -INT32_MAX : INT32_MAX;
+    }
+    return r == INT32_MIN ? -INT32_MAX : r; /* keep the range symmetric: -r always fits */
+}
+
+static inline int32_t unicycle_jsc_switching_fixed_subs(int32_t a, int32_t b, unicycle_jsc_switching_fixed_fix_ctx_t *ctx)
+{
+    int32_t r = (int32_t)((uint32_t)a - (uint32_t)b);
+    if (((a ^ b) & (a ^ r)) < 0) {
+        ctx->saturations++;
+        return a < 0 ? -INT32_MAX : INT32_MAX;
+    }
+    return r == INT32_MIN ? -INT32_MAX : r;
+}
+
+/* x limited to [-limit, limit]; a clipped value counts. */
+static inline int32_t unicycle_jsc_switching_fixed_clamp(int32_t x, int32_t limit, unicycle_jsc_switching_fixed_fix_ctx_t *ctx)
+{
+    if (x > limit) {
+        ctx->saturations++;
+        return limit;
+    }
+    if (x < -limit) {
+        ctx->saturations++;
+        return -limit;
+    }
+    return x;
+}
+
+/* round(x * 2^-n) for 1 <= n <= 31: floor plus the first dropped bit; cannot overflow. */
+static inline int32_t unicycle_jsc_switching_fixed_rnd(int32_t x, int n)
+{
+    return (x >> n) + ((x >> (n - 1)) & 1);
+}
+
+/* x * 2^n, saturated (0 <= n <= 30). */
+static inline int32_t unicycle_jsc_switching_fixed_shl_sat(int32_t x, int n, unicycle_jsc_switching_fixed_fix_ctx_t *ctx)
+{
+    int32_t limit = INT32_MAX >> n;
+    if (x > limit) {
+        ctx->saturations++;
+        return INT32_MAX;
+    }
+    if (x < -limit) {
+        ctx->saturations++;
+        return -INT32_MAX;
+    }
+    return x * ((int32_t)1 << n);
+}
+
+/* The 64-bit two's-complement product a * b as two words, from four 16x16 products of the
+ * signed high halves and unsigned low halves (each fits in 32 bits):
+ * a b = ah bh 2^32 + (ah bl + al bh) 2^16 + al bl, the middle terms split by floor. */
+static inline void unicycle_jsc_switching_fixed_mul_words(int32_t a, int32_t b, uint32_t *hi, uint32_t *lo)
+{
+    int32_t ah = a >> 16, bh = b >> 16;
+    uint32_t al = (uint32_t)a & 0xFFFFu, bl = (uint32_t)b & 0xFFFFu;
+    uint32_t ll = al * bl;
+    int32_t m1 = ah * (int32_t)bl, m2 = (int32_t)al * bh;
+    uint32_t t = (ll >> 16) + ((uint32_t)m1 & 0xFFFFu) + ((uint32_t)m2 & 0xFFFFu);
+    *lo = (t << 16) | (ll & 0xFFFFu);
+    *hi = (uint32_t)(ah * bh + (m1 >> 16) + (m2 >> 16)) + (t >> 16);
+}
+
+/* round(a * b * 2^-s) for 1 <= s <= 62, when the caller has proven that it fits. */
+static inline int32_t unicycle_jsc_switching_fixed_mulr(int32_t a, int32_t b, int s)
+{
+    uint32_t hi, lo, half;
+    unicycle_jsc_switching_fixed_mul_words(a, b, &hi, &lo);
+    if (s < 32) {
+        half = (uint32_t)1 << (s - 1);
+        lo += half;
+        hi += lo < half; /* carry */
+        return (int32_t)((lo >> s) | (hi << (32 - s)));
+    }
+    if (s == 32) return (int32_t)(hi + (lo >> 31)); /* hi carries the sign */
+    return unicycle_jsc_switching_fixed_rnd((int32_t)hi, s - 32);
+}
+
+/* round(a * b * 2^-s) for 1 <= s <= 62, saturated to +-INT32_MAX (counted) where the result
+ * does not fit: bits s + 31 to 63 of the rounded product must all equal its sign. */
+static inline int32_t unicycle_jsc_switching_fixed_mulr_sat(int32_t a, int32_t b, int s, unicycle_jsc_switching_fixed_fix_ctx_t *ctx)
+{
+    uint32_t hi, lo, half;
+    int32_t top;
+    unicycle_jsc_switching_fixed_mul_words(a, b, &hi, &lo);
+    if (s >= 32) {
+        top = (int32_t)hi; /* |a b| < 2^62: the rounded quotient fits but for one case */
+        if (s == 32 && top == INT32_MAX && (lo >> 31) != 0u) goto saturate;
+        return s == 32 ? (int32_t)(hi + (lo >> 31)) : unicycle_jsc_switching_fixed_rnd(top, s - 32);
+    }
+    half = (uint32_t)1 << (s - 1);
+    lo += half;
+    hi += lo < half;
+    top = (int32_t)hi >> (s - 1);
+    lo = (lo >> s) | (hi << (32 - s));
+    if ((top != 0 && top != -1) || lo == 0x80000000u) goto saturate; /* no INT32_MIN either */
+    return (int32_t)lo;
+saturate:
+    ctx->saturations++;
+    return (int32_t)hi < 0 ? -INT32_MAX : INT32_MAX;
+}
+
+/* round(a * b * 2^-s) for |b| < 2^15 and 16 <= s <= 46, when the caller has proven that it
+ * fits: a = ah 2^16 + al with al in [0, 2^16) makes two 32-bit products. */
+static inline int32_t unicycle_jsc_switching_fixed_mul16(int32_t a, int32_t b, int s)
+{
+    int32_t low = (int32_t)((uint32_t)a & 0xFFFFu) * b;
+    int32_t t = (a >> 16) * b + (low >> 16); /* floor(a b 2^-16) */
+    if (s == 16) return t + ((low >> 15) & 1);
+    return unicycle_jsc_switching_fixed_rnd(t, s - 16); /* the dropped 16 bits cannot reach the rounding bit */
+}
+
+/* round(a * 2^s / b) for s >= 0, saturated to [-limit, limit] with limit < 2^bits <= 2^31:
+ * restoring division producing exactly `bits` quotient bits, in 32-bit words (the remainder
+ * stays below |b| < 2^31). Division by zero saturates by the sign of a and counts. */
+static inline int32_t unicycle_jsc_switching_fixed_divr(int32_t a, int32_t b, int s, int32_t limit, int bits,
+                                   unicycle_jsc_switching_fixed_fix_ctx_t *ctx)
+{
+    uint32_t n = a < 0 ? 0u - (uint32_t)a : (uint32_t)a;
+    uint32_t d = b < 0 ? 0u - (uint32_t)b : (uint32_t)b;
+    uint32_t r, q = 0u;
+    int negative = (a < 0) != (b < 0), j;
+    if (d == 0u) {
+        ctx->div_by_zero++;
+        return a > 0 ? limit : (a < 0 ? -limit : 0);
+    }
+    /* r = floor(n 2^s / 2^bits): the quotient has more than `bits` bits iff r >= d */
+    if (s >= bits) {
+        if (n > ((d - 1u) >> (s - bits))) goto saturate;
+        r = n << (s - bits);
+    } else {
+        r = bits - s >= 32 ? 0u : n >> (bits - s);
+        if (r >= d) goto saturate;
+    }
+    for (j = bits - 1; j >= 0; --j) { /* numerator bit j: bit j - s of n, or 0 */
+        r = (r << 1) | (j >= s ? (n >> (j - s)) & 1u : 0u);
+        q <<= 1;
+        if (r >= d) {
+            r -= d;
+            q |= 1u;
+        }
+    }
+    q += r >= d - r; /* round half up on the magnitude */
+    if (q > (uint32_t)limit) goto saturate;
+    return negative ? -(int32_t)q : (int32_t)q;
+saturate:
+    ctx->saturations++;
+    return negative ? -limit : limit;
+}
+
+/* round(sqrt(u * 4^k)) for 0 <= k <= 12: digit by digit over the 16 bit pairs of u, then k
+ * pairs of zeros; the remainder stays below 2 root + 1 < 2^31. */
+static inline int32_t unicycle_jsc_switching_fixed_sqrtr(uint32_t u, int k)
+{
+    uint32_t root = 0u, bit = (uint32_t)1 << 30;
+    int i;
+    while (bit > u) bit >>= 2;
+    while (bit != 0u) {
+        if (u >= root + bit) {
+            u -= root + bit;
+            root = (root >> 1) + bit;
+        } else {
+            root >>= 1;
+        }
+        bit >>= 2;
+    }
+    for (i = 0; i < k; ++i) { /* u is the remainder N - root^2 */
+        u <<= 2;
+        if (u >= 4u * root + 1u) {
+            u -= 4u * root + 1u;
+            root = 2u * root + 1u;
+        } else {
+            root *= 2u;
+        }
+    }
+    return (int32_t)(u > root ? root + 1u : root);
+}
+
+/* atan2(y, x) as a binary angle (int32, 2^31 = pi); x and y in one format.  The vector is
+ * scaled to a magnitude in [2^28, 2^29) by a binary search (no CLZ on the M0), then rotated
+ * by 16 unrolled CORDIC steps in 32 bits. atan2(0, 0) = 0. */
+static inline int32_t unicycle_jsc_switching_fixed_atan2b(int32_t y, int32_t x)
+{
+    int32_t t;
+    uint32_t z = 0u, m;
+    if (x == 0 && y == 0) return 0;
+    if (x < 0) { /* rotate by pi into the right half plane (|x|, |y| < 2^31: no overflow) */
+        x = -x;
+        y = -y;
+        z = 0x80000000u;
+    }
+    m = (uint32_t)x | (y < 0 ? 0u - (uint32_t)y : (uint32_t)y);
+    while (m >= (uint32_t)1 << 29) {
+        x >>= 1;
+        y >>= 1;
+        m >>= 1;
+    }
+    if (m < (uint32_t)1 << 13) {
+        x *= 65536;
+        y *= 65536;
+        m <<= 16;
+    }
+    if (m < (uint32_t)1 << 21) {
+        x *= 256;
+        y *= 256;
+        m <<= 8;
+    }
+    if (m < (uint32_t)1 << 25) {
+        x *= 16;
+        y *= 16;
+        m <<= 4;
+    }
+    if (m < (uint32_t)1 << 27) {
+        x *= 4;
+        y *= 4;
+        m <<= 2;
+    }
+    if (m < (uint32_t)1 << 28) {
+        x *= 2;
+        y *= 2;
+        m <<= 1;
+    }
+    if (y > 0) {
+        t = x + (y >> 0);
+        y -= x >> 0;
+        x = t;
+        z += 536870912u;
+    } else {
+        t = x - (y >> 0);
+        y += x >> 0;
+        x = t;
+        z -= 536870912u;
+    }
+    if (y > 0) {
+        t = x + (y >> 1);
+        y -= x >> 1;
+        x = t;
+        z += 316933406u;
+    } else {
+        t = x - (y >> 1);
+        y += x >> 1;
+        x = t;
+        z -= 316933406u;
+    }
+    if (y > 0) {
+        t = x + (y >> 2);
+        y -= x >> 2;
+        x = t;
+        z += 167458907u;
+    } else {
+        t = x - (y >> 2);
+        y += x >> 2;
+        x = t;
+        z -= 167458907u;
+    }
+    if (y > 0) {
+        t = x + (y >> 3);
+        y -= x >> 3;
+        x = t;
+        z += 85004756u;
+    } else {
+        t = x - (y >> 3);
+        y += x >> 3;
+        x = t;
+        z -= 85004756u;
+    }
+    if (y > 0) {
+        t = x + (y >> 4);
+        y -= x >> 4;
+        x = t;
+        z += 42667331u;
+    } else {
+        t = x - (y >> 4);
+        y += x >> 4;
+        x = t;
+        z -= 42667331u;
+    }
+    if (y > 0) {
+        t = x + (y >> 5);
+        y -= x >> 5;
+        x = t;
+        z += 21354465u;
+    } else {
+        t = x - (y >> 5);
+        y += x >> 5;
+        x = t;
+        z -= 21354465u;
+    }
+    if (y > 0) {
+        t = x + (y >> 6);
+        y -= x >> 6;
+        x = t;
+        z += 10679838u;
+    } else {
+        t = x - (y >> 6);
+        y += x >> 6;
+        x = t;
+        z -= 10679838u;
+    }
+    if (y > 0) {
+        t = x + (y >> 7);
+        y -= x >> 7;
+        x = t;
+        z += 5340245u;
+    } else {
+        t = x - (y >> 7);
+        y += x >> 7;
+        x = t;
+        z -= 5340245u;
+    }
+    if (y > 0) {
+        t = x + (y >> 8);
+        y -= x >> 8;
+        x = t;
+        z += 2670163u;
+    } else {
+        t = x - (y >> 8);
+        y += x >> 8;
+        x = t;
+        z -= 2670163u;
+    }
+    if (y > 0) {
+        t = x + (y >> 9);
+        y -= x >> 9;
+        x = t;
+        z += 1335087u;
+    } else {
+        t = x - (y >> 9);
+        y += x >> 9;
+        x = t;
+        z -= 1335087u;
+    }
+    if (y > 0) {
+        t = x + (y >> 10);
+        y -= x >> 10;
+        x = t;
+        z += 667544u;
+    } else {
+        t = x - (y >> 10);
+        y += x >> 10;
+        x = t;
+        z -= 667544u;
+    }
+    if (y > 0) {
+        t = x + (y >> 11);
+        y -= x >> 11;
+        x = t;
+        z += 333772u;
+    } else {
+        t = x - (y >> 11);
+        y += x >> 11;
+        x = t;
+        z -= 333772u;
+    }
+    if (y > 0) {
+        t = x + (y >> 12);
+        y -= x >> 12;
+        x = t;
+        z += 166886u;
+    } else {
+        t = x - (y >> 12);
+        y += x >> 12;
+        x = t;
+        z -= 166886u;
+    }
+    if (y > 0) {
+        t = x + (y >> 13);
+        y -= x >> 13;
+        x = t;
+        z += 83443u;
+    } else {
+        t = x - (y >> 13);
+        y += x >> 13;
+        x = t;
+        z -= 83443u;
+    }
+    if (y > 0) {
+        t = x + (y >> 14);
+        y -= x >> 14;
+        x = t;
+        z += 41722u;
+    } else {
+        t = x - (y >> 14);
+        y += x >> 14;
+        x = t;
+        z -= 41722u;
+    }
+    if (y > 0) {
+        t = x + (y >> 15);
+        y -= x >> 15;
+        x = t;
+        z += 20861u;
+    } else {
+        t = x - (y >> 15);
+        y += x >> 15;
+        x = t;
+        z -= 20861u;
+    }
+    return (int32_t)z; /* two's complement: z >= 2^31 reads as the negative angle */
+}
+
+/* The binary angle of a (radians, format fa, 0 <= fa <= 31): round(a 2^32 / (2 pi) 2^-fa)
+ * modulo one turn, from the two product words. */
+static inline uint32_t unicycle_jsc_switching_fixed_turns(int32_t a, int fa)
+{
+    uint32_t hi, lo, half;
+    unicycle_jsc_switching_fixed_mul_words(a, 683565276, &hi, &lo); /* round(2^32 / (2 pi)) */
+    if (fa == 0) return lo;
+    half = (uint32_t)1 << (fa - 1);
+    lo += half;
+    hi += lo < half;
+    return (lo >> fa) | (hi << (32 - fa));
+}
+
+/* sin of a binary angle in Q30: the table, interpolated in 32 bits (the step to the next
+ * entry, below 2^23, keeps 16 bits; the position between entries keeps 16 bits). */
+static inline int32_t unicycle_jsc_switching_fixed_sin32(uint32_t angle)
+{
+    uint32_t quadrant = angle >> 30, position = angle & 0x3FFFFFFFu, index, frac;
+    int32_t value;
+    if (quadrant & 1u) position = 0x40000000u - position;
+    index = position >> 22;
+    frac = (position & 0x3FFFFFu) >> 6;
+    value = unicycle_jsc_switching_fixed_sin_table[index];
+    if (index < 256u) {
+        uint32_t step = ((uint32_t)(unicycle_jsc_switching_fixed_sin_table[index + 1u] - value) + 64u) >> 7;
+        value += (int32_t)((step * frac + 256u) >> 9);
+    }
+    return quadrant & 2u ? -value : value;
+}
+
 #endif
