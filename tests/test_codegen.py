@@ -70,6 +70,11 @@ def test_generated_c_compiles_clean_for_host_and_cortex_m0(system, controller, v
         assert not soft, f"fixed build calls soft-float helpers {soft}"
         floats = {f"{n}f" for n in libm}
         assert not (libm | floats) & set(undefined), "fixed build calls libm"
+        # 32-bit only: no 64-bit multiply, shift or division helper (40-450 instructions each)
+        helpers = ("__aeabi_l", "__aeabi_uldiv", "__mul", "__div")
+        wide = [s for s in undefined if s.startswith(helpers)]
+        assert not wide, f"fixed build calls 64-bit helpers {wide}"
+        assert not undefined, f"fixed build calls {undefined}"
 
 
 def test_the_float_variant_is_float_all_the_way():

@@ -51,3 +51,13 @@ def test_a_step_across_a_systick_reload_counts_the_same(tmp_path):
         [str(binary)], capture_output=True, text=True, check=True).stdout.split())  # fmt: skip
     assert inside == across == 5000
     assert longest == round(0xFFFFFF / 16.384)  # no overflow over the longest span
+
+
+def test_fixed_point_robot_step_stays_below_its_measured_ceiling():
+    """Issue 5 asks for <= 1500 instructions worst and >= 10x fewer than float; that is not met
+    yet (measured: 2255 worst on Table 4.9, 5.0x below float). This guards what is measured
+    against regressions; counts are exact, the ceiling leaves room for compiler versions."""
+    fixed = count("unicycle", "jsc", "fixed", "table4.9", samples=300)
+    single = count("unicycle", "jsc", "float", "table4.9", samples=300)
+    assert fixed.worst <= 2300
+    assert single.worst >= 4.5 * fixed.worst
