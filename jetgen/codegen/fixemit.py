@@ -27,6 +27,7 @@ import numpy as np
 
 from ..errors import JetgenError
 from .emit import op_name
+from .fixir import BOOLEAN
 
 HEADROOM = 4.0  # two bits of margin above the largest magnitude seen
 MAX_FRAC = 30
@@ -356,7 +357,6 @@ class ProvenEmitter:
         self.f: dict[int, int] = {}
         self.ops: dict[str, int] = {}
         self.saturating: set[int] = set()  # nodes whose proven range exceeds their format
-        self.raw: dict[int, float] = {}
         fixir.assign_intervals(self.graph, self._input_range, self._unbounded, self._settle)
 
     # -- formats -----------------------------------------------------------------------------
@@ -378,7 +378,7 @@ class ProvenEmitter:
         if node.op == ca.OP_INPUT:
             self.f[i] = self.input_fracs[node.where[0]][node.where[1]]
             return
-        if node.op in BOOLEAN_OPS:
+        if node.op in BOOLEAN:
             self.f[i] = 0  # exactly 0 or 1
             return
         m = node.magnitude
@@ -404,7 +404,6 @@ class ProvenEmitter:
             lo, hi = node.lo - err, node.hi + err
         self.f[i] = f
         node.lo, node.hi = lo, hi
-        self.raw[i] = m + err  # the range before saturation
 
     def bound(self, i: int) -> int:
         """The proven largest |q| of node i."""
@@ -634,5 +633,3 @@ class ProvenEmitter:
             terms.append(" && ".join(lits) if len(lits) > 0 else "1")
         return " || ".join(f"({t})" if len(guard) > 1 and "&&" in t else t for t in terms)
 
-
-BOOLEAN_OPS = {ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE, ca.OP_NOT, ca.OP_AND, ca.OP_OR}

@@ -19,7 +19,7 @@ that wastes the expensive operations, so this module rewrites it:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -302,6 +302,3 @@ def assign_intervals(graph: Graph, input_range: Callable[[Node], tuple[float, fl
         n.lo, n.hi = float(r[0]), float(r[1])
         settle(i, n)
 
-
-def inputs_of(graph: Graph) -> Sequence[int]:
-    return [i for i in sorted(graph.live()) if graph.nodes[i].op == ca.OP_INPUT]
