@@ -204,10 +204,10 @@ def _cmd_generate(args) -> int:
             print(f"  {model.fixed_policy}")
             print(f"  {'signal':<14} {'format':>8} {'largest |v|':>12} {'full scale':>12} "
                   f"{'headroom':>9}")  # fmt: skip
-            for signal, largest, frac in model.ranges:
-                full = 2.0 ** (31 - frac)
+            for signal, largest, frac, bits in model.ranges:
+                full = 2.0 ** (bits - 1 - frac)
                 room = f"{full / largest:9.1f}x" if largest > 0 else "        -"
-                print(f"  {signal:<14} {'Q' + str(31 - frac) + '.' + str(frac):>8} "
+                print(f"  {signal:<14} {'Q' + str(bits - 1 - frac) + '.' + str(frac):>8} "
                       f"{largest:12.4g} {full:12.4g} {room}")  # fmt: skip
     return 0
 

@@ -42,11 +42,12 @@ class Counts:
     samples: int
 
 
-def _scaled(values: np.ndarray, fracs: list[int]) -> np.ndarray:
-    """Rows of values as the int32 Q numbers of their fields (saturated)."""
+def _scaled(values: np.ndarray, fracs: list[int], bits: list[int] | None = None) -> np.ndarray:
+    """Rows of values as the Q numbers of their fields (int32, or the given widths; saturated)."""
     scale = np.array([2.0**f for f in fracs]) if fracs else np.ones(0)
     q = np.round(values * scale) if values.size else values
-    return np.clip(q, -(2**31), 2**31 - 1).astype(np.int64)
+    top = np.array([2.0 ** (b - 1) for b in (bits or [32] * len(fracs))]) if fracs else 0.0
+    return np.clip(q, -top, top - 1).astype(np.int64)
 
 
 def count(system_name: str, controller: str, variant: str, scenario: str | None = None,
@@ -66,7 +67,8 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
         X = _scaled(X, [model.fracs[m] for m in system.states])
         Rf = _scaled(Rf, [model.fracs[m] for m in ctrl.reference_names])
         Z = _scaled(Z, [model.fracs[m] for m in ctrl.state_names])
-        P = _scaled(P[None, :], [model.fracs[m] for m in ctrl.param_names])[0]
+        P = _scaled(P[None, :], [model.fracs[m] for m in ctrl.param_names],
+                    [16 if m in model.narrow else 32 for m in ctrl.param_names])[0]
     else:
         casadi_name = f"casadi_{model.prefix}"
         step = run.controller.step(system.period, "euler", run.values)

@@ -98,6 +98,8 @@ class CStep:
         p = self.prefix
         self.fixed = variant == "fixed"
         self.params = self.ffi.new(f"{p}_params_t *")
+        fields = self.ffi.typeof(f"{p}_params_t").fields or []
+        self._narrow = {n for n, f in fields if f.type.cname == "int16_t"}  # fixed: int16_t
         for name in controller.param_names:
             setattr(self.params, name, self._to_c(name, values[name]))
         initial = controller.initial_state(values)
@@ -121,7 +123,8 @@ class CStep:
         if not self.fixed:
             return float(value)
         q = round(float(value) * 2 ** self._frac(name))
-        return max(-(2**31), min(2**31 - 1, q))
+        top = 2**15 if name in self._narrow else 2**31
+        return max(-top, min(top - 1, q))
 
     def _from_c(self, name: str, value) -> float:
         return value / 2 ** self._frac(name) if self.fixed else float(value)

@@ -26,13 +26,17 @@ int32_t w_clamp(int32_t x, int32_t limit) { return tfx_clamp(x, limit, &ctx); }
 int32_t w_shl_sat(int32_t x, int n) { return tfx_shl_sat(x, n, &ctx); }
 int32_t w_mulr(int32_t a, int32_t b, int s) { return tfx_mulr(a, b, s); }
 int32_t w_mul16(int32_t a, int32_t b, int s) { return tfx_mul16(a, b, s); }
+int32_t w_mul16_sat(int32_t a, int32_t b, int s) { return tfx_mul16_sat(a, b, s, &ctx); }
+int32_t w_mul16u(int32_t a, uint32_t b, int s) { return tfx_mul16u(a, b, s); }
+int32_t w_mul16u_sat(int32_t a, uint32_t b, int s) { return tfx_mul16u_sat(a, b, s, &ctx); }
+int32_t w_mulc(int32_t a, int32_t c) { return tfx_mulc(a, c); }
 int32_t w_mulr_sat(int32_t a, int32_t b, int s) { return tfx_mulr_sat(a, b, s, &ctx); }
 int32_t w_adds(int32_t a, int32_t b) { return tfx_adds(a, b, &ctx); }
 int32_t w_subs(int32_t a, int32_t b) { return tfx_subs(a, b, &ctx); }
 int32_t w_divr(int32_t a, int32_t b, int s, int32_t limit, int bits)
 { return tfx_divr(a, b, s, limit, bits, &ctx); }
 int32_t w_sqrtr(uint32_t u, int k) { return tfx_sqrtr(u, k); }
-int32_t w_atan2b(int32_t y, int32_t x) { return tfx_atan2b(y, x); }
+int32_t w_atan2r(int32_t y, int32_t x) { return tfx_atan2r(y, x); }
 uint32_t w_turns(int32_t a, int fa) { return tfx_turns(a, fa); }
 int32_t w_sin32(uint32_t angle) { return tfx_sin32(angle); }
 uint32_t w_sat(void) { return ctx.saturations; }
@@ -48,10 +52,12 @@ int32_t w_lin(int32_t, int, int32_t, int, int);
 uint32_t w_domain(void);
 int32_t w_rnd(int32_t, int); int32_t w_clamp(int32_t, int32_t); int32_t w_shl_sat(int32_t, int);
 int32_t w_mulr(int32_t, int32_t, int); int32_t w_mul16(int32_t, int32_t, int);
+int32_t w_mul16_sat(int32_t, int32_t, int); int32_t w_mul16u(int32_t, uint32_t, int);
+int32_t w_mul16u_sat(int32_t, uint32_t, int); int32_t w_mulc(int32_t, int32_t);
 int32_t w_mulr_sat(int32_t, int32_t, int); int32_t w_adds(int32_t, int32_t);
 int32_t w_subs(int32_t, int32_t);
 int32_t w_divr(int32_t, int32_t, int, int32_t, int); int32_t w_sqrtr(uint32_t, int);
-int32_t w_atan2b(int32_t, int32_t); uint32_t w_turns(int32_t, int); int32_t w_sin32(uint32_t);
+int32_t w_atan2r(int32_t, int32_t); uint32_t w_turns(int32_t, int); int32_t w_sin32(uint32_t);
 """
 
 
@@ -194,14 +200,41 @@ def test_32_bit_products_round_to_nearest_wherever_the_result_fits(fx):
         if abs(want) < 2**31 - 1:
             assert fx.w_mulr(a, b, s) == want, (a, b, s)
             checked += 1
-    while checked < 40000:  # one operand below 2^15: two 16-bit partial products
-        a = int(rng.integers(-(2**31) + 1, 2**31 - 1))
-        b = int(rng.integers(-(2**15) + 1, 2**15))
+    while checked < 40000:  # one operand within 2^15: two 16-bit partial products
+        a = int(rng.integers(-(2**31), 2**31 - 1))
+        b = int(rng.integers(-(2**15), 2**15))
         s = int(rng.integers(16, 47))
         want = rounded(a * b, s)
         if abs(want) < 2**31 - 1:
             assert fx.w_mul16(a, b, s) == want, (a, b, s)
             checked += 1
+
+
+def test_16_bit_factor_products_round_exactly_and_saturate_where_they_do_not_fit(fx):
+    """A 16-bit parameter (signed, |b| <= 2^15) or a constant's 16 significant bits (unsigned,
+    b < 2^16): two MULS, exactly rounded; below s = 16 the result can exceed int32 and then
+    saturates to +-INT32_MAX, counted."""
+    rng = np.random.default_rng(28)
+    edges = [-(2**31), 2**31 - 1, -1, 0, 1]
+    for signed, low, high, (short, long) in (
+        (True, -(2**15), 2**15, (fx.w_mul16_sat, fx.w_mul16)),
+        (False, 0, 2**16 - 1, (fx.w_mul16u_sat, fx.w_mul16u)),
+    ):
+        for k in range(20000):
+            a = edges[k] if k < len(edges) else int(rng.integers(-(2**31), 2**31 - 1))
+            b = (low, high)[k % 2] if k < 20 else int(rng.integers(low, high + 1))
+            s = int(rng.integers(1, 47))
+            exact = rounded(a * b, s)
+            want = max(-(2**31) + 1, min(2**31 - 1, exact))
+            before = fx.w_sat()
+            if s >= 16:
+                # cannot overflow: |a b| 2^-s <= 2^30 (2^31 - 2^15 for b < 2^16 at s = 16)
+                assert abs(exact) <= (2**30 + 1 if signed or s > 16 else 2**31 - 2**15)
+                assert long(a, b, s) == want, (signed, a, b, s)
+            else:
+                assert short(a, b, s) == want, (signed, a, b, s)
+            assert fx.w_sat() == before + (exact != want), (signed, a, b, s)
+    assert fx.w_mulc(-3, 715827882) == -2147483646  # a constant factor stays one product
 
 
 def test_32_bit_division_rounds_saturates_to_its_limit_and_counts(fx):
@@ -238,18 +271,19 @@ def test_32_bit_square_root_is_exactly_rounded(fx):
         assert fx.w_sqrtr(u, k) == want, (u, k)
 
 
-def test_cordic_binary_angle_within_1e_4_rad_over_a_dense_sweep(fx):
+def test_cordic_atan2_in_radians_within_1e_4_rad_over_a_dense_sweep(fx):
     worst = 0.0
     for r in (1, 37, 2**12, 2**20 + 3, 2**29, 2**31 - 2):
         for t in np.linspace(-np.pi, np.pi, 1001):
             y, x = int(round(r * np.sin(t))), int(round(r * np.cos(t)))
             if x == 0 and y == 0:
                 continue
-            got = fx.w_atan2b(y, x) * np.pi / 2**31
-            err = abs((got - np.arctan2(y, x) + np.pi) % (2 * np.pi) - np.pi)
+            got = fx.w_atan2r(y, x) / 2**29  # no wrap: the result stays in [-pi, pi] + error
+            err = abs(got - np.arctan2(y, x))
             worst = max(worst, err if r > 2**10 else 0.0)  # tiny vectors: their own rounding
     assert worst < 1e-4
-    assert fx.w_atan2b(0, 0) == 0
+    assert fx.w_atan2r(0, 0) == 0
+    assert abs(fx.w_atan2r(0, -5) / 2**29 - np.pi) < 1e-4  # the negative x axis is +pi
 
 
 def test_binary_angles_and_the_32_bit_table_sine_within_2e_5(fx):

@@ -69,8 +69,13 @@ class ControllerC:
     scenarios: dict[str, dict[str, float]] = field(default_factory=dict)
     fracs: dict[str, int] = field(default_factory=dict)  # fixed: Q format of every field
     fixed_policy: str = ""
-    ranges: list[tuple[str, float, int]] = field(default_factory=list)  # name, |max|, frac
+    ranges: list[tuple[str, float, int, int]] = field(default_factory=list)  # |max|, frac, bits
+    narrow: set[str] = field(default_factory=set)  # fixed: parameters held as int16_t
     version: str = __version__
+
+    def type_of(self, name: str) -> str:
+        """The C type of field ``name``."""
+        return "int16_t" if name in self.narrow else self.arith.ctype
 
     @property
     def ctype(self) -> str:
@@ -88,6 +93,8 @@ class ControllerC:
         if self.fracs:
             from .fixemit import _q
 
+            if name in self.narrow:  # int16_t: saturated to its range
+                return str(max(-(2**15), min(2**15 - 1, round(value * 2 ** self.fracs[name]))))
             return _q(value, self.fracs[name])
         return self.arith.const(value)
 
@@ -121,11 +128,11 @@ def describe(system: FlatSystem, controller: str, variant: str) -> ControllerC:
         [f"z_[{i}]" for i in range(len(ctrl.state_names))],
         ["st_[0]"],
     ]
-    fracs, policy, ranges = {}, "", []
+    fracs, policy, ranges, narrow = {}, "", [], set()
     if variant == "fixed":
         from .fixemit import fixed_body
 
-        body, fracs, ranges, policy = fixed_body(
+        body, fracs, ranges, policy, narrow = fixed_body(
             system, ctrl, step.function, c_inputs, c_outputs, prefix_of(system, controller, variant)
         )
     else:
@@ -142,7 +149,7 @@ def describe(system: FlatSystem, controller: str, variant: str) -> ControllerC:
         method="euler", description=ctrl.description, params=params, initials=initials,
         states=states, measurements=measurements, inputs=inputs, body=body,
         own_status=list(system.status_bits), scenarios=scenarios, fracs=fracs,
-        fixed_policy=policy, ranges=ranges,
+        fixed_policy=policy, ranges=ranges, narrow=narrow,
     )  # fmt: skip
 
 

@@ -17,9 +17,15 @@ def atan_table() -> list[str]:
     return [f"{round(math.atan(2.0**-i) * 2**32 / (2 * math.pi))}u" for i in range(16)]
 
 
+def atan_q29() -> list[int]:
+    """atan(2^-i) in radians, Q29, i = 0..15."""
+    return [round(math.atan(2.0**-i) * 2**29) for i in range(16)]
+
+
 def render_library(prefix: str) -> str:
     from . import _environment
 
     return _environment().get_template("fixlib.h.j2").render(
-        p=prefix, version=__version__, sin_table=sin_table(), atan_table=atan_table()
+        p=prefix, version=__version__, sin_table=sin_table(), atan_table=atan_table(),
+        atan_q29=atan_q29(), pi_q29=round(math.pi * 2**29)
     )

@@ -95,12 +95,18 @@ def observed_ranges(fun: ca.Function, inputs: Sequence[np.ndarray]) -> np.ndarra
     return largest
 
 
-def frac_for(magnitude: float) -> int:
-    """The largest fraction f such that magnitude * HEADROOM fits in int32 Q-f."""
+def frac_for(magnitude: float, width: int = 32) -> int:
+    """The largest fraction f such that magnitude * HEADROOM fits in a signed width-bit Q-f."""
     if magnitude <= 0:
         return MAX_FRAC
     bits = math.ceil(math.log2(magnitude * HEADROOM))  # integer bits needed
-    return max(0, min(MAX_FRAC, 31 - bits))
+    return max(0, min(MAX_FRAC, width - 1 - bits))
+
+
+def exact_in(values: np.ndarray, f: int) -> bool:
+    """Whether every value is a multiple of 2^-f (to 2^-20 of itself)."""
+    q = np.asarray(values, float) * 2.0**f
+    return bool(np.all(np.abs(np.round(q) - q) <= np.abs(q) * 2.0**-20))
 
 
 @dataclass
@@ -290,11 +296,19 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
             mags[option.name] = max(mags[option.name], len(option.choices) - 1.0)
     for n in ctrl.state_names:
         mags[f"{n}_0"] = mags[n]
+    narrow: set[str] = set()
     if policy == "uniform":
         fracs = {n: 16 for n in mags}
         description = "uniform Q16.16"
     elif policy == "ranges":
         fracs = {n: frac_for(m) for n, m in mags.items()}
+        # A parameter is an int16_t field where every analysed value is exact in 16 bits (the
+        # thesis's gains are integers): its products then take two MULS instead of four.
+        for i, n in enumerate(names["p"]):
+            f16 = frac_for(mags[n], 16)
+            if exact_in(data["p"][i], f16):
+                fracs[n] = f16
+                narrow.add(n)
         description = (f"per-value formats from the ranges seen on {', '.join(scenarios)}, "
                        f"headroom x{HEADROOM:g}, and interval bounds in between")  # fmt: skip
     else:
@@ -311,11 +325,12 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
 
         clamp = [[limit(n) for n in names[k]] if k in ("x", "ref") else [None] * len(names[k])
                  for k in ("x", "ref", "z", "p")]  # fmt: skip
+        widths = [[16 if n in narrow else 32 for n in names[k]] for k in ("x", "ref", "z", "p")]
         emitter = ProvenEmitter(fun, prefix, observed_ranges(fun, args), input_fracs, clamp,
-                                output_fracs)  # fmt: skip
+                                output_fracs, widths)  # fmt: skip
         body = emitter.emit(c_inputs, c_outputs)
-    report = [(n, mags.get(n, 0.0), f) for n, f in fracs.items()]
-    return body, fracs, report, description
+    report = [(n, mags.get(n, 0.0), f, 16 if n in narrow else 32) for n, f in fracs.items()]
+    return body, fracs, report, description, narrow
 
 
 # -- formats from proven ranges: 32-bit code -------------------------------------------------
@@ -324,6 +339,9 @@ SLACK = 8  # integer units kept free above a proven bound: the rounding of the n
 DIV_BITS = 20  # quotient bits of a division (its format keeps this many, not 31)
 SQRT_BITS = 20  # result bits a square root aims for (16 + k iterations)
 ATAN2_ERROR = 1e-4  # CORDIC error bound, rad: widens atan2's interval
+CONST_BITS = 20  # a constant factor folded into one MULS keeps at least this many bits
+SHORT_ERROR = 2.0**-19  # a constant factor may be rounded to 16 bits within this (relative)
+ATAN2_BOUND = math.ceil((math.pi + ATAN2_ERROR) * 2**29)  # |atan2r| in its Q29
 
 
 def frac_for_bound(magnitude: float, bits: int = 31) -> int:
@@ -346,9 +364,11 @@ class ProvenEmitter:
 
     def __init__(self, fun: ca.Function, p: str, observed: np.ndarray,
                  input_fracs: Sequence[Sequence[int]], clamp: Sequence[Sequence[float | None]],
-                 output_fracs: Sequence[Sequence[int]]):  # fmt: skip
+                 output_fracs: Sequence[Sequence[int]],
+                 widths: Sequence[Sequence[int]] | None = None):  # fmt: skip
         from . import fixir
 
+        self.widths = widths or [[32] * len(row) for row in input_fracs]
         self.p, self.ctx = p, "&ctx"
         self.observed = observed
         self.input_fracs, self.clamp, self.output_fracs = input_fracs, clamp, output_fracs
@@ -364,7 +384,8 @@ class ProvenEmitter:
         i, j = node.where
         f = self.input_fracs[i][j]
         limit = self.clamp[i][j]
-        capacity = 2.0**31 / 2.0**f if limit is None else limit / 2.0**f  # INT32_MIN too
+        full = 2.0 ** (self.widths[i][j] - 1)  # INT32_MIN (INT16_MIN) too
+        capacity = full / 2.0**f if limit is None else limit / 2.0**f
         return -capacity, capacity
 
     def _unbounded(self, node) -> tuple[float, float]:
@@ -378,8 +399,8 @@ class ProvenEmitter:
         if node.op == ca.OP_INPUT:
             self.f[i] = self.input_fracs[node.where[0]][node.where[1]]
             return
-        if node.op in BOOLEAN:
-            self.f[i] = 0  # exactly 0 or 1
+        if node.op in BOOLEAN or node.op == ca.OP_FLOOR:
+            self.f[i] = 0  # exactly 0 or 1; a floor is an integer
             return
         m = node.magnitude
         if node.op == ca.OP_ATAN2:
@@ -451,6 +472,10 @@ class ProvenEmitter:
         return x, y, W, b
 
     def var(self, i: int) -> str:
+        node = self.graph.nodes[i]
+        if node.op == ca.OP_CONST:  # constants are literals, not variables
+            q = _q(node.value, self.f[i])
+            return f"({q})" if q.startswith("-") else q
         return f"v{i}"
 
     # -- statements ----------------------------------------------------------------------
@@ -514,9 +539,8 @@ class ProvenEmitter:
         if op == ca.OP_SIGN:
             one = 2**fo
             return f"{a[0]} > 0 ? {one} : ({a[0]} < 0 ? -{one} : 0)"
-        if op == ca.OP_FLOOR:
-            whole = f"({a[0]} & -{2 ** fa[0]})" if fa[0] > 0 else a[0]
-            return self.conv(whole, fa[0], fo, ba[0] + 2 ** fa[0])
+        if op == ca.OP_FLOOR:  # its format is 0: an arithmetic shift is the floor
+            return f"({a[0]} >> {fa[0]})" if fa[0] > 0 else a[0]
         if op == ca.OP_SQRT:
             return self.root(args[0], fo)
         if op in (ca.OP_SIN, ca.OP_COS):
@@ -528,14 +552,25 @@ class ProvenEmitter:
             fy, fx = fa
             y = self.conv(a[0], fy, min(fy, fx), ba[0])
             x = self.conv(a[1], fx, min(fy, fx), ba[1])
-            if ba[1] > LIMIT and fx <= fy:  # atan2b negates x: keep INT32_MIN out
+            if ba[1] > LIMIT and fx <= fy:  # atan2r negates x and y: keep INT32_MIN out
                 x = f"({x} == INT32_MIN ? -INT32_MAX : {x})"
-            # binary angle (2^31 = pi) to radians: times pi 2^29, shifted by 60 - fo
-            return f"{p}_mulr({p}_atan2b({y}, {x}), 1686629713, {60 - fo})"
+            if ba[0] > LIMIT and fy <= fx:
+                y = f"({y} == INT32_MIN ? -INT32_MAX : {y})"
+            return self.conv(f"{p}_atan2r({y}, {x})", 29, fo, ATAN2_BOUND)
         raise JetgenError(f"fixed point: {name} has no fixed-point spelling yet")
 
     def product(self, i: int, j: int, fo: int) -> str:
-        p = self.p
+        """round(a b) in format fo, by the cheapest form the bounds allow: one MULS where the
+        integer product fits; two (mul16) where a factor has 16 bits (a 16-bit parameter,
+        or a constant's 16 significant bits); else four (mulr, saturating if unproven)."""
+        p, nodes = self.p, self.graph.nodes
+        if nodes[i].op == ca.OP_CONST:
+            i, j = j, i
+        constant = nodes[j].op == ca.OP_CONST and nodes[i].op != ca.OP_CONST
+        if constant:
+            folded = self.constant_product(i, nodes[j].value, fo)
+            if folded:
+                return folded
         a, b = self.var(i), self.var(j)
         ba, bb = self.bound(i), self.bound(j)
         s = self.f[i] + self.f[j] - fo
@@ -544,16 +579,55 @@ class ProvenEmitter:
                 return f"((({a} * {b}) + {2 ** (s - 1)}) >> {s})"
             return self.conv(f"({a} * {b})", 0, -s, ba * bb)
         if s < 1:
-            raise JetgenError("fixed point: a product needs more than 64 bits")
+            raise JetgenError(f"fixed point: a product needs more than 64 bits ({i}: f{self.f[i]} "
+                              f"|{ba}|, {j}: f{self.f[j]} |{bb}| into f{fo})")
         fits = ba * bb / 2**s + 2 <= LIMIT
         if bb > ba:
             a, b, ba, bb = b, a, bb, ba
-        narrow = bb < 2**15 and 16 <= s <= 46
-        if fits and narrow and ba * bb / 2**16 + 2 ** max(s - 17, 0) + 4 <= LIMIT:
-            return f"{p}_mul16({a}, {b}, {s})"
+        if bb <= 2**15 and s <= 46:  # |a b 2^-s| <= 2^30 for s >= 16: it cannot overflow
+            if s >= 16:
+                return f"{p}_mul16({a}, {b}, {s})"
+            return f"{p}_mul16_sat({a}, {b}, {s}, {self.ctx})"
+        if constant:
+            short = self.short_constant(i, nodes[j].value, fo)
+            if short:
+                return short
         if s > 62:
             return "0"
         return f"{p}_mulr({a}, {b}, {s})" if fits else f"{p}_mulr_sat({a}, {b}, {s}, {self.ctx})"
+
+    def constant_product(self, i: int, c: float, fo: int) -> str | None:
+        """q_a 2^-fa times c as q_a C 2^-fo with C = round(c 2^(fo - fa)): one MULS, when C
+        keeps CONST_BITS significant bits and q_a C is proven to fit (in a coarser format
+        first, then shifted up, where it would not fit in fo)."""
+        fa, ba = self.f[i], self.bound(i)
+        f = fo
+        while f > fa - 31 and ba * abs(round(c * 2.0 ** (f - fa))) > LIMIT:
+            f -= 1
+        C = round(c * 2.0 ** (f - fa))
+        if abs(C) < 2**CONST_BITS or ba * abs(C) > LIMIT:
+            return None
+        expr = f"{self.p}_mulc({self.var(i)}, {C if C >= 0 else f'({C})'})"
+        return self.conv(expr, f, fo, ba * abs(C))
+
+    def short_constant(self, i: int, c: float, fo: int) -> str | None:
+        """a times c with |c| as C 2^-e, 2^15 <= C < 2^16, where that is within SHORT_ERROR
+        of c (relative): two MULS (mul16u) instead of four."""
+        if c == 0:
+            return None
+        e = 15 - math.floor(math.log2(abs(c)))
+        C = round(abs(c) * 2.0**e)
+        if C >= 2**16:
+            C, e = round(abs(c) * 2.0 ** (e - 1)), e - 1
+        if abs(C * 2.0**-e - abs(c)) > SHORT_ERROR * abs(c):
+            return None
+        s = self.f[i] + e - fo
+        if not 1 <= s <= 46:
+            return None
+        p, a = self.p, self.var(i)
+        expr = f"{p}_mul16u({a}, {C}u, {s})" if s >= 17 else \
+            f"{p}_mul16u_sat({a}, {C}u, {s}, {self.ctx})"
+        return expr if c > 0 else f"(-{expr})"  # never INT32_MIN: |result| <= INT32_MAX
 
     def quotient(self, node, i: int, fo: int) -> str:
         p = self.p
@@ -600,6 +674,7 @@ class ProvenEmitter:
         lines: list[str] = []
         guarded: set[int] = set()
         current = ALWAYS
+        order = [i for i in order if self.graph.nodes[i].op != ca.OP_CONST]
         for i in order:
             node = self.graph.nodes[i]
             if node.guard != current:

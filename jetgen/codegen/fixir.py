@@ -132,6 +132,13 @@ def from_function(fun: ca.Function) -> Graph:
             if op == ca.OP_ASSIGN:
                 slot[out[0]] = args[0]
                 continue
+            if op == ca.OP_DIV and nodes[args[1]].op == ca.OP_CONST and nodes[args[1]].value:
+                # a / c is a * (1 / c): a product instead of a division loop
+                inverse = 1.0 / nodes[args[1]].value
+                if (ca.OP_CONST, inverse) not in known:
+                    known[(ca.OP_CONST, inverse)] = len(nodes)
+                    nodes.append(Node(ca.OP_CONST, value=inverse, k=-1))
+                op, args = ca.OP_MUL, (args[0], known[(ca.OP_CONST, inverse)])
             if op in COMMUTATIVE:
                 args = tuple(sorted(args))
             node = Node(op, args, k=k)

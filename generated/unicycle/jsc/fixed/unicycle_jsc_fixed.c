@@ -29,7 +29,7 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     const unicycle_jsc_fixed_measurement_t *m, unicycle_jsc_fixed_output_t *out)
 {
     unicycle_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v7, v8, v9, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v24, v26, v27, v28, v29, v30, v31, v32, v33, v34, v35, v36, v37, v40, v41, v48, v54, v78, v79, v80, v81, v82, v83, v84, v87, v113, v118, v119, v120, v121, v10 = 0, v11 = 0, v12 = 0, v46 = 0, v25 = 0, v38 = 0, v39 = 0, v47 = 0, v59 = 0, v42 = 0, v43 = 0, v44 = 0, v45 = 0, v49 = 0, v50 = 0, v51 = 0, v52 = 0, v53 = 0, v55 = 0, v56 = 0, v57 = 0, v58 = 0, v60 = 0, v61 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v68 = 0, v69 = 0, v70 = 0, v71 = 0, v72 = 0, v73 = 0, v74 = 0, v75 = 0, v76 = 0, v77, v85 = 0, v86, v88 = 0, v89, v90, v91 = 0, v92 = 0, v93 = 0, v96 = 0, v94 = 0, v95 = 0, v97 = 0, v98 = 0, v99 = 0, v100 = 0, v101 = 0, v102, v103, v104, v105, v106, v114, v107 = 0, v108 = 0, v109 = 0, v110 = 0, v111 = 0, v112, v115, v116, v117;
+    int32_t v0, v1, v2, v3, v4, v5, v6, v7, v8, v9, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v24, v26, v27, v28, v29, v30, v31, v32, v33, v34, v35, v36, v37, v41, v48, v78, v79, v80, v81, v83, v84, v87, v114, v119, v120, v121, v122, v10 = 0, v12 = 0, v46 = 0, v25 = 0, v38 = 0, v39 = 0, v47 = 0, v59 = 0, v42 = 0, v43 = 0, v44 = 0, v45 = 0, v49 = 0, v50 = 0, v51 = 0, v52 = 0, v53 = 0, v55 = 0, v56 = 0, v57 = 0, v58 = 0, v60 = 0, v61 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v68 = 0, v69 = 0, v70 = 0, v71 = 0, v72 = 0, v73 = 0, v74 = 0, v75 = 0, v76 = 0, v77, v85 = 0, v86, v88 = 0, v89, v90, v91 = 0, v93 = 0, v96 = 0, v95 = 0, v98 = 0, v99 = 0, v100 = 0, v101 = 0, v102, v103, v104, v105, v106, v115, v107 = 0, v109 = 0, v110 = 0, v111 = 0, v112 = 0, v113, v116, v117, v118;
     int32_t u_[2];
     int32_t z_[7];
     int32_t st_[1];
@@ -49,46 +49,42 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     v15 = unicycle_jsc_fixed_clamp(m->x2, 1342177280, &ctx);
     v16 = m->x2_ref;
     v17 = v15 - unicycle_jsc_fixed_rnd(v16, 4);
-    v18 = unicycle_jsc_fixed_mulr_sat(v14, v17, 27, &ctx);
+    v18 = unicycle_jsc_fixed_mul16_sat(v17, v14, 11, &ctx);
     v19 = unicycle_jsc_fixed_adds((((v13) + 256) >> 9), v18, &ctx);
     v20 = p->k4;
     v21 = unicycle_jsc_fixed_clamp(m->dx2_ref, 1349303770, &ctx);
     v22 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_rnd(v2, 1) - (((v21) + 16) >> 5), 1, &ctx);
-    v23 = unicycle_jsc_fixed_mulr_sat(v20, v22, 26, &ctx);
+    v23 = unicycle_jsc_fixed_mul16_sat(v22, v20, 10, &ctx);
     v24 = unicycle_jsc_fixed_adds(v19, unicycle_jsc_fixed_rnd(v23, 1), &ctx);
     v26 = unicycle_jsc_fixed_clamp(m->ddx1_ref, 1695585125, &ctx);
     v27 = p->k1;
     v28 = unicycle_jsc_fixed_clamp(m->x1, 1342177280, &ctx);
     v29 = m->x1_ref;
     v30 = v28 - unicycle_jsc_fixed_rnd(v29, 4);
-    v31 = unicycle_jsc_fixed_mulr_sat(v27, v30, 25, &ctx);
+    v31 = unicycle_jsc_fixed_mul16_sat(v30, v27, 9, &ctx);
     v32 = unicycle_jsc_fixed_adds((((v26) + 64) >> 7), v31, &ctx);
     v33 = p->k2;
     v34 = unicycle_jsc_fixed_clamp(m->dx1_ref, 1349303770, &ctx);
     v35 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_rnd(v0, 1) - (((v34) + 8) >> 4), 1, &ctx);
-    v36 = unicycle_jsc_fixed_mulr_sat(v33, v35, 25, &ctx);
+    v36 = unicycle_jsc_fixed_mul16_sat(v35, v33, 9, &ctx);
     v37 = unicycle_jsc_fixed_adds(v32, unicycle_jsc_fixed_rnd(v36, 1), &ctx);
-    v40 = 1073741824;
-    v41 = v8 != 0 ? v40 : 0;
+    v41 = v8 != 0 ? 1073741824 : 0;
     v48 = s->started;
-    v54 = 10737418;
     v78 = p->kp;
     v79 = p->wrap;
-    v80 = (((v40) + 2) >> 2) == unicycle_jsc_fixed_rnd(v79, 1);
+    v80 = (((1073741824) + 2) >> 2) == ((v79) * 32768);
     v81 = unicycle_jsc_fixed_clamp(m->x3, 1897478891, &ctx);
-    v82 = 1686629713;
     v83 = s->kw;
     v84 = v8 != 0 && v48 != 0;
     v87 = v84 == 0;
-    v113 = v80 == 0;
-    v118 = unicycle_jsc_fixed_mulr_sat(v37, v54, 23, &ctx);
-    v119 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_rnd(v0, 1) + unicycle_jsc_fixed_rnd(v118, 5), 1, &ctx);
-    v120 = unicycle_jsc_fixed_mulr_sat(v24, v54, 23, &ctx);
-    v121 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_rnd(v2, 1) + unicycle_jsc_fixed_rnd(v120, 4), 1, &ctx);
+    v114 = v80 == 0;
+    v119 = unicycle_jsc_fixed_mul16u_sat(v37, 41943u, 15, &ctx);
+    v120 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_rnd(v0, 1) + unicycle_jsc_fixed_rnd(v119, 5), 1, &ctx);
+    v121 = unicycle_jsc_fixed_mul16u_sat(v24, 41943u, 15, &ctx);
+    v122 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_rnd(v2, 1) + unicycle_jsc_fixed_rnd(v121, 4), 1, &ctx);
     if (v8 == 0) {
         v10 = p->psi;
-        v11 = 0;
-        v12 = unicycle_jsc_fixed_rnd(v10, 1) == (((v11) + 4) >> 3);
+        v12 = ((v10) * 32768) == (((0) + 4) >> 3);
         v46 = v12 == 0;
     }
     if (v8 == 0 && v12 != 0) {
@@ -97,7 +93,7 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v39 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(unicycle_jsc_fixed_rnd(v25, 1), v38, &ctx), 1, &ctx);
     }
     if (v8 == 0 && v12 == 0) {
-        v47 = unicycle_jsc_fixed_rnd(v10, 1) == (((v40) + 4) >> 3);
+        v47 = ((v10) * 32768) == (((1073741824) + 4) >> 3);
         v59 = v47 == 0;
     }
     if ((v8 == 0 && v12 == 0 && v47 != 0 && v48 != 0) || (v8 == 0 && v12 != 0)) {
@@ -116,7 +112,7 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v51 = s->pchi2;
         v52 = unicycle_jsc_fixed_mulr_sat(v0, v51, 29, &ctx);
         v53 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v50, v52, &ctx), 6, &ctx);
-        v55 = unicycle_jsc_fixed_mulr(v43, v54, 23);
+        v55 = unicycle_jsc_fixed_mul16u_sat(v43, 41943u, 15, &ctx);
         v56 = unicycle_jsc_fixed_divr(v53, v55, 14, 595940, 20, &ctx);
     }
     if (v8 == 0 && v12 == 0 && v47 != 0) {
@@ -137,7 +133,7 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v66 = unicycle_jsc_fixed_subs(v64, v65, &ctx);
         v67 = v63 != 0 ? v62 : 0;
         v68 = v63 == 0;
-        v69 = v68 != 0 ? v40 : 0;
+        v69 = v68 != 0 ? 1073741824 : 0;
         v70 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(v67, v69, &ctx), 1);
         v71 = unicycle_jsc_fixed_divr(v66, v70, 17, 658840, 20, &ctx);
     }
@@ -158,28 +154,19 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     }
     v86 = v84 != 0 ? unicycle_jsc_fixed_shl_sat(v85, 3, &ctx) : 0;
     if (v84 == 0) {
-        v88 = unicycle_jsc_fixed_mulr(unicycle_jsc_fixed_atan2b(v2, unicycle_jsc_fixed_rnd(v0, 1)), 1686629713, 31);
+        v88 = unicycle_jsc_fixed_atan2r((v2 == INT32_MIN ? -INT32_MAX : v2), unicycle_jsc_fixed_rnd(v0, 1));
     }
     v89 = v87 != 0 ? v88 : 0;
     v90 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(unicycle_jsc_fixed_rnd(v86, 1), v89, &ctx), 1);
     if (v48 != 0) {
         v91 = (((v90) + 2) >> 2) - unicycle_jsc_fixed_rnd(v85, 1);
-        v92 = -1686629713;
-        v93 = v91 < (((v92) + 4) >> 3);
+        v93 = v91 < ((((-1686629713)) + 4) >> 3);
         v96 = v93 == 0;
-    }
-    if (v48 != 0 && v93 != 0) {
-        v94 = -1073741824;
-    }
-    if (v48 != 0) {
-        v95 = v93 != 0 ? v94 : 0;
-    }
-    if ((v48 != 0 && v93 == 0) || v80 != 0) {
-        v97 = 1686629713;
+        v95 = v93 != 0 ? (-1073741824) : 0;
     }
     if (v48 != 0 && v93 == 0) {
-        v98 = (((v97) + 4) >> 3) < v91;
-        v99 = v98 != 0 ? v40 : 0;
+        v98 = (((1686629713) + 4) >> 3) < v91;
+        v99 = v98 != 0 ? 1073741824 : 0;
     }
     if (v48 != 0) {
         v100 = v96 != 0 ? v99 : 0;
@@ -187,28 +174,28 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     }
     v102 = v48 != 0 ? v101 : 0;
     v103 = unicycle_jsc_fixed_rnd(v83, 1) + (((v102) + 4) >> 3);
-    v104 = unicycle_jsc_fixed_mulr(v82, v103, 30);
+    v104 = unicycle_jsc_fixed_mulr(1686629713, v103, 30);
     v105 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_adds(v81, v104, &ctx), 2, &ctx);
     v106 = unicycle_jsc_fixed_subs(v105, (((v90) + 1) >> 1), &ctx);
-    v114 = v113 != 0 ? unicycle_jsc_fixed_shl_sat(v106, 1, &ctx) : 0;
+    v115 = v114 != 0 ? unicycle_jsc_fixed_shl_sat(v106, 1, &ctx) : 0;
     if (v80 != 0) {
-        v107 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds((((v97) + 2) >> 2), v106, &ctx), 1);
-        v108 = unicycle_jsc_fixed_divr(v107, v82, 20, 788944, 20, &ctx);
-        v109 = unicycle_jsc_fixed_shl_sat((v108 & -262144), 12, &ctx);
-        v110 = unicycle_jsc_fixed_mulr_sat(v109, v82, 28, &ctx);
-        v111 = unicycle_jsc_fixed_subs(v106, unicycle_jsc_fixed_rnd(v110, 3), &ctx);
+        v107 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds((((1686629713) + 2) >> 2), v106, &ctx), 1);
+        v109 = unicycle_jsc_fixed_mulr(v107, 170891319, 27);
+        v110 = (v109 >> 29);
+        v111 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_mulc(v110, 421657428), 4, &ctx);
+        v112 = unicycle_jsc_fixed_subs(v106, unicycle_jsc_fixed_rnd(v111, 3), &ctx);
     }
-    v112 = v80 != 0 ? v111 : 0;
-    v115 = unicycle_jsc_fixed_adds(v112, unicycle_jsc_fixed_rnd(v114, 1), &ctx);
-    v116 = unicycle_jsc_fixed_mulr_sat(v78, v115, 27, &ctx);
-    v117 = unicycle_jsc_fixed_subs(unicycle_jsc_fixed_rnd(v77, 4), v116, &ctx);
+    v113 = v80 != 0 ? v112 : 0;
+    v116 = unicycle_jsc_fixed_adds(v113, unicycle_jsc_fixed_rnd(v115, 1), &ctx);
+    v117 = unicycle_jsc_fixed_mul16_sat(v116, v78, 11, &ctx);
+    v118 = unicycle_jsc_fixed_subs(unicycle_jsc_fixed_rnd(v77, 4), v117, &ctx);
     u_[0] = ((v5) * 1024);
-    u_[1] = v117;
-    z_[0] = v119;
-    z_[1] = v121;
+    u_[1] = v118;
+    z_[0] = v120;
+    z_[1] = v122;
     z_[2] = v0;
     z_[3] = v2;
-    z_[4] = (((v40) + 1) >> 1);
+    z_[4] = (((1073741824) + 1) >> 1);
     z_[5] = (((v90) + 1) >> 1);
     z_[6] = unicycle_jsc_fixed_shl_sat(v103, 1, &ctx);
     st_[0] = (((v41) + 536870912) >> 30);

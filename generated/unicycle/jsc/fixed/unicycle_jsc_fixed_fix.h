@@ -273,6 +273,24 @@ static inline int32_t unicycle_jsc_fixed_floor(int32_t a, int fa, int fo, unicyc
 
 typedef char unicycle_jsc_fixed_modular_conversion_check[(int32_t)0xFFFFFFFFu == -1 ? 1 : -1];
 
+/* A factor made opaque to the compiler where it is a constant: for the Cortex-M0, GCC's cost
+ * model replaces MULS (one instruction) by a chain of shifts and adds, 8 to 12 of them per
+ * factor.  The empty asm statement only tells GCC that x may have changed; it is left out
+ * where x is not a constant after inlining. */
+#if defined(__GNUC__)
+#define UNICYCLE_JSC_FIXED_OPAQUE(x) \
+    do { if (__builtin_constant_p(x)) __asm__("" : "+r"(x)); } while (0)
+#else
+#define UNICYCLE_JSC_FIXED_OPAQUE(x) ((void)0)
+#endif
+
+/* a * c in 32 bits for a constant c, proven to fit by the caller. */
+static inline int32_t unicycle_jsc_fixed_mulc(int32_t a, int32_t c)
+{
+    UNICYCLE_JSC_FIXED_OPAQUE(c);
+    return a * c;
+}
+
 /* a + b and a - b saturated to +-INT32_MAX (counted): the sum wraps in uint32 (well defined),
  * reads back as int32 (modulo, checked at compile time above), and overflowed iff its sign
  * differs from both operands' (for a - b: from a's and from -b's). */
@@ -338,7 +356,10 @@ static inline void unicycle_jsc_fixed_mul_words(int32_t a, int32_t b, uint32_t *
 {
     int32_t ah = a >> 16, bh = b >> 16;
     uint32_t al = (uint32_t)a & 0xFFFFu, bl = (uint32_t)b & 0xFFFFu;
-    uint32_t ll = al * bl;
+    uint32_t ll;
+    UNICYCLE_JSC_FIXED_OPAQUE(bh);
+    UNICYCLE_JSC_FIXED_OPAQUE(bl);
+    ll = al * bl;
     int32_t m1 = ah * (int32_t)bl, m2 = (int32_t)al * bh;
     uint32_t t = (ll >> 16) + ((uint32_t)m1 & 0xFFFFu) + ((uint32_t)m2 & 0xFFFFu);
     *lo = (t << 16) | (ll & 0xFFFFu);
@@ -384,7 +405,7 @@ saturate:
     return (int32_t)hi < 0 ? -INT32_MAX : INT32_MAX;
 }
 
-/* round(a * b * 2^-s) for |b| < 2^15 and 16 <= s <= 46, when the caller has proven that it
+/* round(a * b * 2^-s) for |b| <= 2^15 and 16 <= s <= 46 (it always fits, below 2^30 in size)
  * fits: a = ah 2^16 + al with al in [0, 2^16) makes two 32-bit products. */
 static inline int32_t unicycle_jsc_fixed_mul16(int32_t a, int32_t b, int s)
 {
@@ -392,6 +413,56 @@ static inline int32_t unicycle_jsc_fixed_mul16(int32_t a, int32_t b, int s)
     int32_t t = (a >> 16) * b + (low >> 16); /* floor(a b 2^-16) */
     if (s == 16) return t + ((low >> 15) & 1);
     return unicycle_jsc_fixed_rnd(t, s - 16); /* the dropped 16 bits cannot reach the rounding bit */
+}
+
+/* t 2^k + rest (1 <= k <= 15, 0 <= rest <= 2^k), saturated to +-INT32_MAX (counted): it fits
+ * iff t <= floor((INT32_MAX - rest) 2^-k) and t >= -floor((INT32_MAX + rest) 2^-k). */
+static inline int32_t unicycle_jsc_fixed_join16(int32_t t, int32_t rest, int k, unicycle_jsc_fixed_fix_ctx_t *ctx)
+{
+    if (t > (INT32_MAX - rest) >> k) {
+        ctx->saturations++;
+        return INT32_MAX;
+    }
+    if (t < -(int32_t)(((uint32_t)INT32_MAX + (uint32_t)rest) >> k)) {
+        ctx->saturations++;
+        return -INT32_MAX;
+    }
+    return t * ((int32_t)1 << k) + rest;
+}
+
+/* round(a * b * 2^-s) for |b| <= 2^15 and 1 <= s <= 15, saturated to +-INT32_MAX (counted):
+ * t = floor(a b 2^-16) as in mul16 (|t| < 2^30), the dropped 16 bits rounded to s bits
+ * (rest, 0 <= rest <= 2^(16-s)), and the result t 2^(16-s) + rest where it fits. */
+static inline int32_t unicycle_jsc_fixed_mul16_sat(int32_t a, int32_t b, int s, unicycle_jsc_fixed_fix_ctx_t *ctx)
+{
+    int32_t low = (int32_t)((uint32_t)a & 0xFFFFu) * b;
+    int32_t t = (a >> 16) * b + (low >> 16);
+    int32_t rest = (int32_t)((((uint32_t)low & 0xFFFFu) + ((uint32_t)1 << (s - 1))) >> s);
+    return unicycle_jsc_fixed_join16(t, rest, 16 - s, ctx);
+}
+
+/* The same for an unsigned 16-bit factor 0 <= b < 2^16 (a constant's 16 significant bits):
+ * al b < 2^32 as uint32, |ah b| < 2^31.  For s >= 16 the result always fits (< 2^30). */
+static inline int32_t unicycle_jsc_fixed_mul16u(int32_t a, uint32_t b, int s)
+{
+    uint32_t low;
+    int32_t t;
+    UNICYCLE_JSC_FIXED_OPAQUE(b);
+    low = ((uint32_t)a & 0xFFFFu) * b;
+    t = (a >> 16) * (int32_t)b + (int32_t)(low >> 16);
+    if (s == 16) return t + (int32_t)((low >> 15) & 1u);
+    return unicycle_jsc_fixed_rnd(t, s - 16);
+}
+
+static inline int32_t unicycle_jsc_fixed_mul16u_sat(int32_t a, uint32_t b, int s, unicycle_jsc_fixed_fix_ctx_t *ctx)
+{
+    uint32_t low;
+    int32_t t;
+    UNICYCLE_JSC_FIXED_OPAQUE(b);
+    low = ((uint32_t)a & 0xFFFFu) * b;
+    t = (a >> 16) * (int32_t)b + (int32_t)(low >> 16);
+    int32_t rest = (int32_t)(((low & 0xFFFFu) + ((uint32_t)1 << (s - 1))) >> s);
+    return unicycle_jsc_fixed_join16(t, rest, 16 - s, ctx);
 }
 
 /* round(a * 2^s / b) for s >= 0, saturated to [-limit, limit] with limit < 2^bits <= 2^31:
@@ -416,8 +487,16 @@ static inline int32_t unicycle_jsc_fixed_divr(int32_t a, int32_t b, int s, int32
         r = bits - s >= 32 ? 0u : n >> (bits - s);
         if (r >= d) goto saturate;
     }
-    for (j = bits - 1; j >= 0; --j) { /* numerator bit j: bit j - s of n, or 0 */
-        r = (r << 1) | (j >= s ? (n >> (j - s)) & 1u : 0u);
+    for (j = bits - 1; j >= s; --j) { /* numerator bit j is bit j - s of n */
+        r = (r << 1) | ((n >> (j - s)) & 1u);
+        q <<= 1;
+        if (r >= d) {
+            r -= d;
+            q |= 1u;
+        }
+    }
+    for (; j >= 0; --j) { /* then zeros */
+        r <<= 1;
         q <<= 1;
         if (r >= d) {
             r -= d;
@@ -460,18 +539,19 @@ static inline int32_t unicycle_jsc_fixed_sqrtr(uint32_t u, int k)
     return (int32_t)(u > root ? root + 1u : root);
 }
 
-/* atan2(y, x) as a binary angle (int32, 2^31 = pi); x and y in one format.  The vector is
- * scaled to a magnitude in [2^28, 2^29) by a binary search (no CLZ on the M0), then rotated
- * by 16 unrolled CORDIC steps in 32 bits. atan2(0, 0) = 0. */
-static inline int32_t unicycle_jsc_fixed_atan2b(int32_t y, int32_t x)
+/* atan2(y, x) in radians, Q29 (|result| <= pi + 1e-4); x and y in one format.  A vector in
+ * the left half plane is turned by pi first (z starts at +-pi).  The vector is then scaled to
+ * a magnitude in [2^28, 2^29) by a binary search (no CLZ on the M0) and rotated by 16
+ * unrolled CORDIC steps in 32 bits.  atan2(0, 0) = 0. */
+static inline int32_t unicycle_jsc_fixed_atan2r(int32_t y, int32_t x)
 {
-    int32_t t;
-    uint32_t z = 0u, m;
+    int32_t t, z = 0;
+    uint32_t m;
     if (x == 0 && y == 0) return 0;
-    if (x < 0) { /* rotate by pi into the right half plane (|x|, |y| < 2^31: no overflow) */
+    if (x < 0) { /* |x|, |y| < 2^31: no overflow */
+        z = y < 0 ? -1686629713 : 1686629713;
         x = -x;
         y = -y;
-        z = 0x80000000u;
     }
     m = (uint32_t)x | (y < 0 ? 0u - (uint32_t)y : (uint32_t)y);
     while (m >= (uint32_t)1 << 29) {
@@ -508,179 +588,179 @@ static inline int32_t unicycle_jsc_fixed_atan2b(int32_t y, int32_t x)
         t = x + (y >> 0);
         y -= x >> 0;
         x = t;
-        z += 536870912u;
+        z += 421657428;
     } else {
         t = x - (y >> 0);
         y += x >> 0;
         x = t;
-        z -= 536870912u;
+        z -= 421657428;
     }
     if (y > 0) {
         t = x + (y >> 1);
         y -= x >> 1;
         x = t;
-        z += 316933406u;
+        z += 248918915;
     } else {
         t = x - (y >> 1);
         y += x >> 1;
         x = t;
-        z -= 316933406u;
+        z -= 248918915;
     }
     if (y > 0) {
         t = x + (y >> 2);
         y -= x >> 2;
         x = t;
-        z += 167458907u;
+        z += 131521918;
     } else {
         t = x - (y >> 2);
         y += x >> 2;
         x = t;
-        z -= 167458907u;
+        z -= 131521918;
     }
     if (y > 0) {
         t = x + (y >> 3);
         y -= x >> 3;
         x = t;
-        z += 85004756u;
+        z += 66762579;
     } else {
         t = x - (y >> 3);
         y += x >> 3;
         x = t;
-        z -= 85004756u;
+        z -= 66762579;
     }
     if (y > 0) {
         t = x + (y >> 4);
         y -= x >> 4;
         x = t;
-        z += 42667331u;
+        z += 33510843;
     } else {
         t = x - (y >> 4);
         y += x >> 4;
         x = t;
-        z -= 42667331u;
+        z -= 33510843;
     }
     if (y > 0) {
         t = x + (y >> 5);
         y -= x >> 5;
         x = t;
-        z += 21354465u;
+        z += 16771758;
     } else {
         t = x - (y >> 5);
         y += x >> 5;
         x = t;
-        z -= 21354465u;
+        z -= 16771758;
     }
     if (y > 0) {
         t = x + (y >> 6);
         y -= x >> 6;
         x = t;
-        z += 10679838u;
+        z += 8387925;
     } else {
         t = x - (y >> 6);
         y += x >> 6;
         x = t;
-        z -= 10679838u;
+        z -= 8387925;
     }
     if (y > 0) {
         t = x + (y >> 7);
         y -= x >> 7;
         x = t;
-        z += 5340245u;
+        z += 4194219;
     } else {
         t = x - (y >> 7);
         y += x >> 7;
         x = t;
-        z -= 5340245u;
+        z -= 4194219;
     }
     if (y > 0) {
         t = x + (y >> 8);
         y -= x >> 8;
         x = t;
-        z += 2670163u;
+        z += 2097141;
     } else {
         t = x - (y >> 8);
         y += x >> 8;
         x = t;
-        z -= 2670163u;
+        z -= 2097141;
     }
     if (y > 0) {
         t = x + (y >> 9);
         y -= x >> 9;
         x = t;
-        z += 1335087u;
+        z += 1048575;
     } else {
         t = x - (y >> 9);
         y += x >> 9;
         x = t;
-        z -= 1335087u;
+        z -= 1048575;
     }
     if (y > 0) {
         t = x + (y >> 10);
         y -= x >> 10;
         x = t;
-        z += 667544u;
+        z += 524288;
     } else {
         t = x - (y >> 10);
         y += x >> 10;
         x = t;
-        z -= 667544u;
+        z -= 524288;
     }
     if (y > 0) {
         t = x + (y >> 11);
         y -= x >> 11;
         x = t;
-        z += 333772u;
+        z += 262144;
     } else {
         t = x - (y >> 11);
         y += x >> 11;
         x = t;
-        z -= 333772u;
+        z -= 262144;
     }
     if (y > 0) {
         t = x + (y >> 12);
         y -= x >> 12;
         x = t;
-        z += 166886u;
+        z += 131072;
     } else {
         t = x - (y >> 12);
         y += x >> 12;
         x = t;
-        z -= 166886u;
+        z -= 131072;
     }
     if (y > 0) {
         t = x + (y >> 13);
         y -= x >> 13;
         x = t;
-        z += 83443u;
+        z += 65536;
     } else {
         t = x - (y >> 13);
         y += x >> 13;
         x = t;
-        z -= 83443u;
+        z -= 65536;
     }
     if (y > 0) {
         t = x + (y >> 14);
         y -= x >> 14;
         x = t;
-        z += 41722u;
+        z += 32768;
     } else {
         t = x - (y >> 14);
         y += x >> 14;
         x = t;
-        z -= 41722u;
+        z -= 32768;
     }
     if (y > 0) {
         t = x + (y >> 15);
         y -= x >> 15;
         x = t;
-        z += 20861u;
+        z += 16384;
     } else {
         t = x - (y >> 15);
         y += x >> 15;
         x = t;
-        z -= 20861u;
+        z -= 16384;
     }
-    return (int32_t)z; /* two's complement: z >= 2^31 reads as the negative angle */
+    return z;
 }
 
 /* The binary angle of a (radians, format fa, 0 <= fa <= 31): round(a 2^32 / (2 pi) 2^-fa)
