@@ -31,12 +31,14 @@ def _module_name(directory: Path, prefix: str) -> tuple[str, str, str]:
         header = (directory / f"{prefix}.h").read_text()
         source = (directory / f"{prefix}.c").read_text()
         cdef = (directory / f"{prefix}.cdef").read_text()
+        # every header the source includes (the fixed variant's library is one of them)
+        headers = [h.read_text() for h in sorted(directory.glob(f"{prefix}*.h"))]
     except OSError as exc:
         raise JetgenError(
             f"no generated controller in {directory} ({exc.strerror}); run jetgen generate"
         ) from None
     digest = hashlib.sha256(
-        "\0".join([header, source, cdef, " ".join(CFLAGS), sys.version]).encode()
+        "\0".join([header, source, cdef, *headers, " ".join(CFLAGS), sys.version]).encode()
     ).hexdigest()[:16]
     return f"_jetgen_{prefix}_{digest}", cdef, str((directory / f"{prefix}.c").resolve())
 

@@ -37,6 +37,7 @@ int32_t w_divr(int32_t a, int32_t b, int s, int32_t limit, int bits)
 { return tfx_divr(a, b, s, limit, bits, &ctx); }
 int32_t w_sqrtr(uint32_t u, int k) { return tfx_sqrtr(u, k); }
 int32_t w_atan2r(int32_t y, int32_t x) { return tfx_atan2r(y, x); }
+int32_t w_polar(int32_t y, int32_t x, int32_t *mag) { return tfx_polar(y, x, mag); }
 uint32_t w_turns(int32_t a, int fa) { return tfx_turns(a, fa); }
 int32_t w_sin32(uint32_t angle) { return tfx_sin32(angle); }
 uint32_t w_sat(void) { return ctx.saturations; }
@@ -57,7 +58,8 @@ int32_t w_mul16u_sat(int32_t, uint32_t, int); int32_t w_mulc(int32_t, int32_t);
 int32_t w_mulr_sat(int32_t, int32_t, int); int32_t w_adds(int32_t, int32_t);
 int32_t w_subs(int32_t, int32_t);
 int32_t w_divr(int32_t, int32_t, int, int32_t, int); int32_t w_sqrtr(uint32_t, int);
-int32_t w_atan2r(int32_t, int32_t); uint32_t w_turns(int32_t, int); int32_t w_sin32(uint32_t);
+int32_t w_atan2r(int32_t, int32_t); int32_t w_polar(int32_t, int32_t, int32_t *);
+uint32_t w_turns(int32_t, int); int32_t w_sin32(uint32_t);
 """
 
 
@@ -284,6 +286,29 @@ def test_cordic_atan2_in_radians_within_1e_4_rad_over_a_dense_sweep(fx):
     assert worst < 1e-4
     assert fx.w_atan2r(0, 0) == 0
     assert abs(fx.w_atan2r(0, -5) / 2**29 - np.pi) < 1e-4  # the negative x axis is +pi
+
+
+def test_polar_gives_atan2_and_half_the_magnitude_from_one_cordic(fx):
+    """hypot within 2e-6 of itself (the 16-bit inverse gain: 1.8e-6) plus a few units of the
+    last place; the angle is atan2r's, bit for bit."""
+    import cffi
+
+    mag = cffi.FFI().new("int32_t *")
+    worst_angle = worst_magnitude = 0.0
+    for r in (1, 37, 2**12, 2**20 + 3, 2**29, 2**31 - 2):
+        for t in np.linspace(-np.pi, np.pi, 1001):
+            y, x = int(round(r * np.sin(t))), int(round(r * np.cos(t)))
+            if x == 0 and y == 0:
+                continue
+            angle = fx.w_polar(y, x, mag)
+            assert angle == fx.w_atan2r(y, x)
+            worst_angle = max(worst_angle, abs(angle / 2**29 - np.arctan2(y, x)) if r > 2**10
+                              else 0.0)  # fmt: skip
+            half = np.hypot(x, y) / 2
+            worst_magnitude = max(worst_magnitude, (abs(mag[0] - half) - 4) / half)
+    assert worst_angle < 1e-4
+    assert worst_magnitude < 2e-6
+    assert fx.w_polar(0, 0, mag) == 0 and mag[0] == 0
 
 
 def test_binary_angles_and_the_32_bit_table_sine_within_2e_5(fx):

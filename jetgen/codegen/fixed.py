@@ -22,10 +22,16 @@ def atan_q29() -> list[int]:
     return [round(math.atan(2.0**-i) * 2**29) for i in range(16)]
 
 
+def cordic_gain(steps: int = 16) -> float:
+    """The magnitude gain of ``steps`` CORDIC rotations: prod sqrt(1 + 4^-i)."""
+    return math.prod(math.sqrt(1.0 + 4.0**-i) for i in range(steps))
+
+
 def render_library(prefix: str) -> str:
     from . import _environment
 
     return _environment().get_template("fixlib.h.j2").render(
         p=prefix, version=__version__, sin_table=sin_table(), atan_table=atan_table(),
-        atan_q29=atan_q29(), pi_q29=round(math.pi * 2**29)
+        atan_q29=atan_q29(), pi_q29=round(math.pi * 2**29),
+        half_inverse_gain=round(2**17 / (2 * cordic_gain())),
     )

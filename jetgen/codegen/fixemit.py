@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import JetgenError
 from .emit import op_name
-from .fixir import BOOLEAN
+from .fixir import ANGLE, BOOLEAN, MAGNITUDE, POLAR, PRIVATE_NAMES, SELECT
 
 HEADROOM = 4.0  # two bits of margin above the largest magnitude seen
 MAX_FRAC = 30
@@ -51,6 +51,7 @@ def _np_ops():
         ca.OP_FLOOR: lambda x: np.floor(x[0]),
         ca.OP_FABS: lambda x: np.abs(x[0]),
         ca.OP_ATAN2: lambda x: np.arctan2(x[0], x[1]),
+        ca.OP_HYPOT: lambda x: np.hypot(x[0], x[1]),
         ca.OP_FMIN: lambda x: np.fmin(x[0], x[1]),
         ca.OP_FMAX: lambda x: np.fmax(x[0], x[1]),
         ca.OP_LT: lambda x: (x[0] < x[1]).astype(float),
@@ -240,6 +241,8 @@ def emit_fixed(
             y = f"(int64_t){a[0]} * ((int64_t)1 << {F - fa[0]})"
             x = f"(int64_t){a[1]} * ((int64_t)1 << {F - fa[1]})"
             expr = f"{p}_atan2({y}, {x}, {fo}, {ctx})"
+        elif op == ca.OP_HYPOT:
+            expr = f"{p}_hypot({a[0]}, {fa[0]}, {a[1]}, {fa[1]}, {fo}, {ctx})"
         elif op == ca.OP_FLOOR:
             expr = f"{p}_floor({a[0]}, {fa[0]}, {fo}, {ctx})"
         else:
@@ -402,8 +405,12 @@ class ProvenEmitter:
         if node.op in BOOLEAN or node.op == ca.OP_FLOOR:
             self.f[i] = 0  # exactly 0 or 1; a floor is an integer
             return
+        if node.op == POLAR:  # its value is the angle in Q29; the magnitude is beside it
+            self.f[i] = 29
+            node.lo, node.hi = -ATAN2_BOUND / 2.0**29, ATAN2_BOUND / 2.0**29
+            return
         m = node.magnitude
-        if node.op == ca.OP_ATAN2:
+        if node.op == ANGLE:
             m += ATAN2_ERROR
         bits = {ca.OP_DIV: DIV_BITS, ca.OP_INV: DIV_BITS, ca.OP_SQRT: SQRT_BITS}.get(node.op, 31)
         proven = frac_for_bound(m, bits)
@@ -457,10 +464,10 @@ class ProvenEmitter:
         fa, fb = self.f[i], self.f[j]
         ba, bb = self.bound(i), self.bound(j)
         W = max(fa, fb)
-        while True:
+        while True:  # an operand left in its own format is an int32 (INT32_MIN included)
             sa = ba * 2.0 ** (W - fa) + (1 if W < fa else 0)
             sb = bb * 2.0 ** (W - fb) + (1 if W < fb else 0)
-            if max(sa, sb) <= LIMIT:
+            if (W <= fa or sa <= LIMIT) and (W <= fb or sb <= LIMIT):
                 return W, math.ceil(sa + sb)
             W -= 1
 
@@ -482,7 +489,7 @@ class ProvenEmitter:
     def expression(self, i: int) -> str:
         node = self.graph.nodes[i]
         op, args, fo, p = node.op, node.args, self.f[i], self.p
-        name = op_name(op)
+        name = PRIVATE_NAMES.get(op) or op_name(op)
         if op not in (ca.OP_INPUT, ca.OP_CONST):
             self.ops[name] = self.ops.get(name, 0) + 1
         if op == ca.OP_INPUT:
@@ -531,6 +538,9 @@ class ProvenEmitter:
             return f"{a[0]} != 0 || {a[1]} != 0"
         if op == ca.OP_IF_ELSE_ZERO:
             return f"{a[0]} != 0 ? {self.conv(a[1], fa[1], fo, ba[1])} : 0"
+        if op == SELECT:
+            yes, no = (self.conv(a[k], fa[k], fo, ba[k]) for k in (1, 2))
+            return f"{a[0]} != 0 ? {yes} : {no}"
         if op == ca.OP_FABS:
             if ba[0] > LIMIT:  # an input field may hold INT32_MIN
                 wide = f"({a[0]} == INT32_MIN ? INT32_MAX : ({a[0]} < 0 ? -{a[0]} : {a[0]}))"
@@ -548,16 +558,33 @@ class ProvenEmitter:
             if op == ca.OP_COS:
                 turns = f"{turns} + 0x40000000u"
             return self.conv(f"{p}_sin32({turns})", 30, fo, 2**30)
-        if op == ca.OP_ATAN2:
-            fy, fx = fa
-            y = self.conv(a[0], fy, min(fy, fx), ba[0])
-            x = self.conv(a[1], fx, min(fy, fx), ba[1])
-            if ba[1] > LIMIT and fx <= fy:  # atan2r negates x and y: keep INT32_MIN out
-                x = f"({x} == INT32_MIN ? -INT32_MAX : {x})"
-            if ba[0] > LIMIT and fy <= fx:
-                y = f"({y} == INT32_MIN ? -INT32_MAX : {y})"
-            return self.conv(f"{p}_atan2r({y}, {x})", 29, fo, ATAN2_BOUND)
+        if op == POLAR:  # atan2 alone is the same CORDIC without the magnitude's product
+            y, x, _ = self.polar_arguments(args)
+            if self.has_magnitude(i):
+                return f"{p}_polar({y}, {x}, &{self.var(i)}m)"
+            return f"{p}_atan2r({y}, {x})"
+        if op == ANGLE:
+            return self.conv(a[0], 29, fo, ATAN2_BOUND)
+        if op == MAGNITUDE:  # half the magnitude, in the polar arguments' common format
+            y, x = (self.graph.nodes[j] for j in self.graph.nodes[args[0]].args)
+            _, _, g = self.polar_arguments(self.graph.nodes[args[0]].args)
+            bound = math.ceil(math.hypot(y.magnitude, x.magnitude) * 2.0 ** (g - 1)) + 2
+            return self.conv(f"{a[0]}m", g - 1, fo, bound)
         raise JetgenError(f"fixed point: {name} has no fixed-point spelling yet")
+
+    def has_magnitude(self, i: int) -> bool:
+        return any(self.graph.nodes[u].op == MAGNITUDE for u in self.graph.nodes[i].users)
+
+    def polar_arguments(self, args) -> tuple[str, str, int]:
+        """y and x of a CORDIC vectoring in their common format g (the coarser one)."""
+        (jy, jx), g = args, min(self.f[args[0]], self.f[args[1]])
+        y = self.conv(self.var(jy), self.f[jy], g, self.bound(jy))
+        x = self.conv(self.var(jx), self.f[jx], g, self.bound(jx))
+        if self.bound(jy) > LIMIT and self.f[jy] == g:  # both are negated: keep INT32_MIN out
+            y = f"({y} == INT32_MIN ? -INT32_MAX : {y})"
+        if self.bound(jx) > LIMIT and self.f[jx] == g:
+            x = f"({x} == INT32_MIN ? -INT32_MAX : {x})"
+        return y, x, g
 
     def product(self, i: int, j: int, fo: int) -> str:
         """round(a b) in format fo, by the cheapest form the bounds allow: one MULS where the
@@ -693,6 +720,8 @@ class ProvenEmitter:
             f_out = self.output_fracs[k][j]
             lines.append(f"{outputs[k][j]} = {self.output(i, f_out)};")
         variables = [self.var(i) + (" = 0" if i in guarded else "") for i in order]
+        variables += [self.var(i) + "m" + (" = 0" if i in guarded else "")
+                      for i in order if self.graph.nodes[i].op == POLAR and self.has_magnitude(i)]
         return FixedBody(lines, variables, ops=self.ops)
 
     def output(self, i: int, f_out: int) -> str:

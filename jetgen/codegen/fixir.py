@@ -33,6 +33,14 @@ Guard = frozenset[Term]  # a disjunction; {frozenset()} is "always"
 ALWAYS: Guard = frozenset({frozenset()})
 MAX_TERMS = 4  # a guard with more terms is simply "always"
 
+# Private ops of this graph (CasADi's are >= 0): one CORDIC vectoring of (y, x) serves
+# hypot(x, y) and atan2(y, x); its two results are read by MAGNITUDE and ANGLE nodes.
+POLAR, MAGNITUDE, ANGLE = -1, -2, -3
+# if_else(c, a, b) arrives as if_else_zero(c, a) + if_else_zero(!c, b); as one SELECT(c, a, b)
+# its range is that of a or b, not of their sum, and neither side needs the other's format.
+SELECT = -4
+PRIVATE_NAMES = {POLAR: "polar", MAGNITUDE: "magnitude", ANGLE: "angle", SELECT: "select"}
+
 COMMUTATIVE = {ca.OP_ADD, ca.OP_MUL, ca.OP_EQ, ca.OP_NE, ca.OP_AND, ca.OP_OR, ca.OP_FMIN,
                ca.OP_FMAX}  # fmt: skip
 BOOLEAN = {ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE, ca.OP_NOT, ca.OP_AND, ca.OP_OR}
@@ -139,6 +147,19 @@ def from_function(fun: ca.Function) -> Graph:
                     known[(ca.OP_CONST, inverse)] = len(nodes)
                     nodes.append(Node(ca.OP_CONST, value=inverse, k=-1))
                 op, args = ca.OP_MUL, (args[0], known[(ca.OP_CONST, inverse)])
+            if op in (ca.OP_HYPOT, ca.OP_ATAN2):  # a projection of one polar node
+                pair = args if op == ca.OP_ATAN2 else (args[1], args[0])
+                if op == ca.OP_HYPOT and (POLAR, pair) not in known:
+                    pair = args if (POLAR, args) in known else pair  # either order will do
+                if (POLAR, pair) not in known:
+                    known[(POLAR, pair)] = len(nodes)
+                    nodes.append(Node(POLAR, pair, k=-1))
+                op, args = (MAGNITUDE if op == ca.OP_HYPOT else ANGLE), (known[(POLAR, pair)],)
+            if op == ca.OP_ADD and all(nodes[a].op == ca.OP_IF_ELSE_ZERO for a in args):
+                (c0, t0), (c1, t1) = (_root(nodes, nodes[a].args[0]) for a in args)
+                if c0 == c1 and t0 != t1:  # complementary conditions: a choice, not a sum
+                    yes, no = (args[0], args[1]) if t0 else (args[1], args[0])
+                    op, args = SELECT, (c0, nodes[yes].args[1], nodes[no].args[1])
             if op in COMMUTATIVE:
                 args = tuple(sorted(args))
             node = Node(op, args, k=k)
@@ -154,12 +175,19 @@ def from_function(fun: ca.Function) -> Graph:
     return graph
 
 
+def _root(nodes: list[Node], cond: int) -> Literal:
+    """A condition as (innermost non-NOT node, truth)."""
+    truth = True
+    while nodes[cond].op == ca.OP_NOT:
+        cond, truth = nodes[cond].args[0], not truth
+    return cond, truth
+
+
 # -- guards ---------------------------------------------------------------------------------
 def _literal(graph: Graph, cond: int, truth: bool = True) -> Literal:
     """A condition as a literal on its innermost non-NOT node."""
-    while graph.nodes[cond].op == ca.OP_NOT:
-        cond, truth = graph.nodes[cond].args[0], not truth
-    return cond, truth
+    node, polarity = _root(graph.nodes, cond)
+    return node, polarity == truth
 
 
 def _simplify(terms: set[Term]) -> Guard:
@@ -226,6 +254,9 @@ def _guards(graph: Graph, forced: set[int]) -> None:
             for term in user.guard:
                 if user.op == ca.OP_IF_ELSE_ZERO and user.args[1] == i and user.args[0] != i:
                     terms.add(term | {_literal(graph, user.args[0])})
+                elif user.op == SELECT and user.args[0] != i and user.args[1] != user.args[2]:
+                    truth = user.args[1] == i  # i is the value of one side only
+                    terms.add(term | {_literal(graph, user.args[0], truth)})
                 else:
                     terms.add(term)
         guard = _simplify(terms)
@@ -290,8 +321,11 @@ def assign_intervals(graph: Graph, input_range: Callable[[Node], tuple[float, fl
             r = (math.sqrt(max(a[0][0], 0.0)), math.sqrt(max(a[0][1], 0.0)))
         elif op in (ca.OP_SIN, ca.OP_COS, ca.OP_SIGN):
             r = (-1.0, 1.0)
-        elif op == ca.OP_ATAN2:
+        elif op in (ca.OP_ATAN2, ANGLE, POLAR):  # a polar node's own value is its angle
             r = (-math.pi, math.pi)
+        elif op == MAGNITUDE:
+            y, x = (graph.nodes[j] for j in graph.nodes[n.args[0]].args)
+            r = (0.0, math.hypot(y.magnitude, x.magnitude))
         elif op == ca.OP_FLOOR:
             r = (math.floor(a[0][0]), math.floor(a[0][1]))
         elif op == ca.OP_FABS:
@@ -304,6 +338,8 @@ def assign_intervals(graph: Graph, input_range: Callable[[Node], tuple[float, fl
             r = (0.0, 1.0)
         elif op == ca.OP_IF_ELSE_ZERO:
             r = (min(0.0, a[1][0]), max(0.0, a[1][1]))
+        elif op == SELECT:
+            r = (min(a[1][0], a[2][0]), max(a[1][1], a[2][1]))
         else:
             raise JetgenError(f"fixed point: {op_name(op)} has no fixed-point spelling yet")
         n.lo, n.hi = float(r[0]), float(r[1])

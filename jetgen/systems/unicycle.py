@@ -163,7 +163,8 @@ class Unicycle(FlatSystem):
         chi1, chi2 = sched.chi[0][0], sched.chi[1][0]
         x1, x3 = self.x[0], self.x[2]
         r2 = chi1**2 + chi2**2
-        singular = r2 <= p.eps**2
+        speed = ca.hypot(chi1, chi2)  # |chi|: u1 of (4.20), and what the singular test reads
+        singular = speed <= p.eps
         memory, jump = [], {}
         # Previous sample of the scheduled velocity: for (4.24) and (4.111).
         pchi1, pchi2, started = ca.SX.sym("pchi1"), ca.SX.sym("pchi2"), ca.SX.sym("started")
@@ -225,7 +226,7 @@ class Unicycle(FlatSystem):
 
         error = heading - theta
         error = ca.if_else(p.wrap == 1, wrap_angle(error), error)
-        u1 = direction * ca.sqrt(r2)  # (4.20) / (4.26)
+        u1 = direction * speed  # (4.20) / (4.26)
         u2 = psi - p.kp * error  # (4.21) / (4.27)
         status = ca.if_else(singular, SINGULAR, 0)
         return Controller(self, name, ca.vertcat(u1, u2), sched, memory=memory, jump=jump,

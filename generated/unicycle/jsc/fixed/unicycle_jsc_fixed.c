@@ -29,176 +29,154 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     const unicycle_jsc_fixed_measurement_t *m, unicycle_jsc_fixed_output_t *out)
 {
     unicycle_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v7, v8, v9, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v24, v26, v27, v28, v29, v30, v31, v32, v33, v34, v35, v36, v37, v41, v48, v78, v79, v80, v81, v83, v84, v87, v114, v119, v120, v121, v122, v10 = 0, v12 = 0, v46 = 0, v25 = 0, v38 = 0, v39 = 0, v47 = 0, v59 = 0, v42 = 0, v43 = 0, v44 = 0, v45 = 0, v49 = 0, v50 = 0, v51 = 0, v52 = 0, v53 = 0, v55 = 0, v56 = 0, v57 = 0, v58 = 0, v60 = 0, v61 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v68 = 0, v69 = 0, v70 = 0, v71 = 0, v72 = 0, v73 = 0, v74 = 0, v75 = 0, v76 = 0, v77, v85 = 0, v86, v88 = 0, v89, v90, v91 = 0, v93 = 0, v96 = 0, v95 = 0, v98 = 0, v99 = 0, v100 = 0, v101 = 0, v102, v103, v104, v105, v106, v115, v107 = 0, v109 = 0, v110 = 0, v111 = 0, v112 = 0, v113, v116, v117, v118;
+    int32_t v0, v1, v2, v3, v4, v5, v6, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v23, v24, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v38, v48, v79, v80, v81, v82, v84, v85, v120, v121, v122, v123, v7 = 0, v9 = 0, v22 = 0, v35 = 0, v36 = 0, v47 = 0, v39 = 0, v40 = 0, v41 = 0, v43 = 0, v44 = 0, v49 = 0, v50 = 0, v51 = 0, v52 = 0, v53 = 0, v55 = 0, v56 = 0, v57 = 0, v60 = 0, v61 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v71 = 0, v72 = 0, v73 = 0, v75 = 0, v77 = 0, v78, v86 = 0, v89 = 0, v91, v92 = 0, v94 = 0, v99 = 0, v100 = 0, v102 = 0, v103, v104, v105, v106, v107, v108 = 0, v110 = 0, v111 = 0, v112 = 0, v113 = 0, v117, v118, v119, v2m;
     int32_t u_[2];
     int32_t z_[7];
     int32_t st_[1];
     int status;
     v0 = s->chi1;
-    v1 = unicycle_jsc_fixed_mulr_sat(v0, v0, 29, &ctx);
-    v2 = s->chi2;
-    v3 = unicycle_jsc_fixed_mulr_sat(v2, v2, 29, &ctx);
-    v4 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(unicycle_jsc_fixed_rnd(v1, 2), v3, &ctx), 1);
-    v5 = unicycle_jsc_fixed_sqrtr((v4 < 0 ? (ctx.domain++, 0u) : (uint32_t)v4), 4);
-    v6 = p->eps;
-    v7 = unicycle_jsc_fixed_mulr_sat(v6, v6, 30, &ctx);
-    v8 = v4 <= unicycle_jsc_fixed_rnd(v7, 10);
-    v9 = v8 == 0;
-    v13 = unicycle_jsc_fixed_clamp(m->ddx2_ref, 1695585125, &ctx);
-    v14 = p->k3;
-    v15 = unicycle_jsc_fixed_clamp(m->x2, 1342177280, &ctx);
-    v16 = m->x2_ref;
-    v17 = v15 - unicycle_jsc_fixed_rnd(v16, 4);
-    v18 = unicycle_jsc_fixed_mul16_sat(v17, v14, 11, &ctx);
-    v19 = unicycle_jsc_fixed_adds((((v13) + 256) >> 9), v18, &ctx);
-    v20 = p->k4;
-    v21 = unicycle_jsc_fixed_clamp(m->dx2_ref, 1349303770, &ctx);
-    v22 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_rnd(v2, 1) - (((v21) + 16) >> 5), 1, &ctx);
-    v23 = unicycle_jsc_fixed_mul16_sat(v22, v20, 10, &ctx);
-    v24 = unicycle_jsc_fixed_adds(v19, unicycle_jsc_fixed_rnd(v23, 1), &ctx);
-    v26 = unicycle_jsc_fixed_clamp(m->ddx1_ref, 1695585125, &ctx);
-    v27 = p->k1;
-    v28 = unicycle_jsc_fixed_clamp(m->x1, 1342177280, &ctx);
-    v29 = m->x1_ref;
-    v30 = v28 - unicycle_jsc_fixed_rnd(v29, 4);
-    v31 = unicycle_jsc_fixed_mul16_sat(v30, v27, 9, &ctx);
-    v32 = unicycle_jsc_fixed_adds((((v26) + 64) >> 7), v31, &ctx);
-    v33 = p->k2;
-    v34 = unicycle_jsc_fixed_clamp(m->dx1_ref, 1349303770, &ctx);
-    v35 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_rnd(v0, 1) - (((v34) + 8) >> 4), 1, &ctx);
-    v36 = unicycle_jsc_fixed_mul16_sat(v35, v33, 9, &ctx);
-    v37 = unicycle_jsc_fixed_adds(v32, unicycle_jsc_fixed_rnd(v36, 1), &ctx);
-    v41 = v8 != 0 ? 1073741824 : 0;
+    v1 = s->chi2;
+    v2 = unicycle_jsc_fixed_polar((v1 == INT32_MIN ? -INT32_MAX : v1), unicycle_jsc_fixed_rnd(v0, 1), &v2m);
+    v3 = v2m;
+    v4 = p->eps;
+    v5 = v3 <= unicycle_jsc_fixed_rnd(v4, 6);
+    v6 = v5 == 0;
+    v10 = unicycle_jsc_fixed_clamp(m->ddx2_ref, 1695585125, &ctx);
+    v11 = p->k3;
+    v12 = unicycle_jsc_fixed_clamp(m->x2, 1342177280, &ctx);
+    v13 = m->x2_ref;
+    v14 = v12 - unicycle_jsc_fixed_rnd(v13, 4);
+    v15 = unicycle_jsc_fixed_mul16_sat(v14, v11, 11, &ctx);
+    v16 = unicycle_jsc_fixed_adds((((v10) + 256) >> 9), v15, &ctx);
+    v17 = p->k4;
+    v18 = unicycle_jsc_fixed_clamp(m->dx2_ref, 1349303770, &ctx);
+    v19 = unicycle_jsc_fixed_subs(v1, (((v18) + 8) >> 4), &ctx);
+    v20 = unicycle_jsc_fixed_mul16_sat(v19, v17, 10, &ctx);
+    v21 = unicycle_jsc_fixed_adds(v16, unicycle_jsc_fixed_rnd(v20, 1), &ctx);
+    v23 = unicycle_jsc_fixed_clamp(m->ddx1_ref, 1695585125, &ctx);
+    v24 = p->k1;
+    v25 = unicycle_jsc_fixed_clamp(m->x1, 1342177280, &ctx);
+    v26 = m->x1_ref;
+    v27 = v25 - unicycle_jsc_fixed_rnd(v26, 4);
+    v28 = unicycle_jsc_fixed_mul16_sat(v27, v24, 9, &ctx);
+    v29 = unicycle_jsc_fixed_adds((((v23) + 64) >> 7), v28, &ctx);
+    v30 = p->k2;
+    v31 = unicycle_jsc_fixed_clamp(m->dx1_ref, 1349303770, &ctx);
+    v32 = unicycle_jsc_fixed_subs(v0, (((v31) + 4) >> 3), &ctx);
+    v33 = unicycle_jsc_fixed_mul16_sat(v32, v30, 9, &ctx);
+    v34 = unicycle_jsc_fixed_adds(v29, unicycle_jsc_fixed_rnd(v33, 1), &ctx);
+    v38 = v5 != 0 ? 1073741824 : 0;
     v48 = s->started;
-    v78 = p->kp;
-    v79 = p->wrap;
-    v80 = (((1073741824) + 2) >> 2) == ((v79) * 32768);
-    v81 = unicycle_jsc_fixed_clamp(m->x3, 1897478891, &ctx);
-    v83 = s->kw;
-    v84 = v8 != 0 && v48 != 0;
-    v87 = v84 == 0;
-    v114 = v80 == 0;
-    v119 = unicycle_jsc_fixed_mul16u_sat(v37, 41943u, 15, &ctx);
-    v120 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_rnd(v0, 1) + unicycle_jsc_fixed_rnd(v119, 5), 1, &ctx);
-    v121 = unicycle_jsc_fixed_mul16u_sat(v24, 41943u, 15, &ctx);
-    v122 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_rnd(v2, 1) + unicycle_jsc_fixed_rnd(v121, 4), 1, &ctx);
-    if (v8 == 0) {
-        v10 = p->psi;
-        v12 = ((v10) * 32768) == (((0) + 4) >> 3);
-        v46 = v12 == 0;
+    v79 = p->kp;
+    v80 = p->wrap;
+    v81 = (((1073741824) + 2) >> 2) == ((v80) * 32768);
+    v82 = unicycle_jsc_fixed_clamp(m->x3, 1897478891, &ctx);
+    v84 = s->kw;
+    v85 = v5 != 0 && v48 != 0;
+    v120 = unicycle_jsc_fixed_mul16u_sat(v34, 41943u, 15, &ctx);
+    v121 = unicycle_jsc_fixed_adds(v0, unicycle_jsc_fixed_rnd(v120, 4), &ctx);
+    v122 = unicycle_jsc_fixed_mul16u_sat(v21, 41943u, 15, &ctx);
+    v123 = unicycle_jsc_fixed_adds(v1, unicycle_jsc_fixed_rnd(v122, 3), &ctx);
+    if (v5 == 0) {
+        v7 = p->psi;
+        v9 = ((v7) * 32768) == (((0) + 4) >> 3);
     }
-    if (v8 == 0 && v12 != 0) {
-        v25 = unicycle_jsc_fixed_mulr_sat(v0, v24, 26, &ctx);
-        v38 = unicycle_jsc_fixed_mulr_sat(v2, v37, 28, &ctx);
-        v39 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(unicycle_jsc_fixed_rnd(v25, 1), v38, &ctx), 1, &ctx);
+    if (v5 == 0 && v9 != 0) {
+        v22 = unicycle_jsc_fixed_mulr_sat(v0, v21, 26, &ctx);
+        v35 = unicycle_jsc_fixed_mulr_sat(v1, v34, 28, &ctx);
+        v36 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(unicycle_jsc_fixed_rnd(v22, 1), v35, &ctx), 1, &ctx);
     }
-    if (v8 == 0 && v12 == 0) {
-        v47 = ((v10) * 32768) == (((1073741824) + 4) >> 3);
-        v59 = v47 == 0;
+    if (v5 == 0 && v9 == 0) {
+        v47 = ((v7) * 32768) == (((1073741824) + 4) >> 3);
     }
-    if ((v8 == 0 && v12 == 0 && v47 != 0 && v48 != 0) || (v8 == 0 && v12 != 0)) {
-        v42 = v9 != 0 ? v4 : 0;
-        v43 = (((v41) + 512) >> 10) + v42;
+    if ((v5 == 0 && v9 == 0 && v47 != 0 && v48 != 0) || (v5 == 0 && v9 != 0)) {
+        v39 = unicycle_jsc_fixed_mulr_sat(v0, v0, 29, &ctx);
+        v40 = unicycle_jsc_fixed_mulr_sat(v1, v1, 29, &ctx);
+        v41 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(unicycle_jsc_fixed_rnd(v39, 2), v40, &ctx), 1);
+        v43 = v5 != 0 ? (((1073741824) + 512) >> 10) : v41;
     }
-    if (v8 == 0 && v12 != 0) {
-        v44 = unicycle_jsc_fixed_divr(v39, v43, 14, 592314, 20, &ctx);
+    if (v5 == 0 && v9 != 0) {
+        v44 = unicycle_jsc_fixed_divr(v36, v43, 14, 592314, 20, &ctx);
     }
-    if (v8 == 0) {
-        v45 = v12 != 0 ? unicycle_jsc_fixed_shl_sat(v44, 14, &ctx) : 0;
-    }
-    if (v8 == 0 && v12 == 0 && v47 != 0 && v48 != 0) {
+    if (v5 == 0 && v9 == 0 && v47 != 0 && v48 != 0) {
         v49 = s->pchi1;
-        v50 = unicycle_jsc_fixed_mulr_sat(v2, v49, 29, &ctx);
+        v50 = unicycle_jsc_fixed_mulr_sat(v1, v49, 29, &ctx);
         v51 = s->pchi2;
         v52 = unicycle_jsc_fixed_mulr_sat(v0, v51, 29, &ctx);
         v53 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v50, v52, &ctx), 6, &ctx);
         v55 = unicycle_jsc_fixed_mul16u_sat(v43, 41943u, 15, &ctx);
         v56 = unicycle_jsc_fixed_divr(v53, v55, 14, 595940, 20, &ctx);
     }
-    if (v8 == 0 && v12 == 0 && v47 != 0) {
+    if (v5 == 0 && v9 == 0 && v47 != 0) {
         v57 = v48 != 0 ? ((v56) * 2048) : 0;
     }
-    if (v8 == 0 && v12 == 0) {
-        v58 = v47 != 0 ? unicycle_jsc_fixed_shl_sat(v57, 4, &ctx) : 0;
+    if (v5 == 0 && v9 == 0 && v47 == 0) {
+        v60 = unicycle_jsc_fixed_mulr_sat(v4, v4, 30, &ctx);
+        v61 = unicycle_jsc_fixed_mulr_sat(v31, v31, 28, &ctx);
+        v62 = unicycle_jsc_fixed_mulr_sat(v18, v18, 28, &ctx);
+        v63 = unicycle_jsc_fixed_adds(v61, v62, &ctx);
+        v64 = v60 < v63;
     }
-    if (v8 == 0 && v12 == 0 && v47 == 0) {
-        v60 = unicycle_jsc_fixed_mulr_sat(v34, v34, 28, &ctx);
-        v61 = unicycle_jsc_fixed_mulr_sat(v21, v21, 28, &ctx);
-        v62 = unicycle_jsc_fixed_adds(v60, v61, &ctx);
-        v63 = v7 < v62;
+    if (v5 == 0 && v9 == 0 && v47 == 0 && v64 != 0) {
+        v65 = unicycle_jsc_fixed_mulr_sat(v10, v31, 29, &ctx);
+        v66 = unicycle_jsc_fixed_mulr_sat(v23, v18, 29, &ctx);
+        v67 = unicycle_jsc_fixed_subs(v65, v66, &ctx);
+        v71 = v64 != 0 ? unicycle_jsc_fixed_rnd(v63, 1) : (((1073741824) + 1) >> 1);
+        v72 = unicycle_jsc_fixed_divr(v67, v71, 17, 658840, 20, &ctx);
     }
-    if (v8 == 0 && v12 == 0 && v47 == 0 && v63 != 0) {
-        v64 = unicycle_jsc_fixed_mulr_sat(v13, v34, 29, &ctx);
-        v65 = unicycle_jsc_fixed_mulr_sat(v26, v21, 29, &ctx);
-        v66 = unicycle_jsc_fixed_subs(v64, v65, &ctx);
-        v67 = v63 != 0 ? v62 : 0;
-        v68 = v63 == 0;
-        v69 = v68 != 0 ? 1073741824 : 0;
-        v70 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(v67, v69, &ctx), 1);
-        v71 = unicycle_jsc_fixed_divr(v66, v70, 17, 658840, 20, &ctx);
+    if (v5 == 0 && v9 == 0 && v47 == 0) {
+        v73 = v64 != 0 ? ((v72) * 2048) : 0;
     }
-    if (v8 == 0 && v12 == 0 && v47 == 0) {
-        v72 = v63 != 0 ? ((v71) * 2048) : 0;
+    if (v5 == 0 && v9 == 0) {
+        v75 = v47 != 0 ? unicycle_jsc_fixed_shl_sat(v57, 3, &ctx) : v73;
     }
-    if (v8 == 0 && v12 == 0) {
-        v73 = v59 != 0 ? v72 : 0;
-        v74 = unicycle_jsc_fixed_adds(unicycle_jsc_fixed_rnd(v58, 1), v73, &ctx);
+    if (v5 == 0) {
+        v77 = v9 != 0 ? unicycle_jsc_fixed_shl_sat(v44, 14, &ctx) : v75;
     }
-    if (v8 == 0) {
-        v75 = v46 != 0 ? unicycle_jsc_fixed_shl_sat(v74, 1, &ctx) : 0;
-        v76 = unicycle_jsc_fixed_adds(v45, unicycle_jsc_fixed_rnd(v75, 1), &ctx);
+    v78 = v6 != 0 ? v77 : 0;
+    if (v48 != 0 || v85 != 0) {
+        v86 = s->ptheta;
     }
-    v77 = v9 != 0 ? v76 : 0;
-    if (v48 != 0 || v84 != 0) {
-        v85 = s->ptheta;
+    if (v85 == 0) {
+        v89 = v2;
     }
-    v86 = v84 != 0 ? unicycle_jsc_fixed_shl_sat(v85, 3, &ctx) : 0;
-    if (v84 == 0) {
-        v88 = unicycle_jsc_fixed_atan2r((v2 == INT32_MIN ? -INT32_MAX : v2), unicycle_jsc_fixed_rnd(v0, 1));
-    }
-    v89 = v87 != 0 ? v88 : 0;
-    v90 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(unicycle_jsc_fixed_rnd(v86, 1), v89, &ctx), 1);
+    v91 = v85 != 0 ? v86 : (((v89) + 2) >> 2);
     if (v48 != 0) {
-        v91 = (((v90) + 2) >> 2) - unicycle_jsc_fixed_rnd(v85, 1);
-        v93 = v91 < ((((-1686629713)) + 4) >> 3);
-        v96 = v93 == 0;
-        v95 = v93 != 0 ? (-1073741824) : 0;
+        v92 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_subs(v91, v86, &ctx), 1);
+        v94 = v92 < ((((-1686629713)) + 4) >> 3);
     }
-    if (v48 != 0 && v93 == 0) {
-        v98 = (((1686629713) + 4) >> 3) < v91;
-        v99 = v98 != 0 ? 1073741824 : 0;
+    if (v48 != 0 && v94 == 0) {
+        v99 = (((1686629713) + 4) >> 3) < v92;
+        v100 = v99 != 0 ? 1073741824 : 0;
     }
     if (v48 != 0) {
-        v100 = v96 != 0 ? v99 : 0;
-        v101 = unicycle_jsc_fixed_adds(v95, v100, &ctx);
+        v102 = v94 != 0 ? (-1073741824) : v100;
     }
-    v102 = v48 != 0 ? v101 : 0;
-    v103 = unicycle_jsc_fixed_rnd(v83, 1) + (((v102) + 4) >> 3);
-    v104 = unicycle_jsc_fixed_mulr(1686629713, v103, 30);
-    v105 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_adds(v81, v104, &ctx), 2, &ctx);
-    v106 = unicycle_jsc_fixed_subs(v105, (((v90) + 1) >> 1), &ctx);
-    v115 = v114 != 0 ? unicycle_jsc_fixed_shl_sat(v106, 1, &ctx) : 0;
-    if (v80 != 0) {
-        v107 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds((((1686629713) + 2) >> 2), v106, &ctx), 1);
-        v109 = unicycle_jsc_fixed_mulr(v107, 170891319, 27);
-        v110 = (v109 >> 29);
-        v111 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_mulc(v110, 421657428), 4, &ctx);
-        v112 = unicycle_jsc_fixed_subs(v106, unicycle_jsc_fixed_rnd(v111, 3), &ctx);
+    v103 = v48 != 0 ? v102 : 0;
+    v104 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(v84, (((v103) + 2) >> 2), &ctx), 1);
+    v105 = unicycle_jsc_fixed_mulr(1686629713, v104, 30);
+    v106 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_adds(v82, v105, &ctx), 2, &ctx);
+    v107 = unicycle_jsc_fixed_subs(v106, v91, &ctx);
+    if (v81 != 0) {
+        v108 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds((((1686629713) + 2) >> 2), v107, &ctx), 1);
+        v110 = unicycle_jsc_fixed_mulr(v108, 170891319, 27);
+        v111 = (v110 >> 29);
+        v112 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_mulc(v111, 421657428), 4, &ctx);
+        v113 = unicycle_jsc_fixed_subs(v107, unicycle_jsc_fixed_rnd(v112, 3), &ctx);
     }
-    v113 = v80 != 0 ? v112 : 0;
-    v116 = unicycle_jsc_fixed_adds(v113, unicycle_jsc_fixed_rnd(v115, 1), &ctx);
-    v117 = unicycle_jsc_fixed_mul16_sat(v116, v78, 11, &ctx);
-    v118 = unicycle_jsc_fixed_subs(unicycle_jsc_fixed_rnd(v77, 4), v117, &ctx);
-    u_[0] = ((v5) * 1024);
-    u_[1] = v118;
-    z_[0] = v120;
-    z_[1] = v122;
+    v117 = v81 != 0 ? v113 : v107;
+    v118 = unicycle_jsc_fixed_mul16_sat(v117, v79, 11, &ctx);
+    v119 = unicycle_jsc_fixed_subs(unicycle_jsc_fixed_rnd(v78, 4), v118, &ctx);
+    u_[0] = v3;
+    u_[1] = v119;
+    z_[0] = v121;
+    z_[1] = v123;
     z_[2] = v0;
-    z_[3] = v2;
+    z_[3] = v1;
     z_[4] = (((1073741824) + 1) >> 1);
-    z_[5] = (((v90) + 1) >> 1);
-    z_[6] = unicycle_jsc_fixed_shl_sat(v103, 1, &ctx);
-    st_[0] = (((v41) + 536870912) >> 30);
+    z_[5] = v91;
+    z_[6] = unicycle_jsc_fixed_shl_sat(v104, 1, &ctx);
+    st_[0] = (((v38) + 536870912) >> 30);
     s->chi1 = z_[0];
     s->chi2 = z_[1];
     s->pchi1 = z_[2];

@@ -256,6 +256,18 @@ static inline int32_t unicycle_jsc_fixed_sqrt(int32_t a, int fa, int fo, unicycl
     return unicycle_jsc_fixed_sat((int64_t)unicycle_jsc_fixed_isqrt64(n), ctx);
 }
 
+/* hypot(a, b) from formats fa, fb to fo, in 64 bits: both rounded to the coarser format g,
+ * then the exactly rounded root of a^2 + b^2 < 2^63. */
+static inline int32_t unicycle_jsc_fixed_hypot(int32_t a, int fa, int32_t b, int fb, int fo,
+                                    unicycle_jsc_fixed_fix_ctx_t *ctx)
+{
+    int g = fa < fb ? fa : fb;
+    int64_t x = fa > g ? unicycle_jsc_fixed_shift(a, fa - g, ctx) : a;
+    int64_t y = fb > g ? unicycle_jsc_fixed_shift(b, fb - g, ctx) : b;
+    uint64_t n = (uint64_t)(x * x) + (uint64_t)(y * y);
+    return unicycle_jsc_fixed_shift((int64_t)unicycle_jsc_fixed_isqrt64(n), g - fo, ctx);
+}
+
 /* floor(a) from format fa to fo. */
 static inline int32_t unicycle_jsc_fixed_floor(int32_t a, int fa, int fo, unicycle_jsc_fixed_fix_ctx_t *ctx)
 {
@@ -328,10 +340,13 @@ static inline int32_t unicycle_jsc_fixed_clamp(int32_t x, int32_t limit, unicycl
     return x;
 }
 
-/* round(x * 2^-n) for 1 <= n <= 31: floor plus the first dropped bit; cannot overflow. */
+/* round(x * 2^-n) for 1 <= n <= 31, half up: floor((floor(x 2^(1-n)) + 1) / 2), which is
+ * floor(x 2^-n + 1/2) (a floor of a floor by an integer); x 2^(1-n) + 1 cannot overflow for
+ * n >= 2, and for n = 1 the dropped bit is added instead. */
 static inline int32_t unicycle_jsc_fixed_rnd(int32_t x, int n)
 {
-    return (x >> n) + ((x >> (n - 1)) & 1);
+    if (n == 1) return (x >> 1) + (x & 1);
+    return ((x >> (n - 1)) + 1) >> 1;
 }
 
 /* x * 2^n, saturated (0 <= n <= 30). */
@@ -405,8 +420,8 @@ saturate:
     return (int32_t)hi < 0 ? -INT32_MAX : INT32_MAX;
 }
 
-/* round(a * b * 2^-s) for |b| <= 2^15 and 16 <= s <= 46 (it always fits, below 2^30 in size)
- * fits: a = ah 2^16 + al with al in [0, 2^16) makes two 32-bit products. */
+/* round(a * b * 2^-s) for |b| <= 2^15 and 16 <= s <= 46 (it always fits: below 2^30 in size):
+ * a = ah 2^16 + al with al in [0, 2^16) makes two 32-bit products. */
 static inline int32_t unicycle_jsc_fixed_mul16(int32_t a, int32_t b, int s)
 {
     int32_t low = (int32_t)((uint32_t)a & 0xFFFFu) * b;
@@ -442,7 +457,8 @@ static inline int32_t unicycle_jsc_fixed_mul16_sat(int32_t a, int32_t b, int s, 
 }
 
 /* The same for an unsigned 16-bit factor 0 <= b < 2^16 (a constant's 16 significant bits):
- * al b < 2^32 as uint32, |ah b| < 2^31.  For s >= 16 the result always fits (< 2^30). */
+ * al b < 2^32 as uint32, |ah b| < 2^31.  For s >= 16 the result always fits (below 2^30 in
+ * size for s >= 17, so that it can be negated). */
 static inline int32_t unicycle_jsc_fixed_mul16u(int32_t a, uint32_t b, int s)
 {
     uint32_t low;
@@ -495,7 +511,10 @@ static inline int32_t unicycle_jsc_fixed_divr(int32_t a, int32_t b, int s, int32
             q |= 1u;
         }
     }
-    for (; j >= 0; --j) { /* then zeros */
+#if defined(__GNUC__)
+#pragma GCC unroll 32
+#endif
+    for (; j >= 0; --j) { /* then zeros; unrolled where the count is a constant */
         r <<= 1;
         q <<= 1;
         if (r >= d) {
@@ -760,6 +779,243 @@ static inline int32_t unicycle_jsc_fixed_atan2r(int32_t y, int32_t x)
         x = t;
         z -= 16384;
     }
+    return z;
+}
+
+/* atan2(y, x) in radians, Q29, as unicycle_jsc_fixed_atan2r, and the magnitude hypot(x, y) / 2 in the
+ * format of x and y (half scale: it always fits) in *mag.  The CORDIC rotation leaves
+ * x = K hypot with K = prod sqrt(1 + 4^-i) = 1.6467602; x / (2 K) is a product with the
+ * 16-bit constant round(2^17 / (2 K)) = 39797 (relative error 1.8e-6), then the
+ * scaling of the normalisation is undone, rounded. */
+static inline int32_t unicycle_jsc_fixed_polar(int32_t y, int32_t x, int32_t *mag)
+{
+    int32_t t, z = 0;
+    uint32_t m;
+    int up = 0, down = 0;
+    if (x == 0 && y == 0) {
+        *mag = 0;
+        return 0;
+    }
+    if (x < 0) { /* |x|, |y| < 2^31: no overflow */
+        z = y < 0 ? -1686629713 : 1686629713;
+        x = -x;
+        y = -y;
+    }
+    m = (uint32_t)x | (y < 0 ? 0u - (uint32_t)y : (uint32_t)y);
+    while (m >= (uint32_t)1 << 29) {
+        x >>= 1;
+        y >>= 1;
+        m >>= 1;
+        down++;
+    }
+    if (m < (uint32_t)1 << 13) {
+        x *= 65536;
+        y *= 65536;
+        m <<= 16;
+        up += 16;
+    }
+    if (m < (uint32_t)1 << 21) {
+        x *= 256;
+        y *= 256;
+        m <<= 8;
+        up += 8;
+    }
+    if (m < (uint32_t)1 << 25) {
+        x *= 16;
+        y *= 16;
+        m <<= 4;
+        up += 4;
+    }
+    if (m < (uint32_t)1 << 27) {
+        x *= 4;
+        y *= 4;
+        m <<= 2;
+        up += 2;
+    }
+    if (m < (uint32_t)1 << 28) {
+        x *= 2;
+        y *= 2;
+        m <<= 1;
+        up += 1;
+    }
+    if (y > 0) {
+        t = x + (y >> 0);
+        y -= x >> 0;
+        x = t;
+        z += 421657428;
+    } else {
+        t = x - (y >> 0);
+        y += x >> 0;
+        x = t;
+        z -= 421657428;
+    }
+    if (y > 0) {
+        t = x + (y >> 1);
+        y -= x >> 1;
+        x = t;
+        z += 248918915;
+    } else {
+        t = x - (y >> 1);
+        y += x >> 1;
+        x = t;
+        z -= 248918915;
+    }
+    if (y > 0) {
+        t = x + (y >> 2);
+        y -= x >> 2;
+        x = t;
+        z += 131521918;
+    } else {
+        t = x - (y >> 2);
+        y += x >> 2;
+        x = t;
+        z -= 131521918;
+    }
+    if (y > 0) {
+        t = x + (y >> 3);
+        y -= x >> 3;
+        x = t;
+        z += 66762579;
+    } else {
+        t = x - (y >> 3);
+        y += x >> 3;
+        x = t;
+        z -= 66762579;
+    }
+    if (y > 0) {
+        t = x + (y >> 4);
+        y -= x >> 4;
+        x = t;
+        z += 33510843;
+    } else {
+        t = x - (y >> 4);
+        y += x >> 4;
+        x = t;
+        z -= 33510843;
+    }
+    if (y > 0) {
+        t = x + (y >> 5);
+        y -= x >> 5;
+        x = t;
+        z += 16771758;
+    } else {
+        t = x - (y >> 5);
+        y += x >> 5;
+        x = t;
+        z -= 16771758;
+    }
+    if (y > 0) {
+        t = x + (y >> 6);
+        y -= x >> 6;
+        x = t;
+        z += 8387925;
+    } else {
+        t = x - (y >> 6);
+        y += x >> 6;
+        x = t;
+        z -= 8387925;
+    }
+    if (y > 0) {
+        t = x + (y >> 7);
+        y -= x >> 7;
+        x = t;
+        z += 4194219;
+    } else {
+        t = x - (y >> 7);
+        y += x >> 7;
+        x = t;
+        z -= 4194219;
+    }
+    if (y > 0) {
+        t = x + (y >> 8);
+        y -= x >> 8;
+        x = t;
+        z += 2097141;
+    } else {
+        t = x - (y >> 8);
+        y += x >> 8;
+        x = t;
+        z -= 2097141;
+    }
+    if (y > 0) {
+        t = x + (y >> 9);
+        y -= x >> 9;
+        x = t;
+        z += 1048575;
+    } else {
+        t = x - (y >> 9);
+        y += x >> 9;
+        x = t;
+        z -= 1048575;
+    }
+    if (y > 0) {
+        t = x + (y >> 10);
+        y -= x >> 10;
+        x = t;
+        z += 524288;
+    } else {
+        t = x - (y >> 10);
+        y += x >> 10;
+        x = t;
+        z -= 524288;
+    }
+    if (y > 0) {
+        t = x + (y >> 11);
+        y -= x >> 11;
+        x = t;
+        z += 262144;
+    } else {
+        t = x - (y >> 11);
+        y += x >> 11;
+        x = t;
+        z -= 262144;
+    }
+    if (y > 0) {
+        t = x + (y >> 12);
+        y -= x >> 12;
+        x = t;
+        z += 131072;
+    } else {
+        t = x - (y >> 12);
+        y += x >> 12;
+        x = t;
+        z -= 131072;
+    }
+    if (y > 0) {
+        t = x + (y >> 13);
+        y -= x >> 13;
+        x = t;
+        z += 65536;
+    } else {
+        t = x - (y >> 13);
+        y += x >> 13;
+        x = t;
+        z -= 65536;
+    }
+    if (y > 0) {
+        t = x + (y >> 14);
+        y -= x >> 14;
+        x = t;
+        z += 32768;
+    } else {
+        t = x - (y >> 14);
+        y += x >> 14;
+        x = t;
+        z -= 32768;
+    }
+    if (y > 0) {
+        t = x + (y >> 15);
+        y -= x >> 15;
+        x = t;
+        z += 16384;
+    } else {
+        t = x - (y >> 15);
+        y += x >> 15;
+        x = t;
+        z -= 16384;
+    }
+    t = unicycle_jsc_fixed_mul16u(x, 39797u, 17); /* x / (2 K) within 1.8e-6: below 2^29 */
+    *mag = down > 0 ? t * ((int32_t)1 << down) : (up > 0 ? unicycle_jsc_fixed_rnd(t, up) : t);
     return z;
 }
 
