@@ -380,7 +380,14 @@ class ProvenEmitter:
         self.f: dict[int, int] = {}
         self.ops: dict[str, int] = {}
         self.saturating: set[int] = set()  # nodes whose proven range exceeds their format
+        self.cap: dict[int, int] = {}
         fixir.assign_intervals(self.graph, self._input_range, self._unbounded, self._settle)
+        # A value every user reads in a coarser format is computed in that format (one
+        # rounding instead of two, and a cheaper product); then the analysis runs again.
+        cap = self._demand()
+        if cap:
+            self.cap, self.f, self.saturating = cap, {}, set()
+            fixir.assign_intervals(self.graph, self._input_range, self._unbounded, self._settle)
 
     # -- formats -----------------------------------------------------------------------------
     def _input_range(self, node) -> tuple[float, float]:
@@ -419,6 +426,7 @@ class ProvenEmitter:
         else:
             seen = self.observed[node.k]
             f = max(proven, min(frac_for(seen), frac_for_bound(seen * HEADROOM, bits)))
+        f = min(f, self.cap.get(i, f))
         finest = f
         if node.op in (ca.OP_ADD, ca.OP_SUB, ca.OP_FMIN, ca.OP_FMAX):
             finest = min(f, self.width(*node.args)[0])  # operands rounded to W first
@@ -432,6 +440,36 @@ class ProvenEmitter:
             lo, hi = node.lo - err, node.hi + err
         self.f[i] = f
         node.lo, node.hi = lo, hi
+
+    ALIGNED = {ca.OP_ADD, ca.OP_SUB, ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE, ca.OP_FMIN,
+               ca.OP_FMAX}  # users that read their arguments in a common format W
+    COARSENED = {ca.OP_MUL, ca.OP_SQ, ca.OP_ADD, ca.OP_SUB, ca.OP_NEG, ca.OP_TWICE, SELECT,
+                 ca.OP_IF_ELSE_ZERO}  # nodes computed in any format they are asked for
+
+    def _demand(self) -> dict[int, int]:
+        """For each node, the finest format its users read it in, where that is coarser than
+        its own."""
+        nodes, outputs = self.graph.nodes, {}
+        for (k, j), i in self.graph.outputs:
+            outputs[i] = max(outputs.get(i, 0), self.output_fracs[k][j])
+        cap = {}
+        for i in self.graph.live():
+            node = nodes[i]
+            if node.op not in self.COARSENED:
+                continue
+            wanted = [outputs[i]] if i in outputs else []
+            for u in node.users:
+                user = nodes[u]
+                if user.op in self.ALIGNED:
+                    wanted.append(self.width(*user.args)[0])
+                elif user.op in (SELECT, ca.OP_IF_ELSE_ZERO) and user.args[0] != i:
+                    wanted.append(self.f[u])
+                else:
+                    wanted.append(self.f[i])
+            need = max(wanted, default=self.f[i])
+            if 0 <= need < self.f[i]:
+                cap[i] = need
+        return cap
 
     def bound(self, i: int) -> int:
         """The proven largest |q| of node i."""

@@ -51,8 +51,8 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     v17 = p->k4;
     v18 = unicycle_jsc_fixed_clamp(m->dx2_ref, 1349303770, &ctx);
     v19 = unicycle_jsc_fixed_subs(v1, (((v18) + 8) >> 4), &ctx);
-    v20 = unicycle_jsc_fixed_mul16_sat(v19, v17, 10, &ctx);
-    v21 = unicycle_jsc_fixed_adds(v16, unicycle_jsc_fixed_rnd(v20, 1), &ctx);
+    v20 = unicycle_jsc_fixed_mul16_sat(v19, v17, 11, &ctx);
+    v21 = unicycle_jsc_fixed_adds(v16, v20, &ctx);
     v23 = unicycle_jsc_fixed_clamp(m->ddx1_ref, 1695585125, &ctx);
     v24 = p->k1;
     v25 = unicycle_jsc_fixed_clamp(m->x1, 1342177280, &ctx);
@@ -63,9 +63,9 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     v30 = p->k2;
     v31 = unicycle_jsc_fixed_clamp(m->dx1_ref, 1349303770, &ctx);
     v32 = unicycle_jsc_fixed_subs(v0, (((v31) + 4) >> 3), &ctx);
-    v33 = unicycle_jsc_fixed_mul16_sat(v32, v30, 9, &ctx);
-    v34 = unicycle_jsc_fixed_adds(v29, unicycle_jsc_fixed_rnd(v33, 1), &ctx);
-    v38 = v5 != 0 ? 1073741824 : 0;
+    v33 = unicycle_jsc_fixed_mul16_sat(v32, v30, 10, &ctx);
+    v34 = unicycle_jsc_fixed_adds(v29, v33, &ctx);
+    v38 = v5 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
     v48 = s->started;
     v79 = p->kp;
     v80 = p->wrap;
@@ -73,26 +73,26 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     v82 = unicycle_jsc_fixed_clamp(m->x3, 1897478891, &ctx);
     v84 = s->kw;
     v85 = v5 != 0 && v48 != 0;
-    v120 = unicycle_jsc_fixed_mul16u_sat(v34, 41943u, 15, &ctx);
-    v121 = unicycle_jsc_fixed_adds(v0, unicycle_jsc_fixed_rnd(v120, 4), &ctx);
-    v122 = unicycle_jsc_fixed_mul16u_sat(v21, 41943u, 15, &ctx);
-    v123 = unicycle_jsc_fixed_adds(v1, unicycle_jsc_fixed_rnd(v122, 3), &ctx);
+    v120 = unicycle_jsc_fixed_mul16u(v34, 41943u, 19);
+    v121 = unicycle_jsc_fixed_adds(v0, v120, &ctx);
+    v122 = unicycle_jsc_fixed_mul16u(v21, 41943u, 18);
+    v123 = unicycle_jsc_fixed_adds(v1, v122, &ctx);
     if (v5 == 0) {
         v7 = p->psi;
         v9 = ((v7) * 32768) == (((0) + 4) >> 3);
     }
     if (v5 == 0 && v9 != 0) {
-        v22 = unicycle_jsc_fixed_mulr_sat(v0, v21, 26, &ctx);
+        v22 = unicycle_jsc_fixed_mulr_sat(v0, v21, 27, &ctx);
         v35 = unicycle_jsc_fixed_mulr_sat(v1, v34, 28, &ctx);
-        v36 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(unicycle_jsc_fixed_rnd(v22, 1), v35, &ctx), 1, &ctx);
+        v36 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v22, v35, &ctx), 1, &ctx);
     }
     if (v5 == 0 && v9 == 0) {
         v47 = ((v7) * 32768) == (((1073741824) + 4) >> 3);
     }
     if ((v5 == 0 && v9 == 0 && v47 != 0 && v48 != 0) || (v5 == 0 && v9 != 0)) {
-        v39 = unicycle_jsc_fixed_mulr_sat(v0, v0, 29, &ctx);
+        v39 = unicycle_jsc_fixed_mulr_sat(v0, v0, 31, &ctx);
         v40 = unicycle_jsc_fixed_mulr_sat(v1, v1, 29, &ctx);
-        v41 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(unicycle_jsc_fixed_rnd(v39, 2), v40, &ctx), 1);
+        v41 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(v39, v40, &ctx), 1);
         v43 = v5 != 0 ? (((1073741824) + 512) >> 10) : v41;
     }
     if (v5 == 0 && v9 != 0) {
@@ -133,7 +133,7 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     if (v5 == 0) {
         v77 = v9 != 0 ? unicycle_jsc_fixed_shl_sat(v44, 14, &ctx) : v75;
     }
-    v78 = v6 != 0 ? v77 : 0;
+    v78 = v6 != 0 ? unicycle_jsc_fixed_rnd(v77, 4) : 0;
     if (v48 != 0 || v85 != 0) {
         v86 = s->ptheta;
     }
@@ -152,8 +152,8 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     if (v48 != 0) {
         v102 = v94 != 0 ? (-1073741824) : v100;
     }
-    v103 = v48 != 0 ? v102 : 0;
-    v104 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(v84, (((v103) + 2) >> 2), &ctx), 1);
+    v103 = v48 != 0 ? (((v102) + 2) >> 2) : 0;
+    v104 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(v84, v103, &ctx), 1);
     v105 = unicycle_jsc_fixed_mulr(1686629713, v104, 30);
     v106 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_adds(v82, v105, &ctx), 2, &ctx);
     v107 = unicycle_jsc_fixed_subs(v106, v91, &ctx);
@@ -161,12 +161,12 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v108 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds((((1686629713) + 2) >> 2), v107, &ctx), 1);
         v110 = unicycle_jsc_fixed_mulr(v108, 170891319, 27);
         v111 = (v110 >> 29);
-        v112 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_mulc(v111, 421657428), 4, &ctx);
-        v113 = unicycle_jsc_fixed_subs(v107, unicycle_jsc_fixed_rnd(v112, 3), &ctx);
+        v112 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_mulc(v111, 421657428), 1, &ctx);
+        v113 = unicycle_jsc_fixed_subs(v107, v112, &ctx);
     }
     v117 = v81 != 0 ? v113 : v107;
     v118 = unicycle_jsc_fixed_mul16_sat(v117, v79, 11, &ctx);
-    v119 = unicycle_jsc_fixed_subs(unicycle_jsc_fixed_rnd(v78, 4), v118, &ctx);
+    v119 = unicycle_jsc_fixed_subs(v78, v118, &ctx);
     u_[0] = v3;
     u_[1] = v119;
     z_[0] = v121;
@@ -176,7 +176,7 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     z_[4] = (((1073741824) + 1) >> 1);
     z_[5] = v91;
     z_[6] = unicycle_jsc_fixed_shl_sat(v104, 1, &ctx);
-    st_[0] = (((v38) + 536870912) >> 30);
+    st_[0] = v38;
     s->chi1 = z_[0];
     s->chi2 = z_[1];
     s->pchi1 = z_[2];
