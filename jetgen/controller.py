@@ -112,11 +112,14 @@ class Memory:
     """A discrete controller state: held between samples, latched to ``next`` after each.
 
     ``next`` is evaluated with the post-jump values; the default holds the value.
+    ``integer``: it only takes integer values (a counter, a flag); the fixed-point emitter
+    multiplies it as an integer.
     """
 
     symbol: ca.SX
     next: ca.SX | None = None
     default: float = 0.0
+    integer: bool = False
 
 
 class Controller:
@@ -183,6 +186,7 @@ class Controller:
         self.dz = ca.vertcat(*rates) if rates else ca.SX(0, 1)
         self.latch = ca.vertcat(*latch) if latch else ca.SX(0, 1)
         self.state_names = [s.name() for s in syms]
+        self.integer_states = {m.symbol.name() for m in memory if m.integer}
         self.reference_names = [s.name() for s in ca.vertsplit(self.ref)]
         self.defaults = defaults
         jump = dict(jump or {})

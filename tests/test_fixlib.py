@@ -30,6 +30,7 @@ int32_t w_mul16_sat(int32_t a, int32_t b, int s) { return tfx_mul16_sat(a, b, s,
 int32_t w_mul16u(int32_t a, uint32_t b, int s) { return tfx_mul16u(a, b, s); }
 int32_t w_mul16u_sat(int32_t a, uint32_t b, int s) { return tfx_mul16u_sat(a, b, s, &ctx); }
 int32_t w_mulc(int32_t a, int32_t c) { return tfx_mulc(a, c); }
+int32_t w_floordiv(int32_t a, uint32_t c, int s, int32_t d) { return tfx_floordiv(a, c, s, d); }
 int32_t w_mulr_sat(int32_t a, int32_t b, int s) { return tfx_mulr_sat(a, b, s, &ctx); }
 int32_t w_adds(int32_t a, int32_t b) { return tfx_adds(a, b, &ctx); }
 int32_t w_subs(int32_t a, int32_t b) { return tfx_subs(a, b, &ctx); }
@@ -55,6 +56,7 @@ int32_t w_rnd(int32_t, int); int32_t w_clamp(int32_t, int32_t); int32_t w_shl_sa
 int32_t w_mulr(int32_t, int32_t, int); int32_t w_mul16(int32_t, int32_t, int);
 int32_t w_mul16_sat(int32_t, int32_t, int); int32_t w_mul16u(int32_t, uint32_t, int);
 int32_t w_mul16u_sat(int32_t, uint32_t, int); int32_t w_mulc(int32_t, int32_t);
+int32_t w_floordiv(int32_t, uint32_t, int, int32_t);
 int32_t w_mulr_sat(int32_t, int32_t, int); int32_t w_adds(int32_t, int32_t);
 int32_t w_subs(int32_t, int32_t);
 int32_t w_divr(int32_t, int32_t, int, int32_t, int); int32_t w_sqrtr(uint32_t, int);
@@ -239,6 +241,22 @@ def test_16_bit_factor_products_round_exactly_and_saturate_where_they_do_not_fit
     assert fx.w_mulc(-3, 715827882) == -2147483646  # a constant factor stays one product
 
 
+def test_floor_division_by_a_constant_is_exact(fx):
+    """floor(a / d) from a 16-bit reciprocal and one correction, as the emitter uses it for
+    floor(x c) (the wrap of an angle: d = 2 pi in x's format)."""
+    rng = np.random.default_rng(29)
+    for d in (421657428, 3, 65537, 2**20 + 1, 1686629713 // 7, 999_999_937):
+        e = 15 - math.floor(math.log2(1 / d))
+        c = round(2.0**e / d)
+        if c >= 2**16:
+            c, e = round(2.0 ** (e - 1) / d), e - 1
+        top = min(2**31 - 1 - d, d * (2**15 - 2))
+        values = [0, 1, -1, d, -d, d - 1, -d + 1, top, -top]
+        values += [int(v) for v in rng.integers(-top, top + 1, 3000)]
+        for a in values:
+            assert fx.w_floordiv(a, c, e, d) == a // d, (a, d)
+
+
 def test_32_bit_division_rounds_saturates_to_its_limit_and_counts(fx):
     rng = np.random.default_rng(23)
     for _ in range(20000):
@@ -347,5 +365,7 @@ def test_32_bit_saturating_sums_count_and_never_wrap(fx):
     for a, b in zip(values, values[::-1], strict=True):
         for op, exact in ((fx.w_adds, a + b), (fx.w_subs, a - b)):
             before = fx.w_sat()
-            assert op(a, b) == max(-(2**31) + 1, min(2**31 - 1, exact)), (a, b)
-            assert fx.w_sat() == before + (not -(2**31) <= exact < 2**31)
+            overflow = not -(2**31) <= exact < 2**31  # INT32_MIN itself is a result
+            assert op(a, b) == (max(-(2**31) + 1, min(2**31 - 1, exact)) if overflow else exact)
+            assert fx.w_sat() == before + overflow, (a, b)
+    assert fx.w_adds(-(2**30), -(2**30)) == -(2**31) and fx.w_subs(-(2**30), 2**30) == -(2**31)

@@ -329,8 +329,9 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
         clamp = [[limit(n) for n in names[k]] if k in ("x", "ref") else [None] * len(names[k])
                  for k in ("x", "ref", "z", "p")]  # fmt: skip
         widths = [[16 if n in narrow else 32 for n in names[k]] for k in ("x", "ref", "z", "p")]
+        integers = {(2, j) for j, n in enumerate(names["z"]) if n in ctrl.integer_states}
         emitter = ProvenEmitter(fun, prefix, observed_ranges(fun, args), input_fracs, clamp,
-                                output_fracs, widths)  # fmt: skip
+                                output_fracs, widths, integers)  # fmt: skip
         body = emitter.emit(c_inputs, c_outputs)
     report = [(n, mags.get(n, 0.0), f, 16 if n in narrow else 32) for n, f in fracs.items()]
     return body, fracs, report, description, narrow
@@ -368,7 +369,8 @@ class ProvenEmitter:
     def __init__(self, fun: ca.Function, p: str, observed: np.ndarray,
                  input_fracs: Sequence[Sequence[int]], clamp: Sequence[Sequence[float | None]],
                  output_fracs: Sequence[Sequence[int]],
-                 widths: Sequence[Sequence[int]] | None = None):  # fmt: skip
+                 widths: Sequence[Sequence[int]] | None = None,
+                 integers: set[tuple[int, int]] = frozenset()):  # fmt: skip
         from . import fixir
 
         self.widths = widths or [[32] * len(row) for row in input_fracs]
@@ -377,6 +379,7 @@ class ProvenEmitter:
         self.input_fracs, self.clamp, self.output_fracs = input_fracs, clamp, output_fracs
         self.graph = fixir.from_function(fun)
         fixir.assign_guards(self.graph)
+        self.integer = fixir.integer_valued(self.graph, integers)
         self.f: dict[int, int] = {}
         self.ops: dict[str, int] = {}
         self.saturating: set[int] = set()  # nodes whose proven range exceeds their format
@@ -433,7 +436,9 @@ class ProvenEmitter:
         err = 4.0 / 2.0**finest  # the node's own rounding, in real units
         capacity = (2.0**bits - 1 - SLACK) / 2.0**f
         if (m + err) > capacity:
-            capacity = (2.0**bits - 1) / 2.0**f  # saturated values reach the limit itself
+            # saturated values reach the limit itself; a saturating sum may be INT32_MIN
+            top = 2.0**bits if node.op in (ca.OP_ADD, ca.OP_SUB) else 2.0**bits - 1
+            capacity = top / 2.0**f
             self.saturating.add(i)
             lo, hi = max(node.lo - err, -capacity), min(node.hi + err, capacity)
         else:
@@ -544,7 +549,7 @@ class ProvenEmitter:
             x, y, W, b = self.aligned(args[0], args[1])
             if b > LIMIT:  # 32-bit saturating sum
                 name = "adds" if op == ca.OP_ADD else "subs"
-                return self.conv(f"{p}_{name}({x}, {y}, {self.ctx})", W, fo, LIMIT)
+                return self.conv(f"{p}_{name}({x}, {y}, {self.ctx})", W, fo, 2**31)
             sign = "+" if op == ca.OP_ADD else "-"
             return self.conv(f"{x} {sign} {y}", W, fo, b)
         if op == ca.OP_NEG:
@@ -588,6 +593,10 @@ class ProvenEmitter:
             one = 2**fo
             return f"{a[0]} > 0 ? {one} : ({a[0]} < 0 ? -{one} : 0)"
         if op == ca.OP_FLOOR:  # its format is 0: an arithmetic shift is the floor
+            division = self.floor_division(i)
+            if division:
+                x, c, s, d = division
+                return f"{p}_floordiv({self.var(x)}, {c}u, {s}, {d})"
             return f"({a[0]} >> {fa[0]})" if fa[0] > 0 else a[0]
         if op == ca.OP_SQRT:
             return self.root(args[0], fo)
@@ -609,6 +618,28 @@ class ProvenEmitter:
             bound = math.ceil(math.hypot(y.magnitude, x.magnitude) * 2.0 ** (g - 1)) + 2
             return self.conv(f"{a[0]}m", g - 1, fo, bound)
         raise JetgenError(f"fixed point: {name} has no fixed-point spelling yet")
+
+    def floor_division(self, i: int) -> tuple[int, int, int, int] | None:
+        """floor(x c) for a constant c > 0 whose product feeds nothing else, as a division of
+        x by D = round(2^fx / c): (x, 16-bit c, its shift s, D), where the bounds allow."""
+        nodes = self.graph.nodes
+        m = nodes[nodes[i].args[0]]
+        if m.op != ca.OP_MUL or nodes[i].args[0] in self.graph.outputs_of or len(m.users) != 1:
+            return None
+        consts = [j for j in m.args if nodes[j].op == ca.OP_CONST]
+        if len(consts) != 1 or nodes[consts[0]].value <= 0:
+            return None
+        c = nodes[consts[0]].value
+        x = m.args[0] if m.args[1] == consts[0] else m.args[1]
+        e = 15 - math.floor(math.log2(c))
+        C = round(c * 2.0**e)
+        if C >= 2**16:
+            C, e = round(c * 2.0 ** (e - 1)), e - 1
+        s, D, bx = self.f[x] + e, round(2.0 ** self.f[x] / c), self.bound(x)
+        n_max = bx / D + 1
+        if not 16 <= s <= 46 or n_max >= 2**15 or bx + D > LIMIT or (n_max + 1) * D > LIMIT:
+            return None
+        return x, C, s, D
 
     def has_magnitude(self, i: int) -> bool:
         return any(self.graph.nodes[u].op == MAGNITUDE for u in self.graph.nodes[i].users)
@@ -664,15 +695,18 @@ class ProvenEmitter:
     def constant_product(self, i: int, c: float, fo: int) -> str | None:
         """q_a 2^-fa times c as q_a C 2^-fo with C = round(c 2^(fo - fa)): one MULS, when C
         keeps CONST_BITS significant bits and q_a C is proven to fit (in a coarser format
-        first, then shifted up, where it would not fit in fo)."""
-        fa, ba = self.f[i], self.bound(i)
+        first, then shifted up, where it would not fit in fo).  An integer-valued a is
+        taken as the integer itself (format 0, exactly), which leaves C its bits."""
+        fa, ba, a = self.f[i], self.bound(i), self.var(i)
+        if i in self.integer and fa > 0:
+            fa, ba, a = 0, math.ceil(self.graph.nodes[i].magnitude), f"({a} >> {fa})"
         f = fo
         while f > fa - 31 and ba * abs(round(c * 2.0 ** (f - fa))) > LIMIT:
             f -= 1
         C = round(c * 2.0 ** (f - fa))
         if abs(C) < 2**CONST_BITS or ba * abs(C) > LIMIT:
             return None
-        expr = f"{self.p}_mulc({self.var(i)}, {C if C >= 0 else f'({C})'})"
+        expr = f"{self.p}_mulc({a}, {C if C >= 0 else f'({C})'})"
         return self.conv(expr, f, fo, ba * abs(C))
 
     def short_constant(self, i: int, c: float, fo: int) -> str | None:
@@ -739,7 +773,10 @@ class ProvenEmitter:
         lines: list[str] = []
         guarded: set[int] = set()
         current = ALWAYS
-        order = [i for i in order if self.graph.nodes[i].op != ca.OP_CONST]
+        # constants are literals; a product that a floor division takes over is not computed
+        absorbed = {self.graph.nodes[i].args[0] for i in order
+                    if self.graph.nodes[i].op == ca.OP_FLOOR and self.floor_division(i)}
+        order = [i for i in order if self.graph.nodes[i].op != ca.OP_CONST and i not in absorbed]
         for i in order:
             node = self.graph.nodes[i]
             if node.guard != current:

@@ -105,6 +105,11 @@ class Graph:
                     ready.append(u)
         return done, set(live) - set(done)
 
+    @property
+    def outputs_of(self) -> set[int]:
+        """The nodes that are outputs."""
+        return {i for _, i in self.outputs}
+
     def live(self) -> set[int]:
         seen: set[int] = set()
         stack = [i for _, i in self.outputs]
@@ -263,6 +268,36 @@ def _guards(graph: Graph, forced: set[int]) -> None:
         if any(i in ancestors_of(lit[0]) or lit[0] == i for t in guard for lit in t):
             guard = ALWAYS
         node.guard = guard
+
+
+# -- integer values -------------------------------------------------------------------------
+INTEGER_CLOSED = {ca.OP_ADD, ca.OP_SUB, ca.OP_MUL, ca.OP_NEG, ca.OP_TWICE, ca.OP_SQ, ca.OP_FABS,
+                  ca.OP_FMIN, ca.OP_FMAX, ca.OP_SIGN}  # fmt: skip
+
+
+def integer_valued(graph: Graph, inputs: set[tuple[int, int]]) -> set[int]:
+    """The live nodes whose value is always an integer: the given inputs, integer constants,
+    conditions and floors, and sums, products and choices of integers."""
+    found: set[int] = set()
+    for i in sorted(graph.live()):
+        n = graph.nodes[i]
+        if n.op == ca.OP_INPUT:
+            whole = n.where in inputs
+        elif n.op == ca.OP_CONST:
+            whole = float(n.value).is_integer()
+        elif n.op in BOOLEAN or n.op == ca.OP_FLOOR:
+            whole = True
+        elif n.op in INTEGER_CLOSED:
+            whole = all(a in found for a in n.args)
+        elif n.op == SELECT:
+            whole = n.args[1] in found and n.args[2] in found
+        elif n.op == ca.OP_IF_ELSE_ZERO:
+            whole = n.args[1] in found
+        else:
+            whole = False
+        if whole:
+            found.add(i)
+    return found
 
 
 # -- intervals ------------------------------------------------------------------------------

@@ -302,7 +302,7 @@ class OverheadCrane(FlatSystem):
         started = ca.SX.sym("started")
         rest = p.m * p.g / ca.fmin(x[1], -p.x2_min)
         jump = {"lam": ca.if_else(started, lam, rest), "dlam": ca.if_else(started, dlam, 0)}
-        memory = [Memory(started, ca.SX(1))]
+        memory = [Memory(started, ca.SX(1), integer=True)]
         status = ca.if_else(x[1] > -p.x2_min, LOAD_HIGH, 0)
         return Controller(self, "dfl", u, sched, measured=measured, states=states,
                           memory=memory, jump=jump, status=status)  # fmt: skip

@@ -168,7 +168,8 @@ class Unicycle(FlatSystem):
         memory, jump = [], {}
         # Previous sample of the scheduled velocity: for (4.24) and (4.111).
         pchi1, pchi2, started = ca.SX.sym("pchi1"), ca.SX.sym("pchi2"), ca.SX.sym("started")
-        memory += [Memory(pchi1, chi1), Memory(pchi2, chi2), Memory(started, ca.SX(1))]
+        memory += [Memory(pchi1, chi1), Memory(pchi2, chi2),
+                   Memory(started, ca.SX(1), integer=True)]
         # Heading reference atan2(chi2, chi1) (4.21).  On the exceptional set (|chi| < eps)
         # the scheduled velocity is numerically zero and its direction is rounding noise:
         # hold the last reference (status SINGULAR) instead of chattering across +-pi.
@@ -204,7 +205,7 @@ class Unicycle(FlatSystem):
             step = theta - ptheta
             turn = ca.if_else(step < -math.pi, -1, ca.if_else(step > math.pi, 1, 0))
             jump["kw"] = kw + ca.if_else(started, turn, 0)
-            memory.append(Memory(kw))
+            memory.append(Memory(kw, integer=True))
             heading = x3 + TWO_PI * kw
 
         direction = 1
@@ -220,7 +221,8 @@ class Unicycle(FlatSystem):
             jump["beta"] = beta_plus
             jump["tb"] = ca.if_else(switched, 0, tb)
             jump["switches"] = nsw + switched
-            memory += [Memory(beta), Memory(tb, tb + self.h, default=1e9), Memory(nsw)]
+            memory += [Memory(beta, integer=True), Memory(tb, tb + self.h, default=1e9),
+                       Memory(nsw, integer=True)]
             direction = 1 - 2 * beta
             heading = heading + math.pi * beta
 

@@ -29,7 +29,7 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     const unicycle_jsc_fixed_measurement_t *m, unicycle_jsc_fixed_output_t *out)
 {
     unicycle_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v23, v24, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v38, v48, v79, v80, v81, v82, v84, v85, v120, v121, v122, v123, v7 = 0, v9 = 0, v22 = 0, v35 = 0, v36 = 0, v47 = 0, v39 = 0, v40 = 0, v41 = 0, v43 = 0, v44 = 0, v49 = 0, v50 = 0, v51 = 0, v52 = 0, v53 = 0, v55 = 0, v56 = 0, v57 = 0, v60 = 0, v61 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v71 = 0, v72 = 0, v73 = 0, v75 = 0, v77 = 0, v78, v86 = 0, v89 = 0, v91, v92 = 0, v94 = 0, v99 = 0, v100 = 0, v102 = 0, v103, v104, v105, v106, v107, v108 = 0, v110 = 0, v111 = 0, v112 = 0, v113 = 0, v117, v118, v119, v2m;
+    int32_t v0, v1, v2, v3, v4, v5, v6, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v23, v24, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v38, v48, v79, v80, v81, v82, v84, v85, v120, v121, v122, v123, v7 = 0, v9 = 0, v22 = 0, v35 = 0, v36 = 0, v47 = 0, v39 = 0, v40 = 0, v41 = 0, v43 = 0, v44 = 0, v49 = 0, v50 = 0, v51 = 0, v52 = 0, v53 = 0, v55 = 0, v56 = 0, v57 = 0, v60 = 0, v61 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v71 = 0, v72 = 0, v73 = 0, v75 = 0, v77 = 0, v78, v86 = 0, v89 = 0, v91, v92 = 0, v94 = 0, v99 = 0, v100 = 0, v102 = 0, v103, v104, v105, v106, v107, v108 = 0, v111 = 0, v112 = 0, v113 = 0, v117, v118, v119, v2m;
     int32_t u_[2];
     int32_t z_[7];
     int32_t st_[1];
@@ -154,13 +154,12 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     }
     v103 = v48 != 0 ? (((v102) + 2) >> 2) : 0;
     v104 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(v84, v103, &ctx), 1);
-    v105 = unicycle_jsc_fixed_mulr(1686629713, v104, 30);
+    v105 = unicycle_jsc_fixed_mulc((v104 >> 27), 210828714);
     v106 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_adds(v82, v105, &ctx), 2, &ctx);
     v107 = unicycle_jsc_fixed_subs(v106, v91, &ctx);
     if (v81 != 0) {
         v108 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds((((1686629713) + 2) >> 2), v107, &ctx), 1);
-        v110 = unicycle_jsc_fixed_mulr(v108, 170891319, 27);
-        v111 = (v110 >> 29);
+        v111 = unicycle_jsc_fixed_floordiv(v108, 41722u, 44, 421657428);
         v112 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_mulc(v111, 421657428), 1, &ctx);
         v113 = unicycle_jsc_fixed_subs(v107, v112, &ctx);
     }

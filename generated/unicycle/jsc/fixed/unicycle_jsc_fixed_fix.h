@@ -305,7 +305,8 @@ static inline int32_t unicycle_jsc_fixed_mulc(int32_t a, int32_t c)
 
 /* a + b and a - b saturated to +-INT32_MAX (counted): the sum wraps in uint32 (well defined),
  * reads back as int32 (modulo, checked at compile time above), and overflowed iff its sign
- * differs from both operands' (for a - b: from a's and from -b's). */
+ * differs from both operands' (for a - b: from a's and from -b's).  A sum that is exactly
+ * INT32_MIN is returned as it is: the emitter bounds these results by 2^31. */
 static inline int32_t unicycle_jsc_fixed_adds(int32_t a, int32_t b, unicycle_jsc_fixed_fix_ctx_t *ctx)
 {
     int32_t r = (int32_t)((uint32_t)a + (uint32_t)b);
@@ -313,7 +314,7 @@ static inline int32_t unicycle_jsc_fixed_adds(int32_t a, int32_t b, unicycle_jsc
         ctx->saturations++;
         return a < 0 ? -INT32_MAX : INT32_MAX;
     }
-    return r == INT32_MIN ? -INT32_MAX : r; /* keep the range symmetric: -r always fits */
+    return r;
 }
 
 static inline int32_t unicycle_jsc_fixed_subs(int32_t a, int32_t b, unicycle_jsc_fixed_fix_ctx_t *ctx)
@@ -323,7 +324,7 @@ static inline int32_t unicycle_jsc_fixed_subs(int32_t a, int32_t b, unicycle_jsc
         ctx->saturations++;
         return a < 0 ? -INT32_MAX : INT32_MAX;
     }
-    return r == INT32_MIN ? -INT32_MAX : r;
+    return r;
 }
 
 /* x limited to [-limit, limit]; a clipped value counts. */
@@ -479,6 +480,21 @@ static inline int32_t unicycle_jsc_fixed_mul16u_sat(int32_t a, uint32_t b, int s
     t = (a >> 16) * (int32_t)b + (int32_t)(low >> 16);
     int32_t rest = (int32_t)(((low & 0xFFFFu) + ((uint32_t)1 << (s - 1))) >> s);
     return unicycle_jsc_fixed_join16(t, rest, 16 - s, ctx);
+}
+
+/* floor(a / d) for a constant d > 0 with |a / d| < 2^15 and |a| + d < 2^31: n = floor(a c 2^-s)
+ * with c 2^-s within 2^-16 of 1 / d is floor(a / d) or one off (two MULS, as mul16u), and the
+ * remainder a - n d (which cannot overflow: a and n d have the same sign) corrects it. */
+static inline int32_t unicycle_jsc_fixed_floordiv(int32_t a, uint32_t c, int s, int32_t d)
+{
+    uint32_t low;
+    int32_t n, r;
+    UNICYCLE_JSC_FIXED_OPAQUE(c);
+    low = ((uint32_t)a & 0xFFFFu) * c;
+    n = ((a >> 16) * (int32_t)c + (int32_t)(low >> 16)) >> (s - 16);
+    r = a - unicycle_jsc_fixed_mulc(n, d);
+    if (r < 0) return n - 1;
+    return r >= d ? n + 1 : n;
 }
 
 /* round(a * 2^s / b) for s >= 0, saturated to [-limit, limit] with limit < 2^bits <= 2^31:
