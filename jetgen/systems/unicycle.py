@@ -162,8 +162,8 @@ class Unicycle(FlatSystem):
         sj = Scheduled(self, sched)
         chi1, chi2 = sched.chi[0][0], sched.chi[1][0]
         x1, x3 = self.x[0], self.x[2]
-        r2 = chi1**2 + chi2**2
         speed = ca.hypot(chi1, chi2)  # |chi|: u1 of (4.20), and what the singular test reads
+        r2 = speed**2
         singular = speed <= p.eps
         memory, jump = [], {}
         # Previous sample of the scheduled velocity: for (4.24) and (4.111).

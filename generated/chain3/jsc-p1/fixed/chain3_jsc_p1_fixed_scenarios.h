@@ -8,14 +8,14 @@
 #include "chain3_jsc_p1_fixed.h"
 
 #define CHAIN3_JSC_P1_FIXED_PARAMS_DRIFT { \
-    536870912, /* k */ \
-    335544320, /* q1 */ \
+    8192, /* k */ \
+    5120, /* q1 */ \
     0 /* chi1_0 */ \
 }
 
 #define CHAIN3_JSC_P1_FIXED_PARAMS_NOMINAL { \
-    536870912, /* k */ \
-    335544320, /* q1 */ \
+    8192, /* k */ \
+    5120, /* q1 */ \
     0 /* chi1_0 */ \
 }
 

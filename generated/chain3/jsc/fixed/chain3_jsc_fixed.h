@@ -26,7 +26,8 @@ extern "C" {
 #define CHAIN3_JSC_FIXED_BAD_RESULT 0x400
 #define CHAIN3_JSC_FIXED_DIV_BY_ZERO 0x800
 #define CHAIN3_JSC_FIXED_SATURATED 0x1000
-/* Fixed point: field NAME holds round(value * 2^CHAIN3_JSC_FIXED_Q_NAME) as int32_t. */
+/* Fixed point: field NAME holds round(value * 2^CHAIN3_JSC_FIXED_Q_NAME) as int32_t, or as
+ * int16_t where the parameters struct says so (then saturated to its range). */
 #define CHAIN3_JSC_FIXED_Q_y 29
 #define CHAIN3_JSC_FIXED_Q_dy 30
 #define CHAIN3_JSC_FIXED_Q_ddy 30
@@ -34,21 +35,21 @@ extern "C" {
 #define CHAIN3_JSC_FIXED_Q_dy_ref 30
 #define CHAIN3_JSC_FIXED_Q_ddy_ref 30
 #define CHAIN3_JSC_FIXED_Q_dddy_ref 30
-#define CHAIN3_JSC_FIXED_Q_k 29
-#define CHAIN3_JSC_FIXED_Q_q1 25
-#define CHAIN3_JSC_FIXED_Q_q2 25
+#define CHAIN3_JSC_FIXED_Q_k 13
+#define CHAIN3_JSC_FIXED_Q_q1 9
+#define CHAIN3_JSC_FIXED_Q_q2 9
 #define CHAIN3_JSC_FIXED_Q_chi1 30
 #define CHAIN3_JSC_FIXED_Q_dchi1 30
 #define CHAIN3_JSC_FIXED_Q_v 28
 #define CHAIN3_JSC_FIXED_Q_chi1_0 30
 #define CHAIN3_JSC_FIXED_Q_dchi1_0 30
 #define CHAIN3_JSC_FIXED_N_INPUTS 1
-#define CHAIN3_JSC_FIXED_WORK_SIZE 38 /* int32_t work variables, locals of step() */
+#define CHAIN3_JSC_FIXED_WORK_SIZE 35 /* int32_t work variables, locals of step() */
 
 typedef struct {
-    int32_t k; /* scheduler / state feedback: all three poles at -k */
-    int32_t q1; /* tracking gain on chi - dy (3.7), or chi - ddy (3.10) */
-    int32_t q2; /* tracking gain on dchi - ddy (3.7) */
+    int16_t k; /* scheduler / state feedback: all three poles at -k */
+    int16_t q1; /* tracking gain on chi - dy (3.7), or chi - ddy (3.10) */
+    int16_t q2; /* tracking gain on dchi - ddy (3.7) */
     int32_t chi1_0; /* initial value of chi1 */
     int32_t dchi1_0; /* initial value of dchi1 */
 } chain3_jsc_fixed_params_t;

@@ -256,6 +256,18 @@ static inline int32_t chain3_jsc_fixed_sqrt(int32_t a, int fa, int fo, chain3_js
     return chain3_jsc_fixed_sat((int64_t)chain3_jsc_fixed_isqrt64(n), ctx);
 }
 
+/* hypot(a, b) from formats fa, fb to fo, in 64 bits: both rounded to the coarser format g,
+ * then the exactly rounded root of a^2 + b^2 < 2^63. */
+static inline int32_t chain3_jsc_fixed_hypot(int32_t a, int fa, int32_t b, int fb, int fo,
+                                    chain3_jsc_fixed_fix_ctx_t *ctx)
+{
+    int g = fa < fb ? fa : fb;
+    int64_t x = fa > g ? chain3_jsc_fixed_shift(a, fa - g, ctx) : a;
+    int64_t y = fb > g ? chain3_jsc_fixed_shift(b, fb - g, ctx) : b;
+    uint64_t n = (uint64_t)(x * x) + (uint64_t)(y * y);
+    return chain3_jsc_fixed_shift((int64_t)chain3_jsc_fixed_isqrt64(n), g - fo, ctx);
+}
+
 /* floor(a) from format fa to fo. */
 static inline int32_t chain3_jsc_fixed_floor(int32_t a, int fa, int fo, chain3_jsc_fixed_fix_ctx_t *ctx)
 {
@@ -273,9 +285,28 @@ static inline int32_t chain3_jsc_fixed_floor(int32_t a, int fa, int fo, chain3_j
 
 typedef char chain3_jsc_fixed_modular_conversion_check[(int32_t)0xFFFFFFFFu == -1 ? 1 : -1];
 
+/* A factor made opaque to the compiler where it is a constant: for the Cortex-M0, GCC's cost
+ * model replaces MULS (one instruction) by a chain of shifts and adds, 8 to 12 of them per
+ * factor.  The empty asm statement only tells GCC that x may have changed; it is left out
+ * where x is not a constant after inlining. */
+#if defined(__GNUC__)
+#define CHAIN3_JSC_FIXED_OPAQUE(x) \
+    do { if (__builtin_constant_p(x)) __asm__("" : "+r"(x)); } while (0)
+#else
+#define CHAIN3_JSC_FIXED_OPAQUE(x) ((void)0)
+#endif
+
+/* a * c in 32 bits for a constant c, proven to fit by the caller. */
+static inline int32_t chain3_jsc_fixed_mulc(int32_t a, int32_t c)
+{
+    CHAIN3_JSC_FIXED_OPAQUE(c);
+    return a * c;
+}
+
 /* a + b and a - b saturated to +-INT32_MAX (counted): the sum wraps in uint32 (well defined),
  * reads back as int32 (modulo, checked at compile time above), and overflowed iff its sign
- * differs from both operands' (for a - b: from a's and from -b's). */
+ * differs from both operands' (for a - b: from a's and from -b's).  A sum that is exactly
+ * INT32_MIN is returned as it is: the emitter bounds these results by 2^31. */
 static inline int32_t chain3_jsc_fixed_adds(int32_t a, int32_t b, chain3_jsc_fixed_fix_ctx_t *ctx)
 {
     int32_t r = (int32_t)((uint32_t)a + (uint32_t)b);
@@ -283,7 +314,7 @@ static inline int32_t chain3_jsc_fixed_adds(int32_t a, int32_t b, chain3_jsc_fix
         ctx->saturations++;
         return a < 0 ? -INT32_MAX : INT32_MAX;
     }
-    return r == INT32_MIN ? -INT32_MAX : r; /* keep the range symmetric: -r always fits */
+    return r;
 }
 
 static inline int32_t chain3_jsc_fixed_subs(int32_t a, int32_t b, chain3_jsc_fixed_fix_ctx_t *ctx)
@@ -293,7 +324,7 @@ static inline int32_t chain3_jsc_fixed_subs(int32_t a, int32_t b, chain3_jsc_fix
         ctx->saturations++;
         return a < 0 ? -INT32_MAX : INT32_MAX;
     }
-    return r == INT32_MIN ? -INT32_MAX : r;
+    return r;
 }
 
 /* x limited to [-limit, limit]; a clipped value counts. */
@@ -310,10 +341,13 @@ static inline int32_t chain3_jsc_fixed_clamp(int32_t x, int32_t limit, chain3_js
     return x;
 }
 
-/* round(x * 2^-n) for 1 <= n <= 31: floor plus the first dropped bit; cannot overflow. */
+/* round(x * 2^-n) for 1 <= n <= 31, half up: floor((floor(x 2^(1-n)) + 1) / 2), which is
+ * floor(x 2^-n + 1/2) (a floor of a floor by an integer); x 2^(1-n) + 1 cannot overflow for
+ * n >= 2, and for n = 1 the dropped bit is added instead. */
 static inline int32_t chain3_jsc_fixed_rnd(int32_t x, int n)
 {
-    return (x >> n) + ((x >> (n - 1)) & 1);
+    if (n == 1) return (x >> 1) + (x & 1);
+    return ((x >> (n - 1)) + 1) >> 1;
 }
 
 /* x * 2^n, saturated (0 <= n <= 30). */
@@ -338,7 +372,10 @@ static inline void chain3_jsc_fixed_mul_words(int32_t a, int32_t b, uint32_t *hi
 {
     int32_t ah = a >> 16, bh = b >> 16;
     uint32_t al = (uint32_t)a & 0xFFFFu, bl = (uint32_t)b & 0xFFFFu;
-    uint32_t ll = al * bl;
+    uint32_t ll;
+    CHAIN3_JSC_FIXED_OPAQUE(bh);
+    CHAIN3_JSC_FIXED_OPAQUE(bl);
+    ll = al * bl;
     int32_t m1 = ah * (int32_t)bl, m2 = (int32_t)al * bh;
     uint32_t t = (ll >> 16) + ((uint32_t)m1 & 0xFFFFu) + ((uint32_t)m2 & 0xFFFFu);
     *lo = (t << 16) | (ll & 0xFFFFu);
@@ -384,14 +421,80 @@ saturate:
     return (int32_t)hi < 0 ? -INT32_MAX : INT32_MAX;
 }
 
-/* round(a * b * 2^-s) for |b| < 2^15 and 16 <= s <= 46, when the caller has proven that it
- * fits: a = ah 2^16 + al with al in [0, 2^16) makes two 32-bit products. */
+/* round(a * b * 2^-s) for |b| <= 2^15 and 16 <= s <= 46 (it always fits: below 2^30 in size):
+ * a = ah 2^16 + al with al in [0, 2^16) makes two 32-bit products. */
 static inline int32_t chain3_jsc_fixed_mul16(int32_t a, int32_t b, int s)
 {
     int32_t low = (int32_t)((uint32_t)a & 0xFFFFu) * b;
     int32_t t = (a >> 16) * b + (low >> 16); /* floor(a b 2^-16) */
     if (s == 16) return t + ((low >> 15) & 1);
     return chain3_jsc_fixed_rnd(t, s - 16); /* the dropped 16 bits cannot reach the rounding bit */
+}
+
+/* t 2^k + rest (1 <= k <= 15, 0 <= rest <= 2^k), saturated to +-INT32_MAX (counted): it fits
+ * iff t <= floor((INT32_MAX - rest) 2^-k) and t >= -floor((INT32_MAX + rest) 2^-k). */
+static inline int32_t chain3_jsc_fixed_join16(int32_t t, int32_t rest, int k, chain3_jsc_fixed_fix_ctx_t *ctx)
+{
+    if (t > (INT32_MAX - rest) >> k) {
+        ctx->saturations++;
+        return INT32_MAX;
+    }
+    if (t < -(int32_t)(((uint32_t)INT32_MAX + (uint32_t)rest) >> k)) {
+        ctx->saturations++;
+        return -INT32_MAX;
+    }
+    return t * ((int32_t)1 << k) + rest;
+}
+
+/* round(a * b * 2^-s) for |b| <= 2^15 and 1 <= s <= 15, saturated to +-INT32_MAX (counted):
+ * t = floor(a b 2^-16) as in mul16 (|t| < 2^30), the dropped 16 bits rounded to s bits
+ * (rest, 0 <= rest <= 2^(16-s)), and the result t 2^(16-s) + rest where it fits. */
+static inline int32_t chain3_jsc_fixed_mul16_sat(int32_t a, int32_t b, int s, chain3_jsc_fixed_fix_ctx_t *ctx)
+{
+    int32_t low = (int32_t)((uint32_t)a & 0xFFFFu) * b;
+    int32_t t = (a >> 16) * b + (low >> 16);
+    int32_t rest = (int32_t)((((uint32_t)low & 0xFFFFu) + ((uint32_t)1 << (s - 1))) >> s);
+    return chain3_jsc_fixed_join16(t, rest, 16 - s, ctx);
+}
+
+/* The same for an unsigned 16-bit factor 0 <= b < 2^16 (a constant's 16 significant bits):
+ * al b < 2^32 as uint32, |ah b| < 2^31.  For s >= 16 the result always fits (below 2^30 in
+ * size for s >= 17, so that it can be negated). */
+static inline int32_t chain3_jsc_fixed_mul16u(int32_t a, uint32_t b, int s)
+{
+    uint32_t low;
+    int32_t t;
+    CHAIN3_JSC_FIXED_OPAQUE(b);
+    low = ((uint32_t)a & 0xFFFFu) * b;
+    t = (a >> 16) * (int32_t)b + (int32_t)(low >> 16);
+    if (s == 16) return t + (int32_t)((low >> 15) & 1u);
+    return chain3_jsc_fixed_rnd(t, s - 16);
+}
+
+static inline int32_t chain3_jsc_fixed_mul16u_sat(int32_t a, uint32_t b, int s, chain3_jsc_fixed_fix_ctx_t *ctx)
+{
+    uint32_t low;
+    int32_t t;
+    CHAIN3_JSC_FIXED_OPAQUE(b);
+    low = ((uint32_t)a & 0xFFFFu) * b;
+    t = (a >> 16) * (int32_t)b + (int32_t)(low >> 16);
+    int32_t rest = (int32_t)(((low & 0xFFFFu) + ((uint32_t)1 << (s - 1))) >> s);
+    return chain3_jsc_fixed_join16(t, rest, 16 - s, ctx);
+}
+
+/* floor(a / d) for a constant d > 0 with |a / d| < 2^15 and |a| + d < 2^31: n = floor(a c 2^-s)
+ * with c 2^-s within 2^-16 of 1 / d is floor(a / d) or one off (two MULS, as mul16u), and the
+ * remainder a - n d (which cannot overflow: a and n d have the same sign) corrects it. */
+static inline int32_t chain3_jsc_fixed_floordiv(int32_t a, uint32_t c, int s, int32_t d)
+{
+    uint32_t low;
+    int32_t n, r;
+    CHAIN3_JSC_FIXED_OPAQUE(c);
+    low = ((uint32_t)a & 0xFFFFu) * c;
+    n = ((a >> 16) * (int32_t)c + (int32_t)(low >> 16)) >> (s - 16);
+    r = a - chain3_jsc_fixed_mulc(n, d);
+    if (r < 0) return n - 1;
+    return r >= d ? n + 1 : n;
 }
 
 /* round(a * 2^s / b) for s >= 0, saturated to [-limit, limit] with limit < 2^bits <= 2^31:
@@ -402,7 +505,8 @@ static inline int32_t chain3_jsc_fixed_divr(int32_t a, int32_t b, int s, int32_t
 {
     uint32_t n = a < 0 ? 0u - (uint32_t)a : (uint32_t)a;
     uint32_t d = b < 0 ? 0u - (uint32_t)b : (uint32_t)b;
-    uint32_t r, q = 0u;
+    uint32_t r, q = 0u; /* q: the numerator bits still to come, left-aligned; the quotient
+                           bits enter at its bottom as they leave at its top */
     int negative = (a < 0) != (b < 0), j;
     if (d == 0u) {
         ctx->div_by_zero++;
@@ -413,11 +517,26 @@ static inline int32_t chain3_jsc_fixed_divr(int32_t a, int32_t b, int s, int32_t
         if (n > ((d - 1u) >> (s - bits))) goto saturate;
         r = n << (s - bits);
     } else {
-        r = bits - s >= 32 ? 0u : n >> (bits - s);
+        r = n >> (bits - s); /* 1 <= bits - s <= 31 */
         if (r >= d) goto saturate;
+        q = n << (32 - (bits - s));
     }
-    for (j = bits - 1; j >= 0; --j) { /* numerator bit j: bit j - s of n, or 0 */
-        r = (r << 1) | (j >= s ? (n >> (j - s)) & 1u : 0u);
+#if defined(__GNUC__)
+#pragma GCC unroll 32
+#endif
+    for (j = bits - 1; j >= s; --j) { /* numerator bit j (bit j - s of n) is q's top bit */
+        r = (r << 1) | (q >> 31);
+        q <<= 1;
+        if (r >= d) {
+            r -= d;
+            q |= 1u;
+        }
+    }
+#if defined(__GNUC__)
+#pragma GCC unroll 32
+#endif
+    for (; j >= 0; --j) { /* then zeros; unrolled where the count is a constant */
+        r <<= 1;
         q <<= 1;
         if (r >= d) {
             r -= d;
@@ -460,18 +579,19 @@ static inline int32_t chain3_jsc_fixed_sqrtr(uint32_t u, int k)
     return (int32_t)(u > root ? root + 1u : root);
 }
 
-/* atan2(y, x) as a binary angle (int32, 2^31 = pi); x and y in one format.  The vector is
- * scaled to a magnitude in [2^28, 2^29) by a binary search (no CLZ on the M0), then rotated
- * by 16 unrolled CORDIC steps in 32 bits. atan2(0, 0) = 0. */
-static inline int32_t chain3_jsc_fixed_atan2b(int32_t y, int32_t x)
+/* atan2(y, x) in radians, Q29 (|result| <= pi + 1e-4); x and y in one format.  A vector in
+ * the left half plane is turned by pi first (z starts at +-pi).  The vector is then scaled to
+ * a magnitude in [2^28, 2^29) by a binary search (no CLZ on the M0) and rotated by 16
+ * unrolled CORDIC steps in 32 bits.  atan2(0, 0) = 0. */
+static inline int32_t chain3_jsc_fixed_atan2r(int32_t y, int32_t x)
 {
-    int32_t t;
-    uint32_t z = 0u, m;
+    int32_t t, z = 0;
+    uint32_t m;
     if (x == 0 && y == 0) return 0;
-    if (x < 0) { /* rotate by pi into the right half plane (|x|, |y| < 2^31: no overflow) */
+    if (x < 0) { /* |x|, |y| < 2^31: no overflow */
+        z = y < 0 ? -1686629713 : 1686629713;
         x = -x;
         y = -y;
-        z = 0x80000000u;
     }
     m = (uint32_t)x | (y < 0 ? 0u - (uint32_t)y : (uint32_t)y);
     while (m >= (uint32_t)1 << 29) {
@@ -508,179 +628,416 @@ static inline int32_t chain3_jsc_fixed_atan2b(int32_t y, int32_t x)
         t = x + (y >> 0);
         y -= x >> 0;
         x = t;
-        z += 536870912u;
+        z += 421657428;
     } else {
         t = x - (y >> 0);
         y += x >> 0;
         x = t;
-        z -= 536870912u;
+        z -= 421657428;
     }
     if (y > 0) {
         t = x + (y >> 1);
         y -= x >> 1;
         x = t;
-        z += 316933406u;
+        z += 248918915;
     } else {
         t = x - (y >> 1);
         y += x >> 1;
         x = t;
-        z -= 316933406u;
+        z -= 248918915;
     }
     if (y > 0) {
         t = x + (y >> 2);
         y -= x >> 2;
         x = t;
-        z += 167458907u;
+        z += 131521918;
     } else {
         t = x - (y >> 2);
         y += x >> 2;
         x = t;
-        z -= 167458907u;
+        z -= 131521918;
     }
     if (y > 0) {
         t = x + (y >> 3);
         y -= x >> 3;
         x = t;
-        z += 85004756u;
+        z += 66762579;
     } else {
         t = x - (y >> 3);
         y += x >> 3;
         x = t;
-        z -= 85004756u;
+        z -= 66762579;
     }
     if (y > 0) {
         t = x + (y >> 4);
         y -= x >> 4;
         x = t;
-        z += 42667331u;
+        z += 33510843;
     } else {
         t = x - (y >> 4);
         y += x >> 4;
         x = t;
-        z -= 42667331u;
+        z -= 33510843;
     }
     if (y > 0) {
         t = x + (y >> 5);
         y -= x >> 5;
         x = t;
-        z += 21354465u;
+        z += 16771758;
     } else {
         t = x - (y >> 5);
         y += x >> 5;
         x = t;
-        z -= 21354465u;
+        z -= 16771758;
     }
     if (y > 0) {
         t = x + (y >> 6);
         y -= x >> 6;
         x = t;
-        z += 10679838u;
+        z += 8387925;
     } else {
         t = x - (y >> 6);
         y += x >> 6;
         x = t;
-        z -= 10679838u;
+        z -= 8387925;
     }
     if (y > 0) {
         t = x + (y >> 7);
         y -= x >> 7;
         x = t;
-        z += 5340245u;
+        z += 4194219;
     } else {
         t = x - (y >> 7);
         y += x >> 7;
         x = t;
-        z -= 5340245u;
+        z -= 4194219;
     }
     if (y > 0) {
         t = x + (y >> 8);
         y -= x >> 8;
         x = t;
-        z += 2670163u;
+        z += 2097141;
     } else {
         t = x - (y >> 8);
         y += x >> 8;
         x = t;
-        z -= 2670163u;
+        z -= 2097141;
     }
     if (y > 0) {
         t = x + (y >> 9);
         y -= x >> 9;
         x = t;
-        z += 1335087u;
+        z += 1048575;
     } else {
         t = x - (y >> 9);
         y += x >> 9;
         x = t;
-        z -= 1335087u;
+        z -= 1048575;
     }
     if (y > 0) {
         t = x + (y >> 10);
         y -= x >> 10;
         x = t;
-        z += 667544u;
+        z += 524288;
     } else {
         t = x - (y >> 10);
         y += x >> 10;
         x = t;
-        z -= 667544u;
+        z -= 524288;
     }
     if (y > 0) {
         t = x + (y >> 11);
         y -= x >> 11;
         x = t;
-        z += 333772u;
+        z += 262144;
     } else {
         t = x - (y >> 11);
         y += x >> 11;
         x = t;
-        z -= 333772u;
+        z -= 262144;
     }
     if (y > 0) {
         t = x + (y >> 12);
         y -= x >> 12;
         x = t;
-        z += 166886u;
+        z += 131072;
     } else {
         t = x - (y >> 12);
         y += x >> 12;
         x = t;
-        z -= 166886u;
+        z -= 131072;
     }
     if (y > 0) {
         t = x + (y >> 13);
         y -= x >> 13;
         x = t;
-        z += 83443u;
+        z += 65536;
     } else {
         t = x - (y >> 13);
         y += x >> 13;
         x = t;
-        z -= 83443u;
+        z -= 65536;
     }
     if (y > 0) {
         t = x + (y >> 14);
         y -= x >> 14;
         x = t;
-        z += 41722u;
+        z += 32768;
     } else {
         t = x - (y >> 14);
         y += x >> 14;
         x = t;
-        z -= 41722u;
+        z -= 32768;
     }
     if (y > 0) {
         t = x + (y >> 15);
         y -= x >> 15;
         x = t;
-        z += 20861u;
+        z += 16384;
     } else {
         t = x - (y >> 15);
         y += x >> 15;
         x = t;
-        z -= 20861u;
+        z -= 16384;
     }
-    return (int32_t)z; /* two's complement: z >= 2^31 reads as the negative angle */
+    return z;
+}
+
+/* atan2(y, x) in radians, Q29, as chain3_jsc_fixed_atan2r, and the magnitude hypot(x, y) / 2 in the
+ * format of x and y (half scale: it always fits) in *mag.  The CORDIC rotation leaves
+ * x = K hypot with K = prod sqrt(1 + 4^-i) = 1.6467602; x / (2 K) is a product with the
+ * 16-bit constant round(2^17 / (2 K)) = 39797 (relative error 1.8e-6), then the
+ * scaling of the normalisation is undone, rounded. */
+static inline int32_t chain3_jsc_fixed_polar(int32_t y, int32_t x, int32_t *mag)
+{
+    int32_t t, z = 0;
+    uint32_t m;
+    int up = 0, down = 0;
+    if (x == 0 && y == 0) {
+        *mag = 0;
+        return 0;
+    }
+    if (x < 0) { /* |x|, |y| < 2^31: no overflow */
+        z = y < 0 ? -1686629713 : 1686629713;
+        x = -x;
+        y = -y;
+    }
+    m = (uint32_t)x | (y < 0 ? 0u - (uint32_t)y : (uint32_t)y);
+    while (m >= (uint32_t)1 << 29) {
+        x >>= 1;
+        y >>= 1;
+        m >>= 1;
+        down++;
+    }
+    if (m < (uint32_t)1 << 13) {
+        x *= 65536;
+        y *= 65536;
+        m <<= 16;
+        up += 16;
+    }
+    if (m < (uint32_t)1 << 21) {
+        x *= 256;
+        y *= 256;
+        m <<= 8;
+        up += 8;
+    }
+    if (m < (uint32_t)1 << 25) {
+        x *= 16;
+        y *= 16;
+        m <<= 4;
+        up += 4;
+    }
+    if (m < (uint32_t)1 << 27) {
+        x *= 4;
+        y *= 4;
+        m <<= 2;
+        up += 2;
+    }
+    if (m < (uint32_t)1 << 28) {
+        x *= 2;
+        y *= 2;
+        m <<= 1;
+        up += 1;
+    }
+    if (y > 0) {
+        t = x + (y >> 0);
+        y -= x >> 0;
+        x = t;
+        z += 421657428;
+    } else {
+        t = x - (y >> 0);
+        y += x >> 0;
+        x = t;
+        z -= 421657428;
+    }
+    if (y > 0) {
+        t = x + (y >> 1);
+        y -= x >> 1;
+        x = t;
+        z += 248918915;
+    } else {
+        t = x - (y >> 1);
+        y += x >> 1;
+        x = t;
+        z -= 248918915;
+    }
+    if (y > 0) {
+        t = x + (y >> 2);
+        y -= x >> 2;
+        x = t;
+        z += 131521918;
+    } else {
+        t = x - (y >> 2);
+        y += x >> 2;
+        x = t;
+        z -= 131521918;
+    }
+    if (y > 0) {
+        t = x + (y >> 3);
+        y -= x >> 3;
+        x = t;
+        z += 66762579;
+    } else {
+        t = x - (y >> 3);
+        y += x >> 3;
+        x = t;
+        z -= 66762579;
+    }
+    if (y > 0) {
+        t = x + (y >> 4);
+        y -= x >> 4;
+        x = t;
+        z += 33510843;
+    } else {
+        t = x - (y >> 4);
+        y += x >> 4;
+        x = t;
+        z -= 33510843;
+    }
+    if (y > 0) {
+        t = x + (y >> 5);
+        y -= x >> 5;
+        x = t;
+        z += 16771758;
+    } else {
+        t = x - (y >> 5);
+        y += x >> 5;
+        x = t;
+        z -= 16771758;
+    }
+    if (y > 0) {
+        t = x + (y >> 6);
+        y -= x >> 6;
+        x = t;
+        z += 8387925;
+    } else {
+        t = x - (y >> 6);
+        y += x >> 6;
+        x = t;
+        z -= 8387925;
+    }
+    if (y > 0) {
+        t = x + (y >> 7);
+        y -= x >> 7;
+        x = t;
+        z += 4194219;
+    } else {
+        t = x - (y >> 7);
+        y += x >> 7;
+        x = t;
+        z -= 4194219;
+    }
+    if (y > 0) {
+        t = x + (y >> 8);
+        y -= x >> 8;
+        x = t;
+        z += 2097141;
+    } else {
+        t = x - (y >> 8);
+        y += x >> 8;
+        x = t;
+        z -= 2097141;
+    }
+    if (y > 0) {
+        t = x + (y >> 9);
+        y -= x >> 9;
+        x = t;
+        z += 1048575;
+    } else {
+        t = x - (y >> 9);
+        y += x >> 9;
+        x = t;
+        z -= 1048575;
+    }
+    if (y > 0) {
+        t = x + (y >> 10);
+        y -= x >> 10;
+        x = t;
+        z += 524288;
+    } else {
+        t = x - (y >> 10);
+        y += x >> 10;
+        x = t;
+        z -= 524288;
+    }
+    if (y > 0) {
+        t = x + (y >> 11);
+        y -= x >> 11;
+        x = t;
+        z += 262144;
+    } else {
+        t = x - (y >> 11);
+        y += x >> 11;
+        x = t;
+        z -= 262144;
+    }
+    if (y > 0) {
+        t = x + (y >> 12);
+        y -= x >> 12;
+        x = t;
+        z += 131072;
+    } else {
+        t = x - (y >> 12);
+        y += x >> 12;
+        x = t;
+        z -= 131072;
+    }
+    if (y > 0) {
+        t = x + (y >> 13);
+        y -= x >> 13;
+        x = t;
+        z += 65536;
+    } else {
+        t = x - (y >> 13);
+        y += x >> 13;
+        x = t;
+        z -= 65536;
+    }
+    if (y > 0) {
+        t = x + (y >> 14);
+        y -= x >> 14;
+        x = t;
+        z += 32768;
+    } else {
+        t = x - (y >> 14);
+        y += x >> 14;
+        x = t;
+        z -= 32768;
+    }
+    if (y > 0) {
+        t = x + (y >> 15);
+        y -= x >> 15;
+        x = t;
+        z += 16384;
+    } else {
+        t = x - (y >> 15);
+        y += x >> 15;
+        x = t;
+        z -= 16384;
+    }
+    t = chain3_jsc_fixed_mul16u(x, 39797u, 17); /* x / (2 K) within 1.8e-6: below 2^29 */
+    *mag = down > 0 ? t * ((int32_t)1 << down) : (up > 0 ? chain3_jsc_fixed_rnd(t, up) : t);
+    return z;
 }
 
 /* The binary angle of a (radians, format fa, 0 <= fa <= 31): round(a 2^32 / (2 pi) 2^-fa)

@@ -8,17 +8,17 @@
 #include "chain3_jsc_fixed.h"
 
 #define CHAIN3_JSC_FIXED_PARAMS_DRIFT { \
-    536870912, /* k */ \
-    335544320, /* q1 */ \
-    335544320, /* q2 */ \
+    8192, /* k */ \
+    5120, /* q1 */ \
+    5120, /* q2 */ \
     0, /* chi1_0 */ \
     0 /* dchi1_0 */ \
 }
 
 #define CHAIN3_JSC_FIXED_PARAMS_NOMINAL { \
-    536870912, /* k */ \
-    335544320, /* q1 */ \
-    335544320, /* q2 */ \
+    8192, /* k */ \
+    5120, /* q1 */ \
+    5120, /* q2 */ \
     0, /* chi1_0 */ \
     0 /* dchi1_0 */ \
 }

@@ -22,27 +22,25 @@ int chain3_state_feedback_fixed_step(chain3_state_feedback_fixed_state_t *s, con
     const chain3_state_feedback_fixed_measurement_t *m, chain3_state_feedback_fixed_output_t *out)
 {
     chain3_state_feedback_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v7, v8, v9, v10, v11, v12, v13, v14;
+    int32_t v1, v2, v3, v4, v5, v6, v7, v8, v9, v10, v11, v12, v13;
     int32_t u_[1];
     int32_t st_[1];
     int status;
-    v0 = -1610612736;
     v1 = p->k;
-    v2 = chain3_state_feedback_fixed_mulr(v1, v0, 31);
+    v2 = chain3_state_feedback_fixed_mul16_sat((-1610612736), v1, 15, &ctx);
     v3 = chain3_state_feedback_fixed_clamp(m->ddy, 996690622, &ctx);
     v4 = chain3_state_feedback_fixed_mulr_sat(v2, v3, 28, &ctx);
-    v5 = chain3_state_feedback_fixed_mulr_sat(v1, v1, 30, &ctx);
-    v6 = chain3_state_feedback_fixed_mulr_sat(v5, v0, 30, &ctx);
+    v5 = chain3_state_feedback_fixed_shl_sat((v1 * v1), 2, &ctx);
+    v6 = (-chain3_state_feedback_fixed_mul16u_sat(v5, 49152u, 15, &ctx));
     v7 = chain3_state_feedback_fixed_clamp(m->dy, 1163685398, &ctx);
     v8 = chain3_state_feedback_fixed_mulr_sat(v6, v7, 28, &ctx);
     v9 = chain3_state_feedback_fixed_rnd(chain3_state_feedback_fixed_adds(v4, v8, &ctx), 1);
-    v10 = chain3_state_feedback_fixed_mulr_sat(v1, v5, 29, &ctx);
+    v10 = chain3_state_feedback_fixed_mul16_sat(v5, v1, 13, &ctx);
     v11 = chain3_state_feedback_fixed_clamp(m->y, 1073741824, &ctx);
     v12 = chain3_state_feedback_fixed_mulr_sat(v10, v11, 28, &ctx);
     v13 = chain3_state_feedback_fixed_subs(v9, v12, &ctx);
-    v14 = 0;
     u_[0] = v13;
-    st_[0] = (((v14) + 536870912) >> 30);
+    st_[0] = (((0) + 536870912) >> 30);
     out->v = u_[0];
     status = st_[0] >= 0 && st_[0] <= 255 ? (int)st_[0] : 0;
     if (ctx.div_by_zero || ctx.domain) status |= CHAIN3_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;

@@ -26,17 +26,18 @@ extern "C" {
 #define CHAIN3_STATE_FEEDBACK_FIXED_BAD_RESULT 0x400
 #define CHAIN3_STATE_FEEDBACK_FIXED_DIV_BY_ZERO 0x800
 #define CHAIN3_STATE_FEEDBACK_FIXED_SATURATED 0x1000
-/* Fixed point: field NAME holds round(value * 2^CHAIN3_STATE_FEEDBACK_FIXED_Q_NAME) as int32_t. */
+/* Fixed point: field NAME holds round(value * 2^CHAIN3_STATE_FEEDBACK_FIXED_Q_NAME) as int32_t, or as
+ * int16_t where the parameters struct says so (then saturated to its range). */
 #define CHAIN3_STATE_FEEDBACK_FIXED_Q_y 28
 #define CHAIN3_STATE_FEEDBACK_FIXED_Q_dy 30
 #define CHAIN3_STATE_FEEDBACK_FIXED_Q_ddy 30
-#define CHAIN3_STATE_FEEDBACK_FIXED_Q_k 29
+#define CHAIN3_STATE_FEEDBACK_FIXED_Q_k 13
 #define CHAIN3_STATE_FEEDBACK_FIXED_Q_v 28
 #define CHAIN3_STATE_FEEDBACK_FIXED_N_INPUTS 1
-#define CHAIN3_STATE_FEEDBACK_FIXED_WORK_SIZE 15 /* int32_t work variables, locals of step() */
+#define CHAIN3_STATE_FEEDBACK_FIXED_WORK_SIZE 13 /* int32_t work variables, locals of step() */
 
 typedef struct {
-    int32_t k; /* scheduler / state feedback: all three poles at -k */
+    int16_t k; /* scheduler / state feedback: all three poles at -k */
 } chain3_state_feedback_fixed_params_t;
 
 typedef struct {

@@ -8,11 +8,11 @@
 #include "chain3_state_feedback_fixed.h"
 
 #define CHAIN3_STATE_FEEDBACK_FIXED_PARAMS_DRIFT { \
-    536870912 /* k */ \
+    8192 /* k */ \
 }
 
 #define CHAIN3_STATE_FEEDBACK_FIXED_PARAMS_NOMINAL { \
-    536870912 /* k */ \
+    8192 /* k */ \
 }
 
 #endif

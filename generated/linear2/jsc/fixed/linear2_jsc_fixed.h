@@ -26,23 +26,24 @@ extern "C" {
 #define LINEAR2_JSC_FIXED_BAD_RESULT 0x400
 #define LINEAR2_JSC_FIXED_DIV_BY_ZERO 0x800
 #define LINEAR2_JSC_FIXED_SATURATED 0x1000
-/* Fixed point: field NAME holds round(value * 2^LINEAR2_JSC_FIXED_Q_NAME) as int32_t. */
+/* Fixed point: field NAME holds round(value * 2^LINEAR2_JSC_FIXED_Q_NAME) as int32_t, or as
+ * int16_t where the parameters struct says so (then saturated to its range). */
 #define LINEAR2_JSC_FIXED_Q_x1 28
 #define LINEAR2_JSC_FIXED_Q_x2 28
 #define LINEAR2_JSC_FIXED_Q_y_ref 30
 #define LINEAR2_JSC_FIXED_Q_dy_ref 30
 #define LINEAR2_JSC_FIXED_Q_ddy_ref 30
-#define LINEAR2_JSC_FIXED_Q_k 29
-#define LINEAR2_JSC_FIXED_Q_kp 25
+#define LINEAR2_JSC_FIXED_Q_k 13
+#define LINEAR2_JSC_FIXED_Q_kp 9
 #define LINEAR2_JSC_FIXED_Q_chi1 30
 #define LINEAR2_JSC_FIXED_Q_u 25
 #define LINEAR2_JSC_FIXED_Q_chi1_0 30
 #define LINEAR2_JSC_FIXED_N_INPUTS 1
-#define LINEAR2_JSC_FIXED_WORK_SIZE 28 /* int32_t work variables, locals of step() */
+#define LINEAR2_JSC_FIXED_WORK_SIZE 25 /* int32_t work variables, locals of step() */
 
 typedef struct {
-    int32_t k; /* scheduler: both poles at -k (3.56) */
-    int32_t kp; /* proportional gain on x2 - x2_hat (3.57) */
+    int16_t k; /* scheduler: both poles at -k (3.56) */
+    int16_t kp; /* proportional gain on x2 - x2_hat (3.57) */
     int32_t chi1_0; /* initial value of chi1 */
 } linear2_jsc_fixed_params_t;
 

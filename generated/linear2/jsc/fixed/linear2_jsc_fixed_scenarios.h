@@ -8,14 +8,14 @@
 #include "linear2_jsc_fixed.h"
 
 #define LINEAR2_JSC_FIXED_PARAMS_NOMINAL { \
-    536870912, /* k */ \
-    167772160, /* kp */ \
+    8192, /* k */ \
+    2560, /* kp */ \
     0 /* chi1_0 */ \
 }
 
 #define LINEAR2_JSC_FIXED_PARAMS_PERTURBED { \
-    536870912, /* k */ \
-    335544320, /* kp */ \
+    8192, /* k */ \
+    5120, /* kp */ \
     0 /* chi1_0 */ \
 }
 

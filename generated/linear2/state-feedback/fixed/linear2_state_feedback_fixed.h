@@ -26,16 +26,17 @@ extern "C" {
 #define LINEAR2_STATE_FEEDBACK_FIXED_BAD_RESULT 0x400
 #define LINEAR2_STATE_FEEDBACK_FIXED_DIV_BY_ZERO 0x800
 #define LINEAR2_STATE_FEEDBACK_FIXED_SATURATED 0x1000
-/* Fixed point: field NAME holds round(value * 2^LINEAR2_STATE_FEEDBACK_FIXED_Q_NAME) as int32_t. */
+/* Fixed point: field NAME holds round(value * 2^LINEAR2_STATE_FEEDBACK_FIXED_Q_NAME) as int32_t, or as
+ * int16_t where the parameters struct says so (then saturated to its range). */
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_x1 21
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_x2 21
-#define LINEAR2_STATE_FEEDBACK_FIXED_Q_k 29
+#define LINEAR2_STATE_FEEDBACK_FIXED_Q_k 13
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_u 18
 #define LINEAR2_STATE_FEEDBACK_FIXED_N_INPUTS 1
-#define LINEAR2_STATE_FEEDBACK_FIXED_WORK_SIZE 15 /* int32_t work variables, locals of step() */
+#define LINEAR2_STATE_FEEDBACK_FIXED_WORK_SIZE 12 /* int32_t work variables, locals of step() */
 
 typedef struct {
-    int32_t k; /* scheduler: both poles at -k (3.56) */
+    int16_t k; /* scheduler: both poles at -k (3.56) */
 } linear2_state_feedback_fixed_params_t;
 
 typedef struct {

@@ -8,11 +8,11 @@
 #include "linear2_state_feedback_fixed.h"
 
 #define LINEAR2_STATE_FEEDBACK_FIXED_PARAMS_NOMINAL { \
-    536870912 /* k */ \
+    8192 /* k */ \
 }
 
 #define LINEAR2_STATE_FEEDBACK_FIXED_PARAMS_PERTURBED { \
-    536870912 /* k */ \
+    8192 /* k */ \
 }
 
 #endif

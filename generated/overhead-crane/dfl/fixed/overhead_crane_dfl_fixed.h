@@ -28,7 +28,8 @@ extern "C" {
 #define OVERHEAD_CRANE_DFL_FIXED_BAD_RESULT 0x400
 #define OVERHEAD_CRANE_DFL_FIXED_DIV_BY_ZERO 0x800
 #define OVERHEAD_CRANE_DFL_FIXED_SATURATED 0x1000
-/* Fixed point: field NAME holds round(value * 2^OVERHEAD_CRANE_DFL_FIXED_Q_NAME) as int32_t. */
+/* Fixed point: field NAME holds round(value * 2^OVERHEAD_CRANE_DFL_FIXED_Q_NAME) as int32_t, or as
+ * int16_t where the parameters struct says so (then saturated to its range). */
 #define OVERHEAD_CRANE_DFL_FIXED_Q_x1 26
 #define OVERHEAD_CRANE_DFL_FIXED_Q_x2 26
 #define OVERHEAD_CRANE_DFL_FIXED_Q_L1 27
@@ -47,15 +48,15 @@ extern "C" {
 #define OVERHEAD_CRANE_DFL_FIXED_Q_ddx2_ref 30
 #define OVERHEAD_CRANE_DFL_FIXED_Q_dddx2_ref 30
 #define OVERHEAD_CRANE_DFL_FIXED_Q_d4x2_ref 30
-#define OVERHEAD_CRANE_DFL_FIXED_Q_l 26
-#define OVERHEAD_CRANE_DFL_FIXED_Q_m 28
-#define OVERHEAD_CRANE_DFL_FIXED_Q_m01 29
-#define OVERHEAD_CRANE_DFL_FIXED_Q_m2 29
+#define OVERHEAD_CRANE_DFL_FIXED_Q_l 10
+#define OVERHEAD_CRANE_DFL_FIXED_Q_m 12
+#define OVERHEAD_CRANE_DFL_FIXED_Q_m01 13
+#define OVERHEAD_CRANE_DFL_FIXED_Q_m2 13
 #define OVERHEAD_CRANE_DFL_FIXED_Q_g 25
-#define OVERHEAD_CRANE_DFL_FIXED_Q_k1 25
-#define OVERHEAD_CRANE_DFL_FIXED_Q_k2 24
-#define OVERHEAD_CRANE_DFL_FIXED_Q_k3 24
-#define OVERHEAD_CRANE_DFL_FIXED_Q_k4 26
+#define OVERHEAD_CRANE_DFL_FIXED_Q_k1 9
+#define OVERHEAD_CRANE_DFL_FIXED_Q_k2 8
+#define OVERHEAD_CRANE_DFL_FIXED_Q_k3 8
+#define OVERHEAD_CRANE_DFL_FIXED_Q_k4 10
 #define OVERHEAD_CRANE_DFL_FIXED_Q_x2_min 30
 #define OVERHEAD_CRANE_DFL_FIXED_Q_lam 25
 #define OVERHEAD_CRANE_DFL_FIXED_Q_dlam 28
@@ -66,18 +67,18 @@ extern "C" {
 #define OVERHEAD_CRANE_DFL_FIXED_Q_dlam_0 28
 #define OVERHEAD_CRANE_DFL_FIXED_Q_started_0 29
 #define OVERHEAD_CRANE_DFL_FIXED_N_INPUTS 2
-#define OVERHEAD_CRANE_DFL_FIXED_WORK_SIZE 148 /* int32_t work variables, locals of step() */
+#define OVERHEAD_CRANE_DFL_FIXED_WORK_SIZE 143 /* int32_t work variables, locals of step() */
 
 typedef struct {
-    int32_t l; /* distance of the trolley's motor from the origin (5.1) */
-    int32_t m; /* load mass */
-    int32_t m01; /* trolley mass plus motor 1 inertia, m0 + m1 */
-    int32_t m2; /* hoist motor inertia on L2 */
+    int16_t l; /* distance of the trolley's motor from the origin (5.1) */
+    int16_t m; /* load mass */
+    int16_t m01; /* trolley mass plus motor 1 inertia, m0 + m1 */
+    int16_t m2; /* hoist motor inertia on L2 */
     int32_t g; /* gravity */
-    int32_t k1; /* scheduler gain k_i1 on y_i (5.55) */
-    int32_t k2; /* scheduler gain k_i2 on dy_i */
-    int32_t k3; /* scheduler gain k_i3 on chi_i */
-    int32_t k4; /* scheduler gain k_i4 on dchi_i */
+    int16_t k1; /* scheduler gain k_i1 on y_i (5.55) */
+    int16_t k2; /* scheduler gain k_i2 on dy_i */
+    int16_t k3; /* scheduler gain k_i3 on chi_i */
+    int16_t k4; /* scheduler gain k_i4 on dchi_i */
     int32_t x2_min; /* flat maps use x2 <= -x2_min (5.5.1) */
     int32_t lam_0; /* initial value of lam */
     int32_t dlam_0; /* initial value of dlam */

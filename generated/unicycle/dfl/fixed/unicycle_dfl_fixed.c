@@ -23,7 +23,7 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     const unicycle_dfl_fixed_measurement_t *m, unicycle_dfl_fixed_output_t *out)
 {
     unicycle_dfl_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v15, v16, v18, v19, v20, v21, v22, v23, v24, v25, v26, v27, v29, v33, v35, v36, v37, v38, v39, v40, v41, v42, v44, v51, v5 = 0, v8 = 0, v12 = 0, v6 = 0, v7 = 0, v9 = 0, v10 = 0, v11 = 0, v13 = 0, v14, v17, v28, v30, v31, v32, v34, v43, v45, v46, v47, v48, v49, v50, v52, v53, v54, v55, v56;
+    int32_t v0, v1, v2, v3, v18, v19, v20, v21, v22, v23, v24, v25, v26, v27, v29, v33, v35, v36, v37, v38, v39, v40, v41, v42, v44, v5 = 0, v12 = 0, v11 = 0, v13 = 0, v17, v28, v30, v31, v32, v34, v43, v45, v46, v47, v48, v49, v50, v52, v53, v54, v55, v56;
     int32_t u_[2];
     int32_t z_[1];
     int32_t st_[1];
@@ -32,15 +32,12 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     v1 = (v0 == INT32_MIN ? INT32_MAX : (v0 < 0 ? -v0 : v0));
     v2 = p->gamma_min;
     v3 = v1 < unicycle_dfl_fixed_rnd(v2, 6);
-    v4 = 0;
-    v15 = v3 == 0;
-    v16 = v15 != 0 ? v0 : 0;
     v18 = unicycle_dfl_fixed_clamp(m->ddx2_ref, 1695585125, &ctx);
     v19 = p->k3;
     v20 = unicycle_dfl_fixed_clamp(m->x2, 1342177280, &ctx);
     v21 = m->x2_ref;
     v22 = v20 - unicycle_dfl_fixed_rnd(v21, 4);
-    v23 = unicycle_dfl_fixed_mulr_sat(v19, v22, 29, &ctx);
+    v23 = unicycle_dfl_fixed_mul16_sat(v22, v19, 13, &ctx);
     v24 = unicycle_dfl_fixed_adds((((v18) + 256) >> 9), v23, &ctx);
     v25 = p->k4;
     v26 = unicycle_dfl_fixed_clamp(m->x3, 1897458427, &ctx);
@@ -52,53 +49,38 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     v37 = unicycle_dfl_fixed_clamp(m->x1, 1342177280, &ctx);
     v38 = m->x1_ref;
     v39 = v37 - unicycle_dfl_fixed_rnd(v38, 4);
-    v40 = unicycle_dfl_fixed_mulr_sat(v36, v39, 28, &ctx);
+    v40 = unicycle_dfl_fixed_mul16_sat(v39, v36, 12, &ctx);
     v41 = unicycle_dfl_fixed_adds((((v35) + 64) >> 7), v40, &ctx);
     v42 = p->k2;
     v44 = unicycle_dfl_fixed_clamp(m->dx1_ref, 1349303770, &ctx);
-    v51 = 10737418;
     if (v3 != 0) {
-        v5 = unicycle_dfl_fixed_rnd(v0, 1) < (((v4) + 64) >> 7);
-        v8 = v5 == 0;
+        v5 = v0 < (((0) + 32) >> 6);
         v12 = p->gamma_reset;
+        v11 = v5 != 0 ? (-1073741824) : 1073741824;
+        v13 = unicycle_dfl_fixed_mulr(v12, v11, 36);
     }
-    if (v3 != 0 && v5 != 0) {
-        v6 = -1073741824;
-    }
-    if (v3 != 0) {
-        v7 = v5 != 0 ? v6 : 0;
-    }
-    if (v3 != 0 && v5 == 0) {
-        v9 = 1073741824;
-    }
-    if (v3 != 0) {
-        v10 = v8 != 0 ? v9 : 0;
-        v11 = unicycle_dfl_fixed_adds(v7, v10, &ctx);
-        v13 = unicycle_dfl_fixed_mulr_sat(v12, v11, 30, &ctx);
-    }
-    v14 = v3 != 0 ? v13 : 0;
-    v17 = unicycle_dfl_fixed_adds(unicycle_dfl_fixed_rnd(v14, 6), v16, &ctx);
+    v17 = v3 != 0 ? v13 : v0;
     v28 = unicycle_dfl_fixed_mulr_sat(v17, v27, 29, &ctx);
     v30 = unicycle_dfl_fixed_subs(v28, (((v29) + 8) >> 4), &ctx);
-    v31 = unicycle_dfl_fixed_mulr_sat(v25, v30, 29, &ctx);
-    v32 = unicycle_dfl_fixed_adds(v24, unicycle_dfl_fixed_rnd(v31, 1), &ctx);
+    v31 = unicycle_dfl_fixed_mul16_sat(v30, v25, 14, &ctx);
+    v32 = unicycle_dfl_fixed_adds(v24, v31, &ctx);
     v34 = unicycle_dfl_fixed_mulr_sat(v32, v33, 30, &ctx);
     v43 = unicycle_dfl_fixed_mulr_sat(v17, v33, 28, &ctx);
     v45 = unicycle_dfl_fixed_subs(v43, (((v44) + 4) >> 3), &ctx);
-    v46 = unicycle_dfl_fixed_mulr_sat(v42, v45, 28, &ctx);
-    v47 = unicycle_dfl_fixed_adds(v41, unicycle_dfl_fixed_rnd(v46, 1), &ctx);
-    v48 = unicycle_dfl_fixed_mulr_sat(v47, v27, 30, &ctx);
-    v49 = unicycle_dfl_fixed_subs(v34, unicycle_dfl_fixed_rnd(v48, 2), &ctx);
+    v46 = unicycle_dfl_fixed_mul16_sat(v45, v42, 13, &ctx);
+    v47 = unicycle_dfl_fixed_adds(v41, v46, &ctx);
+    v48 = unicycle_dfl_fixed_mulr(v47, v27, 32);
+    v49 = unicycle_dfl_fixed_subs(v34, v48, &ctx);
     v50 = unicycle_dfl_fixed_divr(v49, v17, 13, 655360, 20, &ctx);
-    v52 = unicycle_dfl_fixed_mulr_sat(v47, v33, 30, &ctx);
+    v52 = unicycle_dfl_fixed_mulr(v47, v33, 32);
     v53 = unicycle_dfl_fixed_mulr_sat(v32, v27, 30, &ctx);
-    v54 = unicycle_dfl_fixed_adds(unicycle_dfl_fixed_rnd(v52, 2), v53, &ctx);
-    v55 = unicycle_dfl_fixed_mulr_sat(v54, v51, 23, &ctx);
-    v56 = unicycle_dfl_fixed_adds(v17, unicycle_dfl_fixed_rnd(v55, 4), &ctx);
+    v54 = unicycle_dfl_fixed_adds(v52, v53, &ctx);
+    v55 = unicycle_dfl_fixed_mul16u(v54, 41943u, 19);
+    v56 = unicycle_dfl_fixed_adds(v17, v55, &ctx);
     u_[0] = v17;
     u_[1] = ((v50) * 2048);
     z_[0] = v56;
-    st_[0] = (((v4) + 536870912) >> 30);
+    st_[0] = (((0) + 536870912) >> 30);
     s->gamma = z_[0];
     out->u1 = u_[0];
     out->u2 = u_[1];

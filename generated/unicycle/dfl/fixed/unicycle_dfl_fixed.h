@@ -27,7 +27,8 @@ extern "C" {
 #define UNICYCLE_DFL_FIXED_BAD_RESULT 0x400
 #define UNICYCLE_DFL_FIXED_DIV_BY_ZERO 0x800
 #define UNICYCLE_DFL_FIXED_SATURATED 0x1000
-/* Fixed point: field NAME holds round(value * 2^UNICYCLE_DFL_FIXED_Q_NAME) as int32_t. */
+/* Fixed point: field NAME holds round(value * 2^UNICYCLE_DFL_FIXED_Q_NAME) as int32_t, or as
+ * int16_t where the parameters struct says so (then saturated to its range). */
 #define UNICYCLE_DFL_FIXED_Q_x1 25
 #define UNICYCLE_DFL_FIXED_Q_x2 25
 #define UNICYCLE_DFL_FIXED_Q_x3 25
@@ -37,10 +38,10 @@ extern "C" {
 #define UNICYCLE_DFL_FIXED_Q_x2_ref 29
 #define UNICYCLE_DFL_FIXED_Q_dx2_ref 29
 #define UNICYCLE_DFL_FIXED_Q_ddx2_ref 30
-#define UNICYCLE_DFL_FIXED_Q_k1 26
-#define UNICYCLE_DFL_FIXED_Q_k2 26
-#define UNICYCLE_DFL_FIXED_Q_k3 25
-#define UNICYCLE_DFL_FIXED_Q_k4 26
+#define UNICYCLE_DFL_FIXED_Q_k1 10
+#define UNICYCLE_DFL_FIXED_Q_k2 10
+#define UNICYCLE_DFL_FIXED_Q_k3 9
+#define UNICYCLE_DFL_FIXED_Q_k4 10
 #define UNICYCLE_DFL_FIXED_Q_gamma_min 30
 #define UNICYCLE_DFL_FIXED_Q_gamma_reset 30
 #define UNICYCLE_DFL_FIXED_Q_gamma 24
@@ -48,13 +49,13 @@ extern "C" {
 #define UNICYCLE_DFL_FIXED_Q_u2 21
 #define UNICYCLE_DFL_FIXED_Q_gamma_0 24
 #define UNICYCLE_DFL_FIXED_N_INPUTS 2
-#define UNICYCLE_DFL_FIXED_WORK_SIZE 57 /* int32_t work variables, locals of step() */
+#define UNICYCLE_DFL_FIXED_WORK_SIZE 47 /* int32_t work variables, locals of step() */
 
 typedef struct {
-    int32_t k1; /* scheduler gain on x1 (4.14) */
-    int32_t k2; /* scheduler gain on chi1 (4.14) */
-    int32_t k3; /* scheduler gain on x2 (4.15) */
-    int32_t k4; /* scheduler gain on chi2 (4.15) */
+    int16_t k1; /* scheduler gain on x1 (4.14) */
+    int16_t k2; /* scheduler gain on chi1 (4.14) */
+    int16_t k3; /* scheduler gain on x2 (4.15) */
+    int16_t k4; /* scheduler gain on chi2 (4.15) */
     int32_t gamma_min; /* DFL: |gamma| below which gamma is reset (Remark 4.2) */
     int32_t gamma_reset; /* DFL: value gamma is reset to, sign kept */
     int32_t gamma_0; /* initial value of gamma */

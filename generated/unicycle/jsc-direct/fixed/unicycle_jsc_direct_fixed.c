@@ -28,161 +28,134 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     const unicycle_jsc_direct_fixed_measurement_t *m, unicycle_jsc_direct_fixed_output_t *out)
 {
     unicycle_jsc_direct_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v7, v8, v9, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v24, v26, v27, v28, v29, v30, v31, v32, v33, v34, v35, v36, v37, v40, v41, v48, v54, v78, v79, v80, v81, v82, v85, v98, v103, v104, v105, v106, v10 = 0, v11 = 0, v12 = 0, v46 = 0, v25 = 0, v38 = 0, v39 = 0, v47 = 0, v59 = 0, v42 = 0, v43 = 0, v44 = 0, v45 = 0, v49 = 0, v50 = 0, v51 = 0, v52 = 0, v53 = 0, v55 = 0, v56 = 0, v57 = 0, v58 = 0, v60 = 0, v61 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v68 = 0, v69 = 0, v70 = 0, v71 = 0, v72 = 0, v73 = 0, v74 = 0, v75 = 0, v76 = 0, v77, v83 = 0, v84, v86 = 0, v87, v88, v89, v99, v90 = 0, v91 = 0, v92 = 0, v93 = 0, v94 = 0, v95 = 0, v96 = 0, v97, v100, v101, v102;
+    int32_t v0, v1, v2, v3, v4, v5, v6, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v23, v24, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v38, v46, v77, v78, v79, v80, v81, v103, v104, v105, v106, v7 = 0, v9 = 0, v22 = 0, v35 = 0, v36 = 0, v45 = 0, v39 = 0, v41 = 0, v42 = 0, v47 = 0, v48 = 0, v49 = 0, v50 = 0, v51 = 0, v53 = 0, v54 = 0, v55 = 0, v58 = 0, v59 = 0, v60 = 0, v61 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v69 = 0, v70 = 0, v71 = 0, v73 = 0, v75 = 0, v76, v82 = 0, v85 = 0, v87, v88, v91 = 0, v94 = 0, v95 = 0, v96 = 0, v100, v101, v102, v2m;
     int32_t u_[2];
     int32_t z_[6];
     int32_t st_[1];
     int status;
     v0 = s->chi1;
-    v1 = unicycle_jsc_direct_fixed_mulr_sat(v0, v0, 29, &ctx);
-    v2 = s->chi2;
-    v3 = unicycle_jsc_direct_fixed_mulr_sat(v2, v2, 28, &ctx);
-    v4 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v1, 1), v3, &ctx);
-    v5 = unicycle_jsc_direct_fixed_sqrtr((v4 < 0 ? (ctx.domain++, 0u) : (uint32_t)v4), 4);
-    v6 = p->eps;
-    v7 = unicycle_jsc_direct_fixed_mulr_sat(v6, v6, 30, &ctx);
-    v8 = v4 <= unicycle_jsc_direct_fixed_rnd(v7, 10);
-    v9 = v8 == 0;
-    v13 = m->ddx2_ref;
-    v14 = p->k3;
-    v15 = unicycle_jsc_direct_fixed_clamp(m->x2, 1484959516, &ctx);
-    v16 = m->x2_ref;
-    v17 = v15 - unicycle_jsc_direct_fixed_rnd(v16, 5);
-    v18 = unicycle_jsc_direct_fixed_mulr_sat(v14, v17, 29, &ctx);
-    v19 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v13, 9), v18, &ctx);
-    v20 = p->k4;
-    v21 = m->dx2_ref;
-    v22 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_rnd(v2, 1) - unicycle_jsc_direct_fixed_rnd(v21, 7), 1, &ctx);
-    v23 = unicycle_jsc_direct_fixed_mulr_sat(v20, v22, 29, &ctx);
-    v24 = unicycle_jsc_direct_fixed_adds(v19, v23, &ctx);
-    v26 = m->ddx1_ref;
-    v27 = p->k1;
-    v28 = unicycle_jsc_direct_fixed_clamp(m->x1, 1081162616, &ctx);
-    v29 = m->x1_ref;
-    v30 = v28 - unicycle_jsc_direct_fixed_rnd(v29, 6);
-    v31 = unicycle_jsc_direct_fixed_mulr_sat(v27, v30, 29, &ctx);
-    v32 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v26, 8), v31, &ctx);
-    v33 = p->k2;
-    v34 = m->dx1_ref;
-    v35 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_rnd(v0, 1) - unicycle_jsc_direct_fixed_rnd(v34, 6), 1, &ctx);
-    v36 = unicycle_jsc_direct_fixed_mulr_sat(v33, v35, 29, &ctx);
-    v37 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_adds(v32, unicycle_jsc_direct_fixed_rnd(v36, 1), &ctx), 1, &ctx);
-    v40 = 1073741824;
-    v41 = v8 != 0 ? v40 : 0;
-    v48 = s->started;
-    v54 = 10737418;
-    v78 = p->kp;
-    v79 = p->wrap;
-    v80 = (((v40) + 2) >> 2) == unicycle_jsc_direct_fixed_rnd(v79, 1);
-    v81 = unicycle_jsc_direct_fixed_clamp(m->x3, 1677721600, &ctx);
-    v82 = v8 != 0 && v48 != 0;
-    v85 = v82 == 0;
-    v98 = v80 == 0;
-    v103 = unicycle_jsc_direct_fixed_mulr(v37, v54, 24);
-    v104 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_rnd(v0, 1) + (((v103) + 16) >> 5), 1, &ctx);
-    v105 = unicycle_jsc_direct_fixed_mulr_sat(v24, v54, 23, &ctx);
-    v106 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_rnd(v2, 1) + unicycle_jsc_direct_fixed_rnd(v105, 5), 1, &ctx);
-    if (v8 == 0) {
-        v10 = p->psi;
-        v11 = 0;
-        v12 = unicycle_jsc_direct_fixed_rnd(v10, 1) == (((v11) + 4) >> 3);
-        v46 = v12 == 0;
+    v1 = s->chi2;
+    v2 = unicycle_jsc_direct_fixed_polar((v1 == INT32_MIN ? -INT32_MAX : v1), unicycle_jsc_direct_fixed_rnd(v0, 1), &v2m);
+    v3 = unicycle_jsc_direct_fixed_shl_sat(v2m, 1, &ctx);
+    v4 = p->eps;
+    v5 = v3 <= unicycle_jsc_direct_fixed_rnd(v4, 6);
+    v6 = v5 == 0;
+    v10 = m->ddx2_ref;
+    v11 = p->k3;
+    v12 = unicycle_jsc_direct_fixed_clamp(m->x2, 1484959516, &ctx);
+    v13 = m->x2_ref;
+    v14 = v12 - unicycle_jsc_direct_fixed_rnd(v13, 5);
+    v15 = unicycle_jsc_direct_fixed_mul16_sat(v14, v11, 13, &ctx);
+    v16 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v10, 9), v15, &ctx);
+    v17 = p->k4;
+    v18 = m->dx2_ref;
+    v19 = unicycle_jsc_direct_fixed_subs(v1, unicycle_jsc_direct_fixed_rnd(v18, 6), &ctx);
+    v20 = unicycle_jsc_direct_fixed_mul16_sat(v19, v17, 13, &ctx);
+    v21 = unicycle_jsc_direct_fixed_adds(v16, v20, &ctx);
+    v23 = m->ddx1_ref;
+    v24 = p->k1;
+    v25 = unicycle_jsc_direct_fixed_clamp(m->x1, 1081162616, &ctx);
+    v26 = m->x1_ref;
+    v27 = v25 - unicycle_jsc_direct_fixed_rnd(v26, 6);
+    v28 = unicycle_jsc_direct_fixed_mul16_sat(v27, v24, 13, &ctx);
+    v29 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v23, 8), v28, &ctx);
+    v30 = p->k2;
+    v31 = m->dx1_ref;
+    v32 = unicycle_jsc_direct_fixed_subs(v0, unicycle_jsc_direct_fixed_rnd(v31, 5), &ctx);
+    v33 = unicycle_jsc_direct_fixed_mul16_sat(v32, v30, 14, &ctx);
+    v34 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_adds(v29, v33, &ctx), 1, &ctx);
+    v38 = v5 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
+    v46 = s->started;
+    v77 = p->kp;
+    v78 = p->wrap;
+    v79 = (((1073741824) + 2) >> 2) == ((v78) * 32768);
+    v80 = unicycle_jsc_direct_fixed_clamp(m->x3, 1677721600, &ctx);
+    v81 = v5 != 0 && v46 != 0;
+    v103 = unicycle_jsc_direct_fixed_mul16u(v34, 41943u, 20);
+    v104 = unicycle_jsc_direct_fixed_adds(v0, v103, &ctx);
+    v105 = unicycle_jsc_direct_fixed_mul16u(v21, 41943u, 19);
+    v106 = unicycle_jsc_direct_fixed_adds(v1, v105, &ctx);
+    if (v5 == 0) {
+        v7 = p->psi;
+        v9 = ((v7) * 32768) == (((0) + 4) >> 3);
     }
-    if (v8 == 0 && v12 != 0) {
-        v25 = unicycle_jsc_direct_fixed_mulr_sat(v0, v24, 26, &ctx);
-        v38 = unicycle_jsc_direct_fixed_mulr_sat(v2, v37, 27, &ctx);
-        v39 = unicycle_jsc_direct_fixed_subs(v25, v38, &ctx);
+    if (v5 == 0 && v9 != 0) {
+        v22 = unicycle_jsc_direct_fixed_mulr_sat(v0, v21, 26, &ctx);
+        v35 = unicycle_jsc_direct_fixed_mulr_sat(v1, v34, 27, &ctx);
+        v36 = unicycle_jsc_direct_fixed_subs(v22, v35, &ctx);
     }
-    if (v8 == 0 && v12 == 0) {
-        v47 = unicycle_jsc_direct_fixed_rnd(v10, 1) == (((v40) + 4) >> 3);
-        v59 = v47 == 0;
+    if (v5 == 0 && v9 == 0) {
+        v45 = ((v7) * 32768) == (((1073741824) + 4) >> 3);
     }
-    if ((v8 == 0 && v12 == 0 && v47 != 0 && v48 != 0) || (v8 == 0 && v12 != 0)) {
-        v42 = v9 != 0 ? v4 : 0;
-        v43 = unicycle_jsc_direct_fixed_adds((((v41) + 512) >> 10), v42, &ctx);
+    if ((v5 == 0 && v9 == 0 && v45 != 0 && v46 != 0) || (v5 == 0 && v9 != 0)) {
+        v39 = unicycle_jsc_direct_fixed_mulr_sat(v3, v3, 28, &ctx);
+        v41 = v5 != 0 ? (((1073741824) + 512) >> 10) : v39;
     }
-    if (v8 == 0 && v12 != 0) {
-        v44 = unicycle_jsc_direct_fixed_divr(v39, v43, 17, 689475, 20, &ctx);
+    if (v5 == 0 && v9 != 0) {
+        v42 = unicycle_jsc_direct_fixed_divr(v36, v41, 17, 689475, 20, &ctx);
     }
-    if (v8 == 0) {
-        v45 = v12 != 0 ? ((v44) * 2048) : 0;
+    if (v5 == 0 && v9 == 0 && v45 != 0 && v46 != 0) {
+        v47 = s->pchi1;
+        v48 = unicycle_jsc_direct_fixed_mulr_sat(v1, v47, 28, &ctx);
+        v49 = s->pchi2;
+        v50 = unicycle_jsc_direct_fixed_mulr_sat(v0, v49, 28, &ctx);
+        v51 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_subs(v48, v50, &ctx), 5, &ctx);
+        v53 = unicycle_jsc_direct_fixed_mul16u_sat(v41, 41943u, 16, &ctx);
+        v54 = unicycle_jsc_direct_fixed_divr(v51, v53, 17, 645078, 20, &ctx);
     }
-    if (v8 == 0 && v12 == 0 && v47 != 0 && v48 != 0) {
-        v49 = s->pchi1;
-        v50 = unicycle_jsc_direct_fixed_mulr_sat(v2, v49, 28, &ctx);
-        v51 = s->pchi2;
-        v52 = unicycle_jsc_direct_fixed_mulr_sat(v0, v51, 28, &ctx);
-        v53 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_subs(v50, v52, &ctx), 5, &ctx);
-        v55 = unicycle_jsc_direct_fixed_mulr(v43, v54, 24);
-        v56 = unicycle_jsc_direct_fixed_divr(v53, v55, 17, 645078, 20, &ctx);
+    if (v5 == 0 && v9 == 0 && v45 != 0) {
+        v55 = v46 != 0 ? ((v54) * 2048) : 0;
     }
-    if (v8 == 0 && v12 == 0 && v47 != 0) {
-        v57 = v48 != 0 ? ((v56) * 2048) : 0;
+    if (v5 == 0 && v9 == 0 && v45 == 0) {
+        v58 = unicycle_jsc_direct_fixed_mulr_sat(v4, v4, 30, &ctx);
+        v59 = unicycle_jsc_direct_fixed_mulr_sat(v31, v31, 30, &ctx);
+        v60 = unicycle_jsc_direct_fixed_mulr_sat(v18, v18, 30, &ctx);
+        v61 = unicycle_jsc_direct_fixed_adds(v59, v60, &ctx);
+        v62 = v58 < v61;
     }
-    if (v8 == 0 && v12 == 0) {
-        v58 = v47 != 0 ? unicycle_jsc_direct_fixed_shl_sat(v57, 2, &ctx) : 0;
+    if (v5 == 0 && v9 == 0 && v45 == 0 && v62 != 0) {
+        v63 = unicycle_jsc_direct_fixed_mulr_sat(v10, v31, 30, &ctx);
+        v64 = unicycle_jsc_direct_fixed_mulr_sat(v18, v23, 30, &ctx);
+        v65 = unicycle_jsc_direct_fixed_subs(v63, v64, &ctx);
+        v69 = v62 != 0 ? unicycle_jsc_direct_fixed_rnd(v61, 1) : (((1073741824) + 1) >> 1);
+        v70 = unicycle_jsc_direct_fixed_divr(v65, v69, 29, 1048571, 20, &ctx);
     }
-    if (v8 == 0 && v12 == 0 && v47 == 0) {
-        v60 = unicycle_jsc_direct_fixed_mulr_sat(v34, v34, 30, &ctx);
-        v61 = unicycle_jsc_direct_fixed_mulr_sat(v21, v21, 30, &ctx);
-        v62 = unicycle_jsc_direct_fixed_adds(v60, v61, &ctx);
-        v63 = v7 < v62;
+    if (v5 == 0 && v9 == 0 && v45 == 0) {
+        v71 = v62 != 0 ? v70 : 0;
     }
-    if (v8 == 0 && v12 == 0 && v47 == 0 && v63 != 0) {
-        v64 = unicycle_jsc_direct_fixed_mulr_sat(v13, v34, 30, &ctx);
-        v65 = unicycle_jsc_direct_fixed_mulr_sat(v21, v26, 30, &ctx);
-        v66 = unicycle_jsc_direct_fixed_subs(v64, v65, &ctx);
-        v67 = v63 != 0 ? v62 : 0;
-        v68 = v63 == 0;
-        v69 = v68 != 0 ? v40 : 0;
-        v70 = unicycle_jsc_direct_fixed_rnd(unicycle_jsc_direct_fixed_adds(v67, v69, &ctx), 1);
-        v71 = unicycle_jsc_direct_fixed_divr(v66, v70, 29, 1048571, 20, &ctx);
+    if (v5 == 0 && v9 == 0) {
+        v73 = v45 != 0 ? v55 : (((v71) + 2) >> 2);
     }
-    if (v8 == 0 && v12 == 0 && v47 == 0) {
-        v72 = v63 != 0 ? v71 : 0;
+    if (v5 == 0) {
+        v75 = v9 != 0 ? ((v42) * 2048) : v73;
     }
-    if (v8 == 0 && v12 == 0) {
-        v73 = v59 != 0 ? v72 : 0;
-        v74 = unicycle_jsc_direct_fixed_adds(v58, v73, &ctx);
+    v76 = v6 != 0 ? (((v75) + 2048) >> 12) : 0;
+    if (v81 != 0) {
+        v82 = s->ptheta;
     }
-    if (v8 == 0) {
-        v75 = v46 != 0 ? v74 : 0;
-        v76 = v45 + unicycle_jsc_direct_fixed_rnd(v75, 2);
+    if (v81 == 0) {
+        v85 = v2;
     }
-    v77 = v9 != 0 ? v76 : 0;
-    if (v82 != 0) {
-        v83 = s->ptheta;
+    v87 = v81 != 0 ? v82 : (((v85) + 2) >> 2);
+    v88 = v80 - unicycle_jsc_direct_fixed_rnd(v87, 4);
+    if (v79 != 0) {
+        v91 = v88 + (((1686629713) + 32) >> 6);
+        v94 = unicycle_jsc_direct_fixed_floordiv(v91, 41722u, 41, 52707179);
+        v95 = unicycle_jsc_direct_fixed_mulc(v94, 52707179);
+        v96 = unicycle_jsc_direct_fixed_subs(v88, v95, &ctx);
     }
-    v84 = v82 != 0 ? v83 : 0;
-    if (v82 == 0) {
-        v86 = unicycle_jsc_direct_fixed_mulr(unicycle_jsc_direct_fixed_atan2b(v2, unicycle_jsc_direct_fixed_rnd(v0, 1)), 1686629713, 31);
-    }
-    v87 = v85 != 0 ? v86 : 0;
-    v88 = unicycle_jsc_direct_fixed_adds(v84, (((v87) + 2) >> 2), &ctx);
-    v89 = v81 - unicycle_jsc_direct_fixed_rnd(v88, 4);
-    v99 = v98 != 0 ? v89 : 0;
-    if (v80 != 0) {
-        v90 = 1686629713;
-        v91 = 1686629713;
-        v92 = v89 + (((v91) + 32) >> 6);
-        v93 = unicycle_jsc_direct_fixed_divr(v92, v90, 19, 554287, 20, &ctx);
-        v94 = (((v93 & -16384)) * 2048);
-        v95 = unicycle_jsc_direct_fixed_mulr(v90, v94, 30);
-        v96 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_subs(v89, v95, &ctx), 4, &ctx);
-    }
-    v97 = v80 != 0 ? unicycle_jsc_direct_fixed_shl_sat(v96, 3, &ctx) : 0;
-    v100 = unicycle_jsc_direct_fixed_rnd(v97, 7) + v99;
-    v101 = unicycle_jsc_direct_fixed_mulr_sat(v78, v100, 29, &ctx);
-    v102 = unicycle_jsc_direct_fixed_subs((((v77) + 2048) >> 12), v101, &ctx);
-    u_[0] = ((v5) * 1024);
+    v100 = v79 != 0 ? v96 : v88;
+    v101 = unicycle_jsc_direct_fixed_mul16_sat(v100, v77, 13, &ctx);
+    v102 = unicycle_jsc_direct_fixed_subs(v76, v101, &ctx);
+    u_[0] = v3;
     u_[1] = v102;
     z_[0] = v104;
     z_[1] = v106;
     z_[2] = v0;
-    z_[3] = v2;
-    z_[4] = (((v40) + 1) >> 1);
-    z_[5] = v88;
-    st_[0] = (((v41) + 536870912) >> 30);
+    z_[3] = v1;
+    z_[4] = (((1073741824) + 1) >> 1);
+    z_[5] = v87;
+    st_[0] = v38;
     s->chi1 = z_[0];
     s->chi2 = z_[1];
     s->pchi1 = z_[2];

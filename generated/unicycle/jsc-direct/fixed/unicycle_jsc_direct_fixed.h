@@ -27,7 +27,8 @@ extern "C" {
 #define UNICYCLE_JSC_DIRECT_FIXED_BAD_RESULT 0x400
 #define UNICYCLE_JSC_DIRECT_FIXED_DIV_BY_ZERO 0x800
 #define UNICYCLE_JSC_DIRECT_FIXED_SATURATED 0x1000
-/* Fixed point: field NAME holds round(value * 2^UNICYCLE_JSC_DIRECT_FIXED_Q_NAME) as int32_t. */
+/* Fixed point: field NAME holds round(value * 2^UNICYCLE_JSC_DIRECT_FIXED_Q_NAME) as int32_t, or as
+ * int16_t where the parameters struct says so (then saturated to its range). */
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_x1 24
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_x2 25
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_x3 23
@@ -37,14 +38,14 @@ extern "C" {
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_x2_ref 30
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_dx2_ref 30
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_ddx2_ref 30
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_k1 27
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_k2 27
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_k3 25
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_k4 26
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_kp 22
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_k1 11
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_k2 11
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_k3 9
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_k4 10
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_kp 6
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_eps 30
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_psi 28
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_wrap 29
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_psi 12
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_wrap 13
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_chi1 25
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_chi2 24
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_pchi1 25
@@ -60,17 +61,17 @@ extern "C" {
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_started_0 29
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_ptheta_0 27
 #define UNICYCLE_JSC_DIRECT_FIXED_N_INPUTS 2
-#define UNICYCLE_JSC_DIRECT_FIXED_WORK_SIZE 107 /* int32_t work variables, locals of step() */
+#define UNICYCLE_JSC_DIRECT_FIXED_WORK_SIZE 85 /* int32_t work variables, locals of step() */
 
 typedef struct {
-    int32_t k1; /* scheduler gain on x1 (4.14) */
-    int32_t k2; /* scheduler gain on chi1 (4.14) */
-    int32_t k3; /* scheduler gain on x2 (4.15) */
-    int32_t k4; /* scheduler gain on chi2 (4.15) */
-    int32_t kp; /* heading gain of (4.17) */
+    int16_t k1; /* scheduler gain on x1 (4.14) */
+    int16_t k2; /* scheduler gain on chi1 (4.14) */
+    int16_t k3; /* scheduler gain on x2 (4.15) */
+    int16_t k4; /* scheduler gain on chi2 (4.15) */
+    int16_t kp; /* heading gain of (4.17) */
     int32_t eps; /* |chi| below which the feedforward psi is dropped */
-    int32_t psi; /* feedforward of u2: (4.110), (4.111) or (4.112) (0 continuous, 1 difference, 2 reference) */
-    int32_t wrap; /* heading error bounded to [-pi, pi) (4.6.2) (0 no, 1 yes) */
+    int16_t psi; /* feedforward of u2: (4.110), (4.111) or (4.112) (0 continuous, 1 difference, 2 reference) */
+    int16_t wrap; /* heading error bounded to [-pi, pi) (4.6.2) (0 no, 1 yes) */
     int32_t chi1_0; /* initial value of chi1 */
     int32_t chi2_0; /* initial value of chi2 */
     int32_t pchi1_0; /* initial value of pchi1 */

@@ -32,227 +32,184 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     const unicycle_jsc_switching_fixed_measurement_t *m, unicycle_jsc_switching_fixed_output_t *out)
 {
     unicycle_jsc_switching_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v7, v8, v9, v10, v11, v12, v13, v15, v18, v26, v32, v33, v34, v38, v42, v43, v44, v45, v46, v47, v48, v49, v50, v51, v52, v53, v55, v56, v57, v58, v59, v60, v61, v62, v63, v66, v73, v79, v103, v104, v105, v106, v107, v108, v109, v112, v122, v140, v145, v146, v147, v148, v153, v14 = 0, v16 = 0, v17 = 0, v19 = 0, v20 = 0, v21 = 0, v22 = 0, v23 = 0, v24 = 0, v25 = 0, v27 = 0, v28 = 0, v29 = 0, v30 = 0, v31, v35, v36, v37, v39, v131, v149, v150, v151, v152, v154, v40 = 0, v41 = 0, v71 = 0, v54 = 0, v64 = 0, v65 = 0, v72 = 0, v84 = 0, v67 = 0, v68 = 0, v69 = 0, v70 = 0, v74 = 0, v75 = 0, v76 = 0, v77 = 0, v78 = 0, v80 = 0, v81 = 0, v82 = 0, v83 = 0, v85 = 0, v86 = 0, v87 = 0, v88 = 0, v89 = 0, v90 = 0, v91 = 0, v92 = 0, v93 = 0, v94 = 0, v95 = 0, v96 = 0, v97 = 0, v98 = 0, v99 = 0, v100 = 0, v101 = 0, v102, v110 = 0, v111, v113 = 0, v114, v115, v116 = 0, v117 = 0, v118 = 0, v121 = 0, v119 = 0, v120 = 0, v123 = 0, v124 = 0, v125 = 0, v126 = 0, v127, v128, v129, v130, v132, v133, v141, v134 = 0, v135 = 0, v136 = 0, v137 = 0, v138 = 0, v139, v142, v143, v144;
+    int32_t v1, v2, v3, v4, v5, v6, v7, v8, v9, v10, v11, v13, v16, v25, v32, v40, v41, v42, v43, v44, v45, v46, v47, v48, v49, v50, v51, v53, v54, v55, v56, v57, v58, v59, v60, v61, v64, v72, v103, v104, v105, v106, v108, v109, v146, v147, v148, v149, v154, v14 = 0, v17 = 0, v18 = 0, v19 = 0, v20 = 0, v21 = 0, v24 = 0, v26 = 0, v27 = 0, v28 = 0, v29 = 0, v34, v35, v36, v37, v131, v150, v151, v152, v153, v155, v38 = 0, v39 = 0, v52 = 0, v62 = 0, v63 = 0, v71 = 0, v65 = 0, v67 = 0, v68 = 0, v73 = 0, v74 = 0, v75 = 0, v76 = 0, v77 = 0, v79 = 0, v80 = 0, v81 = 0, v84 = 0, v85 = 0, v86 = 0, v87 = 0, v88 = 0, v89 = 0, v90 = 0, v91 = 0, v95 = 0, v96 = 0, v97 = 0, v99 = 0, v101 = 0, v102, v110 = 0, v113 = 0, v115, v116 = 0, v118 = 0, v123 = 0, v124 = 0, v126 = 0, v127, v128, v129, v130, v132, v133, v134 = 0, v137 = 0, v138 = 0, v139 = 0, v143, v144, v145, v6m;
     int32_t u_[2];
     int32_t z_[10];
     int32_t st_[1];
     int status;
-    v0 = 1073741824;
     v1 = p->T_beta;
     v2 = s->tb;
-    v3 = unicycle_jsc_switching_fixed_rnd(v1, 31) < unicycle_jsc_switching_fixed_rnd(v2, 1);
+    v3 = (((v1) + 8192) >> 14) < v2;
     v4 = s->chi1;
-    v5 = unicycle_jsc_switching_fixed_mulr_sat(v4, v4, 29, &ctx);
-    v6 = s->chi2;
-    v7 = unicycle_jsc_switching_fixed_mulr_sat(v6, v6, 29, &ctx);
-    v8 = unicycle_jsc_switching_fixed_rnd(unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v5, 2), v7, &ctx), 1);
-    v9 = p->eps;
-    v10 = unicycle_jsc_switching_fixed_mulr_sat(v9, v9, 30, &ctx);
-    v11 = v8 <= unicycle_jsc_switching_fixed_rnd(v10, 10);
-    v12 = v11 == 0;
-    v13 = v3 != 0 && v12 != 0;
-    v15 = p->k2;
-    v18 = p->k1;
-    v26 = unicycle_jsc_switching_fixed_clamp(m->x1, 1342177280, &ctx);
-    v32 = v13 == 0;
-    v33 = s->beta;
-    v34 = v32 != 0 ? unicycle_jsc_switching_fixed_rnd(v33, 1) : 0;
-    v38 = unicycle_jsc_switching_fixed_sqrtr((v8 < 0 ? (ctx.domain++, 0u) : (uint32_t)v8), 4);
-    v42 = m->ddx2_ref;
-    v43 = p->k3;
-    v44 = unicycle_jsc_switching_fixed_clamp(m->x2, 1342177280, &ctx);
-    v45 = m->x2_ref;
-    v46 = v44 - unicycle_jsc_switching_fixed_rnd(v45, 5);
-    v47 = unicycle_jsc_switching_fixed_mulr_sat(v43, v46, 27, &ctx);
-    v48 = unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v42, 9), v47, &ctx);
-    v49 = p->k4;
-    v50 = m->dx2_ref;
-    v51 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_rnd(v6, 1) - unicycle_jsc_switching_fixed_rnd(v50, 6), 1, &ctx);
-    v52 = unicycle_jsc_switching_fixed_mulr_sat(v49, v51, 26, &ctx);
-    v53 = unicycle_jsc_switching_fixed_adds(v48, unicycle_jsc_switching_fixed_rnd(v52, 1), &ctx);
-    v55 = m->ddx1_ref;
-    v56 = m->x1_ref;
-    v57 = v26 - unicycle_jsc_switching_fixed_rnd(v56, 5);
-    v58 = unicycle_jsc_switching_fixed_mulr_sat(v18, v57, 27, &ctx);
-    v59 = unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v55, 7), v58, &ctx);
-    v60 = m->dx1_ref;
-    v61 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_rnd(v4, 1) - unicycle_jsc_switching_fixed_rnd(v60, 5), 1, &ctx);
-    v62 = unicycle_jsc_switching_fixed_mulr_sat(v15, v61, 25, &ctx);
-    v63 = unicycle_jsc_switching_fixed_adds(v59, unicycle_jsc_switching_fixed_rnd(v62, 1), &ctx);
-    v66 = v11 != 0 ? v0 : 0;
-    v73 = s->started;
-    v79 = 10737418;
+    v5 = s->chi2;
+    v6 = unicycle_jsc_switching_fixed_polar((v5 == INT32_MIN ? -INT32_MAX : v5), unicycle_jsc_switching_fixed_rnd(v4, 1), &v6m);
+    v7 = v6m;
+    v8 = p->eps;
+    v9 = v7 <= unicycle_jsc_switching_fixed_rnd(v8, 6);
+    v10 = v9 == 0;
+    v11 = v3 != 0 && v10 != 0;
+    v13 = p->k2;
+    v16 = p->k1;
+    v25 = unicycle_jsc_switching_fixed_clamp(m->x1, 1342177280, &ctx);
+    v32 = s->beta;
+    v40 = m->ddx2_ref;
+    v41 = p->k3;
+    v42 = unicycle_jsc_switching_fixed_clamp(m->x2, 1342177280, &ctx);
+    v43 = m->x2_ref;
+    v44 = v42 - unicycle_jsc_switching_fixed_rnd(v43, 5);
+    v45 = unicycle_jsc_switching_fixed_mul16_sat(v44, v41, 11, &ctx);
+    v46 = unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v40, 9), v45, &ctx);
+    v47 = p->k4;
+    v48 = m->dx2_ref;
+    v49 = unicycle_jsc_switching_fixed_subs(v5, unicycle_jsc_switching_fixed_rnd(v48, 5), &ctx);
+    v50 = unicycle_jsc_switching_fixed_mul16_sat(v49, v47, 11, &ctx);
+    v51 = unicycle_jsc_switching_fixed_adds(v46, v50, &ctx);
+    v53 = m->ddx1_ref;
+    v54 = m->x1_ref;
+    v55 = v25 - unicycle_jsc_switching_fixed_rnd(v54, 5);
+    v56 = unicycle_jsc_switching_fixed_mul16_sat(v55, v16, 11, &ctx);
+    v57 = unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v53, 7), v56, &ctx);
+    v58 = m->dx1_ref;
+    v59 = unicycle_jsc_switching_fixed_subs(v4, unicycle_jsc_switching_fixed_rnd(v58, 4), &ctx);
+    v60 = unicycle_jsc_switching_fixed_mul16_sat(v59, v13, 10, &ctx);
+    v61 = unicycle_jsc_switching_fixed_adds(v57, v60, &ctx);
+    v64 = v9 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
+    v72 = s->started;
     v103 = p->kp;
     v104 = p->wrap;
-    v105 = (((v0) + 2) >> 2) == unicycle_jsc_switching_fixed_rnd(v104, 1);
+    v105 = (((1073741824) + 2) >> 2) == ((v104) * 32768);
     v106 = unicycle_jsc_switching_fixed_clamp(m->x3, 1686629713, &ctx);
-    v107 = 1686629713;
     v108 = s->kw;
-    v109 = v11 != 0 && v73 != 0;
-    v112 = v109 == 0;
-    v122 = 1686629713;
-    v140 = v105 == 0;
-    v145 = unicycle_jsc_switching_fixed_mulr_sat(v63, v79, 23, &ctx);
-    v146 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_rnd(v4, 1) + unicycle_jsc_switching_fixed_rnd(v145, 5), 1, &ctx);
-    v147 = unicycle_jsc_switching_fixed_mulr_sat(v53, v79, 23, &ctx);
-    v148 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_rnd(v6, 1) + unicycle_jsc_switching_fixed_rnd(v147, 4), 1, &ctx);
-    v153 = s->switches;
-    if (v11 == 0 || v13 != 0) {
-        v14 = 0;
+    v109 = v9 != 0 && v72 != 0;
+    v146 = unicycle_jsc_switching_fixed_mul16u(v61, 41943u, 19);
+    v147 = unicycle_jsc_switching_fixed_adds(v4, v146, &ctx);
+    v148 = unicycle_jsc_switching_fixed_mul16u(v51, 41943u, 18);
+    v149 = unicycle_jsc_switching_fixed_adds(v5, v148, &ctx);
+    v154 = s->switches;
+    if (v11 != 0) {
+        v14 = unicycle_jsc_switching_fixed_shl_sat((v13 * v13), 4, &ctx);
+        v17 = unicycle_jsc_switching_fixed_mul16(1073741824, v16, 19);
+        v18 = unicycle_jsc_switching_fixed_adds(v14, v17, &ctx);
+        v19 = (((((0) + 2048) >> 12)) > (v18) ? ((((0) + 2048) >> 12)) : (v18));
+        v20 = unicycle_jsc_switching_fixed_sqrtr((v19 < 0 ? (ctx.domain++, 0u) : (uint32_t)v19), 4);
+        v21 = ((((v13) * 64) - v20) * 512);
+        v24 = unicycle_jsc_switching_fixed_mul16u_sat(v21, 32768u, 15, &ctx);
+        v26 = unicycle_jsc_switching_fixed_mulr_sat(v24, v25, 24, &ctx);
+        v27 = unicycle_jsc_switching_fixed_subs(unicycle_jsc_switching_fixed_rnd(v4, 2), v26, &ctx);
+        v28 = (((0) + 32) >> 6) <= v27;
+        v29 = v28 != 0 ? (((1073741824) + 2) >> 2) : 0;
     }
-    if (v13 != 0) {
-        v16 = unicycle_jsc_switching_fixed_mulr_sat(v15, v15, 28, &ctx);
-        v17 = 1073741824;
-        v19 = unicycle_jsc_switching_fixed_mulr_sat(v18, v17, 30, &ctx);
-        v20 = unicycle_jsc_switching_fixed_adds(v16, unicycle_jsc_switching_fixed_rnd(v19, 5), &ctx);
-        v21 = (((((v14) + 2048) >> 12)) > (v20) ? ((((v14) + 2048) >> 12)) : (v20));
-        v22 = unicycle_jsc_switching_fixed_sqrtr((v21 < 0 ? (ctx.domain++, 0u) : (uint32_t)v21), 4);
-        v23 = unicycle_jsc_switching_fixed_rnd(v15, 1) - ((v22) * 512);
-        v24 = 1073741824;
-        v25 = unicycle_jsc_switching_fixed_divr(v23, v24, 19, 651239, 20, &ctx);
-        v27 = unicycle_jsc_switching_fixed_mulr_sat(v26, v25, 13, &ctx);
-        v28 = unicycle_jsc_switching_fixed_subs(unicycle_jsc_switching_fixed_rnd(v4, 2), v27, &ctx);
-        v29 = (((v14) + 32) >> 6) <= v28;
-        v30 = v29 != 0 ? v0 : 0;
+    v34 = v11 != 0 ? v29 : unicycle_jsc_switching_fixed_rnd(v32, 1);
+    v35 = v34;
+    v36 = unicycle_jsc_switching_fixed_shl_sat((((1073741824) + 4) >> 3) - v35, 1, &ctx);
+    v37 = unicycle_jsc_switching_fixed_mulr_sat(v36, v7, 28, &ctx);
+    v131 = unicycle_jsc_switching_fixed_mulc((v34 >> 28), 210828714);
+    v150 = unicycle_jsc_switching_fixed_rnd(v32, 1) != v34;
+    v151 = v150 == 0;
+    v152 = v151 != 0 ? v2 : 0;
+    v153 = unicycle_jsc_switching_fixed_adds((((10737418) + 536870912) >> 30), v152, &ctx);
+    v155 = unicycle_jsc_switching_fixed_rnd(unicycle_jsc_switching_fixed_adds(((v150) * 536870912), v154, &ctx), 1);
+    if (v9 == 0) {
+        v38 = p->psi;
+        v39 = (((0) + 4) >> 3) == ((v38) * 32768);
     }
-    v31 = v13 != 0 ? v30 : 0;
-    v35 = (((v31) + 2) >> 2) + v34;
-    v36 = v35;
-    v37 = unicycle_jsc_switching_fixed_shl_sat((((v0) + 4) >> 3) - v36, 1, &ctx);
-    v39 = unicycle_jsc_switching_fixed_mulr_sat(v37, v38, 18, &ctx);
-    v131 = unicycle_jsc_switching_fixed_mulr(v122, v35, 30);
-    v149 = unicycle_jsc_switching_fixed_rnd(v33, 1) != v35;
-    v150 = v149 == 0;
-    v151 = v150 != 0 ? v2 : 0;
-    v152 = unicycle_jsc_switching_fixed_adds((((v79) + 536870912) >> 30), v151, &ctx);
-    v154 = ((v149) * 268435456) + unicycle_jsc_switching_fixed_rnd(v153, 1);
-    if (v11 == 0) {
-        v40 = p->psi;
-        v41 = (((v14) + 4) >> 3) == unicycle_jsc_switching_fixed_rnd(v40, 1);
-        v71 = v41 == 0;
+    if (v9 == 0 && v39 != 0) {
+        v52 = unicycle_jsc_switching_fixed_mulr_sat(v4, v51, 27, &ctx);
+        v62 = unicycle_jsc_switching_fixed_mulr_sat(v5, v61, 28, &ctx);
+        v63 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v52, v62, &ctx), 1, &ctx);
     }
-    if (v11 == 0 && v41 != 0) {
-        v54 = unicycle_jsc_switching_fixed_mulr_sat(v4, v53, 26, &ctx);
-        v64 = unicycle_jsc_switching_fixed_mulr_sat(v6, v63, 28, &ctx);
-        v65 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(unicycle_jsc_switching_fixed_rnd(v54, 1), v64, &ctx), 1, &ctx);
+    if (v9 == 0 && v39 == 0) {
+        v71 = (((1073741824) + 4) >> 3) == ((v38) * 32768);
     }
-    if (v11 == 0 && v41 == 0) {
-        v72 = (((v0) + 4) >> 3) == unicycle_jsc_switching_fixed_rnd(v40, 1);
-        v84 = v72 == 0;
+    if ((v9 == 0 && v39 == 0 && v71 != 0 && v72 != 0) || (v9 == 0 && v39 != 0)) {
+        v65 = unicycle_jsc_switching_fixed_mulr_sat(v7, v7, 28, &ctx);
+        v67 = v9 != 0 ? (((1073741824) + 512) >> 10) : v65;
     }
-    if ((v11 == 0 && v41 == 0 && v72 != 0 && v73 != 0) || (v11 == 0 && v41 != 0)) {
-        v67 = v12 != 0 ? v8 : 0;
-        v68 = (((v66) + 512) >> 10) + v67;
+    if (v9 == 0 && v39 != 0) {
+        v68 = unicycle_jsc_switching_fixed_divr(v63, v67, 17, 1013505, 20, &ctx);
     }
-    if (v11 == 0 && v41 != 0) {
-        v69 = unicycle_jsc_switching_fixed_divr(v65, v68, 17, 1013505, 20, &ctx);
+    if (v9 == 0 && v39 == 0 && v71 != 0 && v72 != 0) {
+        v73 = s->pchi1;
+        v74 = unicycle_jsc_switching_fixed_mulr_sat(v5, v73, 29, &ctx);
+        v75 = s->pchi2;
+        v76 = unicycle_jsc_switching_fixed_mulr_sat(v4, v75, 29, &ctx);
+        v77 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v74, v76, &ctx), 6, &ctx);
+        v79 = unicycle_jsc_switching_fixed_mul16u_sat(v67, 41943u, 15, &ctx);
+        v80 = unicycle_jsc_switching_fixed_divr(v77, v79, 16, 524963, 20, &ctx);
     }
-    if (v11 == 0) {
-        v70 = v41 != 0 ? ((v69) * 2048) : 0;
+    if (v9 == 0 && v39 == 0 && v71 != 0) {
+        v81 = v72 != 0 ? ((v80) * 2048) : 0;
     }
-    if (v11 == 0 && v41 == 0 && v72 != 0 && v73 != 0) {
-        v74 = s->pchi1;
-        v75 = unicycle_jsc_switching_fixed_mulr_sat(v6, v74, 29, &ctx);
-        v76 = s->pchi2;
-        v77 = unicycle_jsc_switching_fixed_mulr_sat(v4, v76, 29, &ctx);
-        v78 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v75, v77, &ctx), 6, &ctx);
-        v80 = unicycle_jsc_switching_fixed_mulr(v68, v79, 23);
-        v81 = unicycle_jsc_switching_fixed_divr(v78, v80, 16, 524963, 20, &ctx);
-    }
-    if (v11 == 0 && v41 == 0 && v72 != 0) {
-        v82 = v73 != 0 ? ((v81) * 2048) : 0;
-    }
-    if (v11 == 0 && v41 == 0) {
-        v83 = v72 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v82, 2, &ctx) : 0;
-    }
-    if (v11 == 0 && v41 == 0 && v72 == 0) {
-        v85 = unicycle_jsc_switching_fixed_mulr_sat(v60, v60, 30, &ctx);
-        v86 = unicycle_jsc_switching_fixed_mulr_sat(v50, v50, 30, &ctx);
+    if (v9 == 0 && v39 == 0 && v71 == 0) {
+        v84 = unicycle_jsc_switching_fixed_mulr_sat(v8, v8, 30, &ctx);
+        v85 = unicycle_jsc_switching_fixed_mulr_sat(v58, v58, 30, &ctx);
+        v86 = unicycle_jsc_switching_fixed_mulr_sat(v48, v48, 30, &ctx);
         v87 = unicycle_jsc_switching_fixed_adds(v85, v86, &ctx);
-        v88 = v10 < v87;
+        v88 = v84 < v87;
     }
-    if (v11 == 0 && v41 == 0 && v72 == 0 && v88 != 0) {
-        v89 = unicycle_jsc_switching_fixed_mulr_sat(v42, v60, 30, &ctx);
-        v90 = unicycle_jsc_switching_fixed_mulr_sat(v50, v55, 30, &ctx);
+    if (v9 == 0 && v39 == 0 && v71 == 0 && v88 != 0) {
+        v89 = unicycle_jsc_switching_fixed_mulr_sat(v40, v58, 30, &ctx);
+        v90 = unicycle_jsc_switching_fixed_mulr_sat(v48, v53, 30, &ctx);
         v91 = unicycle_jsc_switching_fixed_subs(v89, v90, &ctx);
-        v92 = v88 != 0 ? v87 : 0;
-        v93 = v88 == 0;
-        v94 = v93 != 0 ? v0 : 0;
-        v95 = unicycle_jsc_switching_fixed_rnd(unicycle_jsc_switching_fixed_adds(v92, v94, &ctx), 1);
+        v95 = v88 != 0 ? unicycle_jsc_switching_fixed_rnd(v87, 1) : (((1073741824) + 1) >> 1);
         v96 = unicycle_jsc_switching_fixed_divr(v91, v95, 29, 1048571, 20, &ctx);
     }
-    if (v11 == 0 && v41 == 0 && v72 == 0) {
+    if (v9 == 0 && v39 == 0 && v71 == 0) {
         v97 = v88 != 0 ? v96 : 0;
     }
-    if (v11 == 0 && v41 == 0) {
-        v98 = v84 != 0 ? v97 : 0;
-        v99 = unicycle_jsc_switching_fixed_adds(v83, v98, &ctx);
+    if (v9 == 0 && v39 == 0) {
+        v99 = v71 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v81, 1, &ctx) : (((v97) + 1) >> 1);
     }
-    if (v11 == 0) {
-        v100 = v71 != 0 ? v99 : 0;
-        v101 = unicycle_jsc_switching_fixed_adds(v70, unicycle_jsc_switching_fixed_rnd(v100, 1), &ctx);
+    if (v9 == 0) {
+        v101 = v39 != 0 ? ((v68) * 2048) : v99;
     }
-    v102 = v12 != 0 ? v101 : 0;
-    if (v73 != 0 || v109 != 0) {
+    v102 = v10 != 0 ? unicycle_jsc_switching_fixed_rnd(v101, 4) : 0;
+    if (v72 != 0 || v109 != 0) {
         v110 = s->ptheta;
     }
-    v111 = v109 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v110, 3, &ctx) : 0;
     if (v109 == 0) {
-        v113 = unicycle_jsc_switching_fixed_mulr(unicycle_jsc_switching_fixed_atan2b(v6, unicycle_jsc_switching_fixed_rnd(v4, 1)), 1686629713, 31);
+        v113 = v6;
     }
-    v114 = v112 != 0 ? v113 : 0;
-    v115 = unicycle_jsc_switching_fixed_rnd(unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v111, 1), v114, &ctx), 1);
-    if (v73 != 0) {
-        v116 = unicycle_jsc_switching_fixed_shl_sat((((v115) + 2) >> 2) - unicycle_jsc_switching_fixed_rnd(v110, 1), 2, &ctx);
-        v117 = -1686629713;
-        v118 = v116 < (((v117) + 1) >> 1);
-        v121 = v118 == 0;
+    v115 = v109 != 0 ? v110 : (((v113) + 2) >> 2);
+    if (v72 != 0) {
+        v116 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v115, v110, &ctx), 1, &ctx);
+        v118 = v116 < ((((-1686629713)) + 1) >> 1);
     }
-    if (v73 != 0 && v118 != 0) {
-        v119 = -1073741824;
+    if (v72 != 0 && v118 == 0) {
+        v123 = (((1686629713) + 1) >> 1) < v116;
+        v124 = v123 != 0 ? 1073741824 : 0;
     }
-    if (v73 != 0) {
-        v120 = v118 != 0 ? v119 : 0;
+    if (v72 != 0) {
+        v126 = v118 != 0 ? (-1073741824) : v124;
     }
-    if (v73 != 0 && v118 == 0) {
-        v123 = (((v122) + 1) >> 1) < v116;
-        v124 = v123 != 0 ? v0 : 0;
-    }
-    if (v73 != 0) {
-        v125 = v121 != 0 ? v124 : 0;
-        v126 = unicycle_jsc_switching_fixed_adds(v120, v125, &ctx);
-    }
-    v127 = v73 != 0 ? v126 : 0;
-    v128 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_rnd(v108, 1) + (((v127) + 1) >> 1), 1, &ctx);
-    v129 = unicycle_jsc_switching_fixed_mulr_sat(v128, v107, 28, &ctx);
-    v130 = v106 + unicycle_jsc_switching_fixed_rnd(v129, 4);
-    v132 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_adds(v130, (((v131) + 1) >> 1), &ctx), 1, &ctx);
-    v133 = unicycle_jsc_switching_fixed_subs(v132, (((v115) + 1) >> 1), &ctx);
-    v141 = v140 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v133, 1, &ctx) : 0;
+    v127 = v72 != 0 ? v126 : 0;
+    v128 = unicycle_jsc_switching_fixed_adds(v108, v127, &ctx);
+    v129 = unicycle_jsc_switching_fixed_mulc((v128 >> 30), 421657428);
+    v130 = unicycle_jsc_switching_fixed_adds(v106, v129, &ctx);
+    v132 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_adds(v130, v131, &ctx), 1, &ctx);
+    v133 = unicycle_jsc_switching_fixed_subs(v132, v115, &ctx);
     if (v105 != 0) {
-        v134 = unicycle_jsc_switching_fixed_rnd(unicycle_jsc_switching_fixed_adds((((v122) + 2) >> 2), v133, &ctx), 1);
-        v135 = unicycle_jsc_switching_fixed_divr(v134, v107, 20, 788093, 20, &ctx);
-        v136 = unicycle_jsc_switching_fixed_shl_sat((v135 & -262144), 12, &ctx);
-        v137 = unicycle_jsc_switching_fixed_mulr_sat(v136, v107, 28, &ctx);
-        v138 = unicycle_jsc_switching_fixed_subs(v133, unicycle_jsc_switching_fixed_rnd(v137, 3), &ctx);
+        v134 = unicycle_jsc_switching_fixed_rnd(unicycle_jsc_switching_fixed_adds((((1686629713) + 2) >> 2), v133, &ctx), 1);
+        v137 = unicycle_jsc_switching_fixed_floordiv(v134, 41722u, 44, 421657428);
+        v138 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_mulc(v137, 421657428), 1, &ctx);
+        v139 = unicycle_jsc_switching_fixed_subs(v133, v138, &ctx);
     }
-    v139 = v105 != 0 ? v138 : 0;
-    v142 = unicycle_jsc_switching_fixed_adds(v139, unicycle_jsc_switching_fixed_rnd(v141, 1), &ctx);
-    v143 = unicycle_jsc_switching_fixed_mulr_sat(v103, v142, 27, &ctx);
-    v144 = unicycle_jsc_switching_fixed_subs(unicycle_jsc_switching_fixed_rnd(v102, 4), v143, &ctx);
-    u_[0] = v39;
-    u_[1] = v144;
-    z_[0] = v146;
-    z_[1] = v148;
+    v143 = v105 != 0 ? v139 : v133;
+    v144 = unicycle_jsc_switching_fixed_mul16_sat(v143, v103, 11, &ctx);
+    v145 = unicycle_jsc_switching_fixed_subs(v102, v144, &ctx);
+    u_[0] = v37;
+    u_[1] = v145;
+    z_[0] = v147;
+    z_[1] = v149;
     z_[2] = v4;
-    z_[3] = v6;
-    z_[4] = (((v0) + 1) >> 1);
-    z_[5] = (((v115) + 1) >> 1);
+    z_[3] = v5;
+    z_[4] = (((1073741824) + 1) >> 1);
+    z_[5] = v115;
     z_[6] = v128;
-    z_[7] = unicycle_jsc_switching_fixed_shl_sat(v35, 1, &ctx);
-    z_[8] = v152;
-    z_[9] = unicycle_jsc_switching_fixed_shl_sat(v154, 1, &ctx);
-    st_[0] = (((v66) + 536870912) >> 30);
+    z_[7] = unicycle_jsc_switching_fixed_shl_sat(v34, 1, &ctx);
+    z_[8] = v153;
+    z_[9] = unicycle_jsc_switching_fixed_shl_sat(v155, 1, &ctx);
+    st_[0] = v64;
     s->chi1 = z_[0];
     s->chi2 = z_[1];
     s->pchi1 = z_[2];

@@ -27,7 +27,8 @@ extern "C" {
 #define UNICYCLE_JSC_SWITCHING_FIXED_BAD_RESULT 0x400
 #define UNICYCLE_JSC_SWITCHING_FIXED_DIV_BY_ZERO 0x800
 #define UNICYCLE_JSC_SWITCHING_FIXED_SATURATED 0x1000
-/* Fixed point: field NAME holds round(value * 2^UNICYCLE_JSC_SWITCHING_FIXED_Q_NAME) as int32_t. */
+/* Fixed point: field NAME holds round(value * 2^UNICYCLE_JSC_SWITCHING_FIXED_Q_NAME) as int32_t, or as
+ * int16_t where the parameters struct says so (then saturated to its range). */
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_x1 25
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_x2 25
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_x3 26
@@ -37,15 +38,15 @@ extern "C" {
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_x2_ref 30
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_dx2_ref 30
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_ddx2_ref 30
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_k1 25
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_k2 23
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_k3 23
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_k4 23
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_kp 25
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_T_beta 30
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_k1 9
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_k2 7
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_k3 7
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_k4 7
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_kp 9
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_T_beta 14
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_eps 30
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_psi 28
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_wrap 29
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_psi 12
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_wrap 13
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_chi1 26
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_chi2 25
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi1 26
@@ -69,18 +70,18 @@ extern "C" {
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_tb_0 0
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_switches_0 29
 #define UNICYCLE_JSC_SWITCHING_FIXED_N_INPUTS 2
-#define UNICYCLE_JSC_SWITCHING_FIXED_WORK_SIZE 155 /* int32_t work variables, locals of step() */
+#define UNICYCLE_JSC_SWITCHING_FIXED_WORK_SIZE 123 /* int32_t work variables, locals of step() */
 
 typedef struct {
-    int32_t k1; /* scheduler gain on x1 (4.14) */
-    int32_t k2; /* scheduler gain on chi1 (4.14) */
-    int32_t k3; /* scheduler gain on x2 (4.15) */
-    int32_t k4; /* scheduler gain on chi2 (4.15) */
-    int32_t kp; /* heading gain of (4.17) */
-    int32_t T_beta; /* dwell time of Algorithm 1 (0: Conjecture 2's rule) */
+    int16_t k1; /* scheduler gain on x1 (4.14) */
+    int16_t k2; /* scheduler gain on chi1 (4.14) */
+    int16_t k3; /* scheduler gain on x2 (4.15) */
+    int16_t k4; /* scheduler gain on chi2 (4.15) */
+    int16_t kp; /* heading gain of (4.17) */
+    int16_t T_beta; /* dwell time of Algorithm 1 (0: Conjecture 2's rule) */
     int32_t eps; /* |chi| below which the feedforward psi is dropped */
-    int32_t psi; /* feedforward of u2: (4.110), (4.111) or (4.112) (0 continuous, 1 difference, 2 reference) */
-    int32_t wrap; /* heading error bounded to [-pi, pi) (4.6.2) (0 no, 1 yes) */
+    int16_t psi; /* feedforward of u2: (4.110), (4.111) or (4.112) (0 continuous, 1 difference, 2 reference) */
+    int16_t wrap; /* heading error bounded to [-pi, pi) (4.6.2) (0 no, 1 yes) */
     int32_t chi1_0; /* initial value of chi1 */
     int32_t chi2_0; /* initial value of chi2 */
     int32_t pchi1_0; /* initial value of pchi1 */

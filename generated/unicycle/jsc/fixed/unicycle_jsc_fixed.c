@@ -29,7 +29,7 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     const unicycle_jsc_fixed_measurement_t *m, unicycle_jsc_fixed_output_t *out)
 {
     unicycle_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v23, v24, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v38, v48, v79, v80, v81, v82, v84, v85, v120, v121, v122, v123, v7 = 0, v9 = 0, v22 = 0, v35 = 0, v36 = 0, v47 = 0, v39 = 0, v40 = 0, v41 = 0, v43 = 0, v44 = 0, v49 = 0, v50 = 0, v51 = 0, v52 = 0, v53 = 0, v55 = 0, v56 = 0, v57 = 0, v60 = 0, v61 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v71 = 0, v72 = 0, v73 = 0, v75 = 0, v77 = 0, v78, v86 = 0, v89 = 0, v91, v92 = 0, v94 = 0, v99 = 0, v100 = 0, v102 = 0, v103, v104, v105, v106, v107, v108 = 0, v111 = 0, v112 = 0, v113 = 0, v117, v118, v119, v2m;
+    int32_t v0, v1, v2, v3, v4, v5, v6, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v23, v24, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v38, v46, v77, v78, v79, v80, v82, v83, v118, v119, v120, v121, v7 = 0, v9 = 0, v22 = 0, v35 = 0, v36 = 0, v45 = 0, v39 = 0, v41 = 0, v42 = 0, v47 = 0, v48 = 0, v49 = 0, v50 = 0, v51 = 0, v53 = 0, v54 = 0, v55 = 0, v58 = 0, v59 = 0, v60 = 0, v61 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v69 = 0, v70 = 0, v71 = 0, v73 = 0, v75 = 0, v76, v84 = 0, v87 = 0, v89, v90 = 0, v92 = 0, v97 = 0, v98 = 0, v100 = 0, v101, v102, v103, v104, v105, v106 = 0, v109 = 0, v110 = 0, v111 = 0, v115, v116, v117, v2m;
     int32_t u_[2];
     int32_t z_[7];
     int32_t st_[1];
@@ -66,17 +66,17 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     v33 = unicycle_jsc_fixed_mul16_sat(v32, v30, 10, &ctx);
     v34 = unicycle_jsc_fixed_adds(v29, v33, &ctx);
     v38 = v5 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
-    v48 = s->started;
-    v79 = p->kp;
-    v80 = p->wrap;
-    v81 = (((1073741824) + 2) >> 2) == ((v80) * 32768);
-    v82 = unicycle_jsc_fixed_clamp(m->x3, 1897478891, &ctx);
-    v84 = s->kw;
-    v85 = v5 != 0 && v48 != 0;
-    v120 = unicycle_jsc_fixed_mul16u(v34, 41943u, 19);
-    v121 = unicycle_jsc_fixed_adds(v0, v120, &ctx);
-    v122 = unicycle_jsc_fixed_mul16u(v21, 41943u, 18);
-    v123 = unicycle_jsc_fixed_adds(v1, v122, &ctx);
+    v46 = s->started;
+    v77 = p->kp;
+    v78 = p->wrap;
+    v79 = (((1073741824) + 2) >> 2) == ((v78) * 32768);
+    v80 = unicycle_jsc_fixed_clamp(m->x3, 1897478891, &ctx);
+    v82 = s->kw;
+    v83 = v5 != 0 && v46 != 0;
+    v118 = unicycle_jsc_fixed_mul16u(v34, 41943u, 19);
+    v119 = unicycle_jsc_fixed_adds(v0, v118, &ctx);
+    v120 = unicycle_jsc_fixed_mul16u(v21, 41943u, 18);
+    v121 = unicycle_jsc_fixed_adds(v1, v120, &ctx);
     if (v5 == 0) {
         v7 = p->psi;
         v9 = ((v7) * 32768) == (((0) + 4) >> 3);
@@ -87,94 +87,92 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v36 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v22, v35, &ctx), 1, &ctx);
     }
     if (v5 == 0 && v9 == 0) {
-        v47 = ((v7) * 32768) == (((1073741824) + 4) >> 3);
+        v45 = ((v7) * 32768) == (((1073741824) + 4) >> 3);
     }
-    if ((v5 == 0 && v9 == 0 && v47 != 0 && v48 != 0) || (v5 == 0 && v9 != 0)) {
-        v39 = unicycle_jsc_fixed_mulr_sat(v0, v0, 31, &ctx);
-        v40 = unicycle_jsc_fixed_mulr_sat(v1, v1, 29, &ctx);
-        v41 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(v39, v40, &ctx), 1);
-        v43 = v5 != 0 ? (((1073741824) + 512) >> 10) : v41;
+    if ((v5 == 0 && v9 == 0 && v45 != 0 && v46 != 0) || (v5 == 0 && v9 != 0)) {
+        v39 = unicycle_jsc_fixed_mulr_sat(v3, v3, 28, &ctx);
+        v41 = v5 != 0 ? (((1073741824) + 512) >> 10) : v39;
     }
     if (v5 == 0 && v9 != 0) {
-        v44 = unicycle_jsc_fixed_divr(v36, v43, 14, 592314, 20, &ctx);
+        v42 = unicycle_jsc_fixed_divr(v36, v41, 14, 592314, 20, &ctx);
     }
-    if (v5 == 0 && v9 == 0 && v47 != 0 && v48 != 0) {
-        v49 = s->pchi1;
-        v50 = unicycle_jsc_fixed_mulr_sat(v1, v49, 29, &ctx);
-        v51 = s->pchi2;
-        v52 = unicycle_jsc_fixed_mulr_sat(v0, v51, 29, &ctx);
-        v53 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v50, v52, &ctx), 6, &ctx);
-        v55 = unicycle_jsc_fixed_mul16u_sat(v43, 41943u, 15, &ctx);
-        v56 = unicycle_jsc_fixed_divr(v53, v55, 14, 595940, 20, &ctx);
+    if (v5 == 0 && v9 == 0 && v45 != 0 && v46 != 0) {
+        v47 = s->pchi1;
+        v48 = unicycle_jsc_fixed_mulr_sat(v1, v47, 29, &ctx);
+        v49 = s->pchi2;
+        v50 = unicycle_jsc_fixed_mulr_sat(v0, v49, 29, &ctx);
+        v51 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v48, v50, &ctx), 6, &ctx);
+        v53 = unicycle_jsc_fixed_mul16u_sat(v41, 41943u, 15, &ctx);
+        v54 = unicycle_jsc_fixed_divr(v51, v53, 14, 595940, 20, &ctx);
     }
-    if (v5 == 0 && v9 == 0 && v47 != 0) {
-        v57 = v48 != 0 ? ((v56) * 2048) : 0;
+    if (v5 == 0 && v9 == 0 && v45 != 0) {
+        v55 = v46 != 0 ? ((v54) * 2048) : 0;
     }
-    if (v5 == 0 && v9 == 0 && v47 == 0) {
-        v60 = unicycle_jsc_fixed_mulr_sat(v4, v4, 30, &ctx);
-        v61 = unicycle_jsc_fixed_mulr_sat(v31, v31, 28, &ctx);
-        v62 = unicycle_jsc_fixed_mulr_sat(v18, v18, 28, &ctx);
-        v63 = unicycle_jsc_fixed_adds(v61, v62, &ctx);
-        v64 = v60 < v63;
+    if (v5 == 0 && v9 == 0 && v45 == 0) {
+        v58 = unicycle_jsc_fixed_mulr_sat(v4, v4, 30, &ctx);
+        v59 = unicycle_jsc_fixed_mulr_sat(v31, v31, 28, &ctx);
+        v60 = unicycle_jsc_fixed_mulr_sat(v18, v18, 28, &ctx);
+        v61 = unicycle_jsc_fixed_adds(v59, v60, &ctx);
+        v62 = v58 < v61;
     }
-    if (v5 == 0 && v9 == 0 && v47 == 0 && v64 != 0) {
-        v65 = unicycle_jsc_fixed_mulr_sat(v10, v31, 29, &ctx);
-        v66 = unicycle_jsc_fixed_mulr_sat(v23, v18, 29, &ctx);
-        v67 = unicycle_jsc_fixed_subs(v65, v66, &ctx);
-        v71 = v64 != 0 ? unicycle_jsc_fixed_rnd(v63, 1) : (((1073741824) + 1) >> 1);
-        v72 = unicycle_jsc_fixed_divr(v67, v71, 17, 658840, 20, &ctx);
+    if (v5 == 0 && v9 == 0 && v45 == 0 && v62 != 0) {
+        v63 = unicycle_jsc_fixed_mulr_sat(v10, v31, 29, &ctx);
+        v64 = unicycle_jsc_fixed_mulr_sat(v23, v18, 29, &ctx);
+        v65 = unicycle_jsc_fixed_subs(v63, v64, &ctx);
+        v69 = v62 != 0 ? unicycle_jsc_fixed_rnd(v61, 1) : (((1073741824) + 1) >> 1);
+        v70 = unicycle_jsc_fixed_divr(v65, v69, 17, 658840, 20, &ctx);
     }
-    if (v5 == 0 && v9 == 0 && v47 == 0) {
-        v73 = v64 != 0 ? ((v72) * 2048) : 0;
+    if (v5 == 0 && v9 == 0 && v45 == 0) {
+        v71 = v62 != 0 ? ((v70) * 2048) : 0;
     }
     if (v5 == 0 && v9 == 0) {
-        v75 = v47 != 0 ? unicycle_jsc_fixed_shl_sat(v57, 3, &ctx) : v73;
+        v73 = v45 != 0 ? unicycle_jsc_fixed_shl_sat(v55, 3, &ctx) : v71;
     }
     if (v5 == 0) {
-        v77 = v9 != 0 ? unicycle_jsc_fixed_shl_sat(v44, 14, &ctx) : v75;
+        v75 = v9 != 0 ? unicycle_jsc_fixed_shl_sat(v42, 14, &ctx) : v73;
     }
-    v78 = v6 != 0 ? unicycle_jsc_fixed_rnd(v77, 4) : 0;
-    if (v48 != 0 || v85 != 0) {
-        v86 = s->ptheta;
+    v76 = v6 != 0 ? unicycle_jsc_fixed_rnd(v75, 4) : 0;
+    if (v46 != 0 || v83 != 0) {
+        v84 = s->ptheta;
     }
-    if (v85 == 0) {
-        v89 = v2;
+    if (v83 == 0) {
+        v87 = v2;
     }
-    v91 = v85 != 0 ? v86 : (((v89) + 2) >> 2);
-    if (v48 != 0) {
-        v92 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_subs(v91, v86, &ctx), 1);
-        v94 = v92 < ((((-1686629713)) + 4) >> 3);
+    v89 = v83 != 0 ? v84 : (((v87) + 2) >> 2);
+    if (v46 != 0) {
+        v90 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_subs(v89, v84, &ctx), 1);
+        v92 = v90 < ((((-1686629713)) + 4) >> 3);
     }
-    if (v48 != 0 && v94 == 0) {
-        v99 = (((1686629713) + 4) >> 3) < v92;
-        v100 = v99 != 0 ? 1073741824 : 0;
+    if (v46 != 0 && v92 == 0) {
+        v97 = (((1686629713) + 4) >> 3) < v90;
+        v98 = v97 != 0 ? 1073741824 : 0;
     }
-    if (v48 != 0) {
-        v102 = v94 != 0 ? (-1073741824) : v100;
+    if (v46 != 0) {
+        v100 = v92 != 0 ? (-1073741824) : v98;
     }
-    v103 = v48 != 0 ? (((v102) + 2) >> 2) : 0;
-    v104 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(v84, v103, &ctx), 1);
-    v105 = unicycle_jsc_fixed_mulc((v104 >> 27), 210828714);
-    v106 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_adds(v82, v105, &ctx), 2, &ctx);
-    v107 = unicycle_jsc_fixed_subs(v106, v91, &ctx);
-    if (v81 != 0) {
-        v108 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds((((1686629713) + 2) >> 2), v107, &ctx), 1);
-        v111 = unicycle_jsc_fixed_floordiv(v108, 41722u, 44, 421657428);
-        v112 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_mulc(v111, 421657428), 1, &ctx);
-        v113 = unicycle_jsc_fixed_subs(v107, v112, &ctx);
+    v101 = v46 != 0 ? (((v100) + 2) >> 2) : 0;
+    v102 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(v82, v101, &ctx), 1);
+    v103 = unicycle_jsc_fixed_mulc((v102 >> 27), 210828714);
+    v104 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_adds(v80, v103, &ctx), 2, &ctx);
+    v105 = unicycle_jsc_fixed_subs(v104, v89, &ctx);
+    if (v79 != 0) {
+        v106 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds((((1686629713) + 2) >> 2), v105, &ctx), 1);
+        v109 = unicycle_jsc_fixed_floordiv(v106, 41722u, 44, 421657428);
+        v110 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_mulc(v109, 421657428), 1, &ctx);
+        v111 = unicycle_jsc_fixed_subs(v105, v110, &ctx);
     }
-    v117 = v81 != 0 ? v113 : v107;
-    v118 = unicycle_jsc_fixed_mul16_sat(v117, v79, 11, &ctx);
-    v119 = unicycle_jsc_fixed_subs(v78, v118, &ctx);
+    v115 = v79 != 0 ? v111 : v105;
+    v116 = unicycle_jsc_fixed_mul16_sat(v115, v77, 11, &ctx);
+    v117 = unicycle_jsc_fixed_subs(v76, v116, &ctx);
     u_[0] = v3;
-    u_[1] = v119;
-    z_[0] = v121;
-    z_[1] = v123;
+    u_[1] = v117;
+    z_[0] = v119;
+    z_[1] = v121;
     z_[2] = v0;
     z_[3] = v1;
     z_[4] = (((1073741824) + 1) >> 1);
-    z_[5] = v91;
-    z_[6] = unicycle_jsc_fixed_shl_sat(v104, 1, &ctx);
+    z_[5] = v89;
+    z_[6] = unicycle_jsc_fixed_shl_sat(v102, 1, &ctx);
     st_[0] = v38;
     s->chi1 = z_[0];
     s->chi2 = z_[1];

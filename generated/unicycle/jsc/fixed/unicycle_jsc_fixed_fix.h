@@ -505,7 +505,8 @@ static inline int32_t unicycle_jsc_fixed_divr(int32_t a, int32_t b, int s, int32
 {
     uint32_t n = a < 0 ? 0u - (uint32_t)a : (uint32_t)a;
     uint32_t d = b < 0 ? 0u - (uint32_t)b : (uint32_t)b;
-    uint32_t r, q = 0u;
+    uint32_t r, q = 0u; /* q: the numerator bits still to come, left-aligned; the quotient
+                           bits enter at its bottom as they leave at its top */
     int negative = (a < 0) != (b < 0), j;
     if (d == 0u) {
         ctx->div_by_zero++;
@@ -516,11 +517,15 @@ static inline int32_t unicycle_jsc_fixed_divr(int32_t a, int32_t b, int s, int32
         if (n > ((d - 1u) >> (s - bits))) goto saturate;
         r = n << (s - bits);
     } else {
-        r = bits - s >= 32 ? 0u : n >> (bits - s);
+        r = n >> (bits - s); /* 1 <= bits - s <= 31 */
         if (r >= d) goto saturate;
+        q = n << (32 - (bits - s));
     }
-    for (j = bits - 1; j >= s; --j) { /* numerator bit j is bit j - s of n */
-        r = (r << 1) | ((n >> (j - s)) & 1u);
+#if defined(__GNUC__)
+#pragma GCC unroll 32
+#endif
+    for (j = bits - 1; j >= s; --j) { /* numerator bit j (bit j - s of n) is q's top bit */
+        r = (r << 1) | (q >> 31);
         q <<= 1;
         if (r >= d) {
             r -= d;
