@@ -22,7 +22,10 @@ def atan_q29() -> list[int]:
     return [round(math.atan(2.0**-i) * 2**29) for i in range(16)]
 
 
-def cordic_gain(steps: int = 16) -> float:
+CORDIC_STEPS = 15  # rotations of the 32-bit atan2: atan(2^-14) = 6.1e-5 rad left, below 1e-4
+
+
+def cordic_gain(steps: int = CORDIC_STEPS) -> float:
     """The magnitude gain of ``steps`` CORDIC rotations: prod sqrt(1 + 4^-i)."""
     return math.prod(math.sqrt(1.0 + 4.0**-i) for i in range(steps))
 
@@ -33,5 +36,6 @@ def render_library(prefix: str) -> str:
     return _environment().get_template("fixlib.h.j2").render(
         p=prefix, version=__version__, sin_table=sin_table(), atan_table=atan_table(),
         atan_q29=atan_q29(), pi_q29=round(math.pi * 2**29),
-        half_inverse_gain=round(2**17 / (2 * cordic_gain())),
+        half_inverse_gain=round(2**17 / (2 * cordic_gain())), cordic_steps=CORDIC_STEPS,
+        residual=math.atan(2.0 ** (1 - CORDIC_STEPS)), gain=cordic_gain(),
     )

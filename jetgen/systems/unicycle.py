@@ -180,17 +180,20 @@ class Unicycle(FlatSystem):
         # The feedforward of u2, chosen at run time (one generated controller serves all).
         # Every division has a denominator that cannot vanish (1 where its branch is
         # discarded), so branch-free code never divides by zero: in fixed point eps^2 is
-        # below the resolution and a guard by fmax(den, eps^2) would not be one.
+        # below the resolution and a guard by fmax(den, eps^2) would not be one.  |chi|^2 is
+        # tested itself: off the singular set it is above eps^2 > 0, but in fixed point it
+        # can round to 0 while |chi| > eps (the feedforward is then 0, as on the set).
         ref = sched.ref
         d1, d2, dd1, dd2 = ref[0][1], ref[1][1], ref[0][2], ref[1][2]
         rr = d1**2 + d2**2
         dchi1, dchi2 = sj.values[(0, 2)], sj.values[(1, 2)]  # the filter's chi' (4.14)-(4.15)
-        safe_r2 = ca.if_else(singular, 1, r2)
+        positive = r2 > 0
+        safe_r2 = ca.if_else(positive, r2, 1)
         psi_raw = select(p.psi, self.options[0], {
             # (4.110): u2_hat of the flat map (4.8) on the scheduled jet; a test checks it
             # against the AD of phi_u.
-            "continuous": (chi1 * dchi2 - chi2 * dchi1) / safe_r2,
-            "difference": ca.if_else(started, (pchi1 * chi2 - pchi2 * chi1)
+            "continuous": ca.if_else(positive, (chi1 * dchi2 - chi2 * dchi1) / safe_r2, 0),
+            "difference": ca.if_else(ca.logic_and(started, positive), (pchi1 * chi2 - pchi2 * chi1)
                                      / (self.h * safe_r2), 0),  # (4.111)
             "reference": ca.if_else(rr > p.eps**2, (dd2 * d1 - dd1 * d2)
                                     / ca.if_else(rr > p.eps**2, rr, 1), 0),  # (4.112)

@@ -29,7 +29,7 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     const unicycle_jsc_fixed_measurement_t *m, unicycle_jsc_fixed_output_t *out)
 {
     unicycle_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v23, v24, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v38, v46, v77, v78, v79, v80, v82, v83, v118, v119, v120, v121, v7 = 0, v9 = 0, v22 = 0, v35 = 0, v36 = 0, v45 = 0, v39 = 0, v41 = 0, v42 = 0, v47 = 0, v48 = 0, v49 = 0, v50 = 0, v51 = 0, v53 = 0, v54 = 0, v55 = 0, v58 = 0, v59 = 0, v60 = 0, v61 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v69 = 0, v70 = 0, v71 = 0, v73 = 0, v75 = 0, v76, v84 = 0, v87 = 0, v89, v90 = 0, v92 = 0, v97 = 0, v98 = 0, v100 = 0, v101, v102, v103, v104, v105, v106 = 0, v109 = 0, v110 = 0, v111 = 0, v115, v116, v117, v2m;
+    int32_t v0, v1, v2, v3, v4, v5, v6, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v35, v36, v49, v81, v82, v83, v84, v86, v87, v122, v123, v124, v125, v126, v7 = 0, v9 = 0, v48 = 0, v10 = 0, v11 = 0, v24 = 0, v37 = 0, v38 = 0, v50 = 0, v43 = 0, v44 = 0, v45 = 0, v51 = 0, v52 = 0, v53 = 0, v54 = 0, v55 = 0, v57 = 0, v58 = 0, v59 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v68 = 0, v69 = 0, v73 = 0, v74 = 0, v75 = 0, v77 = 0, v79 = 0, v80, v88 = 0, v91 = 0, v93, v94 = 0, v96 = 0, v101 = 0, v102 = 0, v104 = 0, v105, v106, v107, v108, v109, v110 = 0, v113 = 0, v114 = 0, v115 = 0, v119, v120, v121, v2m;
     int32_t u_[2];
     int32_t z_[7];
     int32_t st_[1];
@@ -41,139 +41,148 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     v4 = p->eps;
     v5 = v3 <= unicycle_jsc_fixed_rnd(v4, 6);
     v6 = v5 == 0;
-    v10 = unicycle_jsc_fixed_clamp(m->ddx2_ref, 1695585125, &ctx);
-    v11 = p->k3;
-    v12 = unicycle_jsc_fixed_clamp(m->x2, 1342177280, &ctx);
-    v13 = m->x2_ref;
-    v14 = v12 - unicycle_jsc_fixed_rnd(v13, 4);
-    v15 = unicycle_jsc_fixed_mul16_sat(v14, v11, 11, &ctx);
-    v16 = unicycle_jsc_fixed_adds((((v10) + 256) >> 9), v15, &ctx);
-    v17 = p->k4;
-    v18 = unicycle_jsc_fixed_clamp(m->dx2_ref, 1349303770, &ctx);
-    v19 = unicycle_jsc_fixed_subs(v1, (((v18) + 8) >> 4), &ctx);
-    v20 = unicycle_jsc_fixed_mul16_sat(v19, v17, 11, &ctx);
-    v21 = unicycle_jsc_fixed_adds(v16, v20, &ctx);
-    v23 = unicycle_jsc_fixed_clamp(m->ddx1_ref, 1695585125, &ctx);
-    v24 = p->k1;
-    v25 = unicycle_jsc_fixed_clamp(m->x1, 1342177280, &ctx);
-    v26 = m->x1_ref;
-    v27 = v25 - unicycle_jsc_fixed_rnd(v26, 4);
-    v28 = unicycle_jsc_fixed_mul16_sat(v27, v24, 9, &ctx);
-    v29 = unicycle_jsc_fixed_adds((((v23) + 64) >> 7), v28, &ctx);
-    v30 = p->k2;
-    v31 = unicycle_jsc_fixed_clamp(m->dx1_ref, 1349303770, &ctx);
-    v32 = unicycle_jsc_fixed_subs(v0, (((v31) + 4) >> 3), &ctx);
-    v33 = unicycle_jsc_fixed_mul16_sat(v32, v30, 10, &ctx);
-    v34 = unicycle_jsc_fixed_adds(v29, v33, &ctx);
-    v38 = v5 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
-    v46 = s->started;
-    v77 = p->kp;
-    v78 = p->wrap;
-    v79 = (((1073741824) + 2) >> 2) == ((v78) * 32768);
-    v80 = unicycle_jsc_fixed_clamp(m->x3, 1897478891, &ctx);
-    v82 = s->kw;
-    v83 = v5 != 0 && v46 != 0;
-    v118 = unicycle_jsc_fixed_mul16u(v34, 41943u, 19);
-    v119 = unicycle_jsc_fixed_adds(v0, v118, &ctx);
-    v120 = unicycle_jsc_fixed_mul16u(v21, 41943u, 18);
-    v121 = unicycle_jsc_fixed_adds(v1, v120, &ctx);
+    v12 = unicycle_jsc_fixed_clamp(m->ddx2_ref, 1695585125, &ctx);
+    v13 = p->k3;
+    v14 = unicycle_jsc_fixed_clamp(m->x2, 1342177280, &ctx);
+    v15 = m->x2_ref;
+    v16 = v14 - unicycle_jsc_fixed_rnd(v15, 4);
+    v17 = unicycle_jsc_fixed_mul16_sat(v16, v13, 11, &ctx);
+    v18 = unicycle_jsc_fixed_adds((((v12) + 256) >> 9), v17, &ctx);
+    v19 = p->k4;
+    v20 = unicycle_jsc_fixed_clamp(m->dx2_ref, 1349303770, &ctx);
+    v21 = unicycle_jsc_fixed_subs(v1, (((v20) + 8) >> 4), &ctx);
+    v22 = unicycle_jsc_fixed_mul16_sat(v21, v19, 11, &ctx);
+    v23 = unicycle_jsc_fixed_adds(v18, v22, &ctx);
+    v25 = unicycle_jsc_fixed_clamp(m->ddx1_ref, 1695585125, &ctx);
+    v26 = p->k1;
+    v27 = unicycle_jsc_fixed_clamp(m->x1, 1342177280, &ctx);
+    v28 = m->x1_ref;
+    v29 = v27 - unicycle_jsc_fixed_rnd(v28, 4);
+    v30 = unicycle_jsc_fixed_mul16_sat(v29, v26, 9, &ctx);
+    v31 = unicycle_jsc_fixed_adds((((v25) + 64) >> 7), v30, &ctx);
+    v32 = p->k2;
+    v33 = unicycle_jsc_fixed_clamp(m->dx1_ref, 1349303770, &ctx);
+    v34 = unicycle_jsc_fixed_subs(v0, (((v33) + 4) >> 3), &ctx);
+    v35 = unicycle_jsc_fixed_mul16_sat(v34, v32, 10, &ctx);
+    v36 = unicycle_jsc_fixed_adds(v31, v35, &ctx);
+    v49 = s->started;
+    v81 = p->kp;
+    v82 = p->wrap;
+    v83 = (((1073741824) + 2) >> 2) == ((v82) * 32768);
+    v84 = unicycle_jsc_fixed_clamp(m->x3, 1897478891, &ctx);
+    v86 = s->kw;
+    v87 = v5 != 0 && v49 != 0;
+    v122 = unicycle_jsc_fixed_mul16u(v36, 41943u, 19);
+    v123 = unicycle_jsc_fixed_adds(v0, v122, &ctx);
+    v124 = unicycle_jsc_fixed_mul16u(v23, 41943u, 18);
+    v125 = unicycle_jsc_fixed_adds(v1, v124, &ctx);
+    v126 = v5 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
     if (v5 == 0) {
         v7 = p->psi;
         v9 = ((v7) * 32768) == (((0) + 4) >> 3);
     }
+    if (v5 == 0 && v9 == 0) {
+        v48 = ((v7) * 32768) == (((1073741824) + 4) >> 3);
+    }
+    if ((v5 == 0 && v9 == 0 && v48 != 0) || (v5 == 0 && v9 != 0)) {
+        v10 = unicycle_jsc_fixed_mulr_sat(v3, v3, 28, &ctx);
+        v11 = (((0) + 512) >> 10) < v10;
+    }
+    if (v5 == 0 && v9 != 0 && v11 != 0) {
+        v24 = unicycle_jsc_fixed_mulr_sat(v0, v23, 27, &ctx);
+        v37 = unicycle_jsc_fixed_mulr_sat(v1, v36, 28, &ctx);
+        v38 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v24, v37, &ctx), 1, &ctx);
+    }
+    if (v5 == 0 && v9 == 0 && v48 != 0) {
+        v50 = v11 != 0 && v49 != 0;
+    }
+    if ((v5 == 0 && v9 == 0 && v48 != 0 && v50 != 0) || (v5 == 0 && v9 != 0 && v11 != 0)) {
+        v43 = v11 != 0 ? v10 : (((1073741824) + 512) >> 10);
+    }
+    if (v5 == 0 && v9 != 0 && v11 != 0) {
+        v44 = unicycle_jsc_fixed_divr(v38, v43, 14, 592314, 20, &ctx);
+    }
     if (v5 == 0 && v9 != 0) {
-        v22 = unicycle_jsc_fixed_mulr_sat(v0, v21, 27, &ctx);
-        v35 = unicycle_jsc_fixed_mulr_sat(v1, v34, 28, &ctx);
-        v36 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v22, v35, &ctx), 1, &ctx);
+        v45 = v11 != 0 ? ((v44) * 2048) : 0;
+    }
+    if (v5 == 0 && v9 == 0 && v48 != 0 && v50 != 0) {
+        v51 = s->pchi1;
+        v52 = unicycle_jsc_fixed_mulr_sat(v1, v51, 29, &ctx);
+        v53 = s->pchi2;
+        v54 = unicycle_jsc_fixed_mulr_sat(v0, v53, 29, &ctx);
+        v55 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v52, v54, &ctx), 6, &ctx);
+        v57 = unicycle_jsc_fixed_mul16u_sat(v43, 41943u, 15, &ctx);
+        v58 = unicycle_jsc_fixed_divr(v55, v57, 14, 595940, 20, &ctx);
+    }
+    if (v5 == 0 && v9 == 0 && v48 != 0) {
+        v59 = v50 != 0 ? ((v58) * 2048) : 0;
+    }
+    if (v5 == 0 && v9 == 0 && v48 == 0) {
+        v62 = unicycle_jsc_fixed_mulr_sat(v4, v4, 30, &ctx);
+        v63 = unicycle_jsc_fixed_mulr_sat(v33, v33, 28, &ctx);
+        v64 = unicycle_jsc_fixed_mulr_sat(v20, v20, 28, &ctx);
+        v65 = unicycle_jsc_fixed_adds(v63, v64, &ctx);
+        v66 = v62 < v65;
+    }
+    if (v5 == 0 && v9 == 0 && v48 == 0 && v66 != 0) {
+        v67 = unicycle_jsc_fixed_mulr_sat(v12, v33, 29, &ctx);
+        v68 = unicycle_jsc_fixed_mulr_sat(v25, v20, 29, &ctx);
+        v69 = unicycle_jsc_fixed_subs(v67, v68, &ctx);
+        v73 = v66 != 0 ? unicycle_jsc_fixed_rnd(v65, 1) : (((1073741824) + 1) >> 1);
+        v74 = unicycle_jsc_fixed_divr(v69, v73, 17, 658840, 20, &ctx);
+    }
+    if (v5 == 0 && v9 == 0 && v48 == 0) {
+        v75 = v66 != 0 ? ((v74) * 2048) : 0;
     }
     if (v5 == 0 && v9 == 0) {
-        v45 = ((v7) * 32768) == (((1073741824) + 4) >> 3);
-    }
-    if ((v5 == 0 && v9 == 0 && v45 != 0 && v46 != 0) || (v5 == 0 && v9 != 0)) {
-        v39 = unicycle_jsc_fixed_mulr_sat(v3, v3, 28, &ctx);
-        v41 = v5 != 0 ? (((1073741824) + 512) >> 10) : v39;
-    }
-    if (v5 == 0 && v9 != 0) {
-        v42 = unicycle_jsc_fixed_divr(v36, v41, 14, 592314, 20, &ctx);
-    }
-    if (v5 == 0 && v9 == 0 && v45 != 0 && v46 != 0) {
-        v47 = s->pchi1;
-        v48 = unicycle_jsc_fixed_mulr_sat(v1, v47, 29, &ctx);
-        v49 = s->pchi2;
-        v50 = unicycle_jsc_fixed_mulr_sat(v0, v49, 29, &ctx);
-        v51 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v48, v50, &ctx), 6, &ctx);
-        v53 = unicycle_jsc_fixed_mul16u_sat(v41, 41943u, 15, &ctx);
-        v54 = unicycle_jsc_fixed_divr(v51, v53, 14, 595940, 20, &ctx);
-    }
-    if (v5 == 0 && v9 == 0 && v45 != 0) {
-        v55 = v46 != 0 ? ((v54) * 2048) : 0;
-    }
-    if (v5 == 0 && v9 == 0 && v45 == 0) {
-        v58 = unicycle_jsc_fixed_mulr_sat(v4, v4, 30, &ctx);
-        v59 = unicycle_jsc_fixed_mulr_sat(v31, v31, 28, &ctx);
-        v60 = unicycle_jsc_fixed_mulr_sat(v18, v18, 28, &ctx);
-        v61 = unicycle_jsc_fixed_adds(v59, v60, &ctx);
-        v62 = v58 < v61;
-    }
-    if (v5 == 0 && v9 == 0 && v45 == 0 && v62 != 0) {
-        v63 = unicycle_jsc_fixed_mulr_sat(v10, v31, 29, &ctx);
-        v64 = unicycle_jsc_fixed_mulr_sat(v23, v18, 29, &ctx);
-        v65 = unicycle_jsc_fixed_subs(v63, v64, &ctx);
-        v69 = v62 != 0 ? unicycle_jsc_fixed_rnd(v61, 1) : (((1073741824) + 1) >> 1);
-        v70 = unicycle_jsc_fixed_divr(v65, v69, 17, 658840, 20, &ctx);
-    }
-    if (v5 == 0 && v9 == 0 && v45 == 0) {
-        v71 = v62 != 0 ? ((v70) * 2048) : 0;
-    }
-    if (v5 == 0 && v9 == 0) {
-        v73 = v45 != 0 ? unicycle_jsc_fixed_shl_sat(v55, 3, &ctx) : v71;
+        v77 = v48 != 0 ? unicycle_jsc_fixed_shl_sat(v59, 2, &ctx) : (((v75) + 1) >> 1);
     }
     if (v5 == 0) {
-        v75 = v9 != 0 ? unicycle_jsc_fixed_shl_sat(v42, 14, &ctx) : v73;
+        v79 = v9 != 0 ? unicycle_jsc_fixed_shl_sat(v45, 2, &ctx) : v77;
     }
-    v76 = v6 != 0 ? unicycle_jsc_fixed_rnd(v75, 4) : 0;
-    if (v46 != 0 || v83 != 0) {
-        v84 = s->ptheta;
+    v80 = v6 != 0 ? unicycle_jsc_fixed_rnd(v79, 3) : 0;
+    if (v49 != 0 || v87 != 0) {
+        v88 = s->ptheta;
     }
-    if (v83 == 0) {
-        v87 = v2;
+    if (v87 == 0) {
+        v91 = v2;
     }
-    v89 = v83 != 0 ? v84 : (((v87) + 2) >> 2);
-    if (v46 != 0) {
-        v90 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_subs(v89, v84, &ctx), 1);
-        v92 = v90 < ((((-1686629713)) + 4) >> 3);
+    v93 = v87 != 0 ? v88 : (((v91) + 2) >> 2);
+    if (v49 != 0) {
+        v94 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_subs(v93, v88, &ctx), 1);
+        v96 = v94 < ((((-1686629713)) + 4) >> 3);
     }
-    if (v46 != 0 && v92 == 0) {
-        v97 = (((1686629713) + 4) >> 3) < v90;
-        v98 = v97 != 0 ? 1073741824 : 0;
+    if (v49 != 0 && v96 == 0) {
+        v101 = (((1686629713) + 4) >> 3) < v94;
+        v102 = v101 != 0 ? 1073741824 : 0;
     }
-    if (v46 != 0) {
-        v100 = v92 != 0 ? (-1073741824) : v98;
+    if (v49 != 0) {
+        v104 = v96 != 0 ? (-1073741824) : v102;
     }
-    v101 = v46 != 0 ? (((v100) + 2) >> 2) : 0;
-    v102 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(v82, v101, &ctx), 1);
-    v103 = unicycle_jsc_fixed_mulc((v102 >> 27), 210828714);
-    v104 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_adds(v80, v103, &ctx), 2, &ctx);
-    v105 = unicycle_jsc_fixed_subs(v104, v89, &ctx);
-    if (v79 != 0) {
-        v106 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds((((1686629713) + 2) >> 2), v105, &ctx), 1);
-        v109 = unicycle_jsc_fixed_floordiv(v106, 41722u, 44, 421657428);
-        v110 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_mulc(v109, 421657428), 1, &ctx);
-        v111 = unicycle_jsc_fixed_subs(v105, v110, &ctx);
+    v105 = v49 != 0 ? (((v104) + 2) >> 2) : 0;
+    v106 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds(v86, v105, &ctx), 1);
+    v107 = unicycle_jsc_fixed_mulc((v106 >> 27), 210828714);
+    v108 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_adds(v84, v107, &ctx), 2, &ctx);
+    v109 = unicycle_jsc_fixed_subs(v108, v93, &ctx);
+    if (v83 != 0) {
+        v110 = unicycle_jsc_fixed_rnd(unicycle_jsc_fixed_adds((((1686629713) + 2) >> 2), v109, &ctx), 1);
+        v113 = unicycle_jsc_fixed_floordiv(v110, 41722u, 44, 421657428);
+        v114 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_mulc(v113, 421657428), 1, &ctx);
+        v115 = unicycle_jsc_fixed_subs(v109, v114, &ctx);
     }
-    v115 = v79 != 0 ? v111 : v105;
-    v116 = unicycle_jsc_fixed_mul16_sat(v115, v77, 11, &ctx);
-    v117 = unicycle_jsc_fixed_subs(v76, v116, &ctx);
+    v119 = v83 != 0 ? v115 : v109;
+    v120 = unicycle_jsc_fixed_mul16_sat(v119, v81, 11, &ctx);
+    v121 = unicycle_jsc_fixed_subs(v80, v120, &ctx);
     u_[0] = v3;
-    u_[1] = v117;
-    z_[0] = v119;
-    z_[1] = v121;
+    u_[1] = v121;
+    z_[0] = v123;
+    z_[1] = v125;
     z_[2] = v0;
     z_[3] = v1;
     z_[4] = (((1073741824) + 1) >> 1);
-    z_[5] = v89;
-    z_[6] = unicycle_jsc_fixed_shl_sat(v102, 1, &ctx);
-    st_[0] = v38;
+    z_[5] = v93;
+    z_[6] = unicycle_jsc_fixed_shl_sat(v106, 1, &ctx);
+    st_[0] = v126;
     s->chi1 = z_[0];
     s->chi2 = z_[1];
     s->pchi1 = z_[2];

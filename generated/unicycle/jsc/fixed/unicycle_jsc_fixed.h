@@ -63,7 +63,7 @@ extern "C" {
 #define UNICYCLE_JSC_FIXED_Q_ptheta_0 27
 #define UNICYCLE_JSC_FIXED_Q_kw_0 28
 #define UNICYCLE_JSC_FIXED_N_INPUTS 2
-#define UNICYCLE_JSC_FIXED_WORK_SIZE 95 /* int32_t work variables, locals of step() */
+#define UNICYCLE_JSC_FIXED_WORK_SIZE 98 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k1; /* scheduler gain on x1 (4.14) */

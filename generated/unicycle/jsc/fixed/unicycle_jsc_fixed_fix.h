@@ -296,6 +296,14 @@ typedef char unicycle_jsc_fixed_modular_conversion_check[(int32_t)0xFFFFFFFFu ==
 #define UNICYCLE_JSC_FIXED_OPAQUE(x) ((void)0)
 #endif
 
+/* A large helper called once per step is kept out of line: inlined into the step, its
+ * registers spill around it (about 25 instructions more on the M0 for the CORDIC). */
+#if defined(__GNUC__)
+#define UNICYCLE_JSC_FIXED_OUTLINED __attribute__((noinline, unused)) static
+#else
+#define UNICYCLE_JSC_FIXED_OUTLINED static inline
+#endif
+
 /* a * c in 32 bits for a constant c, proven to fit by the caller. */
 static inline int32_t unicycle_jsc_fixed_mulc(int32_t a, int32_t c)
 {
@@ -581,8 +589,9 @@ static inline int32_t unicycle_jsc_fixed_sqrtr(uint32_t u, int k)
 
 /* atan2(y, x) in radians, Q29 (|result| <= pi + 1e-4); x and y in one format.  A vector in
  * the left half plane is turned by pi first (z starts at +-pi).  The vector is then scaled to
- * a magnitude in [2^28, 2^29) by a binary search (no CLZ on the M0) and rotated by 16
- * unrolled CORDIC steps in 32 bits.  atan2(0, 0) = 0. */
+ * a magnitude in [2^28, 2^29) by a binary search (no CLZ on the M0) and rotated by
+ * 15 unrolled CORDIC steps in 32 bits (at most atan(2^-14) = 6.1e-05 rad is left).
+ * atan2(0, 0) = 0. */
 static inline int32_t unicycle_jsc_fixed_atan2r(int32_t y, int32_t x)
 {
     int32_t t, z = 0;
@@ -789,26 +798,15 @@ static inline int32_t unicycle_jsc_fixed_atan2r(int32_t y, int32_t x)
         x = t;
         z -= 32768;
     }
-    if (y > 0) {
-        t = x + (y >> 15);
-        y -= x >> 15;
-        x = t;
-        z += 16384;
-    } else {
-        t = x - (y >> 15);
-        y += x >> 15;
-        x = t;
-        z -= 16384;
-    }
     return z;
 }
 
 /* atan2(y, x) in radians, Q29, as unicycle_jsc_fixed_atan2r, and the magnitude hypot(x, y) / 2 in the
  * format of x and y (half scale: it always fits) in *mag.  The CORDIC rotation leaves
- * x = K hypot with K = prod sqrt(1 + 4^-i) = 1.6467602; x / (2 K) is a product with the
+ * x = K hypot with K = prod sqrt(1 + 4^-i) = 1.6467603; x / (2 K) is a product with the
  * 16-bit constant round(2^17 / (2 K)) = 39797 (relative error 1.8e-6), then the
  * scaling of the normalisation is undone, rounded. */
-static inline int32_t unicycle_jsc_fixed_polar(int32_t y, int32_t x, int32_t *mag)
+UNICYCLE_JSC_FIXED_OUTLINED int32_t unicycle_jsc_fixed_polar(int32_t y, int32_t x, int32_t *mag)
 {
     int32_t t, z = 0;
     uint32_t m;
@@ -1023,17 +1021,6 @@ static inline int32_t unicycle_jsc_fixed_polar(int32_t y, int32_t x, int32_t *ma
         y += x >> 14;
         x = t;
         z -= 32768;
-    }
-    if (y > 0) {
-        t = x + (y >> 15);
-        y -= x >> 15;
-        x = t;
-        z += 16384;
-    } else {
-        t = x - (y >> 15);
-        y += x >> 15;
-        x = t;
-        z -= 16384;
     }
     t = unicycle_jsc_fixed_mul16u(x, 39797u, 17); /* x / (2 K) within 1.8e-6: below 2^29 */
     *mag = down > 0 ? t * ((int32_t)1 << down) : (up > 0 ? unicycle_jsc_fixed_rnd(t, up) : t);
