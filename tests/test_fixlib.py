@@ -30,6 +30,8 @@ int32_t w_mul16_sat(int32_t a, int32_t b, int s) { return tfx_mul16_sat(a, b, s,
 int32_t w_mul16u(int32_t a, uint32_t b, int s) { return tfx_mul16u(a, b, s); }
 int32_t w_mul16u_sat(int32_t a, uint32_t b, int s) { return tfx_mul16u_sat(a, b, s, &ctx); }
 int32_t w_mulc(int32_t a, int32_t c) { return tfx_mulc(a, c); }
+int32_t w_sqr(int32_t a, int s) { return tfx_sqr(a, s); }
+int32_t w_sqr_sat(int32_t a, int s) { return tfx_sqr_sat(a, s, &ctx); }
 int32_t w_floordiv(int32_t a, uint32_t c, int s, int32_t d) { return tfx_floordiv(a, c, s, d); }
 int32_t w_mulr_sat(int32_t a, int32_t b, int s) { return tfx_mulr_sat(a, b, s, &ctx); }
 int32_t w_adds(int32_t a, int32_t b) { return tfx_adds(a, b, &ctx); }
@@ -56,7 +58,8 @@ int32_t w_rnd(int32_t, int); int32_t w_clamp(int32_t, int32_t); int32_t w_shl_sa
 int32_t w_mulr(int32_t, int32_t, int); int32_t w_mul16(int32_t, int32_t, int);
 int32_t w_mul16_sat(int32_t, int32_t, int); int32_t w_mul16u(int32_t, uint32_t, int);
 int32_t w_mul16u_sat(int32_t, uint32_t, int); int32_t w_mulc(int32_t, int32_t);
-int32_t w_floordiv(int32_t, uint32_t, int, int32_t);
+int32_t w_floordiv(int32_t, uint32_t, int, int32_t); int32_t w_sqr(int32_t, int);
+int32_t w_sqr_sat(int32_t, int);
 int32_t w_mulr_sat(int32_t, int32_t, int); int32_t w_adds(int32_t, int32_t);
 int32_t w_subs(int32_t, int32_t);
 int32_t w_divr(int32_t, int32_t, int, int32_t, int); int32_t w_sqrtr(uint32_t, int);
@@ -255,6 +258,21 @@ def test_floor_division_by_a_constant_is_exact(fx):
         values += [int(v) for v in rng.integers(-top, top + 1, 3000)]
         for a in values:
             assert fx.w_floordiv(a, c, e, d) == a // d, (a, d)
+
+
+def test_squares_round_exactly_and_saturate_like_products(fx):
+    rng = np.random.default_rng(30)
+    values = [-(2**31), 2**31 - 1, -(2**31) + 1, 65535, -65536, 46341, -46341, 0, 1, -1]
+    values += [int(v) >> int(rng.integers(0, 31)) for v in rng.integers(-(2**31), 2**31, 20000)]
+    for k, a in enumerate(values):
+        s = k % 62 + 1
+        exact = rounded(a * a, s)
+        want = min(2**31 - 1, exact)
+        before = fx.w_sat()
+        assert fx.w_sqr_sat(a, s) == want == fx.w_mulr_sat(a, a, s), (a, s)
+        assert fx.w_sat() == before + 2 * (exact != want)
+        if exact < 2**31 - 1:
+            assert fx.w_sqr(a, s) == exact == fx.w_mulr(a, a, s), (a, s)
 
 
 def test_32_bit_division_rounds_saturates_to_its_limit_and_counts(fx):

@@ -690,6 +690,8 @@ class ProvenEmitter:
                 return short
         if s > 62:
             return "0"
+        if i == j:  # a square: three 16x16 products
+            return f"{p}_sqr({a}, {s})" if fits else f"{p}_sqr_sat({a}, {s}, {self.ctx})"
         return f"{p}_mulr({a}, {b}, {s})" if fits else f"{p}_mulr_sat({a}, {b}, {s}, {self.ctx})"
 
     def constant_product(self, i: int, c: float, fo: int) -> str | None:

@@ -85,7 +85,7 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v48 = ((v7) * 32768) == (((1073741824) + 4) >> 3);
     }
     if ((v5 == 0 && v9 == 0 && v48 != 0) || (v5 == 0 && v9 != 0)) {
-        v10 = unicycle_jsc_fixed_mulr_sat(v3, v3, 28, &ctx);
+        v10 = unicycle_jsc_fixed_sqr_sat(v3, 28, &ctx);
         v11 = (((0) + 512) >> 10) < v10;
     }
     if (v5 == 0 && v9 != 0 && v11 != 0) {
@@ -118,9 +118,9 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v59 = v50 != 0 ? ((v58) * 2048) : 0;
     }
     if (v5 == 0 && v9 == 0 && v48 == 0) {
-        v62 = unicycle_jsc_fixed_mulr_sat(v4, v4, 30, &ctx);
-        v63 = unicycle_jsc_fixed_mulr_sat(v33, v33, 28, &ctx);
-        v64 = unicycle_jsc_fixed_mulr_sat(v20, v20, 28, &ctx);
+        v62 = unicycle_jsc_fixed_sqr_sat(v4, 30, &ctx);
+        v63 = unicycle_jsc_fixed_sqr_sat(v33, 28, &ctx);
+        v64 = unicycle_jsc_fixed_sqr_sat(v20, 28, &ctx);
         v65 = unicycle_jsc_fixed_adds(v63, v64, &ctx);
         v66 = v62 < v65;
     }

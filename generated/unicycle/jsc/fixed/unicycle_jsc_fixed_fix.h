@@ -390,11 +390,23 @@ static inline void unicycle_jsc_fixed_mul_words(int32_t a, int32_t b, uint32_t *
     *hi = (uint32_t)(ah * bh + (m1 >> 16) + (m2 >> 16)) + (t >> 16);
 }
 
-/* round(a * b * 2^-s) for 1 <= s <= 62, when the caller has proven that it fits. */
-static inline int32_t unicycle_jsc_fixed_mulr(int32_t a, int32_t b, int s)
+/* a^2 as two words from three 16x16 products: a^2 = ah^2 2^32 + ah al 2^17 + al^2, the
+ * middle term split into its words by an arithmetic and a logical shift. */
+static inline void unicycle_jsc_fixed_sqr_words(int32_t a, uint32_t *hi, uint32_t *lo)
 {
-    uint32_t hi, lo, half;
-    unicycle_jsc_fixed_mul_words(a, b, &hi, &lo);
+    int32_t ah = a >> 16;
+    uint32_t al = (uint32_t)a & 0xFFFFu;
+    uint32_t ll = al * al;
+    int32_t m = ah * (int32_t)al; /* |m| < 2^31 */
+    *lo = ll + ((uint32_t)m << 17);
+    *hi = (uint32_t)(ah * ah + (m >> 15)) + (*lo < ll); /* the carry of the low word */
+}
+
+/* round(w * 2^-s) of a two-word product w = hi 2^32 + lo, for 1 <= s <= 62, when the caller
+ * has proven that it fits. */
+static inline int32_t unicycle_jsc_fixed_words_round(uint32_t hi, uint32_t lo, int s)
+{
+    uint32_t half;
     if (s < 32) {
         half = (uint32_t)1 << (s - 1);
         lo += half;
@@ -405,15 +417,14 @@ static inline int32_t unicycle_jsc_fixed_mulr(int32_t a, int32_t b, int s)
     return unicycle_jsc_fixed_rnd((int32_t)hi, s - 32);
 }
 
-/* round(a * b * 2^-s) for 1 <= s <= 62, saturated to +-INT32_MAX (counted) where the result
- * does not fit: bits s + 31 to 63 of the rounded product must all equal its sign. */
-static inline int32_t unicycle_jsc_fixed_mulr_sat(int32_t a, int32_t b, int s, unicycle_jsc_fixed_fix_ctx_t *ctx)
+/* The same, saturated to +-INT32_MAX (counted) where the result does not fit: bits s + 31 to
+ * 63 of the rounded product must all equal its sign. */
+static inline int32_t unicycle_jsc_fixed_words_sat(uint32_t hi, uint32_t lo, int s, unicycle_jsc_fixed_fix_ctx_t *ctx)
 {
-    uint32_t hi, lo, half;
+    uint32_t half;
     int32_t top;
-    unicycle_jsc_fixed_mul_words(a, b, &hi, &lo);
     if (s >= 32) {
-        top = (int32_t)hi; /* |a b| < 2^62: the rounded quotient fits but for one case */
+        top = (int32_t)hi; /* |a b| <= 2^62: the rounded quotient fits but for one case */
         if (s == 32 && top == INT32_MAX && (lo >> 31) != 0u) goto saturate;
         return s == 32 ? (int32_t)(hi + (lo >> 31)) : unicycle_jsc_fixed_rnd(top, s - 32);
     }
@@ -427,6 +438,36 @@ static inline int32_t unicycle_jsc_fixed_mulr_sat(int32_t a, int32_t b, int s, u
 saturate:
     ctx->saturations++;
     return (int32_t)hi < 0 ? -INT32_MAX : INT32_MAX;
+}
+
+/* round(a * b * 2^-s) for 1 <= s <= 62: proven to fit (mulr), or saturated (mulr_sat); and
+ * the same for a^2 (sqr, sqr_sat), one 16x16 product fewer. */
+static inline int32_t unicycle_jsc_fixed_mulr(int32_t a, int32_t b, int s)
+{
+    uint32_t hi, lo;
+    unicycle_jsc_fixed_mul_words(a, b, &hi, &lo);
+    return unicycle_jsc_fixed_words_round(hi, lo, s);
+}
+
+static inline int32_t unicycle_jsc_fixed_mulr_sat(int32_t a, int32_t b, int s, unicycle_jsc_fixed_fix_ctx_t *ctx)
+{
+    uint32_t hi, lo;
+    unicycle_jsc_fixed_mul_words(a, b, &hi, &lo);
+    return unicycle_jsc_fixed_words_sat(hi, lo, s, ctx);
+}
+
+static inline int32_t unicycle_jsc_fixed_sqr(int32_t a, int s)
+{
+    uint32_t hi, lo;
+    unicycle_jsc_fixed_sqr_words(a, &hi, &lo);
+    return unicycle_jsc_fixed_words_round(hi, lo, s);
+}
+
+static inline int32_t unicycle_jsc_fixed_sqr_sat(int32_t a, int s, unicycle_jsc_fixed_fix_ctx_t *ctx)
+{
+    uint32_t hi, lo;
+    unicycle_jsc_fixed_sqr_words(a, &hi, &lo);
+    return unicycle_jsc_fixed_words_sat(hi, lo, s, ctx);
 }
 
 /* round(a * b * 2^-s) for |b| <= 2^15 and 16 <= s <= 46 (it always fits: below 2^30 in size):
