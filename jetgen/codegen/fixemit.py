@@ -674,9 +674,11 @@ class ProvenEmitter:
             if s > 0:
                 return f"((({a} * {b}) + {2 ** (s - 1)}) >> {s})"
             return self.conv(f"({a} * {b})", 0, -s, ba * bb)
-        if s < 1:
-            raise JetgenError(f"fixed point: a product needs more than 64 bits ({i}: f{self.f[i]} "
-                              f"|{ba}|, {j}: f{self.f[j]} |{bb}| into f{fo})")
+        if s < 1:  # a format finer than both factors': the product at s = 1, shifted up
+            inner = self.f[i] + self.f[j] - 1
+            product = f"{p}_mulr_sat({a}, {b}, 1, {self.ctx})" if a != b else \
+                f"{p}_sqr_sat({a}, 1, {self.ctx})"
+            return self.conv(product, inner, fo, LIMIT)
         fits = ba * bb / 2**s + 2 <= LIMIT
         if bb > ba:
             a, b, ba, bb = b, a, bb, ba

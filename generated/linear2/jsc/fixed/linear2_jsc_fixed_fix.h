@@ -296,6 +296,14 @@ typedef char linear2_jsc_fixed_modular_conversion_check[(int32_t)0xFFFFFFFFu == 
 #define LINEAR2_JSC_FIXED_OPAQUE(x) ((void)0)
 #endif
 
+/* A large helper called once per step is kept out of line: inlined into the step, its
+ * registers spill around it (about 25 instructions more on the M0 for the CORDIC). */
+#if defined(__GNUC__)
+#define LINEAR2_JSC_FIXED_OUTLINED __attribute__((noinline, unused)) static
+#else
+#define LINEAR2_JSC_FIXED_OUTLINED static inline
+#endif
+
 /* a * c in 32 bits for a constant c, proven to fit by the caller. */
 static inline int32_t linear2_jsc_fixed_mulc(int32_t a, int32_t c)
 {
@@ -382,11 +390,23 @@ static inline void linear2_jsc_fixed_mul_words(int32_t a, int32_t b, uint32_t *h
     *hi = (uint32_t)(ah * bh + (m1 >> 16) + (m2 >> 16)) + (t >> 16);
 }
 
-/* round(a * b * 2^-s) for 1 <= s <= 62, when the caller has proven that it fits. */
-static inline int32_t linear2_jsc_fixed_mulr(int32_t a, int32_t b, int s)
+/* a^2 as two words from three 16x16 products: a^2 = ah^2 2^32 + ah al 2^17 + al^2, the
+ * middle term split into its words by an arithmetic and a logical shift. */
+static inline void linear2_jsc_fixed_sqr_words(int32_t a, uint32_t *hi, uint32_t *lo)
 {
-    uint32_t hi, lo, half;
-    linear2_jsc_fixed_mul_words(a, b, &hi, &lo);
+    int32_t ah = a >> 16;
+    uint32_t al = (uint32_t)a & 0xFFFFu;
+    uint32_t ll = al * al;
+    int32_t m = ah * (int32_t)al; /* |m| < 2^31 */
+    *lo = ll + ((uint32_t)m << 17);
+    *hi = (uint32_t)(ah * ah + (m >> 15)) + (*lo < ll); /* the carry of the low word */
+}
+
+/* round(w * 2^-s) of a two-word product w = hi 2^32 + lo, for 1 <= s <= 62, when the caller
+ * has proven that it fits. */
+static inline int32_t linear2_jsc_fixed_words_round(uint32_t hi, uint32_t lo, int s)
+{
+    uint32_t half;
     if (s < 32) {
         half = (uint32_t)1 << (s - 1);
         lo += half;
@@ -397,15 +417,14 @@ static inline int32_t linear2_jsc_fixed_mulr(int32_t a, int32_t b, int s)
     return linear2_jsc_fixed_rnd((int32_t)hi, s - 32);
 }
 
-/* round(a * b * 2^-s) for 1 <= s <= 62, saturated to +-INT32_MAX (counted) where the result
- * does not fit: bits s + 31 to 63 of the rounded product must all equal its sign. */
-static inline int32_t linear2_jsc_fixed_mulr_sat(int32_t a, int32_t b, int s, linear2_jsc_fixed_fix_ctx_t *ctx)
+/* The same, saturated to +-INT32_MAX (counted) where the result does not fit: bits s + 31 to
+ * 63 of the rounded product must all equal its sign. */
+static inline int32_t linear2_jsc_fixed_words_sat(uint32_t hi, uint32_t lo, int s, linear2_jsc_fixed_fix_ctx_t *ctx)
 {
-    uint32_t hi, lo, half;
+    uint32_t half;
     int32_t top;
-    linear2_jsc_fixed_mul_words(a, b, &hi, &lo);
     if (s >= 32) {
-        top = (int32_t)hi; /* |a b| < 2^62: the rounded quotient fits but for one case */
+        top = (int32_t)hi; /* |a b| <= 2^62: the rounded quotient fits but for one case */
         if (s == 32 && top == INT32_MAX && (lo >> 31) != 0u) goto saturate;
         return s == 32 ? (int32_t)(hi + (lo >> 31)) : linear2_jsc_fixed_rnd(top, s - 32);
     }
@@ -419,6 +438,36 @@ static inline int32_t linear2_jsc_fixed_mulr_sat(int32_t a, int32_t b, int s, li
 saturate:
     ctx->saturations++;
     return (int32_t)hi < 0 ? -INT32_MAX : INT32_MAX;
+}
+
+/* round(a * b * 2^-s) for 1 <= s <= 62: proven to fit (mulr), or saturated (mulr_sat); and
+ * the same for a^2 (sqr, sqr_sat), one 16x16 product fewer. */
+static inline int32_t linear2_jsc_fixed_mulr(int32_t a, int32_t b, int s)
+{
+    uint32_t hi, lo;
+    linear2_jsc_fixed_mul_words(a, b, &hi, &lo);
+    return linear2_jsc_fixed_words_round(hi, lo, s);
+}
+
+static inline int32_t linear2_jsc_fixed_mulr_sat(int32_t a, int32_t b, int s, linear2_jsc_fixed_fix_ctx_t *ctx)
+{
+    uint32_t hi, lo;
+    linear2_jsc_fixed_mul_words(a, b, &hi, &lo);
+    return linear2_jsc_fixed_words_sat(hi, lo, s, ctx);
+}
+
+static inline int32_t linear2_jsc_fixed_sqr(int32_t a, int s)
+{
+    uint32_t hi, lo;
+    linear2_jsc_fixed_sqr_words(a, &hi, &lo);
+    return linear2_jsc_fixed_words_round(hi, lo, s);
+}
+
+static inline int32_t linear2_jsc_fixed_sqr_sat(int32_t a, int s, linear2_jsc_fixed_fix_ctx_t *ctx)
+{
+    uint32_t hi, lo;
+    linear2_jsc_fixed_sqr_words(a, &hi, &lo);
+    return linear2_jsc_fixed_words_sat(hi, lo, s, ctx);
 }
 
 /* round(a * b * 2^-s) for |b| <= 2^15 and 16 <= s <= 46 (it always fits: below 2^30 in size):
@@ -581,8 +630,9 @@ static inline int32_t linear2_jsc_fixed_sqrtr(uint32_t u, int k)
 
 /* atan2(y, x) in radians, Q29 (|result| <= pi + 1e-4); x and y in one format.  A vector in
  * the left half plane is turned by pi first (z starts at +-pi).  The vector is then scaled to
- * a magnitude in [2^28, 2^29) by a binary search (no CLZ on the M0) and rotated by 16
- * unrolled CORDIC steps in 32 bits.  atan2(0, 0) = 0. */
+ * a magnitude in [2^28, 2^29) by a binary search (no CLZ on the M0) and rotated by
+ * 15 unrolled CORDIC steps in 32 bits (at most atan(2^-14) = 6.1e-05 rad is left).
+ * atan2(0, 0) = 0. */
 static inline int32_t linear2_jsc_fixed_atan2r(int32_t y, int32_t x)
 {
     int32_t t, z = 0;
@@ -789,26 +839,15 @@ static inline int32_t linear2_jsc_fixed_atan2r(int32_t y, int32_t x)
         x = t;
         z -= 32768;
     }
-    if (y > 0) {
-        t = x + (y >> 15);
-        y -= x >> 15;
-        x = t;
-        z += 16384;
-    } else {
-        t = x - (y >> 15);
-        y += x >> 15;
-        x = t;
-        z -= 16384;
-    }
     return z;
 }
 
 /* atan2(y, x) in radians, Q29, as linear2_jsc_fixed_atan2r, and the magnitude hypot(x, y) / 2 in the
  * format of x and y (half scale: it always fits) in *mag.  The CORDIC rotation leaves
- * x = K hypot with K = prod sqrt(1 + 4^-i) = 1.6467602; x / (2 K) is a product with the
+ * x = K hypot with K = prod sqrt(1 + 4^-i) = 1.6467603; x / (2 K) is a product with the
  * 16-bit constant round(2^17 / (2 K)) = 39797 (relative error 1.8e-6), then the
  * scaling of the normalisation is undone, rounded. */
-static inline int32_t linear2_jsc_fixed_polar(int32_t y, int32_t x, int32_t *mag)
+LINEAR2_JSC_FIXED_OUTLINED int32_t linear2_jsc_fixed_polar(int32_t y, int32_t x, int32_t *mag)
 {
     int32_t t, z = 0;
     uint32_t m;
@@ -1023,17 +1062,6 @@ static inline int32_t linear2_jsc_fixed_polar(int32_t y, int32_t x, int32_t *mag
         y += x >> 14;
         x = t;
         z -= 32768;
-    }
-    if (y > 0) {
-        t = x + (y >> 15);
-        y -= x >> 15;
-        x = t;
-        z += 16384;
-    } else {
-        t = x - (y >> 15);
-        y += x >> 15;
-        x = t;
-        z -= 16384;
     }
     t = linear2_jsc_fixed_mul16u(x, 39797u, 17); /* x / (2 K) within 1.8e-6: below 2^29 */
     *mag = down > 0 ? t * ((int32_t)1 << down) : (up > 0 ? linear2_jsc_fixed_rnd(t, up) : t);

@@ -91,7 +91,7 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     v117 = overhead_crane_dfl_fixed_rnd(overhead_crane_dfl_fixed_adds(v113, v116, &ctx), 1);
     v118 = overhead_crane_dfl_fixed_divr(v108, v117, 27, 839367, 20, &ctx);
     v120 = overhead_crane_dfl_fixed_mulr_sat(v3, v1, 27, &ctx);
-    v121 = overhead_crane_dfl_fixed_mulr_sat(v67, v67, 29, &ctx);
+    v121 = overhead_crane_dfl_fixed_sqr_sat(v67, 29, &ctx);
     v122 = overhead_crane_dfl_fixed_rnd(overhead_crane_dfl_fixed_adds(v120, v121, &ctx), 4);
     v123 = overhead_crane_dfl_fixed_clamp(m->dL2, 1763542799, &ctx);
     v124 = overhead_crane_dfl_fixed_shl_sat(overhead_crane_dfl_fixed_adds(v2, v123, &ctx), 1, &ctx);

@@ -93,7 +93,7 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     v135 = overhead_crane_jsc_fixed_adds(v131, v134, &ctx);
     v157 = p->l;
     v158 = overhead_crane_jsc_fixed_shl_sat((((v4) + 1) >> 1) - ((v157) * 32768), 1, &ctx);
-    v164 = overhead_crane_jsc_fixed_mulr_sat(v69, v69, 29, &ctx);
+    v164 = overhead_crane_jsc_fixed_sqr_sat(v69, 29, &ctx);
     v173 = p->kp;
     v174 = overhead_crane_jsc_fixed_clamp(m->L1, 1073741824, &ctx);
     v178 = p->kd;
@@ -124,12 +124,12 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     if (v33 == 0 && v37 == 0) {
         v41 = overhead_crane_jsc_fixed_mul16_sat(1073741824, v28, 15, &ctx);
         v42 = overhead_crane_jsc_fixed_divr(1610612736, v41, 15, 786432, 20, &ctx);
-        v43 = overhead_crane_jsc_fixed_mulr_sat(v31, v31, 29, &ctx);
+        v43 = overhead_crane_jsc_fixed_sqr_sat(v31, 29, &ctx);
         v46 = overhead_crane_jsc_fixed_mul16u(v43, 32768u, 19);
-        v47 = overhead_crane_jsc_fixed_mulr_sat(v32, v32, 29, &ctx);
-        v48 = overhead_crane_jsc_fixed_mulr_sat(v47, v47, 28, &ctx);
+        v47 = overhead_crane_jsc_fixed_sqr_sat(v32, 29, &ctx);
+        v48 = overhead_crane_jsc_fixed_sqr_sat(v47, 28, &ctx);
         v49 = overhead_crane_jsc_fixed_shl_sat((v28 * v28), 2, &ctx);
-        v50 = overhead_crane_jsc_fixed_mulr(v49, v49, 42);
+        v50 = overhead_crane_jsc_fixed_sqr(v49, 42);
         v51 = overhead_crane_jsc_fixed_subs(v48, v50, &ctx);
         v53 = overhead_crane_jsc_fixed_mul16u_sat(v49, 49152u, 15, &ctx);
         v54 = overhead_crane_jsc_fixed_divr(v51, v53, 18, 753553, 20, &ctx);
@@ -151,7 +151,7 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
         v110 = overhead_crane_jsc_fixed_mul16u_sat(v47, 32768u, 16, &ctx);
         v111 = overhead_crane_jsc_fixed_adds(v109, v110, &ctx);
         v112 = overhead_crane_jsc_fixed_divr(v111, v53, 17, 544359, 20, &ctx);
-        v115 = overhead_crane_jsc_fixed_mulr_sat(v88, v88, 28, &ctx);
+        v115 = overhead_crane_jsc_fixed_sqr_sat(v88, 28, &ctx);
     }
     if (v33 == 0) {
         v61 = v38 != 0 ? v60 : 0;
@@ -177,7 +177,7 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     v160 = overhead_crane_jsc_fixed_subs(v159, v4, &ctx);
     v161 = overhead_crane_jsc_fixed_shl_sat(overhead_crane_jsc_fixed_adds(v158, v160, &ctx), 3, &ctx);
     v162 = overhead_crane_jsc_fixed_shl_sat(overhead_crane_jsc_fixed_subs(((v157) * 32768), overhead_crane_jsc_fixed_rnd(v160, 1), &ctx), 1, &ctx);
-    v163 = overhead_crane_jsc_fixed_mulr(v161, v161, 35);
+    v163 = overhead_crane_jsc_fixed_sqr(v161, 35);
     v165 = overhead_crane_jsc_fixed_adds(v163, v164, &ctx);
     v166 = overhead_crane_jsc_fixed_sqrtr(((v165 < 0 ? (ctx.domain++, 0u) : (uint32_t)v165) << 1), 3);
     v167 = overhead_crane_jsc_fixed_rnd(overhead_crane_jsc_fixed_adds(v162, ((v166) * 2048), &ctx), 1);

@@ -28,7 +28,7 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     const unicycle_jsc_direct_fixed_measurement_t *m, unicycle_jsc_direct_fixed_output_t *out)
 {
     unicycle_jsc_direct_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v23, v24, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v38, v46, v77, v78, v79, v80, v81, v103, v104, v105, v106, v7 = 0, v9 = 0, v22 = 0, v35 = 0, v36 = 0, v45 = 0, v39 = 0, v41 = 0, v42 = 0, v47 = 0, v48 = 0, v49 = 0, v50 = 0, v51 = 0, v53 = 0, v54 = 0, v55 = 0, v58 = 0, v59 = 0, v60 = 0, v61 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v69 = 0, v70 = 0, v71 = 0, v73 = 0, v75 = 0, v76, v82 = 0, v85 = 0, v87, v88, v91 = 0, v94 = 0, v95 = 0, v96 = 0, v100, v101, v102, v2m;
+    int32_t v0, v1, v2, v3, v4, v5, v6, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v35, v36, v49, v81, v82, v83, v84, v85, v107, v108, v109, v110, v111, v7 = 0, v9 = 0, v48 = 0, v10 = 0, v11 = 0, v24 = 0, v37 = 0, v38 = 0, v50 = 0, v43 = 0, v44 = 0, v45 = 0, v51 = 0, v52 = 0, v53 = 0, v54 = 0, v55 = 0, v57 = 0, v58 = 0, v59 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v68 = 0, v69 = 0, v73 = 0, v74 = 0, v75 = 0, v77 = 0, v79 = 0, v80, v86 = 0, v89 = 0, v91, v92, v95 = 0, v98 = 0, v99 = 0, v100 = 0, v104, v105, v106, v2m;
     int32_t u_[2];
     int32_t z_[6];
     int32_t st_[1];
@@ -40,122 +40,131 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     v4 = p->eps;
     v5 = v3 <= unicycle_jsc_direct_fixed_rnd(v4, 6);
     v6 = v5 == 0;
-    v10 = m->ddx2_ref;
-    v11 = p->k3;
-    v12 = unicycle_jsc_direct_fixed_clamp(m->x2, 1484959516, &ctx);
-    v13 = m->x2_ref;
-    v14 = v12 - unicycle_jsc_direct_fixed_rnd(v13, 5);
-    v15 = unicycle_jsc_direct_fixed_mul16_sat(v14, v11, 13, &ctx);
-    v16 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v10, 9), v15, &ctx);
-    v17 = p->k4;
-    v18 = m->dx2_ref;
-    v19 = unicycle_jsc_direct_fixed_subs(v1, unicycle_jsc_direct_fixed_rnd(v18, 6), &ctx);
-    v20 = unicycle_jsc_direct_fixed_mul16_sat(v19, v17, 13, &ctx);
-    v21 = unicycle_jsc_direct_fixed_adds(v16, v20, &ctx);
-    v23 = m->ddx1_ref;
-    v24 = p->k1;
-    v25 = unicycle_jsc_direct_fixed_clamp(m->x1, 1081162616, &ctx);
-    v26 = m->x1_ref;
-    v27 = v25 - unicycle_jsc_direct_fixed_rnd(v26, 6);
-    v28 = unicycle_jsc_direct_fixed_mul16_sat(v27, v24, 13, &ctx);
-    v29 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v23, 8), v28, &ctx);
-    v30 = p->k2;
-    v31 = m->dx1_ref;
-    v32 = unicycle_jsc_direct_fixed_subs(v0, unicycle_jsc_direct_fixed_rnd(v31, 5), &ctx);
-    v33 = unicycle_jsc_direct_fixed_mul16_sat(v32, v30, 14, &ctx);
-    v34 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_adds(v29, v33, &ctx), 1, &ctx);
-    v38 = v5 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
-    v46 = s->started;
-    v77 = p->kp;
-    v78 = p->wrap;
-    v79 = (((1073741824) + 2) >> 2) == ((v78) * 32768);
-    v80 = unicycle_jsc_direct_fixed_clamp(m->x3, 1677721600, &ctx);
-    v81 = v5 != 0 && v46 != 0;
-    v103 = unicycle_jsc_direct_fixed_mul16u(v34, 41943u, 20);
-    v104 = unicycle_jsc_direct_fixed_adds(v0, v103, &ctx);
-    v105 = unicycle_jsc_direct_fixed_mul16u(v21, 41943u, 19);
-    v106 = unicycle_jsc_direct_fixed_adds(v1, v105, &ctx);
+    v12 = m->ddx2_ref;
+    v13 = p->k3;
+    v14 = unicycle_jsc_direct_fixed_clamp(m->x2, 1484959516, &ctx);
+    v15 = m->x2_ref;
+    v16 = v14 - unicycle_jsc_direct_fixed_rnd(v15, 5);
+    v17 = unicycle_jsc_direct_fixed_mul16_sat(v16, v13, 13, &ctx);
+    v18 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v12, 9), v17, &ctx);
+    v19 = p->k4;
+    v20 = m->dx2_ref;
+    v21 = unicycle_jsc_direct_fixed_subs(v1, unicycle_jsc_direct_fixed_rnd(v20, 6), &ctx);
+    v22 = unicycle_jsc_direct_fixed_mul16_sat(v21, v19, 13, &ctx);
+    v23 = unicycle_jsc_direct_fixed_adds(v18, v22, &ctx);
+    v25 = m->ddx1_ref;
+    v26 = p->k1;
+    v27 = unicycle_jsc_direct_fixed_clamp(m->x1, 1081162616, &ctx);
+    v28 = m->x1_ref;
+    v29 = v27 - unicycle_jsc_direct_fixed_rnd(v28, 6);
+    v30 = unicycle_jsc_direct_fixed_mul16_sat(v29, v26, 13, &ctx);
+    v31 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v25, 8), v30, &ctx);
+    v32 = p->k2;
+    v33 = m->dx1_ref;
+    v34 = unicycle_jsc_direct_fixed_subs(v0, unicycle_jsc_direct_fixed_rnd(v33, 5), &ctx);
+    v35 = unicycle_jsc_direct_fixed_mul16_sat(v34, v32, 14, &ctx);
+    v36 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_adds(v31, v35, &ctx), 1, &ctx);
+    v49 = s->started;
+    v81 = p->kp;
+    v82 = p->wrap;
+    v83 = (((1073741824) + 2) >> 2) == ((v82) * 32768);
+    v84 = unicycle_jsc_direct_fixed_clamp(m->x3, 1677721600, &ctx);
+    v85 = v5 != 0 && v49 != 0;
+    v107 = unicycle_jsc_direct_fixed_mul16u(v36, 41943u, 20);
+    v108 = unicycle_jsc_direct_fixed_adds(v0, v107, &ctx);
+    v109 = unicycle_jsc_direct_fixed_mul16u(v23, 41943u, 19);
+    v110 = unicycle_jsc_direct_fixed_adds(v1, v109, &ctx);
+    v111 = v5 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
     if (v5 == 0) {
         v7 = p->psi;
         v9 = ((v7) * 32768) == (((0) + 4) >> 3);
     }
+    if (v5 == 0 && v9 == 0) {
+        v48 = ((v7) * 32768) == (((1073741824) + 4) >> 3);
+    }
+    if ((v5 == 0 && v9 == 0 && v48 != 0) || (v5 == 0 && v9 != 0)) {
+        v10 = unicycle_jsc_direct_fixed_sqr_sat(v3, 28, &ctx);
+        v11 = (((0) + 512) >> 10) < v10;
+    }
+    if (v5 == 0 && v9 != 0 && v11 != 0) {
+        v24 = unicycle_jsc_direct_fixed_mulr_sat(v0, v23, 26, &ctx);
+        v37 = unicycle_jsc_direct_fixed_mulr_sat(v1, v36, 27, &ctx);
+        v38 = unicycle_jsc_direct_fixed_subs(v24, v37, &ctx);
+    }
+    if (v5 == 0 && v9 == 0 && v48 != 0) {
+        v50 = v11 != 0 && v49 != 0;
+    }
+    if ((v5 == 0 && v9 == 0 && v48 != 0 && v50 != 0) || (v5 == 0 && v9 != 0 && v11 != 0)) {
+        v43 = v11 != 0 ? v10 : (((1073741824) + 512) >> 10);
+    }
+    if (v5 == 0 && v9 != 0 && v11 != 0) {
+        v44 = unicycle_jsc_direct_fixed_divr(v38, v43, 17, 689475, 20, &ctx);
+    }
     if (v5 == 0 && v9 != 0) {
-        v22 = unicycle_jsc_direct_fixed_mulr_sat(v0, v21, 26, &ctx);
-        v35 = unicycle_jsc_direct_fixed_mulr_sat(v1, v34, 27, &ctx);
-        v36 = unicycle_jsc_direct_fixed_subs(v22, v35, &ctx);
+        v45 = v11 != 0 ? ((v44) * 2048) : 0;
+    }
+    if (v5 == 0 && v9 == 0 && v48 != 0 && v50 != 0) {
+        v51 = s->pchi1;
+        v52 = unicycle_jsc_direct_fixed_mulr_sat(v1, v51, 28, &ctx);
+        v53 = s->pchi2;
+        v54 = unicycle_jsc_direct_fixed_mulr_sat(v0, v53, 28, &ctx);
+        v55 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_subs(v52, v54, &ctx), 5, &ctx);
+        v57 = unicycle_jsc_direct_fixed_mul16u_sat(v43, 41943u, 16, &ctx);
+        v58 = unicycle_jsc_direct_fixed_divr(v55, v57, 17, 695718, 20, &ctx);
+    }
+    if (v5 == 0 && v9 == 0 && v48 != 0) {
+        v59 = v50 != 0 ? ((v58) * 2048) : 0;
+    }
+    if (v5 == 0 && v9 == 0 && v48 == 0) {
+        v62 = unicycle_jsc_direct_fixed_sqr_sat(v4, 30, &ctx);
+        v63 = unicycle_jsc_direct_fixed_sqr_sat(v33, 30, &ctx);
+        v64 = unicycle_jsc_direct_fixed_sqr_sat(v20, 30, &ctx);
+        v65 = unicycle_jsc_direct_fixed_adds(v63, v64, &ctx);
+        v66 = v62 < v65;
+    }
+    if (v5 == 0 && v9 == 0 && v48 == 0 && v66 != 0) {
+        v67 = unicycle_jsc_direct_fixed_mulr_sat(v12, v33, 30, &ctx);
+        v68 = unicycle_jsc_direct_fixed_mulr_sat(v20, v25, 30, &ctx);
+        v69 = unicycle_jsc_direct_fixed_subs(v67, v68, &ctx);
+        v73 = v66 != 0 ? unicycle_jsc_direct_fixed_rnd(v65, 1) : (((1073741824) + 1) >> 1);
+        v74 = unicycle_jsc_direct_fixed_divr(v69, v73, 29, 1048571, 20, &ctx);
+    }
+    if (v5 == 0 && v9 == 0 && v48 == 0) {
+        v75 = v66 != 0 ? v74 : 0;
     }
     if (v5 == 0 && v9 == 0) {
-        v45 = ((v7) * 32768) == (((1073741824) + 4) >> 3);
-    }
-    if ((v5 == 0 && v9 == 0 && v45 != 0 && v46 != 0) || (v5 == 0 && v9 != 0)) {
-        v39 = unicycle_jsc_direct_fixed_mulr_sat(v3, v3, 28, &ctx);
-        v41 = v5 != 0 ? (((1073741824) + 512) >> 10) : v39;
-    }
-    if (v5 == 0 && v9 != 0) {
-        v42 = unicycle_jsc_direct_fixed_divr(v36, v41, 17, 689475, 20, &ctx);
-    }
-    if (v5 == 0 && v9 == 0 && v45 != 0 && v46 != 0) {
-        v47 = s->pchi1;
-        v48 = unicycle_jsc_direct_fixed_mulr_sat(v1, v47, 28, &ctx);
-        v49 = s->pchi2;
-        v50 = unicycle_jsc_direct_fixed_mulr_sat(v0, v49, 28, &ctx);
-        v51 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_subs(v48, v50, &ctx), 5, &ctx);
-        v53 = unicycle_jsc_direct_fixed_mul16u_sat(v41, 41943u, 16, &ctx);
-        v54 = unicycle_jsc_direct_fixed_divr(v51, v53, 17, 645078, 20, &ctx);
-    }
-    if (v5 == 0 && v9 == 0 && v45 != 0) {
-        v55 = v46 != 0 ? ((v54) * 2048) : 0;
-    }
-    if (v5 == 0 && v9 == 0 && v45 == 0) {
-        v58 = unicycle_jsc_direct_fixed_mulr_sat(v4, v4, 30, &ctx);
-        v59 = unicycle_jsc_direct_fixed_mulr_sat(v31, v31, 30, &ctx);
-        v60 = unicycle_jsc_direct_fixed_mulr_sat(v18, v18, 30, &ctx);
-        v61 = unicycle_jsc_direct_fixed_adds(v59, v60, &ctx);
-        v62 = v58 < v61;
-    }
-    if (v5 == 0 && v9 == 0 && v45 == 0 && v62 != 0) {
-        v63 = unicycle_jsc_direct_fixed_mulr_sat(v10, v31, 30, &ctx);
-        v64 = unicycle_jsc_direct_fixed_mulr_sat(v18, v23, 30, &ctx);
-        v65 = unicycle_jsc_direct_fixed_subs(v63, v64, &ctx);
-        v69 = v62 != 0 ? unicycle_jsc_direct_fixed_rnd(v61, 1) : (((1073741824) + 1) >> 1);
-        v70 = unicycle_jsc_direct_fixed_divr(v65, v69, 29, 1048571, 20, &ctx);
-    }
-    if (v5 == 0 && v9 == 0 && v45 == 0) {
-        v71 = v62 != 0 ? v70 : 0;
-    }
-    if (v5 == 0 && v9 == 0) {
-        v73 = v45 != 0 ? v55 : (((v71) + 2) >> 2);
+        v77 = v48 != 0 ? v59 : (((v75) + 2) >> 2);
     }
     if (v5 == 0) {
-        v75 = v9 != 0 ? ((v42) * 2048) : v73;
+        v79 = v9 != 0 ? v45 : v77;
     }
-    v76 = v6 != 0 ? (((v75) + 2048) >> 12) : 0;
-    if (v81 != 0) {
-        v82 = s->ptheta;
+    v80 = v6 != 0 ? (((v79) + 2048) >> 12) : 0;
+    if (v85 != 0) {
+        v86 = s->ptheta;
     }
-    if (v81 == 0) {
-        v85 = v2;
+    if (v85 == 0) {
+        v89 = v2;
     }
-    v87 = v81 != 0 ? v82 : (((v85) + 2) >> 2);
-    v88 = v80 - unicycle_jsc_direct_fixed_rnd(v87, 4);
-    if (v79 != 0) {
-        v91 = v88 + (((1686629713) + 32) >> 6);
-        v94 = unicycle_jsc_direct_fixed_floordiv(v91, 41722u, 41, 52707179);
-        v95 = unicycle_jsc_direct_fixed_mulc(v94, 52707179);
-        v96 = unicycle_jsc_direct_fixed_subs(v88, v95, &ctx);
+    v91 = v85 != 0 ? v86 : (((v89) + 2) >> 2);
+    v92 = v84 - unicycle_jsc_direct_fixed_rnd(v91, 4);
+    if (v83 != 0) {
+        v95 = v92 + (((1686629713) + 32) >> 6);
+        v98 = unicycle_jsc_direct_fixed_floordiv(v95, 41722u, 41, 52707179);
+        v99 = unicycle_jsc_direct_fixed_mulc(v98, 52707179);
+        v100 = unicycle_jsc_direct_fixed_subs(v92, v99, &ctx);
     }
-    v100 = v79 != 0 ? v96 : v88;
-    v101 = unicycle_jsc_direct_fixed_mul16_sat(v100, v77, 13, &ctx);
-    v102 = unicycle_jsc_direct_fixed_subs(v76, v101, &ctx);
+    v104 = v83 != 0 ? v100 : v92;
+    v105 = unicycle_jsc_direct_fixed_mul16_sat(v104, v81, 13, &ctx);
+    v106 = unicycle_jsc_direct_fixed_subs(v80, v105, &ctx);
     u_[0] = v3;
-    u_[1] = v102;
-    z_[0] = v104;
-    z_[1] = v106;
+    u_[1] = v106;
+    z_[0] = v108;
+    z_[1] = v110;
     z_[2] = v0;
     z_[3] = v1;
     z_[4] = (((1073741824) + 1) >> 1);
-    z_[5] = v87;
-    st_[0] = v38;
+    z_[5] = v91;
+    st_[0] = v111;
     s->chi1 = z_[0];
     s->chi2 = z_[1];
     s->pchi1 = z_[2];

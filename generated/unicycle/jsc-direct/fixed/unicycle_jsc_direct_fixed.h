@@ -61,7 +61,7 @@ extern "C" {
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_started_0 29
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_ptheta_0 27
 #define UNICYCLE_JSC_DIRECT_FIXED_N_INPUTS 2
-#define UNICYCLE_JSC_DIRECT_FIXED_WORK_SIZE 85 /* int32_t work variables, locals of step() */
+#define UNICYCLE_JSC_DIRECT_FIXED_WORK_SIZE 88 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k1; /* scheduler gain on x1 (4.14) */

@@ -32,7 +32,7 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     const unicycle_jsc_switching_fixed_measurement_t *m, unicycle_jsc_switching_fixed_output_t *out)
 {
     unicycle_jsc_switching_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v1, v2, v3, v4, v5, v6, v7, v8, v9, v10, v11, v13, v16, v25, v32, v40, v41, v42, v43, v44, v45, v46, v47, v48, v49, v50, v51, v53, v54, v55, v56, v57, v58, v59, v60, v61, v64, v72, v103, v104, v105, v106, v108, v109, v146, v147, v148, v149, v154, v14 = 0, v17 = 0, v18 = 0, v19 = 0, v20 = 0, v21 = 0, v24 = 0, v26 = 0, v27 = 0, v28 = 0, v29 = 0, v34, v35, v36, v37, v131, v150, v151, v152, v153, v155, v38 = 0, v39 = 0, v52 = 0, v62 = 0, v63 = 0, v71 = 0, v65 = 0, v67 = 0, v68 = 0, v73 = 0, v74 = 0, v75 = 0, v76 = 0, v77 = 0, v79 = 0, v80 = 0, v81 = 0, v84 = 0, v85 = 0, v86 = 0, v87 = 0, v88 = 0, v89 = 0, v90 = 0, v91 = 0, v95 = 0, v96 = 0, v97 = 0, v99 = 0, v101 = 0, v102, v110 = 0, v113 = 0, v115, v116 = 0, v118 = 0, v123 = 0, v124 = 0, v126 = 0, v127, v128, v129, v130, v132, v133, v134 = 0, v137 = 0, v138 = 0, v139 = 0, v143, v144, v145, v6m;
+    int32_t v1, v2, v3, v4, v5, v6, v7, v8, v9, v10, v11, v13, v16, v25, v32, v42, v43, v44, v45, v46, v47, v48, v49, v50, v51, v52, v53, v55, v56, v57, v58, v59, v60, v61, v62, v63, v75, v107, v108, v109, v110, v112, v113, v150, v151, v152, v153, v158, v160, v14 = 0, v17 = 0, v18 = 0, v19 = 0, v20 = 0, v21 = 0, v24 = 0, v26 = 0, v27 = 0, v28 = 0, v29 = 0, v34, v35, v36, v37, v135, v154, v155, v156, v157, v159, v38 = 0, v39 = 0, v74 = 0, v40 = 0, v41 = 0, v54 = 0, v64 = 0, v65 = 0, v76 = 0, v69 = 0, v70 = 0, v71 = 0, v77 = 0, v78 = 0, v79 = 0, v80 = 0, v81 = 0, v83 = 0, v84 = 0, v85 = 0, v88 = 0, v89 = 0, v90 = 0, v91 = 0, v92 = 0, v93 = 0, v94 = 0, v95 = 0, v99 = 0, v100 = 0, v101 = 0, v103 = 0, v105 = 0, v106, v114 = 0, v117 = 0, v119, v120 = 0, v122 = 0, v127 = 0, v128 = 0, v130 = 0, v131, v132, v133, v134, v136, v137, v138 = 0, v141 = 0, v142 = 0, v143 = 0, v147, v148, v149, v6m;
     int32_t u_[2];
     int32_t z_[10];
     int32_t st_[1];
@@ -52,40 +52,40 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     v16 = p->k1;
     v25 = unicycle_jsc_switching_fixed_clamp(m->x1, 1342177280, &ctx);
     v32 = s->beta;
-    v40 = m->ddx2_ref;
-    v41 = p->k3;
-    v42 = unicycle_jsc_switching_fixed_clamp(m->x2, 1342177280, &ctx);
-    v43 = m->x2_ref;
-    v44 = v42 - unicycle_jsc_switching_fixed_rnd(v43, 5);
-    v45 = unicycle_jsc_switching_fixed_mul16_sat(v44, v41, 11, &ctx);
-    v46 = unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v40, 9), v45, &ctx);
-    v47 = p->k4;
-    v48 = m->dx2_ref;
-    v49 = unicycle_jsc_switching_fixed_subs(v5, unicycle_jsc_switching_fixed_rnd(v48, 5), &ctx);
-    v50 = unicycle_jsc_switching_fixed_mul16_sat(v49, v47, 11, &ctx);
-    v51 = unicycle_jsc_switching_fixed_adds(v46, v50, &ctx);
-    v53 = m->ddx1_ref;
-    v54 = m->x1_ref;
-    v55 = v25 - unicycle_jsc_switching_fixed_rnd(v54, 5);
-    v56 = unicycle_jsc_switching_fixed_mul16_sat(v55, v16, 11, &ctx);
-    v57 = unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v53, 7), v56, &ctx);
-    v58 = m->dx1_ref;
-    v59 = unicycle_jsc_switching_fixed_subs(v4, unicycle_jsc_switching_fixed_rnd(v58, 4), &ctx);
-    v60 = unicycle_jsc_switching_fixed_mul16_sat(v59, v13, 10, &ctx);
-    v61 = unicycle_jsc_switching_fixed_adds(v57, v60, &ctx);
-    v64 = v9 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
-    v72 = s->started;
-    v103 = p->kp;
-    v104 = p->wrap;
-    v105 = (((1073741824) + 2) >> 2) == ((v104) * 32768);
-    v106 = unicycle_jsc_switching_fixed_clamp(m->x3, 1686629713, &ctx);
-    v108 = s->kw;
-    v109 = v9 != 0 && v72 != 0;
-    v146 = unicycle_jsc_switching_fixed_mul16u(v61, 41943u, 19);
-    v147 = unicycle_jsc_switching_fixed_adds(v4, v146, &ctx);
-    v148 = unicycle_jsc_switching_fixed_mul16u(v51, 41943u, 18);
-    v149 = unicycle_jsc_switching_fixed_adds(v5, v148, &ctx);
-    v154 = s->switches;
+    v42 = m->ddx2_ref;
+    v43 = p->k3;
+    v44 = unicycle_jsc_switching_fixed_clamp(m->x2, 1342177280, &ctx);
+    v45 = m->x2_ref;
+    v46 = v44 - unicycle_jsc_switching_fixed_rnd(v45, 5);
+    v47 = unicycle_jsc_switching_fixed_mul16_sat(v46, v43, 11, &ctx);
+    v48 = unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v42, 9), v47, &ctx);
+    v49 = p->k4;
+    v50 = m->dx2_ref;
+    v51 = unicycle_jsc_switching_fixed_subs(v5, unicycle_jsc_switching_fixed_rnd(v50, 5), &ctx);
+    v52 = unicycle_jsc_switching_fixed_mul16_sat(v51, v49, 11, &ctx);
+    v53 = unicycle_jsc_switching_fixed_adds(v48, v52, &ctx);
+    v55 = m->ddx1_ref;
+    v56 = m->x1_ref;
+    v57 = v25 - unicycle_jsc_switching_fixed_rnd(v56, 5);
+    v58 = unicycle_jsc_switching_fixed_mul16_sat(v57, v16, 11, &ctx);
+    v59 = unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v55, 7), v58, &ctx);
+    v60 = m->dx1_ref;
+    v61 = unicycle_jsc_switching_fixed_subs(v4, unicycle_jsc_switching_fixed_rnd(v60, 4), &ctx);
+    v62 = unicycle_jsc_switching_fixed_mul16_sat(v61, v13, 10, &ctx);
+    v63 = unicycle_jsc_switching_fixed_adds(v59, v62, &ctx);
+    v75 = s->started;
+    v107 = p->kp;
+    v108 = p->wrap;
+    v109 = (((1073741824) + 2) >> 2) == ((v108) * 32768);
+    v110 = unicycle_jsc_switching_fixed_clamp(m->x3, 1686629713, &ctx);
+    v112 = s->kw;
+    v113 = v9 != 0 && v75 != 0;
+    v150 = unicycle_jsc_switching_fixed_mul16u(v63, 41943u, 19);
+    v151 = unicycle_jsc_switching_fixed_adds(v4, v150, &ctx);
+    v152 = unicycle_jsc_switching_fixed_mul16u(v53, 41943u, 18);
+    v153 = unicycle_jsc_switching_fixed_adds(v5, v152, &ctx);
+    v158 = s->switches;
+    v160 = v9 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
     if (v11 != 0) {
         v14 = unicycle_jsc_switching_fixed_shl_sat((v13 * v13), 4, &ctx);
         v17 = unicycle_jsc_switching_fixed_mul16(1073741824, v16, 19);
@@ -103,113 +103,122 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     v35 = v34;
     v36 = unicycle_jsc_switching_fixed_shl_sat((((1073741824) + 4) >> 3) - v35, 1, &ctx);
     v37 = unicycle_jsc_switching_fixed_mulr_sat(v36, v7, 28, &ctx);
-    v131 = unicycle_jsc_switching_fixed_mulc((v34 >> 28), 210828714);
-    v150 = unicycle_jsc_switching_fixed_rnd(v32, 1) != v34;
-    v151 = v150 == 0;
-    v152 = v151 != 0 ? v2 : 0;
-    v153 = unicycle_jsc_switching_fixed_adds((((10737418) + 536870912) >> 30), v152, &ctx);
-    v155 = unicycle_jsc_switching_fixed_rnd(unicycle_jsc_switching_fixed_adds(((v150) * 536870912), v154, &ctx), 1);
+    v135 = unicycle_jsc_switching_fixed_mulc((v34 >> 28), 210828714);
+    v154 = unicycle_jsc_switching_fixed_rnd(v32, 1) != v34;
+    v155 = v154 == 0;
+    v156 = v155 != 0 ? v2 : 0;
+    v157 = unicycle_jsc_switching_fixed_adds((((10737418) + 536870912) >> 30), v156, &ctx);
+    v159 = unicycle_jsc_switching_fixed_rnd(unicycle_jsc_switching_fixed_adds(((v154) * 536870912), v158, &ctx), 1);
     if (v9 == 0) {
         v38 = p->psi;
         v39 = (((0) + 4) >> 3) == ((v38) * 32768);
     }
+    if (v9 == 0 && v39 == 0) {
+        v74 = (((1073741824) + 4) >> 3) == ((v38) * 32768);
+    }
+    if ((v9 == 0 && v39 == 0 && v74 != 0) || (v9 == 0 && v39 != 0)) {
+        v40 = unicycle_jsc_switching_fixed_sqr_sat(v7, 28, &ctx);
+        v41 = (((0) + 512) >> 10) < v40;
+    }
+    if (v9 == 0 && v39 != 0 && v41 != 0) {
+        v54 = unicycle_jsc_switching_fixed_mulr_sat(v4, v53, 27, &ctx);
+        v64 = unicycle_jsc_switching_fixed_mulr_sat(v5, v63, 28, &ctx);
+        v65 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v54, v64, &ctx), 1, &ctx);
+    }
+    if (v9 == 0 && v39 == 0 && v74 != 0) {
+        v76 = v41 != 0 && v75 != 0;
+    }
+    if ((v9 == 0 && v39 == 0 && v74 != 0 && v76 != 0) || (v9 == 0 && v39 != 0 && v41 != 0)) {
+        v69 = v41 != 0 ? v40 : (((1073741824) + 512) >> 10);
+    }
+    if (v9 == 0 && v39 != 0 && v41 != 0) {
+        v70 = unicycle_jsc_switching_fixed_divr(v65, v69, 16, 686877, 20, &ctx);
+    }
     if (v9 == 0 && v39 != 0) {
-        v52 = unicycle_jsc_switching_fixed_mulr_sat(v4, v51, 27, &ctx);
-        v62 = unicycle_jsc_switching_fixed_mulr_sat(v5, v61, 28, &ctx);
-        v63 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v52, v62, &ctx), 1, &ctx);
+        v71 = v41 != 0 ? ((v70) * 2048) : 0;
+    }
+    if (v9 == 0 && v39 == 0 && v74 != 0 && v76 != 0) {
+        v77 = s->pchi1;
+        v78 = unicycle_jsc_switching_fixed_mulr_sat(v5, v77, 29, &ctx);
+        v79 = s->pchi2;
+        v80 = unicycle_jsc_switching_fixed_mulr_sat(v4, v79, 29, &ctx);
+        v81 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v78, v80, &ctx), 6, &ctx);
+        v83 = unicycle_jsc_switching_fixed_mul16u_sat(v69, 41943u, 15, &ctx);
+        v84 = unicycle_jsc_switching_fixed_divr(v81, v83, 16, 695718, 20, &ctx);
+    }
+    if (v9 == 0 && v39 == 0 && v74 != 0) {
+        v85 = v76 != 0 ? ((v84) * 2048) : 0;
+    }
+    if (v9 == 0 && v39 == 0 && v74 == 0) {
+        v88 = unicycle_jsc_switching_fixed_sqr_sat(v8, 30, &ctx);
+        v89 = unicycle_jsc_switching_fixed_sqr_sat(v60, 30, &ctx);
+        v90 = unicycle_jsc_switching_fixed_sqr_sat(v50, 30, &ctx);
+        v91 = unicycle_jsc_switching_fixed_adds(v89, v90, &ctx);
+        v92 = v88 < v91;
+    }
+    if (v9 == 0 && v39 == 0 && v74 == 0 && v92 != 0) {
+        v93 = unicycle_jsc_switching_fixed_mulr_sat(v42, v60, 30, &ctx);
+        v94 = unicycle_jsc_switching_fixed_mulr_sat(v50, v55, 30, &ctx);
+        v95 = unicycle_jsc_switching_fixed_subs(v93, v94, &ctx);
+        v99 = v92 != 0 ? unicycle_jsc_switching_fixed_rnd(v91, 1) : (((1073741824) + 1) >> 1);
+        v100 = unicycle_jsc_switching_fixed_divr(v95, v99, 29, 1048571, 20, &ctx);
+    }
+    if (v9 == 0 && v39 == 0 && v74 == 0) {
+        v101 = v92 != 0 ? v100 : 0;
     }
     if (v9 == 0 && v39 == 0) {
-        v71 = (((1073741824) + 4) >> 3) == ((v38) * 32768);
-    }
-    if ((v9 == 0 && v39 == 0 && v71 != 0 && v72 != 0) || (v9 == 0 && v39 != 0)) {
-        v65 = unicycle_jsc_switching_fixed_mulr_sat(v7, v7, 28, &ctx);
-        v67 = v9 != 0 ? (((1073741824) + 512) >> 10) : v65;
-    }
-    if (v9 == 0 && v39 != 0) {
-        v68 = unicycle_jsc_switching_fixed_divr(v63, v67, 17, 1013505, 20, &ctx);
-    }
-    if (v9 == 0 && v39 == 0 && v71 != 0 && v72 != 0) {
-        v73 = s->pchi1;
-        v74 = unicycle_jsc_switching_fixed_mulr_sat(v5, v73, 29, &ctx);
-        v75 = s->pchi2;
-        v76 = unicycle_jsc_switching_fixed_mulr_sat(v4, v75, 29, &ctx);
-        v77 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v74, v76, &ctx), 6, &ctx);
-        v79 = unicycle_jsc_switching_fixed_mul16u_sat(v67, 41943u, 15, &ctx);
-        v80 = unicycle_jsc_switching_fixed_divr(v77, v79, 16, 524963, 20, &ctx);
-    }
-    if (v9 == 0 && v39 == 0 && v71 != 0) {
-        v81 = v72 != 0 ? ((v80) * 2048) : 0;
-    }
-    if (v9 == 0 && v39 == 0 && v71 == 0) {
-        v84 = unicycle_jsc_switching_fixed_mulr_sat(v8, v8, 30, &ctx);
-        v85 = unicycle_jsc_switching_fixed_mulr_sat(v58, v58, 30, &ctx);
-        v86 = unicycle_jsc_switching_fixed_mulr_sat(v48, v48, 30, &ctx);
-        v87 = unicycle_jsc_switching_fixed_adds(v85, v86, &ctx);
-        v88 = v84 < v87;
-    }
-    if (v9 == 0 && v39 == 0 && v71 == 0 && v88 != 0) {
-        v89 = unicycle_jsc_switching_fixed_mulr_sat(v40, v58, 30, &ctx);
-        v90 = unicycle_jsc_switching_fixed_mulr_sat(v48, v53, 30, &ctx);
-        v91 = unicycle_jsc_switching_fixed_subs(v89, v90, &ctx);
-        v95 = v88 != 0 ? unicycle_jsc_switching_fixed_rnd(v87, 1) : (((1073741824) + 1) >> 1);
-        v96 = unicycle_jsc_switching_fixed_divr(v91, v95, 29, 1048571, 20, &ctx);
-    }
-    if (v9 == 0 && v39 == 0 && v71 == 0) {
-        v97 = v88 != 0 ? v96 : 0;
-    }
-    if (v9 == 0 && v39 == 0) {
-        v99 = v71 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v81, 1, &ctx) : (((v97) + 1) >> 1);
+        v103 = v74 != 0 ? v85 : (((v101) + 2) >> 2);
     }
     if (v9 == 0) {
-        v101 = v39 != 0 ? ((v68) * 2048) : v99;
+        v105 = v39 != 0 ? v71 : v103;
     }
-    v102 = v10 != 0 ? unicycle_jsc_switching_fixed_rnd(v101, 4) : 0;
-    if (v72 != 0 || v109 != 0) {
-        v110 = s->ptheta;
+    v106 = v10 != 0 ? (((v105) + 4) >> 3) : 0;
+    if (v75 != 0 || v113 != 0) {
+        v114 = s->ptheta;
     }
-    if (v109 == 0) {
-        v113 = v6;
+    if (v113 == 0) {
+        v117 = v6;
     }
-    v115 = v109 != 0 ? v110 : (((v113) + 2) >> 2);
-    if (v72 != 0) {
-        v116 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v115, v110, &ctx), 1, &ctx);
-        v118 = v116 < ((((-1686629713)) + 1) >> 1);
+    v119 = v113 != 0 ? v114 : (((v117) + 2) >> 2);
+    if (v75 != 0) {
+        v120 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v119, v114, &ctx), 1, &ctx);
+        v122 = v120 < ((((-1686629713)) + 1) >> 1);
     }
-    if (v72 != 0 && v118 == 0) {
-        v123 = (((1686629713) + 1) >> 1) < v116;
-        v124 = v123 != 0 ? 1073741824 : 0;
+    if (v75 != 0 && v122 == 0) {
+        v127 = (((1686629713) + 1) >> 1) < v120;
+        v128 = v127 != 0 ? 1073741824 : 0;
     }
-    if (v72 != 0) {
-        v126 = v118 != 0 ? (-1073741824) : v124;
+    if (v75 != 0) {
+        v130 = v122 != 0 ? (-1073741824) : v128;
     }
-    v127 = v72 != 0 ? v126 : 0;
-    v128 = unicycle_jsc_switching_fixed_adds(v108, v127, &ctx);
-    v129 = unicycle_jsc_switching_fixed_mulc((v128 >> 30), 421657428);
-    v130 = unicycle_jsc_switching_fixed_adds(v106, v129, &ctx);
-    v132 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_adds(v130, v131, &ctx), 1, &ctx);
-    v133 = unicycle_jsc_switching_fixed_subs(v132, v115, &ctx);
-    if (v105 != 0) {
-        v134 = unicycle_jsc_switching_fixed_rnd(unicycle_jsc_switching_fixed_adds((((1686629713) + 2) >> 2), v133, &ctx), 1);
-        v137 = unicycle_jsc_switching_fixed_floordiv(v134, 41722u, 44, 421657428);
-        v138 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_mulc(v137, 421657428), 1, &ctx);
-        v139 = unicycle_jsc_switching_fixed_subs(v133, v138, &ctx);
+    v131 = v75 != 0 ? v130 : 0;
+    v132 = unicycle_jsc_switching_fixed_adds(v112, v131, &ctx);
+    v133 = unicycle_jsc_switching_fixed_mulc((v132 >> 30), 421657428);
+    v134 = unicycle_jsc_switching_fixed_adds(v110, v133, &ctx);
+    v136 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_adds(v134, v135, &ctx), 1, &ctx);
+    v137 = unicycle_jsc_switching_fixed_subs(v136, v119, &ctx);
+    if (v109 != 0) {
+        v138 = unicycle_jsc_switching_fixed_rnd(unicycle_jsc_switching_fixed_adds((((1686629713) + 2) >> 2), v137, &ctx), 1);
+        v141 = unicycle_jsc_switching_fixed_floordiv(v138, 41722u, 44, 421657428);
+        v142 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_mulc(v141, 421657428), 1, &ctx);
+        v143 = unicycle_jsc_switching_fixed_subs(v137, v142, &ctx);
     }
-    v143 = v105 != 0 ? v139 : v133;
-    v144 = unicycle_jsc_switching_fixed_mul16_sat(v143, v103, 11, &ctx);
-    v145 = unicycle_jsc_switching_fixed_subs(v102, v144, &ctx);
+    v147 = v109 != 0 ? v143 : v137;
+    v148 = unicycle_jsc_switching_fixed_mul16_sat(v147, v107, 11, &ctx);
+    v149 = unicycle_jsc_switching_fixed_subs(v106, v148, &ctx);
     u_[0] = v37;
-    u_[1] = v145;
-    z_[0] = v147;
-    z_[1] = v149;
+    u_[1] = v149;
+    z_[0] = v151;
+    z_[1] = v153;
     z_[2] = v4;
     z_[3] = v5;
     z_[4] = (((1073741824) + 1) >> 1);
-    z_[5] = v115;
-    z_[6] = v128;
+    z_[5] = v119;
+    z_[6] = v132;
     z_[7] = unicycle_jsc_switching_fixed_shl_sat(v34, 1, &ctx);
-    z_[8] = v153;
-    z_[9] = unicycle_jsc_switching_fixed_shl_sat(v155, 1, &ctx);
-    st_[0] = v64;
+    z_[8] = v157;
+    z_[9] = unicycle_jsc_switching_fixed_shl_sat(v159, 1, &ctx);
+    st_[0] = v160;
     s->chi1 = z_[0];
     s->chi2 = z_[1];
     s->pchi1 = z_[2];

@@ -70,7 +70,7 @@ extern "C" {
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_tb_0 0
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_switches_0 29
 #define UNICYCLE_JSC_SWITCHING_FIXED_N_INPUTS 2
-#define UNICYCLE_JSC_SWITCHING_FIXED_WORK_SIZE 123 /* int32_t work variables, locals of step() */
+#define UNICYCLE_JSC_SWITCHING_FIXED_WORK_SIZE 126 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k1; /* scheduler gain on x1 (4.14) */
