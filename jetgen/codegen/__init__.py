@@ -73,6 +73,11 @@ class ControllerC:
     narrow: set[str] = field(default_factory=set)  # fixed: parameters held as int16_t
     version: str = __version__
 
+    @property
+    def derived(self) -> list[tuple[str, int]]:
+        """Fixed point: state fields that init computes from the parameters (name, format)."""
+        return list(getattr(self.body, "derived", []))
+
     def type_of(self, name: str) -> str:
         """The C type of field ``name``."""
         return "int16_t" if name in self.narrow else self.arith.ctype

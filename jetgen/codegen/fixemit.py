@@ -8,9 +8,9 @@ the fallback, emitted with 64-bit saturating operations (``emit_fixed``).
 
 With ``ranges`` the step is emitted by ``ProvenEmitter`` on the graph of
 ``fixir`` (common subexpressions merged, every branch computed only when it is
-taken): interval arithmetic from the inputs' ranges (measurements and
-references clamped to the analysed range, other fields by their formats)
-proves which sums, products and shifts fit in 32 bits.  Those are emitted as
+taken): interval arithmetic from the inputs' ranges (every field by its format: a
+measurement is not clipped while it fits, since the proofs hold for all of
+them) proves which sums, products and shifts fit in 32 bits.  Those are emitted as
 plain 32-bit code; a value whose proven range exceeds its observed format
 saturates there, with a counted 32-bit check.  Nothing calls a 64-bit helper:
 on the Cortex-M0 each costs 40 to 450 instructions.
@@ -117,6 +117,13 @@ class FixedBody:
     input_fracs: dict[tuple[int, int], int] = field(default_factory=dict)
     output_fracs: dict[tuple[int, int], int] = field(default_factory=dict)
     ops: dict[str, int] = field(default_factory=dict)
+    # values of the parameters alone, computed by init into state fields (name, format)
+    derived: list[tuple[str, int]] = field(default_factory=list)
+    init_lines: list[str] = field(default_factory=list)
+    init_variables: list[str] = field(default_factory=list)
+
+    def init_declaration(self, ctype: str = "int32_t") -> str:
+        return f"{ctype} {', '.join(self.init_variables)};" if self.init_variables else ""
 
     def declaration(self, ctype: str = "int32_t") -> str:
         return f"{ctype} {', '.join(self.variables)};" if self.variables else ""
@@ -322,15 +329,9 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
         instr = [16] * fun.n_instructions()
         body = emit_fixed(fun, instr, prefix, c_inputs, c_outputs, output_fracs, input_fracs)
     else:
-        def limit(n: str) -> float | None:  # measurements and references: the analysed range
-            q = math.floor(mags[n] * HEADROOM * 2.0 ** fracs[n])
-            return q if 0 < q < LIMIT else None
-
-        clamp = [[limit(n) for n in names[k]] if k in ("x", "ref") else [None] * len(names[k])
-                 for k in ("x", "ref", "z", "p")]  # fmt: skip
         widths = [[16 if n in narrow else 32 for n in names[k]] for k in ("x", "ref", "z", "p")]
         integers = {(2, j) for j, n in enumerate(names["z"]) if n in ctrl.integer_states}
-        emitter = ProvenEmitter(fun, prefix, observed_ranges(fun, args), input_fracs, clamp,
+        emitter = ProvenEmitter(fun, prefix, observed_ranges(fun, args), input_fracs,
                                 output_fracs, widths, integers)  # fmt: skip
         body = emitter.emit(c_inputs, c_outputs)
     report = [(n, mags.get(n, 0.0), f, 16 if n in narrow else 32) for n, f in fracs.items()]
@@ -340,9 +341,11 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
 # -- formats from proven ranges: 32-bit code -------------------------------------------------
 LIMIT = 2**31 - 1
 SLACK = 8  # integer units kept free above a proven bound: the rounding of the node itself
-DIV_BITS = 20  # quotient bits of a division (its format keeps this many, not 31)
+DIV_BITS = 18  # quotient bits of a division (its format keeps this many, not 31)
 SQRT_BITS = 20  # result bits a square root aims for (16 + k iterations)
 ATAN2_ERROR = 1e-4  # CORDIC error bound, rad: widens atan2's interval
+PARAMS = 3  # the step Function's input of parameters
+EXPENSIVE = {ca.OP_MUL, ca.OP_SQ, ca.OP_DIV, ca.OP_INV, ca.OP_SQRT, ca.OP_SIN, ca.OP_COS, POLAR}
 CONST_BITS = 20  # a constant factor folded into one MULS keeps at least this many bits
 SHORT_ERROR = 2.0**-19  # a constant factor may be rounded to 16 bits within this (relative)
 ATAN2_BOUND = math.ceil((math.pi + ATAN2_ERROR) * 2**29)  # |atan2r| in its Q29
@@ -361,14 +364,14 @@ def frac_for_bound(magnitude: float, bits: int = 31) -> int:
 class ProvenEmitter:
     """Integer statements on formats chosen from interval bounds (``fixir``).
 
-    Every value's format leaves its proven magnitude below 2^31, so sums, products
-    and shifts are emitted in 32 bits without saturation; only the inputs from
-    outside (clamped to the analysed range), quotients and outputs can saturate.
+    A value's format is the finer of its observed range's (with headroom) and its
+    proven range's; sums, products and shifts proven to fit are plain 32-bit code,
+    the others saturate with a counted check.  The inputs are bounded by their
+    fields' formats.
     """
 
     def __init__(self, fun: ca.Function, p: str, observed: np.ndarray,
-                 input_fracs: Sequence[Sequence[int]], clamp: Sequence[Sequence[float | None]],
-                 output_fracs: Sequence[Sequence[int]],
+                 input_fracs: Sequence[Sequence[int]], output_fracs: Sequence[Sequence[int]],
                  widths: Sequence[Sequence[int]] | None = None,
                  integers: set[tuple[int, int]] = frozenset()):  # fmt: skip
         from . import fixir
@@ -376,7 +379,7 @@ class ProvenEmitter:
         self.widths = widths or [[32] * len(row) for row in input_fracs]
         self.p, self.ctx = p, "&ctx"
         self.observed = observed
-        self.input_fracs, self.clamp, self.output_fracs = input_fracs, clamp, output_fracs
+        self.input_fracs, self.output_fracs = input_fracs, output_fracs
         self.graph = fixir.from_function(fun)
         fixir.assign_guards(self.graph)
         self.integer = fixir.integer_valued(self.graph, integers)
@@ -395,10 +398,7 @@ class ProvenEmitter:
     # -- formats -----------------------------------------------------------------------------
     def _input_range(self, node) -> tuple[float, float]:
         i, j = node.where
-        f = self.input_fracs[i][j]
-        limit = self.clamp[i][j]
-        full = 2.0 ** (self.widths[i][j] - 1)  # INT32_MIN (INT16_MIN) too
-        capacity = full / 2.0**f if limit is None else limit / 2.0**f
+        capacity = 2.0 ** (self.widths[i][j] - 1 - self.input_fracs[i][j])  # INT32_MIN too
         return -capacity, capacity
 
     def _unbounded(self, node) -> tuple[float, float]:
@@ -537,9 +537,7 @@ class ProvenEmitter:
             self.ops[name] = self.ops.get(name, 0) + 1
         if op == ca.OP_INPUT:
             k, j = node.where
-            src = self.inputs[k][j]
-            limit = self.clamp[k][j]
-            return src if limit is None else f"{p}_clamp({src}, {int(limit)}, {self.ctx})"
+            return self.inputs[k][j]
         if op == ca.OP_CONST:
             return _q(node.value, fo)
         a = [self.var(j) for j in args]
@@ -565,8 +563,11 @@ class ProvenEmitter:
         if op in (ca.OP_DIV, ca.OP_INV):
             return self.quotient(node, i, fo)
         if op in (ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE):
-            x, y, _, _ = self.aligned(args[0], args[1])
             rel = {ca.OP_LT: "<", ca.OP_LE: "<=", ca.OP_EQ: "==", ca.OP_NE: "!="}[op]
+            versus = self.against_constant(args, rel)
+            if versus:
+                return versus
+            x, y, _, _ = self.aligned(args[0], args[1])
             return f"{x} {rel} {y}"
         if op in (ca.OP_FMIN, ca.OP_FMAX):
             x, y, W, b = self.aligned(args[0], args[1])
@@ -618,6 +619,20 @@ class ProvenEmitter:
             bound = math.ceil(math.hypot(y.magnitude, x.magnitude) * 2.0 ** (g - 1)) + 2
             return self.conv(f"{a[0]}m", g - 1, fo, bound)
         raise JetgenError(f"fixed point: {name} has no fixed-point spelling yet")
+
+    def against_constant(self, args, rel: str) -> str | None:
+        """A comparison with a constant that is exact in the other side's format, done in
+        that format (no alignment of either side)."""
+        nodes = self.graph.nodes
+        for side, (j, k) in enumerate((args, args[::-1])):
+            if nodes[k].op != ca.OP_CONST or nodes[j].op == ca.OP_CONST:
+                continue
+            q = nodes[k].value * 2.0 ** self.f[j]
+            if q != round(q) or abs(q) > LIMIT:
+                continue
+            flipped = {"<": ">", "<=": ">="}.get(rel, rel) if side else rel
+            return f"{self.var(j)} {flipped} {int(q) if q >= 0 else f'({int(q)})'}"
+        return None
 
     def floor_division(self, i: int) -> tuple[int, int, int, int] | None:
         """floor(x c) for a constant c > 0 whose product feeds nothing else, as a division of
@@ -769,18 +784,51 @@ class ProvenEmitter:
             raise JetgenError("fixed point: internal error, a square root needs > 28 iterations")
         return f"{p}_sqrtr({u}, {e // 2})"
 
+    def hoisted(self) -> list[int]:
+        """Nodes of the parameters alone (and constants) that the step reads, where computing
+        them costs a product, a quotient, a root or a CORDIC: init computes them once."""
+        nodes, live = self.graph.nodes, self.graph.live()
+        invariant: set[int] = set()
+        for i in sorted(live):
+            n = nodes[i]
+            if n.op == ca.OP_CONST or (n.op == ca.OP_INPUT and n.where[0] == PARAMS):
+                invariant.add(i)
+            elif n.op != ca.OP_INPUT and all(a in invariant for a in n.args):
+                invariant.add(i)
+        costly: set[int] = set()
+        for i in sorted(invariant):
+            n = nodes[i]
+            if n.op in EXPENSIVE or any(a in costly for a in n.args):
+                costly.add(i)
+        read = set(self.graph.outputs_of)  # what the step reads: arguments and conditions
+        for i in live - invariant:
+            read |= set(nodes[i].args) | {lit[0] for term in nodes[i].guard for lit in term}
+        return sorted(i for i in costly & read)
+
     def emit(self, inputs: Sequence[Sequence[str]], outputs: Sequence[Sequence[str]]) -> FixedBody:
         from .fixir import ALWAYS
 
         self.inputs = inputs
+        nodes = self.graph.nodes
         order = self.graph.order()
+        # constants are literals; a product that a floor division takes over is not computed
+        absorbed = {nodes[i].args[0] for i in order
+                    if nodes[i].op == ca.OP_FLOOR and self.floor_division(i)}
+        hoisted = self.hoisted()
+        derived = {i: f"derived_{k}" for k, i in enumerate(hoisted)}
+        step = self._reached([i for _, i in self.graph.outputs], stop=set(hoisted))
+        init = self._reached(hoisted, stop=set(), conditions=False)  # all of it, unguarded
+        init_order = [i for i in sorted(init) if nodes[i].op != ca.OP_CONST and i not in absorbed]
+        init_lines = [f"{self.var(i)} = {self.expression(i)};" for i in init_order]
+        init_lines += [f"s->{derived[i]} = {self.var(i)};" for i in hoisted]
+        init_variables = [self.var(i) for i in init_order]
+        init_variables += [self.var(i) + "m" for i in init_order
+                           if nodes[i].op == POLAR and self.has_magnitude(i)]  # fmt: skip
         lines: list[str] = []
         guarded: set[int] = set()
         current = ALWAYS
-        # constants are literals; a product that a floor division takes over is not computed
-        absorbed = {self.graph.nodes[i].args[0] for i in order
-                    if self.graph.nodes[i].op == ca.OP_FLOOR and self.floor_division(i)}
-        order = [i for i in order if self.graph.nodes[i].op != ca.OP_CONST and i not in absorbed]
+        order = [i for i in order
+                 if nodes[i].op != ca.OP_CONST and i not in absorbed and i in step]  # fmt: skip
         for i in order:
             node = self.graph.nodes[i]
             if node.guard != current:
@@ -792,7 +840,8 @@ class ProvenEmitter:
             indent = "    " if current != ALWAYS else ""
             if current != ALWAYS:
                 guarded.add(i)
-            lines.append(f"{indent}{self.var(i)} = {self.expression(i)};")
+            value = f"s->{derived[i]}" if i in derived else self.expression(i)
+            lines.append(f"{indent}{self.var(i)} = {value};")
         if current != ALWAYS:
             lines.append("}")
         for (k, j), i in self.graph.outputs:
@@ -800,8 +849,28 @@ class ProvenEmitter:
             lines.append(f"{outputs[k][j]} = {self.output(i, f_out)};")
         variables = [self.var(i) + (" = 0" if i in guarded else "") for i in order]
         variables += [self.var(i) + "m" + (" = 0" if i in guarded else "")
-                      for i in order if self.graph.nodes[i].op == POLAR and self.has_magnitude(i)]
-        return FixedBody(lines, variables, ops=self.ops)
+                      for i in order if nodes[i].op == POLAR and self.has_magnitude(i)
+                      and i not in derived]  # fmt: skip
+        return FixedBody(lines, variables, ops=self.ops,
+                         derived=[(derived[i], self.f[i]) for i in hoisted],
+                         init_lines=init_lines, init_variables=init_variables)  # fmt: skip
+
+    def _reached(self, roots: Sequence[int], stop: set[int], conditions: bool = True) -> set[int]:
+        """The nodes roots need (arguments and guard conditions), not looking past stop."""
+        seen: set[int] = set()
+        stack = list(roots)
+        while stack:
+            i = stack.pop()
+            if i in seen:
+                continue
+            seen.add(i)
+            if i in stop:
+                continue
+            n = self.graph.nodes[i]
+            stack.extend(n.args)
+            if conditions:
+                stack.extend(lit[0] for term in n.guard for lit in term)
+        return seen
 
     def output(self, i: int, f_out: int) -> str:
         fo, b = self.f[i], self.bound(i)

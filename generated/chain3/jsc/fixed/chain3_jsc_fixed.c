@@ -8,9 +8,22 @@
 
 int chain3_jsc_fixed_init(chain3_jsc_fixed_state_t *s, const chain3_jsc_fixed_params_t *p)
 {
+    /* the values of the parameters alone that the step reads, computed here once */
+    chain3_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
+    int32_t v1, v2, v3, v10, v16;
     s->chi1 = p->chi1_0;
     s->dchi1 = p->dchi1_0;
     s->saturations = 0u;
+    v1 = p->k;
+    v2 = chain3_jsc_fixed_shl_sat((v1 * v1), 2, &ctx);
+    v3 = chain3_jsc_fixed_mul16_sat(v2, v1, 13, &ctx);
+    v10 = (-chain3_jsc_fixed_mul16u_sat(v2, 49152u, 15, &ctx));
+    v16 = chain3_jsc_fixed_mul16_sat((-1610612736), v1, 15, &ctx);
+    s->derived_0 = v3;
+    s->derived_1 = v10;
+    s->derived_2 = v16;
+    s->saturations = ctx.saturations;
+    if (ctx.div_by_zero || ctx.domain) return CHAIN3_JSC_FIXED_DIV_BY_ZERO;
     (void)p;
     return CHAIN3_JSC_FIXED_OK;
 }
@@ -24,39 +37,37 @@ int chain3_jsc_fixed_step(chain3_jsc_fixed_state_t *s, const chain3_jsc_fixed_pa
     const chain3_jsc_fixed_measurement_t *m, chain3_jsc_fixed_output_t *out)
 {
     chain3_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v7, v8, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v24, v25, v26, v27, v28, v29, v30, v31, v33, v34, v35, v36;
+    int32_t v0, v3, v4, v5, v6, v7, v8, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v24, v25, v26, v27, v28, v29, v30, v31, v33, v34, v35, v36;
     int32_t u_[1];
     int32_t z_[2];
     int32_t st_[1];
     int status;
     v0 = m->dddy_ref;
-    v1 = p->k;
-    v2 = chain3_jsc_fixed_shl_sat((v1 * v1), 2, &ctx);
-    v3 = chain3_jsc_fixed_mul16_sat(v2, v1, 13, &ctx);
+    v3 = s->derived_0;
     v4 = m->y;
     v5 = m->y_ref;
     v6 = chain3_jsc_fixed_rnd(chain3_jsc_fixed_subs(v4, chain3_jsc_fixed_rnd(v5, 1), &ctx), 1);
     v7 = chain3_jsc_fixed_mulr_sat(v3, v6, 28, &ctx);
     v8 = chain3_jsc_fixed_subs(chain3_jsc_fixed_rnd(v0, 2), v7, &ctx);
-    v10 = (-chain3_jsc_fixed_mul16u_sat(v2, 49152u, 15, &ctx));
+    v10 = s->derived_1;
     v11 = s->chi1;
     v12 = m->dy_ref;
     v13 = chain3_jsc_fixed_subs(v11, v12, &ctx);
     v14 = chain3_jsc_fixed_mulr_sat(v13, v10, 29, &ctx);
     v15 = chain3_jsc_fixed_adds(v8, v14, &ctx);
-    v16 = chain3_jsc_fixed_mul16_sat((-1610612736), v1, 15, &ctx);
+    v16 = s->derived_2;
     v17 = s->dchi1;
     v18 = m->ddy_ref;
     v19 = chain3_jsc_fixed_subs(v17, v18, &ctx);
     v20 = chain3_jsc_fixed_mulr_sat(v19, v16, 29, &ctx);
     v21 = chain3_jsc_fixed_adds(v15, v20, &ctx);
     v22 = p->q1;
-    v23 = chain3_jsc_fixed_clamp(m->dy, 1164350876, &ctx);
+    v23 = m->dy;
     v24 = chain3_jsc_fixed_subs(v11, v23, &ctx);
     v25 = chain3_jsc_fixed_mul16_sat(v24, v22, 11, &ctx);
     v26 = chain3_jsc_fixed_adds(v21, v25, &ctx);
     v27 = p->q2;
-    v28 = chain3_jsc_fixed_clamp(m->ddy, 996048473, &ctx);
+    v28 = m->ddy;
     v29 = chain3_jsc_fixed_subs(v17, v28, &ctx);
     v30 = chain3_jsc_fixed_mul16_sat(v29, v27, 11, &ctx);
     v31 = chain3_jsc_fixed_adds(v26, v30, &ctx);

@@ -44,7 +44,7 @@ extern "C" {
 #define CHAIN3_JSC_FIXED_Q_chi1_0 30
 #define CHAIN3_JSC_FIXED_Q_dchi1_0 30
 #define CHAIN3_JSC_FIXED_N_INPUTS 1
-#define CHAIN3_JSC_FIXED_WORK_SIZE 35 /* int32_t work variables, locals of step() */
+#define CHAIN3_JSC_FIXED_WORK_SIZE 33 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k; /* scheduler / state feedback: all three poles at -k */
@@ -57,6 +57,9 @@ typedef struct {
 typedef struct {
     int32_t chi1;
     int32_t dchi1;
+    int32_t derived_0; /* a function of the parameters alone, Q3.28: set by init and reset */
+    int32_t derived_1; /* a function of the parameters alone, Q4.27: set by init and reset */
+    int32_t derived_2; /* a function of the parameters alone, Q4.27: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
 } chain3_jsc_fixed_state_t;
 

@@ -8,7 +8,20 @@
 
 int chain3_state_feedback_fixed_init(chain3_state_feedback_fixed_state_t *s, const chain3_state_feedback_fixed_params_t *p)
 {
+    /* the values of the parameters alone that the step reads, computed here once */
+    chain3_state_feedback_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
+    int32_t v1, v2, v5, v6, v10;
     s->saturations = 0u;
+    v1 = p->k;
+    v2 = chain3_state_feedback_fixed_mul16_sat((-1610612736), v1, 15, &ctx);
+    v5 = chain3_state_feedback_fixed_shl_sat((v1 * v1), 2, &ctx);
+    v6 = (-chain3_state_feedback_fixed_mul16u_sat(v5, 49152u, 15, &ctx));
+    v10 = chain3_state_feedback_fixed_mul16_sat(v5, v1, 13, &ctx);
+    s->derived_0 = v2;
+    s->derived_1 = v6;
+    s->derived_2 = v10;
+    s->saturations = ctx.saturations;
+    if (ctx.div_by_zero || ctx.domain) return CHAIN3_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
     (void)p;
     return CHAIN3_STATE_FEEDBACK_FIXED_OK;
 }
@@ -22,22 +35,20 @@ int chain3_state_feedback_fixed_step(chain3_state_feedback_fixed_state_t *s, con
     const chain3_state_feedback_fixed_measurement_t *m, chain3_state_feedback_fixed_output_t *out)
 {
     chain3_state_feedback_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v1, v2, v3, v4, v5, v6, v7, v8, v9, v10, v11, v12, v13;
+    int32_t v2, v3, v4, v6, v7, v8, v9, v10, v11, v12, v13;
     int32_t u_[1];
     int32_t st_[1];
     int status;
-    v1 = p->k;
-    v2 = chain3_state_feedback_fixed_mul16_sat((-1610612736), v1, 15, &ctx);
-    v3 = chain3_state_feedback_fixed_clamp(m->ddy, 996690622, &ctx);
-    v4 = chain3_state_feedback_fixed_mulr_sat(v2, v3, 28, &ctx);
-    v5 = chain3_state_feedback_fixed_shl_sat((v1 * v1), 2, &ctx);
-    v6 = (-chain3_state_feedback_fixed_mul16u_sat(v5, 49152u, 15, &ctx));
-    v7 = chain3_state_feedback_fixed_clamp(m->dy, 1163685398, &ctx);
-    v8 = chain3_state_feedback_fixed_mulr_sat(v6, v7, 28, &ctx);
+    v2 = s->derived_0;
+    v3 = m->ddy;
+    v4 = chain3_state_feedback_fixed_mulr_sat(v3, v2, 28, &ctx);
+    v6 = s->derived_1;
+    v7 = m->dy;
+    v8 = chain3_state_feedback_fixed_mulr_sat(v7, v6, 28, &ctx);
     v9 = chain3_state_feedback_fixed_rnd(chain3_state_feedback_fixed_adds(v4, v8, &ctx), 1);
-    v10 = chain3_state_feedback_fixed_mul16_sat(v5, v1, 13, &ctx);
-    v11 = chain3_state_feedback_fixed_clamp(m->y, 1073741824, &ctx);
-    v12 = chain3_state_feedback_fixed_mulr_sat(v10, v11, 28, &ctx);
+    v10 = s->derived_2;
+    v11 = m->y;
+    v12 = chain3_state_feedback_fixed_mulr_sat(v11, v10, 28, &ctx);
     v13 = chain3_state_feedback_fixed_subs(v9, v12, &ctx);
     u_[0] = v13;
     st_[0] = (((0) + 536870912) >> 30);

@@ -34,13 +34,16 @@ extern "C" {
 #define CHAIN3_STATE_FEEDBACK_FIXED_Q_k 13
 #define CHAIN3_STATE_FEEDBACK_FIXED_Q_v 28
 #define CHAIN3_STATE_FEEDBACK_FIXED_N_INPUTS 1
-#define CHAIN3_STATE_FEEDBACK_FIXED_WORK_SIZE 13 /* int32_t work variables, locals of step() */
+#define CHAIN3_STATE_FEEDBACK_FIXED_WORK_SIZE 11 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k; /* scheduler / state feedback: all three poles at -k */
 } chain3_state_feedback_fixed_params_t;
 
 typedef struct {
+    int32_t derived_0; /* a function of the parameters alone, Q4.27: set by init and reset */
+    int32_t derived_1; /* a function of the parameters alone, Q4.27: set by init and reset */
+    int32_t derived_2; /* a function of the parameters alone, Q3.28: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
 } chain3_state_feedback_fixed_state_t;
 

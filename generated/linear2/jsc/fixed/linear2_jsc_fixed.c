@@ -8,8 +8,18 @@
 
 int linear2_jsc_fixed_init(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed_params_t *p)
 {
+    /* the values of the parameters alone that the step reads, computed here once */
+    linear2_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
+    int32_t v1, v2, v9;
     s->chi1 = p->chi1_0;
     s->saturations = 0u;
+    v1 = p->k;
+    v2 = linear2_jsc_fixed_shl_sat((v1 * v1), 2, &ctx);
+    v9 = linear2_jsc_fixed_mul16_sat((-1073741824), v1, 15, &ctx);
+    s->derived_0 = v2;
+    s->derived_1 = v9;
+    s->saturations = ctx.saturations;
+    if (ctx.div_by_zero || ctx.domain) return LINEAR2_JSC_FIXED_DIV_BY_ZERO;
     (void)p;
     return LINEAR2_JSC_FIXED_OK;
 }
@@ -23,20 +33,19 @@ int linear2_jsc_fixed_step(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     const linear2_jsc_fixed_measurement_t *m, linear2_jsc_fixed_output_t *out)
 {
     linear2_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v7, v9, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v25, v26;
+    int32_t v0, v2, v3, v4, v5, v6, v7, v9, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v25, v26;
     int32_t u_[1];
     int32_t z_[1];
     int32_t st_[1];
     int status;
     v0 = m->ddy_ref;
-    v1 = p->k;
-    v2 = linear2_jsc_fixed_shl_sat((v1 * v1), 2, &ctx);
-    v3 = linear2_jsc_fixed_clamp(m->x1, 1247121171, &ctx);
+    v2 = s->derived_0;
+    v3 = m->x1;
     v4 = m->y_ref;
-    v5 = v3 - linear2_jsc_fixed_rnd(v4, 2);
-    v6 = linear2_jsc_fixed_mulr_sat(v2, v5, 28, &ctx);
+    v5 = linear2_jsc_fixed_subs(v3, linear2_jsc_fixed_rnd(v4, 2), &ctx);
+    v6 = linear2_jsc_fixed_mulr_sat(v5, v2, 28, &ctx);
     v7 = linear2_jsc_fixed_subs(linear2_jsc_fixed_rnd(v0, 2), v6, &ctx);
-    v9 = linear2_jsc_fixed_mul16_sat((-1073741824), v1, 15, &ctx);
+    v9 = s->derived_1;
     v10 = s->chi1;
     v11 = m->dy_ref;
     v12 = linear2_jsc_fixed_subs(v10, v11, &ctx);
@@ -46,8 +55,8 @@ int linear2_jsc_fixed_step(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     v16 = linear2_jsc_fixed_subs(v14, v15, &ctx);
     v17 = linear2_jsc_fixed_rnd(linear2_jsc_fixed_subs(v16, v3, &ctx), 3);
     v18 = p->kp;
-    v19 = linear2_jsc_fixed_clamp(m->x2, 1898188423, &ctx);
-    v20 = linear2_jsc_fixed_rnd(v10, 2) - v3;
+    v19 = m->x2;
+    v20 = linear2_jsc_fixed_subs(linear2_jsc_fixed_rnd(v10, 2), v3, &ctx);
     v21 = linear2_jsc_fixed_subs(v19, v20, &ctx);
     v22 = linear2_jsc_fixed_mul16_sat(v21, v18, 12, &ctx);
     v23 = linear2_jsc_fixed_subs(v17, v22, &ctx);

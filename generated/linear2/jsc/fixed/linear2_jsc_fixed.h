@@ -39,7 +39,7 @@ extern "C" {
 #define LINEAR2_JSC_FIXED_Q_u 25
 #define LINEAR2_JSC_FIXED_Q_chi1_0 30
 #define LINEAR2_JSC_FIXED_N_INPUTS 1
-#define LINEAR2_JSC_FIXED_WORK_SIZE 25 /* int32_t work variables, locals of step() */
+#define LINEAR2_JSC_FIXED_WORK_SIZE 24 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k; /* scheduler: both poles at -k (3.56) */
@@ -49,6 +49,8 @@ typedef struct {
 
 typedef struct {
     int32_t chi1;
+    int32_t derived_0; /* a function of the parameters alone, Q3.28: set by init and reset */
+    int32_t derived_1; /* a function of the parameters alone, Q4.27: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
 } linear2_jsc_fixed_state_t;
 

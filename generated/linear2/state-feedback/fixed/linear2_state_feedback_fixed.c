@@ -8,7 +8,18 @@
 
 int linear2_state_feedback_fixed_init(linear2_state_feedback_fixed_state_t *s, const linear2_state_feedback_fixed_params_t *p)
 {
+    /* the values of the parameters alone that the step reads, computed here once */
+    linear2_state_feedback_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
+    int32_t v1, v2, v3, v4, v5;
     s->saturations = 0u;
+    v1 = p->k;
+    v2 = ((v1) * 32768);
+    v3 = (((1610612736) + 2) >> 2) + v2;
+    v4 = linear2_state_feedback_fixed_shl_sat((v1 * v1), 1, &ctx);
+    v5 = linear2_state_feedback_fixed_rnd(linear2_state_feedback_fixed_adds(v3, v4, &ctx), 1);
+    s->derived_0 = v5;
+    s->saturations = ctx.saturations;
+    if (ctx.div_by_zero || ctx.domain) return LINEAR2_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
     (void)p;
     return LINEAR2_STATE_FEEDBACK_FIXED_OK;
 }
@@ -22,19 +33,17 @@ int linear2_state_feedback_fixed_step(linear2_state_feedback_fixed_state_t *s, c
     const linear2_state_feedback_fixed_measurement_t *m, linear2_state_feedback_fixed_output_t *out)
 {
     linear2_state_feedback_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v1, v2, v3, v4, v5, v6, v7, v9, v10, v11, v12, v13;
+    int32_t v1, v2, v5, v6, v7, v9, v10, v11, v12, v13;
     int32_t u_[1];
     int32_t st_[1];
     int status;
     v1 = p->k;
     v2 = ((v1) * 32768);
-    v3 = (((1610612736) + 2) >> 2) + v2;
-    v4 = linear2_state_feedback_fixed_shl_sat((v1 * v1), 1, &ctx);
-    v5 = linear2_state_feedback_fixed_rnd(linear2_state_feedback_fixed_adds(v3, v4, &ctx), 1);
-    v6 = linear2_state_feedback_fixed_clamp(m->x1, 1377524776, &ctx);
-    v7 = linear2_state_feedback_fixed_mulr_sat(v5, v6, 28, &ctx);
+    v5 = s->derived_0;
+    v6 = m->x1;
+    v7 = linear2_state_feedback_fixed_mulr_sat(v6, v5, 28, &ctx);
     v9 = v2 + (((1073741824) + 2) >> 2);
-    v10 = linear2_state_feedback_fixed_clamp(m->x2, 1898045944, &ctx);
+    v10 = m->x2;
     v11 = linear2_state_feedback_fixed_mulr_sat(v10, v9, 29, &ctx);
     v12 = linear2_state_feedback_fixed_rnd(linear2_state_feedback_fixed_adds(v7, v11, &ctx), 1);
     v13 = (v12 == INT32_MIN ? INT32_MAX : -v12);

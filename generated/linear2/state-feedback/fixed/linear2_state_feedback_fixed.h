@@ -33,13 +33,14 @@ extern "C" {
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_k 13
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_u 18
 #define LINEAR2_STATE_FEEDBACK_FIXED_N_INPUTS 1
-#define LINEAR2_STATE_FEEDBACK_FIXED_WORK_SIZE 12 /* int32_t work variables, locals of step() */
+#define LINEAR2_STATE_FEEDBACK_FIXED_WORK_SIZE 10 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k; /* scheduler: both poles at -k (3.56) */
 } linear2_state_feedback_fixed_params_t;
 
 typedef struct {
+    int32_t derived_0; /* a function of the parameters alone, Q5.26: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
 } linear2_state_feedback_fixed_state_t;
 

@@ -89,6 +89,7 @@ typedef struct {
     int32_t lam;
     int32_t dlam;
     int32_t started;
+    int32_t derived_0; /* a function of the parameters alone, Q7.24: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
 } overhead_crane_dfl_fixed_state_t;
 

@@ -72,7 +72,7 @@ extern "C" {
 #define OVERHEAD_CRANE_JSC_FIXED_Q_chi2_0 27
 #define OVERHEAD_CRANE_JSC_FIXED_Q_dchi2_0 25
 #define OVERHEAD_CRANE_JSC_FIXED_N_INPUTS 2
-#define OVERHEAD_CRANE_JSC_FIXED_WORK_SIZE 222 /* int32_t work variables, locals of step() */
+#define OVERHEAD_CRANE_JSC_FIXED_WORK_SIZE 220 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t l; /* distance of the trolley's motor from the origin (5.1) */
@@ -99,6 +99,10 @@ typedef struct {
     int32_t dchi1;
     int32_t chi2;
     int32_t dchi2;
+    int32_t derived_0; /* a function of the parameters alone, Q15.16: set by init and reset */
+    int32_t derived_1; /* a function of the parameters alone, Q17.14: set by init and reset */
+    int32_t derived_2; /* a function of the parameters alone, Q6.25: set by init and reset */
+    int32_t derived_3; /* a function of the parameters alone, Q11.20: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
 } overhead_crane_jsc_fixed_state_t;
 

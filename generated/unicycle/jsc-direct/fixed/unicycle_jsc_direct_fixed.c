@@ -8,6 +8,9 @@
 
 int unicycle_jsc_direct_fixed_init(unicycle_jsc_direct_fixed_state_t *s, const unicycle_jsc_direct_fixed_params_t *p)
 {
+    /* the values of the parameters alone that the step reads, computed here once */
+    unicycle_jsc_direct_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
+    int32_t v4, v62;
     s->chi1 = p->chi1_0;
     s->chi2 = p->chi2_0;
     s->pchi1 = p->pchi1_0;
@@ -15,6 +18,11 @@ int unicycle_jsc_direct_fixed_init(unicycle_jsc_direct_fixed_state_t *s, const u
     s->started = p->started_0;
     s->ptheta = p->ptheta_0;
     s->saturations = 0u;
+    v4 = p->eps;
+    v62 = unicycle_jsc_direct_fixed_sqr_sat(v4, 30, &ctx);
+    s->derived_0 = v62;
+    s->saturations = ctx.saturations;
+    if (ctx.div_by_zero || ctx.domain) return UNICYCLE_JSC_DIRECT_FIXED_DIV_BY_ZERO;
     (void)p;
     return UNICYCLE_JSC_DIRECT_FIXED_OK;
 }
@@ -28,7 +36,7 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     const unicycle_jsc_direct_fixed_measurement_t *m, unicycle_jsc_direct_fixed_output_t *out)
 {
     unicycle_jsc_direct_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v35, v36, v49, v81, v82, v83, v84, v85, v107, v108, v109, v110, v111, v7 = 0, v9 = 0, v48 = 0, v10 = 0, v11 = 0, v24 = 0, v37 = 0, v38 = 0, v50 = 0, v43 = 0, v44 = 0, v45 = 0, v51 = 0, v52 = 0, v53 = 0, v54 = 0, v55 = 0, v57 = 0, v58 = 0, v59 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v68 = 0, v69 = 0, v73 = 0, v74 = 0, v75 = 0, v77 = 0, v79 = 0, v80, v86 = 0, v89 = 0, v91, v92, v95 = 0, v98 = 0, v99 = 0, v100 = 0, v104, v105, v106, v2m;
+    int32_t v0, v1, v2, v3, v4, v5, v6, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v35, v36, v49, v81, v82, v83, v84, v85, v107, v108, v109, v110, v111, v7 = 0, v9 = 0, v48 = 0, v10 = 0, v11 = 0, v24 = 0, v37 = 0, v38 = 0, v50 = 0, v43 = 0, v44 = 0, v45 = 0, v51 = 0, v52 = 0, v53 = 0, v54 = 0, v55 = 0, v57 = 0, v58 = 0, v59 = 0, v62 = 0, v63 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v68 = 0, v69 = 0, v73 = 0, v74 = 0, v75 = 0, v77 = 0, v79 = 0, v80, v86 = 0, v89 = 0, v91, v92, v95 = 0, v97 = 0, v98 = 0, v99 = 0, v100 = 0, v104, v105, v106, v2m;
     int32_t u_[2];
     int32_t z_[6];
     int32_t st_[1];
@@ -42,9 +50,9 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     v6 = v5 == 0;
     v12 = m->ddx2_ref;
     v13 = p->k3;
-    v14 = unicycle_jsc_direct_fixed_clamp(m->x2, 1484959516, &ctx);
+    v14 = m->x2;
     v15 = m->x2_ref;
-    v16 = v14 - unicycle_jsc_direct_fixed_rnd(v15, 5);
+    v16 = unicycle_jsc_direct_fixed_subs(v14, unicycle_jsc_direct_fixed_rnd(v15, 5), &ctx);
     v17 = unicycle_jsc_direct_fixed_mul16_sat(v16, v13, 13, &ctx);
     v18 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v12, 9), v17, &ctx);
     v19 = p->k4;
@@ -54,9 +62,9 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     v23 = unicycle_jsc_direct_fixed_adds(v18, v22, &ctx);
     v25 = m->ddx1_ref;
     v26 = p->k1;
-    v27 = unicycle_jsc_direct_fixed_clamp(m->x1, 1081162616, &ctx);
+    v27 = m->x1;
     v28 = m->x1_ref;
-    v29 = v27 - unicycle_jsc_direct_fixed_rnd(v28, 6);
+    v29 = unicycle_jsc_direct_fixed_subs(v27, unicycle_jsc_direct_fixed_rnd(v28, 6), &ctx);
     v30 = unicycle_jsc_direct_fixed_mul16_sat(v29, v26, 13, &ctx);
     v31 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v25, 8), v30, &ctx);
     v32 = p->k2;
@@ -67,8 +75,8 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     v49 = s->started;
     v81 = p->kp;
     v82 = p->wrap;
-    v83 = (((1073741824) + 2) >> 2) == ((v82) * 32768);
-    v84 = unicycle_jsc_direct_fixed_clamp(m->x3, 1677721600, &ctx);
+    v83 = v82 == 8192;
+    v84 = m->x3;
     v85 = v5 != 0 && v49 != 0;
     v107 = unicycle_jsc_direct_fixed_mul16u(v36, 41943u, 20);
     v108 = unicycle_jsc_direct_fixed_adds(v0, v107, &ctx);
@@ -77,14 +85,14 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     v111 = v5 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
     if (v5 == 0) {
         v7 = p->psi;
-        v9 = ((v7) * 32768) == (((0) + 4) >> 3);
+        v9 = v7 == 0;
     }
     if (v5 == 0 && v9 == 0) {
-        v48 = ((v7) * 32768) == (((1073741824) + 4) >> 3);
+        v48 = v7 == 4096;
     }
     if ((v5 == 0 && v9 == 0 && v48 != 0) || (v5 == 0 && v9 != 0)) {
         v10 = unicycle_jsc_direct_fixed_sqr_sat(v3, 28, &ctx);
-        v11 = (((0) + 512) >> 10) < v10;
+        v11 = v10 > 0;
     }
     if (v5 == 0 && v9 != 0 && v11 != 0) {
         v24 = unicycle_jsc_direct_fixed_mulr_sat(v0, v23, 26, &ctx);
@@ -98,10 +106,10 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
         v43 = v11 != 0 ? v10 : (((1073741824) + 512) >> 10);
     }
     if (v5 == 0 && v9 != 0 && v11 != 0) {
-        v44 = unicycle_jsc_direct_fixed_divr(v38, v43, 17, 689475, 20, &ctx);
+        v44 = unicycle_jsc_direct_fixed_divr(v38, v43, 15, 172369, 18, &ctx);
     }
     if (v5 == 0 && v9 != 0) {
-        v45 = v11 != 0 ? ((v44) * 2048) : 0;
+        v45 = v11 != 0 ? ((v44) * 8192) : 0;
     }
     if (v5 == 0 && v9 == 0 && v48 != 0 && v50 != 0) {
         v51 = s->pchi1;
@@ -110,13 +118,13 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
         v54 = unicycle_jsc_direct_fixed_mulr_sat(v0, v53, 28, &ctx);
         v55 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_subs(v52, v54, &ctx), 5, &ctx);
         v57 = unicycle_jsc_direct_fixed_mul16u_sat(v43, 41943u, 16, &ctx);
-        v58 = unicycle_jsc_direct_fixed_divr(v55, v57, 17, 695718, 20, &ctx);
+        v58 = unicycle_jsc_direct_fixed_divr(v55, v57, 15, 173930, 18, &ctx);
     }
     if (v5 == 0 && v9 == 0 && v48 != 0) {
-        v59 = v50 != 0 ? ((v58) * 2048) : 0;
+        v59 = v50 != 0 ? ((v58) * 8192) : 0;
     }
     if (v5 == 0 && v9 == 0 && v48 == 0) {
-        v62 = unicycle_jsc_direct_fixed_sqr_sat(v4, 30, &ctx);
+        v62 = s->derived_0;
         v63 = unicycle_jsc_direct_fixed_sqr_sat(v33, 30, &ctx);
         v64 = unicycle_jsc_direct_fixed_sqr_sat(v20, 30, &ctx);
         v65 = unicycle_jsc_direct_fixed_adds(v63, v64, &ctx);
@@ -127,7 +135,7 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
         v68 = unicycle_jsc_direct_fixed_mulr_sat(v20, v25, 30, &ctx);
         v69 = unicycle_jsc_direct_fixed_subs(v67, v68, &ctx);
         v73 = v66 != 0 ? unicycle_jsc_direct_fixed_rnd(v65, 1) : (((1073741824) + 1) >> 1);
-        v74 = unicycle_jsc_direct_fixed_divr(v69, v73, 29, 1048571, 20, &ctx);
+        v74 = unicycle_jsc_direct_fixed_divr(v69, v73, 29, 262139, 18, &ctx);
     }
     if (v5 == 0 && v9 == 0 && v48 == 0) {
         v75 = v66 != 0 ? v74 : 0;
@@ -146,11 +154,12 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
         v89 = v2;
     }
     v91 = v85 != 0 ? v86 : (((v89) + 2) >> 2);
-    v92 = v84 - unicycle_jsc_direct_fixed_rnd(v91, 4);
+    v92 = unicycle_jsc_direct_fixed_subs(v84, unicycle_jsc_direct_fixed_rnd(v91, 4), &ctx);
     if (v83 != 0) {
-        v95 = v92 + (((1686629713) + 32) >> 6);
-        v98 = unicycle_jsc_direct_fixed_floordiv(v95, 41722u, 41, 52707179);
-        v99 = unicycle_jsc_direct_fixed_mulc(v98, 52707179);
+        v95 = unicycle_jsc_direct_fixed_adds(v92, (((1686629713) + 32) >> 6), &ctx);
+        v97 = unicycle_jsc_direct_fixed_mulr(v95, 170891319, 28);
+        v98 = (v97 >> 25);
+        v99 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_mulc(v98, 26353589), 1, &ctx);
         v100 = unicycle_jsc_direct_fixed_subs(v92, v99, &ctx);
     }
     v104 = v83 != 0 ? v100 : v92;

@@ -61,7 +61,7 @@ extern "C" {
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_started_0 29
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_ptheta_0 27
 #define UNICYCLE_JSC_DIRECT_FIXED_N_INPUTS 2
-#define UNICYCLE_JSC_DIRECT_FIXED_WORK_SIZE 88 /* int32_t work variables, locals of step() */
+#define UNICYCLE_JSC_DIRECT_FIXED_WORK_SIZE 89 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k1; /* scheduler gain on x1 (4.14) */
@@ -87,6 +87,7 @@ typedef struct {
     int32_t pchi2;
     int32_t started;
     int32_t ptheta;
+    int32_t derived_0; /* a function of the parameters alone, Q1.30: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
 } unicycle_jsc_direct_fixed_state_t;
 

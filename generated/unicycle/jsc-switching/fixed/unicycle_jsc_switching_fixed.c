@@ -8,6 +8,9 @@
 
 int unicycle_jsc_switching_fixed_init(unicycle_jsc_switching_fixed_state_t *s, const unicycle_jsc_switching_fixed_params_t *p)
 {
+    /* the values of the parameters alone that the step reads, computed here once */
+    unicycle_jsc_switching_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
+    int32_t v8, v13, v14, v16, v17, v18, v19, v20, v21, v24, v88;
     s->chi1 = p->chi1_0;
     s->chi2 = p->chi2_0;
     s->pchi1 = p->pchi1_0;
@@ -19,6 +22,21 @@ int unicycle_jsc_switching_fixed_init(unicycle_jsc_switching_fixed_state_t *s, c
     s->tb = p->tb_0;
     s->switches = p->switches_0;
     s->saturations = 0u;
+    v8 = p->eps;
+    v13 = p->k2;
+    v14 = unicycle_jsc_switching_fixed_shl_sat((v13 * v13), 4, &ctx);
+    v16 = p->k1;
+    v17 = unicycle_jsc_switching_fixed_mul16(1073741824, v16, 19);
+    v18 = unicycle_jsc_switching_fixed_adds(v14, v17, &ctx);
+    v19 = (((((0) + 2048) >> 12)) > (v18) ? ((((0) + 2048) >> 12)) : (v18));
+    v20 = unicycle_jsc_switching_fixed_sqrtr((v19 < 0 ? (ctx.domain++, 0u) : (uint32_t)v19), 4);
+    v21 = ((((v13) * 64) - v20) * 512);
+    v24 = unicycle_jsc_switching_fixed_mul16u_sat(v21, 32768u, 15, &ctx);
+    v88 = unicycle_jsc_switching_fixed_sqr_sat(v8, 30, &ctx);
+    s->derived_0 = v24;
+    s->derived_1 = v88;
+    s->saturations = ctx.saturations;
+    if (ctx.div_by_zero || ctx.domain) return UNICYCLE_JSC_SWITCHING_FIXED_DIV_BY_ZERO;
     (void)p;
     return UNICYCLE_JSC_SWITCHING_FIXED_OK;
 }
@@ -32,7 +50,7 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     const unicycle_jsc_switching_fixed_measurement_t *m, unicycle_jsc_switching_fixed_output_t *out)
 {
     unicycle_jsc_switching_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v1, v2, v3, v4, v5, v6, v7, v8, v9, v10, v11, v13, v16, v25, v32, v42, v43, v44, v45, v46, v47, v48, v49, v50, v51, v52, v53, v55, v56, v57, v58, v59, v60, v61, v62, v63, v75, v107, v108, v109, v110, v112, v113, v150, v151, v152, v153, v158, v160, v14 = 0, v17 = 0, v18 = 0, v19 = 0, v20 = 0, v21 = 0, v24 = 0, v26 = 0, v27 = 0, v28 = 0, v29 = 0, v34, v35, v36, v37, v135, v154, v155, v156, v157, v159, v38 = 0, v39 = 0, v74 = 0, v40 = 0, v41 = 0, v54 = 0, v64 = 0, v65 = 0, v76 = 0, v69 = 0, v70 = 0, v71 = 0, v77 = 0, v78 = 0, v79 = 0, v80 = 0, v81 = 0, v83 = 0, v84 = 0, v85 = 0, v88 = 0, v89 = 0, v90 = 0, v91 = 0, v92 = 0, v93 = 0, v94 = 0, v95 = 0, v99 = 0, v100 = 0, v101 = 0, v103 = 0, v105 = 0, v106, v114 = 0, v117 = 0, v119, v120 = 0, v122 = 0, v127 = 0, v128 = 0, v130 = 0, v131, v132, v133, v134, v136, v137, v138 = 0, v141 = 0, v142 = 0, v143 = 0, v147, v148, v149, v6m;
+    int32_t v1, v2, v3, v4, v5, v6, v7, v8, v9, v10, v11, v13, v16, v25, v32, v42, v43, v44, v45, v46, v47, v48, v49, v50, v51, v52, v53, v55, v56, v57, v58, v59, v60, v61, v62, v63, v75, v107, v108, v109, v110, v112, v113, v150, v151, v152, v153, v158, v160, v24 = 0, v26 = 0, v27 = 0, v28 = 0, v29 = 0, v34, v35, v36, v37, v135, v154, v155, v156, v157, v159, v38 = 0, v39 = 0, v74 = 0, v40 = 0, v41 = 0, v54 = 0, v64 = 0, v65 = 0, v76 = 0, v69 = 0, v70 = 0, v71 = 0, v77 = 0, v78 = 0, v79 = 0, v80 = 0, v81 = 0, v83 = 0, v84 = 0, v85 = 0, v88 = 0, v89 = 0, v90 = 0, v91 = 0, v92 = 0, v93 = 0, v94 = 0, v95 = 0, v99 = 0, v100 = 0, v101 = 0, v103 = 0, v105 = 0, v106, v114 = 0, v117 = 0, v119, v120 = 0, v122 = 0, v127 = 0, v128 = 0, v130 = 0, v131, v132, v133, v134, v136, v137, v138 = 0, v141 = 0, v142 = 0, v143 = 0, v147, v148, v149, v6m;
     int32_t u_[2];
     int32_t z_[10];
     int32_t st_[1];
@@ -50,13 +68,13 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     v11 = v3 != 0 && v10 != 0;
     v13 = p->k2;
     v16 = p->k1;
-    v25 = unicycle_jsc_switching_fixed_clamp(m->x1, 1342177280, &ctx);
+    v25 = m->x1;
     v32 = s->beta;
     v42 = m->ddx2_ref;
     v43 = p->k3;
-    v44 = unicycle_jsc_switching_fixed_clamp(m->x2, 1342177280, &ctx);
+    v44 = m->x2;
     v45 = m->x2_ref;
-    v46 = v44 - unicycle_jsc_switching_fixed_rnd(v45, 5);
+    v46 = unicycle_jsc_switching_fixed_subs(v44, unicycle_jsc_switching_fixed_rnd(v45, 5), &ctx);
     v47 = unicycle_jsc_switching_fixed_mul16_sat(v46, v43, 11, &ctx);
     v48 = unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v42, 9), v47, &ctx);
     v49 = p->k4;
@@ -66,7 +84,7 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     v53 = unicycle_jsc_switching_fixed_adds(v48, v52, &ctx);
     v55 = m->ddx1_ref;
     v56 = m->x1_ref;
-    v57 = v25 - unicycle_jsc_switching_fixed_rnd(v56, 5);
+    v57 = unicycle_jsc_switching_fixed_subs(v25, unicycle_jsc_switching_fixed_rnd(v56, 5), &ctx);
     v58 = unicycle_jsc_switching_fixed_mul16_sat(v57, v16, 11, &ctx);
     v59 = unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v55, 7), v58, &ctx);
     v60 = m->dx1_ref;
@@ -76,8 +94,8 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     v75 = s->started;
     v107 = p->kp;
     v108 = p->wrap;
-    v109 = (((1073741824) + 2) >> 2) == ((v108) * 32768);
-    v110 = unicycle_jsc_switching_fixed_clamp(m->x3, 1686629713, &ctx);
+    v109 = v108 == 8192;
+    v110 = m->x3;
     v112 = s->kw;
     v113 = v9 != 0 && v75 != 0;
     v150 = unicycle_jsc_switching_fixed_mul16u(v63, 41943u, 19);
@@ -87,16 +105,10 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     v158 = s->switches;
     v160 = v9 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
     if (v11 != 0) {
-        v14 = unicycle_jsc_switching_fixed_shl_sat((v13 * v13), 4, &ctx);
-        v17 = unicycle_jsc_switching_fixed_mul16(1073741824, v16, 19);
-        v18 = unicycle_jsc_switching_fixed_adds(v14, v17, &ctx);
-        v19 = (((((0) + 2048) >> 12)) > (v18) ? ((((0) + 2048) >> 12)) : (v18));
-        v20 = unicycle_jsc_switching_fixed_sqrtr((v19 < 0 ? (ctx.domain++, 0u) : (uint32_t)v19), 4);
-        v21 = ((((v13) * 64) - v20) * 512);
-        v24 = unicycle_jsc_switching_fixed_mul16u_sat(v21, 32768u, 15, &ctx);
-        v26 = unicycle_jsc_switching_fixed_mulr_sat(v24, v25, 24, &ctx);
+        v24 = s->derived_0;
+        v26 = unicycle_jsc_switching_fixed_mulr_sat(v25, v24, 24, &ctx);
         v27 = unicycle_jsc_switching_fixed_subs(unicycle_jsc_switching_fixed_rnd(v4, 2), v26, &ctx);
-        v28 = (((0) + 32) >> 6) <= v27;
+        v28 = v27 >= 0;
         v29 = v28 != 0 ? (((1073741824) + 2) >> 2) : 0;
     }
     v34 = v11 != 0 ? v29 : unicycle_jsc_switching_fixed_rnd(v32, 1);
@@ -111,14 +123,14 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     v159 = unicycle_jsc_switching_fixed_rnd(unicycle_jsc_switching_fixed_adds(((v154) * 536870912), v158, &ctx), 1);
     if (v9 == 0) {
         v38 = p->psi;
-        v39 = (((0) + 4) >> 3) == ((v38) * 32768);
+        v39 = v38 == 0;
     }
     if (v9 == 0 && v39 == 0) {
-        v74 = (((1073741824) + 4) >> 3) == ((v38) * 32768);
+        v74 = v38 == 4096;
     }
     if ((v9 == 0 && v39 == 0 && v74 != 0) || (v9 == 0 && v39 != 0)) {
         v40 = unicycle_jsc_switching_fixed_sqr_sat(v7, 28, &ctx);
-        v41 = (((0) + 512) >> 10) < v40;
+        v41 = v40 > 0;
     }
     if (v9 == 0 && v39 != 0 && v41 != 0) {
         v54 = unicycle_jsc_switching_fixed_mulr_sat(v4, v53, 27, &ctx);
@@ -132,10 +144,10 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
         v69 = v41 != 0 ? v40 : (((1073741824) + 512) >> 10);
     }
     if (v9 == 0 && v39 != 0 && v41 != 0) {
-        v70 = unicycle_jsc_switching_fixed_divr(v65, v69, 16, 686877, 20, &ctx);
+        v70 = unicycle_jsc_switching_fixed_divr(v65, v69, 14, 171720, 18, &ctx);
     }
     if (v9 == 0 && v39 != 0) {
-        v71 = v41 != 0 ? ((v70) * 2048) : 0;
+        v71 = v41 != 0 ? ((v70) * 8192) : 0;
     }
     if (v9 == 0 && v39 == 0 && v74 != 0 && v76 != 0) {
         v77 = s->pchi1;
@@ -144,13 +156,13 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
         v80 = unicycle_jsc_switching_fixed_mulr_sat(v4, v79, 29, &ctx);
         v81 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v78, v80, &ctx), 6, &ctx);
         v83 = unicycle_jsc_switching_fixed_mul16u_sat(v69, 41943u, 15, &ctx);
-        v84 = unicycle_jsc_switching_fixed_divr(v81, v83, 16, 695718, 20, &ctx);
+        v84 = unicycle_jsc_switching_fixed_divr(v81, v83, 14, 173930, 18, &ctx);
     }
     if (v9 == 0 && v39 == 0 && v74 != 0) {
-        v85 = v76 != 0 ? ((v84) * 2048) : 0;
+        v85 = v76 != 0 ? ((v84) * 8192) : 0;
     }
     if (v9 == 0 && v39 == 0 && v74 == 0) {
-        v88 = unicycle_jsc_switching_fixed_sqr_sat(v8, 30, &ctx);
+        v88 = s->derived_1;
         v89 = unicycle_jsc_switching_fixed_sqr_sat(v60, 30, &ctx);
         v90 = unicycle_jsc_switching_fixed_sqr_sat(v50, 30, &ctx);
         v91 = unicycle_jsc_switching_fixed_adds(v89, v90, &ctx);
@@ -161,7 +173,7 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
         v94 = unicycle_jsc_switching_fixed_mulr_sat(v50, v55, 30, &ctx);
         v95 = unicycle_jsc_switching_fixed_subs(v93, v94, &ctx);
         v99 = v92 != 0 ? unicycle_jsc_switching_fixed_rnd(v91, 1) : (((1073741824) + 1) >> 1);
-        v100 = unicycle_jsc_switching_fixed_divr(v95, v99, 29, 1048571, 20, &ctx);
+        v100 = unicycle_jsc_switching_fixed_divr(v95, v99, 29, 262139, 18, &ctx);
     }
     if (v9 == 0 && v39 == 0 && v74 == 0) {
         v101 = v92 != 0 ? v100 : 0;

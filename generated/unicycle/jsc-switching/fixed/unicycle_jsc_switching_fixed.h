@@ -70,7 +70,7 @@ extern "C" {
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_tb_0 0
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_switches_0 29
 #define UNICYCLE_JSC_SWITCHING_FIXED_N_INPUTS 2
-#define UNICYCLE_JSC_SWITCHING_FIXED_WORK_SIZE 126 /* int32_t work variables, locals of step() */
+#define UNICYCLE_JSC_SWITCHING_FIXED_WORK_SIZE 120 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k1; /* scheduler gain on x1 (4.14) */
@@ -105,6 +105,8 @@ typedef struct {
     int32_t beta;
     int32_t tb;
     int32_t switches;
+    int32_t derived_0; /* a function of the parameters alone, Q8.23: set by init and reset */
+    int32_t derived_1; /* a function of the parameters alone, Q1.30: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
 } unicycle_jsc_switching_fixed_state_t;
 

@@ -8,6 +8,9 @@
 
 int unicycle_jsc_fixed_init(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fixed_params_t *p)
 {
+    /* the values of the parameters alone that the step reads, computed here once */
+    unicycle_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
+    int32_t v4, v62;
     s->chi1 = p->chi1_0;
     s->chi2 = p->chi2_0;
     s->pchi1 = p->pchi1_0;
@@ -16,6 +19,11 @@ int unicycle_jsc_fixed_init(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     s->ptheta = p->ptheta_0;
     s->kw = p->kw_0;
     s->saturations = 0u;
+    v4 = p->eps;
+    v62 = unicycle_jsc_fixed_sqr_sat(v4, 30, &ctx);
+    s->derived_0 = v62;
+    s->saturations = ctx.saturations;
+    if (ctx.div_by_zero || ctx.domain) return UNICYCLE_JSC_FIXED_DIV_BY_ZERO;
     (void)p;
     return UNICYCLE_JSC_FIXED_OK;
 }
@@ -41,35 +49,35 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     v4 = p->eps;
     v5 = v3 <= unicycle_jsc_fixed_rnd(v4, 6);
     v6 = v5 == 0;
-    v12 = unicycle_jsc_fixed_clamp(m->ddx2_ref, 1695585125, &ctx);
+    v12 = m->ddx2_ref;
     v13 = p->k3;
-    v14 = unicycle_jsc_fixed_clamp(m->x2, 1342177280, &ctx);
+    v14 = m->x2;
     v15 = m->x2_ref;
-    v16 = v14 - unicycle_jsc_fixed_rnd(v15, 4);
+    v16 = unicycle_jsc_fixed_subs(v14, unicycle_jsc_fixed_rnd(v15, 4), &ctx);
     v17 = unicycle_jsc_fixed_mul16_sat(v16, v13, 11, &ctx);
-    v18 = unicycle_jsc_fixed_adds((((v12) + 256) >> 9), v17, &ctx);
+    v18 = unicycle_jsc_fixed_adds(unicycle_jsc_fixed_rnd(v12, 9), v17, &ctx);
     v19 = p->k4;
-    v20 = unicycle_jsc_fixed_clamp(m->dx2_ref, 1349303770, &ctx);
-    v21 = unicycle_jsc_fixed_subs(v1, (((v20) + 8) >> 4), &ctx);
+    v20 = m->dx2_ref;
+    v21 = unicycle_jsc_fixed_subs(v1, unicycle_jsc_fixed_rnd(v20, 4), &ctx);
     v22 = unicycle_jsc_fixed_mul16_sat(v21, v19, 11, &ctx);
     v23 = unicycle_jsc_fixed_adds(v18, v22, &ctx);
-    v25 = unicycle_jsc_fixed_clamp(m->ddx1_ref, 1695585125, &ctx);
+    v25 = m->ddx1_ref;
     v26 = p->k1;
-    v27 = unicycle_jsc_fixed_clamp(m->x1, 1342177280, &ctx);
+    v27 = m->x1;
     v28 = m->x1_ref;
-    v29 = v27 - unicycle_jsc_fixed_rnd(v28, 4);
+    v29 = unicycle_jsc_fixed_subs(v27, unicycle_jsc_fixed_rnd(v28, 4), &ctx);
     v30 = unicycle_jsc_fixed_mul16_sat(v29, v26, 9, &ctx);
-    v31 = unicycle_jsc_fixed_adds((((v25) + 64) >> 7), v30, &ctx);
+    v31 = unicycle_jsc_fixed_adds(unicycle_jsc_fixed_rnd(v25, 7), v30, &ctx);
     v32 = p->k2;
-    v33 = unicycle_jsc_fixed_clamp(m->dx1_ref, 1349303770, &ctx);
-    v34 = unicycle_jsc_fixed_subs(v0, (((v33) + 4) >> 3), &ctx);
+    v33 = m->dx1_ref;
+    v34 = unicycle_jsc_fixed_subs(v0, unicycle_jsc_fixed_rnd(v33, 3), &ctx);
     v35 = unicycle_jsc_fixed_mul16_sat(v34, v32, 10, &ctx);
     v36 = unicycle_jsc_fixed_adds(v31, v35, &ctx);
     v49 = s->started;
     v81 = p->kp;
     v82 = p->wrap;
-    v83 = (((1073741824) + 2) >> 2) == ((v82) * 32768);
-    v84 = unicycle_jsc_fixed_clamp(m->x3, 1897478891, &ctx);
+    v83 = v82 == 8192;
+    v84 = m->x3;
     v86 = s->kw;
     v87 = v5 != 0 && v49 != 0;
     v122 = unicycle_jsc_fixed_mul16u(v36, 41943u, 19);
@@ -79,14 +87,14 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     v126 = v5 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
     if (v5 == 0) {
         v7 = p->psi;
-        v9 = ((v7) * 32768) == (((0) + 4) >> 3);
+        v9 = v7 == 0;
     }
     if (v5 == 0 && v9 == 0) {
-        v48 = ((v7) * 32768) == (((1073741824) + 4) >> 3);
+        v48 = v7 == 4096;
     }
     if ((v5 == 0 && v9 == 0 && v48 != 0) || (v5 == 0 && v9 != 0)) {
         v10 = unicycle_jsc_fixed_sqr_sat(v3, 28, &ctx);
-        v11 = (((0) + 512) >> 10) < v10;
+        v11 = v10 > 0;
     }
     if (v5 == 0 && v9 != 0 && v11 != 0) {
         v24 = unicycle_jsc_fixed_mulr_sat(v0, v23, 27, &ctx);
@@ -100,10 +108,10 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v43 = v11 != 0 ? v10 : (((1073741824) + 512) >> 10);
     }
     if (v5 == 0 && v9 != 0 && v11 != 0) {
-        v44 = unicycle_jsc_fixed_divr(v38, v43, 14, 592314, 20, &ctx);
+        v44 = unicycle_jsc_fixed_divr(v38, v43, 12, 148079, 18, &ctx);
     }
     if (v5 == 0 && v9 != 0) {
-        v45 = v11 != 0 ? ((v44) * 2048) : 0;
+        v45 = v11 != 0 ? ((v44) * 8192) : 0;
     }
     if (v5 == 0 && v9 == 0 && v48 != 0 && v50 != 0) {
         v51 = s->pchi1;
@@ -112,13 +120,13 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v54 = unicycle_jsc_fixed_mulr_sat(v0, v53, 29, &ctx);
         v55 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v52, v54, &ctx), 6, &ctx);
         v57 = unicycle_jsc_fixed_mul16u_sat(v43, 41943u, 15, &ctx);
-        v58 = unicycle_jsc_fixed_divr(v55, v57, 14, 595940, 20, &ctx);
+        v58 = unicycle_jsc_fixed_divr(v55, v57, 12, 148985, 18, &ctx);
     }
     if (v5 == 0 && v9 == 0 && v48 != 0) {
-        v59 = v50 != 0 ? ((v58) * 2048) : 0;
+        v59 = v50 != 0 ? ((v58) * 8192) : 0;
     }
     if (v5 == 0 && v9 == 0 && v48 == 0) {
-        v62 = unicycle_jsc_fixed_sqr_sat(v4, 30, &ctx);
+        v62 = s->derived_0;
         v63 = unicycle_jsc_fixed_sqr_sat(v33, 28, &ctx);
         v64 = unicycle_jsc_fixed_sqr_sat(v20, 28, &ctx);
         v65 = unicycle_jsc_fixed_adds(v63, v64, &ctx);
@@ -126,13 +134,13 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     }
     if (v5 == 0 && v9 == 0 && v48 == 0 && v66 != 0) {
         v67 = unicycle_jsc_fixed_mulr_sat(v12, v33, 29, &ctx);
-        v68 = unicycle_jsc_fixed_mulr_sat(v25, v20, 29, &ctx);
+        v68 = unicycle_jsc_fixed_mulr_sat(v20, v25, 29, &ctx);
         v69 = unicycle_jsc_fixed_subs(v67, v68, &ctx);
         v73 = v66 != 0 ? unicycle_jsc_fixed_rnd(v65, 1) : (((1073741824) + 1) >> 1);
-        v74 = unicycle_jsc_fixed_divr(v69, v73, 17, 658840, 20, &ctx);
+        v74 = unicycle_jsc_fixed_divr(v69, v73, 15, 164710, 18, &ctx);
     }
     if (v5 == 0 && v9 == 0 && v48 == 0) {
-        v75 = v66 != 0 ? ((v74) * 2048) : 0;
+        v75 = v66 != 0 ? ((v74) * 8192) : 0;
     }
     if (v5 == 0 && v9 == 0) {
         v77 = v48 != 0 ? unicycle_jsc_fixed_shl_sat(v59, 2, &ctx) : (((v75) + 1) >> 1);

@@ -91,6 +91,7 @@ typedef struct {
     int32_t started;
     int32_t ptheta;
     int32_t kw;
+    int32_t derived_0; /* a function of the parameters alone, Q1.30: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
 } unicycle_jsc_fixed_state_t;
 
