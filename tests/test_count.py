@@ -1,5 +1,7 @@
 """Instruction counts on the emulated Cortex-M0 are exact: they repeat to the instruction."""
 
+import pytest
+
 from jetgen.cli import main
 from jetgen.count import count
 
@@ -53,11 +55,22 @@ def test_a_step_across_a_systick_reload_counts_the_same(tmp_path):
     assert longest == round(0xFFFFFF / 16.384)  # no overflow over the longest span
 
 
-def test_fixed_point_robot_step_stays_below_its_measured_ceiling():
-    """Issue 5 asks for <= 1500 instructions worst and >= 10x fewer than float; that is not met
-    yet (measured: 2255 worst on Table 4.9, 5.0x below float). This guards what is measured
-    against regressions; counts are exact, the ceiling leaves room for compiler versions."""
-    fixed = count("unicycle", "jsc", "fixed", "table4.9", samples=300)
-    single = count("unicycle", "jsc", "float", "table4.9", samples=300)
-    assert fixed.worst <= 2300
-    assert single.worst >= 4.5 * fixed.worst
+# Every robot controller on every scenario it is meant for; the worst step over the first 20 s
+# of the closed loop (2001 samples: the window of the tolerances, and what the firmware's flash
+# holds as recorded inputs).
+ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", "table4.7"),
+         ("jsc-direct", "table4.1"), ("jsc-direct", "table4.3"), ("jsc-switching", "table4.1"),
+         ("jsc-switching", "table4.8"), ("dfl", "table4.1"), ("dfl", "table4.6")]  # fmt: skip
+
+
+@pytest.mark.parametrize("controller, scenario", ROBOT)
+def test_fixed_point_robot_step_is_within_1500_instructions_and_10x_below_float(
+    controller, scenario
+):
+    """Issue 5's budget on the Cortex-M0: at most 1500 instructions in the worst step, and at
+    least 10x fewer than the float build of the same controller, counted in the same firmware
+    over the same recorded inputs."""
+    fixed = count("unicycle", controller, "fixed", scenario, samples=2001)
+    single = count("unicycle", controller, "float", scenario, samples=2001)
+    assert fixed.worst <= 1500
+    assert single.worst >= 10 * fixed.worst, (single.worst, fixed.worst)

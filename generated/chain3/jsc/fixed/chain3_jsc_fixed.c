@@ -42,6 +42,7 @@ int chain3_jsc_fixed_step(chain3_jsc_fixed_state_t *s, const chain3_jsc_fixed_pa
     int32_t z_[2];
     int32_t st_[1];
     int status;
+    (void)p; /* a step may read no parameter: init computes what depends on them alone */
     v0 = m->dddy_ref;
     v3 = s->derived_0;
     v4 = m->y;

@@ -39,6 +39,7 @@ int chain3_state_feedback_fixed_step(chain3_state_feedback_fixed_state_t *s, con
     int32_t u_[1];
     int32_t st_[1];
     int status;
+    (void)p; /* a step may read no parameter: init computes what depends on them alone */
     v2 = s->derived_0;
     v3 = m->ddy;
     v4 = chain3_state_feedback_fixed_mulr_sat(v3, v2, 28, &ctx);

@@ -38,6 +38,7 @@ int linear2_jsc_fixed_step(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     int32_t z_[1];
     int32_t st_[1];
     int status;
+    (void)p; /* a step may read no parameter: init computes what depends on them alone */
     v0 = m->ddy_ref;
     v2 = s->derived_0;
     v3 = m->x1;

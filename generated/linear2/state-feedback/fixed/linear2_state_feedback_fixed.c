@@ -37,6 +37,7 @@ int linear2_state_feedback_fixed_step(linear2_state_feedback_fixed_state_t *s, c
     int32_t u_[1];
     int32_t st_[1];
     int status;
+    (void)p; /* a step may read no parameter: init computes what depends on them alone */
     v1 = p->k;
     v2 = ((v1) * 32768);
     v5 = s->derived_0;

@@ -39,6 +39,7 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     int32_t z_[3];
     int32_t st_[1];
     int status;
+    (void)p; /* a step may read no parameter: init computes what depends on them alone */
     v0 = s->started;
     v1 = m->dx1;
     v2 = m->dL1;

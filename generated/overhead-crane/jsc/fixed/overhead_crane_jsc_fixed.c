@@ -47,6 +47,7 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     int32_t z_[4];
     int32_t st_[1];
     int status;
+    (void)p; /* a step may read no parameter: init computes what depends on them alone */
     v0 = p->m01;
     v1 = p->m;
     v2 = m->d4x1_ref;

@@ -28,6 +28,7 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     int32_t z_[1];
     int32_t st_[1];
     int status;
+    (void)p; /* a step may read no parameter: init computes what depends on them alone */
     v0 = s->gamma;
     v1 = (v0 == INT32_MIN ? INT32_MAX : (v0 < 0 ? -v0 : v0));
     v2 = p->gamma_min;

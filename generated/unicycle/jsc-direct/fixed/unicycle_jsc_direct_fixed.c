@@ -41,6 +41,7 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     int32_t z_[6];
     int32_t st_[1];
     int status;
+    (void)p; /* a step may read no parameter: init computes what depends on them alone */
     v0 = s->chi1;
     v1 = s->chi2;
     v2 = unicycle_jsc_direct_fixed_polar((v1 == INT32_MIN ? -INT32_MAX : v1), unicycle_jsc_direct_fixed_rnd(v0, 1), &v2m);

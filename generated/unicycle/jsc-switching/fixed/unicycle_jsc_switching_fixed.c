@@ -55,6 +55,7 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     int32_t z_[10];
     int32_t st_[1];
     int status;
+    (void)p; /* a step may read no parameter: init computes what depends on them alone */
     v1 = p->T_beta;
     v2 = s->tb;
     v3 = (((v1) + 8192) >> 14) < v2;
