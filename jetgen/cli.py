@@ -202,13 +202,17 @@ def _cmd_generate(args) -> int:
         print(f"generated {path}")
         if args.report and model.fracs:
             print(f"  {model.fixed_policy}")
-            print(f"  {'signal':<14} {'format':>8} {'largest |v|':>12} {'full scale':>12} "
-                  f"{'headroom':>9}")  # fmt: skip
+            print(f"  {'signal':<14} {'type':>8} {'format':>8} {'largest |v|':>12} "
+                  f"{'full scale':>12} {'headroom':>9}")  # fmt: skip
             for signal, largest, frac, bits in model.ranges:
                 full = 2.0 ** (bits - 1 - frac)
                 room = f"{full / largest:9.1f}x" if largest > 0 else "        -"
-                print(f"  {signal:<14} {'Q' + str(bits - 1 - frac) + '.' + str(frac):>8} "
+                q = f"Q{bits - 1 - frac}.{frac}"
+                print(f"  {signal:<14} {f'int{bits}_t':>8} {q:>8} "
                       f"{largest:12.4g} {full:12.4g} {room}")  # fmt: skip
+            for name, frac in model.derived:
+                print(f"  {name:<14} {'int32_t':>8} {'Q' + str(31 - frac) + '.' + str(frac):>8} "
+                      f"{'(init)':>12}")  # fmt: skip
     return 0
 
 

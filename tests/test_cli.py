@@ -229,3 +229,20 @@ def test_a_scenario_missing_a_required_parameter_exits_2(capsys):
 def test_bad_compare_and_sil_input_exits_2_with_one_line(capsys, args, fragment):
     code, _, err = run_cli(capsys, *args)
     assert code == 2 and err.count("\n") == 1 and fragment in err
+
+
+def test_fixed_point_range_report_gives_every_field_its_type_format_range_and_headroom(
+    tmp_path, capsys
+):
+    args = ["generate", "unicycle", "--controller", "jsc", "--variant", "fixed", "--report",
+            "--root", str(tmp_path)]  # fmt: skip
+    assert main(args) == 0
+    rows = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()
+            if line.startswith("  ") and line.split()[1] in ("int16_t", "int32_t")}  # fmt: skip
+    for name in ("x1", "x3", "dx1_ref", "chi1", "kw", "u1", "u2", "k1", "eps", "derived_0"):
+        assert name in rows, name
+    assert rows["k1"][1:3] == ["int16_t", "Q8.7"]  # a gain of the thesis: exact in 16 bits
+    assert rows["eps"][1] == "int32_t"  # 1e-6 is not
+    for name, row in rows.items():
+        if row[3] != "(init)":  # the full scale holds the largest value seen, with headroom
+            assert float(row[4]) >= 4 * float(row[3]) * 0.999, name
