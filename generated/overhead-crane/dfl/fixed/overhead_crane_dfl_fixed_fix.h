@@ -628,15 +628,18 @@ static inline int32_t overhead_crane_dfl_fixed_sqrtr(uint32_t u, int k)
     return (int32_t)(u > root ? root + 1u : root);
 }
 
-/* atan2(y, x) in radians, Q29 (|result| <= pi + 1e-4); x and y in one format.  A vector in
- * the left half plane is turned by pi first (z starts at +-pi).  The vector is then scaled to
- * a magnitude in [2^28, 2^29) by a binary search (no CLZ on the M0) and rotated by
- * 15 unrolled CORDIC steps in 32 bits (at most atan(2^-14) = 6.1e-05 rad is left).
- * atan2(0, 0) = 0. */
-static inline int32_t overhead_crane_dfl_fixed_atan2r(int32_t y, int32_t x)
+/* CORDIC vectoring: atan2(y, x) in radians, Q29 (|result| <= pi + 1e-4), for x and y in one
+ * format.  A vector in the left half plane is turned by pi first (z starts at +-pi).  The
+ * vector is then scaled to a magnitude in [2^28, 2^29) by a binary search (no CLZ on the M0)
+ * and rotated by 15 unrolled CORDIC steps in 32 bits (at most atan(2^-14) = 6.1e-05 rad
+ * is left).  The rotated x, K hypot(x, y) 2^shift with K = prod sqrt(1 + 4^-i) = 1.6467603,
+ * goes to *rx.  atan2(0, 0) = 0 (and *rx = 0). */
+static inline int32_t overhead_crane_dfl_fixed_vectoring(int32_t y, int32_t x, int32_t *rx, int *shift)
 {
     int32_t t, z = 0;
     uint32_t m;
+    *shift = 0;
+    *rx = 0;
     if (x == 0 && y == 0) return 0;
     if (x < 0) { /* |x|, |y| < 2^31: no overflow */
         z = y < 0 ? -1686629713 : 1686629713;
@@ -648,31 +651,37 @@ static inline int32_t overhead_crane_dfl_fixed_atan2r(int32_t y, int32_t x)
         x >>= 1;
         y >>= 1;
         m >>= 1;
+        --*shift;
     }
     if (m < (uint32_t)1 << 13) {
         x *= 65536;
         y *= 65536;
         m <<= 16;
+        *shift += 16;
     }
     if (m < (uint32_t)1 << 21) {
         x *= 256;
         y *= 256;
         m <<= 8;
+        *shift += 8;
     }
     if (m < (uint32_t)1 << 25) {
         x *= 16;
         y *= 16;
         m <<= 4;
+        *shift += 4;
     }
     if (m < (uint32_t)1 << 27) {
         x *= 4;
         y *= 4;
         m <<= 2;
+        *shift += 2;
     }
     if (m < (uint32_t)1 << 28) {
         x *= 2;
         y *= 2;
         m <<= 1;
+        *shift += 1;
     }
     if (y > 0) {
         t = x + (y >> 0);
@@ -839,232 +848,28 @@ static inline int32_t overhead_crane_dfl_fixed_atan2r(int32_t y, int32_t x)
         x = t;
         z -= 32768;
     }
+    *rx = x;
     return z;
 }
 
-/* atan2(y, x) in radians, Q29, as overhead_crane_dfl_fixed_atan2r, and the magnitude hypot(x, y) / 2 in the
- * format of x and y (half scale: it always fits) in *mag.  The CORDIC rotation leaves
- * x = K hypot with K = prod sqrt(1 + 4^-i) = 1.6467603; x / (2 K) is a product with the
- * 16-bit constant round(2^17 / (2 K)) = 39797 (relative error 1.8e-6), then the
- * scaling of the normalisation is undone, rounded. */
+static inline int32_t overhead_crane_dfl_fixed_atan2r(int32_t y, int32_t x)
+{
+    int32_t rx;
+    int shift;
+    return overhead_crane_dfl_fixed_vectoring(y, x, &rx, &shift);
+}
+
+/* atan2(y, x) as overhead_crane_dfl_fixed_atan2r, and the magnitude hypot(x, y) / 2 in the format of x and y
+ * (half scale: it always fits) in *mag, from one vectoring: the rotated x / (2 K) is a product
+ * with the 16-bit constant round(2^17 / (2 K)) = 39797 (relative error 1.8e-6),
+ * then the scaling of the normalisation is undone, rounded. */
 OVERHEAD_CRANE_DFL_FIXED_OUTLINED int32_t overhead_crane_dfl_fixed_polar(int32_t y, int32_t x, int32_t *mag)
 {
-    int32_t t, z = 0;
-    uint32_t m;
-    int up = 0, down = 0;
-    if (x == 0 && y == 0) {
-        *mag = 0;
-        return 0;
-    }
-    if (x < 0) { /* |x|, |y| < 2^31: no overflow */
-        z = y < 0 ? -1686629713 : 1686629713;
-        x = -x;
-        y = -y;
-    }
-    m = (uint32_t)x | (y < 0 ? 0u - (uint32_t)y : (uint32_t)y);
-    while (m >= (uint32_t)1 << 29) {
-        x >>= 1;
-        y >>= 1;
-        m >>= 1;
-        down++;
-    }
-    if (m < (uint32_t)1 << 13) {
-        x *= 65536;
-        y *= 65536;
-        m <<= 16;
-        up += 16;
-    }
-    if (m < (uint32_t)1 << 21) {
-        x *= 256;
-        y *= 256;
-        m <<= 8;
-        up += 8;
-    }
-    if (m < (uint32_t)1 << 25) {
-        x *= 16;
-        y *= 16;
-        m <<= 4;
-        up += 4;
-    }
-    if (m < (uint32_t)1 << 27) {
-        x *= 4;
-        y *= 4;
-        m <<= 2;
-        up += 2;
-    }
-    if (m < (uint32_t)1 << 28) {
-        x *= 2;
-        y *= 2;
-        m <<= 1;
-        up += 1;
-    }
-    if (y > 0) {
-        t = x + (y >> 0);
-        y -= x >> 0;
-        x = t;
-        z += 421657428;
-    } else {
-        t = x - (y >> 0);
-        y += x >> 0;
-        x = t;
-        z -= 421657428;
-    }
-    if (y > 0) {
-        t = x + (y >> 1);
-        y -= x >> 1;
-        x = t;
-        z += 248918915;
-    } else {
-        t = x - (y >> 1);
-        y += x >> 1;
-        x = t;
-        z -= 248918915;
-    }
-    if (y > 0) {
-        t = x + (y >> 2);
-        y -= x >> 2;
-        x = t;
-        z += 131521918;
-    } else {
-        t = x - (y >> 2);
-        y += x >> 2;
-        x = t;
-        z -= 131521918;
-    }
-    if (y > 0) {
-        t = x + (y >> 3);
-        y -= x >> 3;
-        x = t;
-        z += 66762579;
-    } else {
-        t = x - (y >> 3);
-        y += x >> 3;
-        x = t;
-        z -= 66762579;
-    }
-    if (y > 0) {
-        t = x + (y >> 4);
-        y -= x >> 4;
-        x = t;
-        z += 33510843;
-    } else {
-        t = x - (y >> 4);
-        y += x >> 4;
-        x = t;
-        z -= 33510843;
-    }
-    if (y > 0) {
-        t = x + (y >> 5);
-        y -= x >> 5;
-        x = t;
-        z += 16771758;
-    } else {
-        t = x - (y >> 5);
-        y += x >> 5;
-        x = t;
-        z -= 16771758;
-    }
-    if (y > 0) {
-        t = x + (y >> 6);
-        y -= x >> 6;
-        x = t;
-        z += 8387925;
-    } else {
-        t = x - (y >> 6);
-        y += x >> 6;
-        x = t;
-        z -= 8387925;
-    }
-    if (y > 0) {
-        t = x + (y >> 7);
-        y -= x >> 7;
-        x = t;
-        z += 4194219;
-    } else {
-        t = x - (y >> 7);
-        y += x >> 7;
-        x = t;
-        z -= 4194219;
-    }
-    if (y > 0) {
-        t = x + (y >> 8);
-        y -= x >> 8;
-        x = t;
-        z += 2097141;
-    } else {
-        t = x - (y >> 8);
-        y += x >> 8;
-        x = t;
-        z -= 2097141;
-    }
-    if (y > 0) {
-        t = x + (y >> 9);
-        y -= x >> 9;
-        x = t;
-        z += 1048575;
-    } else {
-        t = x - (y >> 9);
-        y += x >> 9;
-        x = t;
-        z -= 1048575;
-    }
-    if (y > 0) {
-        t = x + (y >> 10);
-        y -= x >> 10;
-        x = t;
-        z += 524288;
-    } else {
-        t = x - (y >> 10);
-        y += x >> 10;
-        x = t;
-        z -= 524288;
-    }
-    if (y > 0) {
-        t = x + (y >> 11);
-        y -= x >> 11;
-        x = t;
-        z += 262144;
-    } else {
-        t = x - (y >> 11);
-        y += x >> 11;
-        x = t;
-        z -= 262144;
-    }
-    if (y > 0) {
-        t = x + (y >> 12);
-        y -= x >> 12;
-        x = t;
-        z += 131072;
-    } else {
-        t = x - (y >> 12);
-        y += x >> 12;
-        x = t;
-        z -= 131072;
-    }
-    if (y > 0) {
-        t = x + (y >> 13);
-        y -= x >> 13;
-        x = t;
-        z += 65536;
-    } else {
-        t = x - (y >> 13);
-        y += x >> 13;
-        x = t;
-        z -= 65536;
-    }
-    if (y > 0) {
-        t = x + (y >> 14);
-        y -= x >> 14;
-        x = t;
-        z += 32768;
-    } else {
-        t = x - (y >> 14);
-        y += x >> 14;
-        x = t;
-        z -= 32768;
-    }
-    t = overhead_crane_dfl_fixed_mul16u(x, 39797u, 17); /* x / (2 K) within 1.8e-6: below 2^29 */
-    *mag = down > 0 ? t * ((int32_t)1 << down) : (up > 0 ? overhead_crane_dfl_fixed_rnd(t, up) : t);
+    int32_t rx, t, z;
+    int shift;
+    z = overhead_crane_dfl_fixed_vectoring(y, x, &rx, &shift);
+    t = overhead_crane_dfl_fixed_mul16u(rx, 39797u, 17); /* below 2^29 */
+    *mag = shift < 0 ? t * ((int32_t)1 << -shift) : (shift > 0 ? overhead_crane_dfl_fixed_rnd(t, shift) : t);
     return z;
 }
 
