@@ -124,9 +124,9 @@ class CStep:
         """A value for field ``name``: Q-scaled and saturated for the fixed variant."""
         if not self.fixed:
             return float(value)
-        q = round(float(value) * 2 ** self._frac(name))
-        top = 2**15 if name in self._narrow else 2**31
-        return max(-top, min(top - 1, q))
+        from .codegen.fixemit import quantize
+
+        return quantize(float(value), self._frac(name), 16 if name in self._narrow else 32)
 
     def _from_c(self, name: str, value) -> float:
         return value / 2 ** self._frac(name) if self.fixed else float(value)

@@ -98,9 +98,7 @@ class ControllerC:
         if self.fracs:
             from .fixemit import _q
 
-            if name in self.narrow:  # int16_t: saturated to its range
-                return str(max(-(2**15), min(2**15 - 1, round(value * 2 ** self.fracs[name]))))
-            return _q(value, self.fracs[name])
+            return _q(value, self.fracs[name], 16 if name in self.narrow else 32)
         return self.arith.const(value)
 
 

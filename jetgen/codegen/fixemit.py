@@ -133,10 +133,24 @@ class FixedBody:
         return len(self.variables)
 
 
-def _q(value: float, f: int) -> str:
-    q = round(value * 2**f)
-    q = max(-(2**31), min(2**31 - 1, q))
+def quantize(value: float, f: int, bits: int = 32) -> int:
+    """round(value 2^f), saturated to a signed bits-wide field."""
+    return max(-(2 ** (bits - 1)), min(2 ** (bits - 1) - 1, round(value * 2**f)))
+
+
+def _q(value: float, f: int, bits: int = 32) -> str:
+    """The C literal of a field's Q number."""
+    q = quantize(value, f, bits)
     return "INT32_MIN" if q == -(2**31) else str(q)
+
+
+def sixteen_bits(c: float) -> tuple[int, int]:
+    """|c| as C 2^-e with 2^15 <= C <= 2^16 - 1 (c != 0): a constant's 16 significant bits."""
+    e = 15 - math.floor(math.log2(abs(c)))
+    C = round(abs(c) * 2.0**e)
+    if C >= 2**16:
+        C, e = round(abs(c) * 2.0 ** (e - 1)), e - 1
+    return C, e
 
 
 def emit_fixed(
@@ -646,10 +660,7 @@ class ProvenEmitter:
             return None
         c = nodes[consts[0]].value
         x = m.args[0] if m.args[1] == consts[0] else m.args[1]
-        e = 15 - math.floor(math.log2(c))
-        C = round(c * 2.0**e)
-        if C >= 2**16:
-            C, e = round(c * 2.0 ** (e - 1)), e - 1
+        C, e = sixteen_bits(c)
         s, D, bx = self.f[x] + e, round(2.0 ** self.f[x] / c), self.bound(x)
         n_max = bx / D + 1
         if not 16 <= s <= 46 or n_max >= 2**15 or bx + D > LIMIT or (n_max + 1) * D > LIMIT:
@@ -733,10 +744,7 @@ class ProvenEmitter:
         of c (relative): two MULS (mul16u) instead of four."""
         if c == 0:
             return None
-        e = 15 - math.floor(math.log2(abs(c)))
-        C = round(abs(c) * 2.0**e)
-        if C >= 2**16:
-            C, e = round(abs(c) * 2.0 ** (e - 1)), e - 1
+        C, e = sixteen_bits(c)
         if abs(C * 2.0**-e - abs(c)) > SHORT_ERROR * abs(c):
             return None
         s = self.f[i] + e - fo
