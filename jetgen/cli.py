@@ -10,16 +10,18 @@ import argparse
 import os
 import sys
 import tempfile
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import systems
+from . import flatsys, systems
 from .controller import DISCRETIZATIONS
 from .errors import JetgenError
 from .params import parse_assignment
 
-BACKENDS = ("python", "c-double", "c-float")
+BACKENDS = ("python", "c-double", "c-float", "c-fixed")
 VARIANTS = ("double", "float", "fixed")
+SYSTEM_HELP = "a system name (jetgen list), or a file path/to/system.py[:ClassName]"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -33,12 +35,20 @@ def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="jetgen", description="jet-scheduling controllers for flat systems")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
     sub.required = True
+    # What every command that builds a controller or reads generated C takes.
+    build = _Parser(add_help=False)
+    build.add_argument("--no-check", action="store_true",
+                       help="do not check the flat maps against the model when building")
+    where = _Parser(add_help=False)
+    where.add_argument("--root", type=Path, default=None,
+                       help="where generated/SYSTEM/CONTROLLER/VARIANT lives (default: .)")
 
     p_list = sub.add_parser("list", help="systems, their controllers, scenarios and parameters")
     p_list.add_argument("system", nargs="?", help="show one system's parameters in full")
 
-    p_sim = sub.add_parser("simulate", help="closed-loop simulation of a scenario")
-    p_sim.add_argument("system")
+    p_sim = sub.add_parser("simulate", help="closed-loop simulation of a scenario",
+                           parents=[build, where])
+    p_sim.add_argument("system", help=SYSTEM_HELP)
     p_sim.add_argument("--controller", help="default: the scenario's, else the first")
     p_sim.add_argument("--scenario", help="default: the system's first scenario")
     p_sim.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
@@ -53,19 +63,25 @@ def _build_parser() -> argparse.ArgumentParser:
     p_sim.add_argument("--csv", type=Path, help="write the trajectory as CSV")
     p_sim.add_argument("--plot", type=Path, help="write a PNG figure of the trajectory")
 
-    p_gen = sub.add_parser("generate", help="emit C for a controller (or --all)")
-    p_gen.add_argument("system", nargs="?")
+    p_gen = sub.add_parser("generate", help="emit C for a controller (or --all)",
+                           parents=[build, where])
+    p_gen.add_argument("system", nargs="?", help=SYSTEM_HELP)
     p_gen.add_argument("--controller", help="default: every controller of the system")
     p_gen.add_argument("--variant", choices=VARIANTS, help="default: every variant")
-    p_gen.add_argument("--out", type=Path, help="default: generated/SYSTEM/CONTROLLER/VARIANT")
+    p_gen.add_argument("--out", type=Path,
+                       help="default: ROOT/generated/SYSTEM/CONTROLLER/VARIANT")
     p_gen.add_argument("--all", action="store_true", help="every system, controller, variant")
-    p_gen.add_argument("--root", type=Path, default=Path("generated"),
-                       help="root of the default output directories")
+    p_gen.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                       help="a build-time option that shapes the controller, e.g. t2=ff")
+    p_gen.add_argument("--range", action="append", default=[], metavar="NAME=LO:HI",
+                       help="fixed: the range a field holds, overriding the system's "
+                            "declaration, e.g. x1=-100:100")
     p_gen.add_argument("--report", action="store_true",
                        help="fixed: print each signal's Q format, observed range and headroom")
 
-    p_cmp = sub.add_parser("compare", help="closed loop with the C controller vs Python")
-    p_cmp.add_argument("system")
+    p_cmp = sub.add_parser("compare", help="closed loop with the C controller vs Python",
+                           parents=[build, where])
+    p_cmp.add_argument("system", help=SYSTEM_HELP)
     p_cmp.add_argument("--controller")
     p_cmp.add_argument("--scenario")
     p_cmp.add_argument("--variant", choices=VARIANTS, required=True)
@@ -73,8 +89,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p_cmp.add_argument("--duration", type=float)
     p_cmp.add_argument("--generated", type=Path, help="directory of the generated controller")
 
-    p_sil = sub.add_parser("sil", help="build and run the SIL program, check it against Python")
-    p_sil.add_argument("system", nargs="?")
+    p_sil = sub.add_parser("sil", help="build and run the SIL program, check it against Python",
+                           parents=[build, where])
+    p_sil.add_argument("system", nargs="?", help=SYSTEM_HELP)
     p_sil.add_argument("--controller")
     p_sil.add_argument("--scenario")
     p_sil.add_argument("--variant", choices=VARIANTS, default="double")
@@ -82,12 +99,17 @@ def _build_parser() -> argparse.ArgumentParser:
                        help="default: build/sil/SYSTEM/CONTROLLER/VARIANT/SCENARIO")
     p_sil.add_argument("--all", action="store_true",
                        help="every system x controller x variant x scenario meant for it")
+    p_sil.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                       help="a build-time option the C was generated with, e.g. t2=ff")
 
-    p_cnt = sub.add_parser("count", help="exact instructions per step on the emulated Cortex-M0")
-    p_cnt.add_argument("system")
+    p_cnt = sub.add_parser("count", help="exact instructions per step on the emulated Cortex-M0",
+                           parents=[build, where])
+    p_cnt.add_argument("system", help=SYSTEM_HELP)
     p_cnt.add_argument("--controller")
     p_cnt.add_argument("--scenario")
     p_cnt.add_argument("--variant", choices=VARIANTS, default="float")
+    p_cnt.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                       help="a build-time option the C was generated with, e.g. t2=ff")
     p_cnt.add_argument("--samples", type=int, default=400,
                        help="closed-loop samples to step over (default 400)")
 
@@ -118,10 +140,11 @@ def _atomic_write(path: Path, write) -> None:
 
 
 def _cmd_list(args) -> int:
-    names = [args.system] if args.system else systems.names()
-    for name in names:
-        s = systems.get(name)
+    names = systems.names()
+    shown = [systems.load(args.system)] if args.system else [systems.get(n) for n in names]
+    for s in shown:
         print(f"{s.name}: {s.title}")
+        print(f"  from: {systems.origin(s.name)}")
         print("  controllers:")
         for c in s.controller_names():
             print(f"    {c:<16} {s.controller_doc(c)}")
@@ -134,7 +157,8 @@ def _cmd_list(args) -> int:
                 default = "required" if q.default is None else f"{q.default:g}"
                 print(f"    {q.name:<16} {default:<10} {q.doc}")
             for o in s.options:
-                print(f"    {o.name:<16} {o.default:<10} {'|'.join(o.choices)}: {o.doc}")
+                when = "run time" if o.runtime else "build time"
+                print(f"    {o.name:<16} {o.default:<10} {'|'.join(o.choices)} ({when}): {o.doc}")
             plants = ", ".join(f"{n} ({pl.doc})" for n, pl in s.plants().items())
             print(f"    {'plant':<16} {s.default_plant().name:<10} {plants}")
         else:
@@ -146,12 +170,30 @@ def _cmd_list(args) -> int:
     return 0
 
 
+def _overrides(args) -> dict[str, str]:
+    return dict(parse_assignment(a) for a in getattr(args, "set", []))
+
+
 def _run_of(args):
     """The run named by SYSTEM, --controller, --scenario and --set."""
     from .sim import prepare
 
-    overrides = dict(parse_assignment(a) for a in getattr(args, "set", []))
-    return prepare(systems.get(args.system), args.controller, args.scenario, overrides)
+    return prepare(systems.load(args.system), args.controller, args.scenario, _overrides(args))
+
+
+def _build_options(system, overrides: dict[str, str]) -> dict[str, str]:
+    """The build-time options among --set; anything else is refused with the reason."""
+    from .params import resolve
+
+    structural = {o.name for o in system.structural_options}
+    stray = sorted(set(overrides) - structural)
+    if stray:
+        known = ", ".join(sorted(structural)) or "none"
+        raise JetgenError(
+            f"generate --set takes build-time options ({known}); {', '.join(stray)} "
+            "is set at run time (params struct, or --set of simulate/compare)"
+        )
+    return resolve([], system.structural_options, overrides)[1]
 
 
 def _cmd_simulate(args) -> int:
@@ -164,7 +206,7 @@ def _cmd_simulate(args) -> int:
     if args.backend != "python":
         from .sil import c_implementation
 
-        implementation = c_implementation(args.backend.removeprefix("c-"))
+        implementation = c_implementation(args.backend.removeprefix("c-"), root=args.root)
         period = system.period  # the generated C runs at the system's period
     traj = run.simulate(args.duration, period=period, discretization=args.discretization,
                         implementation=implementation)  # fmt: skip
@@ -177,6 +219,8 @@ def _cmd_simulate(args) -> int:
     final = ", ".join(f"{n}={traj.final(n):.6g}" for n in traj.columns)
     print(f"{system.name}/{run.controller.name}/{run.scenario.name} ({traj.mode}), "
           f"t={traj.t[-1]:g} s: {final}")  # fmt: skip
+    for line in traj.diagnostics(system):
+        print(f"  {line}")
     return 0
 
 
@@ -184,43 +228,60 @@ def _cmd_generate(args) -> int:
     from .codegen import all_targets, default_out, generate
 
     if args.all:
-        if args.system or args.controller or args.variant or args.out:
-            raise JetgenError("--all takes no system, --controller, --variant or --out")
+        if args.system or args.controller or args.variant or args.out or args.set:
+            raise JetgenError("--all takes no system, --controller, --variant, --out or --set")
         targets = all_targets()
+        options: dict[str, str] = {}
     else:
         if not args.system:
             raise JetgenError("generate needs a SYSTEM or --all")
-        system = systems.get(args.system)
+        system = systems.load(args.system)
+        if args.controller is not None and args.controller not in system.controller_names():
+            raise JetgenError(f"{system.name} has no controller {args.controller!r}; valid: "
+                              + ", ".join(system.controller_names()))  # fmt: skip
         controllers = [args.controller] if args.controller else system.controller_names()
         variants = [args.variant] if args.variant else list(VARIANTS)
         targets = [(system.name, c, v) for c in controllers for v in variants]
         if args.out and len(targets) > 1:
             raise JetgenError("--out needs one --controller and one --variant")
+        options = _build_options(system, _overrides(args))
+    ranges = dict(_parse_range(text) for text in args.range)
     for name, controller, variant in targets:
         out = args.out or default_out(name, controller, variant, args.root)
-        path, model = generate(name, controller, variant, out, with_model=True)
+        path, model = generate(name, controller, variant, out, with_model=True,
+                               options=options, ranges=ranges)  # fmt: skip
         print(f"generated {path}")
         if args.report and model.fracs:
             print(f"  {model.fixed_policy}")
-            print(f"  {'signal':<14} {'type':>8} {'format':>8} {'largest |v|':>12} "
-                  f"{'full scale':>12} {'headroom':>9}")  # fmt: skip
-            for signal, largest, frac, bits in model.ranges:
-                full = 2.0 ** (bits - 1 - frac)
-                room = f"{full / largest:9.1f}x" if largest > 0 else "        -"
-                q = f"Q{bits - 1 - frac}.{frac}"
-                print(f"  {signal:<14} {f'int{bits}_t':>8} {q:>8} "
-                      f"{largest:12.4g} {full:12.4g} {room}")  # fmt: skip
+            print(f"  {'signal':<14} {'type':>8} {'format':>8} {'range held':>22} "
+                  f"{'seen |v|':>10} {'basis':<9}")  # fmt: skip
+            for row in model.ranges:
+                print(f"  {row.name:<14} {row.ctype:>8} {row.format:>8} {row.held:>22} "
+                      f"{row.seen:>10.4g} {row.basis:<9}")  # fmt: skip
             for name, frac in model.derived:
                 print(f"  {name:<14} {'int32_t':>8} {'Q' + str(31 - frac) + '.' + str(frac):>8} "
-                      f"{'(init)':>12}")  # fmt: skip
+                      f"{'(init)':>22}")  # fmt: skip
     return 0
+
+
+def _parse_range(text: str) -> tuple[str, tuple[float, float]]:
+    name, sep, span = text.partition("=")
+    lo, colon, hi = span.partition(":")
+    try:
+        bounds = (float(lo), float(hi))
+    except ValueError:
+        bounds = None
+    if not sep or not colon or bounds is None or not bounds[0] < bounds[1] \
+            or not all(abs(b) < 1e9 for b in bounds):
+        raise JetgenError(f"--range expects NAME=LO:HI with finite LO < HI, got {text!r}")
+    return name.strip(), bounds
 
 
 def _cmd_compare(args) -> int:
     from .compare import compare
 
     run = _run_of(args)
-    result = compare(run, args.variant, args.duration, args.generated)
+    result = compare(run, args.variant, args.duration, args.generated, root=args.root)
     print(result.report())
     if not result.ok:
         print("jetgen: C and Python differ beyond the tolerance", file=sys.stderr)
@@ -234,31 +295,34 @@ def _cmd_sil(args) -> int:
     from .sim import prepare
 
     if args.all:
-        if args.system or args.controller or args.scenario or args.out:
-            raise JetgenError("--all takes no system, --controller, --scenario or --out")
-        from .compare import FIXED_SCOPE
-
+        if args.system or args.controller or args.scenario or args.out or args.set:
+            raise JetgenError("--all takes no system, --controller, --scenario, --out or --set")
         runs = [(name, c, sc.name, v)
                 for name in systems.names() for sc in systems.get(name).scenarios
                 for c in scenario_controllers(systems.get(name), sc)
                 for v in ("double", "float")]  # fmt: skip
-        runs += [(name, c, sc, "fixed") for name, c, sc in FIXED_SCOPE]
+        runs += [(name, c, sc, "fixed") for name in systems.names()
+                 for c, sc in systems.get(name).fixed_scope()]  # fmt: skip
+        options: dict[str, str] = {}
     else:
         if not args.system:
             raise JetgenError("sil needs a SYSTEM or --all")
-        system = systems.get(args.system)
+        system = systems.load(args.system)
         scenario = system.scenario(args.scenario)
         controller = args.controller or scenario_controllers(system, scenario)[0]
         runs = [(system.name, controller, scenario.name, args.variant)]
+        options = _build_options(system, _overrides(args))
     failed = 0
     for k, (name, controller, scenario, variant) in enumerate(runs, 1):
-        run = prepare(systems.get(name), controller, scenario)
-        result, csv_path = compare_sil(run, variant, out=args.out)
+        run = prepare(systems.get(name), controller, scenario, options)
+        result, csv_path = compare_sil(run, variant, out=args.out, root=args.root)
         worst = max((d for d in result.deviations if d.tolerance is not None),
                     key=lambda d: d.largest / d.tolerance)  # fmt: skip
         verdict = "ok" if result.ok else "OUTSIDE TOLERANCE"
         print(f"[{k}/{len(runs)}] {name}/{controller}/{scenario} c-{variant}: {csv_path}; "
               f"largest {worst.signal} {worst.largest:.2e} (tol {worst.tolerance:.0e}) {verdict}")
+        for line in result.c.diagnostics(run.system):
+            print(f"  {line}")
         failed += not result.ok
     if failed:
         print(f"jetgen: {failed} SIL run(s) outside tolerance", file=sys.stderr)
@@ -270,12 +334,14 @@ def _cmd_count(args) -> int:
     from .count import count
     from .flatsys import scenario_controllers
 
-    system = systems.get(args.system)
+    system = systems.load(args.system)
     scenario = system.scenario(args.scenario)
     controller = args.controller or scenario_controllers(system, scenario)[0]
     if not 1 <= args.samples <= 2000:
         raise JetgenError(f"--samples must lie in 1..2000, got {args.samples}")
-    c = count(system.name, controller, args.variant, scenario.name, args.samples)
+    options = _build_options(system, _overrides(args))
+    c = count(system.name, controller, args.variant, scenario.name, args.samples,
+              root=args.root, options=options)  # fmt: skip
     print(f"{system.name}/{controller}/{args.variant} on Cortex-M0 (QEMU microbit, "
           f"{c.samples} samples of {scenario.name}): instructions per step")
     print(f"  jetgen        worst {c.worst:7d}  mean {c.mean:9.1f}")
@@ -318,13 +384,30 @@ COMMANDS = {"list": _cmd_list, "simulate": _cmd_simulate, "generate": _cmd_gener
             "firmware": _cmd_firmware, "pil": _cmd_pil}  # fmt: skip
 
 
+def _in_user_file(exc: BaseException) -> str | None:
+    """'FILE:LINE: Type: message' when the error was raised in a user's system file."""
+    files = systems.user_files()
+    frames = [f for f in traceback.extract_tb(exc.__traceback__) if f.filename in files]
+    if not frames:
+        return None
+    message = str(exc).splitlines()[0] if str(exc) else ""
+    return f"{frames[-1].filename}:{frames[-1].lineno}: {type(exc).__name__}: {message}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = _build_parser().parse_args(argv)
+        flatsys.CHECK_MAPS = not getattr(args, "no_check", False)
         return COMMANDS[args.command](args)
     except JetgenError as exc:
         print(f"jetgen: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except Exception as exc:
+        where = _in_user_file(exc)
+        if where is None:
+            raise  # a bug of jetgen's own: its traceback is what a report needs
+        print(f"jetgen: error: {where}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

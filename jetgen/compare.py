@@ -67,17 +67,11 @@ class Comparison:
         return "\n".join(lines)
 
 
-# Where the fixed-point tolerance is claimed (and tested, and run by sil --all). Switching
-# and DFL flip discrete decisions or divide near their singularity under quantization; their
-# fixed-point deviations are measured, not claimed.
-FIXED_SCOPE = (
-    ("unicycle", "jsc", "table4.1"), ("unicycle", "jsc", "table4.6"),
-    ("unicycle", "jsc", "table4.9"), ("linear2", "jsc", "nominal"),
-    ("linear2", "jsc", "perturbed"), ("chain3", "jsc", "drift"), ("chain3", "jsc-p1", "drift"),
-    ("overhead-crane", "jsc", "table5.1"), ("overhead-crane", "jsc", "table5.2"),
-    ("overhead-crane", "jsc", "table5.3"), ("overhead-crane", "dfl", "table5.1"),
-    ("overhead-crane", "dfl", "table5.2"),
-)  # fmt: skip
+def fixed_scope() -> list[tuple[str, str, str]]:
+    """(system, controller, scenario) wherever a system claims the fixed-point tolerance."""
+    from . import systems
+
+    return [(name, c, sc) for name in systems.names() for c, sc in systems.get(name).fixed_scope()]
 
 
 def tolerance_of(system: FlatSystem, signal: str, variant: str) -> float | None:
@@ -87,19 +81,23 @@ def tolerance_of(system: FlatSystem, signal: str, variant: str) -> float | None:
     return TOLERANCES[variant][kind]
 
 
-def compare(run: Run, variant: str, duration: float | None = None, directory=None) -> Comparison:
+def compare(run: Run, variant: str, duration: float | None = None, directory=None,
+            root=None) -> Comparison:  # fmt: skip
     """Run the scenario with the Python and the C controller; same plant, same period."""
     system = run.system
     h = system.period
+    implementation = c_implementation(variant, directory, root)
+    c = run.simulate(duration, period=h, implementation=implementation)
     python = run.simulate(duration, period=h)
-    c = run.simulate(duration, period=h, implementation=c_implementation(variant, directory))
     return _deviations(run, variant, python, c)
 
 
-def compare_sil(run: Run, variant: str, out=None, directory=None) -> tuple[Comparison, Path]:
+def compare_sil(run: Run, variant: str, out=None, directory=None,
+                root=None) -> tuple[Comparison, Path]:  # fmt: skip
     """The SIL program (C controller, C plant) against the Python closed loop."""
     binary = build_sil(run.system.name, run.controller.name, variant, run.scenario.name,
-                       out=out, generated=directory)  # fmt: skip
+                       out=out, generated=directory, root=root,
+                       options=run.options)  # fmt: skip
     names, data, csv_path = run_sil(binary)
     python = run.simulate(period=run.system.period)
     written = [n for n in python.names if n not in python.derived]

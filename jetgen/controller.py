@@ -153,6 +153,8 @@ class Controller:
         self.system = system
         self.name = name
         self.ident = identifier(name)
+        # The structural options it was built with (set by FlatSystem.build_controller).
+        self.options: dict[str, str] = {}
         self.description = description or system.controller_doc(name)
         self.scheduler = scheduler
         self.u = ca.SX(output)

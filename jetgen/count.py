@@ -19,7 +19,7 @@ import numpy as np
 
 from . import systems
 from .bench import c_literal, c_rows, casadi_codegen
-from .codegen import _environment, default_out, describe, prefix_of
+from .codegen import _environment, check_current, default_out, describe, prefix_of
 from .errors import JetgenError
 from .sim import prepare, record_inputs
 
@@ -51,10 +51,13 @@ def _scaled(values: np.ndarray, fracs: list[int], bits: list[int] | None = None)
 
 
 def count(system_name: str, controller: str, variant: str, scenario: str | None = None,
-          samples: int = 400, out: Path | str | None = None) -> Counts:  # fmt: skip
+          samples: int = 400, out: Path | str | None = None, root: Path | str | None = None,
+          options: dict[str, str] | None = None) -> Counts:  # fmt: skip
     system = systems.get(system_name)
-    run = prepare(system, controller, scenario)
-    model = describe(system, controller, variant)
+    run = prepare(system, controller, scenario, options)
+    gen = default_out(system_name, controller, variant, root)
+    check_current(gen, run.controller, variant, root)
+    model = describe(system, controller, variant, run.options)
     out = Path(out or Path("build") / "count" / system_name / controller / variant)
     out.mkdir(parents=True, exist_ok=True)
     X, Rf, Z = record_inputs(run, samples)
@@ -83,7 +86,6 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
     }  # fmt: skip
     main = out / "count_main.c"
     main.write_text(_environment().get_template("count_main.c.j2").render(context))
-    gen = default_out(system_name, controller, variant)
     elf = out / "count.elf"
     command = ["arm-none-eabi-gcc", *ARM_FLAGS, f"-T{FIRMWARE / 'microbit.ld'}",
                f"-I{FIRMWARE}", f"-I{gen}", f"-I{out}", str(main),

@@ -73,17 +73,29 @@ def controller(name: str, doc: str):
     return mark
 
 
+# Whether building a controller first checks the system's flat maps against its model
+# (``check_consistency``); the command line's --no-check turns it off.
+CHECK_MAPS = True
+
+
 @dataclass(frozen=True)
 class ConsistencyReport:
     samples: int
     model_residual: float
     output_residual: float
+    # The worst residual: which map and row, and the jet it was found at.
+    worst_map: str = ""
+    worst_point: tuple[tuple[str, float], ...] = ()
 
     def __str__(self) -> str:
         return (
             f"{self.samples} random jets: |d/dt phi_x - f(phi_x, phi_u)| <= "
             f"{self.model_residual:.2e}, |psi(phi_x) - y| <= {self.output_residual:.2e}"
         )
+
+    def where(self) -> str:
+        point = ", ".join(f"{n}={v:.4g}" for n, v in self.worst_point)
+        return f"largest in {self.worst_map} at the jet ({point})"
 
 
 class FlatSystem:
@@ -107,6 +119,9 @@ class FlatSystem:
     # The states C-vs-Python comparisons hold to the tolerance table (None: all states);
     # the others are reported.
     compared_states: tuple[str, ...] | None = None
+    # (controller, scenario) pairs where the fixed-point tolerance is claimed (and tested, and
+    # run by sil --all); elsewhere fixed-point deviations are measured, not claimed.
+    fixed_claims: tuple[tuple[str, str], ...] = ()
 
     @property
     def compared(self) -> tuple[str, ...]:
@@ -174,6 +189,7 @@ class FlatSystem:
         self.h = ca.SX.sym("h")  # the sampling period, numeric once a step is built
         self.p = Symbols(self.param_table)
         self._plants: dict[str, Plant] | None = None
+        self._maps_checked = False
         # Two orders above r: phi_u uses y^(r+1), and hat derivatives one more.
         self.jet = Jet(self.outputs, [r + 2 for r in self.orders])
 
@@ -233,6 +249,11 @@ class FlatSystem:
 
     # -- controllers and scenarios --------------------------------------------------------
     @classmethod
+    def fixed_scope(cls) -> list[tuple[str, str]]:
+        """Where the fixed-point tolerance is claimed: (controller, scenario) pairs."""
+        return list(cls.fixed_claims)
+
+    @classmethod
     def controller_names(cls) -> list[str]:
         return list(cls._controller_methods)
 
@@ -250,8 +271,12 @@ class FlatSystem:
             )
         chosen = {o.name: o.default for o in self.structural_options}
         chosen.update(options or {})
+        if CHECK_MAPS and not self._maps_checked:
+            self.check_consistency()
+            self._maps_checked = True
         method = getattr(self, self._controller_methods[name][0])
         result: Controller = method(self.p, chosen)
+        result.options = {o.name: chosen[o.name] for o in self.structural_options}
         return result
 
     def scenario(self, name: str | None = None) -> Scenario:
@@ -280,6 +305,9 @@ class FlatSystem:
         along the jet must equal f(x, u), and the flat output of x must be y.
         """
         par = {q.name: q.default for q in self.param_table if q.default is not None}
+        for sc in self.scenarios[:1]:  # a parameter without a default: the first scenario's
+            par.update({k: v for k, v in sc.values.items() if k not in par and k in self.p
+                        and not isinstance(v, str)})  # fmt: skip
         par.update(values or {})
         missing = [q.name for q in self.param_table if q.name not in par]
         if missing:
@@ -295,6 +323,9 @@ class FlatSystem:
         rng = np.random.default_rng(seed)
         pnum = np.array([par[n] for n in self.p.names()], dtype=float)
         worst_model = worst_output = 0.0
+        worst, worst_map, worst_point = -1.0, "", np.zeros(0)
+        maps = [f"d/dt phi_x[{n}] - f[{n}]" for n in self.states]
+        maps += [f"flat_output(phi_x)[{n}] - {n}" for n in self.outputs]
         used = 0
         for _ in range(samples * 4):
             if used == samples:
@@ -306,9 +337,17 @@ class FlatSystem:
             used += 1
             worst_model = max(worst_model, float(np.max(np.abs(r_model), initial=0.0)))
             worst_output = max(worst_output, float(np.max(np.abs(r_output), initial=0.0)))
+            both = np.abs(np.concatenate([r_model, r_output]))
+            if both.size and both.max() > worst:
+                worst, worst_map, worst_point = float(both.max()), maps[int(both.argmax())], point
         if used < samples:
             raise JetgenError(f"{self.name}: too many random jets hit singular configurations")
-        report = ConsistencyReport(used, worst_model, worst_output)
+        names = [s.name() for s in ca.vertsplit(self.jet.vector)]
+        report = ConsistencyReport(used, worst_model, worst_output, worst_map,
+                                   tuple(zip(names, map(float, worst_point), strict=True)))
         if worst_model > tol or worst_output > tol:
-            raise JetgenError(f"{self.name}: flat maps inconsistent with the model: {report}")
+            raise JetgenError(
+                f"{self.name}: flat maps inconsistent with the model: residual {worst:.3g} "
+                f"> {tol:g}, {report.where()}; fix phi_x/phi_u (or skip with --no-check)"
+            )
         return report

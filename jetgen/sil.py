@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .codegen import default_out, prefix_of
+from .codegen import check_current, default_out, prefix_of
 from .controller import Controller, identifier
 from .errors import JetgenError
 
@@ -85,6 +85,7 @@ class CStep:
         values: dict[str, float],
         variant: str = "double",
         directory: Path | str | None = None,
+        root: Path | str | None = None,
     ):
         system = controller.system
         if abs(h - system.period) > 1e-12 or method != "euler":
@@ -93,7 +94,8 @@ class CStep:
             )
         self.name = f"c-{variant}"
         self.prefix = prefix_of(system, controller.name, variant)
-        directory = directory or default_out(system.name, controller.name, variant)
+        directory = directory or default_out(system.name, controller.name, variant, root)
+        check_current(directory, controller, variant, root)
         module = load(directory, self.prefix)
         self.ffi, self.lib = module.ffi, module.lib
         self.controller = controller
@@ -149,11 +151,13 @@ class CStep:
         return int(self.state_c.saturations) if self.fixed else 0
 
 
-def c_implementation(variant: str, directory: Path | str | None = None):
-    """A factory for ``simulate(implementation=...)`` running the generated ``variant``."""
+def c_implementation(variant: str, directory: Path | str | None = None,
+                     root: Path | str | None = None):  # fmt: skip
+    """A factory for ``simulate(implementation=...)`` running the generated ``variant``
+    (from ``directory``, default ROOT/generated/SYSTEM/CONTROLLER/VARIANT)."""
 
     def build(controller, h, method, values):
-        return CStep(controller, h, method, values, variant, directory)
+        return CStep(controller, h, method, values, variant, directory, root)
 
     return build
 
@@ -169,7 +173,8 @@ def _c_double(value: float) -> str:
 
 
 def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
-                substeps: int | None = None) -> tuple[dict[str, str], str]:  # fmt: skip
+                substeps: int | None = None,
+                options: dict[str, str] | None = None) -> tuple[dict[str, str], str]:  # fmt: skip
     """The SIL program's main.c and its file name, for one scenario."""
     from . import systems
     from .codegen import _environment, describe
@@ -177,8 +182,8 @@ def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
     from .sim import ClosedLoop, prepare
 
     system = systems.get(system_name)
-    run = prepare(system, controller, scenario)
-    model = describe(system, controller, variant)
+    run = prepare(system, controller, scenario, options)
+    model = describe(system, controller, variant, run.options)
     loop = ClosedLoop(system, run.controller, run.scenario, run.plant)
     substeps = substeps or run.plant.substeps
     measure, reference, advance = loop.sampled_parts(system.period, substeps)
@@ -217,17 +222,19 @@ def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
 
 def build_sil(system_name: str, controller: str, variant: str, scenario: str,
               out: Path | str | None = None, generated: Path | str | None = None,
-              cc: str = "cc") -> Path:  # fmt: skip
+              cc: str = "cc", root: Path | str | None = None,
+              options: dict[str, str] | None = None) -> Path:  # fmt: skip
     """Write and compile the SIL program into ``out`` (build/sil/...); return the binary."""
     import subprocess
 
+    from . import systems
     from .codegen import write_directory
 
     out = Path(out or Path("build") / "sil" / system_name / controller / variant / scenario)
-    files, prefix = sil_sources(system_name, controller, variant, scenario)
-    gen = Path(generated or default_out(system_name, controller, variant))
-    if not (gen / f"{prefix}.c").exists():
-        raise JetgenError(f"no generated controller in {gen}; run jetgen generate")
+    gen = Path(generated or default_out(system_name, controller, variant, root))
+    ctrl = systems.get(system_name).build_controller(controller, options)
+    check_current(gen, ctrl, variant, root)
+    files, prefix = sil_sources(system_name, controller, variant, scenario, options=options)
     write_directory(out, files)
     main = out / next(iter(files))
     binary = out / main.stem

@@ -60,6 +60,14 @@ class Trajectory:
     def final(self, name: str) -> float:
         return float(self[name][-1])
 
+    def diagnostics(self, system: FlatSystem) -> list[str]:
+        """The status bits the controller raised along the run, by name, with the first time."""
+        from .status import raised
+
+        if "status" not in self.columns:
+            return []
+        return raised(self.t, self.columns["status"], system.status_bits)
+
     def to_csv(self, path: str | Path) -> None:
         data = np.column_stack([self.t, *self.columns.values()])
         with open(path, "w", newline="") as handle:
@@ -376,7 +384,10 @@ def simulate(
                 U_arr[r], S_arr[r] = np.asarray(u).ravel(), float(st)
             xp, z, mp = xn, zn, mn
     if not np.all(np.isfinite(X)):
-        raise JetgenError("the closed loop diverged to a non-finite state")
+        row, col = np.argwhere(~np.isfinite(X))[0]
+        names = [*plant.states, *controller.state_names]
+        raise JetgenError(f"the closed loop diverged: {names[col]} is not finite "
+                          f"from t = {float(t[row]):.4g} s")  # fmt: skip
     columns: dict[str, np.ndarray] = {}
     for i, n in enumerate(plant.states):
         columns[n] = X[:, i]

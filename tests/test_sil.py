@@ -8,7 +8,7 @@ import pytest
 
 from jetgen import systems
 from jetgen.codegen import generate
-from jetgen.compare import FIXED_SCOPE, TOLERANCES, compare, compare_sil
+from jetgen.compare import TOLERANCES, compare, compare_sil, fixed_scope
 from jetgen.controller import Controller, Scheduled
 from jetgen.flatsys import FlatSystem, Scenario, controller, scenario_controllers
 from jetgen.params import Param
@@ -155,7 +155,7 @@ def test_the_tolerance_table_is_the_documented_one():
 
 
 # -- fixed point ---------------------------------------------------------------------------
-@pytest.mark.parametrize("system, controller_name, scenario", FIXED_SCOPE)
+@pytest.mark.parametrize("system, controller_name, scenario", fixed_scope())
 def test_fixed_point_closed_loop_is_within_1_mm_and_1e_3_rad(system, controller_name, scenario):
     run = prepare(systems.get(system), controller_name, scenario)
     result = compare(run, "fixed")

@@ -10,8 +10,11 @@ replacing the directory atomically so a failure leaves the old one intact.
 
 from __future__ import annotations
 
+import hashlib
 import importlib.resources
+import json
 import os
+import re
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -24,21 +27,15 @@ from ..controller import Controller, identifier
 from ..errors import JetgenError
 from ..flatsys import FlatSystem, controller_scenarios
 from ..sim import prepare
+from ..status import C_BITS, FIXED_BITS
 from .emit import DOUBLE, FLOAT, Arith, Body, emit_body
 
 FIXED = Arith("int32_t", "")
 VARIANTS = {"double": DOUBLE, "float": FLOAT, "fixed": FIXED}
 
 # Status bits of the generated step; the low byte is the controller's own status.
-STATUS_BITS = {
-    "BAD_MEASUREMENT": 0x100,  # a measurement or reference is NaN or infinite
-    "BAD_PARAMS": 0x200,  # a parameter is NaN or infinite
-    "BAD_RESULT": 0x400,  # the step produced a non-finite value
-}
-FIXED_STATUS_BITS = {
-    "DIV_BY_ZERO": 0x800,  # a division by zero (or sqrt of a negative) saturated
-    "SATURATED": 0x1000,  # a result saturated; state.saturations counts them
-}
+STATUS_BITS = C_BITS
+FIXED_STATUS_BITS = FIXED_BITS
 
 
 @dataclass
@@ -72,6 +69,12 @@ class ControllerC:
     ranges: list[tuple[str, float, int, int]] = field(default_factory=list)  # |max|, frac, bits
     narrow: set[str] = field(default_factory=set)  # fixed: parameters held as int16_t
     version: str = __version__
+    options: dict[str, str] = field(default_factory=dict)  # build-time options it was built with
+    fingerprint: str = ""
+
+    @property
+    def options_text(self) -> str:
+        return options_text(self.options)
 
     @property
     def derived(self) -> list[tuple[str, int]]:
@@ -106,10 +109,62 @@ def prefix_of(system: FlatSystem, controller: str, variant: str) -> str:
     return identifier(f"{system.name}_{controller}_{variant}")
 
 
-def describe(system: FlatSystem, controller: str, variant: str) -> ControllerC:
+def options_text(options: dict[str, str]) -> str:
+    """Build-time options as the command line spells them: 't2=ff psi=...' ('' for none)."""
+    return " ".join(f"{k}={v}" for k, v in sorted(options.items()))
+
+
+def fingerprint(ctrl: Controller, variant: str) -> str:
+    """What the generated C was built from: the step Function, the options, jetgen's version.
+
+    The same controller built the same way gives the same fingerprint in every process, so
+    a consumer of generated C can tell whether it is current without generating it again.
+    """
+    step = ctrl.step(ctrl.system.period, "euler")
+    text = "\0".join([step.function.serialize(), json.dumps(ctrl.options, sort_keys=True),
+                      variant, __version__])  # fmt: skip
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+_FINGERPRINT = re.compile(r'#define \w+_FINGERPRINT "([0-9a-f]+)"')
+_OPTIONS = re.compile(r'#define \w+_OPTIONS "([^"]*)"')
+
+
+def check_current(directory: Path | str, ctrl: Controller, variant: str, root=None) -> None:
+    """Refuse generated C in ``directory`` that was not built from ``ctrl`` as it is now."""
+    from .. import systems
+
+    system = ctrl.system
+    prefix = prefix_of(system, ctrl.name, variant)
+    header = Path(directory) / f"{prefix}.h"
+    spec = systems.command_name(system.name)
+    refresh = f"jetgen generate {spec} --controller {ctrl.name} --variant {variant}"
+    if ctrl.options:
+        refresh += "".join(f" --set {k}={v}" for k, v in sorted(ctrl.options.items()))
+    if root is not None and Path(root) != Path("."):
+        refresh += f" --root {root}"
+    try:
+        text = header.read_text()
+    except OSError:
+        raise JetgenError(f"no generated controller in {directory}; run {refresh}") from None
+    found = _FINGERPRINT.search(text)
+    built_with = _OPTIONS.search(text)
+    if found and found.group(1) == fingerprint(ctrl, variant):
+        return
+    wanted = options_text(ctrl.options)
+    if built_with is not None and built_with.group(1) != wanted:
+        reason = (f"it was built with options '{built_with.group(1) or 'the defaults'}', "
+                  f"this run asks for '{wanted or 'the defaults'}'")  # fmt: skip
+    else:
+        reason = "the controller changed since it was generated"
+    raise JetgenError(f"the C in {directory} is stale: {reason}; refresh it: {refresh}")
+
+
+def describe(system: FlatSystem, controller: str, variant: str,
+             options: dict[str, str] | None = None) -> ControllerC:  # fmt: skip
     if variant not in VARIANTS:
         raise JetgenError(f"unknown variant {variant!r}; valid: {', '.join(VARIANTS)}")
-    ctrl: Controller = system.build_controller(controller)
+    ctrl: Controller = system.build_controller(controller, options)
     arith = VARIANTS[variant]
     step = ctrl.step(system.period, "euler")
     docs = {q.name: q.doc for q in system.param_table}
@@ -144,7 +199,7 @@ def describe(system: FlatSystem, controller: str, variant: str) -> ControllerC:
     wanted = [f.name for f in params + initials]
     # Only the controller's own scenarios: one may set initial values of another's states.
     for sc in controller_scenarios(system, controller):
-        run = prepare(system, controller, sc.name)
+        run = prepare(system, controller, sc.name, ctrl.options)
         scenarios[identifier(sc.name)] = {n: run.values[n] for n in wanted}
     return ControllerC(
         system=system.name, controller=controller, variant=variant,
@@ -152,7 +207,8 @@ def describe(system: FlatSystem, controller: str, variant: str) -> ControllerC:
         method="euler", description=ctrl.description, params=params, initials=initials,
         states=states, measurements=measurements, inputs=inputs, body=body,
         own_status=list(system.status_bits), scenarios=scenarios, fracs=fracs,
-        fixed_policy=policy, ranges=ranges, narrow=narrow,
+        fixed_policy=policy, ranges=ranges, narrow=narrow, options=dict(ctrl.options),
+        fingerprint=fingerprint(ctrl, variant),
     )  # fmt: skip
 
 
@@ -194,8 +250,10 @@ def render(model: ControllerC) -> dict[str, str]:
     return files
 
 
-def default_out(system: str, controller: str, variant: str, root: Path | str = "generated") -> Path:
-    return Path(root) / system / controller / variant
+def default_out(system: str, controller: str, variant: str, root: Path | str | None = None) -> Path:
+    """Where ``generate`` writes and every consumer looks: ROOT/generated/SYSTEM/CONTROLLER/VARIANT
+    (ROOT: the current directory)."""
+    return Path(root or ".") / "generated" / system / controller / variant
 
 
 def write_directory(target: Path, files: dict[str, str]) -> None:
@@ -227,14 +285,14 @@ def write_directory(target: Path, files: dict[str, str]) -> None:
 
 
 def generate(system: str, controller: str, variant: str, out: Path | str | None = None,
-             with_model: bool = False):  # fmt: skip
+             with_model: bool = False, options: dict[str, str] | None = None):  # fmt: skip
     sys_obj = systems.get(system)
     if controller not in sys_obj.controller_names():
         raise JetgenError(
             f"{system} has no controller {controller!r}; valid: "
             + ", ".join(sys_obj.controller_names())
         )
-    model = describe(sys_obj, controller, variant)
+    model = describe(sys_obj, controller, variant, options)
     target = Path(out) if out is not None else default_out(system, controller, variant)
     write_directory(target, render(model))
     return (target, model) if with_model else target

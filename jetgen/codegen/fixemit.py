@@ -289,7 +289,7 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
     if not scenarios:
         raise JetgenError(f"{system.name}/{ctrl.name}: no scenario to record ranges on")
     for name in scenarios:
-        run = prepare(system, ctrl.name, name)
+        run = prepare(system, ctrl.name, name, ctrl.options)
         X, R, Z = record_inputs(run, samples=10**9)
         columns["x"].append(X)
         columns["ref"].append(R)
@@ -363,6 +363,16 @@ EXPENSIVE = {ca.OP_MUL, ca.OP_SQ, ca.OP_DIV, ca.OP_INV, ca.OP_SQRT, ca.OP_SIN, c
 CONST_BITS = 20  # a constant factor folded into one MULS keeps at least this many bits
 SHORT_ERROR = 2.0**-19  # a constant factor may be rounded to 16 bits within this (relative)
 ATAN2_BOUND = math.ceil((math.pi + ATAN2_ERROR) * 2**29)  # |atan2r| in its Q29
+
+
+def _domain(helper: str, s: int, lo: int, hi: int) -> int:
+    """The shift ``s`` of a library helper call, refused outside the helper's documented
+    domain: a call outside it is undefined behaviour in C (a shift by 32 or more, or the
+    negation of INT32_MIN), so it must never be emitted."""
+    if not lo <= s <= hi:
+        raise JetgenError(f"fixed point: internal error, {helper} called with s = {s} "
+                          f"outside its domain {lo}..{hi}")  # fmt: skip
+    return s
 
 
 def frac_for_bound(magnitude: float, bits: int = 31) -> int:
@@ -509,10 +519,10 @@ class ProvenEmitter:
                 return "0"
             if bound + 2 ** (n - 1) <= LIMIT:
                 return f"((({expr}) + {2 ** (n - 1)}) >> {n})"
-            return f"{self.p}_rnd({expr}, {n})"
+            return f"{self.p}_rnd({expr}, {_domain('rnd', n, 1, 31)})"
         n = f_to - f_from
         if bound * 2**n > LIMIT:  # the proven range exceeds the format: saturate
-            return f"{self.p}_shl_sat({expr}, {n}, {self.ctx})"
+            return f"{self.p}_shl_sat({expr}, {_domain('shl_sat', n, 0, 30)}, {self.ctx})"
         return f"(({expr}) * {2**n})"
 
     def width(self, i: int, j: int) -> tuple[int, int]:
@@ -710,14 +720,15 @@ class ProvenEmitter:
             a, b, ba, bb = b, a, bb, ba
         if bb <= 2**15 and s <= 46:  # |a b 2^-s| <= 2^30 for s >= 16: it cannot overflow
             if s >= 16:
-                return f"{p}_mul16({a}, {b}, {s})"
-            return f"{p}_mul16_sat({a}, {b}, {s}, {self.ctx})"
+                return f"{p}_mul16({a}, {b}, {_domain('mul16', s, 16, 46)})"
+            return f"{p}_mul16_sat({a}, {b}, {_domain('mul16_sat', s, 1, 15)}, {self.ctx})"
         if constant:
             short = self.short_constant(i, nodes[j].value, fo)
             if short:
                 return short
         if s > 62:
             return "0"
+        s = _domain("mulr", s, 1, 62)
         if i == j:  # a square: three 16x16 products
             return f"{p}_sqr({a}, {s})" if fits else f"{p}_sqr_sat({a}, {s}, {self.ctx})"
         return f"{p}_mulr({a}, {b}, {s})" if fits else f"{p}_mulr_sat({a}, {b}, {s}, {self.ctx})"
@@ -751,8 +762,9 @@ class ProvenEmitter:
         if not 1 <= s <= 46:
             return None
         p, a = self.p, self.var(i)
-        expr = f"{p}_mul16u({a}, {C}u, {s})" if s >= 17 else \
-            f"{p}_mul16u_sat({a}, {C}u, {s}, {self.ctx})"
+        # From s = 16 on the product always fits (|a C 2^-16| <= 2^31 - 2^15): no check.
+        expr = f"{p}_mul16u({a}, {C}u, {_domain('mul16u', s, 16, 46)})" if s >= 16 else \
+            f"{p}_mul16u_sat({a}, {C}u, {_domain('mul16u_sat', s, 1, 15)}, {self.ctx})"
         return expr if c > 0 else f"(-{expr})"  # never INT32_MIN: |result| <= INT32_MAX
 
     def quotient(self, node, i: int, fo: int) -> str:
@@ -883,7 +895,8 @@ class ProvenEmitter:
     def output(self, i: int, f_out: int) -> str:
         fo, b = self.f[i], self.bound(i)
         if f_out > fo and b * 2 ** (f_out - fo) > LIMIT:
-            return f"{self.p}_shl_sat({self.var(i)}, {f_out - fo}, {self.ctx})"
+            n = _domain("shl_sat", f_out - fo, 0, 30)
+            return f"{self.p}_shl_sat({self.var(i)}, {n}, {self.ctx})"
         return self.conv(self.var(i), fo, f_out, b)
 
     def condition(self, guard) -> str:

@@ -27,6 +27,8 @@ from ..scheduler import Chain, JetScheduler, binomial_gains
 
 class Chain3(FlatSystem):
     name = "chain3"
+    # where the fixed-point tolerance is claimed
+    fixed_claims = (("jsc", "drift"), ("jsc-p1", "drift"))
     title = "triple integrator (3.5) with a constant drift c (Fig. 3.4)"
     states = ("y", "dy", "ddy")
     inputs = ("v",)

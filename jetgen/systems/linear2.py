@@ -25,6 +25,8 @@ A_NOMINAL = ((1.0, 1.0), (2.0, 1.0))
 
 class Linear2(FlatSystem):
     name = "linear2"
+    # where the fixed-point tolerance is claimed
+    fixed_claims = (("jsc", "nominal"), ("jsc", "perturbed"))
     title = "unstable linear system (3.54) with the perturbation c of (3.60)"
     states = ("x1", "x2")
     inputs = ("u",)

@@ -112,6 +112,9 @@ TABLE_5_3 = {**TABLE_5_1, "L1_0": -0.53, "dx2_0": 1.26, "dL1_0": 0.07, "dchi2_0"
 
 class OverheadCrane(FlatSystem):
     name = "overhead-crane"
+    # where the fixed-point tolerance is claimed
+    fixed_claims = (("jsc", "table5.1"), ("jsc", "table5.2"), ("jsc", "table5.3"),
+                    ("dfl", "table5.1"), ("dfl", "table5.2"))
     title = "overhead crane (5.12)-(5.16), Coulomb friction on the trolley (5.72)"
     states = ("x1", "x2", "L1", "L2", "dx1", "dx2", "dL1", "dL2")
     inputs = ("T1", "T2")
