@@ -34,11 +34,11 @@ generate: venv
 # Regenerate into a temporary directory; any difference from generated/ fails.
 check-generated: venv
 	@tmp=$$(mktemp -d) && $(VENV)/bin/jetgen generate --all --root $$tmp > /dev/null && \
-	for d in $$(cd $$tmp && ls); do \
-	  diff -r generated/$$d $$tmp/$$d > /dev/null || { echo "generated/$$d differs from a fresh generation: run make generate"; \
-	    diff -r generated/$$d $$tmp/$$d | head -20; rm -rf $$tmp; exit 1; }; \
+	for d in $$(cd $$tmp/generated && ls); do \
+	  diff -r generated/$$d $$tmp/generated/$$d > /dev/null || { echo "generated/$$d differs from a fresh generation: run make generate"; \
+	    diff -r generated/$$d $$tmp/generated/$$d | head -20; rm -rf $$tmp; exit 1; }; \
 	done; \
-	extra=$$(cd generated && ls -d */ 2>/dev/null | tr -d / | while read d; do [ -d $$tmp/$$d ] || echo $$d; done); \
+	extra=$$(cd generated && ls -d */ 2>/dev/null | tr -d / | while read d; do [ -d $$tmp/generated/$$d ] || echo $$d; done); \
 	rm -rf $$tmp; \
 	[ -z "$$extra" ] || { echo "generated/ holds systems no longer generated: $$extra"; exit 1; }; \
 	echo "generated/ is up to date"

@@ -149,6 +149,7 @@ class Controller:
         jump: Mapping[str, ca.SX] | None = None,
         status: ca.SX | None = None,
         description: str = "",
+        wraps: Sequence[str] = (),
     ):
         self.system = system
         self.name = name
@@ -198,6 +199,12 @@ class Controller:
         self.jump = ca.vertcat(*(ca.SX(jump.get(n, s)) for n, s in zip(
             self.state_names, syms, strict=True))) if syms else ca.SX(0, 1)  # fmt: skip
         self.is_hybrid = bool(jump) or bool(memory)
+        # Measured states the controller reads modulo 2 pi (its step is 2 pi-periodic in
+        # them): the fixed-point C takes them as binary angles.
+        stray = sorted(set(wraps) - set(system.states))
+        if stray:
+            raise JetgenError(f"{system.name}/{name}: wraps {', '.join(stray)}, not a state")
+        self.wraps = tuple(wraps)
         self.has_status = status is not None
         self.status = ca.SX(status) if status is not None else ca.SX(0)
         outputs = [self.u, self.dz, self.status, self.jump, self.latch]

@@ -43,11 +43,13 @@ class Counts:
 
 
 def _scaled(values: np.ndarray, fracs: list[int], bits: list[int] | None = None) -> np.ndarray:
-    """Rows of values as the Q numbers of their fields (int32, or the given widths; saturated)."""
-    scale = np.array([2.0**f for f in fracs]) if fracs else np.ones(0)
-    q = np.round(values * scale) if values.size else values
-    top = np.array([2.0 ** (b - 1) for b in (bits or [32] * len(fracs))]) if fracs else 0.0
-    return np.clip(q, -top, top - 1).astype(np.int64)
+    """Rows of values as the integers of their fields (int32, or the given widths)."""
+    from .codegen.fixemit import to_field
+
+    bits = bits or [32] * len(fracs)
+    rows = np.atleast_2d(values)
+    return np.array([[to_field(float(v), f, b) for v, f, b in zip(row, fracs, bits, strict=True)]
+                     for row in rows], dtype=np.int64).reshape(rows.shape)  # fmt: skip
 
 
 def count(system_name: str, controller: str, variant: str, scenario: str | None = None,

@@ -119,6 +119,12 @@ class FlatSystem:
     # The states C-vs-Python comparisons hold to the tolerance table (None: all states);
     # the others are reported.
     compared_states: tuple[str, ...] | None = None
+    # The physical ranges the interface holds, by field name: the flat outputs' jets
+    # ("x1", "dx1", "ddx1": workspace, speeds, accelerations), other states, references
+    # ("x1_ref", default: the jet's range).  The fixed-point C sizes its fields from these,
+    # so that no format depends on how long a scenario runs; ``jetgen generate --range``
+    # overrides them.  The scheduled jets chi take the range of the jet they schedule.
+    ranges: Mapping[str, tuple[float, float]] = {}
     # (controller, scenario) pairs where the fixed-point tolerance is claimed (and tested, and
     # run by sil --all); elsewhere fixed-point deviations are measured, not claimed.
     fixed_claims: tuple[tuple[str, str], ...] = ()
@@ -243,6 +249,27 @@ class FlatSystem:
                 values[(i, j)] = expr
                 expr = ca.jtimes(expr, self.x, self.f)
         return values
+
+    def field_range(self, name: str, ctrl: Controller | None = None,
+                    overrides: Mapping[str, tuple[float, float]] | None = None
+                    ) -> tuple[float, float] | None:  # fmt: skip
+        """The declared range of interface field ``name`` (None: not declared)."""
+        declared = {**self.ranges, **(overrides or {})}
+        if name in declared:
+            return tuple(declared[name])  # type: ignore[return-value]
+        if name.endswith("_ref") and name[:-4] in declared:  # a reference of the flat output
+            return tuple(declared[name[:-4]])  # type: ignore[return-value]
+        if ctrl is not None and ctrl.scheduler is not None:  # a scheduled jet
+            for i, (chain, chis) in enumerate(zip(ctrl.scheduler.chains, ctrl.scheduler.chi,
+                                                  strict=True)):  # fmt: skip
+                for j, chi in enumerate(chis):
+                    if chi.name() == name:
+                        jet = self.jet[i, chain.level + 1 + j].name()
+                        return self.field_range(jet, None, overrides)
+        for q in self.param_table:
+            if q.name == name and q.range is not None:
+                return q.range
+        return None
 
     def values_vector(self, values: Mapping[str, float]) -> np.ndarray:
         return np.array([values[q.name] for q in self.param_table], dtype=float)

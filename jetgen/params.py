@@ -25,6 +25,8 @@ class Param:
     default: float | None
     doc: str = ""
     unit: str = ""
+    # The physical range it may take, (lo, hi): the fixed-point C sizes its field from it.
+    range: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)

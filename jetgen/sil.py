@@ -126,12 +126,14 @@ class CStep:
         """A value for field ``name``: Q-scaled and saturated for the fixed variant."""
         if not self.fixed:
             return float(value)
-        from .codegen.fixemit import quantize
+        from .codegen.fixemit import to_field
 
-        return quantize(float(value), self._frac(name), 16 if name in self._narrow else 32)
+        return to_field(float(value), self._frac(name), 16 if name in self._narrow else 32)
 
     def _from_c(self, name: str, value) -> float:
-        return value / 2 ** self._frac(name) if self.fixed else float(value)
+        from .codegen.fixemit import from_field
+
+        return from_field(value, self._frac(name)) if self.fixed else float(value)
 
     def step(self, meas: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, float]:
         for name, value in zip(self.measured_names, np.concatenate([meas, ref]), strict=True):

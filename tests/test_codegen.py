@@ -32,7 +32,8 @@ def test_regeneration_is_byte_identical_and_matches_the_committed_tree(tmp_path)
     for root in ("a", "b"):
         assert main(["generate", "--all", "--root", str(tmp_path / root)]) == 0
     for s, c, v in all_targets():
-        first, second = tmp_path / "a" / s / c / v, tmp_path / "b" / s / c / v
+        first = default_out(s, c, v, tmp_path / "a")
+        second = default_out(s, c, v, tmp_path / "b")
         committed = GENERATED / s / c / v
         names = sorted(p.name for p in first.iterdir())
         assert names == sorted(p.name for p in committed.iterdir())
@@ -49,7 +50,7 @@ def _targets_by_variant():
 @pytest.mark.parametrize("system, controller, variant", _targets_by_variant())
 def test_generated_c_compiles_clean_for_host_and_cortex_m0(system, controller, variant,
                                                            tmp_path):  # fmt: skip
-    directory = default_out(system, controller, variant, GENERATED)
+    directory = default_out(system, controller, variant, ROOT)
     source = directory / f"{prefix_of(systems.get(system), controller, variant)}.c"
     extra = ["-Wdouble-promotion"] if variant == "float" else []
     for cc in ("gcc", "clang"):
@@ -79,7 +80,7 @@ def test_generated_c_compiles_clean_for_host_and_cortex_m0(system, controller, v
 
 def test_the_float_variant_is_float_all_the_way():
     for s, c, _ in all_targets():
-        text = (default_out(s, c, "float", GENERATED)
+        text = (default_out(s, c, "float", ROOT)
                 / f"{prefix_of(systems.get(s), c, 'float')}.c").read_text()  # fmt: skip
         assert "double" not in text
         for fn in ("sin(", "cos(", "atan2(", "sqrt(", "floor("):
@@ -125,7 +126,7 @@ def test_generation_replaces_a_directory_whole(tmp_path):
 
 def test_the_fixed_variant_has_no_float_or_double_anywhere():
     for s, c, _ in all_targets():
-        directory = default_out(s, c, "fixed", GENERATED)
+        directory = default_out(s, c, "fixed", ROOT)
         for path in directory.iterdir():
             if path.suffix in (".c", ".h"):
                 text = path.read_text()

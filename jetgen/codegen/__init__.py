@@ -66,11 +66,16 @@ class ControllerC:
     scenarios: dict[str, dict[str, float]] = field(default_factory=dict)
     fracs: dict[str, int] = field(default_factory=dict)  # fixed: Q format of every field
     fixed_policy: str = ""
-    ranges: list[tuple[str, float, int, int]] = field(default_factory=list)  # |max|, frac, bits
+    ranges: list = field(default_factory=list)  # fixed: the range report (FieldRange rows)
     narrow: set[str] = field(default_factory=set)  # fixed: parameters held as int16_t
     version: str = __version__
     options: dict[str, str] = field(default_factory=dict)  # build-time options it was built with
     fingerprint: str = ""
+    range_overrides: dict = field(default_factory=dict)  # fixed: generate --range
+
+    @property
+    def ranges_text(self) -> str:
+        return ranges_text(self.range_overrides)
 
     @property
     def options_text(self) -> str:
@@ -114,7 +119,7 @@ def options_text(options: dict[str, str]) -> str:
     return " ".join(f"{k}={v}" for k, v in sorted(options.items()))
 
 
-def fingerprint(ctrl: Controller, variant: str) -> str:
+def fingerprint(ctrl: Controller, variant: str, ranges: dict | None = None) -> str:
     """What the generated C was built from: the step Function, the options, jetgen's version.
 
     The same controller built the same way gives the same fingerprint in every process, so
@@ -122,10 +127,25 @@ def fingerprint(ctrl: Controller, variant: str) -> str:
     """
     step = ctrl.step(ctrl.system.period, "euler")
     text = "\0".join([step.function.serialize(), json.dumps(ctrl.options, sort_keys=True),
-                      variant, __version__])  # fmt: skip
+                      json.dumps(sorted((ranges or {}).items())), variant,
+                      __version__])  # fmt: skip
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def ranges_text(ranges: dict) -> str:
+    return " ".join(f"{n}={lo:.17g}:{hi:.17g}" for n, (lo, hi) in sorted(ranges.items()))
+
+
+def parse_ranges(text: str) -> dict[str, tuple[float, float]]:
+    found = {}
+    for item in text.split():
+        name, _, span = item.partition("=")
+        lo, _, hi = span.partition(":")
+        found[name] = (float(lo), float(hi))
+    return found
+
+
+_RANGES = re.compile(r'#define \w+_RANGES "([^"]*)"')
 _FINGERPRINT = re.compile(r'#define \w+_FINGERPRINT "([0-9a-f]+)"')
 _OPTIONS = re.compile(r'#define \w+_OPTIONS "([^"]*)"')
 
@@ -149,7 +169,9 @@ def check_current(directory: Path | str, ctrl: Controller, variant: str, root=No
         raise JetgenError(f"no generated controller in {directory}; run {refresh}") from None
     found = _FINGERPRINT.search(text)
     built_with = _OPTIONS.search(text)
-    if found and found.group(1) == fingerprint(ctrl, variant):
+    ranges = _RANGES.search(text)
+    overrides = parse_ranges(ranges.group(1)) if ranges else None
+    if found and found.group(1) == fingerprint(ctrl, variant, overrides):
         return
     wanted = options_text(ctrl.options)
     if built_with is not None and built_with.group(1) != wanted:
@@ -161,7 +183,8 @@ def check_current(directory: Path | str, ctrl: Controller, variant: str, root=No
 
 
 def describe(system: FlatSystem, controller: str, variant: str,
-             options: dict[str, str] | None = None) -> ControllerC:  # fmt: skip
+             options: dict[str, str] | None = None,
+             ranges: dict | None = None) -> ControllerC:  # fmt: skip
     if variant not in VARIANTS:
         raise JetgenError(f"unknown variant {variant!r}; valid: {', '.join(VARIANTS)}")
     ctrl: Controller = system.build_controller(controller, options)
@@ -186,12 +209,13 @@ def describe(system: FlatSystem, controller: str, variant: str,
         [f"z_[{i}]" for i in range(len(ctrl.state_names))],
         ["st_[0]"],
     ]
-    fracs, policy, ranges, narrow = {}, "", [], set()
+    fracs, policy, report, narrow = {}, "", [], set()
     if variant == "fixed":
         from .fixemit import fixed_body
 
-        body, fracs, ranges, policy, narrow = fixed_body(
-            system, ctrl, step.function, c_inputs, c_outputs, prefix_of(system, controller, variant)
+        body, fracs, report, policy, narrow = fixed_body(
+            system, ctrl, step.function, c_inputs, c_outputs,
+            prefix_of(system, controller, variant), overrides=ranges,
         )
     else:
         body = emit_body(step.function, arith, inputs=c_inputs, outputs=c_outputs)
@@ -207,8 +231,8 @@ def describe(system: FlatSystem, controller: str, variant: str,
         method="euler", description=ctrl.description, params=params, initials=initials,
         states=states, measurements=measurements, inputs=inputs, body=body,
         own_status=list(system.status_bits), scenarios=scenarios, fracs=fracs,
-        fixed_policy=policy, ranges=ranges, narrow=narrow, options=dict(ctrl.options),
-        fingerprint=fingerprint(ctrl, variant),
+        fixed_policy=policy, ranges=report, narrow=narrow, options=dict(ctrl.options),
+        fingerprint=fingerprint(ctrl, variant, ranges), range_overrides=dict(ranges or {}),
     )  # fmt: skip
 
 
@@ -285,14 +309,17 @@ def write_directory(target: Path, files: dict[str, str]) -> None:
 
 
 def generate(system: str, controller: str, variant: str, out: Path | str | None = None,
-             with_model: bool = False, options: dict[str, str] | None = None):  # fmt: skip
+             with_model: bool = False, options: dict[str, str] | None = None,
+             ranges: dict | None = None):  # fmt: skip
     sys_obj = systems.get(system)
     if controller not in sys_obj.controller_names():
         raise JetgenError(
             f"{system} has no controller {controller!r}; valid: "
             + ", ".join(sys_obj.controller_names())
         )
-    model = describe(sys_obj, controller, variant, options)
+    if ranges and variant != "fixed":
+        ranges = None  # the field ranges shape the fixed-point C only
+    model = describe(sys_obj, controller, variant, options, ranges)
     target = Path(out) if out is not None else default_out(system, controller, variant)
     write_directory(target, render(model))
     return (target, model) if with_model else target

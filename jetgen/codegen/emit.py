@@ -103,6 +103,7 @@ _OPS = {
     ca.OP_POW: _binary("pow"),
     ca.OP_CONSTPOW: _binary("pow"),
     ca.OP_FMOD: _binary("fmod"),
+    ca.OP_REMAINDER: _binary("remainder"),
     ca.OP_FMIN: _binary("fmin"),
     ca.OP_FMAX: _binary("fmax"),
     ca.OP_COPYSIGN: _binary("copysign"),

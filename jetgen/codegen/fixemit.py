@@ -31,6 +31,11 @@ from .fixir import ANGLE, BOOLEAN, MAGNITUDE, POLAR, PRIVATE_NAMES, SELECT
 
 HEADROOM = 4.0  # two bits of margin above the largest magnitude seen
 MAX_FRAC = 30
+# The format of a field that holds an angle as a binary angle: round(x 2^32 / (2 pi)) modulo
+# 2^32, read as int32 (one turn has 32 fraction bits).  Wrapping is free, so the field
+# never saturates however far the angle winds.
+TURNS = 32
+RADIANS = 29  # the format a binary angle is read into: [-pi, pi] in Q29
 
 
 def _np_ops():
@@ -63,6 +68,7 @@ def _np_ops():
         ca.OP_OR: lambda x: ((x[0] != 0) | (x[1] != 0)).astype(float),
         ca.OP_SIGN: lambda x: np.sign(x[0]),
         ca.OP_IF_ELSE_ZERO: lambda x: np.where(x[0] != 0, x[1], 0.0),
+        ca.OP_REMAINDER: lambda x: x[0] - x[1] * np.rint(x[0] / x[1]),  # IEEE: half to even
     }
 
 
@@ -136,6 +142,20 @@ class FixedBody:
 def quantize(value: float, f: int, bits: int = 32) -> int:
     """round(value 2^f), saturated to a signed bits-wide field."""
     return max(-(2 ** (bits - 1)), min(2 ** (bits - 1) - 1, round(value * 2**f)))
+
+
+def to_field(value: float, f: int, bits: int = 32) -> int:
+    """A physical value as the integer its field holds: a binary angle (f = TURNS), wrapped
+    to int32; else round(value 2^f), saturated."""
+    if f == TURNS:
+        turn = round(math.remainder(value, 2 * math.pi) / (2 * math.pi) * 2.0**32)
+        return (turn + 2**31) % 2**32 - 2**31
+    return quantize(value, f, bits)
+
+
+def from_field(q: float, f: int) -> float:
+    """The physical value of a field's integer (a binary angle: in [-pi, pi))."""
+    return q * (2 * math.pi / 2.0**32) if f == TURNS else q / 2.0**f
 
 
 def _q(value: float, f: int, bits: int = 32) -> str:
@@ -273,8 +293,124 @@ def emit_fixed(
     return FixedBody(lines, [f"w{i}" for i in sorted(used)], ops=ops)
 
 
+@dataclass
+class FieldRange:
+    """One row of the range report: a field, its format and why it holds what it holds."""
+
+    name: str
+    frac: int
+    bits: int
+    seen: float  # the largest |value| recorded on the scenarios
+    basis: str  # declared | proven | wraps | integer | values | recorded
+    bounds: tuple[float, float] | None = None
+
+    @property
+    def ctype(self) -> str:
+        return f"int{self.bits}_t"
+
+    @property
+    def format(self) -> str:
+        if self.frac == TURNS:
+            return "turns"
+        return f"Q{self.bits - 1 - self.frac}.{self.frac}"
+
+    @property
+    def held(self) -> str:
+        """The range the field holds."""
+        if self.basis == "wraps":
+            return "any angle (wraps)"
+        if self.bounds is not None and self.basis in ("declared", "proven"):
+            return f"[{self.bounds[0]:.4g}, {self.bounds[1]:.4g}]"
+        full = 2.0 ** (self.bits - 1 - self.frac)
+        return f"+-{full:.6g}"
+
+
+def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
+    """Why each field holds what it holds, and the interval where that is known.
+
+    - ``wraps``: a measured angle the step reads modulo 2 pi: a binary angle;
+    - ``integer``: a counter or flag: whole numbers, Q0;
+    - ``declared``: the system's declared range (or --range);
+    - ``proven``: a memory whose next value stays in an interval that interval arithmetic
+      proves invariant from the other fields' ranges, or an output proven bounded;
+    - else ``recorded`` (seen on the scenarios, with headroom), ``values`` for parameters.
+    """
+    from . import fixir
+
+    basis: dict[str, str] = {}
+    held: dict[str, tuple[float, float]] = {}
+    for n in ctrl.wraps:
+        basis[n] = "wraps"
+    for n in ctrl.integer_states:
+        basis[n] = "integer"
+    for key in ("x", "ref", "z", "p"):
+        for n in names[key]:
+            if n in basis:
+                continue
+            r = system.field_range(n, ctrl, overrides)
+            if r is not None:
+                basis[n], held[n] = "declared", (float(r[0]), float(r[1]))
+    for n in overrides:
+        if n not in basis:
+            raise JetgenError(f"--range {n}: not a field of {system.name}/{ctrl.name}; fields: "
+                              + ", ".join(n for k in names.values() for n in k))  # fmt: skip
+
+    def capacity(n: str) -> tuple[float, float]:
+        if basis.get(n) == "wraps":
+            return -math.pi, math.pi
+        if basis.get(n) == "integer":
+            return -(2.0**31), 2.0**31
+        if n in held:
+            return held[n]
+        cap = 2.0 ** (31 - frac_for(mags.get(n, 0.0)))
+        return -cap, cap
+
+    graph = fixir.from_function(fun)
+    order = [names[k] for k in ("x", "ref", "z", "p")]
+    candidate = {n: (-max(mags.get(n, 0.0), 1e-9), max(mags.get(n, 0.0), 1e-9))
+                 for n in names["z"] if n not in basis}  # fmt: skip
+
+    def intervals():
+        def input_range(node):
+            n = order[node.where[0]][node.where[1]]
+            return candidate.get(n, capacity(n))
+
+        def unbounded(node):  # a quotient that may divide by zero saturates to its format
+            return (-2.0**31, 2.0**31)
+
+        fixir.assign_intervals(graph, input_range, unbounded, lambda i, node: None)
+        return {(k, j): (graph.nodes[i].lo, graph.nodes[i].hi) for (k, j), i in graph.outputs}
+
+    for _ in range(12):  # widen the candidates to their hull until they are invariant
+        if not candidate:
+            break
+        out = intervals()
+        grown = False
+        for j, n in enumerate(names["z"]):
+            if n not in candidate:
+                continue
+            lo, hi = out[(1, j)]
+            c_lo, c_hi = candidate[n]
+            if not (math.isfinite(lo) and math.isfinite(hi)) or max(-lo, hi) > 2.0**20:
+                del candidate[n]  # not provably bounded: recorded
+                grown = True
+            elif lo < c_lo or hi > c_hi:
+                candidate[n] = (min(lo, c_lo), max(hi, c_hi))
+                grown = True
+        if not grown:
+            for n, r in candidate.items():
+                basis[n], held[n] = "proven", r
+            break
+    out = intervals()
+    for j, n in enumerate(system.inputs):
+        lo, hi = out[(0, j)]
+        if math.isfinite(lo) and math.isfinite(hi) and max(-lo, hi) <= 2.0**20:
+            basis[n], held[n] = "proven", (lo, hi)
+    return basis, held
+
+
 def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
-               policy: str = "ranges"):  # fmt: skip
+               policy: str = "ranges", overrides=None):  # fmt: skip
     """Formats and integer statements of a controller step.
 
     ``ranges``: the inputs recorded along every scenario the controller is meant for
@@ -321,20 +457,39 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
     for n in ctrl.state_names:
         mags[f"{n}_0"] = mags[n]
     narrow: set[str] = set()
+    basis: dict[str, str] = {}
+    held: dict[str, tuple[float, float]] = {}
     if policy == "uniform":
         fracs = {n: 16 for n in mags}
         description = "uniform Q16.16"
     elif policy == "ranges":
-        fracs = {n: frac_for(m) for n, m in mags.items()}
+        basis, held = field_bases(system, ctrl, fun, names, mags, overrides or {})
+        fracs = {}
+        for n, m in mags.items():
+            kind = basis.get(n.removesuffix("_0") if n.endswith("_0") else n, "recorded")
+            if kind == "wraps":
+                fracs[n] = TURNS
+            elif kind == "integer":
+                fracs[n] = 0
+            elif kind in ("declared", "proven"):
+                lo, hi = held[n.removesuffix("_0") if n not in held else n]
+                fracs[n] = frac_for_bound(max(abs(lo), abs(hi)))
+            else:
+                fracs[n] = frac_for(m)
         # A parameter is an int16_t field where every analysed value is exact in 16 bits (the
         # thesis's gains are integers): its products then take two MULS instead of four.
         for i, n in enumerate(names["p"]):
+            if basis.get(n) == "declared":
+                continue
             f16 = frac_for(mags[n], 16)
             if exact_in(data["p"][i], f16):
                 fracs[n] = f16
                 narrow.add(n)
-        description = (f"per-value formats from the ranges seen on {', '.join(scenarios)}, "
-                       f"headroom x{HEADROOM:g}, and interval bounds in between")  # fmt: skip
+        declared = sorted(n for n, b in basis.items() if b == "declared")
+        description = ("field formats from the declared ranges of "
+                       f"{', '.join(declared) or 'no field'}, binary angles, whole turns and "
+                       "intervals proven from them; the rest from the ranges seen on "
+                       f"{', '.join(scenarios)} (headroom x{HEADROOM:g})")  # fmt: skip
     else:
         raise JetgenError(f"unknown fixed-point policy {policy!r}; valid: ranges, uniform")
     input_fracs = [[fracs[n] for n in names[k]] for k in ("x", "ref", "z", "p")]
@@ -348,7 +503,12 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
         emitter = ProvenEmitter(fun, prefix, observed_ranges(fun, args), input_fracs,
                                 output_fracs, widths, integers)  # fmt: skip
         body = emitter.emit(c_inputs, c_outputs)
-    report = [(n, mags.get(n, 0.0), f, 16 if n in narrow else 32) for n, f in fracs.items()]
+    report = []
+    for n, f in fracs.items():
+        own = n.removesuffix("_0") if n.endswith("_0") and n not in basis else n
+        report.append(FieldRange(n, f, 16 if n in narrow else 32, mags.get(n, 0.0),
+                                 basis.get(own, "values" if n in names["p"] else "recorded"),
+                                 held.get(own)))  # fmt: skip
     return body, fracs, report, description, narrow
 
 
@@ -401,6 +561,8 @@ class ProvenEmitter:
         from . import fixir
 
         self.widths = widths or [[32] * len(row) for row in input_fracs]
+        self.angles = {(i, j) for i, row in enumerate(input_fracs)
+                       for j, f in enumerate(row) if f == TURNS}  # fmt: skip
         self.p, self.ctx = p, "&ctx"
         self.observed = observed
         self.input_fracs, self.output_fracs = input_fracs, output_fracs
@@ -422,6 +584,8 @@ class ProvenEmitter:
     # -- formats -----------------------------------------------------------------------------
     def _input_range(self, node) -> tuple[float, float]:
         i, j = node.where
+        if (i, j) in self.angles:  # read into radians, [-pi, pi)
+            return -math.pi, math.pi
         capacity = 2.0 ** (self.widths[i][j] - 1 - self.input_fracs[i][j])  # INT32_MIN too
         return -capacity, capacity
 
@@ -434,7 +598,8 @@ class ProvenEmitter:
         """The format of node i: the finer of the observed range's (with headroom) and the
         proven range's.  Where the proven range exceeds the format, the node saturates."""
         if node.op == ca.OP_INPUT:
-            self.f[i] = self.input_fracs[node.where[0]][node.where[1]]
+            f = self.input_fracs[node.where[0]][node.where[1]]
+            self.f[i] = RADIANS if f == TURNS else f
             return
         if node.op in BOOLEAN or node.op == ca.OP_FLOOR:
             self.f[i] = 0  # exactly 0 or 1; a floor is an integer
@@ -561,9 +726,13 @@ class ProvenEmitter:
             self.ops[name] = self.ops.get(name, 0) + 1
         if op == ca.OP_INPUT:
             k, j = node.where
+            if (k, j) in self.angles:
+                return f"{p}_radians({self.inputs[k][j]})"
             return self.inputs[k][j]
         if op == ca.OP_CONST:
             return _q(node.value, fo)
+        if op == ca.OP_REMAINDER:
+            return self.principal(node, fo)
         a = [self.var(j) for j in args]
         fa = [self.f[j] for j in args]
         ba = [self.bound(j) for j in args]
@@ -643,6 +812,18 @@ class ProvenEmitter:
             bound = math.ceil(math.hypot(y.magnitude, x.magnitude) * 2.0 ** (g - 1)) + 2
             return self.conv(f"{a[0]}m", g - 1, fo, bound)
         raise JetgenError(f"fixed point: {name} has no fixed-point spelling yet")
+
+    def principal(self, node, fo: int) -> str:
+        """remainder(x, 2 pi): x itself where its interval lies in [-pi, pi] (a binary angle
+        read into radians does), else x through its binary angle, which wraps for free."""
+        j, c = node.args
+        if abs(self.graph.nodes[c].value - 2 * math.pi) > 1e-15:
+            raise JetgenError("fixed point: remainder is spelled for angles (by 2 pi) only")
+        x = self.graph.nodes[j]
+        if -math.pi <= x.lo and x.hi <= math.pi:
+            return self.conv(self.var(j), self.f[j], fo, self.bound(j))
+        turns = f"(int32_t){self.p}_turns({self.var(j)}, {self.f[j]})"
+        return self.conv(f"{self.p}_radians({turns})", RADIANS, fo, ATAN2_BOUND)
 
     def against_constant(self, args, rel: str) -> str | None:
         """A comparison with a constant that is exact in the other side's format, done in

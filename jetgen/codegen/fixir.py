@@ -371,6 +371,9 @@ def assign_intervals(graph: Graph, input_range: Callable[[Node], tuple[float, fl
             r = (pick(a[0][0], a[1][0]), pick(a[0][1], a[1][1]))
         elif op in BOOLEAN:
             r = (0.0, 1.0)
+        elif op == ca.OP_REMAINDER:  # by a constant c: within [-c/2, c/2], or itself if inside
+            half = abs(graph.nodes[n.args[1]].value) / 2
+            r = a[0] if -half <= a[0][0] and a[0][1] <= half else (-half, half)
         elif op == ca.OP_IF_ELSE_ZERO:
             r = (min(0.0, a[1][0]), max(0.0, a[1][1]))
         elif op == SELECT:

@@ -20,6 +20,11 @@
 extern "C" {
 #endif
 
+/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
+ * consumers refuse C whose fingerprint is not that of the controller they run. */
+#define CHAIN3_JSC_P1_FIXED_FINGERPRINT "81e24569096b330e"
+#define CHAIN3_JSC_P1_FIXED_OPTIONS ""
+
 #define CHAIN3_JSC_P1_FIXED_OK 0
 #define CHAIN3_JSC_P1_FIXED_BAD_MEASUREMENT 0x100
 #define CHAIN3_JSC_P1_FIXED_BAD_PARAMS 0x200
@@ -38,7 +43,7 @@ extern "C" {
 #define CHAIN3_JSC_P1_FIXED_Q_k 13
 #define CHAIN3_JSC_P1_FIXED_Q_q1 9
 #define CHAIN3_JSC_P1_FIXED_Q_chi1 30
-#define CHAIN3_JSC_P1_FIXED_Q_v 28
+#define CHAIN3_JSC_P1_FIXED_Q_v 17
 #define CHAIN3_JSC_P1_FIXED_Q_chi1_0 30
 #define CHAIN3_JSC_P1_FIXED_N_INPUTS 1
 #define CHAIN3_JSC_P1_FIXED_WORK_SIZE 26 /* int32_t work variables, locals of step() */

@@ -18,6 +18,11 @@
 extern "C" {
 #endif
 
+/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
+ * consumers refuse C whose fingerprint is not that of the controller they run. */
+#define CHAIN3_JSC_DOUBLE_FINGERPRINT "8c8e56cdbf42e6a7"
+#define CHAIN3_JSC_DOUBLE_OPTIONS ""
+
 #define CHAIN3_JSC_DOUBLE_OK 0
 #define CHAIN3_JSC_DOUBLE_BAD_MEASUREMENT 0x100
 #define CHAIN3_JSC_DOUBLE_BAD_PARAMS 0x200

@@ -20,6 +20,11 @@
 extern "C" {
 #endif
 
+/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
+ * consumers refuse C whose fingerprint is not that of the controller they run. */
+#define CHAIN3_JSC_FIXED_FINGERPRINT "76bfe5bc6ff42922"
+#define CHAIN3_JSC_FIXED_OPTIONS ""
+
 #define CHAIN3_JSC_FIXED_OK 0
 #define CHAIN3_JSC_FIXED_BAD_MEASUREMENT 0x100
 #define CHAIN3_JSC_FIXED_BAD_PARAMS 0x200
@@ -40,7 +45,7 @@ extern "C" {
 #define CHAIN3_JSC_FIXED_Q_q2 9
 #define CHAIN3_JSC_FIXED_Q_chi1 30
 #define CHAIN3_JSC_FIXED_Q_dchi1 30
-#define CHAIN3_JSC_FIXED_Q_v 28
+#define CHAIN3_JSC_FIXED_Q_v 17
 #define CHAIN3_JSC_FIXED_Q_chi1_0 30
 #define CHAIN3_JSC_FIXED_Q_dchi1_0 30
 #define CHAIN3_JSC_FIXED_N_INPUTS 1

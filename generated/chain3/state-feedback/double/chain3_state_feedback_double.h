@@ -18,6 +18,11 @@
 extern "C" {
 #endif
 
+/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
+ * consumers refuse C whose fingerprint is not that of the controller they run. */
+#define CHAIN3_STATE_FEEDBACK_DOUBLE_FINGERPRINT "274ca820d7a3219b"
+#define CHAIN3_STATE_FEEDBACK_DOUBLE_OPTIONS ""
+
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_OK 0
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_BAD_MEASUREMENT 0x100
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_BAD_PARAMS 0x200

@@ -20,6 +20,11 @@
 extern "C" {
 #endif
 
+/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
+ * consumers refuse C whose fingerprint is not that of the controller they run. */
+#define CHAIN3_STATE_FEEDBACK_FIXED_FINGERPRINT "5c85c69ae0512553"
+#define CHAIN3_STATE_FEEDBACK_FIXED_OPTIONS ""
+
 #define CHAIN3_STATE_FEEDBACK_FIXED_OK 0
 #define CHAIN3_STATE_FEEDBACK_FIXED_BAD_MEASUREMENT 0x100
 #define CHAIN3_STATE_FEEDBACK_FIXED_BAD_PARAMS 0x200
@@ -32,7 +37,7 @@ extern "C" {
 #define CHAIN3_STATE_FEEDBACK_FIXED_Q_dy 30
 #define CHAIN3_STATE_FEEDBACK_FIXED_Q_ddy 30
 #define CHAIN3_STATE_FEEDBACK_FIXED_Q_k 13
-#define CHAIN3_STATE_FEEDBACK_FIXED_Q_v 28
+#define CHAIN3_STATE_FEEDBACK_FIXED_Q_v 21
 #define CHAIN3_STATE_FEEDBACK_FIXED_N_INPUTS 1
 #define CHAIN3_STATE_FEEDBACK_FIXED_WORK_SIZE 11 /* int32_t work variables, locals of step() */
 

@@ -20,6 +20,11 @@
 extern "C" {
 #endif
 
+/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
+ * consumers refuse C whose fingerprint is not that of the controller they run. */
+#define LINEAR2_JSC_FIXED_FINGERPRINT "98fd2647f0f223f2"
+#define LINEAR2_JSC_FIXED_OPTIONS ""
+
 #define LINEAR2_JSC_FIXED_OK 0
 #define LINEAR2_JSC_FIXED_BAD_MEASUREMENT 0x100
 #define LINEAR2_JSC_FIXED_BAD_PARAMS 0x200
@@ -36,7 +41,7 @@ extern "C" {
 #define LINEAR2_JSC_FIXED_Q_k 13
 #define LINEAR2_JSC_FIXED_Q_kp 9
 #define LINEAR2_JSC_FIXED_Q_chi1 30
-#define LINEAR2_JSC_FIXED_Q_u 25
+#define LINEAR2_JSC_FIXED_Q_u 19
 #define LINEAR2_JSC_FIXED_Q_chi1_0 30
 #define LINEAR2_JSC_FIXED_N_INPUTS 1
 #define LINEAR2_JSC_FIXED_WORK_SIZE 24 /* int32_t work variables, locals of step() */

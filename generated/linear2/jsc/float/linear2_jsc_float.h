@@ -18,6 +18,11 @@
 extern "C" {
 #endif
 
+/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
+ * consumers refuse C whose fingerprint is not that of the controller they run. */
+#define LINEAR2_JSC_FLOAT_FINGERPRINT "43f5cb00a678d2e2"
+#define LINEAR2_JSC_FLOAT_OPTIONS ""
+
 #define LINEAR2_JSC_FLOAT_OK 0
 #define LINEAR2_JSC_FLOAT_BAD_MEASUREMENT 0x100
 #define LINEAR2_JSC_FLOAT_BAD_PARAMS 0x200

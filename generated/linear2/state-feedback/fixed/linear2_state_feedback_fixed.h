@@ -20,6 +20,11 @@
 extern "C" {
 #endif
 
+/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
+ * consumers refuse C whose fingerprint is not that of the controller they run. */
+#define LINEAR2_STATE_FEEDBACK_FIXED_FINGERPRINT "806acec011e64340"
+#define LINEAR2_STATE_FEEDBACK_FIXED_OPTIONS ""
+
 #define LINEAR2_STATE_FEEDBACK_FIXED_OK 0
 #define LINEAR2_STATE_FEEDBACK_FIXED_BAD_MEASUREMENT 0x100
 #define LINEAR2_STATE_FEEDBACK_FIXED_BAD_PARAMS 0x200
@@ -31,7 +36,7 @@ extern "C" {
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_x1 21
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_x2 21
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_k 13
-#define LINEAR2_STATE_FEEDBACK_FIXED_Q_u 18
+#define LINEAR2_STATE_FEEDBACK_FIXED_Q_u 15
 #define LINEAR2_STATE_FEEDBACK_FIXED_N_INPUTS 1
 #define LINEAR2_STATE_FEEDBACK_FIXED_WORK_SIZE 10 /* int32_t work variables, locals of step() */
 

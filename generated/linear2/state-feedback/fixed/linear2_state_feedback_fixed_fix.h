@@ -873,6 +873,13 @@ LINEAR2_STATE_FEEDBACK_FIXED_OUTLINED int32_t linear2_state_feedback_fixed_polar
     return z;
 }
 
+/* A binary angle (2^32 = one turn, read as int32: [-pi, pi)) in radians, Q29, exactly
+ * rounded: a round(pi/4 2^31) 2^-31, four 16x16 products; |result| < 2^31 pi/4 fits. */
+static inline int32_t linear2_state_feedback_fixed_radians(int32_t a)
+{
+    return linear2_state_feedback_fixed_mulr(a, 1686629713, 31);
+}
+
 /* The binary angle of a (radians, format fa, 0 <= fa <= 31): round(a 2^32 / (2 pi) 2^-fa)
  * modulo one turn, from the two product words. */
 static inline uint32_t linear2_state_feedback_fixed_turns(int32_t a, int fa)

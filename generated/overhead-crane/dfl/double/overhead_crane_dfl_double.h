@@ -18,6 +18,11 @@
 extern "C" {
 #endif
 
+/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
+ * consumers refuse C whose fingerprint is not that of the controller they run. */
+#define OVERHEAD_CRANE_DFL_DOUBLE_FINGERPRINT "581ab327fd345f11"
+#define OVERHEAD_CRANE_DFL_DOUBLE_OPTIONS "t1=simple t2=pd"
+
 #define OVERHEAD_CRANE_DFL_DOUBLE_OK 0
 #define OVERHEAD_CRANE_DFL_DOUBLE_LOAD_HIGH 1
 #define OVERHEAD_CRANE_DFL_DOUBLE_WEIGHTLESS 2

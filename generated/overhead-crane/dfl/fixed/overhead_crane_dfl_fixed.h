@@ -20,6 +20,11 @@
 extern "C" {
 #endif
 
+/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
+ * consumers refuse C whose fingerprint is not that of the controller they run. */
+#define OVERHEAD_CRANE_DFL_FIXED_FINGERPRINT "3b4227741966c680"
+#define OVERHEAD_CRANE_DFL_FIXED_OPTIONS "t1=simple t2=pd"
+
 #define OVERHEAD_CRANE_DFL_FIXED_OK 0
 #define OVERHEAD_CRANE_DFL_FIXED_LOAD_HIGH 1
 #define OVERHEAD_CRANE_DFL_FIXED_WEIGHTLESS 2
@@ -60,12 +65,12 @@ extern "C" {
 #define OVERHEAD_CRANE_DFL_FIXED_Q_x2_min 30
 #define OVERHEAD_CRANE_DFL_FIXED_Q_lam 25
 #define OVERHEAD_CRANE_DFL_FIXED_Q_dlam 28
-#define OVERHEAD_CRANE_DFL_FIXED_Q_started 29
+#define OVERHEAD_CRANE_DFL_FIXED_Q_started 0
 #define OVERHEAD_CRANE_DFL_FIXED_Q_T1 24
 #define OVERHEAD_CRANE_DFL_FIXED_Q_T2 22
 #define OVERHEAD_CRANE_DFL_FIXED_Q_lam_0 25
 #define OVERHEAD_CRANE_DFL_FIXED_Q_dlam_0 28
-#define OVERHEAD_CRANE_DFL_FIXED_Q_started_0 29
+#define OVERHEAD_CRANE_DFL_FIXED_Q_started_0 0
 #define OVERHEAD_CRANE_DFL_FIXED_N_INPUTS 2
 #define OVERHEAD_CRANE_DFL_FIXED_WORK_SIZE 143 /* int32_t work variables, locals of step() */
 

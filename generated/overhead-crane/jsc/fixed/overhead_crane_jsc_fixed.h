@@ -20,6 +20,11 @@
 extern "C" {
 #endif
 
+/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
+ * consumers refuse C whose fingerprint is not that of the controller they run. */
+#define OVERHEAD_CRANE_JSC_FIXED_FINGERPRINT "c92c735ca7716553"
+#define OVERHEAD_CRANE_JSC_FIXED_OPTIONS "t1=simple t2=pd"
+
 #define OVERHEAD_CRANE_JSC_FIXED_OK 0
 #define OVERHEAD_CRANE_JSC_FIXED_LOAD_HIGH 1
 #define OVERHEAD_CRANE_JSC_FIXED_WEIGHTLESS 2

@@ -18,6 +18,11 @@
 extern "C" {
 #endif
 
+/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
+ * consumers refuse C whose fingerprint is not that of the controller they run. */
+#define UNICYCLE_DFL_DOUBLE_FINGERPRINT "6d0618bc19fad997"
+#define UNICYCLE_DFL_DOUBLE_OPTIONS ""
+
 #define UNICYCLE_DFL_DOUBLE_OK 0
 #define UNICYCLE_DFL_DOUBLE_SINGULAR 1
 #define UNICYCLE_DFL_DOUBLE_BAD_MEASUREMENT 0x100

@@ -18,6 +18,11 @@
 extern "C" {
 #endif
 
+/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
+ * consumers refuse C whose fingerprint is not that of the controller they run. */
+#define UNICYCLE_DFL_FLOAT_FINGERPRINT "8008aecafc819f12"
+#define UNICYCLE_DFL_FLOAT_OPTIONS ""
+
 #define UNICYCLE_DFL_FLOAT_OK 0
 #define UNICYCLE_DFL_FLOAT_SINGULAR 1
 #define UNICYCLE_DFL_FLOAT_BAD_MEASUREMENT 0x100
