@@ -10,6 +10,7 @@ the same Function is counted in the same firmware, for the ratio.
 
 from __future__ import annotations
 
+import importlib.resources
 import re
 import subprocess
 from dataclasses import dataclass
@@ -23,7 +24,7 @@ from .codegen import _environment, check_current, default_out, describe, prefix_
 from .errors import JetgenError
 from .sim import prepare, record_inputs
 
-FIRMWARE = Path(__file__).resolve().parents[1] / "firmware" / "common"
+FIRMWARE = Path(str(importlib.resources.files("jetgen.firmware") / "common"))
 ARM_FLAGS = ["-std=c99", "-O2", "-mcpu=cortex-m0", "-mthumb", "-mfloat-abi=soft",
              "-specs=nano.specs", "-nostartfiles"]  # fmt: skip
 QEMU = ["qemu-system-arm", "-M", "microbit", "-nographic", "-monitor", "none", "-serial", "none",

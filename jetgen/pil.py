@@ -12,6 +12,7 @@ inputs, and the two commands must agree bit for bit.
 
 from __future__ import annotations
 
+import importlib.resources
 import re
 import struct
 import subprocess
@@ -27,7 +28,7 @@ from .count import ARM_FLAGS, FIRMWARE, QEMU
 from .errors import JetgenError
 from .sil import CStep
 
-ROBOT = Path(__file__).resolve().parents[1] / "firmware" / "robot"
+ROBOT = Path(str(importlib.resources.files("jetgen.firmware") / "robot"))
 SYSTEM, CONTROLLER, VARIANT = "unicycle", "jsc", "fixed"
 WARNINGS = ["-Wall", "-Wextra", "-Wconversion", "-Werror"]
 
