@@ -58,8 +58,7 @@ def fresh(tmp_path_factory):
     return venv
 
 
-def test_the_installed_wheel_takes_a_system_file_from_simulation_to_the_cortex_m0(fresh,
-                                                                                  tmp_path):  # fmt: skip
+def test_the_installed_wheel_takes_a_system_file_to_the_cortex_m0(fresh, tmp_path):
     python, jetgen = fresh / "bin" / "python", fresh / "bin" / "jetgen"
     where = _run([python, "-c", "import jetgen; print(jetgen.__file__)"], tmp_path)
     assert where.startswith(str(fresh)), f"jetgen imported from {where}, not from the wheel"
