@@ -114,7 +114,8 @@ class HeadingError:
         # discrete step) but keeps e continuous in x3 within a continuous simulation's flow.
         self.jump["n3"] = n3 + ca.if_else(self.started, _turn(a3 - pa3), 0)
         self.jump["pa3"] = a3
-        self.memory = [Memory(kw, integer=True), Memory(n3, integer=True), Memory(pa3)]
+        self.memory = [Memory(kw, integer=True, unbounded=True),
+                       Memory(n3, integer=True, unbounded=True), Memory(pa3)]
         self.error = (a3 - self.theta) + TWO_PI * (n3 + _turn(a3 - pa3) + kw)
 
     @property

@@ -120,6 +120,9 @@ class Memory:
     next: ca.SX | None = None
     default: float = 0.0
     integer: bool = False
+    # A count of whole turns that may grow without bound (HeadingError's counters): the
+    # fixed-point C holds it in Q0, the full int32 range.
+    unbounded: bool = False
 
 
 class Controller:
@@ -190,6 +193,7 @@ class Controller:
         self.latch = ca.vertcat(*latch) if latch else ca.SX(0, 1)
         self.state_names = [s.name() for s in syms]
         self.integer_states = {m.symbol.name() for m in memory if m.integer}
+        self.unbounded_states = {m.symbol.name() for m in memory if m.unbounded}
         self.reference_names = [s.name() for s in ca.vertsplit(self.ref)]
         self.defaults = defaults
         jump = dict(jump or {})

@@ -299,7 +299,9 @@ class FlatSystem:
         chosen = {o.name: o.default for o in self.structural_options}
         chosen.update(options or {})
         if CHECK_MAPS and not self._maps_checked:
-            self.check_consistency()
+            # A slip leaves a residual of the size of the terms; round-off of deep AD
+            # graphs (the SpiderCrane's fourth derivatives) reaches 1e-8.
+            self.check_consistency(tol=1e-6)
             self._maps_checked = True
         method = getattr(self, self._controller_methods[name][0])
         result: Controller = method(self.p, chosen)

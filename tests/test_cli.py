@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[1]
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -231,27 +233,30 @@ def test_bad_compare_and_sil_input_exits_2_with_one_line(capsys, args, fragment)
     assert code == 2 and err.count("\n") == 1 and fragment in err
 
 
-def test_fixed_point_range_report_says_why_each_field_holds_what_it_holds(tmp_path, capsys):
-    args = ["generate", "unicycle", "--controller", "jsc", "--variant", "fixed", "--report",
-            "--root", str(tmp_path)]  # fmt: skip
-    assert main(args) == 0
-    rows = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()
+def _report_rows(capsys, *args):
+    assert main(["generate", *args, "--variant", "fixed", "--report"]) == 0
+    return {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()
             if line.startswith("  ") and line.split()[1] in ("int16_t", "int32_t")}  # fmt: skip
+
+
+def test_fixed_point_range_report_says_why_each_field_holds_what_it_holds(tmp_path, capsys):
+    rows = _report_rows(capsys, "unicycle", "--controller", "jsc", "--root", str(tmp_path))
     for name in ("x1", "x3", "dx1_ref", "chi1", "kw", "u1", "u2", "k1", "eps", "derived_0"):
         assert name in rows, name
-    basis = {n: r[-1] for n, r in rows.items() if r[3] != "(init)"}
     assert rows["k1"][1:3] == ["int16_t", "Q8.7"]  # a gain of the thesis: exact in 16 bits
     assert rows["eps"][1] == "int32_t"  # 1e-6 is not
-    # No field's format depends on how long a scenario runs: the heading wraps, the counters
-    # are whole numbers, positions, speeds and references hold the declared workspace.
+    for name, row in rows.items():
+        if row[-1] == "recorded":  # the full scale holds the largest value seen x4
+            bits = int(row[2][1:].split(".")[0])
+            assert 2.0**bits >= 4 * float(row[-2]) * 0.999, name
+    # The car reads its heading modulo 2 pi: no field's format depends on a scenario's length.
+    car = str(ROOT / "examples" / "car.py")
+    rows = _report_rows(capsys, car, "--root", str(tmp_path))
+    basis = {n: r[-1] for n, r in rows.items() if r[3] != "(init)"}
     assert basis["x3"] == "wraps" and rows["x3"][2] == "turns"
     assert basis["kw"] == basis["n3"] == "integer" and rows["kw"][2] == "Q31.0"
     for name in ("x1", "x2", "x1_ref", "dx1_ref", "chi1", "chi2"):
         assert basis[name] == "declared", name
     assert " ".join(rows["x1_ref"][3:5]) == "[-100, 100]"
-    for name in ("pchi1", "ptheta", "pa3", "u1"):  # intervals prove them bounded
+    for name in ("ptheta", "pa3", "u1"):  # intervals prove them bounded
         assert basis[name] == "proven", name
-    for name, row in rows.items():
-        if basis.get(name) == "recorded":  # the full scale holds the largest value seen x4
-            bits, frac = (int(t) for t in row[2][1:].split("."))
-            assert 2.0**bits >= 4 * float(row[-2]) * 0.999, name

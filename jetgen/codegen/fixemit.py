@@ -341,7 +341,7 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
     held: dict[str, tuple[float, float]] = {}
     for n in ctrl.wraps:
         basis[n] = "wraps"
-    for n in ctrl.integer_states:
+    for n in ctrl.unbounded_states:
         basis[n] = "integer"
     for key in ("x", "ref", "z", "p"):
         for n in names[key]:

@@ -122,11 +122,10 @@ def load_file(spec: str) -> FlatSystem:
     cls = _system_of(module, str(path_text), class_name)
     _discover()
     known = _origins.get(cls.name)
-    if known is not None and known != str(path) and _classes[cls.name] is not cls:
-        if known == "jetgen" or not known.endswith(".py"):
-            raise JetgenError(
-                f"{path_text}: system name {cls.name!r} is taken by {known}; choose another name"
-            )
+    if known == "jetgen":  # a file named on the command line may shadow an entry point
+        raise JetgenError(
+            f"{path_text}: system name {cls.name!r} is taken by jetgen's own; choose another name"
+        )
     register(cls, origin=str(path))
     return get(cls.name)
 

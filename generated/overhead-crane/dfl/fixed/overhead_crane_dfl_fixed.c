@@ -191,7 +191,7 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     u_[1] = v137;
     z_[0] = v141;
     z_[1] = v144;
-    z_[2] = (((1073741824) + 536870912) >> 30);
+    z_[2] = 1073741824;
     st_[0] = v147;
     s->lam = z_[0];
     s->dlam = z_[1];

@@ -34,15 +34,15 @@ extern "C" {
 #define UNICYCLE_DFL_FIXED_SATURATED 0x1000
 /* Fixed point: field NAME holds round(value * 2^UNICYCLE_DFL_FIXED_Q_NAME) as int32_t, or as
  * int16_t where the parameters struct says so (then saturated to its range). */
-#define UNICYCLE_DFL_FIXED_Q_x1 24
-#define UNICYCLE_DFL_FIXED_Q_x2 24
-#define UNICYCLE_DFL_FIXED_Q_x3 32
-#define UNICYCLE_DFL_FIXED_Q_x1_ref 24
-#define UNICYCLE_DFL_FIXED_Q_dx1_ref 24
-#define UNICYCLE_DFL_FIXED_Q_ddx1_ref 24
-#define UNICYCLE_DFL_FIXED_Q_x2_ref 24
-#define UNICYCLE_DFL_FIXED_Q_dx2_ref 24
-#define UNICYCLE_DFL_FIXED_Q_ddx2_ref 24
+#define UNICYCLE_DFL_FIXED_Q_x1 25
+#define UNICYCLE_DFL_FIXED_Q_x2 25
+#define UNICYCLE_DFL_FIXED_Q_x3 25
+#define UNICYCLE_DFL_FIXED_Q_x1_ref 29
+#define UNICYCLE_DFL_FIXED_Q_dx1_ref 29
+#define UNICYCLE_DFL_FIXED_Q_ddx1_ref 30
+#define UNICYCLE_DFL_FIXED_Q_x2_ref 29
+#define UNICYCLE_DFL_FIXED_Q_dx2_ref 29
+#define UNICYCLE_DFL_FIXED_Q_ddx2_ref 30
 #define UNICYCLE_DFL_FIXED_Q_k1 10
 #define UNICYCLE_DFL_FIXED_Q_k2 10
 #define UNICYCLE_DFL_FIXED_Q_k3 9
@@ -50,7 +50,7 @@ extern "C" {
 #define UNICYCLE_DFL_FIXED_Q_gamma_min 30
 #define UNICYCLE_DFL_FIXED_Q_gamma_reset 30
 #define UNICYCLE_DFL_FIXED_Q_gamma 24
-#define UNICYCLE_DFL_FIXED_Q_u1 13
+#define UNICYCLE_DFL_FIXED_Q_u1 15
 #define UNICYCLE_DFL_FIXED_Q_u2 21
 #define UNICYCLE_DFL_FIXED_Q_gamma_0 24
 #define UNICYCLE_DFL_FIXED_N_INPUTS 2

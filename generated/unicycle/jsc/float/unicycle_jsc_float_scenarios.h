@@ -18,13 +18,11 @@
     0.0e+00f, /* wrap */ \
     0.0e+00f, /* chi1_0 */ \
     0.0e+00f, /* chi2_0 */ \
-    0.0e+00f, /* started_0 */ \
-    0.0e+00f, /* ptheta_0 */ \
     0.0e+00f, /* pchi1_0 */ \
     0.0e+00f, /* pchi2_0 */ \
-    0.0e+00f, /* kw_0 */ \
-    0.0e+00f, /* n3_0 */ \
-    0.0e+00f /* pa3_0 */ \
+    0.0e+00f, /* started_0 */ \
+    0.0e+00f, /* ptheta_0 */ \
+    0.0e+00f /* kw_0 */ \
 }
 
 #define UNICYCLE_JSC_FLOAT_PARAMS_TABLE4_6 { \
@@ -38,13 +36,11 @@
     0.0e+00f, /* wrap */ \
     0.0e+00f, /* chi1_0 */ \
     0.0e+00f, /* chi2_0 */ \
-    0.0e+00f, /* started_0 */ \
-    0.0e+00f, /* ptheta_0 */ \
     0.0e+00f, /* pchi1_0 */ \
     0.0e+00f, /* pchi2_0 */ \
-    0.0e+00f, /* kw_0 */ \
-    0.0e+00f, /* n3_0 */ \
-    0.0e+00f /* pa3_0 */ \
+    0.0e+00f, /* started_0 */ \
+    0.0e+00f, /* ptheta_0 */ \
+    0.0e+00f /* kw_0 */ \
 }
 
 #define UNICYCLE_JSC_FLOAT_PARAMS_TABLE4_7 { \
@@ -58,13 +54,11 @@
     1.0e+00f, /* wrap */ \
     0.0e+00f, /* chi1_0 */ \
     0.0e+00f, /* chi2_0 */ \
-    0.0e+00f, /* started_0 */ \
-    0.0e+00f, /* ptheta_0 */ \
     0.0e+00f, /* pchi1_0 */ \
     0.0e+00f, /* pchi2_0 */ \
-    0.0e+00f, /* kw_0 */ \
-    0.0e+00f, /* n3_0 */ \
-    0.0e+00f /* pa3_0 */ \
+    0.0e+00f, /* started_0 */ \
+    0.0e+00f, /* ptheta_0 */ \
+    0.0e+00f /* kw_0 */ \
 }
 
 #define UNICYCLE_JSC_FLOAT_PARAMS_TABLE4_9 { \
@@ -78,13 +72,11 @@
     1.0e+00f, /* wrap */ \
     0.0e+00f, /* chi1_0 */ \
     0.0e+00f, /* chi2_0 */ \
-    0.0e+00f, /* started_0 */ \
-    0.0e+00f, /* ptheta_0 */ \
     0.0e+00f, /* pchi1_0 */ \
     0.0e+00f, /* pchi2_0 */ \
-    0.0e+00f, /* kw_0 */ \
-    0.0e+00f, /* n3_0 */ \
-    0.0e+00f /* pa3_0 */ \
+    0.0e+00f, /* started_0 */ \
+    0.0e+00f, /* ptheta_0 */ \
+    0.0e+00f /* kw_0 */ \
 }
 
 #endif
