@@ -5,8 +5,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-
 import casadi as ca
 import numpy as np
 import pytest
@@ -16,6 +14,7 @@ from jetgen.cli import main
 from jetgen.sim import prepare
 
 BIN = Path(sys.executable).parent
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_cli(capsys, *args):
