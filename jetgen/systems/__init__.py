@@ -147,8 +147,9 @@ def register(cls: type[FlatSystem], origin: str = "registered") -> type[FlatSyst
 
 
 def names() -> list[str]:
+    """The shipped and installed systems (a file's system is loaded when named, not listed)."""
     _discover()
-    return sorted(_classes)
+    return sorted(n for n in _classes if not _origins[n].endswith(".py"))
 
 
 def origin(name: str) -> str:
