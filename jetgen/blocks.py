@@ -45,7 +45,7 @@ def quotient(num, den, valid=True, otherwise=0.0):
     value can round to 0, and in float one can underflow.  The discarded branch
     divides by 1, so branch-free code never divides by zero.
     """
-    ok = ca.logic_and(valid, den > 0)
+    ok = den > 0 if valid is True else ca.logic_and(valid, den > 0)
     return ca.if_else(ok, num / ca.if_else(ok, den, 1), otherwise)
 
 

@@ -73,8 +73,9 @@ PROBES = {
     ("unicycle", "gamma_reset"): {"gamma_0": 0.0},
     # The singular threshold matters while the scheduled velocity is small: start near 0.
     ("unicycle", "eps"): {"x1_0": 1e-3, "x2_0": 1e-3},
-    # Wrapping the heading error matters once it exceeds pi (Table 4.2's start).
-    ("unicycle", "wrap"): {"x3_0": 50.0},
+    # Wrapping the heading error matters once it exceeds pi: 3 + pi/4 against the first
+    # scheduled direction, where the wrap turns the other way (jsc reads x3 modulo 2 pi).
+    ("unicycle", "wrap"): {"x3_0": 3.0},
 }
 
 

@@ -186,5 +186,8 @@ def test_the_guarded_feedforward_is_the_flat_map_u2_hat_by_ad():
         # zero heading error: x3 on the scheduled direction
         chi1, chi2 = z[0], z[1]
         x[2] = np.arctan2(chi2, chi1)
+        # ... and no turn of the heading counted or pending: n3 = 0, pa3 = x3's last sample
+        z[c.state_names.index("n3")] = 0.0
+        z[c.state_names.index("pa3")] = x[2]
         hat, got = (float(v) for v in f(x, ref, z, pvec, 0.01))
         assert got == pytest.approx(hat, rel=1e-9, abs=1e-9)

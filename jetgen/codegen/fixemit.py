@@ -618,6 +618,10 @@ class ProvenEmitter:
         else:
             seen = self.observed[node.k]
             f = max(proven, min(frac_for(seen), frac_for_bound(seen * HEADROOM, bits)))
+        if i in self.integer and proven < f:
+            # An integer is exact in any format: where its proven range exceeds the one seen, it
+            # is held in the proven one (a turn counter in Q0) instead of saturating early.
+            f = proven
         f = min(f, self.cap.get(i, f))
         finest = f
         if node.op in (ca.OP_ADD, ca.OP_SUB, ca.OP_FMIN, ca.OP_FMAX):
@@ -703,6 +707,10 @@ class ProvenEmitter:
                 return W, math.ceil(sa + sb)
             W -= 1
 
+    def fits_in(self, args, f: int) -> bool:
+        """Whether the operands, rounded to format f, and their sum or difference fit."""
+        return sum(self.bound_in(j, f) + 1 for j in args) <= LIMIT
+
     def aligned(self, i: int, j: int) -> tuple[str, str, int, int]:
         """Two arguments in their common format W: (a, b, W, bound of a +- b)."""
         W, b = self.width(i, j)
@@ -738,6 +746,12 @@ class ProvenEmitter:
         ba = [self.bound(j) for j in args]
         if op in (ca.OP_ADD, ca.OP_SUB):
             x, y, W, b = self.aligned(args[0], args[1])
+            if b > LIMIT and fo < W and self.fits_in(args, fo):
+                # The result's coarser format holds the sum: the operands are rounded to it
+                # first, and the sum needs no check (nor can it saturate where its own
+                # format would not).
+                x, y = (self.conv(self.var(j), self.f[j], fo, self.bound(j)) for j in args)
+                return f"{x} {'+' if op == ca.OP_ADD else '-'} {y}"
             if b > LIMIT:  # 32-bit saturating sum
                 name = "adds" if op == ca.OP_ADD else "subs"
                 return self.conv(f"{p}_{name}({x}, {y}, {self.ctx})", W, fo, 2**31)
@@ -922,6 +936,13 @@ class ProvenEmitter:
         fa, ba, a = self.f[i], self.bound(i), self.var(i)
         if i in self.integer and fa > 0:
             fa, ba, a = 0, math.ceil(self.graph.nodes[i].magnitude), f"({a} >> {fa})"
+        if i in self.integer and fa == 0:
+            # An integer (a turn counter) times a constant: exact where |a| <= INT32_MAX / |C|,
+            # saturated beyond; one MULS and two comparisons however wide a's proven range.
+            C = round(c * 2.0**fo)
+            if abs(C) >= 2**CONST_BITS and ba * abs(C) > LIMIT:
+                limit = LIMIT // abs(C)
+                return f"{self.p}_mulc_sat({a}, {C if C >= 0 else f'({C})'}, {limit}, {self.ctx})"
         f = fo
         while f > fa - 31 and ba * abs(round(c * 2.0 ** (f - fa))) > LIMIT:
             f -= 1

@@ -41,6 +41,7 @@ import math
 
 import casadi as ca
 
+from ..blocks import HeadingError, planar_heading, quotient, wrap_angle
 from ..controller import Controller, Memory, Scheduled, State
 from ..flatsys import FlatSystem, Scenario, controller
 from ..params import Option, Param, select
@@ -48,13 +49,8 @@ from ..plant import ModelPlant
 from ..scheduler import Chain, JetScheduler
 from . import fouzy
 
-TWO_PI = 2.0 * math.pi
 SINGULAR = 1  # status bit: the scheduled velocity vanished, feedforward psi dropped
-
-
-def wrap_angle(e):
-    """e mapped into [-pi, pi)."""
-    return e - TWO_PI * ca.floor((e + math.pi) / TWO_PI)
+DWELL_MAX = 1000.0  # s: where the switching controller's dwell timer stops
 
 
 def circle(t, p):
@@ -81,6 +77,13 @@ class Unicycle(FlatSystem):
     plane = ("x1", "x2")
     angles = ("x3",)
     status_bits = (("SINGULAR", 1),)
+    # What the fixed-point fields hold: a 200 m square, scheduled and reference speeds and
+    # accelerations up to 64 (the thesis's simulations start 14 m away with fast poles), and
+    # for jsc-direct, which reads the heading itself, +-64 rad.  The other controllers read
+    # the heading modulo 2 pi, as a binary angle.
+    ranges = {"x1": (-32.0, 32.0), "x2": (-32.0, 32.0), "dx1": (-32.0, 32.0),
+              "dx2": (-32.0, 32.0), "ddx1": (-32.0, 32.0), "ddx2": (-32.0, 32.0),
+              "x3": (-64.0, 64.0)}  # fmt: skip
     params = (
         Param("k1", -4.0, "scheduler gain on x1 (4.14)", "1/s^2"),
         Param("k2", -4.0, "scheduler gain on chi1 (4.14)", "1/s"),
@@ -165,54 +168,38 @@ class Unicycle(FlatSystem):
         sj = Scheduled(self, sched)
         chi1, chi2 = sched.chi[0][0], sched.chi[1][0]
         x1, x3 = self.x[0], self.x[2]
-        speed = ca.hypot(chi1, chi2)  # |chi|: u1 of (4.20), and what the singular test reads
-        r2 = speed**2
-        singular = speed <= p.eps
-        memory, jump = [], {}
-        # Previous sample of the scheduled velocity: for (4.24) and (4.111).
-        pchi1, pchi2, started = ca.SX.sym("pchi1"), ca.SX.sym("pchi2"), ca.SX.sym("started")
-        memory += [Memory(pchi1, chi1), Memory(pchi2, chi2),
-                   Memory(started, ca.SX(1), integer=True)]
-        # Heading reference atan2(chi2, chi1) (4.21).  On the exceptional set (|chi| < eps)
-        # the scheduled velocity is numerically zero and its direction is rounding noise:
-        # hold the last reference (status SINGULAR) instead of chattering across +-pi.
-        ptheta = ca.SX.sym("ptheta")
-        theta = ca.if_else(ca.logic_and(singular, started), ptheta, sj.x_hat[2])
-        memory.append(Memory(ptheta, theta))
+        # Heading reference atan2(chi2, chi1) (4.21), held on the exceptional set |chi| <= eps
+        # (status SINGULAR); |chi| is u1 of (4.20).
+        direction_of = planar_heading(chi1, chi2, p.eps)
+        theta, speed, singular, started = (direction_of.theta, direction_of.speed,
+                                           direction_of.singular, direction_of.started)
+        ptheta = direction_of.memory[1].symbol
+        memory, jump = list(direction_of.memory), {}
+        # Previous sample of the scheduled velocity, for (4.111).
+        pchi1, pchi2 = ca.SX.sym("pchi1"), ca.SX.sym("pchi2")
+        memory += [Memory(pchi1, chi1), Memory(pchi2, chi2)]
 
         # The feedforward of u2, chosen at run time (one generated controller serves all).
-        # Every division has a denominator that cannot vanish (1 where its branch is
-        # discarded), so branch-free code never divides by zero: in fixed point eps^2 is
-        # below the resolution and a guard by fmax(den, eps^2) would not be one.  |chi|^2 is
-        # tested itself: off the singular set it is above eps^2 > 0, but in fixed point it
-        # can round to 0 while |chi| > eps (the feedforward is then 0, as on the set).
+        # Every division tests its own denominator (``quotient``).
         ref = sched.ref
         d1, d2, dd1, dd2 = ref[0][1], ref[1][1], ref[0][2], ref[1][2]
-        rr = d1**2 + d2**2
+        r2 = speed**2
         dchi1, dchi2 = sj.values[(0, 2)], sj.values[(1, 2)]  # the filter's chi' (4.14)-(4.15)
-        positive = r2 > 0
-        safe_r2 = ca.if_else(positive, r2, 1)
         psi_raw = select(p.psi, self.options[0], {
             # (4.110): u2_hat of the flat map (4.8) on the scheduled jet; a test checks it
             # against the AD of phi_u.
-            "continuous": ca.if_else(positive, (chi1 * dchi2 - chi2 * dchi1) / safe_r2, 0),
-            "difference": ca.if_else(ca.logic_and(started, positive), (pchi1 * chi2 - pchi2 * chi1)
-                                     / (self.h * safe_r2), 0),  # (4.111)
-            "reference": ca.if_else(rr > p.eps**2, (dd2 * d1 - dd1 * d2)
-                                    / ca.if_else(rr > p.eps**2, rr, 1), 0),  # (4.112)
+            "continuous": quotient(chi1 * dchi2 - chi2 * dchi1, r2),
+            "difference": quotient(pchi1 * chi2 - pchi2 * chi1, self.h * r2, started),  # (4.111)
+            "reference": quotient(dd2 * d1 - dd1 * d2, d1**2 + d2**2,
+                                  d1**2 + d2**2 > p.eps**2),  # (4.112)
         })  # fmt: skip
         psi = ca.if_else(singular, 0, psi_raw)
 
-        heading = x3
-        if counter:
-            # (4.24) on the reference actually used: crossing the negative chi1 half-axis
-            # is atan2 jumping by -+2 pi between two samples.
-            kw = ca.SX.sym("kw")
-            step = theta - ptheta
-            turn = ca.if_else(step < -math.pi, -1, ca.if_else(step > math.pi, 1, 0))
-            jump["kw"] = kw + ca.if_else(started, turn, 0)
-            memory.append(Memory(kw, integer=True))
-            heading = x3 + TWO_PI * kw
+        # (4.24) and the measured heading's own turns: x3 is read modulo 2 pi.
+        tracking = HeadingError(x3, theta, started, ptheta, counter=counter)
+        memory += tracking.memory
+        jump.update(tracking.jump)
+        error = tracking.error
 
         direction = 1
         if switching:
@@ -227,18 +214,20 @@ class Unicycle(FlatSystem):
             jump["beta"] = beta_plus
             jump["tb"] = ca.if_else(switched, 0, tb)
             jump["switches"] = nsw + switched
-            memory += [Memory(beta, integer=True), Memory(tb, tb + self.h, default=1e9),
-                       Memory(nsw, integer=True)]
+            # The dwell timer stops at DWELL_MAX: beyond any T_beta it changes nothing, and a
+            # bounded timer keeps its resolution however long the robot runs.
+            memory += [Memory(beta, integer=True),
+                       Memory(tb, ca.fmin(tb + self.h, DWELL_MAX), default=DWELL_MAX),
+                       Memory(nsw, integer=True)]  # fmt: skip
             direction = 1 - 2 * beta
-            heading = heading + math.pi * beta
+            error = error + math.pi * beta
 
-        error = heading - theta
         error = ca.if_else(p.wrap == 1, wrap_angle(error), error)
         u1 = direction * speed  # (4.20) / (4.26)
         u2 = psi - p.kp * error  # (4.21) / (4.27)
         status = ca.if_else(singular, SINGULAR, 0)
         return Controller(self, name, ca.vertcat(u1, u2), sched, memory=memory, jump=jump,
-                          status=status)  # fmt: skip
+                          status=status, wraps=tracking.wraps)  # fmt: skip
 
     @controller("jsc", "Prop. 4.1: heading x3 + 2 k pi with the winding counter (4.24)")
     def jsc(self, p, options):
@@ -269,7 +258,7 @@ class Unicycle(FlatSystem):
         # gamma = u1 starts at 1 m/s: from rest (gamma = 0) DFL is singular at once.
         state = State(gamma, w1 * ca.cos(x3) + w2 * ca.sin(x3), default=1.0)  # (4.11)
         return Controller(self, "dfl", ca.vertcat(u1, u2), sched, measured=measured,
-                          states=[state], jump={"gamma": reset})  # fmt: skip
+                          states=[state], jump={"gamma": reset}, wraps=("x3",))  # fmt: skip
 
 
 SYSTEM = Unicycle

@@ -46,7 +46,7 @@ int chain3_jsc_p1_fixed_step(chain3_jsc_p1_fixed_state_t *s, const chain3_jsc_p1
     v3 = s->derived_0;
     v4 = m->y;
     v5 = m->y_ref;
-    v6 = chain3_jsc_p1_fixed_rnd(chain3_jsc_p1_fixed_subs(v4, chain3_jsc_p1_fixed_rnd(v5, 1), &ctx), 1);
+    v6 = chain3_jsc_p1_fixed_rnd(v4, 1) - chain3_jsc_p1_fixed_rnd(v5, 2);
     v7 = chain3_jsc_p1_fixed_mulr_sat(v3, v6, 28, &ctx);
     v8 = chain3_jsc_p1_fixed_subs(chain3_jsc_p1_fixed_rnd(v0, 2), v7, &ctx);
     v10 = s->derived_1;
@@ -65,7 +65,7 @@ int chain3_jsc_p1_fixed_step(chain3_jsc_p1_fixed_state_t *s, const chain3_jsc_p1
     v23 = m->ddy;
     v24 = chain3_jsc_p1_fixed_subs(v17, v23, &ctx);
     v25 = chain3_jsc_p1_fixed_mul16_sat(v24, v22, 11, &ctx);
-    v26 = chain3_jsc_p1_fixed_rnd(chain3_jsc_p1_fixed_adds(v21, v25, &ctx), 11);
+    v26 = chain3_jsc_p1_fixed_rnd(v21, 11) + chain3_jsc_p1_fixed_rnd(v25, 11);
     v28 = chain3_jsc_p1_fixed_mul16u(v21, 41943u, 20);
     v29 = chain3_jsc_p1_fixed_adds(v17, v28, &ctx);
     u_[0] = v26;

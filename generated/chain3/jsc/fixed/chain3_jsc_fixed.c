@@ -47,7 +47,7 @@ int chain3_jsc_fixed_step(chain3_jsc_fixed_state_t *s, const chain3_jsc_fixed_pa
     v3 = s->derived_0;
     v4 = m->y;
     v5 = m->y_ref;
-    v6 = chain3_jsc_fixed_rnd(chain3_jsc_fixed_subs(v4, chain3_jsc_fixed_rnd(v5, 1), &ctx), 1);
+    v6 = chain3_jsc_fixed_rnd(v4, 1) - chain3_jsc_fixed_rnd(v5, 2);
     v7 = chain3_jsc_fixed_mulr_sat(v3, v6, 28, &ctx);
     v8 = chain3_jsc_fixed_subs(chain3_jsc_fixed_rnd(v0, 2), v7, &ctx);
     v10 = s->derived_1;
@@ -71,7 +71,7 @@ int chain3_jsc_fixed_step(chain3_jsc_fixed_state_t *s, const chain3_jsc_fixed_pa
     v28 = m->ddy;
     v29 = chain3_jsc_fixed_subs(v17, v28, &ctx);
     v30 = chain3_jsc_fixed_mul16_sat(v29, v27, 11, &ctx);
-    v31 = chain3_jsc_fixed_rnd(chain3_jsc_fixed_adds(v26, v30, &ctx), 11);
+    v31 = chain3_jsc_fixed_rnd(v26, 11) + chain3_jsc_fixed_rnd(v30, 11);
     v33 = chain3_jsc_fixed_mul16u(v17, 41943u, 22);
     v34 = chain3_jsc_fixed_adds(v11, v33, &ctx);
     v35 = chain3_jsc_fixed_mul16u(v21, 41943u, 20);

@@ -50,7 +50,7 @@ int chain3_state_feedback_fixed_step(chain3_state_feedback_fixed_state_t *s, con
     v10 = s->derived_2;
     v11 = m->y;
     v12 = chain3_state_feedback_fixed_mulr_sat(v11, v10, 28, &ctx);
-    v13 = chain3_state_feedback_fixed_rnd(chain3_state_feedback_fixed_subs(v9, v12, &ctx), 7);
+    v13 = chain3_state_feedback_fixed_rnd(v9, 7) - chain3_state_feedback_fixed_rnd(v12, 7);
     u_[0] = v13;
     st_[0] = (((0) + 536870912) >> 30);
     out->v = u_[0];

@@ -54,13 +54,13 @@ int linear2_jsc_fixed_step(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     v14 = linear2_jsc_fixed_adds(v7, v13, &ctx);
     v15 = linear2_jsc_fixed_rnd(v10, 1);
     v16 = linear2_jsc_fixed_subs(v14, v15, &ctx);
-    v17 = linear2_jsc_fixed_rnd(linear2_jsc_fixed_subs(v16, v3, &ctx), 3);
+    v17 = linear2_jsc_fixed_rnd(v16, 3) - linear2_jsc_fixed_rnd(v3, 3);
     v18 = p->kp;
     v19 = m->x2;
     v20 = linear2_jsc_fixed_subs(linear2_jsc_fixed_rnd(v10, 2), v3, &ctx);
     v21 = linear2_jsc_fixed_subs(v19, v20, &ctx);
     v22 = linear2_jsc_fixed_mul16_sat(v21, v18, 12, &ctx);
-    v23 = linear2_jsc_fixed_rnd(linear2_jsc_fixed_subs(v17, v22, &ctx), 6);
+    v23 = (((v17) + 32) >> 6) - linear2_jsc_fixed_rnd(v22, 6);
     v25 = linear2_jsc_fixed_mul16u(v14, 41943u, 20);
     v26 = linear2_jsc_fixed_adds(v10, v25, &ctx);
     u_[0] = v23;

@@ -16,7 +16,7 @@ int linear2_state_feedback_fixed_init(linear2_state_feedback_fixed_state_t *s, c
     v2 = ((v1) * 32768);
     v3 = (((1610612736) + 2) >> 2) + v2;
     v4 = linear2_state_feedback_fixed_shl_sat((v1 * v1), 1, &ctx);
-    v5 = linear2_state_feedback_fixed_rnd(linear2_state_feedback_fixed_adds(v3, v4, &ctx), 1);
+    v5 = (((v3) + 1) >> 1) + linear2_state_feedback_fixed_rnd(v4, 1);
     s->derived_0 = v5;
     s->saturations = ctx.saturations;
     if (ctx.div_by_zero || ctx.domain) return LINEAR2_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;

@@ -92,7 +92,7 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     v108 = overhead_crane_dfl_fixed_divr(v30, v32, 0, 209436, 18, &ctx);
     v109 = overhead_crane_dfl_fixed_mulr(v24, v66, 19);
     v110 = overhead_crane_dfl_fixed_mulr_sat(v13, v100, 15, &ctx);
-    v111 = overhead_crane_dfl_fixed_rnd(overhead_crane_dfl_fixed_adds(v109, v110, &ctx), 2);
+    v111 = (((v109) + 2) >> 2) + overhead_crane_dfl_fixed_rnd(v110, 2);
     v112 = overhead_crane_dfl_fixed_mulr_sat(v30, v108, 16, &ctx);
     v113 = overhead_crane_dfl_fixed_adds(v111, v112, &ctx);
     v114 = p->m2;
@@ -102,7 +102,7 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     v118 = overhead_crane_dfl_fixed_divr(v108, v117, 27, 209842, 18, &ctx);
     v120 = overhead_crane_dfl_fixed_mulr_sat(v1, v3, 27, &ctx);
     v121 = overhead_crane_dfl_fixed_sqr_sat(v67, 29, &ctx);
-    v122 = overhead_crane_dfl_fixed_rnd(overhead_crane_dfl_fixed_adds(v120, v121, &ctx), 4);
+    v122 = overhead_crane_dfl_fixed_rnd(v120, 4) + overhead_crane_dfl_fixed_rnd(v121, 4);
     v123 = m->dL2;
     v124 = overhead_crane_dfl_fixed_shl_sat(overhead_crane_dfl_fixed_adds(v2, v123, &ctx), 1, &ctx);
     v125 = overhead_crane_dfl_fixed_subs(v3, overhead_crane_dfl_fixed_rnd(v124, 1), &ctx);

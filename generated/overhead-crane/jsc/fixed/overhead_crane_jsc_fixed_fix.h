@@ -311,6 +311,17 @@ static inline int32_t overhead_crane_jsc_fixed_mulc(int32_t a, int32_t c)
     return a * c;
 }
 
+/* a * c for an integer a and a constant c != 0, exact where |a| <= limit = INT32_MAX / |c|
+ * (the caller's floor), else saturated to +-INT32_MAX (counted). */
+static inline int32_t overhead_crane_jsc_fixed_mulc_sat(int32_t a, int32_t c, int32_t limit, overhead_crane_jsc_fixed_fix_ctx_t *ctx)
+{
+    if (a > limit || a < -limit) {
+        ctx->saturations++;
+        return (a > 0) == (c > 0) ? INT32_MAX : -INT32_MAX;
+    }
+    return overhead_crane_jsc_fixed_mulc(a, c);
+}
+
 /* a + b and a - b saturated to +-INT32_MAX (counted): the sum wraps in uint32 (well defined),
  * reads back as int32 (modulo, checked at compile time above), and overflowed iff its sign
  * differs from both operands' (for a - b: from a's and from -b's).  A sum that is exactly
@@ -873,11 +884,13 @@ OVERHEAD_CRANE_JSC_FIXED_OUTLINED int32_t overhead_crane_jsc_fixed_polar(int32_t
     return z;
 }
 
-/* A binary angle (2^32 = one turn, read as int32: [-pi, pi)) in radians, Q29, exactly
- * rounded: a round(pi/4 2^31) 2^-31, four 16x16 products; |result| < 2^31 pi/4 fits. */
+/* A binary angle (2^32 = one turn, read as int32: [-pi, pi)) in radians, Q29: a pi/4 as
+ * a 3/4 + a (pi/4 - 3/4), the second factor as 37118 2^-20 (within 3.2e-7 of it), so two
+ * MULS instead of four; within 688 units (1.3e-6 rad) of the exact value.  Every partial
+ * result fits: |a - a/4| <= 3 2^29, |a 37118 2^-20| < 2^27. */
 static inline int32_t overhead_crane_jsc_fixed_radians(int32_t a)
 {
-    return overhead_crane_jsc_fixed_mulr(a, 1686629713, 31);
+    return a - overhead_crane_jsc_fixed_rnd(a, 2) + overhead_crane_jsc_fixed_mul16u(a, 37118u, 20);
 }
 
 /* The binary angle of a (radians, format fa, 0 <= fa <= 31): round(a 2^32 / (2 pi) 2^-fa)

@@ -36,13 +36,13 @@ extern "C" {
  * int16_t where the parameters struct says so (then saturated to its range). */
 #define UNICYCLE_DFL_FIXED_Q_x1 25
 #define UNICYCLE_DFL_FIXED_Q_x2 25
-#define UNICYCLE_DFL_FIXED_Q_x3 25
-#define UNICYCLE_DFL_FIXED_Q_x1_ref 29
-#define UNICYCLE_DFL_FIXED_Q_dx1_ref 29
-#define UNICYCLE_DFL_FIXED_Q_ddx1_ref 30
-#define UNICYCLE_DFL_FIXED_Q_x2_ref 29
-#define UNICYCLE_DFL_FIXED_Q_dx2_ref 29
-#define UNICYCLE_DFL_FIXED_Q_ddx2_ref 30
+#define UNICYCLE_DFL_FIXED_Q_x3 32
+#define UNICYCLE_DFL_FIXED_Q_x1_ref 25
+#define UNICYCLE_DFL_FIXED_Q_dx1_ref 25
+#define UNICYCLE_DFL_FIXED_Q_ddx1_ref 25
+#define UNICYCLE_DFL_FIXED_Q_x2_ref 25
+#define UNICYCLE_DFL_FIXED_Q_dx2_ref 25
+#define UNICYCLE_DFL_FIXED_Q_ddx2_ref 25
 #define UNICYCLE_DFL_FIXED_Q_k1 10
 #define UNICYCLE_DFL_FIXED_Q_k2 10
 #define UNICYCLE_DFL_FIXED_Q_k3 9

@@ -20,7 +20,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DIRECT_DOUBLE_FINGERPRINT "773fd73b2eaa43e0"
+#define UNICYCLE_JSC_DIRECT_DOUBLE_FINGERPRINT "cad4b38785440887"
 #define UNICYCLE_JSC_DIRECT_DOUBLE_OPTIONS ""
 
 #define UNICYCLE_JSC_DIRECT_DOUBLE_OK 0
@@ -42,19 +42,19 @@ typedef struct {
     double wrap; /* heading error bounded to [-pi, pi) (4.6.2) (0 no, 1 yes) */
     double chi1_0; /* initial value of chi1 */
     double chi2_0; /* initial value of chi2 */
-    double pchi1_0; /* initial value of pchi1 */
-    double pchi2_0; /* initial value of pchi2 */
     double started_0; /* initial value of started */
     double ptheta_0; /* initial value of ptheta */
+    double pchi1_0; /* initial value of pchi1 */
+    double pchi2_0; /* initial value of pchi2 */
 } unicycle_jsc_direct_double_params_t;
 
 typedef struct {
     double chi1;
     double chi2;
-    double pchi1;
-    double pchi2;
     double started;
     double ptheta;
+    double pchi1;
+    double pchi2;
 } unicycle_jsc_direct_double_state_t;
 
 typedef struct {

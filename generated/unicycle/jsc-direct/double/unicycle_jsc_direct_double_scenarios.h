@@ -18,10 +18,10 @@
     0.0, /* wrap */ \
     0.0, /* chi1_0 */ \
     0.0, /* chi2_0 */ \
-    0.0, /* pchi1_0 */ \
-    0.0, /* pchi2_0 */ \
     0.0, /* started_0 */ \
-    0.0 /* ptheta_0 */ \
+    0.0, /* ptheta_0 */ \
+    0.0, /* pchi1_0 */ \
+    0.0 /* pchi2_0 */ \
 }
 
 #define UNICYCLE_JSC_DIRECT_DOUBLE_PARAMS_TABLE4_2 { \
@@ -35,10 +35,10 @@
     0.0, /* wrap */ \
     0.0, /* chi1_0 */ \
     0.0, /* chi2_0 */ \
-    0.0, /* pchi1_0 */ \
-    0.0, /* pchi2_0 */ \
     0.0, /* started_0 */ \
-    0.0 /* ptheta_0 */ \
+    0.0, /* ptheta_0 */ \
+    0.0, /* pchi1_0 */ \
+    0.0 /* pchi2_0 */ \
 }
 
 #define UNICYCLE_JSC_DIRECT_DOUBLE_PARAMS_TABLE4_3 { \
@@ -52,10 +52,10 @@
     0.0, /* wrap */ \
     0.0, /* chi1_0 */ \
     0.0, /* chi2_0 */ \
-    0.0, /* pchi1_0 */ \
-    0.0, /* pchi2_0 */ \
     0.0, /* started_0 */ \
-    0.0 /* ptheta_0 */ \
+    0.0, /* ptheta_0 */ \
+    0.0, /* pchi1_0 */ \
+    0.0 /* pchi2_0 */ \
 }
 
 #define UNICYCLE_JSC_DIRECT_DOUBLE_PARAMS_TABLE4_4 { \
@@ -69,10 +69,10 @@
     0.0, /* wrap */ \
     0.0, /* chi1_0 */ \
     0.0, /* chi2_0 */ \
-    0.0, /* pchi1_0 */ \
-    0.0, /* pchi2_0 */ \
     0.0, /* started_0 */ \
-    0.0 /* ptheta_0 */ \
+    0.0, /* ptheta_0 */ \
+    0.0, /* pchi1_0 */ \
+    0.0 /* pchi2_0 */ \
 }
 
 #define UNICYCLE_JSC_DIRECT_DOUBLE_PARAMS_TABLE4_5 { \
@@ -86,10 +86,10 @@
     0.0, /* wrap */ \
     0.0, /* chi1_0 */ \
     0.0, /* chi2_0 */ \
-    0.0, /* pchi1_0 */ \
-    0.0, /* pchi2_0 */ \
     0.0, /* started_0 */ \
-    0.0 /* ptheta_0 */ \
+    0.0, /* ptheta_0 */ \
+    0.0, /* pchi1_0 */ \
+    0.0 /* pchi2_0 */ \
 }
 
 #endif

@@ -22,7 +22,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DIRECT_FIXED_FINGERPRINT "1b1863a48317a0f1"
+#define UNICYCLE_JSC_DIRECT_FIXED_FINGERPRINT "fa86963cd142050d"
 #define UNICYCLE_JSC_DIRECT_FIXED_OPTIONS ""
 
 #define UNICYCLE_JSC_DIRECT_FIXED_OK 0
@@ -34,15 +34,15 @@ extern "C" {
 #define UNICYCLE_JSC_DIRECT_FIXED_SATURATED 0x1000
 /* Fixed point: field NAME holds round(value * 2^UNICYCLE_JSC_DIRECT_FIXED_Q_NAME) as int32_t, or as
  * int16_t where the parameters struct says so (then saturated to its range). */
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_x1 24
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_x1 25
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_x2 25
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_x3 23
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_x1_ref 30
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_dx1_ref 30
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_ddx1_ref 30
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_x2_ref 30
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_dx2_ref 30
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_ddx2_ref 30
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_x3 24
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_x1_ref 25
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_dx1_ref 25
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_ddx1_ref 25
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_x2_ref 25
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_dx2_ref 25
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_ddx2_ref 25
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_k1 11
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_k2 11
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_k3 9
@@ -52,21 +52,21 @@ extern "C" {
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_psi 12
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_wrap 13
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_chi1 25
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_chi2 24
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_chi2 25
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_started 30
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_ptheta 29
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_pchi1 25
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_pchi2 24
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_started 29
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_ptheta 27
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_u1 18
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_pchi2 25
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_u1 25
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_u2 16
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_chi1_0 25
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_chi2_0 24
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_chi2_0 25
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_started_0 30
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_ptheta_0 29
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_pchi1_0 25
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_pchi2_0 24
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_started_0 29
-#define UNICYCLE_JSC_DIRECT_FIXED_Q_ptheta_0 27
+#define UNICYCLE_JSC_DIRECT_FIXED_Q_pchi2_0 25
 #define UNICYCLE_JSC_DIRECT_FIXED_N_INPUTS 2
-#define UNICYCLE_JSC_DIRECT_FIXED_WORK_SIZE 89 /* int32_t work variables, locals of step() */
+#define UNICYCLE_JSC_DIRECT_FIXED_WORK_SIZE 92 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k1; /* scheduler gain on x1 (4.14) */
@@ -79,19 +79,19 @@ typedef struct {
     int16_t wrap; /* heading error bounded to [-pi, pi) (4.6.2) (0 no, 1 yes) */
     int32_t chi1_0; /* initial value of chi1 */
     int32_t chi2_0; /* initial value of chi2 */
-    int32_t pchi1_0; /* initial value of pchi1 */
-    int32_t pchi2_0; /* initial value of pchi2 */
     int32_t started_0; /* initial value of started */
     int32_t ptheta_0; /* initial value of ptheta */
+    int32_t pchi1_0; /* initial value of pchi1 */
+    int32_t pchi2_0; /* initial value of pchi2 */
 } unicycle_jsc_direct_fixed_params_t;
 
 typedef struct {
     int32_t chi1;
     int32_t chi2;
-    int32_t pchi1;
-    int32_t pchi2;
     int32_t started;
     int32_t ptheta;
+    int32_t pchi1;
+    int32_t pchi2;
     int32_t derived_0; /* a function of the parameters alone, Q1.30: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
 } unicycle_jsc_direct_fixed_state_t;

@@ -20,7 +20,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DIRECT_FLOAT_FINGERPRINT "b5c9e0169a57f19e"
+#define UNICYCLE_JSC_DIRECT_FLOAT_FINGERPRINT "0f8207de26d9a925"
 #define UNICYCLE_JSC_DIRECT_FLOAT_OPTIONS ""
 
 #define UNICYCLE_JSC_DIRECT_FLOAT_OK 0
@@ -42,19 +42,19 @@ typedef struct {
     float wrap; /* heading error bounded to [-pi, pi) (4.6.2) (0 no, 1 yes) */
     float chi1_0; /* initial value of chi1 */
     float chi2_0; /* initial value of chi2 */
-    float pchi1_0; /* initial value of pchi1 */
-    float pchi2_0; /* initial value of pchi2 */
     float started_0; /* initial value of started */
     float ptheta_0; /* initial value of ptheta */
+    float pchi1_0; /* initial value of pchi1 */
+    float pchi2_0; /* initial value of pchi2 */
 } unicycle_jsc_direct_float_params_t;
 
 typedef struct {
     float chi1;
     float chi2;
-    float pchi1;
-    float pchi2;
     float started;
     float ptheta;
+    float pchi1;
+    float pchi2;
 } unicycle_jsc_direct_float_state_t;
 
 typedef struct {

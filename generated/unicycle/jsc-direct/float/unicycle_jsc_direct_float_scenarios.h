@@ -18,10 +18,10 @@
     0.0e+00f, /* wrap */ \
     0.0e+00f, /* chi1_0 */ \
     0.0e+00f, /* chi2_0 */ \
-    0.0e+00f, /* pchi1_0 */ \
-    0.0e+00f, /* pchi2_0 */ \
     0.0e+00f, /* started_0 */ \
-    0.0e+00f /* ptheta_0 */ \
+    0.0e+00f, /* ptheta_0 */ \
+    0.0e+00f, /* pchi1_0 */ \
+    0.0e+00f /* pchi2_0 */ \
 }
 
 #define UNICYCLE_JSC_DIRECT_FLOAT_PARAMS_TABLE4_2 { \
@@ -35,10 +35,10 @@
     0.0e+00f, /* wrap */ \
     0.0e+00f, /* chi1_0 */ \
     0.0e+00f, /* chi2_0 */ \
-    0.0e+00f, /* pchi1_0 */ \
-    0.0e+00f, /* pchi2_0 */ \
     0.0e+00f, /* started_0 */ \
-    0.0e+00f /* ptheta_0 */ \
+    0.0e+00f, /* ptheta_0 */ \
+    0.0e+00f, /* pchi1_0 */ \
+    0.0e+00f /* pchi2_0 */ \
 }
 
 #define UNICYCLE_JSC_DIRECT_FLOAT_PARAMS_TABLE4_3 { \
@@ -52,10 +52,10 @@
     0.0e+00f, /* wrap */ \
     0.0e+00f, /* chi1_0 */ \
     0.0e+00f, /* chi2_0 */ \
-    0.0e+00f, /* pchi1_0 */ \
-    0.0e+00f, /* pchi2_0 */ \
     0.0e+00f, /* started_0 */ \
-    0.0e+00f /* ptheta_0 */ \
+    0.0e+00f, /* ptheta_0 */ \
+    0.0e+00f, /* pchi1_0 */ \
+    0.0e+00f /* pchi2_0 */ \
 }
 
 #define UNICYCLE_JSC_DIRECT_FLOAT_PARAMS_TABLE4_4 { \
@@ -69,10 +69,10 @@
     0.0e+00f, /* wrap */ \
     0.0e+00f, /* chi1_0 */ \
     0.0e+00f, /* chi2_0 */ \
-    0.0e+00f, /* pchi1_0 */ \
-    0.0e+00f, /* pchi2_0 */ \
     0.0e+00f, /* started_0 */ \
-    0.0e+00f /* ptheta_0 */ \
+    0.0e+00f, /* ptheta_0 */ \
+    0.0e+00f, /* pchi1_0 */ \
+    0.0e+00f /* pchi2_0 */ \
 }
 
 #define UNICYCLE_JSC_DIRECT_FLOAT_PARAMS_TABLE4_5 { \
@@ -86,10 +86,10 @@
     0.0e+00f, /* wrap */ \
     0.0e+00f, /* chi1_0 */ \
     0.0e+00f, /* chi2_0 */ \
-    0.0e+00f, /* pchi1_0 */ \
-    0.0e+00f, /* pchi2_0 */ \
     0.0e+00f, /* started_0 */ \
-    0.0e+00f /* ptheta_0 */ \
+    0.0e+00f, /* ptheta_0 */ \
+    0.0e+00f, /* pchi1_0 */ \
+    0.0e+00f /* pchi2_0 */ \
 }
 
 #endif

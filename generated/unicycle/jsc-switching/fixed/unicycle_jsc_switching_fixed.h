@@ -22,7 +22,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_SWITCHING_FIXED_FINGERPRINT "a5e1db11df5af946"
+#define UNICYCLE_JSC_SWITCHING_FIXED_FINGERPRINT "34bd7135eab2f3e3"
 #define UNICYCLE_JSC_SWITCHING_FIXED_OPTIONS ""
 
 #define UNICYCLE_JSC_SWITCHING_FIXED_OK 0
@@ -36,13 +36,13 @@ extern "C" {
  * int16_t where the parameters struct says so (then saturated to its range). */
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_x1 25
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_x2 25
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_x3 26
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_x1_ref 30
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_dx1_ref 30
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_ddx1_ref 30
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_x2_ref 30
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_dx2_ref 30
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_ddx2_ref 30
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_x3 32
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_x1_ref 25
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_dx1_ref 25
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_ddx1_ref 25
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_x2_ref 25
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_dx2_ref 25
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_ddx2_ref 25
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_k1 9
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_k2 7
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_k3 7
@@ -52,30 +52,34 @@ extern "C" {
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_eps 30
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_psi 12
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_wrap 13
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_chi1 26
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_chi1 25
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_chi2 25
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi1 26
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi2 25
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_started 29
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_ptheta 27
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_kw 30
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi1 26
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi2 25
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_kw 0
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_n3 0
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pa3 27
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_beta 29
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_tb 0
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_tb 19
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_switches 29
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_u1 23
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_u2 25
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_chi1_0 26
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_chi1_0 25
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_chi2_0 25
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi1_0 26
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi2_0 25
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_started_0 29
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_ptheta_0 27
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_kw_0 30
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi1_0 26
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi2_0 25
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_kw_0 0
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_n3_0 0
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pa3_0 27
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_beta_0 29
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_tb_0 0
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_tb_0 19
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_switches_0 29
 #define UNICYCLE_JSC_SWITCHING_FIXED_N_INPUTS 2
-#define UNICYCLE_JSC_SWITCHING_FIXED_WORK_SIZE 120 /* int32_t work variables, locals of step() */
+#define UNICYCLE_JSC_SWITCHING_FIXED_WORK_SIZE 136 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k1; /* scheduler gain on x1 (4.14) */
@@ -89,11 +93,13 @@ typedef struct {
     int16_t wrap; /* heading error bounded to [-pi, pi) (4.6.2) (0 no, 1 yes) */
     int32_t chi1_0; /* initial value of chi1 */
     int32_t chi2_0; /* initial value of chi2 */
-    int32_t pchi1_0; /* initial value of pchi1 */
-    int32_t pchi2_0; /* initial value of pchi2 */
     int32_t started_0; /* initial value of started */
     int32_t ptheta_0; /* initial value of ptheta */
+    int32_t pchi1_0; /* initial value of pchi1 */
+    int32_t pchi2_0; /* initial value of pchi2 */
     int32_t kw_0; /* initial value of kw */
+    int32_t n3_0; /* initial value of n3 */
+    int32_t pa3_0; /* initial value of pa3 */
     int32_t beta_0; /* initial value of beta */
     int32_t tb_0; /* initial value of tb */
     int32_t switches_0; /* initial value of switches */
@@ -102,11 +108,13 @@ typedef struct {
 typedef struct {
     int32_t chi1;
     int32_t chi2;
-    int32_t pchi1;
-    int32_t pchi2;
     int32_t started;
     int32_t ptheta;
+    int32_t pchi1;
+    int32_t pchi2;
     int32_t kw;
+    int32_t n3;
+    int32_t pa3;
     int32_t beta;
     int32_t tb;
     int32_t switches;

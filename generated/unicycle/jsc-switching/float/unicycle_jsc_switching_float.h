@@ -20,7 +20,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_SWITCHING_FLOAT_FINGERPRINT "a6ad430b032d7eaf"
+#define UNICYCLE_JSC_SWITCHING_FLOAT_FINGERPRINT "6f0c22a9541e39f5"
 #define UNICYCLE_JSC_SWITCHING_FLOAT_OPTIONS ""
 
 #define UNICYCLE_JSC_SWITCHING_FLOAT_OK 0
@@ -29,7 +29,7 @@ extern "C" {
 #define UNICYCLE_JSC_SWITCHING_FLOAT_BAD_PARAMS 0x200
 #define UNICYCLE_JSC_SWITCHING_FLOAT_BAD_RESULT 0x400
 #define UNICYCLE_JSC_SWITCHING_FLOAT_N_INPUTS 2
-#define UNICYCLE_JSC_SWITCHING_FLOAT_WORK_SIZE 32 /* float work variables, locals of step() */
+#define UNICYCLE_JSC_SWITCHING_FLOAT_WORK_SIZE 36 /* float work variables, locals of step() */
 
 typedef struct {
     float k1; /* scheduler gain on x1 (4.14) */
@@ -43,11 +43,13 @@ typedef struct {
     float wrap; /* heading error bounded to [-pi, pi) (4.6.2) (0 no, 1 yes) */
     float chi1_0; /* initial value of chi1 */
     float chi2_0; /* initial value of chi2 */
-    float pchi1_0; /* initial value of pchi1 */
-    float pchi2_0; /* initial value of pchi2 */
     float started_0; /* initial value of started */
     float ptheta_0; /* initial value of ptheta */
+    float pchi1_0; /* initial value of pchi1 */
+    float pchi2_0; /* initial value of pchi2 */
     float kw_0; /* initial value of kw */
+    float n3_0; /* initial value of n3 */
+    float pa3_0; /* initial value of pa3 */
     float beta_0; /* initial value of beta */
     float tb_0; /* initial value of tb */
     float switches_0; /* initial value of switches */
@@ -56,11 +58,13 @@ typedef struct {
 typedef struct {
     float chi1;
     float chi2;
-    float pchi1;
-    float pchi2;
     float started;
     float ptheta;
+    float pchi1;
+    float pchi2;
     float kw;
+    float n3;
+    float pa3;
     float beta;
     float tb;
     float switches;

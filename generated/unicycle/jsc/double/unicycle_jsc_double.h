@@ -20,7 +20,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DOUBLE_FINGERPRINT "6904ccbb05cfadf9"
+#define UNICYCLE_JSC_DOUBLE_FINGERPRINT "d54c0d02d6519356"
 #define UNICYCLE_JSC_DOUBLE_OPTIONS ""
 
 #define UNICYCLE_JSC_DOUBLE_OK 0
@@ -29,7 +29,7 @@ extern "C" {
 #define UNICYCLE_JSC_DOUBLE_BAD_PARAMS 0x200
 #define UNICYCLE_JSC_DOUBLE_BAD_RESULT 0x400
 #define UNICYCLE_JSC_DOUBLE_N_INPUTS 2
-#define UNICYCLE_JSC_DOUBLE_WORK_SIZE 29 /* double work variables, locals of step() */
+#define UNICYCLE_JSC_DOUBLE_WORK_SIZE 33 /* double work variables, locals of step() */
 
 typedef struct {
     double k1; /* scheduler gain on x1 (4.14) */
@@ -42,21 +42,25 @@ typedef struct {
     double wrap; /* heading error bounded to [-pi, pi) (4.6.2) (0 no, 1 yes) */
     double chi1_0; /* initial value of chi1 */
     double chi2_0; /* initial value of chi2 */
-    double pchi1_0; /* initial value of pchi1 */
-    double pchi2_0; /* initial value of pchi2 */
     double started_0; /* initial value of started */
     double ptheta_0; /* initial value of ptheta */
+    double pchi1_0; /* initial value of pchi1 */
+    double pchi2_0; /* initial value of pchi2 */
     double kw_0; /* initial value of kw */
+    double n3_0; /* initial value of n3 */
+    double pa3_0; /* initial value of pa3 */
 } unicycle_jsc_double_params_t;
 
 typedef struct {
     double chi1;
     double chi2;
-    double pchi1;
-    double pchi2;
     double started;
     double ptheta;
+    double pchi1;
+    double pchi2;
     double kw;
+    double n3;
+    double pa3;
 } unicycle_jsc_double_state_t;
 
 typedef struct {

@@ -22,7 +22,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_FIXED_FINGERPRINT "f0b3b3bb4a65e6e3"
+#define UNICYCLE_JSC_FIXED_FINGERPRINT "d62197331b0fee4d"
 #define UNICYCLE_JSC_FIXED_OPTIONS ""
 
 #define UNICYCLE_JSC_FIXED_OK 0
@@ -36,13 +36,13 @@ extern "C" {
  * int16_t where the parameters struct says so (then saturated to its range). */
 #define UNICYCLE_JSC_FIXED_Q_x1 25
 #define UNICYCLE_JSC_FIXED_Q_x2 25
-#define UNICYCLE_JSC_FIXED_Q_x3 25
-#define UNICYCLE_JSC_FIXED_Q_x1_ref 29
-#define UNICYCLE_JSC_FIXED_Q_dx1_ref 29
-#define UNICYCLE_JSC_FIXED_Q_ddx1_ref 30
-#define UNICYCLE_JSC_FIXED_Q_x2_ref 29
-#define UNICYCLE_JSC_FIXED_Q_dx2_ref 29
-#define UNICYCLE_JSC_FIXED_Q_ddx2_ref 30
+#define UNICYCLE_JSC_FIXED_Q_x3 32
+#define UNICYCLE_JSC_FIXED_Q_x1_ref 25
+#define UNICYCLE_JSC_FIXED_Q_dx1_ref 25
+#define UNICYCLE_JSC_FIXED_Q_ddx1_ref 25
+#define UNICYCLE_JSC_FIXED_Q_x2_ref 25
+#define UNICYCLE_JSC_FIXED_Q_dx2_ref 25
+#define UNICYCLE_JSC_FIXED_Q_ddx2_ref 25
 #define UNICYCLE_JSC_FIXED_Q_k1 7
 #define UNICYCLE_JSC_FIXED_Q_k2 7
 #define UNICYCLE_JSC_FIXED_Q_k3 7
@@ -51,24 +51,28 @@ extern "C" {
 #define UNICYCLE_JSC_FIXED_Q_eps 30
 #define UNICYCLE_JSC_FIXED_Q_psi 12
 #define UNICYCLE_JSC_FIXED_Q_wrap 13
-#define UNICYCLE_JSC_FIXED_Q_chi1 26
+#define UNICYCLE_JSC_FIXED_Q_chi1 25
 #define UNICYCLE_JSC_FIXED_Q_chi2 25
-#define UNICYCLE_JSC_FIXED_Q_pchi1 26
+#define UNICYCLE_JSC_FIXED_Q_started 30
+#define UNICYCLE_JSC_FIXED_Q_ptheta 29
+#define UNICYCLE_JSC_FIXED_Q_pchi1 25
 #define UNICYCLE_JSC_FIXED_Q_pchi2 25
-#define UNICYCLE_JSC_FIXED_Q_started 29
-#define UNICYCLE_JSC_FIXED_Q_ptheta 27
-#define UNICYCLE_JSC_FIXED_Q_kw 28
-#define UNICYCLE_JSC_FIXED_Q_u1 24
+#define UNICYCLE_JSC_FIXED_Q_kw 0
+#define UNICYCLE_JSC_FIXED_Q_n3 0
+#define UNICYCLE_JSC_FIXED_Q_pa3 29
+#define UNICYCLE_JSC_FIXED_Q_u1 25
 #define UNICYCLE_JSC_FIXED_Q_u2 25
-#define UNICYCLE_JSC_FIXED_Q_chi1_0 26
+#define UNICYCLE_JSC_FIXED_Q_chi1_0 25
 #define UNICYCLE_JSC_FIXED_Q_chi2_0 25
-#define UNICYCLE_JSC_FIXED_Q_pchi1_0 26
+#define UNICYCLE_JSC_FIXED_Q_started_0 30
+#define UNICYCLE_JSC_FIXED_Q_ptheta_0 29
+#define UNICYCLE_JSC_FIXED_Q_pchi1_0 25
 #define UNICYCLE_JSC_FIXED_Q_pchi2_0 25
-#define UNICYCLE_JSC_FIXED_Q_started_0 29
-#define UNICYCLE_JSC_FIXED_Q_ptheta_0 27
-#define UNICYCLE_JSC_FIXED_Q_kw_0 28
+#define UNICYCLE_JSC_FIXED_Q_kw_0 0
+#define UNICYCLE_JSC_FIXED_Q_n3_0 0
+#define UNICYCLE_JSC_FIXED_Q_pa3_0 29
 #define UNICYCLE_JSC_FIXED_N_INPUTS 2
-#define UNICYCLE_JSC_FIXED_WORK_SIZE 98 /* int32_t work variables, locals of step() */
+#define UNICYCLE_JSC_FIXED_WORK_SIZE 113 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k1; /* scheduler gain on x1 (4.14) */
@@ -81,21 +85,25 @@ typedef struct {
     int16_t wrap; /* heading error bounded to [-pi, pi) (4.6.2) (0 no, 1 yes) */
     int32_t chi1_0; /* initial value of chi1 */
     int32_t chi2_0; /* initial value of chi2 */
-    int32_t pchi1_0; /* initial value of pchi1 */
-    int32_t pchi2_0; /* initial value of pchi2 */
     int32_t started_0; /* initial value of started */
     int32_t ptheta_0; /* initial value of ptheta */
+    int32_t pchi1_0; /* initial value of pchi1 */
+    int32_t pchi2_0; /* initial value of pchi2 */
     int32_t kw_0; /* initial value of kw */
+    int32_t n3_0; /* initial value of n3 */
+    int32_t pa3_0; /* initial value of pa3 */
 } unicycle_jsc_fixed_params_t;
 
 typedef struct {
     int32_t chi1;
     int32_t chi2;
-    int32_t pchi1;
-    int32_t pchi2;
     int32_t started;
     int32_t ptheta;
+    int32_t pchi1;
+    int32_t pchi2;
     int32_t kw;
+    int32_t n3;
+    int32_t pa3;
     int32_t derived_0; /* a function of the parameters alone, Q1.30: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
 } unicycle_jsc_fixed_state_t;

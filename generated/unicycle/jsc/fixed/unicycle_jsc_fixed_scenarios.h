@@ -18,11 +18,13 @@
     0, /* wrap */ \
     0, /* chi1_0 */ \
     0, /* chi2_0 */ \
-    0, /* pchi1_0 */ \
-    0, /* pchi2_0 */ \
     0, /* started_0 */ \
     0, /* ptheta_0 */ \
-    0 /* kw_0 */ \
+    0, /* pchi1_0 */ \
+    0, /* pchi2_0 */ \
+    0, /* kw_0 */ \
+    0, /* n3_0 */ \
+    0 /* pa3_0 */ \
 }
 
 #define UNICYCLE_JSC_FIXED_PARAMS_TABLE4_6 { \
@@ -36,11 +38,13 @@
     0, /* wrap */ \
     0, /* chi1_0 */ \
     0, /* chi2_0 */ \
-    0, /* pchi1_0 */ \
-    0, /* pchi2_0 */ \
     0, /* started_0 */ \
     0, /* ptheta_0 */ \
-    0 /* kw_0 */ \
+    0, /* pchi1_0 */ \
+    0, /* pchi2_0 */ \
+    0, /* kw_0 */ \
+    0, /* n3_0 */ \
+    0 /* pa3_0 */ \
 }
 
 #define UNICYCLE_JSC_FIXED_PARAMS_TABLE4_7 { \
@@ -54,11 +58,13 @@
     8192, /* wrap */ \
     0, /* chi1_0 */ \
     0, /* chi2_0 */ \
-    0, /* pchi1_0 */ \
-    0, /* pchi2_0 */ \
     0, /* started_0 */ \
     0, /* ptheta_0 */ \
-    0 /* kw_0 */ \
+    0, /* pchi1_0 */ \
+    0, /* pchi2_0 */ \
+    0, /* kw_0 */ \
+    0, /* n3_0 */ \
+    0 /* pa3_0 */ \
 }
 
 #define UNICYCLE_JSC_FIXED_PARAMS_TABLE4_9 { \
@@ -72,11 +78,13 @@
     8192, /* wrap */ \
     0, /* chi1_0 */ \
     0, /* chi2_0 */ \
-    0, /* pchi1_0 */ \
-    0, /* pchi2_0 */ \
     0, /* started_0 */ \
     0, /* ptheta_0 */ \
-    0 /* kw_0 */ \
+    0, /* pchi1_0 */ \
+    0, /* pchi2_0 */ \
+    0, /* kw_0 */ \
+    0, /* n3_0 */ \
+    0 /* pa3_0 */ \
 }
 
 #endif

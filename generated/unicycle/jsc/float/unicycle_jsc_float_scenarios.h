@@ -18,11 +18,13 @@
     0.0e+00f, /* wrap */ \
     0.0e+00f, /* chi1_0 */ \
     0.0e+00f, /* chi2_0 */ \
-    0.0e+00f, /* pchi1_0 */ \
-    0.0e+00f, /* pchi2_0 */ \
     0.0e+00f, /* started_0 */ \
     0.0e+00f, /* ptheta_0 */ \
-    0.0e+00f /* kw_0 */ \
+    0.0e+00f, /* pchi1_0 */ \
+    0.0e+00f, /* pchi2_0 */ \
+    0.0e+00f, /* kw_0 */ \
+    0.0e+00f, /* n3_0 */ \
+    0.0e+00f /* pa3_0 */ \
 }
 
 #define UNICYCLE_JSC_FLOAT_PARAMS_TABLE4_6 { \
@@ -36,11 +38,13 @@
     0.0e+00f, /* wrap */ \
     0.0e+00f, /* chi1_0 */ \
     0.0e+00f, /* chi2_0 */ \
-    0.0e+00f, /* pchi1_0 */ \
-    0.0e+00f, /* pchi2_0 */ \
     0.0e+00f, /* started_0 */ \
     0.0e+00f, /* ptheta_0 */ \
-    0.0e+00f /* kw_0 */ \
+    0.0e+00f, /* pchi1_0 */ \
+    0.0e+00f, /* pchi2_0 */ \
+    0.0e+00f, /* kw_0 */ \
+    0.0e+00f, /* n3_0 */ \
+    0.0e+00f /* pa3_0 */ \
 }
 
 #define UNICYCLE_JSC_FLOAT_PARAMS_TABLE4_7 { \
@@ -54,11 +58,13 @@
     1.0e+00f, /* wrap */ \
     0.0e+00f, /* chi1_0 */ \
     0.0e+00f, /* chi2_0 */ \
-    0.0e+00f, /* pchi1_0 */ \
-    0.0e+00f, /* pchi2_0 */ \
     0.0e+00f, /* started_0 */ \
     0.0e+00f, /* ptheta_0 */ \
-    0.0e+00f /* kw_0 */ \
+    0.0e+00f, /* pchi1_0 */ \
+    0.0e+00f, /* pchi2_0 */ \
+    0.0e+00f, /* kw_0 */ \
+    0.0e+00f, /* n3_0 */ \
+    0.0e+00f /* pa3_0 */ \
 }
 
 #define UNICYCLE_JSC_FLOAT_PARAMS_TABLE4_9 { \
@@ -72,11 +78,13 @@
     1.0e+00f, /* wrap */ \
     0.0e+00f, /* chi1_0 */ \
     0.0e+00f, /* chi2_0 */ \
-    0.0e+00f, /* pchi1_0 */ \
-    0.0e+00f, /* pchi2_0 */ \
     0.0e+00f, /* started_0 */ \
     0.0e+00f, /* ptheta_0 */ \
-    0.0e+00f /* kw_0 */ \
+    0.0e+00f, /* pchi1_0 */ \
+    0.0e+00f, /* pchi2_0 */ \
+    0.0e+00f, /* kw_0 */ \
+    0.0e+00f, /* n3_0 */ \
+    0.0e+00f /* pa3_0 */ \
 }
 
 #endif
