@@ -22,7 +22,7 @@ import numpy as np
 from .errors import JetgenError
 from .flatsys import FlatSystem
 from .sil import build_sil, c_implementation, run_sil
-from .sim import Run, Trajectory, add_model_columns
+from .sim import Run, Trajectory, add_derived_columns
 
 TOLERANCES = {
     "double": {"position": 1e-9, "angle": 1e-9},
@@ -108,7 +108,8 @@ def compare_sil(run: Run, variant: str, out=None, directory=None,
     c = Trajectory(t=data[:, 0], columns={n: data[:, i + 1] for i, n in enumerate(names[1:])},
                    system=python.system, controller=python.controller, scenario=python.scenario,
                    mode=f"sil c-{variant}")  # fmt: skip
-    c = add_model_columns(run.system, run.plant, c, run.system.values_vector(run.values))
+    c = add_derived_columns(run.system, run.plant, run.scenario, c, run.values,
+                            run.system.values_vector(run.values))
     return _deviations(run, variant, python, c), csv_path
 
 

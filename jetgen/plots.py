@@ -53,6 +53,8 @@ def plot_trajectories(
     axes[-1].set_xlabel("t [s]")
     if plane:
         a, b = plane
+        if reference is None and all(f"{n}_ref" in runs[0].columns for n in plane):
+            reference = [runs[0][f"{n}_ref"] for n in plane]  # the scenario's own reference
         if reference is not None:
             ax_plane.plot(reference[0], reference[1], color="0.6", linewidth=3, alpha=0.5,
                           label="reference")  # fmt: skip

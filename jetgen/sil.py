@@ -181,7 +181,7 @@ def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
     from . import systems
     from .codegen import _environment, describe
     from .codegen.emit import DOUBLE, emit_body
-    from .sim import ClosedLoop, prepare
+    from .sim import ClosedLoop, prepare, written_columns
 
     system = systems.get(system_name)
     run = prepare(system, controller, scenario, options)
@@ -206,8 +206,7 @@ def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
     pvals = system.values_vector(values)
     xp0 = list(run.plant.initial_state(values))
     mp0 = run.plant.initial_memory(xp0, values)
-    columns = ["t", *run.plant.states, *run.plant.memory, *run.controller.state_names,
-               *system.inputs] + (["status"] if run.controller.has_status else [])  # fmt: skip
+    columns = ["t", *written_columns(system, run.plant, run.controller)]
     steps = int(round(run.scenario.duration / system.period))
     context = {
         "c": model, "status_bits": {}, "plant": run.plant.name, "scenario": scenario,

@@ -85,6 +85,37 @@ def initial_params(plant: Plant, controller: Controller) -> list[Param]:
     ]
 
 
+def written_columns(system: FlatSystem, plant: Plant, controller: Controller) -> list[str]:
+    """The columns a closed loop writes after t, in order: plant states and memory,
+    controller states, inputs, status.  The Python loop, the cffi loop and the SIL program
+    all write these; ``add_derived_columns`` computes the rest from them."""
+    return [*plant.states, *plant.memory, *controller.state_names, *system.inputs,
+            *(["status"] if controller.has_status else [])]  # fmt: skip
+
+
+def add_derived_columns(system: FlatSystem, plant: Plant, scenario: Scenario | None,
+                        traj: Trajectory, values: Mapping[str, float],
+                        pp: np.ndarray) -> Trajectory:  # fmt: skip
+    """The columns computed from the written ones: the model state (of a plant in its own
+    coordinates), and where the scenario has a reference, ``<output>_ref`` and ``e``, the
+    distance of the flat output from it."""
+    traj = add_model_columns(system, plant, traj, pp)
+    if scenario is None or scenario.reference is None:
+        return traj
+    ref = reference_path(system, scenario, values, traj.t)
+    pvec = system.p.vector(system.p.names())
+    output = ca.Function("flat_output", [system.x, pvec], [system.y])
+    X = np.array([traj[n] for n in system.states])
+    pc = np.tile(system.values_vector(values)[:, None], (1, len(traj.t)))
+    Y = np.asarray(output.map(len(traj.t))(X, pc))
+    for i, name in enumerate(system.outputs):
+        traj.columns[f"{name}_ref"] = ref[i]
+        traj.derived.append(f"{name}_ref")
+    traj.columns["e"] = np.sqrt(np.sum((Y - ref) ** 2, axis=0))
+    traj.derived.append("e")
+    return traj
+
+
 def add_model_columns(system: FlatSystem, plant: Plant, traj: Trajectory,
                       pp: np.ndarray) -> Trajectory:  # fmt: skip
     """Add the model's states (thesis names) when the plant has coordinates of its own.
@@ -388,17 +419,9 @@ def simulate(
         names = [*plant.states, *controller.state_names]
         raise JetgenError(f"the closed loop diverged: {names[col]} is not finite "
                           f"from t = {float(t[row]):.4g} s")  # fmt: skip
-    columns: dict[str, np.ndarray] = {}
-    for i, n in enumerate(plant.states):
-        columns[n] = X[:, i]
-    for i, n in enumerate(plant.memory):
-        columns[n] = M[:, i]
-    for i, n in enumerate(controller.state_names):
-        columns[n] = X[:, nw + i]
-    for i, n in enumerate(system.inputs):
-        columns[n] = U_arr[:, i]
-    if controller.has_status:
-        columns["status"] = S_arr
+    status = [S_arr] if controller.has_status else []
+    data = np.column_stack([X[:, :nw], M, X[:, nw:], U_arr, *status])
+    columns = {n: data[:, i] for i, n in enumerate(written_columns(system, plant, controller))}
     traj = Trajectory(
         t=np.asarray(t), columns=columns, system=system.name, controller=controller.name,
         scenario=scenario.name if scenario else None, mode=mode, values=values,
@@ -407,7 +430,7 @@ def simulate(
             "inputs": list(system.inputs),
         },
     )  # fmt: skip
-    return add_model_columns(system, plant, traj, pp)
+    return add_derived_columns(system, plant, scenario, traj, values, pp)
 
 
 @dataclass

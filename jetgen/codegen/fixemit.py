@@ -350,10 +350,12 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
             r = system.field_range(n, ctrl, overrides)
             if r is not None:
                 basis[n], held[n] = "declared", (float(r[0]), float(r[1]))
+    jets = [s.name() for s in ca.vertsplit(system.jet.vector)]
+    valid = [*(n for k in names.values() for n in k), *jets, *system.ranges]
     for n in overrides:
-        if n not in basis:
-            raise JetgenError(f"--range {n}: not a field of {system.name}/{ctrl.name}; fields: "
-                              + ", ".join(n for k in names.values() for n in k))  # fmt: skip
+        if n not in valid:
+            raise JetgenError(f"--range {n}: neither a field of {system.name}/{ctrl.name} nor "
+                              f"a jet of its flat output; valid: {', '.join(dict.fromkeys(valid))}")
 
     def capacity(n: str) -> tuple[float, float]:
         if basis.get(n) == "wraps":

@@ -113,9 +113,11 @@ def load_file(spec: str) -> FlatSystem:
     sys.modules[module_name] = module  # dataclasses and pickling look the module up
     try:
         module_spec.loader.exec_module(module)
-    except JetgenError as exc:
+    except JetgenError as exc:  # jetgen refused what the file asked of it: where it asked
         sys.modules.pop(module_name, None)
-        raise JetgenError(f"{path_text}: {exc}") from None
+        frames = [f for f in traceback.extract_tb(exc.__traceback__) if Path(f.filename) == path]
+        where = f"{frames[-1].filename}:{frames[-1].lineno}" if frames else str(path_text)
+        raise JetgenError(f"{where}: {exc}") from None
     except Exception as exc:
         sys.modules.pop(module_name, None)
         raise JetgenError(_cause(exc, path)) from None

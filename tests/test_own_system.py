@@ -1,0 +1,140 @@
+"""A user's own system as a file: what jetgen tells its author when something is wrong.
+
+A file with an error is exit 2 naming the file and the line; a slip in a flat map is refused
+when the controller is first built; C generated before the law changed, or with other
+build-time options, is refused with the command that refreshes it; and a fixed-point field
+too small for the run is reported by name with the time it first saturated.
+"""
+
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+from jetgen.cli import main
+
+CAR = Path(__file__).resolve().parents[1] / "examples" / "car.py"
+
+
+def run_cli(capsys, *args):
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def car_file(tmp_path, name="car.py", replace=None):
+    """examples/car.py, copied (and edited: replace = (old, new)) into tmp_path."""
+    text = CAR.read_text()
+    if replace:
+        assert replace[0] in text
+        text = text.replace(*replace)
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("source, line, cause", [
+    ("import jetgen\n\nx = 1 +\n", 3, "SyntaxError"),
+    ("import jetgen\n\n\nraise ValueError('no such motor')\n", 4, "ValueError: no such motor"),
+    ("from jetgen import NoSuchThing\n", 1, "ImportError"),
+    # raised inside a library the file calls: still the file's line
+    ("import json\n\nPARAMS = json.loads('{')\n", 3, "JSONDecodeError"),
+    ("from jetgen import Chain\n\nCHAIN = Chain(1, 5, [1, 2])\n", 3, "level p = 5"),
+])  # fmt: skip
+def test_a_file_with_an_error_is_exit_2_naming_the_file_and_the_line(capsys, tmp_path, source,
+                                                                    line, cause):  # fmt: skip
+    path = tmp_path / "mine.py"
+    path.write_text(source)
+    code, _, err = run_cli(capsys, "simulate", path)
+    assert code == 2 and err.count("\n") == 1
+    assert f"{path}:{line}:" in err and cause in err
+
+
+def test_an_error_in_the_users_law_names_its_line_when_it_is_built(capsys, tmp_path):
+    path = car_file(tmp_path, replace=("yaw_rate = psi - p.kp * error.error",
+                                       "yaw_rate = psi - p.kp * error.no_such_field"))
+    code, _, err = run_cli(capsys, "simulate", path)
+    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1)
+                if "no_such_field" in text)  # fmt: skip
+    assert code == 2 and err.count("\n") == 1
+    assert f"{path}:{line}: AttributeError" in err
+
+
+def test_a_file_without_a_system_is_exit_2(capsys, tmp_path):
+    path = tmp_path / "empty.py"
+    path.write_text("X = 1\n")
+    code, _, err = run_cli(capsys, "simulate", path)
+    assert code == 2 and "defines no system" in err and str(path.name) in err
+
+
+def test_a_slip_in_a_flat_map_is_refused_when_the_controller_is_first_built(capsys, tmp_path):
+    # the steering map with the wrong sign of the curvature
+    path = car_file(tmp_path, replace=("dy1 * ddy2 - dy2 * ddy1) / speed**3",
+                                       "dy2 * ddy1 - dy1 * ddy2) / speed**3"))
+    code, _, err = run_cli(capsys, "simulate", path)
+    assert code == 2 and "flat maps inconsistent with the model" in err
+    residual = float(re.search(r"residual ([0-9.e+-]+)", err).group(1))
+    assert residual > 1e-3 and "d/dt phi_x[x3] - f[x3]" in err and "at the jet (x1=" in err
+    code, _, err = run_cli(capsys, "simulate", path, "--no-check", "--duration", "1")
+    assert code == 0, err  # the escape: the author knows better
+
+
+def test_c_generated_before_the_law_changed_is_refused_with_the_command_that_refreshes_it(
+        capsys, tmp_path, monkeypatch):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    path = car_file(tmp_path)
+    assert run_cli(capsys, "generate", path, "--variant", "double")[0] == 0
+    assert run_cli(capsys, "compare", path, "--variant", "double", "--duration", "2")[0] == 0
+    # the author changes the law (the steering gain inside it), not a parameter
+    path.write_text(path.read_text().replace("p.L * yaw_rate", "0.9 * p.L * yaw_rate"))
+    code, _, err = run_cli(capsys, "compare", path, "--variant", "double", "--duration", "2")
+    assert code == 2 and err.count("\n") == 1
+    assert "stale" in err and "the controller changed" in err
+    assert "jetgen generate car.py --controller jsc --variant double" in err
+    for command in (["simulate", path, "--backend", "c-double"], ["sil", path],
+                    ["count", path, "--variant", "double"]):
+        code, _, err = run_cli(capsys, *command)
+        assert code == 2 and "stale" in err, command
+
+
+def test_compare_with_a_build_time_option_the_c_was_not_built_with_is_refused(capsys, tmp_path):
+    root = tmp_path / "root"
+    (root / "generated" / "overhead-crane").mkdir(parents=True)
+    committed = Path(__file__).resolve().parents[1] / "generated" / "overhead-crane" / "jsc"
+    shutil.copytree(committed, root / "generated" / "overhead-crane" / "jsc")  # t2=pd
+    code, _, err = run_cli(capsys, "compare", "overhead-crane", "--scenario", "table5.1",
+                           "--variant", "double", "--set", "t2=ff", "--root", root)  # fmt: skip
+    assert code == 2
+    assert "built with options 't1=simple t2=pd', this run asks for 't1=simple t2=ff'" in err
+    assert "--set t1=simple --set t2=ff" in err and f"--root {root}" in err
+    code, out, _ = run_cli(capsys, "generate", "overhead-crane", "--controller", "jsc",
+                           "--variant", "double", "--set", "t2=ff", "--root", root)  # fmt: skip
+    assert code == 0
+    header = (root / "generated" / "overhead-crane" / "jsc" / "double" /
+              "overhead_crane_jsc_double.h").read_text()  # fmt: skip
+    assert '#define OVERHEAD_CRANE_JSC_DOUBLE_OPTIONS "t1=simple t2=ff"' in header
+    code, out, _ = run_cli(capsys, "compare", "overhead-crane", "--scenario", "table5.1",
+                           "--variant", "double", "--set", "t2=ff", "--root", root,
+                           "--duration", "2")  # fmt: skip
+    assert code == 0 and "OUTSIDE" not in out
+
+
+def test_a_field_too_small_for_the_run_is_reported_by_name_with_its_first_time(
+        capsys, tmp_path, monkeypatch):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    path = car_file(tmp_path)
+    # a scheduled speed of at most 0.5 m/s for a circle driven at 1 m/s
+    assert run_cli(capsys, "generate", path, "--variant", "fixed", "--range", "dx1=-0.5:0.5",
+                   "--range", "dx2=-0.5:0.5")[0] == 0  # fmt: skip
+    code, out, _ = run_cli(capsys, "simulate", path, "--scenario", "circle",
+                           "--backend", "c-fixed", "--duration", "20")  # fmt: skip
+    assert code == 0
+    found = re.search(r"SATURATED at (\d+) of 2001 samples from t = ([0-9.]+) s", out)
+    assert found, out
+    assert int(found.group(1)) > 0 and 0.0 < float(found.group(2)) < 20.0
+    # the same run in the declared ranges saturates nowhere
+    assert run_cli(capsys, "generate", path, "--variant", "fixed")[0] == 0
+    code, out, _ = run_cli(capsys, "simulate", path, "--scenario", "circle",
+                           "--backend", "c-fixed", "--duration", "20")  # fmt: skip
+    assert code == 0 and "SATURATED" not in out
