@@ -10,7 +10,6 @@ import argparse
 import os
 import sys
 import tempfile
-import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -225,7 +224,7 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_generate(args) -> int:
-    from .codegen import all_targets, default_out, generate
+    from .codegen import all_targets, default_out, generate, parse_range
 
     if args.all:
         if args.system or args.controller or args.variant or args.out or args.set:
@@ -245,7 +244,7 @@ def _cmd_generate(args) -> int:
         if args.out and len(targets) > 1:
             raise JetgenError("--out needs one --controller and one --variant")
         options = _build_options(system, _overrides(args))
-    ranges = dict(_parse_range(text) for text in args.range)
+    ranges = dict(parse_range(text) for text in args.range)
     for name, controller, variant in targets:
         out = args.out or default_out(name, controller, variant, args.root)
         path, model = generate(name, controller, variant, out, with_model=True,
@@ -262,19 +261,6 @@ def _cmd_generate(args) -> int:
                 print(f"  {name:<14} {'int32_t':>8} {'Q' + str(31 - frac) + '.' + str(frac):>8} "
                       f"{'(init)':>22}")  # fmt: skip
     return 0
-
-
-def _parse_range(text: str) -> tuple[str, tuple[float, float]]:
-    name, sep, span = text.partition("=")
-    lo, colon, hi = span.partition(":")
-    try:
-        bounds = (float(lo), float(hi))
-    except ValueError:
-        bounds = None
-    if not sep or not colon or bounds is None or not bounds[0] < bounds[1] \
-            or not all(abs(b) < 1e9 for b in bounds):
-        raise JetgenError(f"--range expects NAME=LO:HI with finite LO < HI, got {text!r}")
-    return name.strip(), bounds
 
 
 def _cmd_compare(args) -> int:
@@ -384,16 +370,6 @@ COMMANDS = {"list": _cmd_list, "simulate": _cmd_simulate, "generate": _cmd_gener
             "firmware": _cmd_firmware, "pil": _cmd_pil}  # fmt: skip
 
 
-def _in_user_file(exc: BaseException) -> str | None:
-    """'FILE:LINE: Type: message' when the error was raised in a user's system file."""
-    files = systems.user_files()
-    frames = [f for f in traceback.extract_tb(exc.__traceback__) if f.filename in files]
-    if not frames:
-        return None
-    message = str(exc).splitlines()[0] if str(exc) else ""
-    return f"{frames[-1].filename}:{frames[-1].lineno}: {type(exc).__name__}: {message}"
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = _build_parser().parse_args(argv)
@@ -403,7 +379,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"jetgen: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except Exception as exc:
-        where = _in_user_file(exc)
+        where = systems.in_user_file(exc)
         if where is None:
             raise  # a bug of jetgen's own: its traceback is what a report needs
         print(f"jetgen: error: {where}", file=sys.stderr)

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .codegen import check_current, default_out, prefix_of
+from .codegen.fixemit import from_field, to_field
 from .controller import Controller, identifier
 from .errors import JetgenError
 
@@ -126,13 +127,9 @@ class CStep:
         """A value for field ``name``: Q-scaled and saturated for the fixed variant."""
         if not self.fixed:
             return float(value)
-        from .codegen.fixemit import to_field
-
         return to_field(float(value), self._frac(name), 16 if name in self._narrow else 32)
 
     def _from_c(self, name: str, value) -> float:
-        from .codegen.fixemit import from_field
-
         return from_field(value, self._frac(name)) if self.fixed else float(value)
 
     def step(self, meas: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, float]:

@@ -20,6 +20,7 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import casadi as ca
 import jinja2
 
 from .. import __version__, systems
@@ -33,9 +34,6 @@ from .emit import DOUBLE, FLOAT, Arith, Body, emit_body
 FIXED = Arith("int32_t", "")
 VARIANTS = {"double": DOUBLE, "float": FLOAT, "fixed": FIXED}
 
-# Status bits of the generated step; the low byte is the controller's own status.
-STATUS_BITS = C_BITS
-FIXED_STATUS_BITS = FIXED_BITS
 
 
 @dataclass
@@ -119,14 +117,15 @@ def options_text(options: dict[str, str]) -> str:
     return " ".join(f"{k}={v}" for k, v in sorted(options.items()))
 
 
-def fingerprint(ctrl: Controller, variant: str, ranges: dict | None = None) -> str:
+def fingerprint(ctrl: Controller, variant: str, ranges: dict | None = None,
+                function: ca.Function | None = None) -> str:
     """What the generated C was built from: the step Function, the options, jetgen's version.
 
     The same controller built the same way gives the same fingerprint in every process, so
     a consumer of generated C can tell whether it is current without generating it again.
     """
-    step = ctrl.step(ctrl.system.period, "euler")
-    text = "\0".join([step.function.serialize(), json.dumps(ctrl.options, sort_keys=True),
+    function = function or ctrl.step(ctrl.system.period, "euler").function
+    text = "\0".join([function.serialize(), json.dumps(ctrl.options, sort_keys=True),
                       json.dumps(sorted((ranges or {}).items())), variant,
                       __version__])  # fmt: skip
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -136,13 +135,22 @@ def ranges_text(ranges: dict) -> str:
     return " ".join(f"{n}={lo:.17g}:{hi:.17g}" for n, (lo, hi) in sorted(ranges.items()))
 
 
+def parse_range(text: str) -> tuple[str, tuple[float, float]]:
+    """NAME=LO:HI as generate --range and the header's RANGES spell it."""
+    name, sep, span = text.partition("=")
+    lo, colon, hi = span.partition(":")
+    try:
+        bounds = (float(lo), float(hi))
+    except ValueError:
+        bounds = None
+    if not sep or not colon or bounds is None or not bounds[0] < bounds[1] \
+            or not all(abs(b) < 1e9 for b in bounds):
+        raise JetgenError(f"--range expects NAME=LO:HI with finite LO < HI, got {text!r}")
+    return name.strip(), bounds
+
+
 def parse_ranges(text: str) -> dict[str, tuple[float, float]]:
-    found = {}
-    for item in text.split():
-        name, _, span = item.partition("=")
-        lo, _, hi = span.partition(":")
-        found[name] = (float(lo), float(hi))
-    return found
+    return dict(parse_range(item) for item in text.split())
 
 
 _RANGES = re.compile(r'#define \w+_RANGES "([^"]*)"')
@@ -232,7 +240,8 @@ def describe(system: FlatSystem, controller: str, variant: str,
         states=states, measurements=measurements, inputs=inputs, body=body,
         own_status=list(system.status_bits), scenarios=scenarios, fracs=fracs,
         fixed_policy=policy, ranges=report, narrow=narrow, options=dict(ctrl.options),
-        fingerprint=fingerprint(ctrl, variant, ranges), range_overrides=dict(ranges or {}),
+        fingerprint=fingerprint(ctrl, variant, ranges, step.function),
+        range_overrides=dict(ranges or {}),
     )  # fmt: skip
 
 
@@ -259,7 +268,7 @@ ARTIFACTS = {
 def render(model: ControllerC) -> dict[str, str]:
     env = _environment()
     fixed = model.variant == "fixed"
-    bits = {**STATUS_BITS, **FIXED_STATUS_BITS} if fixed else STATUS_BITS
+    bits = {**C_BITS, **FIXED_BITS} if fixed else C_BITS  # the low byte is the controller's
     context = {"c": model, "status_bits": bits}
     artifacts = {("controller_fixed.c.j2" if fixed and t == "controller.c.j2" else t): n
                  for t, n in ARTIFACTS.items()}  # fmt: skip

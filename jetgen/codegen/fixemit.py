@@ -459,6 +459,8 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
     for n in ctrl.state_names:
         mags[f"{n}_0"] = mags[n]
     narrow: set[str] = set()
+    # The field whose format a field shares: a state's initial value, its state's.
+    owner = {n: n[:-2] if n.endswith("_0") and n[:-2] in ctrl.state_names else n for n in mags}
     basis: dict[str, str] = {}
     held: dict[str, tuple[float, float]] = {}
     if policy == "uniform":
@@ -468,13 +470,13 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
         basis, held = field_bases(system, ctrl, fun, names, mags, overrides or {})
         fracs = {}
         for n, m in mags.items():
-            kind = basis.get(n.removesuffix("_0") if n.endswith("_0") else n, "recorded")
+            kind = basis.get(owner[n], "recorded")
             if kind == "wraps":
                 fracs[n] = TURNS
             elif kind == "integer":
                 fracs[n] = 0
             elif kind in ("declared", "proven"):
-                lo, hi = held[n.removesuffix("_0") if n not in held else n]
+                lo, hi = held[owner[n]]
                 fracs[n] = frac_for_bound(max(abs(lo), abs(hi)))
             else:
                 fracs[n] = frac_for(m)
@@ -507,10 +509,9 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
         body = emitter.emit(c_inputs, c_outputs)
     report = []
     for n, f in fracs.items():
-        own = n.removesuffix("_0") if n.endswith("_0") and n not in basis else n
         report.append(FieldRange(n, f, 16 if n in narrow else 32, mags.get(n, 0.0),
-                                 basis.get(own, "values" if n in names["p"] else "recorded"),
-                                 held.get(own)))  # fmt: skip
+                                 basis.get(owner[n], "values" if n in names["p"] else "recorded"),
+                                 held.get(owner[n])))  # fmt: skip
     return body, fracs, report, description, narrow
 
 

@@ -78,13 +78,13 @@ def _system_of(target: object, origin: str, class_name: str | None = None) -> ty
     return target
 
 
-def _cause(exc: BaseException, path: Path | None = None) -> str:
-    """'FILE:LINE: Type: message', the line being the deepest one in ``path``."""
+def _cause(exc: BaseException, paths: set[Path] | None = None) -> str:
+    """'FILE:LINE: Type: message', the line being the deepest one in one of ``paths``."""
     if isinstance(exc, SyntaxError) and exc.filename:
         return f"{exc.filename}:{exc.lineno}: SyntaxError: {exc.msg}"
     where = ""
     frames = traceback.extract_tb(exc.__traceback__)
-    inside = [f for f in frames if path is not None and Path(f.filename) == path]
+    inside = [f for f in frames if paths and Path(f.filename) in paths]
     frame = (inside or frames or [None])[-1]
     if frame is not None:
         where = f"{frame.filename}:{frame.lineno}: "
@@ -120,7 +120,7 @@ def load_file(spec: str) -> FlatSystem:
         raise JetgenError(f"{where}: {exc}") from None
     except Exception as exc:
         sys.modules.pop(module_name, None)
-        raise JetgenError(_cause(exc, path)) from None
+        raise JetgenError(_cause(exc, {path})) from None
     cls = _system_of(module, str(path_text), class_name)
     _discover()
     known = _origins.get(cls.name)
@@ -172,9 +172,17 @@ def command_name(name: str) -> str:
         return str(path)
 
 
-def user_files() -> set[str]:
-    """The files users' systems were loaded from (their errors are reported by line)."""
-    return {o for o in _origins.values() if o.endswith(".py")}
+def _user_paths() -> set[Path]:
+    return {Path(o) for o in _origins.values() if o.endswith(".py")}
+
+
+def in_user_file(exc: BaseException) -> str | None:
+    """'FILE:LINE: Type: message' where ``exc`` was raised in a user's system file (its
+    controller, its maps), else None: the error is then jetgen's own."""
+    paths = _user_paths()
+    if not any(Path(f.filename) in paths for f in traceback.extract_tb(exc.__traceback__)):
+        return None
+    return _cause(exc, paths)
 
 
 def get(name: str) -> FlatSystem:
@@ -191,6 +199,6 @@ def get(name: str) -> FlatSystem:
         except JetgenError:
             raise
         except Exception as exc:
-            path = Path(_origins[name]) if _origins[name].endswith(".py") else None
-            raise JetgenError(f"{name}: building the system failed: {_cause(exc, path)}") from None
+            raise JetgenError(f"{name}: building the system failed: "
+                              f"{_cause(exc, _user_paths())}") from None
     return _instances[name]
