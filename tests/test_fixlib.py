@@ -42,6 +42,8 @@ int32_t w_sqrtr(uint32_t u, int k) { return tfx_sqrtr(u, k); }
 int32_t w_atan2r(int32_t y, int32_t x) { return tfx_atan2r(y, x); }
 int32_t w_polar(int32_t y, int32_t x, int32_t *mag) { return tfx_polar(y, x, mag); }
 uint32_t w_turns(int32_t a, int fa) { return tfx_turns(a, fa); }
+int32_t w_radians(int32_t a) { return tfx_radians(a); }
+int32_t w_mulc_sat(int32_t a, int32_t c, int32_t limit) { return tfx_mulc_sat(a, c, limit, &ctx); }
 int32_t w_sin32(uint32_t angle) { return tfx_sin32(angle); }
 uint32_t w_sat(void) { return ctx.saturations; }
 uint32_t w_divz(void) { return ctx.div_by_zero; }
@@ -65,6 +67,7 @@ int32_t w_subs(int32_t, int32_t);
 int32_t w_divr(int32_t, int32_t, int, int32_t, int); int32_t w_sqrtr(uint32_t, int);
 int32_t w_atan2r(int32_t, int32_t); int32_t w_polar(int32_t, int32_t, int32_t *);
 uint32_t w_turns(int32_t, int); int32_t w_sin32(uint32_t);
+int32_t w_radians(int32_t); int32_t w_mulc_sat(int32_t, int32_t, int32_t);
 """
 
 
@@ -242,6 +245,34 @@ def test_16_bit_factor_products_round_exactly_and_saturate_where_they_do_not_fit
                 assert short(a, b, s) == want, (signed, a, b, s)
             assert fx.w_sat() == before + (exact != want), (signed, a, b, s)
     assert fx.w_mulc(-3, 715827882) == -2147483646  # a constant factor stays one product
+
+
+def test_a_binary_angle_reads_into_radians_within_its_documented_688_units(fx):
+    """a pi/4 (Q29 radians of a binary angle) from two MULS: within 688 units, 1.3e-6 rad,
+    over every int32 edge and a dense sweep; the bound is nearly reached at the ends."""
+    rng = np.random.default_rng(31)
+    angles = [-(2**31), -(2**31) + 1, -1, 0, 1, 2**31 - 1, 2**30, -(2**30)]
+    angles += [int(a) for a in rng.integers(-(2**31), 2**31, 200000)]
+    worst = max(abs(fx.w_radians(a) - a * math.pi / 4) for a in angles)
+    assert worst <= 688
+    assert worst > 600  # the documented figure is the real one, not a loose bound
+
+
+def test_an_integer_times_a_constant_is_exact_or_saturates_counted(fx):
+    """mulc_sat: a turn counter times 2 pi in its format: a c where |a| <= INT32_MAX / |c|,
+    else +-INT32_MAX with the saturation counted."""
+    rng = np.random.default_rng(32)
+    for c in (421657428, -421657428, 843314857, 3, -(2**30)):
+        limit = (2**31 - 1) // abs(c)
+        for a in [-(2**31), -limit - 1, -limit, -1, 0, 1, limit, limit + 1, 2**31 - 1,
+                  *(int(v) for v in rng.integers(-2 * limit - 2, 2 * limit + 3, 200))]:
+            before = fx.w_sat()
+            got = fx.w_mulc_sat(a, c, limit)
+            if abs(a) <= limit:
+                assert got == a * c and fx.w_sat() == before, (a, c)
+            else:
+                assert got == (2**31 - 1) * (1 if (a > 0) == (c > 0) else -1), (a, c)
+                assert fx.w_sat() == before + 1, (a, c)
 
 
 def test_floor_division_by_a_constant_is_exact(fx):

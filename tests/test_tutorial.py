@@ -10,6 +10,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 JETGEN = [sys.executable, "-m", "jetgen"]
+WARNINGS = ["-std=c99", "-Wall", "-Wextra", "-Wconversion", "-Werror"]
 
 
 def _tutorial_commands() -> list[str]:
@@ -34,6 +35,17 @@ def test_every_command_of_the_tutorial_runs_as_written_outside_the_repository(tm
     assert header[:4] == ["t", "x1", "x2", "x3"] and "status" in header
     fixed = tmp_path / "generated" / "car" / "jsc" / "fixed" / "car_jsc_fixed.h"
     assert "CAR_JSC_FIXED_FINGERPRINT" in fixed.read_text()
+    # The user's C keeps the contract of jetgen's own: clean under -Werror, host and M0.
+    for variant in ("double", "float", "fixed"):
+        directory = tmp_path / "generated" / "car" / "jsc" / variant
+        extra = ["-Wdouble-promotion"] if variant == "float" else []
+        for cc in (["gcc"], ["arm-none-eabi-gcc", "-mcpu=cortex-m0", "-mthumb",
+                             "-mfloat-abi=soft"]):  # fmt: skip
+            done = subprocess.run([*cc, *WARNINGS, *extra, "-O2", "-c",
+                                   str(directory / f"car_jsc_{variant}.c"), f"-I{directory}",
+                                   "-o", str(tmp_path / "car.o")],
+                                  capture_output=True, text=True)  # fmt: skip
+            assert done.returncode == 0, f"{cc[0]} {variant}: {done.stderr[:500]}"
     listed = outputs["jetgen list car.py"]
     assert f"from: {tmp_path / 'car.py'}" in listed
     for command, out in outputs.items():

@@ -619,7 +619,7 @@ class ProvenEmitter:
         if node.op == ca.OP_CONST:
             f = proven
         else:
-            seen = self.observed[node.k]
+            seen = max(self.observed[node.k], self.least_nonzero(i))
             f = max(proven, min(frac_for(seen), frac_for_bound(seen * HEADROOM, bits)))
         if i in self.integer and proven < f:
             # An integer is exact in any format: where its proven range exceeds the one seen, it
@@ -641,6 +641,22 @@ class ProvenEmitter:
             lo, hi = node.lo - err, node.hi + err
         self.f[i] = f
         node.lo, node.hi = lo, hi
+
+    def least_nonzero(self, i: int) -> float:
+        """The least |value| node i takes when it is not 0, where that is known: 1 for an
+        integer whose proven range reaches it, |c| for an integer times a constant c.  A
+        format sized from runs where the value stayed 0 must still hold it."""
+        node = self.graph.nodes[i]
+        if i in self.integer and node.magnitude >= 1:
+            return 1.0
+        if node.op == ca.OP_MUL:
+            consts = [self.graph.nodes[j] for j in node.args
+                      if self.graph.nodes[j].op == ca.OP_CONST]  # fmt: skip
+            others = [j for j in node.args if self.graph.nodes[j].op != ca.OP_CONST]
+            if len(consts) == 1 and len(others) == 1 and others[0] in self.integer \
+                    and self.graph.nodes[others[0]].magnitude >= 1:
+                return abs(consts[0].value)
+        return 0.0
 
     ALIGNED = {ca.OP_ADD, ca.OP_SUB, ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE, ca.OP_FMIN,
                ca.OP_FMAX}  # users that read their arguments in a common format W
@@ -943,7 +959,7 @@ class ProvenEmitter:
             # An integer (a turn counter) times a constant: exact where |a| <= INT32_MAX / |C|,
             # saturated beyond; one MULS and two comparisons however wide a's proven range.
             C = round(c * 2.0**fo)
-            if abs(C) >= 2**CONST_BITS and ba * abs(C) > LIMIT:
+            if LIMIT >= abs(C) >= 2**CONST_BITS and ba * abs(C) > LIMIT:
                 limit = LIMIT // abs(C)
                 return f"{self.p}_mulc_sat({a}, {C if C >= 0 else f'({C})'}, {limit}, {self.ctx})"
         f = fo
@@ -952,6 +968,7 @@ class ProvenEmitter:
         C = round(c * 2.0 ** (f - fa))
         if abs(C) < 2**CONST_BITS or ba * abs(C) > LIMIT:
             return None
+        _domain("mulc", abs(C), 0, LIMIT)  # the constant is an int32 literal
         expr = f"{self.p}_mulc({a}, {C if C >= 0 else f'({C})'})"
         return self.conv(expr, f, fo, ba * abs(C))
 

@@ -237,8 +237,8 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     if (v116 != 0) {
         v159 = (((1686629713) + 4) >> 3) + unicycle_jsc_switching_fixed_rnd(v158, 1);
         v162 = unicycle_jsc_switching_fixed_floordiv(v159, 41722u, 44, 421657428);
-        v163 = unicycle_jsc_switching_fixed_mulc_sat(v162, 843314857, 2, &ctx);
-        v164 = unicycle_jsc_switching_fixed_subs(v158, v163, &ctx);
+        v163 = unicycle_jsc_switching_fixed_mulc(v162, 421657428);
+        v164 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(unicycle_jsc_switching_fixed_rnd(v158, 1), v163, &ctx), 1, &ctx);
     }
     v168 = v116 != 0 ? v164 : v158;
     v169 = unicycle_jsc_switching_fixed_mul16_sat(v168, v114, 11, &ctx);

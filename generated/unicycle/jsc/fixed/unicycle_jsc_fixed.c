@@ -199,8 +199,8 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     if (v90 != 0) {
         v131 = (((1686629713) + 4) >> 3) + unicycle_jsc_fixed_rnd(v130, 1);
         v134 = unicycle_jsc_fixed_floordiv(v131, 41722u, 44, 421657428);
-        v135 = unicycle_jsc_fixed_mulc_sat(v134, 843314857, 2, &ctx);
-        v136 = unicycle_jsc_fixed_subs(v130, v135, &ctx);
+        v135 = unicycle_jsc_fixed_mulc(v134, 421657428);
+        v136 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(unicycle_jsc_fixed_rnd(v130, 1), v135, &ctx), 1, &ctx);
     }
     v140 = v90 != 0 ? v136 : v130;
     v141 = unicycle_jsc_fixed_mul16_sat(v140, v88, 11, &ctx);
