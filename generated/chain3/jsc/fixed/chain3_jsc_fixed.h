@@ -32,7 +32,8 @@ extern "C" {
 #define CHAIN3_JSC_FIXED_DIV_BY_ZERO 0x800
 #define CHAIN3_JSC_FIXED_SATURATED 0x1000
 /* Fixed point: field NAME holds round(value * 2^CHAIN3_JSC_FIXED_Q_NAME) as int32_t, or as
- * int16_t where the parameters struct says so (then saturated to its range). */
+ * int16_t where the parameters struct says so (then saturated to its range).
+ */
 #define CHAIN3_JSC_FIXED_Q_y 29
 #define CHAIN3_JSC_FIXED_Q_dy 30
 #define CHAIN3_JSC_FIXED_Q_ddy 30

@@ -32,7 +32,8 @@ extern "C" {
 #define LINEAR2_STATE_FEEDBACK_FIXED_DIV_BY_ZERO 0x800
 #define LINEAR2_STATE_FEEDBACK_FIXED_SATURATED 0x1000
 /* Fixed point: field NAME holds round(value * 2^LINEAR2_STATE_FEEDBACK_FIXED_Q_NAME) as int32_t, or as
- * int16_t where the parameters struct says so (then saturated to its range). */
+ * int16_t where the parameters struct says so (then saturated to its range).
+ */
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_x1 21
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_x2 21
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_k 13

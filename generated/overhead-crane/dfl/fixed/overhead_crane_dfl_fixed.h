@@ -34,7 +34,8 @@ extern "C" {
 #define OVERHEAD_CRANE_DFL_FIXED_DIV_BY_ZERO 0x800
 #define OVERHEAD_CRANE_DFL_FIXED_SATURATED 0x1000
 /* Fixed point: field NAME holds round(value * 2^OVERHEAD_CRANE_DFL_FIXED_Q_NAME) as int32_t, or as
- * int16_t where the parameters struct says so (then saturated to its range). */
+ * int16_t where the parameters struct says so (then saturated to its range).
+ */
 #define OVERHEAD_CRANE_DFL_FIXED_Q_x1 26
 #define OVERHEAD_CRANE_DFL_FIXED_Q_x2 26
 #define OVERHEAD_CRANE_DFL_FIXED_Q_L1 27

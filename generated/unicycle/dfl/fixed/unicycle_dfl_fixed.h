@@ -33,7 +33,11 @@ extern "C" {
 #define UNICYCLE_DFL_FIXED_DIV_BY_ZERO 0x800
 #define UNICYCLE_DFL_FIXED_SATURATED 0x1000
 /* Fixed point: field NAME holds round(value * 2^UNICYCLE_DFL_FIXED_Q_NAME) as int32_t, or as
- * int16_t where the parameters struct says so (then saturated to its range). */
+ * int16_t where the parameters struct says so (then saturated to its range).
+ * Binary angles (Q_NAME 32): x3 hold round(value * 2^32 / (2 pi)) modulo
+ * 2^32, read as int32; the controller reads them modulo 2 pi, so pass the angle as it
+ * winds, wrapped: no whole turn is lost.
+ */
 #define UNICYCLE_DFL_FIXED_Q_x1 25
 #define UNICYCLE_DFL_FIXED_Q_x2 25
 #define UNICYCLE_DFL_FIXED_Q_x3 32

@@ -33,7 +33,8 @@ extern "C" {
 #define UNICYCLE_JSC_DIRECT_FIXED_DIV_BY_ZERO 0x800
 #define UNICYCLE_JSC_DIRECT_FIXED_SATURATED 0x1000
 /* Fixed point: field NAME holds round(value * 2^UNICYCLE_JSC_DIRECT_FIXED_Q_NAME) as int32_t, or as
- * int16_t where the parameters struct says so (then saturated to its range). */
+ * int16_t where the parameters struct says so (then saturated to its range).
+ */
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_x1 25
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_x2 25
 #define UNICYCLE_JSC_DIRECT_FIXED_Q_x3 24
