@@ -69,7 +69,7 @@ count: setup
 	$(VENV)/bin/jetgen count $(SYSTEM) --controller $(CONTROLLER) --variant $(VARIANT)
 
 lint: venv
-	$(VENV)/bin/ruff check jetgen tests
+	$(VENV)/bin/ruff check jetgen tests examples
 
 clean:
 	rm -rf build out .pytest_cache .ruff_cache

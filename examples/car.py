@@ -21,8 +21,6 @@ Run it (from any directory, with jetgen installed):
     jetgen compare car.py --scenario circle --variant fixed
 """
 
-import math
-
 import casadi as ca
 
 from jetgen import (
@@ -105,8 +103,7 @@ class Car(FlatSystem):
         sj = Scheduled(self, sched)
         chi1, chi2 = sched.chi[0][0], sched.chi[1][0]
         heading = planar_heading(chi1, chi2, p.eps)
-        ptheta = heading.memory[1].symbol
-        error = HeadingError(self.x[2], heading.theta, heading.started, ptheta)
+        error = HeadingError(self.x[2], heading)
         dchi1, dchi2 = sj.values[(0, 2)], sj.values[(1, 2)]
         psi = quotient(chi1 * dchi2 - chi2 * dchi1, heading.speed**2)  # the yaw rate of chi
         yaw_rate = psi - p.kp * error.error

@@ -61,6 +61,7 @@ class PlanarHeading:
     speed: ca.SX
     singular: ca.SX
     started: ca.SX  # 0 at the first sample, then 1
+    ptheta: ca.SX  # theta at the previous sample
     memory: list[Memory] = field(default_factory=list)
 
 
@@ -70,7 +71,7 @@ def planar_heading(vx, vy, eps) -> PlanarHeading:
     started, ptheta = ca.SX.sym("started"), ca.SX.sym("ptheta")
     theta = ca.if_else(ca.logic_and(singular, started), ptheta, ca.atan2(vy, vx))
     memory = [Memory(started, ca.SX(1), integer=True), Memory(ptheta, theta)]
-    return PlanarHeading(theta, speed, singular, started, memory)
+    return PlanarHeading(theta, speed, singular, started, ptheta, memory)
 
 
 def _turn(step):
@@ -93,30 +94,29 @@ class HeadingError:
     """
 
     heading: ca.SX  # the measured heading, any real
-    theta: ca.SX  # the reference direction, in [-pi, pi]
-    started: ca.SX
-    ptheta: ca.SX
+    direction: PlanarHeading  # the reference direction theta it tracks
     counter: bool = True
     memory: list[Memory] = field(default_factory=list, init=False)
     jump: dict[str, ca.SX] = field(default_factory=dict, init=False)
     error: ca.SX = field(init=False)
 
     def __post_init__(self):
+        theta, started = self.direction.theta, self.direction.started
         if not self.counter:
-            self.error = self.heading - self.theta
+            self.error = self.heading - theta
             return
         kw, n3, pa3 = ca.SX.sym("kw"), ca.SX.sym("n3"), ca.SX.sym("pa3")
         a3 = principal(self.heading)
         # theta dropping by 2 pi lowers k (4.24); a3 dropping by 2 pi is x3 passing +pi.
-        self.jump["kw"] = kw - ca.if_else(self.started, _turn(self.theta - self.ptheta), 0)
+        self.jump["kw"] = kw - ca.if_else(started, _turn(theta - self.direction.ptheta), 0)
         # The jump counts a3's turn since the last sample and records a3 (pa3); the error
         # adds any turn since then, which is none at a sample (the term folds away in the
         # discrete step) but keeps e continuous in x3 within a continuous simulation's flow.
-        self.jump["n3"] = n3 + ca.if_else(self.started, _turn(a3 - pa3), 0)
+        self.jump["n3"] = n3 + ca.if_else(started, _turn(a3 - pa3), 0)
         self.jump["pa3"] = a3
         self.memory = [Memory(kw, integer=True, unbounded=True),
                        Memory(n3, integer=True, unbounded=True), Memory(pa3)]
-        self.error = (a3 - self.theta) + TWO_PI * (n3 + _turn(a3 - pa3) + kw)
+        self.error = (a3 - theta) + TWO_PI * (n3 + _turn(a3 - pa3) + kw)
 
     @property
     def wraps(self) -> tuple[str, ...]:

@@ -78,18 +78,21 @@ def _system_of(target: object, origin: str, class_name: str | None = None) -> ty
     return target
 
 
+def _where(exc: BaseException, paths: set[Path] | None = None) -> str:
+    """'FILE:LINE' of the deepest frame of ``exc`` in one of ``paths`` (else its deepest)."""
+    frames = traceback.extract_tb(exc.__traceback__)
+    inside = [f for f in frames if paths and Path(f.filename) in paths]
+    frame = (inside or frames or [None])[-1]
+    return f"{frame.filename}:{frame.lineno}" if frame is not None else ""
+
+
 def _cause(exc: BaseException, paths: set[Path] | None = None) -> str:
     """'FILE:LINE: Type: message', the line being the deepest one in one of ``paths``."""
     if isinstance(exc, SyntaxError) and exc.filename:
         return f"{exc.filename}:{exc.lineno}: SyntaxError: {exc.msg}"
-    where = ""
-    frames = traceback.extract_tb(exc.__traceback__)
-    inside = [f for f in frames if paths and Path(f.filename) in paths]
-    frame = (inside or frames or [None])[-1]
-    if frame is not None:
-        where = f"{frame.filename}:{frame.lineno}: "
     message = str(exc).splitlines()[0] if str(exc) else ""
-    return f"{where}{type(exc).__name__}: {message}".rstrip(": ")
+    where = _where(exc, paths)
+    return f"{where + ': ' if where else ''}{type(exc).__name__}: {message}".rstrip(": ")
 
 
 def is_file_spec(spec: str) -> bool:
@@ -115,9 +118,8 @@ def load_file(spec: str) -> FlatSystem:
         module_spec.loader.exec_module(module)
     except JetgenError as exc:  # jetgen refused what the file asked of it: where it asked
         sys.modules.pop(module_name, None)
-        frames = [f for f in traceback.extract_tb(exc.__traceback__) if Path(f.filename) == path]
-        where = f"{frames[-1].filename}:{frames[-1].lineno}" if frames else str(path_text)
-        raise JetgenError(f"{where}: {exc}") from None
+        inside = any(Path(f.filename) == path for f in traceback.extract_tb(exc.__traceback__))
+        raise JetgenError(f"{_where(exc, {path}) if inside else path_text}: {exc}") from None
     except Exception as exc:
         sys.modules.pop(module_name, None)
         raise JetgenError(_cause(exc, {path})) from None

@@ -170,11 +170,9 @@ class Unicycle(FlatSystem):
         x1, x3 = self.x[0], self.x[2]
         # Heading reference atan2(chi2, chi1) (4.21), held on the exceptional set |chi| <= eps
         # (status SINGULAR); |chi| is u1 of (4.20).
-        direction_of = planar_heading(chi1, chi2, p.eps)
-        theta, speed, singular, started = (direction_of.theta, direction_of.speed,
-                                           direction_of.singular, direction_of.started)
-        ptheta = direction_of.memory[1].symbol
-        memory, jump = list(direction_of.memory), {}
+        aim = planar_heading(chi1, chi2, p.eps)
+        speed, singular, started = aim.speed, aim.singular, aim.started
+        memory, jump = list(aim.memory), {}
         # Previous sample of the scheduled velocity, for (4.111).
         pchi1, pchi2 = ca.SX.sym("pchi1"), ca.SX.sym("pchi2")
         memory += [Memory(pchi1, chi1), Memory(pchi2, chi2)]
@@ -196,7 +194,7 @@ class Unicycle(FlatSystem):
         psi = ca.if_else(singular, 0, psi_raw)
 
         # (4.24) and the measured heading's own turns: x3 is read modulo 2 pi.
-        tracking = HeadingError(x3, theta, started, ptheta, counter=counter)
+        tracking = HeadingError(x3, aim, counter=counter)
         memory += tracking.memory
         jump.update(tracking.jump)
         error = tracking.error
