@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
+from .blocks import pd_track
 from .controller import Controller, Scheduled
 from .errors import JetgenError
 from .flatsys import FlatSystem, Scenario, controller
@@ -199,7 +200,7 @@ def build(geometry: CraneGeometry) -> type[FlatSystem]:
             dL = ca.jtimes(L, qv, dq)
             Lh, dLh = ca.substitute([L, dL], [self.x], [sj.x_hat])  # on the scheduled jet
             Th = sj.u_hat
-            pd = Th - p.kp * (L - Lh) - p.kd * (dL - dLh)
+            pd = pd_track(Th, L - Lh, dL - dLh, p.kp, p.kd)
             if options["t2"] == "ff":
                 pd[h] = Th[h]  # the main cable by its feed-forward alone
             return Controller(self, "jsc", pd, sched)

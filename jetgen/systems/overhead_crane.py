@@ -54,6 +54,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..blocks import pd_track
 from ..controller import Controller, Memory, Scheduled, State
 from ..errors import JetgenError
 from ..flatsys import FlatSystem, Scenario, controller
@@ -259,13 +260,13 @@ class OverheadCrane(FlatSystem):
         lamh = sj(self.lam_of_jet(self.jet, p))
         T = ca.SX.sym("T", 2)
         lam = self.lam(x, T, p)  # the model's lambda3 under the commands being solved for
-        T1 = T1h - p.kp * (L1 - L1h) - p.kd * (dL1 - dL1h)  # (5.59)
+        T1 = pd_track(T1h, L1 - L1h, dL1 - dL1h, p.kp, p.kd)  # (5.59)
         if options["t1"] == "compensated":
             T1 = T1 - lam * (x1 - L2) + lamh * (x1 - L2h)  # (5.57)
         rope, rope_h = L1 + L2 - p.l, L1h + L2h - p.l
         ddL2h = sj.d(self.positions_of_jet(self.jet, p)[3], 2)
         residual2 = {
-            "pd": T[1] - (T2h - p.kp * (L2 - L2h) - p.kd * (dL2 - dL2h)),  # (5.138)
+            "pd": T[1] - pd_track(T2h, L2 - L2h, dL2 - dL2h, p.kp, p.kd),  # (5.138)
             "ff": T[1] - T2h,  # (5.53)
             "ratio": T[1] - T2h * rope / rope_h,  # Theorem 5.3 (m2 = 0)
             "exact": lam - lamh,  # (5.136) with the model's ddL2
