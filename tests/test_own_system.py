@@ -138,3 +138,24 @@ def test_a_field_too_small_for_the_run_is_reported_by_name_with_its_first_time(
     code, out, _ = run_cli(capsys, "simulate", path, "--scenario", "circle",
                            "--backend", "c-fixed", "--duration", "20")  # fmt: skip
     assert code == 0 and "SATURATED" not in out
+
+
+def test_a_system_whose_only_scenario_sees_a_root_at_zero_still_generates(capsys, tmp_path):
+    """Table 4.1's double poles make the switching law's fast pole sqrt(k2^2 + 4 k1) = 0 on
+    every sample: the root's format may not be finer than the root algorithm delivers."""
+    path = tmp_path / "robot41.py"
+    path.write_text(
+        "from jetgen import Scenario\n"
+        "from jetgen.systems.unicycle import TABLE_4_1, Unicycle\n\n\n"
+        "class Robot41(Unicycle):\n"
+        "    name = 'robot41'\n"
+        "    scenarios = (Scenario('t41', 'Table 4.1 alone', TABLE_4_1, duration=5.0),)\n"
+        "    fixed_claims = ()\n\n\n"
+        "SYSTEM = Robot41\n"
+    )
+    code, _, err = run_cli(capsys, "generate", path, "--controller", "jsc-switching",
+                           "--variant", "fixed", "--root", tmp_path)  # fmt: skip
+    assert code == 0, err
+    code, out, err = run_cli(capsys, "compare", path, "--controller", "jsc-switching",
+                             "--variant", "fixed", "--root", tmp_path)  # fmt: skip
+    assert code == 0 and "OUTSIDE" not in out, err + out

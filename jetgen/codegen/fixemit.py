@@ -621,6 +621,11 @@ class ProvenEmitter:
         else:
             seen = max(self.observed[node.k], self.least_nonzero(i))
             f = max(proven, min(frac_for(seen), frac_for_bound(seen * HEADROOM, bits)))
+        if node.op == ca.OP_SQRT:
+            # The digit-by-digit root computes at most 12 bits beyond its argument's half
+            # format (root: 2 fo - fa <= 25): a finer format, as a root seen only at 0
+            # would get, is not one it can deliver.
+            f = min(f, (self.f[node.args[0]] + 25) // 2)
         if i in self.integer and proven < f:
             # An integer is exact in any format: where its proven range exceeds the one seen, it
             # is held in the proven one (a turn counter in Q0) instead of saturating early.
