@@ -594,7 +594,7 @@ class ProvenEmitter:
 
     def _unbounded(self, node) -> tuple[float, float]:
         m = self.observed[node.k] * HEADROOM
-        m = m if m > 0 else 1.0
+        m = m if m * 2.0**MAX_FRAC >= 1 else 1.0  # seen only as 0 (or round-off): unit range
         return -m, m
 
     def _settle(self, i: int, node) -> None:
@@ -620,7 +620,12 @@ class ProvenEmitter:
             f = proven
         else:
             seen = max(self.observed[node.k], self.least_nonzero(i))
-            f = max(proven, min(frac_for(seen), frac_for_bound(seen * HEADROOM, bits)))
+            # A value seen only below one unit of the finest format (0, or double round-off:
+            # a term the scenarios never excite) has no magnitude to size it from; in integer
+            # code it is the round-off of its operands, which the finest format would flag as
+            # saturation.  Its proven range sizes it.
+            f = proven if seen * 2.0**MAX_FRAC < 1 else max(
+                proven, min(frac_for(seen), frac_for_bound(seen * HEADROOM, bits)))
         if node.op == ca.OP_SQRT:
             # The digit-by-digit root computes at most 12 bits beyond its argument's half
             # format (root: 2 fo - fa <= 25): a finer format, as a root seen only at 0
