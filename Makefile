@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.jetgen-installed
 OUT    ?= out/demo
 
 .PHONY: setup venv debs demo test lint clean generate check-generated sil sil-all bench count \
-	firmware pil mutate
+	firmware pil mutate long
 
 setup: venv debs
 
@@ -72,6 +72,11 @@ count: setup
 # part of make test): every surviving mutant is listed in out/mutate/.
 mutate: setup
 	$(PY) tools/mutate.py
+
+# Long closed loops (about 15 min): SpiderCrane's 10-minute fixed-point circle, in lockstep
+# and as two closed loops; figures in out/long/report.md.
+long: setup
+	$(PY) tools/long.py
 
 lint: venv
 	$(VENV)/bin/ruff check jetgen tests examples tools

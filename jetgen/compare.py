@@ -9,6 +9,12 @@ The tolerance table (also in the README) is enforced here and in the tests:
 | fixed   | 1e-3 m                     | 1e-3 rad |
 
 Angles are compared modulo 2 pi: two headings a turn apart are the same heading.
+
+``lockstep``: one closed loop, driven by the Python controller, with the C controller
+stepped beside it on the very same measurements and references.  It measures the C
+arithmetic alone, where two closed loops part for reasons of the plant's (a winch that
+sticks in one run and slips in the other): the commands, states and status of the two
+controllers are compared sample by sample, and the status must be identical.
 """
 
 from __future__ import annotations
@@ -51,14 +57,17 @@ class Comparison:
     deviations: list[Deviation]
     python: Trajectory
     c: Trajectory
+    lockstep: bool = False
 
     @property
     def ok(self) -> bool:
         return all(d.ok for d in self.deviations)
 
     def report(self) -> str:
-        lines = [f"{self.system}/{self.controller}/{self.scenario}: c-{self.variant} vs python, "
-                 f"{len(self.python.t)} samples at h = {self.python.t[1] - self.python.t[0]:g} s"]
+        how = " in lockstep" if self.lockstep else ""
+        h = self.python.t[1] - self.python.t[0]
+        lines = [f"{self.system}/{self.controller}/{self.scenario}: c-{self.variant} vs "
+                 f"python{how}, {len(self.python.t)} samples at h = {h:g} s"]
         for d in self.deviations:
             tol = f"{d.tolerance:.0e}" if d.tolerance is not None else "(not enforced)"
             mark = "ok" if d.ok else "OUTSIDE"
@@ -82,13 +91,18 @@ def tolerance_of(system: FlatSystem, signal: str, variant: str) -> float | None:
 
 
 def compare(run: Run, variant: str, duration: float | None = None, directory=None,
-            root=None) -> Comparison:  # fmt: skip
-    """Run the scenario with the Python and the C controller; same plant, same period."""
+            root=None, lockstep: bool = False,
+            max_wall: float | None = None) -> Comparison:  # fmt: skip
+    """Run the scenario with the Python and the C controller; same plant, same period
+    (``lockstep``: one loop, the C controller beside the Python one, module doc)."""
     system = run.system
     h = system.period
     implementation = c_implementation(variant, directory, root)
-    c = run.simulate(duration, period=h, implementation=implementation)
-    python = run.simulate(duration, period=h)
+    if lockstep:
+        python = run.simulate(duration, period=h, shadow=implementation, max_wall=max_wall)
+        return _deviations(run, variant, python, python.shadow, lockstep=True)
+    c = run.simulate(duration, period=h, implementation=implementation, max_wall=max_wall)
+    python = run.simulate(duration, period=h, max_wall=max_wall)
     return _deviations(run, variant, python, c)
 
 
@@ -113,15 +127,23 @@ def compare_sil(run: Run, variant: str, out=None, directory=None,
     return _deviations(run, variant, python, c), csv_path
 
 
-def _deviations(run: Run, variant: str, python: Trajectory, c: Trajectory) -> Comparison:
+def _deviations(run: Run, variant: str, python: Trajectory, c: Trajectory,
+                lockstep: bool = False) -> Comparison:  # fmt: skip
     system = run.system
     deviations = []
+    own = set(run.controller.state_names) | set(system.inputs) | {"status"}
     for name in python.columns:
+        if lockstep and name not in own:
+            continue  # the plant's columns: one run, identical by construction
         difference = python[name] - c[name]
         if name in system.angles:
             difference = np.remainder(difference + math.pi, 2 * math.pi) - math.pi
         largest = float(np.max(np.abs(difference)))
-        deviations.append(Deviation(name, largest, tolerance_of(system, name, variant)))
+        if lockstep:
+            tolerance = 0.0 if name == "status" else None
+        else:
+            tolerance = tolerance_of(system, name, variant)
+        deviations.append(Deviation(name, largest, tolerance))
     deviations.sort(key=lambda d: (d.tolerance is None, list(python.columns).index(d.signal)))
     return Comparison(system.name, run.controller.name, run.scenario.name, variant, deviations,
-                      python, c)  # fmt: skip
+                      python, c, lockstep)  # fmt: skip

@@ -46,7 +46,7 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 
 from .blocks import pd_track
-from .controller import Controller, Scheduled
+from .controller import Controller, Memory, Scheduled, State
 from .errors import JetgenError
 from .flatsys import FlatSystem, Scenario, controller
 from .mechanics import Mechanism
@@ -58,6 +58,9 @@ AXES = "123"
 PUSH = 1  # status: a cable would have to push; its feed-forward is clamped to just taut
 FALLING = 2  # status (hanging load): the scheduled load falls faster than g / 10
 REACH = 4  # status (hanging load): the load measured as far from the ring as L0 or farther
+# status (hanging load): the scheduled ring rises above the workspace, z_clear under the
+# lowest winch, where the cables could not hold it; its length references stay at that height
+WORKSPACE = 8
 
 
 @dataclass(frozen=True)
@@ -166,28 +169,35 @@ def build(geometry: CraneGeometry) -> type[FlatSystem]:
     params = (
         *geo.params,
         *(Param(n, v, "load mass" if n == "m" else "main pulley mass" if n == "m0"
-                else f"inertia of motor {n[1:]} on its cable", "kg")
+                else f"inertia of motor {n[1:]} on its cable", "kg",
+                valid="> 0" if n == "m" else ">= 0")
           for n, v in masses.items()),
-        Param("g", 9.81, "gravity", "m/s^2"),
+        Param("g", 9.81, "gravity", "m/s^2", valid="> 0"),
         Param("k1", -16.0, "load scheduler gain on y (5.62)", "1/s^4"),
         Param("k2", -32.0, "load scheduler gain on dy", "1/s^3"),
         Param("k3", -24.0, "load scheduler gain on chi", "1/s^2"),
         Param("k4", -8.0, "load scheduler gain on dchi", "1/s"),
         Param("kq1", -4.0, "pulley-coordinate gain on y (5.62), second line", "1/s^2"),
         Param("kq2", -4.0, "pulley-coordinate gain on dy", "1/s"),
-        Param("kp", 100.0, "cable position gain (5.68)", "N/m"),
-        Param("kd", 20.0, "cable velocity gain (5.68)", "N s/m"),
+        Param("kp", 100.0, "cable position gain (5.68)", "N/m", valid="> 0"),
+        Param("kd", 20.0, "cable velocity gain (5.68)", "N s/m", valid=">= 0"),
     )  # fmt: skip
     if hanging:
-        params = tuple(p for p in params if not p.name.startswith("kq"))
+        params = tuple(p for p in params if not p.name.startswith("kq")) + (
+            Param("z_clear", 0.02, "the ring kept this far below the lowest winch (workspace)",
+                  "m", valid=">= 0"),)  # fmt: skip
     if geo.winch is not None:
         w = geo.winch
         params = tuple(p for p in params if p.name not in ("kp", "kd")) + (
-            Param("Km", w.Km, "winch motor torque (and back-EMF) constant (5.162)", "N m/A"),
-            Param("R_a", w.R, "winch motor coil resistance (5.162)", "ohm"),
-            Param("r_w", w.r, "cable per motor radian: pulley radius / gear (5.163)", "m"),
-            Param("kp", 80.0, "cable length gain on the motor voltage (Table 5.6)", "V/m"),
-            Param("kd", 15.0, "cable rate gain on the motor voltage (Table 5.6)", "V s/m"),
+            Param("Km", w.Km, "winch motor torque (and back-EMF) constant (5.162)", "N m/A",
+                  valid="> 0"),
+            Param("R_a", w.R, "winch motor coil resistance (5.162)", "ohm", valid="> 0"),
+            Param("r_w", w.r, "cable per motor radian: pulley radius / gear (5.163)", "m",
+                  valid="> 0"),
+            Param("kp", 80.0, "cable length gain on the motor voltage (Table 5.6)", "V/m",
+                  valid="> 0"),
+            Param("kd", 15.0, "cable rate gain on the motor voltage (Table 5.6)", "V s/m",
+                  valid=">= 0"),
         )  # fmt: skip
     volts = geo.winch is not None
     unknown = set(geo.defaults) - {p.name for p in params}
@@ -224,9 +234,17 @@ def build(geometry: CraneGeometry) -> type[FlatSystem]:
                 x0 = ca.vertcat(x0, qv[q - 1] + ca.sqrt(rise2))
             return x0
 
-        def cables(self, qv, p) -> ca.SX:
-            """L_1..L_h to the main pulley, then the main cable through it to the load."""
+        def _ceiling(self, p) -> ca.SX:
+            """The highest the ring may go: z_clear below the lowest winch (hanging load)."""
+            return ca.mmin(ca.vertcat(*(_value(a[q - 1], p) for a in geo.secondary))) - p.z_clear
+
+        def cables(self, qv, p, workspace: bool = False) -> ca.SX:
+            """L_1..L_h to the main pulley, then the main cable through it to the load.
+            ``workspace``: with a hanging load's ring held below ``_ceiling`` (the lengths
+            of the nearest point the winches can hold it at; status WORKSPACE)."""
             x, x0 = qv[:q], self.pulley(qv, p)
+            if workspace:
+                x0 = ca.vertcat(x0[: q - 1], ca.fmin(x0[q - 1], self._ceiling(p)))
             lengths = [ca.norm_2(x0 - _point(a, p)) for a in geo.secondary]
             if not hanging:
                 lengths.append(ca.norm_2(x0 - _point(geo.main, p)) + ca.norm_2(x - x0))
@@ -305,7 +323,12 @@ def build(geometry: CraneGeometry) -> type[FlatSystem]:
             sj = Scheduled(self, sched)
             qv = self.x[: len(coords)]
             L, dL = self.cables(qv, p), self.cable_rates(self.x, p)
-            Lh, dLh = ca.substitute([L, dL], [self.x], [sj.x_hat])  # on the scheduled jet
+            if hanging:  # the length references of the ring kept in the workspace
+                held = self.cables(qv, p, workspace=True)
+                Lh, dLh = ca.substitute([held, ca.jtimes(held, qv, self.x[len(coords):])],
+                                        [self.x], [sj.x_hat])  # fmt: skip
+            else:
+                Lh, dLh = ca.substitute([L, dL], [self.x], [sj.x_hat])  # on the scheduled jet
             Th = sj(self.force_of_jet(self.jet, p)) if volts else sj.u_hat
             status = ca.SX(0)
             if geo.pull_only:
@@ -319,9 +342,10 @@ def build(geometry: CraneGeometry) -> type[FlatSystem]:
                 Th = ca.fmin(Th, taut)
             if hanging:  # where the flat maps leave the crane's physics: flagged
                 vertical = sj.values[(q - 1, 2)] + p.g
-                off = qv[: q - 1] - qv[q:]
+                ring_h = ca.substitute(self.pulley(qv, p), self.x, sj.x_hat)
                 status = (status + ca.if_else(vertical < p.g / 10, FALLING, 0)
-                          + ca.if_else(ca.sumsqr(off) >= _value(geo.hanging, p) ** 2, REACH, 0))
+                          + self._reach(qv, p)
+                          + ca.if_else(ring_h[q - 1] > self._ceiling(p), WORKSPACE, 0))  # fmt: skip
             if volts:  # (5.165) at the measured cable rate, as the thesis writes it: the
                 # back-EMF is compensated; the PD acts on the voltage (Table 5.6), and a cable
                 # longer than scheduled is wound in (a positive voltage)
@@ -331,6 +355,74 @@ def build(geometry: CraneGeometry) -> type[FlatSystem]:
             if not hanging and options["t2"] == "ff":
                 pd[h] = Th[h]  # the main cable by its feed-forward alone
             return Controller(self, "jsc", pd, sched, status=status)
+
+        def _reach(self, qv, p) -> ca.SX:
+            """Status REACH: the load measured L0 or farther beside the ring (hanging load)."""
+            if not hanging:
+                return ca.SX(0)
+            off = qv[: q - 1] - qv[q:]
+            return ca.if_else(ca.sumsqr(off) >= _value(geo.hanging, p) ** 2, REACH, 0)
+
+        # -- dynamic feedback linearization, the baseline (5.41)-(5.43) ------------------------
+        @controller("dfl", "dynamic feedback linearization on the load cable's tension")
+        def dfl(self, p, options):
+            """The load's acceleration is its cable's tension lambda along the cable, less g:
+            m ddy = lambda n - m g e_q, n the unit vector from the load to the main pulley.
+            With lambda and dlambda as controller states (the extension gamma), the measured
+            jet up to y^(3) is a function of (x, gamma), and the commands u with ddlambda solve
+            y^(4) = v (the scheduler with p = r), the pulley's coordinate's y^(2) = v when it
+            is an output, and "the model's tension under u equals lambda": all affine in the
+            unknowns, one linear solve by AD, as for the overhead crane."""
+            load_gains = [p.k1, p.k2, p.k3, p.k4]
+            chains = [Chain(3, 3, load_gains) if n in load else Chain(1, 1, [p.kq1, p.kq2])
+                      for n in out_names]  # fmt: skip
+            sched = JetScheduler(self.outputs, chains)
+            x, nq = self.x, len(coords)
+            qv, dq = x[:nq], x[nq:]
+            u = ca.SX.sym("u", n_in)
+            lam, dlam, w = ca.SX.sym("lam"), ca.SX.sym("dlam"), ca.SX.sym("ddlam")
+            acc = self.model(x, u, p)[nq:]  # the model's accelerations under the commands
+            rope = self.pulley(qv, p) - qv[:q]
+            n = rope / ca.norm_2(rope)
+            gravity = ca.SX.zeros(q)
+            gravity[q - 1] = p.g
+            tension = p.m * ca.dot(n, acc[:q] + gravity)  # the model's lambda under u
+            ddq = ca.vertcat(lam * n / p.m - gravity, acc[q:])  # the extended model
+            ext, dext = ca.vertcat(x, lam, dlam), ca.vertcat(dq, ddq, dlam, w)
+            jets, top = {}, []
+            for i, name in enumerate(out_names):
+                k = coords.index(name)
+                jets[(i, 0)], expr = x[k], x[nq + k]
+                order = 4 if name in load else 2
+                for j in range(1, order + 1):
+                    jets[(i, j)] = expr
+                    if j < order:
+                        expr = ca.jtimes(expr, ext, dext)
+                top.append(jets[(i, order)])
+                del jets[(i, order)]
+            measured = dict(jets)
+            if ca.depends_on(ca.vertcat(*measured.values()), ca.vertcat(u, w)):
+                raise JetgenError(f"{geo.name}/dfl: the extended state does not determine "
+                                  "the measured jet")  # fmt: skip
+            v = sched.top(measured)
+            residual = ca.vertcat(*(top[i] - v[i] for i in range(len(out_names))),
+                                  tension - lam)  # fmt: skip
+            unknowns = ca.vertcat(u, w)
+            A = ca.jacobian(residual, unknowns)
+            if ca.depends_on(A, unknowns):
+                raise JetgenError(f"{geo.name}/dfl: the law is not affine in the commands")
+            solved = -ca.solve(A, ca.substitute(residual, unknowns, ca.DM.zeros(n_in + 1)))
+            # The extension starts, at the first sample, from the tension that holds the load
+            # at rest where it is measured: lambda = m g / n_q, dlambda = 0.
+            rest = p.m * p.g / ca.fmax(n[q - 1], 0.1)
+            weight = masses["m"] * 9.81
+            states = [State(lam, dlam, default=weight), State(dlam, solved[n_in])]
+            started = ca.SX.sym("started")
+            jump = {"lam": ca.if_else(started, lam, rest), "dlam": ca.if_else(started, dlam, 0)}
+            memory = [Memory(started, ca.SX(1), integer=True)]
+            return Controller(self, "dfl", solved[:n_in], sched, measured=measured,
+                              states=states, memory=memory, jump=jump,
+                              status=self._reach(qv, p))  # fmt: skip
 
     Crane.params = params
     Crane.options = () if hanging else (
@@ -349,7 +441,7 @@ _TABLE_5_1 = {"x1_0": 4.0, "x2_0": -5.0, "x01_0": 5.24, "dx1_0": 0.0, "dx2_0": 1
 OVERHEAD = CraneGeometry(
     name="overhead-crane-built", title="overhead crane built from its geometry (Def. 5.1)",
     q=2, secondary=(("l", 0.0),), main=(0.0, 0.0), rail=0.0,
-    params=(Param("l", 5.0, "position of motor 1 on the rail", "m"),),
+    params=(Param("l", 5.0, "position of motor 1 on the rail", "m", valid="> 0"),),
     masses={"m0": 1.0, "m1": 0.0, "m2": 1.0}, fixed_claims=(("jsc", "table5.1"),),
     scenarios=(
         Scenario("table5.1", "Table 5.1: stabilize the load at (1, -3) (Fig. 5.5)", _TABLE_5_1,

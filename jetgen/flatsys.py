@@ -129,6 +129,9 @@ class FlatSystem:
     # (controller, scenario) pairs where the fixed-point tolerance is claimed (and tested, and
     # run by sil --all); elsewhere fixed-point deviations are measured, not claimed.
     fixed_claims: tuple[tuple[str, str], ...] = ()
+    # Controllers whose float closed loop is compared in lockstep only, with the reason: a
+    # loop that amplifies float round-off past the float tolerance (SpiderCrane's DFL).
+    float_lockstep: Mapping[str, str] = {}
 
     @property
     def compared(self) -> tuple[str, ...]:
@@ -291,7 +294,7 @@ class FlatSystem:
 
     def build_controller(self, name: str | None = None, options: Mapping[str, str] | None = None):
         """The Controller ``name`` (default: the first declared) with ``options``."""
-        name = name or self.controller_names()[0]
+        name = self.controller_names()[0] if name is None else name
         if name not in self._controller_methods:
             raise JetgenError(
                 f"{self.name} has no controller {name!r}; valid: "

@@ -22,6 +22,7 @@ from .codegen import check_current, default_out, prefix_of
 from .codegen.fixemit import from_field, to_field
 from .controller import Controller, identifier
 from .errors import JetgenError
+from .status import C_BITS
 
 BUILD_ROOT = Path(os.environ.get("JETGEN_BUILD", "build")) / "cffi"
 CFLAGS = ["-std=c99", "-O2"]
@@ -133,7 +134,13 @@ class CStep:
         return from_field(value, self._frac(name)) if self.fixed else float(value)
 
     def step(self, meas: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, float]:
-        for name, value in zip(self.measured_names, np.concatenate([meas, ref]), strict=True):
+        values = np.concatenate([meas, ref])
+        if self.fixed and not np.all(np.isfinite(values)):
+            # An integer field has no NaN: the wrapper answers as the float C does to a
+            # non-finite measurement (BAD_MEASUREMENT, the safe zero output, no state change).
+            self.last_status = C_BITS["BAD_MEASUREMENT"]
+            return np.zeros(len(self.controller.system.inputs)), float(self.last_status)
+        for name, value in zip(self.measured_names, values, strict=True):
             setattr(self.meas, name, self._to_c(name, value))
         status = self._step(self.state_c, self.params, self.meas, self.out)
         self.last_status = status

@@ -15,6 +15,8 @@ sample in the sampled loop).
 from __future__ import annotations
 
 import csv
+import math
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +34,11 @@ from .plant import Plant
 Disturbance = Callable[[float, np.ndarray], np.ndarray]
 
 
+# The most samples one run may take (a sampled loop's periods, a continuous loop's output
+# points): 10^7 is 28 hours at 10 ms, and about 1 GB of trajectory for a 12-column system.
+MAX_SAMPLES = 10**7
+
+
 @dataclass
 class Trajectory:
     """Sampled signals of one closed-loop run, column names as in DESIGN.md."""
@@ -47,6 +54,8 @@ class Trajectory:
     # Columns computed from the others after the run (the model state of a plant that is
     # written in its own coordinates); a C program does not write them.
     derived: list[str] = field(default_factory=list)
+    # A controller stepped in lockstep with this run's (simulate's ``shadow``), if any.
+    shadow: Trajectory | None = None
 
     @property
     def names(self) -> list[str]:
@@ -313,6 +322,8 @@ def simulate(
     noise: bool = True,
     rtol: float = 1e-9,
     atol: float = 1e-11,
+    shadow=None,
+    max_wall: float | None = None,
 ) -> Trajectory:
     """Run the closed loop from the ``*_0`` initial values in ``values``.
 
@@ -325,9 +336,30 @@ def simulate(
     ``implementation`` replaces the CasADi controller step in the sampled
     loop (a generated C controller through cffi, for instance): it is built
     from (controller, h, method, values) and offers step(meas, ref) and state().
+    ``shadow``, built the same way, is stepped in lockstep: it sees the very measurements
+    and references the driving controller sees, and its commands, status and states are
+    returned as ``traj.shadow`` (a trajectory with the same plant columns); it never acts.
+    The work is bounded: at most MAX_SAMPLES samples, and ``max_wall`` seconds of wall time
+    (None: no limit), else JetgenError.
     """
-    if not duration > 0:
-        raise JetgenError(f"duration must be positive, got {duration}")
+    if not (duration > 0 and math.isfinite(duration)):
+        raise JetgenError(f"duration must be positive and finite, got {duration:g} s")
+    if period is not None:
+        if not (period > 0 and math.isfinite(period)):
+            raise JetgenError(f"--period must be positive and finite, got {period:g} s")
+        if period > duration:
+            raise JetgenError(f"the period {period:g} s is longer than the run ({duration:g} s)")
+    samples = duration / (period if period is not None else (dt_out or 0.01))
+    if samples > MAX_SAMPLES:
+        raise JetgenError(f"{duration:g} s at {duration / samples:g} s a sample is {samples:.3g} "
+                          f"samples; at most {MAX_SAMPLES:.0e} (a longer period or a shorter "
+                          "duration)")  # fmt: skip
+    deadline = None if max_wall is None else time.monotonic() + max_wall
+
+    def in_time(t):
+        if deadline is not None and time.monotonic() > deadline:
+            raise JetgenError(f"the run took longer than {max_wall:g} s of wall time (at "
+                              f"t = {t:.4g} s of {duration:g}); raise --max-wall to go on")
     values = dict(values)
     controller.check(values)
     plant = plant or system.default_plant()
@@ -350,6 +382,7 @@ def simulate(
         grid = np.linspace(0.0, duration, int(round(duration / dt)) + 1)
 
         def rhs(t, X):
+            in_time(t)
             return np.asarray(loop.rhs(t, X, pc, pp, w_at(t, X[:nw]))).ravel()
 
         def jac(t, X):
@@ -381,6 +414,7 @@ def simulate(
             every, h = 1, period
             measure, reference, advance = loop.sampled_parts(period, substeps)
             impl = (implementation or PythonStep)(controller, period, discretization, values)
+            twin = None if shadow is None else shadow(controller, period, discretization, values)
             mode = f"sampled h={period:g} {discretization}"
             if implementation is not None:
                 mode += f" {impl.name}"
@@ -394,20 +428,33 @@ def simulate(
         M = np.zeros((rows, len(plant.memory)))
         U_arr = np.zeros((rows, len(system.inputs)))
         S_arr = np.zeros(rows)
+        if shadow is not None:
+            Z_sh, U_sh, S_sh = np.zeros((rows, nz)), np.zeros_like(U_arr), np.zeros(rows)
         xp, z = xp0, z0
         for k in range(steps + 1):
             tk = k * h
+            if k % 256 == 0:
+                in_time(tk)
             if period is None:
                 end, u, st = fun(tk, np.concatenate([xp, z]), pc, pp, w_at(tk, xp))
                 end = np.asarray(end).ravel()
                 xn, zn, mn = end[:nw], end[nw:], mp
             else:
+                if not np.all(np.isfinite(xp)):
+                    name = plant.states[int(np.argmax(~np.isfinite(xp)))]
+                    raise JetgenError(f"the closed loop diverged: {name} is not finite "
+                                      f"from t = {tk:.4g} s")  # fmt: skip
                 z = np.array(impl.state(), dtype=float)
                 meas, mn = measure(xp, mp, pp)
                 meas = np.asarray(meas).ravel()
                 if std is not None:
                     meas = meas + std * rng.standard_normal(n_meas)
-                u, st = impl.step(meas, np.asarray(reference(tk, pc)).ravel())
+                ref_k = np.asarray(reference(tk, pc)).ravel()
+                if twin is not None and k % every == 0:
+                    Z_sh[k] = np.array(twin.state(), dtype=float)
+                    u_sh, st_sh = twin.step(meas, ref_k)
+                    U_sh[k], S_sh[k] = np.asarray(u_sh).ravel(), float(st_sh)
+                u, st = impl.step(meas, ref_k)
                 xn = np.asarray(advance(tk, xp, u, pp, w_at(tk, xp))).ravel()
                 zn, mn = impl.state(), np.asarray(mn).ravel()
             if k % every == 0:
@@ -424,15 +471,23 @@ def simulate(
     status = [S_arr] if controller.has_status else []
     data = np.column_stack([X[:, :nw], M, X[:, nw:], U_arr, *status])
     columns = {n: data[:, i] for i, n in enumerate(written_columns(system, plant, controller))}
+    groups = {"states": list(system.states), "scheduler": list(controller.state_names),
+              "inputs": list(system.inputs)}  # fmt: skip
     traj = Trajectory(
         t=np.asarray(t), columns=columns, system=system.name, controller=controller.name,
-        scenario=scenario.name if scenario else None, mode=mode, values=values,
-        groups={
-            "states": list(system.states), "scheduler": list(controller.state_names),
-            "inputs": list(system.inputs),
-        },
+        scenario=scenario.name if scenario else None, mode=mode, values=values, groups=groups,
     )  # fmt: skip
-    return add_derived_columns(system, plant, scenario, traj, values, pp)
+    traj = add_derived_columns(system, plant, scenario, traj, values, pp)
+    if shadow is not None:
+        data = np.column_stack([X[:, :nw], M, Z_sh, U_sh, *([S_sh] if status else [])])
+        names = written_columns(system, plant, controller)
+        twin_traj = Trajectory(
+            t=np.asarray(t), columns={n: data[:, i] for i, n in enumerate(names)},
+            system=system.name, controller=controller.name, scenario=traj.scenario,
+            mode=f"{mode}, lockstep {twin.name}", values=values, groups=groups,
+        )  # fmt: skip
+        traj.shadow = add_derived_columns(system, plant, scenario, twin_traj, values, pp)
+    return traj
 
 
 @dataclass
@@ -451,7 +506,8 @@ class Run:
         kwargs.setdefault("plant", self.plant)
         return simulate(
             self.system, self.controller, self.values,
-            duration or self.scenario.duration, scenario=self.scenario, **kwargs,
+            self.scenario.duration if duration is None else duration, scenario=self.scenario,
+            **kwargs,
         )  # fmt: skip
 
 
@@ -463,7 +519,10 @@ def prepare(
 ) -> Run:
     """Resolve controller, scenario and parameters: defaults < scenario < overrides."""
     sc = system.scenario(scenario)
-    name = controller or sc.controller or system.controller_names()[0]
+    if controller is not None:
+        name = controller  # '' is a name too, and an unknown one: refused by build_controller
+    else:
+        name = sc.controller or system.controller_names()[0]
     # Options first: they select the graph whose initial-value names we then know.
     all_options = [*system.structural_options, system.plant_option(sc.plant)]
     option_names = {o.name for o in all_options}

@@ -63,6 +63,23 @@ def test_jetgen_compare_exits_1_naming_the_signals_outside(wrong_law, capsys):
     assert {"x1", "x2", "x3"} <= flagged
 
 
+def test_in_lockstep_c_of_another_law_gives_other_commands_on_the_same_measurements(wrong_law,
+                                                                                   tmp_path):
+    """Lockstep compares the controllers, not the plants: one run, so the plant's columns are
+    left out, and the C of another law commands otherwise on the very same measurements."""
+    changed, root = wrong_law
+    run = prepare(systems.load(str(changed)), "jsc", "circle")
+    result = compare(run, "double", 20.0, root=root, lockstep=True)
+    compared = {d.signal: d.largest for d in result.deviations}
+    assert set(run.system.inputs) <= set(compared) and not set(run.system.states) & set(compared)
+    assert max(compared[n] for n in run.system.inputs) > 1e-3
+    car = systems.load(str(CAR))
+    generate(car.name, "jsc", "double", default_out(car.name, "jsc", "double", tmp_path))
+    same = compare(prepare(car, "jsc", "circle"), "double", 20.0, root=tmp_path,
+                   lockstep=True)  # the C of the very law: bit-identical commands
+    assert all(d.largest == 0 for d in same.deviations)
+
+
 def test_a_wrong_parameter_in_the_c_is_reported_with_the_heading_among_the_signals(tmp_path):
     """The robot's kp 20 % off in the C: the heading (an angle, enforced modulo 2 pi) and the
     position leave the tolerance, through the cffi loop and through the SIL program."""

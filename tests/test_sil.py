@@ -34,6 +34,15 @@ def _matrix():
 def test_c_controller_matches_python_on_every_scenario(system, controller_name, scenario,
                                                        variant):  # fmt: skip
     run = prepare(systems.get(system), controller_name, scenario)
+    if variant == "float" and controller_name in run.system.float_lockstep:
+        # The loop amplifies round-off (the system says why): the controllers in lockstep,
+        # status identical, voltages within 1 % of the largest.
+        result = compare(run, variant, lockstep=True)
+        assert result.ok, result.report()
+        du = max(d.largest for d in result.deviations if d.signal in run.system.inputs)
+        largest = max(np.abs(result.python[n]).max() for n in run.system.inputs)
+        assert 0 < du < 0.01 * largest, result.report()
+        return
     result = compare(run, variant)
     assert result.ok, result.report()
     if variant == "double":  # the same algorithm, op by op: round-off at most
@@ -49,8 +58,11 @@ def _one_scenario_per_controller():
         for sc in system.scenarios:
             for c in scenario_controllers(system, sc):
                 seen.setdefault((name, c), sc.name)
+    # A float loop compared in lockstep only (float_lockstep) has no SIL claim in float: the
+    # SIL program's C plant cannot run in lockstep with the Python one.
     return [pytest.param(s, c, sc, v, id=f"{s}-{c}-{sc}-{v}")
-            for (s, c), sc in seen.items() for v in ("double", "float")]  # fmt: skip
+            for (s, c), sc in seen.items() for v in ("double", "float")
+            if not (v == "float" and c in systems.get(s).float_lockstep)]  # fmt: skip
 
 
 @pytest.mark.parametrize("system, controller_name, scenario, variant",
@@ -85,7 +97,7 @@ def test_c_init_refuses_non_finite_parameters_and_step_never_outputs_them():
     assert getattr(c.lib, f"{c.prefix}_reset")(c.state_c, c.params) == 0x200
     before = c.state().copy()
     u, status = c.step(np.array([-10.0, 10.0, 0.5]), np.zeros(6))
-    assert int(status) == 0x400 and np.all(u == 0.0)  # BAD_RESULT, safe output
+    assert int(status) == 0x200 and np.all(u == 0.0)  # latched BAD_PARAMS, safe output
     assert np.array_equal(c.state(), before)
 
 

@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 from jetgen import systems
+from jetgen.compare import compare
 from jetgen.cranes import winch_voltage
+from jetgen.errors import JetgenError
 from jetgen.sim import prepare, reference_jets
 from jetgen.systems import spidercrane as spc
 
@@ -129,7 +131,9 @@ def test_figs_5_17_5_18_the_circle_is_tracked_in_x1_x2_and_less_well_in_x3():
 def test_a_slack_cable_is_reported_and_a_push_demand_is_flagged_with_a_finite_command():
     traj = _run("stabilize", 3.0, t_on=0.0, x1_0=0.0, push_t=0.5, push_dt=0.1, push_f1=10.0)
     assert traj["slack"][-1] > 0  # samples with a slack cable (measured 33)
-    assert int(traj["status"].max()) & 1  # PUSH: the cables would have to push
+    raised = int(np.bitwise_or.reduce(traj["status"].astype(int)))
+    assert raised & spc.PUSH  # the cables would have to push (and the ring would rise
+    assert raised & spc.WORKSPACE  # above the winches under a 10 N push, twice the load's weight)
     assert all(np.all(np.isfinite(traj[f"u{i}"])) for i in (1, 2, 3))
     calm = _run("stabilize", 3.0, t_on=0.0, x1_0=0.0)
     assert calm["slack"][-1] == 0 and int(calm["status"].max()) == 0
@@ -208,3 +212,82 @@ def test_a_scheduled_free_fall_and_a_load_beyond_its_cable_are_flagged_not_nan()
     beyond[3] = 0.4  # the ring measured 0.4 m beside the load on its 0.34 m cable
     u, _, status = step.function(beyond, ref, calm, p)
     assert int(status) & 4 and np.all(np.isfinite(np.asarray(u)))
+
+
+def _mean_last_second(traj):
+    return float(traj["e"][traj.t >= traj.t[-1] - 1].mean())
+
+
+def test_dfl_is_exact_on_its_own_model_sampled_fast_and_diverges_at_the_laboratorys_100_hz():
+    """The baseline is not broken: on the controller's own model at h = 2 ms DFL tracks the
+    circle within 0.43 / 0.43 / 0.94 mm RMS (measured); at the 10 ms of the laboratory the
+    same loop diverges (2.1 s), where the JSC tracks it (3.8 / 3.8 / 34.8 mm)."""
+    model = {"plant": "model"}
+    fast = prepare(CRANE, "dfl", "circle", model).simulate(period=0.002)
+    assert max(_rms(fast).values()) < 2e-3
+    with pytest.raises(JetgenError, match="diverged"):
+        prepare(CRANE, "dfl", "circle", model).simulate()
+    assert max(_rms(prepare(CRANE, "jsc", "circle", model).simulate()).values()) < 0.05
+
+
+def test_under_the_winch_friction_the_jsc_holds_the_load_and_dfl_does_not():
+    """Section 5.7: the JSC 'improves over ... feedback linearization, especially regarding
+    robustness when there is heavy dry friction on the ... winching mechanism'.  Measured on
+    the laboratory-like plant at 100 Hz, with friction (without):
+    - stabilize, mean |e| over the last second: JSC 13.1 mm (2.0), DFL 38.4 mm (16.2);
+    - circle, RMS x1/x2/x3 over the last three turns: JSC 3.3/2.9/21.7 mm (3.6/3.5/34.1),
+      DFL 43.8/40.7/76.9 mm (25.6/26.5/47.1).
+    DFL is worse without friction too (elastic cables, coil inductance, encoders, 100 Hz);
+    the friction then makes it worse still, while the JSC's circle does not feel it."""
+    dry, slick = {}, {"u_stick": 0.0}
+    runs = {(c, sc, name): prepare(CRANE, c, sc, v).simulate()
+            for c in ("jsc", "dfl") for sc in ("stabilize", "circle")
+            for name, v in (("dry", dry), ("slick", slick))}  # fmt: skip
+    stab = {k[0::2]: _mean_last_second(r) for k, r in runs.items() if k[1] == "stabilize"}
+    circle = {k[0::2]: _rms(r) for k, r in runs.items() if k[1] == "circle"}
+    assert stab[("dfl", "dry")] > 2 * stab[("jsc", "dry")]
+    for axis in ("x1", "x2", "x3"):
+        assert circle[("dfl", "dry")][axis] > 2 * circle[("jsc", "dry")][axis]
+    for axis in ("x1", "x2"):
+        assert circle[("dfl", "dry")][axis] > 5 * circle[("jsc", "dry")][axis]
+        assert circle[("dfl", "dry")][axis] > 1.4 * circle[("dfl", "slick")][axis]
+        assert circle[("jsc", "dry")][axis] < 1.2 * circle[("jsc", "slick")][axis]
+
+
+@pytest.mark.parametrize("variant, cable", [("float", 1e-6), ("fixed", 1e-4)])
+def test_in_lockstep_under_friction_the_c_jsc_commands_what_python_does(variant, cable):
+    """Two closed loops on the winch plant part where a winch sticks in one and slips in the
+    other (a float loop ends 1e-4 m off, README).  In lockstep the C controller sees Python's
+    measurements, and on the circle its voltages differ by 6.7e-6 V (float) and 8.0e-4 V
+    (fixed) at most, 10 um of cable at kp = 80 V/m: under the issue's 1 mm with margin; the
+    status is identical.  ``make long`` runs it for 10 minutes."""
+    result = compare(prepare(CRANE, "jsc", "circle"), variant, lockstep=True)
+    assert result.lockstep and result.ok  # status identical
+    du = max(d.largest for d in result.deviations if d.signal in CRANE.inputs)
+    assert 0 < du / VALUES["kp"] < cable
+
+
+def test_a_scheduled_ring_above_the_workspace_is_flagged_and_its_lengths_held_below_it():
+    """Load measured at -0.2 m, at rest, nothing scheduled: the ring would sit L0 above it, at
+    +0.14 m, above the winches.  Its length references are those of the ring held z_clear
+    under them: read back from the command as du/dkp = L - L_hat."""
+    ctrl = CRANE.build_controller("jsc")
+    step = ctrl.step(0.01)
+    x = np.array([0.05, 0.4, -0.2, 0.05, 0.4, 0, 0, 0, 0, 0])
+    ref = np.zeros(15)
+    ref[[0, 5, 10]] = x[:3]
+    held = np.array([0.05, 0.4, -VALUES["z_clear"]])
+    anchors = np.array(spc.ANCHORS)
+    L_hat = np.linalg.norm(held - anchors, axis=1)
+    L = np.linalg.norm(np.array([0.05, 0.4, -0.2 + VALUES["L0"]]) - anchors, axis=1)
+    commands = []
+    for kp in (VALUES["kp"], VALUES["kp"] + 1):
+        u, _, status = step.function(x, ref, np.zeros(6), ctrl.parameter_vector(
+            {**VALUES, "kp": kp}))  # fmt: skip
+        assert int(status) & spc.WORKSPACE and np.all(np.isfinite(np.asarray(u)))
+        commands.append(np.asarray(u).ravel())
+    assert commands[1] - commands[0] == pytest.approx(L - L_hat, abs=1e-9)
+    x[2] = -0.49  # the working height: the ring 0.15 m under the winches, nothing flagged
+    ref[10] = -0.49
+    _, _, status = step.function(x, ref, np.zeros(6), ctrl.parameter_vector(VALUES))
+    assert not int(status) & spc.WORKSPACE

@@ -6,7 +6,10 @@ section 5.6.5 come from ``jetgen.cranes.build``: the flat output is the load pos
 ring lies on the load's line of force, every hat quantity is by AD.  The inputs are the
 winch voltages: the JSC's feed-forward is (5.165) at T_hat, and the PD of Table 5.6
 (kp = 80 V/m, kd = 15 V s/m) acts on the voltage.  A cable that would have to push has its
-feed-forward clamped to zero force (status PUSH).
+feed-forward clamped to zero force (status PUSH); a scheduled ring above the workspace
+(z_clear = 2 cm under the winches' plane) has its length references held at that height
+(status WORKSPACE).  ``dfl`` is the baseline: dynamic feedback linearization with the load
+cable's tension as the extension.
 
 Table 5.5 is inconsistent and incomplete (NOTES.md).  The values used, and why:
 
@@ -56,7 +59,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from ..cranes import FALLING, PUSH, REACH, CraneGeometry, Winch, build
+from ..cranes import FALLING, PUSH, REACH, WORKSPACE, CraneGeometry, Winch, build
 from ..errors import JetgenError
 from ..flatsys import Scenario
 from ..mechanics import Mechanism
@@ -71,24 +74,27 @@ FREQUENCY = 0.9  # Hz, the circle of Figs 5.17-5.18
 RADIUS = 0.1
 
 PLANT_PARAMS = (
-    Param("tau_e", 6e-3, "winch motor electrical time constant (Table 5.5), plant", "s"),
-    Param("V_max", 5.0, "winch voltage limit, plant", "V"),
-    Param("u_stick", 0.43, "winch break-away friction as a voltage (Fig. 5.14), plant", "V"),
-    Param("slide", 0.8, "sliding friction / break-away friction, plant", ""),
-    Param("v_stick", 1e-3, "cable speed below which a winch sticks, plant", "m/s"),
-    Param("k_c", 5000.0, "cable stiffness, plant", "N/m"),
-    Param("c_c", 5.0, "cable damping, plant", "N s/m"),
-    Param("counts", 2000.0, "encoder counts per motor turn, plant", ""),
-    Param("noise_pos", 0.0, "camera: std of the load position noise", "m"),
-    Param("noise_vel", 0.0, "camera: std of the load velocity noise", "m/s"),
-    Param("t_on", 0.0, "the controller is switched on at t_on (before: 0 V), plant", "s"),
-    Param("block_t0", 0.0, "a block holds the load from block_t0, plant", "s"),
-    Param("block_t1", 0.0, "... until block_t1, plant", "s"),
+    Param("tau_e", 6e-3, "winch motor electrical time constant (Table 5.5), plant", "s",
+          valid="> 0"),
+    Param("V_max", 5.0, "winch voltage limit, plant", "V", valid="> 0"),
+    Param("u_stick", 0.43, "winch break-away friction as a voltage (Fig. 5.14), plant", "V",
+          valid=">= 0"),
+    Param("slide", 0.8, "sliding friction / break-away friction, plant", "", valid="[0, 1]"),
+    Param("v_stick", 1e-3, "cable speed below which a winch sticks, plant", "m/s", valid="> 0"),
+    Param("k_c", 5000.0, "cable stiffness, plant", "N/m", valid="> 0"),
+    Param("c_c", 5.0, "cable damping, plant", "N s/m", valid=">= 0"),
+    Param("counts", 2000.0, "encoder counts per motor turn, plant", "", valid="> 0"),
+    Param("noise_pos", 0.0, "camera: std of the load position noise", "m", valid=">= 0"),
+    Param("noise_vel", 0.0, "camera: std of the load velocity noise", "m/s", valid=">= 0"),
+    Param("t_on", 0.0, "the controller is switched on at t_on (before: 0 V), plant", "s",
+          valid=">= 0"),
+    Param("block_t0", 0.0, "a block holds the load from block_t0, plant", "s", valid=">= 0"),
+    Param("block_t1", 0.0, "... until block_t1, plant", "s", valid=">= 0"),
     Param("block_x1", 0.0, "where the block holds the load, plant", "m"),
     Param("block_x2", 0.41, "where the block holds the load, plant", "m"),
     Param("block_x3", -0.49, "where the block holds the load, plant", "m"),
-    Param("push_t", 0.0, "a push on the load at push_t, plant", "s"),
-    Param("push_dt", 0.0, "... lasting push_dt, plant", "s"),
+    Param("push_t", 0.0, "a push on the load at push_t, plant", "s", valid=">= 0"),
+    Param("push_dt", 0.0, "... lasting push_dt, plant", "s", valid=">= 0"),
     Param("push_f1", 0.0, "the push's force along x1, plant", "N"),
     Param("push_f2", 0.0, "the push's force along x2, plant", "N"),
 )  # fmt: skip
@@ -111,7 +117,8 @@ FRICTION_AND_NOISE = {"noise_pos": 3e-4, "noise_vel": 5e-3}
 GEOMETRY = CraneGeometry(
     name="spidercrane", title="SpiderCrane, the experimental 3-cable crane of 5.6 (Table 5.4)",
     q=3, secondary=ANCHORS, main=None, hanging="L0",
-    params=(Param("L0", 0.34, "length of the load's cable under the ring", "m"), *PLANT_PARAMS),
+    params=(Param("L0", 0.34, "length of the load's cable under the ring", "m",
+                  valid="> 0"), *PLANT_PARAMS),
     masses={"m": 0.49, "m0": 0.02, "m1": 0.54, "m2": 0.54, "m3": 0.54},
     defaults={"k1": -(K**4), "k2": -4 * K**3, "k3": -6 * K**2, "k4": -4 * K},
     winch=WINCH, pull_only=True,
@@ -260,7 +267,12 @@ def _trilaterate(lengths, rates):
 
 class SpiderCrane(build(GEOMETRY)):
     __doc__ = __doc__
-    status_bits = (("PUSH", PUSH), ("FALLING", FALLING), ("REACH", REACH))
+    status_bits = (("PUSH", PUSH), ("FALLING", FALLING), ("REACH", REACH),
+                   ("WORKSPACE", WORKSPACE))
+    # Measured: two float DFL loops part by 1.0e-4 m (stabilize) to 5.8e-4 m (circle without
+    # friction); in lockstep its float voltages are within 4.4e-3 V (0.2 %) of Python's.
+    float_lockstep = {"dfl": "at 100 Hz on this plant the DFL loop is near its stability "
+                             "limit (it diverges on its own model) and amplifies round-off"}
 
     def make_plants(self):
         return [WinchPlant(self), ModelPlant(self, "model", "the controller's model: rigid "

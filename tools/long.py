@@ -1,0 +1,91 @@
+"""Long closed loops (``make long``): what ``make test`` checks on a scenario's length, run
+for minutes, with the figures written to out/long/report.md.
+
+- SpiderCrane's circle with the fixed-point JSC for 10 minutes (issue 13), on the
+  laboratory-like plant:
+  - in lockstep (one loop driven by Python, the C controller beside it on the same
+    measurements): the largest command difference, as the cable length the PD would need to
+    produce it (|du| / kp), against 1 mm; the status identical;
+  - two closed loops, C against Python, without the winches' friction: the largest load
+    position deviation against 1 mm;
+  - the same with friction, reported: stick-slip decides at each sample whether a winch
+    moves, and two loops whose commands differ by round-off part (float parts as well).
+
+Usage: python tools/long.py [--minutes M]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from jetgen import systems
+from jetgen.compare import compare
+from jetgen.errors import JetgenError
+from jetgen.sim import prepare
+
+OUT = Path("out/long")
+
+def _largest(result, names):
+    return max(d.largest for d in result.deviations if d.signal in names)
+
+def spidercrane_circle(minutes: float) -> list[str]:
+    crane = systems.get("spidercrane")
+    kp = crane.nominal_values()["kp"]
+    load = ("x1", "x2", "x3")
+    seconds = 60.0 * minutes
+    rows = []
+
+    def run(label, values, variant, lockstep):
+        start = time.perf_counter()
+        result = compare(prepare(crane, "jsc", "circle", values), variant, seconds,
+                         lockstep=lockstep)  # fmt: skip
+        wall = time.perf_counter() - start
+        if lockstep:
+            du = _largest(result, crane.inputs)
+            ok = result.ok and du / kp <= 1e-3
+            figure = f"max |du| {du:.3g} V = {1e3 * du / kp:.3g} mm of cable at kp; status equal"
+        else:
+            dx = _largest(result, load)
+            ok = dx <= 1e-3
+            figure = f"max |dx| {1e3 * dx:.3g} mm"
+        line = (f"| spidercrane/jsc/circle {seconds:g} s | {label} | c-{variant} | {figure} | "
+                f"{'ok' if ok else 'OUTSIDE'} | {wall:.0f} s |")  # fmt: skip
+        print(line, flush=True)
+        return line, ok
+
+    cases = [
+        ("lockstep, friction and noise", {}, "fixed", True),
+        ("lockstep, friction and noise", {}, "float", True),
+        ("closed loops, no friction", {"u_stick": 0.0}, "fixed", False),
+        ("closed loops, no friction", {"u_stick": 0.0}, "float", False),
+        ("closed loops, friction (reported)", {}, "fixed", False),
+        ("closed loops, friction (reported)", {}, "float", False),
+    ]
+    failed = False
+    for label, values, variant, lockstep in cases:
+        line, ok = run(label, values, variant, lockstep)
+        rows.append(line)
+        failed |= not ok and "reported" not in label
+    return rows, failed
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--minutes", type=float, default=10.0)
+    args = parser.parse_args(argv)
+    OUT.mkdir(parents=True, exist_ok=True)
+    header = ["| run | loop | variant | figure | verdict | wall |", "|---|---|---|---|---|---|"]
+    rows, failed = spidercrane_circle(args.minutes)
+    report = OUT / "report.md"
+    report.write_text("# make long\n\n" + "\n".join(header + rows) + "\n")
+    print(f"wrote {report}")
+    return 1 if failed else 0
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except JetgenError as error:
+        print(f"long: {error}", file=sys.stderr)
+        sys.exit(2)
