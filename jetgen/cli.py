@@ -16,11 +16,26 @@ from pathlib import Path
 from . import flatsys, systems
 from .controller import DISCRETIZATIONS
 from .errors import JetgenError
-from .params import parse_assignment
+from .params import parse_assignment, parse_number
+from .sim import MAX_SAMPLES
 
 BACKENDS = ("python", "c-double", "c-float", "c-fixed")
 VARIANTS = ("double", "float", "fixed")
 SYSTEM_HELP = "a system name (jetgen list), or a file path/to/system.py[:ClassName]"
+
+
+MAX_WALL = 3600.0  # s: the default bound on one closed loop's wall time
+
+
+def _seconds(text: str) -> float:
+    """A positive, finite number of seconds, written in ASCII decimal."""
+    try:
+        value = parse_number("seconds", text)
+    except JetgenError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number of seconds") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
 
 
 class _Parser(argparse.ArgumentParser):
@@ -53,10 +68,15 @@ def _build_parser() -> argparse.ArgumentParser:
     p_sim.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                        help="any parameter by its thesis name, e.g. kp=10 or x3_0=50")
     p_sim.add_argument("--backend", choices=BACKENDS, default="python")
-    p_sim.add_argument("--duration", type=float, help="seconds (default: the scenario's)")
-    p_sim.add_argument("--period", type=float,
+    p_sim.add_argument("--duration", type=_seconds,
+                       help=f"seconds (default: the scenario's); at most {MAX_SAMPLES:.0e} "
+                            "samples (periods, or output points of a continuous run)")
+    p_sim.add_argument("--period", type=_seconds,
                        help="sampled loop at this period h [s] (default: the scenario's, "
                             "else continuous)")
+    p_sim.add_argument("--max-wall", type=_seconds, default=MAX_WALL,
+                       help=f"stop a run that takes more than this many seconds of wall time "
+                            f"(default {MAX_WALL:g})")
     p_sim.add_argument("--discretization", choices=DISCRETIZATIONS, default="euler",
                        help="scheduler discretization in the sampled loop")
     p_sim.add_argument("--csv", type=Path, help="write the trajectory as CSV")
@@ -85,8 +105,18 @@ def _build_parser() -> argparse.ArgumentParser:
     p_cmp.add_argument("--scenario")
     p_cmp.add_argument("--variant", choices=VARIANTS, required=True)
     p_cmp.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
-    p_cmp.add_argument("--duration", type=float)
+    p_cmp.add_argument("--duration", type=_seconds,
+                       help=f"seconds (default: the scenario's); at most {MAX_SAMPLES:.0e} "
+                            "periods")
+    p_cmp.add_argument("--max-wall", type=_seconds, default=MAX_WALL,
+                       help=f"stop a closed loop that takes more than this many seconds of "
+                            f"wall time (default {MAX_WALL:g})")
     p_cmp.add_argument("--generated", type=Path, help="directory of the generated controller")
+    p_cmp.add_argument("--lockstep", action="store_true",
+                       help="one closed loop driven by Python, the C controller stepped beside "
+                            "it on the same measurements: the C arithmetic alone, where two "
+                            "loops would part through the plant (stick-slip); the status must "
+                            "be identical, the rest is reported")
 
     p_sil = sub.add_parser("sil", help="build and run the SIL program, check it against Python",
                            parents=[build, where])
@@ -117,25 +147,47 @@ def _build_parser() -> argparse.ArgumentParser:
 
     p_pil = sub.add_parser("pil", help="the robot firmware under QEMU in lockstep with the plant")
     p_pil.add_argument("--scenario", default="table4.9")
-    p_pil.add_argument("--duration", type=float)
+    p_pil.add_argument("--duration", type=_seconds)
     return parser  # fmt: skip
 
 
-def _atomic_write(path: Path, write) -> None:
-    """Write through a temporary file in the same directory, then rename."""
+def _writable(path: Path) -> Path:
+    """The directory a file will be written in, refused now if it cannot be."""
     directory = path.parent if str(path.parent) else Path(".")
     if not directory.is_dir():
         raise JetgenError(f"cannot write {path}: directory {directory} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=path.suffix)
-    os.close(fd)
+    if path.is_dir():
+        raise JetgenError(f"cannot write {path}: it is a directory")
+    if not os.access(directory, os.W_OK):
+        raise JetgenError(f"cannot write {path}: directory {directory} is not writable")
+    return directory
+
+
+def _atomic_write_all(writers: dict[Path, object]) -> None:
+    """Write every file through a temporary one beside it; rename them only when all are
+    written, so that the files appear together or not at all (each rename is atomic).  A
+    file keeps the mode it had; a new one gets 0666 less the umask, as open() would give.
+    (Should a rename fail after another succeeded, the error says which file.)"""
+    umask = os.umask(0)
+    os.umask(umask)
+    staged: list[tuple[str, Path]] = []
     try:
-        write(tmp)
-        os.replace(tmp, path)
+        for path, write in writers.items():
+            fd, tmp = tempfile.mkstemp(dir=_writable(path), prefix=f".{path.name}.",
+                                       suffix=path.suffix)  # fmt: skip
+            os.close(fd)
+            staged.append((tmp, path))
+            write(tmp)  # type: ignore[operator]
+            mode = (os.stat(path).st_mode & 0o7777) if path.exists() else (0o666 & ~umask)
+            os.chmod(tmp, mode)
+        for tmp, path in staged:
+            os.replace(tmp, path)
     except OSError as exc:
         raise JetgenError(f"cannot write {path}: {exc.strerror or exc}") from None
     finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        for tmp, _ in staged:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
 
 
 def _cmd_list(args) -> int:
@@ -207,14 +259,19 @@ def _cmd_simulate(args) -> int:
 
         implementation = c_implementation(args.backend.removeprefix("c-"), root=args.root)
         period = system.period  # the generated C runs at the system's period
+    outputs = {path: None for path in (args.csv, args.plot) if path is not None}
+    for path in outputs:
+        _writable(path)  # before the run, which may be long
     traj = run.simulate(args.duration, period=period, discretization=args.discretization,
-                        implementation=implementation)  # fmt: skip
+                        implementation=implementation, max_wall=args.max_wall)  # fmt: skip
+    writers = {}
     if args.csv:
-        _atomic_write(args.csv, traj.to_csv)
+        writers[args.csv] = traj.to_csv
     if args.plot:
         from .plots import plot_trajectories
 
-        _atomic_write(args.plot, lambda p: plot_trajectories([traj], p, plane=system.plane))
+        writers[args.plot] = lambda p: plot_trajectories([traj], p, plane=system.plane)
+    _atomic_write_all(writers)
     final = ", ".join(f"{n}={traj.final(n):.6g}" for n in traj.columns)
     print(f"{system.name}/{run.controller.name}/{run.scenario.name} ({traj.mode}), "
           f"t={traj.t[-1]:g} s: {final}")  # fmt: skip
@@ -267,10 +324,17 @@ def _cmd_compare(args) -> int:
     from .compare import compare
 
     run = _run_of(args)
-    result = compare(run, args.variant, args.duration, args.generated, root=args.root)
+    result = compare(run, args.variant, args.duration, args.generated, root=args.root,
+                     lockstep=args.lockstep, max_wall=args.max_wall)  # fmt: skip
     print(result.report())
     if not result.ok:
-        print("jetgen: C and Python differ beyond the tolerance", file=sys.stderr)
+        what = "in lockstep give different status" if args.lockstep else (
+            "differ beyond the tolerance")
+        print(f"jetgen: C and Python {what}", file=sys.stderr)
+        why = run.system.float_lockstep.get(run.controller.name)
+        if args.variant == "float" and why and not args.lockstep:
+            print(f"jetgen: {run.system.name}/{run.controller.name} float is compared with "
+                  f"--lockstep: {why}", file=sys.stderr)  # fmt: skip
         return 1
     return 0
 
@@ -286,7 +350,8 @@ def _cmd_sil(args) -> int:
         runs = [(name, c, sc.name, v)
                 for name in systems.names() for sc in systems.get(name).scenarios
                 for c in scenario_controllers(systems.get(name), sc)
-                for v in ("double", "float")]  # fmt: skip
+                for v in ("double", "float")
+                if not (v == "float" and c in systems.get(name).float_lockstep)]  # fmt: skip
         runs += [(name, c, sc, "fixed") for name in systems.names()
                  for c, sc in systems.get(name).fixed_scope()]  # fmt: skip
         options: dict[str, str] = {}

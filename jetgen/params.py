@@ -9,12 +9,50 @@ and is fixed when the controller is built.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
 
 from .errors import JetgenError
+
+
+@dataclass(frozen=True)
+class Valid:
+    """The values a parameter may take: lo < x (``lo_open``) or lo <= x, and likewise hi.
+    Written as in mathematics: ``Valid.parse("> 0")``, ``">= 0"``, ``"< 0"``, ``"[0, 1]"``."""
+
+    lo: float = -math.inf
+    hi: float = math.inf
+    lo_open: bool = False
+    hi_open: bool = False
+
+    @staticmethod
+    def parse(text: str) -> Valid:
+        t = text.replace(" ", "")
+        for op, make in ((">=", lambda v: Valid(lo=v)), ("<=", lambda v: Valid(hi=v)),
+                         (">", lambda v: Valid(lo=v, lo_open=True)),
+                         ("<", lambda v: Valid(hi=v, hi_open=True))):  # fmt: skip
+            if t.startswith(op):
+                return make(float(t[len(op):]))
+        if t[:1] in "[(" and t[-1:] in "])" and "," in t:
+            lo, hi = (float(v) for v in t[1:-1].split(","))
+            return Valid(lo, hi, t[0] == "(", t[-1] == ")")
+        raise ValueError(f"not a range: {text!r}")
+
+    def __contains__(self, x: float) -> bool:
+        above = x > self.lo if self.lo_open else x >= self.lo
+        below = x < self.hi if self.hi_open else x <= self.hi
+        return above and below
+
+    def __str__(self) -> str:
+        if self.hi == math.inf:
+            return f"{'>' if self.lo_open else '>='} {self.lo:g}"
+        if self.lo == -math.inf:
+            return f"{'<' if self.hi_open else '<='} {self.hi:g}"
+        return (f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}"
+                f"{')' if self.hi_open else ']'}")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -27,6 +65,17 @@ class Param:
     unit: str = ""
     # The physical range it may take, (lo, hi): the fixed-point C sizes its field from it.
     range: tuple[float, float] | None = None
+    # The values it may take at all ("> 0" for a gain or a mass): refused elsewhere by the
+    # Python API, the command line and the generated init (BAD_PARAMS).
+    valid: str | None = None
+
+    def __post_init__(self):
+        if self.valid is not None:
+            Valid.parse(self.valid)  # a malformed range is the system author's error
+
+    @property
+    def bounds(self) -> Valid | None:
+        return None if self.valid is None else Valid.parse(self.valid)
 
 
 @dataclass(frozen=True)
@@ -104,14 +153,31 @@ def parse_assignment(text: str) -> tuple[str, str]:
     return name, value
 
 
+# A decimal number as written in C or Python source: ASCII digits, no digit separators
+# (float() would also take '1_0' and full-width digits).
+NUMBER = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
+
+
 def parse_number(name: str, value: str) -> float:
-    try:
-        number = float(value)
-    except ValueError:
-        raise JetgenError(f"parameter {name}: {value!r} is not a number") from None
+    text = value.strip()
+    if re.fullmatch(r"[+-]?(inf|infinity|nan)", text, re.IGNORECASE):
+        raise JetgenError(f"parameter {name}: {value!r} is not a finite number")
+    if not NUMBER.fullmatch(text):
+        raise JetgenError(f"parameter {name}: {value!r} is not a number")
+    number = float(text)
     if not math.isfinite(number):
         raise JetgenError(f"parameter {name}: {value!r} is not a finite number")
     return number
+
+
+def check_valid(numeric: Sequence[Param], values: Mapping[str, float]) -> None:
+    """Refuse a value outside its parameter's valid range, naming the range and the meaning."""
+    for q in numeric:
+        bounds = q.bounds
+        if bounds is not None and q.name in values and values[q.name] not in bounds:
+            what = f" ({q.doc})" if q.doc else ""
+            raise JetgenError(f"parameter {q.name} = {values[q.name]:g} is outside its valid "
+                              f"range {bounds}{what}")  # fmt: skip
 
 
 def resolve(
@@ -152,4 +218,8 @@ def resolve(
         raise JetgenError(
             f"parameter {', '.join(missing)} has no default: set it in the scenario or by --set"
         )
+    for name, value in values.items():
+        if not math.isfinite(value):
+            raise JetgenError(f"parameter {name}: {value!r} is not a finite number")
+    check_valid(numeric, values)
     return values, chosen

@@ -110,6 +110,27 @@ def test_non_finite_inputs_get_their_status_a_zero_command_and_an_unchanged_stat
     assert reset(c.state_c, c.params) == 0
 
 
+FIXED = [t for t in TARGETS if t[2] == "fixed"]
+
+
+@pytest.mark.parametrize("system_name, controller_name, variant", FIXED, ids=_ids(FIXED))
+def test_the_fixed_wrapper_answers_a_non_finite_input_as_the_float_c_does(
+        system_name, controller_name, variant):  # fmt: skip
+    """An integer field has no NaN: the cffi wrapper of the fixed C gives BAD_MEASUREMENT and
+    the zero command without calling the step, so the state does not move."""
+    run, c, inputs = _c(system_name, controller_name, variant)
+    meas, ref = inputs[0]
+    for bad in (math.nan, math.inf):
+        m = meas.copy()
+        m[-1] = bad
+        before = c.state().copy()
+        u, status = c.step(m, ref)
+        assert int(status) == BAD_MEASUREMENT and np.all(u == 0.0)
+        assert np.array_equal(c.state(), before)
+    u, status = c.step(meas, ref)
+    assert int(status) & 0xFF00 in (0, SATURATED) and np.all(np.isfinite(u))
+
+
 @pytest.mark.parametrize("system_name, controller_name, variant",
                          [t for t in TARGETS if t[2] != "fixed"],
                          ids=_ids(t for t in TARGETS if t[2] != "fixed"))  # fmt: skip
@@ -165,29 +186,96 @@ def test_fixed_point_flags_saturation_counts_it_and_stays_in_range(system_name,
 
 
 @pytest.mark.parametrize("controller_name", ["jsc", "dfl"])
-def test_fixed_point_flags_a_division_by_zero(controller_name):
-    """The crane's flat maps divide by min(x2, -x2_min); with x2_min = 0 and the load at the
-    rail's height that is a division by zero: flagged 0x800, and no trap (the step returns)."""
+def test_the_crane_at_the_rail_divides_by_nothing_and_x2_min_0_is_refused_by_init(
+        controller_name):  # fmt: skip
+    """The crane's flat maps divide by min(x2, -x2_min): x2_min = 0 with the load at the
+    rail's height would divide by zero.  Its valid range (>= 1 mm) makes init refuse it.
+    With x2_min valid the JSC at the rail divides by nothing; DFL's decoupling matrix is
+    singular there (the load's cable horizontal): DIV_BY_ZERO, flagged, and no trap."""
     run, c, inputs = _c("overhead-crane", controller_name, "fixed")
     meas, ref = inputs[0]
-    u, status = c.step(meas, ref)
-    assert not int(status) & DIV_BY_ZERO
-    c.params.x2_min = 0
-    assert getattr(c.lib, f"{c.prefix}_reset")(c.state_c, c.params) == 0
     meas = meas.copy()
     meas[1] = 0.0
     u, status = c.step(meas, ref)
-    assert int(status) & DIV_BY_ZERO
+    assert bool(int(status) & DIV_BY_ZERO) == (controller_name == "dfl")
+    assert np.all(np.isfinite(u))
+    c.params.x2_min = 0
+    assert getattr(c.lib, f"{c.prefix}_reset")(c.state_c, c.params) == BAD_PARAMS
 
 
-@pytest.mark.parametrize("system_name, k", [("linear2", "k"), ("chain3", "k"),
-                                            ("unicycle", "k1"), ("overhead-crane", "k1")])
-def test_a_scheduler_on_the_hurwitz_boundary_is_refused(system_name, k):
-    """A pole at 0 (k = 0) is refused by the Python API and so by every command; the
-    generated init checks finiteness only (parameter ranges in C: the hardening issue)."""
+@pytest.mark.parametrize("system_name, k, message", [
+    ("linear2", "k", "outside its valid range > 0"), ("chain3", "k", "outside its valid range"),
+    ("unicycle", "k1", "not Hurwitz"), ("overhead-crane", "k1", "not Hurwitz")])
+def test_a_scheduler_on_the_hurwitz_boundary_is_refused(system_name, k, message):
+    """A pole at 0 is refused by the Python API and so by every command: by the Hurwitz
+    check of the gains (the robot's and the crane's k1..), or, where a system places its
+    poles at -k, by k's valid range > 0, which the generated init checks too."""
     system = systems.get(system_name)
-    with pytest.raises(JetgenError, match="not Hurwitz"):
+    with pytest.raises(JetgenError, match=message):
         prepare(system, None, None, {k: 0.0}).simulate(0.1)
     from jetgen.cli import main
 
     assert main(["simulate", system_name, "--set", f"{k}=0", "--duration", "0.1"]) == 2
+
+
+def _outside(bounds, value):
+    """A value just outside a parameter's valid range (below it, or above it)."""
+    if math.isfinite(bounds.lo):
+        return bounds.lo - max(1.0, abs(bounds.lo)) * (0.5 if bounds.lo_open else 0.6)
+    return bounds.hi + max(1.0, abs(bounds.hi))
+
+
+@pytest.mark.parametrize("system_name, controller_name, variant", TARGETS, ids=_ids(TARGETS))
+def test_init_refuses_each_parameter_outside_its_range_and_the_refusal_latches(
+        system_name, controller_name, variant):  # fmt: skip
+    """Each parameter with a valid range, set outside it: init returns BAD_PARAMS, and step
+    then returns BAD_PARAMS with the zero command until an init with valid values."""
+    run, c, inputs = _c(system_name, controller_name, variant)
+    meas, ref = inputs[0]
+    reset = getattr(c.lib, f"{c.prefix}_reset")
+    table = {q.name: q for q in run.system.param_table}
+    checked = [n for n in run.controller.param_names
+               if n in table and table[n].bounds is not None]  # fmt: skip
+    for name in checked:
+        good = getattr(c.params, name)
+        setattr(c.params, name, c._to_c(name, _outside(table[name].bounds, run.values[name])))
+        assert reset(c.state_c, c.params) == BAD_PARAMS, name
+        u, status = c.step(meas, ref)
+        assert int(status) == BAD_PARAMS and np.all(u == 0.0), name
+        setattr(c.params, name, good)
+        u, status = c.step(meas, ref)  # the right values again, but no init yet
+        assert int(status) == BAD_PARAMS, name
+        assert reset(c.state_c, c.params) == 0, name
+        u, status = c.step(meas, ref)
+        assert int(status) & 0xFF00 in (0, SATURATED) and np.all(np.isfinite(u)), name
+    for option in run.system.options:
+        if option.runtime and option.name in run.controller.param_names:
+            good = getattr(c.params, option.name)
+            for bad in (-1.0, float(len(option.choices)), 0.5):
+                setattr(c.params, option.name, c._to_c(option.name, bad))
+                assert reset(c.state_c, c.params) == BAD_PARAMS, (option.name, bad)
+            setattr(c.params, option.name, good)
+            assert reset(c.state_c, c.params) == 0
+
+
+@pytest.mark.parametrize("system_name, controller_name, variant", TARGETS, ids=_ids(TARGETS))
+def test_a_parameter_changed_after_init_is_refused_until_reset(system_name, controller_name,
+                                                              variant):  # fmt: skip
+    """Any parameter step reads, changed after init by the smallest step its field holds (a
+    corrupted bit, or a write without reset): BAD_PARAMS and the zero command, the state
+    unchanged; after reset it runs again.  (The initial values are init's alone.)"""
+    run, c, inputs = _c(system_name, controller_name, variant)
+    meas, ref = inputs[0]
+    reset = getattr(c.lib, f"{c.prefix}_reset")
+    for name in run.controller.param_names:
+        good = getattr(c.params, name)
+        nudged = good + 1 if variant == "fixed" else good * (1 + 1e-6) + 1e-30
+        if variant == "fixed" and name in c._narrow and good == 2**15 - 1:
+            nudged = good - 1
+        setattr(c.params, name, nudged)
+        before = c.state().copy()
+        u, status = c.step(meas, ref)
+        assert int(status) == BAD_PARAMS and np.all(u == 0.0), name
+        assert np.array_equal(c.state(), before), name
+        setattr(c.params, name, good)
+        assert reset(c.state_c, c.params) == 0

@@ -1,6 +1,7 @@
 """The command line: list, simulate, --set, and one-line errors with exit code 2."""
 
 import csv
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -77,8 +78,9 @@ PROBES = {
     # scheduled direction, where the wrap turns the other way (jsc reads x3 modulo 2 pi).
     ("unicycle", "wrap"): {"x3_0": 3.0},
     # SpiderCrane's controller is switched on at 3.5 s in its first scenario: on from 0.
-    **{("spidercrane", n): {"t_on": 0.0} for n in ("V_max", "slide", "u_stick", "v_stick",
-                                                    "tau_e")},  # fmt: skip
+    **{("spidercrane", n): {"t_on": 0.0} for n in ("slide", "u_stick", "v_stick", "tau_e")},
+    # ... and the voltage limit acts on a command beyond it: DFL's stay under 5 V in 1 s.
+    ("spidercrane", "V_max"): {"t_on": 0.0, "V_max": 0.5},
     ("spidercrane", "t_on"): {"t_on": 0.5},
     # A block and a push act only when they happen within the second simulated.
     **{("spidercrane", n): {"block_t1": 1.0} for n in ("block_t0", "block_x1", "block_x2",
@@ -127,6 +129,9 @@ def _check_each_parameter_has_an_effect(system, scenario, cname):
             value, given = float(option.choices.index(choice)), choice
         else:
             value = base_run.values[pname] * 1.1 + 0.37  # fixed point -3.7: no default there
+            bounds = next(q for q in system.param_table if q.name == pname).bounds
+            if bounds is not None and value not in bounds:  # a ratio at most 1: toward 0
+                value = base_run.values[pname] * 0.9
             given = str(value)
         run = prepare(system, cname, scenario, {**probe, pname: given})
         assert run.values[pname] == pytest.approx(value)
@@ -145,9 +150,31 @@ def _check_each_parameter_has_an_effect(system, scenario, cname):
         (["simulate", "linear2", "--set", "kp=fast"], "kp: 'fast' is not a number"),
         (["simulate", "linear2", "--set", "kp=nan"], "not a finite number"),
         (["simulate", "linear2", "--set", "kp"], "--set expects NAME=VALUE"),
-        (["simulate", "linear2", "--set", "k=-1"], "not Hurwitz: poles 1, 1"),
-        (["simulate", "linear2", "--duration", "-3"], "duration must be positive"),
-        (["simulate", "linear2", "--period", "0"], "--period must be positive"),
+        (["simulate", "linear2", "--set", "k=-1"], "k = -1 is outside its valid range > 0"),
+        (["simulate", "unicycle", "--set", "k1=4"], "not Hurwitz"),
+        (["simulate", "linear2", "--duration", "-3"], "--duration: must be positive"),
+        (["simulate", "linear2", "--period", "0"], "--period: must be positive"),
+        # The hardening issue's command lines: each refused with one line, exit 2.
+        (["simulate", "linear2", "--duration", "inf"], "'inf' is not a finite number"),
+        (["simulate", "linear2", "--duration", "0"], "--duration: must be positive"),
+        (["simulate", "linear2", "--duration", "1e10"], "1e+12 samples; at most 1e+07"),
+        (["simulate", "linear2", "--period", "1e-300"], "samples; at most 1e+07"),
+        (["simulate", "linear2", "--period", "1e308"], "longer than the run (10 s)"),
+        (["simulate", "linear2", "--set", "kp=1e308", "--duration", "1", "--max-wall", "1"],
+         "longer than 1 s of wall time"),
+        (["simulate", "linear2", "--set", "kp=1e150", "--duration", "1", "--max-wall", "1"],
+         "longer than 1 s of wall time"),
+        (["simulate", "linear2", "--set", "kp=-5"], "kp = -5 is outside its valid range > 0"),
+        (["simulate", "unicycle", "--set", "eps=-1"], "eps = -1 is outside its valid range"),
+        (["simulate", "overhead-crane", "--set", "l=0"], "l = 0 is outside its valid range"),
+        (["simulate", "overhead-crane", "--set", "g=-9.81"], "g = -9.81 is outside its valid"),
+        (["simulate", "overhead-crane", "--set", "x2_min=1.4e-45"], "valid range >= 0.001"),
+        (["simulate", "linear2", "--controller", ""], "has no controller ''; valid: jsc"),
+        (["simulate", "linear2", "--scenario", ""], "has no scenario ''; valid: nominal"),
+        (["simulate", "linear2", "--set", "kp=\uff11\uff10"], "is not a number"),
+        (["simulate", "linear2", "--set", "kp=1_0"], "kp: '1_0' is not a number"),
+        (["simulate", "linear2", "--duration", "1_0"], "'1_0' is not a finite number"),
+        (["compare", "linear2", "--variant", "double", "--duration", "nan"], "not a finite"),
         (["simulate", "linear2", "--csv", "/nonexistent/dir/x.csv"], "does not exist"),
         (["simulate", "linear2", "--backend", "fortran"], "invalid choice"),
         (["frobnicate"], "invalid choice"),
@@ -160,6 +187,46 @@ def test_bad_input_exits_2_with_one_line(capsys, args, fragment):
     assert err.count("\n") == 1 and err.startswith("jetgen: error: ")
     assert fragment in err
     assert "Traceback" not in err
+
+
+def test_the_hoist_inertia_may_be_zero_as_in_theorem_5_3(capsys):
+    """m2 = 0 is the case Theorem 5.3 is exact for: a valid value, not a doubtful one."""
+    assert main(["simulate", "overhead-crane", "--set", "m2=0", "--duration", "1"]) == 0
+
+
+def test_csv_and_plot_are_written_together_or_not_at_all_and_keep_their_mode(tmp_path,
+                                                                              capsys):  # fmt: skip
+    old = tmp_path / "old.csv"
+    old.write_text("previous\n")
+    old.chmod(0o640)
+    code = main(["simulate", "linear2", "--duration", "1", "--csv", str(old), "--plot",
+                 str(tmp_path / "nodir" / "p.png")])  # fmt: skip
+    assert code == 2 and old.read_text() == "previous\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old.csv"]  # no temporary left
+    plot = tmp_path / "p.png"
+    assert main(["simulate", "linear2", "--duration", "1", "--csv", str(old), "--plot",
+                 str(plot)]) == 0  # fmt: skip
+    assert old.read_text().startswith("t,") and plot.stat().st_size > 0
+    umask = os.umask(0)
+    os.umask(umask)
+    assert old.stat().st_mode & 0o777 == 0o640  # the mode it had
+    assert plot.stat().st_mode & 0o777 == 0o666 & ~umask  # a new file: as open() gives
+    capsys.readouterr()
+
+
+def test_a_filesystem_that_refuses_the_write_is_one_line_and_exit_2(tmp_path, capsys,
+                                                                    monkeypatch):  # fmt: skip
+    import errno
+    import tempfile
+
+    def refuse(*args, **kwargs):
+        raise OSError(errno.EROFS, "Read-only file system")
+
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    code, _, err = run_cli(capsys, "simulate", "linear2", "--duration", "1", "--csv",
+                           str(tmp_path / "x.csv"))  # fmt: skip
+    assert code == 2 and err.count("\n") == 1 and "Read-only file system" in err
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_a_failed_run_leaves_no_partial_output(tmp_path, capsys):
@@ -315,3 +382,11 @@ def test_simulate_discretization_zoh_is_the_sampled_zoh_loop(tmp_path, capsys):
         2.0, period=0.05, discretization="zoh")
     assert np.array_equal(zoh["chi1"], want["chi1"])
     assert np.max(np.abs(zoh["chi1"] - euler["chi1"])) > 1e-3
+
+
+def test_compare_lockstep_reports_the_controllers_own_signals_and_exits_0(capsys):
+    code, out, _ = run_cli(capsys, "compare", "spidercrane", "--scenario", "stabilize",
+                           "--variant", "fixed", "--lockstep", "--duration", "1")  # fmt: skip
+    assert code == 0 and "c-fixed vs python in lockstep, 101 samples" in out
+    signals = {line.split()[0] for line in out.splitlines()[1:] if line.startswith("  ")}
+    assert {"u1", "u2", "u3", "status", "chi1"} <= signals and "x1" not in signals

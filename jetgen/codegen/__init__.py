@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import importlib.resources
 import json
+import math
 import os
 import re
 import shutil
@@ -70,6 +71,40 @@ class ControllerC:
     options: dict[str, str] = field(default_factory=dict)  # build-time options it was built with
     fingerprint: str = ""
     range_overrides: dict = field(default_factory=dict)  # fixed: generate --range
+    valid: dict = field(default_factory=dict)  # parameter name -> params.Valid
+    choices: dict[str, int] = field(default_factory=dict)  # runtime option -> its choices
+
+    @property
+    def param_checks(self) -> list[str]:
+        """The C conditions init requires of the parameters: each in its valid range, each
+        runtime option's index one of its choices (comparisons are false for a NaN)."""
+        checks = []
+        for f in self.params:
+            bounds = self.valid.get(f.name)
+            if bounds is not None:
+                for op, value in (((">" if bounds.lo_open else ">="), bounds.lo),
+                                  (("<" if bounds.hi_open else "<="), bounds.hi)):  # fmt: skip
+                    if math.isfinite(value):
+                        checks.append(self._compare(f.name, op, value))
+            if f.name in self.choices:
+                checks.append(" || ".join(self._compare(f.name, "==", float(k))
+                                          for k in range(self.choices[f.name])))  # fmt: skip
+        return checks
+
+    def _compare(self, name: str, op: str, value: float) -> str:
+        """p->name OP value, in the field's own arithmetic: Q-scaled integers for fixed point,
+        the bound rounded inwards so that no value outside the range passes."""
+        if not self.fracs:
+            return f"p->{name} {op} {self.const(value)}"
+        bits = 16 if name in self.narrow else 32
+        scaled = value * 2.0 ** self.fracs[name]
+        q = {">": math.floor, ">=": math.ceil, "<": math.ceil, "<=": math.floor,
+             "==": round}[op](scaled)  # fmt: skip
+        if op == "==" and q != scaled:
+            return "0"  # a choice the format cannot hold exactly: never taken
+        top = 2 ** (bits - 1) - 1
+        q = max(-top, min(top, q))
+        return f"p->{name} {op} {q}"
 
     @property
     def ranges_text(self) -> str:
@@ -242,6 +277,8 @@ def describe(system: FlatSystem, controller: str, variant: str,
         fixed_policy=policy, ranges=report, narrow=narrow, options=dict(ctrl.options),
         fingerprint=fingerprint(ctrl, variant, ranges, step.function),
         range_overrides=dict(ranges or {}),
+        valid={q.name: q.bounds for q in system.param_table if q.bounds is not None},
+        choices={o.name: len(o.choices) for o in system.options if o.runtime},
     )  # fmt: skip
 
 

@@ -35,9 +35,9 @@ class Chain3(FlatSystem):
     outputs = ("y",)
     orders = (2,)
     params = (
-        Param("k", 1.0, "scheduler / state feedback: all three poles at -k"),
-        Param("q1", 10.0, "tracking gain on chi - dy (3.7), or chi - ddy (3.10)"),
-        Param("q2", 10.0, "tracking gain on dchi - ddy (3.7)"),
+        Param("k", 1.0, "scheduler / state feedback: all three poles at -k", valid="> 0"),
+        Param("q1", 10.0, "tracking gain on chi - dy (3.7), or chi - ddy (3.10)", valid="> 0"),
+        Param("q2", 10.0, "tracking gain on dchi - ddy (3.7)", valid="> 0"),
         Param("c", 0.0, "constant drift on the second derivative (Fig. 3.4)"),
     )
     scenarios = (

@@ -33,8 +33,8 @@ class Linear2(FlatSystem):
     outputs = ("y",)
     orders = (1,)
     params = (
-        Param("k", 1.0, "scheduler: both poles at -k (3.56)"),
-        Param("kp", 5.0, "proportional gain on x2 - x2_hat (3.57)"),
+        Param("k", 1.0, "scheduler: both poles at -k (3.56)", valid="> 0"),
+        Param("kp", 5.0, "proportional gain on x2 - x2_hat (3.57)", valid="> 0"),
         Param("c", 1.0, "plant entry A_p[2,2] (3.60); 1 is the nominal model"),
     )
     scenarios = (

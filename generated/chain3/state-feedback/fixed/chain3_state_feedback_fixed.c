@@ -6,11 +6,42 @@
 #include "chain3_state_feedback_fixed.h"
 #include "chain3_state_feedback_fixed_fix.h"
 
+/* A hash of the bits of the parameters step reads, 32 at a time (rotate by 5 and add:
+ * any single changed word, and any changed bit, changes it; three instructions a word on a
+ * Cortex-M0).  init stores it in the state (its complement when init fails) and step
+ * recomputes it: parameters changed after init without a reset, or corrupted, are refused
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+static uint32_t chain3_state_feedback_fixed_mix(uint32_t h, uint32_t word)
+{
+    return ((h << 5) | (h >> 27)) + word;
+}
+
+static uint32_t chain3_state_feedback_fixed_params_hash(const chain3_state_feedback_fixed_params_t *p)
+{
+    uint32_t h = 2166136261u;
+    h = chain3_state_feedback_fixed_mix(h, (uint32_t)(uint16_t)p->k);
+    (void)p;
+    return h;
+}
+
+/* The parameters' valid ranges and option indices, in their Q formats. */
+static int chain3_state_feedback_fixed_params_ok(const chain3_state_feedback_fixed_params_t *p)
+{
+    if (!(p->k > 0)) return 0;
+    (void)p;
+    return 1;
+}
+
 int chain3_state_feedback_fixed_init(chain3_state_feedback_fixed_state_t *s, const chain3_state_feedback_fixed_params_t *p)
 {
+    uint32_t h = chain3_state_feedback_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     chain3_state_feedback_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
     int32_t v1, v2, v5, v6, v10;
+    if (!chain3_state_feedback_fixed_params_ok(p)) {
+        s->guard = ~h; /* latched: step refuses until an init succeeds */
+        return CHAIN3_STATE_FEEDBACK_FIXED_BAD_PARAMS;
+    }
     s->saturations = 0u;
     v1 = p->k;
     v2 = chain3_state_feedback_fixed_mul16_sat((-1610612736), v1, 15, &ctx);
@@ -21,8 +52,11 @@ int chain3_state_feedback_fixed_init(chain3_state_feedback_fixed_state_t *s, con
     s->derived_1 = v6;
     s->derived_2 = v10;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) return CHAIN3_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
-    (void)p;
+    if (ctx.div_by_zero || ctx.domain) {
+        s->guard = ~h; /* what init derives from the parameters is not usable */
+        return CHAIN3_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
+    }
+    s->guard = h;
     return CHAIN3_STATE_FEEDBACK_FIXED_OK;
 }
 
@@ -39,7 +73,10 @@ int chain3_state_feedback_fixed_step(chain3_state_feedback_fixed_state_t *s, con
     int32_t u_[1];
     int32_t st_[1];
     int status;
-    (void)p; /* a step may read no parameter: init computes what depends on them alone */
+    if (chain3_state_feedback_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+        out->v = 0;
+        return CHAIN3_STATE_FEEDBACK_FIXED_BAD_PARAMS;
+    }
     v2 = s->derived_0;
     v3 = m->ddy;
     v4 = chain3_state_feedback_fixed_mulr_sat(v3, v2, 28, &ctx);

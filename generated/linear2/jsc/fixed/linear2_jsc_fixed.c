@@ -6,11 +6,44 @@
 #include "linear2_jsc_fixed.h"
 #include "linear2_jsc_fixed_fix.h"
 
+/* A hash of the bits of the parameters step reads, 32 at a time (rotate by 5 and add:
+ * any single changed word, and any changed bit, changes it; three instructions a word on a
+ * Cortex-M0).  init stores it in the state (its complement when init fails) and step
+ * recomputes it: parameters changed after init without a reset, or corrupted, are refused
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+static uint32_t linear2_jsc_fixed_mix(uint32_t h, uint32_t word)
+{
+    return ((h << 5) | (h >> 27)) + word;
+}
+
+static uint32_t linear2_jsc_fixed_params_hash(const linear2_jsc_fixed_params_t *p)
+{
+    uint32_t h = 2166136261u;
+    h = linear2_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k);
+    h = linear2_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kp);
+    (void)p;
+    return h;
+}
+
+/* The parameters' valid ranges and option indices, in their Q formats. */
+static int linear2_jsc_fixed_params_ok(const linear2_jsc_fixed_params_t *p)
+{
+    if (!(p->k > 0)) return 0;
+    if (!(p->kp > 0)) return 0;
+    (void)p;
+    return 1;
+}
+
 int linear2_jsc_fixed_init(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed_params_t *p)
 {
+    uint32_t h = linear2_jsc_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     linear2_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
     int32_t v1, v2, v9;
+    if (!linear2_jsc_fixed_params_ok(p)) {
+        s->guard = ~h; /* latched: step refuses until an init succeeds */
+        return LINEAR2_JSC_FIXED_BAD_PARAMS;
+    }
     s->chi1 = p->chi1_0;
     s->saturations = 0u;
     v1 = p->k;
@@ -19,8 +52,11 @@ int linear2_jsc_fixed_init(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     s->derived_0 = v2;
     s->derived_1 = v9;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) return LINEAR2_JSC_FIXED_DIV_BY_ZERO;
-    (void)p;
+    if (ctx.div_by_zero || ctx.domain) {
+        s->guard = ~h; /* what init derives from the parameters is not usable */
+        return LINEAR2_JSC_FIXED_DIV_BY_ZERO;
+    }
+    s->guard = h;
     return LINEAR2_JSC_FIXED_OK;
 }
 
@@ -38,7 +74,10 @@ int linear2_jsc_fixed_step(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     int32_t z_[1];
     int32_t st_[1];
     int status;
-    (void)p; /* a step may read no parameter: init computes what depends on them alone */
+    if (linear2_jsc_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+        out->u = 0;
+        return LINEAR2_JSC_FIXED_BAD_PARAMS;
+    }
     v0 = m->ddy_ref;
     v2 = s->derived_0;
     v3 = m->x1;

@@ -9,10 +9,14 @@
  * zero (the safe command) and the state is left unchanged: a NaN or infinite
  * measurement gives BAD_MEASUREMENT, any non-finite result BAD_RESULT (so a
  * corrupted parameter can never reach the output).  init and reset check the
- * parameters (BAD_PARAMS); call reset after changing them.
+ * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
+ * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
+ * not those of the last successful init, and after a failed init.
  */
 #ifndef LINEAR2_STATE_FEEDBACK_DOUBLE_H
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_H
+
+#include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -35,7 +39,7 @@ typedef struct {
 } linear2_state_feedback_double_params_t;
 
 typedef struct {
-    char unused_; /* a static controller */
+    uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } linear2_state_feedback_double_state_t;
 
 typedef struct {
@@ -47,7 +51,8 @@ typedef struct {
     double u;
 } linear2_state_feedback_double_output_t;
 
-/* Set the state to the initial values in params; BAD_PARAMS if one is not finite. */
+/* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
+ * outside its valid range (then step refuses until an init succeeds). */
 int linear2_state_feedback_double_init(linear2_state_feedback_double_state_t *state, const linear2_state_feedback_double_params_t *params);
 
 /* Back to the initial state, as init. */

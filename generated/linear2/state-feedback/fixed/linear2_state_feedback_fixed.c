@@ -6,11 +6,42 @@
 #include "linear2_state_feedback_fixed.h"
 #include "linear2_state_feedback_fixed_fix.h"
 
+/* A hash of the bits of the parameters step reads, 32 at a time (rotate by 5 and add:
+ * any single changed word, and any changed bit, changes it; three instructions a word on a
+ * Cortex-M0).  init stores it in the state (its complement when init fails) and step
+ * recomputes it: parameters changed after init without a reset, or corrupted, are refused
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+static uint32_t linear2_state_feedback_fixed_mix(uint32_t h, uint32_t word)
+{
+    return ((h << 5) | (h >> 27)) + word;
+}
+
+static uint32_t linear2_state_feedback_fixed_params_hash(const linear2_state_feedback_fixed_params_t *p)
+{
+    uint32_t h = 2166136261u;
+    h = linear2_state_feedback_fixed_mix(h, (uint32_t)(uint16_t)p->k);
+    (void)p;
+    return h;
+}
+
+/* The parameters' valid ranges and option indices, in their Q formats. */
+static int linear2_state_feedback_fixed_params_ok(const linear2_state_feedback_fixed_params_t *p)
+{
+    if (!(p->k > 0)) return 0;
+    (void)p;
+    return 1;
+}
+
 int linear2_state_feedback_fixed_init(linear2_state_feedback_fixed_state_t *s, const linear2_state_feedback_fixed_params_t *p)
 {
+    uint32_t h = linear2_state_feedback_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     linear2_state_feedback_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
     int32_t v1, v2, v3, v4, v5;
+    if (!linear2_state_feedback_fixed_params_ok(p)) {
+        s->guard = ~h; /* latched: step refuses until an init succeeds */
+        return LINEAR2_STATE_FEEDBACK_FIXED_BAD_PARAMS;
+    }
     s->saturations = 0u;
     v1 = p->k;
     v2 = ((v1) * 32768);
@@ -19,8 +50,11 @@ int linear2_state_feedback_fixed_init(linear2_state_feedback_fixed_state_t *s, c
     v5 = (((v3) + 1) >> 1) + linear2_state_feedback_fixed_rnd(v4, 1);
     s->derived_0 = v5;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) return LINEAR2_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
-    (void)p;
+    if (ctx.div_by_zero || ctx.domain) {
+        s->guard = ~h; /* what init derives from the parameters is not usable */
+        return LINEAR2_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
+    }
+    s->guard = h;
     return LINEAR2_STATE_FEEDBACK_FIXED_OK;
 }
 
@@ -37,7 +71,10 @@ int linear2_state_feedback_fixed_step(linear2_state_feedback_fixed_state_t *s, c
     int32_t u_[1];
     int32_t st_[1];
     int status;
-    (void)p; /* a step may read no parameter: init computes what depends on them alone */
+    if (linear2_state_feedback_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+        out->u = 0;
+        return LINEAR2_STATE_FEEDBACK_FIXED_BAD_PARAMS;
+    }
     v1 = p->k;
     v2 = ((v1) * 32768);
     v5 = s->derived_0;

@@ -6,11 +6,60 @@
 #include "overhead_crane_built_jsc_fixed.h"
 #include "overhead_crane_built_jsc_fixed_fix.h"
 
+/* A hash of the bits of the parameters step reads, 32 at a time (rotate by 5 and add:
+ * any single changed word, and any changed bit, changes it; three instructions a word on a
+ * Cortex-M0).  init stores it in the state (its complement when init fails) and step
+ * recomputes it: parameters changed after init without a reset, or corrupted, are refused
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+static uint32_t overhead_crane_built_jsc_fixed_mix(uint32_t h, uint32_t word)
+{
+    return ((h << 5) | (h >> 27)) + word;
+}
+
+static uint32_t overhead_crane_built_jsc_fixed_params_hash(const overhead_crane_built_jsc_fixed_params_t *p)
+{
+    uint32_t h = 2166136261u;
+    h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->l);
+    h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m);
+    h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m0);
+    h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m1);
+    h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m2);
+    h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)p->g);
+    h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k1);
+    h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k2);
+    h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k3);
+    h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k4);
+    h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kp);
+    h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kd);
+    (void)p;
+    return h;
+}
+
+/* The parameters' valid ranges and option indices, in their Q formats. */
+static int overhead_crane_built_jsc_fixed_params_ok(const overhead_crane_built_jsc_fixed_params_t *p)
+{
+    if (!(p->l > 0)) return 0;
+    if (!(p->m > 0)) return 0;
+    if (!(p->m0 >= 0)) return 0;
+    if (!(p->m1 >= 0)) return 0;
+    if (!(p->m2 >= 0)) return 0;
+    if (!(p->g > 0)) return 0;
+    if (!(p->kp > 0)) return 0;
+    if (!(p->kd >= 0)) return 0;
+    (void)p;
+    return 1;
+}
+
 int overhead_crane_built_jsc_fixed_init(overhead_crane_built_jsc_fixed_state_t *s, const overhead_crane_built_jsc_fixed_params_t *p)
 {
+    uint32_t h = overhead_crane_built_jsc_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     overhead_crane_built_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
     int32_t v3, v34, v35, v48, v49, v173, v202;
+    if (!overhead_crane_built_jsc_fixed_params_ok(p)) {
+        s->guard = ~h; /* latched: step refuses until an init succeeds */
+        return OVERHEAD_CRANE_BUILT_JSC_FIXED_BAD_PARAMS;
+    }
     s->chi1 = p->chi1_0;
     s->dchi1 = p->dchi1_0;
     s->chi2 = p->chi2_0;
@@ -27,8 +76,11 @@ int overhead_crane_built_jsc_fixed_init(overhead_crane_built_jsc_fixed_state_t *
     s->derived_1 = v49;
     s->derived_2 = v202;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) return OVERHEAD_CRANE_BUILT_JSC_FIXED_DIV_BY_ZERO;
-    (void)p;
+    if (ctx.div_by_zero || ctx.domain) {
+        s->guard = ~h; /* what init derives from the parameters is not usable */
+        return OVERHEAD_CRANE_BUILT_JSC_FIXED_DIV_BY_ZERO;
+    }
+    s->guard = h;
     return OVERHEAD_CRANE_BUILT_JSC_FIXED_OK;
 }
 
@@ -46,7 +98,11 @@ int overhead_crane_built_jsc_fixed_step(overhead_crane_built_jsc_fixed_state_t *
     int32_t z_[4];
     int32_t st_[1];
     int status;
-    (void)p; /* a step may read no parameter: init computes what depends on them alone */
+    if (overhead_crane_built_jsc_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+        out->T1 = 0;
+        out->T2 = 0;
+        return OVERHEAD_CRANE_BUILT_JSC_FIXED_BAD_PARAMS;
+    }
     v0 = m->x1;
     v1 = m->x2;
     v2 = s->chi2;

@@ -9,7 +9,9 @@
  * zero (the safe command) and the state is left unchanged: a NaN or infinite
  * measurement gives BAD_MEASUREMENT, any non-finite result BAD_RESULT (so a
  * corrupted parameter can never reach the output).  init and reset check the
- * parameters (BAD_PARAMS); call reset after changing them.
+ * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
+ * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
+ * not those of the last successful init, and after a failed init.
  */
 #ifndef OVERHEAD_CRANE_DFL_FIXED_H
 #define OVERHEAD_CRANE_DFL_FIXED_H
@@ -97,6 +99,7 @@ typedef struct {
     int32_t started;
     int32_t derived_0; /* a function of the parameters alone, Q7.24: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
+    uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } overhead_crane_dfl_fixed_state_t;
 
 typedef struct {
@@ -125,7 +128,8 @@ typedef struct {
     int32_t T2;
 } overhead_crane_dfl_fixed_output_t;
 
-/* Set the state to the initial values in params; BAD_PARAMS if one is not finite. */
+/* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
+ * outside its valid range (then step refuses until an init succeeds). */
 int overhead_crane_dfl_fixed_init(overhead_crane_dfl_fixed_state_t *state, const overhead_crane_dfl_fixed_params_t *params);
 
 /* Back to the initial state, as init. */

@@ -9,10 +9,14 @@
  * zero (the safe command) and the state is left unchanged: a NaN or infinite
  * measurement gives BAD_MEASUREMENT, any non-finite result BAD_RESULT (so a
  * corrupted parameter can never reach the output).  init and reset check the
- * parameters (BAD_PARAMS); call reset after changing them.
+ * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
+ * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
+ * not those of the last successful init, and after a failed init.
  */
 #ifndef OVERHEAD_CRANE_JSC_DOUBLE_H
 #define OVERHEAD_CRANE_JSC_DOUBLE_H
+
+#include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -57,6 +61,7 @@ typedef struct {
     double dchi1;
     double chi2;
     double dchi2;
+    uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } overhead_crane_jsc_double_state_t;
 
 typedef struct {
@@ -85,7 +90,8 @@ typedef struct {
     double T2;
 } overhead_crane_jsc_double_output_t;
 
-/* Set the state to the initial values in params; BAD_PARAMS if one is not finite. */
+/* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
+ * outside its valid range (then step refuses until an init succeeds). */
 int overhead_crane_jsc_double_init(overhead_crane_jsc_double_state_t *state, const overhead_crane_jsc_double_params_t *params);
 
 /* Back to the initial state, as init. */

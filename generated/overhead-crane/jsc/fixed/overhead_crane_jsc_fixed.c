@@ -6,11 +6,62 @@
 #include "overhead_crane_jsc_fixed.h"
 #include "overhead_crane_jsc_fixed_fix.h"
 
+/* A hash of the bits of the parameters step reads, 32 at a time (rotate by 5 and add:
+ * any single changed word, and any changed bit, changes it; three instructions a word on a
+ * Cortex-M0).  init stores it in the state (its complement when init fails) and step
+ * recomputes it: parameters changed after init without a reset, or corrupted, are refused
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+static uint32_t overhead_crane_jsc_fixed_mix(uint32_t h, uint32_t word)
+{
+    return ((h << 5) | (h >> 27)) + word;
+}
+
+static uint32_t overhead_crane_jsc_fixed_params_hash(const overhead_crane_jsc_fixed_params_t *p)
+{
+    uint32_t h = 2166136261u;
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->l);
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m);
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m01);
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m2);
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)p->g);
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k1);
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k2);
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k3);
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k4);
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kp);
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kd);
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)p->x2_min);
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->a_min);
+    (void)p;
+    return h;
+}
+
+/* The parameters' valid ranges and option indices, in their Q formats. */
+static int overhead_crane_jsc_fixed_params_ok(const overhead_crane_jsc_fixed_params_t *p)
+{
+    if (!(p->l > 0)) return 0;
+    if (!(p->m > 0)) return 0;
+    if (!(p->m01 > 0)) return 0;
+    if (!(p->m2 >= 0)) return 0;
+    if (!(p->g > 0)) return 0;
+    if (!(p->kp > 0)) return 0;
+    if (!(p->kd >= 0)) return 0;
+    if (!(p->x2_min >= 1073742)) return 0;
+    if (!(p->a_min >= 82)) return 0;
+    (void)p;
+    return 1;
+}
+
 int overhead_crane_jsc_fixed_init(overhead_crane_jsc_fixed_state_t *s, const overhead_crane_jsc_fixed_params_t *p)
 {
+    uint32_t h = overhead_crane_jsc_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     overhead_crane_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
     int32_t v28, v41, v42, v49, v50, v53, v82;
+    if (!overhead_crane_jsc_fixed_params_ok(p)) {
+        s->guard = ~h; /* latched: step refuses until an init succeeds */
+        return OVERHEAD_CRANE_JSC_FIXED_BAD_PARAMS;
+    }
     s->chi1 = p->chi1_0;
     s->dchi1 = p->dchi1_0;
     s->chi2 = p->chi2_0;
@@ -28,8 +79,11 @@ int overhead_crane_jsc_fixed_init(overhead_crane_jsc_fixed_state_t *s, const ove
     s->derived_2 = v53;
     s->derived_3 = v82;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) return OVERHEAD_CRANE_JSC_FIXED_DIV_BY_ZERO;
-    (void)p;
+    if (ctx.div_by_zero || ctx.domain) {
+        s->guard = ~h; /* what init derives from the parameters is not usable */
+        return OVERHEAD_CRANE_JSC_FIXED_DIV_BY_ZERO;
+    }
+    s->guard = h;
     return OVERHEAD_CRANE_JSC_FIXED_OK;
 }
 
@@ -47,7 +101,11 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     int32_t z_[4];
     int32_t st_[1];
     int status;
-    (void)p; /* a step may read no parameter: init computes what depends on them alone */
+    if (overhead_crane_jsc_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+        out->T1 = 0;
+        out->T2 = 0;
+        return OVERHEAD_CRANE_JSC_FIXED_BAD_PARAMS;
+    }
     v0 = p->m01;
     v1 = p->m;
     v2 = m->d4x1_ref;
@@ -223,7 +281,7 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     v105 = overhead_crane_jsc_fixed_mulr(v95, v104, 18);
     v106 = overhead_crane_jsc_fixed_subs(((v103) * 8192), v105, &ctx);
     v107 = overhead_crane_jsc_fixed_mulr_sat(v95, v106, 28, &ctx);
-    v136 = overhead_crane_jsc_fixed_mulr_sat(v135, v87, 28, &ctx);
+    v136 = overhead_crane_jsc_fixed_mulr(v135, v87, 36);
     v140 = overhead_crane_jsc_fixed_divr(v91, v69, 29, 195335, 18, &ctx);
     v141 = overhead_crane_jsc_fixed_mulr(v93, v140, 20);
     v143 = overhead_crane_jsc_fixed_divr(v95, v69, 15, 184617, 18, &ctx);
@@ -252,10 +310,10 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
         v116 = overhead_crane_jsc_fixed_mulr_sat(v114, v115, 29, &ctx);
     }
     if (v33 == 0) {
-        v117 = v38 != 0 ? v116 : 0;
+        v117 = v38 != 0 ? overhead_crane_jsc_fixed_rnd(v116, 1) : 0;
     }
-    v118 = v35 != 0 ? overhead_crane_jsc_fixed_shl_sat(v117, 7, &ctx) : 0;
-    v137 = overhead_crane_jsc_fixed_adds(v118, v136, &ctx);
+    v118 = v35 != 0 ? v117 : 0;
+    v137 = overhead_crane_jsc_fixed_shl_sat(v118 + v136, 8, &ctx);
     v138 = overhead_crane_jsc_fixed_mul16_sat(v137, v1, 13, &ctx);
     v139 = overhead_crane_jsc_fixed_divr(v138, v69, 15, 148076, 18, &ctx);
     v142 = ((v139) * 8192) - v141;

@@ -9,10 +9,14 @@
  * zero (the safe command) and the state is left unchanged: a NaN or infinite
  * measurement gives BAD_MEASUREMENT, any non-finite result BAD_RESULT (so a
  * corrupted parameter can never reach the output).  init and reset check the
- * parameters (BAD_PARAMS); call reset after changing them.
+ * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
+ * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
+ * not those of the last successful init, and after a failed init.
  */
 #ifndef SPIDERCRANE_JSC_DOUBLE_H
 #define SPIDERCRANE_JSC_DOUBLE_H
+
+#include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -20,18 +24,19 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_JSC_DOUBLE_FINGERPRINT "e1d9fa06f63239ff"
+#define SPIDERCRANE_JSC_DOUBLE_FINGERPRINT "da25b455e709f803"
 #define SPIDERCRANE_JSC_DOUBLE_OPTIONS ""
 
 #define SPIDERCRANE_JSC_DOUBLE_OK 0
 #define SPIDERCRANE_JSC_DOUBLE_PUSH 1
 #define SPIDERCRANE_JSC_DOUBLE_FALLING 2
 #define SPIDERCRANE_JSC_DOUBLE_REACH 4
+#define SPIDERCRANE_JSC_DOUBLE_WORKSPACE 8
 #define SPIDERCRANE_JSC_DOUBLE_BAD_MEASUREMENT 0x100
 #define SPIDERCRANE_JSC_DOUBLE_BAD_PARAMS 0x200
 #define SPIDERCRANE_JSC_DOUBLE_BAD_RESULT 0x400
 #define SPIDERCRANE_JSC_DOUBLE_N_INPUTS 3
-#define SPIDERCRANE_JSC_DOUBLE_WORK_SIZE 222 /* double work variables, locals of step() */
+#define SPIDERCRANE_JSC_DOUBLE_WORK_SIZE 229 /* double work variables, locals of step() */
 
 typedef struct {
     double L0; /* length of the load's cable under the ring */
@@ -45,6 +50,7 @@ typedef struct {
     double k2; /* load scheduler gain on dy */
     double k3; /* load scheduler gain on chi */
     double k4; /* load scheduler gain on dchi */
+    double z_clear; /* the ring kept this far below the lowest winch (workspace) */
     double Km; /* winch motor torque (and back-EMF) constant (5.162) */
     double R_a; /* winch motor coil resistance (5.162) */
     double r_w; /* cable per motor radian: pulley radius / gear (5.163) */
@@ -65,6 +71,7 @@ typedef struct {
     double dchi2;
     double chi3;
     double dchi3;
+    uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } spidercrane_jsc_double_state_t;
 
 typedef struct {
@@ -101,7 +108,8 @@ typedef struct {
     double u3;
 } spidercrane_jsc_double_output_t;
 
-/* Set the state to the initial values in params; BAD_PARAMS if one is not finite. */
+/* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
+ * outside its valid range (then step refuses until an init succeeds). */
 int spidercrane_jsc_double_init(spidercrane_jsc_double_state_t *state, const spidercrane_jsc_double_params_t *params);
 
 /* Back to the initial state, as init. */

@@ -9,7 +9,9 @@
  * zero (the safe command) and the state is left unchanged: a NaN or infinite
  * measurement gives BAD_MEASUREMENT, any non-finite result BAD_RESULT (so a
  * corrupted parameter can never reach the output).  init and reset check the
- * parameters (BAD_PARAMS); call reset after changing them.
+ * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
+ * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
+ * not those of the last successful init, and after a failed init.
  */
 #ifndef SPIDERCRANE_JSC_FIXED_H
 #define SPIDERCRANE_JSC_FIXED_H
@@ -22,13 +24,14 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_JSC_FIXED_FINGERPRINT "792aa25a9b690a14"
+#define SPIDERCRANE_JSC_FIXED_FINGERPRINT "3cd021372ef77cfe"
 #define SPIDERCRANE_JSC_FIXED_OPTIONS ""
 
 #define SPIDERCRANE_JSC_FIXED_OK 0
 #define SPIDERCRANE_JSC_FIXED_PUSH 1
 #define SPIDERCRANE_JSC_FIXED_FALLING 2
 #define SPIDERCRANE_JSC_FIXED_REACH 4
+#define SPIDERCRANE_JSC_FIXED_WORKSPACE 8
 #define SPIDERCRANE_JSC_FIXED_BAD_MEASUREMENT 0x100
 #define SPIDERCRANE_JSC_FIXED_BAD_PARAMS 0x200
 #define SPIDERCRANE_JSC_FIXED_BAD_RESULT 0x400
@@ -73,6 +76,7 @@ extern "C" {
 #define SPIDERCRANE_JSC_FIXED_Q_k2 2
 #define SPIDERCRANE_JSC_FIXED_Q_k3 4
 #define SPIDERCRANE_JSC_FIXED_Q_k4 8
+#define SPIDERCRANE_JSC_FIXED_Q_z_clear 30
 #define SPIDERCRANE_JSC_FIXED_Q_Km 30
 #define SPIDERCRANE_JSC_FIXED_Q_R_a 29
 #define SPIDERCRANE_JSC_FIXED_Q_r_w 30
@@ -94,7 +98,7 @@ extern "C" {
 #define SPIDERCRANE_JSC_FIXED_Q_chi3_0 27
 #define SPIDERCRANE_JSC_FIXED_Q_dchi3_0 23
 #define SPIDERCRANE_JSC_FIXED_N_INPUTS 3
-#define SPIDERCRANE_JSC_FIXED_WORK_SIZE 1156 /* int32_t work variables, locals of step() */
+#define SPIDERCRANE_JSC_FIXED_WORK_SIZE 1185 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int32_t L0; /* length of the load's cable under the ring */
@@ -108,6 +112,7 @@ typedef struct {
     int16_t k2; /* load scheduler gain on dy */
     int16_t k3; /* load scheduler gain on chi */
     int16_t k4; /* load scheduler gain on dchi */
+    int32_t z_clear; /* the ring kept this far below the lowest winch (workspace) */
     int32_t Km; /* winch motor torque (and back-EMF) constant (5.162) */
     int32_t R_a; /* winch motor coil resistance (5.162) */
     int32_t r_w; /* cable per motor radian: pulley radius / gear (5.163) */
@@ -140,6 +145,7 @@ typedef struct {
     int32_t derived_9; /* a function of the parameters alone, Q5.26: set by init and reset */
     int32_t derived_10; /* a function of the parameters alone, Q6.25: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
+    uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } spidercrane_jsc_fixed_state_t;
 
 typedef struct {
@@ -176,7 +182,8 @@ typedef struct {
     int32_t u3;
 } spidercrane_jsc_fixed_output_t;
 
-/* Set the state to the initial values in params; BAD_PARAMS if one is not finite. */
+/* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
+ * outside its valid range (then step refuses until an init succeeds). */
 int spidercrane_jsc_fixed_init(spidercrane_jsc_fixed_state_t *state, const spidercrane_jsc_fixed_params_t *params);
 
 /* Back to the initial state, as init. */

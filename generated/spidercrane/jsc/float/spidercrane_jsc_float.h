@@ -9,10 +9,14 @@
  * zero (the safe command) and the state is left unchanged: a NaN or infinite
  * measurement gives BAD_MEASUREMENT, any non-finite result BAD_RESULT (so a
  * corrupted parameter can never reach the output).  init and reset check the
- * parameters (BAD_PARAMS); call reset after changing them.
+ * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
+ * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
+ * not those of the last successful init, and after a failed init.
  */
 #ifndef SPIDERCRANE_JSC_FLOAT_H
 #define SPIDERCRANE_JSC_FLOAT_H
+
+#include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -20,18 +24,19 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_JSC_FLOAT_FINGERPRINT "2aa0e0b0897e6429"
+#define SPIDERCRANE_JSC_FLOAT_FINGERPRINT "7f07f9f53326c05f"
 #define SPIDERCRANE_JSC_FLOAT_OPTIONS ""
 
 #define SPIDERCRANE_JSC_FLOAT_OK 0
 #define SPIDERCRANE_JSC_FLOAT_PUSH 1
 #define SPIDERCRANE_JSC_FLOAT_FALLING 2
 #define SPIDERCRANE_JSC_FLOAT_REACH 4
+#define SPIDERCRANE_JSC_FLOAT_WORKSPACE 8
 #define SPIDERCRANE_JSC_FLOAT_BAD_MEASUREMENT 0x100
 #define SPIDERCRANE_JSC_FLOAT_BAD_PARAMS 0x200
 #define SPIDERCRANE_JSC_FLOAT_BAD_RESULT 0x400
 #define SPIDERCRANE_JSC_FLOAT_N_INPUTS 3
-#define SPIDERCRANE_JSC_FLOAT_WORK_SIZE 222 /* float work variables, locals of step() */
+#define SPIDERCRANE_JSC_FLOAT_WORK_SIZE 229 /* float work variables, locals of step() */
 
 typedef struct {
     float L0; /* length of the load's cable under the ring */
@@ -45,6 +50,7 @@ typedef struct {
     float k2; /* load scheduler gain on dy */
     float k3; /* load scheduler gain on chi */
     float k4; /* load scheduler gain on dchi */
+    float z_clear; /* the ring kept this far below the lowest winch (workspace) */
     float Km; /* winch motor torque (and back-EMF) constant (5.162) */
     float R_a; /* winch motor coil resistance (5.162) */
     float r_w; /* cable per motor radian: pulley radius / gear (5.163) */
@@ -65,6 +71,7 @@ typedef struct {
     float dchi2;
     float chi3;
     float dchi3;
+    uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } spidercrane_jsc_float_state_t;
 
 typedef struct {
@@ -101,7 +108,8 @@ typedef struct {
     float u3;
 } spidercrane_jsc_float_output_t;
 
-/* Set the state to the initial values in params; BAD_PARAMS if one is not finite. */
+/* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
+ * outside its valid range (then step refuses until an init succeeds). */
 int spidercrane_jsc_float_init(spidercrane_jsc_float_state_t *state, const spidercrane_jsc_float_params_t *params);
 
 /* Back to the initial state, as init. */

@@ -6,11 +6,64 @@
 #include "spidercrane4_jsc_fixed.h"
 #include "spidercrane4_jsc_fixed_fix.h"
 
+/* A hash of the bits of the parameters step reads, 32 at a time (rotate by 5 and add:
+ * any single changed word, and any changed bit, changes it; three instructions a word on a
+ * Cortex-M0).  init stores it in the state (its complement when init fails) and step
+ * recomputes it: parameters changed after init without a reset, or corrupted, are refused
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+static uint32_t spidercrane4_jsc_fixed_mix(uint32_t h, uint32_t word)
+{
+    return ((h << 5) | (h >> 27)) + word;
+}
+
+static uint32_t spidercrane4_jsc_fixed_params_hash(const spidercrane4_jsc_fixed_params_t *p)
+{
+    uint32_t h = 2166136261u;
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m);
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m0);
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m1);
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m2);
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m3);
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m4);
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)p->g);
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k1);
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k2);
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k3);
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k4);
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kq1);
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kq2);
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kp);
+    h = spidercrane4_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kd);
+    (void)p;
+    return h;
+}
+
+/* The parameters' valid ranges and option indices, in their Q formats. */
+static int spidercrane4_jsc_fixed_params_ok(const spidercrane4_jsc_fixed_params_t *p)
+{
+    if (!(p->m > 0)) return 0;
+    if (!(p->m0 >= 0)) return 0;
+    if (!(p->m1 >= 0)) return 0;
+    if (!(p->m2 >= 0)) return 0;
+    if (!(p->m3 >= 0)) return 0;
+    if (!(p->m4 >= 0)) return 0;
+    if (!(p->g > 0)) return 0;
+    if (!(p->kp > 0)) return 0;
+    if (!(p->kd >= 0)) return 0;
+    (void)p;
+    return 1;
+}
+
 int spidercrane4_jsc_fixed_init(spidercrane4_jsc_fixed_state_t *s, const spidercrane4_jsc_fixed_params_t *p)
 {
+    uint32_t h = spidercrane4_jsc_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     spidercrane4_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
     int32_t v5, v102, v103, v125, v126, v133, v134, v142, v143, v150, v631, v663, v674;
+    if (!spidercrane4_jsc_fixed_params_ok(p)) {
+        s->guard = ~h; /* latched: step refuses until an init succeeds */
+        return SPIDERCRANE4_JSC_FIXED_BAD_PARAMS;
+    }
     s->chi1 = p->chi1_0;
     s->dchi1 = p->dchi1_0;
     s->chi2 = p->chi2_0;
@@ -38,8 +91,11 @@ int spidercrane4_jsc_fixed_init(spidercrane4_jsc_fixed_state_t *s, const spiderc
     s->derived_4 = v631;
     s->derived_5 = v674;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) return SPIDERCRANE4_JSC_FIXED_DIV_BY_ZERO;
-    (void)p;
+    if (ctx.div_by_zero || ctx.domain) {
+        s->guard = ~h; /* what init derives from the parameters is not usable */
+        return SPIDERCRANE4_JSC_FIXED_DIV_BY_ZERO;
+    }
+    s->guard = h;
     return SPIDERCRANE4_JSC_FIXED_OK;
 }
 
@@ -57,7 +113,13 @@ int spidercrane4_jsc_fixed_step(spidercrane4_jsc_fixed_state_t *s, const spiderc
     int32_t z_[6];
     int32_t st_[1];
     int status;
-    (void)p; /* a step may read no parameter: init computes what depends on them alone */
+    if (spidercrane4_jsc_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+        out->T1 = 0;
+        out->T2 = 0;
+        out->T3 = 0;
+        out->T4 = 0;
+        return SPIDERCRANE4_JSC_FIXED_BAD_PARAMS;
+    }
     v0 = m->x1;
     v1 = m->x03;
     v2 = m->x3;

@@ -9,7 +9,9 @@
  * zero (the safe command) and the state is left unchanged: a NaN or infinite
  * measurement gives BAD_MEASUREMENT, any non-finite result BAD_RESULT (so a
  * corrupted parameter can never reach the output).  init and reset check the
- * parameters (BAD_PARAMS); call reset after changing them.
+ * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
+ * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
+ * not those of the last successful init, and after a failed init.
  */
 #ifndef SPIDERCRANE4_JSC_FIXED_H
 #define SPIDERCRANE4_JSC_FIXED_H
@@ -136,6 +138,7 @@ typedef struct {
     int32_t derived_4; /* a function of the parameters alone, Q5.26: set by init and reset */
     int32_t derived_5; /* a function of the parameters alone, Q7.24: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
+    uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } spidercrane4_jsc_fixed_state_t;
 
 typedef struct {
@@ -178,7 +181,8 @@ typedef struct {
     int32_t T4;
 } spidercrane4_jsc_fixed_output_t;
 
-/* Set the state to the initial values in params; BAD_PARAMS if one is not finite. */
+/* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
+ * outside its valid range (then step refuses until an init succeeds). */
 int spidercrane4_jsc_fixed_init(spidercrane4_jsc_fixed_state_t *state, const spidercrane4_jsc_fixed_params_t *params);
 
 /* Back to the initial state, as init. */

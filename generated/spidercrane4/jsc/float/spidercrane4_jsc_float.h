@@ -9,10 +9,14 @@
  * zero (the safe command) and the state is left unchanged: a NaN or infinite
  * measurement gives BAD_MEASUREMENT, any non-finite result BAD_RESULT (so a
  * corrupted parameter can never reach the output).  init and reset check the
- * parameters (BAD_PARAMS); call reset after changing them.
+ * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
+ * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
+ * not those of the last successful init, and after a failed init.
  */
 #ifndef SPIDERCRANE4_JSC_FLOAT_H
 #define SPIDERCRANE4_JSC_FLOAT_H
+
+#include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -61,6 +65,7 @@ typedef struct {
     float dchi2;
     float chi3;
     float dchi3;
+    uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } spidercrane4_jsc_float_state_t;
 
 typedef struct {
@@ -103,7 +108,8 @@ typedef struct {
     float T4;
 } spidercrane4_jsc_float_output_t;
 
-/* Set the state to the initial values in params; BAD_PARAMS if one is not finite. */
+/* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
+ * outside its valid range (then step refuses until an init succeeds). */
 int spidercrane4_jsc_float_init(spidercrane4_jsc_float_state_t *state, const spidercrane4_jsc_float_params_t *params);
 
 /* Back to the initial state, as init. */

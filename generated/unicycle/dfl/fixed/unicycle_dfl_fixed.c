@@ -6,11 +6,48 @@
 #include "unicycle_dfl_fixed.h"
 #include "unicycle_dfl_fixed_fix.h"
 
+/* A hash of the bits of the parameters step reads, 32 at a time (rotate by 5 and add:
+ * any single changed word, and any changed bit, changes it; three instructions a word on a
+ * Cortex-M0).  init stores it in the state (its complement when init fails) and step
+ * recomputes it: parameters changed after init without a reset, or corrupted, are refused
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+static uint32_t unicycle_dfl_fixed_mix(uint32_t h, uint32_t word)
+{
+    return ((h << 5) | (h >> 27)) + word;
+}
+
+static uint32_t unicycle_dfl_fixed_params_hash(const unicycle_dfl_fixed_params_t *p)
+{
+    uint32_t h = 2166136261u;
+    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->k1);
+    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->k2);
+    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->k3);
+    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->k4);
+    h = unicycle_dfl_fixed_mix(h, (uint32_t)p->gamma_min);
+    h = unicycle_dfl_fixed_mix(h, (uint32_t)p->gamma_reset);
+    (void)p;
+    return h;
+}
+
+/* The parameters' valid ranges and option indices, in their Q formats. */
+static int unicycle_dfl_fixed_params_ok(const unicycle_dfl_fixed_params_t *p)
+{
+    if (!(p->gamma_min > 0)) return 0;
+    if (!(p->gamma_reset > 0)) return 0;
+    (void)p;
+    return 1;
+}
+
 int unicycle_dfl_fixed_init(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fixed_params_t *p)
 {
+    uint32_t h = unicycle_dfl_fixed_params_hash(p);
+    if (!unicycle_dfl_fixed_params_ok(p)) {
+        s->guard = ~h; /* latched: step refuses until an init succeeds */
+        return UNICYCLE_DFL_FIXED_BAD_PARAMS;
+    }
     s->gamma = p->gamma_0;
     s->saturations = 0u;
-    (void)p;
+    s->guard = h;
     return UNICYCLE_DFL_FIXED_OK;
 }
 
@@ -28,7 +65,11 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     int32_t z_[1];
     int32_t st_[1];
     int status;
-    (void)p; /* a step may read no parameter: init computes what depends on them alone */
+    if (unicycle_dfl_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+        out->u1 = 0;
+        out->u2 = 0;
+        return UNICYCLE_DFL_FIXED_BAD_PARAMS;
+    }
     v0 = s->gamma;
     v1 = (v0 == INT32_MIN ? INT32_MAX : (v0 < 0 ? -v0 : v0));
     v2 = p->gamma_min;

@@ -9,7 +9,9 @@
  * zero (the safe command) and the state is left unchanged: a NaN or infinite
  * measurement gives BAD_MEASUREMENT, any non-finite result BAD_RESULT (so a
  * corrupted parameter can never reach the output).  init and reset check the
- * parameters (BAD_PARAMS); call reset after changing them.
+ * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
+ * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
+ * not those of the last successful init, and after a failed init.
  */
 #ifndef UNICYCLE_DFL_FIXED_H
 #define UNICYCLE_DFL_FIXED_H
@@ -73,6 +75,7 @@ typedef struct {
 typedef struct {
     int32_t gamma;
     uint32_t saturations; /* results that saturated since init */
+    uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } unicycle_dfl_fixed_state_t;
 
 typedef struct {
@@ -92,7 +95,8 @@ typedef struct {
     int32_t u2;
 } unicycle_dfl_fixed_output_t;
 
-/* Set the state to the initial values in params; BAD_PARAMS if one is not finite. */
+/* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
+ * outside its valid range (then step refuses until an init succeeds). */
 int unicycle_dfl_fixed_init(unicycle_dfl_fixed_state_t *state, const unicycle_dfl_fixed_params_t *params);
 
 /* Back to the initial state, as init. */

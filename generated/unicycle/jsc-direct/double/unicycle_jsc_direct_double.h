@@ -9,10 +9,14 @@
  * zero (the safe command) and the state is left unchanged: a NaN or infinite
  * measurement gives BAD_MEASUREMENT, any non-finite result BAD_RESULT (so a
  * corrupted parameter can never reach the output).  init and reset check the
- * parameters (BAD_PARAMS); call reset after changing them.
+ * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
+ * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
+ * not those of the last successful init, and after a failed init.
  */
 #ifndef UNICYCLE_JSC_DIRECT_DOUBLE_H
 #define UNICYCLE_JSC_DIRECT_DOUBLE_H
+
+#include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -55,6 +59,7 @@ typedef struct {
     double ptheta;
     double pchi1;
     double pchi2;
+    uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } unicycle_jsc_direct_double_state_t;
 
 typedef struct {
@@ -74,7 +79,8 @@ typedef struct {
     double u2;
 } unicycle_jsc_direct_double_output_t;
 
-/* Set the state to the initial values in params; BAD_PARAMS if one is not finite. */
+/* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
+ * outside its valid range (then step refuses until an init succeeds). */
 int unicycle_jsc_direct_double_init(unicycle_jsc_direct_double_state_t *state, const unicycle_jsc_direct_double_params_t *params);
 
 /* Back to the initial state, as init. */

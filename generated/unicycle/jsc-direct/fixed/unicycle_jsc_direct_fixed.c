@@ -6,11 +6,52 @@
 #include "unicycle_jsc_direct_fixed.h"
 #include "unicycle_jsc_direct_fixed_fix.h"
 
+/* A hash of the bits of the parameters step reads, 32 at a time (rotate by 5 and add:
+ * any single changed word, and any changed bit, changes it; three instructions a word on a
+ * Cortex-M0).  init stores it in the state (its complement when init fails) and step
+ * recomputes it: parameters changed after init without a reset, or corrupted, are refused
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+static uint32_t unicycle_jsc_direct_fixed_mix(uint32_t h, uint32_t word)
+{
+    return ((h << 5) | (h >> 27)) + word;
+}
+
+static uint32_t unicycle_jsc_direct_fixed_params_hash(const unicycle_jsc_direct_fixed_params_t *p)
+{
+    uint32_t h = 2166136261u;
+    h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)(uint16_t)p->k1);
+    h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)(uint16_t)p->k2);
+    h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)(uint16_t)p->k3);
+    h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)(uint16_t)p->k4);
+    h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)(uint16_t)p->kp);
+    h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)p->eps);
+    h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)(uint16_t)p->psi);
+    h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)(uint16_t)p->wrap);
+    (void)p;
+    return h;
+}
+
+/* The parameters' valid ranges and option indices, in their Q formats. */
+static int unicycle_jsc_direct_fixed_params_ok(const unicycle_jsc_direct_fixed_params_t *p)
+{
+    if (!(p->kp > 0)) return 0;
+    if (!(p->eps > 0)) return 0;
+    if (!(p->psi == 0 || p->psi == 4096 || p->psi == 8192)) return 0;
+    if (!(p->wrap == 0 || p->wrap == 8192)) return 0;
+    (void)p;
+    return 1;
+}
+
 int unicycle_jsc_direct_fixed_init(unicycle_jsc_direct_fixed_state_t *s, const unicycle_jsc_direct_fixed_params_t *p)
 {
+    uint32_t h = unicycle_jsc_direct_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     unicycle_jsc_direct_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
     int32_t v4, v67;
+    if (!unicycle_jsc_direct_fixed_params_ok(p)) {
+        s->guard = ~h; /* latched: step refuses until an init succeeds */
+        return UNICYCLE_JSC_DIRECT_FIXED_BAD_PARAMS;
+    }
     s->chi1 = p->chi1_0;
     s->chi2 = p->chi2_0;
     s->started = p->started_0;
@@ -19,11 +60,14 @@ int unicycle_jsc_direct_fixed_init(unicycle_jsc_direct_fixed_state_t *s, const u
     s->pchi2 = p->pchi2_0;
     s->saturations = 0u;
     v4 = p->eps;
-    v67 = unicycle_jsc_direct_fixed_sqr_sat(v4, 30, &ctx);
+    v67 = unicycle_jsc_direct_fixed_sqr(v4, 43);
     s->derived_0 = v67;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) return UNICYCLE_JSC_DIRECT_FIXED_DIV_BY_ZERO;
-    (void)p;
+    if (ctx.div_by_zero || ctx.domain) {
+        s->guard = ~h; /* what init derives from the parameters is not usable */
+        return UNICYCLE_JSC_DIRECT_FIXED_DIV_BY_ZERO;
+    }
+    s->guard = h;
     return UNICYCLE_JSC_DIRECT_FIXED_OK;
 }
 
@@ -41,7 +85,11 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     int32_t z_[6];
     int32_t st_[1];
     int status;
-    (void)p; /* a step may read no parameter: init computes what depends on them alone */
+    if (unicycle_jsc_direct_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+        out->u1 = 0;
+        out->u2 = 0;
+        return UNICYCLE_JSC_DIRECT_FIXED_BAD_PARAMS;
+    }
     v0 = s->chi1;
     v1 = s->chi2;
     v2 = unicycle_jsc_direct_fixed_polar((v1 == INT32_MIN ? -INT32_MAX : v1), (v0 == INT32_MIN ? -INT32_MAX : v0), &v2m);
@@ -126,25 +174,25 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     }
     if (v5 == 0 && v9 == 0 && v48 == 0) {
         v67 = s->derived_0;
-        v68 = unicycle_jsc_direct_fixed_sqr_sat(v33, 20, &ctx);
-        v69 = unicycle_jsc_direct_fixed_sqr_sat(v20, 20, &ctx);
-        v70 = unicycle_jsc_direct_fixed_adds(v68, v69, &ctx);
+        v68 = unicycle_jsc_direct_fixed_sqr(v33, 32);
+        v69 = unicycle_jsc_direct_fixed_sqr(v20, 32);
+        v70 = (((v68) + 1) >> 1) + (((v69) + 1) >> 1);
         v71 = v67 < v70;
         v72 = v70 > 0;
         v73 = v71 != 0 && v72 != 0;
     }
     if (v5 == 0 && v9 == 0 && v48 == 0 && v73 != 0) {
-        v74 = unicycle_jsc_direct_fixed_mulr_sat(v12, v33, 20, &ctx);
-        v75 = unicycle_jsc_direct_fixed_mulr_sat(v20, v25, 20, &ctx);
-        v76 = unicycle_jsc_direct_fixed_subs(v74, v75, &ctx);
-        v80 = v73 != 0 ? unicycle_jsc_direct_fixed_rnd(v70, 1) : (((1073741824) + 1) >> 1);
-        v81 = unicycle_jsc_direct_fixed_divr(v76, v80, 29, 262139, 18, &ctx);
+        v74 = unicycle_jsc_direct_fixed_mulr(v12, v33, 32);
+        v75 = unicycle_jsc_direct_fixed_mulr(v20, v25, 32);
+        v76 = (((v74) + 1) >> 1) - (((v75) + 1) >> 1);
+        v80 = v73 != 0 ? unicycle_jsc_direct_fixed_shl_sat(v70, 11, &ctx) : (((1073741824) + 2) >> 2);
+        v81 = unicycle_jsc_direct_fixed_divr(v76, v80, 28, 131072, 18, &ctx);
     }
     if (v5 == 0 && v9 == 0 && v48 == 0) {
-        v82 = v73 != 0 ? v81 : 0;
+        v82 = v73 != 0 ? ((v81) * 2048) : 0;
     }
     if (v5 == 0 && v9 == 0) {
-        v84 = v48 != 0 ? v64 : (((v82) + 2) >> 2);
+        v84 = v48 != 0 ? v64 : v82;
     }
     if (v5 == 0) {
         v86 = v9 != 0 ? v45 : v84;

@@ -6,11 +6,54 @@
 #include "unicycle_jsc_switching_fixed.h"
 #include "unicycle_jsc_switching_fixed_fix.h"
 
+/* A hash of the bits of the parameters step reads, 32 at a time (rotate by 5 and add:
+ * any single changed word, and any changed bit, changes it; three instructions a word on a
+ * Cortex-M0).  init stores it in the state (its complement when init fails) and step
+ * recomputes it: parameters changed after init without a reset, or corrupted, are refused
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+static uint32_t unicycle_jsc_switching_fixed_mix(uint32_t h, uint32_t word)
+{
+    return ((h << 5) | (h >> 27)) + word;
+}
+
+static uint32_t unicycle_jsc_switching_fixed_params_hash(const unicycle_jsc_switching_fixed_params_t *p)
+{
+    uint32_t h = 2166136261u;
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->k1);
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->k2);
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->k3);
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->k4);
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->kp);
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->T_beta);
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)p->eps);
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->psi);
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->wrap);
+    (void)p;
+    return h;
+}
+
+/* The parameters' valid ranges and option indices, in their Q formats. */
+static int unicycle_jsc_switching_fixed_params_ok(const unicycle_jsc_switching_fixed_params_t *p)
+{
+    if (!(p->kp > 0)) return 0;
+    if (!(p->T_beta >= 0)) return 0;
+    if (!(p->eps > 0)) return 0;
+    if (!(p->psi == 0 || p->psi == 4096 || p->psi == 8192)) return 0;
+    if (!(p->wrap == 0 || p->wrap == 8192)) return 0;
+    (void)p;
+    return 1;
+}
+
 int unicycle_jsc_switching_fixed_init(unicycle_jsc_switching_fixed_state_t *s, const unicycle_jsc_switching_fixed_params_t *p)
 {
+    uint32_t h = unicycle_jsc_switching_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     unicycle_jsc_switching_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
     int32_t v8, v13, v14, v16, v17, v18, v19, v20, v21, v24, v93;
+    if (!unicycle_jsc_switching_fixed_params_ok(p)) {
+        s->guard = ~h; /* latched: step refuses until an init succeeds */
+        return UNICYCLE_JSC_SWITCHING_FIXED_BAD_PARAMS;
+    }
     s->chi1 = p->chi1_0;
     s->chi2 = p->chi2_0;
     s->started = p->started_0;
@@ -34,12 +77,15 @@ int unicycle_jsc_switching_fixed_init(unicycle_jsc_switching_fixed_state_t *s, c
     v20 = unicycle_jsc_switching_fixed_sqrtr((v19 < 0 ? (ctx.domain++, 0u) : (uint32_t)v19), 4);
     v21 = ((((v13) * 64) - v20) * 512);
     v24 = unicycle_jsc_switching_fixed_mul16u_sat(v21, 32768u, 15, &ctx);
-    v93 = unicycle_jsc_switching_fixed_sqr_sat(v8, 30, &ctx);
+    v93 = unicycle_jsc_switching_fixed_sqr(v8, 43);
     s->derived_0 = v24;
     s->derived_1 = v93;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) return UNICYCLE_JSC_SWITCHING_FIXED_DIV_BY_ZERO;
-    (void)p;
+    if (ctx.div_by_zero || ctx.domain) {
+        s->guard = ~h; /* what init derives from the parameters is not usable */
+        return UNICYCLE_JSC_SWITCHING_FIXED_DIV_BY_ZERO;
+    }
+    s->guard = h;
     return UNICYCLE_JSC_SWITCHING_FIXED_OK;
 }
 
@@ -57,7 +103,11 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     int32_t z_[12];
     int32_t st_[1];
     int status;
-    (void)p; /* a step may read no parameter: init computes what depends on them alone */
+    if (unicycle_jsc_switching_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+        out->u1 = 0;
+        out->u2 = 0;
+        return UNICYCLE_JSC_SWITCHING_FIXED_BAD_PARAMS;
+    }
     v1 = p->T_beta;
     v2 = s->tb;
     v3 = ((v1) * 32) < v2;
@@ -169,22 +219,22 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     }
     if (v9 == 0 && v39 == 0 && v74 == 0) {
         v93 = s->derived_1;
-        v94 = unicycle_jsc_switching_fixed_sqr_sat(v60, 20, &ctx);
-        v95 = unicycle_jsc_switching_fixed_sqr_sat(v50, 20, &ctx);
-        v96 = unicycle_jsc_switching_fixed_adds(v94, v95, &ctx);
+        v94 = unicycle_jsc_switching_fixed_sqr(v60, 32);
+        v95 = unicycle_jsc_switching_fixed_sqr(v50, 32);
+        v96 = (((v94) + 1) >> 1) + (((v95) + 1) >> 1);
         v97 = v93 < v96;
         v98 = v96 > 0;
         v99 = v97 != 0 && v98 != 0;
     }
     if (v9 == 0 && v39 == 0 && v74 == 0 && v99 != 0) {
-        v100 = unicycle_jsc_switching_fixed_mulr_sat(v42, v60, 20, &ctx);
-        v101 = unicycle_jsc_switching_fixed_mulr_sat(v50, v55, 20, &ctx);
-        v102 = unicycle_jsc_switching_fixed_subs(v100, v101, &ctx);
-        v106 = v99 != 0 ? unicycle_jsc_switching_fixed_rnd(v96, 1) : (((1073741824) + 1) >> 1);
-        v107 = unicycle_jsc_switching_fixed_divr(v102, v106, 29, 262139, 18, &ctx);
+        v100 = unicycle_jsc_switching_fixed_mulr(v42, v60, 32);
+        v101 = unicycle_jsc_switching_fixed_mulr(v50, v55, 32);
+        v102 = (((v100) + 1) >> 1) - (((v101) + 1) >> 1);
+        v106 = v99 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v96, 11, &ctx) : (((1073741824) + 2) >> 2);
+        v107 = unicycle_jsc_switching_fixed_divr(v102, v106, 28, 131072, 18, &ctx);
     }
     if (v9 == 0 && v39 == 0 && v74 == 0) {
-        v108 = v99 != 0 ? v107 : 0;
+        v108 = v99 != 0 ? ((v107) * 8192) : 0;
     }
     if (v9 == 0 && v39 == 0) {
         v110 = v74 != 0 ? v90 : (((v108) + 2) >> 2);

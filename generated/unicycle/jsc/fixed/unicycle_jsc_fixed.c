@@ -6,11 +6,52 @@
 #include "unicycle_jsc_fixed.h"
 #include "unicycle_jsc_fixed_fix.h"
 
+/* A hash of the bits of the parameters step reads, 32 at a time (rotate by 5 and add:
+ * any single changed word, and any changed bit, changes it; three instructions a word on a
+ * Cortex-M0).  init stores it in the state (its complement when init fails) and step
+ * recomputes it: parameters changed after init without a reset, or corrupted, are refused
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+static uint32_t unicycle_jsc_fixed_mix(uint32_t h, uint32_t word)
+{
+    return ((h << 5) | (h >> 27)) + word;
+}
+
+static uint32_t unicycle_jsc_fixed_params_hash(const unicycle_jsc_fixed_params_t *p)
+{
+    uint32_t h = 2166136261u;
+    h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k1);
+    h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k2);
+    h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k3);
+    h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k4);
+    h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kp);
+    h = unicycle_jsc_fixed_mix(h, (uint32_t)p->eps);
+    h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->psi);
+    h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->wrap);
+    (void)p;
+    return h;
+}
+
+/* The parameters' valid ranges and option indices, in their Q formats. */
+static int unicycle_jsc_fixed_params_ok(const unicycle_jsc_fixed_params_t *p)
+{
+    if (!(p->kp > 0)) return 0;
+    if (!(p->eps > 0)) return 0;
+    if (!(p->psi == 0 || p->psi == 4096 || p->psi == 8192)) return 0;
+    if (!(p->wrap == 0 || p->wrap == 8192)) return 0;
+    (void)p;
+    return 1;
+}
+
 int unicycle_jsc_fixed_init(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fixed_params_t *p)
 {
+    uint32_t h = unicycle_jsc_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     unicycle_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
     int32_t v4, v67;
+    if (!unicycle_jsc_fixed_params_ok(p)) {
+        s->guard = ~h; /* latched: step refuses until an init succeeds */
+        return UNICYCLE_JSC_FIXED_BAD_PARAMS;
+    }
     s->chi1 = p->chi1_0;
     s->chi2 = p->chi2_0;
     s->started = p->started_0;
@@ -22,11 +63,14 @@ int unicycle_jsc_fixed_init(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     s->pa3 = p->pa3_0;
     s->saturations = 0u;
     v4 = p->eps;
-    v67 = unicycle_jsc_fixed_sqr_sat(v4, 30, &ctx);
+    v67 = unicycle_jsc_fixed_sqr(v4, 32);
     s->derived_0 = v67;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) return UNICYCLE_JSC_FIXED_DIV_BY_ZERO;
-    (void)p;
+    if (ctx.div_by_zero || ctx.domain) {
+        s->guard = ~h; /* what init derives from the parameters is not usable */
+        return UNICYCLE_JSC_FIXED_DIV_BY_ZERO;
+    }
+    s->guard = h;
     return UNICYCLE_JSC_FIXED_OK;
 }
 
@@ -44,7 +88,11 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     int32_t z_[9];
     int32_t st_[1];
     int status;
-    (void)p; /* a step may read no parameter: init computes what depends on them alone */
+    if (unicycle_jsc_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+        out->u1 = 0;
+        out->u2 = 0;
+        return UNICYCLE_JSC_FIXED_BAD_PARAMS;
+    }
     v0 = s->chi1;
     v1 = s->chi2;
     v2 = unicycle_jsc_fixed_polar((v1 == INT32_MIN ? -INT32_MAX : v1), (v0 == INT32_MIN ? -INT32_MAX : v0), &v2m);
@@ -135,7 +183,7 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v68 = unicycle_jsc_fixed_sqr_sat(v33, 20, &ctx);
         v69 = unicycle_jsc_fixed_sqr_sat(v20, 20, &ctx);
         v70 = unicycle_jsc_fixed_adds(v68, v69, &ctx);
-        v71 = v67 < v70;
+        v71 = v67 < unicycle_jsc_fixed_rnd(v70, 2);
         v72 = v70 > 0;
         v73 = v71 != 0 && v72 != 0;
     }
