@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.jetgen-installed
 OUT    ?= out/demo
 
 .PHONY: setup venv debs demo test lint clean generate check-generated sil sil-all bench count \
-	firmware pil mutate long
+	firmware pil mutate long fuzz
 
 setup: venv debs
 
@@ -77,6 +77,11 @@ mutate: setup
 # and as two closed loops; figures in out/long/report.md.
 long: setup
 	$(PY) tools/long.py
+
+# libFuzzer with ASan and UBSan over every generated controller, 10^6 executions each
+# (about 25 min on 2 cores); figures in out/fuzz/report.md.  make test runs a short pass.
+fuzz: setup
+	$(PY) -m jetgen.fuzz
 
 lint: venv
 	$(VENV)/bin/ruff check jetgen tests examples tools

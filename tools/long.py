@@ -46,11 +46,11 @@ def spidercrane_circle(minutes: float) -> list[str]:
         if lockstep:
             du = _largest(result, crane.inputs)
             ok = result.ok and du / kp <= 1e-3
-            figure = f"max |du| {du:.3g} V = {1e3 * du / kp:.3g} mm of cable at kp; status equal"
+            figure = f"largest du {du:.3g} V = {1e3 * du / kp:.3g} mm of cable at kp; status equal"
         else:
             dx = _largest(result, load)
             ok = dx <= 1e-3
-            figure = f"max |dx| {1e3 * dx:.3g} mm"
+            figure = f"largest load deviation {1e3 * dx:.3g} mm"
         line = (f"| spidercrane/jsc/circle {seconds:g} s | {label} | c-{variant} | {figure} | "
                 f"{'ok' if ok else 'OUTSIDE'} | {wall:.0f} s |")  # fmt: skip
         print(line, flush=True)

@@ -2,7 +2,8 @@
 # Install the Debian packages jetgen's toolchain stages need, only those missing.
 # Idempotent: when everything is present it runs dpkg-query once and exits.
 set -euo pipefail
-packages=(gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm clang)
+# clang's runtime libraries carry libFuzzer and the sanitizers (make fuzz, tests/test_fuzz.py).
+packages=(gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm clang libclang-rt-dev)
 missing=()
 for p in "${packages[@]}"; do
   status=$(dpkg-query -W -f='${Status}' "$p" 2>/dev/null || true)
