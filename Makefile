@@ -25,7 +25,7 @@ demo: setup
 	$(PY) -m jetgen.demo $(OUT)
 
 test: setup lint check-generated
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist loadfile
 
 # The committed C, regenerated from the current code.
 generate: venv

@@ -129,7 +129,8 @@ def _check_each_parameter_has_an_effect(system, scenario, cname):
             value, given = float(option.choices.index(choice)), choice
         else:
             value = base_run.values[pname] * 1.1 + 0.37  # fixed point -3.7: no default there
-            bounds = next(q for q in system.param_table if q.name == pname).bounds
+            table = {q.name: q for q in system.param_table}
+            bounds = table[pname].bounds if pname in table else None
             if bounds is not None and value not in bounds:  # a ratio at most 1: toward 0
                 value = base_run.values[pname] * 0.9
             given = str(value)
