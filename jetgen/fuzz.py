@@ -62,24 +62,28 @@ def _scenario(system, controller: str) -> str:
 
 
 def _state_fields(system, controller: str, variant: str, root: Path) -> list[str]:
-    """The controller's own states, read from the generated C (no controller build)."""
+    """The state struct's fields, read from the generated C (no controller build)."""
     prefix = prefix_of(system, controller, variant)
     cdef = (default_out(system.name, controller, variant, root) / f"{prefix}.cdef").read_text()
     body = re.search(r"typedef struct \{([^}]*)\} " + prefix + "_state_t;", cdef)
     if body is None:
         raise JetgenError(f"fuzz: no state struct in {prefix}.cdef")
-    names = re.findall(r"\b(\w+);", body.group(1))
-    return [n for n in names if n not in ("saturations", "guard", "unused_")
+    return re.findall(r"\b(\w+);", body.group(1))
+
+
+def _own(fields: list[str]) -> list[str]:
+    return [n for n in fields if n not in ("saturations", "guard", "unused_")
             and not n.startswith("derived_")]  # fmt: skip
 
 
 def harness(system_name: str, controller: str, variant: str, root: Path = ROOT) -> str:
     system = systems.get(system_name)
+    fields = _state_fields(system, controller, variant, root)
     return _environment().get_template("fuzz_main.c.j2").render(
         prefix=prefix_of(system, controller, variant),
         scenario=identifier(_scenario(system, controller)),
-        inputs=list(system.inputs), states=_state_fields(system, controller, variant, root),
-        fixed=variant == "fixed",
+        inputs=list(system.inputs), states=_own(fields),
+        derived=[n for n in fields if n.startswith("derived_")], fixed=variant == "fixed",
     )  # fmt: skip
 
 

@@ -279,3 +279,33 @@ def test_a_parameter_changed_after_init_is_refused_until_reset(system_name, cont
         assert np.array_equal(c.state(), before), name
         setattr(c.params, name, good)
         assert reset(c.state_c, c.params) == 0
+
+
+def _derives(target) -> bool:
+    directory = default_out(*target)
+    return "derived_" in (directory / f"{prefix_of(systems.get(target[0]), *target[1:])}.cdef"
+                          ).read_text()  # fmt: skip
+
+
+DERIVING = [t for t in FIXED if _derives(t)]
+
+
+@pytest.mark.parametrize("system_name, controller_name, variant", DERIVING,
+                         ids=_ids(DERIVING))  # fmt: skip
+def test_a_corrupted_value_that_init_derived_is_refused_like_a_parameter(
+        system_name, controller_name, variant):  # fmt: skip
+    """Fixed point: init derives values of the parameters alone into the state (derived_*),
+    and step trusts their ranges; one changed by a single unit is refused with BAD_PARAMS
+    (libFuzzer found the signed overflow a corrupted one caused before they were guarded)."""
+    run, c, inputs = _c(system_name, controller_name, variant)
+    meas, ref = inputs[0]
+    derived = [n for n in dir(c.state_c) if n.startswith("derived_")]
+    assert derived
+    for name in derived:
+        good = getattr(c.state_c, name)
+        setattr(c.state_c, name, good + 1 if good < 2**31 - 1 else good - 1)
+        u, status = c.step(meas, ref)
+        assert int(status) == BAD_PARAMS and np.all(u == 0.0), name
+        setattr(c.state_c, name, good)
+        u, status = c.step(meas, ref)
+        assert int(status) & 0xFF00 in (0, SATURATED), name

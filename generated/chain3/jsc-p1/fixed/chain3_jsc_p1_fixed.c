@@ -25,6 +25,19 @@ static uint32_t chain3_jsc_p1_fixed_params_hash(const chain3_jsc_p1_fixed_params
     return h;
 }
 
+/* The guard also covers what init derives from the parameters into the state: step trusts
+ * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
+static uint32_t chain3_jsc_p1_fixed_guard_of(const chain3_jsc_p1_fixed_state_t *s,
+    const chain3_jsc_p1_fixed_params_t *p)
+{
+    uint32_t h = chain3_jsc_p1_fixed_params_hash(p);
+    h = chain3_jsc_p1_fixed_mix(h, (uint32_t)s->derived_0);
+    h = chain3_jsc_p1_fixed_mix(h, (uint32_t)s->derived_1);
+    h = chain3_jsc_p1_fixed_mix(h, (uint32_t)s->derived_2);
+    (void)s;
+    return h;
+}
+
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int chain3_jsc_p1_fixed_params_ok(const chain3_jsc_p1_fixed_params_t *p)
 {
@@ -59,7 +72,7 @@ int chain3_jsc_p1_fixed_init(chain3_jsc_p1_fixed_state_t *s, const chain3_jsc_p1
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return CHAIN3_JSC_P1_FIXED_DIV_BY_ZERO;
     }
-    s->guard = h;
+    s->guard = chain3_jsc_p1_fixed_guard_of(s, p);
     return CHAIN3_JSC_P1_FIXED_OK;
 }
 
@@ -77,7 +90,7 @@ int chain3_jsc_p1_fixed_step(chain3_jsc_p1_fixed_state_t *s, const chain3_jsc_p1
     int32_t z_[1];
     int32_t st_[1];
     int status;
-    if (chain3_jsc_p1_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+    if (chain3_jsc_p1_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
         out->v = 0;
         return CHAIN3_JSC_P1_FIXED_BAD_PARAMS;
     }

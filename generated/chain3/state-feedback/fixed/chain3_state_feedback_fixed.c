@@ -24,6 +24,19 @@ static uint32_t chain3_state_feedback_fixed_params_hash(const chain3_state_feedb
     return h;
 }
 
+/* The guard also covers what init derives from the parameters into the state: step trusts
+ * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
+static uint32_t chain3_state_feedback_fixed_guard_of(const chain3_state_feedback_fixed_state_t *s,
+    const chain3_state_feedback_fixed_params_t *p)
+{
+    uint32_t h = chain3_state_feedback_fixed_params_hash(p);
+    h = chain3_state_feedback_fixed_mix(h, (uint32_t)s->derived_0);
+    h = chain3_state_feedback_fixed_mix(h, (uint32_t)s->derived_1);
+    h = chain3_state_feedback_fixed_mix(h, (uint32_t)s->derived_2);
+    (void)s;
+    return h;
+}
+
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int chain3_state_feedback_fixed_params_ok(const chain3_state_feedback_fixed_params_t *p)
 {
@@ -56,7 +69,7 @@ int chain3_state_feedback_fixed_init(chain3_state_feedback_fixed_state_t *s, con
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return CHAIN3_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
     }
-    s->guard = h;
+    s->guard = chain3_state_feedback_fixed_guard_of(s, p);
     return CHAIN3_STATE_FEEDBACK_FIXED_OK;
 }
 
@@ -73,7 +86,7 @@ int chain3_state_feedback_fixed_step(chain3_state_feedback_fixed_state_t *s, con
     int32_t u_[1];
     int32_t st_[1];
     int status;
-    if (chain3_state_feedback_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+    if (chain3_state_feedback_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
         out->v = 0;
         return CHAIN3_STATE_FEEDBACK_FIXED_BAD_PARAMS;
     }

@@ -25,6 +25,18 @@ static uint32_t linear2_jsc_fixed_params_hash(const linear2_jsc_fixed_params_t *
     return h;
 }
 
+/* The guard also covers what init derives from the parameters into the state: step trusts
+ * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
+static uint32_t linear2_jsc_fixed_guard_of(const linear2_jsc_fixed_state_t *s,
+    const linear2_jsc_fixed_params_t *p)
+{
+    uint32_t h = linear2_jsc_fixed_params_hash(p);
+    h = linear2_jsc_fixed_mix(h, (uint32_t)s->derived_0);
+    h = linear2_jsc_fixed_mix(h, (uint32_t)s->derived_1);
+    (void)s;
+    return h;
+}
+
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int linear2_jsc_fixed_params_ok(const linear2_jsc_fixed_params_t *p)
 {
@@ -56,7 +68,7 @@ int linear2_jsc_fixed_init(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return LINEAR2_JSC_FIXED_DIV_BY_ZERO;
     }
-    s->guard = h;
+    s->guard = linear2_jsc_fixed_guard_of(s, p);
     return LINEAR2_JSC_FIXED_OK;
 }
 
@@ -74,7 +86,7 @@ int linear2_jsc_fixed_step(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     int32_t z_[1];
     int32_t st_[1];
     int status;
-    if (linear2_jsc_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+    if (linear2_jsc_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
         out->u = 0;
         return LINEAR2_JSC_FIXED_BAD_PARAMS;
     }

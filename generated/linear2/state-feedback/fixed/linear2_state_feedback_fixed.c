@@ -24,6 +24,17 @@ static uint32_t linear2_state_feedback_fixed_params_hash(const linear2_state_fee
     return h;
 }
 
+/* The guard also covers what init derives from the parameters into the state: step trusts
+ * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
+static uint32_t linear2_state_feedback_fixed_guard_of(const linear2_state_feedback_fixed_state_t *s,
+    const linear2_state_feedback_fixed_params_t *p)
+{
+    uint32_t h = linear2_state_feedback_fixed_params_hash(p);
+    h = linear2_state_feedback_fixed_mix(h, (uint32_t)s->derived_0);
+    (void)s;
+    return h;
+}
+
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int linear2_state_feedback_fixed_params_ok(const linear2_state_feedback_fixed_params_t *p)
 {
@@ -54,7 +65,7 @@ int linear2_state_feedback_fixed_init(linear2_state_feedback_fixed_state_t *s, c
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return LINEAR2_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
     }
-    s->guard = h;
+    s->guard = linear2_state_feedback_fixed_guard_of(s, p);
     return LINEAR2_STATE_FEEDBACK_FIXED_OK;
 }
 
@@ -71,7 +82,7 @@ int linear2_state_feedback_fixed_step(linear2_state_feedback_fixed_state_t *s, c
     int32_t u_[1];
     int32_t st_[1];
     int status;
-    if (linear2_state_feedback_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+    if (linear2_state_feedback_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
         out->u = 0;
         return LINEAR2_STATE_FEEDBACK_FIXED_BAD_PARAMS;
     }

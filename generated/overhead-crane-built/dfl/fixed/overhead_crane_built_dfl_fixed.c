@@ -33,6 +33,19 @@ static uint32_t overhead_crane_built_dfl_fixed_params_hash(const overhead_crane_
     return h;
 }
 
+/* The guard also covers what init derives from the parameters into the state: step trusts
+ * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
+static uint32_t overhead_crane_built_dfl_fixed_guard_of(const overhead_crane_built_dfl_fixed_state_t *s,
+    const overhead_crane_built_dfl_fixed_params_t *p)
+{
+    uint32_t h = overhead_crane_built_dfl_fixed_params_hash(p);
+    h = overhead_crane_built_dfl_fixed_mix(h, (uint32_t)s->derived_0);
+    h = overhead_crane_built_dfl_fixed_mix(h, (uint32_t)s->derived_1);
+    h = overhead_crane_built_dfl_fixed_mix(h, (uint32_t)s->derived_2);
+    (void)s;
+    return h;
+}
+
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int overhead_crane_built_dfl_fixed_params_ok(const overhead_crane_built_dfl_fixed_params_t *p)
 {
@@ -75,7 +88,7 @@ int overhead_crane_built_dfl_fixed_init(overhead_crane_built_dfl_fixed_state_t *
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return OVERHEAD_CRANE_BUILT_DFL_FIXED_DIV_BY_ZERO;
     }
-    s->guard = h;
+    s->guard = overhead_crane_built_dfl_fixed_guard_of(s, p);
     return OVERHEAD_CRANE_BUILT_DFL_FIXED_OK;
 }
 
@@ -93,7 +106,7 @@ int overhead_crane_built_dfl_fixed_step(overhead_crane_built_dfl_fixed_state_t *
     int32_t z_[3];
     int32_t st_[1];
     int status;
-    if (overhead_crane_built_dfl_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+    if (overhead_crane_built_dfl_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
         out->T1 = 0;
         out->T2 = 0;
         return OVERHEAD_CRANE_BUILT_DFL_FIXED_BAD_PARAMS;

@@ -37,6 +37,26 @@ static uint32_t spidercrane_dfl_fixed_params_hash(const spidercrane_dfl_fixed_pa
     return h;
 }
 
+/* The guard also covers what init derives from the parameters into the state: step trusts
+ * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
+static uint32_t spidercrane_dfl_fixed_guard_of(const spidercrane_dfl_fixed_state_t *s,
+    const spidercrane_dfl_fixed_params_t *p)
+{
+    uint32_t h = spidercrane_dfl_fixed_params_hash(p);
+    h = spidercrane_dfl_fixed_mix(h, (uint32_t)s->derived_0);
+    h = spidercrane_dfl_fixed_mix(h, (uint32_t)s->derived_1);
+    h = spidercrane_dfl_fixed_mix(h, (uint32_t)s->derived_2);
+    h = spidercrane_dfl_fixed_mix(h, (uint32_t)s->derived_3);
+    h = spidercrane_dfl_fixed_mix(h, (uint32_t)s->derived_4);
+    h = spidercrane_dfl_fixed_mix(h, (uint32_t)s->derived_5);
+    h = spidercrane_dfl_fixed_mix(h, (uint32_t)s->derived_6);
+    h = spidercrane_dfl_fixed_mix(h, (uint32_t)s->derived_7);
+    h = spidercrane_dfl_fixed_mix(h, (uint32_t)s->derived_8);
+    h = spidercrane_dfl_fixed_mix(h, (uint32_t)s->derived_9);
+    (void)s;
+    return h;
+}
+
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int spidercrane_dfl_fixed_params_ok(const spidercrane_dfl_fixed_params_t *p)
 {
@@ -105,7 +125,7 @@ int spidercrane_dfl_fixed_init(spidercrane_dfl_fixed_state_t *s, const spidercra
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return SPIDERCRANE_DFL_FIXED_DIV_BY_ZERO;
     }
-    s->guard = h;
+    s->guard = spidercrane_dfl_fixed_guard_of(s, p);
     return SPIDERCRANE_DFL_FIXED_OK;
 }
 
@@ -123,7 +143,7 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     int32_t z_[3];
     int32_t st_[1];
     int status;
-    if (spidercrane_dfl_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+    if (spidercrane_dfl_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
         out->u1 = 0;
         out->u2 = 0;
         out->u3 = 0;

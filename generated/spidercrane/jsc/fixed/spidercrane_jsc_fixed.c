@@ -40,6 +40,27 @@ static uint32_t spidercrane_jsc_fixed_params_hash(const spidercrane_jsc_fixed_pa
     return h;
 }
 
+/* The guard also covers what init derives from the parameters into the state: step trusts
+ * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
+static uint32_t spidercrane_jsc_fixed_guard_of(const spidercrane_jsc_fixed_state_t *s,
+    const spidercrane_jsc_fixed_params_t *p)
+{
+    uint32_t h = spidercrane_jsc_fixed_params_hash(p);
+    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_0);
+    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_1);
+    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_2);
+    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_3);
+    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_4);
+    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_5);
+    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_6);
+    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_7);
+    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_8);
+    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_9);
+    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_10);
+    (void)s;
+    return h;
+}
+
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int spidercrane_jsc_fixed_params_ok(const spidercrane_jsc_fixed_params_t *p)
 {
@@ -117,7 +138,7 @@ int spidercrane_jsc_fixed_init(spidercrane_jsc_fixed_state_t *s, const spidercra
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return SPIDERCRANE_JSC_FIXED_DIV_BY_ZERO;
     }
-    s->guard = h;
+    s->guard = spidercrane_jsc_fixed_guard_of(s, p);
     return SPIDERCRANE_JSC_FIXED_OK;
 }
 
@@ -135,7 +156,7 @@ int spidercrane_jsc_fixed_step(spidercrane_jsc_fixed_state_t *s, const spidercra
     int32_t z_[6];
     int32_t st_[1];
     int status;
-    if (spidercrane_jsc_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+    if (spidercrane_jsc_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
         out->u1 = 0;
         out->u2 = 0;
         out->u3 = 0;

@@ -36,6 +36,22 @@ static uint32_t spidercrane4_dfl_fixed_params_hash(const spidercrane4_dfl_fixed_
     return h;
 }
 
+/* The guard also covers what init derives from the parameters into the state: step trusts
+ * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
+static uint32_t spidercrane4_dfl_fixed_guard_of(const spidercrane4_dfl_fixed_state_t *s,
+    const spidercrane4_dfl_fixed_params_t *p)
+{
+    uint32_t h = spidercrane4_dfl_fixed_params_hash(p);
+    h = spidercrane4_dfl_fixed_mix(h, (uint32_t)s->derived_0);
+    h = spidercrane4_dfl_fixed_mix(h, (uint32_t)s->derived_1);
+    h = spidercrane4_dfl_fixed_mix(h, (uint32_t)s->derived_2);
+    h = spidercrane4_dfl_fixed_mix(h, (uint32_t)s->derived_3);
+    h = spidercrane4_dfl_fixed_mix(h, (uint32_t)s->derived_4);
+    h = spidercrane4_dfl_fixed_mix(h, (uint32_t)s->derived_5);
+    (void)s;
+    return h;
+}
+
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int spidercrane4_dfl_fixed_params_ok(const spidercrane4_dfl_fixed_params_t *p)
 {
@@ -88,7 +104,7 @@ int spidercrane4_dfl_fixed_init(spidercrane4_dfl_fixed_state_t *s, const spiderc
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return SPIDERCRANE4_DFL_FIXED_DIV_BY_ZERO;
     }
-    s->guard = h;
+    s->guard = spidercrane4_dfl_fixed_guard_of(s, p);
     return SPIDERCRANE4_DFL_FIXED_OK;
 }
 
@@ -106,7 +122,7 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     int32_t z_[3];
     int32_t st_[1];
     int status;
-    if (spidercrane4_dfl_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+    if (spidercrane4_dfl_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
         out->T1 = 0;
         out->T2 = 0;
         out->T3 = 0;

@@ -29,6 +29,16 @@ static uint32_t unicycle_dfl_fixed_params_hash(const unicycle_dfl_fixed_params_t
     return h;
 }
 
+/* The guard also covers what init derives from the parameters into the state: step trusts
+ * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
+static uint32_t unicycle_dfl_fixed_guard_of(const unicycle_dfl_fixed_state_t *s,
+    const unicycle_dfl_fixed_params_t *p)
+{
+    uint32_t h = unicycle_dfl_fixed_params_hash(p);
+    (void)s;
+    return h;
+}
+
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int unicycle_dfl_fixed_params_ok(const unicycle_dfl_fixed_params_t *p)
 {
@@ -47,7 +57,7 @@ int unicycle_dfl_fixed_init(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     }
     s->gamma = p->gamma_0;
     s->saturations = 0u;
-    s->guard = h;
+    s->guard = unicycle_dfl_fixed_guard_of(s, p);
     return UNICYCLE_DFL_FIXED_OK;
 }
 
@@ -65,7 +75,7 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     int32_t z_[1];
     int32_t st_[1];
     int status;
-    if (unicycle_dfl_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+    if (unicycle_dfl_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
         out->u1 = 0;
         out->u2 = 0;
         return UNICYCLE_DFL_FIXED_BAD_PARAMS;

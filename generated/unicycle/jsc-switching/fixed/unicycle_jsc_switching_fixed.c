@@ -32,6 +32,18 @@ static uint32_t unicycle_jsc_switching_fixed_params_hash(const unicycle_jsc_swit
     return h;
 }
 
+/* The guard also covers what init derives from the parameters into the state: step trusts
+ * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
+static uint32_t unicycle_jsc_switching_fixed_guard_of(const unicycle_jsc_switching_fixed_state_t *s,
+    const unicycle_jsc_switching_fixed_params_t *p)
+{
+    uint32_t h = unicycle_jsc_switching_fixed_params_hash(p);
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)s->derived_0);
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)s->derived_1);
+    (void)s;
+    return h;
+}
+
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int unicycle_jsc_switching_fixed_params_ok(const unicycle_jsc_switching_fixed_params_t *p)
 {
@@ -85,7 +97,7 @@ int unicycle_jsc_switching_fixed_init(unicycle_jsc_switching_fixed_state_t *s, c
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return UNICYCLE_JSC_SWITCHING_FIXED_DIV_BY_ZERO;
     }
-    s->guard = h;
+    s->guard = unicycle_jsc_switching_fixed_guard_of(s, p);
     return UNICYCLE_JSC_SWITCHING_FIXED_OK;
 }
 
@@ -103,7 +115,7 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     int32_t z_[12];
     int32_t st_[1];
     int status;
-    if (unicycle_jsc_switching_fixed_params_hash(p) != s->guard) { /* a failed init, or p changed since */
+    if (unicycle_jsc_switching_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
         out->u1 = 0;
         out->u2 = 0;
         return UNICYCLE_JSC_SWITCHING_FIXED_BAD_PARAMS;
