@@ -119,6 +119,11 @@ class ControllerC:
         """Fixed point: state fields that init computes from the parameters (name, format)."""
         return list(getattr(self.body, "derived", []))
 
+    @property
+    def derived_bounds(self) -> list[tuple[str, int, int]]:
+        """Fixed point: the integer range step relies on for each derived field."""
+        return list(getattr(self.body, "derived_bounds", []))
+
     def type_of(self, name: str) -> str:
         """The C type of field ``name``."""
         return "int16_t" if name in self.narrow else self.arith.ctype

@@ -125,6 +125,9 @@ class FixedBody:
     ops: dict[str, int] = field(default_factory=dict)
     # values of the parameters alone, computed by init into state fields (name, format)
     derived: list[tuple[str, int]] = field(default_factory=list)
+    # the integer range step relies on for each of them (name, lo, hi): checked by step, so
+    # that no corrupted value, even one that matches the guard's hash, breaks a proof
+    derived_bounds: list[tuple[str, int, int]] = field(default_factory=list)
     init_lines: list[str] = field(default_factory=list)
     init_variables: list[str] = field(default_factory=list)
 
@@ -1103,8 +1106,14 @@ class ProvenEmitter:
         variables += [self.var(i) + "m" + (" = 0" if i in guarded else "")
                       for i in order if nodes[i].op == POLAR and self.has_magnitude(i)
                       and i not in derived]  # fmt: skip
+        bounds = []
+        for i in hoisted:
+            scale = 2.0 ** self.f[i]
+            lo, hi = math.floor(nodes[i].lo * scale), math.ceil(nodes[i].hi * scale)
+            bounds.append((derived[i], max(lo, -LIMIT), min(hi, LIMIT)))
         return FixedBody(lines, variables, ops=self.ops,
                          derived=[(derived[i], self.f[i]) for i in hoisted],
+                         derived_bounds=bounds,
                          init_lines=init_lines, init_variables=init_variables)  # fmt: skip
 
     def _reached(self, roots: Sequence[int], stop: set[int], conditions: bool = True) -> set[int]:

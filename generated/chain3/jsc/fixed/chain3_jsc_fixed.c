@@ -93,7 +93,11 @@ int chain3_jsc_fixed_step(chain3_jsc_fixed_state_t *s, const chain3_jsc_fixed_pa
     int32_t z_[2];
     int32_t st_[1];
     int status;
-    if (chain3_jsc_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (chain3_jsc_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        || s->derived_1 > 11
+        || s->derived_2 < -1610612744 /* the range step relies on */
+        || s->derived_2 > 1610612744
+        ) {
         out->v = 0;
         return CHAIN3_JSC_FIXED_BAD_PARAMS;
     }

@@ -86,7 +86,11 @@ int chain3_state_feedback_fixed_step(chain3_state_feedback_fixed_state_t *s, con
     int32_t u_[1];
     int32_t st_[1];
     int status;
-    if (chain3_state_feedback_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (chain3_state_feedback_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -1610612744 /* the range step relies on */
+        || s->derived_0 > 1610612744
+        || s->derived_1 > 11
+        ) {
         out->v = 0;
         return CHAIN3_STATE_FEEDBACK_FIXED_BAD_PARAMS;
     }

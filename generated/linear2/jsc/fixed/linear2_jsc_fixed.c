@@ -86,7 +86,11 @@ int linear2_jsc_fixed_step(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     int32_t z_[1];
     int32_t st_[1];
     int status;
-    if (linear2_jsc_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (linear2_jsc_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -4 /* the range step relies on */
+        || s->derived_1 < -1073741832 /* the range step relies on */
+        || s->derived_1 > 1073741832
+        ) {
         out->u = 0;
         return LINEAR2_JSC_FIXED_BAD_PARAMS;
     }

@@ -82,7 +82,10 @@ int linear2_state_feedback_fixed_step(linear2_state_feedback_fixed_state_t *s, c
     int32_t u_[1];
     int32_t st_[1];
     int status;
-    if (linear2_state_feedback_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (linear2_state_feedback_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -335544331 /* the range step relies on */
+        || s->derived_0 > 1811939336
+        ) {
         out->u = 0;
         return LINEAR2_STATE_FEEDBACK_FIXED_BAD_PARAMS;
     }

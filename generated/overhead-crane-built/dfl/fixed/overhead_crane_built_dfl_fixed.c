@@ -106,7 +106,12 @@ int overhead_crane_built_dfl_fixed_step(overhead_crane_built_dfl_fixed_state_t *
     int32_t z_[3];
     int32_t st_[1];
     int status;
-    if (overhead_crane_built_dfl_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (overhead_crane_built_dfl_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -1073741836 /* the range step relies on */
+        || s->derived_0 > 1073741836
+        || s->derived_1 < -16389 /* the range step relies on */
+        || s->derived_1 > 16389
+        ) {
         out->T1 = 0;
         out->T2 = 0;
         return OVERHEAD_CRANE_BUILT_DFL_FIXED_BAD_PARAMS;

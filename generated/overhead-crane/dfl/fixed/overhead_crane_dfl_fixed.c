@@ -98,7 +98,8 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     int32_t z_[3];
     int32_t st_[1];
     int status;
-    if (overhead_crane_dfl_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (overhead_crane_dfl_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        ) {
         out->T1 = 0;
         out->T2 = 0;
         return OVERHEAD_CRANE_DFL_FIXED_BAD_PARAMS;

@@ -115,7 +115,15 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     int32_t z_[4];
     int32_t st_[1];
     int status;
-    if (overhead_crane_jsc_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (overhead_crane_jsc_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -196612 /* the range step relies on */
+        || s->derived_0 > 196612
+        || s->derived_1 < -4 /* the range step relies on */
+        || s->derived_1 > 1048580
+        || s->derived_2 < -11 /* the range step relies on */
+        || s->derived_3 < -1398106 /* the range step relies on */
+        || s->derived_3 > 1398106
+        ) {
         out->T1 = 0;
         out->T2 = 0;
         return OVERHEAD_CRANE_JSC_FIXED_BAD_PARAMS;

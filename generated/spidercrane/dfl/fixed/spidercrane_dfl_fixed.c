@@ -143,7 +143,15 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     int32_t z_[3];
     int32_t st_[1];
     int status;
-    if (spidercrane_dfl_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (spidercrane_dfl_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        || s->derived_1 < -4 /* the range step relies on */
+        || s->derived_2 < -4 /* the range step relies on */
+        || s->derived_2 > 429502
+        || s->derived_6 < -1073741836 /* the range step relies on */
+        || s->derived_6 > 1073741836
+        || s->derived_7 < -172481 /* the range step relies on */
+        || s->derived_7 > 172481
+        ) {
         out->u1 = 0;
         out->u2 = 0;
         out->u3 = 0;

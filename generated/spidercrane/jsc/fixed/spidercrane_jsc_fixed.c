@@ -156,7 +156,19 @@ int spidercrane_jsc_fixed_step(spidercrane_jsc_fixed_state_t *s, const spidercra
     int32_t z_[6];
     int32_t st_[1];
     int status;
-    if (spidercrane_jsc_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (spidercrane_jsc_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -4 /* the range step relies on */
+        || s->derived_1 < -4 /* the range step relies on */
+        || s->derived_1 > 429502
+        || s->derived_2 < -199218 /* the range step relies on */
+        || s->derived_2 > 199218
+        || s->derived_3 < -172481 /* the range step relies on */
+        || s->derived_3 > 172481
+        || s->derived_7 < -1073741836 /* the range step relies on */
+        || s->derived_7 > 1073741836
+        || s->derived_10 < -214748377 /* the range step relies on */
+        || s->derived_10 > 214748377
+        ) {
         out->u1 = 0;
         out->u2 = 0;
         out->u3 = 0;

@@ -122,7 +122,16 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     int32_t z_[3];
     int32_t st_[1];
     int status;
-    if (spidercrane4_dfl_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (spidercrane4_dfl_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        || s->derived_1 < -1073741836 /* the range step relies on */
+        || s->derived_1 > 1073741836
+        || s->derived_2 < -1073741836 /* the range step relies on */
+        || s->derived_2 > 1073741836
+        || s->derived_3 < -1073741836 /* the range step relies on */
+        || s->derived_3 > 1073741836
+        || s->derived_4 < -1073741836 /* the range step relies on */
+        || s->derived_4 > 1073741836
+        ) {
         out->T1 = 0;
         out->T2 = 0;
         out->T3 = 0;

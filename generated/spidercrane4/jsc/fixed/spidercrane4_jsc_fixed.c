@@ -129,7 +129,16 @@ int spidercrane4_jsc_fixed_step(spidercrane4_jsc_fixed_state_t *s, const spiderc
     int32_t z_[6];
     int32_t st_[1];
     int status;
-    if (spidercrane4_jsc_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (spidercrane4_jsc_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -1073741836 /* the range step relies on */
+        || s->derived_0 > 1073741836
+        || s->derived_1 < -1073741836 /* the range step relies on */
+        || s->derived_1 > 1073741836
+        || s->derived_2 < -1073741836 /* the range step relies on */
+        || s->derived_2 > 1073741836
+        || s->derived_3 < -1073741836 /* the range step relies on */
+        || s->derived_3 > 1073741836
+        ) {
         out->T1 = 0;
         out->T2 = 0;
         out->T3 = 0;

@@ -75,7 +75,8 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     int32_t z_[1];
     int32_t st_[1];
     int status;
-    if (unicycle_dfl_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (unicycle_dfl_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        ) {
         out->u1 = 0;
         out->u2 = 0;
         return UNICYCLE_DFL_FIXED_BAD_PARAMS;

@@ -96,7 +96,10 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     int32_t z_[6];
     int32_t st_[1];
     int status;
-    if (unicycle_jsc_direct_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (unicycle_jsc_direct_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -4 /* the range step relies on */
+        || s->derived_0 > 524292
+        ) {
         out->u1 = 0;
         out->u2 = 0;
         return UNICYCLE_JSC_DIRECT_FIXED_BAD_PARAMS;

@@ -115,7 +115,12 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     int32_t z_[12];
     int32_t st_[1];
     int status;
-    if (unicycle_jsc_switching_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (unicycle_jsc_switching_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -1453370998 /* the range step relies on */
+        || s->derived_0 > 1073745933
+        || s->derived_1 < -4 /* the range step relies on */
+        || s->derived_1 > 524292
+        ) {
         out->u1 = 0;
         out->u2 = 0;
         return UNICYCLE_JSC_SWITCHING_FIXED_BAD_PARAMS;

@@ -99,7 +99,10 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     int32_t z_[9];
     int32_t st_[1];
     int status;
-    if (unicycle_jsc_fixed_guard_of(s, p) != s->guard) { /* a failed init, or p changed since */
+    if (unicycle_jsc_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -4 /* the range step relies on */
+        || s->derived_0 > 1073741828
+        ) {
         out->u1 = 0;
         out->u2 = 0;
         return UNICYCLE_JSC_FIXED_BAD_PARAMS;
