@@ -8,6 +8,7 @@ fresh ``init`` (including the ``derived_k`` fields the fixed step reads).
 """
 
 import math
+import re
 import subprocess
 
 import numpy as np
@@ -281,31 +282,50 @@ def test_a_parameter_changed_after_init_is_refused_until_reset(system_name, cont
         assert reset(c.state_c, c.params) == 0
 
 
-def _derives(target) -> bool:
+def _derived_checks(target) -> dict[str, tuple[int | None, int | None]]:
+    """For each value init derives into the state, the bounds step checks it against."""
     directory = default_out(*target)
-    return "derived_" in (directory / f"{prefix_of(systems.get(target[0]), *target[1:])}.cdef"
-                          ).read_text()  # fmt: skip
+    source = (directory / f"{prefix_of(systems.get(target[0]), *target[1:])}.c").read_text()
+    step = source[source.index("_step("):]
+    names = sorted(set(re.findall(r"s->(derived_\d+)", step)))
+    found = {}
+    for name in names:
+        lo = re.search(rf"s->{name} < (-?\d+)", step)
+        hi = re.search(rf"s->{name} > (-?\d+)", step)
+        if lo or hi:  # a value whose proofs hold for any int32 needs no check
+            found[name] = (int(lo.group(1)) if lo else None, int(hi.group(1)) if hi else None)
+    return found
 
 
-DERIVING = [t for t in FIXED if _derives(t)]
+DERIVING = [t for t in FIXED if _derived_checks(t)]
 
 
 @pytest.mark.parametrize("system_name, controller_name, variant", DERIVING,
                          ids=_ids(DERIVING))  # fmt: skip
-def test_a_corrupted_value_that_init_derived_is_refused_like_a_parameter(
+def test_a_value_init_derived_outside_the_range_step_relies_on_is_refused(
         system_name, controller_name, variant):  # fmt: skip
     """Fixed point: init derives values of the parameters alone into the state (derived_*),
-    and step trusts their ranges; one changed by a single unit is refused with BAD_PARAMS
-    (libFuzzer found the signed overflow a corrupted one caused before they were guarded)."""
+    and step's proofs rely on their ranges (libFuzzer found the signed overflows a corrupted
+    one caused).  One just outside its range is refused with BAD_PARAMS."""
     run, c, inputs = _c(system_name, controller_name, variant)
     meas, ref = inputs[0]
-    derived = [n for n in dir(c.state_c) if n.startswith("derived_")]
-    assert derived
-    for name in derived:
+    checks = _derived_checks((system_name, controller_name, variant))
+    for name, (lo, hi) in checks.items():
         good = getattr(c.state_c, name)
-        setattr(c.state_c, name, good + 1 if good < 2**31 - 1 else good - 1)
-        u, status = c.step(meas, ref)
-        assert int(status) == BAD_PARAMS and np.all(u == 0.0), name
+        for bad in ([lo - 1] if lo is not None else []) + ([hi + 1] if hi is not None else []):
+            setattr(c.state_c, name, bad)
+            u, status = c.step(meas, ref)
+            assert int(status) == BAD_PARAMS and np.all(u == 0.0), (name, bad)
         setattr(c.state_c, name, good)
         u, status = c.step(meas, ref)
         assert int(status) & 0xFF00 in (0, SATURATED), name
+
+
+def test_the_step_checks_what_init_derived_where_its_proofs_rely_on_a_range():
+    """The range checks exist where a proof relies on them (the overflows libFuzzer found
+    were in overhead-crane-built/jsc, /dfl and spidercrane/jsc): those and the robot's and
+    linear2's step refuse a derived value outside its range, as the test above shows."""
+    pinned = {("overhead-crane-built", "jsc", "fixed"), ("overhead-crane-built", "dfl", "fixed"),
+              ("spidercrane", "jsc", "fixed"), ("linear2", "jsc", "fixed"),
+              ("unicycle", "jsc", "fixed")}  # fmt: skip
+    assert pinned <= set(DERIVING)

@@ -10,7 +10,8 @@
  * any single changed word, and any changed bit, changes it; three instructions a word on a
  * Cortex-M0).  init stores it in the state (its complement when init fails) and step
  * recomputes it: parameters changed after init without a reset, or corrupted, are refused
- * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone.  (Values
+ * init derives into the state are checked by step against the range it relies on.) */
 static uint32_t chain3_jsc_p1_fixed_mix(uint32_t h, uint32_t word)
 {
     return ((h << 5) | (h >> 27)) + word;
@@ -18,23 +19,10 @@ static uint32_t chain3_jsc_p1_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t chain3_jsc_p1_fixed_params_hash(const chain3_jsc_p1_fixed_params_t *p)
 {
-    uint32_t h = 2166136261u;
+    uint32_t h = 1u; /* not 0: a zeroed state never matches */
     h = chain3_jsc_p1_fixed_mix(h, (uint32_t)(uint16_t)p->k);
     h = chain3_jsc_p1_fixed_mix(h, (uint32_t)(uint16_t)p->q1);
     (void)p;
-    return h;
-}
-
-/* The guard also covers what init derives from the parameters into the state: step trusts
- * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
-static uint32_t chain3_jsc_p1_fixed_guard_of(const chain3_jsc_p1_fixed_state_t *s,
-    const chain3_jsc_p1_fixed_params_t *p)
-{
-    uint32_t h = chain3_jsc_p1_fixed_params_hash(p);
-    h = chain3_jsc_p1_fixed_mix(h, (uint32_t)s->derived_0);
-    h = chain3_jsc_p1_fixed_mix(h, (uint32_t)s->derived_1);
-    h = chain3_jsc_p1_fixed_mix(h, (uint32_t)s->derived_2);
-    (void)s;
     return h;
 }
 
@@ -72,7 +60,7 @@ int chain3_jsc_p1_fixed_init(chain3_jsc_p1_fixed_state_t *s, const chain3_jsc_p1
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return CHAIN3_JSC_P1_FIXED_DIV_BY_ZERO;
     }
-    s->guard = chain3_jsc_p1_fixed_guard_of(s, p);
+    s->guard = h;
     return CHAIN3_JSC_P1_FIXED_OK;
 }
 
@@ -90,9 +78,9 @@ int chain3_jsc_p1_fixed_step(chain3_jsc_p1_fixed_state_t *s, const chain3_jsc_p1
     int32_t z_[1];
     int32_t st_[1];
     int status;
-    if (chain3_jsc_p1_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
+    if (chain3_jsc_p1_fixed_params_hash(p) != s->guard /* a failed init, or p changed since */
         || s->derived_1 > 11
-        || s->derived_2 < -1610612744 /* the range step relies on */
+        || s->derived_2 < -1610612744 /* what init derived, in the range step relies on */
         || s->derived_2 > 1610612744
         ) {
         out->v = 0;

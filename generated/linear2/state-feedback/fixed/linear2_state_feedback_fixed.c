@@ -10,7 +10,8 @@
  * any single changed word, and any changed bit, changes it; three instructions a word on a
  * Cortex-M0).  init stores it in the state (its complement when init fails) and step
  * recomputes it: parameters changed after init without a reset, or corrupted, are refused
- * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone.  (Values
+ * init derives into the state are checked by step against the range it relies on.) */
 static uint32_t linear2_state_feedback_fixed_mix(uint32_t h, uint32_t word)
 {
     return ((h << 5) | (h >> 27)) + word;
@@ -18,20 +19,9 @@ static uint32_t linear2_state_feedback_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t linear2_state_feedback_fixed_params_hash(const linear2_state_feedback_fixed_params_t *p)
 {
-    uint32_t h = 2166136261u;
+    uint32_t h = 1u; /* not 0: a zeroed state never matches */
     h = linear2_state_feedback_fixed_mix(h, (uint32_t)(uint16_t)p->k);
     (void)p;
-    return h;
-}
-
-/* The guard also covers what init derives from the parameters into the state: step trusts
- * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
-static uint32_t linear2_state_feedback_fixed_guard_of(const linear2_state_feedback_fixed_state_t *s,
-    const linear2_state_feedback_fixed_params_t *p)
-{
-    uint32_t h = linear2_state_feedback_fixed_params_hash(p);
-    h = linear2_state_feedback_fixed_mix(h, (uint32_t)s->derived_0);
-    (void)s;
     return h;
 }
 
@@ -65,7 +55,7 @@ int linear2_state_feedback_fixed_init(linear2_state_feedback_fixed_state_t *s, c
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return LINEAR2_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
     }
-    s->guard = linear2_state_feedback_fixed_guard_of(s, p);
+    s->guard = h;
     return LINEAR2_STATE_FEEDBACK_FIXED_OK;
 }
 
@@ -82,8 +72,8 @@ int linear2_state_feedback_fixed_step(linear2_state_feedback_fixed_state_t *s, c
     int32_t u_[1];
     int32_t st_[1];
     int status;
-    if (linear2_state_feedback_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
-        || s->derived_0 < -335544331 /* the range step relies on */
+    if (linear2_state_feedback_fixed_params_hash(p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -335544331 /* what init derived, in the range step relies on */
         || s->derived_0 > 1811939336
         ) {
         out->u = 0;

@@ -10,7 +10,8 @@
  * any single changed word, and any changed bit, changes it; three instructions a word on a
  * Cortex-M0).  init stores it in the state (its complement when init fails) and step
  * recomputes it: parameters changed after init without a reset, or corrupted, are refused
- * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone.  (Values
+ * init derives into the state are checked by step against the range it relies on.) */
 static uint32_t overhead_crane_built_dfl_fixed_mix(uint32_t h, uint32_t word)
 {
     return ((h << 5) | (h >> 27)) + word;
@@ -18,7 +19,7 @@ static uint32_t overhead_crane_built_dfl_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t overhead_crane_built_dfl_fixed_params_hash(const overhead_crane_built_dfl_fixed_params_t *p)
 {
-    uint32_t h = 2166136261u;
+    uint32_t h = 1u; /* not 0: a zeroed state never matches */
     h = overhead_crane_built_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->l);
     h = overhead_crane_built_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->m);
     h = overhead_crane_built_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->m0);
@@ -30,19 +31,6 @@ static uint32_t overhead_crane_built_dfl_fixed_params_hash(const overhead_crane_
     h = overhead_crane_built_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->k3);
     h = overhead_crane_built_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->k4);
     (void)p;
-    return h;
-}
-
-/* The guard also covers what init derives from the parameters into the state: step trusts
- * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
-static uint32_t overhead_crane_built_dfl_fixed_guard_of(const overhead_crane_built_dfl_fixed_state_t *s,
-    const overhead_crane_built_dfl_fixed_params_t *p)
-{
-    uint32_t h = overhead_crane_built_dfl_fixed_params_hash(p);
-    h = overhead_crane_built_dfl_fixed_mix(h, (uint32_t)s->derived_0);
-    h = overhead_crane_built_dfl_fixed_mix(h, (uint32_t)s->derived_1);
-    h = overhead_crane_built_dfl_fixed_mix(h, (uint32_t)s->derived_2);
-    (void)s;
     return h;
 }
 
@@ -88,7 +76,7 @@ int overhead_crane_built_dfl_fixed_init(overhead_crane_built_dfl_fixed_state_t *
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return OVERHEAD_CRANE_BUILT_DFL_FIXED_DIV_BY_ZERO;
     }
-    s->guard = overhead_crane_built_dfl_fixed_guard_of(s, p);
+    s->guard = h;
     return OVERHEAD_CRANE_BUILT_DFL_FIXED_OK;
 }
 
@@ -106,10 +94,10 @@ int overhead_crane_built_dfl_fixed_step(overhead_crane_built_dfl_fixed_state_t *
     int32_t z_[3];
     int32_t st_[1];
     int status;
-    if (overhead_crane_built_dfl_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
-        || s->derived_0 < -1073741836 /* the range step relies on */
+    if (overhead_crane_built_dfl_fixed_params_hash(p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -1073741836 /* what init derived, in the range step relies on */
         || s->derived_0 > 1073741836
-        || s->derived_1 < -16389 /* the range step relies on */
+        || s->derived_1 < -16389 /* what init derived, in the range step relies on */
         || s->derived_1 > 16389
         ) {
         out->T1 = 0;

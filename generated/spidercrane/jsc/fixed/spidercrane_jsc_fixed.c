@@ -10,7 +10,8 @@
  * any single changed word, and any changed bit, changes it; three instructions a word on a
  * Cortex-M0).  init stores it in the state (its complement when init fails) and step
  * recomputes it: parameters changed after init without a reset, or corrupted, are refused
- * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone.  (Values
+ * init derives into the state are checked by step against the range it relies on.) */
 static uint32_t spidercrane_jsc_fixed_mix(uint32_t h, uint32_t word)
 {
     return ((h << 5) | (h >> 27)) + word;
@@ -18,7 +19,7 @@ static uint32_t spidercrane_jsc_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t spidercrane_jsc_fixed_params_hash(const spidercrane_jsc_fixed_params_t *p)
 {
-    uint32_t h = 2166136261u;
+    uint32_t h = 1u; /* not 0: a zeroed state never matches */
     h = spidercrane_jsc_fixed_mix(h, (uint32_t)p->L0);
     h = spidercrane_jsc_fixed_mix(h, (uint32_t)p->m);
     h = spidercrane_jsc_fixed_mix(h, (uint32_t)p->m0);
@@ -37,27 +38,6 @@ static uint32_t spidercrane_jsc_fixed_params_hash(const spidercrane_jsc_fixed_pa
     h = spidercrane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kp);
     h = spidercrane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kd);
     (void)p;
-    return h;
-}
-
-/* The guard also covers what init derives from the parameters into the state: step trusts
- * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
-static uint32_t spidercrane_jsc_fixed_guard_of(const spidercrane_jsc_fixed_state_t *s,
-    const spidercrane_jsc_fixed_params_t *p)
-{
-    uint32_t h = spidercrane_jsc_fixed_params_hash(p);
-    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_0);
-    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_1);
-    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_2);
-    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_3);
-    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_4);
-    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_5);
-    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_6);
-    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_7);
-    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_8);
-    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_9);
-    h = spidercrane_jsc_fixed_mix(h, (uint32_t)s->derived_10);
-    (void)s;
     return h;
 }
 
@@ -138,7 +118,7 @@ int spidercrane_jsc_fixed_init(spidercrane_jsc_fixed_state_t *s, const spidercra
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return SPIDERCRANE_JSC_FIXED_DIV_BY_ZERO;
     }
-    s->guard = spidercrane_jsc_fixed_guard_of(s, p);
+    s->guard = h;
     return SPIDERCRANE_JSC_FIXED_OK;
 }
 
@@ -156,17 +136,17 @@ int spidercrane_jsc_fixed_step(spidercrane_jsc_fixed_state_t *s, const spidercra
     int32_t z_[6];
     int32_t st_[1];
     int status;
-    if (spidercrane_jsc_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
-        || s->derived_0 < -4 /* the range step relies on */
-        || s->derived_1 < -4 /* the range step relies on */
+    if (spidercrane_jsc_fixed_params_hash(p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -4 /* what init derived, in the range step relies on */
+        || s->derived_1 < -4 /* what init derived, in the range step relies on */
         || s->derived_1 > 429502
-        || s->derived_2 < -199218 /* the range step relies on */
+        || s->derived_2 < -199218 /* what init derived, in the range step relies on */
         || s->derived_2 > 199218
-        || s->derived_3 < -172481 /* the range step relies on */
+        || s->derived_3 < -172481 /* what init derived, in the range step relies on */
         || s->derived_3 > 172481
-        || s->derived_7 < -1073741836 /* the range step relies on */
+        || s->derived_7 < -1073741836 /* what init derived, in the range step relies on */
         || s->derived_7 > 1073741836
-        || s->derived_10 < -214748377 /* the range step relies on */
+        || s->derived_10 < -214748377 /* what init derived, in the range step relies on */
         || s->derived_10 > 214748377
         ) {
         out->u1 = 0;

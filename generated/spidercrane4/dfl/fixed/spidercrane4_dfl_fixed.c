@@ -10,7 +10,8 @@
  * any single changed word, and any changed bit, changes it; three instructions a word on a
  * Cortex-M0).  init stores it in the state (its complement when init fails) and step
  * recomputes it: parameters changed after init without a reset, or corrupted, are refused
- * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone.  (Values
+ * init derives into the state are checked by step against the range it relies on.) */
 static uint32_t spidercrane4_dfl_fixed_mix(uint32_t h, uint32_t word)
 {
     return ((h << 5) | (h >> 27)) + word;
@@ -18,7 +19,7 @@ static uint32_t spidercrane4_dfl_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t spidercrane4_dfl_fixed_params_hash(const spidercrane4_dfl_fixed_params_t *p)
 {
-    uint32_t h = 2166136261u;
+    uint32_t h = 1u; /* not 0: a zeroed state never matches */
     h = spidercrane4_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->m);
     h = spidercrane4_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->m0);
     h = spidercrane4_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->m1);
@@ -33,22 +34,6 @@ static uint32_t spidercrane4_dfl_fixed_params_hash(const spidercrane4_dfl_fixed_
     h = spidercrane4_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->kq1);
     h = spidercrane4_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->kq2);
     (void)p;
-    return h;
-}
-
-/* The guard also covers what init derives from the parameters into the state: step trusts
- * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
-static uint32_t spidercrane4_dfl_fixed_guard_of(const spidercrane4_dfl_fixed_state_t *s,
-    const spidercrane4_dfl_fixed_params_t *p)
-{
-    uint32_t h = spidercrane4_dfl_fixed_params_hash(p);
-    h = spidercrane4_dfl_fixed_mix(h, (uint32_t)s->derived_0);
-    h = spidercrane4_dfl_fixed_mix(h, (uint32_t)s->derived_1);
-    h = spidercrane4_dfl_fixed_mix(h, (uint32_t)s->derived_2);
-    h = spidercrane4_dfl_fixed_mix(h, (uint32_t)s->derived_3);
-    h = spidercrane4_dfl_fixed_mix(h, (uint32_t)s->derived_4);
-    h = spidercrane4_dfl_fixed_mix(h, (uint32_t)s->derived_5);
-    (void)s;
     return h;
 }
 
@@ -104,7 +89,7 @@ int spidercrane4_dfl_fixed_init(spidercrane4_dfl_fixed_state_t *s, const spiderc
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return SPIDERCRANE4_DFL_FIXED_DIV_BY_ZERO;
     }
-    s->guard = spidercrane4_dfl_fixed_guard_of(s, p);
+    s->guard = h;
     return SPIDERCRANE4_DFL_FIXED_OK;
 }
 
@@ -122,14 +107,14 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     int32_t z_[3];
     int32_t st_[1];
     int status;
-    if (spidercrane4_dfl_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
-        || s->derived_1 < -1073741836 /* the range step relies on */
+    if (spidercrane4_dfl_fixed_params_hash(p) != s->guard /* a failed init, or p changed since */
+        || s->derived_1 < -1073741836 /* what init derived, in the range step relies on */
         || s->derived_1 > 1073741836
-        || s->derived_2 < -1073741836 /* the range step relies on */
+        || s->derived_2 < -1073741836 /* what init derived, in the range step relies on */
         || s->derived_2 > 1073741836
-        || s->derived_3 < -1073741836 /* the range step relies on */
+        || s->derived_3 < -1073741836 /* what init derived, in the range step relies on */
         || s->derived_3 > 1073741836
-        || s->derived_4 < -1073741836 /* the range step relies on */
+        || s->derived_4 < -1073741836 /* what init derived, in the range step relies on */
         || s->derived_4 > 1073741836
         ) {
         out->T1 = 0;

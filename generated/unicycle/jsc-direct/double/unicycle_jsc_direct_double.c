@@ -8,7 +8,8 @@
  * any single changed word, and any changed bit, changes it; three instructions a word on a
  * Cortex-M0).  init stores it in the state (its complement when init fails) and step
  * recomputes it: parameters changed after init without a reset, or corrupted, are refused
- * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone.  (Values
+ * init derives into the state are checked by step against the range it relies on.) */
 static uint32_t unicycle_jsc_direct_double_mix(uint32_t h, uint32_t word)
 {
     return ((h << 5) | (h >> 27)) + word;
@@ -16,7 +17,7 @@ static uint32_t unicycle_jsc_direct_double_mix(uint32_t h, uint32_t word)
 
 static uint32_t unicycle_jsc_direct_double_params_hash(const unicycle_jsc_direct_double_params_t *p)
 {
-    uint32_t h = 2166136261u;
+    uint32_t h = 1u; /* not 0: a zeroed state never matches */
     {
         union { double value; uint64_t bits; } word;
         word.value = p->k1;

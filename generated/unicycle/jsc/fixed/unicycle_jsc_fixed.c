@@ -10,7 +10,8 @@
  * any single changed word, and any changed bit, changes it; three instructions a word on a
  * Cortex-M0).  init stores it in the state (its complement when init fails) and step
  * recomputes it: parameters changed after init without a reset, or corrupted, are refused
- * with BAD_PARAMS and the safe output.  The initial values are read by init alone. */
+ * with BAD_PARAMS and the safe output.  The initial values are read by init alone.  (Values
+ * init derives into the state are checked by step against the range it relies on.) */
 static uint32_t unicycle_jsc_fixed_mix(uint32_t h, uint32_t word)
 {
     return ((h << 5) | (h >> 27)) + word;
@@ -18,7 +19,7 @@ static uint32_t unicycle_jsc_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t unicycle_jsc_fixed_params_hash(const unicycle_jsc_fixed_params_t *p)
 {
-    uint32_t h = 2166136261u;
+    uint32_t h = 1u; /* not 0: a zeroed state never matches */
     h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k1);
     h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k2);
     h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k3);
@@ -28,17 +29,6 @@ static uint32_t unicycle_jsc_fixed_params_hash(const unicycle_jsc_fixed_params_t
     h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->psi);
     h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->wrap);
     (void)p;
-    return h;
-}
-
-/* The guard also covers what init derives from the parameters into the state: step trusts
- * those values' ranges, so a corrupted one is refused like a corrupted parameter. */
-static uint32_t unicycle_jsc_fixed_guard_of(const unicycle_jsc_fixed_state_t *s,
-    const unicycle_jsc_fixed_params_t *p)
-{
-    uint32_t h = unicycle_jsc_fixed_params_hash(p);
-    h = unicycle_jsc_fixed_mix(h, (uint32_t)s->derived_0);
-    (void)s;
     return h;
 }
 
@@ -81,7 +71,7 @@ int unicycle_jsc_fixed_init(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return UNICYCLE_JSC_FIXED_DIV_BY_ZERO;
     }
-    s->guard = unicycle_jsc_fixed_guard_of(s, p);
+    s->guard = h;
     return UNICYCLE_JSC_FIXED_OK;
 }
 
@@ -99,8 +89,8 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     int32_t z_[9];
     int32_t st_[1];
     int status;
-    if (unicycle_jsc_fixed_guard_of(s, p) != s->guard /* a failed init, or p changed since */
-        || s->derived_0 < -4 /* the range step relies on */
+    if (unicycle_jsc_fixed_params_hash(p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -4 /* what init derived, in the range step relies on */
         || s->derived_0 > 1073741828
         ) {
         out->u1 = 0;
