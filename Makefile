@@ -73,13 +73,13 @@ count: setup
 mutate: setup
 	$(PY) tools/mutate.py
 
-# Long closed loops (about 15 min): SpiderCrane's 10-minute fixed-point circle, in lockstep
+# Long closed loops (about 8 min): SpiderCrane's 10-minute fixed-point circle, in lockstep
 # and as two closed loops; figures in out/long/report.md.
 long: setup
 	$(PY) tools/long.py
 
 # libFuzzer with ASan and UBSan over every generated controller, 10^6 executions each
-# (about 25 min on 2 cores); figures in out/fuzz/report.md.  make test runs a short pass.
+# (about 15 min on one core); figures in out/fuzz/report.md.  make test runs a short pass.
 fuzz: setup
 	$(PY) -m jetgen.fuzz
 
