@@ -391,3 +391,48 @@ def test_compare_lockstep_reports_the_controllers_own_signals_and_exits_0(capsys
     assert code == 0 and "c-fixed vs python in lockstep, 101 samples" in out
     signals = {line.split()[0] for line in out.splitlines()[1:] if line.startswith("  ")}
     assert {"u1", "u2", "u3", "status", "chi1"} <= signals and "x1" not in signals
+
+
+def test_generate_refuses_fixed_point_without_a_scenario_before_writing(tmp_path, capsys):
+    """A system without a scenario has nothing to size its fixed-point fields from: generate
+    with every variant says so and writes nothing (no double and float left behind)."""
+    from jetgen import systems as registry
+    from jetgen.controller import Controller
+    from jetgen.flatsys import FlatSystem, controller
+    from jetgen.params import Param
+
+    class Bare(FlatSystem):
+        name = "testbare"
+        states = ("q", "dq")
+        inputs = ("f",)
+        outputs = ("q",)
+        orders = (1,)
+        params = (Param("mass", 1.0, "mass", valid="> 0"),)
+
+        def model(self, x, u, p):
+            return ca.vertcat(x[1], u / p.mass)
+
+        def flat_output(self, x, p):
+            return x[0]
+
+        def phi_x(self, jet, p):
+            return ca.vertcat(jet[0, 0], jet[0, 1])
+
+        def phi_u(self, jet, p):
+            return p.mass * jet[0, 2]
+
+        @controller("pd", "a PD law")
+        def pd(self, p, options):
+            return Controller(self, "pd", -p.mass * (self.x[0] + 2 * self.x[1]))
+
+    registry.register(Bare)
+    try:
+        code, _, err = run_cli(capsys, "generate", "testbare", "--root", str(tmp_path))
+        assert code == 2 and err.count("\n") == 1 and "no scenario to size" in err
+        assert list(tmp_path.iterdir()) == []
+        assert main(["generate", "testbare", "--variant", "double", "--root",
+                     str(tmp_path)]) == 0  # fmt: skip
+        assert (tmp_path / "generated" / "testbare" / "pd" / "double").is_dir()
+    finally:
+        registry._classes.pop("testbare", None)
+        registry._instances.pop("testbare", None)
