@@ -11,7 +11,8 @@ with the block instead of as comments in each system:
   the law reads the heading only modulo 2 pi (the C takes it as a binary angle);
 - ``quotient``: a division whose denominator is tested in the arithmetic it runs in;
 - ``pd_track``: PD tracking of a coordinate, T = T_hat - kp xi - kd dxi;
-- ``atan2_inversion``: an input a such that tan(a) = num / den, by atan2.
+- ``atan2_inversion``: an input a such that tan(a) = num / den, by atan2;
+- ``solve_affine``: the commands that zero a residual affine in them (implicit laws).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 
 from .controller import Memory
+from .errors import JetgenError
 
 TWO_PI = 2.0 * math.pi
 
@@ -135,3 +137,12 @@ def atan2_inversion(num, den):
     """The input a in (-pi, pi] with tan(a) = num / den and cos(a) of the sign of den: a
     steering angle from a wanted yaw rate (a = atan2(L w, v)), finite where den = 0."""
     return ca.atan2(num, den)
+
+
+def solve_affine(residual: ca.SX, unknowns: ca.SX, what: str = "control law") -> ca.SX:
+    """The unknowns that zero a residual affine in them (one small linear solve, by AD)."""
+    A = ca.jacobian(residual, unknowns)
+    if ca.depends_on(A, unknowns):
+        raise JetgenError(f"{what} is not affine in the commands")
+    r0 = ca.substitute(residual, unknowns, ca.DM.zeros(unknowns.numel()))
+    return -ca.solve(A, r0)

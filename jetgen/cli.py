@@ -259,9 +259,9 @@ def _cmd_simulate(args) -> int:
 
         implementation = c_implementation(args.backend.removeprefix("c-"), root=args.root)
         period = system.period  # the generated C runs at the system's period
-    outputs = {path: None for path in (args.csv, args.plot) if path is not None}
-    for path in outputs:
-        _writable(path)  # before the run, which may be long
+    for path in (args.csv, args.plot):
+        if path is not None:
+            _writable(path)  # before the run, which may be long
     traj = run.simulate(args.duration, period=period, discretization=args.discretization,
                         implementation=implementation, max_wall=args.max_wall)  # fmt: skip
     writers = {}

@@ -45,7 +45,7 @@ from dataclasses import dataclass, field, replace
 
 import casadi as ca
 
-from .blocks import pd_track
+from .blocks import pd_track, solve_affine
 from .controller import Controller, Memory, Scheduled, State
 from .errors import JetgenError
 from .flatsys import FlatSystem, Scenario, controller
@@ -407,11 +407,7 @@ def build(geometry: CraneGeometry) -> type[FlatSystem]:
             v = sched.top(measured)
             residual = ca.vertcat(*(top[i] - v[i] for i in range(len(out_names))),
                                   tension - lam)  # fmt: skip
-            unknowns = ca.vertcat(u, w)
-            A = ca.jacobian(residual, unknowns)
-            if ca.depends_on(A, unknowns):
-                raise JetgenError(f"{geo.name}/dfl: the law is not affine in the commands")
-            solved = -ca.solve(A, ca.substitute(residual, unknowns, ca.DM.zeros(n_in + 1)))
+            solved = solve_affine(residual, ca.vertcat(u, w), f"{geo.name}/dfl")
             # The extension starts, at the first sample, from the tension that holds the load
             # at rest where it is measured: lambda = m g / n_q, dlambda = 0.
             rest = p.m * p.g / ca.fmax(n[q - 1], 0.1)

@@ -54,7 +54,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..blocks import pd_track
+from ..blocks import pd_track, solve_affine
 from ..controller import Controller, Memory, Scheduled, State
 from ..errors import JetgenError
 from ..flatsys import FlatSystem, Scenario, controller
@@ -242,15 +242,6 @@ class OverheadCrane(FlatSystem):
         weightless = ca.if_else(chi[0] + p.g < 2 * a, WEIGHTLESS, 0)
         return high + weightless
 
-    @staticmethod
-    def _solve_affine(residual: ca.SX, unknowns: ca.SX) -> ca.SX:
-        """The unknowns that zero a residual affine in them (one small linear solve)."""
-        A = ca.jacobian(residual, unknowns)
-        if ca.depends_on(A, unknowns):
-            raise JetgenError("control law is not affine in the commands")
-        r0 = ca.substitute(residual, unknowns, ca.DM.zeros(unknowns.numel()))
-        return -ca.solve(A, r0)
-
     @controller("jsc", "(5.55), (5.57) and the T2 law of option t2 (default (5.138))")
     def jsc(self, p, options):
         sched = self._scheduler(p, level=1)
@@ -276,7 +267,7 @@ class OverheadCrane(FlatSystem):
             "exact": lam - lamh,  # (5.136) with the model's ddL2
             "approx": T[1] - ((T2h - p.m2 * ddL2h) * rope / rope_h + p.m2 * ddL2h),  # (5.137)
         }[options["t2"]]
-        u = self._solve_affine(ca.vertcat(T[0] - T1, residual2), T)
+        u = solve_affine(ca.vertcat(T[0] - T1, residual2), T)
         return Controller(self, "jsc", u, sched, status=status)
 
     @controller("dfl", "dynamic feedback linearization (5.41)-(5.43) as the scheduler p = r")
@@ -301,7 +292,7 @@ class OverheadCrane(FlatSystem):
             raise JetgenError("overhead-crane/dfl: the extended state does not determine y^(3)")
         v = sched.top(measured)
         residual = ca.vertcat(jets[(0, 4)] - v[0], jets[(1, 4)] - v[1], self.lam(x, T, p) - lam)
-        solved = self._solve_affine(residual, ca.vertcat(T, w2))
+        solved = solve_affine(residual, ca.vertcat(T, w2))
         u, ddlam = solved[:2], solved[2]
         # The extension starts, at the first sample, from the static cable force: lambda3 =
         # m g / x2 (the load hanging at rest), dlambda3 = 0.  Given started_0 = 1, lam_0 and
