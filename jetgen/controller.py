@@ -26,6 +26,7 @@ import numpy as np
 
 from .errors import JetgenError
 from .scheduler import JetScheduler
+from .status import STAGE_BITS
 
 if TYPE_CHECKING:
     from .flatsys import FlatSystem
@@ -209,8 +210,14 @@ class Controller:
         if stray:
             raise JetgenError(f"{system.name}/{name}: wraps {', '.join(stray)}, not a state")
         self.wraps = tuple(wraps)
-        self.has_status = status is not None
-        self.status = ca.SX(status) if status is not None else ca.SX(0)
+        # The output stage: the law's commands clamped to the system's output limits, and the
+        # status word (the controller's own low byte, LIMITED above it), all in the graph.
+        self.u_law = self.u
+        self.u, beyond = system.limit(self.u_law)
+        self.u_integer, _ = system.limit(self.u_law, finite=False)  # for integer arithmetic
+        own = ca.SX(status) if status is not None else ca.SX(0)
+        self.has_status = status is not None or bool(system.limits)
+        self.status = own + STAGE_BITS["LIMITED"] * beyond if system.limits else own
         outputs = [self.u, self.dz, self.status, self.jump, self.latch]
         self.param_names = system.p.used_by(*outputs)
         self.p = system.p.vector(self.param_names)
@@ -256,8 +263,12 @@ class Controller:
             pvec = self.system.p.vector(self.system.p.names())
             self.scheduler.check_hurwitz(pvec, self.system.values_vector(values))
 
-    def step(self, h: float, method: str = "euler", values: dict[str, float] | None = None) -> Step:
-        """The discrete controller at period h (Euler or exact zero-order hold)."""
+    def step(self, h: float, method: str = "euler", values: dict[str, float] | None = None,
+             integer: bool = False) -> Step:
+        """The discrete controller at period h (Euler or exact zero-order hold).
+
+        ``integer``: the step for integer (fixed-point) arithmetic, where every value is
+        finite: the output stage leaves out its test for a non-finite command."""
         if not (h > 0 and math.isfinite(h)):
             raise JetgenError(f"sampling period h must be positive, got {h}")
         if method not in DISCRETIZATIONS:
@@ -273,7 +284,7 @@ class Controller:
         # Everything after the jump sees the post-jump state; h is now a number.
         u, z_next, status = (
             ca.substitute(ca.substitute(e, z, z_plus), hsym, ca.SX(h))
-            for e in (self.u, advanced, self.status)
+            for e in (self.u_integer if integer else self.u, advanced, self.status)
         )
         fun = ca.Function(
             f"{self.ident}_step",

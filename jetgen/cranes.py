@@ -106,6 +106,8 @@ class CraneGeometry:
     fixed_claims: tuple[tuple[str, str], ...] = ()
     winch: Winch | None = None  # voltage-driven winches: the inputs are their voltages
     pull_only: bool = False  # the feed-forward never asks a cable to push (status PUSH)
+    # Output limits by input name (FlatSystem.limits): a bound, or the parameter holding it.
+    limits: dict[str, float | str] = field(default_factory=dict)
 
     def __post_init__(self):
         if self.q not in (2, 3):
@@ -216,6 +218,7 @@ def build(geometry: CraneGeometry) -> type[FlatSystem]:
         plane = (load[0], load[-1])
         scenarios = geo.scenarios
         fixed_claims = geo.fixed_claims
+        limits = geo.limits
         geometry = geo
         # C against Python on the positions (load, main pulley); the rates are reported
         compared_states = tuple(coords)
@@ -439,6 +442,7 @@ OVERHEAD = CraneGeometry(
     q=2, secondary=(("l", 0.0),), main=(0.0, 0.0), rail=0.0,
     params=(Param("l", 5.0, "position of motor 1 on the rail", "m", valid="> 0"),),
     masses={"m0": 1.0, "m1": 0.0, "m2": 1.0}, fixed_claims=(("jsc", "table5.1"),),
+    limits={"T1": 1000.0, "T2": 1000.0},  # N: as overhead-crane's
     scenarios=(
         Scenario("table5.1", "Table 5.1: stabilize the load at (1, -3) (Fig. 5.5)", _TABLE_5_1,
                  duration=20.0, period=0.01,
@@ -457,6 +461,8 @@ SPIDER_DESIGN = CraneGeometry(
     name="spidercrane4", title="SpiderCrane as designed in 5.2.1: three pylons and a gibbet",
     q=3, secondary=((2.0, 0.0, 0.0), (-1.0, 3**0.5, 0.0), (-1.0, -(3**0.5), 0.0)),
     main=(0.0, 0.0, 1.0), masses={"m": 2.0, "m0": 0.5}, fixed_claims=(("jsc", "stabilize"),),
+    # N: cable forces of a 2 kg load's crane, ten times its weight
+    limits={"T1": 200.0, "T2": 200.0, "T3": 200.0, "T4": 200.0},
     scenarios=(Scenario(
         "stabilize", "load from (0.5, -0.4, -3.5) to (0, 0, -3), ring at -1 m",
         {"x1_0": 0.5, "x2_0": -0.4, "x3_0": -3.5, "x01_0": 0.3, "x02_0": -0.2, "x03_0": -1.3},

@@ -15,6 +15,7 @@ coordinates) to add disturbances or an independent formulation.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -132,6 +133,12 @@ class FlatSystem:
     # Controllers whose float closed loop is compared in lockstep only, with the reason: a
     # loop that amplifies float round-off past the float tolerance (SpiderCrane's DFL).
     float_lockstep: Mapping[str, str] = {}
+    # Output limits, by input: the largest |u| the actuator takes.  A number makes a parameter
+    # ``{u}_max`` with it as default (in the input's unit); a name uses that parameter (a
+    # plant's bound the controller shares).  --set overrides either.  Every controller's step
+    # clamps a command beyond its limit to it and raises LIMITED; the clamp is part of the
+    # step's graph, so Python and every C variant limit alike.
+    limits: Mapping[str, float | str] = {}
 
     @property
     def compared(self) -> tuple[str, ...]:
@@ -193,6 +200,7 @@ class FlatSystem:
     def __init__(self):
         if len(self.orders) != len(self.outputs):
             raise JetgenError(f"{self.name}: one order r_i per flat output")
+        self.params = (*type(self).params, *self._limit_params())
         self.x = ca.vertcat(*(ca.SX.sym(n) for n in self.states))
         self.u = ca.vertcat(*(ca.SX.sym(n) for n in self.inputs))
         self.t = ca.SX.sym("t")
@@ -202,6 +210,63 @@ class FlatSystem:
         self._maps_checked = False
         # Two orders above r: phi_u uses y^(r+1), and hat derivatives one more.
         self.jet = Jet(self.outputs, [r + 2 for r in self.orders])
+
+    def _limit_params(self) -> list[Param]:
+        stray = sorted(set(self.limits) - set(self.inputs))
+        if stray:
+            raise JetgenError(f"{self.name}: limits of {', '.join(stray)}, not an input")
+        own = {q.name: q for q in type(self).params}
+        made = []
+        for u in self.inputs:
+            bound = self.limits.get(u)
+            if isinstance(bound, str):
+                if bound not in own or own[bound].bounds is None or own[bound].bounds.lo < 0:
+                    raise JetgenError(f"{self.name}: the limit of {u} is {bound!r}, which must "
+                                      "be a parameter valid only when positive")  # fmt: skip
+                continue
+            if bound is None:
+                continue
+            bound = float(bound)
+            if not (bound > 0 and math.isfinite(bound)):
+                raise JetgenError(f"{self.name}: limit of {u} must be positive, got {bound}")
+            if f"{u}_max" in own:
+                raise JetgenError(f"{self.name}: parameter {u}_max is the limit of {u}; rename it")
+            made.append(Param(f"{u}_max", bound, f"limit of |{u}|: beyond it the command is "
+                              "clamped and LIMITED raised", valid="> 0",
+                              range=(0.0, 2.0 * bound)))  # fmt: skip
+        return made
+
+    def limit_param(self, u: str) -> str | None:
+        """The parameter bounding |u| (None: no limit)."""
+        bound = self.limits.get(u)
+        return None if bound is None else bound if isinstance(bound, str) else f"{u}_max"
+
+    def limit(self, u: ca.SX, finite: bool = True) -> tuple[ca.SX, ca.SX]:
+        """(u clamped to the output limits, 1 where any finite command was beyond its limit).
+
+        A command that is not finite is a fault, not a limit: it becomes NaN (the clamp
+        would hold an infinite one at the limit), so that the step's finiteness check
+        answers BAD_RESULT and the safe output.  ``u - floor(u)`` is in [0, 1) for every
+        finite u and NaN otherwise (CasADi folds ``u - u`` to 0, so it cannot be the test).
+        ``finite=False`` leaves that test out, for integer arithmetic, where every value is
+        finite."""
+        out, beyond = [], []
+        for i, name in enumerate(self.inputs):
+            ui = u[i]
+            if name in self.limits:
+                m = self.p[self.limit_param(name)]
+                clamped = ca.if_else(ui > m, m, ca.if_else(ui < -m, -m, ui))
+                if finite:
+                    frac = ui - ca.floor(ui)
+                    clamped += ca.if_else(frac < 2, 0, frac)  # 0, or NaN for a non-finite u
+                out.append(clamped)
+                beyond.append(ca.logic_or(ui > m, ui < -m))
+            else:
+                out.append(ui)
+        flag = beyond[0] if beyond else ca.SX(0)
+        for b in beyond[1:]:
+            flag = ca.logic_or(flag, b)
+        return ca.vertcat(*out), flag
 
     @property
     def param_table(self) -> list[Param]:

@@ -30,6 +30,7 @@ from .errors import JetgenError
 from .flatsys import FlatSystem, Scenario
 from .params import Param, resolve
 from .plant import Plant
+from .status import C_BITS
 
 Disturbance = Callable[[float, np.ndarray], np.ndarray]
 
@@ -295,9 +296,17 @@ class PythonStep:
         self.z = controller.initial_state(values)
 
     def step(self, meas: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, float]:
-        u, z, st = self.function(meas, ref, self.z, self.p)
-        self.z = np.asarray(z).ravel()
-        return np.asarray(u).ravel(), float(st)
+        """As the generated C's step: a non-finite measurement or result gives the zero
+        command, the state unchanged and BAD_MEASUREMENT or BAD_RESULT."""
+        zero = np.zeros(len(self.controller.system.inputs))
+        if not (np.all(np.isfinite(meas)) and np.all(np.isfinite(ref))):
+            return zero, float(C_BITS["BAD_MEASUREMENT"])
+        u, z, st = (np.asarray(v, dtype=float).ravel()
+                    for v in self.function(meas, ref, self.z, self.p))  # fmt: skip
+        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(z))):
+            return zero, float(C_BITS["BAD_RESULT"])
+        self.z = z
+        return u, float(st[0])
 
     def state(self) -> np.ndarray:
         return self.z

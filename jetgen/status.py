@@ -1,7 +1,8 @@
 """Status bits of a controller step, by name, and what a run's status column says.
 
 The low byte is the controller's own (a system's ``status_bits``, e.g. the robot's
-SINGULAR); the bits above are the generated C's.
+SINGULAR); the bits above are the output stage's (LIMITED, in the step's graph) and the
+generated C's.
 """
 
 from __future__ import annotations
@@ -10,6 +11,10 @@ from collections.abc import Iterable
 
 import numpy as np
 
+# Status bits of the step's output stage, computed in its graph (so Python raises them too).
+STAGE_BITS = {
+    "LIMITED": 0x2000,  # a command was beyond its output limit and is clamped to it
+}
 # Status bits of every generated step.
 C_BITS = {
     "BAD_MEASUREMENT": 0x100,  # a measurement or reference is NaN or infinite
@@ -20,12 +25,13 @@ C_BITS = {
 FIXED_BITS = {
     "DIV_BY_ZERO": 0x800,  # a division by zero (or sqrt of a negative) saturated
     "SATURATED": 0x1000,  # a result saturated; state.saturations counts them
+    "INPUT_RANGE": 0x4000,  # a measurement is at the edge of its field's format (clipped)
 }
 
 
 def bit_names(own: Iterable[tuple[str, int]] = ()) -> dict[str, int]:
     """Every status bit by name: the controller's own, then the generated C's."""
-    return {**dict(own), **C_BITS, **FIXED_BITS}
+    return {**dict(own), **C_BITS, **FIXED_BITS, **STAGE_BITS}
 
 
 def raised(t: np.ndarray, status: np.ndarray, own: Iterable[tuple[str, int]] = ()) -> list[str]:

@@ -19,11 +19,13 @@ from jetgen.codegen import all_targets, default_out, prefix_of
 from jetgen.errors import JetgenError
 from jetgen.flatsys import controller_scenarios
 from jetgen.sil import CStep
-from jetgen.sim import prepare
+from jetgen.sim import PythonStep, prepare
 
 TARGETS = all_targets()
 BAD_MEASUREMENT, BAD_PARAMS, BAD_RESULT = 0x100, 0x200, 0x400
-DIV_BY_ZERO, SATURATED = 0x800, 0x1000
+DIV_BY_ZERO, SATURATED, LIMITED, INPUT_RANGE = 0x800, 0x1000, 0x2000, 0x4000
+# Bits that say the step failed; SATURATED and LIMITED report an output that is still valid.
+ERRORS = BAD_MEASUREMENT | BAD_PARAMS | BAD_RESULT | DIV_BY_ZERO | INPUT_RANGE
 # What a step may call: libm's functions for double and float, nothing for fixed.
 LIBM_NAMES = ("sin", "cos", "sincos", "atan2", "sqrt", "floor", "hypot", "remainder", "fmod",
               "fabs", "fmin", "fmax", "exp", "log", "pow", "tan", "atan", "asin", "acos", "ceil",
@@ -88,7 +90,7 @@ def test_non_finite_inputs_get_their_status_a_zero_command_and_an_unchanged_stat
     run, c, inputs = _c(system_name, controller_name, variant)
     meas, ref = inputs[0]
     u, status = c.step(meas, ref)
-    assert int(status) < 0x100 and np.all(np.isfinite(u))
+    assert int(status) & ERRORS == 0 and np.all(np.isfinite(u))
     for bad in (math.nan, math.inf, -math.inf):
         for i in range(len(meas) + len(ref)):
             m, r = meas.copy(), ref.copy()
@@ -129,7 +131,7 @@ def test_the_fixed_wrapper_answers_a_non_finite_input_as_the_float_c_does(
         assert int(status) == BAD_MEASUREMENT and np.all(u == 0.0)
         assert np.array_equal(c.state(), before)
     u, status = c.step(meas, ref)
-    assert int(status) & 0xFF00 in (0, SATURATED) and np.all(np.isfinite(u))
+    assert int(status) & ERRORS == 0 and np.all(np.isfinite(u))
 
 
 @pytest.mark.parametrize("system_name, controller_name, variant",
@@ -248,7 +250,7 @@ def test_init_refuses_each_parameter_outside_its_range_and_the_refusal_latches(
         assert int(status) == BAD_PARAMS, name
         assert reset(c.state_c, c.params) == 0, name
         u, status = c.step(meas, ref)
-        assert int(status) & 0xFF00 in (0, SATURATED) and np.all(np.isfinite(u)), name
+        assert int(status) & ERRORS == 0 and np.all(np.isfinite(u)), name
     for option in run.system.options:
         if option.runtime and option.name in run.controller.param_names:
             good = getattr(c.params, option.name)
@@ -318,7 +320,7 @@ def test_a_value_init_derived_outside_the_range_step_relies_on_is_refused(
             assert int(status) == BAD_PARAMS and np.all(u == 0.0), (name, bad)
         setattr(c.state_c, name, good)
         u, status = c.step(meas, ref)
-        assert int(status) & 0xFF00 in (0, SATURATED), name
+        assert int(status) & ERRORS == 0, name
 
 
 def test_the_step_checks_what_init_derived_where_its_proofs_rely_on_a_range():
@@ -329,3 +331,75 @@ def test_the_step_checks_what_init_derived_where_its_proofs_rely_on_a_range():
               ("spidercrane", "jsc", "fixed"), ("linear2", "jsc", "fixed"),
               ("unicycle", "jsc", "fixed")}  # fmt: skip
     assert pinned <= set(DERIVING)
+
+
+LIMITED_TARGETS = [t for t in TARGETS if systems.get(t[0]).limits]
+
+
+@pytest.mark.parametrize("system_name, controller_name, variant", LIMITED_TARGETS,
+                         ids=_ids(LIMITED_TARGETS))  # fmt: skip
+def test_each_output_limit_clamps_the_command_and_raises_limited_as_python_does(
+        system_name, controller_name, variant):  # fmt: skip
+    """Each input's limit set to half the command the law asks at the first sample: the C
+    command is the limit itself with LIMITED (and so is every command sharing that limit,
+    SpiderCrane's V_max), the others are as the law asks, within their own limits; and the
+    Python reference, the same graph, clamps alike: exactly in double, to round-off in float,
+    to the LSB of the formats in fixed."""
+    system = systems.get(system_name)
+    run, c, inputs = _c(system_name, controller_name, variant)
+    meas, ref = inputs[0]
+    params = {n: system.limit_param(n) for n in system.inputs if n in system.limits}
+    free = {**run.values, **{q: 1e9 for q in params.values()}}
+    law = PythonStep(run.controller, system.period, "euler", free).step(meas, ref)[0]
+    for i, name in enumerate(system.inputs):
+        if name not in params or abs(law[i]) < 1e-3:
+            continue  # no limit, or a command too small to halve in every format
+        param, limit = params[name], 0.5 * abs(law[i])
+        values = {**run.values, param: limit}
+        bound = np.array([values[params[n]] if n in params else np.inf for n in system.inputs])
+        expected = np.clip(law, -bound, bound)
+        u, status = _fresh(run, variant, values).step(meas, ref)
+        py_u, py_status = PythonStep(run.controller, system.period, "euler", values).step(
+            meas, ref)  # fmt: skip
+        assert int(status) & LIMITED and int(py_status) & LIMITED, name
+        assert int(status) & ERRORS == 0, name
+        assert np.allclose(py_u, expected, rtol=1e-12, atol=0), name
+        lsb = 2.0 ** -c._frac(param) + 2.0 ** -c._frac(name) if variant == "fixed" else 0.0
+        scale = float(np.max(np.abs(expected)))
+        tol = {"double": 0.0, "float": 1e-6 * scale, "fixed": 2e-3 * scale + lsb}[variant]
+        # The commands this limit holds are the limit; the others are the law's (bit for bit
+        # in double; in float and fixed they carry the variant's own error, tested elsewhere).
+        # (Those sharing it, where the law asks well beyond it: an unclaimed fixed law may be
+        # off by more than the LSB.)
+        held = [j for j, n in enumerate(system.inputs)
+                if j == i or params.get(n) == param and abs(law[j]) > 1.5 * limit]  # fmt: skip
+        assert np.all(np.abs(u[held] - expected[held]) <= tol), (name, u, expected)
+        if variant == "double":
+            assert np.array_equal(u, expected), (name, u, expected)
+
+
+def _fresh(run, variant, values=None):
+    return CStep(run.controller, run.system.period, "euler", values or run.values, variant)
+
+
+@pytest.mark.parametrize("system_name, controller_name, variant", FIXED, ids=_ids(FIXED))
+def test_a_measurement_beyond_its_fixed_point_format_sets_input_range(
+        system_name, controller_name, variant):  # fmt: skip
+    """Fixed point: a measurement beyond its field's range arrives clipped at the edge of its
+    format (by the cffi wrapper, or the header's _to_q); the step says so with INPUT_RANGE,
+    apart from internal saturation.  The binary angles have no edge; a value inside the
+    range sets nothing."""
+    run, c, inputs = _c(system_name, controller_name, variant)
+    meas, ref = inputs[0]
+    u, status = c.step(meas, ref)
+    assert not int(status) & INPUT_RANGE
+    names = c.measured_names
+    edged = [k for k, n in enumerate(names) if c._frac(n) != 32]
+    assert edged
+    for k in edged:
+        values = np.concatenate([meas, ref])
+        values[k] = 2.0 ** (32 - c._frac(names[k]))  # twice the format's range
+        c2 = _fresh(run, variant)
+        u, status = c2.step(values[: len(meas)], values[len(meas):])
+        assert int(status) & INPUT_RANGE, names[k]
+        assert np.all(np.isfinite(u))

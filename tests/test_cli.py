@@ -44,7 +44,7 @@ def test_simulate_writes_csv_with_the_thesis_column_names(tmp_path, capsys):
     assert code == 0 and "linear2/jsc/nominal" in out
     with open(target) as handle:
         rows = list(csv.reader(handle))
-    assert rows[0] == ["t", "x1", "x2", "chi1", "u"]
+    assert rows[0] == ["t", "x1", "x2", "chi1", "u", "status"]  # status: LIMITED
     assert float(rows[1][0]) == 0.0 and float(rows[1][1]) == 1.0
     assert float(rows[-1][0]) == pytest.approx(2.0)
     assert (tmp_path / "run.png").stat().st_size > 10_000
@@ -91,6 +91,14 @@ PROBES = {
     ("spidercrane", "x1_0"): {"x1_0": 0.0, "x01_0": 0.3},
     ("spidercrane", "x2_0"): {"x02_0": 0.7},
     ("spidercrane", "x02_0"): {"x2_0": 0.7},
+    # An output limit acts on a command beyond it: set one the first second's commands pass.
+    ("linear2", "u_max"): {"u_max": 0.5},
+    ("chain3", "v_max"): {"v_max": 0.05},
+    **{(s, n): {n: 5.0} for s in ("overhead-crane", "overhead-crane-built")
+       for n in ("T1_max", "T2_max")},  # fmt: skip
+    **{("spidercrane4", f"T{i}_max"): {f"T{i}_max": 1.0} for i in range(1, 5)},
+    ("unicycle", "v_max"): {"v_max": 0.3},
+    ("unicycle", "w_max"): {"w_max": 0.3},
 }
 # Parameters the loop reads that cannot change it, and why.
 NO_EFFECT = {

@@ -1,5 +1,7 @@
 """Controller assembly: one Function, its discrete steps, and what it refuses."""
 
+import math
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -16,8 +18,8 @@ CHAIN3 = systems.get("chain3")
 
 def test_the_controller_takes_only_the_parameters_it_uses():
     jsc = LINEAR2.build_controller("jsc")
-    assert jsc.param_names == ["k", "kp"]  # c perturbs the plant only
-    assert LINEAR2.build_controller("state-feedback").param_names == ["k"]
+    assert jsc.param_names == ["k", "kp", "u_max"]  # c perturbs the plant only; u_max: its limit
+    assert LINEAR2.build_controller("state-feedback").param_names == ["k", "u_max"]
 
 
 @pytest.mark.parametrize("h", [0.01, 0.2, 1.5])
@@ -87,3 +89,24 @@ def test_a_disturbance_hook_acts_on_the_plant_in_both_loops():
     for period in (None, 0.01):
         traj = run.simulate(duration=60.0, period=period, disturbance=push)
         assert traj.final("y") == pytest.approx(0.3, rel=1e-2)
+
+
+def test_the_output_stage_clamps_each_command_to_its_limit_and_a_non_finite_one_is_a_fault():
+    """FlatSystem.limit on both sides of the limit, at it, and for commands that are not
+    finite: those become NaN (the step's finiteness check then answers BAD_RESULT), never
+    held at the limit; the flag is raised exactly where a finite command was beyond it.  The
+    integer arithmetic's stage, without the finiteness test, clamps alike."""
+    u = ca.SX.sym("u")
+    m = LINEAR2.p["u_max"]
+    out, flag = LINEAR2.limit(ca.vertcat(u))
+    fun = ca.Function("stage", [u, m], [out, flag])
+    integer, iflag = LINEAR2.limit(ca.vertcat(u), finite=False)
+    ifun = ca.Function("stage_int", [u, m], [integer, iflag])
+    cases = [(-7.0, -2.0, 1), (-2.0, -2.0, 0), (-1.5, -1.5, 0), (0.0, 0.0, 0), (1.5, 1.5, 0),
+             (2.0, 2.0, 0), (7.0, 2.0, 1), (1e300, 2.0, 1)]
+    for value, clamped, beyond in cases:
+        for f in (fun, ifun):
+            got, raised = (float(v) for v in f(value, 2.0))
+            assert got == clamped and raised == beyond, (value, got, raised)
+    for value in (math.inf, -math.inf, math.nan):  # (BAD_RESULT replaces the status word)
+        assert math.isnan(float(fun(value, 2.0)[0])), value

@@ -37,9 +37,11 @@ def test_table_4_7_fouzy_converges_to_the_origin_at_the_dominant_rate():
     assert pos[-1] < 0.02  # measured 1.1 cm at 20 s from 2.2 m, dominant pole -0.25
     rate = math.log(pos[2000] / pos[1000]) / 10.0
     assert rate == pytest.approx(-0.25, abs=0.03)
-    # The commanded velocities exceed the bounds; the robot respects them (within the
-    # LQR's overshoot).
-    assert np.abs(traj["u1"]).max() > traj.values["v_max"]
+    # The law asks more than the bounds: the controller's output stage holds its commands at
+    # them (status LIMITED), and the robot respects them (within the LQR's overshoot).
+    assert np.abs(traj["u1"]).max() == pytest.approx(traj.values["v_max"], abs=1e-12)
+    limited = (traj["status"].astype(int) & 0x2000) != 0
+    assert np.any(limited) and np.all(np.abs(traj["u1"][limited]) <= traj.values["v_max"])
     assert np.abs(traj["v"]).max() < 1.1 * traj.values["v_max"]
 
 

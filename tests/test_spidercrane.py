@@ -12,7 +12,6 @@ import pytest
 from jetgen import systems
 from jetgen.compare import compare
 from jetgen.cranes import winch_voltage
-from jetgen.errors import JetgenError
 from jetgen.sim import prepare, reference_jets
 from jetgen.systems import spidercrane as spc
 
@@ -160,7 +159,9 @@ def test_where_a_cable_would_push_the_feed_forward_is_clamped_and_elsewhere_unto
         x = np.array([traj[n][k] for n in CRANE.states])
         z = np.array([traj[n][k] for n in steps[0][0].state_names])
         ref = np.asarray(ref_of_t(traj.t[k], pv)).ravel()
-        out = [step.function(x, ref, z, ctrl.parameter_vector(VALUES)) for ctrl, step in steps]
+        # the laws before the output limit (V_max far off): the clamp is all that differs
+        law = {**VALUES, "V_max": 1e6}
+        out = [step.function(x, ref, z, ctrl.parameter_vector(law)) for ctrl, step in steps]
         u = [np.asarray(o[0]).ravel() for o in out]
         pushing.append(int(out[0][2]) & 1 == 1)
         differ.append(np.max(np.abs(u[0] - u[1])) > 1e-9)
@@ -218,16 +219,21 @@ def _mean_last_second(traj):
     return float(traj["e"][traj.t >= traj.t[-1] - 1].mean())
 
 
-def test_dfl_is_exact_on_its_own_model_sampled_fast_and_diverges_at_the_laboratorys_100_hz():
+def test_dfl_is_exact_on_its_own_model_sampled_fast_and_unstable_at_the_laboratorys_100_hz():
     """The baseline is not broken: on the controller's own model at h = 2 ms DFL tracks the
-    circle within 0.43 / 0.43 / 0.94 mm RMS (measured); at the 10 ms of the laboratory the
-    same loop diverges (2.1 s), where the JSC tracks it (3.8 / 3.8 / 34.8 mm)."""
+    circle within 0.43 / 0.43 / 0.94 mm RMS (measured).  At the 10 ms of the laboratory the
+    same loop is unstable: without a voltage limit it runs away (measured 16 / 20 / 586 m RMS);
+    the amplifiers' +-5 V, at which the controller clamps its commands (LIMITED at 17 % of
+    the samples), hold it at 11 / 12 / 29 mm, where the JSC tracks 3.8 / 3.8 / 34.7 mm."""
     model = {"plant": "model"}
     fast = prepare(CRANE, "dfl", "circle", model).simulate(period=0.002)
     assert max(_rms(fast).values()) < 2e-3
-    with pytest.raises(JetgenError, match="diverged"):
-        prepare(CRANE, "dfl", "circle", model).simulate()
-    assert max(_rms(prepare(CRANE, "jsc", "circle", model).simulate()).values()) < 0.05
+    away = prepare(CRANE, "dfl", "circle", {**model, "V_max": 1e6}).simulate()
+    assert max(_rms(away).values()) > 1.0
+    held = _rms(prepare(CRANE, "dfl", "circle", model).simulate())
+    jsc = _rms(prepare(CRANE, "jsc", "circle", model).simulate())
+    assert max(jsc.values()) < 0.05
+    assert held["x1"] > 2 * jsc["x1"] and held["x2"] > 2 * jsc["x2"]
 
 
 def test_under_the_winch_friction_the_jsc_holds_the_load_and_dfl_does_not():

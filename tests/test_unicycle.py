@@ -172,7 +172,7 @@ def test_the_guarded_feedforward_is_the_flat_map_u2_hat_by_ad():
 
     c = ROBOT.build_controller("jsc")
     sj = Scheduled(ROBOT, c.scheduler)
-    psi = c.u[1] + ROBOT.p.kp * 0  # u2 at zero heading error is psi
+    psi = c.u_law[1] + ROBOT.p.kp * 0  # u2 at zero heading error is psi (the law, unlimited)
     args = [ROBOT.x, c.ref, c.z, ROBOT.p.vector(ROBOT.p.names()), ROBOT.h]
     f = ca.Function("f", args, [sj.u_hat[1], psi])
     rng = np.random.default_rng(2)

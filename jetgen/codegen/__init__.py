@@ -29,7 +29,7 @@ from ..controller import Controller, identifier
 from ..errors import JetgenError
 from ..flatsys import FlatSystem, controller_scenarios
 from ..sim import prepare
-from ..status import C_BITS, FIXED_BITS
+from ..status import C_BITS, FIXED_BITS, STAGE_BITS
 from .emit import DOUBLE, FLOAT, Arith, Body, emit_body
 
 FIXED = Arith("int32_t", "")
@@ -73,6 +73,7 @@ class ControllerC:
     range_overrides: dict = field(default_factory=dict)  # fixed: generate --range
     valid: dict = field(default_factory=dict)  # parameter name -> params.Valid
     choices: dict[str, int] = field(default_factory=dict)  # runtime option -> its choices
+    limit_params: dict[str, str] = field(default_factory=dict)  # input -> its limit's parameter
 
     @property
     def param_checks(self) -> list[str]:
@@ -105,6 +106,19 @@ class ControllerC:
         top = 2 ** (bits - 1) - 1
         q = max(-top, min(top, q))
         return f"p->{name} {op} {q}"
+
+    @property
+    def edge_fields(self) -> list[str]:
+        """Fixed point: the measurements whose format has an edge (not the binary angles)."""
+        from .fixemit import TURNS
+
+        return [f.name for f in self.measurements if self.fracs and self.fracs[f.name] != TURNS]
+
+    @property
+    def limits(self) -> list[tuple[str, str]]:
+        """(input, the parameter bounding its magnitude) for each limited input."""
+        return [(u.name, self.limit_params[u.name]) for u in self.inputs
+                if u.name in self.limit_params]  # fmt: skip
 
     @property
     def ranges_text(self) -> str:
@@ -164,7 +178,8 @@ def fingerprint(ctrl: Controller, variant: str, ranges: dict | None = None,
     The same controller built the same way gives the same fingerprint in every process, so
     a consumer of generated C can tell whether it is current without generating it again.
     """
-    function = function or ctrl.step(ctrl.system.period, "euler").function
+    function = function or ctrl.step(ctrl.system.period, "euler",
+                                      integer=variant == "fixed").function
     text = "\0".join([function.serialize(), json.dumps(ctrl.options, sort_keys=True),
                       json.dumps(sorted((ranges or {}).items())), variant,
                       __version__])  # fmt: skip
@@ -237,7 +252,7 @@ def describe(system: FlatSystem, controller: str, variant: str,
         raise JetgenError(f"unknown variant {variant!r}; valid: {', '.join(VARIANTS)}")
     ctrl: Controller = system.build_controller(controller, options)
     arith = VARIANTS[variant]
-    step = ctrl.step(system.period, "euler")
+    step = ctrl.step(system.period, "euler", integer=variant == "fixed")
     docs = {q.name: q.doc for q in system.param_table}
     params = [Field(n, docs.get(n, "")) for n in ctrl.param_names]
     initials = [Field(f"{n}_0", f"initial value of {n}") for n in ctrl.state_names]
@@ -284,6 +299,7 @@ def describe(system: FlatSystem, controller: str, variant: str,
         range_overrides=dict(ranges or {}),
         valid={q.name: q.bounds for q in system.param_table if q.bounds is not None},
         choices={o.name: len(o.choices) for o in system.options if o.runtime},
+        limit_params={u: system.limit_param(u) for u in system.inputs if u in system.limits},
     )  # fmt: skip
 
 
@@ -310,7 +326,8 @@ ARTIFACTS = {
 def render(model: ControllerC) -> dict[str, str]:
     env = _environment()
     fixed = model.variant == "fixed"
-    bits = {**C_BITS, **FIXED_BITS} if fixed else C_BITS  # the low byte is the controller's
+    # the low byte is the controller's
+    bits = {**C_BITS, **FIXED_BITS, **STAGE_BITS} if fixed else {**C_BITS, **STAGE_BITS}
     context = {"c": model, "status_bits": bits}
     artifacts = {("controller_fixed.c.j2" if fixed and t == "controller.c.j2" else t): n
                  for t, n in ARTIFACTS.items()}  # fmt: skip

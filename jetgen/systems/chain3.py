@@ -32,6 +32,7 @@ class Chain3(FlatSystem):
     title = "triple integrator (3.5) with a constant drift c (Fig. 3.4)"
     states = ("y", "dy", "ddy")
     inputs = ("v",)
+    limits = {"v": 1e4}  # a mathematical example: a bound against runaway, no actuator
     outputs = ("y",)
     orders = (2,)
     params = (

@@ -30,6 +30,7 @@ class Linear2(FlatSystem):
     title = "unstable linear system (3.54) with the perturbation c of (3.60)"
     states = ("x1", "x2")
     inputs = ("u",)
+    limits = {"u": 1e4}  # a mathematical example: a bound against runaway, no actuator
     outputs = ("y",)
     orders = (1,)
     params = (

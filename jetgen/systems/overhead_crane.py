@@ -119,6 +119,8 @@ class OverheadCrane(FlatSystem):
     title = "overhead crane (5.12)-(5.16), Coulomb friction on the trolley (5.72)"
     states = ("x1", "x2", "L1", "L2", "dx1", "dx2", "dL1", "dL2")
     inputs = ("T1", "T2")
+    # N: a laboratory crane's motors (the thesis's scenarios ask at most 156 and 439 N)
+    limits = {"T1": 1000.0, "T2": 1000.0}
     outputs = ("x1", "x2")
     orders = (3, 3)
     plane = ("x1", "x2")

@@ -122,6 +122,8 @@ GEOMETRY = CraneGeometry(
     masses={"m": 0.49, "m0": 0.02, "m1": 0.54, "m2": 0.54, "m3": 0.54},
     defaults={"k1": -(K**4), "k2": -4 * K**3, "k3": -6 * K**2, "k4": -4 * K},
     winch=WINCH, pull_only=True,
+    # The winch amplifiers' +-V_max: the controller clamps its voltages where the plant does.
+    limits={"u1": "V_max", "u2": "V_max", "u3": "V_max"},
     fixed_claims=(("jsc", "stabilize"), ("jsc", "circle")),
     scenarios=(
         Scenario("stabilize", "the load swings free, the controller is on at 3.5 s (Fig. 5.15)",

@@ -60,7 +60,11 @@ def circle(t, p):
 # Section 4.6.2: heading error bounded to [-pi, pi), psi by (4.111), kp = 2, fast poles at -40.
 EXPERIMENT = {"wrap": "yes", "psi": "difference", "kp": 2.0, "k2": -40.0, "k4": -40.0}
 
-TABLE_4_1 = {"x1_0": -10.0, "x2_0": 10.0, "x3_0": 0.0, "kp": 10.0,
+# The kinematic model's actuators are unbounded; near the singularity the thesis's runs ask
+# up to 22 m/s and 5000 rad/s (Table 4.4), which these bounds leave untouched.
+KINEMATIC = {"v_max": 100.0, "w_max": 1e4}
+
+TABLE_4_1 = {**KINEMATIC, "x1_0": -10.0, "x2_0": 10.0, "x3_0": 0.0, "kp": 10.0,
              "k1": -4.0, "k2": -4.0, "k3": -16.0, "k4": -8.0}  # fmt: skip
 
 
@@ -72,6 +76,9 @@ class Unicycle(FlatSystem):
     title = "nonholonomic mobile robot Fouzy III (4.2)-(4.4), disturbance delta (4.25)"
     states = ("x1", "x2", "x3")
     inputs = ("u1", "u2")
+    # Fouzy III's speed bounds, which its plant enforces too; the thesis's simulations of the
+    # kinematic model (Tables 4.1-4.6) have none and set them far off (KINEMATIC).
+    limits = {"u1": "v_max", "u2": "w_max"}
     outputs = ("x1", "x2")
     orders = (1, 1)
     plane = ("x1", "x2")
@@ -122,8 +129,8 @@ class Unicycle(FlatSystem):
                  {**TABLE_4_1, "x1_0": 15.0, "x2_0": 10.0, "x3_0": 2.0}, duration=20.0,
                  controller="jsc-direct"),
         Scenario("table4.6", "circle tracking from (1, 5), Fig. 4.13 (delta = 3: Fig. 4.14)",
-                 {"x1_0": 1.0, "x2_0": 5.0, "x3_0": 0.0, "kp": 10.0, "k1": -6.0, "k2": -6.0,
-                  "k3": -6.0, "k4": -6.0}, duration=30.0, reference=circle,
+                 {**KINEMATIC, "x1_0": 1.0, "x2_0": 5.0, "x3_0": 0.0, "kp": 10.0, "k1": -6.0,
+                  "k2": -6.0, "k3": -6.0, "k4": -6.0}, duration=30.0, reference=circle,
                  controllers=("jsc", "dfl")),
         # Section 4.6: the experiments, on the realistic plant at 100 Hz.
         Scenario("table4.7", "Fouzy at 100 Hz: stabilization from (-1, 2, -pi), Fig. 4.17",

@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |v| <= v_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef CHAIN3_JSC_P1_DOUBLE_H
 #define CHAIN3_JSC_P1_DOUBLE_H
@@ -24,19 +27,21 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_P1_DOUBLE_FINGERPRINT "aa4e655ed658c4aa"
+#define CHAIN3_JSC_P1_DOUBLE_FINGERPRINT "3abed60f523a9fe3"
 #define CHAIN3_JSC_P1_DOUBLE_OPTIONS ""
 
 #define CHAIN3_JSC_P1_DOUBLE_OK 0
 #define CHAIN3_JSC_P1_DOUBLE_BAD_MEASUREMENT 0x100
 #define CHAIN3_JSC_P1_DOUBLE_BAD_PARAMS 0x200
 #define CHAIN3_JSC_P1_DOUBLE_BAD_RESULT 0x400
+#define CHAIN3_JSC_P1_DOUBLE_LIMITED 0x2000
 #define CHAIN3_JSC_P1_DOUBLE_N_INPUTS 1
-#define CHAIN3_JSC_P1_DOUBLE_WORK_SIZE 13 /* double work variables, locals of step() */
+#define CHAIN3_JSC_P1_DOUBLE_WORK_SIZE 16 /* double work variables, locals of step() */
 
 typedef struct {
     double k; /* scheduler / state feedback: all three poles at -k */
     double q1; /* tracking gain on chi - dy (3.7), or chi - ddy (3.10) */
+    double v_max; /* limit of |v|: beyond it the command is clamped and LIMITED raised */
     double chi1_0; /* initial value of chi1 */
 } chain3_jsc_p1_double_params_t;
 

@@ -10,12 +10,14 @@
 #define CHAIN3_JSC_P1_DOUBLE_PARAMS_DRIFT { \
     1.0, /* k */ \
     10.0, /* q1 */ \
+    10000.0, /* v_max */ \
     0.0 /* chi1_0 */ \
 }
 
 #define CHAIN3_JSC_P1_DOUBLE_PARAMS_NOMINAL { \
     1.0, /* k */ \
     10.0, /* q1 */ \
+    10000.0, /* v_max */ \
     0.0 /* chi1_0 */ \
 }
 

@@ -10,12 +10,14 @@
 #define CHAIN3_JSC_P1_FIXED_PARAMS_DRIFT { \
     8192, /* k */ \
     5120, /* q1 */ \
+    655360000, /* v_max */ \
     0 /* chi1_0 */ \
 }
 
 #define CHAIN3_JSC_P1_FIXED_PARAMS_NOMINAL { \
     8192, /* k */ \
     5120, /* q1 */ \
+    655360000, /* v_max */ \
     0 /* chi1_0 */ \
 }
 

@@ -10,12 +10,14 @@
 #define CHAIN3_JSC_P1_FLOAT_PARAMS_DRIFT { \
     1.0e+00f, /* k */ \
     1.0e+01f, /* q1 */ \
+    1.0e+04f, /* v_max */ \
     0.0e+00f /* chi1_0 */ \
 }
 
 #define CHAIN3_JSC_P1_FLOAT_PARAMS_NOMINAL { \
     1.0e+00f, /* k */ \
     1.0e+01f, /* q1 */ \
+    1.0e+04f, /* v_max */ \
     0.0e+00f /* chi1_0 */ \
 }
 

@@ -33,6 +33,11 @@ static uint32_t chain3_jsc_double_params_hash(const chain3_jsc_double_params_t *
         word.value = p->q2;
         h = chain3_jsc_double_mix(chain3_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     }
+    {
+        union { double value; uint64_t bits; } word;
+        word.value = p->v_max;
+        h = chain3_jsc_double_mix(chain3_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    }
     (void)p;
     return h;
 }
@@ -46,12 +51,14 @@ static int chain3_jsc_double_params_ok(const chain3_jsc_double_params_t *p)
     acc += p->k - p->k;
     acc += p->q1 - p->q1;
     acc += p->q2 - p->q2;
+    acc += p->v_max - p->v_max;
     acc += p->chi1_0 - p->chi1_0;
     acc += p->dchi1_0 - p->dchi1_0;
     if (!(acc == 0)) return 0;
     if (!(p->k > 0.0)) return 0;
     if (!(p->q1 > 0.0)) return 0;
     if (!(p->q2 > 0.0)) return 0;
+    if (!(p->v_max > 0.0)) return 0;
     return 1;
 }
 
@@ -94,7 +101,7 @@ static void chain3_jsc_double_safe_output(chain3_jsc_double_output_t *out)
 int chain3_jsc_double_step(chain3_jsc_double_state_t *s, const chain3_jsc_double_params_t *p,
     const chain3_jsc_double_measurement_t *m, chain3_jsc_double_output_t *out)
 {
-    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12;
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15;
     double u_[1];
     double z_[2];
     double st_[1], acc = 0.0;
@@ -109,61 +116,86 @@ int chain3_jsc_double_step(chain3_jsc_double_state_t *s, const chain3_jsc_double
     }
     /* The parameters are those init validated (their hash above); a non-finite value that
      * reaches the result is caught below all the same. */
-    w0 = m->dddy_ref;
-    w1 = p->k;
-    w2 = w1 * w1;
-    w2 = w1 * w2;
-    w3 = m->y;
-    w4 = m->y_ref;
-    w5 = w3 - w4;
-    w5 = w2 * w5;
-    w5 = w0 - w5;
-    w6 = -3.0;
-    w7 = w1 * w1;
-    w7 = w6 * w7;
-    w8 = s->chi1;
-    w9 = m->dy_ref;
-    w10 = w8 - w9;
-    w10 = w7 * w10;
-    w5 = w5 + w10;
-    w6 = w6 * w1;
-    w1 = s->dchi1;
-    w10 = m->ddy_ref;
-    w11 = w1 - w10;
-    w11 = w6 * w11;
-    w5 = w5 + w11;
-    w11 = p->q1;
-    w12 = m->dy;
-    w12 = w8 - w12;
-    w11 = w11 * w12;
-    w5 = w5 + w11;
-    w11 = p->q2;
-    w12 = m->ddy;
-    w12 = w1 - w12;
-    w11 = w11 * w12;
-    w5 = w5 + w11;
-    u_[0] = w5;
-    w5 = 0.01;
-    w11 = w5 * w1;
-    w11 = w8 + w11;
-    z_[0] = w11;
-    w3 = w3 - w4;
-    w2 = w2 * w3;
-    w0 = w0 - w2;
-    w8 = w8 - w9;
-    w7 = w7 * w8;
-    w0 = w0 + w7;
-    w10 = w1 - w10;
-    w6 = w6 * w10;
-    w0 = w0 + w6;
-    w5 = w5 * w0;
-    w1 = w1 + w5;
-    z_[1] = w1;
-    w1 = 0.0;
-    st_[0] = w1;
+    w0 = p->v_max;
+    w1 = m->dddy_ref;
+    w2 = p->k;
+    w3 = w2 * w2;
+    w3 = w2 * w3;
+    w4 = m->y;
+    w5 = m->y_ref;
+    w6 = w4 - w5;
+    w6 = w3 * w6;
+    w6 = w1 - w6;
+    w7 = -3.0;
+    w8 = w2 * w2;
+    w8 = w7 * w8;
+    w9 = s->chi1;
+    w10 = m->dy_ref;
+    w11 = w9 - w10;
+    w11 = w8 * w11;
+    w6 = w6 + w11;
+    w7 = w7 * w2;
+    w2 = s->dchi1;
+    w11 = m->ddy_ref;
+    w12 = w2 - w11;
+    w12 = w7 * w12;
+    w6 = w6 + w12;
+    w12 = p->q1;
+    w13 = m->dy;
+    w13 = w9 - w13;
+    w12 = w12 * w13;
+    w6 = w6 + w12;
+    w12 = p->q2;
+    w13 = m->ddy;
+    w13 = w2 - w13;
+    w12 = w12 * w13;
+    w6 = w6 + w12;
+    w12 = (double)(w0 < w6);
+    w13 = (w12 != 0.0) ? w0 : 0.0;
+    w12 = (double)(w12 == 0.0);
+    w14 = -w0;
+    w14 = (double)(w6 < w14);
+    w15 = -w0;
+    w15 = (w14 != 0.0) ? w15 : 0.0;
+    w14 = (double)(w14 == 0.0);
+    w14 = (w14 != 0.0) ? w6 : 0.0;
+    w15 = w15 + w14;
+    w12 = (w12 != 0.0) ? w15 : 0.0;
+    w13 = w13 + w12;
+    w12 = floor(w6);
+    w12 = w6 - w12;
+    w15 = 2.0;
+    w15 = (double)(w12 < w15);
+    w15 = (double)(w15 == 0.0);
+    w15 = (w15 != 0.0) ? w12 : 0.0;
+    w13 = w13 + w15;
+    u_[0] = w13;
+    w13 = 0.01;
+    w15 = w13 * w2;
+    w15 = w9 + w15;
+    z_[0] = w15;
+    w4 = w4 - w5;
+    w3 = w3 * w4;
+    w1 = w1 - w3;
+    w9 = w9 - w10;
+    w8 = w8 * w9;
+    w1 = w1 + w8;
+    w11 = w2 - w11;
+    w7 = w7 * w11;
+    w1 = w1 + w7;
+    w13 = w13 * w1;
+    w2 = w2 + w13;
+    z_[1] = w2;
+    w2 = 8192.0;
+    w13 = (double)(w0 < w6);
+    w0 = -w0;
+    w6 = (double)(w6 < w0);
+    w13 = (double)(w13 != 0.0 || w6 != 0.0);
+    w2 = w2 * w13;
+    st_[0] = w2;
     for (i = 0; i < 1; ++i) acc += u_[i] - u_[i];
     for (i = 0; i < 2; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 255)) {
+    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
         chain3_jsc_double_safe_output(out);
         return CHAIN3_JSC_DOUBLE_BAD_RESULT;
     }

@@ -12,6 +12,11 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |v| <= v_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
+ * A measurement at the edge of its fixed-point format sets INPUT_RANGE: it was clipped on
+ * its way in (chain3_jsc_fixed_to_q below reports that too); internal saturation is SATURATED.
  */
 #ifndef CHAIN3_JSC_FIXED_H
 #define CHAIN3_JSC_FIXED_H
@@ -24,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_FIXED_FINGERPRINT "76bfe5bc6ff42922"
+#define CHAIN3_JSC_FIXED_FINGERPRINT "ce755ad68afad304"
 #define CHAIN3_JSC_FIXED_OPTIONS ""
 
 #define CHAIN3_JSC_FIXED_OK 0
@@ -33,31 +38,60 @@ extern "C" {
 #define CHAIN3_JSC_FIXED_BAD_RESULT 0x400
 #define CHAIN3_JSC_FIXED_DIV_BY_ZERO 0x800
 #define CHAIN3_JSC_FIXED_SATURATED 0x1000
+#define CHAIN3_JSC_FIXED_INPUT_RANGE 0x4000
+#define CHAIN3_JSC_FIXED_LIMITED 0x2000
 /* Fixed point: field NAME holds round(value * 2^CHAIN3_JSC_FIXED_Q_NAME) as int32_t, or as
  * int16_t where the parameters struct says so (then saturated to its range).
  */
-#define CHAIN3_JSC_FIXED_Q_y 29
-#define CHAIN3_JSC_FIXED_Q_dy 30
-#define CHAIN3_JSC_FIXED_Q_ddy 30
-#define CHAIN3_JSC_FIXED_Q_y_ref 30
-#define CHAIN3_JSC_FIXED_Q_dy_ref 30
-#define CHAIN3_JSC_FIXED_Q_ddy_ref 30
-#define CHAIN3_JSC_FIXED_Q_dddy_ref 30
-#define CHAIN3_JSC_FIXED_Q_k 13
-#define CHAIN3_JSC_FIXED_Q_q1 9
-#define CHAIN3_JSC_FIXED_Q_q2 9
-#define CHAIN3_JSC_FIXED_Q_chi1 30
-#define CHAIN3_JSC_FIXED_Q_dchi1 30
-#define CHAIN3_JSC_FIXED_Q_v 17
-#define CHAIN3_JSC_FIXED_Q_chi1_0 30
-#define CHAIN3_JSC_FIXED_Q_dchi1_0 30
+#define CHAIN3_JSC_FIXED_Q_y 29 /* |y| < 4 */
+#define CHAIN3_JSC_FIXED_Q_dy 30 /* |dy| < 2 */
+#define CHAIN3_JSC_FIXED_Q_ddy 30 /* |ddy| < 2 */
+#define CHAIN3_JSC_FIXED_Q_y_ref 30 /* |y_ref| < 2 */
+#define CHAIN3_JSC_FIXED_Q_dy_ref 30 /* |dy_ref| < 2 */
+#define CHAIN3_JSC_FIXED_Q_ddy_ref 30 /* |ddy_ref| < 2 */
+#define CHAIN3_JSC_FIXED_Q_dddy_ref 30 /* |dddy_ref| < 2 */
+#define CHAIN3_JSC_FIXED_Q_k 13 /* |k| < 4 */
+#define CHAIN3_JSC_FIXED_Q_q1 9 /* |q1| < 64 */
+#define CHAIN3_JSC_FIXED_Q_q2 9 /* |q2| < 64 */
+#define CHAIN3_JSC_FIXED_Q_v_max 16 /* |v_max| < 32768 */
+#define CHAIN3_JSC_FIXED_Q_chi1 30 /* |chi1| < 2 */
+#define CHAIN3_JSC_FIXED_Q_dchi1 30 /* |dchi1| < 2 */
+#define CHAIN3_JSC_FIXED_Q_v 16 /* |v| < 32768 */
+#define CHAIN3_JSC_FIXED_Q_chi1_0 30 /* |chi1_0| < 2 */
+#define CHAIN3_JSC_FIXED_Q_dchi1_0 30 /* |dchi1_0| < 2 */
+
+/* A value from a source with src fractional bits (a sensor's or a bus's own scale, an
+ * int32_t holding round(value 2^src)) as a field of format Qdst, 0 <= src, dst <= 31:
+ * shifted, rounding half up, and saturated to [-INT32_MAX, INT32_MAX].  *edge is 1 where it
+ * saturated (or src, dst are out of range: 0 is returned), else 0; a measurement passed on
+ * at the edge sets INPUT_RANGE in step.  Right shifts of negative values are arithmetic,
+ * as on every compiler jetgen supports (see chain3_jsc_fixed_fix.h). */
+static inline int32_t chain3_jsc_fixed_to_q(int32_t value, int src, int dst, int *edge)
+{
+    int64_t v = value;
+    *edge = 1;
+    if (src < 0 || src > 31 || dst < 0 || dst > 31) return 0;
+    if (dst >= src) {
+        int64_t top = (int64_t)INT32_MAX >> (dst - src);
+        if (v > top) return INT32_MAX;
+        if (v < -top) return -INT32_MAX;
+        v *= (int64_t)1 << (dst - src);
+    } else {
+        v = (v + ((int64_t)1 << (src - dst - 1))) >> (src - dst);
+    }
+    if (v >= INT32_MAX) return INT32_MAX;
+    if (v <= -INT32_MAX) return -INT32_MAX;
+    *edge = 0;
+    return (int32_t)v;
+}
 #define CHAIN3_JSC_FIXED_N_INPUTS 1
-#define CHAIN3_JSC_FIXED_WORK_SIZE 33 /* int32_t work variables, locals of step() */
+#define CHAIN3_JSC_FIXED_WORK_SIZE 41 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k; /* scheduler / state feedback: all three poles at -k */
     int16_t q1; /* tracking gain on chi - dy (3.7), or chi - ddy (3.10) */
     int16_t q2; /* tracking gain on dchi - ddy (3.7) */
+    int32_t v_max; /* limit of |v|: beyond it the command is clamped and LIMITED raised */
     int32_t chi1_0; /* initial value of chi1 */
     int32_t dchi1_0; /* initial value of dchi1 */
 } chain3_jsc_fixed_params_t;

@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |v| <= v_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef CHAIN3_JSC_FLOAT_H
 #define CHAIN3_JSC_FLOAT_H
@@ -24,20 +27,22 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_FLOAT_FINGERPRINT "879a862a3c6984d5"
+#define CHAIN3_JSC_FLOAT_FINGERPRINT "0c262fd256c3932c"
 #define CHAIN3_JSC_FLOAT_OPTIONS ""
 
 #define CHAIN3_JSC_FLOAT_OK 0
 #define CHAIN3_JSC_FLOAT_BAD_MEASUREMENT 0x100
 #define CHAIN3_JSC_FLOAT_BAD_PARAMS 0x200
 #define CHAIN3_JSC_FLOAT_BAD_RESULT 0x400
+#define CHAIN3_JSC_FLOAT_LIMITED 0x2000
 #define CHAIN3_JSC_FLOAT_N_INPUTS 1
-#define CHAIN3_JSC_FLOAT_WORK_SIZE 13 /* float work variables, locals of step() */
+#define CHAIN3_JSC_FLOAT_WORK_SIZE 16 /* float work variables, locals of step() */
 
 typedef struct {
     float k; /* scheduler / state feedback: all three poles at -k */
     float q1; /* tracking gain on chi - dy (3.7), or chi - ddy (3.10) */
     float q2; /* tracking gain on dchi - ddy (3.7) */
+    float v_max; /* limit of |v|: beyond it the command is clamped and LIMITED raised */
     float chi1_0; /* initial value of chi1 */
     float dchi1_0; /* initial value of dchi1 */
 } chain3_jsc_float_params_t;

@@ -23,6 +23,11 @@ static uint32_t chain3_state_feedback_double_params_hash(const chain3_state_feed
         word.value = p->k;
         h = chain3_state_feedback_double_mix(chain3_state_feedback_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     }
+    {
+        union { double value; uint64_t bits; } word;
+        word.value = p->v_max;
+        h = chain3_state_feedback_double_mix(chain3_state_feedback_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    }
     (void)p;
     return h;
 }
@@ -34,8 +39,10 @@ static int chain3_state_feedback_double_params_ok(const chain3_state_feedback_do
 {
     double acc = 0.0;
     acc += p->k - p->k;
+    acc += p->v_max - p->v_max;
     if (!(acc == 0)) return 0;
     if (!(p->k > 0.0)) return 0;
+    if (!(p->v_max > 0.0)) return 0;
     return 1;
 }
 
@@ -72,7 +79,7 @@ static void chain3_state_feedback_double_safe_output(chain3_state_feedback_doubl
 int chain3_state_feedback_double_step(chain3_state_feedback_double_state_t *s, const chain3_state_feedback_double_params_t *p,
     const chain3_state_feedback_double_measurement_t *m, chain3_state_feedback_double_output_t *out)
 {
-    double w0, w1, w2, w3;
+    double w0, w1, w2, w3, w4, w5;
     double u_[1];
     double st_[1], acc = 0.0;
     int i;
@@ -86,26 +93,51 @@ int chain3_state_feedback_double_step(chain3_state_feedback_double_state_t *s, c
     }
     /* The parameters are those init validated (their hash above); a non-finite value that
      * reaches the result is caught below all the same. */
-    w0 = -3.0;
-    w1 = p->k;
-    w2 = w0 * w1;
-    w3 = m->ddy;
-    w2 = w2 * w3;
-    w3 = w1 * w1;
-    w0 = w0 * w3;
-    w3 = m->dy;
-    w0 = w0 * w3;
-    w2 = w2 + w0;
-    w0 = w1 * w1;
-    w1 = w1 * w0;
-    w0 = m->y;
-    w1 = w1 * w0;
-    w2 = w2 - w1;
-    u_[0] = w2;
-    w2 = 0.0;
-    st_[0] = w2;
+    w0 = p->v_max;
+    w1 = -3.0;
+    w2 = p->k;
+    w3 = w1 * w2;
+    w4 = m->ddy;
+    w3 = w3 * w4;
+    w4 = w2 * w2;
+    w1 = w1 * w4;
+    w4 = m->dy;
+    w1 = w1 * w4;
+    w3 = w3 + w1;
+    w1 = w2 * w2;
+    w2 = w2 * w1;
+    w1 = m->y;
+    w2 = w2 * w1;
+    w3 = w3 - w2;
+    w2 = (double)(w0 < w3);
+    w1 = (w2 != 0.0) ? w0 : 0.0;
+    w2 = (double)(w2 == 0.0);
+    w4 = -w0;
+    w4 = (double)(w3 < w4);
+    w5 = -w0;
+    w5 = (w4 != 0.0) ? w5 : 0.0;
+    w4 = (double)(w4 == 0.0);
+    w4 = (w4 != 0.0) ? w3 : 0.0;
+    w5 = w5 + w4;
+    w2 = (w2 != 0.0) ? w5 : 0.0;
+    w1 = w1 + w2;
+    w2 = floor(w3);
+    w2 = w3 - w2;
+    w5 = 2.0;
+    w5 = (double)(w2 < w5);
+    w5 = (double)(w5 == 0.0);
+    w5 = (w5 != 0.0) ? w2 : 0.0;
+    w1 = w1 + w5;
+    u_[0] = w1;
+    w1 = 8192.0;
+    w5 = (double)(w0 < w3);
+    w0 = -w0;
+    w3 = (double)(w3 < w0);
+    w5 = (double)(w5 != 0.0 || w3 != 0.0);
+    w1 = w1 * w5;
+    st_[0] = w1;
     for (i = 0; i < 1; ++i) acc += u_[i] - u_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 255)) {
+    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
         chain3_state_feedback_double_safe_output(out);
         return CHAIN3_STATE_FEEDBACK_DOUBLE_BAD_RESULT;
     }

@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |v| <= v_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef CHAIN3_STATE_FEEDBACK_DOUBLE_H
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_H
@@ -24,18 +27,20 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_STATE_FEEDBACK_DOUBLE_FINGERPRINT "274ca820d7a3219b"
+#define CHAIN3_STATE_FEEDBACK_DOUBLE_FINGERPRINT "dc523f17e4a2c78e"
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_OPTIONS ""
 
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_OK 0
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_BAD_MEASUREMENT 0x100
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_BAD_PARAMS 0x200
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_BAD_RESULT 0x400
+#define CHAIN3_STATE_FEEDBACK_DOUBLE_LIMITED 0x2000
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_N_INPUTS 1
-#define CHAIN3_STATE_FEEDBACK_DOUBLE_WORK_SIZE 4 /* double work variables, locals of step() */
+#define CHAIN3_STATE_FEEDBACK_DOUBLE_WORK_SIZE 6 /* double work variables, locals of step() */
 
 typedef struct {
     double k; /* scheduler / state feedback: all three poles at -k */
+    double v_max; /* limit of |v|: beyond it the command is clamped and LIMITED raised */
 } chain3_state_feedback_double_params_t;
 
 typedef struct {

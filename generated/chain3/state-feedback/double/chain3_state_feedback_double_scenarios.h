@@ -8,11 +8,13 @@
 #include "chain3_state_feedback_double.h"
 
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_PARAMS_DRIFT { \
-    1.0 /* k */ \
+    1.0, /* k */ \
+    10000.0 /* v_max */ \
 }
 
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_PARAMS_NOMINAL { \
-    1.0 /* k */ \
+    1.0, /* k */ \
+    10000.0 /* v_max */ \
 }
 
 #endif

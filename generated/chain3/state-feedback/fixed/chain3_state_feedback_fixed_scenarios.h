@@ -8,11 +8,13 @@
 #include "chain3_state_feedback_fixed.h"
 
 #define CHAIN3_STATE_FEEDBACK_FIXED_PARAMS_DRIFT { \
-    8192 /* k */ \
+    8192, /* k */ \
+    655360000 /* v_max */ \
 }
 
 #define CHAIN3_STATE_FEEDBACK_FIXED_PARAMS_NOMINAL { \
-    8192 /* k */ \
+    8192, /* k */ \
+    655360000 /* v_max */ \
 }
 
 #endif

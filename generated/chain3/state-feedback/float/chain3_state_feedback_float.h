@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |v| <= v_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef CHAIN3_STATE_FEEDBACK_FLOAT_H
 #define CHAIN3_STATE_FEEDBACK_FLOAT_H
@@ -24,18 +27,20 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_STATE_FEEDBACK_FLOAT_FINGERPRINT "c6c4a940eacf48eb"
+#define CHAIN3_STATE_FEEDBACK_FLOAT_FINGERPRINT "e30da45e617c2e53"
 #define CHAIN3_STATE_FEEDBACK_FLOAT_OPTIONS ""
 
 #define CHAIN3_STATE_FEEDBACK_FLOAT_OK 0
 #define CHAIN3_STATE_FEEDBACK_FLOAT_BAD_MEASUREMENT 0x100
 #define CHAIN3_STATE_FEEDBACK_FLOAT_BAD_PARAMS 0x200
 #define CHAIN3_STATE_FEEDBACK_FLOAT_BAD_RESULT 0x400
+#define CHAIN3_STATE_FEEDBACK_FLOAT_LIMITED 0x2000
 #define CHAIN3_STATE_FEEDBACK_FLOAT_N_INPUTS 1
-#define CHAIN3_STATE_FEEDBACK_FLOAT_WORK_SIZE 4 /* float work variables, locals of step() */
+#define CHAIN3_STATE_FEEDBACK_FLOAT_WORK_SIZE 6 /* float work variables, locals of step() */
 
 typedef struct {
     float k; /* scheduler / state feedback: all three poles at -k */
+    float v_max; /* limit of |v|: beyond it the command is clamped and LIMITED raised */
 } chain3_state_feedback_float_params_t;
 
 typedef struct {

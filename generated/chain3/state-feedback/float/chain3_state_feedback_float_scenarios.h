@@ -8,11 +8,13 @@
 #include "chain3_state_feedback_float.h"
 
 #define CHAIN3_STATE_FEEDBACK_FLOAT_PARAMS_DRIFT { \
-    1.0e+00f /* k */ \
+    1.0e+00f, /* k */ \
+    1.0e+04f /* v_max */ \
 }
 
 #define CHAIN3_STATE_FEEDBACK_FLOAT_PARAMS_NOMINAL { \
-    1.0e+00f /* k */ \
+    1.0e+00f, /* k */ \
+    1.0e+04f /* v_max */ \
 }
 
 #endif

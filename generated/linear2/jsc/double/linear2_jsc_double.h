@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |u| <= u_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef LINEAR2_JSC_DOUBLE_H
 #define LINEAR2_JSC_DOUBLE_H
@@ -24,19 +27,21 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_JSC_DOUBLE_FINGERPRINT "0e0f7140161457a7"
+#define LINEAR2_JSC_DOUBLE_FINGERPRINT "118f67c75b55cc14"
 #define LINEAR2_JSC_DOUBLE_OPTIONS ""
 
 #define LINEAR2_JSC_DOUBLE_OK 0
 #define LINEAR2_JSC_DOUBLE_BAD_MEASUREMENT 0x100
 #define LINEAR2_JSC_DOUBLE_BAD_PARAMS 0x200
 #define LINEAR2_JSC_DOUBLE_BAD_RESULT 0x400
+#define LINEAR2_JSC_DOUBLE_LIMITED 0x2000
 #define LINEAR2_JSC_DOUBLE_N_INPUTS 1
-#define LINEAR2_JSC_DOUBLE_WORK_SIZE 11 /* double work variables, locals of step() */
+#define LINEAR2_JSC_DOUBLE_WORK_SIZE 13 /* double work variables, locals of step() */
 
 typedef struct {
     double k; /* scheduler: both poles at -k (3.56) */
     double kp; /* proportional gain on x2 - x2_hat (3.57) */
+    double u_max; /* limit of |u|: beyond it the command is clamped and LIMITED raised */
     double chi1_0; /* initial value of chi1 */
 } linear2_jsc_double_params_t;
 

@@ -10,12 +10,14 @@
 #define LINEAR2_JSC_DOUBLE_PARAMS_NOMINAL { \
     1.0, /* k */ \
     5.0, /* kp */ \
+    10000.0, /* u_max */ \
     0.0 /* chi1_0 */ \
 }
 
 #define LINEAR2_JSC_DOUBLE_PARAMS_PERTURBED { \
     1.0, /* k */ \
     10.0, /* kp */ \
+    10000.0, /* u_max */ \
     0.0 /* chi1_0 */ \
 }
 

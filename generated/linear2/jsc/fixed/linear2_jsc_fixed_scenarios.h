@@ -10,12 +10,14 @@
 #define LINEAR2_JSC_FIXED_PARAMS_NOMINAL { \
     8192, /* k */ \
     2560, /* kp */ \
+    655360000, /* u_max */ \
     0 /* chi1_0 */ \
 }
 
 #define LINEAR2_JSC_FIXED_PARAMS_PERTURBED { \
     8192, /* k */ \
     5120, /* kp */ \
+    655360000, /* u_max */ \
     0 /* chi1_0 */ \
 }
 

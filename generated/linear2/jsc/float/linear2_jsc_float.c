@@ -28,6 +28,11 @@ static uint32_t linear2_jsc_float_params_hash(const linear2_jsc_float_params_t *
         word.value = p->kp;
         h = linear2_jsc_float_mix(h, word.bits);
     }
+    {
+        union { float value; uint32_t bits; } word;
+        word.value = p->u_max;
+        h = linear2_jsc_float_mix(h, word.bits);
+    }
     (void)p;
     return h;
 }
@@ -40,10 +45,12 @@ static int linear2_jsc_float_params_ok(const linear2_jsc_float_params_t *p)
     float acc = 0.0e+00f;
     acc += p->k - p->k;
     acc += p->kp - p->kp;
+    acc += p->u_max - p->u_max;
     acc += p->chi1_0 - p->chi1_0;
     if (!(acc == 0)) return 0;
     if (!(p->k > 0.0e+00f)) return 0;
     if (!(p->kp > 0.0e+00f)) return 0;
+    if (!(p->u_max > 0.0e+00f)) return 0;
     return 1;
 }
 
@@ -83,7 +90,7 @@ static void linear2_jsc_float_safe_output(linear2_jsc_float_output_t *out)
 int linear2_jsc_float_step(linear2_jsc_float_state_t *s, const linear2_jsc_float_params_t *p,
     const linear2_jsc_float_measurement_t *m, linear2_jsc_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10;
+    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12;
     float u_[1];
     float z_[1];
     float st_[1], acc = 0.0e+00f;
@@ -98,46 +105,71 @@ int linear2_jsc_float_step(linear2_jsc_float_state_t *s, const linear2_jsc_float
     }
     /* The parameters are those init validated (their hash above); a non-finite value that
      * reaches the result is caught below all the same. */
-    w0 = m->ddy_ref;
-    w1 = p->k;
-    w2 = w1 * w1;
-    w3 = m->x1;
-    w4 = m->y_ref;
-    w5 = w3 - w4;
-    w5 = w2 * w5;
-    w5 = w0 - w5;
-    w6 = -2.0e+00f;
-    w6 = w6 * w1;
-    w1 = s->chi1;
-    w7 = m->dy_ref;
-    w8 = w1 - w7;
-    w8 = w6 * w8;
-    w5 = w5 + w8;
-    w8 = 2.0e+00f * w1;
-    w5 = w5 - w8;
-    w5 = w5 - w3;
-    w8 = p->kp;
-    w9 = m->x2;
-    w10 = w1 - w3;
-    w9 = w9 - w10;
-    w8 = w8 * w9;
-    w5 = w5 - w8;
-    u_[0] = w5;
-    w5 = 1.0e-02f;
-    w3 = w3 - w4;
-    w2 = w2 * w3;
-    w0 = w0 - w2;
-    w7 = w1 - w7;
-    w6 = w6 * w7;
-    w0 = w0 + w6;
-    w5 = w5 * w0;
-    w1 = w1 + w5;
-    z_[0] = w1;
-    w1 = 0.0e+00f;
-    st_[0] = w1;
+    w0 = p->u_max;
+    w1 = m->ddy_ref;
+    w2 = p->k;
+    w3 = w2 * w2;
+    w4 = m->x1;
+    w5 = m->y_ref;
+    w6 = w4 - w5;
+    w6 = w3 * w6;
+    w6 = w1 - w6;
+    w7 = -2.0e+00f;
+    w7 = w7 * w2;
+    w2 = s->chi1;
+    w8 = m->dy_ref;
+    w9 = w2 - w8;
+    w9 = w7 * w9;
+    w6 = w6 + w9;
+    w9 = 2.0e+00f * w2;
+    w6 = w6 - w9;
+    w6 = w6 - w4;
+    w9 = p->kp;
+    w10 = m->x2;
+    w11 = w2 - w4;
+    w10 = w10 - w11;
+    w9 = w9 * w10;
+    w6 = w6 - w9;
+    w9 = (float)(w0 < w6);
+    w10 = (w9 != 0.0e+00f) ? w0 : 0.0e+00f;
+    w9 = (float)(w9 == 0.0e+00f);
+    w11 = -w0;
+    w11 = (float)(w6 < w11);
+    w12 = -w0;
+    w12 = (w11 != 0.0e+00f) ? w12 : 0.0e+00f;
+    w11 = (float)(w11 == 0.0e+00f);
+    w11 = (w11 != 0.0e+00f) ? w6 : 0.0e+00f;
+    w12 = w12 + w11;
+    w9 = (w9 != 0.0e+00f) ? w12 : 0.0e+00f;
+    w10 = w10 + w9;
+    w9 = floorf(w6);
+    w9 = w6 - w9;
+    w12 = 2.0e+00f;
+    w12 = (float)(w9 < w12);
+    w12 = (float)(w12 == 0.0e+00f);
+    w12 = (w12 != 0.0e+00f) ? w9 : 0.0e+00f;
+    w10 = w10 + w12;
+    u_[0] = w10;
+    w10 = 1.0e-02f;
+    w4 = w4 - w5;
+    w3 = w3 * w4;
+    w1 = w1 - w3;
+    w8 = w2 - w8;
+    w7 = w7 * w8;
+    w1 = w1 + w7;
+    w10 = w10 * w1;
+    w2 = w2 + w10;
+    z_[0] = w2;
+    w2 = 8.192e+03f;
+    w10 = (float)(w0 < w6);
+    w0 = -w0;
+    w6 = (float)(w6 < w0);
+    w10 = (float)(w10 != 0.0e+00f || w6 != 0.0e+00f);
+    w2 = w2 * w10;
+    st_[0] = w2;
     for (i = 0; i < 1; ++i) acc += u_[i] - u_[i];
     for (i = 0; i < 1; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 255)) {
+    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
         linear2_jsc_float_safe_output(out);
         return LINEAR2_JSC_FLOAT_BAD_RESULT;
     }

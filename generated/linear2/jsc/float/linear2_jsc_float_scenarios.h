@@ -10,12 +10,14 @@
 #define LINEAR2_JSC_FLOAT_PARAMS_NOMINAL { \
     1.0e+00f, /* k */ \
     5.0e+00f, /* kp */ \
+    1.0e+04f, /* u_max */ \
     0.0e+00f /* chi1_0 */ \
 }
 
 #define LINEAR2_JSC_FLOAT_PARAMS_PERTURBED { \
     1.0e+00f, /* k */ \
     1.0e+01f, /* kp */ \
+    1.0e+04f, /* u_max */ \
     0.0e+00f /* chi1_0 */ \
 }
 

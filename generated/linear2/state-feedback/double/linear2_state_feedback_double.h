@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |u| <= u_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef LINEAR2_STATE_FEEDBACK_DOUBLE_H
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_H
@@ -24,18 +27,20 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_STATE_FEEDBACK_DOUBLE_FINGERPRINT "de27c11d76e7519a"
+#define LINEAR2_STATE_FEEDBACK_DOUBLE_FINGERPRINT "0fbf5f3268ea1bd7"
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_OPTIONS ""
 
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_OK 0
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_BAD_MEASUREMENT 0x100
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_BAD_PARAMS 0x200
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_BAD_RESULT 0x400
+#define LINEAR2_STATE_FEEDBACK_DOUBLE_LIMITED 0x2000
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_N_INPUTS 1
-#define LINEAR2_STATE_FEEDBACK_DOUBLE_WORK_SIZE 3 /* double work variables, locals of step() */
+#define LINEAR2_STATE_FEEDBACK_DOUBLE_WORK_SIZE 8 /* double work variables, locals of step() */
 
 typedef struct {
     double k; /* scheduler: both poles at -k (3.56) */
+    double u_max; /* limit of |u|: beyond it the command is clamped and LIMITED raised */
 } linear2_state_feedback_double_params_t;
 
 typedef struct {

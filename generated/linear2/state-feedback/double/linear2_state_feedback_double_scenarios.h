@@ -8,11 +8,13 @@
 #include "linear2_state_feedback_double.h"
 
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_PARAMS_NOMINAL { \
-    1.0 /* k */ \
+    1.0, /* k */ \
+    10000.0 /* u_max */ \
 }
 
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_PARAMS_PERTURBED { \
-    1.0 /* k */ \
+    1.0, /* k */ \
+    10000.0 /* u_max */ \
 }
 
 #endif

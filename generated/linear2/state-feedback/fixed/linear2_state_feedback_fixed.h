@@ -12,6 +12,11 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |u| <= u_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
+ * A measurement at the edge of its fixed-point format sets INPUT_RANGE: it was clipped on
+ * its way in (linear2_state_feedback_fixed_to_q below reports that too); internal saturation is SATURATED.
  */
 #ifndef LINEAR2_STATE_FEEDBACK_FIXED_H
 #define LINEAR2_STATE_FEEDBACK_FIXED_H
@@ -24,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_STATE_FEEDBACK_FIXED_FINGERPRINT "806acec011e64340"
+#define LINEAR2_STATE_FEEDBACK_FIXED_FINGERPRINT "9ceaa2c88f96ebe3"
 #define LINEAR2_STATE_FEEDBACK_FIXED_OPTIONS ""
 
 #define LINEAR2_STATE_FEEDBACK_FIXED_OK 0
@@ -33,18 +38,47 @@ extern "C" {
 #define LINEAR2_STATE_FEEDBACK_FIXED_BAD_RESULT 0x400
 #define LINEAR2_STATE_FEEDBACK_FIXED_DIV_BY_ZERO 0x800
 #define LINEAR2_STATE_FEEDBACK_FIXED_SATURATED 0x1000
+#define LINEAR2_STATE_FEEDBACK_FIXED_INPUT_RANGE 0x4000
+#define LINEAR2_STATE_FEEDBACK_FIXED_LIMITED 0x2000
 /* Fixed point: field NAME holds round(value * 2^LINEAR2_STATE_FEEDBACK_FIXED_Q_NAME) as int32_t, or as
  * int16_t where the parameters struct says so (then saturated to its range).
  */
-#define LINEAR2_STATE_FEEDBACK_FIXED_Q_x1 21
-#define LINEAR2_STATE_FEEDBACK_FIXED_Q_x2 21
-#define LINEAR2_STATE_FEEDBACK_FIXED_Q_k 13
-#define LINEAR2_STATE_FEEDBACK_FIXED_Q_u 15
+#define LINEAR2_STATE_FEEDBACK_FIXED_Q_x1 21 /* |x1| < 1024 */
+#define LINEAR2_STATE_FEEDBACK_FIXED_Q_x2 21 /* |x2| < 1024 */
+#define LINEAR2_STATE_FEEDBACK_FIXED_Q_k 13 /* |k| < 4 */
+#define LINEAR2_STATE_FEEDBACK_FIXED_Q_u_max 16 /* |u_max| < 32768 */
+#define LINEAR2_STATE_FEEDBACK_FIXED_Q_u 15 /* |u| < 65536 */
+
+/* A value from a source with src fractional bits (a sensor's or a bus's own scale, an
+ * int32_t holding round(value 2^src)) as a field of format Qdst, 0 <= src, dst <= 31:
+ * shifted, rounding half up, and saturated to [-INT32_MAX, INT32_MAX].  *edge is 1 where it
+ * saturated (or src, dst are out of range: 0 is returned), else 0; a measurement passed on
+ * at the edge sets INPUT_RANGE in step.  Right shifts of negative values are arithmetic,
+ * as on every compiler jetgen supports (see linear2_state_feedback_fixed_fix.h). */
+static inline int32_t linear2_state_feedback_fixed_to_q(int32_t value, int src, int dst, int *edge)
+{
+    int64_t v = value;
+    *edge = 1;
+    if (src < 0 || src > 31 || dst < 0 || dst > 31) return 0;
+    if (dst >= src) {
+        int64_t top = (int64_t)INT32_MAX >> (dst - src);
+        if (v > top) return INT32_MAX;
+        if (v < -top) return -INT32_MAX;
+        v *= (int64_t)1 << (dst - src);
+    } else {
+        v = (v + ((int64_t)1 << (src - dst - 1))) >> (src - dst);
+    }
+    if (v >= INT32_MAX) return INT32_MAX;
+    if (v <= -INT32_MAX) return -INT32_MAX;
+    *edge = 0;
+    return (int32_t)v;
+}
 #define LINEAR2_STATE_FEEDBACK_FIXED_N_INPUTS 1
-#define LINEAR2_STATE_FEEDBACK_FIXED_WORK_SIZE 10 /* int32_t work variables, locals of step() */
+#define LINEAR2_STATE_FEEDBACK_FIXED_WORK_SIZE 18 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k; /* scheduler: both poles at -k (3.56) */
+    int32_t u_max; /* limit of |u|: beyond it the command is clamped and LIMITED raised */
 } linear2_state_feedback_fixed_params_t;
 
 typedef struct {

@@ -8,11 +8,13 @@
 #include "linear2_state_feedback_fixed.h"
 
 #define LINEAR2_STATE_FEEDBACK_FIXED_PARAMS_NOMINAL { \
-    8192 /* k */ \
+    8192, /* k */ \
+    655360000 /* u_max */ \
 }
 
 #define LINEAR2_STATE_FEEDBACK_FIXED_PARAMS_PERTURBED { \
-    8192 /* k */ \
+    8192, /* k */ \
+    655360000 /* u_max */ \
 }
 
 #endif

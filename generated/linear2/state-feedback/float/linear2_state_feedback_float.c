@@ -23,6 +23,11 @@ static uint32_t linear2_state_feedback_float_params_hash(const linear2_state_fee
         word.value = p->k;
         h = linear2_state_feedback_float_mix(h, word.bits);
     }
+    {
+        union { float value; uint32_t bits; } word;
+        word.value = p->u_max;
+        h = linear2_state_feedback_float_mix(h, word.bits);
+    }
     (void)p;
     return h;
 }
@@ -34,8 +39,10 @@ static int linear2_state_feedback_float_params_ok(const linear2_state_feedback_f
 {
     float acc = 0.0e+00f;
     acc += p->k - p->k;
+    acc += p->u_max - p->u_max;
     if (!(acc == 0)) return 0;
     if (!(p->k > 0.0e+00f)) return 0;
+    if (!(p->u_max > 0.0e+00f)) return 0;
     return 1;
 }
 
@@ -71,7 +78,7 @@ static void linear2_state_feedback_float_safe_output(linear2_state_feedback_floa
 int linear2_state_feedback_float_step(linear2_state_feedback_float_state_t *s, const linear2_state_feedback_float_params_t *p,
     const linear2_state_feedback_float_measurement_t *m, linear2_state_feedback_float_output_t *out)
 {
-    float w0, w1, w2;
+    float w0, w1, w2, w3, w4, w5, w6, w7;
     float u_[1];
     float st_[1], acc = 0.0e+00f;
     int i;
@@ -85,26 +92,51 @@ int linear2_state_feedback_float_step(linear2_state_feedback_float_state_t *s, c
     }
     /* The parameters are those init validated (their hash above); a non-finite value that
      * reaches the result is caught below all the same. */
-    w0 = 3.0e+00f;
-    w1 = p->k;
-    w2 = 2.0e+00f * w1;
-    w0 = w0 + w2;
-    w2 = w1 * w1;
-    w0 = w0 + w2;
-    w2 = m->x1;
-    w0 = w0 * w2;
-    w2 = 2.0e+00f;
-    w1 = 2.0e+00f * w1;
-    w2 = w2 + w1;
-    w1 = m->x2;
-    w2 = w2 * w1;
-    w0 = w0 + w2;
+    w0 = p->u_max;
+    w1 = 3.0e+00f;
+    w2 = p->k;
+    w3 = 2.0e+00f * w2;
+    w1 = w1 + w3;
+    w3 = w2 * w2;
+    w1 = w1 + w3;
+    w3 = m->x1;
+    w1 = w1 * w3;
+    w3 = 2.0e+00f;
+    w2 = 2.0e+00f * w2;
+    w2 = w3 + w2;
+    w4 = m->x2;
+    w2 = w2 * w4;
+    w1 = w1 + w2;
+    w2 = -w1;
+    w4 = (float)(w0 < w2);
+    w5 = (w4 != 0.0e+00f) ? w0 : 0.0e+00f;
+    w4 = (float)(w4 == 0.0e+00f);
+    w6 = -w0;
+    w6 = (float)(w2 < w6);
+    w7 = -w0;
+    w7 = (w6 != 0.0e+00f) ? w7 : 0.0e+00f;
+    w6 = (float)(w6 == 0.0e+00f);
+    w6 = (w6 != 0.0e+00f) ? w2 : 0.0e+00f;
+    w7 = w7 + w6;
+    w4 = (w4 != 0.0e+00f) ? w7 : 0.0e+00f;
+    w5 = w5 + w4;
+    w4 = floorf(w2);
+    w1 = w1 + w4;
+    w1 = -w1;
+    w3 = (float)(w1 < w3);
+    w3 = (float)(w3 == 0.0e+00f);
+    w3 = (w3 != 0.0e+00f) ? w1 : 0.0e+00f;
+    w5 = w5 + w3;
+    u_[0] = w5;
+    w5 = 8.192e+03f;
+    w3 = (float)(w0 < w2);
     w0 = -w0;
-    u_[0] = w0;
-    w0 = 0.0e+00f;
-    st_[0] = w0;
+    w2 = (float)(w2 < w0);
+    w3 = (float)(w3 != 0.0e+00f || w2 != 0.0e+00f);
+    w5 = w5 * w3;
+    st_[0] = w5;
     for (i = 0; i < 1; ++i) acc += u_[i] - u_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 255)) {
+    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
         linear2_state_feedback_float_safe_output(out);
         return LINEAR2_STATE_FEEDBACK_FLOAT_BAD_RESULT;
     }

@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |u| <= u_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef LINEAR2_STATE_FEEDBACK_FLOAT_H
 #define LINEAR2_STATE_FEEDBACK_FLOAT_H
@@ -24,18 +27,20 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_STATE_FEEDBACK_FLOAT_FINGERPRINT "b171e5a0b05e40ff"
+#define LINEAR2_STATE_FEEDBACK_FLOAT_FINGERPRINT "b8bcf7cff23b7f3f"
 #define LINEAR2_STATE_FEEDBACK_FLOAT_OPTIONS ""
 
 #define LINEAR2_STATE_FEEDBACK_FLOAT_OK 0
 #define LINEAR2_STATE_FEEDBACK_FLOAT_BAD_MEASUREMENT 0x100
 #define LINEAR2_STATE_FEEDBACK_FLOAT_BAD_PARAMS 0x200
 #define LINEAR2_STATE_FEEDBACK_FLOAT_BAD_RESULT 0x400
+#define LINEAR2_STATE_FEEDBACK_FLOAT_LIMITED 0x2000
 #define LINEAR2_STATE_FEEDBACK_FLOAT_N_INPUTS 1
-#define LINEAR2_STATE_FEEDBACK_FLOAT_WORK_SIZE 3 /* float work variables, locals of step() */
+#define LINEAR2_STATE_FEEDBACK_FLOAT_WORK_SIZE 8 /* float work variables, locals of step() */
 
 typedef struct {
     float k; /* scheduler: both poles at -k (3.56) */
+    float u_max; /* limit of |u|: beyond it the command is clamped and LIMITED raised */
 } linear2_state_feedback_float_params_t;
 
 typedef struct {

@@ -8,11 +8,13 @@
 #include "linear2_state_feedback_float.h"
 
 #define LINEAR2_STATE_FEEDBACK_FLOAT_PARAMS_NOMINAL { \
-    1.0e+00f /* k */ \
+    1.0e+00f, /* k */ \
+    1.0e+04f /* u_max */ \
 }
 
 #define LINEAR2_STATE_FEEDBACK_FLOAT_PARAMS_PERTURBED { \
-    1.0e+00f /* k */ \
+    1.0e+00f, /* k */ \
+    1.0e+04f /* u_max */ \
 }
 
 #endif

@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |T1| <= T1_max, |T2| <= T2_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef OVERHEAD_CRANE_BUILT_DFL_FLOAT_H
 #define OVERHEAD_CRANE_BUILT_DFL_FLOAT_H
@@ -24,15 +27,16 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_DFL_FLOAT_FINGERPRINT "0784c041a85b010a"
+#define OVERHEAD_CRANE_BUILT_DFL_FLOAT_FINGERPRINT "cb65a8c3fa4761c6"
 #define OVERHEAD_CRANE_BUILT_DFL_FLOAT_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_DFL_FLOAT_OK 0
 #define OVERHEAD_CRANE_BUILT_DFL_FLOAT_BAD_MEASUREMENT 0x100
 #define OVERHEAD_CRANE_BUILT_DFL_FLOAT_BAD_PARAMS 0x200
 #define OVERHEAD_CRANE_BUILT_DFL_FLOAT_BAD_RESULT 0x400
+#define OVERHEAD_CRANE_BUILT_DFL_FLOAT_LIMITED 0x2000
 #define OVERHEAD_CRANE_BUILT_DFL_FLOAT_N_INPUTS 2
-#define OVERHEAD_CRANE_BUILT_DFL_FLOAT_WORK_SIZE 74 /* float work variables, locals of step() */
+#define OVERHEAD_CRANE_BUILT_DFL_FLOAT_WORK_SIZE 77 /* float work variables, locals of step() */
 
 typedef struct {
     float l; /* position of motor 1 on the rail */
@@ -45,6 +49,8 @@ typedef struct {
     float k2; /* load scheduler gain on dy */
     float k3; /* load scheduler gain on chi */
     float k4; /* load scheduler gain on dchi */
+    float T1_max; /* limit of |T1|: beyond it the command is clamped and LIMITED raised */
+    float T2_max; /* limit of |T2|: beyond it the command is clamped and LIMITED raised */
     float lam_0; /* initial value of lam */
     float dlam_0; /* initial value of dlam */
     float started_0; /* initial value of started */

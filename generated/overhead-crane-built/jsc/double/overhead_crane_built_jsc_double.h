@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |T1| <= T1_max, |T2| <= T2_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef OVERHEAD_CRANE_BUILT_JSC_DOUBLE_H
 #define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_H
@@ -24,15 +27,16 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_FINGERPRINT "94256fb93ec9c665"
+#define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_FINGERPRINT "30da866925ee874a"
 #define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_OK 0
 #define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_BAD_MEASUREMENT 0x100
 #define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_BAD_PARAMS 0x200
 #define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_BAD_RESULT 0x400
+#define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_LIMITED 0x2000
 #define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_N_INPUTS 2
-#define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_WORK_SIZE 55 /* double work variables, locals of step() */
+#define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_WORK_SIZE 56 /* double work variables, locals of step() */
 
 typedef struct {
     double l; /* position of motor 1 on the rail */
@@ -47,6 +51,8 @@ typedef struct {
     double k4; /* load scheduler gain on dchi */
     double kp; /* cable position gain (5.68) */
     double kd; /* cable velocity gain (5.68) */
+    double T1_max; /* limit of |T1|: beyond it the command is clamped and LIMITED raised */
+    double T2_max; /* limit of |T2|: beyond it the command is clamped and LIMITED raised */
     double chi1_0; /* initial value of chi1 */
     double dchi1_0; /* initial value of dchi1 */
     double chi2_0; /* initial value of chi2 */

@@ -12,6 +12,11 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |T1| <= T1_max, |T2| <= T2_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
+ * A measurement at the edge of its fixed-point format sets INPUT_RANGE: it was clipped on
+ * its way in (overhead_crane_built_jsc_fixed_to_q below reports that too); internal saturation is SATURATED.
  */
 #ifndef OVERHEAD_CRANE_BUILT_JSC_FIXED_H
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_H
@@ -24,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_FINGERPRINT "ed25794fbf4e5cd4"
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_FINGERPRINT "5557dc8655056882"
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_OK 0
@@ -33,49 +38,78 @@ extern "C" {
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_BAD_RESULT 0x400
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_DIV_BY_ZERO 0x800
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_SATURATED 0x1000
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_INPUT_RANGE 0x4000
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_LIMITED 0x2000
 /* Fixed point: field NAME holds round(value * 2^OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_NAME) as int32_t, or as
  * int16_t where the parameters struct says so (then saturated to its range).
  */
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_x1 26
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_x2 26
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_x01 26
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dx1 28
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dx2 28
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dx01 26
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_x1_ref 27
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dx1_ref 29
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_ddx1_ref 30
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dddx1_ref 30
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_d4x1_ref 30
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_x2_ref 27
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dx2_ref 29
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_ddx2_ref 30
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dddx2_ref 30
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_d4x2_ref 30
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_l 10
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_m 12
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_m0 13
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_m1 30
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_m2 13
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_g 25
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_k1 9
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_k2 8
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_k3 8
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_k4 10
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_kp 6
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_kd 8
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_chi1 28
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dchi1 26
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_chi2 29
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dchi2 28
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_T1 22
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_T2 21
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_chi1_0 28
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dchi1_0 26
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_chi2_0 29
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dchi2_0 28
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_x1 26 /* |x1| < 32 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_x2 26 /* |x2| < 32 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_x01 26 /* |x01| < 32 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dx1 28 /* |dx1| < 8 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dx2 28 /* |dx2| < 8 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dx01 26 /* |dx01| < 32 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_x1_ref 27 /* |x1_ref| < 16 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dx1_ref 29 /* |dx1_ref| < 4 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_ddx1_ref 30 /* |ddx1_ref| < 2 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dddx1_ref 30 /* |dddx1_ref| < 2 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_d4x1_ref 30 /* |d4x1_ref| < 2 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_x2_ref 27 /* |x2_ref| < 16 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dx2_ref 29 /* |dx2_ref| < 4 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_ddx2_ref 30 /* |ddx2_ref| < 2 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dddx2_ref 30 /* |dddx2_ref| < 2 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_d4x2_ref 30 /* |d4x2_ref| < 2 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_l 10 /* |l| < 32 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_m 12 /* |m| < 8 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_m0 13 /* |m0| < 4 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_m1 30 /* |m1| < 3.05176e-05 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_m2 13 /* |m2| < 4 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_g 25 /* |g| < 64 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_k1 9 /* |k1| < 64 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_k2 8 /* |k2| < 128 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_k3 8 /* |k3| < 128 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_k4 10 /* |k4| < 32 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_kp 6 /* |kp| < 512 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_kd 8 /* |kd| < 128 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_T1_max 20 /* |T1_max| < 2048 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_T2_max 20 /* |T2_max| < 2048 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_chi1 28 /* |chi1| < 8 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dchi1 26 /* |dchi1| < 32 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_chi2 29 /* |chi2| < 4 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dchi2 28 /* |dchi2| < 8 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_T1 22 /* |T1| < 512 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_T2 21 /* |T2| < 1024 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_chi1_0 28 /* |chi1_0| < 8 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dchi1_0 26 /* |dchi1_0| < 32 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_chi2_0 29 /* |chi2_0| < 4 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dchi2_0 28 /* |dchi2_0| < 8 */
+
+/* A value from a source with src fractional bits (a sensor's or a bus's own scale, an
+ * int32_t holding round(value 2^src)) as a field of format Qdst, 0 <= src, dst <= 31:
+ * shifted, rounding half up, and saturated to [-INT32_MAX, INT32_MAX].  *edge is 1 where it
+ * saturated (or src, dst are out of range: 0 is returned), else 0; a measurement passed on
+ * at the edge sets INPUT_RANGE in step.  Right shifts of negative values are arithmetic,
+ * as on every compiler jetgen supports (see overhead_crane_built_jsc_fixed_fix.h). */
+static inline int32_t overhead_crane_built_jsc_fixed_to_q(int32_t value, int src, int dst, int *edge)
+{
+    int64_t v = value;
+    *edge = 1;
+    if (src < 0 || src > 31 || dst < 0 || dst > 31) return 0;
+    if (dst >= src) {
+        int64_t top = (int64_t)INT32_MAX >> (dst - src);
+        if (v > top) return INT32_MAX;
+        if (v < -top) return -INT32_MAX;
+        v *= (int64_t)1 << (dst - src);
+    } else {
+        v = (v + ((int64_t)1 << (src - dst - 1))) >> (src - dst);
+    }
+    if (v >= INT32_MAX) return INT32_MAX;
+    if (v <= -INT32_MAX) return -INT32_MAX;
+    *edge = 0;
+    return (int32_t)v;
+}
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_N_INPUTS 2
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_WORK_SIZE 259 /* int32_t work variables, locals of step() */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_WORK_SIZE 275 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t l; /* position of motor 1 on the rail */
@@ -90,6 +124,8 @@ typedef struct {
     int16_t k4; /* load scheduler gain on dchi */
     int16_t kp; /* cable position gain (5.68) */
     int16_t kd; /* cable velocity gain (5.68) */
+    int32_t T1_max; /* limit of |T1|: beyond it the command is clamped and LIMITED raised */
+    int32_t T2_max; /* limit of |T2|: beyond it the command is clamped and LIMITED raised */
     int32_t chi1_0; /* initial value of chi1 */
     int32_t dchi1_0; /* initial value of dchi1 */
     int32_t chi2_0; /* initial value of chi2 */

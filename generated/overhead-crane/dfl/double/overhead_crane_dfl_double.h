@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |T1| <= T1_max, |T2| <= T2_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef OVERHEAD_CRANE_DFL_DOUBLE_H
 #define OVERHEAD_CRANE_DFL_DOUBLE_H
@@ -24,7 +27,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_DFL_DOUBLE_FINGERPRINT "581ab327fd345f11"
+#define OVERHEAD_CRANE_DFL_DOUBLE_FINGERPRINT "0e154100ccf185b1"
 #define OVERHEAD_CRANE_DFL_DOUBLE_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_DFL_DOUBLE_OK 0
@@ -33,8 +36,9 @@ extern "C" {
 #define OVERHEAD_CRANE_DFL_DOUBLE_BAD_MEASUREMENT 0x100
 #define OVERHEAD_CRANE_DFL_DOUBLE_BAD_PARAMS 0x200
 #define OVERHEAD_CRANE_DFL_DOUBLE_BAD_RESULT 0x400
+#define OVERHEAD_CRANE_DFL_DOUBLE_LIMITED 0x2000
 #define OVERHEAD_CRANE_DFL_DOUBLE_N_INPUTS 2
-#define OVERHEAD_CRANE_DFL_DOUBLE_WORK_SIZE 26 /* double work variables, locals of step() */
+#define OVERHEAD_CRANE_DFL_DOUBLE_WORK_SIZE 37 /* double work variables, locals of step() */
 
 typedef struct {
     double l; /* distance of the trolley's motor from the origin (5.1) */
@@ -47,6 +51,8 @@ typedef struct {
     double k3; /* scheduler gain k_i3 on chi_i */
     double k4; /* scheduler gain k_i4 on dchi_i */
     double x2_min; /* flat maps use x2 <= -x2_min (5.5.1) */
+    double T1_max; /* limit of |T1|: beyond it the command is clamped and LIMITED raised */
+    double T2_max; /* limit of |T2|: beyond it the command is clamped and LIMITED raised */
     double lam_0; /* initial value of lam */
     double dlam_0; /* initial value of dlam */
     double started_0; /* initial value of started */

@@ -12,6 +12,11 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |T1| <= T1_max, |T2| <= T2_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
+ * A measurement at the edge of its fixed-point format sets INPUT_RANGE: it was clipped on
+ * its way in (overhead_crane_dfl_fixed_to_q below reports that too); internal saturation is SATURATED.
  */
 #ifndef OVERHEAD_CRANE_DFL_FIXED_H
 #define OVERHEAD_CRANE_DFL_FIXED_H
@@ -24,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_DFL_FIXED_FINGERPRINT "3b4227741966c680"
+#define OVERHEAD_CRANE_DFL_FIXED_FINGERPRINT "22c6adbb8c96cc39"
 #define OVERHEAD_CRANE_DFL_FIXED_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_DFL_FIXED_OK 0
@@ -35,47 +40,76 @@ extern "C" {
 #define OVERHEAD_CRANE_DFL_FIXED_BAD_RESULT 0x400
 #define OVERHEAD_CRANE_DFL_FIXED_DIV_BY_ZERO 0x800
 #define OVERHEAD_CRANE_DFL_FIXED_SATURATED 0x1000
+#define OVERHEAD_CRANE_DFL_FIXED_INPUT_RANGE 0x4000
+#define OVERHEAD_CRANE_DFL_FIXED_LIMITED 0x2000
 /* Fixed point: field NAME holds round(value * 2^OVERHEAD_CRANE_DFL_FIXED_Q_NAME) as int32_t, or as
  * int16_t where the parameters struct says so (then saturated to its range).
  */
-#define OVERHEAD_CRANE_DFL_FIXED_Q_x1 26
-#define OVERHEAD_CRANE_DFL_FIXED_Q_x2 26
-#define OVERHEAD_CRANE_DFL_FIXED_Q_L1 27
-#define OVERHEAD_CRANE_DFL_FIXED_Q_L2 25
-#define OVERHEAD_CRANE_DFL_FIXED_Q_dx1 28
-#define OVERHEAD_CRANE_DFL_FIXED_Q_dx2 28
-#define OVERHEAD_CRANE_DFL_FIXED_Q_dL1 26
-#define OVERHEAD_CRANE_DFL_FIXED_Q_dL2 26
-#define OVERHEAD_CRANE_DFL_FIXED_Q_x1_ref 27
-#define OVERHEAD_CRANE_DFL_FIXED_Q_dx1_ref 29
-#define OVERHEAD_CRANE_DFL_FIXED_Q_ddx1_ref 30
-#define OVERHEAD_CRANE_DFL_FIXED_Q_dddx1_ref 30
-#define OVERHEAD_CRANE_DFL_FIXED_Q_d4x1_ref 30
-#define OVERHEAD_CRANE_DFL_FIXED_Q_x2_ref 27
-#define OVERHEAD_CRANE_DFL_FIXED_Q_dx2_ref 29
-#define OVERHEAD_CRANE_DFL_FIXED_Q_ddx2_ref 30
-#define OVERHEAD_CRANE_DFL_FIXED_Q_dddx2_ref 30
-#define OVERHEAD_CRANE_DFL_FIXED_Q_d4x2_ref 30
-#define OVERHEAD_CRANE_DFL_FIXED_Q_l 10
-#define OVERHEAD_CRANE_DFL_FIXED_Q_m 12
-#define OVERHEAD_CRANE_DFL_FIXED_Q_m01 13
-#define OVERHEAD_CRANE_DFL_FIXED_Q_m2 13
-#define OVERHEAD_CRANE_DFL_FIXED_Q_g 25
-#define OVERHEAD_CRANE_DFL_FIXED_Q_k1 9
-#define OVERHEAD_CRANE_DFL_FIXED_Q_k2 8
-#define OVERHEAD_CRANE_DFL_FIXED_Q_k3 8
-#define OVERHEAD_CRANE_DFL_FIXED_Q_k4 10
-#define OVERHEAD_CRANE_DFL_FIXED_Q_x2_min 30
-#define OVERHEAD_CRANE_DFL_FIXED_Q_lam 25
-#define OVERHEAD_CRANE_DFL_FIXED_Q_dlam 28
-#define OVERHEAD_CRANE_DFL_FIXED_Q_started 30
-#define OVERHEAD_CRANE_DFL_FIXED_Q_T1 24
-#define OVERHEAD_CRANE_DFL_FIXED_Q_T2 22
-#define OVERHEAD_CRANE_DFL_FIXED_Q_lam_0 25
-#define OVERHEAD_CRANE_DFL_FIXED_Q_dlam_0 28
-#define OVERHEAD_CRANE_DFL_FIXED_Q_started_0 30
+#define OVERHEAD_CRANE_DFL_FIXED_Q_x1 26 /* |x1| < 32 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_x2 26 /* |x2| < 32 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_L1 27 /* |L1| < 16 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_L2 25 /* |L2| < 64 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_dx1 28 /* |dx1| < 8 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_dx2 28 /* |dx2| < 8 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_dL1 26 /* |dL1| < 32 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_dL2 26 /* |dL2| < 32 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_x1_ref 27 /* |x1_ref| < 16 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_dx1_ref 29 /* |dx1_ref| < 4 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_ddx1_ref 30 /* |ddx1_ref| < 2 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_dddx1_ref 30 /* |dddx1_ref| < 2 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_d4x1_ref 30 /* |d4x1_ref| < 2 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_x2_ref 27 /* |x2_ref| < 16 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_dx2_ref 29 /* |dx2_ref| < 4 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_ddx2_ref 30 /* |ddx2_ref| < 2 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_dddx2_ref 30 /* |dddx2_ref| < 2 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_d4x2_ref 30 /* |d4x2_ref| < 2 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_l 10 /* |l| < 32 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_m 12 /* |m| < 8 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_m01 13 /* |m01| < 4 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_m2 13 /* |m2| < 4 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_g 25 /* |g| < 64 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_k1 9 /* |k1| < 64 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_k2 8 /* |k2| < 128 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_k3 8 /* |k3| < 128 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_k4 10 /* |k4| < 32 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_x2_min 30 /* |x2_min| < 2 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_T1_max 20 /* |T1_max| < 2048 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_T2_max 20 /* |T2_max| < 2048 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_lam 25 /* |lam| < 64 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_dlam 28 /* |dlam| < 8 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_started 30 /* |started| < 2 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_T1 24 /* |T1| < 128 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_T2 22 /* |T2| < 512 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_lam_0 25 /* |lam_0| < 64 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_dlam_0 28 /* |dlam_0| < 8 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_started_0 30 /* |started_0| < 2 */
+
+/* A value from a source with src fractional bits (a sensor's or a bus's own scale, an
+ * int32_t holding round(value 2^src)) as a field of format Qdst, 0 <= src, dst <= 31:
+ * shifted, rounding half up, and saturated to [-INT32_MAX, INT32_MAX].  *edge is 1 where it
+ * saturated (or src, dst are out of range: 0 is returned), else 0; a measurement passed on
+ * at the edge sets INPUT_RANGE in step.  Right shifts of negative values are arithmetic,
+ * as on every compiler jetgen supports (see overhead_crane_dfl_fixed_fix.h). */
+static inline int32_t overhead_crane_dfl_fixed_to_q(int32_t value, int src, int dst, int *edge)
+{
+    int64_t v = value;
+    *edge = 1;
+    if (src < 0 || src > 31 || dst < 0 || dst > 31) return 0;
+    if (dst >= src) {
+        int64_t top = (int64_t)INT32_MAX >> (dst - src);
+        if (v > top) return INT32_MAX;
+        if (v < -top) return -INT32_MAX;
+        v *= (int64_t)1 << (dst - src);
+    } else {
+        v = (v + ((int64_t)1 << (src - dst - 1))) >> (src - dst);
+    }
+    if (v >= INT32_MAX) return INT32_MAX;
+    if (v <= -INT32_MAX) return -INT32_MAX;
+    *edge = 0;
+    return (int32_t)v;
+}
 #define OVERHEAD_CRANE_DFL_FIXED_N_INPUTS 2
-#define OVERHEAD_CRANE_DFL_FIXED_WORK_SIZE 143 /* int32_t work variables, locals of step() */
+#define OVERHEAD_CRANE_DFL_FIXED_WORK_SIZE 160 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t l; /* distance of the trolley's motor from the origin (5.1) */
@@ -88,6 +122,8 @@ typedef struct {
     int16_t k3; /* scheduler gain k_i3 on chi_i */
     int16_t k4; /* scheduler gain k_i4 on dchi_i */
     int32_t x2_min; /* flat maps use x2 <= -x2_min (5.5.1) */
+    int32_t T1_max; /* limit of |T1|: beyond it the command is clamped and LIMITED raised */
+    int32_t T2_max; /* limit of |T2|: beyond it the command is clamped and LIMITED raised */
     int32_t lam_0; /* initial value of lam */
     int32_t dlam_0; /* initial value of dlam */
     int32_t started_0; /* initial value of started */

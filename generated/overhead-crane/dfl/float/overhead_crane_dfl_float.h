@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |T1| <= T1_max, |T2| <= T2_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef OVERHEAD_CRANE_DFL_FLOAT_H
 #define OVERHEAD_CRANE_DFL_FLOAT_H
@@ -24,7 +27,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_DFL_FLOAT_FINGERPRINT "465883ca9a1171ff"
+#define OVERHEAD_CRANE_DFL_FLOAT_FINGERPRINT "30ad0bb9bd663370"
 #define OVERHEAD_CRANE_DFL_FLOAT_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_DFL_FLOAT_OK 0
@@ -33,8 +36,9 @@ extern "C" {
 #define OVERHEAD_CRANE_DFL_FLOAT_BAD_MEASUREMENT 0x100
 #define OVERHEAD_CRANE_DFL_FLOAT_BAD_PARAMS 0x200
 #define OVERHEAD_CRANE_DFL_FLOAT_BAD_RESULT 0x400
+#define OVERHEAD_CRANE_DFL_FLOAT_LIMITED 0x2000
 #define OVERHEAD_CRANE_DFL_FLOAT_N_INPUTS 2
-#define OVERHEAD_CRANE_DFL_FLOAT_WORK_SIZE 26 /* float work variables, locals of step() */
+#define OVERHEAD_CRANE_DFL_FLOAT_WORK_SIZE 37 /* float work variables, locals of step() */
 
 typedef struct {
     float l; /* distance of the trolley's motor from the origin (5.1) */
@@ -47,6 +51,8 @@ typedef struct {
     float k3; /* scheduler gain k_i3 on chi_i */
     float k4; /* scheduler gain k_i4 on dchi_i */
     float x2_min; /* flat maps use x2 <= -x2_min (5.5.1) */
+    float T1_max; /* limit of |T1|: beyond it the command is clamped and LIMITED raised */
+    float T2_max; /* limit of |T2|: beyond it the command is clamped and LIMITED raised */
     float lam_0; /* initial value of lam */
     float dlam_0; /* initial value of dlam */
     float started_0; /* initial value of started */

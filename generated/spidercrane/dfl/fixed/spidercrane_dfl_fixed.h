@@ -12,6 +12,11 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |u1| <= V_max, |u2| <= V_max, |u3| <= V_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
+ * A measurement at the edge of its fixed-point format sets INPUT_RANGE: it was clipped on
+ * its way in (spidercrane_dfl_fixed_to_q below reports that too); internal saturation is SATURATED.
  */
 #ifndef SPIDERCRANE_DFL_FIXED_H
 #define SPIDERCRANE_DFL_FIXED_H
@@ -24,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_DFL_FIXED_FINGERPRINT "812bc6301035ad1f"
+#define SPIDERCRANE_DFL_FIXED_FINGERPRINT "628a4839a49b8b96"
 #define SPIDERCRANE_DFL_FIXED_OPTIONS ""
 
 #define SPIDERCRANE_DFL_FIXED_OK 0
@@ -37,62 +42,91 @@ extern "C" {
 #define SPIDERCRANE_DFL_FIXED_BAD_RESULT 0x400
 #define SPIDERCRANE_DFL_FIXED_DIV_BY_ZERO 0x800
 #define SPIDERCRANE_DFL_FIXED_SATURATED 0x1000
+#define SPIDERCRANE_DFL_FIXED_INPUT_RANGE 0x4000
+#define SPIDERCRANE_DFL_FIXED_LIMITED 0x2000
 /* Fixed point: field NAME holds round(value * 2^SPIDERCRANE_DFL_FIXED_Q_NAME) as int32_t, or as
  * int16_t where the parameters struct says so (then saturated to its range).
  */
-#define SPIDERCRANE_DFL_FIXED_Q_x1 30
-#define SPIDERCRANE_DFL_FIXED_Q_x2 29
-#define SPIDERCRANE_DFL_FIXED_Q_x3 29
-#define SPIDERCRANE_DFL_FIXED_Q_x01 30
-#define SPIDERCRANE_DFL_FIXED_Q_x02 30
-#define SPIDERCRANE_DFL_FIXED_Q_dx1 28
-#define SPIDERCRANE_DFL_FIXED_Q_dx2 29
-#define SPIDERCRANE_DFL_FIXED_Q_dx3 30
-#define SPIDERCRANE_DFL_FIXED_Q_dx01 30
-#define SPIDERCRANE_DFL_FIXED_Q_dx02 30
-#define SPIDERCRANE_DFL_FIXED_Q_x1_ref 30
-#define SPIDERCRANE_DFL_FIXED_Q_dx1_ref 29
-#define SPIDERCRANE_DFL_FIXED_Q_ddx1_ref 27
-#define SPIDERCRANE_DFL_FIXED_Q_dddx1_ref 24
-#define SPIDERCRANE_DFL_FIXED_Q_d4x1_ref 22
-#define SPIDERCRANE_DFL_FIXED_Q_x2_ref 29
-#define SPIDERCRANE_DFL_FIXED_Q_dx2_ref 29
-#define SPIDERCRANE_DFL_FIXED_Q_ddx2_ref 27
-#define SPIDERCRANE_DFL_FIXED_Q_dddx2_ref 24
-#define SPIDERCRANE_DFL_FIXED_Q_d4x2_ref 22
-#define SPIDERCRANE_DFL_FIXED_Q_x3_ref 30
-#define SPIDERCRANE_DFL_FIXED_Q_dx3_ref 30
-#define SPIDERCRANE_DFL_FIXED_Q_ddx3_ref 30
-#define SPIDERCRANE_DFL_FIXED_Q_dddx3_ref 30
-#define SPIDERCRANE_DFL_FIXED_Q_d4x3_ref 30
-#define SPIDERCRANE_DFL_FIXED_Q_L0 30
-#define SPIDERCRANE_DFL_FIXED_Q_m 30
-#define SPIDERCRANE_DFL_FIXED_Q_m0 30
-#define SPIDERCRANE_DFL_FIXED_Q_m1 29
-#define SPIDERCRANE_DFL_FIXED_Q_m2 29
-#define SPIDERCRANE_DFL_FIXED_Q_m3 29
-#define SPIDERCRANE_DFL_FIXED_Q_g 25
-#define SPIDERCRANE_DFL_FIXED_Q_k1 1
-#define SPIDERCRANE_DFL_FIXED_Q_k2 2
-#define SPIDERCRANE_DFL_FIXED_Q_k3 4
-#define SPIDERCRANE_DFL_FIXED_Q_k4 8
-#define SPIDERCRANE_DFL_FIXED_Q_Km 30
-#define SPIDERCRANE_DFL_FIXED_Q_R_a 29
-#define SPIDERCRANE_DFL_FIXED_Q_r_w 30
-#define SPIDERCRANE_DFL_FIXED_Q_lam 26
-#define SPIDERCRANE_DFL_FIXED_Q_dlam 26
-#define SPIDERCRANE_DFL_FIXED_Q_started 29
-#define SPIDERCRANE_DFL_FIXED_Q_u1 27
-#define SPIDERCRANE_DFL_FIXED_Q_u2 27
-#define SPIDERCRANE_DFL_FIXED_Q_u3 28
-#define SPIDERCRANE_DFL_FIXED_Q_lam_0 26
-#define SPIDERCRANE_DFL_FIXED_Q_dlam_0 26
-#define SPIDERCRANE_DFL_FIXED_Q_started_0 29
+#define SPIDERCRANE_DFL_FIXED_Q_x1 30 /* |x1| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_x2 29 /* |x2| < 4 */
+#define SPIDERCRANE_DFL_FIXED_Q_x3 29 /* |x3| < 4 */
+#define SPIDERCRANE_DFL_FIXED_Q_x01 30 /* |x01| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_x02 30 /* |x02| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_dx1 28 /* |dx1| < 8 */
+#define SPIDERCRANE_DFL_FIXED_Q_dx2 29 /* |dx2| < 4 */
+#define SPIDERCRANE_DFL_FIXED_Q_dx3 30 /* |dx3| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_dx01 30 /* |dx01| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_dx02 30 /* |dx02| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_x1_ref 30 /* |x1_ref| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_dx1_ref 29 /* |dx1_ref| < 4 */
+#define SPIDERCRANE_DFL_FIXED_Q_ddx1_ref 27 /* |ddx1_ref| < 16 */
+#define SPIDERCRANE_DFL_FIXED_Q_dddx1_ref 24 /* |dddx1_ref| < 128 */
+#define SPIDERCRANE_DFL_FIXED_Q_d4x1_ref 22 /* |d4x1_ref| < 512 */
+#define SPIDERCRANE_DFL_FIXED_Q_x2_ref 29 /* |x2_ref| < 4 */
+#define SPIDERCRANE_DFL_FIXED_Q_dx2_ref 29 /* |dx2_ref| < 4 */
+#define SPIDERCRANE_DFL_FIXED_Q_ddx2_ref 27 /* |ddx2_ref| < 16 */
+#define SPIDERCRANE_DFL_FIXED_Q_dddx2_ref 24 /* |dddx2_ref| < 128 */
+#define SPIDERCRANE_DFL_FIXED_Q_d4x2_ref 22 /* |d4x2_ref| < 512 */
+#define SPIDERCRANE_DFL_FIXED_Q_x3_ref 30 /* |x3_ref| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_dx3_ref 30 /* |dx3_ref| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_ddx3_ref 30 /* |ddx3_ref| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_dddx3_ref 30 /* |dddx3_ref| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_d4x3_ref 30 /* |d4x3_ref| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_L0 30 /* |L0| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_V_max 10 /* |V_max| < 32 */
+#define SPIDERCRANE_DFL_FIXED_Q_m 30 /* |m| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_m0 30 /* |m0| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_m1 29 /* |m1| < 4 */
+#define SPIDERCRANE_DFL_FIXED_Q_m2 29 /* |m2| < 4 */
+#define SPIDERCRANE_DFL_FIXED_Q_m3 29 /* |m3| < 4 */
+#define SPIDERCRANE_DFL_FIXED_Q_g 25 /* |g| < 64 */
+#define SPIDERCRANE_DFL_FIXED_Q_k1 1 /* |k1| < 16384 */
+#define SPIDERCRANE_DFL_FIXED_Q_k2 2 /* |k2| < 8192 */
+#define SPIDERCRANE_DFL_FIXED_Q_k3 4 /* |k3| < 2048 */
+#define SPIDERCRANE_DFL_FIXED_Q_k4 8 /* |k4| < 128 */
+#define SPIDERCRANE_DFL_FIXED_Q_Km 30 /* |Km| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_R_a 29 /* |R_a| < 4 */
+#define SPIDERCRANE_DFL_FIXED_Q_r_w 30 /* |r_w| < 2 */
+#define SPIDERCRANE_DFL_FIXED_Q_lam 26 /* |lam| < 32 */
+#define SPIDERCRANE_DFL_FIXED_Q_dlam 26 /* |dlam| < 32 */
+#define SPIDERCRANE_DFL_FIXED_Q_started 29 /* |started| < 4 */
+#define SPIDERCRANE_DFL_FIXED_Q_u1 27 /* |u1| < 16 */
+#define SPIDERCRANE_DFL_FIXED_Q_u2 27 /* |u2| < 16 */
+#define SPIDERCRANE_DFL_FIXED_Q_u3 28 /* |u3| < 8 */
+#define SPIDERCRANE_DFL_FIXED_Q_lam_0 26 /* |lam_0| < 32 */
+#define SPIDERCRANE_DFL_FIXED_Q_dlam_0 26 /* |dlam_0| < 32 */
+#define SPIDERCRANE_DFL_FIXED_Q_started_0 29 /* |started_0| < 4 */
+
+/* A value from a source with src fractional bits (a sensor's or a bus's own scale, an
+ * int32_t holding round(value 2^src)) as a field of format Qdst, 0 <= src, dst <= 31:
+ * shifted, rounding half up, and saturated to [-INT32_MAX, INT32_MAX].  *edge is 1 where it
+ * saturated (or src, dst are out of range: 0 is returned), else 0; a measurement passed on
+ * at the edge sets INPUT_RANGE in step.  Right shifts of negative values are arithmetic,
+ * as on every compiler jetgen supports (see spidercrane_dfl_fixed_fix.h). */
+static inline int32_t spidercrane_dfl_fixed_to_q(int32_t value, int src, int dst, int *edge)
+{
+    int64_t v = value;
+    *edge = 1;
+    if (src < 0 || src > 31 || dst < 0 || dst > 31) return 0;
+    if (dst >= src) {
+        int64_t top = (int64_t)INT32_MAX >> (dst - src);
+        if (v > top) return INT32_MAX;
+        if (v < -top) return -INT32_MAX;
+        v *= (int64_t)1 << (dst - src);
+    } else {
+        v = (v + ((int64_t)1 << (src - dst - 1))) >> (src - dst);
+    }
+    if (v >= INT32_MAX) return INT32_MAX;
+    if (v <= -INT32_MAX) return -INT32_MAX;
+    *edge = 0;
+    return (int32_t)v;
+}
 #define SPIDERCRANE_DFL_FIXED_N_INPUTS 3
-#define SPIDERCRANE_DFL_FIXED_WORK_SIZE 1725 /* int32_t work variables, locals of step() */
+#define SPIDERCRANE_DFL_FIXED_WORK_SIZE 1746 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int32_t L0; /* length of the load's cable under the ring */
+    int16_t V_max; /* winch voltage limit, plant */
     int32_t m; /* load mass */
     int32_t m0; /* main pulley mass */
     int32_t m1; /* inertia of motor 1 on its cable */

@@ -9,6 +9,7 @@
 
 #define SPIDERCRANE_DFL_FIXED_PARAMS_STABILIZE { \
     365072220, /* L0 */ \
+    5120, /* V_max */ \
     526133494, /* m */ \
     21474836, /* m0 */ \
     289910292, /* m1 */ \
@@ -29,6 +30,7 @@
 
 #define SPIDERCRANE_DFL_FIXED_PARAMS_BLOCKED { \
     365072220, /* L0 */ \
+    5120, /* V_max */ \
     526133494, /* m */ \
     21474836, /* m0 */ \
     289910292, /* m1 */ \
@@ -49,6 +51,7 @@
 
 #define SPIDERCRANE_DFL_FIXED_PARAMS_CIRCLE { \
     365072220, /* L0 */ \
+    5120, /* V_max */ \
     526133494, /* m */ \
     21474836, /* m0 */ \
     289910292, /* m1 */ \

@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |u1| <= V_max, |u2| <= V_max, |u3| <= V_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef SPIDERCRANE_JSC_DOUBLE_H
 #define SPIDERCRANE_JSC_DOUBLE_H
@@ -24,7 +27,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_JSC_DOUBLE_FINGERPRINT "da25b455e709f803"
+#define SPIDERCRANE_JSC_DOUBLE_FINGERPRINT "fc3ecd04ec2d7ccc"
 #define SPIDERCRANE_JSC_DOUBLE_OPTIONS ""
 
 #define SPIDERCRANE_JSC_DOUBLE_OK 0
@@ -35,11 +38,13 @@ extern "C" {
 #define SPIDERCRANE_JSC_DOUBLE_BAD_MEASUREMENT 0x100
 #define SPIDERCRANE_JSC_DOUBLE_BAD_PARAMS 0x200
 #define SPIDERCRANE_JSC_DOUBLE_BAD_RESULT 0x400
+#define SPIDERCRANE_JSC_DOUBLE_LIMITED 0x2000
 #define SPIDERCRANE_JSC_DOUBLE_N_INPUTS 3
-#define SPIDERCRANE_JSC_DOUBLE_WORK_SIZE 229 /* double work variables, locals of step() */
+#define SPIDERCRANE_JSC_DOUBLE_WORK_SIZE 230 /* double work variables, locals of step() */
 
 typedef struct {
     double L0; /* length of the load's cable under the ring */
+    double V_max; /* winch voltage limit, plant */
     double m; /* load mass */
     double m0; /* main pulley mass */
     double m1; /* inertia of motor 1 on its cable */

@@ -9,6 +9,7 @@
 
 #define SPIDERCRANE_JSC_DOUBLE_PARAMS_STABILIZE { \
     0.34, /* L0 */ \
+    5.0, /* V_max */ \
     0.49, /* m */ \
     0.02, /* m0 */ \
     0.54, /* m1 */ \
@@ -35,6 +36,7 @@
 
 #define SPIDERCRANE_JSC_DOUBLE_PARAMS_BLOCKED { \
     0.34, /* L0 */ \
+    5.0, /* V_max */ \
     0.49, /* m */ \
     0.02, /* m0 */ \
     0.54, /* m1 */ \
@@ -61,6 +63,7 @@
 
 #define SPIDERCRANE_JSC_DOUBLE_PARAMS_CIRCLE { \
     0.34, /* L0 */ \
+    5.0, /* V_max */ \
     0.49, /* m */ \
     0.02, /* m0 */ \
     0.54, /* m1 */ \

@@ -9,6 +9,7 @@
 
 #define SPIDERCRANE_JSC_FIXED_PARAMS_STABILIZE { \
     365072220, /* L0 */ \
+    5120, /* V_max */ \
     526133494, /* m */ \
     21474836, /* m0 */ \
     289910292, /* m1 */ \
@@ -35,6 +36,7 @@
 
 #define SPIDERCRANE_JSC_FIXED_PARAMS_BLOCKED { \
     365072220, /* L0 */ \
+    5120, /* V_max */ \
     526133494, /* m */ \
     21474836, /* m0 */ \
     289910292, /* m1 */ \
@@ -61,6 +63,7 @@
 
 #define SPIDERCRANE_JSC_FIXED_PARAMS_CIRCLE { \
     365072220, /* L0 */ \
+    5120, /* V_max */ \
     526133494, /* m */ \
     21474836, /* m0 */ \
     289910292, /* m1 */ \

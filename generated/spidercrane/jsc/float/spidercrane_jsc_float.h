@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |u1| <= V_max, |u2| <= V_max, |u3| <= V_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef SPIDERCRANE_JSC_FLOAT_H
 #define SPIDERCRANE_JSC_FLOAT_H
@@ -24,7 +27,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_JSC_FLOAT_FINGERPRINT "7f07f9f53326c05f"
+#define SPIDERCRANE_JSC_FLOAT_FINGERPRINT "68f66daf0fe9de73"
 #define SPIDERCRANE_JSC_FLOAT_OPTIONS ""
 
 #define SPIDERCRANE_JSC_FLOAT_OK 0
@@ -35,11 +38,13 @@ extern "C" {
 #define SPIDERCRANE_JSC_FLOAT_BAD_MEASUREMENT 0x100
 #define SPIDERCRANE_JSC_FLOAT_BAD_PARAMS 0x200
 #define SPIDERCRANE_JSC_FLOAT_BAD_RESULT 0x400
+#define SPIDERCRANE_JSC_FLOAT_LIMITED 0x2000
 #define SPIDERCRANE_JSC_FLOAT_N_INPUTS 3
-#define SPIDERCRANE_JSC_FLOAT_WORK_SIZE 229 /* float work variables, locals of step() */
+#define SPIDERCRANE_JSC_FLOAT_WORK_SIZE 230 /* float work variables, locals of step() */
 
 typedef struct {
     float L0; /* length of the load's cable under the ring */
+    float V_max; /* winch voltage limit, plant */
     float m; /* load mass */
     float m0; /* main pulley mass */
     float m1; /* inertia of motor 1 on its cable */

@@ -9,6 +9,7 @@
 
 #define SPIDERCRANE_JSC_FLOAT_PARAMS_STABILIZE { \
     3.4e-01f, /* L0 */ \
+    5.0e+00f, /* V_max */ \
     4.9e-01f, /* m */ \
     2.0e-02f, /* m0 */ \
     5.4e-01f, /* m1 */ \
@@ -35,6 +36,7 @@
 
 #define SPIDERCRANE_JSC_FLOAT_PARAMS_BLOCKED { \
     3.4e-01f, /* L0 */ \
+    5.0e+00f, /* V_max */ \
     4.9e-01f, /* m */ \
     2.0e-02f, /* m0 */ \
     5.4e-01f, /* m1 */ \
@@ -61,6 +63,7 @@
 
 #define SPIDERCRANE_JSC_FLOAT_PARAMS_CIRCLE { \
     3.4e-01f, /* L0 */ \
+    5.0e+00f, /* V_max */ \
     4.9e-01f, /* m */ \
     2.0e-02f, /* m0 */ \
     5.4e-01f, /* m1 */ \

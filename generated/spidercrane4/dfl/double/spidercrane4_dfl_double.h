@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |T1| <= T1_max, |T2| <= T2_max, |T3| <= T3_max, |T4| <= T4_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef SPIDERCRANE4_DFL_DOUBLE_H
 #define SPIDERCRANE4_DFL_DOUBLE_H
@@ -24,15 +27,16 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_DFL_DOUBLE_FINGERPRINT "511a00e8d0b5bfca"
+#define SPIDERCRANE4_DFL_DOUBLE_FINGERPRINT "61982d5fab69b85e"
 #define SPIDERCRANE4_DFL_DOUBLE_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_DFL_DOUBLE_OK 0
 #define SPIDERCRANE4_DFL_DOUBLE_BAD_MEASUREMENT 0x100
 #define SPIDERCRANE4_DFL_DOUBLE_BAD_PARAMS 0x200
 #define SPIDERCRANE4_DFL_DOUBLE_BAD_RESULT 0x400
+#define SPIDERCRANE4_DFL_DOUBLE_LIMITED 0x2000
 #define SPIDERCRANE4_DFL_DOUBLE_N_INPUTS 4
-#define SPIDERCRANE4_DFL_DOUBLE_WORK_SIZE 229 /* double work variables, locals of step() */
+#define SPIDERCRANE4_DFL_DOUBLE_WORK_SIZE 231 /* double work variables, locals of step() */
 
 typedef struct {
     double m; /* load mass */
@@ -48,6 +52,10 @@ typedef struct {
     double k4; /* load scheduler gain on dchi */
     double kq1; /* pulley-coordinate gain on y (5.62), second line */
     double kq2; /* pulley-coordinate gain on dy */
+    double T1_max; /* limit of |T1|: beyond it the command is clamped and LIMITED raised */
+    double T2_max; /* limit of |T2|: beyond it the command is clamped and LIMITED raised */
+    double T3_max; /* limit of |T3|: beyond it the command is clamped and LIMITED raised */
+    double T4_max; /* limit of |T4|: beyond it the command is clamped and LIMITED raised */
     double lam_0; /* initial value of lam */
     double dlam_0; /* initial value of dlam */
     double started_0; /* initial value of started */

@@ -12,6 +12,11 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |T1| <= T1_max, |T2| <= T2_max, |T3| <= T3_max, |T4| <= T4_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
+ * A measurement at the edge of its fixed-point format sets INPUT_RANGE: it was clipped on
+ * its way in (spidercrane4_dfl_fixed_to_q below reports that too); internal saturation is SATURATED.
  */
 #ifndef SPIDERCRANE4_DFL_FIXED_H
 #define SPIDERCRANE4_DFL_FIXED_H
@@ -24,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_DFL_FIXED_FINGERPRINT "1f337f5b847f2775"
+#define SPIDERCRANE4_DFL_FIXED_FINGERPRINT "60764ec2b1b64702"
 #define SPIDERCRANE4_DFL_FIXED_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_DFL_FIXED_OK 0
@@ -33,64 +38,95 @@ extern "C" {
 #define SPIDERCRANE4_DFL_FIXED_BAD_RESULT 0x400
 #define SPIDERCRANE4_DFL_FIXED_DIV_BY_ZERO 0x800
 #define SPIDERCRANE4_DFL_FIXED_SATURATED 0x1000
+#define SPIDERCRANE4_DFL_FIXED_INPUT_RANGE 0x4000
+#define SPIDERCRANE4_DFL_FIXED_LIMITED 0x2000
 /* Fixed point: field NAME holds round(value * 2^SPIDERCRANE4_DFL_FIXED_Q_NAME) as int32_t, or as
  * int16_t where the parameters struct says so (then saturated to its range).
  */
-#define SPIDERCRANE4_DFL_FIXED_Q_x1 30
-#define SPIDERCRANE4_DFL_FIXED_Q_x2 30
-#define SPIDERCRANE4_DFL_FIXED_Q_x3 27
-#define SPIDERCRANE4_DFL_FIXED_Q_x01 30
-#define SPIDERCRANE4_DFL_FIXED_Q_x02 30
-#define SPIDERCRANE4_DFL_FIXED_Q_x03 28
-#define SPIDERCRANE4_DFL_FIXED_Q_dx1 30
-#define SPIDERCRANE4_DFL_FIXED_Q_dx2 30
-#define SPIDERCRANE4_DFL_FIXED_Q_dx3 30
-#define SPIDERCRANE4_DFL_FIXED_Q_dx01 30
-#define SPIDERCRANE4_DFL_FIXED_Q_dx02 30
-#define SPIDERCRANE4_DFL_FIXED_Q_dx03 30
-#define SPIDERCRANE4_DFL_FIXED_Q_x1_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_dx1_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_ddx1_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_dddx1_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_d4x1_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_x2_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_dx2_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_ddx2_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_dddx2_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_d4x2_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_x3_ref 27
-#define SPIDERCRANE4_DFL_FIXED_Q_dx3_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_ddx3_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_dddx3_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_d4x3_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_x03_ref 29
-#define SPIDERCRANE4_DFL_FIXED_Q_dx03_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_ddx03_ref 30
-#define SPIDERCRANE4_DFL_FIXED_Q_m 12
-#define SPIDERCRANE4_DFL_FIXED_Q_m0 14
-#define SPIDERCRANE4_DFL_FIXED_Q_m1 13
-#define SPIDERCRANE4_DFL_FIXED_Q_m2 13
-#define SPIDERCRANE4_DFL_FIXED_Q_m3 13
-#define SPIDERCRANE4_DFL_FIXED_Q_m4 13
-#define SPIDERCRANE4_DFL_FIXED_Q_g 25
-#define SPIDERCRANE4_DFL_FIXED_Q_k1 9
-#define SPIDERCRANE4_DFL_FIXED_Q_k2 8
-#define SPIDERCRANE4_DFL_FIXED_Q_k3 8
-#define SPIDERCRANE4_DFL_FIXED_Q_k4 10
-#define SPIDERCRANE4_DFL_FIXED_Q_kq1 11
-#define SPIDERCRANE4_DFL_FIXED_Q_kq2 11
-#define SPIDERCRANE4_DFL_FIXED_Q_lam 24
-#define SPIDERCRANE4_DFL_FIXED_Q_dlam 29
-#define SPIDERCRANE4_DFL_FIXED_Q_started 29
-#define SPIDERCRANE4_DFL_FIXED_Q_T1 26
-#define SPIDERCRANE4_DFL_FIXED_Q_T2 27
-#define SPIDERCRANE4_DFL_FIXED_Q_T3 26
-#define SPIDERCRANE4_DFL_FIXED_Q_T4 24
-#define SPIDERCRANE4_DFL_FIXED_Q_lam_0 24
-#define SPIDERCRANE4_DFL_FIXED_Q_dlam_0 29
-#define SPIDERCRANE4_DFL_FIXED_Q_started_0 29
+#define SPIDERCRANE4_DFL_FIXED_Q_x1 30 /* |x1| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_x2 30 /* |x2| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_x3 27 /* |x3| < 16 */
+#define SPIDERCRANE4_DFL_FIXED_Q_x01 30 /* |x01| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_x02 30 /* |x02| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_x03 28 /* |x03| < 8 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dx1 30 /* |dx1| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dx2 30 /* |dx2| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dx3 30 /* |dx3| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dx01 30 /* |dx01| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dx02 30 /* |dx02| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dx03 30 /* |dx03| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_x1_ref 30 /* |x1_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dx1_ref 30 /* |dx1_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_ddx1_ref 30 /* |ddx1_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dddx1_ref 30 /* |dddx1_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_d4x1_ref 30 /* |d4x1_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_x2_ref 30 /* |x2_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dx2_ref 30 /* |dx2_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_ddx2_ref 30 /* |ddx2_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dddx2_ref 30 /* |dddx2_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_d4x2_ref 30 /* |d4x2_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_x3_ref 27 /* |x3_ref| < 16 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dx3_ref 30 /* |dx3_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_ddx3_ref 30 /* |ddx3_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dddx3_ref 30 /* |dddx3_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_d4x3_ref 30 /* |d4x3_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_x03_ref 29 /* |x03_ref| < 4 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dx03_ref 30 /* |dx03_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_ddx03_ref 30 /* |ddx03_ref| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_m 12 /* |m| < 8 */
+#define SPIDERCRANE4_DFL_FIXED_Q_m0 14 /* |m0| < 2 */
+#define SPIDERCRANE4_DFL_FIXED_Q_m1 13 /* |m1| < 4 */
+#define SPIDERCRANE4_DFL_FIXED_Q_m2 13 /* |m2| < 4 */
+#define SPIDERCRANE4_DFL_FIXED_Q_m3 13 /* |m3| < 4 */
+#define SPIDERCRANE4_DFL_FIXED_Q_m4 13 /* |m4| < 4 */
+#define SPIDERCRANE4_DFL_FIXED_Q_g 25 /* |g| < 64 */
+#define SPIDERCRANE4_DFL_FIXED_Q_k1 9 /* |k1| < 64 */
+#define SPIDERCRANE4_DFL_FIXED_Q_k2 8 /* |k2| < 128 */
+#define SPIDERCRANE4_DFL_FIXED_Q_k3 8 /* |k3| < 128 */
+#define SPIDERCRANE4_DFL_FIXED_Q_k4 10 /* |k4| < 32 */
+#define SPIDERCRANE4_DFL_FIXED_Q_kq1 11 /* |kq1| < 16 */
+#define SPIDERCRANE4_DFL_FIXED_Q_kq2 11 /* |kq2| < 16 */
+#define SPIDERCRANE4_DFL_FIXED_Q_T1_max 22 /* |T1_max| < 512 */
+#define SPIDERCRANE4_DFL_FIXED_Q_T2_max 22 /* |T2_max| < 512 */
+#define SPIDERCRANE4_DFL_FIXED_Q_T3_max 22 /* |T3_max| < 512 */
+#define SPIDERCRANE4_DFL_FIXED_Q_T4_max 22 /* |T4_max| < 512 */
+#define SPIDERCRANE4_DFL_FIXED_Q_lam 24 /* |lam| < 128 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dlam 29 /* |dlam| < 4 */
+#define SPIDERCRANE4_DFL_FIXED_Q_started 29 /* |started| < 4 */
+#define SPIDERCRANE4_DFL_FIXED_Q_T1 26 /* |T1| < 32 */
+#define SPIDERCRANE4_DFL_FIXED_Q_T2 27 /* |T2| < 16 */
+#define SPIDERCRANE4_DFL_FIXED_Q_T3 26 /* |T3| < 32 */
+#define SPIDERCRANE4_DFL_FIXED_Q_T4 24 /* |T4| < 128 */
+#define SPIDERCRANE4_DFL_FIXED_Q_lam_0 24 /* |lam_0| < 128 */
+#define SPIDERCRANE4_DFL_FIXED_Q_dlam_0 29 /* |dlam_0| < 4 */
+#define SPIDERCRANE4_DFL_FIXED_Q_started_0 29 /* |started_0| < 4 */
+
+/* A value from a source with src fractional bits (a sensor's or a bus's own scale, an
+ * int32_t holding round(value 2^src)) as a field of format Qdst, 0 <= src, dst <= 31:
+ * shifted, rounding half up, and saturated to [-INT32_MAX, INT32_MAX].  *edge is 1 where it
+ * saturated (or src, dst are out of range: 0 is returned), else 0; a measurement passed on
+ * at the edge sets INPUT_RANGE in step.  Right shifts of negative values are arithmetic,
+ * as on every compiler jetgen supports (see spidercrane4_dfl_fixed_fix.h). */
+static inline int32_t spidercrane4_dfl_fixed_to_q(int32_t value, int src, int dst, int *edge)
+{
+    int64_t v = value;
+    *edge = 1;
+    if (src < 0 || src > 31 || dst < 0 || dst > 31) return 0;
+    if (dst >= src) {
+        int64_t top = (int64_t)INT32_MAX >> (dst - src);
+        if (v > top) return INT32_MAX;
+        if (v < -top) return -INT32_MAX;
+        v *= (int64_t)1 << (dst - src);
+    } else {
+        v = (v + ((int64_t)1 << (src - dst - 1))) >> (src - dst);
+    }
+    if (v >= INT32_MAX) return INT32_MAX;
+    if (v <= -INT32_MAX) return -INT32_MAX;
+    *edge = 0;
+    return (int32_t)v;
+}
 #define SPIDERCRANE4_DFL_FIXED_N_INPUTS 4
-#define SPIDERCRANE4_DFL_FIXED_WORK_SIZE 1951 /* int32_t work variables, locals of step() */
+#define SPIDERCRANE4_DFL_FIXED_WORK_SIZE 1983 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t m; /* load mass */
@@ -106,6 +142,10 @@ typedef struct {
     int16_t k4; /* load scheduler gain on dchi */
     int16_t kq1; /* pulley-coordinate gain on y (5.62), second line */
     int16_t kq2; /* pulley-coordinate gain on dy */
+    int32_t T1_max; /* limit of |T1|: beyond it the command is clamped and LIMITED raised */
+    int32_t T2_max; /* limit of |T2|: beyond it the command is clamped and LIMITED raised */
+    int32_t T3_max; /* limit of |T3|: beyond it the command is clamped and LIMITED raised */
+    int32_t T4_max; /* limit of |T4|: beyond it the command is clamped and LIMITED raised */
     int32_t lam_0; /* initial value of lam */
     int32_t dlam_0; /* initial value of dlam */
     int32_t started_0; /* initial value of started */

@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |T1| <= T1_max, |T2| <= T2_max, |T3| <= T3_max, |T4| <= T4_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef SPIDERCRANE4_JSC_DOUBLE_H
 #define SPIDERCRANE4_JSC_DOUBLE_H
@@ -24,15 +27,16 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_JSC_DOUBLE_FINGERPRINT "ccfb78859712d9fa"
+#define SPIDERCRANE4_JSC_DOUBLE_FINGERPRINT "75e8d3a1b3b3bece"
 #define SPIDERCRANE4_JSC_DOUBLE_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_JSC_DOUBLE_OK 0
 #define SPIDERCRANE4_JSC_DOUBLE_BAD_MEASUREMENT 0x100
 #define SPIDERCRANE4_JSC_DOUBLE_BAD_PARAMS 0x200
 #define SPIDERCRANE4_JSC_DOUBLE_BAD_RESULT 0x400
+#define SPIDERCRANE4_JSC_DOUBLE_LIMITED 0x2000
 #define SPIDERCRANE4_JSC_DOUBLE_N_INPUTS 4
-#define SPIDERCRANE4_JSC_DOUBLE_WORK_SIZE 159 /* double work variables, locals of step() */
+#define SPIDERCRANE4_JSC_DOUBLE_WORK_SIZE 160 /* double work variables, locals of step() */
 
 typedef struct {
     double m; /* load mass */
@@ -50,6 +54,10 @@ typedef struct {
     double kq2; /* pulley-coordinate gain on dy */
     double kp; /* cable position gain (5.68) */
     double kd; /* cable velocity gain (5.68) */
+    double T1_max; /* limit of |T1|: beyond it the command is clamped and LIMITED raised */
+    double T2_max; /* limit of |T2|: beyond it the command is clamped and LIMITED raised */
+    double T3_max; /* limit of |T3|: beyond it the command is clamped and LIMITED raised */
+    double T4_max; /* limit of |T4|: beyond it the command is clamped and LIMITED raised */
     double chi1_0; /* initial value of chi1 */
     double dchi1_0; /* initial value of dchi1 */
     double chi2_0; /* initial value of chi2 */

@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |T1| <= T1_max, |T2| <= T2_max, |T3| <= T3_max, |T4| <= T4_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef SPIDERCRANE4_JSC_FLOAT_H
 #define SPIDERCRANE4_JSC_FLOAT_H
@@ -24,15 +27,16 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_JSC_FLOAT_FINGERPRINT "5bbb784d7935fdc7"
+#define SPIDERCRANE4_JSC_FLOAT_FINGERPRINT "866eb57a5330eb1d"
 #define SPIDERCRANE4_JSC_FLOAT_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_JSC_FLOAT_OK 0
 #define SPIDERCRANE4_JSC_FLOAT_BAD_MEASUREMENT 0x100
 #define SPIDERCRANE4_JSC_FLOAT_BAD_PARAMS 0x200
 #define SPIDERCRANE4_JSC_FLOAT_BAD_RESULT 0x400
+#define SPIDERCRANE4_JSC_FLOAT_LIMITED 0x2000
 #define SPIDERCRANE4_JSC_FLOAT_N_INPUTS 4
-#define SPIDERCRANE4_JSC_FLOAT_WORK_SIZE 159 /* float work variables, locals of step() */
+#define SPIDERCRANE4_JSC_FLOAT_WORK_SIZE 160 /* float work variables, locals of step() */
 
 typedef struct {
     float m; /* load mass */
@@ -50,6 +54,10 @@ typedef struct {
     float kq2; /* pulley-coordinate gain on dy */
     float kp; /* cable position gain (5.68) */
     float kd; /* cable velocity gain (5.68) */
+    float T1_max; /* limit of |T1|: beyond it the command is clamped and LIMITED raised */
+    float T2_max; /* limit of |T2|: beyond it the command is clamped and LIMITED raised */
+    float T3_max; /* limit of |T3|: beyond it the command is clamped and LIMITED raised */
+    float T4_max; /* limit of |T4|: beyond it the command is clamped and LIMITED raised */
     float chi1_0; /* initial value of chi1 */
     float dchi1_0; /* initial value of dchi1 */
     float chi2_0; /* initial value of chi2 */

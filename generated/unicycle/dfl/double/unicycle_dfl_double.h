@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |u1| <= v_max, |u2| <= w_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef UNICYCLE_DFL_DOUBLE_H
 #define UNICYCLE_DFL_DOUBLE_H
@@ -24,7 +27,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_DFL_DOUBLE_FINGERPRINT "6d0618bc19fad997"
+#define UNICYCLE_DFL_DOUBLE_FINGERPRINT "7c37024f1b78402a"
 #define UNICYCLE_DFL_DOUBLE_OPTIONS ""
 
 #define UNICYCLE_DFL_DOUBLE_OK 0
@@ -32,8 +35,9 @@ extern "C" {
 #define UNICYCLE_DFL_DOUBLE_BAD_MEASUREMENT 0x100
 #define UNICYCLE_DFL_DOUBLE_BAD_PARAMS 0x200
 #define UNICYCLE_DFL_DOUBLE_BAD_RESULT 0x400
+#define UNICYCLE_DFL_DOUBLE_LIMITED 0x2000
 #define UNICYCLE_DFL_DOUBLE_N_INPUTS 2
-#define UNICYCLE_DFL_DOUBLE_WORK_SIZE 14 /* double work variables, locals of step() */
+#define UNICYCLE_DFL_DOUBLE_WORK_SIZE 20 /* double work variables, locals of step() */
 
 typedef struct {
     double k1; /* scheduler gain on x1 (4.14) */
@@ -42,6 +46,8 @@ typedef struct {
     double k4; /* scheduler gain on chi2 (4.15) */
     double gamma_min; /* DFL: |gamma| below which gamma is reset (Remark 4.2) */
     double gamma_reset; /* DFL: value gamma is reset to, sign kept */
+    double v_max; /* Fouzy: bound on the forward speed (the controller's limit on u1) */
+    double w_max; /* Fouzy: bound on the yaw rate (the controller's limit on u2) */
     double gamma_0; /* initial value of gamma */
 } unicycle_dfl_double_params_t;
 

@@ -26,6 +26,8 @@ static uint32_t unicycle_dfl_fixed_params_hash(const unicycle_dfl_fixed_params_t
     h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->k4);
     h = unicycle_dfl_fixed_mix(h, (uint32_t)p->gamma_min);
     h = unicycle_dfl_fixed_mix(h, (uint32_t)p->gamma_reset);
+    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->v_max);
+    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->w_max);
     (void)p;
     return h;
 }
@@ -35,6 +37,8 @@ static int unicycle_dfl_fixed_params_ok(const unicycle_dfl_fixed_params_t *p)
 {
     if (!(p->gamma_min > 0)) return 0;
     if (!(p->gamma_reset > 0)) return 0;
+    if (!(p->v_max > 0)) return 0;
+    if (!(p->w_max > 0)) return 0;
     (void)p;
     return 1;
 }
@@ -61,7 +65,7 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     const unicycle_dfl_fixed_measurement_t *m, unicycle_dfl_fixed_output_t *out)
 {
     unicycle_dfl_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v18, v19, v20, v21, v22, v23, v24, v25, v26, v27, v29, v33, v35, v36, v37, v38, v39, v40, v41, v42, v44, v5 = 0, v12 = 0, v11 = 0, v13 = 0, v17, v28, v30, v31, v32, v34, v43, v45, v46, v47, v48, v49, v50, v52, v53, v54, v55, v56;
+    int32_t v0, v1, v2, v3, v4, v22, v30, v31, v32, v33, v34, v35, v36, v37, v38, v39, v40, v42, v46, v48, v49, v50, v51, v52, v53, v54, v55, v57, v67, v6 = 0, v13 = 0, v12 = 0, v14 = 0, v18, v19, v23, v41, v43, v44, v45, v47, v56, v58, v59, v60, v61, v62, v63, v64, v68, v76, v77, v78, v79, v80, v82, v83, v84, v85, v27 = 0, v29, v72 = 0, v74;
     int32_t u_[2];
     int32_t z_[1];
     int32_t st_[1];
@@ -72,63 +76,95 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
         out->u2 = 0;
         return UNICYCLE_DFL_FIXED_BAD_PARAMS;
     }
-    v0 = s->gamma;
-    v1 = (v0 == INT32_MIN ? INT32_MAX : (v0 < 0 ? -v0 : v0));
-    v2 = p->gamma_min;
-    v3 = v1 < unicycle_dfl_fixed_rnd(v2, 6);
-    v18 = m->ddx2_ref;
-    v19 = p->k3;
-    v20 = m->x2;
-    v21 = m->x2_ref;
-    v22 = unicycle_dfl_fixed_subs(v20, v21, &ctx);
-    v23 = unicycle_dfl_fixed_mul16_sat(v22, v19, 13, &ctx);
-    v24 = unicycle_dfl_fixed_adds(unicycle_dfl_fixed_rnd(v18, 4), v23, &ctx);
-    v25 = p->k4;
-    v26 = unicycle_dfl_fixed_radians(m->x3);
-    v27 = unicycle_dfl_fixed_sin32(unicycle_dfl_fixed_turns(v26, 29));
-    v29 = m->dx2_ref;
-    v33 = unicycle_dfl_fixed_sin32(unicycle_dfl_fixed_turns(v26, 29) + 0x40000000u);
-    v35 = m->ddx1_ref;
-    v36 = p->k1;
-    v37 = m->x1;
-    v38 = m->x1_ref;
-    v39 = unicycle_dfl_fixed_subs(v37, v38, &ctx);
-    v40 = unicycle_dfl_fixed_mul16_sat(v39, v36, 12, &ctx);
-    v41 = unicycle_dfl_fixed_adds(unicycle_dfl_fixed_rnd(v35, 2), v40, &ctx);
-    v42 = p->k2;
-    v44 = m->dx1_ref;
-    if (v3 != 0) {
-        v5 = v0 < 0;
-        v12 = p->gamma_reset;
-        v11 = v5 != 0 ? (-1073741824) : 1073741824;
-        v13 = unicycle_dfl_fixed_mulr(v12, v11, 36);
+    v0 = p->v_max;
+    v1 = s->gamma;
+    v2 = (v1 == INT32_MIN ? INT32_MAX : (v1 < 0 ? -v1 : v1));
+    v3 = p->gamma_min;
+    v4 = v2 < unicycle_dfl_fixed_rnd(v3, 6);
+    v22 = unicycle_dfl_fixed_shl_sat(-v0, 16, &ctx);
+    v30 = p->w_max;
+    v31 = m->ddx2_ref;
+    v32 = p->k3;
+    v33 = m->x2;
+    v34 = m->x2_ref;
+    v35 = unicycle_dfl_fixed_subs(v33, v34, &ctx);
+    v36 = unicycle_dfl_fixed_mul16_sat(v35, v32, 13, &ctx);
+    v37 = unicycle_dfl_fixed_adds(unicycle_dfl_fixed_rnd(v31, 4), v36, &ctx);
+    v38 = p->k4;
+    v39 = unicycle_dfl_fixed_radians(m->x3);
+    v40 = unicycle_dfl_fixed_sin32(unicycle_dfl_fixed_turns(v39, 29));
+    v42 = m->dx2_ref;
+    v46 = unicycle_dfl_fixed_sin32(unicycle_dfl_fixed_turns(v39, 29) + 0x40000000u);
+    v48 = m->ddx1_ref;
+    v49 = p->k1;
+    v50 = m->x1;
+    v51 = m->x1_ref;
+    v52 = unicycle_dfl_fixed_subs(v50, v51, &ctx);
+    v53 = unicycle_dfl_fixed_mul16_sat(v52, v49, 12, &ctx);
+    v54 = unicycle_dfl_fixed_adds(unicycle_dfl_fixed_rnd(v48, 2), v53, &ctx);
+    v55 = p->k2;
+    v57 = m->dx1_ref;
+    v67 = ((-v30) * 32768);
+    if (v4 != 0) {
+        v6 = v1 < 0;
+        v13 = p->gamma_reset;
+        v12 = v6 != 0 ? (-1073741824) : 1073741824;
+        v14 = unicycle_dfl_fixed_mulr(v13, v12, 36);
     }
-    v17 = v3 != 0 ? v13 : v0;
-    v28 = unicycle_dfl_fixed_mulr_sat(v17, v27, 29, &ctx);
-    v30 = unicycle_dfl_fixed_subs(v28, v29, &ctx);
-    v31 = unicycle_dfl_fixed_mul16_sat(v30, v25, 14, &ctx);
-    v32 = unicycle_dfl_fixed_adds(v24, v31, &ctx);
-    v34 = unicycle_dfl_fixed_mulr_sat(v32, v33, 30, &ctx);
-    v43 = unicycle_dfl_fixed_mulr_sat(v17, v33, 29, &ctx);
-    v45 = unicycle_dfl_fixed_shl_sat(unicycle_dfl_fixed_subs(v43, v44, &ctx), 1, &ctx);
-    v46 = unicycle_dfl_fixed_mul16_sat(v45, v42, 13, &ctx);
-    v47 = unicycle_dfl_fixed_adds(v41, v46, &ctx);
-    v48 = unicycle_dfl_fixed_mulr(v47, v27, 32);
-    v49 = unicycle_dfl_fixed_subs(v34, v48, &ctx);
-    v50 = unicycle_dfl_fixed_divr(v49, v17, 11, 163840, 18, &ctx);
-    v52 = unicycle_dfl_fixed_mulr(v47, v33, 32);
-    v53 = unicycle_dfl_fixed_mulr_sat(v32, v27, 30, &ctx);
-    v54 = unicycle_dfl_fixed_adds(v52, v53, &ctx);
-    v55 = unicycle_dfl_fixed_mul16u(v54, 41943u, 19);
-    v56 = unicycle_dfl_fixed_adds(v17, v55, &ctx);
-    u_[0] = unicycle_dfl_fixed_rnd(v17, 9);
-    u_[1] = ((v50) * 8192);
-    z_[0] = v56;
-    st_[0] = (((0) + 536870912) >> 30);
+    v18 = v4 != 0 ? v14 : v1;
+    v19 = ((v0) * 32768) < unicycle_dfl_fixed_rnd(v18, 3);
+    v23 = unicycle_dfl_fixed_rnd(v18, 2) < v22;
+    v41 = unicycle_dfl_fixed_mulr_sat(v18, v40, 29, &ctx);
+    v43 = unicycle_dfl_fixed_subs(v41, v42, &ctx);
+    v44 = unicycle_dfl_fixed_mul16_sat(v43, v38, 14, &ctx);
+    v45 = unicycle_dfl_fixed_adds(v37, v44, &ctx);
+    v47 = unicycle_dfl_fixed_mulr_sat(v45, v46, 30, &ctx);
+    v56 = unicycle_dfl_fixed_mulr_sat(v18, v46, 29, &ctx);
+    v58 = unicycle_dfl_fixed_shl_sat(unicycle_dfl_fixed_subs(v56, v57, &ctx), 1, &ctx);
+    v59 = unicycle_dfl_fixed_mul16_sat(v58, v55, 13, &ctx);
+    v60 = unicycle_dfl_fixed_adds(v54, v59, &ctx);
+    v61 = unicycle_dfl_fixed_mulr(v60, v40, 32);
+    v62 = unicycle_dfl_fixed_subs(v47, v61, &ctx);
+    v63 = unicycle_dfl_fixed_divr(v62, v18, 11, 163840, 18, &ctx);
+    v64 = ((v30) * 256) < v63;
+    v68 = ((v63) * 128) < v67;
+    v76 = unicycle_dfl_fixed_mulr(v60, v46, 32);
+    v77 = unicycle_dfl_fixed_mulr_sat(v45, v40, 30, &ctx);
+    v78 = unicycle_dfl_fixed_adds(v76, v77, &ctx);
+    v79 = unicycle_dfl_fixed_mul16u(v78, 41943u, 19);
+    v80 = unicycle_dfl_fixed_adds(v18, v79, &ctx);
+    v82 = v19 != 0 || v23 != 0;
+    v83 = v64 != 0 || v68 != 0;
+    v84 = v82 != 0 || v83 != 0;
+    v85 = (((v84 * 1073741824) + 65536) >> 17);
+    if (v19 == 0) {
+        v27 = v23 != 0 ? unicycle_dfl_fixed_shl_sat(v22, 2, &ctx) : v18;
+    }
+    v29 = v19 != 0 ? ((v0) * 512) : unicycle_dfl_fixed_rnd(v27, 9);
+    if (v64 == 0) {
+        v72 = v68 != 0 ? unicycle_dfl_fixed_shl_sat(v67, 6, &ctx) : ((v63) * 8192);
+    }
+    v74 = v64 != 0 ? unicycle_dfl_fixed_shl_sat(v30, 21, &ctx) : v72;
+    u_[0] = v29;
+    u_[1] = v74;
+    z_[0] = v80;
+    st_[0] = v85;
     s->gamma = z_[0];
     out->u1 = u_[0];
     out->u2 = u_[1];
-    status = st_[0] >= 0 && st_[0] <= 255 ? (int)st_[0] : 0;
+    status = st_[0] >= 0 && st_[0] <= 65535 ? (int)st_[0] : 0;
+    /* A measurement at the edge of its format (INT32_MIN, -INT32_MAX or INT32_MAX: what a
+     * saturating conversion gives for a value beyond it) is reported, apart from internal
+     * saturation.  (uint32_t)x + 0x80000001 maps exactly those three to 0, 1 and 2. */
+    if ((uint32_t)m->x1 + 0x80000001u <= 2u
+        || (uint32_t)m->x2 + 0x80000001u <= 2u
+        || (uint32_t)m->x1_ref + 0x80000001u <= 2u
+        || (uint32_t)m->dx1_ref + 0x80000001u <= 2u
+        || (uint32_t)m->ddx1_ref + 0x80000001u <= 2u
+        || (uint32_t)m->x2_ref + 0x80000001u <= 2u
+        || (uint32_t)m->dx2_ref + 0x80000001u <= 2u
+        || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u)
+        status |= UNICYCLE_DFL_FIXED_INPUT_RANGE;
     if (ctx.div_by_zero || ctx.domain) status |= UNICYCLE_DFL_FIXED_DIV_BY_ZERO;
     if (ctx.saturations) {
         status |= UNICYCLE_DFL_FIXED_SATURATED;

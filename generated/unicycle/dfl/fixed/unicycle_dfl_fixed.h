@@ -12,6 +12,11 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |u1| <= v_max, |u2| <= w_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
+ * A measurement at the edge of its fixed-point format sets INPUT_RANGE: it was clipped on
+ * its way in (unicycle_dfl_fixed_to_q below reports that too); internal saturation is SATURATED.
  */
 #ifndef UNICYCLE_DFL_FIXED_H
 #define UNICYCLE_DFL_FIXED_H
@@ -24,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_DFL_FIXED_FINGERPRINT "020a97fa6219c7e8"
+#define UNICYCLE_DFL_FIXED_FINGERPRINT "b2bde3a5b2b5a4cc"
 #define UNICYCLE_DFL_FIXED_OPTIONS ""
 
 #define UNICYCLE_DFL_FIXED_OK 0
@@ -34,33 +39,62 @@ extern "C" {
 #define UNICYCLE_DFL_FIXED_BAD_RESULT 0x400
 #define UNICYCLE_DFL_FIXED_DIV_BY_ZERO 0x800
 #define UNICYCLE_DFL_FIXED_SATURATED 0x1000
+#define UNICYCLE_DFL_FIXED_INPUT_RANGE 0x4000
+#define UNICYCLE_DFL_FIXED_LIMITED 0x2000
 /* Fixed point: field NAME holds round(value * 2^UNICYCLE_DFL_FIXED_Q_NAME) as int32_t, or as
  * int16_t where the parameters struct says so (then saturated to its range).
  * Binary angles (Q_NAME 32): x3 hold round(value * 2^32 / (2 pi)) modulo
  * 2^32, read as int32; the controller reads them modulo 2 pi, so pass the angle as it
  * winds, wrapped: no whole turn is lost.
  */
-#define UNICYCLE_DFL_FIXED_Q_x1 25
-#define UNICYCLE_DFL_FIXED_Q_x2 25
+#define UNICYCLE_DFL_FIXED_Q_x1 25 /* |x1| < 64 */
+#define UNICYCLE_DFL_FIXED_Q_x2 25 /* |x2| < 64 */
 #define UNICYCLE_DFL_FIXED_Q_x3 32
-#define UNICYCLE_DFL_FIXED_Q_x1_ref 25
-#define UNICYCLE_DFL_FIXED_Q_dx1_ref 25
-#define UNICYCLE_DFL_FIXED_Q_ddx1_ref 25
-#define UNICYCLE_DFL_FIXED_Q_x2_ref 25
-#define UNICYCLE_DFL_FIXED_Q_dx2_ref 25
-#define UNICYCLE_DFL_FIXED_Q_ddx2_ref 25
-#define UNICYCLE_DFL_FIXED_Q_k1 10
-#define UNICYCLE_DFL_FIXED_Q_k2 10
-#define UNICYCLE_DFL_FIXED_Q_k3 9
-#define UNICYCLE_DFL_FIXED_Q_k4 10
-#define UNICYCLE_DFL_FIXED_Q_gamma_min 30
-#define UNICYCLE_DFL_FIXED_Q_gamma_reset 30
-#define UNICYCLE_DFL_FIXED_Q_gamma 24
-#define UNICYCLE_DFL_FIXED_Q_u1 15
-#define UNICYCLE_DFL_FIXED_Q_u2 21
-#define UNICYCLE_DFL_FIXED_Q_gamma_0 24
+#define UNICYCLE_DFL_FIXED_Q_x1_ref 25 /* |x1_ref| < 64 */
+#define UNICYCLE_DFL_FIXED_Q_dx1_ref 25 /* |dx1_ref| < 64 */
+#define UNICYCLE_DFL_FIXED_Q_ddx1_ref 25 /* |ddx1_ref| < 64 */
+#define UNICYCLE_DFL_FIXED_Q_x2_ref 25 /* |x2_ref| < 64 */
+#define UNICYCLE_DFL_FIXED_Q_dx2_ref 25 /* |dx2_ref| < 64 */
+#define UNICYCLE_DFL_FIXED_Q_ddx2_ref 25 /* |ddx2_ref| < 64 */
+#define UNICYCLE_DFL_FIXED_Q_k1 10 /* |k1| < 32 */
+#define UNICYCLE_DFL_FIXED_Q_k2 10 /* |k2| < 32 */
+#define UNICYCLE_DFL_FIXED_Q_k3 9 /* |k3| < 64 */
+#define UNICYCLE_DFL_FIXED_Q_k4 10 /* |k4| < 32 */
+#define UNICYCLE_DFL_FIXED_Q_gamma_min 30 /* |gamma_min| < 2 */
+#define UNICYCLE_DFL_FIXED_Q_gamma_reset 30 /* |gamma_reset| < 2 */
+#define UNICYCLE_DFL_FIXED_Q_v_max 6 /* |v_max| < 512 */
+#define UNICYCLE_DFL_FIXED_Q_w_max 0 /* |w_max| < 32768 */
+#define UNICYCLE_DFL_FIXED_Q_gamma 24 /* |gamma| < 128 */
+#define UNICYCLE_DFL_FIXED_Q_u1 15 /* |u1| < 65536 */
+#define UNICYCLE_DFL_FIXED_Q_u2 21 /* |u2| < 1024 */
+#define UNICYCLE_DFL_FIXED_Q_gamma_0 24 /* |gamma_0| < 128 */
+
+/* A value from a source with src fractional bits (a sensor's or a bus's own scale, an
+ * int32_t holding round(value 2^src)) as a field of format Qdst, 0 <= src, dst <= 31:
+ * shifted, rounding half up, and saturated to [-INT32_MAX, INT32_MAX].  *edge is 1 where it
+ * saturated (or src, dst are out of range: 0 is returned), else 0; a measurement passed on
+ * at the edge sets INPUT_RANGE in step.  Right shifts of negative values are arithmetic,
+ * as on every compiler jetgen supports (see unicycle_dfl_fixed_fix.h). */
+static inline int32_t unicycle_dfl_fixed_to_q(int32_t value, int src, int dst, int *edge)
+{
+    int64_t v = value;
+    *edge = 1;
+    if (src < 0 || src > 31 || dst < 0 || dst > 31) return 0;
+    if (dst >= src) {
+        int64_t top = (int64_t)INT32_MAX >> (dst - src);
+        if (v > top) return INT32_MAX;
+        if (v < -top) return -INT32_MAX;
+        v *= (int64_t)1 << (dst - src);
+    } else {
+        v = (v + ((int64_t)1 << (src - dst - 1))) >> (src - dst);
+    }
+    if (v >= INT32_MAX) return INT32_MAX;
+    if (v <= -INT32_MAX) return -INT32_MAX;
+    *edge = 0;
+    return (int32_t)v;
+}
 #define UNICYCLE_DFL_FIXED_N_INPUTS 2
-#define UNICYCLE_DFL_FIXED_WORK_SIZE 47 /* int32_t work variables, locals of step() */
+#define UNICYCLE_DFL_FIXED_WORK_SIZE 63 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k1; /* scheduler gain on x1 (4.14) */
@@ -69,6 +103,8 @@ typedef struct {
     int16_t k4; /* scheduler gain on chi2 (4.15) */
     int32_t gamma_min; /* DFL: |gamma| below which gamma is reset (Remark 4.2) */
     int32_t gamma_reset; /* DFL: value gamma is reset to, sign kept */
+    int16_t v_max; /* Fouzy: bound on the forward speed (the controller's limit on u1) */
+    int16_t w_max; /* Fouzy: bound on the yaw rate (the controller's limit on u2) */
     int32_t gamma_0; /* initial value of gamma */
 } unicycle_dfl_fixed_params_t;
 

@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |u1| <= v_max, |u2| <= w_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef UNICYCLE_DFL_FLOAT_H
 #define UNICYCLE_DFL_FLOAT_H
@@ -24,7 +27,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_DFL_FLOAT_FINGERPRINT "8008aecafc819f12"
+#define UNICYCLE_DFL_FLOAT_FINGERPRINT "0a2c7a57fa70295f"
 #define UNICYCLE_DFL_FLOAT_OPTIONS ""
 
 #define UNICYCLE_DFL_FLOAT_OK 0
@@ -32,8 +35,9 @@ extern "C" {
 #define UNICYCLE_DFL_FLOAT_BAD_MEASUREMENT 0x100
 #define UNICYCLE_DFL_FLOAT_BAD_PARAMS 0x200
 #define UNICYCLE_DFL_FLOAT_BAD_RESULT 0x400
+#define UNICYCLE_DFL_FLOAT_LIMITED 0x2000
 #define UNICYCLE_DFL_FLOAT_N_INPUTS 2
-#define UNICYCLE_DFL_FLOAT_WORK_SIZE 14 /* float work variables, locals of step() */
+#define UNICYCLE_DFL_FLOAT_WORK_SIZE 20 /* float work variables, locals of step() */
 
 typedef struct {
     float k1; /* scheduler gain on x1 (4.14) */
@@ -42,6 +46,8 @@ typedef struct {
     float k4; /* scheduler gain on chi2 (4.15) */
     float gamma_min; /* DFL: |gamma| below which gamma is reset (Remark 4.2) */
     float gamma_reset; /* DFL: value gamma is reset to, sign kept */
+    float v_max; /* Fouzy: bound on the forward speed (the controller's limit on u1) */
+    float w_max; /* Fouzy: bound on the yaw rate (the controller's limit on u2) */
     float gamma_0; /* initial value of gamma */
 } unicycle_dfl_float_params_t;
 

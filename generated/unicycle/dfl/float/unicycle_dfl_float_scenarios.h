@@ -14,6 +14,8 @@
     -8.0e+00f, /* k4 */ \
     1.0e-04f, /* gamma_min */ \
     1.0e-03f, /* gamma_reset */ \
+    1.0e+02f, /* v_max */ \
+    1.0e+04f, /* w_max */ \
     1.0e+00f /* gamma_0 */ \
 }
 
@@ -24,6 +26,8 @@
     -6.0e+00f, /* k4 */ \
     1.0e-04f, /* gamma_min */ \
     1.0e-03f, /* gamma_reset */ \
+    1.0e+02f, /* v_max */ \
+    1.0e+04f, /* w_max */ \
     1.0e+00f /* gamma_0 */ \
 }
 

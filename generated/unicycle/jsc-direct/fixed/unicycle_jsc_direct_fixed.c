@@ -26,6 +26,8 @@ static uint32_t unicycle_jsc_direct_fixed_params_hash(const unicycle_jsc_direct_
     h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)(uint16_t)p->k4);
     h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)(uint16_t)p->kp);
     h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)p->eps);
+    h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)(uint16_t)p->v_max);
+    h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)(uint16_t)p->w_max);
     h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)(uint16_t)p->psi);
     h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)(uint16_t)p->wrap);
     (void)p;
@@ -37,6 +39,8 @@ static int unicycle_jsc_direct_fixed_params_ok(const unicycle_jsc_direct_fixed_p
 {
     if (!(p->kp > 0)) return 0;
     if (!(p->eps > 0)) return 0;
+    if (!(p->v_max > 0)) return 0;
+    if (!(p->w_max > 0)) return 0;
     if (!(p->psi == 0 || p->psi == 4096 || p->psi == 8192)) return 0;
     if (!(p->wrap == 0 || p->wrap == 8192)) return 0;
     (void)p;
@@ -48,7 +52,7 @@ int unicycle_jsc_direct_fixed_init(unicycle_jsc_direct_fixed_state_t *s, const u
     uint32_t h = unicycle_jsc_direct_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     unicycle_jsc_direct_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v4, v67;
+    int32_t v17, v80;
     if (!unicycle_jsc_direct_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
         return UNICYCLE_JSC_DIRECT_FIXED_BAD_PARAMS;
@@ -60,9 +64,9 @@ int unicycle_jsc_direct_fixed_init(unicycle_jsc_direct_fixed_state_t *s, const u
     s->pchi1 = p->pchi1_0;
     s->pchi2 = p->pchi2_0;
     s->saturations = 0u;
-    v4 = p->eps;
-    v67 = unicycle_jsc_direct_fixed_sqr(v4, 43);
-    s->derived_0 = v67;
+    v17 = p->eps;
+    v80 = unicycle_jsc_direct_fixed_sqr(v17, 43);
+    s->derived_0 = v80;
     s->saturations = ctx.saturations;
     if (ctx.div_by_zero || ctx.domain) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
@@ -81,7 +85,7 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     const unicycle_jsc_direct_fixed_measurement_t *m, unicycle_jsc_direct_fixed_output_t *out)
 {
     unicycle_jsc_direct_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v35, v36, v49, v88, v89, v90, v91, v92, v114, v115, v116, v117, v118, v7 = 0, v9 = 0, v48 = 0, v10 = 0, v11 = 0, v24 = 0, v37 = 0, v38 = 0, v43 = 0, v44 = 0, v45 = 0, v51 = 0, v52 = 0, v53 = 0, v54 = 0, v55 = 0, v56 = 0, v57 = 0, v58 = 0, v62 = 0, v63 = 0, v64 = 0, v67 = 0, v68 = 0, v69 = 0, v70 = 0, v71 = 0, v72 = 0, v73 = 0, v74 = 0, v75 = 0, v76 = 0, v80 = 0, v81 = 0, v82 = 0, v84 = 0, v86 = 0, v87, v93 = 0, v96 = 0, v98, v99, v102 = 0, v105 = 0, v106 = 0, v107 = 0, v111, v112, v113, v2m;
+    int32_t v0, v1, v2, v3, v4, v5, v8, v9, v16, v17, v18, v19, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v35, v36, v38, v39, v40, v41, v42, v43, v44, v45, v46, v47, v48, v49, v62, v101, v102, v103, v104, v105, v130, v138, v139, v140, v141, v142, v144, v13 = 0, v15, v20 = 0, v22 = 0, v61 = 0, v23 = 0, v24 = 0, v37 = 0, v50 = 0, v51 = 0, v56 = 0, v57 = 0, v58 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v68 = 0, v69 = 0, v70 = 0, v71 = 0, v75 = 0, v76 = 0, v77 = 0, v80 = 0, v81 = 0, v82 = 0, v83 = 0, v84 = 0, v85 = 0, v86 = 0, v87 = 0, v88 = 0, v89 = 0, v93 = 0, v94 = 0, v95 = 0, v97 = 0, v99 = 0, v100, v106 = 0, v109 = 0, v111, v112, v115 = 0, v118 = 0, v119 = 0, v120 = 0, v124, v125, v126, v127, v131, v145, v146, v147, v148, v135 = 0, v137, v3m;
     int32_t u_[2];
     int32_t z_[6];
     int32_t st_[1];
@@ -94,140 +98,161 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
         out->u2 = 0;
         return UNICYCLE_JSC_DIRECT_FIXED_BAD_PARAMS;
     }
-    v0 = s->chi1;
-    v1 = s->chi2;
-    v2 = unicycle_jsc_direct_fixed_polar((v1 == INT32_MIN ? -INT32_MAX : v1), (v0 == INT32_MIN ? -INT32_MAX : v0), &v2m);
-    v3 = v2m;
-    v4 = p->eps;
-    v5 = v3 <= unicycle_jsc_direct_fixed_rnd(v4, 6);
-    v6 = v5 == 0;
-    v12 = m->ddx2_ref;
-    v13 = p->k3;
-    v14 = m->x2;
-    v15 = m->x2_ref;
-    v16 = unicycle_jsc_direct_fixed_subs(v14, v15, &ctx);
-    v17 = unicycle_jsc_direct_fixed_mul16_sat(v16, v13, 13, &ctx);
-    v18 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v12, 4), v17, &ctx);
-    v19 = p->k4;
-    v20 = m->dx2_ref;
-    v21 = unicycle_jsc_direct_fixed_rnd(unicycle_jsc_direct_fixed_subs(v1, v20, &ctx), 1);
-    v22 = unicycle_jsc_direct_fixed_mul16_sat(v21, v19, 13, &ctx);
-    v23 = unicycle_jsc_direct_fixed_adds(v18, v22, &ctx);
-    v25 = m->ddx1_ref;
-    v26 = p->k1;
-    v27 = m->x1;
-    v28 = m->x1_ref;
-    v29 = unicycle_jsc_direct_fixed_rnd(unicycle_jsc_direct_fixed_subs(v27, v28, &ctx), 1);
+    v0 = p->v_max;
+    v1 = s->chi1;
+    v2 = s->chi2;
+    v3 = unicycle_jsc_direct_fixed_polar((v2 == INT32_MIN ? -INT32_MAX : v2), (v1 == INT32_MIN ? -INT32_MAX : v1), &v3m);
+    v4 = v3m;
+    v5 = ((v0) * 32768) < (((v4) + 4) >> 3);
+    v8 = unicycle_jsc_direct_fixed_shl_sat(-v0, 16, &ctx);
+    v9 = (((v4) + 2) >> 2) < v8;
+    v16 = p->w_max;
+    v17 = p->eps;
+    v18 = v4 <= unicycle_jsc_direct_fixed_rnd(v17, 6);
+    v19 = v18 == 0;
+    v25 = m->ddx2_ref;
+    v26 = p->k3;
+    v27 = m->x2;
+    v28 = m->x2_ref;
+    v29 = unicycle_jsc_direct_fixed_subs(v27, v28, &ctx);
     v30 = unicycle_jsc_direct_fixed_mul16_sat(v29, v26, 13, &ctx);
-    v31 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v25, 3), v30, &ctx);
-    v32 = p->k2;
-    v33 = m->dx1_ref;
-    v34 = unicycle_jsc_direct_fixed_subs(v0, v33, &ctx);
-    v35 = unicycle_jsc_direct_fixed_mul16_sat(v34, v32, 14, &ctx);
-    v36 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_adds(v31, v35, &ctx), 1, &ctx);
-    v49 = s->started;
-    v88 = p->kp;
-    v89 = p->wrap;
-    v90 = v89 == 8192;
-    v91 = m->x3;
-    v92 = v5 != 0 && v49 != 0;
-    v114 = unicycle_jsc_direct_fixed_mul16u(v36, 41943u, 20);
-    v115 = unicycle_jsc_direct_fixed_adds(v0, v114, &ctx);
-    v116 = unicycle_jsc_direct_fixed_mul16u(v23, 41943u, 18);
-    v117 = unicycle_jsc_direct_fixed_rnd(v1, 1) + (((v116) + 1) >> 1);
-    v118 = v5 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
+    v31 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v25, 4), v30, &ctx);
+    v32 = p->k4;
+    v33 = m->dx2_ref;
+    v34 = unicycle_jsc_direct_fixed_rnd(unicycle_jsc_direct_fixed_subs(v2, v33, &ctx), 1);
+    v35 = unicycle_jsc_direct_fixed_mul16_sat(v34, v32, 13, &ctx);
+    v36 = unicycle_jsc_direct_fixed_adds(v31, v35, &ctx);
+    v38 = m->ddx1_ref;
+    v39 = p->k1;
+    v40 = m->x1;
+    v41 = m->x1_ref;
+    v42 = unicycle_jsc_direct_fixed_rnd(unicycle_jsc_direct_fixed_subs(v40, v41, &ctx), 1);
+    v43 = unicycle_jsc_direct_fixed_mul16_sat(v42, v39, 13, &ctx);
+    v44 = unicycle_jsc_direct_fixed_adds(unicycle_jsc_direct_fixed_rnd(v38, 3), v43, &ctx);
+    v45 = p->k2;
+    v46 = m->dx1_ref;
+    v47 = unicycle_jsc_direct_fixed_subs(v1, v46, &ctx);
+    v48 = unicycle_jsc_direct_fixed_mul16_sat(v47, v45, 14, &ctx);
+    v49 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_adds(v44, v48, &ctx), 1, &ctx);
+    v62 = s->started;
+    v101 = p->kp;
+    v102 = p->wrap;
+    v103 = v102 == 8192;
+    v104 = m->x3;
+    v105 = v18 != 0 && v62 != 0;
+    v130 = ((-v16) * 32768);
+    v138 = unicycle_jsc_direct_fixed_mul16u(v49, 41943u, 20);
+    v139 = unicycle_jsc_direct_fixed_adds(v1, v138, &ctx);
+    v140 = unicycle_jsc_direct_fixed_mul16u(v36, 41943u, 18);
+    v141 = unicycle_jsc_direct_fixed_rnd(v2, 1) + (((v140) + 1) >> 1);
+    v142 = v18 != 0 ? (((1073741824) + 4096) >> 13) : 0;
+    v144 = v5 != 0 || v9 != 0;
     if (v5 == 0) {
-        v7 = p->psi;
-        v9 = v7 == 0;
+        v13 = v9 != 0 ? unicycle_jsc_direct_fixed_shl_sat(v8, 2, &ctx) : v4;
     }
-    if (v5 == 0 && v9 == 0) {
-        v48 = v7 == 4096;
+    v15 = v5 != 0 ? ((v0) * 32768) : unicycle_jsc_direct_fixed_rnd(v13, 3);
+    if (v18 == 0) {
+        v20 = p->psi;
+        v22 = v20 == 0;
     }
-    if ((v5 == 0 && v9 == 0 && v48 != 0) || (v5 == 0 && v9 != 0)) {
-        v10 = unicycle_jsc_direct_fixed_sqr_sat(v3, 28, &ctx);
+    if (v18 == 0 && v22 == 0) {
+        v61 = v20 == 4096;
     }
-    if (v5 == 0 && v9 != 0) {
-        v11 = v10 > 0;
+    if ((v18 == 0 && v22 == 0 && v61 != 0) || (v18 == 0 && v22 != 0)) {
+        v23 = unicycle_jsc_direct_fixed_sqr_sat(v4, 28, &ctx);
     }
-    if (v5 == 0 && v9 != 0 && v11 != 0) {
-        v24 = unicycle_jsc_direct_fixed_mulr_sat(v0, v23, 26, &ctx);
-        v37 = unicycle_jsc_direct_fixed_mulr_sat(v1, v36, 28, &ctx);
-        v38 = unicycle_jsc_direct_fixed_subs(v24, v37, &ctx);
-        v43 = v11 != 0 ? v10 : (((1073741824) + 512) >> 10);
-        v44 = unicycle_jsc_direct_fixed_divr(v38, v43, 15, 172369, 18, &ctx);
+    if (v18 == 0 && v22 != 0) {
+        v24 = v23 > 0;
     }
-    if (v5 == 0 && v9 != 0) {
-        v45 = v11 != 0 ? ((v44) * 8192) : 0;
+    if (v18 == 0 && v22 != 0 && v24 != 0) {
+        v37 = unicycle_jsc_direct_fixed_mulr_sat(v1, v36, 26, &ctx);
+        v50 = unicycle_jsc_direct_fixed_mulr_sat(v2, v49, 28, &ctx);
+        v51 = unicycle_jsc_direct_fixed_subs(v37, v50, &ctx);
+        v56 = v24 != 0 ? v23 : (((1073741824) + 512) >> 10);
+        v57 = unicycle_jsc_direct_fixed_divr(v51, v56, 15, 172369, 18, &ctx);
     }
-    if (v5 == 0 && v9 == 0 && v48 != 0) {
-        v51 = unicycle_jsc_direct_fixed_mul16u(v10, 41943u, 16);
-        v52 = v51 > 0;
-        v53 = v49 != 0 && v52 != 0;
+    if (v18 == 0 && v22 != 0) {
+        v58 = v24 != 0 ? ((v57) * 8192) : 0;
     }
-    if (v5 == 0 && v9 == 0 && v48 != 0 && v53 != 0) {
-        v54 = s->pchi1;
-        v55 = unicycle_jsc_direct_fixed_mulr_sat(v1, v54, 29, &ctx);
-        v56 = s->pchi2;
-        v57 = unicycle_jsc_direct_fixed_mulr_sat(v0, v56, 29, &ctx);
-        v58 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_subs(v55, v57, &ctx), 5, &ctx);
-        v62 = v53 != 0 ? v51 : (((1073741824) + 8) >> 4);
-        v63 = unicycle_jsc_direct_fixed_divr(v58, v62, 15, 173930, 18, &ctx);
+    if (v18 == 0 && v22 == 0 && v61 != 0) {
+        v64 = unicycle_jsc_direct_fixed_mul16u(v23, 41943u, 16);
+        v65 = v64 > 0;
+        v66 = v62 != 0 && v65 != 0;
     }
-    if (v5 == 0 && v9 == 0 && v48 != 0) {
-        v64 = v53 != 0 ? ((v63) * 8192) : 0;
+    if (v18 == 0 && v22 == 0 && v61 != 0 && v66 != 0) {
+        v67 = s->pchi1;
+        v68 = unicycle_jsc_direct_fixed_mulr_sat(v2, v67, 29, &ctx);
+        v69 = s->pchi2;
+        v70 = unicycle_jsc_direct_fixed_mulr_sat(v1, v69, 29, &ctx);
+        v71 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_subs(v68, v70, &ctx), 5, &ctx);
+        v75 = v66 != 0 ? v64 : (((1073741824) + 8) >> 4);
+        v76 = unicycle_jsc_direct_fixed_divr(v71, v75, 15, 173930, 18, &ctx);
     }
-    if (v5 == 0 && v9 == 0 && v48 == 0) {
-        v67 = s->derived_0;
-        v68 = unicycle_jsc_direct_fixed_sqr(v33, 32);
-        v69 = unicycle_jsc_direct_fixed_sqr(v20, 32);
-        v70 = (((v68) + 1) >> 1) + (((v69) + 1) >> 1);
-        v71 = v67 < v70;
-        v72 = v70 > 0;
-        v73 = v71 != 0 && v72 != 0;
+    if (v18 == 0 && v22 == 0 && v61 != 0) {
+        v77 = v66 != 0 ? ((v76) * 8192) : 0;
     }
-    if (v5 == 0 && v9 == 0 && v48 == 0 && v73 != 0) {
-        v74 = unicycle_jsc_direct_fixed_mulr(v12, v33, 32);
-        v75 = unicycle_jsc_direct_fixed_mulr(v20, v25, 32);
-        v76 = (((v74) + 1) >> 1) - (((v75) + 1) >> 1);
-        v80 = v73 != 0 ? unicycle_jsc_direct_fixed_shl_sat(v70, 11, &ctx) : (((1073741824) + 2) >> 2);
-        v81 = unicycle_jsc_direct_fixed_divr(v76, v80, 28, 131072, 18, &ctx);
+    if (v18 == 0 && v22 == 0 && v61 == 0) {
+        v80 = s->derived_0;
+        v81 = unicycle_jsc_direct_fixed_sqr(v46, 32);
+        v82 = unicycle_jsc_direct_fixed_sqr(v33, 32);
+        v83 = (((v81) + 1) >> 1) + (((v82) + 1) >> 1);
+        v84 = v80 < v83;
+        v85 = v83 > 0;
+        v86 = v84 != 0 && v85 != 0;
     }
-    if (v5 == 0 && v9 == 0 && v48 == 0) {
-        v82 = v73 != 0 ? ((v81) * 2048) : 0;
+    if (v18 == 0 && v22 == 0 && v61 == 0 && v86 != 0) {
+        v87 = unicycle_jsc_direct_fixed_mulr(v25, v46, 32);
+        v88 = unicycle_jsc_direct_fixed_mulr(v33, v38, 32);
+        v89 = (((v87) + 1) >> 1) - (((v88) + 1) >> 1);
+        v93 = v86 != 0 ? unicycle_jsc_direct_fixed_shl_sat(v83, 11, &ctx) : (((1073741824) + 2) >> 2);
+        v94 = unicycle_jsc_direct_fixed_divr(v89, v93, 28, 131072, 18, &ctx);
     }
-    if (v5 == 0 && v9 == 0) {
-        v84 = v48 != 0 ? v64 : v82;
+    if (v18 == 0 && v22 == 0 && v61 == 0) {
+        v95 = v86 != 0 ? ((v94) * 2048) : 0;
     }
-    if (v5 == 0) {
-        v86 = v9 != 0 ? v45 : v84;
+    if (v18 == 0 && v22 == 0) {
+        v97 = v61 != 0 ? v77 : v95;
     }
-    v87 = v6 != 0 ? (((v86) + 2048) >> 12) : 0;
-    if (v92 != 0) {
-        v93 = s->ptheta;
+    if (v18 == 0) {
+        v99 = v22 != 0 ? v58 : v97;
     }
-    if (v92 == 0) {
-        v96 = v2;
+    v100 = v19 != 0 ? (((v99) + 2048) >> 12) : 0;
+    if (v105 != 0) {
+        v106 = s->ptheta;
     }
-    v98 = v92 != 0 ? unicycle_jsc_direct_fixed_rnd(v93, 1) : (((v96) + 1) >> 1);
-    v99 = unicycle_jsc_direct_fixed_rnd(v91, 1) - (((v98) + 16) >> 5);
-    if (v90 != 0) {
-        v102 = v99 + (((1686629713) + 32) >> 6);
-        v105 = unicycle_jsc_direct_fixed_floordiv(v102, 41722u, 41, 52707179);
-        v106 = unicycle_jsc_direct_fixed_mulc(v105, 52707179);
-        v107 = unicycle_jsc_direct_fixed_subs(v99, v106, &ctx);
+    if (v105 == 0) {
+        v109 = v3;
     }
-    v111 = v90 != 0 ? v107 : v99;
-    v112 = unicycle_jsc_direct_fixed_mul16_sat(v111, v88, 13, &ctx);
-    v113 = unicycle_jsc_direct_fixed_subs(v87, v112, &ctx);
-    u_[0] = unicycle_jsc_direct_fixed_shl_sat(v3, 1, &ctx);
-    u_[1] = v113;
-    z_[0] = v115;
-    z_[1] = unicycle_jsc_direct_fixed_shl_sat(v117, 1, &ctx);
+    v111 = v105 != 0 ? unicycle_jsc_direct_fixed_rnd(v106, 1) : (((v109) + 1) >> 1);
+    v112 = unicycle_jsc_direct_fixed_rnd(v104, 1) - (((v111) + 16) >> 5);
+    if (v103 != 0) {
+        v115 = v112 + (((1686629713) + 32) >> 6);
+        v118 = unicycle_jsc_direct_fixed_floordiv(v115, 41722u, 41, 52707179);
+        v119 = unicycle_jsc_direct_fixed_mulc(v118, 52707179);
+        v120 = unicycle_jsc_direct_fixed_subs(v112, v119, &ctx);
+    }
+    v124 = v103 != 0 ? v120 : v112;
+    v125 = unicycle_jsc_direct_fixed_mul16_sat(v124, v101, 13, &ctx);
+    v126 = unicycle_jsc_direct_fixed_subs(v100, v125, &ctx);
+    v127 = ((v16) * 32768) < unicycle_jsc_direct_fixed_rnd(v126, 1);
+    v131 = unicycle_jsc_direct_fixed_rnd(v126, 1) < v130;
+    v145 = v127 != 0 || v131 != 0;
+    v146 = v144 != 0 || v145 != 0;
+    v147 = unicycle_jsc_direct_fixed_mulc(v146, 1073741824);
+    v148 = (((v142 + v147) + 65536) >> 17);
+    if (v127 == 0) {
+        v135 = v131 != 0 ? unicycle_jsc_direct_fixed_shl_sat(v130, 1, &ctx) : v126;
+    }
+    v137 = v127 != 0 ? unicycle_jsc_direct_fixed_shl_sat(v16, 16, &ctx) : v135;
+    u_[0] = v15;
+    u_[1] = v137;
+    z_[0] = v139;
+    z_[1] = unicycle_jsc_direct_fixed_shl_sat(v141, 1, &ctx);
     z_[2] = 1073741824;
-    z_[3] = unicycle_jsc_direct_fixed_shl_sat(v98, 1, &ctx);
-    z_[4] = v0;
-    z_[5] = v1;
-    st_[0] = v118;
+    z_[3] = unicycle_jsc_direct_fixed_shl_sat(v111, 1, &ctx);
+    z_[4] = v1;
+    z_[5] = v2;
+    st_[0] = v148;
     s->chi1 = z_[0];
     s->chi2 = z_[1];
     s->started = z_[2];
@@ -236,7 +261,20 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     s->pchi2 = z_[5];
     out->u1 = u_[0];
     out->u2 = u_[1];
-    status = st_[0] >= 0 && st_[0] <= 255 ? (int)st_[0] : 0;
+    status = st_[0] >= 0 && st_[0] <= 65535 ? (int)st_[0] : 0;
+    /* A measurement at the edge of its format (INT32_MIN, -INT32_MAX or INT32_MAX: what a
+     * saturating conversion gives for a value beyond it) is reported, apart from internal
+     * saturation.  (uint32_t)x + 0x80000001 maps exactly those three to 0, 1 and 2. */
+    if ((uint32_t)m->x1 + 0x80000001u <= 2u
+        || (uint32_t)m->x2 + 0x80000001u <= 2u
+        || (uint32_t)m->x3 + 0x80000001u <= 2u
+        || (uint32_t)m->x1_ref + 0x80000001u <= 2u
+        || (uint32_t)m->dx1_ref + 0x80000001u <= 2u
+        || (uint32_t)m->ddx1_ref + 0x80000001u <= 2u
+        || (uint32_t)m->x2_ref + 0x80000001u <= 2u
+        || (uint32_t)m->dx2_ref + 0x80000001u <= 2u
+        || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u)
+        status |= UNICYCLE_JSC_DIRECT_FIXED_INPUT_RANGE;
     if (ctx.div_by_zero || ctx.domain) status |= UNICYCLE_JSC_DIRECT_FIXED_DIV_BY_ZERO;
     if (ctx.saturations) {
         status |= UNICYCLE_JSC_DIRECT_FIXED_SATURATED;

@@ -27,6 +27,8 @@ static uint32_t unicycle_jsc_switching_fixed_params_hash(const unicycle_jsc_swit
     h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->kp);
     h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->T_beta);
     h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)p->eps);
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)p->v_max);
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->w_max);
     h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->psi);
     h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->wrap);
     (void)p;
@@ -39,6 +41,8 @@ static int unicycle_jsc_switching_fixed_params_ok(const unicycle_jsc_switching_f
     if (!(p->kp > 0)) return 0;
     if (!(p->T_beta >= 0)) return 0;
     if (!(p->eps > 0)) return 0;
+    if (!(p->v_max > 0)) return 0;
+    if (!(p->w_max > 0)) return 0;
     if (!(p->psi == 0 || p->psi == 4096 || p->psi == 8192)) return 0;
     if (!(p->wrap == 0 || p->wrap == 8192)) return 0;
     (void)p;
@@ -50,7 +54,7 @@ int unicycle_jsc_switching_fixed_init(unicycle_jsc_switching_fixed_state_t *s, c
     uint32_t h = unicycle_jsc_switching_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     unicycle_jsc_switching_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v8, v13, v14, v16, v17, v18, v19, v20, v21, v24, v93;
+    int32_t v9, v14, v15, v17, v18, v19, v20, v21, v22, v25, v106;
     if (!unicycle_jsc_switching_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
         return UNICYCLE_JSC_SWITCHING_FIXED_BAD_PARAMS;
@@ -68,19 +72,19 @@ int unicycle_jsc_switching_fixed_init(unicycle_jsc_switching_fixed_state_t *s, c
     s->tb = p->tb_0;
     s->switches = p->switches_0;
     s->saturations = 0u;
-    v8 = p->eps;
-    v13 = p->k2;
-    v14 = unicycle_jsc_switching_fixed_shl_sat((v13 * v13), 4, &ctx);
-    v16 = p->k1;
-    v17 = unicycle_jsc_switching_fixed_mul16(1073741824, v16, 19);
-    v18 = unicycle_jsc_switching_fixed_adds(v14, v17, &ctx);
-    v19 = (((((0) + 2048) >> 12)) > (v18) ? ((((0) + 2048) >> 12)) : (v18));
-    v20 = unicycle_jsc_switching_fixed_sqrtr((v19 < 0 ? (ctx.domain++, 0u) : (uint32_t)v19), 4);
-    v21 = ((((v13) * 64) - v20) * 512);
-    v24 = unicycle_jsc_switching_fixed_mul16u_sat(v21, 32768u, 15, &ctx);
-    v93 = unicycle_jsc_switching_fixed_sqr(v8, 43);
-    s->derived_0 = v24;
-    s->derived_1 = v93;
+    v9 = p->eps;
+    v14 = p->k2;
+    v15 = unicycle_jsc_switching_fixed_shl_sat((v14 * v14), 4, &ctx);
+    v17 = p->k1;
+    v18 = unicycle_jsc_switching_fixed_mul16(1073741824, v17, 19);
+    v19 = unicycle_jsc_switching_fixed_adds(v15, v18, &ctx);
+    v20 = (((((0) + 2048) >> 12)) > (v19) ? ((((0) + 2048) >> 12)) : (v19));
+    v21 = unicycle_jsc_switching_fixed_sqrtr((v20 < 0 ? (ctx.domain++, 0u) : (uint32_t)v20), 4);
+    v22 = ((((v14) * 64) - v21) * 512);
+    v25 = unicycle_jsc_switching_fixed_mul16u_sat(v22, 32768u, 15, &ctx);
+    v106 = unicycle_jsc_switching_fixed_sqr(v9, 43);
+    s->derived_0 = v25;
+    s->derived_1 = v106;
     s->saturations = ctx.saturations;
     if (ctx.div_by_zero || ctx.domain) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
@@ -99,7 +103,7 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     const unicycle_jsc_switching_fixed_measurement_t *m, unicycle_jsc_switching_fixed_output_t *out)
 {
     unicycle_jsc_switching_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v1, v2, v3, v4, v5, v6, v7, v8, v9, v10, v11, v13, v16, v25, v32, v42, v43, v44, v45, v46, v47, v48, v49, v50, v51, v52, v53, v55, v56, v57, v58, v59, v60, v61, v62, v63, v75, v114, v115, v116, v117, v119, v120, v128, v143, v171, v172, v173, v174, v181, v183, v24 = 0, v26 = 0, v27 = 0, v28 = 0, v29 = 0, v34, v35, v36, v37, v157, v175, v176, v177, v178, v180, v182, v38 = 0, v39 = 0, v74 = 0, v40 = 0, v41 = 0, v54 = 0, v64 = 0, v65 = 0, v69 = 0, v70 = 0, v71 = 0, v77 = 0, v78 = 0, v79 = 0, v80 = 0, v81 = 0, v82 = 0, v83 = 0, v84 = 0, v88 = 0, v89 = 0, v90 = 0, v93 = 0, v94 = 0, v95 = 0, v96 = 0, v97 = 0, v98 = 0, v99 = 0, v100 = 0, v101 = 0, v102 = 0, v106 = 0, v107 = 0, v108 = 0, v110 = 0, v112 = 0, v113, v121 = 0, v124 = 0, v126, v127, v129 = 0, v130 = 0, v132 = 0, v144 = 0, v145 = 0, v136 = 0, v148 = 0, v138 = 0, v140 = 0, v141, v142, v149 = 0, v151 = 0, v152, v153, v154, v155, v156, v158, v159 = 0, v162 = 0, v163 = 0, v164 = 0, v168, v169, v170, v6m;
+    int32_t v0, v2, v3, v4, v5, v6, v7, v8, v9, v10, v11, v12, v14, v17, v26, v33, v42, v50, v55, v56, v57, v58, v59, v60, v61, v62, v63, v64, v65, v66, v68, v69, v70, v71, v72, v73, v74, v75, v76, v88, v127, v128, v129, v130, v132, v133, v141, v156, v187, v195, v196, v197, v198, v205, v207, v25 = 0, v27 = 0, v28 = 0, v29 = 0, v30 = 0, v35, v36, v37, v38, v39, v43, v170, v199, v200, v201, v202, v204, v206, v209, v47 = 0, v49, v51 = 0, v52 = 0, v87 = 0, v53 = 0, v54 = 0, v67 = 0, v77 = 0, v78 = 0, v82 = 0, v83 = 0, v84 = 0, v90 = 0, v91 = 0, v92 = 0, v93 = 0, v94 = 0, v95 = 0, v96 = 0, v97 = 0, v101 = 0, v102 = 0, v103 = 0, v106 = 0, v107 = 0, v108 = 0, v109 = 0, v110 = 0, v111 = 0, v112 = 0, v113 = 0, v114 = 0, v115 = 0, v119 = 0, v120 = 0, v121 = 0, v123 = 0, v125 = 0, v126, v134 = 0, v137 = 0, v139, v140, v142 = 0, v143 = 0, v145 = 0, v157 = 0, v158 = 0, v149 = 0, v161 = 0, v151 = 0, v153 = 0, v154, v155, v162 = 0, v164 = 0, v165, v166, v167, v168, v169, v171, v172 = 0, v175 = 0, v176 = 0, v177 = 0, v181, v182, v183, v184, v188, v210, v211, v212, v213, v192 = 0, v194, v7m;
     int32_t u_[2];
     int32_t z_[12];
     int32_t st_[1];
@@ -114,206 +118,227 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
         out->u2 = 0;
         return UNICYCLE_JSC_SWITCHING_FIXED_BAD_PARAMS;
     }
-    v1 = p->T_beta;
-    v2 = s->tb;
-    v3 = ((v1) * 32) < v2;
-    v4 = s->chi1;
-    v5 = s->chi2;
-    v6 = unicycle_jsc_switching_fixed_polar((v5 == INT32_MIN ? -INT32_MAX : v5), (v4 == INT32_MIN ? -INT32_MAX : v4), &v6m);
-    v7 = v6m;
-    v8 = p->eps;
-    v9 = v7 <= unicycle_jsc_switching_fixed_rnd(v8, 6);
-    v10 = v9 == 0;
-    v11 = v3 != 0 && v10 != 0;
-    v13 = p->k2;
-    v16 = p->k1;
-    v25 = m->x1;
-    v32 = s->beta;
-    v42 = m->ddx2_ref;
-    v43 = p->k3;
-    v44 = m->x2;
-    v45 = m->x2_ref;
-    v46 = unicycle_jsc_switching_fixed_subs(v44, v45, &ctx);
-    v47 = unicycle_jsc_switching_fixed_mul16_sat(v46, v43, 11, &ctx);
-    v48 = unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v42, 4), v47, &ctx);
-    v49 = p->k4;
-    v50 = m->dx2_ref;
-    v51 = unicycle_jsc_switching_fixed_subs(v5, v50, &ctx);
-    v52 = unicycle_jsc_switching_fixed_mul16_sat(v51, v49, 11, &ctx);
-    v53 = unicycle_jsc_switching_fixed_adds(v48, v52, &ctx);
-    v55 = m->ddx1_ref;
-    v56 = m->x1_ref;
-    v57 = unicycle_jsc_switching_fixed_subs(v25, v56, &ctx);
-    v58 = unicycle_jsc_switching_fixed_mul16_sat(v57, v16, 11, &ctx);
-    v59 = unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v55, 2), v58, &ctx);
-    v60 = m->dx1_ref;
-    v61 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v4, v60, &ctx), 1, &ctx);
-    v62 = unicycle_jsc_switching_fixed_mul16_sat(v61, v13, 10, &ctx);
-    v63 = unicycle_jsc_switching_fixed_adds(v59, v62, &ctx);
-    v75 = s->started;
-    v114 = p->kp;
-    v115 = p->wrap;
-    v116 = v115 == 8192;
-    v117 = unicycle_jsc_switching_fixed_radians(m->x3);
-    v119 = v117;
-    v120 = v9 != 0 && v75 != 0;
-    v128 = s->n3;
-    v143 = s->kw;
-    v171 = unicycle_jsc_switching_fixed_mul16u(v63, 41943u, 20);
-    v172 = unicycle_jsc_switching_fixed_adds(v4, v171, &ctx);
-    v173 = unicycle_jsc_switching_fixed_mul16u(v53, 41943u, 18);
-    v174 = unicycle_jsc_switching_fixed_adds(v5, v173, &ctx);
-    v181 = s->switches;
-    v183 = v9 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
-    if (v11 != 0) {
-        v24 = s->derived_0;
-        v26 = unicycle_jsc_switching_fixed_mulr_sat(v25, v24, 24, &ctx);
-        v27 = unicycle_jsc_switching_fixed_subs(unicycle_jsc_switching_fixed_rnd(v4, 1), v26, &ctx);
-        v28 = v27 >= 0;
-        v29 = v28 != 0 ? (((1073741824) + 2) >> 2) : 0;
+    v0 = p->v_max;
+    v2 = p->T_beta;
+    v3 = s->tb;
+    v4 = ((v2) * 32) < v3;
+    v5 = s->chi1;
+    v6 = s->chi2;
+    v7 = unicycle_jsc_switching_fixed_polar((v6 == INT32_MIN ? -INT32_MAX : v6), (v5 == INT32_MIN ? -INT32_MAX : v5), &v7m);
+    v8 = v7m;
+    v9 = p->eps;
+    v10 = v8 <= unicycle_jsc_switching_fixed_rnd(v9, 6);
+    v11 = v10 == 0;
+    v12 = v4 != 0 && v11 != 0;
+    v14 = p->k2;
+    v17 = p->k1;
+    v26 = m->x1;
+    v33 = s->beta;
+    v42 = (v0 == INT32_MIN ? INT32_MAX : -v0);
+    v50 = p->w_max;
+    v55 = m->ddx2_ref;
+    v56 = p->k3;
+    v57 = m->x2;
+    v58 = m->x2_ref;
+    v59 = unicycle_jsc_switching_fixed_subs(v57, v58, &ctx);
+    v60 = unicycle_jsc_switching_fixed_mul16_sat(v59, v56, 11, &ctx);
+    v61 = unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v55, 4), v60, &ctx);
+    v62 = p->k4;
+    v63 = m->dx2_ref;
+    v64 = unicycle_jsc_switching_fixed_subs(v6, v63, &ctx);
+    v65 = unicycle_jsc_switching_fixed_mul16_sat(v64, v62, 11, &ctx);
+    v66 = unicycle_jsc_switching_fixed_adds(v61, v65, &ctx);
+    v68 = m->ddx1_ref;
+    v69 = m->x1_ref;
+    v70 = unicycle_jsc_switching_fixed_subs(v26, v69, &ctx);
+    v71 = unicycle_jsc_switching_fixed_mul16_sat(v70, v17, 11, &ctx);
+    v72 = unicycle_jsc_switching_fixed_adds(unicycle_jsc_switching_fixed_rnd(v68, 2), v71, &ctx);
+    v73 = m->dx1_ref;
+    v74 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v5, v73, &ctx), 1, &ctx);
+    v75 = unicycle_jsc_switching_fixed_mul16_sat(v74, v14, 10, &ctx);
+    v76 = unicycle_jsc_switching_fixed_adds(v72, v75, &ctx);
+    v88 = s->started;
+    v127 = p->kp;
+    v128 = p->wrap;
+    v129 = v128 == 8192;
+    v130 = unicycle_jsc_switching_fixed_radians(m->x3);
+    v132 = v130;
+    v133 = v10 != 0 && v88 != 0;
+    v141 = s->n3;
+    v156 = s->kw;
+    v187 = ((-v50) * 32768);
+    v195 = unicycle_jsc_switching_fixed_mul16u(v76, 41943u, 20);
+    v196 = unicycle_jsc_switching_fixed_adds(v5, v195, &ctx);
+    v197 = unicycle_jsc_switching_fixed_mul16u(v66, 41943u, 18);
+    v198 = unicycle_jsc_switching_fixed_adds(v6, v197, &ctx);
+    v205 = s->switches;
+    v207 = v10 != 0 ? (((1073741824) + 4096) >> 13) : 0;
+    if (v12 != 0) {
+        v25 = s->derived_0;
+        v27 = unicycle_jsc_switching_fixed_mulr_sat(v26, v25, 24, &ctx);
+        v28 = unicycle_jsc_switching_fixed_subs(unicycle_jsc_switching_fixed_rnd(v5, 1), v27, &ctx);
+        v29 = v28 >= 0;
+        v30 = v29 != 0 ? (((1073741824) + 2) >> 2) : 0;
     }
-    v34 = v11 != 0 ? v29 : unicycle_jsc_switching_fixed_rnd(v32, 1);
-    v35 = v34;
-    v36 = (((1073741824) + 4) >> 3) - v35;
-    v37 = unicycle_jsc_switching_fixed_mulr_sat(v7, v36, 28, &ctx);
-    v157 = unicycle_jsc_switching_fixed_mulc((v34 >> 28), 421657428);
-    v175 = unicycle_jsc_switching_fixed_rnd(v32, 1) != v34;
-    v176 = v175 == 0;
-    v177 = v176 != 0 ? v2 : 0;
-    v178 = unicycle_jsc_switching_fixed_adds((((10737418) + 1024) >> 11), v177, &ctx);
-    v180 = ((v178) < ((((2097152000) + 2) >> 2)) ? (v178) : ((((2097152000) + 2) >> 2)));
-    v182 = ((v175) * 268435456) + unicycle_jsc_switching_fixed_rnd(v181, 1);
-    if (v9 == 0) {
-        v38 = p->psi;
-        v39 = v38 == 0;
+    v35 = v12 != 0 ? v30 : unicycle_jsc_switching_fixed_rnd(v33, 1);
+    v36 = v35;
+    v37 = (((1073741824) + 4) >> 3) - v36;
+    v38 = unicycle_jsc_switching_fixed_mulr_sat(v8, v37, 27, &ctx);
+    v39 = v0 < unicycle_jsc_switching_fixed_rnd(v38, 2);
+    v43 = unicycle_jsc_switching_fixed_rnd(v38, 2) < v42;
+    v170 = unicycle_jsc_switching_fixed_mulc((v35 >> 28), 421657428);
+    v199 = unicycle_jsc_switching_fixed_rnd(v33, 1) != v35;
+    v200 = v199 == 0;
+    v201 = v200 != 0 ? v3 : 0;
+    v202 = unicycle_jsc_switching_fixed_adds((((10737418) + 1024) >> 11), v201, &ctx);
+    v204 = ((v202) < ((((2097152000) + 2) >> 2)) ? (v202) : ((((2097152000) + 2) >> 2)));
+    v206 = ((v199) * 268435456) + unicycle_jsc_switching_fixed_rnd(v205, 1);
+    v209 = v39 != 0 || v43 != 0;
+    if (v39 == 0) {
+        v47 = v43 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v42, 2, &ctx) : v38;
     }
-    if (v9 == 0 && v39 == 0) {
-        v74 = v38 == 4096;
+    v49 = v39 != 0 ? unicycle_jsc_switching_fixed_rnd(v0, 1) : unicycle_jsc_switching_fixed_rnd(v47, 3);
+    if (v10 == 0) {
+        v51 = p->psi;
+        v52 = v51 == 0;
     }
-    if ((v9 == 0 && v39 == 0 && v74 != 0) || (v9 == 0 && v39 != 0)) {
-        v40 = unicycle_jsc_switching_fixed_sqr_sat(v7, 28, &ctx);
+    if (v10 == 0 && v52 == 0) {
+        v87 = v51 == 4096;
     }
-    if (v9 == 0 && v39 != 0) {
-        v41 = v40 > 0;
+    if ((v10 == 0 && v52 == 0 && v87 != 0) || (v10 == 0 && v52 != 0)) {
+        v53 = unicycle_jsc_switching_fixed_sqr_sat(v8, 28, &ctx);
     }
-    if (v9 == 0 && v39 != 0 && v41 != 0) {
-        v54 = unicycle_jsc_switching_fixed_mulr_sat(v4, v53, 26, &ctx);
-        v64 = unicycle_jsc_switching_fixed_mulr_sat(v5, v63, 28, &ctx);
-        v65 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v54, v64, &ctx), 1, &ctx);
-        v69 = v41 != 0 ? v40 : (((1073741824) + 512) >> 10);
-        v70 = unicycle_jsc_switching_fixed_divr(v65, v69, 14, 171720, 18, &ctx);
+    if (v10 == 0 && v52 != 0) {
+        v54 = v53 > 0;
     }
-    if (v9 == 0 && v39 != 0) {
-        v71 = v41 != 0 ? ((v70) * 8192) : 0;
+    if (v10 == 0 && v52 != 0 && v54 != 0) {
+        v67 = unicycle_jsc_switching_fixed_mulr_sat(v5, v66, 26, &ctx);
+        v77 = unicycle_jsc_switching_fixed_mulr_sat(v6, v76, 28, &ctx);
+        v78 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v67, v77, &ctx), 1, &ctx);
+        v82 = v54 != 0 ? v53 : (((1073741824) + 512) >> 10);
+        v83 = unicycle_jsc_switching_fixed_divr(v78, v82, 14, 171720, 18, &ctx);
     }
-    if (v9 == 0 && v39 == 0 && v74 != 0) {
-        v77 = unicycle_jsc_switching_fixed_mul16u_sat(v40, 41943u, 15, &ctx);
-        v78 = v77 > 0;
-        v79 = v75 != 0 && v78 != 0;
+    if (v10 == 0 && v52 != 0) {
+        v84 = v54 != 0 ? ((v83) * 8192) : 0;
     }
-    if (v9 == 0 && v39 == 0 && v74 != 0 && v79 != 0) {
-        v80 = s->pchi1;
-        v81 = unicycle_jsc_switching_fixed_mulr_sat(v5, v80, 29, &ctx);
-        v82 = s->pchi2;
-        v83 = unicycle_jsc_switching_fixed_mulr_sat(v4, v82, 28, &ctx);
-        v84 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v81, v83, &ctx), 6, &ctx);
-        v88 = v79 != 0 ? v77 : (((1073741824) + 4) >> 3);
-        v89 = unicycle_jsc_switching_fixed_divr(v84, v88, 14, 173930, 18, &ctx);
+    if (v10 == 0 && v52 == 0 && v87 != 0) {
+        v90 = unicycle_jsc_switching_fixed_mul16u_sat(v53, 41943u, 15, &ctx);
+        v91 = v90 > 0;
+        v92 = v88 != 0 && v91 != 0;
     }
-    if (v9 == 0 && v39 == 0 && v74 != 0) {
-        v90 = v79 != 0 ? ((v89) * 8192) : 0;
+    if (v10 == 0 && v52 == 0 && v87 != 0 && v92 != 0) {
+        v93 = s->pchi1;
+        v94 = unicycle_jsc_switching_fixed_mulr_sat(v6, v93, 29, &ctx);
+        v95 = s->pchi2;
+        v96 = unicycle_jsc_switching_fixed_mulr_sat(v5, v95, 28, &ctx);
+        v97 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v94, v96, &ctx), 6, &ctx);
+        v101 = v92 != 0 ? v90 : (((1073741824) + 4) >> 3);
+        v102 = unicycle_jsc_switching_fixed_divr(v97, v101, 14, 173930, 18, &ctx);
     }
-    if (v9 == 0 && v39 == 0 && v74 == 0) {
-        v93 = s->derived_1;
-        v94 = unicycle_jsc_switching_fixed_sqr(v60, 32);
-        v95 = unicycle_jsc_switching_fixed_sqr(v50, 32);
-        v96 = (((v94) + 1) >> 1) + (((v95) + 1) >> 1);
-        v97 = v93 < v96;
-        v98 = v96 > 0;
-        v99 = v97 != 0 && v98 != 0;
+    if (v10 == 0 && v52 == 0 && v87 != 0) {
+        v103 = v92 != 0 ? ((v102) * 8192) : 0;
     }
-    if (v9 == 0 && v39 == 0 && v74 == 0 && v99 != 0) {
-        v100 = unicycle_jsc_switching_fixed_mulr(v42, v60, 32);
-        v101 = unicycle_jsc_switching_fixed_mulr(v50, v55, 32);
-        v102 = (((v100) + 1) >> 1) - (((v101) + 1) >> 1);
-        v106 = v99 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v96, 11, &ctx) : (((1073741824) + 2) >> 2);
-        v107 = unicycle_jsc_switching_fixed_divr(v102, v106, 28, 131072, 18, &ctx);
+    if (v10 == 0 && v52 == 0 && v87 == 0) {
+        v106 = s->derived_1;
+        v107 = unicycle_jsc_switching_fixed_sqr(v73, 32);
+        v108 = unicycle_jsc_switching_fixed_sqr(v63, 32);
+        v109 = (((v107) + 1) >> 1) + (((v108) + 1) >> 1);
+        v110 = v106 < v109;
+        v111 = v109 > 0;
+        v112 = v110 != 0 && v111 != 0;
     }
-    if (v9 == 0 && v39 == 0 && v74 == 0) {
-        v108 = v99 != 0 ? ((v107) * 8192) : 0;
+    if (v10 == 0 && v52 == 0 && v87 == 0 && v112 != 0) {
+        v113 = unicycle_jsc_switching_fixed_mulr(v55, v73, 32);
+        v114 = unicycle_jsc_switching_fixed_mulr(v63, v68, 32);
+        v115 = (((v113) + 1) >> 1) - (((v114) + 1) >> 1);
+        v119 = v112 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v109, 11, &ctx) : (((1073741824) + 2) >> 2);
+        v120 = unicycle_jsc_switching_fixed_divr(v115, v119, 28, 131072, 18, &ctx);
     }
-    if (v9 == 0 && v39 == 0) {
-        v110 = v74 != 0 ? v90 : (((v108) + 2) >> 2);
+    if (v10 == 0 && v52 == 0 && v87 == 0) {
+        v121 = v112 != 0 ? ((v120) * 8192) : 0;
     }
-    if (v9 == 0) {
-        v112 = v39 != 0 ? v71 : v110;
+    if (v10 == 0 && v52 == 0) {
+        v123 = v87 != 0 ? v103 : (((v121) + 2) >> 2);
     }
-    v113 = v10 != 0 ? (((v112) + 4) >> 3) : 0;
-    if (v75 != 0 || v120 != 0) {
-        v121 = s->ptheta;
+    if (v10 == 0) {
+        v125 = v52 != 0 ? v84 : v123;
     }
-    if (v120 == 0) {
-        v124 = v6;
+    v126 = v11 != 0 ? (((v125) + 4) >> 3) : 0;
+    if (v88 != 0 || v133 != 0) {
+        v134 = s->ptheta;
     }
-    v126 = v120 != 0 ? v121 : (((v124) + 2) >> 2);
-    v127 = (((v119) + 4) >> 3) - unicycle_jsc_switching_fixed_rnd(v126, 1);
-    if (v75 != 0) {
-        v129 = s->pa3;
-        v130 = (((v119) + 4) >> 3) - unicycle_jsc_switching_fixed_rnd(v129, 1);
-        v132 = v130 < ((((-1686629713)) + 4) >> 3);
-        v144 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v126, v121, &ctx), 1, &ctx);
-        v145 = v144 < ((((-1686629713)) + 1) >> 1);
+    if (v133 == 0) {
+        v137 = v7;
     }
-    if (v75 != 0 && v132 == 0) {
-        v136 = (((1686629713) + 4) >> 3) < v130;
+    v139 = v133 != 0 ? v134 : (((v137) + 2) >> 2);
+    v140 = (((v132) + 4) >> 3) - unicycle_jsc_switching_fixed_rnd(v139, 1);
+    if (v88 != 0) {
+        v142 = s->pa3;
+        v143 = (((v132) + 4) >> 3) - unicycle_jsc_switching_fixed_rnd(v142, 1);
+        v145 = v143 < ((((-1686629713)) + 4) >> 3);
+        v157 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v139, v134, &ctx), 1, &ctx);
+        v158 = v157 < ((((-1686629713)) + 1) >> 1);
     }
-    if (v75 != 0 && v145 == 0) {
-        v148 = (((1686629713) + 1) >> 1) < v144;
+    if (v88 != 0 && v145 == 0) {
+        v149 = (((1686629713) + 4) >> 3) < v143;
     }
-    if (v75 != 0 && v132 == 0) {
-        v138 = v136 != 0 ? (-1073741824) : 0;
+    if (v88 != 0 && v158 == 0) {
+        v161 = (((1686629713) + 1) >> 1) < v157;
     }
-    if (v75 != 0) {
-        v140 = v132 != 0 ? 1073741824 : v138;
+    if (v88 != 0 && v145 == 0) {
+        v151 = v149 != 0 ? (-1073741824) : 0;
     }
-    v141 = v75 != 0 ? (((v140) + 536870912) >> 30) : 0;
-    v142 = unicycle_jsc_switching_fixed_adds(v128, v141, &ctx);
-    if (v75 != 0 && v145 == 0) {
-        v149 = v148 != 0 ? (-1073741824) : 0;
+    if (v88 != 0) {
+        v153 = v145 != 0 ? 1073741824 : v151;
     }
-    if (v75 != 0) {
-        v151 = v145 != 0 ? 1073741824 : v149;
+    v154 = v88 != 0 ? (((v153) + 536870912) >> 30) : 0;
+    v155 = unicycle_jsc_switching_fixed_adds(v141, v154, &ctx);
+    if (v88 != 0 && v158 == 0) {
+        v162 = v161 != 0 ? (-1073741824) : 0;
     }
-    v152 = v75 != 0 ? (((v151) + 536870912) >> 30) : 0;
-    v153 = unicycle_jsc_switching_fixed_subs(v143, v152, &ctx);
-    v154 = unicycle_jsc_switching_fixed_adds(v142, v153, &ctx);
-    v155 = unicycle_jsc_switching_fixed_mulc_sat(v154, 421657428, 5, &ctx);
-    v156 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_adds(v127, v155, &ctx), 1, &ctx);
-    v158 = unicycle_jsc_switching_fixed_adds(v156, v157, &ctx);
-    if (v116 != 0) {
-        v159 = (((1686629713) + 4) >> 3) + unicycle_jsc_switching_fixed_rnd(v158, 1);
-        v162 = unicycle_jsc_switching_fixed_floordiv(v159, 41722u, 44, 421657428);
-        v163 = unicycle_jsc_switching_fixed_mulc(v162, 421657428);
-        v164 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(unicycle_jsc_switching_fixed_rnd(v158, 1), v163, &ctx), 1, &ctx);
+    if (v88 != 0) {
+        v164 = v158 != 0 ? 1073741824 : v162;
     }
-    v168 = v116 != 0 ? v164 : v158;
-    v169 = unicycle_jsc_switching_fixed_mul16_sat(v168, v114, 11, &ctx);
-    v170 = unicycle_jsc_switching_fixed_subs(v113, v169, &ctx);
-    u_[0] = v37;
-    u_[1] = v170;
-    z_[0] = v172;
-    z_[1] = v174;
+    v165 = v88 != 0 ? (((v164) + 536870912) >> 30) : 0;
+    v166 = unicycle_jsc_switching_fixed_subs(v156, v165, &ctx);
+    v167 = unicycle_jsc_switching_fixed_adds(v155, v166, &ctx);
+    v168 = unicycle_jsc_switching_fixed_mulc_sat(v167, 421657428, 5, &ctx);
+    v169 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_adds(v140, v168, &ctx), 1, &ctx);
+    v171 = unicycle_jsc_switching_fixed_adds(v169, v170, &ctx);
+    if (v129 != 0) {
+        v172 = (((1686629713) + 4) >> 3) + unicycle_jsc_switching_fixed_rnd(v171, 1);
+        v175 = unicycle_jsc_switching_fixed_floordiv(v172, 41722u, 44, 421657428);
+        v176 = unicycle_jsc_switching_fixed_mulc(v175, 421657428);
+        v177 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(unicycle_jsc_switching_fixed_rnd(v171, 1), v176, &ctx), 1, &ctx);
+    }
+    v181 = v129 != 0 ? v177 : v171;
+    v182 = unicycle_jsc_switching_fixed_mul16_sat(v181, v127, 11, &ctx);
+    v183 = unicycle_jsc_switching_fixed_subs(v126, v182, &ctx);
+    v184 = ((v50) * 32768) < unicycle_jsc_switching_fixed_rnd(v183, 10);
+    v188 = unicycle_jsc_switching_fixed_rnd(v183, 10) < v187;
+    v210 = v184 != 0 || v188 != 0;
+    v211 = v209 != 0 || v210 != 0;
+    v212 = unicycle_jsc_switching_fixed_mulc(v211, 1073741824);
+    v213 = (((v207 + v212) + 65536) >> 17);
+    if (v184 == 0) {
+        v192 = v188 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v187, 10, &ctx) : v183;
+    }
+    v194 = v184 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v50, 25, &ctx) : v192;
+    u_[0] = v49;
+    u_[1] = v194;
+    z_[0] = v196;
+    z_[1] = v198;
     z_[2] = (((1073741824) + 1) >> 1);
-    z_[3] = v126;
-    z_[4] = unicycle_jsc_switching_fixed_shl_sat(v4, 1, &ctx);
-    z_[5] = v5;
-    z_[6] = v153;
-    z_[7] = v142;
-    z_[8] = (((v119) + 2) >> 2);
-    z_[9] = unicycle_jsc_switching_fixed_shl_sat(v34, 1, &ctx);
-    z_[10] = v180;
-    z_[11] = unicycle_jsc_switching_fixed_shl_sat(v182, 1, &ctx);
-    st_[0] = v183;
+    z_[3] = v139;
+    z_[4] = unicycle_jsc_switching_fixed_shl_sat(v5, 1, &ctx);
+    z_[5] = v6;
+    z_[6] = v166;
+    z_[7] = v155;
+    z_[8] = (((v132) + 2) >> 2);
+    z_[9] = unicycle_jsc_switching_fixed_shl_sat(v35, 1, &ctx);
+    z_[10] = v204;
+    z_[11] = unicycle_jsc_switching_fixed_shl_sat(v206, 1, &ctx);
+    st_[0] = v213;
     s->chi1 = z_[0];
     s->chi2 = z_[1];
     s->started = z_[2];
@@ -328,7 +353,19 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     s->switches = z_[11];
     out->u1 = u_[0];
     out->u2 = u_[1];
-    status = st_[0] >= 0 && st_[0] <= 255 ? (int)st_[0] : 0;
+    status = st_[0] >= 0 && st_[0] <= 65535 ? (int)st_[0] : 0;
+    /* A measurement at the edge of its format (INT32_MIN, -INT32_MAX or INT32_MAX: what a
+     * saturating conversion gives for a value beyond it) is reported, apart from internal
+     * saturation.  (uint32_t)x + 0x80000001 maps exactly those three to 0, 1 and 2. */
+    if ((uint32_t)m->x1 + 0x80000001u <= 2u
+        || (uint32_t)m->x2 + 0x80000001u <= 2u
+        || (uint32_t)m->x1_ref + 0x80000001u <= 2u
+        || (uint32_t)m->dx1_ref + 0x80000001u <= 2u
+        || (uint32_t)m->ddx1_ref + 0x80000001u <= 2u
+        || (uint32_t)m->x2_ref + 0x80000001u <= 2u
+        || (uint32_t)m->dx2_ref + 0x80000001u <= 2u
+        || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u)
+        status |= UNICYCLE_JSC_SWITCHING_FIXED_INPUT_RANGE;
     if (ctx.div_by_zero || ctx.domain) status |= UNICYCLE_JSC_SWITCHING_FIXED_DIV_BY_ZERO;
     if (ctx.saturations) {
         status |= UNICYCLE_JSC_SWITCHING_FIXED_SATURATED;

@@ -12,6 +12,9 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |u1| <= v_max, |u2| <= w_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
  */
 #ifndef UNICYCLE_JSC_DOUBLE_H
 #define UNICYCLE_JSC_DOUBLE_H
@@ -24,7 +27,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DOUBLE_FINGERPRINT "d54c0d02d6519356"
+#define UNICYCLE_JSC_DOUBLE_FINGERPRINT "2f3d0c5e04c69cfa"
 #define UNICYCLE_JSC_DOUBLE_OPTIONS ""
 
 #define UNICYCLE_JSC_DOUBLE_OK 0
@@ -32,8 +35,9 @@ extern "C" {
 #define UNICYCLE_JSC_DOUBLE_BAD_MEASUREMENT 0x100
 #define UNICYCLE_JSC_DOUBLE_BAD_PARAMS 0x200
 #define UNICYCLE_JSC_DOUBLE_BAD_RESULT 0x400
+#define UNICYCLE_JSC_DOUBLE_LIMITED 0x2000
 #define UNICYCLE_JSC_DOUBLE_N_INPUTS 2
-#define UNICYCLE_JSC_DOUBLE_WORK_SIZE 33 /* double work variables, locals of step() */
+#define UNICYCLE_JSC_DOUBLE_WORK_SIZE 45 /* double work variables, locals of step() */
 
 typedef struct {
     double k1; /* scheduler gain on x1 (4.14) */
@@ -42,6 +46,8 @@ typedef struct {
     double k4; /* scheduler gain on chi2 (4.15) */
     double kp; /* heading gain of (4.17) */
     double eps; /* |chi| below which the feedforward psi is dropped */
+    double v_max; /* Fouzy: bound on the forward speed (the controller's limit on u1) */
+    double w_max; /* Fouzy: bound on the yaw rate (the controller's limit on u2) */
     double psi; /* feedforward of u2: (4.110), (4.111) or (4.112) (0 continuous, 1 difference, 2 reference) */
     double wrap; /* heading error bounded to [-pi, pi) (4.6.2) (0 no, 1 yes) */
     double chi1_0; /* initial value of chi1 */

@@ -26,6 +26,8 @@ static uint32_t unicycle_jsc_fixed_params_hash(const unicycle_jsc_fixed_params_t
     h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k4);
     h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kp);
     h = unicycle_jsc_fixed_mix(h, (uint32_t)p->eps);
+    h = unicycle_jsc_fixed_mix(h, (uint32_t)p->v_max);
+    h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->w_max);
     h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->psi);
     h = unicycle_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->wrap);
     (void)p;
@@ -37,6 +39,8 @@ static int unicycle_jsc_fixed_params_ok(const unicycle_jsc_fixed_params_t *p)
 {
     if (!(p->kp > 0)) return 0;
     if (!(p->eps > 0)) return 0;
+    if (!(p->v_max > 0)) return 0;
+    if (!(p->w_max > 0)) return 0;
     if (!(p->psi == 0 || p->psi == 4096 || p->psi == 8192)) return 0;
     if (!(p->wrap == 0 || p->wrap == 8192)) return 0;
     (void)p;
@@ -48,7 +52,7 @@ int unicycle_jsc_fixed_init(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     uint32_t h = unicycle_jsc_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     unicycle_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v4, v67;
+    int32_t v17, v80;
     if (!unicycle_jsc_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
         return UNICYCLE_JSC_FIXED_BAD_PARAMS;
@@ -63,9 +67,9 @@ int unicycle_jsc_fixed_init(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     s->n3 = p->n3_0;
     s->pa3 = p->pa3_0;
     s->saturations = 0u;
-    v4 = p->eps;
-    v67 = unicycle_jsc_fixed_sqr(v4, 32);
-    s->derived_0 = v67;
+    v17 = p->eps;
+    v80 = unicycle_jsc_fixed_sqr(v17, 32);
+    s->derived_0 = v80;
     s->saturations = ctx.saturations;
     if (ctx.div_by_zero || ctx.domain) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
@@ -84,7 +88,7 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     const unicycle_jsc_fixed_measurement_t *m, unicycle_jsc_fixed_output_t *out)
 {
     unicycle_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v35, v36, v49, v88, v89, v90, v91, v93, v94, v102, v117, v143, v144, v145, v146, v147, v7 = 0, v9 = 0, v48 = 0, v10 = 0, v11 = 0, v24 = 0, v37 = 0, v38 = 0, v43 = 0, v44 = 0, v45 = 0, v51 = 0, v52 = 0, v53 = 0, v54 = 0, v55 = 0, v56 = 0, v57 = 0, v58 = 0, v62 = 0, v63 = 0, v64 = 0, v67 = 0, v68 = 0, v69 = 0, v70 = 0, v71 = 0, v72 = 0, v73 = 0, v74 = 0, v75 = 0, v76 = 0, v80 = 0, v81 = 0, v82 = 0, v84 = 0, v86 = 0, v87, v95 = 0, v98 = 0, v100, v101, v103 = 0, v104 = 0, v106 = 0, v118 = 0, v119 = 0, v110 = 0, v122 = 0, v112 = 0, v114 = 0, v115, v116, v123 = 0, v125 = 0, v126, v127, v128, v129, v130, v131 = 0, v134 = 0, v135 = 0, v136 = 0, v140, v141, v142, v2m;
+    int32_t v0, v1, v2, v3, v4, v5, v8, v9, v16, v17, v18, v19, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v35, v36, v38, v39, v40, v41, v42, v43, v44, v45, v46, v47, v48, v49, v62, v101, v102, v103, v104, v106, v107, v115, v130, v159, v167, v168, v169, v170, v171, v173, v13 = 0, v15, v20 = 0, v22 = 0, v61 = 0, v23 = 0, v24 = 0, v37 = 0, v50 = 0, v51 = 0, v56 = 0, v57 = 0, v58 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v68 = 0, v69 = 0, v70 = 0, v71 = 0, v75 = 0, v76 = 0, v77 = 0, v80 = 0, v81 = 0, v82 = 0, v83 = 0, v84 = 0, v85 = 0, v86 = 0, v87 = 0, v88 = 0, v89 = 0, v93 = 0, v94 = 0, v95 = 0, v97 = 0, v99 = 0, v100, v108 = 0, v111 = 0, v113, v114, v116 = 0, v117 = 0, v119 = 0, v131 = 0, v132 = 0, v123 = 0, v135 = 0, v125 = 0, v127 = 0, v128, v129, v136 = 0, v138 = 0, v139, v140, v141, v142, v143, v144 = 0, v147 = 0, v148 = 0, v149 = 0, v153, v154, v155, v156, v160, v174, v175, v176, v177, v164 = 0, v166, v3m;
     int32_t u_[2];
     int32_t z_[9];
     int32_t st_[1];
@@ -97,178 +101,199 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         out->u2 = 0;
         return UNICYCLE_JSC_FIXED_BAD_PARAMS;
     }
-    v0 = s->chi1;
-    v1 = s->chi2;
-    v2 = unicycle_jsc_fixed_polar((v1 == INT32_MIN ? -INT32_MAX : v1), (v0 == INT32_MIN ? -INT32_MAX : v0), &v2m);
-    v3 = v2m;
-    v4 = p->eps;
-    v5 = v3 <= unicycle_jsc_fixed_rnd(v4, 6);
-    v6 = v5 == 0;
-    v12 = m->ddx2_ref;
-    v13 = p->k3;
-    v14 = m->x2;
-    v15 = m->x2_ref;
-    v16 = unicycle_jsc_fixed_subs(v14, v15, &ctx);
-    v17 = unicycle_jsc_fixed_mul16_sat(v16, v13, 11, &ctx);
-    v18 = unicycle_jsc_fixed_adds(unicycle_jsc_fixed_rnd(v12, 4), v17, &ctx);
-    v19 = p->k4;
-    v20 = m->dx2_ref;
-    v21 = unicycle_jsc_fixed_subs(v1, v20, &ctx);
-    v22 = unicycle_jsc_fixed_mul16_sat(v21, v19, 11, &ctx);
-    v23 = unicycle_jsc_fixed_adds(v18, v22, &ctx);
-    v25 = m->ddx1_ref;
-    v26 = p->k1;
-    v27 = m->x1;
-    v28 = m->x1_ref;
+    v0 = p->v_max;
+    v1 = s->chi1;
+    v2 = s->chi2;
+    v3 = unicycle_jsc_fixed_polar((v2 == INT32_MIN ? -INT32_MAX : v2), (v1 == INT32_MIN ? -INT32_MAX : v1), &v3m);
+    v4 = v3m;
+    v5 = v0 < (((v4) + 2) >> 2);
+    v8 = (v0 == INT32_MIN ? INT32_MAX : -v0);
+    v9 = (((v4) + 2) >> 2) < v8;
+    v16 = p->w_max;
+    v17 = p->eps;
+    v18 = v4 <= unicycle_jsc_fixed_rnd(v17, 6);
+    v19 = v18 == 0;
+    v25 = m->ddx2_ref;
+    v26 = p->k3;
+    v27 = m->x2;
+    v28 = m->x2_ref;
     v29 = unicycle_jsc_fixed_subs(v27, v28, &ctx);
-    v30 = unicycle_jsc_fixed_mul16_sat(v29, v26, 9, &ctx);
-    v31 = unicycle_jsc_fixed_adds(unicycle_jsc_fixed_rnd(v25, 2), v30, &ctx);
-    v32 = p->k2;
-    v33 = m->dx1_ref;
-    v34 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v0, v33, &ctx), 1, &ctx);
-    v35 = unicycle_jsc_fixed_mul16_sat(v34, v32, 10, &ctx);
+    v30 = unicycle_jsc_fixed_mul16_sat(v29, v26, 11, &ctx);
+    v31 = unicycle_jsc_fixed_adds(unicycle_jsc_fixed_rnd(v25, 4), v30, &ctx);
+    v32 = p->k4;
+    v33 = m->dx2_ref;
+    v34 = unicycle_jsc_fixed_subs(v2, v33, &ctx);
+    v35 = unicycle_jsc_fixed_mul16_sat(v34, v32, 11, &ctx);
     v36 = unicycle_jsc_fixed_adds(v31, v35, &ctx);
-    v49 = s->started;
-    v88 = p->kp;
-    v89 = p->wrap;
-    v90 = v89 == 8192;
-    v91 = unicycle_jsc_fixed_radians(m->x3);
-    v93 = v91;
-    v94 = v5 != 0 && v49 != 0;
-    v102 = s->n3;
-    v117 = s->kw;
-    v143 = unicycle_jsc_fixed_mul16u(v36, 41943u, 20);
-    v144 = unicycle_jsc_fixed_adds(v0, v143, &ctx);
-    v145 = unicycle_jsc_fixed_mul16u(v23, 41943u, 18);
-    v146 = unicycle_jsc_fixed_adds(v1, v145, &ctx);
-    v147 = v5 != 0 ? (((1073741824) + 536870912) >> 30) : 0;
+    v38 = m->ddx1_ref;
+    v39 = p->k1;
+    v40 = m->x1;
+    v41 = m->x1_ref;
+    v42 = unicycle_jsc_fixed_subs(v40, v41, &ctx);
+    v43 = unicycle_jsc_fixed_mul16_sat(v42, v39, 9, &ctx);
+    v44 = unicycle_jsc_fixed_adds(unicycle_jsc_fixed_rnd(v38, 2), v43, &ctx);
+    v45 = p->k2;
+    v46 = m->dx1_ref;
+    v47 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v1, v46, &ctx), 1, &ctx);
+    v48 = unicycle_jsc_fixed_mul16_sat(v47, v45, 10, &ctx);
+    v49 = unicycle_jsc_fixed_adds(v44, v48, &ctx);
+    v62 = s->started;
+    v101 = p->kp;
+    v102 = p->wrap;
+    v103 = v102 == 8192;
+    v104 = unicycle_jsc_fixed_radians(m->x3);
+    v106 = v104;
+    v107 = v18 != 0 && v62 != 0;
+    v115 = s->n3;
+    v130 = s->kw;
+    v159 = ((-v16) * 32768);
+    v167 = unicycle_jsc_fixed_mul16u(v49, 41943u, 20);
+    v168 = unicycle_jsc_fixed_adds(v1, v167, &ctx);
+    v169 = unicycle_jsc_fixed_mul16u(v36, 41943u, 18);
+    v170 = unicycle_jsc_fixed_adds(v2, v169, &ctx);
+    v171 = v18 != 0 ? (((1073741824) + 4096) >> 13) : 0;
+    v173 = v5 != 0 || v9 != 0;
     if (v5 == 0) {
-        v7 = p->psi;
-        v9 = v7 == 0;
+        v13 = v9 != 0 ? unicycle_jsc_fixed_shl_sat(v8, 2, &ctx) : v4;
     }
-    if (v5 == 0 && v9 == 0) {
-        v48 = v7 == 4096;
+    v15 = v5 != 0 ? unicycle_jsc_fixed_rnd(v0, 1) : unicycle_jsc_fixed_rnd(v13, 3);
+    if (v18 == 0) {
+        v20 = p->psi;
+        v22 = v20 == 0;
     }
-    if ((v5 == 0 && v9 == 0 && v48 != 0) || (v5 == 0 && v9 != 0)) {
-        v10 = unicycle_jsc_fixed_sqr_sat(v3, 28, &ctx);
+    if (v18 == 0 && v22 == 0) {
+        v61 = v20 == 4096;
     }
-    if (v5 == 0 && v9 != 0) {
-        v11 = v10 > 0;
+    if ((v18 == 0 && v22 == 0 && v61 != 0) || (v18 == 0 && v22 != 0)) {
+        v23 = unicycle_jsc_fixed_sqr_sat(v4, 28, &ctx);
     }
-    if (v5 == 0 && v9 != 0 && v11 != 0) {
-        v24 = unicycle_jsc_fixed_mulr_sat(v0, v23, 26, &ctx);
-        v37 = unicycle_jsc_fixed_mulr_sat(v1, v36, 28, &ctx);
-        v38 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v24, v37, &ctx), 1, &ctx);
-        v43 = v11 != 0 ? v10 : (((1073741824) + 512) >> 10);
-        v44 = unicycle_jsc_fixed_divr(v38, v43, 12, 148079, 18, &ctx);
+    if (v18 == 0 && v22 != 0) {
+        v24 = v23 > 0;
     }
-    if (v5 == 0 && v9 != 0) {
-        v45 = v11 != 0 ? ((v44) * 8192) : 0;
+    if (v18 == 0 && v22 != 0 && v24 != 0) {
+        v37 = unicycle_jsc_fixed_mulr_sat(v1, v36, 26, &ctx);
+        v50 = unicycle_jsc_fixed_mulr_sat(v2, v49, 28, &ctx);
+        v51 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v37, v50, &ctx), 1, &ctx);
+        v56 = v24 != 0 ? v23 : (((1073741824) + 512) >> 10);
+        v57 = unicycle_jsc_fixed_divr(v51, v56, 12, 148079, 18, &ctx);
     }
-    if (v5 == 0 && v9 == 0 && v48 != 0) {
-        v51 = unicycle_jsc_fixed_mul16u_sat(v10, 41943u, 15, &ctx);
-        v52 = v51 > 0;
-        v53 = v49 != 0 && v52 != 0;
+    if (v18 == 0 && v22 != 0) {
+        v58 = v24 != 0 ? ((v57) * 8192) : 0;
     }
-    if (v5 == 0 && v9 == 0 && v48 != 0 && v53 != 0) {
-        v54 = s->pchi1;
-        v55 = unicycle_jsc_fixed_mulr_sat(v1, v54, 28, &ctx);
-        v56 = s->pchi2;
-        v57 = unicycle_jsc_fixed_mulr_sat(v0, v56, 28, &ctx);
-        v58 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v55, v57, &ctx), 6, &ctx);
-        v62 = v53 != 0 ? v51 : (((1073741824) + 4) >> 3);
-        v63 = unicycle_jsc_fixed_divr(v58, v62, 12, 148985, 18, &ctx);
+    if (v18 == 0 && v22 == 0 && v61 != 0) {
+        v64 = unicycle_jsc_fixed_mul16u_sat(v23, 41943u, 15, &ctx);
+        v65 = v64 > 0;
+        v66 = v62 != 0 && v65 != 0;
     }
-    if (v5 == 0 && v9 == 0 && v48 != 0) {
-        v64 = v53 != 0 ? ((v63) * 8192) : 0;
+    if (v18 == 0 && v22 == 0 && v61 != 0 && v66 != 0) {
+        v67 = s->pchi1;
+        v68 = unicycle_jsc_fixed_mulr_sat(v2, v67, 28, &ctx);
+        v69 = s->pchi2;
+        v70 = unicycle_jsc_fixed_mulr_sat(v1, v69, 28, &ctx);
+        v71 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v68, v70, &ctx), 6, &ctx);
+        v75 = v66 != 0 ? v64 : (((1073741824) + 4) >> 3);
+        v76 = unicycle_jsc_fixed_divr(v71, v75, 12, 148985, 18, &ctx);
     }
-    if (v5 == 0 && v9 == 0 && v48 == 0) {
-        v67 = s->derived_0;
-        v68 = unicycle_jsc_fixed_sqr_sat(v33, 20, &ctx);
-        v69 = unicycle_jsc_fixed_sqr_sat(v20, 20, &ctx);
-        v70 = unicycle_jsc_fixed_adds(v68, v69, &ctx);
-        v71 = v67 < unicycle_jsc_fixed_rnd(v70, 2);
-        v72 = v70 > 0;
-        v73 = v71 != 0 && v72 != 0;
+    if (v18 == 0 && v22 == 0 && v61 != 0) {
+        v77 = v66 != 0 ? ((v76) * 8192) : 0;
     }
-    if (v5 == 0 && v9 == 0 && v48 == 0 && v73 != 0) {
-        v74 = unicycle_jsc_fixed_mulr_sat(v12, v33, 20, &ctx);
-        v75 = unicycle_jsc_fixed_mulr_sat(v20, v25, 20, &ctx);
-        v76 = unicycle_jsc_fixed_subs(v74, v75, &ctx);
-        v80 = v73 != 0 ? unicycle_jsc_fixed_rnd(v70, 1) : (((1073741824) + 1) >> 1);
-        v81 = unicycle_jsc_fixed_divr(v76, v80, 15, 164710, 18, &ctx);
+    if (v18 == 0 && v22 == 0 && v61 == 0) {
+        v80 = s->derived_0;
+        v81 = unicycle_jsc_fixed_sqr_sat(v46, 20, &ctx);
+        v82 = unicycle_jsc_fixed_sqr_sat(v33, 20, &ctx);
+        v83 = unicycle_jsc_fixed_adds(v81, v82, &ctx);
+        v84 = v80 < unicycle_jsc_fixed_rnd(v83, 2);
+        v85 = v83 > 0;
+        v86 = v84 != 0 && v85 != 0;
     }
-    if (v5 == 0 && v9 == 0 && v48 == 0) {
-        v82 = v73 != 0 ? ((v81) * 8192) : 0;
+    if (v18 == 0 && v22 == 0 && v61 == 0 && v86 != 0) {
+        v87 = unicycle_jsc_fixed_mulr_sat(v25, v46, 20, &ctx);
+        v88 = unicycle_jsc_fixed_mulr_sat(v33, v38, 20, &ctx);
+        v89 = unicycle_jsc_fixed_subs(v87, v88, &ctx);
+        v93 = v86 != 0 ? unicycle_jsc_fixed_rnd(v83, 1) : (((1073741824) + 1) >> 1);
+        v94 = unicycle_jsc_fixed_divr(v89, v93, 15, 164710, 18, &ctx);
     }
-    if (v5 == 0 && v9 == 0) {
-        v84 = v48 != 0 ? unicycle_jsc_fixed_shl_sat(v64, 2, &ctx) : (((v82) + 1) >> 1);
+    if (v18 == 0 && v22 == 0 && v61 == 0) {
+        v95 = v86 != 0 ? ((v94) * 8192) : 0;
     }
-    if (v5 == 0) {
-        v86 = v9 != 0 ? unicycle_jsc_fixed_shl_sat(v45, 2, &ctx) : v84;
+    if (v18 == 0 && v22 == 0) {
+        v97 = v61 != 0 ? unicycle_jsc_fixed_shl_sat(v77, 2, &ctx) : (((v95) + 1) >> 1);
     }
-    v87 = v6 != 0 ? unicycle_jsc_fixed_rnd(v86, 3) : 0;
-    if (v49 != 0 || v94 != 0) {
-        v95 = s->ptheta;
+    if (v18 == 0) {
+        v99 = v22 != 0 ? unicycle_jsc_fixed_shl_sat(v58, 2, &ctx) : v97;
     }
-    if (v94 == 0) {
-        v98 = v2;
+    v100 = v19 != 0 ? unicycle_jsc_fixed_rnd(v99, 3) : 0;
+    if (v62 != 0 || v107 != 0) {
+        v108 = s->ptheta;
     }
-    v100 = v94 != 0 ? unicycle_jsc_fixed_rnd(v95, 1) : (((v98) + 1) >> 1);
-    v101 = ((((((v93) + 1) >> 1) - v100) + 2) >> 2);
-    if (v49 != 0) {
-        v103 = s->pa3;
-        v104 = (((v93) + 1) >> 1) - unicycle_jsc_fixed_rnd(v103, 1);
-        v106 = v104 < ((((-1686629713)) + 1) >> 1);
-        v118 = (((v100) + 1) >> 1) - unicycle_jsc_fixed_rnd(v95, 2);
-        v119 = v118 < ((((-1686629713)) + 2) >> 2);
+    if (v107 == 0) {
+        v111 = v3;
     }
-    if (v49 != 0 && v106 == 0) {
-        v110 = (((1686629713) + 1) >> 1) < v104;
+    v113 = v107 != 0 ? unicycle_jsc_fixed_rnd(v108, 1) : (((v111) + 1) >> 1);
+    v114 = ((((((v106) + 1) >> 1) - v113) + 2) >> 2);
+    if (v62 != 0) {
+        v116 = s->pa3;
+        v117 = (((v106) + 1) >> 1) - unicycle_jsc_fixed_rnd(v116, 1);
+        v119 = v117 < ((((-1686629713)) + 1) >> 1);
+        v131 = (((v113) + 1) >> 1) - unicycle_jsc_fixed_rnd(v108, 2);
+        v132 = v131 < ((((-1686629713)) + 2) >> 2);
     }
-    if (v49 != 0 && v119 == 0) {
-        v122 = (((1686629713) + 2) >> 2) < v118;
+    if (v62 != 0 && v119 == 0) {
+        v123 = (((1686629713) + 1) >> 1) < v117;
     }
-    if (v49 != 0 && v106 == 0) {
-        v112 = v110 != 0 ? (-1073741824) : 0;
+    if (v62 != 0 && v132 == 0) {
+        v135 = (((1686629713) + 2) >> 2) < v131;
     }
-    if (v49 != 0) {
-        v114 = v106 != 0 ? 1073741824 : v112;
+    if (v62 != 0 && v119 == 0) {
+        v125 = v123 != 0 ? (-1073741824) : 0;
     }
-    v115 = v49 != 0 ? (((v114) + 536870912) >> 30) : 0;
-    v116 = unicycle_jsc_fixed_adds(v102, v115, &ctx);
-    if (v49 != 0 && v119 == 0) {
-        v123 = v122 != 0 ? (-1073741824) : 0;
+    if (v62 != 0) {
+        v127 = v119 != 0 ? 1073741824 : v125;
     }
-    if (v49 != 0) {
-        v125 = v119 != 0 ? 1073741824 : v123;
+    v128 = v62 != 0 ? (((v127) + 536870912) >> 30) : 0;
+    v129 = unicycle_jsc_fixed_adds(v115, v128, &ctx);
+    if (v62 != 0 && v132 == 0) {
+        v136 = v135 != 0 ? (-1073741824) : 0;
     }
-    v126 = v49 != 0 ? (((v125) + 536870912) >> 30) : 0;
-    v127 = unicycle_jsc_fixed_subs(v117, v126, &ctx);
-    v128 = unicycle_jsc_fixed_adds(v116, v127, &ctx);
-    v129 = unicycle_jsc_fixed_mulc_sat(v128, 421657428, 5, &ctx);
-    v130 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_adds(v101, v129, &ctx), 1, &ctx);
-    if (v90 != 0) {
-        v131 = (((1686629713) + 4) >> 3) + unicycle_jsc_fixed_rnd(v130, 1);
-        v134 = unicycle_jsc_fixed_floordiv(v131, 41722u, 44, 421657428);
-        v135 = unicycle_jsc_fixed_mulc(v134, 421657428);
-        v136 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(unicycle_jsc_fixed_rnd(v130, 1), v135, &ctx), 1, &ctx);
+    if (v62 != 0) {
+        v138 = v132 != 0 ? 1073741824 : v136;
     }
-    v140 = v90 != 0 ? v136 : v130;
-    v141 = unicycle_jsc_fixed_mul16_sat(v140, v88, 11, &ctx);
-    v142 = unicycle_jsc_fixed_subs(v87, v141, &ctx);
-    u_[0] = unicycle_jsc_fixed_shl_sat(v3, 1, &ctx);
-    u_[1] = v142;
-    z_[0] = v144;
-    z_[1] = v146;
+    v139 = v62 != 0 ? (((v138) + 536870912) >> 30) : 0;
+    v140 = unicycle_jsc_fixed_subs(v130, v139, &ctx);
+    v141 = unicycle_jsc_fixed_adds(v129, v140, &ctx);
+    v142 = unicycle_jsc_fixed_mulc_sat(v141, 421657428, 5, &ctx);
+    v143 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_adds(v114, v142, &ctx), 1, &ctx);
+    if (v103 != 0) {
+        v144 = (((1686629713) + 4) >> 3) + unicycle_jsc_fixed_rnd(v143, 1);
+        v147 = unicycle_jsc_fixed_floordiv(v144, 41722u, 44, 421657428);
+        v148 = unicycle_jsc_fixed_mulc(v147, 421657428);
+        v149 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(unicycle_jsc_fixed_rnd(v143, 1), v148, &ctx), 1, &ctx);
+    }
+    v153 = v103 != 0 ? v149 : v143;
+    v154 = unicycle_jsc_fixed_mul16_sat(v153, v101, 11, &ctx);
+    v155 = unicycle_jsc_fixed_subs(v100, v154, &ctx);
+    v156 = ((v16) * 32768) < unicycle_jsc_fixed_rnd(v155, 10);
+    v160 = unicycle_jsc_fixed_rnd(v155, 10) < v159;
+    v174 = v156 != 0 || v160 != 0;
+    v175 = v173 != 0 || v174 != 0;
+    v176 = unicycle_jsc_fixed_mulc(v175, 1073741824);
+    v177 = (((v171 + v176) + 65536) >> 17);
+    if (v156 == 0) {
+        v164 = v160 != 0 ? unicycle_jsc_fixed_shl_sat(v159, 10, &ctx) : v155;
+    }
+    v166 = v156 != 0 ? unicycle_jsc_fixed_shl_sat(v16, 25, &ctx) : v164;
+    u_[0] = v15;
+    u_[1] = v166;
+    z_[0] = v168;
+    z_[1] = v170;
     z_[2] = 1073741824;
-    z_[3] = unicycle_jsc_fixed_shl_sat(v100, 1, &ctx);
-    z_[4] = v0;
-    z_[5] = v1;
-    z_[6] = v127;
-    z_[7] = v116;
-    z_[8] = v93;
-    st_[0] = v147;
+    z_[3] = unicycle_jsc_fixed_shl_sat(v113, 1, &ctx);
+    z_[4] = v1;
+    z_[5] = v2;
+    z_[6] = v140;
+    z_[7] = v129;
+    z_[8] = v106;
+    st_[0] = v177;
     s->chi1 = z_[0];
     s->chi2 = z_[1];
     s->started = z_[2];
@@ -280,7 +305,19 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     s->pa3 = z_[8];
     out->u1 = u_[0];
     out->u2 = u_[1];
-    status = st_[0] >= 0 && st_[0] <= 255 ? (int)st_[0] : 0;
+    status = st_[0] >= 0 && st_[0] <= 65535 ? (int)st_[0] : 0;
+    /* A measurement at the edge of its format (INT32_MIN, -INT32_MAX or INT32_MAX: what a
+     * saturating conversion gives for a value beyond it) is reported, apart from internal
+     * saturation.  (uint32_t)x + 0x80000001 maps exactly those three to 0, 1 and 2. */
+    if ((uint32_t)m->x1 + 0x80000001u <= 2u
+        || (uint32_t)m->x2 + 0x80000001u <= 2u
+        || (uint32_t)m->x1_ref + 0x80000001u <= 2u
+        || (uint32_t)m->dx1_ref + 0x80000001u <= 2u
+        || (uint32_t)m->ddx1_ref + 0x80000001u <= 2u
+        || (uint32_t)m->x2_ref + 0x80000001u <= 2u
+        || (uint32_t)m->dx2_ref + 0x80000001u <= 2u
+        || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u)
+        status |= UNICYCLE_JSC_FIXED_INPUT_RANGE;
     if (ctx.div_by_zero || ctx.domain) status |= UNICYCLE_JSC_FIXED_DIV_BY_ZERO;
     if (ctx.saturations) {
         status |= UNICYCLE_JSC_FIXED_SATURATED;

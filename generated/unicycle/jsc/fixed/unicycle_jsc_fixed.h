@@ -12,6 +12,11 @@
  * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
  * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
  * not those of the last successful init, and after a failed init.
+ * Output limits: a command beyond |u1| <= v_max, |u2| <= w_max
+ * is clamped to its limit and LIMITED raised (the clamped command is the output; the
+ * clamp is part of the controller's step, as in the Python reference).
+ * A measurement at the edge of its fixed-point format sets INPUT_RANGE: it was clipped on
+ * its way in (unicycle_jsc_fixed_to_q below reports that too); internal saturation is SATURATED.
  */
 #ifndef UNICYCLE_JSC_FIXED_H
 #define UNICYCLE_JSC_FIXED_H
@@ -24,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_FIXED_FINGERPRINT "d62197331b0fee4d"
+#define UNICYCLE_JSC_FIXED_FINGERPRINT "4da097c2904bf47a"
 #define UNICYCLE_JSC_FIXED_OPTIONS ""
 
 #define UNICYCLE_JSC_FIXED_OK 0
@@ -34,51 +39,80 @@ extern "C" {
 #define UNICYCLE_JSC_FIXED_BAD_RESULT 0x400
 #define UNICYCLE_JSC_FIXED_DIV_BY_ZERO 0x800
 #define UNICYCLE_JSC_FIXED_SATURATED 0x1000
+#define UNICYCLE_JSC_FIXED_INPUT_RANGE 0x4000
+#define UNICYCLE_JSC_FIXED_LIMITED 0x2000
 /* Fixed point: field NAME holds round(value * 2^UNICYCLE_JSC_FIXED_Q_NAME) as int32_t, or as
  * int16_t where the parameters struct says so (then saturated to its range).
  * Binary angles (Q_NAME 32): x3 hold round(value * 2^32 / (2 pi)) modulo
  * 2^32, read as int32; the controller reads them modulo 2 pi, so pass the angle as it
  * winds, wrapped: no whole turn is lost.
  */
-#define UNICYCLE_JSC_FIXED_Q_x1 25
-#define UNICYCLE_JSC_FIXED_Q_x2 25
+#define UNICYCLE_JSC_FIXED_Q_x1 25 /* |x1| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_x2 25 /* |x2| < 64 */
 #define UNICYCLE_JSC_FIXED_Q_x3 32
-#define UNICYCLE_JSC_FIXED_Q_x1_ref 25
-#define UNICYCLE_JSC_FIXED_Q_dx1_ref 25
-#define UNICYCLE_JSC_FIXED_Q_ddx1_ref 25
-#define UNICYCLE_JSC_FIXED_Q_x2_ref 25
-#define UNICYCLE_JSC_FIXED_Q_dx2_ref 25
-#define UNICYCLE_JSC_FIXED_Q_ddx2_ref 25
-#define UNICYCLE_JSC_FIXED_Q_k1 7
-#define UNICYCLE_JSC_FIXED_Q_k2 7
-#define UNICYCLE_JSC_FIXED_Q_k3 7
-#define UNICYCLE_JSC_FIXED_Q_k4 7
-#define UNICYCLE_JSC_FIXED_Q_kp 9
-#define UNICYCLE_JSC_FIXED_Q_eps 30
-#define UNICYCLE_JSC_FIXED_Q_psi 12
-#define UNICYCLE_JSC_FIXED_Q_wrap 13
-#define UNICYCLE_JSC_FIXED_Q_chi1 25
-#define UNICYCLE_JSC_FIXED_Q_chi2 25
-#define UNICYCLE_JSC_FIXED_Q_started 30
-#define UNICYCLE_JSC_FIXED_Q_ptheta 29
-#define UNICYCLE_JSC_FIXED_Q_pchi1 25
-#define UNICYCLE_JSC_FIXED_Q_pchi2 25
-#define UNICYCLE_JSC_FIXED_Q_kw 0
-#define UNICYCLE_JSC_FIXED_Q_n3 0
-#define UNICYCLE_JSC_FIXED_Q_pa3 29
-#define UNICYCLE_JSC_FIXED_Q_u1 25
-#define UNICYCLE_JSC_FIXED_Q_u2 25
-#define UNICYCLE_JSC_FIXED_Q_chi1_0 25
-#define UNICYCLE_JSC_FIXED_Q_chi2_0 25
-#define UNICYCLE_JSC_FIXED_Q_started_0 30
-#define UNICYCLE_JSC_FIXED_Q_ptheta_0 29
-#define UNICYCLE_JSC_FIXED_Q_pchi1_0 25
-#define UNICYCLE_JSC_FIXED_Q_pchi2_0 25
-#define UNICYCLE_JSC_FIXED_Q_kw_0 0
-#define UNICYCLE_JSC_FIXED_Q_n3_0 0
-#define UNICYCLE_JSC_FIXED_Q_pa3_0 29
+#define UNICYCLE_JSC_FIXED_Q_x1_ref 25 /* |x1_ref| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_dx1_ref 25 /* |dx1_ref| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_ddx1_ref 25 /* |ddx1_ref| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_x2_ref 25 /* |x2_ref| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_dx2_ref 25 /* |dx2_ref| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_ddx2_ref 25 /* |ddx2_ref| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_k1 7 /* |k1| < 256 */
+#define UNICYCLE_JSC_FIXED_Q_k2 7 /* |k2| < 256 */
+#define UNICYCLE_JSC_FIXED_Q_k3 7 /* |k3| < 256 */
+#define UNICYCLE_JSC_FIXED_Q_k4 7 /* |k4| < 256 */
+#define UNICYCLE_JSC_FIXED_Q_kp 9 /* |kp| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_eps 30 /* |eps| < 2 */
+#define UNICYCLE_JSC_FIXED_Q_v_max 22 /* |v_max| < 512 */
+#define UNICYCLE_JSC_FIXED_Q_w_max 0 /* |w_max| < 32768 */
+#define UNICYCLE_JSC_FIXED_Q_psi 12 /* |psi| < 8 */
+#define UNICYCLE_JSC_FIXED_Q_wrap 13 /* |wrap| < 4 */
+#define UNICYCLE_JSC_FIXED_Q_chi1 25 /* |chi1| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_chi2 25 /* |chi2| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_started 30 /* |started| < 2 */
+#define UNICYCLE_JSC_FIXED_Q_ptheta 29 /* |ptheta| < 4 */
+#define UNICYCLE_JSC_FIXED_Q_pchi1 25 /* |pchi1| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_pchi2 25 /* |pchi2| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_kw 0 /* |kw| < 2.14748e+09 */
+#define UNICYCLE_JSC_FIXED_Q_n3 0 /* |n3| < 2.14748e+09 */
+#define UNICYCLE_JSC_FIXED_Q_pa3 29 /* |pa3| < 4 */
+#define UNICYCLE_JSC_FIXED_Q_u1 21 /* |u1| < 1024 */
+#define UNICYCLE_JSC_FIXED_Q_u2 25 /* |u2| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_chi1_0 25 /* |chi1_0| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_chi2_0 25 /* |chi2_0| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_started_0 30 /* |started_0| < 2 */
+#define UNICYCLE_JSC_FIXED_Q_ptheta_0 29 /* |ptheta_0| < 4 */
+#define UNICYCLE_JSC_FIXED_Q_pchi1_0 25 /* |pchi1_0| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_pchi2_0 25 /* |pchi2_0| < 64 */
+#define UNICYCLE_JSC_FIXED_Q_kw_0 0 /* |kw_0| < 2.14748e+09 */
+#define UNICYCLE_JSC_FIXED_Q_n3_0 0 /* |n3_0| < 2.14748e+09 */
+#define UNICYCLE_JSC_FIXED_Q_pa3_0 29 /* |pa3_0| < 4 */
+
+/* A value from a source with src fractional bits (a sensor's or a bus's own scale, an
+ * int32_t holding round(value 2^src)) as a field of format Qdst, 0 <= src, dst <= 31:
+ * shifted, rounding half up, and saturated to [-INT32_MAX, INT32_MAX].  *edge is 1 where it
+ * saturated (or src, dst are out of range: 0 is returned), else 0; a measurement passed on
+ * at the edge sets INPUT_RANGE in step.  Right shifts of negative values are arithmetic,
+ * as on every compiler jetgen supports (see unicycle_jsc_fixed_fix.h). */
+static inline int32_t unicycle_jsc_fixed_to_q(int32_t value, int src, int dst, int *edge)
+{
+    int64_t v = value;
+    *edge = 1;
+    if (src < 0 || src > 31 || dst < 0 || dst > 31) return 0;
+    if (dst >= src) {
+        int64_t top = (int64_t)INT32_MAX >> (dst - src);
+        if (v > top) return INT32_MAX;
+        if (v < -top) return -INT32_MAX;
+        v *= (int64_t)1 << (dst - src);
+    } else {
+        v = (v + ((int64_t)1 << (src - dst - 1))) >> (src - dst);
+    }
+    if (v >= INT32_MAX) return INT32_MAX;
+    if (v <= -INT32_MAX) return -INT32_MAX;
+    *edge = 0;
+    return (int32_t)v;
+}
 #define UNICYCLE_JSC_FIXED_N_INPUTS 2
-#define UNICYCLE_JSC_FIXED_WORK_SIZE 113 /* int32_t work variables, locals of step() */
+#define UNICYCLE_JSC_FIXED_WORK_SIZE 130 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k1; /* scheduler gain on x1 (4.14) */
@@ -87,6 +121,8 @@ typedef struct {
     int16_t k4; /* scheduler gain on chi2 (4.15) */
     int16_t kp; /* heading gain of (4.17) */
     int32_t eps; /* |chi| below which the feedforward psi is dropped */
+    int32_t v_max; /* Fouzy: bound on the forward speed (the controller's limit on u1) */
+    int16_t w_max; /* Fouzy: bound on the yaw rate (the controller's limit on u2) */
     int16_t psi; /* feedforward of u2: (4.110), (4.111) or (4.112) (0 continuous, 1 difference, 2 reference) */
     int16_t wrap; /* heading error bounded to [-pi, pi) (4.6.2) (0 no, 1 yes) */
     int32_t chi1_0; /* initial value of chi1 */
