@@ -33,7 +33,7 @@ def test_the_fuzzer_reports_a_step_that_lets_nan_through_with_an_ok_status(tmp_p
     c = copy / "unicycle_jsc_double.c"
     text = c.read_text()
     for guard in ("if (!unicycle_jsc_double_measurement_ok(m)) {",
-                  "if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {"):  # fmt: skip
+                  "if (!(acc == 0.0) || !(st_[0] >= 0.0 && st_[0] <= 65535.0)) {"):  # fmt: skip
         assert guard in text
         text = text.replace(guard, "if (0) {")
     c.write_text(text)

@@ -70,8 +70,9 @@ def _binary(fn: str):
 
 
 def _cond(expr: str):
-    # An explicit cast of the 0/1 truth value: branchless, and clean under -Wconversion.
-    return lambda a, x: f"({a.ctype})({expr.format(*x)})"
+    # The 0/1 truth value as a selection of constants, not a cast of the int (MISRA 10.5):
+    # the same instructions, and clean under -Wconversion.
+    return lambda a, x: f"({expr.format(*x)}) ? {a.one} : {a.zero}"
 
 
 _OPS = {
@@ -112,9 +113,9 @@ _OPS = {
     ca.OP_LE: _cond("{0} <= {1}"),
     ca.OP_EQ: _cond("{0} == {1}"),
     ca.OP_NE: _cond("{0} != {1}"),
-    ca.OP_NOT: lambda a, x: f"({a.ctype})({x[0]} == {a.zero})",
-    ca.OP_AND: lambda a, x: f"({a.ctype})({x[0]} != {a.zero} && {x[1]} != {a.zero})",
-    ca.OP_OR: lambda a, x: f"({a.ctype})({x[0]} != {a.zero} || {x[1]} != {a.zero})",
+    ca.OP_NOT: lambda a, x: f"({x[0]} == {a.zero}) ? {a.one} : {a.zero}",
+    ca.OP_AND: lambda a, x: f"({x[0]} != {a.zero} && {x[1]} != {a.zero}) ? {a.one} : {a.zero}",
+    ca.OP_OR: lambda a, x: f"({x[0]} != {a.zero} || {x[1]} != {a.zero}) ? {a.one} : {a.zero}",
     ca.OP_SIGN: lambda a, x: (
         f"({x[0]} > {a.zero}) ? {a.one} : (({x[0]} < {a.zero}) ? -{a.one} : {a.zero})"
     ),
@@ -138,9 +139,9 @@ class Body:
     variables: list[str]
 
     def declaration(self, ctype: str) -> str:
-        """One declaration of the work variables (locals: the compiler keeps them in
-        registers, which an indexed work array would hinder)."""
-        return f"{ctype} {', '.join(self.variables)};" if self.variables else ""
+        """The work variables, one declaration each (locals: the compiler keeps them in
+        registers, which an indexed work array would hinder; one a line: MISRA 12.3)."""
+        return "\n    ".join(f"{ctype} {v};" for v in self.variables)
 
 
 def emit_body(

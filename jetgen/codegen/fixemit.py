@@ -132,10 +132,11 @@ class FixedBody:
     init_variables: list[str] = field(default_factory=list)
 
     def init_declaration(self, ctype: str = "int32_t") -> str:
-        return f"{ctype} {', '.join(self.init_variables)};" if self.init_variables else ""
+        return "\n    ".join(f"{ctype} {v};" for v in self.init_variables)
 
     def declaration(self, ctype: str = "int32_t") -> str:
-        return f"{ctype} {', '.join(self.variables)};" if self.variables else ""
+        """One declaration a line (a list of declarators reads as a comma: MISRA 12.3)."""
+        return "\n    ".join(f"{ctype} {v};" for v in self.variables)
 
     @property
     def work(self) -> int:

@@ -30,9 +30,15 @@ static uint32_t chain3_jsc_p1_fixed_params_hash(const chain3_jsc_p1_fixed_params
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int chain3_jsc_p1_fixed_params_ok(const chain3_jsc_p1_fixed_params_t *p)
 {
-    if (!(p->k > 0)) return 0;
-    if (!(p->q1 > 0)) return 0;
-    if (!(p->v_max > 0)) return 0;
+    if (!(p->k > 0)) {
+        return 0;
+    }
+    if (!(p->q1 > 0)) {
+        return 0;
+    }
+    if (!(p->v_max > 0)) {
+        return 0;
+    }
     (void)p;
     return 1;
 }
@@ -42,7 +48,11 @@ int chain3_jsc_p1_fixed_init(chain3_jsc_p1_fixed_state_t *s, const chain3_jsc_p1
     uint32_t h = chain3_jsc_p1_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     chain3_jsc_p1_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v2, v3, v4, v11, v17;
+    int32_t v2;
+    int32_t v3;
+    int32_t v4;
+    int32_t v11;
+    int32_t v17;
     if (!chain3_jsc_p1_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
         return CHAIN3_JSC_P1_FIXED_BAD_PARAMS;
@@ -58,7 +68,7 @@ int chain3_jsc_p1_fixed_init(chain3_jsc_p1_fixed_state_t *s, const chain3_jsc_p1
     s->derived_1 = v11;
     s->derived_2 = v17;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) {
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return CHAIN3_JSC_P1_FIXED_DIV_BY_ZERO;
     }
@@ -75,7 +85,40 @@ int chain3_jsc_p1_fixed_step(chain3_jsc_p1_fixed_state_t *s, const chain3_jsc_p1
     const chain3_jsc_p1_fixed_measurement_t *m, chain3_jsc_p1_fixed_output_t *out)
 {
     chain3_jsc_p1_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v4, v5, v6, v7, v8, v9, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v24, v25, v26, v27, v28, v31, v32, v40, v41, v43, v44, v36 = 0, v38;
+    int32_t v0;
+    int32_t v1;
+    int32_t v4;
+    int32_t v5;
+    int32_t v6;
+    int32_t v7;
+    int32_t v8;
+    int32_t v9;
+    int32_t v11;
+    int32_t v12;
+    int32_t v13;
+    int32_t v14;
+    int32_t v15;
+    int32_t v16;
+    int32_t v17;
+    int32_t v18;
+    int32_t v19;
+    int32_t v20;
+    int32_t v21;
+    int32_t v22;
+    int32_t v23;
+    int32_t v24;
+    int32_t v25;
+    int32_t v26;
+    int32_t v27;
+    int32_t v28;
+    int32_t v31;
+    int32_t v32;
+    int32_t v40;
+    int32_t v41;
+    int32_t v43;
+    int32_t v44;
+    int32_t v36 = 0;
+    int32_t v38;
     int32_t u_[1];
     int32_t z_[1];
     int32_t st_[1];
@@ -139,10 +182,13 @@ int chain3_jsc_p1_fixed_step(chain3_jsc_p1_fixed_state_t *s, const chain3_jsc_p1
         || (uint32_t)m->y_ref + 0x80000001u <= 2u
         || (uint32_t)m->dy_ref + 0x80000001u <= 2u
         || (uint32_t)m->ddy_ref + 0x80000001u <= 2u
-        || (uint32_t)m->dddy_ref + 0x80000001u <= 2u)
+        || (uint32_t)m->dddy_ref + 0x80000001u <= 2u) {
         status |= CHAIN3_JSC_P1_FIXED_INPUT_RANGE;
-    if (ctx.div_by_zero || ctx.domain) status |= CHAIN3_JSC_P1_FIXED_DIV_BY_ZERO;
-    if (ctx.saturations) {
+    }
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
+        status |= CHAIN3_JSC_P1_FIXED_DIV_BY_ZERO;
+    }
+    if (ctx.saturations != 0u) {
         status |= CHAIN3_JSC_P1_FIXED_SATURATED;
         s->saturations += ctx.saturations;
     }

@@ -18,26 +18,17 @@ static uint32_t chain3_jsc_float_mix(uint32_t h, uint32_t word)
 static uint32_t chain3_jsc_float_params_hash(const chain3_jsc_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k;
-        h = chain3_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->q1;
-        h = chain3_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->q2;
-        h = chain3_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->v_max;
-        h = chain3_jsc_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->k;
+    h = chain3_jsc_float_mix(h, word.bits);
+    word.value = p->q1;
+    h = chain3_jsc_float_mix(h, word.bits);
+    word.value = p->q2;
+    h = chain3_jsc_float_mix(h, word.bits);
+    word.value = p->v_max;
+    h = chain3_jsc_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -54,11 +45,21 @@ static int chain3_jsc_float_params_ok(const chain3_jsc_float_params_t *p)
     acc += p->v_max - p->v_max;
     acc += p->chi1_0 - p->chi1_0;
     acc += p->dchi1_0 - p->dchi1_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->k > 0.0e+00f)) return 0;
-    if (!(p->q1 > 0.0e+00f)) return 0;
-    if (!(p->q2 > 0.0e+00f)) return 0;
-    if (!(p->v_max > 0.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->k > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->q1 > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->q2 > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->v_max > 0.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -72,7 +73,7 @@ static int chain3_jsc_float_measurement_ok(const chain3_jsc_float_measurement_t 
     acc += m->dy_ref - m->dy_ref;
     acc += m->ddy_ref - m->ddy_ref;
     acc += m->dddy_ref - m->dddy_ref;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int chain3_jsc_float_init(chain3_jsc_float_state_t *s, const chain3_jsc_float_params_t *p)
@@ -101,10 +102,26 @@ static void chain3_jsc_float_safe_output(chain3_jsc_float_output_t *out)
 int chain3_jsc_float_step(chain3_jsc_float_state_t *s, const chain3_jsc_float_params_t *p,
     const chain3_jsc_float_measurement_t *m, chain3_jsc_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
+    float w8;
+    float w9;
+    float w10;
+    float w11;
+    float w12;
+    float w13;
+    float w14;
+    float w15;
     float u_[1];
     float z_[2];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (chain3_jsc_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         chain3_jsc_float_safe_output(out);
@@ -150,14 +167,14 @@ int chain3_jsc_float_step(chain3_jsc_float_state_t *s, const chain3_jsc_float_pa
     w13 = w2 - w13;
     w12 = w12 * w13;
     w6 = w6 + w12;
-    w12 = (float)(w0 < w6);
+    w12 = (w0 < w6) ? 1.0e+00f : 0.0e+00f;
     w13 = (w12 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w12 = (float)(w12 == 0.0e+00f);
+    w12 = (w12 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w14 = -w0;
-    w14 = (float)(w6 < w14);
+    w14 = (w6 < w14) ? 1.0e+00f : 0.0e+00f;
     w15 = -w0;
     w15 = (w14 != 0.0e+00f) ? w15 : 0.0e+00f;
-    w14 = (float)(w14 == 0.0e+00f);
+    w14 = (w14 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w14 = (w14 != 0.0e+00f) ? w6 : 0.0e+00f;
     w15 = w15 + w14;
     w12 = (w12 != 0.0e+00f) ? w15 : 0.0e+00f;
@@ -165,8 +182,8 @@ int chain3_jsc_float_step(chain3_jsc_float_state_t *s, const chain3_jsc_float_pa
     w12 = floorf(w6);
     w12 = w6 - w12;
     w15 = 2.0e+00f;
-    w15 = (float)(w12 < w15);
-    w15 = (float)(w15 == 0.0e+00f);
+    w15 = (w12 < w15) ? 1.0e+00f : 0.0e+00f;
+    w15 = (w15 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w15 = (w15 != 0.0e+00f) ? w12 : 0.0e+00f;
     w13 = w13 + w15;
     u_[0] = w13;
@@ -187,15 +204,19 @@ int chain3_jsc_float_step(chain3_jsc_float_state_t *s, const chain3_jsc_float_pa
     w2 = w2 + w13;
     z_[1] = w2;
     w2 = 8.192e+03f;
-    w13 = (float)(w0 < w6);
+    w13 = (w0 < w6) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w6 = (float)(w6 < w0);
-    w13 = (float)(w13 != 0.0e+00f || w6 != 0.0e+00f);
+    w6 = (w6 < w0) ? 1.0e+00f : 0.0e+00f;
+    w13 = (w13 != 0.0e+00f || w6 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w2 = w2 * w13;
     st_[0] = w2;
-    for (i = 0; i < 1; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 2; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 1; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 2; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         chain3_jsc_float_safe_output(out);
         return CHAIN3_JSC_FLOAT_BAD_RESULT;
     }

@@ -18,16 +18,13 @@ static uint32_t chain3_state_feedback_double_mix(uint32_t h, uint32_t word)
 static uint32_t chain3_state_feedback_double_params_hash(const chain3_state_feedback_double_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k;
-        h = chain3_state_feedback_double_mix(chain3_state_feedback_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->v_max;
-        h = chain3_state_feedback_double_mix(chain3_state_feedback_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { double value; uint64_t bits; } word;
+    word.value = p->k;
+    h = chain3_state_feedback_double_mix(chain3_state_feedback_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->v_max;
+    h = chain3_state_feedback_double_mix(chain3_state_feedback_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     (void)p;
     return h;
 }
@@ -40,9 +37,15 @@ static int chain3_state_feedback_double_params_ok(const chain3_state_feedback_do
     double acc = 0.0;
     acc += p->k - p->k;
     acc += p->v_max - p->v_max;
-    if (!(acc == 0)) return 0;
-    if (!(p->k > 0.0)) return 0;
-    if (!(p->v_max > 0.0)) return 0;
+    if (!(acc == 0.0)) {
+        return 0;
+    }
+    if (!(p->k > 0.0)) {
+        return 0;
+    }
+    if (!(p->v_max > 0.0)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -52,7 +55,7 @@ static int chain3_state_feedback_double_measurement_ok(const chain3_state_feedba
     acc += m->y - m->y;
     acc += m->dy - m->dy;
     acc += m->ddy - m->ddy;
-    return acc == 0;
+    return acc == 0.0;
 }
 
 int chain3_state_feedback_double_init(chain3_state_feedback_double_state_t *s, const chain3_state_feedback_double_params_t *p)
@@ -79,9 +82,15 @@ static void chain3_state_feedback_double_safe_output(chain3_state_feedback_doubl
 int chain3_state_feedback_double_step(chain3_state_feedback_double_state_t *s, const chain3_state_feedback_double_params_t *p,
     const chain3_state_feedback_double_measurement_t *m, chain3_state_feedback_double_output_t *out)
 {
-    double w0, w1, w2, w3, w4, w5;
+    double w0;
+    double w1;
+    double w2;
+    double w3;
+    double w4;
+    double w5;
     double u_[1];
-    double st_[1], acc = 0.0;
+    double st_[1];
+    double acc = 0.0;
     int i;
     if (chain3_state_feedback_double_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         chain3_state_feedback_double_safe_output(out);
@@ -109,14 +118,14 @@ int chain3_state_feedback_double_step(chain3_state_feedback_double_state_t *s, c
     w1 = m->y;
     w2 = w2 * w1;
     w3 = w3 - w2;
-    w2 = (double)(w0 < w3);
+    w2 = (w0 < w3) ? 1.0 : 0.0;
     w1 = (w2 != 0.0) ? w0 : 0.0;
-    w2 = (double)(w2 == 0.0);
+    w2 = (w2 == 0.0) ? 1.0 : 0.0;
     w4 = -w0;
-    w4 = (double)(w3 < w4);
+    w4 = (w3 < w4) ? 1.0 : 0.0;
     w5 = -w0;
     w5 = (w4 != 0.0) ? w5 : 0.0;
-    w4 = (double)(w4 == 0.0);
+    w4 = (w4 == 0.0) ? 1.0 : 0.0;
     w4 = (w4 != 0.0) ? w3 : 0.0;
     w5 = w5 + w4;
     w2 = (w2 != 0.0) ? w5 : 0.0;
@@ -124,20 +133,22 @@ int chain3_state_feedback_double_step(chain3_state_feedback_double_state_t *s, c
     w2 = floor(w3);
     w2 = w3 - w2;
     w5 = 2.0;
-    w5 = (double)(w2 < w5);
-    w5 = (double)(w5 == 0.0);
+    w5 = (w2 < w5) ? 1.0 : 0.0;
+    w5 = (w5 == 0.0) ? 1.0 : 0.0;
     w5 = (w5 != 0.0) ? w2 : 0.0;
     w1 = w1 + w5;
     u_[0] = w1;
     w1 = 8192.0;
-    w5 = (double)(w0 < w3);
+    w5 = (w0 < w3) ? 1.0 : 0.0;
     w0 = -w0;
-    w3 = (double)(w3 < w0);
-    w5 = (double)(w5 != 0.0 || w3 != 0.0);
+    w3 = (w3 < w0) ? 1.0 : 0.0;
+    w5 = (w5 != 0.0 || w3 != 0.0) ? 1.0 : 0.0;
     w1 = w1 * w5;
     st_[0] = w1;
-    for (i = 0; i < 1; ++i) acc += u_[i] - u_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 1; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    if (!(acc == 0.0) || !(st_[0] >= 0.0 && st_[0] <= 65535.0)) {
         chain3_state_feedback_double_safe_output(out);
         return CHAIN3_STATE_FEEDBACK_DOUBLE_BAD_RESULT;
     }

@@ -29,8 +29,12 @@ static uint32_t chain3_state_feedback_fixed_params_hash(const chain3_state_feedb
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int chain3_state_feedback_fixed_params_ok(const chain3_state_feedback_fixed_params_t *p)
 {
-    if (!(p->k > 0)) return 0;
-    if (!(p->v_max > 0)) return 0;
+    if (!(p->k > 0)) {
+        return 0;
+    }
+    if (!(p->v_max > 0)) {
+        return 0;
+    }
     (void)p;
     return 1;
 }
@@ -40,7 +44,11 @@ int chain3_state_feedback_fixed_init(chain3_state_feedback_fixed_state_t *s, con
     uint32_t h = chain3_state_feedback_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     chain3_state_feedback_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v2, v3, v6, v7, v11;
+    int32_t v2;
+    int32_t v3;
+    int32_t v6;
+    int32_t v7;
+    int32_t v11;
     if (!chain3_state_feedback_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
         return CHAIN3_STATE_FEEDBACK_FIXED_BAD_PARAMS;
@@ -55,7 +63,7 @@ int chain3_state_feedback_fixed_init(chain3_state_feedback_fixed_state_t *s, con
     s->derived_1 = v7;
     s->derived_2 = v11;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) {
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return CHAIN3_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
     }
@@ -72,7 +80,25 @@ int chain3_state_feedback_fixed_step(chain3_state_feedback_fixed_state_t *s, con
     const chain3_state_feedback_fixed_measurement_t *m, chain3_state_feedback_fixed_output_t *out)
 {
     chain3_state_feedback_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v3, v4, v5, v7, v8, v9, v10, v11, v12, v13, v14, v15, v18, v19, v27, v28, v23 = 0, v25;
+    int32_t v0;
+    int32_t v3;
+    int32_t v4;
+    int32_t v5;
+    int32_t v7;
+    int32_t v8;
+    int32_t v9;
+    int32_t v10;
+    int32_t v11;
+    int32_t v12;
+    int32_t v13;
+    int32_t v14;
+    int32_t v15;
+    int32_t v18;
+    int32_t v19;
+    int32_t v27;
+    int32_t v28;
+    int32_t v23 = 0;
+    int32_t v25;
     int32_t u_[1];
     int32_t st_[1];
     int status;
@@ -114,10 +140,13 @@ int chain3_state_feedback_fixed_step(chain3_state_feedback_fixed_state_t *s, con
      * saturation.  (uint32_t)x + 0x80000001 maps exactly those three to 0, 1 and 2. */
     if ((uint32_t)m->y + 0x80000001u <= 2u
         || (uint32_t)m->dy + 0x80000001u <= 2u
-        || (uint32_t)m->ddy + 0x80000001u <= 2u)
+        || (uint32_t)m->ddy + 0x80000001u <= 2u) {
         status |= CHAIN3_STATE_FEEDBACK_FIXED_INPUT_RANGE;
-    if (ctx.div_by_zero || ctx.domain) status |= CHAIN3_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
-    if (ctx.saturations) {
+    }
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
+        status |= CHAIN3_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
+    }
+    if (ctx.saturations != 0u) {
         status |= CHAIN3_STATE_FEEDBACK_FIXED_SATURATED;
         s->saturations += ctx.saturations;
     }

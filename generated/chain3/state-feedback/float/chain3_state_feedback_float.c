@@ -18,16 +18,13 @@ static uint32_t chain3_state_feedback_float_mix(uint32_t h, uint32_t word)
 static uint32_t chain3_state_feedback_float_params_hash(const chain3_state_feedback_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k;
-        h = chain3_state_feedback_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->v_max;
-        h = chain3_state_feedback_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->k;
+    h = chain3_state_feedback_float_mix(h, word.bits);
+    word.value = p->v_max;
+    h = chain3_state_feedback_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -40,9 +37,15 @@ static int chain3_state_feedback_float_params_ok(const chain3_state_feedback_flo
     float acc = 0.0e+00f;
     acc += p->k - p->k;
     acc += p->v_max - p->v_max;
-    if (!(acc == 0)) return 0;
-    if (!(p->k > 0.0e+00f)) return 0;
-    if (!(p->v_max > 0.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->k > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->v_max > 0.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -52,7 +55,7 @@ static int chain3_state_feedback_float_measurement_ok(const chain3_state_feedbac
     acc += m->y - m->y;
     acc += m->dy - m->dy;
     acc += m->ddy - m->ddy;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int chain3_state_feedback_float_init(chain3_state_feedback_float_state_t *s, const chain3_state_feedback_float_params_t *p)
@@ -79,9 +82,15 @@ static void chain3_state_feedback_float_safe_output(chain3_state_feedback_float_
 int chain3_state_feedback_float_step(chain3_state_feedback_float_state_t *s, const chain3_state_feedback_float_params_t *p,
     const chain3_state_feedback_float_measurement_t *m, chain3_state_feedback_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
     float u_[1];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (chain3_state_feedback_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         chain3_state_feedback_float_safe_output(out);
@@ -109,14 +118,14 @@ int chain3_state_feedback_float_step(chain3_state_feedback_float_state_t *s, con
     w1 = m->y;
     w2 = w2 * w1;
     w3 = w3 - w2;
-    w2 = (float)(w0 < w3);
+    w2 = (w0 < w3) ? 1.0e+00f : 0.0e+00f;
     w1 = (w2 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w2 = (float)(w2 == 0.0e+00f);
+    w2 = (w2 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w4 = -w0;
-    w4 = (float)(w3 < w4);
+    w4 = (w3 < w4) ? 1.0e+00f : 0.0e+00f;
     w5 = -w0;
     w5 = (w4 != 0.0e+00f) ? w5 : 0.0e+00f;
-    w4 = (float)(w4 == 0.0e+00f);
+    w4 = (w4 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w4 = (w4 != 0.0e+00f) ? w3 : 0.0e+00f;
     w5 = w5 + w4;
     w2 = (w2 != 0.0e+00f) ? w5 : 0.0e+00f;
@@ -124,20 +133,22 @@ int chain3_state_feedback_float_step(chain3_state_feedback_float_state_t *s, con
     w2 = floorf(w3);
     w2 = w3 - w2;
     w5 = 2.0e+00f;
-    w5 = (float)(w2 < w5);
-    w5 = (float)(w5 == 0.0e+00f);
+    w5 = (w2 < w5) ? 1.0e+00f : 0.0e+00f;
+    w5 = (w5 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w5 = (w5 != 0.0e+00f) ? w2 : 0.0e+00f;
     w1 = w1 + w5;
     u_[0] = w1;
     w1 = 8.192e+03f;
-    w5 = (float)(w0 < w3);
+    w5 = (w0 < w3) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w3 = (float)(w3 < w0);
-    w5 = (float)(w5 != 0.0e+00f || w3 != 0.0e+00f);
+    w3 = (w3 < w0) ? 1.0e+00f : 0.0e+00f;
+    w5 = (w5 != 0.0e+00f || w3 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w1 = w1 * w5;
     st_[0] = w1;
-    for (i = 0; i < 1; ++i) acc += u_[i] - u_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 1; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         chain3_state_feedback_float_safe_output(out);
         return CHAIN3_STATE_FEEDBACK_FLOAT_BAD_RESULT;
     }

@@ -30,9 +30,15 @@ static uint32_t linear2_jsc_fixed_params_hash(const linear2_jsc_fixed_params_t *
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int linear2_jsc_fixed_params_ok(const linear2_jsc_fixed_params_t *p)
 {
-    if (!(p->k > 0)) return 0;
-    if (!(p->kp > 0)) return 0;
-    if (!(p->u_max > 0)) return 0;
+    if (!(p->k > 0)) {
+        return 0;
+    }
+    if (!(p->kp > 0)) {
+        return 0;
+    }
+    if (!(p->u_max > 0)) {
+        return 0;
+    }
     (void)p;
     return 1;
 }
@@ -42,7 +48,9 @@ int linear2_jsc_fixed_init(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     uint32_t h = linear2_jsc_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     linear2_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v2, v3, v10;
+    int32_t v2;
+    int32_t v3;
+    int32_t v10;
     if (!linear2_jsc_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
         return LINEAR2_JSC_FIXED_BAD_PARAMS;
@@ -55,7 +63,7 @@ int linear2_jsc_fixed_init(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     s->derived_0 = v3;
     s->derived_1 = v10;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) {
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return LINEAR2_JSC_FIXED_DIV_BY_ZERO;
     }
@@ -72,7 +80,38 @@ int linear2_jsc_fixed_step(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     const linear2_jsc_fixed_measurement_t *m, linear2_jsc_fixed_output_t *out)
 {
     linear2_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v3, v4, v5, v6, v7, v8, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v24, v25, v28, v29, v37, v38, v40, v41, v33 = 0, v35;
+    int32_t v0;
+    int32_t v1;
+    int32_t v3;
+    int32_t v4;
+    int32_t v5;
+    int32_t v6;
+    int32_t v7;
+    int32_t v8;
+    int32_t v10;
+    int32_t v11;
+    int32_t v12;
+    int32_t v13;
+    int32_t v14;
+    int32_t v15;
+    int32_t v16;
+    int32_t v17;
+    int32_t v18;
+    int32_t v19;
+    int32_t v20;
+    int32_t v21;
+    int32_t v22;
+    int32_t v23;
+    int32_t v24;
+    int32_t v25;
+    int32_t v28;
+    int32_t v29;
+    int32_t v37;
+    int32_t v38;
+    int32_t v40;
+    int32_t v41;
+    int32_t v33 = 0;
+    int32_t v35;
     int32_t u_[1];
     int32_t z_[1];
     int32_t st_[1];
@@ -132,10 +171,13 @@ int linear2_jsc_fixed_step(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
         || (uint32_t)m->x2 + 0x80000001u <= 2u
         || (uint32_t)m->y_ref + 0x80000001u <= 2u
         || (uint32_t)m->dy_ref + 0x80000001u <= 2u
-        || (uint32_t)m->ddy_ref + 0x80000001u <= 2u)
+        || (uint32_t)m->ddy_ref + 0x80000001u <= 2u) {
         status |= LINEAR2_JSC_FIXED_INPUT_RANGE;
-    if (ctx.div_by_zero || ctx.domain) status |= LINEAR2_JSC_FIXED_DIV_BY_ZERO;
-    if (ctx.saturations) {
+    }
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
+        status |= LINEAR2_JSC_FIXED_DIV_BY_ZERO;
+    }
+    if (ctx.saturations != 0u) {
         status |= LINEAR2_JSC_FIXED_SATURATED;
         s->saturations += ctx.saturations;
     }

@@ -18,21 +18,15 @@ static uint32_t linear2_jsc_float_mix(uint32_t h, uint32_t word)
 static uint32_t linear2_jsc_float_params_hash(const linear2_jsc_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k;
-        h = linear2_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kp;
-        h = linear2_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->u_max;
-        h = linear2_jsc_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->k;
+    h = linear2_jsc_float_mix(h, word.bits);
+    word.value = p->kp;
+    h = linear2_jsc_float_mix(h, word.bits);
+    word.value = p->u_max;
+    h = linear2_jsc_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -47,10 +41,18 @@ static int linear2_jsc_float_params_ok(const linear2_jsc_float_params_t *p)
     acc += p->kp - p->kp;
     acc += p->u_max - p->u_max;
     acc += p->chi1_0 - p->chi1_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->k > 0.0e+00f)) return 0;
-    if (!(p->kp > 0.0e+00f)) return 0;
-    if (!(p->u_max > 0.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->k > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->kp > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->u_max > 0.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -62,7 +64,7 @@ static int linear2_jsc_float_measurement_ok(const linear2_jsc_float_measurement_
     acc += m->y_ref - m->y_ref;
     acc += m->dy_ref - m->dy_ref;
     acc += m->ddy_ref - m->ddy_ref;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int linear2_jsc_float_init(linear2_jsc_float_state_t *s, const linear2_jsc_float_params_t *p)
@@ -90,10 +92,23 @@ static void linear2_jsc_float_safe_output(linear2_jsc_float_output_t *out)
 int linear2_jsc_float_step(linear2_jsc_float_state_t *s, const linear2_jsc_float_params_t *p,
     const linear2_jsc_float_measurement_t *m, linear2_jsc_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
+    float w8;
+    float w9;
+    float w10;
+    float w11;
+    float w12;
     float u_[1];
     float z_[1];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (linear2_jsc_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         linear2_jsc_float_safe_output(out);
@@ -130,14 +145,14 @@ int linear2_jsc_float_step(linear2_jsc_float_state_t *s, const linear2_jsc_float
     w10 = w10 - w11;
     w9 = w9 * w10;
     w6 = w6 - w9;
-    w9 = (float)(w0 < w6);
+    w9 = (w0 < w6) ? 1.0e+00f : 0.0e+00f;
     w10 = (w9 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w9 = (float)(w9 == 0.0e+00f);
+    w9 = (w9 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w11 = -w0;
-    w11 = (float)(w6 < w11);
+    w11 = (w6 < w11) ? 1.0e+00f : 0.0e+00f;
     w12 = -w0;
     w12 = (w11 != 0.0e+00f) ? w12 : 0.0e+00f;
-    w11 = (float)(w11 == 0.0e+00f);
+    w11 = (w11 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w11 = (w11 != 0.0e+00f) ? w6 : 0.0e+00f;
     w12 = w12 + w11;
     w9 = (w9 != 0.0e+00f) ? w12 : 0.0e+00f;
@@ -145,8 +160,8 @@ int linear2_jsc_float_step(linear2_jsc_float_state_t *s, const linear2_jsc_float
     w9 = floorf(w6);
     w9 = w6 - w9;
     w12 = 2.0e+00f;
-    w12 = (float)(w9 < w12);
-    w12 = (float)(w12 == 0.0e+00f);
+    w12 = (w9 < w12) ? 1.0e+00f : 0.0e+00f;
+    w12 = (w12 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w12 = (w12 != 0.0e+00f) ? w9 : 0.0e+00f;
     w10 = w10 + w12;
     u_[0] = w10;
@@ -161,15 +176,19 @@ int linear2_jsc_float_step(linear2_jsc_float_state_t *s, const linear2_jsc_float
     w2 = w2 + w10;
     z_[0] = w2;
     w2 = 8.192e+03f;
-    w10 = (float)(w0 < w6);
+    w10 = (w0 < w6) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w6 = (float)(w6 < w0);
-    w10 = (float)(w10 != 0.0e+00f || w6 != 0.0e+00f);
+    w6 = (w6 < w0) ? 1.0e+00f : 0.0e+00f;
+    w10 = (w10 != 0.0e+00f || w6 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w2 = w2 * w10;
     st_[0] = w2;
-    for (i = 0; i < 1; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 1; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 1; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 1; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         linear2_jsc_float_safe_output(out);
         return LINEAR2_JSC_FLOAT_BAD_RESULT;
     }

@@ -18,16 +18,13 @@ static uint32_t linear2_state_feedback_double_mix(uint32_t h, uint32_t word)
 static uint32_t linear2_state_feedback_double_params_hash(const linear2_state_feedback_double_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k;
-        h = linear2_state_feedback_double_mix(linear2_state_feedback_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->u_max;
-        h = linear2_state_feedback_double_mix(linear2_state_feedback_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { double value; uint64_t bits; } word;
+    word.value = p->k;
+    h = linear2_state_feedback_double_mix(linear2_state_feedback_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->u_max;
+    h = linear2_state_feedback_double_mix(linear2_state_feedback_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     (void)p;
     return h;
 }
@@ -40,9 +37,15 @@ static int linear2_state_feedback_double_params_ok(const linear2_state_feedback_
     double acc = 0.0;
     acc += p->k - p->k;
     acc += p->u_max - p->u_max;
-    if (!(acc == 0)) return 0;
-    if (!(p->k > 0.0)) return 0;
-    if (!(p->u_max > 0.0)) return 0;
+    if (!(acc == 0.0)) {
+        return 0;
+    }
+    if (!(p->k > 0.0)) {
+        return 0;
+    }
+    if (!(p->u_max > 0.0)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -51,7 +54,7 @@ static int linear2_state_feedback_double_measurement_ok(const linear2_state_feed
     double acc = 0.0;
     acc += m->x1 - m->x1;
     acc += m->x2 - m->x2;
-    return acc == 0;
+    return acc == 0.0;
 }
 
 int linear2_state_feedback_double_init(linear2_state_feedback_double_state_t *s, const linear2_state_feedback_double_params_t *p)
@@ -78,9 +81,17 @@ static void linear2_state_feedback_double_safe_output(linear2_state_feedback_dou
 int linear2_state_feedback_double_step(linear2_state_feedback_double_state_t *s, const linear2_state_feedback_double_params_t *p,
     const linear2_state_feedback_double_measurement_t *m, linear2_state_feedback_double_output_t *out)
 {
-    double w0, w1, w2, w3, w4, w5, w6, w7;
+    double w0;
+    double w1;
+    double w2;
+    double w3;
+    double w4;
+    double w5;
+    double w6;
+    double w7;
     double u_[1];
-    double st_[1], acc = 0.0;
+    double st_[1];
+    double acc = 0.0;
     int i;
     if (linear2_state_feedback_double_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         linear2_state_feedback_double_safe_output(out);
@@ -108,14 +119,14 @@ int linear2_state_feedback_double_step(linear2_state_feedback_double_state_t *s,
     w2 = w2 * w4;
     w1 = w1 + w2;
     w2 = -w1;
-    w4 = (double)(w0 < w2);
+    w4 = (w0 < w2) ? 1.0 : 0.0;
     w5 = (w4 != 0.0) ? w0 : 0.0;
-    w4 = (double)(w4 == 0.0);
+    w4 = (w4 == 0.0) ? 1.0 : 0.0;
     w6 = -w0;
-    w6 = (double)(w2 < w6);
+    w6 = (w2 < w6) ? 1.0 : 0.0;
     w7 = -w0;
     w7 = (w6 != 0.0) ? w7 : 0.0;
-    w6 = (double)(w6 == 0.0);
+    w6 = (w6 == 0.0) ? 1.0 : 0.0;
     w6 = (w6 != 0.0) ? w2 : 0.0;
     w7 = w7 + w6;
     w4 = (w4 != 0.0) ? w7 : 0.0;
@@ -123,20 +134,22 @@ int linear2_state_feedback_double_step(linear2_state_feedback_double_state_t *s,
     w4 = floor(w2);
     w1 = w1 + w4;
     w1 = -w1;
-    w3 = (double)(w1 < w3);
-    w3 = (double)(w3 == 0.0);
+    w3 = (w1 < w3) ? 1.0 : 0.0;
+    w3 = (w3 == 0.0) ? 1.0 : 0.0;
     w3 = (w3 != 0.0) ? w1 : 0.0;
     w5 = w5 + w3;
     u_[0] = w5;
     w5 = 8192.0;
-    w3 = (double)(w0 < w2);
+    w3 = (w0 < w2) ? 1.0 : 0.0;
     w0 = -w0;
-    w2 = (double)(w2 < w0);
-    w3 = (double)(w3 != 0.0 || w2 != 0.0);
+    w2 = (w2 < w0) ? 1.0 : 0.0;
+    w3 = (w3 != 0.0 || w2 != 0.0) ? 1.0 : 0.0;
     w5 = w5 * w3;
     st_[0] = w5;
-    for (i = 0; i < 1; ++i) acc += u_[i] - u_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 1; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    if (!(acc == 0.0) || !(st_[0] >= 0.0 && st_[0] <= 65535.0)) {
         linear2_state_feedback_double_safe_output(out);
         return LINEAR2_STATE_FEEDBACK_DOUBLE_BAD_RESULT;
     }

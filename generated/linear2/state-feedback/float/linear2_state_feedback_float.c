@@ -18,16 +18,13 @@ static uint32_t linear2_state_feedback_float_mix(uint32_t h, uint32_t word)
 static uint32_t linear2_state_feedback_float_params_hash(const linear2_state_feedback_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k;
-        h = linear2_state_feedback_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->u_max;
-        h = linear2_state_feedback_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->k;
+    h = linear2_state_feedback_float_mix(h, word.bits);
+    word.value = p->u_max;
+    h = linear2_state_feedback_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -40,9 +37,15 @@ static int linear2_state_feedback_float_params_ok(const linear2_state_feedback_f
     float acc = 0.0e+00f;
     acc += p->k - p->k;
     acc += p->u_max - p->u_max;
-    if (!(acc == 0)) return 0;
-    if (!(p->k > 0.0e+00f)) return 0;
-    if (!(p->u_max > 0.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->k > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->u_max > 0.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -51,7 +54,7 @@ static int linear2_state_feedback_float_measurement_ok(const linear2_state_feedb
     float acc = 0.0e+00f;
     acc += m->x1 - m->x1;
     acc += m->x2 - m->x2;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int linear2_state_feedback_float_init(linear2_state_feedback_float_state_t *s, const linear2_state_feedback_float_params_t *p)
@@ -78,9 +81,17 @@ static void linear2_state_feedback_float_safe_output(linear2_state_feedback_floa
 int linear2_state_feedback_float_step(linear2_state_feedback_float_state_t *s, const linear2_state_feedback_float_params_t *p,
     const linear2_state_feedback_float_measurement_t *m, linear2_state_feedback_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
     float u_[1];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (linear2_state_feedback_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         linear2_state_feedback_float_safe_output(out);
@@ -108,14 +119,14 @@ int linear2_state_feedback_float_step(linear2_state_feedback_float_state_t *s, c
     w2 = w2 * w4;
     w1 = w1 + w2;
     w2 = -w1;
-    w4 = (float)(w0 < w2);
+    w4 = (w0 < w2) ? 1.0e+00f : 0.0e+00f;
     w5 = (w4 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w4 = (float)(w4 == 0.0e+00f);
+    w4 = (w4 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w6 = -w0;
-    w6 = (float)(w2 < w6);
+    w6 = (w2 < w6) ? 1.0e+00f : 0.0e+00f;
     w7 = -w0;
     w7 = (w6 != 0.0e+00f) ? w7 : 0.0e+00f;
-    w6 = (float)(w6 == 0.0e+00f);
+    w6 = (w6 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w6 = (w6 != 0.0e+00f) ? w2 : 0.0e+00f;
     w7 = w7 + w6;
     w4 = (w4 != 0.0e+00f) ? w7 : 0.0e+00f;
@@ -123,20 +134,22 @@ int linear2_state_feedback_float_step(linear2_state_feedback_float_state_t *s, c
     w4 = floorf(w2);
     w1 = w1 + w4;
     w1 = -w1;
-    w3 = (float)(w1 < w3);
-    w3 = (float)(w3 == 0.0e+00f);
+    w3 = (w1 < w3) ? 1.0e+00f : 0.0e+00f;
+    w3 = (w3 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w3 = (w3 != 0.0e+00f) ? w1 : 0.0e+00f;
     w5 = w5 + w3;
     u_[0] = w5;
     w5 = 8.192e+03f;
-    w3 = (float)(w0 < w2);
+    w3 = (w0 < w2) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w2 = (float)(w2 < w0);
-    w3 = (float)(w3 != 0.0e+00f || w2 != 0.0e+00f);
+    w2 = (w2 < w0) ? 1.0e+00f : 0.0e+00f;
+    w3 = (w3 != 0.0e+00f || w2 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w5 = w5 * w3;
     st_[0] = w5;
-    for (i = 0; i < 1; ++i) acc += u_[i] - u_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 1; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         linear2_state_feedback_float_safe_output(out);
         return LINEAR2_STATE_FEEDBACK_FLOAT_BAD_RESULT;
     }

@@ -18,66 +18,33 @@ static uint32_t overhead_crane_built_dfl_double_mix(uint32_t h, uint32_t word)
 static uint32_t overhead_crane_built_dfl_double_params_hash(const overhead_crane_built_dfl_double_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->l;
-        h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m;
-        h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m0;
-        h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m1;
-        h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m2;
-        h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->g;
-        h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k1;
-        h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k2;
-        h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k3;
-        h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k4;
-        h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T1_max;
-        h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T2_max;
-        h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { double value; uint64_t bits; } word;
+    word.value = p->l;
+    h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m;
+    h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m0;
+    h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m1;
+    h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m2;
+    h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->g;
+    h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k1;
+    h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k2;
+    h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k3;
+    h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k4;
+    h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T1_max;
+    h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T2_max;
+    h = overhead_crane_built_dfl_double_mix(overhead_crane_built_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     (void)p;
     return h;
 }
@@ -103,15 +70,33 @@ static int overhead_crane_built_dfl_double_params_ok(const overhead_crane_built_
     acc += p->lam_0 - p->lam_0;
     acc += p->dlam_0 - p->dlam_0;
     acc += p->started_0 - p->started_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->l > 0.0)) return 0;
-    if (!(p->m > 0.0)) return 0;
-    if (!(p->m0 >= 0.0)) return 0;
-    if (!(p->m1 >= 0.0)) return 0;
-    if (!(p->m2 >= 0.0)) return 0;
-    if (!(p->g > 0.0)) return 0;
-    if (!(p->T1_max > 0.0)) return 0;
-    if (!(p->T2_max > 0.0)) return 0;
+    if (!(acc == 0.0)) {
+        return 0;
+    }
+    if (!(p->l > 0.0)) {
+        return 0;
+    }
+    if (!(p->m > 0.0)) {
+        return 0;
+    }
+    if (!(p->m0 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m1 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->g > 0.0)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0.0)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -134,7 +119,7 @@ static int overhead_crane_built_dfl_double_measurement_ok(const overhead_crane_b
     acc += m->ddx2_ref - m->ddx2_ref;
     acc += m->dddx2_ref - m->dddx2_ref;
     acc += m->d4x2_ref - m->d4x2_ref;
-    return acc == 0;
+    return acc == 0.0;
 }
 
 int overhead_crane_built_dfl_double_init(overhead_crane_built_dfl_double_state_t *s, const overhead_crane_built_dfl_double_params_t *p)
@@ -165,10 +150,87 @@ static void overhead_crane_built_dfl_double_safe_output(overhead_crane_built_dfl
 int overhead_crane_built_dfl_double_step(overhead_crane_built_dfl_double_state_t *s, const overhead_crane_built_dfl_double_params_t *p,
     const overhead_crane_built_dfl_double_measurement_t *m, overhead_crane_built_dfl_double_output_t *out)
 {
-    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71, w72, w73, w74, w75, w76;
+    double w0;
+    double w1;
+    double w2;
+    double w3;
+    double w4;
+    double w5;
+    double w6;
+    double w7;
+    double w8;
+    double w9;
+    double w10;
+    double w11;
+    double w12;
+    double w13;
+    double w14;
+    double w15;
+    double w16;
+    double w17;
+    double w18;
+    double w19;
+    double w20;
+    double w21;
+    double w22;
+    double w23;
+    double w24;
+    double w25;
+    double w26;
+    double w27;
+    double w28;
+    double w29;
+    double w30;
+    double w31;
+    double w32;
+    double w33;
+    double w34;
+    double w35;
+    double w36;
+    double w37;
+    double w38;
+    double w39;
+    double w40;
+    double w41;
+    double w42;
+    double w43;
+    double w44;
+    double w45;
+    double w46;
+    double w47;
+    double w48;
+    double w49;
+    double w50;
+    double w51;
+    double w52;
+    double w53;
+    double w54;
+    double w55;
+    double w56;
+    double w57;
+    double w58;
+    double w59;
+    double w60;
+    double w61;
+    double w62;
+    double w63;
+    double w64;
+    double w65;
+    double w66;
+    double w67;
+    double w68;
+    double w69;
+    double w70;
+    double w71;
+    double w72;
+    double w73;
+    double w74;
+    double w75;
+    double w76;
     double u_[2];
     double z_[3];
-    double st_[1], acc = 0.0;
+    double st_[1];
+    double acc = 0.0;
     int i;
     if (overhead_crane_built_dfl_double_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         overhead_crane_built_dfl_double_safe_output(out);
@@ -298,7 +360,7 @@ int overhead_crane_built_dfl_double_step(overhead_crane_built_dfl_double_state_t
     w35 = s->started;
     w36 = s->lam;
     w36 = (w35 != 0.0) ? w36 : 0.0;
-    w37 = (double)(w35 == 0.0);
+    w37 = (w35 == 0.0) ? 1.0 : 0.0;
     w38 = p->g;
     w39 = w7 * w38;
     w40 = -w31;
@@ -642,14 +704,14 @@ int overhead_crane_built_dfl_double_step(overhead_crane_built_dfl_double_state_t
     w15 = w15 * w20;
     w47 = w47 + w15;
     w15 = -w47;
-    w34 = (double)(w0 < w15);
+    w34 = (w0 < w15) ? 1.0 : 0.0;
     w18 = (w34 != 0.0) ? w0 : 0.0;
-    w34 = (double)(w34 == 0.0);
+    w34 = (w34 == 0.0) ? 1.0 : 0.0;
     w32 = -w0;
-    w32 = (double)(w15 < w32);
+    w32 = (w15 < w32) ? 1.0 : 0.0;
     w71 = -w0;
     w71 = (w32 != 0.0) ? w71 : 0.0;
-    w32 = (double)(w32 == 0.0);
+    w32 = (w32 == 0.0) ? 1.0 : 0.0;
     w32 = (w32 != 0.0) ? w15 : 0.0;
     w71 = w71 + w32;
     w34 = (w34 != 0.0) ? w71 : 0.0;
@@ -658,8 +720,8 @@ int overhead_crane_built_dfl_double_step(overhead_crane_built_dfl_double_state_t
     w47 = w47 + w15;
     w47 = -w47;
     w15 = 2.0;
-    w34 = (double)(w47 < w15);
-    w34 = (double)(w34 == 0.0);
+    w34 = (w47 < w15) ? 1.0 : 0.0;
+    w34 = (w34 == 0.0) ? 1.0 : 0.0;
     w34 = (w34 != 0.0) ? w47 : 0.0;
     w18 = w18 + w34;
     u_[0] = w18;
@@ -678,14 +740,14 @@ int overhead_crane_built_dfl_double_step(overhead_crane_built_dfl_double_state_t
     w41 = w41 * w20;
     w47 = w47 - w41;
     w41 = -w47;
-    w20 = (double)(w18 < w41);
+    w20 = (w18 < w41) ? 1.0 : 0.0;
     w29 = (w20 != 0.0) ? w18 : 0.0;
-    w20 = (double)(w20 == 0.0);
+    w20 = (w20 == 0.0) ? 1.0 : 0.0;
     w23 = -w18;
-    w23 = (double)(w41 < w23);
+    w23 = (w41 < w23) ? 1.0 : 0.0;
     w71 = -w18;
     w71 = (w23 != 0.0) ? w71 : 0.0;
-    w23 = (double)(w23 == 0.0);
+    w23 = (w23 == 0.0) ? 1.0 : 0.0;
     w23 = (w23 != 0.0) ? w41 : 0.0;
     w71 = w71 + w23;
     w20 = (w20 != 0.0) ? w71 : 0.0;
@@ -693,8 +755,8 @@ int overhead_crane_built_dfl_double_step(overhead_crane_built_dfl_double_state_t
     w41 = floor(w41);
     w47 = w47 + w41;
     w47 = -w47;
-    w15 = (double)(w47 < w15);
-    w15 = (double)(w15 == 0.0);
+    w15 = (w47 < w15) ? 1.0 : 0.0;
+    w15 = (w15 == 0.0) ? 1.0 : 0.0;
     w15 = (w15 != 0.0) ? w47 : 0.0;
     w29 = w29 + w15;
     u_[1] = w29;
@@ -917,10 +979,10 @@ int overhead_crane_built_dfl_double_step(overhead_crane_built_dfl_double_state_t
     w1 = w1 * w28;
     w33 = w33 + w1;
     w33 = -w33;
-    w1 = (double)(w0 < w33);
+    w1 = (w0 < w33) ? 1.0 : 0.0;
     w0 = -w0;
-    w33 = (double)(w33 < w0);
-    w1 = (double)(w1 != 0.0 || w33 != 0.0);
+    w33 = (w33 < w0) ? 1.0 : 0.0;
+    w1 = (w1 != 0.0 || w33 != 0.0) ? 1.0 : 0.0;
     w34 = w34 / w29;
     w34 = w34 * w73;
     w11 = w11 / w29;
@@ -933,16 +995,20 @@ int overhead_crane_built_dfl_double_step(overhead_crane_built_dfl_double_state_t
     w8 = w8 * w28;
     w34 = w34 - w8;
     w34 = -w34;
-    w8 = (double)(w18 < w34);
+    w8 = (w18 < w34) ? 1.0 : 0.0;
     w18 = -w18;
-    w34 = (double)(w34 < w18);
-    w8 = (double)(w8 != 0.0 || w34 != 0.0);
-    w1 = (double)(w1 != 0.0 || w8 != 0.0);
+    w34 = (w34 < w18) ? 1.0 : 0.0;
+    w8 = (w8 != 0.0 || w34 != 0.0) ? 1.0 : 0.0;
+    w1 = (w1 != 0.0 || w8 != 0.0) ? 1.0 : 0.0;
     w15 = w15 * w1;
     st_[0] = w15;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 3; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0) || !(st_[0] >= 0.0 && st_[0] <= 65535.0)) {
         overhead_crane_built_dfl_double_safe_output(out);
         return OVERHEAD_CRANE_BUILT_DFL_DOUBLE_BAD_RESULT;
     }

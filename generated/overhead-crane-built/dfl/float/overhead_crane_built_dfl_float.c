@@ -18,66 +18,33 @@ static uint32_t overhead_crane_built_dfl_float_mix(uint32_t h, uint32_t word)
 static uint32_t overhead_crane_built_dfl_float_params_hash(const overhead_crane_built_dfl_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->l;
-        h = overhead_crane_built_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m;
-        h = overhead_crane_built_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m0;
-        h = overhead_crane_built_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m1;
-        h = overhead_crane_built_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m2;
-        h = overhead_crane_built_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->g;
-        h = overhead_crane_built_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k1;
-        h = overhead_crane_built_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k2;
-        h = overhead_crane_built_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k3;
-        h = overhead_crane_built_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k4;
-        h = overhead_crane_built_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T1_max;
-        h = overhead_crane_built_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T2_max;
-        h = overhead_crane_built_dfl_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->l;
+    h = overhead_crane_built_dfl_float_mix(h, word.bits);
+    word.value = p->m;
+    h = overhead_crane_built_dfl_float_mix(h, word.bits);
+    word.value = p->m0;
+    h = overhead_crane_built_dfl_float_mix(h, word.bits);
+    word.value = p->m1;
+    h = overhead_crane_built_dfl_float_mix(h, word.bits);
+    word.value = p->m2;
+    h = overhead_crane_built_dfl_float_mix(h, word.bits);
+    word.value = p->g;
+    h = overhead_crane_built_dfl_float_mix(h, word.bits);
+    word.value = p->k1;
+    h = overhead_crane_built_dfl_float_mix(h, word.bits);
+    word.value = p->k2;
+    h = overhead_crane_built_dfl_float_mix(h, word.bits);
+    word.value = p->k3;
+    h = overhead_crane_built_dfl_float_mix(h, word.bits);
+    word.value = p->k4;
+    h = overhead_crane_built_dfl_float_mix(h, word.bits);
+    word.value = p->T1_max;
+    h = overhead_crane_built_dfl_float_mix(h, word.bits);
+    word.value = p->T2_max;
+    h = overhead_crane_built_dfl_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -103,15 +70,33 @@ static int overhead_crane_built_dfl_float_params_ok(const overhead_crane_built_d
     acc += p->lam_0 - p->lam_0;
     acc += p->dlam_0 - p->dlam_0;
     acc += p->started_0 - p->started_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->l > 0.0e+00f)) return 0;
-    if (!(p->m > 0.0e+00f)) return 0;
-    if (!(p->m0 >= 0.0e+00f)) return 0;
-    if (!(p->m1 >= 0.0e+00f)) return 0;
-    if (!(p->m2 >= 0.0e+00f)) return 0;
-    if (!(p->g > 0.0e+00f)) return 0;
-    if (!(p->T1_max > 0.0e+00f)) return 0;
-    if (!(p->T2_max > 0.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->l > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m0 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m1 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->g > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -134,7 +119,7 @@ static int overhead_crane_built_dfl_float_measurement_ok(const overhead_crane_bu
     acc += m->ddx2_ref - m->ddx2_ref;
     acc += m->dddx2_ref - m->dddx2_ref;
     acc += m->d4x2_ref - m->d4x2_ref;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int overhead_crane_built_dfl_float_init(overhead_crane_built_dfl_float_state_t *s, const overhead_crane_built_dfl_float_params_t *p)
@@ -165,10 +150,87 @@ static void overhead_crane_built_dfl_float_safe_output(overhead_crane_built_dfl_
 int overhead_crane_built_dfl_float_step(overhead_crane_built_dfl_float_state_t *s, const overhead_crane_built_dfl_float_params_t *p,
     const overhead_crane_built_dfl_float_measurement_t *m, overhead_crane_built_dfl_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71, w72, w73, w74, w75, w76;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
+    float w8;
+    float w9;
+    float w10;
+    float w11;
+    float w12;
+    float w13;
+    float w14;
+    float w15;
+    float w16;
+    float w17;
+    float w18;
+    float w19;
+    float w20;
+    float w21;
+    float w22;
+    float w23;
+    float w24;
+    float w25;
+    float w26;
+    float w27;
+    float w28;
+    float w29;
+    float w30;
+    float w31;
+    float w32;
+    float w33;
+    float w34;
+    float w35;
+    float w36;
+    float w37;
+    float w38;
+    float w39;
+    float w40;
+    float w41;
+    float w42;
+    float w43;
+    float w44;
+    float w45;
+    float w46;
+    float w47;
+    float w48;
+    float w49;
+    float w50;
+    float w51;
+    float w52;
+    float w53;
+    float w54;
+    float w55;
+    float w56;
+    float w57;
+    float w58;
+    float w59;
+    float w60;
+    float w61;
+    float w62;
+    float w63;
+    float w64;
+    float w65;
+    float w66;
+    float w67;
+    float w68;
+    float w69;
+    float w70;
+    float w71;
+    float w72;
+    float w73;
+    float w74;
+    float w75;
+    float w76;
     float u_[2];
     float z_[3];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (overhead_crane_built_dfl_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         overhead_crane_built_dfl_float_safe_output(out);
@@ -298,7 +360,7 @@ int overhead_crane_built_dfl_float_step(overhead_crane_built_dfl_float_state_t *
     w35 = s->started;
     w36 = s->lam;
     w36 = (w35 != 0.0e+00f) ? w36 : 0.0e+00f;
-    w37 = (float)(w35 == 0.0e+00f);
+    w37 = (w35 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w38 = p->g;
     w39 = w7 * w38;
     w40 = -w31;
@@ -642,14 +704,14 @@ int overhead_crane_built_dfl_float_step(overhead_crane_built_dfl_float_state_t *
     w15 = w15 * w20;
     w47 = w47 + w15;
     w15 = -w47;
-    w34 = (float)(w0 < w15);
+    w34 = (w0 < w15) ? 1.0e+00f : 0.0e+00f;
     w18 = (w34 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w34 = (float)(w34 == 0.0e+00f);
+    w34 = (w34 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w32 = -w0;
-    w32 = (float)(w15 < w32);
+    w32 = (w15 < w32) ? 1.0e+00f : 0.0e+00f;
     w71 = -w0;
     w71 = (w32 != 0.0e+00f) ? w71 : 0.0e+00f;
-    w32 = (float)(w32 == 0.0e+00f);
+    w32 = (w32 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w32 = (w32 != 0.0e+00f) ? w15 : 0.0e+00f;
     w71 = w71 + w32;
     w34 = (w34 != 0.0e+00f) ? w71 : 0.0e+00f;
@@ -658,8 +720,8 @@ int overhead_crane_built_dfl_float_step(overhead_crane_built_dfl_float_state_t *
     w47 = w47 + w15;
     w47 = -w47;
     w15 = 2.0e+00f;
-    w34 = (float)(w47 < w15);
-    w34 = (float)(w34 == 0.0e+00f);
+    w34 = (w47 < w15) ? 1.0e+00f : 0.0e+00f;
+    w34 = (w34 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w34 = (w34 != 0.0e+00f) ? w47 : 0.0e+00f;
     w18 = w18 + w34;
     u_[0] = w18;
@@ -678,14 +740,14 @@ int overhead_crane_built_dfl_float_step(overhead_crane_built_dfl_float_state_t *
     w41 = w41 * w20;
     w47 = w47 - w41;
     w41 = -w47;
-    w20 = (float)(w18 < w41);
+    w20 = (w18 < w41) ? 1.0e+00f : 0.0e+00f;
     w29 = (w20 != 0.0e+00f) ? w18 : 0.0e+00f;
-    w20 = (float)(w20 == 0.0e+00f);
+    w20 = (w20 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w23 = -w18;
-    w23 = (float)(w41 < w23);
+    w23 = (w41 < w23) ? 1.0e+00f : 0.0e+00f;
     w71 = -w18;
     w71 = (w23 != 0.0e+00f) ? w71 : 0.0e+00f;
-    w23 = (float)(w23 == 0.0e+00f);
+    w23 = (w23 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w23 = (w23 != 0.0e+00f) ? w41 : 0.0e+00f;
     w71 = w71 + w23;
     w20 = (w20 != 0.0e+00f) ? w71 : 0.0e+00f;
@@ -693,8 +755,8 @@ int overhead_crane_built_dfl_float_step(overhead_crane_built_dfl_float_state_t *
     w41 = floorf(w41);
     w47 = w47 + w41;
     w47 = -w47;
-    w15 = (float)(w47 < w15);
-    w15 = (float)(w15 == 0.0e+00f);
+    w15 = (w47 < w15) ? 1.0e+00f : 0.0e+00f;
+    w15 = (w15 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w15 = (w15 != 0.0e+00f) ? w47 : 0.0e+00f;
     w29 = w29 + w15;
     u_[1] = w29;
@@ -917,10 +979,10 @@ int overhead_crane_built_dfl_float_step(overhead_crane_built_dfl_float_state_t *
     w1 = w1 * w28;
     w33 = w33 + w1;
     w33 = -w33;
-    w1 = (float)(w0 < w33);
+    w1 = (w0 < w33) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w33 = (float)(w33 < w0);
-    w1 = (float)(w1 != 0.0e+00f || w33 != 0.0e+00f);
+    w33 = (w33 < w0) ? 1.0e+00f : 0.0e+00f;
+    w1 = (w1 != 0.0e+00f || w33 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w34 = w34 / w29;
     w34 = w34 * w73;
     w11 = w11 / w29;
@@ -933,16 +995,20 @@ int overhead_crane_built_dfl_float_step(overhead_crane_built_dfl_float_state_t *
     w8 = w8 * w28;
     w34 = w34 - w8;
     w34 = -w34;
-    w8 = (float)(w18 < w34);
+    w8 = (w18 < w34) ? 1.0e+00f : 0.0e+00f;
     w18 = -w18;
-    w34 = (float)(w34 < w18);
-    w8 = (float)(w8 != 0.0e+00f || w34 != 0.0e+00f);
-    w1 = (float)(w1 != 0.0e+00f || w8 != 0.0e+00f);
+    w34 = (w34 < w18) ? 1.0e+00f : 0.0e+00f;
+    w8 = (w8 != 0.0e+00f || w34 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w1 = (w1 != 0.0e+00f || w8 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w15 = w15 * w1;
     st_[0] = w15;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 3; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         overhead_crane_built_dfl_float_safe_output(out);
         return OVERHEAD_CRANE_BUILT_DFL_FLOAT_BAD_RESULT;
     }

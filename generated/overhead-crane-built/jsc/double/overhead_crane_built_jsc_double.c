@@ -18,76 +18,37 @@ static uint32_t overhead_crane_built_jsc_double_mix(uint32_t h, uint32_t word)
 static uint32_t overhead_crane_built_jsc_double_params_hash(const overhead_crane_built_jsc_double_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->l;
-        h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m;
-        h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m0;
-        h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m1;
-        h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m2;
-        h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->g;
-        h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k1;
-        h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k2;
-        h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k3;
-        h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k4;
-        h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->kp;
-        h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->kd;
-        h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T1_max;
-        h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T2_max;
-        h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { double value; uint64_t bits; } word;
+    word.value = p->l;
+    h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m;
+    h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m0;
+    h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m1;
+    h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m2;
+    h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->g;
+    h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k1;
+    h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k2;
+    h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k3;
+    h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k4;
+    h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->kp;
+    h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->kd;
+    h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T1_max;
+    h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T2_max;
+    h = overhead_crane_built_jsc_double_mix(overhead_crane_built_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     (void)p;
     return h;
 }
@@ -116,17 +77,39 @@ static int overhead_crane_built_jsc_double_params_ok(const overhead_crane_built_
     acc += p->dchi1_0 - p->dchi1_0;
     acc += p->chi2_0 - p->chi2_0;
     acc += p->dchi2_0 - p->dchi2_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->l > 0.0)) return 0;
-    if (!(p->m > 0.0)) return 0;
-    if (!(p->m0 >= 0.0)) return 0;
-    if (!(p->m1 >= 0.0)) return 0;
-    if (!(p->m2 >= 0.0)) return 0;
-    if (!(p->g > 0.0)) return 0;
-    if (!(p->kp > 0.0)) return 0;
-    if (!(p->kd >= 0.0)) return 0;
-    if (!(p->T1_max > 0.0)) return 0;
-    if (!(p->T2_max > 0.0)) return 0;
+    if (!(acc == 0.0)) {
+        return 0;
+    }
+    if (!(p->l > 0.0)) {
+        return 0;
+    }
+    if (!(p->m > 0.0)) {
+        return 0;
+    }
+    if (!(p->m0 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m1 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->g > 0.0)) {
+        return 0;
+    }
+    if (!(p->kp > 0.0)) {
+        return 0;
+    }
+    if (!(p->kd >= 0.0)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0.0)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -149,7 +132,7 @@ static int overhead_crane_built_jsc_double_measurement_ok(const overhead_crane_b
     acc += m->ddx2_ref - m->ddx2_ref;
     acc += m->dddx2_ref - m->dddx2_ref;
     acc += m->d4x2_ref - m->d4x2_ref;
-    return acc == 0;
+    return acc == 0.0;
 }
 
 int overhead_crane_built_jsc_double_init(overhead_crane_built_jsc_double_state_t *s, const overhead_crane_built_jsc_double_params_t *p)
@@ -181,10 +164,66 @@ static void overhead_crane_built_jsc_double_safe_output(overhead_crane_built_jsc
 int overhead_crane_built_jsc_double_step(overhead_crane_built_jsc_double_state_t *s, const overhead_crane_built_jsc_double_params_t *p,
     const overhead_crane_built_jsc_double_measurement_t *m, overhead_crane_built_jsc_double_output_t *out)
 {
-    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52, w53, w54, w55;
+    double w0;
+    double w1;
+    double w2;
+    double w3;
+    double w4;
+    double w5;
+    double w6;
+    double w7;
+    double w8;
+    double w9;
+    double w10;
+    double w11;
+    double w12;
+    double w13;
+    double w14;
+    double w15;
+    double w16;
+    double w17;
+    double w18;
+    double w19;
+    double w20;
+    double w21;
+    double w22;
+    double w23;
+    double w24;
+    double w25;
+    double w26;
+    double w27;
+    double w28;
+    double w29;
+    double w30;
+    double w31;
+    double w32;
+    double w33;
+    double w34;
+    double w35;
+    double w36;
+    double w37;
+    double w38;
+    double w39;
+    double w40;
+    double w41;
+    double w42;
+    double w43;
+    double w44;
+    double w45;
+    double w46;
+    double w47;
+    double w48;
+    double w49;
+    double w50;
+    double w51;
+    double w52;
+    double w53;
+    double w54;
+    double w55;
     double u_[2];
     double z_[4];
-    double st_[1], acc = 0.0;
+    double st_[1];
+    double acc = 0.0;
     int i;
     if (overhead_crane_built_jsc_double_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         overhead_crane_built_jsc_double_safe_output(out);
@@ -474,14 +513,14 @@ int overhead_crane_built_jsc_double_step(overhead_crane_built_jsc_double_state_t
     w21 = w21 - w9;
     w21 = w13 * w21;
     w12 = w12 - w21;
-    w21 = (double)(w0 < w12);
+    w21 = (w0 < w12) ? 1.0 : 0.0;
     w9 = (w21 != 0.0) ? w0 : 0.0;
-    w21 = (double)(w21 == 0.0);
+    w21 = (w21 == 0.0) ? 1.0 : 0.0;
     w19 = -w0;
-    w19 = (double)(w12 < w19);
+    w19 = (w12 < w19) ? 1.0 : 0.0;
     w4 = -w0;
     w4 = (w19 != 0.0) ? w4 : 0.0;
-    w19 = (double)(w19 == 0.0);
+    w19 = (w19 == 0.0) ? 1.0 : 0.0;
     w19 = (w19 != 0.0) ? w12 : 0.0;
     w4 = w4 + w19;
     w21 = (w21 != 0.0) ? w4 : 0.0;
@@ -489,8 +528,8 @@ int overhead_crane_built_jsc_double_step(overhead_crane_built_jsc_double_state_t
     w21 = floor(w12);
     w21 = w12 - w21;
     w4 = 2.0;
-    w19 = (double)(w21 < w4);
-    w19 = (double)(w19 == 0.0);
+    w19 = (w21 < w4) ? 1.0 : 0.0;
+    w19 = (w19 == 0.0) ? 1.0 : 0.0;
     w19 = (w19 != 0.0) ? w21 : 0.0;
     w9 = w9 + w19;
     u_[0] = w9;
@@ -549,22 +588,22 @@ int overhead_crane_built_jsc_double_step(overhead_crane_built_jsc_double_state_t
     w17 = w17 - w14;
     w13 = w13 * w17;
     w15 = w15 - w13;
-    w13 = (double)(w9 < w15);
+    w13 = (w9 < w15) ? 1.0 : 0.0;
     w17 = (w13 != 0.0) ? w9 : 0.0;
-    w13 = (double)(w13 == 0.0);
+    w13 = (w13 == 0.0) ? 1.0 : 0.0;
     w14 = -w9;
-    w14 = (double)(w15 < w14);
+    w14 = (w15 < w14) ? 1.0 : 0.0;
     w29 = -w9;
     w29 = (w14 != 0.0) ? w29 : 0.0;
-    w14 = (double)(w14 == 0.0);
+    w14 = (w14 == 0.0) ? 1.0 : 0.0;
     w14 = (w14 != 0.0) ? w15 : 0.0;
     w29 = w29 + w14;
     w13 = (w13 != 0.0) ? w29 : 0.0;
     w17 = w17 + w13;
     w13 = floor(w15);
     w13 = w15 - w13;
-    w4 = (double)(w13 < w4);
-    w4 = (double)(w4 == 0.0);
+    w4 = (w13 < w4) ? 1.0 : 0.0;
+    w4 = (w4 == 0.0) ? 1.0 : 0.0;
     w4 = (w4 != 0.0) ? w13 : 0.0;
     w17 = w17 + w4;
     u_[1] = w17;
@@ -606,20 +645,24 @@ int overhead_crane_built_jsc_double_step(overhead_crane_built_jsc_double_state_t
     w33 = w33 + w17;
     z_[3] = w33;
     w33 = 8192.0;
-    w17 = (double)(w0 < w12);
+    w17 = (w0 < w12) ? 1.0 : 0.0;
     w0 = -w0;
-    w12 = (double)(w12 < w0);
-    w17 = (double)(w17 != 0.0 || w12 != 0.0);
-    w12 = (double)(w9 < w15);
+    w12 = (w12 < w0) ? 1.0 : 0.0;
+    w17 = (w17 != 0.0 || w12 != 0.0) ? 1.0 : 0.0;
+    w12 = (w9 < w15) ? 1.0 : 0.0;
     w9 = -w9;
-    w15 = (double)(w15 < w9);
-    w12 = (double)(w12 != 0.0 || w15 != 0.0);
-    w17 = (double)(w17 != 0.0 || w12 != 0.0);
+    w15 = (w15 < w9) ? 1.0 : 0.0;
+    w12 = (w12 != 0.0 || w15 != 0.0) ? 1.0 : 0.0;
+    w17 = (w17 != 0.0 || w12 != 0.0) ? 1.0 : 0.0;
     w33 = w33 * w17;
     st_[0] = w33;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 4; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 4; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0) || !(st_[0] >= 0.0 && st_[0] <= 65535.0)) {
         overhead_crane_built_jsc_double_safe_output(out);
         return OVERHEAD_CRANE_BUILT_JSC_DOUBLE_BAD_RESULT;
     }

@@ -41,16 +41,36 @@ static uint32_t overhead_crane_built_jsc_fixed_params_hash(const overhead_crane_
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int overhead_crane_built_jsc_fixed_params_ok(const overhead_crane_built_jsc_fixed_params_t *p)
 {
-    if (!(p->l > 0)) return 0;
-    if (!(p->m > 0)) return 0;
-    if (!(p->m0 >= 0)) return 0;
-    if (!(p->m1 >= 0)) return 0;
-    if (!(p->m2 >= 0)) return 0;
-    if (!(p->g > 0)) return 0;
-    if (!(p->kp > 0)) return 0;
-    if (!(p->kd >= 0)) return 0;
-    if (!(p->T1_max > 0)) return 0;
-    if (!(p->T2_max > 0)) return 0;
+    if (!(p->l > 0)) {
+        return 0;
+    }
+    if (!(p->m > 0)) {
+        return 0;
+    }
+    if (!(p->m0 >= 0)) {
+        return 0;
+    }
+    if (!(p->m1 >= 0)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0)) {
+        return 0;
+    }
+    if (!(p->g > 0)) {
+        return 0;
+    }
+    if (!(p->kp > 0)) {
+        return 0;
+    }
+    if (!(p->kd >= 0)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0)) {
+        return 0;
+    }
     (void)p;
     return 1;
 }
@@ -60,7 +80,13 @@ int overhead_crane_built_jsc_fixed_init(overhead_crane_built_jsc_fixed_state_t *
     uint32_t h = overhead_crane_built_jsc_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     overhead_crane_built_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v4, v35, v36, v49, v50, v174, v203;
+    int32_t v4;
+    int32_t v35;
+    int32_t v36;
+    int32_t v49;
+    int32_t v50;
+    int32_t v174;
+    int32_t v203;
     if (!overhead_crane_built_jsc_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
         return OVERHEAD_CRANE_BUILT_JSC_FIXED_BAD_PARAMS;
@@ -81,7 +107,7 @@ int overhead_crane_built_jsc_fixed_init(overhead_crane_built_jsc_fixed_state_t *
     s->derived_1 = v50;
     s->derived_2 = v203;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) {
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return OVERHEAD_CRANE_BUILT_JSC_FIXED_DIV_BY_ZERO;
     }
@@ -98,7 +124,281 @@ int overhead_crane_built_jsc_fixed_step(overhead_crane_built_jsc_fixed_state_t *
     const overhead_crane_built_jsc_fixed_measurement_t *m, overhead_crane_built_jsc_fixed_output_t *out)
 {
     overhead_crane_built_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v7, v8, v9, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v24, v25, v26, v27, v28, v29, v30, v31, v32, v33, v36, v37, v38, v39, v40, v41, v42, v43, v44, v45, v46, v47, v48, v50, v51, v52, v53, v54, v55, v56, v57, v58, v59, v60, v61, v62, v63, v64, v65, v66, v67, v68, v69, v70, v71, v72, v73, v74, v75, v76, v77, v78, v79, v80, v81, v82, v83, v84, v85, v86, v87, v88, v89, v90, v91, v92, v93, v94, v95, v96, v97, v98, v99, v100, v101, v102, v103, v104, v105, v106, v107, v108, v109, v110, v111, v112, v113, v114, v115, v116, v117, v118, v119, v120, v121, v122, v123, v124, v125, v126, v127, v128, v129, v130, v131, v132, v133, v134, v135, v136, v137, v138, v139, v140, v141, v142, v143, v144, v145, v146, v147, v148, v149, v150, v151, v152, v153, v154, v155, v156, v157, v158, v159, v160, v161, v162, v163, v164, v165, v166, v167, v168, v169, v170, v171, v172, v173, v174, v175, v176, v177, v178, v179, v180, v181, v182, v183, v184, v185, v186, v187, v188, v189, v190, v191, v192, v193, v194, v195, v196, v197, v198, v199, v200, v201, v202, v203, v204, v205, v206, v207, v208, v209, v210, v211, v212, v213, v214, v215, v216, v217, v218, v219, v220, v221, v222, v223, v224, v225, v226, v227, v228, v231, v232, v239, v240, v241, v242, v243, v244, v245, v246, v247, v248, v249, v250, v251, v252, v253, v254, v255, v256, v257, v258, v259, v260, v261, v262, v263, v264, v265, v266, v267, v270, v271, v279, v280, v281, v282, v283, v284, v285, v286, v288, v289, v290, v291, v236 = 0, v238, v275 = 0, v277;
+    int32_t v0;
+    int32_t v1;
+    int32_t v2;
+    int32_t v3;
+    int32_t v4;
+    int32_t v5;
+    int32_t v6;
+    int32_t v7;
+    int32_t v8;
+    int32_t v9;
+    int32_t v10;
+    int32_t v11;
+    int32_t v12;
+    int32_t v13;
+    int32_t v14;
+    int32_t v15;
+    int32_t v16;
+    int32_t v17;
+    int32_t v18;
+    int32_t v19;
+    int32_t v20;
+    int32_t v21;
+    int32_t v22;
+    int32_t v23;
+    int32_t v24;
+    int32_t v25;
+    int32_t v26;
+    int32_t v27;
+    int32_t v28;
+    int32_t v29;
+    int32_t v30;
+    int32_t v31;
+    int32_t v32;
+    int32_t v33;
+    int32_t v36;
+    int32_t v37;
+    int32_t v38;
+    int32_t v39;
+    int32_t v40;
+    int32_t v41;
+    int32_t v42;
+    int32_t v43;
+    int32_t v44;
+    int32_t v45;
+    int32_t v46;
+    int32_t v47;
+    int32_t v48;
+    int32_t v50;
+    int32_t v51;
+    int32_t v52;
+    int32_t v53;
+    int32_t v54;
+    int32_t v55;
+    int32_t v56;
+    int32_t v57;
+    int32_t v58;
+    int32_t v59;
+    int32_t v60;
+    int32_t v61;
+    int32_t v62;
+    int32_t v63;
+    int32_t v64;
+    int32_t v65;
+    int32_t v66;
+    int32_t v67;
+    int32_t v68;
+    int32_t v69;
+    int32_t v70;
+    int32_t v71;
+    int32_t v72;
+    int32_t v73;
+    int32_t v74;
+    int32_t v75;
+    int32_t v76;
+    int32_t v77;
+    int32_t v78;
+    int32_t v79;
+    int32_t v80;
+    int32_t v81;
+    int32_t v82;
+    int32_t v83;
+    int32_t v84;
+    int32_t v85;
+    int32_t v86;
+    int32_t v87;
+    int32_t v88;
+    int32_t v89;
+    int32_t v90;
+    int32_t v91;
+    int32_t v92;
+    int32_t v93;
+    int32_t v94;
+    int32_t v95;
+    int32_t v96;
+    int32_t v97;
+    int32_t v98;
+    int32_t v99;
+    int32_t v100;
+    int32_t v101;
+    int32_t v102;
+    int32_t v103;
+    int32_t v104;
+    int32_t v105;
+    int32_t v106;
+    int32_t v107;
+    int32_t v108;
+    int32_t v109;
+    int32_t v110;
+    int32_t v111;
+    int32_t v112;
+    int32_t v113;
+    int32_t v114;
+    int32_t v115;
+    int32_t v116;
+    int32_t v117;
+    int32_t v118;
+    int32_t v119;
+    int32_t v120;
+    int32_t v121;
+    int32_t v122;
+    int32_t v123;
+    int32_t v124;
+    int32_t v125;
+    int32_t v126;
+    int32_t v127;
+    int32_t v128;
+    int32_t v129;
+    int32_t v130;
+    int32_t v131;
+    int32_t v132;
+    int32_t v133;
+    int32_t v134;
+    int32_t v135;
+    int32_t v136;
+    int32_t v137;
+    int32_t v138;
+    int32_t v139;
+    int32_t v140;
+    int32_t v141;
+    int32_t v142;
+    int32_t v143;
+    int32_t v144;
+    int32_t v145;
+    int32_t v146;
+    int32_t v147;
+    int32_t v148;
+    int32_t v149;
+    int32_t v150;
+    int32_t v151;
+    int32_t v152;
+    int32_t v153;
+    int32_t v154;
+    int32_t v155;
+    int32_t v156;
+    int32_t v157;
+    int32_t v158;
+    int32_t v159;
+    int32_t v160;
+    int32_t v161;
+    int32_t v162;
+    int32_t v163;
+    int32_t v164;
+    int32_t v165;
+    int32_t v166;
+    int32_t v167;
+    int32_t v168;
+    int32_t v169;
+    int32_t v170;
+    int32_t v171;
+    int32_t v172;
+    int32_t v173;
+    int32_t v174;
+    int32_t v175;
+    int32_t v176;
+    int32_t v177;
+    int32_t v178;
+    int32_t v179;
+    int32_t v180;
+    int32_t v181;
+    int32_t v182;
+    int32_t v183;
+    int32_t v184;
+    int32_t v185;
+    int32_t v186;
+    int32_t v187;
+    int32_t v188;
+    int32_t v189;
+    int32_t v190;
+    int32_t v191;
+    int32_t v192;
+    int32_t v193;
+    int32_t v194;
+    int32_t v195;
+    int32_t v196;
+    int32_t v197;
+    int32_t v198;
+    int32_t v199;
+    int32_t v200;
+    int32_t v201;
+    int32_t v202;
+    int32_t v203;
+    int32_t v204;
+    int32_t v205;
+    int32_t v206;
+    int32_t v207;
+    int32_t v208;
+    int32_t v209;
+    int32_t v210;
+    int32_t v211;
+    int32_t v212;
+    int32_t v213;
+    int32_t v214;
+    int32_t v215;
+    int32_t v216;
+    int32_t v217;
+    int32_t v218;
+    int32_t v219;
+    int32_t v220;
+    int32_t v221;
+    int32_t v222;
+    int32_t v223;
+    int32_t v224;
+    int32_t v225;
+    int32_t v226;
+    int32_t v227;
+    int32_t v228;
+    int32_t v231;
+    int32_t v232;
+    int32_t v239;
+    int32_t v240;
+    int32_t v241;
+    int32_t v242;
+    int32_t v243;
+    int32_t v244;
+    int32_t v245;
+    int32_t v246;
+    int32_t v247;
+    int32_t v248;
+    int32_t v249;
+    int32_t v250;
+    int32_t v251;
+    int32_t v252;
+    int32_t v253;
+    int32_t v254;
+    int32_t v255;
+    int32_t v256;
+    int32_t v257;
+    int32_t v258;
+    int32_t v259;
+    int32_t v260;
+    int32_t v261;
+    int32_t v262;
+    int32_t v263;
+    int32_t v264;
+    int32_t v265;
+    int32_t v266;
+    int32_t v267;
+    int32_t v270;
+    int32_t v271;
+    int32_t v279;
+    int32_t v280;
+    int32_t v281;
+    int32_t v282;
+    int32_t v283;
+    int32_t v284;
+    int32_t v285;
+    int32_t v286;
+    int32_t v288;
+    int32_t v289;
+    int32_t v290;
+    int32_t v291;
+    int32_t v236 = 0;
+    int32_t v238;
+    int32_t v275 = 0;
+    int32_t v277;
     int32_t u_[2];
     int32_t z_[4];
     int32_t st_[1];
@@ -424,10 +724,13 @@ int overhead_crane_built_jsc_fixed_step(overhead_crane_built_jsc_fixed_state_t *
         || (uint32_t)m->dx2_ref + 0x80000001u <= 2u
         || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u
         || (uint32_t)m->dddx2_ref + 0x80000001u <= 2u
-        || (uint32_t)m->d4x2_ref + 0x80000001u <= 2u)
+        || (uint32_t)m->d4x2_ref + 0x80000001u <= 2u) {
         status |= OVERHEAD_CRANE_BUILT_JSC_FIXED_INPUT_RANGE;
-    if (ctx.div_by_zero || ctx.domain) status |= OVERHEAD_CRANE_BUILT_JSC_FIXED_DIV_BY_ZERO;
-    if (ctx.saturations) {
+    }
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
+        status |= OVERHEAD_CRANE_BUILT_JSC_FIXED_DIV_BY_ZERO;
+    }
+    if (ctx.saturations != 0u) {
         status |= OVERHEAD_CRANE_BUILT_JSC_FIXED_SATURATED;
         s->saturations += ctx.saturations;
     }

@@ -18,76 +18,37 @@ static uint32_t overhead_crane_built_jsc_float_mix(uint32_t h, uint32_t word)
 static uint32_t overhead_crane_built_jsc_float_params_hash(const overhead_crane_built_jsc_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->l;
-        h = overhead_crane_built_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m;
-        h = overhead_crane_built_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m0;
-        h = overhead_crane_built_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m1;
-        h = overhead_crane_built_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m2;
-        h = overhead_crane_built_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->g;
-        h = overhead_crane_built_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k1;
-        h = overhead_crane_built_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k2;
-        h = overhead_crane_built_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k3;
-        h = overhead_crane_built_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k4;
-        h = overhead_crane_built_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kp;
-        h = overhead_crane_built_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kd;
-        h = overhead_crane_built_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T1_max;
-        h = overhead_crane_built_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T2_max;
-        h = overhead_crane_built_jsc_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->l;
+    h = overhead_crane_built_jsc_float_mix(h, word.bits);
+    word.value = p->m;
+    h = overhead_crane_built_jsc_float_mix(h, word.bits);
+    word.value = p->m0;
+    h = overhead_crane_built_jsc_float_mix(h, word.bits);
+    word.value = p->m1;
+    h = overhead_crane_built_jsc_float_mix(h, word.bits);
+    word.value = p->m2;
+    h = overhead_crane_built_jsc_float_mix(h, word.bits);
+    word.value = p->g;
+    h = overhead_crane_built_jsc_float_mix(h, word.bits);
+    word.value = p->k1;
+    h = overhead_crane_built_jsc_float_mix(h, word.bits);
+    word.value = p->k2;
+    h = overhead_crane_built_jsc_float_mix(h, word.bits);
+    word.value = p->k3;
+    h = overhead_crane_built_jsc_float_mix(h, word.bits);
+    word.value = p->k4;
+    h = overhead_crane_built_jsc_float_mix(h, word.bits);
+    word.value = p->kp;
+    h = overhead_crane_built_jsc_float_mix(h, word.bits);
+    word.value = p->kd;
+    h = overhead_crane_built_jsc_float_mix(h, word.bits);
+    word.value = p->T1_max;
+    h = overhead_crane_built_jsc_float_mix(h, word.bits);
+    word.value = p->T2_max;
+    h = overhead_crane_built_jsc_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -116,17 +77,39 @@ static int overhead_crane_built_jsc_float_params_ok(const overhead_crane_built_j
     acc += p->dchi1_0 - p->dchi1_0;
     acc += p->chi2_0 - p->chi2_0;
     acc += p->dchi2_0 - p->dchi2_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->l > 0.0e+00f)) return 0;
-    if (!(p->m > 0.0e+00f)) return 0;
-    if (!(p->m0 >= 0.0e+00f)) return 0;
-    if (!(p->m1 >= 0.0e+00f)) return 0;
-    if (!(p->m2 >= 0.0e+00f)) return 0;
-    if (!(p->g > 0.0e+00f)) return 0;
-    if (!(p->kp > 0.0e+00f)) return 0;
-    if (!(p->kd >= 0.0e+00f)) return 0;
-    if (!(p->T1_max > 0.0e+00f)) return 0;
-    if (!(p->T2_max > 0.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->l > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m0 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m1 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->g > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->kp > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->kd >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -149,7 +132,7 @@ static int overhead_crane_built_jsc_float_measurement_ok(const overhead_crane_bu
     acc += m->ddx2_ref - m->ddx2_ref;
     acc += m->dddx2_ref - m->dddx2_ref;
     acc += m->d4x2_ref - m->d4x2_ref;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int overhead_crane_built_jsc_float_init(overhead_crane_built_jsc_float_state_t *s, const overhead_crane_built_jsc_float_params_t *p)
@@ -181,10 +164,66 @@ static void overhead_crane_built_jsc_float_safe_output(overhead_crane_built_jsc_
 int overhead_crane_built_jsc_float_step(overhead_crane_built_jsc_float_state_t *s, const overhead_crane_built_jsc_float_params_t *p,
     const overhead_crane_built_jsc_float_measurement_t *m, overhead_crane_built_jsc_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52, w53, w54, w55;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
+    float w8;
+    float w9;
+    float w10;
+    float w11;
+    float w12;
+    float w13;
+    float w14;
+    float w15;
+    float w16;
+    float w17;
+    float w18;
+    float w19;
+    float w20;
+    float w21;
+    float w22;
+    float w23;
+    float w24;
+    float w25;
+    float w26;
+    float w27;
+    float w28;
+    float w29;
+    float w30;
+    float w31;
+    float w32;
+    float w33;
+    float w34;
+    float w35;
+    float w36;
+    float w37;
+    float w38;
+    float w39;
+    float w40;
+    float w41;
+    float w42;
+    float w43;
+    float w44;
+    float w45;
+    float w46;
+    float w47;
+    float w48;
+    float w49;
+    float w50;
+    float w51;
+    float w52;
+    float w53;
+    float w54;
+    float w55;
     float u_[2];
     float z_[4];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (overhead_crane_built_jsc_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         overhead_crane_built_jsc_float_safe_output(out);
@@ -474,14 +513,14 @@ int overhead_crane_built_jsc_float_step(overhead_crane_built_jsc_float_state_t *
     w21 = w21 - w9;
     w21 = w13 * w21;
     w12 = w12 - w21;
-    w21 = (float)(w0 < w12);
+    w21 = (w0 < w12) ? 1.0e+00f : 0.0e+00f;
     w9 = (w21 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w21 = (float)(w21 == 0.0e+00f);
+    w21 = (w21 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w19 = -w0;
-    w19 = (float)(w12 < w19);
+    w19 = (w12 < w19) ? 1.0e+00f : 0.0e+00f;
     w4 = -w0;
     w4 = (w19 != 0.0e+00f) ? w4 : 0.0e+00f;
-    w19 = (float)(w19 == 0.0e+00f);
+    w19 = (w19 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w19 = (w19 != 0.0e+00f) ? w12 : 0.0e+00f;
     w4 = w4 + w19;
     w21 = (w21 != 0.0e+00f) ? w4 : 0.0e+00f;
@@ -489,8 +528,8 @@ int overhead_crane_built_jsc_float_step(overhead_crane_built_jsc_float_state_t *
     w21 = floorf(w12);
     w21 = w12 - w21;
     w4 = 2.0e+00f;
-    w19 = (float)(w21 < w4);
-    w19 = (float)(w19 == 0.0e+00f);
+    w19 = (w21 < w4) ? 1.0e+00f : 0.0e+00f;
+    w19 = (w19 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w19 = (w19 != 0.0e+00f) ? w21 : 0.0e+00f;
     w9 = w9 + w19;
     u_[0] = w9;
@@ -549,22 +588,22 @@ int overhead_crane_built_jsc_float_step(overhead_crane_built_jsc_float_state_t *
     w17 = w17 - w14;
     w13 = w13 * w17;
     w15 = w15 - w13;
-    w13 = (float)(w9 < w15);
+    w13 = (w9 < w15) ? 1.0e+00f : 0.0e+00f;
     w17 = (w13 != 0.0e+00f) ? w9 : 0.0e+00f;
-    w13 = (float)(w13 == 0.0e+00f);
+    w13 = (w13 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w14 = -w9;
-    w14 = (float)(w15 < w14);
+    w14 = (w15 < w14) ? 1.0e+00f : 0.0e+00f;
     w29 = -w9;
     w29 = (w14 != 0.0e+00f) ? w29 : 0.0e+00f;
-    w14 = (float)(w14 == 0.0e+00f);
+    w14 = (w14 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w14 = (w14 != 0.0e+00f) ? w15 : 0.0e+00f;
     w29 = w29 + w14;
     w13 = (w13 != 0.0e+00f) ? w29 : 0.0e+00f;
     w17 = w17 + w13;
     w13 = floorf(w15);
     w13 = w15 - w13;
-    w4 = (float)(w13 < w4);
-    w4 = (float)(w4 == 0.0e+00f);
+    w4 = (w13 < w4) ? 1.0e+00f : 0.0e+00f;
+    w4 = (w4 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w4 = (w4 != 0.0e+00f) ? w13 : 0.0e+00f;
     w17 = w17 + w4;
     u_[1] = w17;
@@ -606,20 +645,24 @@ int overhead_crane_built_jsc_float_step(overhead_crane_built_jsc_float_state_t *
     w33 = w33 + w17;
     z_[3] = w33;
     w33 = 8.192e+03f;
-    w17 = (float)(w0 < w12);
+    w17 = (w0 < w12) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w12 = (float)(w12 < w0);
-    w17 = (float)(w17 != 0.0e+00f || w12 != 0.0e+00f);
-    w12 = (float)(w9 < w15);
+    w12 = (w12 < w0) ? 1.0e+00f : 0.0e+00f;
+    w17 = (w17 != 0.0e+00f || w12 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w12 = (w9 < w15) ? 1.0e+00f : 0.0e+00f;
     w9 = -w9;
-    w15 = (float)(w15 < w9);
-    w12 = (float)(w12 != 0.0e+00f || w15 != 0.0e+00f);
-    w17 = (float)(w17 != 0.0e+00f || w12 != 0.0e+00f);
+    w15 = (w15 < w9) ? 1.0e+00f : 0.0e+00f;
+    w12 = (w12 != 0.0e+00f || w15 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w17 = (w17 != 0.0e+00f || w12 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w33 = w33 * w17;
     st_[0] = w33;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 4; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 4; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         overhead_crane_built_jsc_float_safe_output(out);
         return OVERHEAD_CRANE_BUILT_JSC_FLOAT_BAD_RESULT;
     }

@@ -18,66 +18,33 @@ static uint32_t overhead_crane_dfl_double_mix(uint32_t h, uint32_t word)
 static uint32_t overhead_crane_dfl_double_params_hash(const overhead_crane_dfl_double_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->l;
-        h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m;
-        h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m01;
-        h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m2;
-        h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->g;
-        h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k1;
-        h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k2;
-        h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k3;
-        h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k4;
-        h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->x2_min;
-        h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T1_max;
-        h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T2_max;
-        h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { double value; uint64_t bits; } word;
+    word.value = p->l;
+    h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m;
+    h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m01;
+    h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m2;
+    h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->g;
+    h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k1;
+    h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k2;
+    h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k3;
+    h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k4;
+    h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->x2_min;
+    h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T1_max;
+    h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T2_max;
+    h = overhead_crane_dfl_double_mix(overhead_crane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     (void)p;
     return h;
 }
@@ -103,15 +70,33 @@ static int overhead_crane_dfl_double_params_ok(const overhead_crane_dfl_double_p
     acc += p->lam_0 - p->lam_0;
     acc += p->dlam_0 - p->dlam_0;
     acc += p->started_0 - p->started_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->l > 0.0)) return 0;
-    if (!(p->m > 0.0)) return 0;
-    if (!(p->m01 > 0.0)) return 0;
-    if (!(p->m2 >= 0.0)) return 0;
-    if (!(p->g > 0.0)) return 0;
-    if (!(p->x2_min >= 0.001)) return 0;
-    if (!(p->T1_max > 0.0)) return 0;
-    if (!(p->T2_max > 0.0)) return 0;
+    if (!(acc == 0.0)) {
+        return 0;
+    }
+    if (!(p->l > 0.0)) {
+        return 0;
+    }
+    if (!(p->m > 0.0)) {
+        return 0;
+    }
+    if (!(p->m01 > 0.0)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->g > 0.0)) {
+        return 0;
+    }
+    if (!(p->x2_min >= 0.001)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0.0)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -136,7 +121,7 @@ static int overhead_crane_dfl_double_measurement_ok(const overhead_crane_dfl_dou
     acc += m->ddx2_ref - m->ddx2_ref;
     acc += m->dddx2_ref - m->dddx2_ref;
     acc += m->d4x2_ref - m->d4x2_ref;
-    return acc == 0;
+    return acc == 0.0;
 }
 
 int overhead_crane_dfl_double_init(overhead_crane_dfl_double_state_t *s, const overhead_crane_dfl_double_params_t *p)
@@ -167,10 +152,47 @@ static void overhead_crane_dfl_double_safe_output(overhead_crane_dfl_double_outp
 int overhead_crane_dfl_double_step(overhead_crane_dfl_double_state_t *s, const overhead_crane_dfl_double_params_t *p,
     const overhead_crane_dfl_double_measurement_t *m, overhead_crane_dfl_double_output_t *out)
 {
-    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36;
+    double w0;
+    double w1;
+    double w2;
+    double w3;
+    double w4;
+    double w5;
+    double w6;
+    double w7;
+    double w8;
+    double w9;
+    double w10;
+    double w11;
+    double w12;
+    double w13;
+    double w14;
+    double w15;
+    double w16;
+    double w17;
+    double w18;
+    double w19;
+    double w20;
+    double w21;
+    double w22;
+    double w23;
+    double w24;
+    double w25;
+    double w26;
+    double w27;
+    double w28;
+    double w29;
+    double w30;
+    double w31;
+    double w32;
+    double w33;
+    double w34;
+    double w35;
+    double w36;
     double u_[2];
     double z_[3];
-    double st_[1], acc = 0.0;
+    double st_[1];
+    double acc = 0.0;
     int i;
     if (overhead_crane_dfl_double_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         overhead_crane_dfl_double_safe_output(out);
@@ -192,7 +214,7 @@ int overhead_crane_dfl_double_step(overhead_crane_dfl_double_state_t *s, const o
     w6 = (w1 != 0.0) ? w6 : 0.0;
     w7 = s->lam;
     w7 = (w1 != 0.0) ? w7 : 0.0;
-    w8 = (double)(w1 == 0.0);
+    w8 = (w1 == 0.0) ? 1.0 : 0.0;
     w9 = p->m;
     w10 = p->g;
     w11 = w9 * w10;
@@ -297,14 +319,14 @@ int overhead_crane_dfl_double_step(overhead_crane_dfl_double_state_t *s, const o
     w29 = w29 / w9;
     w6 = w6 / w29;
     w29 = -w6;
-    w22 = (double)(w0 < w29);
+    w22 = (w0 < w29) ? 1.0 : 0.0;
     w34 = (w22 != 0.0) ? w0 : 0.0;
-    w22 = (double)(w22 == 0.0);
+    w22 = (w22 == 0.0) ? 1.0 : 0.0;
     w35 = -w0;
-    w35 = (double)(w29 < w35);
+    w35 = (w29 < w35) ? 1.0 : 0.0;
     w36 = -w0;
     w36 = (w35 != 0.0) ? w36 : 0.0;
-    w35 = (double)(w35 == 0.0);
+    w35 = (w35 == 0.0) ? 1.0 : 0.0;
     w35 = (w35 != 0.0) ? w29 : 0.0;
     w36 = w36 + w35;
     w22 = (w22 != 0.0) ? w36 : 0.0;
@@ -313,8 +335,8 @@ int overhead_crane_dfl_double_step(overhead_crane_dfl_double_state_t *s, const o
     w29 = w6 + w29;
     w29 = -w29;
     w22 = 2.0;
-    w36 = (double)(w29 < w22);
-    w36 = (double)(w36 == 0.0);
+    w36 = (w29 < w22) ? 1.0 : 0.0;
+    w36 = (w36 == 0.0) ? 1.0 : 0.0;
     w36 = (w36 != 0.0) ? w29 : 0.0;
     w34 = w34 + w36;
     u_[0] = w34;
@@ -359,14 +381,14 @@ int overhead_crane_dfl_double_step(overhead_crane_dfl_double_state_t *s, const o
     w15 = w15 / w8;
     w6 = w6 / w15;
     w8 = -w6;
-    w11 = (double)(w34 < w8);
+    w11 = (w34 < w8) ? 1.0 : 0.0;
     w10 = (w11 != 0.0) ? w34 : 0.0;
-    w11 = (double)(w11 == 0.0);
+    w11 = (w11 == 0.0) ? 1.0 : 0.0;
     w29 = -w34;
-    w29 = (double)(w8 < w29);
+    w29 = (w8 < w29) ? 1.0 : 0.0;
     w35 = -w34;
     w35 = (w29 != 0.0) ? w35 : 0.0;
-    w29 = (double)(w29 == 0.0);
+    w29 = (w29 == 0.0) ? 1.0 : 0.0;
     w29 = (w29 != 0.0) ? w8 : 0.0;
     w35 = w35 + w29;
     w11 = (w11 != 0.0) ? w35 : 0.0;
@@ -374,8 +396,8 @@ int overhead_crane_dfl_double_step(overhead_crane_dfl_double_state_t *s, const o
     w8 = floor(w8);
     w6 = w6 + w8;
     w6 = -w6;
-    w22 = (double)(w6 < w22);
-    w22 = (double)(w22 == 0.0);
+    w22 = (w6 < w22) ? 1.0 : 0.0;
+    w22 = (w22 == 0.0) ? 1.0 : 0.0;
     w22 = (w22 != 0.0) ? w6 : 0.0;
     w10 = w10 + w22;
     u_[1] = w10;
@@ -415,7 +437,7 @@ int overhead_crane_dfl_double_step(overhead_crane_dfl_double_state_t *s, const o
     w22 = 1.0;
     z_[2] = w22;
     w13 = -w13;
-    w13 = (double)(w13 < w12);
+    w13 = (w13 < w12) ? 1.0 : 0.0;
     w13 = (w13 != 0.0) ? w22 : 0.0;
     w22 = 8192.0;
     w10 = w4 * w5;
@@ -473,26 +495,30 @@ int overhead_crane_dfl_double_step(overhead_crane_dfl_double_state_t *s, const o
     w20 = w20 / w9;
     w10 = w10 / w20;
     w20 = -w10;
-    w9 = (double)(w0 < w20);
+    w9 = (w0 < w20) ? 1.0 : 0.0;
     w0 = -w0;
-    w20 = (double)(w20 < w0);
-    w9 = (double)(w9 != 0.0 || w20 != 0.0);
+    w20 = (w20 < w0) ? 1.0 : 0.0;
+    w9 = (w9 != 0.0 || w20 != 0.0) ? 1.0 : 0.0;
     w17 = w17 * w10;
     w2 = w2 + w7;
     w17 = w17 - w2;
     w17 = w17 / w15;
     w17 = -w17;
-    w15 = (double)(w34 < w17);
+    w15 = (w34 < w17) ? 1.0 : 0.0;
     w34 = -w34;
-    w17 = (double)(w17 < w34);
-    w15 = (double)(w15 != 0.0 || w17 != 0.0);
-    w9 = (double)(w9 != 0.0 || w15 != 0.0);
+    w17 = (w17 < w34) ? 1.0 : 0.0;
+    w15 = (w15 != 0.0 || w17 != 0.0) ? 1.0 : 0.0;
+    w9 = (w9 != 0.0 || w15 != 0.0) ? 1.0 : 0.0;
     w22 = w22 * w9;
     w13 = w13 + w22;
     st_[0] = w13;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 3; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0) || !(st_[0] >= 0.0 && st_[0] <= 65535.0)) {
         overhead_crane_dfl_double_safe_output(out);
         return OVERHEAD_CRANE_DFL_DOUBLE_BAD_RESULT;
     }

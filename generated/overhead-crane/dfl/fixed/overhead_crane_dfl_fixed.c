@@ -39,14 +39,30 @@ static uint32_t overhead_crane_dfl_fixed_params_hash(const overhead_crane_dfl_fi
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int overhead_crane_dfl_fixed_params_ok(const overhead_crane_dfl_fixed_params_t *p)
 {
-    if (!(p->l > 0)) return 0;
-    if (!(p->m > 0)) return 0;
-    if (!(p->m01 > 0)) return 0;
-    if (!(p->m2 >= 0)) return 0;
-    if (!(p->g > 0)) return 0;
-    if (!(p->x2_min >= 1073742)) return 0;
-    if (!(p->T1_max > 0)) return 0;
-    if (!(p->T2_max > 0)) return 0;
+    if (!(p->l > 0)) {
+        return 0;
+    }
+    if (!(p->m > 0)) {
+        return 0;
+    }
+    if (!(p->m01 > 0)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0)) {
+        return 0;
+    }
+    if (!(p->g > 0)) {
+        return 0;
+    }
+    if (!(p->x2_min >= 1073742)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0)) {
+        return 0;
+    }
     (void)p;
     return 1;
 }
@@ -56,7 +72,9 @@ int overhead_crane_dfl_fixed_init(overhead_crane_dfl_fixed_state_t *s, const ove
     uint32_t h = overhead_crane_dfl_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     overhead_crane_dfl_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v11, v12, v13;
+    int32_t v11;
+    int32_t v12;
+    int32_t v13;
     if (!overhead_crane_dfl_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
         return OVERHEAD_CRANE_DFL_FIXED_BAD_PARAMS;
@@ -70,7 +88,7 @@ int overhead_crane_dfl_fixed_init(overhead_crane_dfl_fixed_state_t *s, const ove
     v13 = overhead_crane_dfl_fixed_mul16_sat(v12, v11, 13, &ctx);
     s->derived_0 = v13;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) {
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return OVERHEAD_CRANE_DFL_FIXED_DIV_BY_ZERO;
     }
@@ -87,7 +105,166 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     const overhead_crane_dfl_fixed_measurement_t *m, overhead_crane_dfl_fixed_output_t *out)
 {
     overhead_crane_dfl_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v11, v12, v13, v14, v15, v16, v21, v22, v23, v24, v25, v28, v29, v30, v31, v33, v40, v41, v42, v43, v44, v45, v46, v47, v48, v49, v50, v51, v52, v56, v62, v67, v68, v78, v79, v80, v81, v82, v83, v84, v85, v86, v87, v96, v101, v112, v120, v121, v122, v123, v124, v125, v126, v127, v128, v129, v130, v131, v133, v134, v135, v136, v137, v138, v139, v140, v141, v142, v143, v144, v145, v148, v154, v170, v171, v5 = 0, v6 = 0, v8 = 0, v58 = 0, v69 = 0, v92 = 0, v163 = 0, v7, v59, v70, v93, v164, v166, v17 = 0, v18 = 0, v20, v26, v27, v32, v34, v35, v36, v37, v38, v39, v53, v54, v55, v57, v60, v61, v63, v64, v65, v66, v71, v72, v73, v74, v75, v76, v77, v88, v89, v90, v91, v94, v95, v97, v98, v99, v100, v102, v103, v104, v105, v106, v107, v108, v109, v113, v132, v146, v147, v149, v150, v151, v155, v165, v167, v168, v173, v174, v175, v176, v177, v117 = 0, v119, v159 = 0, v161;
+    int32_t v0;
+    int32_t v1;
+    int32_t v2;
+    int32_t v3;
+    int32_t v4;
+    int32_t v11;
+    int32_t v12;
+    int32_t v13;
+    int32_t v14;
+    int32_t v15;
+    int32_t v16;
+    int32_t v21;
+    int32_t v22;
+    int32_t v23;
+    int32_t v24;
+    int32_t v25;
+    int32_t v28;
+    int32_t v29;
+    int32_t v30;
+    int32_t v31;
+    int32_t v33;
+    int32_t v40;
+    int32_t v41;
+    int32_t v42;
+    int32_t v43;
+    int32_t v44;
+    int32_t v45;
+    int32_t v46;
+    int32_t v47;
+    int32_t v48;
+    int32_t v49;
+    int32_t v50;
+    int32_t v51;
+    int32_t v52;
+    int32_t v56;
+    int32_t v62;
+    int32_t v67;
+    int32_t v68;
+    int32_t v78;
+    int32_t v79;
+    int32_t v80;
+    int32_t v81;
+    int32_t v82;
+    int32_t v83;
+    int32_t v84;
+    int32_t v85;
+    int32_t v86;
+    int32_t v87;
+    int32_t v96;
+    int32_t v101;
+    int32_t v112;
+    int32_t v120;
+    int32_t v121;
+    int32_t v122;
+    int32_t v123;
+    int32_t v124;
+    int32_t v125;
+    int32_t v126;
+    int32_t v127;
+    int32_t v128;
+    int32_t v129;
+    int32_t v130;
+    int32_t v131;
+    int32_t v133;
+    int32_t v134;
+    int32_t v135;
+    int32_t v136;
+    int32_t v137;
+    int32_t v138;
+    int32_t v139;
+    int32_t v140;
+    int32_t v141;
+    int32_t v142;
+    int32_t v143;
+    int32_t v144;
+    int32_t v145;
+    int32_t v148;
+    int32_t v154;
+    int32_t v170;
+    int32_t v171;
+    int32_t v5 = 0;
+    int32_t v6 = 0;
+    int32_t v8 = 0;
+    int32_t v58 = 0;
+    int32_t v69 = 0;
+    int32_t v92 = 0;
+    int32_t v163 = 0;
+    int32_t v7;
+    int32_t v59;
+    int32_t v70;
+    int32_t v93;
+    int32_t v164;
+    int32_t v166;
+    int32_t v17 = 0;
+    int32_t v18 = 0;
+    int32_t v20;
+    int32_t v26;
+    int32_t v27;
+    int32_t v32;
+    int32_t v34;
+    int32_t v35;
+    int32_t v36;
+    int32_t v37;
+    int32_t v38;
+    int32_t v39;
+    int32_t v53;
+    int32_t v54;
+    int32_t v55;
+    int32_t v57;
+    int32_t v60;
+    int32_t v61;
+    int32_t v63;
+    int32_t v64;
+    int32_t v65;
+    int32_t v66;
+    int32_t v71;
+    int32_t v72;
+    int32_t v73;
+    int32_t v74;
+    int32_t v75;
+    int32_t v76;
+    int32_t v77;
+    int32_t v88;
+    int32_t v89;
+    int32_t v90;
+    int32_t v91;
+    int32_t v94;
+    int32_t v95;
+    int32_t v97;
+    int32_t v98;
+    int32_t v99;
+    int32_t v100;
+    int32_t v102;
+    int32_t v103;
+    int32_t v104;
+    int32_t v105;
+    int32_t v106;
+    int32_t v107;
+    int32_t v108;
+    int32_t v109;
+    int32_t v113;
+    int32_t v132;
+    int32_t v146;
+    int32_t v147;
+    int32_t v149;
+    int32_t v150;
+    int32_t v151;
+    int32_t v155;
+    int32_t v165;
+    int32_t v167;
+    int32_t v168;
+    int32_t v173;
+    int32_t v174;
+    int32_t v175;
+    int32_t v176;
+    int32_t v177;
+    int32_t v117 = 0;
+    int32_t v119;
+    int32_t v159 = 0;
+    int32_t v161;
     int32_t u_[2];
     int32_t z_[3];
     int32_t st_[1];
@@ -298,10 +475,13 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
         || (uint32_t)m->dx2_ref + 0x80000001u <= 2u
         || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u
         || (uint32_t)m->dddx2_ref + 0x80000001u <= 2u
-        || (uint32_t)m->d4x2_ref + 0x80000001u <= 2u)
+        || (uint32_t)m->d4x2_ref + 0x80000001u <= 2u) {
         status |= OVERHEAD_CRANE_DFL_FIXED_INPUT_RANGE;
-    if (ctx.div_by_zero || ctx.domain) status |= OVERHEAD_CRANE_DFL_FIXED_DIV_BY_ZERO;
-    if (ctx.saturations) {
+    }
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
+        status |= OVERHEAD_CRANE_DFL_FIXED_DIV_BY_ZERO;
+    }
+    if (ctx.saturations != 0u) {
         status |= OVERHEAD_CRANE_DFL_FIXED_SATURATED;
         s->saturations += ctx.saturations;
     }

@@ -18,66 +18,33 @@ static uint32_t overhead_crane_dfl_float_mix(uint32_t h, uint32_t word)
 static uint32_t overhead_crane_dfl_float_params_hash(const overhead_crane_dfl_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->l;
-        h = overhead_crane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m;
-        h = overhead_crane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m01;
-        h = overhead_crane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m2;
-        h = overhead_crane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->g;
-        h = overhead_crane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k1;
-        h = overhead_crane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k2;
-        h = overhead_crane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k3;
-        h = overhead_crane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k4;
-        h = overhead_crane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->x2_min;
-        h = overhead_crane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T1_max;
-        h = overhead_crane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T2_max;
-        h = overhead_crane_dfl_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->l;
+    h = overhead_crane_dfl_float_mix(h, word.bits);
+    word.value = p->m;
+    h = overhead_crane_dfl_float_mix(h, word.bits);
+    word.value = p->m01;
+    h = overhead_crane_dfl_float_mix(h, word.bits);
+    word.value = p->m2;
+    h = overhead_crane_dfl_float_mix(h, word.bits);
+    word.value = p->g;
+    h = overhead_crane_dfl_float_mix(h, word.bits);
+    word.value = p->k1;
+    h = overhead_crane_dfl_float_mix(h, word.bits);
+    word.value = p->k2;
+    h = overhead_crane_dfl_float_mix(h, word.bits);
+    word.value = p->k3;
+    h = overhead_crane_dfl_float_mix(h, word.bits);
+    word.value = p->k4;
+    h = overhead_crane_dfl_float_mix(h, word.bits);
+    word.value = p->x2_min;
+    h = overhead_crane_dfl_float_mix(h, word.bits);
+    word.value = p->T1_max;
+    h = overhead_crane_dfl_float_mix(h, word.bits);
+    word.value = p->T2_max;
+    h = overhead_crane_dfl_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -103,15 +70,33 @@ static int overhead_crane_dfl_float_params_ok(const overhead_crane_dfl_float_par
     acc += p->lam_0 - p->lam_0;
     acc += p->dlam_0 - p->dlam_0;
     acc += p->started_0 - p->started_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->l > 0.0e+00f)) return 0;
-    if (!(p->m > 0.0e+00f)) return 0;
-    if (!(p->m01 > 0.0e+00f)) return 0;
-    if (!(p->m2 >= 0.0e+00f)) return 0;
-    if (!(p->g > 0.0e+00f)) return 0;
-    if (!(p->x2_min >= 1.0e-03f)) return 0;
-    if (!(p->T1_max > 0.0e+00f)) return 0;
-    if (!(p->T2_max > 0.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->l > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m01 > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->g > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->x2_min >= 1.0e-03f)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -136,7 +121,7 @@ static int overhead_crane_dfl_float_measurement_ok(const overhead_crane_dfl_floa
     acc += m->ddx2_ref - m->ddx2_ref;
     acc += m->dddx2_ref - m->dddx2_ref;
     acc += m->d4x2_ref - m->d4x2_ref;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int overhead_crane_dfl_float_init(overhead_crane_dfl_float_state_t *s, const overhead_crane_dfl_float_params_t *p)
@@ -167,10 +152,47 @@ static void overhead_crane_dfl_float_safe_output(overhead_crane_dfl_float_output
 int overhead_crane_dfl_float_step(overhead_crane_dfl_float_state_t *s, const overhead_crane_dfl_float_params_t *p,
     const overhead_crane_dfl_float_measurement_t *m, overhead_crane_dfl_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
+    float w8;
+    float w9;
+    float w10;
+    float w11;
+    float w12;
+    float w13;
+    float w14;
+    float w15;
+    float w16;
+    float w17;
+    float w18;
+    float w19;
+    float w20;
+    float w21;
+    float w22;
+    float w23;
+    float w24;
+    float w25;
+    float w26;
+    float w27;
+    float w28;
+    float w29;
+    float w30;
+    float w31;
+    float w32;
+    float w33;
+    float w34;
+    float w35;
+    float w36;
     float u_[2];
     float z_[3];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (overhead_crane_dfl_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         overhead_crane_dfl_float_safe_output(out);
@@ -192,7 +214,7 @@ int overhead_crane_dfl_float_step(overhead_crane_dfl_float_state_t *s, const ove
     w6 = (w1 != 0.0e+00f) ? w6 : 0.0e+00f;
     w7 = s->lam;
     w7 = (w1 != 0.0e+00f) ? w7 : 0.0e+00f;
-    w8 = (float)(w1 == 0.0e+00f);
+    w8 = (w1 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w9 = p->m;
     w10 = p->g;
     w11 = w9 * w10;
@@ -297,14 +319,14 @@ int overhead_crane_dfl_float_step(overhead_crane_dfl_float_state_t *s, const ove
     w29 = w29 / w9;
     w6 = w6 / w29;
     w29 = -w6;
-    w22 = (float)(w0 < w29);
+    w22 = (w0 < w29) ? 1.0e+00f : 0.0e+00f;
     w34 = (w22 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w22 = (float)(w22 == 0.0e+00f);
+    w22 = (w22 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w35 = -w0;
-    w35 = (float)(w29 < w35);
+    w35 = (w29 < w35) ? 1.0e+00f : 0.0e+00f;
     w36 = -w0;
     w36 = (w35 != 0.0e+00f) ? w36 : 0.0e+00f;
-    w35 = (float)(w35 == 0.0e+00f);
+    w35 = (w35 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w35 = (w35 != 0.0e+00f) ? w29 : 0.0e+00f;
     w36 = w36 + w35;
     w22 = (w22 != 0.0e+00f) ? w36 : 0.0e+00f;
@@ -313,8 +335,8 @@ int overhead_crane_dfl_float_step(overhead_crane_dfl_float_state_t *s, const ove
     w29 = w6 + w29;
     w29 = -w29;
     w22 = 2.0e+00f;
-    w36 = (float)(w29 < w22);
-    w36 = (float)(w36 == 0.0e+00f);
+    w36 = (w29 < w22) ? 1.0e+00f : 0.0e+00f;
+    w36 = (w36 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w36 = (w36 != 0.0e+00f) ? w29 : 0.0e+00f;
     w34 = w34 + w36;
     u_[0] = w34;
@@ -359,14 +381,14 @@ int overhead_crane_dfl_float_step(overhead_crane_dfl_float_state_t *s, const ove
     w15 = w15 / w8;
     w6 = w6 / w15;
     w8 = -w6;
-    w11 = (float)(w34 < w8);
+    w11 = (w34 < w8) ? 1.0e+00f : 0.0e+00f;
     w10 = (w11 != 0.0e+00f) ? w34 : 0.0e+00f;
-    w11 = (float)(w11 == 0.0e+00f);
+    w11 = (w11 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w29 = -w34;
-    w29 = (float)(w8 < w29);
+    w29 = (w8 < w29) ? 1.0e+00f : 0.0e+00f;
     w35 = -w34;
     w35 = (w29 != 0.0e+00f) ? w35 : 0.0e+00f;
-    w29 = (float)(w29 == 0.0e+00f);
+    w29 = (w29 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w29 = (w29 != 0.0e+00f) ? w8 : 0.0e+00f;
     w35 = w35 + w29;
     w11 = (w11 != 0.0e+00f) ? w35 : 0.0e+00f;
@@ -374,8 +396,8 @@ int overhead_crane_dfl_float_step(overhead_crane_dfl_float_state_t *s, const ove
     w8 = floorf(w8);
     w6 = w6 + w8;
     w6 = -w6;
-    w22 = (float)(w6 < w22);
-    w22 = (float)(w22 == 0.0e+00f);
+    w22 = (w6 < w22) ? 1.0e+00f : 0.0e+00f;
+    w22 = (w22 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w22 = (w22 != 0.0e+00f) ? w6 : 0.0e+00f;
     w10 = w10 + w22;
     u_[1] = w10;
@@ -415,7 +437,7 @@ int overhead_crane_dfl_float_step(overhead_crane_dfl_float_state_t *s, const ove
     w22 = 1.0e+00f;
     z_[2] = w22;
     w13 = -w13;
-    w13 = (float)(w13 < w12);
+    w13 = (w13 < w12) ? 1.0e+00f : 0.0e+00f;
     w13 = (w13 != 0.0e+00f) ? w22 : 0.0e+00f;
     w22 = 8.192e+03f;
     w10 = w4 * w5;
@@ -473,26 +495,30 @@ int overhead_crane_dfl_float_step(overhead_crane_dfl_float_state_t *s, const ove
     w20 = w20 / w9;
     w10 = w10 / w20;
     w20 = -w10;
-    w9 = (float)(w0 < w20);
+    w9 = (w0 < w20) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w20 = (float)(w20 < w0);
-    w9 = (float)(w9 != 0.0e+00f || w20 != 0.0e+00f);
+    w20 = (w20 < w0) ? 1.0e+00f : 0.0e+00f;
+    w9 = (w9 != 0.0e+00f || w20 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w17 = w17 * w10;
     w2 = w2 + w7;
     w17 = w17 - w2;
     w17 = w17 / w15;
     w17 = -w17;
-    w15 = (float)(w34 < w17);
+    w15 = (w34 < w17) ? 1.0e+00f : 0.0e+00f;
     w34 = -w34;
-    w17 = (float)(w17 < w34);
-    w15 = (float)(w15 != 0.0e+00f || w17 != 0.0e+00f);
-    w9 = (float)(w9 != 0.0e+00f || w15 != 0.0e+00f);
+    w17 = (w17 < w34) ? 1.0e+00f : 0.0e+00f;
+    w15 = (w15 != 0.0e+00f || w17 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w9 = (w9 != 0.0e+00f || w15 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w22 = w22 * w9;
     w13 = w13 + w22;
     st_[0] = w13;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 3; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         overhead_crane_dfl_float_safe_output(out);
         return OVERHEAD_CRANE_DFL_FLOAT_BAD_RESULT;
     }

@@ -18,81 +18,39 @@ static uint32_t overhead_crane_jsc_double_mix(uint32_t h, uint32_t word)
 static uint32_t overhead_crane_jsc_double_params_hash(const overhead_crane_jsc_double_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->l;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m01;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m2;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->g;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k1;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k2;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k3;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k4;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->kp;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->kd;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->x2_min;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->a_min;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T1_max;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T2_max;
-        h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { double value; uint64_t bits; } word;
+    word.value = p->l;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m01;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m2;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->g;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k1;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k2;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k3;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k4;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->kp;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->kd;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->x2_min;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->a_min;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T1_max;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T2_max;
+    h = overhead_crane_jsc_double_mix(overhead_crane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     (void)p;
     return h;
 }
@@ -122,18 +80,42 @@ static int overhead_crane_jsc_double_params_ok(const overhead_crane_jsc_double_p
     acc += p->dchi1_0 - p->dchi1_0;
     acc += p->chi2_0 - p->chi2_0;
     acc += p->dchi2_0 - p->dchi2_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->l > 0.0)) return 0;
-    if (!(p->m > 0.0)) return 0;
-    if (!(p->m01 > 0.0)) return 0;
-    if (!(p->m2 >= 0.0)) return 0;
-    if (!(p->g > 0.0)) return 0;
-    if (!(p->kp > 0.0)) return 0;
-    if (!(p->kd >= 0.0)) return 0;
-    if (!(p->x2_min >= 0.001)) return 0;
-    if (!(p->a_min >= 0.01)) return 0;
-    if (!(p->T1_max > 0.0)) return 0;
-    if (!(p->T2_max > 0.0)) return 0;
+    if (!(acc == 0.0)) {
+        return 0;
+    }
+    if (!(p->l > 0.0)) {
+        return 0;
+    }
+    if (!(p->m > 0.0)) {
+        return 0;
+    }
+    if (!(p->m01 > 0.0)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->g > 0.0)) {
+        return 0;
+    }
+    if (!(p->kp > 0.0)) {
+        return 0;
+    }
+    if (!(p->kd >= 0.0)) {
+        return 0;
+    }
+    if (!(p->x2_min >= 0.001)) {
+        return 0;
+    }
+    if (!(p->a_min >= 0.01)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0.0)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -158,7 +140,7 @@ static int overhead_crane_jsc_double_measurement_ok(const overhead_crane_jsc_dou
     acc += m->ddx2_ref - m->ddx2_ref;
     acc += m->dddx2_ref - m->dddx2_ref;
     acc += m->d4x2_ref - m->d4x2_ref;
-    return acc == 0;
+    return acc == 0.0;
 }
 
 int overhead_crane_jsc_double_init(overhead_crane_jsc_double_state_t *s, const overhead_crane_jsc_double_params_t *p)
@@ -190,10 +172,61 @@ static void overhead_crane_jsc_double_safe_output(overhead_crane_jsc_double_outp
 int overhead_crane_jsc_double_step(overhead_crane_jsc_double_state_t *s, const overhead_crane_jsc_double_params_t *p,
     const overhead_crane_jsc_double_measurement_t *m, overhead_crane_jsc_double_output_t *out)
 {
-    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50;
+    double w0;
+    double w1;
+    double w2;
+    double w3;
+    double w4;
+    double w5;
+    double w6;
+    double w7;
+    double w8;
+    double w9;
+    double w10;
+    double w11;
+    double w12;
+    double w13;
+    double w14;
+    double w15;
+    double w16;
+    double w17;
+    double w18;
+    double w19;
+    double w20;
+    double w21;
+    double w22;
+    double w23;
+    double w24;
+    double w25;
+    double w26;
+    double w27;
+    double w28;
+    double w29;
+    double w30;
+    double w31;
+    double w32;
+    double w33;
+    double w34;
+    double w35;
+    double w36;
+    double w37;
+    double w38;
+    double w39;
+    double w40;
+    double w41;
+    double w42;
+    double w43;
+    double w44;
+    double w45;
+    double w46;
+    double w47;
+    double w48;
+    double w49;
+    double w50;
     double u_[2];
     double z_[4];
-    double st_[1], acc = 0.0;
+    double st_[1];
+    double acc = 0.0;
     int i;
     if (overhead_crane_jsc_double_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         overhead_crane_jsc_double_safe_output(out);
@@ -239,12 +272,12 @@ int overhead_crane_jsc_double_step(overhead_crane_jsc_double_state_t *s, const o
     w19 = p->g;
     w20 = w18 + w19;
     w21 = w20 - w17;
-    w22 = (double)(w17 <= w21);
+    w22 = (w17 <= w21) ? 1.0 : 0.0;
     w23 = (w22 != 0.0) ? w21 : 0.0;
-    w22 = (double)(w22 == 0.0);
+    w22 = (w22 == 0.0) ? 1.0 : 0.0;
     w24 = -w17;
-    w25 = (double)(w21 <= w24);
-    w25 = (double)(w25 == 0.0);
+    w25 = (w21 <= w24) ? 1.0 : 0.0;
+    w25 = (w25 == 0.0) ? 1.0 : 0.0;
     w26 = 3.0;
     w27 = 4.0;
     w28 = w27 * w17;
@@ -282,12 +315,12 @@ int overhead_crane_jsc_double_step(overhead_crane_jsc_double_state_t *s, const o
     w21 = w26 / w22;
     w32 = w18 + w19;
     w33 = w32 - w17;
-    w34 = (double)(w17 <= w33);
+    w34 = (w17 <= w33) ? 1.0 : 0.0;
     w35 = 1.0;
     w36 = (w34 != 0.0) ? w35 : 0.0;
-    w34 = (double)(w34 == 0.0);
-    w37 = (double)(w33 <= w24);
-    w37 = (double)(w37 == 0.0);
+    w34 = (w34 == 0.0) ? 1.0 : 0.0;
+    w37 = (w33 <= w24) ? 1.0 : 0.0;
+    w37 = (w37 == 0.0) ? 1.0 : 0.0;
     w38 = w33 * w33;
     w38 = 2.0 * w38;
     w33 = 2.0 * w33;
@@ -331,10 +364,10 @@ int overhead_crane_jsc_double_step(overhead_crane_jsc_double_state_t *s, const o
     w42 = w39 * w42;
     w22 = w18 + w19;
     w22 = w22 - w17;
-    w44 = (double)(w17 <= w22);
-    w44 = (double)(w44 == 0.0);
-    w24 = (double)(w22 <= w24);
-    w24 = (double)(w24 == 0.0);
+    w44 = (w17 <= w22) ? 1.0 : 0.0;
+    w44 = (w44 == 0.0) ? 1.0 : 0.0;
+    w24 = (w22 <= w24) ? 1.0 : 0.0;
+    w24 = (w24 == 0.0) ? 1.0 : 0.0;
     w45 = 2.0 * w22;
     w46 = w27 * w22;
     w45 = w45 * w46;
@@ -433,22 +466,22 @@ int overhead_crane_jsc_double_step(overhead_crane_jsc_double_state_t *s, const o
     w49 = w49 - w47;
     w49 = w46 * w49;
     w1 = w1 - w49;
-    w49 = (double)(w0 < w1);
+    w49 = (w0 < w1) ? 1.0 : 0.0;
     w2 = (w49 != 0.0) ? w0 : 0.0;
-    w49 = (double)(w49 == 0.0);
+    w49 = (w49 == 0.0) ? 1.0 : 0.0;
     w23 = -w0;
-    w23 = (double)(w1 < w23);
+    w23 = (w1 < w23) ? 1.0 : 0.0;
     w37 = -w0;
     w37 = (w23 != 0.0) ? w37 : 0.0;
-    w23 = (double)(w23 == 0.0);
+    w23 = (w23 == 0.0) ? 1.0 : 0.0;
     w23 = (w23 != 0.0) ? w1 : 0.0;
     w37 = w37 + w23;
     w49 = (w49 != 0.0) ? w37 : 0.0;
     w2 = w2 + w49;
     w49 = floor(w1);
     w49 = w1 - w49;
-    w37 = (double)(w49 < w30);
-    w37 = (double)(w37 == 0.0);
+    w37 = (w49 < w30) ? 1.0 : 0.0;
+    w37 = (w37 == 0.0) ? 1.0 : 0.0;
     w37 = (w37 != 0.0) ? w49 : 0.0;
     w2 = w2 + w37;
     u_[0] = w2;
@@ -512,22 +545,22 @@ int overhead_crane_jsc_double_step(overhead_crane_jsc_double_state_t *s, const o
     w32 = w32 - w44;
     w46 = w46 * w32;
     w37 = w37 - w46;
-    w46 = (double)(w2 < w37);
+    w46 = (w2 < w37) ? 1.0 : 0.0;
     w32 = (w46 != 0.0) ? w2 : 0.0;
-    w46 = (double)(w46 == 0.0);
+    w46 = (w46 == 0.0) ? 1.0 : 0.0;
     w44 = -w2;
-    w44 = (double)(w37 < w44);
+    w44 = (w37 < w44) ? 1.0 : 0.0;
     w47 = -w2;
     w47 = (w44 != 0.0) ? w47 : 0.0;
-    w44 = (double)(w44 == 0.0);
+    w44 = (w44 == 0.0) ? 1.0 : 0.0;
     w44 = (w44 != 0.0) ? w37 : 0.0;
     w47 = w47 + w44;
     w46 = (w46 != 0.0) ? w47 : 0.0;
     w32 = w32 + w46;
     w46 = floor(w37);
     w46 = w37 - w46;
-    w47 = (double)(w46 < w30);
-    w47 = (double)(w47 == 0.0);
+    w47 = (w46 < w30) ? 1.0 : 0.0;
+    w47 = (w47 == 0.0) ? 1.0 : 0.0;
     w47 = (w47 != 0.0) ? w46 : 0.0;
     w32 = w32 + w47;
     u_[1] = w32;
@@ -569,29 +602,33 @@ int overhead_crane_jsc_double_step(overhead_crane_jsc_double_state_t *s, const o
     w34 = w34 + w32;
     z_[3] = w34;
     w29 = -w29;
-    w29 = (double)(w29 < w25);
+    w29 = (w29 < w25) ? 1.0 : 0.0;
     w29 = (w29 != 0.0) ? w35 : 0.0;
     w18 = w18 + w19;
     w17 = 2.0 * w17;
-    w18 = (double)(w18 < w17);
+    w18 = (w18 < w17) ? 1.0 : 0.0;
     w18 = (w18 != 0.0) ? w30 : 0.0;
     w29 = w29 + w18;
     w18 = 8192.0;
-    w30 = (double)(w0 < w1);
+    w30 = (w0 < w1) ? 1.0 : 0.0;
     w0 = -w0;
-    w1 = (double)(w1 < w0);
-    w30 = (double)(w30 != 0.0 || w1 != 0.0);
-    w1 = (double)(w2 < w37);
+    w1 = (w1 < w0) ? 1.0 : 0.0;
+    w30 = (w30 != 0.0 || w1 != 0.0) ? 1.0 : 0.0;
+    w1 = (w2 < w37) ? 1.0 : 0.0;
     w2 = -w2;
-    w37 = (double)(w37 < w2);
-    w1 = (double)(w1 != 0.0 || w37 != 0.0);
-    w30 = (double)(w30 != 0.0 || w1 != 0.0);
+    w37 = (w37 < w2) ? 1.0 : 0.0;
+    w1 = (w1 != 0.0 || w37 != 0.0) ? 1.0 : 0.0;
+    w30 = (w30 != 0.0 || w1 != 0.0) ? 1.0 : 0.0;
     w18 = w18 * w30;
     w29 = w29 + w18;
     st_[0] = w29;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 4; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 4; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0) || !(st_[0] >= 0.0 && st_[0] <= 65535.0)) {
         overhead_crane_jsc_double_safe_output(out);
         return OVERHEAD_CRANE_JSC_DOUBLE_BAD_RESULT;
     }

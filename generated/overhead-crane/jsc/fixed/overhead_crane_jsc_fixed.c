@@ -42,17 +42,39 @@ static uint32_t overhead_crane_jsc_fixed_params_hash(const overhead_crane_jsc_fi
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int overhead_crane_jsc_fixed_params_ok(const overhead_crane_jsc_fixed_params_t *p)
 {
-    if (!(p->l > 0)) return 0;
-    if (!(p->m > 0)) return 0;
-    if (!(p->m01 > 0)) return 0;
-    if (!(p->m2 >= 0)) return 0;
-    if (!(p->g > 0)) return 0;
-    if (!(p->kp > 0)) return 0;
-    if (!(p->kd >= 0)) return 0;
-    if (!(p->x2_min >= 1073742)) return 0;
-    if (!(p->a_min >= 82)) return 0;
-    if (!(p->T1_max > 0)) return 0;
-    if (!(p->T2_max > 0)) return 0;
+    if (!(p->l > 0)) {
+        return 0;
+    }
+    if (!(p->m > 0)) {
+        return 0;
+    }
+    if (!(p->m01 > 0)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0)) {
+        return 0;
+    }
+    if (!(p->g > 0)) {
+        return 0;
+    }
+    if (!(p->kp > 0)) {
+        return 0;
+    }
+    if (!(p->kd >= 0)) {
+        return 0;
+    }
+    if (!(p->x2_min >= 1073742)) {
+        return 0;
+    }
+    if (!(p->a_min >= 82)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0)) {
+        return 0;
+    }
     (void)p;
     return 1;
 }
@@ -62,7 +84,13 @@ int overhead_crane_jsc_fixed_init(overhead_crane_jsc_fixed_state_t *s, const ove
     uint32_t h = overhead_crane_jsc_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     overhead_crane_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v29, v42, v43, v50, v51, v54, v83;
+    int32_t v29;
+    int32_t v42;
+    int32_t v43;
+    int32_t v50;
+    int32_t v51;
+    int32_t v54;
+    int32_t v83;
     if (!overhead_crane_jsc_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
         return OVERHEAD_CRANE_JSC_FIXED_BAD_PARAMS;
@@ -84,7 +112,7 @@ int overhead_crane_jsc_fixed_init(overhead_crane_jsc_fixed_state_t *s, const ove
     s->derived_2 = v54;
     s->derived_3 = v83;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) {
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return OVERHEAD_CRANE_JSC_FIXED_DIV_BY_ZERO;
     }
@@ -101,7 +129,243 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     const overhead_crane_jsc_fixed_measurement_t *m, overhead_crane_jsc_fixed_output_t *out)
 {
     overhead_crane_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v6, v7, v8, v9, v10, v11, v12, v13, v14, v15, v16, v17, v18, v19, v20, v21, v22, v23, v24, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v36, v67, v68, v69, v70, v73, v89, v94, v99, v120, v121, v122, v123, v124, v125, v126, v127, v128, v129, v130, v131, v132, v133, v134, v135, v136, v158, v159, v165, v174, v175, v179, v180, v188, v196, v197, v203, v204, v205, v212, v223, v227, v235, v244, v245, v246, v247, v248, v249, v250, v251, v252, v254, v255, v37 = 0, v38 = 0, v39 = 0, v43 = 0, v44 = 0, v47 = 0, v48 = 0, v49 = 0, v51 = 0, v52 = 0, v54 = 0, v55 = 0, v56 = 0, v57 = 0, v59 = 0, v60 = 0, v61 = 0, v78 = 0, v79 = 0, v80 = 0, v81 = 0, v82 = 0, v83 = 0, v84 = 0, v85 = 0, v109 = 0, v110 = 0, v111 = 0, v112 = 0, v113 = 0, v116 = 0, v62 = 0, v86 = 0, v64, v65, v66, v71, v72, v74, v75, v93, v95, v100, v101, v105, v145, v146, v149, v150, v160, v161, v162, v163, v164, v166, v167, v168, v169, v170, v171, v172, v176, v177, v200, v206, v207, v209, v221, v224, v225, v256, v88, v90, v91, v92, v96, v97, v98, v102, v103, v104, v106, v107, v108, v137, v141, v142, v144, v147, v148, v151, v181, v182, v183, v198, v199, v211, v213, v214, v215, v216, v217, v228, v229, v230, v253, v257, v114 = 0, v115 = 0, v117 = 0, v118 = 0, v119, v138, v139, v140, v143, v152, v153, v154, v155, v156, v157, v173, v178, v184, v185, v189, v201, v202, v208, v210, v218, v219, v220, v222, v226, v231, v232, v236, v259, v260, v261, v262, v263, v193 = 0, v195, v240 = 0, v242;
+    int32_t v0;
+    int32_t v1;
+    int32_t v2;
+    int32_t v3;
+    int32_t v4;
+    int32_t v5;
+    int32_t v6;
+    int32_t v7;
+    int32_t v8;
+    int32_t v9;
+    int32_t v10;
+    int32_t v11;
+    int32_t v12;
+    int32_t v13;
+    int32_t v14;
+    int32_t v15;
+    int32_t v16;
+    int32_t v17;
+    int32_t v18;
+    int32_t v19;
+    int32_t v20;
+    int32_t v21;
+    int32_t v22;
+    int32_t v23;
+    int32_t v24;
+    int32_t v25;
+    int32_t v26;
+    int32_t v27;
+    int32_t v28;
+    int32_t v29;
+    int32_t v30;
+    int32_t v31;
+    int32_t v32;
+    int32_t v33;
+    int32_t v34;
+    int32_t v36;
+    int32_t v67;
+    int32_t v68;
+    int32_t v69;
+    int32_t v70;
+    int32_t v73;
+    int32_t v89;
+    int32_t v94;
+    int32_t v99;
+    int32_t v120;
+    int32_t v121;
+    int32_t v122;
+    int32_t v123;
+    int32_t v124;
+    int32_t v125;
+    int32_t v126;
+    int32_t v127;
+    int32_t v128;
+    int32_t v129;
+    int32_t v130;
+    int32_t v131;
+    int32_t v132;
+    int32_t v133;
+    int32_t v134;
+    int32_t v135;
+    int32_t v136;
+    int32_t v158;
+    int32_t v159;
+    int32_t v165;
+    int32_t v174;
+    int32_t v175;
+    int32_t v179;
+    int32_t v180;
+    int32_t v188;
+    int32_t v196;
+    int32_t v197;
+    int32_t v203;
+    int32_t v204;
+    int32_t v205;
+    int32_t v212;
+    int32_t v223;
+    int32_t v227;
+    int32_t v235;
+    int32_t v244;
+    int32_t v245;
+    int32_t v246;
+    int32_t v247;
+    int32_t v248;
+    int32_t v249;
+    int32_t v250;
+    int32_t v251;
+    int32_t v252;
+    int32_t v254;
+    int32_t v255;
+    int32_t v37 = 0;
+    int32_t v38 = 0;
+    int32_t v39 = 0;
+    int32_t v43 = 0;
+    int32_t v44 = 0;
+    int32_t v47 = 0;
+    int32_t v48 = 0;
+    int32_t v49 = 0;
+    int32_t v51 = 0;
+    int32_t v52 = 0;
+    int32_t v54 = 0;
+    int32_t v55 = 0;
+    int32_t v56 = 0;
+    int32_t v57 = 0;
+    int32_t v59 = 0;
+    int32_t v60 = 0;
+    int32_t v61 = 0;
+    int32_t v78 = 0;
+    int32_t v79 = 0;
+    int32_t v80 = 0;
+    int32_t v81 = 0;
+    int32_t v82 = 0;
+    int32_t v83 = 0;
+    int32_t v84 = 0;
+    int32_t v85 = 0;
+    int32_t v109 = 0;
+    int32_t v110 = 0;
+    int32_t v111 = 0;
+    int32_t v112 = 0;
+    int32_t v113 = 0;
+    int32_t v116 = 0;
+    int32_t v62 = 0;
+    int32_t v86 = 0;
+    int32_t v64;
+    int32_t v65;
+    int32_t v66;
+    int32_t v71;
+    int32_t v72;
+    int32_t v74;
+    int32_t v75;
+    int32_t v93;
+    int32_t v95;
+    int32_t v100;
+    int32_t v101;
+    int32_t v105;
+    int32_t v145;
+    int32_t v146;
+    int32_t v149;
+    int32_t v150;
+    int32_t v160;
+    int32_t v161;
+    int32_t v162;
+    int32_t v163;
+    int32_t v164;
+    int32_t v166;
+    int32_t v167;
+    int32_t v168;
+    int32_t v169;
+    int32_t v170;
+    int32_t v171;
+    int32_t v172;
+    int32_t v176;
+    int32_t v177;
+    int32_t v200;
+    int32_t v206;
+    int32_t v207;
+    int32_t v209;
+    int32_t v221;
+    int32_t v224;
+    int32_t v225;
+    int32_t v256;
+    int32_t v88;
+    int32_t v90;
+    int32_t v91;
+    int32_t v92;
+    int32_t v96;
+    int32_t v97;
+    int32_t v98;
+    int32_t v102;
+    int32_t v103;
+    int32_t v104;
+    int32_t v106;
+    int32_t v107;
+    int32_t v108;
+    int32_t v137;
+    int32_t v141;
+    int32_t v142;
+    int32_t v144;
+    int32_t v147;
+    int32_t v148;
+    int32_t v151;
+    int32_t v181;
+    int32_t v182;
+    int32_t v183;
+    int32_t v198;
+    int32_t v199;
+    int32_t v211;
+    int32_t v213;
+    int32_t v214;
+    int32_t v215;
+    int32_t v216;
+    int32_t v217;
+    int32_t v228;
+    int32_t v229;
+    int32_t v230;
+    int32_t v253;
+    int32_t v257;
+    int32_t v114 = 0;
+    int32_t v115 = 0;
+    int32_t v117 = 0;
+    int32_t v118 = 0;
+    int32_t v119;
+    int32_t v138;
+    int32_t v139;
+    int32_t v140;
+    int32_t v143;
+    int32_t v152;
+    int32_t v153;
+    int32_t v154;
+    int32_t v155;
+    int32_t v156;
+    int32_t v157;
+    int32_t v173;
+    int32_t v178;
+    int32_t v184;
+    int32_t v185;
+    int32_t v189;
+    int32_t v201;
+    int32_t v202;
+    int32_t v208;
+    int32_t v210;
+    int32_t v218;
+    int32_t v219;
+    int32_t v220;
+    int32_t v222;
+    int32_t v226;
+    int32_t v231;
+    int32_t v232;
+    int32_t v236;
+    int32_t v259;
+    int32_t v260;
+    int32_t v261;
+    int32_t v262;
+    int32_t v263;
+    int32_t v193 = 0;
+    int32_t v195;
+    int32_t v240 = 0;
+    int32_t v242;
     int32_t u_[2];
     int32_t z_[4];
     int32_t st_[1];
@@ -404,10 +668,13 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
         || (uint32_t)m->dx2_ref + 0x80000001u <= 2u
         || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u
         || (uint32_t)m->dddx2_ref + 0x80000001u <= 2u
-        || (uint32_t)m->d4x2_ref + 0x80000001u <= 2u)
+        || (uint32_t)m->d4x2_ref + 0x80000001u <= 2u) {
         status |= OVERHEAD_CRANE_JSC_FIXED_INPUT_RANGE;
-    if (ctx.div_by_zero || ctx.domain) status |= OVERHEAD_CRANE_JSC_FIXED_DIV_BY_ZERO;
-    if (ctx.saturations) {
+    }
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
+        status |= OVERHEAD_CRANE_JSC_FIXED_DIV_BY_ZERO;
+    }
+    if (ctx.saturations != 0u) {
         status |= OVERHEAD_CRANE_JSC_FIXED_SATURATED;
         s->saturations += ctx.saturations;
     }

@@ -18,81 +18,39 @@ static uint32_t overhead_crane_jsc_float_mix(uint32_t h, uint32_t word)
 static uint32_t overhead_crane_jsc_float_params_hash(const overhead_crane_jsc_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->l;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m01;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m2;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->g;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k1;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k2;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k3;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k4;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kp;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kd;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->x2_min;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->a_min;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T1_max;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T2_max;
-        h = overhead_crane_jsc_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->l;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
+    word.value = p->m;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
+    word.value = p->m01;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
+    word.value = p->m2;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
+    word.value = p->g;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
+    word.value = p->k1;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
+    word.value = p->k2;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
+    word.value = p->k3;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
+    word.value = p->k4;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
+    word.value = p->kp;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
+    word.value = p->kd;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
+    word.value = p->x2_min;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
+    word.value = p->a_min;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
+    word.value = p->T1_max;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
+    word.value = p->T2_max;
+    h = overhead_crane_jsc_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -122,18 +80,42 @@ static int overhead_crane_jsc_float_params_ok(const overhead_crane_jsc_float_par
     acc += p->dchi1_0 - p->dchi1_0;
     acc += p->chi2_0 - p->chi2_0;
     acc += p->dchi2_0 - p->dchi2_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->l > 0.0e+00f)) return 0;
-    if (!(p->m > 0.0e+00f)) return 0;
-    if (!(p->m01 > 0.0e+00f)) return 0;
-    if (!(p->m2 >= 0.0e+00f)) return 0;
-    if (!(p->g > 0.0e+00f)) return 0;
-    if (!(p->kp > 0.0e+00f)) return 0;
-    if (!(p->kd >= 0.0e+00f)) return 0;
-    if (!(p->x2_min >= 1.0e-03f)) return 0;
-    if (!(p->a_min >= 1.0e-02f)) return 0;
-    if (!(p->T1_max > 0.0e+00f)) return 0;
-    if (!(p->T2_max > 0.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->l > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m01 > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->g > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->kp > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->kd >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->x2_min >= 1.0e-03f)) {
+        return 0;
+    }
+    if (!(p->a_min >= 1.0e-02f)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -158,7 +140,7 @@ static int overhead_crane_jsc_float_measurement_ok(const overhead_crane_jsc_floa
     acc += m->ddx2_ref - m->ddx2_ref;
     acc += m->dddx2_ref - m->dddx2_ref;
     acc += m->d4x2_ref - m->d4x2_ref;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int overhead_crane_jsc_float_init(overhead_crane_jsc_float_state_t *s, const overhead_crane_jsc_float_params_t *p)
@@ -190,10 +172,61 @@ static void overhead_crane_jsc_float_safe_output(overhead_crane_jsc_float_output
 int overhead_crane_jsc_float_step(overhead_crane_jsc_float_state_t *s, const overhead_crane_jsc_float_params_t *p,
     const overhead_crane_jsc_float_measurement_t *m, overhead_crane_jsc_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
+    float w8;
+    float w9;
+    float w10;
+    float w11;
+    float w12;
+    float w13;
+    float w14;
+    float w15;
+    float w16;
+    float w17;
+    float w18;
+    float w19;
+    float w20;
+    float w21;
+    float w22;
+    float w23;
+    float w24;
+    float w25;
+    float w26;
+    float w27;
+    float w28;
+    float w29;
+    float w30;
+    float w31;
+    float w32;
+    float w33;
+    float w34;
+    float w35;
+    float w36;
+    float w37;
+    float w38;
+    float w39;
+    float w40;
+    float w41;
+    float w42;
+    float w43;
+    float w44;
+    float w45;
+    float w46;
+    float w47;
+    float w48;
+    float w49;
+    float w50;
     float u_[2];
     float z_[4];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (overhead_crane_jsc_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         overhead_crane_jsc_float_safe_output(out);
@@ -239,12 +272,12 @@ int overhead_crane_jsc_float_step(overhead_crane_jsc_float_state_t *s, const ove
     w19 = p->g;
     w20 = w18 + w19;
     w21 = w20 - w17;
-    w22 = (float)(w17 <= w21);
+    w22 = (w17 <= w21) ? 1.0e+00f : 0.0e+00f;
     w23 = (w22 != 0.0e+00f) ? w21 : 0.0e+00f;
-    w22 = (float)(w22 == 0.0e+00f);
+    w22 = (w22 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w24 = -w17;
-    w25 = (float)(w21 <= w24);
-    w25 = (float)(w25 == 0.0e+00f);
+    w25 = (w21 <= w24) ? 1.0e+00f : 0.0e+00f;
+    w25 = (w25 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w26 = 3.0e+00f;
     w27 = 4.0e+00f;
     w28 = w27 * w17;
@@ -282,12 +315,12 @@ int overhead_crane_jsc_float_step(overhead_crane_jsc_float_state_t *s, const ove
     w21 = w26 / w22;
     w32 = w18 + w19;
     w33 = w32 - w17;
-    w34 = (float)(w17 <= w33);
+    w34 = (w17 <= w33) ? 1.0e+00f : 0.0e+00f;
     w35 = 1.0e+00f;
     w36 = (w34 != 0.0e+00f) ? w35 : 0.0e+00f;
-    w34 = (float)(w34 == 0.0e+00f);
-    w37 = (float)(w33 <= w24);
-    w37 = (float)(w37 == 0.0e+00f);
+    w34 = (w34 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w37 = (w33 <= w24) ? 1.0e+00f : 0.0e+00f;
+    w37 = (w37 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w38 = w33 * w33;
     w38 = 2.0e+00f * w38;
     w33 = 2.0e+00f * w33;
@@ -331,10 +364,10 @@ int overhead_crane_jsc_float_step(overhead_crane_jsc_float_state_t *s, const ove
     w42 = w39 * w42;
     w22 = w18 + w19;
     w22 = w22 - w17;
-    w44 = (float)(w17 <= w22);
-    w44 = (float)(w44 == 0.0e+00f);
-    w24 = (float)(w22 <= w24);
-    w24 = (float)(w24 == 0.0e+00f);
+    w44 = (w17 <= w22) ? 1.0e+00f : 0.0e+00f;
+    w44 = (w44 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w24 = (w22 <= w24) ? 1.0e+00f : 0.0e+00f;
+    w24 = (w24 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w45 = 2.0e+00f * w22;
     w46 = w27 * w22;
     w45 = w45 * w46;
@@ -433,22 +466,22 @@ int overhead_crane_jsc_float_step(overhead_crane_jsc_float_state_t *s, const ove
     w49 = w49 - w47;
     w49 = w46 * w49;
     w1 = w1 - w49;
-    w49 = (float)(w0 < w1);
+    w49 = (w0 < w1) ? 1.0e+00f : 0.0e+00f;
     w2 = (w49 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w49 = (float)(w49 == 0.0e+00f);
+    w49 = (w49 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w23 = -w0;
-    w23 = (float)(w1 < w23);
+    w23 = (w1 < w23) ? 1.0e+00f : 0.0e+00f;
     w37 = -w0;
     w37 = (w23 != 0.0e+00f) ? w37 : 0.0e+00f;
-    w23 = (float)(w23 == 0.0e+00f);
+    w23 = (w23 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w23 = (w23 != 0.0e+00f) ? w1 : 0.0e+00f;
     w37 = w37 + w23;
     w49 = (w49 != 0.0e+00f) ? w37 : 0.0e+00f;
     w2 = w2 + w49;
     w49 = floorf(w1);
     w49 = w1 - w49;
-    w37 = (float)(w49 < w30);
-    w37 = (float)(w37 == 0.0e+00f);
+    w37 = (w49 < w30) ? 1.0e+00f : 0.0e+00f;
+    w37 = (w37 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w37 = (w37 != 0.0e+00f) ? w49 : 0.0e+00f;
     w2 = w2 + w37;
     u_[0] = w2;
@@ -512,22 +545,22 @@ int overhead_crane_jsc_float_step(overhead_crane_jsc_float_state_t *s, const ove
     w32 = w32 - w44;
     w46 = w46 * w32;
     w37 = w37 - w46;
-    w46 = (float)(w2 < w37);
+    w46 = (w2 < w37) ? 1.0e+00f : 0.0e+00f;
     w32 = (w46 != 0.0e+00f) ? w2 : 0.0e+00f;
-    w46 = (float)(w46 == 0.0e+00f);
+    w46 = (w46 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w44 = -w2;
-    w44 = (float)(w37 < w44);
+    w44 = (w37 < w44) ? 1.0e+00f : 0.0e+00f;
     w47 = -w2;
     w47 = (w44 != 0.0e+00f) ? w47 : 0.0e+00f;
-    w44 = (float)(w44 == 0.0e+00f);
+    w44 = (w44 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w44 = (w44 != 0.0e+00f) ? w37 : 0.0e+00f;
     w47 = w47 + w44;
     w46 = (w46 != 0.0e+00f) ? w47 : 0.0e+00f;
     w32 = w32 + w46;
     w46 = floorf(w37);
     w46 = w37 - w46;
-    w47 = (float)(w46 < w30);
-    w47 = (float)(w47 == 0.0e+00f);
+    w47 = (w46 < w30) ? 1.0e+00f : 0.0e+00f;
+    w47 = (w47 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w47 = (w47 != 0.0e+00f) ? w46 : 0.0e+00f;
     w32 = w32 + w47;
     u_[1] = w32;
@@ -569,29 +602,33 @@ int overhead_crane_jsc_float_step(overhead_crane_jsc_float_state_t *s, const ove
     w34 = w34 + w32;
     z_[3] = w34;
     w29 = -w29;
-    w29 = (float)(w29 < w25);
+    w29 = (w29 < w25) ? 1.0e+00f : 0.0e+00f;
     w29 = (w29 != 0.0e+00f) ? w35 : 0.0e+00f;
     w18 = w18 + w19;
     w17 = 2.0e+00f * w17;
-    w18 = (float)(w18 < w17);
+    w18 = (w18 < w17) ? 1.0e+00f : 0.0e+00f;
     w18 = (w18 != 0.0e+00f) ? w30 : 0.0e+00f;
     w29 = w29 + w18;
     w18 = 8.192e+03f;
-    w30 = (float)(w0 < w1);
+    w30 = (w0 < w1) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w1 = (float)(w1 < w0);
-    w30 = (float)(w30 != 0.0e+00f || w1 != 0.0e+00f);
-    w1 = (float)(w2 < w37);
+    w1 = (w1 < w0) ? 1.0e+00f : 0.0e+00f;
+    w30 = (w30 != 0.0e+00f || w1 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w1 = (w2 < w37) ? 1.0e+00f : 0.0e+00f;
     w2 = -w2;
-    w37 = (float)(w37 < w2);
-    w1 = (float)(w1 != 0.0e+00f || w37 != 0.0e+00f);
-    w30 = (float)(w30 != 0.0e+00f || w1 != 0.0e+00f);
+    w37 = (w37 < w2) ? 1.0e+00f : 0.0e+00f;
+    w1 = (w1 != 0.0e+00f || w37 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w30 = (w30 != 0.0e+00f || w1 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w18 = w18 * w30;
     w29 = w29 + w18;
     st_[0] = w29;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 4; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 4; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         overhead_crane_jsc_float_safe_output(out);
         return OVERHEAD_CRANE_JSC_FLOAT_BAD_RESULT;
     }

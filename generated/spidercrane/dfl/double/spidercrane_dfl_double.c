@@ -18,81 +18,39 @@ static uint32_t spidercrane_dfl_double_mix(uint32_t h, uint32_t word)
 static uint32_t spidercrane_dfl_double_params_hash(const spidercrane_dfl_double_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->L0;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->V_max;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m0;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m1;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m2;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m3;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->g;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k1;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k2;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k3;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k4;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->Km;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->R_a;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->r_w;
-        h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { double value; uint64_t bits; } word;
+    word.value = p->L0;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->V_max;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m0;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m1;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m2;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m3;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->g;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k1;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k2;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k3;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k4;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->Km;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->R_a;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->r_w;
+    h = spidercrane_dfl_double_mix(spidercrane_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     (void)p;
     return h;
 }
@@ -121,18 +79,42 @@ static int spidercrane_dfl_double_params_ok(const spidercrane_dfl_double_params_
     acc += p->lam_0 - p->lam_0;
     acc += p->dlam_0 - p->dlam_0;
     acc += p->started_0 - p->started_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->L0 > 0.0)) return 0;
-    if (!(p->V_max > 0.0)) return 0;
-    if (!(p->m > 0.0)) return 0;
-    if (!(p->m0 >= 0.0)) return 0;
-    if (!(p->m1 >= 0.0)) return 0;
-    if (!(p->m2 >= 0.0)) return 0;
-    if (!(p->m3 >= 0.0)) return 0;
-    if (!(p->g > 0.0)) return 0;
-    if (!(p->Km > 0.0)) return 0;
-    if (!(p->R_a > 0.0)) return 0;
-    if (!(p->r_w > 0.0)) return 0;
+    if (!(acc == 0.0)) {
+        return 0;
+    }
+    if (!(p->L0 > 0.0)) {
+        return 0;
+    }
+    if (!(p->V_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->m > 0.0)) {
+        return 0;
+    }
+    if (!(p->m0 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m1 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m3 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->g > 0.0)) {
+        return 0;
+    }
+    if (!(p->Km > 0.0)) {
+        return 0;
+    }
+    if (!(p->R_a > 0.0)) {
+        return 0;
+    }
+    if (!(p->r_w > 0.0)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -164,7 +146,7 @@ static int spidercrane_dfl_double_measurement_ok(const spidercrane_dfl_double_me
     acc += m->ddx3_ref - m->ddx3_ref;
     acc += m->dddx3_ref - m->dddx3_ref;
     acc += m->d4x3_ref - m->d4x3_ref;
-    return acc == 0;
+    return acc == 0.0;
 }
 
 int spidercrane_dfl_double_init(spidercrane_dfl_double_state_t *s, const spidercrane_dfl_double_params_t *p)
@@ -196,10 +178,272 @@ static void spidercrane_dfl_double_safe_output(spidercrane_dfl_double_output_t *
 int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spidercrane_dfl_double_params_t *p,
     const spidercrane_dfl_double_measurement_t *m, spidercrane_dfl_double_output_t *out)
 {
-    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83, w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95, w96, w97, w98, w99, w100, w101, w102, w103, w104, w105, w106, w107, w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118, w119, w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130, w131, w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142, w143, w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155, w156, w157, w158, w159, w160, w161, w162, w163, w164, w165, w166, w167, w168, w169, w170, w171, w172, w173, w174, w175, w176, w177, w178, w179, w180, w181, w182, w183, w184, w185, w186, w187, w188, w189, w190, w191, w192, w193, w194, w195, w196, w197, w198, w199, w200, w201, w202, w203, w204, w205, w206, w207, w208, w209, w210, w211, w212, w213, w214, w215, w216, w217, w218, w219, w220, w221, w222, w223, w224, w225, w226, w227, w228, w229, w230, w231, w232, w233, w234, w235, w236, w237, w238, w239, w240, w241, w242, w243, w244, w245, w246, w247, w248, w249, w250, w251, w252, w253, w254, w255, w256, w257, w258, w259, w260, w261;
+    double w0;
+    double w1;
+    double w2;
+    double w3;
+    double w4;
+    double w5;
+    double w6;
+    double w7;
+    double w8;
+    double w9;
+    double w10;
+    double w11;
+    double w12;
+    double w13;
+    double w14;
+    double w15;
+    double w16;
+    double w17;
+    double w18;
+    double w19;
+    double w20;
+    double w21;
+    double w22;
+    double w23;
+    double w24;
+    double w25;
+    double w26;
+    double w27;
+    double w28;
+    double w29;
+    double w30;
+    double w31;
+    double w32;
+    double w33;
+    double w34;
+    double w35;
+    double w36;
+    double w37;
+    double w38;
+    double w39;
+    double w40;
+    double w41;
+    double w42;
+    double w43;
+    double w44;
+    double w45;
+    double w46;
+    double w47;
+    double w48;
+    double w49;
+    double w50;
+    double w51;
+    double w52;
+    double w53;
+    double w54;
+    double w55;
+    double w56;
+    double w57;
+    double w58;
+    double w59;
+    double w60;
+    double w61;
+    double w62;
+    double w63;
+    double w64;
+    double w65;
+    double w66;
+    double w67;
+    double w68;
+    double w69;
+    double w70;
+    double w71;
+    double w72;
+    double w73;
+    double w74;
+    double w75;
+    double w76;
+    double w77;
+    double w78;
+    double w79;
+    double w80;
+    double w81;
+    double w82;
+    double w83;
+    double w84;
+    double w85;
+    double w86;
+    double w87;
+    double w88;
+    double w89;
+    double w90;
+    double w91;
+    double w92;
+    double w93;
+    double w94;
+    double w95;
+    double w96;
+    double w97;
+    double w98;
+    double w99;
+    double w100;
+    double w101;
+    double w102;
+    double w103;
+    double w104;
+    double w105;
+    double w106;
+    double w107;
+    double w108;
+    double w109;
+    double w110;
+    double w111;
+    double w112;
+    double w113;
+    double w114;
+    double w115;
+    double w116;
+    double w117;
+    double w118;
+    double w119;
+    double w120;
+    double w121;
+    double w122;
+    double w123;
+    double w124;
+    double w125;
+    double w126;
+    double w127;
+    double w128;
+    double w129;
+    double w130;
+    double w131;
+    double w132;
+    double w133;
+    double w134;
+    double w135;
+    double w136;
+    double w137;
+    double w138;
+    double w139;
+    double w140;
+    double w141;
+    double w142;
+    double w143;
+    double w144;
+    double w145;
+    double w146;
+    double w147;
+    double w148;
+    double w149;
+    double w150;
+    double w151;
+    double w152;
+    double w153;
+    double w154;
+    double w155;
+    double w156;
+    double w157;
+    double w158;
+    double w159;
+    double w160;
+    double w161;
+    double w162;
+    double w163;
+    double w164;
+    double w165;
+    double w166;
+    double w167;
+    double w168;
+    double w169;
+    double w170;
+    double w171;
+    double w172;
+    double w173;
+    double w174;
+    double w175;
+    double w176;
+    double w177;
+    double w178;
+    double w179;
+    double w180;
+    double w181;
+    double w182;
+    double w183;
+    double w184;
+    double w185;
+    double w186;
+    double w187;
+    double w188;
+    double w189;
+    double w190;
+    double w191;
+    double w192;
+    double w193;
+    double w194;
+    double w195;
+    double w196;
+    double w197;
+    double w198;
+    double w199;
+    double w200;
+    double w201;
+    double w202;
+    double w203;
+    double w204;
+    double w205;
+    double w206;
+    double w207;
+    double w208;
+    double w209;
+    double w210;
+    double w211;
+    double w212;
+    double w213;
+    double w214;
+    double w215;
+    double w216;
+    double w217;
+    double w218;
+    double w219;
+    double w220;
+    double w221;
+    double w222;
+    double w223;
+    double w224;
+    double w225;
+    double w226;
+    double w227;
+    double w228;
+    double w229;
+    double w230;
+    double w231;
+    double w232;
+    double w233;
+    double w234;
+    double w235;
+    double w236;
+    double w237;
+    double w238;
+    double w239;
+    double w240;
+    double w241;
+    double w242;
+    double w243;
+    double w244;
+    double w245;
+    double w246;
+    double w247;
+    double w248;
+    double w249;
+    double w250;
+    double w251;
+    double w252;
+    double w253;
+    double w254;
+    double w255;
+    double w256;
+    double w257;
+    double w258;
+    double w259;
+    double w260;
+    double w261;
     double u_[3];
     double z_[3];
-    double st_[1], acc = 0.0;
+    double st_[1];
+    double acc = 0.0;
     int i;
     if (spidercrane_dfl_double_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         spidercrane_dfl_double_safe_output(out);
@@ -215,7 +459,7 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w1 = s->started;
     w2 = s->lam;
     w2 = (w1 != 0.0) ? w2 : 0.0;
-    w3 = (double)(w1 == 0.0);
+    w3 = (w1 == 0.0) ? 1.0 : 0.0;
     w4 = p->m;
     w5 = p->g;
     w6 = w4 * w5;
@@ -259,8 +503,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w26 = w25 * w25;
     w24 = w24 + w26;
     w23 = w23 - w24;
-    w24 = (double)(w22 <= w23);
-    w26 = (double)(w23 <= w22);
+    w24 = (w22 <= w23) ? 1.0 : 0.0;
+    w26 = (w23 <= w22) ? 1.0 : 0.0;
     w26 = w24 + w26;
     w24 = w24 / w26;
     w26 = m->x3;
@@ -297,8 +541,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w43 = w24 * w43;
     w44 = w6 * w43;
     w45 = 2.0 * w3;
-    w46 = (double)(w22 <= w23);
-    w47 = (double)(w23 <= w22);
+    w46 = (w22 <= w23) ? 1.0 : 0.0;
+    w47 = (w23 <= w22) ? 1.0 : 0.0;
     w47 = w46 + w47;
     w46 = w46 / w47;
     w47 = 2.0 * w28;
@@ -330,8 +574,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w60 = w45 * w59;
     w61 = w44 + w60;
     w62 = 2.0 * w3;
-    w63 = (double)(w22 <= w23);
-    w64 = (double)(w23 <= w22);
+    w63 = (w22 <= w23) ? 1.0 : 0.0;
+    w64 = (w23 <= w22) ? 1.0 : 0.0;
     w64 = w63 + w64;
     w63 = w63 / w64;
     w64 = 2.0 * w28;
@@ -369,8 +613,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w81 = w80 * w80;
     w79 = w79 + w81;
     w78 = w78 - w79;
-    w79 = (double)(w77 <= w78);
-    w81 = (double)(w78 <= w77);
+    w79 = (w77 <= w78) ? 1.0 : 0.0;
+    w81 = (w78 <= w77) ? 1.0 : 0.0;
     w81 = w79 + w81;
     w79 = w79 / w81;
     w81 = p->m0;
@@ -793,8 +1037,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w99 = sqrt(w99);
     w74 = w74 / w99;
     w53 = 2.0 * w3;
-    w60 = (double)(w22 <= w23);
-    w36 = (double)(w23 <= w22);
+    w60 = (w22 <= w23) ? 1.0 : 0.0;
+    w36 = (w23 <= w22) ? 1.0 : 0.0;
     w36 = w60 + w36;
     w60 = w60 / w36;
     w36 = w28 / w70;
@@ -953,8 +1197,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w135 = 2.0 * w21;
     w136 = w135 * w110;
     w134 = w134 + w136;
-    w136 = (double)(w16 <= w8);
-    w137 = (double)(w8 <= w16);
+    w136 = (w16 <= w8) ? 1.0 : 0.0;
+    w137 = (w8 <= w16) ? 1.0 : 0.0;
     w137 = w136 + w137;
     w136 = w136 / w137;
     w137 = 2.0 * w11;
@@ -989,8 +1233,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w150 = 2.0 * w21;
     w151 = w150 * w110;
     w149 = w149 + w151;
-    w151 = (double)(w16 <= w8);
-    w152 = (double)(w8 <= w16);
+    w151 = (w16 <= w8) ? 1.0 : 0.0;
+    w152 = (w8 <= w16) ? 1.0 : 0.0;
     w152 = w151 + w152;
     w151 = w151 / w152;
     w152 = 2.0 * w11;
@@ -1015,8 +1259,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w158 = 2.0 * w21;
     w159 = w158 * w110;
     w157 = w157 + w159;
-    w159 = (double)(w16 <= w8);
-    w160 = (double)(w8 <= w16);
+    w159 = (w16 <= w8) ? 1.0 : 0.0;
+    w160 = (w8 <= w16) ? 1.0 : 0.0;
     w160 = w159 + w160;
     w159 = w159 / w160;
     w160 = 2.0 * w11;
@@ -1041,8 +1285,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w165 = w145 * w140;
     w134 = w134 - w165;
     w165 = 2.0 * w3;
-    w166 = (double)(w22 <= w23);
-    w167 = (double)(w23 <= w22);
+    w166 = (w22 <= w23) ? 1.0 : 0.0;
+    w167 = (w23 <= w22) ? 1.0 : 0.0;
     w167 = w166 + w167;
     w166 = w166 / w167;
     w167 = w28 / w55;
@@ -1271,8 +1515,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w60 = w166 * w178;
     w134 = w134 - w60;
     w60 = 2.0 * w3;
-    w123 = (double)(w22 <= w23);
-    w110 = (double)(w23 <= w22);
+    w123 = (w22 <= w23) ? 1.0 : 0.0;
+    w110 = (w23 <= w22) ? 1.0 : 0.0;
     w110 = w123 + w110;
     w123 = w123 / w110;
     w110 = w28 / w38;
@@ -1492,8 +1736,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w202 = w200 - w201;
     w199 = w199 * w202;
     w198 = w198 + w199;
-    w199 = (double)(w16 <= w8);
-    w203 = (double)(w8 <= w16);
+    w199 = (w16 <= w8) ? 1.0 : 0.0;
+    w203 = (w8 <= w16) ? 1.0 : 0.0;
     w203 = w199 + w203;
     w199 = w199 / w203;
     w203 = 2.0 * w11;
@@ -1548,8 +1792,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w217 = w26 + w215;
     w218 = 2.0 * w217;
     w219 = m->dx3;
-    w220 = (double)(w12 <= w213);
-    w213 = (double)(w213 <= w12);
+    w220 = (w12 <= w213) ? 1.0 : 0.0;
+    w213 = (w213 <= w12) ? 1.0 : 0.0;
     w213 = w220 + w213;
     w220 = w220 / w213;
     w214 = 2.0 * w214;
@@ -1647,8 +1891,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w215 = w129 - w122;
     w214 = 2.0 * w215;
     w216 = w220 * w214;
-    w213 = (double)(w22 <= w23);
-    w12 = (double)(w23 <= w22);
+    w213 = (w22 <= w23) ? 1.0 : 0.0;
+    w12 = (w23 <= w22) ? 1.0 : 0.0;
     w12 = w213 + w12;
     w213 = w213 / w12;
     w12 = 2.0 * w3;
@@ -1887,8 +2131,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w255 = w79 * w255;
     w255 = w255 / w85;
     w259 = w245 / w85;
-    w260 = (double)(w77 <= w78);
-    w261 = (double)(w78 <= w77);
+    w260 = (w77 <= w78) ? 1.0 : 0.0;
+    w261 = (w78 <= w77) ? 1.0 : 0.0;
     w261 = w260 + w261;
     w260 = w260 / w261;
     w261 = 2.0 * w75;
@@ -1947,8 +2191,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w242 = 2.0 * w242;
     w72 = w72 + w242;
     w3 = 2.0 * w3;
-    w242 = (double)(w22 <= w23);
-    w23 = (double)(w23 <= w22);
+    w242 = (w22 <= w23) ? 1.0 : 0.0;
+    w23 = (w23 <= w22) ? 1.0 : 0.0;
     w23 = w242 + w23;
     w242 = w242 / w23;
     w121 = w121 / w37;
@@ -2003,8 +2247,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w62 = -w62;
     w62 = 2.0 * w62;
     w30 = 2.0 * w75;
-    w3 = (double)(w77 <= w78);
-    w121 = (double)(w78 <= w77);
+    w3 = (w77 <= w78) ? 1.0 : 0.0;
+    w121 = (w78 <= w77) ? 1.0 : 0.0;
     w121 = w3 + w121;
     w3 = w3 / w121;
     w245 = w245 / w85;
@@ -2016,8 +2260,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w30 = w72 + w62;
     w45 = w45 + w30;
     w75 = 2.0 * w75;
-    w30 = (double)(w77 <= w78);
-    w78 = (double)(w78 <= w77);
+    w30 = (w77 <= w78) ? 1.0 : 0.0;
+    w78 = (w78 <= w77) ? 1.0 : 0.0;
     w78 = w30 + w78;
     w30 = w30 / w78;
     w81 = w81 * w5;
@@ -2279,8 +2523,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w80 = 2.0 * w21;
     w80 = w80 * w206;
     w68 = w68 + w80;
-    w80 = (double)(w16 <= w8);
-    w31 = (double)(w8 <= w16);
+    w80 = (w16 <= w8) ? 1.0 : 0.0;
+    w31 = (w8 <= w16) ? 1.0 : 0.0;
     w31 = w80 + w31;
     w80 = w80 / w31;
     w31 = 2.0 * w11;
@@ -2387,8 +2631,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w149 = w149 * w66;
     w134 = w134 + w149;
     w168 = w168 / w171;
-    w149 = (double)(w16 <= w8);
-    w8 = (double)(w8 <= w16);
+    w149 = (w16 <= w8) ? 1.0 : 0.0;
+    w8 = (w8 <= w16) ? 1.0 : 0.0;
     w8 = w149 + w8;
     w149 = w149 / w8;
     w11 = 2.0 * w11;
@@ -2576,14 +2820,14 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w134 = w134 + w161;
     w134 = w134 / w171;
     w171 = -w134;
-    w161 = (double)(w0 < w171);
+    w161 = (w0 < w171) ? 1.0 : 0.0;
     w86 = (w161 != 0.0) ? w0 : 0.0;
-    w161 = (double)(w161 == 0.0);
+    w161 = (w161 == 0.0) ? 1.0 : 0.0;
     w95 = -w0;
-    w95 = (double)(w171 < w95);
+    w95 = (w171 < w95) ? 1.0 : 0.0;
     w103 = -w0;
     w103 = (w95 != 0.0) ? w103 : 0.0;
-    w95 = (double)(w95 == 0.0);
+    w95 = (w95 == 0.0) ? 1.0 : 0.0;
     w95 = (w95 != 0.0) ? w171 : 0.0;
     w103 = w103 + w95;
     w161 = (w161 != 0.0) ? w103 : 0.0;
@@ -2592,8 +2836,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w171 = w134 + w171;
     w171 = -w171;
     w161 = 2.0;
-    w103 = (double)(w171 < w161);
-    w103 = (double)(w103 == 0.0);
+    w103 = (w171 < w161) ? 1.0 : 0.0;
+    w103 = (w103 == 0.0) ? 1.0 : 0.0;
     w103 = (w103 != 0.0) ? w171 : 0.0;
     w86 = w86 + w103;
     u_[0] = w86;
@@ -2620,14 +2864,14 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w178 = w178 - w193;
     w178 = w178 / w184;
     w184 = -w178;
-    w193 = (double)(w0 < w184);
+    w193 = (w0 < w184) ? 1.0 : 0.0;
     w194 = (w193 != 0.0) ? w0 : 0.0;
-    w193 = (double)(w193 == 0.0);
+    w193 = (w193 == 0.0) ? 1.0 : 0.0;
     w127 = -w0;
-    w127 = (double)(w184 < w127);
+    w127 = (w184 < w127) ? 1.0 : 0.0;
     w134 = -w0;
     w134 = (w127 != 0.0) ? w134 : 0.0;
-    w127 = (double)(w127 == 0.0);
+    w127 = (w127 == 0.0) ? 1.0 : 0.0;
     w127 = (w127 != 0.0) ? w184 : 0.0;
     w134 = w134 + w127;
     w193 = (w193 != 0.0) ? w134 : 0.0;
@@ -2635,20 +2879,20 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w184 = floor(w184);
     w178 = w178 + w184;
     w178 = -w178;
-    w184 = (double)(w178 < w161);
-    w184 = (double)(w184 == 0.0);
+    w184 = (w178 < w161) ? 1.0 : 0.0;
+    w184 = (w184 == 0.0) ? 1.0 : 0.0;
     w184 = (w184 != 0.0) ? w178 : 0.0;
     w194 = w194 + w184;
     u_[1] = w194;
     w194 = -w187;
-    w184 = (double)(w0 < w194);
+    w184 = (w0 < w194) ? 1.0 : 0.0;
     w178 = (w184 != 0.0) ? w0 : 0.0;
-    w184 = (double)(w184 == 0.0);
+    w184 = (w184 == 0.0) ? 1.0 : 0.0;
     w193 = -w0;
-    w193 = (double)(w194 < w193);
+    w193 = (w194 < w193) ? 1.0 : 0.0;
     w134 = -w0;
     w134 = (w193 != 0.0) ? w134 : 0.0;
-    w193 = (double)(w193 == 0.0);
+    w193 = (w193 == 0.0) ? 1.0 : 0.0;
     w193 = (w193 != 0.0) ? w194 : 0.0;
     w134 = w134 + w193;
     w184 = (w184 != 0.0) ? w134 : 0.0;
@@ -2656,8 +2900,8 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w194 = floor(w194);
     w187 = w187 + w194;
     w187 = -w187;
-    w161 = (double)(w187 < w161);
-    w161 = (double)(w161 == 0.0);
+    w161 = (w187 < w161) ? 1.0 : 0.0;
+    w161 = (w161 == 0.0) ? 1.0 : 0.0;
     w161 = (w161 != 0.0) ? w187 : 0.0;
     w178 = w178 + w161;
     u_[2] = w178;
@@ -2990,7 +3234,7 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w13 = w13 - w14;
     w13 = w13 * w13;
     w9 = w9 + w13;
-    w7 = (double)(w7 <= w9);
+    w7 = (w7 <= w9) ? 1.0 : 0.0;
     w9 = 4.0;
     w7 = (w7 != 0.0) ? w9 : 0.0;
     w9 = 8192.0;
@@ -3273,10 +3517,10 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w32 = w32 + w145;
     w32 = w32 / w157;
     w157 = -w32;
-    w145 = (double)(w0 < w157);
+    w145 = (w0 < w157) ? 1.0 : 0.0;
     w2 = -w0;
-    w157 = (double)(w157 < w2);
-    w145 = (double)(w145 != 0.0 || w157 != 0.0);
+    w157 = (w157 < w2) ? 1.0 : 0.0;
+    w145 = (w145 != 0.0 || w157 != 0.0) ? 1.0 : 0.0;
     w177 = w177 * w196;
     w180 = w180 * w107;
     w177 = w177 + w180;
@@ -3300,23 +3544,27 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w177 = w177 - w140;
     w177 = w177 / w10;
     w177 = -w177;
-    w10 = (double)(w0 < w177);
+    w10 = (w0 < w177) ? 1.0 : 0.0;
     w140 = -w0;
-    w177 = (double)(w177 < w140);
-    w10 = (double)(w10 != 0.0 || w177 != 0.0);
-    w145 = (double)(w145 != 0.0 || w10 != 0.0);
+    w177 = (w177 < w140) ? 1.0 : 0.0;
+    w10 = (w10 != 0.0 || w177 != 0.0) ? 1.0 : 0.0;
+    w145 = (w145 != 0.0 || w10 != 0.0) ? 1.0 : 0.0;
     w186 = -w186;
-    w10 = (double)(w0 < w186);
+    w10 = (w0 < w186) ? 1.0 : 0.0;
     w0 = -w0;
-    w186 = (double)(w186 < w0);
-    w10 = (double)(w10 != 0.0 || w186 != 0.0);
-    w145 = (double)(w145 != 0.0 || w10 != 0.0);
+    w186 = (w186 < w0) ? 1.0 : 0.0;
+    w10 = (w10 != 0.0 || w186 != 0.0) ? 1.0 : 0.0;
+    w145 = (w145 != 0.0 || w10 != 0.0) ? 1.0 : 0.0;
     w9 = w9 * w145;
     w7 = w7 + w9;
     st_[0] = w7;
-    for (i = 0; i < 3; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 3; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 3; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0) || !(st_[0] >= 0.0 && st_[0] <= 65535.0)) {
         spidercrane_dfl_double_safe_output(out);
         return SPIDERCRANE_DFL_DOUBLE_BAD_RESULT;
     }

@@ -18,81 +18,39 @@ static uint32_t spidercrane_dfl_float_mix(uint32_t h, uint32_t word)
 static uint32_t spidercrane_dfl_float_params_hash(const spidercrane_dfl_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->L0;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->V_max;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m0;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m1;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m2;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m3;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->g;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k1;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k2;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k3;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k4;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->Km;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->R_a;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->r_w;
-        h = spidercrane_dfl_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->L0;
+    h = spidercrane_dfl_float_mix(h, word.bits);
+    word.value = p->V_max;
+    h = spidercrane_dfl_float_mix(h, word.bits);
+    word.value = p->m;
+    h = spidercrane_dfl_float_mix(h, word.bits);
+    word.value = p->m0;
+    h = spidercrane_dfl_float_mix(h, word.bits);
+    word.value = p->m1;
+    h = spidercrane_dfl_float_mix(h, word.bits);
+    word.value = p->m2;
+    h = spidercrane_dfl_float_mix(h, word.bits);
+    word.value = p->m3;
+    h = spidercrane_dfl_float_mix(h, word.bits);
+    word.value = p->g;
+    h = spidercrane_dfl_float_mix(h, word.bits);
+    word.value = p->k1;
+    h = spidercrane_dfl_float_mix(h, word.bits);
+    word.value = p->k2;
+    h = spidercrane_dfl_float_mix(h, word.bits);
+    word.value = p->k3;
+    h = spidercrane_dfl_float_mix(h, word.bits);
+    word.value = p->k4;
+    h = spidercrane_dfl_float_mix(h, word.bits);
+    word.value = p->Km;
+    h = spidercrane_dfl_float_mix(h, word.bits);
+    word.value = p->R_a;
+    h = spidercrane_dfl_float_mix(h, word.bits);
+    word.value = p->r_w;
+    h = spidercrane_dfl_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -121,18 +79,42 @@ static int spidercrane_dfl_float_params_ok(const spidercrane_dfl_float_params_t 
     acc += p->lam_0 - p->lam_0;
     acc += p->dlam_0 - p->dlam_0;
     acc += p->started_0 - p->started_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->L0 > 0.0e+00f)) return 0;
-    if (!(p->V_max > 0.0e+00f)) return 0;
-    if (!(p->m > 0.0e+00f)) return 0;
-    if (!(p->m0 >= 0.0e+00f)) return 0;
-    if (!(p->m1 >= 0.0e+00f)) return 0;
-    if (!(p->m2 >= 0.0e+00f)) return 0;
-    if (!(p->m3 >= 0.0e+00f)) return 0;
-    if (!(p->g > 0.0e+00f)) return 0;
-    if (!(p->Km > 0.0e+00f)) return 0;
-    if (!(p->R_a > 0.0e+00f)) return 0;
-    if (!(p->r_w > 0.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->L0 > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->V_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m0 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m1 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m3 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->g > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->Km > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->R_a > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->r_w > 0.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -164,7 +146,7 @@ static int spidercrane_dfl_float_measurement_ok(const spidercrane_dfl_float_meas
     acc += m->ddx3_ref - m->ddx3_ref;
     acc += m->dddx3_ref - m->dddx3_ref;
     acc += m->d4x3_ref - m->d4x3_ref;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int spidercrane_dfl_float_init(spidercrane_dfl_float_state_t *s, const spidercrane_dfl_float_params_t *p)
@@ -196,10 +178,272 @@ static void spidercrane_dfl_float_safe_output(spidercrane_dfl_float_output_t *ou
 int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercrane_dfl_float_params_t *p,
     const spidercrane_dfl_float_measurement_t *m, spidercrane_dfl_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83, w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95, w96, w97, w98, w99, w100, w101, w102, w103, w104, w105, w106, w107, w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118, w119, w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130, w131, w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142, w143, w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155, w156, w157, w158, w159, w160, w161, w162, w163, w164, w165, w166, w167, w168, w169, w170, w171, w172, w173, w174, w175, w176, w177, w178, w179, w180, w181, w182, w183, w184, w185, w186, w187, w188, w189, w190, w191, w192, w193, w194, w195, w196, w197, w198, w199, w200, w201, w202, w203, w204, w205, w206, w207, w208, w209, w210, w211, w212, w213, w214, w215, w216, w217, w218, w219, w220, w221, w222, w223, w224, w225, w226, w227, w228, w229, w230, w231, w232, w233, w234, w235, w236, w237, w238, w239, w240, w241, w242, w243, w244, w245, w246, w247, w248, w249, w250, w251, w252, w253, w254, w255, w256, w257, w258, w259, w260, w261;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
+    float w8;
+    float w9;
+    float w10;
+    float w11;
+    float w12;
+    float w13;
+    float w14;
+    float w15;
+    float w16;
+    float w17;
+    float w18;
+    float w19;
+    float w20;
+    float w21;
+    float w22;
+    float w23;
+    float w24;
+    float w25;
+    float w26;
+    float w27;
+    float w28;
+    float w29;
+    float w30;
+    float w31;
+    float w32;
+    float w33;
+    float w34;
+    float w35;
+    float w36;
+    float w37;
+    float w38;
+    float w39;
+    float w40;
+    float w41;
+    float w42;
+    float w43;
+    float w44;
+    float w45;
+    float w46;
+    float w47;
+    float w48;
+    float w49;
+    float w50;
+    float w51;
+    float w52;
+    float w53;
+    float w54;
+    float w55;
+    float w56;
+    float w57;
+    float w58;
+    float w59;
+    float w60;
+    float w61;
+    float w62;
+    float w63;
+    float w64;
+    float w65;
+    float w66;
+    float w67;
+    float w68;
+    float w69;
+    float w70;
+    float w71;
+    float w72;
+    float w73;
+    float w74;
+    float w75;
+    float w76;
+    float w77;
+    float w78;
+    float w79;
+    float w80;
+    float w81;
+    float w82;
+    float w83;
+    float w84;
+    float w85;
+    float w86;
+    float w87;
+    float w88;
+    float w89;
+    float w90;
+    float w91;
+    float w92;
+    float w93;
+    float w94;
+    float w95;
+    float w96;
+    float w97;
+    float w98;
+    float w99;
+    float w100;
+    float w101;
+    float w102;
+    float w103;
+    float w104;
+    float w105;
+    float w106;
+    float w107;
+    float w108;
+    float w109;
+    float w110;
+    float w111;
+    float w112;
+    float w113;
+    float w114;
+    float w115;
+    float w116;
+    float w117;
+    float w118;
+    float w119;
+    float w120;
+    float w121;
+    float w122;
+    float w123;
+    float w124;
+    float w125;
+    float w126;
+    float w127;
+    float w128;
+    float w129;
+    float w130;
+    float w131;
+    float w132;
+    float w133;
+    float w134;
+    float w135;
+    float w136;
+    float w137;
+    float w138;
+    float w139;
+    float w140;
+    float w141;
+    float w142;
+    float w143;
+    float w144;
+    float w145;
+    float w146;
+    float w147;
+    float w148;
+    float w149;
+    float w150;
+    float w151;
+    float w152;
+    float w153;
+    float w154;
+    float w155;
+    float w156;
+    float w157;
+    float w158;
+    float w159;
+    float w160;
+    float w161;
+    float w162;
+    float w163;
+    float w164;
+    float w165;
+    float w166;
+    float w167;
+    float w168;
+    float w169;
+    float w170;
+    float w171;
+    float w172;
+    float w173;
+    float w174;
+    float w175;
+    float w176;
+    float w177;
+    float w178;
+    float w179;
+    float w180;
+    float w181;
+    float w182;
+    float w183;
+    float w184;
+    float w185;
+    float w186;
+    float w187;
+    float w188;
+    float w189;
+    float w190;
+    float w191;
+    float w192;
+    float w193;
+    float w194;
+    float w195;
+    float w196;
+    float w197;
+    float w198;
+    float w199;
+    float w200;
+    float w201;
+    float w202;
+    float w203;
+    float w204;
+    float w205;
+    float w206;
+    float w207;
+    float w208;
+    float w209;
+    float w210;
+    float w211;
+    float w212;
+    float w213;
+    float w214;
+    float w215;
+    float w216;
+    float w217;
+    float w218;
+    float w219;
+    float w220;
+    float w221;
+    float w222;
+    float w223;
+    float w224;
+    float w225;
+    float w226;
+    float w227;
+    float w228;
+    float w229;
+    float w230;
+    float w231;
+    float w232;
+    float w233;
+    float w234;
+    float w235;
+    float w236;
+    float w237;
+    float w238;
+    float w239;
+    float w240;
+    float w241;
+    float w242;
+    float w243;
+    float w244;
+    float w245;
+    float w246;
+    float w247;
+    float w248;
+    float w249;
+    float w250;
+    float w251;
+    float w252;
+    float w253;
+    float w254;
+    float w255;
+    float w256;
+    float w257;
+    float w258;
+    float w259;
+    float w260;
+    float w261;
     float u_[3];
     float z_[3];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (spidercrane_dfl_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         spidercrane_dfl_float_safe_output(out);
@@ -215,7 +459,7 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w1 = s->started;
     w2 = s->lam;
     w2 = (w1 != 0.0e+00f) ? w2 : 0.0e+00f;
-    w3 = (float)(w1 == 0.0e+00f);
+    w3 = (w1 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w4 = p->m;
     w5 = p->g;
     w6 = w4 * w5;
@@ -259,8 +503,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w26 = w25 * w25;
     w24 = w24 + w26;
     w23 = w23 - w24;
-    w24 = (float)(w22 <= w23);
-    w26 = (float)(w23 <= w22);
+    w24 = (w22 <= w23) ? 1.0e+00f : 0.0e+00f;
+    w26 = (w23 <= w22) ? 1.0e+00f : 0.0e+00f;
     w26 = w24 + w26;
     w24 = w24 / w26;
     w26 = m->x3;
@@ -297,8 +541,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w43 = w24 * w43;
     w44 = w6 * w43;
     w45 = 2.0e+00f * w3;
-    w46 = (float)(w22 <= w23);
-    w47 = (float)(w23 <= w22);
+    w46 = (w22 <= w23) ? 1.0e+00f : 0.0e+00f;
+    w47 = (w23 <= w22) ? 1.0e+00f : 0.0e+00f;
     w47 = w46 + w47;
     w46 = w46 / w47;
     w47 = 2.0e+00f * w28;
@@ -330,8 +574,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w60 = w45 * w59;
     w61 = w44 + w60;
     w62 = 2.0e+00f * w3;
-    w63 = (float)(w22 <= w23);
-    w64 = (float)(w23 <= w22);
+    w63 = (w22 <= w23) ? 1.0e+00f : 0.0e+00f;
+    w64 = (w23 <= w22) ? 1.0e+00f : 0.0e+00f;
     w64 = w63 + w64;
     w63 = w63 / w64;
     w64 = 2.0e+00f * w28;
@@ -369,8 +613,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w81 = w80 * w80;
     w79 = w79 + w81;
     w78 = w78 - w79;
-    w79 = (float)(w77 <= w78);
-    w81 = (float)(w78 <= w77);
+    w79 = (w77 <= w78) ? 1.0e+00f : 0.0e+00f;
+    w81 = (w78 <= w77) ? 1.0e+00f : 0.0e+00f;
     w81 = w79 + w81;
     w79 = w79 / w81;
     w81 = p->m0;
@@ -793,8 +1037,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w99 = sqrtf(w99);
     w74 = w74 / w99;
     w53 = 2.0e+00f * w3;
-    w60 = (float)(w22 <= w23);
-    w36 = (float)(w23 <= w22);
+    w60 = (w22 <= w23) ? 1.0e+00f : 0.0e+00f;
+    w36 = (w23 <= w22) ? 1.0e+00f : 0.0e+00f;
     w36 = w60 + w36;
     w60 = w60 / w36;
     w36 = w28 / w70;
@@ -953,8 +1197,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w135 = 2.0e+00f * w21;
     w136 = w135 * w110;
     w134 = w134 + w136;
-    w136 = (float)(w16 <= w8);
-    w137 = (float)(w8 <= w16);
+    w136 = (w16 <= w8) ? 1.0e+00f : 0.0e+00f;
+    w137 = (w8 <= w16) ? 1.0e+00f : 0.0e+00f;
     w137 = w136 + w137;
     w136 = w136 / w137;
     w137 = 2.0e+00f * w11;
@@ -989,8 +1233,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w150 = 2.0e+00f * w21;
     w151 = w150 * w110;
     w149 = w149 + w151;
-    w151 = (float)(w16 <= w8);
-    w152 = (float)(w8 <= w16);
+    w151 = (w16 <= w8) ? 1.0e+00f : 0.0e+00f;
+    w152 = (w8 <= w16) ? 1.0e+00f : 0.0e+00f;
     w152 = w151 + w152;
     w151 = w151 / w152;
     w152 = 2.0e+00f * w11;
@@ -1015,8 +1259,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w158 = 2.0e+00f * w21;
     w159 = w158 * w110;
     w157 = w157 + w159;
-    w159 = (float)(w16 <= w8);
-    w160 = (float)(w8 <= w16);
+    w159 = (w16 <= w8) ? 1.0e+00f : 0.0e+00f;
+    w160 = (w8 <= w16) ? 1.0e+00f : 0.0e+00f;
     w160 = w159 + w160;
     w159 = w159 / w160;
     w160 = 2.0e+00f * w11;
@@ -1041,8 +1285,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w165 = w145 * w140;
     w134 = w134 - w165;
     w165 = 2.0e+00f * w3;
-    w166 = (float)(w22 <= w23);
-    w167 = (float)(w23 <= w22);
+    w166 = (w22 <= w23) ? 1.0e+00f : 0.0e+00f;
+    w167 = (w23 <= w22) ? 1.0e+00f : 0.0e+00f;
     w167 = w166 + w167;
     w166 = w166 / w167;
     w167 = w28 / w55;
@@ -1271,8 +1515,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w60 = w166 * w178;
     w134 = w134 - w60;
     w60 = 2.0e+00f * w3;
-    w123 = (float)(w22 <= w23);
-    w110 = (float)(w23 <= w22);
+    w123 = (w22 <= w23) ? 1.0e+00f : 0.0e+00f;
+    w110 = (w23 <= w22) ? 1.0e+00f : 0.0e+00f;
     w110 = w123 + w110;
     w123 = w123 / w110;
     w110 = w28 / w38;
@@ -1492,8 +1736,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w202 = w200 - w201;
     w199 = w199 * w202;
     w198 = w198 + w199;
-    w199 = (float)(w16 <= w8);
-    w203 = (float)(w8 <= w16);
+    w199 = (w16 <= w8) ? 1.0e+00f : 0.0e+00f;
+    w203 = (w8 <= w16) ? 1.0e+00f : 0.0e+00f;
     w203 = w199 + w203;
     w199 = w199 / w203;
     w203 = 2.0e+00f * w11;
@@ -1548,8 +1792,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w217 = w26 + w215;
     w218 = 2.0e+00f * w217;
     w219 = m->dx3;
-    w220 = (float)(w12 <= w213);
-    w213 = (float)(w213 <= w12);
+    w220 = (w12 <= w213) ? 1.0e+00f : 0.0e+00f;
+    w213 = (w213 <= w12) ? 1.0e+00f : 0.0e+00f;
     w213 = w220 + w213;
     w220 = w220 / w213;
     w214 = 2.0e+00f * w214;
@@ -1647,8 +1891,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w215 = w129 - w122;
     w214 = 2.0e+00f * w215;
     w216 = w220 * w214;
-    w213 = (float)(w22 <= w23);
-    w12 = (float)(w23 <= w22);
+    w213 = (w22 <= w23) ? 1.0e+00f : 0.0e+00f;
+    w12 = (w23 <= w22) ? 1.0e+00f : 0.0e+00f;
     w12 = w213 + w12;
     w213 = w213 / w12;
     w12 = 2.0e+00f * w3;
@@ -1887,8 +2131,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w255 = w79 * w255;
     w255 = w255 / w85;
     w259 = w245 / w85;
-    w260 = (float)(w77 <= w78);
-    w261 = (float)(w78 <= w77);
+    w260 = (w77 <= w78) ? 1.0e+00f : 0.0e+00f;
+    w261 = (w78 <= w77) ? 1.0e+00f : 0.0e+00f;
     w261 = w260 + w261;
     w260 = w260 / w261;
     w261 = 2.0e+00f * w75;
@@ -1947,8 +2191,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w242 = 2.0e+00f * w242;
     w72 = w72 + w242;
     w3 = 2.0e+00f * w3;
-    w242 = (float)(w22 <= w23);
-    w23 = (float)(w23 <= w22);
+    w242 = (w22 <= w23) ? 1.0e+00f : 0.0e+00f;
+    w23 = (w23 <= w22) ? 1.0e+00f : 0.0e+00f;
     w23 = w242 + w23;
     w242 = w242 / w23;
     w121 = w121 / w37;
@@ -2003,8 +2247,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w62 = -w62;
     w62 = 2.0e+00f * w62;
     w30 = 2.0e+00f * w75;
-    w3 = (float)(w77 <= w78);
-    w121 = (float)(w78 <= w77);
+    w3 = (w77 <= w78) ? 1.0e+00f : 0.0e+00f;
+    w121 = (w78 <= w77) ? 1.0e+00f : 0.0e+00f;
     w121 = w3 + w121;
     w3 = w3 / w121;
     w245 = w245 / w85;
@@ -2016,8 +2260,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w30 = w72 + w62;
     w45 = w45 + w30;
     w75 = 2.0e+00f * w75;
-    w30 = (float)(w77 <= w78);
-    w78 = (float)(w78 <= w77);
+    w30 = (w77 <= w78) ? 1.0e+00f : 0.0e+00f;
+    w78 = (w78 <= w77) ? 1.0e+00f : 0.0e+00f;
     w78 = w30 + w78;
     w30 = w30 / w78;
     w81 = w81 * w5;
@@ -2279,8 +2523,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w80 = 2.0e+00f * w21;
     w80 = w80 * w206;
     w68 = w68 + w80;
-    w80 = (float)(w16 <= w8);
-    w31 = (float)(w8 <= w16);
+    w80 = (w16 <= w8) ? 1.0e+00f : 0.0e+00f;
+    w31 = (w8 <= w16) ? 1.0e+00f : 0.0e+00f;
     w31 = w80 + w31;
     w80 = w80 / w31;
     w31 = 2.0e+00f * w11;
@@ -2387,8 +2631,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w149 = w149 * w66;
     w134 = w134 + w149;
     w168 = w168 / w171;
-    w149 = (float)(w16 <= w8);
-    w8 = (float)(w8 <= w16);
+    w149 = (w16 <= w8) ? 1.0e+00f : 0.0e+00f;
+    w8 = (w8 <= w16) ? 1.0e+00f : 0.0e+00f;
     w8 = w149 + w8;
     w149 = w149 / w8;
     w11 = 2.0e+00f * w11;
@@ -2576,14 +2820,14 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w134 = w134 + w161;
     w134 = w134 / w171;
     w171 = -w134;
-    w161 = (float)(w0 < w171);
+    w161 = (w0 < w171) ? 1.0e+00f : 0.0e+00f;
     w86 = (w161 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w161 = (float)(w161 == 0.0e+00f);
+    w161 = (w161 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w95 = -w0;
-    w95 = (float)(w171 < w95);
+    w95 = (w171 < w95) ? 1.0e+00f : 0.0e+00f;
     w103 = -w0;
     w103 = (w95 != 0.0e+00f) ? w103 : 0.0e+00f;
-    w95 = (float)(w95 == 0.0e+00f);
+    w95 = (w95 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w95 = (w95 != 0.0e+00f) ? w171 : 0.0e+00f;
     w103 = w103 + w95;
     w161 = (w161 != 0.0e+00f) ? w103 : 0.0e+00f;
@@ -2592,8 +2836,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w171 = w134 + w171;
     w171 = -w171;
     w161 = 2.0e+00f;
-    w103 = (float)(w171 < w161);
-    w103 = (float)(w103 == 0.0e+00f);
+    w103 = (w171 < w161) ? 1.0e+00f : 0.0e+00f;
+    w103 = (w103 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w103 = (w103 != 0.0e+00f) ? w171 : 0.0e+00f;
     w86 = w86 + w103;
     u_[0] = w86;
@@ -2620,14 +2864,14 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w178 = w178 - w193;
     w178 = w178 / w184;
     w184 = -w178;
-    w193 = (float)(w0 < w184);
+    w193 = (w0 < w184) ? 1.0e+00f : 0.0e+00f;
     w194 = (w193 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w193 = (float)(w193 == 0.0e+00f);
+    w193 = (w193 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w127 = -w0;
-    w127 = (float)(w184 < w127);
+    w127 = (w184 < w127) ? 1.0e+00f : 0.0e+00f;
     w134 = -w0;
     w134 = (w127 != 0.0e+00f) ? w134 : 0.0e+00f;
-    w127 = (float)(w127 == 0.0e+00f);
+    w127 = (w127 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w127 = (w127 != 0.0e+00f) ? w184 : 0.0e+00f;
     w134 = w134 + w127;
     w193 = (w193 != 0.0e+00f) ? w134 : 0.0e+00f;
@@ -2635,20 +2879,20 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w184 = floorf(w184);
     w178 = w178 + w184;
     w178 = -w178;
-    w184 = (float)(w178 < w161);
-    w184 = (float)(w184 == 0.0e+00f);
+    w184 = (w178 < w161) ? 1.0e+00f : 0.0e+00f;
+    w184 = (w184 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w184 = (w184 != 0.0e+00f) ? w178 : 0.0e+00f;
     w194 = w194 + w184;
     u_[1] = w194;
     w194 = -w187;
-    w184 = (float)(w0 < w194);
+    w184 = (w0 < w194) ? 1.0e+00f : 0.0e+00f;
     w178 = (w184 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w184 = (float)(w184 == 0.0e+00f);
+    w184 = (w184 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w193 = -w0;
-    w193 = (float)(w194 < w193);
+    w193 = (w194 < w193) ? 1.0e+00f : 0.0e+00f;
     w134 = -w0;
     w134 = (w193 != 0.0e+00f) ? w134 : 0.0e+00f;
-    w193 = (float)(w193 == 0.0e+00f);
+    w193 = (w193 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w193 = (w193 != 0.0e+00f) ? w194 : 0.0e+00f;
     w134 = w134 + w193;
     w184 = (w184 != 0.0e+00f) ? w134 : 0.0e+00f;
@@ -2656,8 +2900,8 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w194 = floorf(w194);
     w187 = w187 + w194;
     w187 = -w187;
-    w161 = (float)(w187 < w161);
-    w161 = (float)(w161 == 0.0e+00f);
+    w161 = (w187 < w161) ? 1.0e+00f : 0.0e+00f;
+    w161 = (w161 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w161 = (w161 != 0.0e+00f) ? w187 : 0.0e+00f;
     w178 = w178 + w161;
     u_[2] = w178;
@@ -2990,7 +3234,7 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w13 = w13 - w14;
     w13 = w13 * w13;
     w9 = w9 + w13;
-    w7 = (float)(w7 <= w9);
+    w7 = (w7 <= w9) ? 1.0e+00f : 0.0e+00f;
     w9 = 4.0e+00f;
     w7 = (w7 != 0.0e+00f) ? w9 : 0.0e+00f;
     w9 = 8.192e+03f;
@@ -3273,10 +3517,10 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w32 = w32 + w145;
     w32 = w32 / w157;
     w157 = -w32;
-    w145 = (float)(w0 < w157);
+    w145 = (w0 < w157) ? 1.0e+00f : 0.0e+00f;
     w2 = -w0;
-    w157 = (float)(w157 < w2);
-    w145 = (float)(w145 != 0.0e+00f || w157 != 0.0e+00f);
+    w157 = (w157 < w2) ? 1.0e+00f : 0.0e+00f;
+    w145 = (w145 != 0.0e+00f || w157 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w177 = w177 * w196;
     w180 = w180 * w107;
     w177 = w177 + w180;
@@ -3300,23 +3544,27 @@ int spidercrane_dfl_float_step(spidercrane_dfl_float_state_t *s, const spidercra
     w177 = w177 - w140;
     w177 = w177 / w10;
     w177 = -w177;
-    w10 = (float)(w0 < w177);
+    w10 = (w0 < w177) ? 1.0e+00f : 0.0e+00f;
     w140 = -w0;
-    w177 = (float)(w177 < w140);
-    w10 = (float)(w10 != 0.0e+00f || w177 != 0.0e+00f);
-    w145 = (float)(w145 != 0.0e+00f || w10 != 0.0e+00f);
+    w177 = (w177 < w140) ? 1.0e+00f : 0.0e+00f;
+    w10 = (w10 != 0.0e+00f || w177 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w145 = (w145 != 0.0e+00f || w10 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w186 = -w186;
-    w10 = (float)(w0 < w186);
+    w10 = (w0 < w186) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w186 = (float)(w186 < w0);
-    w10 = (float)(w10 != 0.0e+00f || w186 != 0.0e+00f);
-    w145 = (float)(w145 != 0.0e+00f || w10 != 0.0e+00f);
+    w186 = (w186 < w0) ? 1.0e+00f : 0.0e+00f;
+    w10 = (w10 != 0.0e+00f || w186 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w145 = (w145 != 0.0e+00f || w10 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w9 = w9 * w145;
     w7 = w7 + w9;
     st_[0] = w7;
-    for (i = 0; i < 3; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 3; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 3; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         spidercrane_dfl_float_safe_output(out);
         return SPIDERCRANE_DFL_FLOAT_BAD_RESULT;
     }

@@ -18,96 +18,45 @@ static uint32_t spidercrane_jsc_double_mix(uint32_t h, uint32_t word)
 static uint32_t spidercrane_jsc_double_params_hash(const spidercrane_jsc_double_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->L0;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->V_max;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m0;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m1;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m2;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m3;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->g;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k1;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k2;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k3;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k4;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->z_clear;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->Km;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->R_a;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->r_w;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->kp;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->kd;
-        h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { double value; uint64_t bits; } word;
+    word.value = p->L0;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->V_max;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m0;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m1;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m2;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m3;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->g;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k1;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k2;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k3;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k4;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->z_clear;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->Km;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->R_a;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->r_w;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->kp;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->kd;
+    h = spidercrane_jsc_double_mix(spidercrane_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     (void)p;
     return h;
 }
@@ -142,21 +91,51 @@ static int spidercrane_jsc_double_params_ok(const spidercrane_jsc_double_params_
     acc += p->dchi2_0 - p->dchi2_0;
     acc += p->chi3_0 - p->chi3_0;
     acc += p->dchi3_0 - p->dchi3_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->L0 > 0.0)) return 0;
-    if (!(p->V_max > 0.0)) return 0;
-    if (!(p->m > 0.0)) return 0;
-    if (!(p->m0 >= 0.0)) return 0;
-    if (!(p->m1 >= 0.0)) return 0;
-    if (!(p->m2 >= 0.0)) return 0;
-    if (!(p->m3 >= 0.0)) return 0;
-    if (!(p->g > 0.0)) return 0;
-    if (!(p->z_clear >= 0.0)) return 0;
-    if (!(p->Km > 0.0)) return 0;
-    if (!(p->R_a > 0.0)) return 0;
-    if (!(p->r_w > 0.0)) return 0;
-    if (!(p->kp > 0.0)) return 0;
-    if (!(p->kd >= 0.0)) return 0;
+    if (!(acc == 0.0)) {
+        return 0;
+    }
+    if (!(p->L0 > 0.0)) {
+        return 0;
+    }
+    if (!(p->V_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->m > 0.0)) {
+        return 0;
+    }
+    if (!(p->m0 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m1 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m3 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->g > 0.0)) {
+        return 0;
+    }
+    if (!(p->z_clear >= 0.0)) {
+        return 0;
+    }
+    if (!(p->Km > 0.0)) {
+        return 0;
+    }
+    if (!(p->R_a > 0.0)) {
+        return 0;
+    }
+    if (!(p->r_w > 0.0)) {
+        return 0;
+    }
+    if (!(p->kp > 0.0)) {
+        return 0;
+    }
+    if (!(p->kd >= 0.0)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -188,7 +167,7 @@ static int spidercrane_jsc_double_measurement_ok(const spidercrane_jsc_double_me
     acc += m->ddx3_ref - m->ddx3_ref;
     acc += m->dddx3_ref - m->dddx3_ref;
     acc += m->d4x3_ref - m->d4x3_ref;
-    return acc == 0;
+    return acc == 0.0;
 }
 
 int spidercrane_jsc_double_init(spidercrane_jsc_double_state_t *s, const spidercrane_jsc_double_params_t *p)
@@ -223,10 +202,240 @@ static void spidercrane_jsc_double_safe_output(spidercrane_jsc_double_output_t *
 int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spidercrane_jsc_double_params_t *p,
     const spidercrane_jsc_double_measurement_t *m, spidercrane_jsc_double_output_t *out)
 {
-    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83, w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95, w96, w97, w98, w99, w100, w101, w102, w103, w104, w105, w106, w107, w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118, w119, w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130, w131, w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142, w143, w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155, w156, w157, w158, w159, w160, w161, w162, w163, w164, w165, w166, w167, w168, w169, w170, w171, w172, w173, w174, w175, w176, w177, w178, w179, w180, w181, w182, w183, w184, w185, w186, w187, w188, w189, w190, w191, w192, w193, w194, w195, w196, w197, w198, w199, w200, w201, w202, w203, w204, w205, w206, w207, w208, w209, w210, w211, w212, w213, w214, w215, w216, w217, w218, w219, w220, w221, w222, w223, w224, w225, w226, w227, w228, w229;
+    double w0;
+    double w1;
+    double w2;
+    double w3;
+    double w4;
+    double w5;
+    double w6;
+    double w7;
+    double w8;
+    double w9;
+    double w10;
+    double w11;
+    double w12;
+    double w13;
+    double w14;
+    double w15;
+    double w16;
+    double w17;
+    double w18;
+    double w19;
+    double w20;
+    double w21;
+    double w22;
+    double w23;
+    double w24;
+    double w25;
+    double w26;
+    double w27;
+    double w28;
+    double w29;
+    double w30;
+    double w31;
+    double w32;
+    double w33;
+    double w34;
+    double w35;
+    double w36;
+    double w37;
+    double w38;
+    double w39;
+    double w40;
+    double w41;
+    double w42;
+    double w43;
+    double w44;
+    double w45;
+    double w46;
+    double w47;
+    double w48;
+    double w49;
+    double w50;
+    double w51;
+    double w52;
+    double w53;
+    double w54;
+    double w55;
+    double w56;
+    double w57;
+    double w58;
+    double w59;
+    double w60;
+    double w61;
+    double w62;
+    double w63;
+    double w64;
+    double w65;
+    double w66;
+    double w67;
+    double w68;
+    double w69;
+    double w70;
+    double w71;
+    double w72;
+    double w73;
+    double w74;
+    double w75;
+    double w76;
+    double w77;
+    double w78;
+    double w79;
+    double w80;
+    double w81;
+    double w82;
+    double w83;
+    double w84;
+    double w85;
+    double w86;
+    double w87;
+    double w88;
+    double w89;
+    double w90;
+    double w91;
+    double w92;
+    double w93;
+    double w94;
+    double w95;
+    double w96;
+    double w97;
+    double w98;
+    double w99;
+    double w100;
+    double w101;
+    double w102;
+    double w103;
+    double w104;
+    double w105;
+    double w106;
+    double w107;
+    double w108;
+    double w109;
+    double w110;
+    double w111;
+    double w112;
+    double w113;
+    double w114;
+    double w115;
+    double w116;
+    double w117;
+    double w118;
+    double w119;
+    double w120;
+    double w121;
+    double w122;
+    double w123;
+    double w124;
+    double w125;
+    double w126;
+    double w127;
+    double w128;
+    double w129;
+    double w130;
+    double w131;
+    double w132;
+    double w133;
+    double w134;
+    double w135;
+    double w136;
+    double w137;
+    double w138;
+    double w139;
+    double w140;
+    double w141;
+    double w142;
+    double w143;
+    double w144;
+    double w145;
+    double w146;
+    double w147;
+    double w148;
+    double w149;
+    double w150;
+    double w151;
+    double w152;
+    double w153;
+    double w154;
+    double w155;
+    double w156;
+    double w157;
+    double w158;
+    double w159;
+    double w160;
+    double w161;
+    double w162;
+    double w163;
+    double w164;
+    double w165;
+    double w166;
+    double w167;
+    double w168;
+    double w169;
+    double w170;
+    double w171;
+    double w172;
+    double w173;
+    double w174;
+    double w175;
+    double w176;
+    double w177;
+    double w178;
+    double w179;
+    double w180;
+    double w181;
+    double w182;
+    double w183;
+    double w184;
+    double w185;
+    double w186;
+    double w187;
+    double w188;
+    double w189;
+    double w190;
+    double w191;
+    double w192;
+    double w193;
+    double w194;
+    double w195;
+    double w196;
+    double w197;
+    double w198;
+    double w199;
+    double w200;
+    double w201;
+    double w202;
+    double w203;
+    double w204;
+    double w205;
+    double w206;
+    double w207;
+    double w208;
+    double w209;
+    double w210;
+    double w211;
+    double w212;
+    double w213;
+    double w214;
+    double w215;
+    double w216;
+    double w217;
+    double w218;
+    double w219;
+    double w220;
+    double w221;
+    double w222;
+    double w223;
+    double w224;
+    double w225;
+    double w226;
+    double w227;
+    double w228;
+    double w229;
     double u_[3];
     double z_[6];
-    double st_[1], acc = 0.0;
+    double st_[1];
+    double acc = 0.0;
     int i;
     if (spidercrane_jsc_double_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         spidercrane_jsc_double_safe_output(out);
@@ -367,8 +576,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w51 = w5 + w50;
     w52 = 2.0 * w51;
     w53 = m->dx3;
-    w54 = (double)(w43 <= w47);
-    w47 = (double)(w47 <= w43);
+    w54 = (w43 <= w47) ? 1.0 : 0.0;
+    w47 = (w47 <= w43) ? 1.0 : 0.0;
     w47 = w54 + w47;
     w54 = w54 / w47;
     w34 = -w34;
@@ -418,8 +627,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w47 = sqrt(w47);
     w43 = w5 + w47;
     w55 = 2.0 * w43;
-    w56 = (double)(w49 <= w52);
-    w52 = (double)(w52 <= w49);
+    w56 = (w49 <= w52) ? 1.0 : 0.0;
+    w52 = (w52 <= w49) ? 1.0 : 0.0;
     w52 = w56 + w52;
     w56 = w56 / w52;
     w52 = -w50;
@@ -674,8 +883,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w103 = w103 * w15;
     w112 = -w50;
     w113 = 2.0 * w112;
-    w114 = (double)(w83 <= w82);
-    w115 = (double)(w82 <= w83);
+    w114 = (w83 <= w82) ? 1.0 : 0.0;
+    w115 = (w82 <= w83) ? 1.0 : 0.0;
     w115 = w114 + w115;
     w114 = w114 / w115;
     w115 = 2.0 * w84;
@@ -683,8 +892,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w93 = w114 * w93;
     w116 = w113 * w93;
     w117 = 2.0 * w112;
-    w118 = (double)(w83 <= w82);
-    w119 = (double)(w82 <= w83);
+    w118 = (w83 <= w82) ? 1.0 : 0.0;
+    w119 = (w82 <= w83) ? 1.0 : 0.0;
     w119 = w118 + w119;
     w118 = w118 / w119;
     w119 = 2.0 * w84;
@@ -693,8 +902,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w120 = w117 * w101;
     w116 = w116 + w120;
     w120 = 2.0 * w112;
-    w121 = (double)(w83 <= w82);
-    w122 = (double)(w82 <= w83);
+    w121 = (w83 <= w82) ? 1.0 : 0.0;
+    w122 = (w82 <= w83) ? 1.0 : 0.0;
     w122 = w121 + w122;
     w121 = w121 / w122;
     w122 = 2.0 * w84;
@@ -711,8 +920,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w128 = w41 * w41;
     w127 = w127 + w128;
     w126 = w126 - w127;
-    w127 = (double)(w125 <= w126);
-    w128 = (double)(w126 <= w125);
+    w127 = (w125 <= w126) ? 1.0 : 0.0;
+    w128 = (w126 <= w125) ? 1.0 : 0.0;
     w128 = w127 + w128;
     w127 = w127 / w128;
     w128 = fmax(w126, w125);
@@ -978,8 +1187,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w159 = w87 * w88;
     w34 = w34 * w159;
     w34 = w34 / w94;
-    w188 = (double)(w83 <= w82);
-    w189 = (double)(w82 <= w83);
+    w188 = (w83 <= w82) ? 1.0 : 0.0;
+    w189 = (w82 <= w83) ? 1.0 : 0.0;
     w189 = w188 + w189;
     w188 = w188 / w189;
     w189 = 2.0 * w112;
@@ -1169,8 +1378,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w220 = w127 * w220;
     w220 = w220 / w129;
     w215 = w220 / w129;
-    w221 = (double)(w125 <= w126);
-    w189 = (double)(w126 <= w125);
+    w221 = (w125 <= w126) ? 1.0 : 0.0;
+    w189 = (w126 <= w125) ? 1.0 : 0.0;
     w189 = w221 + w189;
     w221 = w221 / w189;
     w189 = 2.0 * w123;
@@ -1443,8 +1652,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w113 = 2.0 * w113;
     w124 = w124 + w113;
     w112 = 2.0 * w112;
-    w113 = (double)(w83 <= w82);
-    w82 = (double)(w82 <= w83);
+    w113 = (w83 <= w82) ? 1.0 : 0.0;
+    w82 = (w82 <= w83) ? 1.0 : 0.0;
     w82 = w113 + w82;
     w113 = w113 / w82;
     w160 = w160 / w115;
@@ -1475,8 +1684,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w87 = w157 * w127;
     w87 = 2.0 * w87;
     w112 = 2.0 * w123;
-    w160 = (double)(w125 <= w126);
-    w84 = (double)(w126 <= w125);
+    w160 = (w125 <= w126) ? 1.0 : 0.0;
+    w84 = (w126 <= w125) ? 1.0 : 0.0;
     w84 = w160 + w84;
     w160 = w160 / w84;
     w220 = w220 / w129;
@@ -1488,8 +1697,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w112 = w124 + w87;
     w117 = w117 + w112;
     w123 = 2.0 * w123;
-    w112 = (double)(w125 <= w126);
-    w126 = (double)(w126 <= w125);
+    w112 = (w125 <= w126) ? 1.0 : 0.0;
+    w126 = (w126 <= w125) ? 1.0 : 0.0;
     w126 = w112 + w126;
     w112 = w112 / w126;
     w128 = 2.0 * w128;
@@ -1743,8 +1952,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w67 = sqrt(w67);
     w140 = w5 + w67;
     w55 = 2.0 * w140;
-    w74 = (double)(w179 <= w71);
-    w71 = (double)(w71 <= w179);
+    w74 = (w179 <= w71) ? 1.0 : 0.0;
+    w71 = (w71 <= w179) ? 1.0 : 0.0;
     w71 = w74 + w71;
     w74 = w74 / w71;
     w50 = -w50;
@@ -1896,8 +2105,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w50 = w179 * w179;
     w108 = w108 + w50;
     w41 = w41 - w108;
-    w108 = (double)(w224 <= w41);
-    w50 = (double)(w41 <= w224);
+    w108 = (w224 <= w41) ? 1.0 : 0.0;
+    w50 = (w41 <= w224) ? 1.0 : 0.0;
     w50 = w108 + w50;
     w108 = w108 / w50;
     w50 = 2.0 * w67;
@@ -1911,8 +2120,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w193 = 2.0 * w114;
     w52 = w52 / w193;
     w190 = w53 - w52;
-    w100 = (double)(w224 <= w41);
-    w41 = (double)(w41 <= w224);
+    w100 = (w224 <= w41) ? 1.0 : 0.0;
+    w41 = (w41 <= w224) ? 1.0 : 0.0;
     w41 = w100 + w41;
     w100 = w100 / w41;
     w67 = 2.0 * w67;
@@ -1999,8 +2208,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w111 = sqrt(w111);
     w71 = w5 + w111;
     w60 = 2.0 * w71;
-    w168 = (double)(w100 <= w179);
-    w179 = (double)(w179 <= w100);
+    w168 = (w100 <= w179) ? 1.0 : 0.0;
+    w179 = (w179 <= w100) ? 1.0 : 0.0;
     w179 = w168 + w179;
     w168 = w168 / w179;
     w208 = 2.0 * w208;
@@ -2057,12 +2266,12 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w17 = w17 * w13;
     w60 = w60 + w17;
     w17 = 2.0 * w28;
-    w193 = (double)(w25 <= w27);
-    w27 = (double)(w27 <= w25);
+    w193 = (w25 <= w27) ? 1.0 : 0.0;
+    w27 = (w27 <= w25) ? 1.0 : 0.0;
     w27 = w193 + w27;
     w193 = w193 / w27;
-    w27 = (double)(w23 <= w22);
-    w22 = (double)(w22 <= w23);
+    w27 = (w23 <= w22) ? 1.0 : 0.0;
+    w22 = (w22 <= w23) ? 1.0 : 0.0;
     w22 = w27 + w22;
     w27 = w27 / w22;
     w12 = -w12;
@@ -2084,14 +2293,14 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w69 = w69 - w60;
     w69 = w55 * w69;
     w3 = w3 + w69;
-    w69 = (double)(w0 < w3);
+    w69 = (w0 < w3) ? 1.0 : 0.0;
     w60 = (w69 != 0.0) ? w0 : 0.0;
-    w69 = (double)(w69 == 0.0);
+    w69 = (w69 == 0.0) ? 1.0 : 0.0;
     w19 = -w0;
-    w19 = (double)(w3 < w19);
+    w19 = (w3 < w19) ? 1.0 : 0.0;
     w17 = -w0;
     w17 = (w19 != 0.0) ? w17 : 0.0;
-    w19 = (double)(w19 == 0.0);
+    w19 = (w19 == 0.0) ? 1.0 : 0.0;
     w19 = (w19 != 0.0) ? w3 : 0.0;
     w17 = w17 + w19;
     w69 = (w69 != 0.0) ? w17 : 0.0;
@@ -2099,8 +2308,8 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w69 = floor(w3);
     w69 = w3 - w69;
     w17 = 2.0;
-    w19 = (double)(w69 < w17);
-    w19 = (double)(w19 == 0.0);
+    w19 = (w69 < w17) ? 1.0 : 0.0;
+    w19 = (w19 == 0.0) ? 1.0 : 0.0;
     w19 = (w19 != 0.0) ? w69 : 0.0;
     w60 = w60 + w19;
     u_[0] = w60;
@@ -2269,22 +2478,22 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w65 = w65 - w19;
     w65 = w55 * w65;
     w60 = w60 + w65;
-    w65 = (double)(w0 < w60);
+    w65 = (w0 < w60) ? 1.0 : 0.0;
     w19 = (w65 != 0.0) ? w0 : 0.0;
-    w65 = (double)(w65 == 0.0);
+    w65 = (w65 == 0.0) ? 1.0 : 0.0;
     w69 = -w0;
-    w69 = (double)(w60 < w69);
+    w69 = (w60 < w69) ? 1.0 : 0.0;
     w27 = -w0;
     w27 = (w69 != 0.0) ? w27 : 0.0;
-    w69 = (double)(w69 == 0.0);
+    w69 = (w69 == 0.0) ? 1.0 : 0.0;
     w69 = (w69 != 0.0) ? w60 : 0.0;
     w27 = w27 + w69;
     w65 = (w65 != 0.0) ? w27 : 0.0;
     w19 = w19 + w65;
     w65 = floor(w60);
     w65 = w60 - w65;
-    w27 = (double)(w65 < w17);
-    w27 = (double)(w27 == 0.0);
+    w27 = (w65 < w17) ? 1.0 : 0.0;
+    w27 = (w27 == 0.0) ? 1.0 : 0.0;
     w27 = (w27 != 0.0) ? w65 : 0.0;
     w19 = w19 + w27;
     u_[1] = w19;
@@ -2453,22 +2662,22 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w19 = w19 - w18;
     w55 = w55 * w19;
     w1 = w1 + w55;
-    w55 = (double)(w0 < w1);
+    w55 = (w0 < w1) ? 1.0 : 0.0;
     w19 = (w55 != 0.0) ? w0 : 0.0;
-    w55 = (double)(w55 == 0.0);
+    w55 = (w55 == 0.0) ? 1.0 : 0.0;
     w18 = -w0;
-    w18 = (double)(w1 < w18);
+    w18 = (w1 < w18) ? 1.0 : 0.0;
     w7 = -w0;
     w7 = (w18 != 0.0) ? w7 : 0.0;
-    w18 = (double)(w18 == 0.0);
+    w18 = (w18 == 0.0) ? 1.0 : 0.0;
     w18 = (w18 != 0.0) ? w1 : 0.0;
     w7 = w7 + w18;
     w55 = (w55 != 0.0) ? w7 : 0.0;
     w19 = w19 + w55;
     w55 = floor(w1);
     w55 = w1 - w55;
-    w7 = (double)(w55 < w17);
-    w7 = (double)(w7 == 0.0);
+    w7 = (w55 < w17) ? 1.0 : 0.0;
+    w7 = (w7 == 0.0) ? 1.0 : 0.0;
     w7 = (w7 != 0.0) ? w55 : 0.0;
     w19 = w19 + w7;
     u_[2] = w19;
@@ -2527,17 +2736,17 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w19 = w19 * w161;
     w44 = w44 + w19;
     z_[5] = w44;
-    w105 = (double)(w105 < w38);
-    w96 = (double)(w96 < w12);
-    w105 = (double)(w105 != 0.0 || w96 != 0.0);
-    w88 = (double)(w88 < w33);
-    w105 = (double)(w105 != 0.0 || w88 != 0.0);
+    w105 = (w105 < w38) ? 1.0 : 0.0;
+    w96 = (w96 < w12) ? 1.0 : 0.0;
+    w105 = (w105 != 0.0 || w96 != 0.0) ? 1.0 : 0.0;
+    w88 = (w88 < w33) ? 1.0 : 0.0;
+    w105 = (w105 != 0.0 || w88 != 0.0) ? 1.0 : 0.0;
     w88 = 1.0;
     w105 = (w105 != 0.0) ? w88 : 0.0;
     w88 = w15 + w16;
     w33 = 10.0;
     w33 = w16 / w33;
-    w88 = (double)(w88 < w33);
+    w88 = (w88 < w33) ? 1.0 : 0.0;
     w88 = (w88 != 0.0) ? w17 : 0.0;
     w105 = w105 + w88;
     w88 = w6 * w6;
@@ -2546,7 +2755,7 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w10 = w10 - w4;
     w10 = w10 * w10;
     w8 = w8 + w10;
-    w88 = (double)(w88 <= w8);
+    w88 = (w88 <= w8) ? 1.0 : 0.0;
     w8 = 4.0;
     w88 = (w88 != 0.0) ? w8 : 0.0;
     w105 = w105 + w88;
@@ -2572,31 +2781,35 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w88 = fmax(w88, w6);
     w88 = sqrt(w88);
     w5 = w5 + w88;
-    w26 = (double)(w26 < w5);
+    w26 = (w26 < w5) ? 1.0 : 0.0;
     w5 = 8.0;
     w26 = (w26 != 0.0) ? w5 : 0.0;
     w105 = w105 + w26;
     w26 = 8192.0;
-    w5 = (double)(w0 < w3);
+    w5 = (w0 < w3) ? 1.0 : 0.0;
     w88 = -w0;
-    w3 = (double)(w3 < w88);
-    w5 = (double)(w5 != 0.0 || w3 != 0.0);
-    w3 = (double)(w0 < w60);
+    w3 = (w3 < w88) ? 1.0 : 0.0;
+    w5 = (w5 != 0.0 || w3 != 0.0) ? 1.0 : 0.0;
+    w3 = (w0 < w60) ? 1.0 : 0.0;
     w88 = -w0;
-    w60 = (double)(w60 < w88);
-    w3 = (double)(w3 != 0.0 || w60 != 0.0);
-    w5 = (double)(w5 != 0.0 || w3 != 0.0);
-    w3 = (double)(w0 < w1);
+    w60 = (w60 < w88) ? 1.0 : 0.0;
+    w3 = (w3 != 0.0 || w60 != 0.0) ? 1.0 : 0.0;
+    w5 = (w5 != 0.0 || w3 != 0.0) ? 1.0 : 0.0;
+    w3 = (w0 < w1) ? 1.0 : 0.0;
     w0 = -w0;
-    w1 = (double)(w1 < w0);
-    w3 = (double)(w3 != 0.0 || w1 != 0.0);
-    w5 = (double)(w5 != 0.0 || w3 != 0.0);
+    w1 = (w1 < w0) ? 1.0 : 0.0;
+    w3 = (w3 != 0.0 || w1 != 0.0) ? 1.0 : 0.0;
+    w5 = (w5 != 0.0 || w3 != 0.0) ? 1.0 : 0.0;
     w26 = w26 * w5;
     w105 = w105 + w26;
     st_[0] = w105;
-    for (i = 0; i < 3; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 6; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 3; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 6; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0) || !(st_[0] >= 0.0 && st_[0] <= 65535.0)) {
         spidercrane_jsc_double_safe_output(out);
         return SPIDERCRANE_JSC_DOUBLE_BAD_RESULT;
     }

@@ -18,96 +18,45 @@ static uint32_t spidercrane_jsc_float_mix(uint32_t h, uint32_t word)
 static uint32_t spidercrane_jsc_float_params_hash(const spidercrane_jsc_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->L0;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->V_max;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m0;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m1;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m2;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m3;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->g;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k1;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k2;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k3;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k4;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->z_clear;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->Km;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->R_a;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->r_w;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kp;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kd;
-        h = spidercrane_jsc_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->L0;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->V_max;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->m;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->m0;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->m1;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->m2;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->m3;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->g;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->k1;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->k2;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->k3;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->k4;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->z_clear;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->Km;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->R_a;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->r_w;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->kp;
+    h = spidercrane_jsc_float_mix(h, word.bits);
+    word.value = p->kd;
+    h = spidercrane_jsc_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -142,21 +91,51 @@ static int spidercrane_jsc_float_params_ok(const spidercrane_jsc_float_params_t 
     acc += p->dchi2_0 - p->dchi2_0;
     acc += p->chi3_0 - p->chi3_0;
     acc += p->dchi3_0 - p->dchi3_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->L0 > 0.0e+00f)) return 0;
-    if (!(p->V_max > 0.0e+00f)) return 0;
-    if (!(p->m > 0.0e+00f)) return 0;
-    if (!(p->m0 >= 0.0e+00f)) return 0;
-    if (!(p->m1 >= 0.0e+00f)) return 0;
-    if (!(p->m2 >= 0.0e+00f)) return 0;
-    if (!(p->m3 >= 0.0e+00f)) return 0;
-    if (!(p->g > 0.0e+00f)) return 0;
-    if (!(p->z_clear >= 0.0e+00f)) return 0;
-    if (!(p->Km > 0.0e+00f)) return 0;
-    if (!(p->R_a > 0.0e+00f)) return 0;
-    if (!(p->r_w > 0.0e+00f)) return 0;
-    if (!(p->kp > 0.0e+00f)) return 0;
-    if (!(p->kd >= 0.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->L0 > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->V_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m0 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m1 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m3 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->g > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->z_clear >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->Km > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->R_a > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->r_w > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->kp > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->kd >= 0.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -188,7 +167,7 @@ static int spidercrane_jsc_float_measurement_ok(const spidercrane_jsc_float_meas
     acc += m->ddx3_ref - m->ddx3_ref;
     acc += m->dddx3_ref - m->dddx3_ref;
     acc += m->d4x3_ref - m->d4x3_ref;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int spidercrane_jsc_float_init(spidercrane_jsc_float_state_t *s, const spidercrane_jsc_float_params_t *p)
@@ -223,10 +202,240 @@ static void spidercrane_jsc_float_safe_output(spidercrane_jsc_float_output_t *ou
 int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercrane_jsc_float_params_t *p,
     const spidercrane_jsc_float_measurement_t *m, spidercrane_jsc_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83, w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95, w96, w97, w98, w99, w100, w101, w102, w103, w104, w105, w106, w107, w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118, w119, w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130, w131, w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142, w143, w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155, w156, w157, w158, w159, w160, w161, w162, w163, w164, w165, w166, w167, w168, w169, w170, w171, w172, w173, w174, w175, w176, w177, w178, w179, w180, w181, w182, w183, w184, w185, w186, w187, w188, w189, w190, w191, w192, w193, w194, w195, w196, w197, w198, w199, w200, w201, w202, w203, w204, w205, w206, w207, w208, w209, w210, w211, w212, w213, w214, w215, w216, w217, w218, w219, w220, w221, w222, w223, w224, w225, w226, w227, w228, w229;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
+    float w8;
+    float w9;
+    float w10;
+    float w11;
+    float w12;
+    float w13;
+    float w14;
+    float w15;
+    float w16;
+    float w17;
+    float w18;
+    float w19;
+    float w20;
+    float w21;
+    float w22;
+    float w23;
+    float w24;
+    float w25;
+    float w26;
+    float w27;
+    float w28;
+    float w29;
+    float w30;
+    float w31;
+    float w32;
+    float w33;
+    float w34;
+    float w35;
+    float w36;
+    float w37;
+    float w38;
+    float w39;
+    float w40;
+    float w41;
+    float w42;
+    float w43;
+    float w44;
+    float w45;
+    float w46;
+    float w47;
+    float w48;
+    float w49;
+    float w50;
+    float w51;
+    float w52;
+    float w53;
+    float w54;
+    float w55;
+    float w56;
+    float w57;
+    float w58;
+    float w59;
+    float w60;
+    float w61;
+    float w62;
+    float w63;
+    float w64;
+    float w65;
+    float w66;
+    float w67;
+    float w68;
+    float w69;
+    float w70;
+    float w71;
+    float w72;
+    float w73;
+    float w74;
+    float w75;
+    float w76;
+    float w77;
+    float w78;
+    float w79;
+    float w80;
+    float w81;
+    float w82;
+    float w83;
+    float w84;
+    float w85;
+    float w86;
+    float w87;
+    float w88;
+    float w89;
+    float w90;
+    float w91;
+    float w92;
+    float w93;
+    float w94;
+    float w95;
+    float w96;
+    float w97;
+    float w98;
+    float w99;
+    float w100;
+    float w101;
+    float w102;
+    float w103;
+    float w104;
+    float w105;
+    float w106;
+    float w107;
+    float w108;
+    float w109;
+    float w110;
+    float w111;
+    float w112;
+    float w113;
+    float w114;
+    float w115;
+    float w116;
+    float w117;
+    float w118;
+    float w119;
+    float w120;
+    float w121;
+    float w122;
+    float w123;
+    float w124;
+    float w125;
+    float w126;
+    float w127;
+    float w128;
+    float w129;
+    float w130;
+    float w131;
+    float w132;
+    float w133;
+    float w134;
+    float w135;
+    float w136;
+    float w137;
+    float w138;
+    float w139;
+    float w140;
+    float w141;
+    float w142;
+    float w143;
+    float w144;
+    float w145;
+    float w146;
+    float w147;
+    float w148;
+    float w149;
+    float w150;
+    float w151;
+    float w152;
+    float w153;
+    float w154;
+    float w155;
+    float w156;
+    float w157;
+    float w158;
+    float w159;
+    float w160;
+    float w161;
+    float w162;
+    float w163;
+    float w164;
+    float w165;
+    float w166;
+    float w167;
+    float w168;
+    float w169;
+    float w170;
+    float w171;
+    float w172;
+    float w173;
+    float w174;
+    float w175;
+    float w176;
+    float w177;
+    float w178;
+    float w179;
+    float w180;
+    float w181;
+    float w182;
+    float w183;
+    float w184;
+    float w185;
+    float w186;
+    float w187;
+    float w188;
+    float w189;
+    float w190;
+    float w191;
+    float w192;
+    float w193;
+    float w194;
+    float w195;
+    float w196;
+    float w197;
+    float w198;
+    float w199;
+    float w200;
+    float w201;
+    float w202;
+    float w203;
+    float w204;
+    float w205;
+    float w206;
+    float w207;
+    float w208;
+    float w209;
+    float w210;
+    float w211;
+    float w212;
+    float w213;
+    float w214;
+    float w215;
+    float w216;
+    float w217;
+    float w218;
+    float w219;
+    float w220;
+    float w221;
+    float w222;
+    float w223;
+    float w224;
+    float w225;
+    float w226;
+    float w227;
+    float w228;
+    float w229;
     float u_[3];
     float z_[6];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (spidercrane_jsc_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         spidercrane_jsc_float_safe_output(out);
@@ -367,8 +576,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w51 = w5 + w50;
     w52 = 2.0e+00f * w51;
     w53 = m->dx3;
-    w54 = (float)(w43 <= w47);
-    w47 = (float)(w47 <= w43);
+    w54 = (w43 <= w47) ? 1.0e+00f : 0.0e+00f;
+    w47 = (w47 <= w43) ? 1.0e+00f : 0.0e+00f;
     w47 = w54 + w47;
     w54 = w54 / w47;
     w34 = -w34;
@@ -418,8 +627,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w47 = sqrtf(w47);
     w43 = w5 + w47;
     w55 = 2.0e+00f * w43;
-    w56 = (float)(w49 <= w52);
-    w52 = (float)(w52 <= w49);
+    w56 = (w49 <= w52) ? 1.0e+00f : 0.0e+00f;
+    w52 = (w52 <= w49) ? 1.0e+00f : 0.0e+00f;
     w52 = w56 + w52;
     w56 = w56 / w52;
     w52 = -w50;
@@ -674,8 +883,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w103 = w103 * w15;
     w112 = -w50;
     w113 = 2.0e+00f * w112;
-    w114 = (float)(w83 <= w82);
-    w115 = (float)(w82 <= w83);
+    w114 = (w83 <= w82) ? 1.0e+00f : 0.0e+00f;
+    w115 = (w82 <= w83) ? 1.0e+00f : 0.0e+00f;
     w115 = w114 + w115;
     w114 = w114 / w115;
     w115 = 2.0e+00f * w84;
@@ -683,8 +892,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w93 = w114 * w93;
     w116 = w113 * w93;
     w117 = 2.0e+00f * w112;
-    w118 = (float)(w83 <= w82);
-    w119 = (float)(w82 <= w83);
+    w118 = (w83 <= w82) ? 1.0e+00f : 0.0e+00f;
+    w119 = (w82 <= w83) ? 1.0e+00f : 0.0e+00f;
     w119 = w118 + w119;
     w118 = w118 / w119;
     w119 = 2.0e+00f * w84;
@@ -693,8 +902,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w120 = w117 * w101;
     w116 = w116 + w120;
     w120 = 2.0e+00f * w112;
-    w121 = (float)(w83 <= w82);
-    w122 = (float)(w82 <= w83);
+    w121 = (w83 <= w82) ? 1.0e+00f : 0.0e+00f;
+    w122 = (w82 <= w83) ? 1.0e+00f : 0.0e+00f;
     w122 = w121 + w122;
     w121 = w121 / w122;
     w122 = 2.0e+00f * w84;
@@ -711,8 +920,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w128 = w41 * w41;
     w127 = w127 + w128;
     w126 = w126 - w127;
-    w127 = (float)(w125 <= w126);
-    w128 = (float)(w126 <= w125);
+    w127 = (w125 <= w126) ? 1.0e+00f : 0.0e+00f;
+    w128 = (w126 <= w125) ? 1.0e+00f : 0.0e+00f;
     w128 = w127 + w128;
     w127 = w127 / w128;
     w128 = fmaxf(w126, w125);
@@ -978,8 +1187,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w159 = w87 * w88;
     w34 = w34 * w159;
     w34 = w34 / w94;
-    w188 = (float)(w83 <= w82);
-    w189 = (float)(w82 <= w83);
+    w188 = (w83 <= w82) ? 1.0e+00f : 0.0e+00f;
+    w189 = (w82 <= w83) ? 1.0e+00f : 0.0e+00f;
     w189 = w188 + w189;
     w188 = w188 / w189;
     w189 = 2.0e+00f * w112;
@@ -1169,8 +1378,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w220 = w127 * w220;
     w220 = w220 / w129;
     w215 = w220 / w129;
-    w221 = (float)(w125 <= w126);
-    w189 = (float)(w126 <= w125);
+    w221 = (w125 <= w126) ? 1.0e+00f : 0.0e+00f;
+    w189 = (w126 <= w125) ? 1.0e+00f : 0.0e+00f;
     w189 = w221 + w189;
     w221 = w221 / w189;
     w189 = 2.0e+00f * w123;
@@ -1443,8 +1652,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w113 = 2.0e+00f * w113;
     w124 = w124 + w113;
     w112 = 2.0e+00f * w112;
-    w113 = (float)(w83 <= w82);
-    w82 = (float)(w82 <= w83);
+    w113 = (w83 <= w82) ? 1.0e+00f : 0.0e+00f;
+    w82 = (w82 <= w83) ? 1.0e+00f : 0.0e+00f;
     w82 = w113 + w82;
     w113 = w113 / w82;
     w160 = w160 / w115;
@@ -1475,8 +1684,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w87 = w157 * w127;
     w87 = 2.0e+00f * w87;
     w112 = 2.0e+00f * w123;
-    w160 = (float)(w125 <= w126);
-    w84 = (float)(w126 <= w125);
+    w160 = (w125 <= w126) ? 1.0e+00f : 0.0e+00f;
+    w84 = (w126 <= w125) ? 1.0e+00f : 0.0e+00f;
     w84 = w160 + w84;
     w160 = w160 / w84;
     w220 = w220 / w129;
@@ -1488,8 +1697,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w112 = w124 + w87;
     w117 = w117 + w112;
     w123 = 2.0e+00f * w123;
-    w112 = (float)(w125 <= w126);
-    w126 = (float)(w126 <= w125);
+    w112 = (w125 <= w126) ? 1.0e+00f : 0.0e+00f;
+    w126 = (w126 <= w125) ? 1.0e+00f : 0.0e+00f;
     w126 = w112 + w126;
     w112 = w112 / w126;
     w128 = 2.0e+00f * w128;
@@ -1743,8 +1952,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w67 = sqrtf(w67);
     w140 = w5 + w67;
     w55 = 2.0e+00f * w140;
-    w74 = (float)(w179 <= w71);
-    w71 = (float)(w71 <= w179);
+    w74 = (w179 <= w71) ? 1.0e+00f : 0.0e+00f;
+    w71 = (w71 <= w179) ? 1.0e+00f : 0.0e+00f;
     w71 = w74 + w71;
     w74 = w74 / w71;
     w50 = -w50;
@@ -1896,8 +2105,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w50 = w179 * w179;
     w108 = w108 + w50;
     w41 = w41 - w108;
-    w108 = (float)(w224 <= w41);
-    w50 = (float)(w41 <= w224);
+    w108 = (w224 <= w41) ? 1.0e+00f : 0.0e+00f;
+    w50 = (w41 <= w224) ? 1.0e+00f : 0.0e+00f;
     w50 = w108 + w50;
     w108 = w108 / w50;
     w50 = 2.0e+00f * w67;
@@ -1911,8 +2120,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w193 = 2.0e+00f * w114;
     w52 = w52 / w193;
     w190 = w53 - w52;
-    w100 = (float)(w224 <= w41);
-    w41 = (float)(w41 <= w224);
+    w100 = (w224 <= w41) ? 1.0e+00f : 0.0e+00f;
+    w41 = (w41 <= w224) ? 1.0e+00f : 0.0e+00f;
     w41 = w100 + w41;
     w100 = w100 / w41;
     w67 = 2.0e+00f * w67;
@@ -1999,8 +2208,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w111 = sqrtf(w111);
     w71 = w5 + w111;
     w60 = 2.0e+00f * w71;
-    w168 = (float)(w100 <= w179);
-    w179 = (float)(w179 <= w100);
+    w168 = (w100 <= w179) ? 1.0e+00f : 0.0e+00f;
+    w179 = (w179 <= w100) ? 1.0e+00f : 0.0e+00f;
     w179 = w168 + w179;
     w168 = w168 / w179;
     w208 = 2.0e+00f * w208;
@@ -2057,12 +2266,12 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w17 = w17 * w13;
     w60 = w60 + w17;
     w17 = 2.0e+00f * w28;
-    w193 = (float)(w25 <= w27);
-    w27 = (float)(w27 <= w25);
+    w193 = (w25 <= w27) ? 1.0e+00f : 0.0e+00f;
+    w27 = (w27 <= w25) ? 1.0e+00f : 0.0e+00f;
     w27 = w193 + w27;
     w193 = w193 / w27;
-    w27 = (float)(w23 <= w22);
-    w22 = (float)(w22 <= w23);
+    w27 = (w23 <= w22) ? 1.0e+00f : 0.0e+00f;
+    w22 = (w22 <= w23) ? 1.0e+00f : 0.0e+00f;
     w22 = w27 + w22;
     w27 = w27 / w22;
     w12 = -w12;
@@ -2084,14 +2293,14 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w69 = w69 - w60;
     w69 = w55 * w69;
     w3 = w3 + w69;
-    w69 = (float)(w0 < w3);
+    w69 = (w0 < w3) ? 1.0e+00f : 0.0e+00f;
     w60 = (w69 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w69 = (float)(w69 == 0.0e+00f);
+    w69 = (w69 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w19 = -w0;
-    w19 = (float)(w3 < w19);
+    w19 = (w3 < w19) ? 1.0e+00f : 0.0e+00f;
     w17 = -w0;
     w17 = (w19 != 0.0e+00f) ? w17 : 0.0e+00f;
-    w19 = (float)(w19 == 0.0e+00f);
+    w19 = (w19 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w19 = (w19 != 0.0e+00f) ? w3 : 0.0e+00f;
     w17 = w17 + w19;
     w69 = (w69 != 0.0e+00f) ? w17 : 0.0e+00f;
@@ -2099,8 +2308,8 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w69 = floorf(w3);
     w69 = w3 - w69;
     w17 = 2.0e+00f;
-    w19 = (float)(w69 < w17);
-    w19 = (float)(w19 == 0.0e+00f);
+    w19 = (w69 < w17) ? 1.0e+00f : 0.0e+00f;
+    w19 = (w19 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w19 = (w19 != 0.0e+00f) ? w69 : 0.0e+00f;
     w60 = w60 + w19;
     u_[0] = w60;
@@ -2269,22 +2478,22 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w65 = w65 - w19;
     w65 = w55 * w65;
     w60 = w60 + w65;
-    w65 = (float)(w0 < w60);
+    w65 = (w0 < w60) ? 1.0e+00f : 0.0e+00f;
     w19 = (w65 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w65 = (float)(w65 == 0.0e+00f);
+    w65 = (w65 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w69 = -w0;
-    w69 = (float)(w60 < w69);
+    w69 = (w60 < w69) ? 1.0e+00f : 0.0e+00f;
     w27 = -w0;
     w27 = (w69 != 0.0e+00f) ? w27 : 0.0e+00f;
-    w69 = (float)(w69 == 0.0e+00f);
+    w69 = (w69 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w69 = (w69 != 0.0e+00f) ? w60 : 0.0e+00f;
     w27 = w27 + w69;
     w65 = (w65 != 0.0e+00f) ? w27 : 0.0e+00f;
     w19 = w19 + w65;
     w65 = floorf(w60);
     w65 = w60 - w65;
-    w27 = (float)(w65 < w17);
-    w27 = (float)(w27 == 0.0e+00f);
+    w27 = (w65 < w17) ? 1.0e+00f : 0.0e+00f;
+    w27 = (w27 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w27 = (w27 != 0.0e+00f) ? w65 : 0.0e+00f;
     w19 = w19 + w27;
     u_[1] = w19;
@@ -2453,22 +2662,22 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w19 = w19 - w18;
     w55 = w55 * w19;
     w1 = w1 + w55;
-    w55 = (float)(w0 < w1);
+    w55 = (w0 < w1) ? 1.0e+00f : 0.0e+00f;
     w19 = (w55 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w55 = (float)(w55 == 0.0e+00f);
+    w55 = (w55 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w18 = -w0;
-    w18 = (float)(w1 < w18);
+    w18 = (w1 < w18) ? 1.0e+00f : 0.0e+00f;
     w7 = -w0;
     w7 = (w18 != 0.0e+00f) ? w7 : 0.0e+00f;
-    w18 = (float)(w18 == 0.0e+00f);
+    w18 = (w18 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w18 = (w18 != 0.0e+00f) ? w1 : 0.0e+00f;
     w7 = w7 + w18;
     w55 = (w55 != 0.0e+00f) ? w7 : 0.0e+00f;
     w19 = w19 + w55;
     w55 = floorf(w1);
     w55 = w1 - w55;
-    w7 = (float)(w55 < w17);
-    w7 = (float)(w7 == 0.0e+00f);
+    w7 = (w55 < w17) ? 1.0e+00f : 0.0e+00f;
+    w7 = (w7 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w7 = (w7 != 0.0e+00f) ? w55 : 0.0e+00f;
     w19 = w19 + w7;
     u_[2] = w19;
@@ -2527,17 +2736,17 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w19 = w19 * w161;
     w44 = w44 + w19;
     z_[5] = w44;
-    w105 = (float)(w105 < w38);
-    w96 = (float)(w96 < w12);
-    w105 = (float)(w105 != 0.0e+00f || w96 != 0.0e+00f);
-    w88 = (float)(w88 < w33);
-    w105 = (float)(w105 != 0.0e+00f || w88 != 0.0e+00f);
+    w105 = (w105 < w38) ? 1.0e+00f : 0.0e+00f;
+    w96 = (w96 < w12) ? 1.0e+00f : 0.0e+00f;
+    w105 = (w105 != 0.0e+00f || w96 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w88 = (w88 < w33) ? 1.0e+00f : 0.0e+00f;
+    w105 = (w105 != 0.0e+00f || w88 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w88 = 1.0e+00f;
     w105 = (w105 != 0.0e+00f) ? w88 : 0.0e+00f;
     w88 = w15 + w16;
     w33 = 1.0e+01f;
     w33 = w16 / w33;
-    w88 = (float)(w88 < w33);
+    w88 = (w88 < w33) ? 1.0e+00f : 0.0e+00f;
     w88 = (w88 != 0.0e+00f) ? w17 : 0.0e+00f;
     w105 = w105 + w88;
     w88 = w6 * w6;
@@ -2546,7 +2755,7 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w10 = w10 - w4;
     w10 = w10 * w10;
     w8 = w8 + w10;
-    w88 = (float)(w88 <= w8);
+    w88 = (w88 <= w8) ? 1.0e+00f : 0.0e+00f;
     w8 = 4.0e+00f;
     w88 = (w88 != 0.0e+00f) ? w8 : 0.0e+00f;
     w105 = w105 + w88;
@@ -2572,31 +2781,35 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w88 = fmaxf(w88, w6);
     w88 = sqrtf(w88);
     w5 = w5 + w88;
-    w26 = (float)(w26 < w5);
+    w26 = (w26 < w5) ? 1.0e+00f : 0.0e+00f;
     w5 = 8.0e+00f;
     w26 = (w26 != 0.0e+00f) ? w5 : 0.0e+00f;
     w105 = w105 + w26;
     w26 = 8.192e+03f;
-    w5 = (float)(w0 < w3);
+    w5 = (w0 < w3) ? 1.0e+00f : 0.0e+00f;
     w88 = -w0;
-    w3 = (float)(w3 < w88);
-    w5 = (float)(w5 != 0.0e+00f || w3 != 0.0e+00f);
-    w3 = (float)(w0 < w60);
+    w3 = (w3 < w88) ? 1.0e+00f : 0.0e+00f;
+    w5 = (w5 != 0.0e+00f || w3 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w3 = (w0 < w60) ? 1.0e+00f : 0.0e+00f;
     w88 = -w0;
-    w60 = (float)(w60 < w88);
-    w3 = (float)(w3 != 0.0e+00f || w60 != 0.0e+00f);
-    w5 = (float)(w5 != 0.0e+00f || w3 != 0.0e+00f);
-    w3 = (float)(w0 < w1);
+    w60 = (w60 < w88) ? 1.0e+00f : 0.0e+00f;
+    w3 = (w3 != 0.0e+00f || w60 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w5 = (w5 != 0.0e+00f || w3 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w3 = (w0 < w1) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w1 = (float)(w1 < w0);
-    w3 = (float)(w3 != 0.0e+00f || w1 != 0.0e+00f);
-    w5 = (float)(w5 != 0.0e+00f || w3 != 0.0e+00f);
+    w1 = (w1 < w0) ? 1.0e+00f : 0.0e+00f;
+    w3 = (w3 != 0.0e+00f || w1 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w5 = (w5 != 0.0e+00f || w3 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w26 = w26 * w5;
     w105 = w105 + w26;
     st_[0] = w105;
-    for (i = 0; i < 3; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 6; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 3; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 6; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         spidercrane_jsc_float_safe_output(out);
         return SPIDERCRANE_JSC_FLOAT_BAD_RESULT;
     }

@@ -18,91 +18,43 @@ static uint32_t spidercrane4_dfl_double_mix(uint32_t h, uint32_t word)
 static uint32_t spidercrane4_dfl_double_params_hash(const spidercrane4_dfl_double_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m0;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m1;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m2;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m3;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m4;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->g;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k1;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k2;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k3;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k4;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->kq1;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->kq2;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T1_max;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T2_max;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T3_max;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T4_max;
-        h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { double value; uint64_t bits; } word;
+    word.value = p->m;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m0;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m1;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m2;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m3;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m4;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->g;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k1;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k2;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k3;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k4;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->kq1;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->kq2;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T1_max;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T2_max;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T3_max;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T4_max;
+    h = spidercrane4_dfl_double_mix(spidercrane4_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     (void)p;
     return h;
 }
@@ -133,18 +85,42 @@ static int spidercrane4_dfl_double_params_ok(const spidercrane4_dfl_double_param
     acc += p->lam_0 - p->lam_0;
     acc += p->dlam_0 - p->dlam_0;
     acc += p->started_0 - p->started_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->m > 0.0)) return 0;
-    if (!(p->m0 >= 0.0)) return 0;
-    if (!(p->m1 >= 0.0)) return 0;
-    if (!(p->m2 >= 0.0)) return 0;
-    if (!(p->m3 >= 0.0)) return 0;
-    if (!(p->m4 >= 0.0)) return 0;
-    if (!(p->g > 0.0)) return 0;
-    if (!(p->T1_max > 0.0)) return 0;
-    if (!(p->T2_max > 0.0)) return 0;
-    if (!(p->T3_max > 0.0)) return 0;
-    if (!(p->T4_max > 0.0)) return 0;
+    if (!(acc == 0.0)) {
+        return 0;
+    }
+    if (!(p->m > 0.0)) {
+        return 0;
+    }
+    if (!(p->m0 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m1 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m3 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m4 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->g > 0.0)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->T3_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->T4_max > 0.0)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -181,7 +157,7 @@ static int spidercrane4_dfl_double_measurement_ok(const spidercrane4_dfl_double_
     acc += m->x03_ref - m->x03_ref;
     acc += m->dx03_ref - m->dx03_ref;
     acc += m->ddx03_ref - m->ddx03_ref;
-    return acc == 0;
+    return acc == 0.0;
 }
 
 int spidercrane4_dfl_double_init(spidercrane4_dfl_double_state_t *s, const spidercrane4_dfl_double_params_t *p)
@@ -214,10 +190,241 @@ static void spidercrane4_dfl_double_safe_output(spidercrane4_dfl_double_output_t
 int spidercrane4_dfl_double_step(spidercrane4_dfl_double_state_t *s, const spidercrane4_dfl_double_params_t *p,
     const spidercrane4_dfl_double_measurement_t *m, spidercrane4_dfl_double_output_t *out)
 {
-    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83, w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95, w96, w97, w98, w99, w100, w101, w102, w103, w104, w105, w106, w107, w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118, w119, w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130, w131, w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142, w143, w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155, w156, w157, w158, w159, w160, w161, w162, w163, w164, w165, w166, w167, w168, w169, w170, w171, w172, w173, w174, w175, w176, w177, w178, w179, w180, w181, w182, w183, w184, w185, w186, w187, w188, w189, w190, w191, w192, w193, w194, w195, w196, w197, w198, w199, w200, w201, w202, w203, w204, w205, w206, w207, w208, w209, w210, w211, w212, w213, w214, w215, w216, w217, w218, w219, w220, w221, w222, w223, w224, w225, w226, w227, w228, w229, w230;
+    double w0;
+    double w1;
+    double w2;
+    double w3;
+    double w4;
+    double w5;
+    double w6;
+    double w7;
+    double w8;
+    double w9;
+    double w10;
+    double w11;
+    double w12;
+    double w13;
+    double w14;
+    double w15;
+    double w16;
+    double w17;
+    double w18;
+    double w19;
+    double w20;
+    double w21;
+    double w22;
+    double w23;
+    double w24;
+    double w25;
+    double w26;
+    double w27;
+    double w28;
+    double w29;
+    double w30;
+    double w31;
+    double w32;
+    double w33;
+    double w34;
+    double w35;
+    double w36;
+    double w37;
+    double w38;
+    double w39;
+    double w40;
+    double w41;
+    double w42;
+    double w43;
+    double w44;
+    double w45;
+    double w46;
+    double w47;
+    double w48;
+    double w49;
+    double w50;
+    double w51;
+    double w52;
+    double w53;
+    double w54;
+    double w55;
+    double w56;
+    double w57;
+    double w58;
+    double w59;
+    double w60;
+    double w61;
+    double w62;
+    double w63;
+    double w64;
+    double w65;
+    double w66;
+    double w67;
+    double w68;
+    double w69;
+    double w70;
+    double w71;
+    double w72;
+    double w73;
+    double w74;
+    double w75;
+    double w76;
+    double w77;
+    double w78;
+    double w79;
+    double w80;
+    double w81;
+    double w82;
+    double w83;
+    double w84;
+    double w85;
+    double w86;
+    double w87;
+    double w88;
+    double w89;
+    double w90;
+    double w91;
+    double w92;
+    double w93;
+    double w94;
+    double w95;
+    double w96;
+    double w97;
+    double w98;
+    double w99;
+    double w100;
+    double w101;
+    double w102;
+    double w103;
+    double w104;
+    double w105;
+    double w106;
+    double w107;
+    double w108;
+    double w109;
+    double w110;
+    double w111;
+    double w112;
+    double w113;
+    double w114;
+    double w115;
+    double w116;
+    double w117;
+    double w118;
+    double w119;
+    double w120;
+    double w121;
+    double w122;
+    double w123;
+    double w124;
+    double w125;
+    double w126;
+    double w127;
+    double w128;
+    double w129;
+    double w130;
+    double w131;
+    double w132;
+    double w133;
+    double w134;
+    double w135;
+    double w136;
+    double w137;
+    double w138;
+    double w139;
+    double w140;
+    double w141;
+    double w142;
+    double w143;
+    double w144;
+    double w145;
+    double w146;
+    double w147;
+    double w148;
+    double w149;
+    double w150;
+    double w151;
+    double w152;
+    double w153;
+    double w154;
+    double w155;
+    double w156;
+    double w157;
+    double w158;
+    double w159;
+    double w160;
+    double w161;
+    double w162;
+    double w163;
+    double w164;
+    double w165;
+    double w166;
+    double w167;
+    double w168;
+    double w169;
+    double w170;
+    double w171;
+    double w172;
+    double w173;
+    double w174;
+    double w175;
+    double w176;
+    double w177;
+    double w178;
+    double w179;
+    double w180;
+    double w181;
+    double w182;
+    double w183;
+    double w184;
+    double w185;
+    double w186;
+    double w187;
+    double w188;
+    double w189;
+    double w190;
+    double w191;
+    double w192;
+    double w193;
+    double w194;
+    double w195;
+    double w196;
+    double w197;
+    double w198;
+    double w199;
+    double w200;
+    double w201;
+    double w202;
+    double w203;
+    double w204;
+    double w205;
+    double w206;
+    double w207;
+    double w208;
+    double w209;
+    double w210;
+    double w211;
+    double w212;
+    double w213;
+    double w214;
+    double w215;
+    double w216;
+    double w217;
+    double w218;
+    double w219;
+    double w220;
+    double w221;
+    double w222;
+    double w223;
+    double w224;
+    double w225;
+    double w226;
+    double w227;
+    double w228;
+    double w229;
+    double w230;
     double u_[4];
     double z_[3];
-    double st_[1], acc = 0.0;
+    double st_[1];
+    double acc = 0.0;
     int i;
     if (spidercrane4_dfl_double_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         spidercrane4_dfl_double_safe_output(out);
@@ -233,7 +440,7 @@ int spidercrane4_dfl_double_step(spidercrane4_dfl_double_state_t *s, const spide
     w1 = s->started;
     w2 = s->lam;
     w2 = (w1 != 0.0) ? w2 : 0.0;
-    w3 = (double)(w1 == 0.0);
+    w3 = (w1 == 0.0) ? 1.0 : 0.0;
     w4 = p->m;
     w5 = p->g;
     w6 = w4 * w5;
@@ -2461,14 +2668,14 @@ int spidercrane4_dfl_double_step(spidercrane4_dfl_double_state_t *s, const spide
     w125 = w125 + w120;
     w125 = w125 / w178;
     w178 = -w125;
-    w120 = (double)(w0 < w178);
+    w120 = (w0 < w178) ? 1.0 : 0.0;
     w51 = (w120 != 0.0) ? w0 : 0.0;
-    w120 = (double)(w120 == 0.0);
+    w120 = (w120 == 0.0) ? 1.0 : 0.0;
     w56 = -w0;
-    w56 = (double)(w178 < w56);
+    w56 = (w178 < w56) ? 1.0 : 0.0;
     w80 = -w0;
     w80 = (w56 != 0.0) ? w80 : 0.0;
-    w56 = (double)(w56 == 0.0);
+    w56 = (w56 == 0.0) ? 1.0 : 0.0;
     w56 = (w56 != 0.0) ? w178 : 0.0;
     w80 = w80 + w56;
     w120 = (w120 != 0.0) ? w80 : 0.0;
@@ -2476,8 +2683,8 @@ int spidercrane4_dfl_double_step(spidercrane4_dfl_double_state_t *s, const spide
     w178 = floor(w178);
     w178 = w125 + w178;
     w178 = -w178;
-    w120 = (double)(w178 < w46);
-    w120 = (double)(w120 == 0.0);
+    w120 = (w178 < w46) ? 1.0 : 0.0;
+    w120 = (w120 == 0.0) ? 1.0 : 0.0;
     w120 = (w120 != 0.0) ? w178 : 0.0;
     w51 = w51 + w120;
     u_[0] = w51;
@@ -2525,14 +2732,14 @@ int spidercrane4_dfl_double_step(spidercrane4_dfl_double_state_t *s, const spide
     w156 = w156 - w171;
     w156 = w156 / w162;
     w162 = -w156;
-    w171 = (double)(w51 < w162);
+    w171 = (w51 < w162) ? 1.0 : 0.0;
     w172 = (w171 != 0.0) ? w51 : 0.0;
-    w171 = (double)(w171 == 0.0);
+    w171 = (w171 == 0.0) ? 1.0 : 0.0;
     w190 = -w51;
-    w190 = (double)(w162 < w190);
+    w190 = (w162 < w190) ? 1.0 : 0.0;
     w152 = -w51;
     w152 = (w190 != 0.0) ? w152 : 0.0;
-    w190 = (double)(w190 == 0.0);
+    w190 = (w190 == 0.0) ? 1.0 : 0.0;
     w190 = (w190 != 0.0) ? w162 : 0.0;
     w152 = w152 + w190;
     w171 = (w171 != 0.0) ? w152 : 0.0;
@@ -2540,21 +2747,21 @@ int spidercrane4_dfl_double_step(spidercrane4_dfl_double_state_t *s, const spide
     w162 = floor(w162);
     w156 = w156 + w162;
     w156 = -w156;
-    w162 = (double)(w156 < w46);
-    w162 = (double)(w162 == 0.0);
+    w162 = (w156 < w46) ? 1.0 : 0.0;
+    w162 = (w162 == 0.0) ? 1.0 : 0.0;
     w162 = (w162 != 0.0) ? w156 : 0.0;
     w172 = w172 + w162;
     u_[1] = w172;
     w172 = p->T3_max;
     w162 = -w165;
-    w156 = (double)(w172 < w162);
+    w156 = (w172 < w162) ? 1.0 : 0.0;
     w171 = (w156 != 0.0) ? w172 : 0.0;
-    w156 = (double)(w156 == 0.0);
+    w156 = (w156 == 0.0) ? 1.0 : 0.0;
     w152 = -w172;
-    w152 = (double)(w162 < w152);
+    w152 = (w162 < w152) ? 1.0 : 0.0;
     w190 = -w172;
     w190 = (w152 != 0.0) ? w190 : 0.0;
-    w152 = (double)(w152 == 0.0);
+    w152 = (w152 == 0.0) ? 1.0 : 0.0;
     w152 = (w152 != 0.0) ? w162 : 0.0;
     w190 = w190 + w152;
     w156 = (w156 != 0.0) ? w190 : 0.0;
@@ -2562,21 +2769,21 @@ int spidercrane4_dfl_double_step(spidercrane4_dfl_double_state_t *s, const spide
     w162 = floor(w162);
     w165 = w165 + w162;
     w165 = -w165;
-    w162 = (double)(w165 < w46);
-    w162 = (double)(w162 == 0.0);
+    w162 = (w165 < w46) ? 1.0 : 0.0;
+    w162 = (w162 == 0.0) ? 1.0 : 0.0;
     w162 = (w162 != 0.0) ? w165 : 0.0;
     w171 = w171 + w162;
     u_[2] = w171;
     w171 = p->T4_max;
     w162 = -w183;
-    w165 = (double)(w171 < w162);
+    w165 = (w171 < w162) ? 1.0 : 0.0;
     w156 = (w165 != 0.0) ? w171 : 0.0;
-    w165 = (double)(w165 == 0.0);
+    w165 = (w165 == 0.0) ? 1.0 : 0.0;
     w190 = -w171;
-    w190 = (double)(w162 < w190);
+    w190 = (w162 < w190) ? 1.0 : 0.0;
     w152 = -w171;
     w152 = (w190 != 0.0) ? w152 : 0.0;
-    w190 = (double)(w190 == 0.0);
+    w190 = (w190 == 0.0) ? 1.0 : 0.0;
     w190 = (w190 != 0.0) ? w162 : 0.0;
     w152 = w152 + w190;
     w165 = (w165 != 0.0) ? w152 : 0.0;
@@ -2584,8 +2791,8 @@ int spidercrane4_dfl_double_step(spidercrane4_dfl_double_state_t *s, const spide
     w162 = floor(w162);
     w183 = w183 + w162;
     w183 = -w183;
-    w46 = (double)(w183 < w46);
-    w46 = (double)(w46 == 0.0);
+    w46 = (w183 < w46) ? 1.0 : 0.0;
+    w46 = (w46 == 0.0) ? 1.0 : 0.0;
     w46 = (w46 != 0.0) ? w183 : 0.0;
     w156 = w156 + w46;
     u_[3] = w156;
@@ -3401,10 +3608,10 @@ int spidercrane4_dfl_double_step(spidercrane4_dfl_double_state_t *s, const spide
     w121 = w121 + w150;
     w121 = w121 / w125;
     w125 = -w121;
-    w150 = (double)(w0 < w125);
+    w150 = (w0 < w125) ? 1.0 : 0.0;
     w0 = -w0;
-    w125 = (double)(w125 < w0);
-    w150 = (double)(w150 != 0.0 || w125 != 0.0);
+    w125 = (w125 < w0) ? 1.0 : 0.0;
+    w150 = (w150 != 0.0 || w125 != 0.0) ? 1.0 : 0.0;
     w155 = w155 * w192;
     w158 = w158 * w61;
     w155 = w155 + w158;
@@ -3448,28 +3655,32 @@ int spidercrane4_dfl_double_step(spidercrane4_dfl_double_state_t *s, const spide
     w155 = w155 - w157;
     w155 = w155 / w162;
     w155 = -w155;
-    w162 = (double)(w51 < w155);
+    w162 = (w51 < w155) ? 1.0 : 0.0;
     w51 = -w51;
-    w155 = (double)(w155 < w51);
-    w162 = (double)(w162 != 0.0 || w155 != 0.0);
-    w150 = (double)(w150 != 0.0 || w162 != 0.0);
+    w155 = (w155 < w51) ? 1.0 : 0.0;
+    w162 = (w162 != 0.0 || w155 != 0.0) ? 1.0 : 0.0;
+    w150 = (w150 != 0.0 || w162 != 0.0) ? 1.0 : 0.0;
     w151 = -w151;
-    w162 = (double)(w172 < w151);
+    w162 = (w172 < w151) ? 1.0 : 0.0;
     w172 = -w172;
-    w151 = (double)(w151 < w172);
-    w162 = (double)(w162 != 0.0 || w151 != 0.0);
-    w150 = (double)(w150 != 0.0 || w162 != 0.0);
+    w151 = (w151 < w172) ? 1.0 : 0.0;
+    w162 = (w162 != 0.0 || w151 != 0.0) ? 1.0 : 0.0;
+    w150 = (w150 != 0.0 || w162 != 0.0) ? 1.0 : 0.0;
     w182 = -w182;
-    w162 = (double)(w171 < w182);
+    w162 = (w171 < w182) ? 1.0 : 0.0;
     w171 = -w171;
-    w182 = (double)(w182 < w171);
-    w162 = (double)(w162 != 0.0 || w182 != 0.0);
-    w150 = (double)(w150 != 0.0 || w162 != 0.0);
+    w182 = (w182 < w171) ? 1.0 : 0.0;
+    w162 = (w162 != 0.0 || w182 != 0.0) ? 1.0 : 0.0;
+    w150 = (w150 != 0.0 || w162 != 0.0) ? 1.0 : 0.0;
     w21 = w21 * w150;
     st_[0] = w21;
-    for (i = 0; i < 4; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 3; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 4; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0) || !(st_[0] >= 0.0 && st_[0] <= 65535.0)) {
         spidercrane4_dfl_double_safe_output(out);
         return SPIDERCRANE4_DFL_DOUBLE_BAD_RESULT;
     }

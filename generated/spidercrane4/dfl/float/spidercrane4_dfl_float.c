@@ -18,91 +18,43 @@ static uint32_t spidercrane4_dfl_float_mix(uint32_t h, uint32_t word)
 static uint32_t spidercrane4_dfl_float_params_hash(const spidercrane4_dfl_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m0;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m1;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m2;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m3;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m4;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->g;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k1;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k2;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k3;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k4;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kq1;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kq2;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T1_max;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T2_max;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T3_max;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T4_max;
-        h = spidercrane4_dfl_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->m;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->m0;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->m1;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->m2;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->m3;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->m4;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->g;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->k1;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->k2;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->k3;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->k4;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->kq1;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->kq2;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->T1_max;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->T2_max;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->T3_max;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
+    word.value = p->T4_max;
+    h = spidercrane4_dfl_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -133,18 +85,42 @@ static int spidercrane4_dfl_float_params_ok(const spidercrane4_dfl_float_params_
     acc += p->lam_0 - p->lam_0;
     acc += p->dlam_0 - p->dlam_0;
     acc += p->started_0 - p->started_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->m > 0.0e+00f)) return 0;
-    if (!(p->m0 >= 0.0e+00f)) return 0;
-    if (!(p->m1 >= 0.0e+00f)) return 0;
-    if (!(p->m2 >= 0.0e+00f)) return 0;
-    if (!(p->m3 >= 0.0e+00f)) return 0;
-    if (!(p->m4 >= 0.0e+00f)) return 0;
-    if (!(p->g > 0.0e+00f)) return 0;
-    if (!(p->T1_max > 0.0e+00f)) return 0;
-    if (!(p->T2_max > 0.0e+00f)) return 0;
-    if (!(p->T3_max > 0.0e+00f)) return 0;
-    if (!(p->T4_max > 0.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m0 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m1 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m3 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m4 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->g > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T3_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T4_max > 0.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -181,7 +157,7 @@ static int spidercrane4_dfl_float_measurement_ok(const spidercrane4_dfl_float_me
     acc += m->x03_ref - m->x03_ref;
     acc += m->dx03_ref - m->dx03_ref;
     acc += m->ddx03_ref - m->ddx03_ref;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int spidercrane4_dfl_float_init(spidercrane4_dfl_float_state_t *s, const spidercrane4_dfl_float_params_t *p)
@@ -214,10 +190,241 @@ static void spidercrane4_dfl_float_safe_output(spidercrane4_dfl_float_output_t *
 int spidercrane4_dfl_float_step(spidercrane4_dfl_float_state_t *s, const spidercrane4_dfl_float_params_t *p,
     const spidercrane4_dfl_float_measurement_t *m, spidercrane4_dfl_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83, w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95, w96, w97, w98, w99, w100, w101, w102, w103, w104, w105, w106, w107, w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118, w119, w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130, w131, w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142, w143, w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155, w156, w157, w158, w159, w160, w161, w162, w163, w164, w165, w166, w167, w168, w169, w170, w171, w172, w173, w174, w175, w176, w177, w178, w179, w180, w181, w182, w183, w184, w185, w186, w187, w188, w189, w190, w191, w192, w193, w194, w195, w196, w197, w198, w199, w200, w201, w202, w203, w204, w205, w206, w207, w208, w209, w210, w211, w212, w213, w214, w215, w216, w217, w218, w219, w220, w221, w222, w223, w224, w225, w226, w227, w228, w229, w230;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
+    float w8;
+    float w9;
+    float w10;
+    float w11;
+    float w12;
+    float w13;
+    float w14;
+    float w15;
+    float w16;
+    float w17;
+    float w18;
+    float w19;
+    float w20;
+    float w21;
+    float w22;
+    float w23;
+    float w24;
+    float w25;
+    float w26;
+    float w27;
+    float w28;
+    float w29;
+    float w30;
+    float w31;
+    float w32;
+    float w33;
+    float w34;
+    float w35;
+    float w36;
+    float w37;
+    float w38;
+    float w39;
+    float w40;
+    float w41;
+    float w42;
+    float w43;
+    float w44;
+    float w45;
+    float w46;
+    float w47;
+    float w48;
+    float w49;
+    float w50;
+    float w51;
+    float w52;
+    float w53;
+    float w54;
+    float w55;
+    float w56;
+    float w57;
+    float w58;
+    float w59;
+    float w60;
+    float w61;
+    float w62;
+    float w63;
+    float w64;
+    float w65;
+    float w66;
+    float w67;
+    float w68;
+    float w69;
+    float w70;
+    float w71;
+    float w72;
+    float w73;
+    float w74;
+    float w75;
+    float w76;
+    float w77;
+    float w78;
+    float w79;
+    float w80;
+    float w81;
+    float w82;
+    float w83;
+    float w84;
+    float w85;
+    float w86;
+    float w87;
+    float w88;
+    float w89;
+    float w90;
+    float w91;
+    float w92;
+    float w93;
+    float w94;
+    float w95;
+    float w96;
+    float w97;
+    float w98;
+    float w99;
+    float w100;
+    float w101;
+    float w102;
+    float w103;
+    float w104;
+    float w105;
+    float w106;
+    float w107;
+    float w108;
+    float w109;
+    float w110;
+    float w111;
+    float w112;
+    float w113;
+    float w114;
+    float w115;
+    float w116;
+    float w117;
+    float w118;
+    float w119;
+    float w120;
+    float w121;
+    float w122;
+    float w123;
+    float w124;
+    float w125;
+    float w126;
+    float w127;
+    float w128;
+    float w129;
+    float w130;
+    float w131;
+    float w132;
+    float w133;
+    float w134;
+    float w135;
+    float w136;
+    float w137;
+    float w138;
+    float w139;
+    float w140;
+    float w141;
+    float w142;
+    float w143;
+    float w144;
+    float w145;
+    float w146;
+    float w147;
+    float w148;
+    float w149;
+    float w150;
+    float w151;
+    float w152;
+    float w153;
+    float w154;
+    float w155;
+    float w156;
+    float w157;
+    float w158;
+    float w159;
+    float w160;
+    float w161;
+    float w162;
+    float w163;
+    float w164;
+    float w165;
+    float w166;
+    float w167;
+    float w168;
+    float w169;
+    float w170;
+    float w171;
+    float w172;
+    float w173;
+    float w174;
+    float w175;
+    float w176;
+    float w177;
+    float w178;
+    float w179;
+    float w180;
+    float w181;
+    float w182;
+    float w183;
+    float w184;
+    float w185;
+    float w186;
+    float w187;
+    float w188;
+    float w189;
+    float w190;
+    float w191;
+    float w192;
+    float w193;
+    float w194;
+    float w195;
+    float w196;
+    float w197;
+    float w198;
+    float w199;
+    float w200;
+    float w201;
+    float w202;
+    float w203;
+    float w204;
+    float w205;
+    float w206;
+    float w207;
+    float w208;
+    float w209;
+    float w210;
+    float w211;
+    float w212;
+    float w213;
+    float w214;
+    float w215;
+    float w216;
+    float w217;
+    float w218;
+    float w219;
+    float w220;
+    float w221;
+    float w222;
+    float w223;
+    float w224;
+    float w225;
+    float w226;
+    float w227;
+    float w228;
+    float w229;
+    float w230;
     float u_[4];
     float z_[3];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (spidercrane4_dfl_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         spidercrane4_dfl_float_safe_output(out);
@@ -233,7 +440,7 @@ int spidercrane4_dfl_float_step(spidercrane4_dfl_float_state_t *s, const spiderc
     w1 = s->started;
     w2 = s->lam;
     w2 = (w1 != 0.0e+00f) ? w2 : 0.0e+00f;
-    w3 = (float)(w1 == 0.0e+00f);
+    w3 = (w1 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w4 = p->m;
     w5 = p->g;
     w6 = w4 * w5;
@@ -2461,14 +2668,14 @@ int spidercrane4_dfl_float_step(spidercrane4_dfl_float_state_t *s, const spiderc
     w125 = w125 + w120;
     w125 = w125 / w178;
     w178 = -w125;
-    w120 = (float)(w0 < w178);
+    w120 = (w0 < w178) ? 1.0e+00f : 0.0e+00f;
     w51 = (w120 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w120 = (float)(w120 == 0.0e+00f);
+    w120 = (w120 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w56 = -w0;
-    w56 = (float)(w178 < w56);
+    w56 = (w178 < w56) ? 1.0e+00f : 0.0e+00f;
     w80 = -w0;
     w80 = (w56 != 0.0e+00f) ? w80 : 0.0e+00f;
-    w56 = (float)(w56 == 0.0e+00f);
+    w56 = (w56 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w56 = (w56 != 0.0e+00f) ? w178 : 0.0e+00f;
     w80 = w80 + w56;
     w120 = (w120 != 0.0e+00f) ? w80 : 0.0e+00f;
@@ -2476,8 +2683,8 @@ int spidercrane4_dfl_float_step(spidercrane4_dfl_float_state_t *s, const spiderc
     w178 = floorf(w178);
     w178 = w125 + w178;
     w178 = -w178;
-    w120 = (float)(w178 < w46);
-    w120 = (float)(w120 == 0.0e+00f);
+    w120 = (w178 < w46) ? 1.0e+00f : 0.0e+00f;
+    w120 = (w120 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w120 = (w120 != 0.0e+00f) ? w178 : 0.0e+00f;
     w51 = w51 + w120;
     u_[0] = w51;
@@ -2525,14 +2732,14 @@ int spidercrane4_dfl_float_step(spidercrane4_dfl_float_state_t *s, const spiderc
     w156 = w156 - w171;
     w156 = w156 / w162;
     w162 = -w156;
-    w171 = (float)(w51 < w162);
+    w171 = (w51 < w162) ? 1.0e+00f : 0.0e+00f;
     w172 = (w171 != 0.0e+00f) ? w51 : 0.0e+00f;
-    w171 = (float)(w171 == 0.0e+00f);
+    w171 = (w171 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w190 = -w51;
-    w190 = (float)(w162 < w190);
+    w190 = (w162 < w190) ? 1.0e+00f : 0.0e+00f;
     w152 = -w51;
     w152 = (w190 != 0.0e+00f) ? w152 : 0.0e+00f;
-    w190 = (float)(w190 == 0.0e+00f);
+    w190 = (w190 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w190 = (w190 != 0.0e+00f) ? w162 : 0.0e+00f;
     w152 = w152 + w190;
     w171 = (w171 != 0.0e+00f) ? w152 : 0.0e+00f;
@@ -2540,21 +2747,21 @@ int spidercrane4_dfl_float_step(spidercrane4_dfl_float_state_t *s, const spiderc
     w162 = floorf(w162);
     w156 = w156 + w162;
     w156 = -w156;
-    w162 = (float)(w156 < w46);
-    w162 = (float)(w162 == 0.0e+00f);
+    w162 = (w156 < w46) ? 1.0e+00f : 0.0e+00f;
+    w162 = (w162 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w162 = (w162 != 0.0e+00f) ? w156 : 0.0e+00f;
     w172 = w172 + w162;
     u_[1] = w172;
     w172 = p->T3_max;
     w162 = -w165;
-    w156 = (float)(w172 < w162);
+    w156 = (w172 < w162) ? 1.0e+00f : 0.0e+00f;
     w171 = (w156 != 0.0e+00f) ? w172 : 0.0e+00f;
-    w156 = (float)(w156 == 0.0e+00f);
+    w156 = (w156 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w152 = -w172;
-    w152 = (float)(w162 < w152);
+    w152 = (w162 < w152) ? 1.0e+00f : 0.0e+00f;
     w190 = -w172;
     w190 = (w152 != 0.0e+00f) ? w190 : 0.0e+00f;
-    w152 = (float)(w152 == 0.0e+00f);
+    w152 = (w152 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w152 = (w152 != 0.0e+00f) ? w162 : 0.0e+00f;
     w190 = w190 + w152;
     w156 = (w156 != 0.0e+00f) ? w190 : 0.0e+00f;
@@ -2562,21 +2769,21 @@ int spidercrane4_dfl_float_step(spidercrane4_dfl_float_state_t *s, const spiderc
     w162 = floorf(w162);
     w165 = w165 + w162;
     w165 = -w165;
-    w162 = (float)(w165 < w46);
-    w162 = (float)(w162 == 0.0e+00f);
+    w162 = (w165 < w46) ? 1.0e+00f : 0.0e+00f;
+    w162 = (w162 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w162 = (w162 != 0.0e+00f) ? w165 : 0.0e+00f;
     w171 = w171 + w162;
     u_[2] = w171;
     w171 = p->T4_max;
     w162 = -w183;
-    w165 = (float)(w171 < w162);
+    w165 = (w171 < w162) ? 1.0e+00f : 0.0e+00f;
     w156 = (w165 != 0.0e+00f) ? w171 : 0.0e+00f;
-    w165 = (float)(w165 == 0.0e+00f);
+    w165 = (w165 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w190 = -w171;
-    w190 = (float)(w162 < w190);
+    w190 = (w162 < w190) ? 1.0e+00f : 0.0e+00f;
     w152 = -w171;
     w152 = (w190 != 0.0e+00f) ? w152 : 0.0e+00f;
-    w190 = (float)(w190 == 0.0e+00f);
+    w190 = (w190 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w190 = (w190 != 0.0e+00f) ? w162 : 0.0e+00f;
     w152 = w152 + w190;
     w165 = (w165 != 0.0e+00f) ? w152 : 0.0e+00f;
@@ -2584,8 +2791,8 @@ int spidercrane4_dfl_float_step(spidercrane4_dfl_float_state_t *s, const spiderc
     w162 = floorf(w162);
     w183 = w183 + w162;
     w183 = -w183;
-    w46 = (float)(w183 < w46);
-    w46 = (float)(w46 == 0.0e+00f);
+    w46 = (w183 < w46) ? 1.0e+00f : 0.0e+00f;
+    w46 = (w46 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w46 = (w46 != 0.0e+00f) ? w183 : 0.0e+00f;
     w156 = w156 + w46;
     u_[3] = w156;
@@ -3401,10 +3608,10 @@ int spidercrane4_dfl_float_step(spidercrane4_dfl_float_state_t *s, const spiderc
     w121 = w121 + w150;
     w121 = w121 / w125;
     w125 = -w121;
-    w150 = (float)(w0 < w125);
+    w150 = (w0 < w125) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w125 = (float)(w125 < w0);
-    w150 = (float)(w150 != 0.0e+00f || w125 != 0.0e+00f);
+    w125 = (w125 < w0) ? 1.0e+00f : 0.0e+00f;
+    w150 = (w150 != 0.0e+00f || w125 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w155 = w155 * w192;
     w158 = w158 * w61;
     w155 = w155 + w158;
@@ -3448,28 +3655,32 @@ int spidercrane4_dfl_float_step(spidercrane4_dfl_float_state_t *s, const spiderc
     w155 = w155 - w157;
     w155 = w155 / w162;
     w155 = -w155;
-    w162 = (float)(w51 < w155);
+    w162 = (w51 < w155) ? 1.0e+00f : 0.0e+00f;
     w51 = -w51;
-    w155 = (float)(w155 < w51);
-    w162 = (float)(w162 != 0.0e+00f || w155 != 0.0e+00f);
-    w150 = (float)(w150 != 0.0e+00f || w162 != 0.0e+00f);
+    w155 = (w155 < w51) ? 1.0e+00f : 0.0e+00f;
+    w162 = (w162 != 0.0e+00f || w155 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w150 = (w150 != 0.0e+00f || w162 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w151 = -w151;
-    w162 = (float)(w172 < w151);
+    w162 = (w172 < w151) ? 1.0e+00f : 0.0e+00f;
     w172 = -w172;
-    w151 = (float)(w151 < w172);
-    w162 = (float)(w162 != 0.0e+00f || w151 != 0.0e+00f);
-    w150 = (float)(w150 != 0.0e+00f || w162 != 0.0e+00f);
+    w151 = (w151 < w172) ? 1.0e+00f : 0.0e+00f;
+    w162 = (w162 != 0.0e+00f || w151 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w150 = (w150 != 0.0e+00f || w162 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w182 = -w182;
-    w162 = (float)(w171 < w182);
+    w162 = (w171 < w182) ? 1.0e+00f : 0.0e+00f;
     w171 = -w171;
-    w182 = (float)(w182 < w171);
-    w162 = (float)(w162 != 0.0e+00f || w182 != 0.0e+00f);
-    w150 = (float)(w150 != 0.0e+00f || w162 != 0.0e+00f);
+    w182 = (w182 < w171) ? 1.0e+00f : 0.0e+00f;
+    w162 = (w162 != 0.0e+00f || w182 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w150 = (w150 != 0.0e+00f || w162 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w21 = w21 * w150;
     st_[0] = w21;
-    for (i = 0; i < 4; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 3; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 4; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         spidercrane4_dfl_float_safe_output(out);
         return SPIDERCRANE4_DFL_FLOAT_BAD_RESULT;
     }

@@ -18,101 +18,47 @@ static uint32_t spidercrane4_jsc_double_mix(uint32_t h, uint32_t word)
 static uint32_t spidercrane4_jsc_double_params_hash(const spidercrane4_jsc_double_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m0;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m1;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m2;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m3;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->m4;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->g;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k1;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k2;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k3;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k4;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->kq1;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->kq2;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->kp;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->kd;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T1_max;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T2_max;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T3_max;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T4_max;
-        h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { double value; uint64_t bits; } word;
+    word.value = p->m;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m0;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m1;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m2;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m3;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->m4;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->g;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k1;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k2;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k3;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k4;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->kq1;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->kq2;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->kp;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->kd;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T1_max;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T2_max;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T3_max;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T4_max;
+    h = spidercrane4_jsc_double_mix(spidercrane4_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     (void)p;
     return h;
 }
@@ -148,20 +94,48 @@ static int spidercrane4_jsc_double_params_ok(const spidercrane4_jsc_double_param
     acc += p->dchi2_0 - p->dchi2_0;
     acc += p->chi3_0 - p->chi3_0;
     acc += p->dchi3_0 - p->dchi3_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->m > 0.0)) return 0;
-    if (!(p->m0 >= 0.0)) return 0;
-    if (!(p->m1 >= 0.0)) return 0;
-    if (!(p->m2 >= 0.0)) return 0;
-    if (!(p->m3 >= 0.0)) return 0;
-    if (!(p->m4 >= 0.0)) return 0;
-    if (!(p->g > 0.0)) return 0;
-    if (!(p->kp > 0.0)) return 0;
-    if (!(p->kd >= 0.0)) return 0;
-    if (!(p->T1_max > 0.0)) return 0;
-    if (!(p->T2_max > 0.0)) return 0;
-    if (!(p->T3_max > 0.0)) return 0;
-    if (!(p->T4_max > 0.0)) return 0;
+    if (!(acc == 0.0)) {
+        return 0;
+    }
+    if (!(p->m > 0.0)) {
+        return 0;
+    }
+    if (!(p->m0 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m1 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m3 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->m4 >= 0.0)) {
+        return 0;
+    }
+    if (!(p->g > 0.0)) {
+        return 0;
+    }
+    if (!(p->kp > 0.0)) {
+        return 0;
+    }
+    if (!(p->kd >= 0.0)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->T3_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->T4_max > 0.0)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -198,7 +172,7 @@ static int spidercrane4_jsc_double_measurement_ok(const spidercrane4_jsc_double_
     acc += m->x03_ref - m->x03_ref;
     acc += m->dx03_ref - m->dx03_ref;
     acc += m->ddx03_ref - m->ddx03_ref;
-    return acc == 0;
+    return acc == 0.0;
 }
 
 int spidercrane4_jsc_double_init(spidercrane4_jsc_double_state_t *s, const spidercrane4_jsc_double_params_t *p)
@@ -234,10 +208,170 @@ static void spidercrane4_jsc_double_safe_output(spidercrane4_jsc_double_output_t
 int spidercrane4_jsc_double_step(spidercrane4_jsc_double_state_t *s, const spidercrane4_jsc_double_params_t *p,
     const spidercrane4_jsc_double_measurement_t *m, spidercrane4_jsc_double_output_t *out)
 {
-    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83, w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95, w96, w97, w98, w99, w100, w101, w102, w103, w104, w105, w106, w107, w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118, w119, w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130, w131, w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142, w143, w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155, w156, w157, w158, w159;
+    double w0;
+    double w1;
+    double w2;
+    double w3;
+    double w4;
+    double w5;
+    double w6;
+    double w7;
+    double w8;
+    double w9;
+    double w10;
+    double w11;
+    double w12;
+    double w13;
+    double w14;
+    double w15;
+    double w16;
+    double w17;
+    double w18;
+    double w19;
+    double w20;
+    double w21;
+    double w22;
+    double w23;
+    double w24;
+    double w25;
+    double w26;
+    double w27;
+    double w28;
+    double w29;
+    double w30;
+    double w31;
+    double w32;
+    double w33;
+    double w34;
+    double w35;
+    double w36;
+    double w37;
+    double w38;
+    double w39;
+    double w40;
+    double w41;
+    double w42;
+    double w43;
+    double w44;
+    double w45;
+    double w46;
+    double w47;
+    double w48;
+    double w49;
+    double w50;
+    double w51;
+    double w52;
+    double w53;
+    double w54;
+    double w55;
+    double w56;
+    double w57;
+    double w58;
+    double w59;
+    double w60;
+    double w61;
+    double w62;
+    double w63;
+    double w64;
+    double w65;
+    double w66;
+    double w67;
+    double w68;
+    double w69;
+    double w70;
+    double w71;
+    double w72;
+    double w73;
+    double w74;
+    double w75;
+    double w76;
+    double w77;
+    double w78;
+    double w79;
+    double w80;
+    double w81;
+    double w82;
+    double w83;
+    double w84;
+    double w85;
+    double w86;
+    double w87;
+    double w88;
+    double w89;
+    double w90;
+    double w91;
+    double w92;
+    double w93;
+    double w94;
+    double w95;
+    double w96;
+    double w97;
+    double w98;
+    double w99;
+    double w100;
+    double w101;
+    double w102;
+    double w103;
+    double w104;
+    double w105;
+    double w106;
+    double w107;
+    double w108;
+    double w109;
+    double w110;
+    double w111;
+    double w112;
+    double w113;
+    double w114;
+    double w115;
+    double w116;
+    double w117;
+    double w118;
+    double w119;
+    double w120;
+    double w121;
+    double w122;
+    double w123;
+    double w124;
+    double w125;
+    double w126;
+    double w127;
+    double w128;
+    double w129;
+    double w130;
+    double w131;
+    double w132;
+    double w133;
+    double w134;
+    double w135;
+    double w136;
+    double w137;
+    double w138;
+    double w139;
+    double w140;
+    double w141;
+    double w142;
+    double w143;
+    double w144;
+    double w145;
+    double w146;
+    double w147;
+    double w148;
+    double w149;
+    double w150;
+    double w151;
+    double w152;
+    double w153;
+    double w154;
+    double w155;
+    double w156;
+    double w157;
+    double w158;
+    double w159;
     double u_[4];
     double z_[6];
-    double st_[1], acc = 0.0;
+    double st_[1];
+    double acc = 0.0;
     int i;
     if (spidercrane4_jsc_double_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         spidercrane4_jsc_double_safe_output(out);
@@ -1484,22 +1618,22 @@ int spidercrane4_jsc_double_step(spidercrane4_jsc_double_state_t *s, const spide
     w88 = w88 - w35;
     w88 = w108 * w88;
     w129 = w129 - w88;
-    w88 = (double)(w0 < w129);
+    w88 = (w0 < w129) ? 1.0 : 0.0;
     w35 = (w88 != 0.0) ? w0 : 0.0;
-    w88 = (double)(w88 == 0.0);
+    w88 = (w88 == 0.0) ? 1.0 : 0.0;
     w42 = -w0;
-    w42 = (double)(w129 < w42);
+    w42 = (w129 < w42) ? 1.0 : 0.0;
     w31 = -w0;
     w31 = (w42 != 0.0) ? w31 : 0.0;
-    w42 = (double)(w42 == 0.0);
+    w42 = (w42 == 0.0) ? 1.0 : 0.0;
     w42 = (w42 != 0.0) ? w129 : 0.0;
     w31 = w31 + w42;
     w88 = (w88 != 0.0) ? w31 : 0.0;
     w35 = w35 + w88;
     w88 = floor(w129);
     w88 = w129 - w88;
-    w31 = (double)(w88 < w11);
-    w31 = (double)(w31 == 0.0);
+    w31 = (w88 < w11) ? 1.0 : 0.0;
+    w31 = (w31 == 0.0) ? 1.0 : 0.0;
     w31 = (w31 != 0.0) ? w88 : 0.0;
     w35 = w35 + w31;
     u_[0] = w35;
@@ -1558,22 +1692,22 @@ int spidercrane4_jsc_double_step(spidercrane4_jsc_double_state_t *s, const spide
     w42 = w42 - w154;
     w42 = w108 * w42;
     w37 = w37 - w42;
-    w42 = (double)(w35 < w37);
+    w42 = (w35 < w37) ? 1.0 : 0.0;
     w154 = (w42 != 0.0) ? w35 : 0.0;
-    w42 = (double)(w42 == 0.0);
+    w42 = (w42 == 0.0) ? 1.0 : 0.0;
     w31 = -w35;
-    w31 = (double)(w37 < w31);
+    w31 = (w37 < w31) ? 1.0 : 0.0;
     w88 = -w35;
     w88 = (w31 != 0.0) ? w88 : 0.0;
-    w31 = (double)(w31 == 0.0);
+    w31 = (w31 == 0.0) ? 1.0 : 0.0;
     w31 = (w31 != 0.0) ? w37 : 0.0;
     w88 = w88 + w31;
     w42 = (w42 != 0.0) ? w88 : 0.0;
     w154 = w154 + w42;
     w42 = floor(w37);
     w42 = w37 - w42;
-    w88 = (double)(w42 < w11);
-    w88 = (double)(w88 == 0.0);
+    w88 = (w42 < w11) ? 1.0 : 0.0;
+    w88 = (w88 == 0.0) ? 1.0 : 0.0;
     w88 = (w88 != 0.0) ? w42 : 0.0;
     w154 = w154 + w88;
     u_[1] = w154;
@@ -1632,22 +1766,22 @@ int spidercrane4_jsc_double_step(spidercrane4_jsc_double_state_t *s, const spide
     w31 = w31 - w88;
     w31 = w108 * w31;
     w12 = w12 - w31;
-    w31 = (double)(w154 < w12);
+    w31 = (w154 < w12) ? 1.0 : 0.0;
     w88 = (w31 != 0.0) ? w154 : 0.0;
-    w31 = (double)(w31 == 0.0);
+    w31 = (w31 == 0.0) ? 1.0 : 0.0;
     w21 = -w154;
-    w21 = (double)(w12 < w21);
+    w21 = (w12 < w21) ? 1.0 : 0.0;
     w42 = -w154;
     w42 = (w21 != 0.0) ? w42 : 0.0;
-    w21 = (double)(w21 == 0.0);
+    w21 = (w21 == 0.0) ? 1.0 : 0.0;
     w21 = (w21 != 0.0) ? w12 : 0.0;
     w42 = w42 + w21;
     w31 = (w31 != 0.0) ? w42 : 0.0;
     w88 = w88 + w31;
     w31 = floor(w12);
     w31 = w12 - w31;
-    w42 = (double)(w31 < w11);
-    w42 = (double)(w42 == 0.0);
+    w42 = (w31 < w11) ? 1.0 : 0.0;
+    w42 = (w42 == 0.0) ? 1.0 : 0.0;
     w42 = (w42 != 0.0) ? w31 : 0.0;
     w88 = w88 + w42;
     u_[2] = w88;
@@ -1755,22 +1889,22 @@ int spidercrane4_jsc_double_step(spidercrane4_jsc_double_state_t *s, const spide
     w20 = w20 - w21;
     w108 = w108 * w20;
     w132 = w132 - w108;
-    w108 = (double)(w88 < w132);
+    w108 = (w88 < w132) ? 1.0 : 0.0;
     w20 = (w108 != 0.0) ? w88 : 0.0;
-    w108 = (double)(w108 == 0.0);
+    w108 = (w108 == 0.0) ? 1.0 : 0.0;
     w21 = -w88;
-    w21 = (double)(w132 < w21);
+    w21 = (w132 < w21) ? 1.0 : 0.0;
     w131 = -w88;
     w131 = (w21 != 0.0) ? w131 : 0.0;
-    w21 = (double)(w21 == 0.0);
+    w21 = (w21 == 0.0) ? 1.0 : 0.0;
     w21 = (w21 != 0.0) ? w132 : 0.0;
     w131 = w131 + w21;
     w108 = (w108 != 0.0) ? w131 : 0.0;
     w20 = w20 + w108;
     w108 = floor(w132);
     w108 = w132 - w108;
-    w11 = (double)(w108 < w11);
-    w11 = (double)(w11 == 0.0);
+    w11 = (w108 < w11) ? 1.0 : 0.0;
+    w11 = (w11 == 0.0) ? 1.0 : 0.0;
     w11 = (w11 != 0.0) ? w108 : 0.0;
     w20 = w20 + w11;
     u_[3] = w20;
@@ -1830,30 +1964,34 @@ int spidercrane4_jsc_double_step(spidercrane4_jsc_double_state_t *s, const spide
     w84 = w84 + w20;
     z_[5] = w84;
     w84 = 8192.0;
-    w20 = (double)(w0 < w129);
+    w20 = (w0 < w129) ? 1.0 : 0.0;
     w0 = -w0;
-    w129 = (double)(w129 < w0);
-    w20 = (double)(w20 != 0.0 || w129 != 0.0);
-    w129 = (double)(w35 < w37);
+    w129 = (w129 < w0) ? 1.0 : 0.0;
+    w20 = (w20 != 0.0 || w129 != 0.0) ? 1.0 : 0.0;
+    w129 = (w35 < w37) ? 1.0 : 0.0;
     w35 = -w35;
-    w37 = (double)(w37 < w35);
-    w129 = (double)(w129 != 0.0 || w37 != 0.0);
-    w20 = (double)(w20 != 0.0 || w129 != 0.0);
-    w129 = (double)(w154 < w12);
+    w37 = (w37 < w35) ? 1.0 : 0.0;
+    w129 = (w129 != 0.0 || w37 != 0.0) ? 1.0 : 0.0;
+    w20 = (w20 != 0.0 || w129 != 0.0) ? 1.0 : 0.0;
+    w129 = (w154 < w12) ? 1.0 : 0.0;
     w154 = -w154;
-    w12 = (double)(w12 < w154);
-    w129 = (double)(w129 != 0.0 || w12 != 0.0);
-    w20 = (double)(w20 != 0.0 || w129 != 0.0);
-    w129 = (double)(w88 < w132);
+    w12 = (w12 < w154) ? 1.0 : 0.0;
+    w129 = (w129 != 0.0 || w12 != 0.0) ? 1.0 : 0.0;
+    w20 = (w20 != 0.0 || w129 != 0.0) ? 1.0 : 0.0;
+    w129 = (w88 < w132) ? 1.0 : 0.0;
     w88 = -w88;
-    w132 = (double)(w132 < w88);
-    w129 = (double)(w129 != 0.0 || w132 != 0.0);
-    w20 = (double)(w20 != 0.0 || w129 != 0.0);
+    w132 = (w132 < w88) ? 1.0 : 0.0;
+    w129 = (w129 != 0.0 || w132 != 0.0) ? 1.0 : 0.0;
+    w20 = (w20 != 0.0 || w129 != 0.0) ? 1.0 : 0.0;
     w84 = w84 * w20;
     st_[0] = w84;
-    for (i = 0; i < 4; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 6; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 4; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 6; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0) || !(st_[0] >= 0.0 && st_[0] <= 65535.0)) {
         spidercrane4_jsc_double_safe_output(out);
         return SPIDERCRANE4_JSC_DOUBLE_BAD_RESULT;
     }

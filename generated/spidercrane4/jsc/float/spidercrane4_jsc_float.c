@@ -18,101 +18,47 @@ static uint32_t spidercrane4_jsc_float_mix(uint32_t h, uint32_t word)
 static uint32_t spidercrane4_jsc_float_params_hash(const spidercrane4_jsc_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m0;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m1;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m2;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m3;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->m4;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->g;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k1;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k2;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k3;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k4;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kq1;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kq2;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kp;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kd;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T1_max;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T2_max;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T3_max;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T4_max;
-        h = spidercrane4_jsc_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->m;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->m0;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->m1;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->m2;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->m3;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->m4;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->g;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->k1;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->k2;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->k3;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->k4;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->kq1;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->kq2;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->kp;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->kd;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->T1_max;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->T2_max;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->T3_max;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
+    word.value = p->T4_max;
+    h = spidercrane4_jsc_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -148,20 +94,48 @@ static int spidercrane4_jsc_float_params_ok(const spidercrane4_jsc_float_params_
     acc += p->dchi2_0 - p->dchi2_0;
     acc += p->chi3_0 - p->chi3_0;
     acc += p->dchi3_0 - p->dchi3_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->m > 0.0e+00f)) return 0;
-    if (!(p->m0 >= 0.0e+00f)) return 0;
-    if (!(p->m1 >= 0.0e+00f)) return 0;
-    if (!(p->m2 >= 0.0e+00f)) return 0;
-    if (!(p->m3 >= 0.0e+00f)) return 0;
-    if (!(p->m4 >= 0.0e+00f)) return 0;
-    if (!(p->g > 0.0e+00f)) return 0;
-    if (!(p->kp > 0.0e+00f)) return 0;
-    if (!(p->kd >= 0.0e+00f)) return 0;
-    if (!(p->T1_max > 0.0e+00f)) return 0;
-    if (!(p->T2_max > 0.0e+00f)) return 0;
-    if (!(p->T3_max > 0.0e+00f)) return 0;
-    if (!(p->T4_max > 0.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m0 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m1 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m2 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m3 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->m4 >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->g > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->kp > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->kd >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T1_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T2_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T3_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T4_max > 0.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -198,7 +172,7 @@ static int spidercrane4_jsc_float_measurement_ok(const spidercrane4_jsc_float_me
     acc += m->x03_ref - m->x03_ref;
     acc += m->dx03_ref - m->dx03_ref;
     acc += m->ddx03_ref - m->ddx03_ref;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int spidercrane4_jsc_float_init(spidercrane4_jsc_float_state_t *s, const spidercrane4_jsc_float_params_t *p)
@@ -234,10 +208,170 @@ static void spidercrane4_jsc_float_safe_output(spidercrane4_jsc_float_output_t *
 int spidercrane4_jsc_float_step(spidercrane4_jsc_float_state_t *s, const spidercrane4_jsc_float_params_t *p,
     const spidercrane4_jsc_float_measurement_t *m, spidercrane4_jsc_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83, w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95, w96, w97, w98, w99, w100, w101, w102, w103, w104, w105, w106, w107, w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118, w119, w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130, w131, w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142, w143, w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155, w156, w157, w158, w159;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
+    float w8;
+    float w9;
+    float w10;
+    float w11;
+    float w12;
+    float w13;
+    float w14;
+    float w15;
+    float w16;
+    float w17;
+    float w18;
+    float w19;
+    float w20;
+    float w21;
+    float w22;
+    float w23;
+    float w24;
+    float w25;
+    float w26;
+    float w27;
+    float w28;
+    float w29;
+    float w30;
+    float w31;
+    float w32;
+    float w33;
+    float w34;
+    float w35;
+    float w36;
+    float w37;
+    float w38;
+    float w39;
+    float w40;
+    float w41;
+    float w42;
+    float w43;
+    float w44;
+    float w45;
+    float w46;
+    float w47;
+    float w48;
+    float w49;
+    float w50;
+    float w51;
+    float w52;
+    float w53;
+    float w54;
+    float w55;
+    float w56;
+    float w57;
+    float w58;
+    float w59;
+    float w60;
+    float w61;
+    float w62;
+    float w63;
+    float w64;
+    float w65;
+    float w66;
+    float w67;
+    float w68;
+    float w69;
+    float w70;
+    float w71;
+    float w72;
+    float w73;
+    float w74;
+    float w75;
+    float w76;
+    float w77;
+    float w78;
+    float w79;
+    float w80;
+    float w81;
+    float w82;
+    float w83;
+    float w84;
+    float w85;
+    float w86;
+    float w87;
+    float w88;
+    float w89;
+    float w90;
+    float w91;
+    float w92;
+    float w93;
+    float w94;
+    float w95;
+    float w96;
+    float w97;
+    float w98;
+    float w99;
+    float w100;
+    float w101;
+    float w102;
+    float w103;
+    float w104;
+    float w105;
+    float w106;
+    float w107;
+    float w108;
+    float w109;
+    float w110;
+    float w111;
+    float w112;
+    float w113;
+    float w114;
+    float w115;
+    float w116;
+    float w117;
+    float w118;
+    float w119;
+    float w120;
+    float w121;
+    float w122;
+    float w123;
+    float w124;
+    float w125;
+    float w126;
+    float w127;
+    float w128;
+    float w129;
+    float w130;
+    float w131;
+    float w132;
+    float w133;
+    float w134;
+    float w135;
+    float w136;
+    float w137;
+    float w138;
+    float w139;
+    float w140;
+    float w141;
+    float w142;
+    float w143;
+    float w144;
+    float w145;
+    float w146;
+    float w147;
+    float w148;
+    float w149;
+    float w150;
+    float w151;
+    float w152;
+    float w153;
+    float w154;
+    float w155;
+    float w156;
+    float w157;
+    float w158;
+    float w159;
     float u_[4];
     float z_[6];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (spidercrane4_jsc_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         spidercrane4_jsc_float_safe_output(out);
@@ -1484,22 +1618,22 @@ int spidercrane4_jsc_float_step(spidercrane4_jsc_float_state_t *s, const spiderc
     w88 = w88 - w35;
     w88 = w108 * w88;
     w129 = w129 - w88;
-    w88 = (float)(w0 < w129);
+    w88 = (w0 < w129) ? 1.0e+00f : 0.0e+00f;
     w35 = (w88 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w88 = (float)(w88 == 0.0e+00f);
+    w88 = (w88 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w42 = -w0;
-    w42 = (float)(w129 < w42);
+    w42 = (w129 < w42) ? 1.0e+00f : 0.0e+00f;
     w31 = -w0;
     w31 = (w42 != 0.0e+00f) ? w31 : 0.0e+00f;
-    w42 = (float)(w42 == 0.0e+00f);
+    w42 = (w42 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w42 = (w42 != 0.0e+00f) ? w129 : 0.0e+00f;
     w31 = w31 + w42;
     w88 = (w88 != 0.0e+00f) ? w31 : 0.0e+00f;
     w35 = w35 + w88;
     w88 = floorf(w129);
     w88 = w129 - w88;
-    w31 = (float)(w88 < w11);
-    w31 = (float)(w31 == 0.0e+00f);
+    w31 = (w88 < w11) ? 1.0e+00f : 0.0e+00f;
+    w31 = (w31 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w31 = (w31 != 0.0e+00f) ? w88 : 0.0e+00f;
     w35 = w35 + w31;
     u_[0] = w35;
@@ -1558,22 +1692,22 @@ int spidercrane4_jsc_float_step(spidercrane4_jsc_float_state_t *s, const spiderc
     w42 = w42 - w154;
     w42 = w108 * w42;
     w37 = w37 - w42;
-    w42 = (float)(w35 < w37);
+    w42 = (w35 < w37) ? 1.0e+00f : 0.0e+00f;
     w154 = (w42 != 0.0e+00f) ? w35 : 0.0e+00f;
-    w42 = (float)(w42 == 0.0e+00f);
+    w42 = (w42 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w31 = -w35;
-    w31 = (float)(w37 < w31);
+    w31 = (w37 < w31) ? 1.0e+00f : 0.0e+00f;
     w88 = -w35;
     w88 = (w31 != 0.0e+00f) ? w88 : 0.0e+00f;
-    w31 = (float)(w31 == 0.0e+00f);
+    w31 = (w31 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w31 = (w31 != 0.0e+00f) ? w37 : 0.0e+00f;
     w88 = w88 + w31;
     w42 = (w42 != 0.0e+00f) ? w88 : 0.0e+00f;
     w154 = w154 + w42;
     w42 = floorf(w37);
     w42 = w37 - w42;
-    w88 = (float)(w42 < w11);
-    w88 = (float)(w88 == 0.0e+00f);
+    w88 = (w42 < w11) ? 1.0e+00f : 0.0e+00f;
+    w88 = (w88 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w88 = (w88 != 0.0e+00f) ? w42 : 0.0e+00f;
     w154 = w154 + w88;
     u_[1] = w154;
@@ -1632,22 +1766,22 @@ int spidercrane4_jsc_float_step(spidercrane4_jsc_float_state_t *s, const spiderc
     w31 = w31 - w88;
     w31 = w108 * w31;
     w12 = w12 - w31;
-    w31 = (float)(w154 < w12);
+    w31 = (w154 < w12) ? 1.0e+00f : 0.0e+00f;
     w88 = (w31 != 0.0e+00f) ? w154 : 0.0e+00f;
-    w31 = (float)(w31 == 0.0e+00f);
+    w31 = (w31 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w21 = -w154;
-    w21 = (float)(w12 < w21);
+    w21 = (w12 < w21) ? 1.0e+00f : 0.0e+00f;
     w42 = -w154;
     w42 = (w21 != 0.0e+00f) ? w42 : 0.0e+00f;
-    w21 = (float)(w21 == 0.0e+00f);
+    w21 = (w21 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w21 = (w21 != 0.0e+00f) ? w12 : 0.0e+00f;
     w42 = w42 + w21;
     w31 = (w31 != 0.0e+00f) ? w42 : 0.0e+00f;
     w88 = w88 + w31;
     w31 = floorf(w12);
     w31 = w12 - w31;
-    w42 = (float)(w31 < w11);
-    w42 = (float)(w42 == 0.0e+00f);
+    w42 = (w31 < w11) ? 1.0e+00f : 0.0e+00f;
+    w42 = (w42 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w42 = (w42 != 0.0e+00f) ? w31 : 0.0e+00f;
     w88 = w88 + w42;
     u_[2] = w88;
@@ -1755,22 +1889,22 @@ int spidercrane4_jsc_float_step(spidercrane4_jsc_float_state_t *s, const spiderc
     w20 = w20 - w21;
     w108 = w108 * w20;
     w132 = w132 - w108;
-    w108 = (float)(w88 < w132);
+    w108 = (w88 < w132) ? 1.0e+00f : 0.0e+00f;
     w20 = (w108 != 0.0e+00f) ? w88 : 0.0e+00f;
-    w108 = (float)(w108 == 0.0e+00f);
+    w108 = (w108 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w21 = -w88;
-    w21 = (float)(w132 < w21);
+    w21 = (w132 < w21) ? 1.0e+00f : 0.0e+00f;
     w131 = -w88;
     w131 = (w21 != 0.0e+00f) ? w131 : 0.0e+00f;
-    w21 = (float)(w21 == 0.0e+00f);
+    w21 = (w21 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w21 = (w21 != 0.0e+00f) ? w132 : 0.0e+00f;
     w131 = w131 + w21;
     w108 = (w108 != 0.0e+00f) ? w131 : 0.0e+00f;
     w20 = w20 + w108;
     w108 = floorf(w132);
     w108 = w132 - w108;
-    w11 = (float)(w108 < w11);
-    w11 = (float)(w11 == 0.0e+00f);
+    w11 = (w108 < w11) ? 1.0e+00f : 0.0e+00f;
+    w11 = (w11 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w11 = (w11 != 0.0e+00f) ? w108 : 0.0e+00f;
     w20 = w20 + w11;
     u_[3] = w20;
@@ -1830,30 +1964,34 @@ int spidercrane4_jsc_float_step(spidercrane4_jsc_float_state_t *s, const spiderc
     w84 = w84 + w20;
     z_[5] = w84;
     w84 = 8.192e+03f;
-    w20 = (float)(w0 < w129);
+    w20 = (w0 < w129) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w129 = (float)(w129 < w0);
-    w20 = (float)(w20 != 0.0e+00f || w129 != 0.0e+00f);
-    w129 = (float)(w35 < w37);
+    w129 = (w129 < w0) ? 1.0e+00f : 0.0e+00f;
+    w20 = (w20 != 0.0e+00f || w129 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w129 = (w35 < w37) ? 1.0e+00f : 0.0e+00f;
     w35 = -w35;
-    w37 = (float)(w37 < w35);
-    w129 = (float)(w129 != 0.0e+00f || w37 != 0.0e+00f);
-    w20 = (float)(w20 != 0.0e+00f || w129 != 0.0e+00f);
-    w129 = (float)(w154 < w12);
+    w37 = (w37 < w35) ? 1.0e+00f : 0.0e+00f;
+    w129 = (w129 != 0.0e+00f || w37 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w20 = (w20 != 0.0e+00f || w129 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w129 = (w154 < w12) ? 1.0e+00f : 0.0e+00f;
     w154 = -w154;
-    w12 = (float)(w12 < w154);
-    w129 = (float)(w129 != 0.0e+00f || w12 != 0.0e+00f);
-    w20 = (float)(w20 != 0.0e+00f || w129 != 0.0e+00f);
-    w129 = (float)(w88 < w132);
+    w12 = (w12 < w154) ? 1.0e+00f : 0.0e+00f;
+    w129 = (w129 != 0.0e+00f || w12 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w20 = (w20 != 0.0e+00f || w129 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w129 = (w88 < w132) ? 1.0e+00f : 0.0e+00f;
     w88 = -w88;
-    w132 = (float)(w132 < w88);
-    w129 = (float)(w129 != 0.0e+00f || w132 != 0.0e+00f);
-    w20 = (float)(w20 != 0.0e+00f || w129 != 0.0e+00f);
+    w132 = (w132 < w88) ? 1.0e+00f : 0.0e+00f;
+    w129 = (w129 != 0.0e+00f || w132 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w20 = (w20 != 0.0e+00f || w129 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w84 = w84 * w20;
     st_[0] = w84;
-    for (i = 0; i < 4; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 6; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 4; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 6; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         spidercrane4_jsc_float_safe_output(out);
         return SPIDERCRANE4_JSC_FLOAT_BAD_RESULT;
     }

@@ -18,46 +18,25 @@ static uint32_t unicycle_dfl_double_mix(uint32_t h, uint32_t word)
 static uint32_t unicycle_dfl_double_params_hash(const unicycle_dfl_double_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k1;
-        h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k2;
-        h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k3;
-        h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k4;
-        h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->gamma_min;
-        h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->gamma_reset;
-        h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->v_max;
-        h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->w_max;
-        h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { double value; uint64_t bits; } word;
+    word.value = p->k1;
+    h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k2;
+    h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k3;
+    h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k4;
+    h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->gamma_min;
+    h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->gamma_reset;
+    h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->v_max;
+    h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->w_max;
+    h = unicycle_dfl_double_mix(unicycle_dfl_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     (void)p;
     return h;
 }
@@ -77,11 +56,21 @@ static int unicycle_dfl_double_params_ok(const unicycle_dfl_double_params_t *p)
     acc += p->v_max - p->v_max;
     acc += p->w_max - p->w_max;
     acc += p->gamma_0 - p->gamma_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->gamma_min > 0.0)) return 0;
-    if (!(p->gamma_reset > 0.0)) return 0;
-    if (!(p->v_max > 0.0)) return 0;
-    if (!(p->w_max > 0.0)) return 0;
+    if (!(acc == 0.0)) {
+        return 0;
+    }
+    if (!(p->gamma_min > 0.0)) {
+        return 0;
+    }
+    if (!(p->gamma_reset > 0.0)) {
+        return 0;
+    }
+    if (!(p->v_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->w_max > 0.0)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -97,7 +86,7 @@ static int unicycle_dfl_double_measurement_ok(const unicycle_dfl_double_measurem
     acc += m->x2_ref - m->x2_ref;
     acc += m->dx2_ref - m->dx2_ref;
     acc += m->ddx2_ref - m->ddx2_ref;
-    return acc == 0;
+    return acc == 0.0;
 }
 
 int unicycle_dfl_double_init(unicycle_dfl_double_state_t *s, const unicycle_dfl_double_params_t *p)
@@ -126,10 +115,30 @@ static void unicycle_dfl_double_safe_output(unicycle_dfl_double_output_t *out)
 int unicycle_dfl_double_step(unicycle_dfl_double_state_t *s, const unicycle_dfl_double_params_t *p,
     const unicycle_dfl_double_measurement_t *m, unicycle_dfl_double_output_t *out)
 {
-    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19;
+    double w0;
+    double w1;
+    double w2;
+    double w3;
+    double w4;
+    double w5;
+    double w6;
+    double w7;
+    double w8;
+    double w9;
+    double w10;
+    double w11;
+    double w12;
+    double w13;
+    double w14;
+    double w15;
+    double w16;
+    double w17;
+    double w18;
+    double w19;
     double u_[2];
     double z_[1];
-    double st_[1], acc = 0.0;
+    double st_[1];
+    double acc = 0.0;
     int i;
     if (unicycle_dfl_double_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         unicycle_dfl_double_safe_output(out);
@@ -145,29 +154,29 @@ int unicycle_dfl_double_step(unicycle_dfl_double_state_t *s, const unicycle_dfl_
     w1 = s->gamma;
     w2 = fabs(w1);
     w3 = p->gamma_min;
-    w2 = (double)(w2 < w3);
+    w2 = (w2 < w3) ? 1.0 : 0.0;
     w3 = 0.0;
-    w3 = (double)(w1 < w3);
+    w3 = (w1 < w3) ? 1.0 : 0.0;
     w4 = -1.0;
     w4 = (w3 != 0.0) ? w4 : 0.0;
-    w3 = (double)(w3 == 0.0);
+    w3 = (w3 == 0.0) ? 1.0 : 0.0;
     w5 = 1.0;
     w3 = (w3 != 0.0) ? w5 : 0.0;
     w4 = w4 + w3;
     w3 = p->gamma_reset;
     w4 = w4 * w3;
     w4 = (w2 != 0.0) ? w4 : 0.0;
-    w2 = (double)(w2 == 0.0);
+    w2 = (w2 == 0.0) ? 1.0 : 0.0;
     w2 = (w2 != 0.0) ? w1 : 0.0;
     w4 = w4 + w2;
-    w2 = (double)(w0 < w4);
+    w2 = (w0 < w4) ? 1.0 : 0.0;
     w1 = (w2 != 0.0) ? w0 : 0.0;
-    w2 = (double)(w2 == 0.0);
+    w2 = (w2 == 0.0) ? 1.0 : 0.0;
     w3 = -w0;
-    w3 = (double)(w4 < w3);
+    w3 = (w4 < w3) ? 1.0 : 0.0;
     w5 = -w0;
     w5 = (w3 != 0.0) ? w5 : 0.0;
-    w3 = (double)(w3 == 0.0);
+    w3 = (w3 == 0.0) ? 1.0 : 0.0;
     w3 = (w3 != 0.0) ? w4 : 0.0;
     w5 = w5 + w3;
     w2 = (w2 != 0.0) ? w5 : 0.0;
@@ -175,8 +184,8 @@ int unicycle_dfl_double_step(unicycle_dfl_double_state_t *s, const unicycle_dfl_
     w2 = floor(w4);
     w2 = w4 - w2;
     w5 = 2.0;
-    w3 = (double)(w2 < w5);
-    w3 = (double)(w3 == 0.0);
+    w3 = (w2 < w5) ? 1.0 : 0.0;
+    w3 = (w3 == 0.0) ? 1.0 : 0.0;
     w3 = (w3 != 0.0) ? w2 : 0.0;
     w1 = w1 + w3;
     u_[0] = w1;
@@ -216,22 +225,22 @@ int unicycle_dfl_double_step(unicycle_dfl_double_state_t *s, const unicycle_dfl_
     w14 = w14 * w16;
     w8 = w8 - w14;
     w8 = w8 / w4;
-    w14 = (double)(w1 < w8);
+    w14 = (w1 < w8) ? 1.0 : 0.0;
     w17 = (w14 != 0.0) ? w1 : 0.0;
-    w14 = (double)(w14 == 0.0);
+    w14 = (w14 == 0.0) ? 1.0 : 0.0;
     w18 = -w1;
-    w18 = (double)(w8 < w18);
+    w18 = (w8 < w18) ? 1.0 : 0.0;
     w19 = -w1;
     w19 = (w18 != 0.0) ? w19 : 0.0;
-    w18 = (double)(w18 == 0.0);
+    w18 = (w18 == 0.0) ? 1.0 : 0.0;
     w18 = (w18 != 0.0) ? w8 : 0.0;
     w19 = w19 + w18;
     w14 = (w14 != 0.0) ? w19 : 0.0;
     w17 = w17 + w14;
     w14 = floor(w8);
     w8 = w8 - w14;
-    w5 = (double)(w8 < w5);
-    w5 = (double)(w5 == 0.0);
+    w5 = (w8 < w5) ? 1.0 : 0.0;
+    w5 = (w5 == 0.0) ? 1.0 : 0.0;
     w5 = (w5 != 0.0) ? w8 : 0.0;
     w17 = w17 + w5;
     u_[1] = w17;
@@ -253,10 +262,10 @@ int unicycle_dfl_double_step(unicycle_dfl_double_state_t *s, const unicycle_dfl_
     w17 = w4 + w17;
     z_[0] = w17;
     w17 = 8192.0;
-    w5 = (double)(w0 < w4);
+    w5 = (w0 < w4) ? 1.0 : 0.0;
     w0 = -w0;
-    w0 = (double)(w4 < w0);
-    w5 = (double)(w5 != 0.0 || w0 != 0.0);
+    w0 = (w4 < w0) ? 1.0 : 0.0;
+    w5 = (w5 != 0.0 || w0 != 0.0) ? 1.0 : 0.0;
     w7 = w4 * w7;
     w7 = w7 - w9;
     w2 = w2 * w7;
@@ -269,16 +278,20 @@ int unicycle_dfl_double_step(unicycle_dfl_double_state_t *s, const unicycle_dfl_
     w11 = w11 * w16;
     w3 = w3 - w11;
     w3 = w3 / w4;
-    w4 = (double)(w1 < w3);
+    w4 = (w1 < w3) ? 1.0 : 0.0;
     w1 = -w1;
-    w3 = (double)(w3 < w1);
-    w4 = (double)(w4 != 0.0 || w3 != 0.0);
-    w5 = (double)(w5 != 0.0 || w4 != 0.0);
+    w3 = (w3 < w1) ? 1.0 : 0.0;
+    w4 = (w4 != 0.0 || w3 != 0.0) ? 1.0 : 0.0;
+    w5 = (w5 != 0.0 || w4 != 0.0) ? 1.0 : 0.0;
     w17 = w17 * w5;
     st_[0] = w17;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 1; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 1; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0) || !(st_[0] >= 0.0 && st_[0] <= 65535.0)) {
         unicycle_dfl_double_safe_output(out);
         return UNICYCLE_DFL_DOUBLE_BAD_RESULT;
     }

@@ -35,10 +35,18 @@ static uint32_t unicycle_dfl_fixed_params_hash(const unicycle_dfl_fixed_params_t
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int unicycle_dfl_fixed_params_ok(const unicycle_dfl_fixed_params_t *p)
 {
-    if (!(p->gamma_min > 0)) return 0;
-    if (!(p->gamma_reset > 0)) return 0;
-    if (!(p->v_max > 0)) return 0;
-    if (!(p->w_max > 0)) return 0;
+    if (!(p->gamma_min > 0)) {
+        return 0;
+    }
+    if (!(p->gamma_reset > 0)) {
+        return 0;
+    }
+    if (!(p->v_max > 0)) {
+        return 0;
+    }
+    if (!(p->w_max > 0)) {
+        return 0;
+    }
     (void)p;
     return 1;
 }
@@ -65,7 +73,69 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     const unicycle_dfl_fixed_measurement_t *m, unicycle_dfl_fixed_output_t *out)
 {
     unicycle_dfl_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v22, v30, v31, v32, v33, v34, v35, v36, v37, v38, v39, v40, v42, v46, v48, v49, v50, v51, v52, v53, v54, v55, v57, v67, v6 = 0, v13 = 0, v12 = 0, v14 = 0, v18, v19, v23, v41, v43, v44, v45, v47, v56, v58, v59, v60, v61, v62, v63, v64, v68, v76, v77, v78, v79, v80, v82, v83, v84, v85, v27 = 0, v29, v72 = 0, v74;
+    int32_t v0;
+    int32_t v1;
+    int32_t v2;
+    int32_t v3;
+    int32_t v4;
+    int32_t v22;
+    int32_t v30;
+    int32_t v31;
+    int32_t v32;
+    int32_t v33;
+    int32_t v34;
+    int32_t v35;
+    int32_t v36;
+    int32_t v37;
+    int32_t v38;
+    int32_t v39;
+    int32_t v40;
+    int32_t v42;
+    int32_t v46;
+    int32_t v48;
+    int32_t v49;
+    int32_t v50;
+    int32_t v51;
+    int32_t v52;
+    int32_t v53;
+    int32_t v54;
+    int32_t v55;
+    int32_t v57;
+    int32_t v67;
+    int32_t v6 = 0;
+    int32_t v13 = 0;
+    int32_t v12 = 0;
+    int32_t v14 = 0;
+    int32_t v18;
+    int32_t v19;
+    int32_t v23;
+    int32_t v41;
+    int32_t v43;
+    int32_t v44;
+    int32_t v45;
+    int32_t v47;
+    int32_t v56;
+    int32_t v58;
+    int32_t v59;
+    int32_t v60;
+    int32_t v61;
+    int32_t v62;
+    int32_t v63;
+    int32_t v64;
+    int32_t v68;
+    int32_t v76;
+    int32_t v77;
+    int32_t v78;
+    int32_t v79;
+    int32_t v80;
+    int32_t v82;
+    int32_t v83;
+    int32_t v84;
+    int32_t v85;
+    int32_t v27 = 0;
+    int32_t v29;
+    int32_t v72 = 0;
+    int32_t v74;
     int32_t u_[2];
     int32_t z_[1];
     int32_t st_[1];
@@ -163,10 +233,13 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
         || (uint32_t)m->ddx1_ref + 0x80000001u <= 2u
         || (uint32_t)m->x2_ref + 0x80000001u <= 2u
         || (uint32_t)m->dx2_ref + 0x80000001u <= 2u
-        || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u)
+        || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u) {
         status |= UNICYCLE_DFL_FIXED_INPUT_RANGE;
-    if (ctx.div_by_zero || ctx.domain) status |= UNICYCLE_DFL_FIXED_DIV_BY_ZERO;
-    if (ctx.saturations) {
+    }
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
+        status |= UNICYCLE_DFL_FIXED_DIV_BY_ZERO;
+    }
+    if (ctx.saturations != 0u) {
         status |= UNICYCLE_DFL_FIXED_SATURATED;
         s->saturations += ctx.saturations;
     }

@@ -18,46 +18,25 @@ static uint32_t unicycle_dfl_float_mix(uint32_t h, uint32_t word)
 static uint32_t unicycle_dfl_float_params_hash(const unicycle_dfl_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k1;
-        h = unicycle_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k2;
-        h = unicycle_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k3;
-        h = unicycle_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k4;
-        h = unicycle_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->gamma_min;
-        h = unicycle_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->gamma_reset;
-        h = unicycle_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->v_max;
-        h = unicycle_dfl_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->w_max;
-        h = unicycle_dfl_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->k1;
+    h = unicycle_dfl_float_mix(h, word.bits);
+    word.value = p->k2;
+    h = unicycle_dfl_float_mix(h, word.bits);
+    word.value = p->k3;
+    h = unicycle_dfl_float_mix(h, word.bits);
+    word.value = p->k4;
+    h = unicycle_dfl_float_mix(h, word.bits);
+    word.value = p->gamma_min;
+    h = unicycle_dfl_float_mix(h, word.bits);
+    word.value = p->gamma_reset;
+    h = unicycle_dfl_float_mix(h, word.bits);
+    word.value = p->v_max;
+    h = unicycle_dfl_float_mix(h, word.bits);
+    word.value = p->w_max;
+    h = unicycle_dfl_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -77,11 +56,21 @@ static int unicycle_dfl_float_params_ok(const unicycle_dfl_float_params_t *p)
     acc += p->v_max - p->v_max;
     acc += p->w_max - p->w_max;
     acc += p->gamma_0 - p->gamma_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->gamma_min > 0.0e+00f)) return 0;
-    if (!(p->gamma_reset > 0.0e+00f)) return 0;
-    if (!(p->v_max > 0.0e+00f)) return 0;
-    if (!(p->w_max > 0.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->gamma_min > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->gamma_reset > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->v_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->w_max > 0.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -97,7 +86,7 @@ static int unicycle_dfl_float_measurement_ok(const unicycle_dfl_float_measuremen
     acc += m->x2_ref - m->x2_ref;
     acc += m->dx2_ref - m->dx2_ref;
     acc += m->ddx2_ref - m->ddx2_ref;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int unicycle_dfl_float_init(unicycle_dfl_float_state_t *s, const unicycle_dfl_float_params_t *p)
@@ -126,10 +115,30 @@ static void unicycle_dfl_float_safe_output(unicycle_dfl_float_output_t *out)
 int unicycle_dfl_float_step(unicycle_dfl_float_state_t *s, const unicycle_dfl_float_params_t *p,
     const unicycle_dfl_float_measurement_t *m, unicycle_dfl_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
+    float w8;
+    float w9;
+    float w10;
+    float w11;
+    float w12;
+    float w13;
+    float w14;
+    float w15;
+    float w16;
+    float w17;
+    float w18;
+    float w19;
     float u_[2];
     float z_[1];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (unicycle_dfl_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         unicycle_dfl_float_safe_output(out);
@@ -145,29 +154,29 @@ int unicycle_dfl_float_step(unicycle_dfl_float_state_t *s, const unicycle_dfl_fl
     w1 = s->gamma;
     w2 = fabsf(w1);
     w3 = p->gamma_min;
-    w2 = (float)(w2 < w3);
+    w2 = (w2 < w3) ? 1.0e+00f : 0.0e+00f;
     w3 = 0.0e+00f;
-    w3 = (float)(w1 < w3);
+    w3 = (w1 < w3) ? 1.0e+00f : 0.0e+00f;
     w4 = -1.0e+00f;
     w4 = (w3 != 0.0e+00f) ? w4 : 0.0e+00f;
-    w3 = (float)(w3 == 0.0e+00f);
+    w3 = (w3 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w5 = 1.0e+00f;
     w3 = (w3 != 0.0e+00f) ? w5 : 0.0e+00f;
     w4 = w4 + w3;
     w3 = p->gamma_reset;
     w4 = w4 * w3;
     w4 = (w2 != 0.0e+00f) ? w4 : 0.0e+00f;
-    w2 = (float)(w2 == 0.0e+00f);
+    w2 = (w2 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w2 = (w2 != 0.0e+00f) ? w1 : 0.0e+00f;
     w4 = w4 + w2;
-    w2 = (float)(w0 < w4);
+    w2 = (w0 < w4) ? 1.0e+00f : 0.0e+00f;
     w1 = (w2 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w2 = (float)(w2 == 0.0e+00f);
+    w2 = (w2 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w3 = -w0;
-    w3 = (float)(w4 < w3);
+    w3 = (w4 < w3) ? 1.0e+00f : 0.0e+00f;
     w5 = -w0;
     w5 = (w3 != 0.0e+00f) ? w5 : 0.0e+00f;
-    w3 = (float)(w3 == 0.0e+00f);
+    w3 = (w3 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w3 = (w3 != 0.0e+00f) ? w4 : 0.0e+00f;
     w5 = w5 + w3;
     w2 = (w2 != 0.0e+00f) ? w5 : 0.0e+00f;
@@ -175,8 +184,8 @@ int unicycle_dfl_float_step(unicycle_dfl_float_state_t *s, const unicycle_dfl_fl
     w2 = floorf(w4);
     w2 = w4 - w2;
     w5 = 2.0e+00f;
-    w3 = (float)(w2 < w5);
-    w3 = (float)(w3 == 0.0e+00f);
+    w3 = (w2 < w5) ? 1.0e+00f : 0.0e+00f;
+    w3 = (w3 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w3 = (w3 != 0.0e+00f) ? w2 : 0.0e+00f;
     w1 = w1 + w3;
     u_[0] = w1;
@@ -216,22 +225,22 @@ int unicycle_dfl_float_step(unicycle_dfl_float_state_t *s, const unicycle_dfl_fl
     w14 = w14 * w16;
     w8 = w8 - w14;
     w8 = w8 / w4;
-    w14 = (float)(w1 < w8);
+    w14 = (w1 < w8) ? 1.0e+00f : 0.0e+00f;
     w17 = (w14 != 0.0e+00f) ? w1 : 0.0e+00f;
-    w14 = (float)(w14 == 0.0e+00f);
+    w14 = (w14 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w18 = -w1;
-    w18 = (float)(w8 < w18);
+    w18 = (w8 < w18) ? 1.0e+00f : 0.0e+00f;
     w19 = -w1;
     w19 = (w18 != 0.0e+00f) ? w19 : 0.0e+00f;
-    w18 = (float)(w18 == 0.0e+00f);
+    w18 = (w18 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w18 = (w18 != 0.0e+00f) ? w8 : 0.0e+00f;
     w19 = w19 + w18;
     w14 = (w14 != 0.0e+00f) ? w19 : 0.0e+00f;
     w17 = w17 + w14;
     w14 = floorf(w8);
     w8 = w8 - w14;
-    w5 = (float)(w8 < w5);
-    w5 = (float)(w5 == 0.0e+00f);
+    w5 = (w8 < w5) ? 1.0e+00f : 0.0e+00f;
+    w5 = (w5 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w5 = (w5 != 0.0e+00f) ? w8 : 0.0e+00f;
     w17 = w17 + w5;
     u_[1] = w17;
@@ -253,10 +262,10 @@ int unicycle_dfl_float_step(unicycle_dfl_float_state_t *s, const unicycle_dfl_fl
     w17 = w4 + w17;
     z_[0] = w17;
     w17 = 8.192e+03f;
-    w5 = (float)(w0 < w4);
+    w5 = (w0 < w4) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w0 = (float)(w4 < w0);
-    w5 = (float)(w5 != 0.0e+00f || w0 != 0.0e+00f);
+    w0 = (w4 < w0) ? 1.0e+00f : 0.0e+00f;
+    w5 = (w5 != 0.0e+00f || w0 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w7 = w4 * w7;
     w7 = w7 - w9;
     w2 = w2 * w7;
@@ -269,16 +278,20 @@ int unicycle_dfl_float_step(unicycle_dfl_float_state_t *s, const unicycle_dfl_fl
     w11 = w11 * w16;
     w3 = w3 - w11;
     w3 = w3 / w4;
-    w4 = (float)(w1 < w3);
+    w4 = (w1 < w3) ? 1.0e+00f : 0.0e+00f;
     w1 = -w1;
-    w3 = (float)(w3 < w1);
-    w4 = (float)(w4 != 0.0e+00f || w3 != 0.0e+00f);
-    w5 = (float)(w5 != 0.0e+00f || w4 != 0.0e+00f);
+    w3 = (w3 < w1) ? 1.0e+00f : 0.0e+00f;
+    w4 = (w4 != 0.0e+00f || w3 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w5 = (w5 != 0.0e+00f || w4 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w17 = w17 * w5;
     st_[0] = w17;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 1; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 1; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         unicycle_dfl_float_safe_output(out);
         return UNICYCLE_DFL_FLOAT_BAD_RESULT;
     }

@@ -144,7 +144,9 @@ static inline int32_t unicycle_jsc_direct_fixed_sin_binary(uint32_t angle)
 {
     uint32_t quadrant = angle >> 30, position = angle & 0x3FFFFFFFu, index, frac;
     int64_t value;
-    if (quadrant & 1u) position = 0x40000000u - position;
+    if ((quadrant & 1u) != 0u) {
+        position = 0x40000000u - position;
+    }
     index = position >> 22;
     frac = position & 0x3FFFFFu;
     value = unicycle_jsc_direct_fixed_sin_table[index];
@@ -912,7 +914,9 @@ static inline int32_t unicycle_jsc_direct_fixed_sin32(uint32_t angle)
 {
     uint32_t quadrant = angle >> 30, position = angle & 0x3FFFFFFFu, index, frac;
     int32_t value;
-    if (quadrant & 1u) position = 0x40000000u - position;
+    if ((quadrant & 1u) != 0u) {
+        position = 0x40000000u - position;
+    }
     index = position >> 22;
     frac = (position & 0x3FFFFFu) >> 6;
     value = unicycle_jsc_direct_fixed_sin_table[index];

@@ -18,56 +18,29 @@ static uint32_t unicycle_jsc_direct_float_mix(uint32_t h, uint32_t word)
 static uint32_t unicycle_jsc_direct_float_params_hash(const unicycle_jsc_direct_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k1;
-        h = unicycle_jsc_direct_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k2;
-        h = unicycle_jsc_direct_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k3;
-        h = unicycle_jsc_direct_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k4;
-        h = unicycle_jsc_direct_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kp;
-        h = unicycle_jsc_direct_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->eps;
-        h = unicycle_jsc_direct_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->v_max;
-        h = unicycle_jsc_direct_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->w_max;
-        h = unicycle_jsc_direct_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->psi;
-        h = unicycle_jsc_direct_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->wrap;
-        h = unicycle_jsc_direct_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->k1;
+    h = unicycle_jsc_direct_float_mix(h, word.bits);
+    word.value = p->k2;
+    h = unicycle_jsc_direct_float_mix(h, word.bits);
+    word.value = p->k3;
+    h = unicycle_jsc_direct_float_mix(h, word.bits);
+    word.value = p->k4;
+    h = unicycle_jsc_direct_float_mix(h, word.bits);
+    word.value = p->kp;
+    h = unicycle_jsc_direct_float_mix(h, word.bits);
+    word.value = p->eps;
+    h = unicycle_jsc_direct_float_mix(h, word.bits);
+    word.value = p->v_max;
+    h = unicycle_jsc_direct_float_mix(h, word.bits);
+    word.value = p->w_max;
+    h = unicycle_jsc_direct_float_mix(h, word.bits);
+    word.value = p->psi;
+    h = unicycle_jsc_direct_float_mix(h, word.bits);
+    word.value = p->wrap;
+    h = unicycle_jsc_direct_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -94,13 +67,27 @@ static int unicycle_jsc_direct_float_params_ok(const unicycle_jsc_direct_float_p
     acc += p->ptheta_0 - p->ptheta_0;
     acc += p->pchi1_0 - p->pchi1_0;
     acc += p->pchi2_0 - p->pchi2_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->kp > 0.0e+00f)) return 0;
-    if (!(p->eps > 0.0e+00f)) return 0;
-    if (!(p->v_max > 0.0e+00f)) return 0;
-    if (!(p->w_max > 0.0e+00f)) return 0;
-    if (!(p->psi == 0.0e+00f || p->psi == 1.0e+00f || p->psi == 2.0e+00f)) return 0;
-    if (!(p->wrap == 0.0e+00f || p->wrap == 1.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->kp > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->eps > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->v_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->w_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->psi == 0.0e+00f || p->psi == 1.0e+00f || p->psi == 2.0e+00f)) {
+        return 0;
+    }
+    if (!(p->wrap == 0.0e+00f || p->wrap == 1.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -116,7 +103,7 @@ static int unicycle_jsc_direct_float_measurement_ok(const unicycle_jsc_direct_fl
     acc += m->x2_ref - m->x2_ref;
     acc += m->dx2_ref - m->dx2_ref;
     acc += m->ddx2_ref - m->ddx2_ref;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int unicycle_jsc_direct_float_init(unicycle_jsc_direct_float_state_t *s, const unicycle_jsc_direct_float_params_t *p)
@@ -150,10 +137,47 @@ static void unicycle_jsc_direct_float_safe_output(unicycle_jsc_direct_float_outp
 int unicycle_jsc_direct_float_step(unicycle_jsc_direct_float_state_t *s, const unicycle_jsc_direct_float_params_t *p,
     const unicycle_jsc_direct_float_measurement_t *m, unicycle_jsc_direct_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
+    float w8;
+    float w9;
+    float w10;
+    float w11;
+    float w12;
+    float w13;
+    float w14;
+    float w15;
+    float w16;
+    float w17;
+    float w18;
+    float w19;
+    float w20;
+    float w21;
+    float w22;
+    float w23;
+    float w24;
+    float w25;
+    float w26;
+    float w27;
+    float w28;
+    float w29;
+    float w30;
+    float w31;
+    float w32;
+    float w33;
+    float w34;
+    float w35;
+    float w36;
     float u_[2];
     float z_[6];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (unicycle_jsc_direct_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         unicycle_jsc_direct_float_safe_output(out);
@@ -169,14 +193,14 @@ int unicycle_jsc_direct_float_step(unicycle_jsc_direct_float_state_t *s, const u
     w1 = s->chi1;
     w2 = s->chi2;
     w3 = hypotf(w1, w2);
-    w4 = (float)(w0 < w3);
+    w4 = (w0 < w3) ? 1.0e+00f : 0.0e+00f;
     w5 = (w4 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w4 = (float)(w4 == 0.0e+00f);
+    w4 = (w4 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w6 = -w0;
-    w6 = (float)(w3 < w6);
+    w6 = (w3 < w6) ? 1.0e+00f : 0.0e+00f;
     w7 = -w0;
     w7 = (w6 != 0.0e+00f) ? w7 : 0.0e+00f;
-    w6 = (float)(w6 == 0.0e+00f);
+    w6 = (w6 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w6 = (w6 != 0.0e+00f) ? w3 : 0.0e+00f;
     w7 = w7 + w6;
     w4 = (w4 != 0.0e+00f) ? w7 : 0.0e+00f;
@@ -184,20 +208,20 @@ int unicycle_jsc_direct_float_step(unicycle_jsc_direct_float_state_t *s, const u
     w4 = floorf(w3);
     w4 = w3 - w4;
     w7 = 2.0e+00f;
-    w6 = (float)(w4 < w7);
-    w6 = (float)(w6 == 0.0e+00f);
+    w6 = (w4 < w7) ? 1.0e+00f : 0.0e+00f;
+    w6 = (w6 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w6 = (w6 != 0.0e+00f) ? w4 : 0.0e+00f;
     w5 = w5 + w6;
     u_[0] = w5;
     w5 = p->w_max;
     w6 = p->eps;
-    w4 = (float)(w3 <= w6);
-    w8 = (float)(w4 == 0.0e+00f);
+    w4 = (w3 <= w6) ? 1.0e+00f : 0.0e+00f;
+    w8 = (w4 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w9 = p->psi;
     w10 = 0.0e+00f;
-    w11 = (float)(w9 == w10);
+    w11 = (w9 == w10) ? 1.0e+00f : 0.0e+00f;
     w12 = w3 * w3;
-    w13 = (float)(w10 < w12);
+    w13 = (w10 < w12) ? 1.0e+00f : 0.0e+00f;
     w14 = m->ddx2_ref;
     w15 = p->k3;
     w16 = m->x2;
@@ -226,48 +250,48 @@ int unicycle_jsc_direct_float_step(unicycle_jsc_direct_float_state_t *s, const u
     w25 = w2 * w25;
     w18 = w18 - w25;
     w25 = (w13 != 0.0e+00f) ? w12 : 0.0e+00f;
-    w28 = (float)(w13 == 0.0e+00f);
+    w28 = (w13 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w29 = 1.0e+00f;
     w28 = (w28 != 0.0e+00f) ? w29 : 0.0e+00f;
     w25 = w25 + w28;
     w18 = w18 / w25;
     w13 = (w13 != 0.0e+00f) ? w18 : 0.0e+00f;
     w13 = (w11 != 0.0e+00f) ? w13 : 0.0e+00f;
-    w11 = (float)(w11 == 0.0e+00f);
-    w9 = (float)(w9 == w29);
+    w11 = (w11 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w9 = (w9 == w29) ? 1.0e+00f : 0.0e+00f;
     w18 = s->started;
     w25 = 1.0e-02f;
     w28 = w25 * w12;
-    w30 = (float)(w10 < w28);
-    w30 = (float)(w18 != 0.0e+00f && w30 != 0.0e+00f);
+    w30 = (w10 < w28) ? 1.0e+00f : 0.0e+00f;
+    w30 = (w18 != 0.0e+00f && w30 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w31 = s->pchi1;
     w31 = w31 * w2;
     w32 = s->pchi2;
     w32 = w32 * w1;
     w31 = w31 - w32;
     w28 = (w30 != 0.0e+00f) ? w28 : 0.0e+00f;
-    w32 = (float)(w30 == 0.0e+00f);
+    w32 = (w30 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w32 = (w32 != 0.0e+00f) ? w29 : 0.0e+00f;
     w28 = w28 + w32;
     w28 = w31 / w28;
     w30 = (w30 != 0.0e+00f) ? w28 : 0.0e+00f;
     w30 = (w9 != 0.0e+00f) ? w30 : 0.0e+00f;
-    w28 = (float)(w9 == 0.0e+00f);
+    w28 = (w9 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w6 = w6 * w6;
     w32 = w27 * w27;
     w33 = w20 * w20;
     w32 = w32 + w33;
-    w6 = (float)(w6 < w32);
+    w6 = (w6 < w32) ? 1.0e+00f : 0.0e+00f;
     w32 = w27 * w27;
     w33 = w20 * w20;
     w32 = w32 + w33;
-    w33 = (float)(w10 < w32);
-    w6 = (float)(w6 != 0.0e+00f && w33 != 0.0e+00f);
+    w33 = (w10 < w32) ? 1.0e+00f : 0.0e+00f;
+    w6 = (w6 != 0.0e+00f && w33 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w33 = w14 * w27;
     w34 = w21 * w20;
     w33 = w33 - w34;
     w32 = (w6 != 0.0e+00f) ? w32 : 0.0e+00f;
-    w34 = (float)(w6 == 0.0e+00f);
+    w34 = (w6 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w34 = (w34 != 0.0e+00f) ? w29 : 0.0e+00f;
     w32 = w32 + w34;
     w33 = w33 / w32;
@@ -279,12 +303,12 @@ int unicycle_jsc_direct_float_step(unicycle_jsc_direct_float_state_t *s, const u
     w30 = (w8 != 0.0e+00f) ? w30 : 0.0e+00f;
     w6 = p->kp;
     w33 = p->wrap;
-    w33 = (float)(w33 == w29);
+    w33 = (w33 == w29) ? 1.0e+00f : 0.0e+00f;
     w32 = m->x3;
-    w34 = (float)(w4 != 0.0e+00f && w18 != 0.0e+00f);
+    w34 = (w4 != 0.0e+00f && w18 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w35 = s->ptheta;
     w35 = (w34 != 0.0e+00f) ? w35 : 0.0e+00f;
-    w34 = (float)(w34 == 0.0e+00f);
+    w34 = (w34 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w36 = atan2f(w2, w1);
     w34 = (w34 != 0.0e+00f) ? w36 : 0.0e+00f;
     w35 = w35 + w34;
@@ -297,27 +321,27 @@ int unicycle_jsc_direct_float_step(unicycle_jsc_direct_float_state_t *s, const u
     w34 = w34 * w36;
     w34 = w32 - w34;
     w34 = (w33 != 0.0e+00f) ? w34 : 0.0e+00f;
-    w33 = (float)(w33 == 0.0e+00f);
+    w33 = (w33 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w33 = (w33 != 0.0e+00f) ? w32 : 0.0e+00f;
     w34 = w34 + w33;
     w6 = w6 * w34;
     w30 = w30 - w6;
-    w34 = (float)(w5 < w30);
+    w34 = (w5 < w30) ? 1.0e+00f : 0.0e+00f;
     w33 = (w34 != 0.0e+00f) ? w5 : 0.0e+00f;
-    w34 = (float)(w34 == 0.0e+00f);
+    w34 = (w34 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w32 = -w5;
-    w32 = (float)(w30 < w32);
+    w32 = (w30 < w32) ? 1.0e+00f : 0.0e+00f;
     w36 = -w5;
     w36 = (w32 != 0.0e+00f) ? w36 : 0.0e+00f;
-    w32 = (float)(w32 == 0.0e+00f);
+    w32 = (w32 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w32 = (w32 != 0.0e+00f) ? w30 : 0.0e+00f;
     w36 = w36 + w32;
     w34 = (w34 != 0.0e+00f) ? w36 : 0.0e+00f;
     w33 = w33 + w34;
     w34 = floorf(w30);
     w30 = w30 - w34;
-    w7 = (float)(w30 < w7);
-    w7 = (float)(w7 == 0.0e+00f);
+    w7 = (w30 < w7) ? 1.0e+00f : 0.0e+00f;
+    w7 = (w7 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w7 = (w7 != 0.0e+00f) ? w30 : 0.0e+00f;
     w33 = w33 + w7;
     u_[1] = w33;
@@ -345,15 +369,15 @@ int unicycle_jsc_direct_float_step(unicycle_jsc_direct_float_state_t *s, const u
     z_[5] = w2;
     w4 = (w4 != 0.0e+00f) ? w29 : 0.0e+00f;
     w2 = 8.192e+03f;
-    w1 = (float)(w0 < w3);
+    w1 = (w0 < w3) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w3 = (float)(w3 < w0);
-    w1 = (float)(w1 != 0.0e+00f || w3 != 0.0e+00f);
+    w3 = (w3 < w0) ? 1.0e+00f : 0.0e+00f;
+    w1 = (w1 != 0.0e+00f || w3 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w25 = w25 * w12;
-    w10 = (float)(w10 < w25);
-    w18 = (float)(w18 != 0.0e+00f && w10 != 0.0e+00f);
+    w10 = (w10 < w25) ? 1.0e+00f : 0.0e+00f;
+    w18 = (w18 != 0.0e+00f && w10 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w25 = (w18 != 0.0e+00f) ? w25 : 0.0e+00f;
-    w10 = (float)(w18 == 0.0e+00f);
+    w10 = (w18 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w10 = (w10 != 0.0e+00f) ? w29 : 0.0e+00f;
     w25 = w25 + w10;
     w31 = w31 / w25;
@@ -364,17 +388,21 @@ int unicycle_jsc_direct_float_step(unicycle_jsc_direct_float_state_t *s, const u
     w13 = w13 + w11;
     w8 = (w8 != 0.0e+00f) ? w13 : 0.0e+00f;
     w8 = w8 - w6;
-    w6 = (float)(w5 < w8);
+    w6 = (w5 < w8) ? 1.0e+00f : 0.0e+00f;
     w5 = -w5;
-    w8 = (float)(w8 < w5);
-    w6 = (float)(w6 != 0.0e+00f || w8 != 0.0e+00f);
-    w1 = (float)(w1 != 0.0e+00f || w6 != 0.0e+00f);
+    w8 = (w8 < w5) ? 1.0e+00f : 0.0e+00f;
+    w6 = (w6 != 0.0e+00f || w8 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w1 = (w1 != 0.0e+00f || w6 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w2 = w2 * w1;
     w4 = w4 + w2;
     st_[0] = w4;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 6; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 6; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         unicycle_jsc_direct_float_safe_output(out);
         return UNICYCLE_JSC_DIRECT_FLOAT_BAD_RESULT;
     }

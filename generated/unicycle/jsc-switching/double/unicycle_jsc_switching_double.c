@@ -18,61 +18,31 @@ static uint32_t unicycle_jsc_switching_double_mix(uint32_t h, uint32_t word)
 static uint32_t unicycle_jsc_switching_double_params_hash(const unicycle_jsc_switching_double_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k1;
-        h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k2;
-        h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k3;
-        h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k4;
-        h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->kp;
-        h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->T_beta;
-        h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->eps;
-        h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->v_max;
-        h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->w_max;
-        h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->psi;
-        h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->wrap;
-        h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { double value; uint64_t bits; } word;
+    word.value = p->k1;
+    h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k2;
+    h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k3;
+    h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k4;
+    h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->kp;
+    h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->T_beta;
+    h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->eps;
+    h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->v_max;
+    h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->w_max;
+    h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->psi;
+    h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->wrap;
+    h = unicycle_jsc_switching_double_mix(unicycle_jsc_switching_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     (void)p;
     return h;
 }
@@ -106,14 +76,30 @@ static int unicycle_jsc_switching_double_params_ok(const unicycle_jsc_switching_
     acc += p->beta_0 - p->beta_0;
     acc += p->tb_0 - p->tb_0;
     acc += p->switches_0 - p->switches_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->kp > 0.0)) return 0;
-    if (!(p->T_beta >= 0.0)) return 0;
-    if (!(p->eps > 0.0)) return 0;
-    if (!(p->v_max > 0.0)) return 0;
-    if (!(p->w_max > 0.0)) return 0;
-    if (!(p->psi == 0.0 || p->psi == 1.0 || p->psi == 2.0)) return 0;
-    if (!(p->wrap == 0.0 || p->wrap == 1.0)) return 0;
+    if (!(acc == 0.0)) {
+        return 0;
+    }
+    if (!(p->kp > 0.0)) {
+        return 0;
+    }
+    if (!(p->T_beta >= 0.0)) {
+        return 0;
+    }
+    if (!(p->eps > 0.0)) {
+        return 0;
+    }
+    if (!(p->v_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->w_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->psi == 0.0 || p->psi == 1.0 || p->psi == 2.0)) {
+        return 0;
+    }
+    if (!(p->wrap == 0.0 || p->wrap == 1.0)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -129,7 +115,7 @@ static int unicycle_jsc_switching_double_measurement_ok(const unicycle_jsc_switc
     acc += m->x2_ref - m->x2_ref;
     acc += m->dx2_ref - m->dx2_ref;
     acc += m->ddx2_ref - m->ddx2_ref;
-    return acc == 0;
+    return acc == 0.0;
 }
 
 int unicycle_jsc_switching_double_init(unicycle_jsc_switching_double_state_t *s, const unicycle_jsc_switching_double_params_t *p)
@@ -169,10 +155,58 @@ static void unicycle_jsc_switching_double_safe_output(unicycle_jsc_switching_dou
 int unicycle_jsc_switching_double_step(unicycle_jsc_switching_double_state_t *s, const unicycle_jsc_switching_double_params_t *p,
     const unicycle_jsc_switching_double_measurement_t *m, unicycle_jsc_switching_double_output_t *out)
 {
-    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47;
+    double w0;
+    double w1;
+    double w2;
+    double w3;
+    double w4;
+    double w5;
+    double w6;
+    double w7;
+    double w8;
+    double w9;
+    double w10;
+    double w11;
+    double w12;
+    double w13;
+    double w14;
+    double w15;
+    double w16;
+    double w17;
+    double w18;
+    double w19;
+    double w20;
+    double w21;
+    double w22;
+    double w23;
+    double w24;
+    double w25;
+    double w26;
+    double w27;
+    double w28;
+    double w29;
+    double w30;
+    double w31;
+    double w32;
+    double w33;
+    double w34;
+    double w35;
+    double w36;
+    double w37;
+    double w38;
+    double w39;
+    double w40;
+    double w41;
+    double w42;
+    double w43;
+    double w44;
+    double w45;
+    double w46;
+    double w47;
     double u_[2];
     double z_[12];
-    double st_[1], acc = 0.0;
+    double st_[1];
+    double acc = 0.0;
     int i;
     if (unicycle_jsc_switching_double_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         unicycle_jsc_switching_double_safe_output(out);
@@ -188,14 +222,14 @@ int unicycle_jsc_switching_double_step(unicycle_jsc_switching_double_state_t *s,
     w1 = 1.0;
     w2 = p->T_beta;
     w3 = s->tb;
-    w2 = (double)(w2 < w3);
+    w2 = (w2 < w3) ? 1.0 : 0.0;
     w4 = s->chi1;
     w5 = s->chi2;
     w6 = hypot(w4, w5);
     w7 = p->eps;
-    w8 = (double)(w6 <= w7);
-    w9 = (double)(w8 == 0.0);
-    w2 = (double)(w2 != 0.0 && w9 != 0.0);
+    w8 = (w6 <= w7) ? 1.0 : 0.0;
+    w9 = (w8 == 0.0) ? 1.0 : 0.0;
+    w2 = (w2 != 0.0 && w9 != 0.0) ? 1.0 : 0.0;
     w9 = 0.0;
     w10 = p->k2;
     w11 = w10 * w10;
@@ -211,41 +245,41 @@ int unicycle_jsc_switching_double_step(unicycle_jsc_switching_double_state_t *s,
     w14 = m->x1;
     w11 = w11 * w14;
     w11 = w4 - w11;
-    w11 = (double)(w9 <= w11);
+    w11 = (w9 <= w11) ? 1.0 : 0.0;
     w11 = (w11 != 0.0) ? w1 : 0.0;
     w11 = (w2 != 0.0) ? w11 : 0.0;
-    w2 = (double)(w2 == 0.0);
+    w2 = (w2 == 0.0) ? 1.0 : 0.0;
     w15 = s->beta;
     w2 = (w2 != 0.0) ? w15 : 0.0;
     w11 = w11 + w2;
     w2 = 2.0 * w11;
     w2 = w1 - w2;
     w2 = w2 * w6;
-    w16 = (double)(w0 < w2);
+    w16 = (w0 < w2) ? 1.0 : 0.0;
     w17 = (w16 != 0.0) ? w0 : 0.0;
-    w16 = (double)(w16 == 0.0);
+    w16 = (w16 == 0.0) ? 1.0 : 0.0;
     w18 = -w0;
-    w18 = (double)(w2 < w18);
+    w18 = (w2 < w18) ? 1.0 : 0.0;
     w19 = -w0;
     w19 = (w18 != 0.0) ? w19 : 0.0;
-    w18 = (double)(w18 == 0.0);
+    w18 = (w18 == 0.0) ? 1.0 : 0.0;
     w18 = (w18 != 0.0) ? w2 : 0.0;
     w19 = w19 + w18;
     w16 = (w16 != 0.0) ? w19 : 0.0;
     w17 = w17 + w16;
     w16 = floor(w2);
     w2 = w2 - w16;
-    w16 = (double)(w2 < w12);
-    w16 = (double)(w16 == 0.0);
+    w16 = (w2 < w12) ? 1.0 : 0.0;
+    w16 = (w16 == 0.0) ? 1.0 : 0.0;
     w16 = (w16 != 0.0) ? w2 : 0.0;
     w17 = w17 + w16;
     u_[0] = w17;
     w17 = p->w_max;
-    w16 = (double)(w8 == 0.0);
+    w16 = (w8 == 0.0) ? 1.0 : 0.0;
     w2 = p->psi;
-    w19 = (double)(w2 == w9);
+    w19 = (w2 == w9) ? 1.0 : 0.0;
     w18 = w6 * w6;
-    w20 = (double)(w9 < w18);
+    w20 = (w9 < w18) ? 1.0 : 0.0;
     w21 = m->ddx2_ref;
     w22 = p->k3;
     w23 = m->x2;
@@ -271,47 +305,47 @@ int unicycle_jsc_switching_double_step(unicycle_jsc_switching_double_state_t *s,
     w30 = w5 * w30;
     w25 = w25 - w30;
     w30 = (w20 != 0.0) ? w18 : 0.0;
-    w32 = (double)(w20 == 0.0);
+    w32 = (w20 == 0.0) ? 1.0 : 0.0;
     w32 = (w32 != 0.0) ? w1 : 0.0;
     w30 = w30 + w32;
     w25 = w25 / w30;
     w20 = (w20 != 0.0) ? w25 : 0.0;
     w20 = (w19 != 0.0) ? w20 : 0.0;
-    w19 = (double)(w19 == 0.0);
-    w2 = (double)(w2 == w1);
+    w19 = (w19 == 0.0) ? 1.0 : 0.0;
+    w2 = (w2 == w1) ? 1.0 : 0.0;
     w25 = s->started;
     w30 = 0.01;
     w32 = w30 * w18;
-    w33 = (double)(w9 < w32);
-    w33 = (double)(w25 != 0.0 && w33 != 0.0);
+    w33 = (w9 < w32) ? 1.0 : 0.0;
+    w33 = (w25 != 0.0 && w33 != 0.0) ? 1.0 : 0.0;
     w34 = s->pchi1;
     w34 = w34 * w5;
     w35 = s->pchi2;
     w35 = w35 * w4;
     w34 = w34 - w35;
     w32 = (w33 != 0.0) ? w32 : 0.0;
-    w35 = (double)(w33 == 0.0);
+    w35 = (w33 == 0.0) ? 1.0 : 0.0;
     w35 = (w35 != 0.0) ? w1 : 0.0;
     w32 = w32 + w35;
     w32 = w34 / w32;
     w33 = (w33 != 0.0) ? w32 : 0.0;
     w33 = (w2 != 0.0) ? w33 : 0.0;
-    w32 = (double)(w2 == 0.0);
+    w32 = (w2 == 0.0) ? 1.0 : 0.0;
     w7 = w7 * w7;
     w35 = w31 * w31;
     w36 = w27 * w27;
     w35 = w35 + w36;
-    w7 = (double)(w7 < w35);
+    w7 = (w7 < w35) ? 1.0 : 0.0;
     w35 = w31 * w31;
     w36 = w27 * w27;
     w35 = w35 + w36;
-    w36 = (double)(w9 < w35);
-    w7 = (double)(w7 != 0.0 && w36 != 0.0);
+    w36 = (w9 < w35) ? 1.0 : 0.0;
+    w7 = (w7 != 0.0 && w36 != 0.0) ? 1.0 : 0.0;
     w36 = w21 * w31;
     w37 = w28 * w27;
     w36 = w36 - w37;
     w35 = (w7 != 0.0) ? w35 : 0.0;
-    w37 = (double)(w7 == 0.0);
+    w37 = (w7 == 0.0) ? 1.0 : 0.0;
     w37 = (w37 != 0.0) ? w1 : 0.0;
     w35 = w35 + w37;
     w36 = w36 / w35;
@@ -323,14 +357,14 @@ int unicycle_jsc_switching_double_step(unicycle_jsc_switching_double_state_t *s,
     w33 = (w16 != 0.0) ? w33 : 0.0;
     w7 = p->kp;
     w36 = p->wrap;
-    w36 = (double)(w36 == w1);
+    w36 = (w36 == w1) ? 1.0 : 0.0;
     w35 = m->x3;
     w37 = 6.283185307179586;
     w35 = remainder(w35, w37);
-    w38 = (double)(w8 != 0.0 && w25 != 0.0);
+    w38 = (w8 != 0.0 && w25 != 0.0) ? 1.0 : 0.0;
     w39 = s->ptheta;
     w40 = (w38 != 0.0) ? w39 : 0.0;
-    w38 = (double)(w38 == 0.0);
+    w38 = (w38 == 0.0) ? 1.0 : 0.0;
     w41 = atan2(w5, w4);
     w38 = (w38 != 0.0) ? w41 : 0.0;
     w40 = w40 + w38;
@@ -339,11 +373,11 @@ int unicycle_jsc_switching_double_step(unicycle_jsc_switching_double_state_t *s,
     w42 = s->pa3;
     w42 = w35 - w42;
     w43 = -3.141592653589793;
-    w44 = (double)(w42 < w43);
+    w44 = (w42 < w43) ? 1.0 : 0.0;
     w45 = (w44 != 0.0) ? w1 : 0.0;
-    w44 = (double)(w44 == 0.0);
+    w44 = (w44 == 0.0) ? 1.0 : 0.0;
     w46 = 3.141592653589793;
-    w42 = (double)(w46 < w42);
+    w42 = (w46 < w42) ? 1.0 : 0.0;
     w47 = -1.0;
     w42 = (w42 != 0.0) ? w47 : 0.0;
     w44 = (w44 != 0.0) ? w42 : 0.0;
@@ -352,10 +386,10 @@ int unicycle_jsc_switching_double_step(unicycle_jsc_switching_double_state_t *s,
     w41 = w41 + w45;
     w45 = s->kw;
     w39 = w40 - w39;
-    w43 = (double)(w39 < w43);
+    w43 = (w39 < w43) ? 1.0 : 0.0;
     w44 = (w43 != 0.0) ? w1 : 0.0;
-    w43 = (double)(w43 == 0.0);
-    w39 = (double)(w46 < w39);
+    w43 = (w43 == 0.0) ? 1.0 : 0.0;
+    w39 = (w46 < w39) ? 1.0 : 0.0;
     w39 = (w39 != 0.0) ? w47 : 0.0;
     w43 = (w43 != 0.0) ? w39 : 0.0;
     w44 = w44 + w43;
@@ -372,27 +406,27 @@ int unicycle_jsc_switching_double_step(unicycle_jsc_switching_double_state_t *s,
     w43 = w37 * w43;
     w43 = w44 - w43;
     w43 = (w36 != 0.0) ? w43 : 0.0;
-    w39 = (double)(w36 == 0.0);
+    w39 = (w36 == 0.0) ? 1.0 : 0.0;
     w44 = (w39 != 0.0) ? w44 : 0.0;
     w43 = w43 + w44;
     w43 = w7 * w43;
     w33 = w33 - w43;
-    w43 = (double)(w17 < w33);
+    w43 = (w17 < w33) ? 1.0 : 0.0;
     w44 = (w43 != 0.0) ? w17 : 0.0;
-    w43 = (double)(w43 == 0.0);
+    w43 = (w43 == 0.0) ? 1.0 : 0.0;
     w47 = -w17;
-    w47 = (double)(w33 < w47);
+    w47 = (w33 < w47) ? 1.0 : 0.0;
     w42 = -w17;
     w42 = (w47 != 0.0) ? w42 : 0.0;
-    w47 = (double)(w47 == 0.0);
+    w47 = (w47 == 0.0) ? 1.0 : 0.0;
     w47 = (w47 != 0.0) ? w33 : 0.0;
     w42 = w42 + w47;
     w43 = (w43 != 0.0) ? w42 : 0.0;
     w44 = w44 + w43;
     w43 = floor(w33);
     w33 = w33 - w43;
-    w12 = (double)(w33 < w12);
-    w12 = (double)(w12 == 0.0);
+    w12 = (w33 < w12) ? 1.0 : 0.0;
+    w12 = (w12 == 0.0) ? 1.0 : 0.0;
     w12 = (w12 != 0.0) ? w33 : 0.0;
     w44 = w44 + w12;
     u_[1] = w44;
@@ -422,8 +456,8 @@ int unicycle_jsc_switching_double_step(unicycle_jsc_switching_double_state_t *s,
     z_[7] = w41;
     z_[8] = w35;
     z_[9] = w11;
-    w15 = (double)(w11 != w15);
-    w35 = (double)(w15 == 0.0);
+    w15 = (w11 != w15) ? 1.0 : 0.0;
+    w35 = (w15 == 0.0) ? 1.0 : 0.0;
     w35 = (w35 != 0.0) ? w3 : 0.0;
     w35 = w35 + w30;
     w3 = 1000.0;
@@ -437,15 +471,15 @@ int unicycle_jsc_switching_double_step(unicycle_jsc_switching_double_state_t *s,
     w15 = 2.0 * w11;
     w15 = w1 - w15;
     w15 = w15 * w6;
-    w6 = (double)(w0 < w15);
+    w6 = (w0 < w15) ? 1.0 : 0.0;
     w0 = -w0;
-    w15 = (double)(w15 < w0);
-    w6 = (double)(w6 != 0.0 || w15 != 0.0);
+    w15 = (w15 < w0) ? 1.0 : 0.0;
+    w6 = (w6 != 0.0 || w15 != 0.0) ? 1.0 : 0.0;
     w30 = w30 * w18;
-    w9 = (double)(w9 < w30);
-    w25 = (double)(w25 != 0.0 && w9 != 0.0);
+    w9 = (w9 < w30) ? 1.0 : 0.0;
+    w25 = (w25 != 0.0 && w9 != 0.0) ? 1.0 : 0.0;
     w30 = (w25 != 0.0) ? w30 : 0.0;
-    w9 = (double)(w25 == 0.0);
+    w9 = (w25 == 0.0) ? 1.0 : 0.0;
     w9 = (w9 != 0.0) ? w1 : 0.0;
     w30 = w30 + w9;
     w34 = w34 / w30;
@@ -470,17 +504,21 @@ int unicycle_jsc_switching_double_step(unicycle_jsc_switching_double_state_t *s,
     w36 = w36 + w39;
     w7 = w7 * w36;
     w16 = w16 - w7;
-    w7 = (double)(w17 < w16);
+    w7 = (w17 < w16) ? 1.0 : 0.0;
     w17 = -w17;
-    w16 = (double)(w16 < w17);
-    w7 = (double)(w7 != 0.0 || w16 != 0.0);
-    w6 = (double)(w6 != 0.0 || w7 != 0.0);
+    w16 = (w16 < w17) ? 1.0 : 0.0;
+    w7 = (w7 != 0.0 || w16 != 0.0) ? 1.0 : 0.0;
+    w6 = (w6 != 0.0 || w7 != 0.0) ? 1.0 : 0.0;
     w35 = w35 * w6;
     w8 = w8 + w35;
     st_[0] = w8;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 12; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 12; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0) || !(st_[0] >= 0.0 && st_[0] <= 65535.0)) {
         unicycle_jsc_switching_double_safe_output(out);
         return UNICYCLE_JSC_SWITCHING_DOUBLE_BAD_RESULT;
     }

@@ -38,13 +38,27 @@ static uint32_t unicycle_jsc_switching_fixed_params_hash(const unicycle_jsc_swit
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int unicycle_jsc_switching_fixed_params_ok(const unicycle_jsc_switching_fixed_params_t *p)
 {
-    if (!(p->kp > 0)) return 0;
-    if (!(p->T_beta >= 0)) return 0;
-    if (!(p->eps > 0)) return 0;
-    if (!(p->v_max > 0)) return 0;
-    if (!(p->w_max > 0)) return 0;
-    if (!(p->psi == 0 || p->psi == 4096 || p->psi == 8192)) return 0;
-    if (!(p->wrap == 0 || p->wrap == 8192)) return 0;
+    if (!(p->kp > 0)) {
+        return 0;
+    }
+    if (!(p->T_beta >= 0)) {
+        return 0;
+    }
+    if (!(p->eps > 0)) {
+        return 0;
+    }
+    if (!(p->v_max > 0)) {
+        return 0;
+    }
+    if (!(p->w_max > 0)) {
+        return 0;
+    }
+    if (!(p->psi == 0 || p->psi == 4096 || p->psi == 8192)) {
+        return 0;
+    }
+    if (!(p->wrap == 0 || p->wrap == 8192)) {
+        return 0;
+    }
     (void)p;
     return 1;
 }
@@ -54,7 +68,17 @@ int unicycle_jsc_switching_fixed_init(unicycle_jsc_switching_fixed_state_t *s, c
     uint32_t h = unicycle_jsc_switching_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     unicycle_jsc_switching_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v9, v14, v15, v17, v18, v19, v20, v21, v22, v25, v106;
+    int32_t v9;
+    int32_t v14;
+    int32_t v15;
+    int32_t v17;
+    int32_t v18;
+    int32_t v19;
+    int32_t v20;
+    int32_t v21;
+    int32_t v22;
+    int32_t v25;
+    int32_t v106;
     if (!unicycle_jsc_switching_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
         return UNICYCLE_JSC_SWITCHING_FIXED_BAD_PARAMS;
@@ -86,7 +110,7 @@ int unicycle_jsc_switching_fixed_init(unicycle_jsc_switching_fixed_state_t *s, c
     s->derived_0 = v25;
     s->derived_1 = v106;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) {
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return UNICYCLE_JSC_SWITCHING_FIXED_DIV_BY_ZERO;
     }
@@ -103,7 +127,159 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     const unicycle_jsc_switching_fixed_measurement_t *m, unicycle_jsc_switching_fixed_output_t *out)
 {
     unicycle_jsc_switching_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v2, v3, v4, v5, v6, v7, v8, v9, v10, v11, v12, v14, v17, v26, v33, v42, v50, v55, v56, v57, v58, v59, v60, v61, v62, v63, v64, v65, v66, v68, v69, v70, v71, v72, v73, v74, v75, v76, v88, v127, v128, v129, v130, v132, v133, v141, v156, v187, v195, v196, v197, v198, v205, v207, v25 = 0, v27 = 0, v28 = 0, v29 = 0, v30 = 0, v35, v36, v37, v38, v39, v43, v170, v199, v200, v201, v202, v204, v206, v209, v47 = 0, v49, v51 = 0, v52 = 0, v87 = 0, v53 = 0, v54 = 0, v67 = 0, v77 = 0, v78 = 0, v82 = 0, v83 = 0, v84 = 0, v90 = 0, v91 = 0, v92 = 0, v93 = 0, v94 = 0, v95 = 0, v96 = 0, v97 = 0, v101 = 0, v102 = 0, v103 = 0, v106 = 0, v107 = 0, v108 = 0, v109 = 0, v110 = 0, v111 = 0, v112 = 0, v113 = 0, v114 = 0, v115 = 0, v119 = 0, v120 = 0, v121 = 0, v123 = 0, v125 = 0, v126, v134 = 0, v137 = 0, v139, v140, v142 = 0, v143 = 0, v145 = 0, v157 = 0, v158 = 0, v149 = 0, v161 = 0, v151 = 0, v153 = 0, v154, v155, v162 = 0, v164 = 0, v165, v166, v167, v168, v169, v171, v172 = 0, v175 = 0, v176 = 0, v177 = 0, v181, v182, v183, v184, v188, v210, v211, v212, v213, v192 = 0, v194, v7m;
+    int32_t v0;
+    int32_t v2;
+    int32_t v3;
+    int32_t v4;
+    int32_t v5;
+    int32_t v6;
+    int32_t v7;
+    int32_t v8;
+    int32_t v9;
+    int32_t v10;
+    int32_t v11;
+    int32_t v12;
+    int32_t v14;
+    int32_t v17;
+    int32_t v26;
+    int32_t v33;
+    int32_t v42;
+    int32_t v50;
+    int32_t v55;
+    int32_t v56;
+    int32_t v57;
+    int32_t v58;
+    int32_t v59;
+    int32_t v60;
+    int32_t v61;
+    int32_t v62;
+    int32_t v63;
+    int32_t v64;
+    int32_t v65;
+    int32_t v66;
+    int32_t v68;
+    int32_t v69;
+    int32_t v70;
+    int32_t v71;
+    int32_t v72;
+    int32_t v73;
+    int32_t v74;
+    int32_t v75;
+    int32_t v76;
+    int32_t v88;
+    int32_t v127;
+    int32_t v128;
+    int32_t v129;
+    int32_t v130;
+    int32_t v132;
+    int32_t v133;
+    int32_t v141;
+    int32_t v156;
+    int32_t v187;
+    int32_t v195;
+    int32_t v196;
+    int32_t v197;
+    int32_t v198;
+    int32_t v205;
+    int32_t v207;
+    int32_t v25 = 0;
+    int32_t v27 = 0;
+    int32_t v28 = 0;
+    int32_t v29 = 0;
+    int32_t v30 = 0;
+    int32_t v35;
+    int32_t v36;
+    int32_t v37;
+    int32_t v38;
+    int32_t v39;
+    int32_t v43;
+    int32_t v170;
+    int32_t v199;
+    int32_t v200;
+    int32_t v201;
+    int32_t v202;
+    int32_t v204;
+    int32_t v206;
+    int32_t v209;
+    int32_t v47 = 0;
+    int32_t v49;
+    int32_t v51 = 0;
+    int32_t v52 = 0;
+    int32_t v87 = 0;
+    int32_t v53 = 0;
+    int32_t v54 = 0;
+    int32_t v67 = 0;
+    int32_t v77 = 0;
+    int32_t v78 = 0;
+    int32_t v82 = 0;
+    int32_t v83 = 0;
+    int32_t v84 = 0;
+    int32_t v90 = 0;
+    int32_t v91 = 0;
+    int32_t v92 = 0;
+    int32_t v93 = 0;
+    int32_t v94 = 0;
+    int32_t v95 = 0;
+    int32_t v96 = 0;
+    int32_t v97 = 0;
+    int32_t v101 = 0;
+    int32_t v102 = 0;
+    int32_t v103 = 0;
+    int32_t v106 = 0;
+    int32_t v107 = 0;
+    int32_t v108 = 0;
+    int32_t v109 = 0;
+    int32_t v110 = 0;
+    int32_t v111 = 0;
+    int32_t v112 = 0;
+    int32_t v113 = 0;
+    int32_t v114 = 0;
+    int32_t v115 = 0;
+    int32_t v119 = 0;
+    int32_t v120 = 0;
+    int32_t v121 = 0;
+    int32_t v123 = 0;
+    int32_t v125 = 0;
+    int32_t v126;
+    int32_t v134 = 0;
+    int32_t v137 = 0;
+    int32_t v139;
+    int32_t v140;
+    int32_t v142 = 0;
+    int32_t v143 = 0;
+    int32_t v145 = 0;
+    int32_t v157 = 0;
+    int32_t v158 = 0;
+    int32_t v149 = 0;
+    int32_t v161 = 0;
+    int32_t v151 = 0;
+    int32_t v153 = 0;
+    int32_t v154;
+    int32_t v155;
+    int32_t v162 = 0;
+    int32_t v164 = 0;
+    int32_t v165;
+    int32_t v166;
+    int32_t v167;
+    int32_t v168;
+    int32_t v169;
+    int32_t v171;
+    int32_t v172 = 0;
+    int32_t v175 = 0;
+    int32_t v176 = 0;
+    int32_t v177 = 0;
+    int32_t v181;
+    int32_t v182;
+    int32_t v183;
+    int32_t v184;
+    int32_t v188;
+    int32_t v210;
+    int32_t v211;
+    int32_t v212;
+    int32_t v213;
+    int32_t v192 = 0;
+    int32_t v194;
+    int32_t v7m;
     int32_t u_[2];
     int32_t z_[12];
     int32_t st_[1];
@@ -364,10 +540,13 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
         || (uint32_t)m->ddx1_ref + 0x80000001u <= 2u
         || (uint32_t)m->x2_ref + 0x80000001u <= 2u
         || (uint32_t)m->dx2_ref + 0x80000001u <= 2u
-        || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u)
+        || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u) {
         status |= UNICYCLE_JSC_SWITCHING_FIXED_INPUT_RANGE;
-    if (ctx.div_by_zero || ctx.domain) status |= UNICYCLE_JSC_SWITCHING_FIXED_DIV_BY_ZERO;
-    if (ctx.saturations) {
+    }
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
+        status |= UNICYCLE_JSC_SWITCHING_FIXED_DIV_BY_ZERO;
+    }
+    if (ctx.saturations != 0u) {
         status |= UNICYCLE_JSC_SWITCHING_FIXED_SATURATED;
         s->saturations += ctx.saturations;
     }

@@ -18,61 +18,31 @@ static uint32_t unicycle_jsc_switching_float_mix(uint32_t h, uint32_t word)
 static uint32_t unicycle_jsc_switching_float_params_hash(const unicycle_jsc_switching_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k1;
-        h = unicycle_jsc_switching_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k2;
-        h = unicycle_jsc_switching_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k3;
-        h = unicycle_jsc_switching_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k4;
-        h = unicycle_jsc_switching_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kp;
-        h = unicycle_jsc_switching_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->T_beta;
-        h = unicycle_jsc_switching_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->eps;
-        h = unicycle_jsc_switching_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->v_max;
-        h = unicycle_jsc_switching_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->w_max;
-        h = unicycle_jsc_switching_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->psi;
-        h = unicycle_jsc_switching_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->wrap;
-        h = unicycle_jsc_switching_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->k1;
+    h = unicycle_jsc_switching_float_mix(h, word.bits);
+    word.value = p->k2;
+    h = unicycle_jsc_switching_float_mix(h, word.bits);
+    word.value = p->k3;
+    h = unicycle_jsc_switching_float_mix(h, word.bits);
+    word.value = p->k4;
+    h = unicycle_jsc_switching_float_mix(h, word.bits);
+    word.value = p->kp;
+    h = unicycle_jsc_switching_float_mix(h, word.bits);
+    word.value = p->T_beta;
+    h = unicycle_jsc_switching_float_mix(h, word.bits);
+    word.value = p->eps;
+    h = unicycle_jsc_switching_float_mix(h, word.bits);
+    word.value = p->v_max;
+    h = unicycle_jsc_switching_float_mix(h, word.bits);
+    word.value = p->w_max;
+    h = unicycle_jsc_switching_float_mix(h, word.bits);
+    word.value = p->psi;
+    h = unicycle_jsc_switching_float_mix(h, word.bits);
+    word.value = p->wrap;
+    h = unicycle_jsc_switching_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -106,14 +76,30 @@ static int unicycle_jsc_switching_float_params_ok(const unicycle_jsc_switching_f
     acc += p->beta_0 - p->beta_0;
     acc += p->tb_0 - p->tb_0;
     acc += p->switches_0 - p->switches_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->kp > 0.0e+00f)) return 0;
-    if (!(p->T_beta >= 0.0e+00f)) return 0;
-    if (!(p->eps > 0.0e+00f)) return 0;
-    if (!(p->v_max > 0.0e+00f)) return 0;
-    if (!(p->w_max > 0.0e+00f)) return 0;
-    if (!(p->psi == 0.0e+00f || p->psi == 1.0e+00f || p->psi == 2.0e+00f)) return 0;
-    if (!(p->wrap == 0.0e+00f || p->wrap == 1.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->kp > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->T_beta >= 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->eps > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->v_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->w_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->psi == 0.0e+00f || p->psi == 1.0e+00f || p->psi == 2.0e+00f)) {
+        return 0;
+    }
+    if (!(p->wrap == 0.0e+00f || p->wrap == 1.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -129,7 +115,7 @@ static int unicycle_jsc_switching_float_measurement_ok(const unicycle_jsc_switch
     acc += m->x2_ref - m->x2_ref;
     acc += m->dx2_ref - m->dx2_ref;
     acc += m->ddx2_ref - m->ddx2_ref;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int unicycle_jsc_switching_float_init(unicycle_jsc_switching_float_state_t *s, const unicycle_jsc_switching_float_params_t *p)
@@ -169,10 +155,58 @@ static void unicycle_jsc_switching_float_safe_output(unicycle_jsc_switching_floa
 int unicycle_jsc_switching_float_step(unicycle_jsc_switching_float_state_t *s, const unicycle_jsc_switching_float_params_t *p,
     const unicycle_jsc_switching_float_measurement_t *m, unicycle_jsc_switching_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
+    float w8;
+    float w9;
+    float w10;
+    float w11;
+    float w12;
+    float w13;
+    float w14;
+    float w15;
+    float w16;
+    float w17;
+    float w18;
+    float w19;
+    float w20;
+    float w21;
+    float w22;
+    float w23;
+    float w24;
+    float w25;
+    float w26;
+    float w27;
+    float w28;
+    float w29;
+    float w30;
+    float w31;
+    float w32;
+    float w33;
+    float w34;
+    float w35;
+    float w36;
+    float w37;
+    float w38;
+    float w39;
+    float w40;
+    float w41;
+    float w42;
+    float w43;
+    float w44;
+    float w45;
+    float w46;
+    float w47;
     float u_[2];
     float z_[12];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (unicycle_jsc_switching_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         unicycle_jsc_switching_float_safe_output(out);
@@ -188,14 +222,14 @@ int unicycle_jsc_switching_float_step(unicycle_jsc_switching_float_state_t *s, c
     w1 = 1.0e+00f;
     w2 = p->T_beta;
     w3 = s->tb;
-    w2 = (float)(w2 < w3);
+    w2 = (w2 < w3) ? 1.0e+00f : 0.0e+00f;
     w4 = s->chi1;
     w5 = s->chi2;
     w6 = hypotf(w4, w5);
     w7 = p->eps;
-    w8 = (float)(w6 <= w7);
-    w9 = (float)(w8 == 0.0e+00f);
-    w2 = (float)(w2 != 0.0e+00f && w9 != 0.0e+00f);
+    w8 = (w6 <= w7) ? 1.0e+00f : 0.0e+00f;
+    w9 = (w8 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w2 = (w2 != 0.0e+00f && w9 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w9 = 0.0e+00f;
     w10 = p->k2;
     w11 = w10 * w10;
@@ -211,41 +245,41 @@ int unicycle_jsc_switching_float_step(unicycle_jsc_switching_float_state_t *s, c
     w14 = m->x1;
     w11 = w11 * w14;
     w11 = w4 - w11;
-    w11 = (float)(w9 <= w11);
+    w11 = (w9 <= w11) ? 1.0e+00f : 0.0e+00f;
     w11 = (w11 != 0.0e+00f) ? w1 : 0.0e+00f;
     w11 = (w2 != 0.0e+00f) ? w11 : 0.0e+00f;
-    w2 = (float)(w2 == 0.0e+00f);
+    w2 = (w2 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w15 = s->beta;
     w2 = (w2 != 0.0e+00f) ? w15 : 0.0e+00f;
     w11 = w11 + w2;
     w2 = 2.0e+00f * w11;
     w2 = w1 - w2;
     w2 = w2 * w6;
-    w16 = (float)(w0 < w2);
+    w16 = (w0 < w2) ? 1.0e+00f : 0.0e+00f;
     w17 = (w16 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w16 = (float)(w16 == 0.0e+00f);
+    w16 = (w16 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w18 = -w0;
-    w18 = (float)(w2 < w18);
+    w18 = (w2 < w18) ? 1.0e+00f : 0.0e+00f;
     w19 = -w0;
     w19 = (w18 != 0.0e+00f) ? w19 : 0.0e+00f;
-    w18 = (float)(w18 == 0.0e+00f);
+    w18 = (w18 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w18 = (w18 != 0.0e+00f) ? w2 : 0.0e+00f;
     w19 = w19 + w18;
     w16 = (w16 != 0.0e+00f) ? w19 : 0.0e+00f;
     w17 = w17 + w16;
     w16 = floorf(w2);
     w2 = w2 - w16;
-    w16 = (float)(w2 < w12);
-    w16 = (float)(w16 == 0.0e+00f);
+    w16 = (w2 < w12) ? 1.0e+00f : 0.0e+00f;
+    w16 = (w16 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w16 = (w16 != 0.0e+00f) ? w2 : 0.0e+00f;
     w17 = w17 + w16;
     u_[0] = w17;
     w17 = p->w_max;
-    w16 = (float)(w8 == 0.0e+00f);
+    w16 = (w8 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w2 = p->psi;
-    w19 = (float)(w2 == w9);
+    w19 = (w2 == w9) ? 1.0e+00f : 0.0e+00f;
     w18 = w6 * w6;
-    w20 = (float)(w9 < w18);
+    w20 = (w9 < w18) ? 1.0e+00f : 0.0e+00f;
     w21 = m->ddx2_ref;
     w22 = p->k3;
     w23 = m->x2;
@@ -271,47 +305,47 @@ int unicycle_jsc_switching_float_step(unicycle_jsc_switching_float_state_t *s, c
     w30 = w5 * w30;
     w25 = w25 - w30;
     w30 = (w20 != 0.0e+00f) ? w18 : 0.0e+00f;
-    w32 = (float)(w20 == 0.0e+00f);
+    w32 = (w20 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w32 = (w32 != 0.0e+00f) ? w1 : 0.0e+00f;
     w30 = w30 + w32;
     w25 = w25 / w30;
     w20 = (w20 != 0.0e+00f) ? w25 : 0.0e+00f;
     w20 = (w19 != 0.0e+00f) ? w20 : 0.0e+00f;
-    w19 = (float)(w19 == 0.0e+00f);
-    w2 = (float)(w2 == w1);
+    w19 = (w19 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w2 = (w2 == w1) ? 1.0e+00f : 0.0e+00f;
     w25 = s->started;
     w30 = 1.0e-02f;
     w32 = w30 * w18;
-    w33 = (float)(w9 < w32);
-    w33 = (float)(w25 != 0.0e+00f && w33 != 0.0e+00f);
+    w33 = (w9 < w32) ? 1.0e+00f : 0.0e+00f;
+    w33 = (w25 != 0.0e+00f && w33 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w34 = s->pchi1;
     w34 = w34 * w5;
     w35 = s->pchi2;
     w35 = w35 * w4;
     w34 = w34 - w35;
     w32 = (w33 != 0.0e+00f) ? w32 : 0.0e+00f;
-    w35 = (float)(w33 == 0.0e+00f);
+    w35 = (w33 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w35 = (w35 != 0.0e+00f) ? w1 : 0.0e+00f;
     w32 = w32 + w35;
     w32 = w34 / w32;
     w33 = (w33 != 0.0e+00f) ? w32 : 0.0e+00f;
     w33 = (w2 != 0.0e+00f) ? w33 : 0.0e+00f;
-    w32 = (float)(w2 == 0.0e+00f);
+    w32 = (w2 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w7 = w7 * w7;
     w35 = w31 * w31;
     w36 = w27 * w27;
     w35 = w35 + w36;
-    w7 = (float)(w7 < w35);
+    w7 = (w7 < w35) ? 1.0e+00f : 0.0e+00f;
     w35 = w31 * w31;
     w36 = w27 * w27;
     w35 = w35 + w36;
-    w36 = (float)(w9 < w35);
-    w7 = (float)(w7 != 0.0e+00f && w36 != 0.0e+00f);
+    w36 = (w9 < w35) ? 1.0e+00f : 0.0e+00f;
+    w7 = (w7 != 0.0e+00f && w36 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w36 = w21 * w31;
     w37 = w28 * w27;
     w36 = w36 - w37;
     w35 = (w7 != 0.0e+00f) ? w35 : 0.0e+00f;
-    w37 = (float)(w7 == 0.0e+00f);
+    w37 = (w7 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w37 = (w37 != 0.0e+00f) ? w1 : 0.0e+00f;
     w35 = w35 + w37;
     w36 = w36 / w35;
@@ -323,14 +357,14 @@ int unicycle_jsc_switching_float_step(unicycle_jsc_switching_float_state_t *s, c
     w33 = (w16 != 0.0e+00f) ? w33 : 0.0e+00f;
     w7 = p->kp;
     w36 = p->wrap;
-    w36 = (float)(w36 == w1);
+    w36 = (w36 == w1) ? 1.0e+00f : 0.0e+00f;
     w35 = m->x3;
     w37 = 6.2831855e+00f;
     w35 = remainderf(w35, w37);
-    w38 = (float)(w8 != 0.0e+00f && w25 != 0.0e+00f);
+    w38 = (w8 != 0.0e+00f && w25 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w39 = s->ptheta;
     w40 = (w38 != 0.0e+00f) ? w39 : 0.0e+00f;
-    w38 = (float)(w38 == 0.0e+00f);
+    w38 = (w38 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w41 = atan2f(w5, w4);
     w38 = (w38 != 0.0e+00f) ? w41 : 0.0e+00f;
     w40 = w40 + w38;
@@ -339,11 +373,11 @@ int unicycle_jsc_switching_float_step(unicycle_jsc_switching_float_state_t *s, c
     w42 = s->pa3;
     w42 = w35 - w42;
     w43 = -3.1415927e+00f;
-    w44 = (float)(w42 < w43);
+    w44 = (w42 < w43) ? 1.0e+00f : 0.0e+00f;
     w45 = (w44 != 0.0e+00f) ? w1 : 0.0e+00f;
-    w44 = (float)(w44 == 0.0e+00f);
+    w44 = (w44 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w46 = 3.1415927e+00f;
-    w42 = (float)(w46 < w42);
+    w42 = (w46 < w42) ? 1.0e+00f : 0.0e+00f;
     w47 = -1.0e+00f;
     w42 = (w42 != 0.0e+00f) ? w47 : 0.0e+00f;
     w44 = (w44 != 0.0e+00f) ? w42 : 0.0e+00f;
@@ -352,10 +386,10 @@ int unicycle_jsc_switching_float_step(unicycle_jsc_switching_float_state_t *s, c
     w41 = w41 + w45;
     w45 = s->kw;
     w39 = w40 - w39;
-    w43 = (float)(w39 < w43);
+    w43 = (w39 < w43) ? 1.0e+00f : 0.0e+00f;
     w44 = (w43 != 0.0e+00f) ? w1 : 0.0e+00f;
-    w43 = (float)(w43 == 0.0e+00f);
-    w39 = (float)(w46 < w39);
+    w43 = (w43 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w39 = (w46 < w39) ? 1.0e+00f : 0.0e+00f;
     w39 = (w39 != 0.0e+00f) ? w47 : 0.0e+00f;
     w43 = (w43 != 0.0e+00f) ? w39 : 0.0e+00f;
     w44 = w44 + w43;
@@ -372,27 +406,27 @@ int unicycle_jsc_switching_float_step(unicycle_jsc_switching_float_state_t *s, c
     w43 = w37 * w43;
     w43 = w44 - w43;
     w43 = (w36 != 0.0e+00f) ? w43 : 0.0e+00f;
-    w39 = (float)(w36 == 0.0e+00f);
+    w39 = (w36 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w44 = (w39 != 0.0e+00f) ? w44 : 0.0e+00f;
     w43 = w43 + w44;
     w43 = w7 * w43;
     w33 = w33 - w43;
-    w43 = (float)(w17 < w33);
+    w43 = (w17 < w33) ? 1.0e+00f : 0.0e+00f;
     w44 = (w43 != 0.0e+00f) ? w17 : 0.0e+00f;
-    w43 = (float)(w43 == 0.0e+00f);
+    w43 = (w43 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w47 = -w17;
-    w47 = (float)(w33 < w47);
+    w47 = (w33 < w47) ? 1.0e+00f : 0.0e+00f;
     w42 = -w17;
     w42 = (w47 != 0.0e+00f) ? w42 : 0.0e+00f;
-    w47 = (float)(w47 == 0.0e+00f);
+    w47 = (w47 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w47 = (w47 != 0.0e+00f) ? w33 : 0.0e+00f;
     w42 = w42 + w47;
     w43 = (w43 != 0.0e+00f) ? w42 : 0.0e+00f;
     w44 = w44 + w43;
     w43 = floorf(w33);
     w33 = w33 - w43;
-    w12 = (float)(w33 < w12);
-    w12 = (float)(w12 == 0.0e+00f);
+    w12 = (w33 < w12) ? 1.0e+00f : 0.0e+00f;
+    w12 = (w12 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w12 = (w12 != 0.0e+00f) ? w33 : 0.0e+00f;
     w44 = w44 + w12;
     u_[1] = w44;
@@ -422,8 +456,8 @@ int unicycle_jsc_switching_float_step(unicycle_jsc_switching_float_state_t *s, c
     z_[7] = w41;
     z_[8] = w35;
     z_[9] = w11;
-    w15 = (float)(w11 != w15);
-    w35 = (float)(w15 == 0.0e+00f);
+    w15 = (w11 != w15) ? 1.0e+00f : 0.0e+00f;
+    w35 = (w15 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w35 = (w35 != 0.0e+00f) ? w3 : 0.0e+00f;
     w35 = w35 + w30;
     w3 = 1.0e+03f;
@@ -437,15 +471,15 @@ int unicycle_jsc_switching_float_step(unicycle_jsc_switching_float_state_t *s, c
     w15 = 2.0e+00f * w11;
     w15 = w1 - w15;
     w15 = w15 * w6;
-    w6 = (float)(w0 < w15);
+    w6 = (w0 < w15) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w15 = (float)(w15 < w0);
-    w6 = (float)(w6 != 0.0e+00f || w15 != 0.0e+00f);
+    w15 = (w15 < w0) ? 1.0e+00f : 0.0e+00f;
+    w6 = (w6 != 0.0e+00f || w15 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w30 = w30 * w18;
-    w9 = (float)(w9 < w30);
-    w25 = (float)(w25 != 0.0e+00f && w9 != 0.0e+00f);
+    w9 = (w9 < w30) ? 1.0e+00f : 0.0e+00f;
+    w25 = (w25 != 0.0e+00f && w9 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w30 = (w25 != 0.0e+00f) ? w30 : 0.0e+00f;
-    w9 = (float)(w25 == 0.0e+00f);
+    w9 = (w25 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w9 = (w9 != 0.0e+00f) ? w1 : 0.0e+00f;
     w30 = w30 + w9;
     w34 = w34 / w30;
@@ -470,17 +504,21 @@ int unicycle_jsc_switching_float_step(unicycle_jsc_switching_float_state_t *s, c
     w36 = w36 + w39;
     w7 = w7 * w36;
     w16 = w16 - w7;
-    w7 = (float)(w17 < w16);
+    w7 = (w17 < w16) ? 1.0e+00f : 0.0e+00f;
     w17 = -w17;
-    w16 = (float)(w16 < w17);
-    w7 = (float)(w7 != 0.0e+00f || w16 != 0.0e+00f);
-    w6 = (float)(w6 != 0.0e+00f || w7 != 0.0e+00f);
+    w16 = (w16 < w17) ? 1.0e+00f : 0.0e+00f;
+    w7 = (w7 != 0.0e+00f || w16 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w6 = (w6 != 0.0e+00f || w7 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w35 = w35 * w6;
     w8 = w8 + w35;
     st_[0] = w8;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 12; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 12; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         unicycle_jsc_switching_float_safe_output(out);
         return UNICYCLE_JSC_SWITCHING_FLOAT_BAD_RESULT;
     }

@@ -18,56 +18,29 @@ static uint32_t unicycle_jsc_double_mix(uint32_t h, uint32_t word)
 static uint32_t unicycle_jsc_double_params_hash(const unicycle_jsc_double_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k1;
-        h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k2;
-        h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k3;
-        h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->k4;
-        h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->kp;
-        h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->eps;
-        h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->v_max;
-        h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->w_max;
-        h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->psi;
-        h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
-    {
-        union { double value; uint64_t bits; } word;
-        word.value = p->wrap;
-        h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { double value; uint64_t bits; } word;
+    word.value = p->k1;
+    h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k2;
+    h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k3;
+    h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->k4;
+    h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->kp;
+    h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->eps;
+    h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->v_max;
+    h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->w_max;
+    h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->psi;
+    h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
+    word.value = p->wrap;
+    h = unicycle_jsc_double_mix(unicycle_jsc_double_mix(h, (uint32_t)word.bits), (uint32_t)(word.bits >> 32));
     (void)p;
     return h;
 }
@@ -97,13 +70,27 @@ static int unicycle_jsc_double_params_ok(const unicycle_jsc_double_params_t *p)
     acc += p->kw_0 - p->kw_0;
     acc += p->n3_0 - p->n3_0;
     acc += p->pa3_0 - p->pa3_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->kp > 0.0)) return 0;
-    if (!(p->eps > 0.0)) return 0;
-    if (!(p->v_max > 0.0)) return 0;
-    if (!(p->w_max > 0.0)) return 0;
-    if (!(p->psi == 0.0 || p->psi == 1.0 || p->psi == 2.0)) return 0;
-    if (!(p->wrap == 0.0 || p->wrap == 1.0)) return 0;
+    if (!(acc == 0.0)) {
+        return 0;
+    }
+    if (!(p->kp > 0.0)) {
+        return 0;
+    }
+    if (!(p->eps > 0.0)) {
+        return 0;
+    }
+    if (!(p->v_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->w_max > 0.0)) {
+        return 0;
+    }
+    if (!(p->psi == 0.0 || p->psi == 1.0 || p->psi == 2.0)) {
+        return 0;
+    }
+    if (!(p->wrap == 0.0 || p->wrap == 1.0)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -119,7 +106,7 @@ static int unicycle_jsc_double_measurement_ok(const unicycle_jsc_double_measurem
     acc += m->x2_ref - m->x2_ref;
     acc += m->dx2_ref - m->dx2_ref;
     acc += m->ddx2_ref - m->ddx2_ref;
-    return acc == 0;
+    return acc == 0.0;
 }
 
 int unicycle_jsc_double_init(unicycle_jsc_double_state_t *s, const unicycle_jsc_double_params_t *p)
@@ -156,10 +143,55 @@ static void unicycle_jsc_double_safe_output(unicycle_jsc_double_output_t *out)
 int unicycle_jsc_double_step(unicycle_jsc_double_state_t *s, const unicycle_jsc_double_params_t *p,
     const unicycle_jsc_double_measurement_t *m, unicycle_jsc_double_output_t *out)
 {
-    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44;
+    double w0;
+    double w1;
+    double w2;
+    double w3;
+    double w4;
+    double w5;
+    double w6;
+    double w7;
+    double w8;
+    double w9;
+    double w10;
+    double w11;
+    double w12;
+    double w13;
+    double w14;
+    double w15;
+    double w16;
+    double w17;
+    double w18;
+    double w19;
+    double w20;
+    double w21;
+    double w22;
+    double w23;
+    double w24;
+    double w25;
+    double w26;
+    double w27;
+    double w28;
+    double w29;
+    double w30;
+    double w31;
+    double w32;
+    double w33;
+    double w34;
+    double w35;
+    double w36;
+    double w37;
+    double w38;
+    double w39;
+    double w40;
+    double w41;
+    double w42;
+    double w43;
+    double w44;
     double u_[2];
     double z_[9];
-    double st_[1], acc = 0.0;
+    double st_[1];
+    double acc = 0.0;
     int i;
     if (unicycle_jsc_double_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         unicycle_jsc_double_safe_output(out);
@@ -175,14 +207,14 @@ int unicycle_jsc_double_step(unicycle_jsc_double_state_t *s, const unicycle_jsc_
     w1 = s->chi1;
     w2 = s->chi2;
     w3 = hypot(w1, w2);
-    w4 = (double)(w0 < w3);
+    w4 = (w0 < w3) ? 1.0 : 0.0;
     w5 = (w4 != 0.0) ? w0 : 0.0;
-    w4 = (double)(w4 == 0.0);
+    w4 = (w4 == 0.0) ? 1.0 : 0.0;
     w6 = -w0;
-    w6 = (double)(w3 < w6);
+    w6 = (w3 < w6) ? 1.0 : 0.0;
     w7 = -w0;
     w7 = (w6 != 0.0) ? w7 : 0.0;
-    w6 = (double)(w6 == 0.0);
+    w6 = (w6 == 0.0) ? 1.0 : 0.0;
     w6 = (w6 != 0.0) ? w3 : 0.0;
     w7 = w7 + w6;
     w4 = (w4 != 0.0) ? w7 : 0.0;
@@ -190,20 +222,20 @@ int unicycle_jsc_double_step(unicycle_jsc_double_state_t *s, const unicycle_jsc_
     w4 = floor(w3);
     w4 = w3 - w4;
     w7 = 2.0;
-    w6 = (double)(w4 < w7);
-    w6 = (double)(w6 == 0.0);
+    w6 = (w4 < w7) ? 1.0 : 0.0;
+    w6 = (w6 == 0.0) ? 1.0 : 0.0;
     w6 = (w6 != 0.0) ? w4 : 0.0;
     w5 = w5 + w6;
     u_[0] = w5;
     w5 = p->w_max;
     w6 = p->eps;
-    w4 = (double)(w3 <= w6);
-    w8 = (double)(w4 == 0.0);
+    w4 = (w3 <= w6) ? 1.0 : 0.0;
+    w8 = (w4 == 0.0) ? 1.0 : 0.0;
     w9 = p->psi;
     w10 = 0.0;
-    w11 = (double)(w9 == w10);
+    w11 = (w9 == w10) ? 1.0 : 0.0;
     w12 = w3 * w3;
-    w13 = (double)(w10 < w12);
+    w13 = (w10 < w12) ? 1.0 : 0.0;
     w14 = m->ddx2_ref;
     w15 = p->k3;
     w16 = m->x2;
@@ -232,48 +264,48 @@ int unicycle_jsc_double_step(unicycle_jsc_double_state_t *s, const unicycle_jsc_
     w25 = w2 * w25;
     w18 = w18 - w25;
     w25 = (w13 != 0.0) ? w12 : 0.0;
-    w28 = (double)(w13 == 0.0);
+    w28 = (w13 == 0.0) ? 1.0 : 0.0;
     w29 = 1.0;
     w28 = (w28 != 0.0) ? w29 : 0.0;
     w25 = w25 + w28;
     w18 = w18 / w25;
     w13 = (w13 != 0.0) ? w18 : 0.0;
     w13 = (w11 != 0.0) ? w13 : 0.0;
-    w11 = (double)(w11 == 0.0);
-    w9 = (double)(w9 == w29);
+    w11 = (w11 == 0.0) ? 1.0 : 0.0;
+    w9 = (w9 == w29) ? 1.0 : 0.0;
     w18 = s->started;
     w25 = 0.01;
     w28 = w25 * w12;
-    w30 = (double)(w10 < w28);
-    w30 = (double)(w18 != 0.0 && w30 != 0.0);
+    w30 = (w10 < w28) ? 1.0 : 0.0;
+    w30 = (w18 != 0.0 && w30 != 0.0) ? 1.0 : 0.0;
     w31 = s->pchi1;
     w31 = w31 * w2;
     w32 = s->pchi2;
     w32 = w32 * w1;
     w31 = w31 - w32;
     w28 = (w30 != 0.0) ? w28 : 0.0;
-    w32 = (double)(w30 == 0.0);
+    w32 = (w30 == 0.0) ? 1.0 : 0.0;
     w32 = (w32 != 0.0) ? w29 : 0.0;
     w28 = w28 + w32;
     w28 = w31 / w28;
     w30 = (w30 != 0.0) ? w28 : 0.0;
     w30 = (w9 != 0.0) ? w30 : 0.0;
-    w28 = (double)(w9 == 0.0);
+    w28 = (w9 == 0.0) ? 1.0 : 0.0;
     w6 = w6 * w6;
     w32 = w27 * w27;
     w33 = w20 * w20;
     w32 = w32 + w33;
-    w6 = (double)(w6 < w32);
+    w6 = (w6 < w32) ? 1.0 : 0.0;
     w32 = w27 * w27;
     w33 = w20 * w20;
     w32 = w32 + w33;
-    w33 = (double)(w10 < w32);
-    w6 = (double)(w6 != 0.0 && w33 != 0.0);
+    w33 = (w10 < w32) ? 1.0 : 0.0;
+    w6 = (w6 != 0.0 && w33 != 0.0) ? 1.0 : 0.0;
     w33 = w14 * w27;
     w34 = w21 * w20;
     w33 = w33 - w34;
     w32 = (w6 != 0.0) ? w32 : 0.0;
-    w34 = (double)(w6 == 0.0);
+    w34 = (w6 == 0.0) ? 1.0 : 0.0;
     w34 = (w34 != 0.0) ? w29 : 0.0;
     w32 = w32 + w34;
     w33 = w33 / w32;
@@ -285,14 +317,14 @@ int unicycle_jsc_double_step(unicycle_jsc_double_state_t *s, const unicycle_jsc_
     w30 = (w8 != 0.0) ? w30 : 0.0;
     w6 = p->kp;
     w33 = p->wrap;
-    w33 = (double)(w33 == w29);
+    w33 = (w33 == w29) ? 1.0 : 0.0;
     w32 = m->x3;
     w34 = 6.283185307179586;
     w32 = remainder(w32, w34);
-    w35 = (double)(w4 != 0.0 && w18 != 0.0);
+    w35 = (w4 != 0.0 && w18 != 0.0) ? 1.0 : 0.0;
     w36 = s->ptheta;
     w37 = (w35 != 0.0) ? w36 : 0.0;
-    w35 = (double)(w35 == 0.0);
+    w35 = (w35 == 0.0) ? 1.0 : 0.0;
     w38 = atan2(w2, w1);
     w35 = (w35 != 0.0) ? w38 : 0.0;
     w37 = w37 + w35;
@@ -301,11 +333,11 @@ int unicycle_jsc_double_step(unicycle_jsc_double_state_t *s, const unicycle_jsc_
     w39 = s->pa3;
     w39 = w32 - w39;
     w40 = -3.141592653589793;
-    w41 = (double)(w39 < w40);
+    w41 = (w39 < w40) ? 1.0 : 0.0;
     w42 = (w41 != 0.0) ? w29 : 0.0;
-    w41 = (double)(w41 == 0.0);
+    w41 = (w41 == 0.0) ? 1.0 : 0.0;
     w43 = 3.141592653589793;
-    w39 = (double)(w43 < w39);
+    w39 = (w43 < w39) ? 1.0 : 0.0;
     w44 = -1.0;
     w39 = (w39 != 0.0) ? w44 : 0.0;
     w41 = (w41 != 0.0) ? w39 : 0.0;
@@ -314,10 +346,10 @@ int unicycle_jsc_double_step(unicycle_jsc_double_state_t *s, const unicycle_jsc_
     w38 = w38 + w42;
     w42 = s->kw;
     w36 = w37 - w36;
-    w40 = (double)(w36 < w40);
+    w40 = (w36 < w40) ? 1.0 : 0.0;
     w41 = (w40 != 0.0) ? w29 : 0.0;
-    w40 = (double)(w40 == 0.0);
-    w36 = (double)(w43 < w36);
+    w40 = (w40 == 0.0) ? 1.0 : 0.0;
+    w36 = (w43 < w36) ? 1.0 : 0.0;
     w36 = (w36 != 0.0) ? w44 : 0.0;
     w40 = (w40 != 0.0) ? w36 : 0.0;
     w41 = w41 + w40;
@@ -332,27 +364,27 @@ int unicycle_jsc_double_step(unicycle_jsc_double_state_t *s, const unicycle_jsc_
     w40 = w34 * w40;
     w40 = w41 - w40;
     w40 = (w33 != 0.0) ? w40 : 0.0;
-    w36 = (double)(w33 == 0.0);
+    w36 = (w33 == 0.0) ? 1.0 : 0.0;
     w41 = (w36 != 0.0) ? w41 : 0.0;
     w40 = w40 + w41;
     w40 = w6 * w40;
     w30 = w30 - w40;
-    w40 = (double)(w5 < w30);
+    w40 = (w5 < w30) ? 1.0 : 0.0;
     w41 = (w40 != 0.0) ? w5 : 0.0;
-    w40 = (double)(w40 == 0.0);
+    w40 = (w40 == 0.0) ? 1.0 : 0.0;
     w44 = -w5;
-    w44 = (double)(w30 < w44);
+    w44 = (w30 < w44) ? 1.0 : 0.0;
     w39 = -w5;
     w39 = (w44 != 0.0) ? w39 : 0.0;
-    w44 = (double)(w44 == 0.0);
+    w44 = (w44 == 0.0) ? 1.0 : 0.0;
     w44 = (w44 != 0.0) ? w30 : 0.0;
     w39 = w39 + w44;
     w40 = (w40 != 0.0) ? w39 : 0.0;
     w41 = w41 + w40;
     w40 = floor(w30);
     w30 = w30 - w40;
-    w7 = (double)(w30 < w7);
-    w7 = (double)(w7 == 0.0);
+    w7 = (w30 < w7) ? 1.0 : 0.0;
+    w7 = (w7 == 0.0) ? 1.0 : 0.0;
     w7 = (w7 != 0.0) ? w30 : 0.0;
     w41 = w41 + w7;
     u_[1] = w41;
@@ -383,15 +415,15 @@ int unicycle_jsc_double_step(unicycle_jsc_double_state_t *s, const unicycle_jsc_
     z_[8] = w32;
     w4 = (w4 != 0.0) ? w29 : 0.0;
     w32 = 8192.0;
-    w2 = (double)(w0 < w3);
+    w2 = (w0 < w3) ? 1.0 : 0.0;
     w0 = -w0;
-    w3 = (double)(w3 < w0);
-    w2 = (double)(w2 != 0.0 || w3 != 0.0);
+    w3 = (w3 < w0) ? 1.0 : 0.0;
+    w2 = (w2 != 0.0 || w3 != 0.0) ? 1.0 : 0.0;
     w25 = w25 * w12;
-    w10 = (double)(w10 < w25);
-    w18 = (double)(w18 != 0.0 && w10 != 0.0);
+    w10 = (w10 < w25) ? 1.0 : 0.0;
+    w18 = (w18 != 0.0 && w10 != 0.0) ? 1.0 : 0.0;
     w25 = (w18 != 0.0) ? w25 : 0.0;
-    w10 = (double)(w18 == 0.0);
+    w10 = (w18 == 0.0) ? 1.0 : 0.0;
     w10 = (w10 != 0.0) ? w29 : 0.0;
     w25 = w25 + w10;
     w31 = w31 / w25;
@@ -414,17 +446,21 @@ int unicycle_jsc_double_step(unicycle_jsc_double_state_t *s, const unicycle_jsc_
     w33 = w33 + w36;
     w6 = w6 * w33;
     w8 = w8 - w6;
-    w6 = (double)(w5 < w8);
+    w6 = (w5 < w8) ? 1.0 : 0.0;
     w5 = -w5;
-    w8 = (double)(w8 < w5);
-    w6 = (double)(w6 != 0.0 || w8 != 0.0);
-    w2 = (double)(w2 != 0.0 || w6 != 0.0);
+    w8 = (w8 < w5) ? 1.0 : 0.0;
+    w6 = (w6 != 0.0 || w8 != 0.0) ? 1.0 : 0.0;
+    w2 = (w2 != 0.0 || w6 != 0.0) ? 1.0 : 0.0;
     w32 = w32 * w2;
     w4 = w4 + w32;
     st_[0] = w4;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 9; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 9; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0) || !(st_[0] >= 0.0 && st_[0] <= 65535.0)) {
         unicycle_jsc_double_safe_output(out);
         return UNICYCLE_JSC_DOUBLE_BAD_RESULT;
     }

@@ -37,12 +37,24 @@ static uint32_t unicycle_jsc_fixed_params_hash(const unicycle_jsc_fixed_params_t
 /* The parameters' valid ranges and option indices, in their Q formats. */
 static int unicycle_jsc_fixed_params_ok(const unicycle_jsc_fixed_params_t *p)
 {
-    if (!(p->kp > 0)) return 0;
-    if (!(p->eps > 0)) return 0;
-    if (!(p->v_max > 0)) return 0;
-    if (!(p->w_max > 0)) return 0;
-    if (!(p->psi == 0 || p->psi == 4096 || p->psi == 8192)) return 0;
-    if (!(p->wrap == 0 || p->wrap == 8192)) return 0;
+    if (!(p->kp > 0)) {
+        return 0;
+    }
+    if (!(p->eps > 0)) {
+        return 0;
+    }
+    if (!(p->v_max > 0)) {
+        return 0;
+    }
+    if (!(p->w_max > 0)) {
+        return 0;
+    }
+    if (!(p->psi == 0 || p->psi == 4096 || p->psi == 8192)) {
+        return 0;
+    }
+    if (!(p->wrap == 0 || p->wrap == 8192)) {
+        return 0;
+    }
     (void)p;
     return 1;
 }
@@ -52,7 +64,8 @@ int unicycle_jsc_fixed_init(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     uint32_t h = unicycle_jsc_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     unicycle_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v17, v80;
+    int32_t v17;
+    int32_t v80;
     if (!unicycle_jsc_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
         return UNICYCLE_JSC_FIXED_BAD_PARAMS;
@@ -71,7 +84,7 @@ int unicycle_jsc_fixed_init(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     v80 = unicycle_jsc_fixed_sqr(v17, 32);
     s->derived_0 = v80;
     s->saturations = ctx.saturations;
-    if (ctx.div_by_zero || ctx.domain) {
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return UNICYCLE_JSC_FIXED_DIV_BY_ZERO;
     }
@@ -88,7 +101,136 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     const unicycle_jsc_fixed_measurement_t *m, unicycle_jsc_fixed_output_t *out)
 {
     unicycle_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
-    int32_t v0, v1, v2, v3, v4, v5, v8, v9, v16, v17, v18, v19, v25, v26, v27, v28, v29, v30, v31, v32, v33, v34, v35, v36, v38, v39, v40, v41, v42, v43, v44, v45, v46, v47, v48, v49, v62, v101, v102, v103, v104, v106, v107, v115, v130, v159, v167, v168, v169, v170, v171, v173, v13 = 0, v15, v20 = 0, v22 = 0, v61 = 0, v23 = 0, v24 = 0, v37 = 0, v50 = 0, v51 = 0, v56 = 0, v57 = 0, v58 = 0, v64 = 0, v65 = 0, v66 = 0, v67 = 0, v68 = 0, v69 = 0, v70 = 0, v71 = 0, v75 = 0, v76 = 0, v77 = 0, v80 = 0, v81 = 0, v82 = 0, v83 = 0, v84 = 0, v85 = 0, v86 = 0, v87 = 0, v88 = 0, v89 = 0, v93 = 0, v94 = 0, v95 = 0, v97 = 0, v99 = 0, v100, v108 = 0, v111 = 0, v113, v114, v116 = 0, v117 = 0, v119 = 0, v131 = 0, v132 = 0, v123 = 0, v135 = 0, v125 = 0, v127 = 0, v128, v129, v136 = 0, v138 = 0, v139, v140, v141, v142, v143, v144 = 0, v147 = 0, v148 = 0, v149 = 0, v153, v154, v155, v156, v160, v174, v175, v176, v177, v164 = 0, v166, v3m;
+    int32_t v0;
+    int32_t v1;
+    int32_t v2;
+    int32_t v3;
+    int32_t v4;
+    int32_t v5;
+    int32_t v8;
+    int32_t v9;
+    int32_t v16;
+    int32_t v17;
+    int32_t v18;
+    int32_t v19;
+    int32_t v25;
+    int32_t v26;
+    int32_t v27;
+    int32_t v28;
+    int32_t v29;
+    int32_t v30;
+    int32_t v31;
+    int32_t v32;
+    int32_t v33;
+    int32_t v34;
+    int32_t v35;
+    int32_t v36;
+    int32_t v38;
+    int32_t v39;
+    int32_t v40;
+    int32_t v41;
+    int32_t v42;
+    int32_t v43;
+    int32_t v44;
+    int32_t v45;
+    int32_t v46;
+    int32_t v47;
+    int32_t v48;
+    int32_t v49;
+    int32_t v62;
+    int32_t v101;
+    int32_t v102;
+    int32_t v103;
+    int32_t v104;
+    int32_t v106;
+    int32_t v107;
+    int32_t v115;
+    int32_t v130;
+    int32_t v159;
+    int32_t v167;
+    int32_t v168;
+    int32_t v169;
+    int32_t v170;
+    int32_t v171;
+    int32_t v173;
+    int32_t v13 = 0;
+    int32_t v15;
+    int32_t v20 = 0;
+    int32_t v22 = 0;
+    int32_t v61 = 0;
+    int32_t v23 = 0;
+    int32_t v24 = 0;
+    int32_t v37 = 0;
+    int32_t v50 = 0;
+    int32_t v51 = 0;
+    int32_t v56 = 0;
+    int32_t v57 = 0;
+    int32_t v58 = 0;
+    int32_t v64 = 0;
+    int32_t v65 = 0;
+    int32_t v66 = 0;
+    int32_t v67 = 0;
+    int32_t v68 = 0;
+    int32_t v69 = 0;
+    int32_t v70 = 0;
+    int32_t v71 = 0;
+    int32_t v75 = 0;
+    int32_t v76 = 0;
+    int32_t v77 = 0;
+    int32_t v80 = 0;
+    int32_t v81 = 0;
+    int32_t v82 = 0;
+    int32_t v83 = 0;
+    int32_t v84 = 0;
+    int32_t v85 = 0;
+    int32_t v86 = 0;
+    int32_t v87 = 0;
+    int32_t v88 = 0;
+    int32_t v89 = 0;
+    int32_t v93 = 0;
+    int32_t v94 = 0;
+    int32_t v95 = 0;
+    int32_t v97 = 0;
+    int32_t v99 = 0;
+    int32_t v100;
+    int32_t v108 = 0;
+    int32_t v111 = 0;
+    int32_t v113;
+    int32_t v114;
+    int32_t v116 = 0;
+    int32_t v117 = 0;
+    int32_t v119 = 0;
+    int32_t v131 = 0;
+    int32_t v132 = 0;
+    int32_t v123 = 0;
+    int32_t v135 = 0;
+    int32_t v125 = 0;
+    int32_t v127 = 0;
+    int32_t v128;
+    int32_t v129;
+    int32_t v136 = 0;
+    int32_t v138 = 0;
+    int32_t v139;
+    int32_t v140;
+    int32_t v141;
+    int32_t v142;
+    int32_t v143;
+    int32_t v144 = 0;
+    int32_t v147 = 0;
+    int32_t v148 = 0;
+    int32_t v149 = 0;
+    int32_t v153;
+    int32_t v154;
+    int32_t v155;
+    int32_t v156;
+    int32_t v160;
+    int32_t v174;
+    int32_t v175;
+    int32_t v176;
+    int32_t v177;
+    int32_t v164 = 0;
+    int32_t v166;
+    int32_t v3m;
     int32_t u_[2];
     int32_t z_[9];
     int32_t st_[1];
@@ -316,10 +458,13 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         || (uint32_t)m->ddx1_ref + 0x80000001u <= 2u
         || (uint32_t)m->x2_ref + 0x80000001u <= 2u
         || (uint32_t)m->dx2_ref + 0x80000001u <= 2u
-        || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u)
+        || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u) {
         status |= UNICYCLE_JSC_FIXED_INPUT_RANGE;
-    if (ctx.div_by_zero || ctx.domain) status |= UNICYCLE_JSC_FIXED_DIV_BY_ZERO;
-    if (ctx.saturations) {
+    }
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
+        status |= UNICYCLE_JSC_FIXED_DIV_BY_ZERO;
+    }
+    if (ctx.saturations != 0u) {
         status |= UNICYCLE_JSC_FIXED_SATURATED;
         s->saturations += ctx.saturations;
     }

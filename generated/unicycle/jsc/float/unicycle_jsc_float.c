@@ -18,56 +18,29 @@ static uint32_t unicycle_jsc_float_mix(uint32_t h, uint32_t word)
 static uint32_t unicycle_jsc_float_params_hash(const unicycle_jsc_float_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k1;
-        h = unicycle_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k2;
-        h = unicycle_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k3;
-        h = unicycle_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->k4;
-        h = unicycle_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->kp;
-        h = unicycle_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->eps;
-        h = unicycle_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->v_max;
-        h = unicycle_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->w_max;
-        h = unicycle_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->psi;
-        h = unicycle_jsc_float_mix(h, word.bits);
-    }
-    {
-        union { float value; uint32_t bits; } word;
-        word.value = p->wrap;
-        h = unicycle_jsc_float_mix(h, word.bits);
-    }
+    /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
+     * types (21.15, required) */
+    union { float value; uint32_t bits; } word;
+    word.value = p->k1;
+    h = unicycle_jsc_float_mix(h, word.bits);
+    word.value = p->k2;
+    h = unicycle_jsc_float_mix(h, word.bits);
+    word.value = p->k3;
+    h = unicycle_jsc_float_mix(h, word.bits);
+    word.value = p->k4;
+    h = unicycle_jsc_float_mix(h, word.bits);
+    word.value = p->kp;
+    h = unicycle_jsc_float_mix(h, word.bits);
+    word.value = p->eps;
+    h = unicycle_jsc_float_mix(h, word.bits);
+    word.value = p->v_max;
+    h = unicycle_jsc_float_mix(h, word.bits);
+    word.value = p->w_max;
+    h = unicycle_jsc_float_mix(h, word.bits);
+    word.value = p->psi;
+    h = unicycle_jsc_float_mix(h, word.bits);
+    word.value = p->wrap;
+    h = unicycle_jsc_float_mix(h, word.bits);
     (void)p;
     return h;
 }
@@ -97,13 +70,27 @@ static int unicycle_jsc_float_params_ok(const unicycle_jsc_float_params_t *p)
     acc += p->kw_0 - p->kw_0;
     acc += p->n3_0 - p->n3_0;
     acc += p->pa3_0 - p->pa3_0;
-    if (!(acc == 0)) return 0;
-    if (!(p->kp > 0.0e+00f)) return 0;
-    if (!(p->eps > 0.0e+00f)) return 0;
-    if (!(p->v_max > 0.0e+00f)) return 0;
-    if (!(p->w_max > 0.0e+00f)) return 0;
-    if (!(p->psi == 0.0e+00f || p->psi == 1.0e+00f || p->psi == 2.0e+00f)) return 0;
-    if (!(p->wrap == 0.0e+00f || p->wrap == 1.0e+00f)) return 0;
+    if (!(acc == 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->kp > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->eps > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->v_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->w_max > 0.0e+00f)) {
+        return 0;
+    }
+    if (!(p->psi == 0.0e+00f || p->psi == 1.0e+00f || p->psi == 2.0e+00f)) {
+        return 0;
+    }
+    if (!(p->wrap == 0.0e+00f || p->wrap == 1.0e+00f)) {
+        return 0;
+    }
     return 1;
 }
 
@@ -119,7 +106,7 @@ static int unicycle_jsc_float_measurement_ok(const unicycle_jsc_float_measuremen
     acc += m->x2_ref - m->x2_ref;
     acc += m->dx2_ref - m->dx2_ref;
     acc += m->ddx2_ref - m->ddx2_ref;
-    return acc == 0;
+    return acc == 0.0e+00f;
 }
 
 int unicycle_jsc_float_init(unicycle_jsc_float_state_t *s, const unicycle_jsc_float_params_t *p)
@@ -156,10 +143,55 @@ static void unicycle_jsc_float_safe_output(unicycle_jsc_float_output_t *out)
 int unicycle_jsc_float_step(unicycle_jsc_float_state_t *s, const unicycle_jsc_float_params_t *p,
     const unicycle_jsc_float_measurement_t *m, unicycle_jsc_float_output_t *out)
 {
-    float w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44;
+    float w0;
+    float w1;
+    float w2;
+    float w3;
+    float w4;
+    float w5;
+    float w6;
+    float w7;
+    float w8;
+    float w9;
+    float w10;
+    float w11;
+    float w12;
+    float w13;
+    float w14;
+    float w15;
+    float w16;
+    float w17;
+    float w18;
+    float w19;
+    float w20;
+    float w21;
+    float w22;
+    float w23;
+    float w24;
+    float w25;
+    float w26;
+    float w27;
+    float w28;
+    float w29;
+    float w30;
+    float w31;
+    float w32;
+    float w33;
+    float w34;
+    float w35;
+    float w36;
+    float w37;
+    float w38;
+    float w39;
+    float w40;
+    float w41;
+    float w42;
+    float w43;
+    float w44;
     float u_[2];
     float z_[9];
-    float st_[1], acc = 0.0e+00f;
+    float st_[1];
+    float acc = 0.0e+00f;
     int i;
     if (unicycle_jsc_float_params_hash(p) != s->guard) { /* a failed init, or p changed since */
         unicycle_jsc_float_safe_output(out);
@@ -175,14 +207,14 @@ int unicycle_jsc_float_step(unicycle_jsc_float_state_t *s, const unicycle_jsc_fl
     w1 = s->chi1;
     w2 = s->chi2;
     w3 = hypotf(w1, w2);
-    w4 = (float)(w0 < w3);
+    w4 = (w0 < w3) ? 1.0e+00f : 0.0e+00f;
     w5 = (w4 != 0.0e+00f) ? w0 : 0.0e+00f;
-    w4 = (float)(w4 == 0.0e+00f);
+    w4 = (w4 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w6 = -w0;
-    w6 = (float)(w3 < w6);
+    w6 = (w3 < w6) ? 1.0e+00f : 0.0e+00f;
     w7 = -w0;
     w7 = (w6 != 0.0e+00f) ? w7 : 0.0e+00f;
-    w6 = (float)(w6 == 0.0e+00f);
+    w6 = (w6 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w6 = (w6 != 0.0e+00f) ? w3 : 0.0e+00f;
     w7 = w7 + w6;
     w4 = (w4 != 0.0e+00f) ? w7 : 0.0e+00f;
@@ -190,20 +222,20 @@ int unicycle_jsc_float_step(unicycle_jsc_float_state_t *s, const unicycle_jsc_fl
     w4 = floorf(w3);
     w4 = w3 - w4;
     w7 = 2.0e+00f;
-    w6 = (float)(w4 < w7);
-    w6 = (float)(w6 == 0.0e+00f);
+    w6 = (w4 < w7) ? 1.0e+00f : 0.0e+00f;
+    w6 = (w6 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w6 = (w6 != 0.0e+00f) ? w4 : 0.0e+00f;
     w5 = w5 + w6;
     u_[0] = w5;
     w5 = p->w_max;
     w6 = p->eps;
-    w4 = (float)(w3 <= w6);
-    w8 = (float)(w4 == 0.0e+00f);
+    w4 = (w3 <= w6) ? 1.0e+00f : 0.0e+00f;
+    w8 = (w4 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w9 = p->psi;
     w10 = 0.0e+00f;
-    w11 = (float)(w9 == w10);
+    w11 = (w9 == w10) ? 1.0e+00f : 0.0e+00f;
     w12 = w3 * w3;
-    w13 = (float)(w10 < w12);
+    w13 = (w10 < w12) ? 1.0e+00f : 0.0e+00f;
     w14 = m->ddx2_ref;
     w15 = p->k3;
     w16 = m->x2;
@@ -232,48 +264,48 @@ int unicycle_jsc_float_step(unicycle_jsc_float_state_t *s, const unicycle_jsc_fl
     w25 = w2 * w25;
     w18 = w18 - w25;
     w25 = (w13 != 0.0e+00f) ? w12 : 0.0e+00f;
-    w28 = (float)(w13 == 0.0e+00f);
+    w28 = (w13 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w29 = 1.0e+00f;
     w28 = (w28 != 0.0e+00f) ? w29 : 0.0e+00f;
     w25 = w25 + w28;
     w18 = w18 / w25;
     w13 = (w13 != 0.0e+00f) ? w18 : 0.0e+00f;
     w13 = (w11 != 0.0e+00f) ? w13 : 0.0e+00f;
-    w11 = (float)(w11 == 0.0e+00f);
-    w9 = (float)(w9 == w29);
+    w11 = (w11 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w9 = (w9 == w29) ? 1.0e+00f : 0.0e+00f;
     w18 = s->started;
     w25 = 1.0e-02f;
     w28 = w25 * w12;
-    w30 = (float)(w10 < w28);
-    w30 = (float)(w18 != 0.0e+00f && w30 != 0.0e+00f);
+    w30 = (w10 < w28) ? 1.0e+00f : 0.0e+00f;
+    w30 = (w18 != 0.0e+00f && w30 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w31 = s->pchi1;
     w31 = w31 * w2;
     w32 = s->pchi2;
     w32 = w32 * w1;
     w31 = w31 - w32;
     w28 = (w30 != 0.0e+00f) ? w28 : 0.0e+00f;
-    w32 = (float)(w30 == 0.0e+00f);
+    w32 = (w30 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w32 = (w32 != 0.0e+00f) ? w29 : 0.0e+00f;
     w28 = w28 + w32;
     w28 = w31 / w28;
     w30 = (w30 != 0.0e+00f) ? w28 : 0.0e+00f;
     w30 = (w9 != 0.0e+00f) ? w30 : 0.0e+00f;
-    w28 = (float)(w9 == 0.0e+00f);
+    w28 = (w9 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w6 = w6 * w6;
     w32 = w27 * w27;
     w33 = w20 * w20;
     w32 = w32 + w33;
-    w6 = (float)(w6 < w32);
+    w6 = (w6 < w32) ? 1.0e+00f : 0.0e+00f;
     w32 = w27 * w27;
     w33 = w20 * w20;
     w32 = w32 + w33;
-    w33 = (float)(w10 < w32);
-    w6 = (float)(w6 != 0.0e+00f && w33 != 0.0e+00f);
+    w33 = (w10 < w32) ? 1.0e+00f : 0.0e+00f;
+    w6 = (w6 != 0.0e+00f && w33 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w33 = w14 * w27;
     w34 = w21 * w20;
     w33 = w33 - w34;
     w32 = (w6 != 0.0e+00f) ? w32 : 0.0e+00f;
-    w34 = (float)(w6 == 0.0e+00f);
+    w34 = (w6 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w34 = (w34 != 0.0e+00f) ? w29 : 0.0e+00f;
     w32 = w32 + w34;
     w33 = w33 / w32;
@@ -285,14 +317,14 @@ int unicycle_jsc_float_step(unicycle_jsc_float_state_t *s, const unicycle_jsc_fl
     w30 = (w8 != 0.0e+00f) ? w30 : 0.0e+00f;
     w6 = p->kp;
     w33 = p->wrap;
-    w33 = (float)(w33 == w29);
+    w33 = (w33 == w29) ? 1.0e+00f : 0.0e+00f;
     w32 = m->x3;
     w34 = 6.2831855e+00f;
     w32 = remainderf(w32, w34);
-    w35 = (float)(w4 != 0.0e+00f && w18 != 0.0e+00f);
+    w35 = (w4 != 0.0e+00f && w18 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w36 = s->ptheta;
     w37 = (w35 != 0.0e+00f) ? w36 : 0.0e+00f;
-    w35 = (float)(w35 == 0.0e+00f);
+    w35 = (w35 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w38 = atan2f(w2, w1);
     w35 = (w35 != 0.0e+00f) ? w38 : 0.0e+00f;
     w37 = w37 + w35;
@@ -301,11 +333,11 @@ int unicycle_jsc_float_step(unicycle_jsc_float_state_t *s, const unicycle_jsc_fl
     w39 = s->pa3;
     w39 = w32 - w39;
     w40 = -3.1415927e+00f;
-    w41 = (float)(w39 < w40);
+    w41 = (w39 < w40) ? 1.0e+00f : 0.0e+00f;
     w42 = (w41 != 0.0e+00f) ? w29 : 0.0e+00f;
-    w41 = (float)(w41 == 0.0e+00f);
+    w41 = (w41 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w43 = 3.1415927e+00f;
-    w39 = (float)(w43 < w39);
+    w39 = (w43 < w39) ? 1.0e+00f : 0.0e+00f;
     w44 = -1.0e+00f;
     w39 = (w39 != 0.0e+00f) ? w44 : 0.0e+00f;
     w41 = (w41 != 0.0e+00f) ? w39 : 0.0e+00f;
@@ -314,10 +346,10 @@ int unicycle_jsc_float_step(unicycle_jsc_float_state_t *s, const unicycle_jsc_fl
     w38 = w38 + w42;
     w42 = s->kw;
     w36 = w37 - w36;
-    w40 = (float)(w36 < w40);
+    w40 = (w36 < w40) ? 1.0e+00f : 0.0e+00f;
     w41 = (w40 != 0.0e+00f) ? w29 : 0.0e+00f;
-    w40 = (float)(w40 == 0.0e+00f);
-    w36 = (float)(w43 < w36);
+    w40 = (w40 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w36 = (w43 < w36) ? 1.0e+00f : 0.0e+00f;
     w36 = (w36 != 0.0e+00f) ? w44 : 0.0e+00f;
     w40 = (w40 != 0.0e+00f) ? w36 : 0.0e+00f;
     w41 = w41 + w40;
@@ -332,27 +364,27 @@ int unicycle_jsc_float_step(unicycle_jsc_float_state_t *s, const unicycle_jsc_fl
     w40 = w34 * w40;
     w40 = w41 - w40;
     w40 = (w33 != 0.0e+00f) ? w40 : 0.0e+00f;
-    w36 = (float)(w33 == 0.0e+00f);
+    w36 = (w33 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w41 = (w36 != 0.0e+00f) ? w41 : 0.0e+00f;
     w40 = w40 + w41;
     w40 = w6 * w40;
     w30 = w30 - w40;
-    w40 = (float)(w5 < w30);
+    w40 = (w5 < w30) ? 1.0e+00f : 0.0e+00f;
     w41 = (w40 != 0.0e+00f) ? w5 : 0.0e+00f;
-    w40 = (float)(w40 == 0.0e+00f);
+    w40 = (w40 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w44 = -w5;
-    w44 = (float)(w30 < w44);
+    w44 = (w30 < w44) ? 1.0e+00f : 0.0e+00f;
     w39 = -w5;
     w39 = (w44 != 0.0e+00f) ? w39 : 0.0e+00f;
-    w44 = (float)(w44 == 0.0e+00f);
+    w44 = (w44 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w44 = (w44 != 0.0e+00f) ? w30 : 0.0e+00f;
     w39 = w39 + w44;
     w40 = (w40 != 0.0e+00f) ? w39 : 0.0e+00f;
     w41 = w41 + w40;
     w40 = floorf(w30);
     w30 = w30 - w40;
-    w7 = (float)(w30 < w7);
-    w7 = (float)(w7 == 0.0e+00f);
+    w7 = (w30 < w7) ? 1.0e+00f : 0.0e+00f;
+    w7 = (w7 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w7 = (w7 != 0.0e+00f) ? w30 : 0.0e+00f;
     w41 = w41 + w7;
     u_[1] = w41;
@@ -383,15 +415,15 @@ int unicycle_jsc_float_step(unicycle_jsc_float_state_t *s, const unicycle_jsc_fl
     z_[8] = w32;
     w4 = (w4 != 0.0e+00f) ? w29 : 0.0e+00f;
     w32 = 8.192e+03f;
-    w2 = (float)(w0 < w3);
+    w2 = (w0 < w3) ? 1.0e+00f : 0.0e+00f;
     w0 = -w0;
-    w3 = (float)(w3 < w0);
-    w2 = (float)(w2 != 0.0e+00f || w3 != 0.0e+00f);
+    w3 = (w3 < w0) ? 1.0e+00f : 0.0e+00f;
+    w2 = (w2 != 0.0e+00f || w3 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w25 = w25 * w12;
-    w10 = (float)(w10 < w25);
-    w18 = (float)(w18 != 0.0e+00f && w10 != 0.0e+00f);
+    w10 = (w10 < w25) ? 1.0e+00f : 0.0e+00f;
+    w18 = (w18 != 0.0e+00f && w10 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w25 = (w18 != 0.0e+00f) ? w25 : 0.0e+00f;
-    w10 = (float)(w18 == 0.0e+00f);
+    w10 = (w18 == 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w10 = (w10 != 0.0e+00f) ? w29 : 0.0e+00f;
     w25 = w25 + w10;
     w31 = w31 / w25;
@@ -414,17 +446,21 @@ int unicycle_jsc_float_step(unicycle_jsc_float_state_t *s, const unicycle_jsc_fl
     w33 = w33 + w36;
     w6 = w6 * w33;
     w8 = w8 - w6;
-    w6 = (float)(w5 < w8);
+    w6 = (w5 < w8) ? 1.0e+00f : 0.0e+00f;
     w5 = -w5;
-    w8 = (float)(w8 < w5);
-    w6 = (float)(w6 != 0.0e+00f || w8 != 0.0e+00f);
-    w2 = (float)(w2 != 0.0e+00f || w6 != 0.0e+00f);
+    w8 = (w8 < w5) ? 1.0e+00f : 0.0e+00f;
+    w6 = (w6 != 0.0e+00f || w8 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
+    w2 = (w2 != 0.0e+00f || w6 != 0.0e+00f) ? 1.0e+00f : 0.0e+00f;
     w32 = w32 * w2;
     w4 = w4 + w32;
     st_[0] = w4;
-    for (i = 0; i < 2; ++i) acc += u_[i] - u_[i];
-    for (i = 0; i < 9; ++i) acc += z_[i] - z_[i];
-    if (!(acc == 0) || !(st_[0] >= 0 && st_[0] <= 65535)) {
+    for (i = 0; i < 2; ++i) {
+        acc += u_[i] - u_[i];
+    }
+    for (i = 0; i < 9; ++i) {
+        acc += z_[i] - z_[i];
+    }
+    if (!(acc == 0.0e+00f) || !(st_[0] >= 0.0e+00f && st_[0] <= 6.5535e+04f)) {
         unicycle_jsc_float_safe_output(out);
         return UNICYCLE_JSC_FLOAT_BAD_RESULT;
     }
