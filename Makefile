@@ -24,7 +24,9 @@ debs:
 demo: setup
 	$(PY) -m jetgen.demo $(OUT)
 
-test: setup lint check-generated
+# (tests/test_codegen.py regenerates the whole tree and compares it with generated/, as
+# make check-generated does, in parallel with the other tests.)
+test: setup lint
 	$(PY) -m pytest -q -n auto --dist loadfile
 
 # The committed C, regenerated from the current code.
@@ -82,6 +84,14 @@ long: setup
 # (about 15 min on one core); figures in out/fuzz/report.md.  make test runs a short pass.
 fuzz: setup
 	$(PY) -m jetgen.fuzz
+
+# The generated C under gcc and clang (-Wpedantic -Wshadow -Wcast-qual -Werror ...), gcc
+# -fanalyzer, the Cortex-M0 stack bound and cppcheck's MISRA addon against docs/MISRA.md, for
+# every controller (about 12 min on 2 cores).  make test runs all but MISRA on every controller
+# and MISRA on one of each kind (tests/test_check_c.py).  After changing what is generated:
+# make check-c RECORD=1 rewrites the record's counts (the reasons are kept).
+check-c: setup
+	$(PY) -m jetgen.checkc $(if $(RECORD),--write-record)
 
 lint: venv
 	$(VENV)/bin/ruff check jetgen tests examples tools

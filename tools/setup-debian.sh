@@ -3,7 +3,8 @@
 # Idempotent: when everything is present it runs dpkg-query once and exits.
 set -euo pipefail
 # clang's runtime libraries carry libFuzzer and the sanitizers (make fuzz, tests/test_fuzz.py).
-packages=(gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm clang libclang-rt-dev)
+# cppcheck (its MISRA addon) and gcc's -fanalyzer back make check-c.
+packages=(gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm clang libclang-rt-dev cppcheck)
 missing=()
 for p in "${packages[@]}"; do
   status=$(dpkg-query -W -f='${Status}' "$p" 2>/dev/null || true)
