@@ -54,6 +54,10 @@ class Car(FlatSystem):
     title = "kinematic car, bicycle model with wheelbase L, flat output the rear axle"
     states = ("x1", "x2", "x3")
     inputs = ("u1", "u2")
+    # Output limits: the commands are clamped here (status LIMITED); parameters u1_max and
+    # u2_max, which --set overrides.  The steering stays short of a right angle, where
+    # tan(u2) is infinite; the scenarios ask at most 4.1 m/s and 1.53 rad.
+    limits = {"u1": 20.0, "u2": 1.56}
     outputs = ("x1", "x2")
     orders = (1, 1)
     plane = ("x1", "x2")
