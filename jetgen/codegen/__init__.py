@@ -73,7 +73,8 @@ class ControllerC:
     range_overrides: dict = field(default_factory=dict)  # fixed: generate --range
     valid: dict = field(default_factory=dict)  # parameter name -> params.Valid
     choices: dict[str, int] = field(default_factory=dict)  # runtime option -> its choices
-    limit_params: dict[str, str] = field(default_factory=dict)  # input -> its limit's parameter
+    # (input, the parameter bounding its magnitude) for each limited input
+    limits: list[tuple[str, str]] = field(default_factory=list)
 
     @property
     def param_checks(self) -> list[str]:
@@ -113,12 +114,6 @@ class ControllerC:
         from .fixemit import TURNS
 
         return [f.name for f in self.measurements if self.fracs and self.fracs[f.name] != TURNS]
-
-    @property
-    def limits(self) -> list[tuple[str, str]]:
-        """(input, the parameter bounding its magnitude) for each limited input."""
-        return [(u.name, self.limit_params[u.name]) for u in self.inputs
-                if u.name in self.limit_params]  # fmt: skip
 
     @property
     def ranges_text(self) -> str:
@@ -299,7 +294,7 @@ def describe(system: FlatSystem, controller: str, variant: str,
         range_overrides=dict(ranges or {}),
         valid={q.name: q.bounds for q in system.param_table if q.bounds is not None},
         choices={o.name: len(o.choices) for o in system.options if o.runtime},
-        limit_params={u: system.limit_param(u) for u in system.inputs if u in system.limits},
+        limits=[(u, system.limit_param(u)) for u in system.inputs if u in system.limits],
     )  # fmt: skip
 
 
