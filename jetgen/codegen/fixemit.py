@@ -130,6 +130,8 @@ class FixedBody:
     derived_bounds: list[tuple[str, int, int]] = field(default_factory=list)
     init_lines: list[str] = field(default_factory=list)
     init_variables: list[str] = field(default_factory=list)
+    # the emitter, whose graph and formats fixerror.ErrorBound reads (None for uniform Q16.16)
+    emitter: ProvenEmitter | None = field(default=None, repr=False, compare=False)
 
     def init_declaration(self, ctype: str = "int32_t") -> str:
         return "\n    ".join(f"{ctype} {v};" for v in self.init_variables)
@@ -574,6 +576,11 @@ class ProvenEmitter:
         self.observed = observed
         self.input_fracs, self.output_fracs = input_fracs, output_fracs
         self.graph = fixir.from_function(fun)
+        for i in self.graph.live():
+            node = self.graph.nodes[i]
+            if node.op == ca.OP_CONST and not math.isfinite(node.value):
+                raise JetgenError(f"{fun.name()}: a constant is {node.value} (a division by "
+                                  "zero in the model?): it has no fixed-point form")  # fmt: skip
         fixir.assign_guards(self.graph)
         self.integer = fixir.integer_valued(self.graph, integers)
         self.f: dict[int, int] = {}
@@ -619,6 +626,8 @@ class ProvenEmitter:
         if node.op == ANGLE:
             m += ATAN2_ERROR
         bits = {ca.OP_DIV: DIV_BITS, ca.OP_INV: DIV_BITS, ca.OP_SQRT: SQRT_BITS}.get(node.op, 31)
+        while bits < 31 and self.observed[node.k] * HEADROOM > 2.0**bits - 1 - SLACK:
+            bits += 1  # a quotient seen beyond 2^bits / HEADROOM keeps its integer bits (Q0)
         proven = frac_for_bound(m, bits)
         if node.op == ca.OP_CONST:
             f = proven
@@ -724,8 +733,15 @@ class ProvenEmitter:
             return f"{self.p}_rnd({expr}, {_domain('rnd', n, 1, 31)})"
         n = f_to - f_from
         if bound * 2**n > LIMIT:  # the proven range exceeds the format: saturate
-            return f"{self.p}_shl_sat({expr}, {_domain('shl_sat', n, 0, 30)}, {self.ctx})"
+            return self.shl_sat(expr, n)
         return f"(({expr}) * {2**n})"
+
+    def shl_sat(self, expr: str, n: int) -> str:
+        """expr 2^n, saturated: the helper shifts by 0..30, so a longer shift (a magnitude in
+        a format below 0 read into a fine one) is two of them."""
+        if n > 30:
+            expr, n = self.shl_sat(expr, 30), n - 30
+        return f"{self.p}_shl_sat({expr}, {_domain('shl_sat', n, 0, 30)}, {self.ctx})"
 
     def width(self, i: int, j: int) -> tuple[int, int]:
         """The highest format W <= both arguments' in which each of them fits, and the bound
@@ -888,7 +904,8 @@ class ProvenEmitter:
 
     def floor_division(self, i: int) -> tuple[int, int, int, int] | None:
         """floor(x c) for a constant c > 0 whose product feeds nothing else, as a division of
-        x by D = round(2^fx / c): (x, 16-bit c, its shift s, D), where the bounds allow."""
+        x by D = round(2^fx / c): (x, 16-bit c, its shift s, D), where the bounds allow and D
+        is within 2^-CONST_BITS of 2^fx / c (relative), as a folded constant factor is."""
         nodes = self.graph.nodes
         m = nodes[nodes[i].args[0]]
         if m.op != ca.OP_MUL or nodes[i].args[0] in self.graph.outputs_of or len(m.users) != 1:
@@ -900,17 +917,28 @@ class ProvenEmitter:
         x = m.args[0] if m.args[1] == consts[0] else m.args[1]
         C, e = sixteen_bits(c)
         s, D, bx = self.f[x] + e, round(2.0 ** self.f[x] / c), self.bound(x)
+        if D < 1 or abs(D - 2.0 ** self.f[x] / c) > D * 2.0**-CONST_BITS:
+            return None  # D would not stand for 2^fx / c: floor(x c) is a product and a floor
         n_max = bx / D + 1
         if not 16 <= s <= 46 or n_max >= 2**15 or bx + D > LIMIT or (n_max + 1) * D > LIMIT:
             return None
         return x, C, s, D
 
+    def magnitude_only(self, i: int) -> bool:
+        """A vectoring whose angle nothing reads (a hypot without its atan2): the call is a
+        statement for the magnitude it writes."""
+        users = self.graph.nodes[i].users
+        return self.graph.nodes[i].op == POLAR and all(
+            self.graph.nodes[u].op == MAGNITUDE for u in users) and i not in self.graph.outputs_of
+
     def has_magnitude(self, i: int) -> bool:
         return any(self.graph.nodes[u].op == MAGNITUDE for u in self.graph.nodes[i].users)
 
     def polar_arguments(self, args) -> tuple[str, str, int]:
-        """y and x of a CORDIC vectoring in their common format g (the coarser one)."""
-        (jy, jx), g = args, min(self.f[args[0]], self.f[args[1]])
+        """y and x of a CORDIC vectoring in their common format g: the finest in which both
+        fit (as for a sum), so that a whole number (Q0) beside a fraction does not round the
+        fraction away."""
+        (jy, jx), g = args, self.width(*args)[0]
         y = self.conv(self.var(jy), self.f[jy], g, self.bound(jy))
         x = self.conv(self.var(jx), self.f[jx], g, self.bound(jx))
         if self.bound(jy) > LIMIT and self.f[jy] == g:  # both are negated: keep INT32_MIN out
@@ -1075,9 +1103,12 @@ class ProvenEmitter:
         step = self._reached([i for _, i in self.graph.outputs], stop=set(hoisted))
         init = self._reached(hoisted, stop=set(), conditions=False)  # all of it, unguarded
         init_order = [i for i in sorted(init) if nodes[i].op != ca.OP_CONST and i not in absorbed]
-        init_lines = [f"{self.var(i)} = {self.expression(i)};" for i in init_order]
+        init_lines = [f"(void){self.expression(i)};" if self.magnitude_only(i) and
+                      i not in derived else f"{self.var(i)} = {self.expression(i)};"
+                      for i in init_order]  # fmt: skip
         init_lines += [f"s->{derived[i]} = {self.var(i)};" for i in hoisted]
-        init_variables = [self.var(i) for i in init_order]
+        init_variables = [self.var(i) for i in init_order
+                          if not (self.magnitude_only(i) and i not in derived)]
         init_variables += [self.var(i) + "m" for i in init_order
                            if nodes[i].op == POLAR and self.has_magnitude(i)]  # fmt: skip
         lines: list[str] = []
@@ -1097,13 +1128,17 @@ class ProvenEmitter:
             if current != ALWAYS:
                 guarded.add(i)
             value = f"s->{derived[i]}" if i in derived else self.expression(i)
-            lines.append(f"{indent}{self.var(i)} = {value};")
+            if self.magnitude_only(i) and i not in derived:
+                lines.append(f"{indent}(void){value};")  # the angle is not read (MISRA 17.7)
+            else:
+                lines.append(f"{indent}{self.var(i)} = {value};")
         if current != ALWAYS:
             lines.append("}")
         for (k, j), i in self.graph.outputs:
             f_out = self.output_fracs[k][j]
             lines.append(f"{outputs[k][j]} = {self.output(i, f_out)};")
-        variables = [self.var(i) + (" = 0" if i in guarded else "") for i in order]
+        variables = [self.var(i) + (" = 0" if i in guarded else "") for i in order
+                     if not (self.magnitude_only(i) and i not in derived)]
         variables += [self.var(i) + "m" + (" = 0" if i in guarded else "")
                       for i in order if nodes[i].op == POLAR and self.has_magnitude(i)
                       and i not in derived]  # fmt: skip
@@ -1114,8 +1149,8 @@ class ProvenEmitter:
             bounds.append((derived[i], max(lo, -LIMIT), min(hi, LIMIT)))
         return FixedBody(lines, variables, ops=self.ops,
                          derived=[(derived[i], self.f[i]) for i in hoisted],
-                         derived_bounds=bounds,
-                         init_lines=init_lines, init_variables=init_variables)  # fmt: skip
+                         derived_bounds=bounds, init_lines=init_lines,
+                         init_variables=init_variables, emitter=self)  # fmt: skip
 
     def _reached(self, roots: Sequence[int], stop: set[int], conditions: bool = True) -> set[int]:
         """The nodes roots need (arguments and guard conditions), not looking past stop."""
@@ -1137,8 +1172,7 @@ class ProvenEmitter:
     def output(self, i: int, f_out: int) -> str:
         fo, b = self.f[i], self.bound(i)
         if f_out > fo and b * 2 ** (f_out - fo) > LIMIT:
-            n = _domain("shl_sat", f_out - fo, 0, 30)
-            return f"{self.p}_shl_sat({self.var(i)}, {n}, {self.ctx})"
+            return self.shl_sat(self.var(i), f_out - fo)
         return self.conv(self.var(i), fo, f_out, b)
 
     def condition(self, guard) -> str:

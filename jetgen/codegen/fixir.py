@@ -43,6 +43,8 @@ PRIVATE_NAMES = {POLAR: "polar", MAGNITUDE: "magnitude", ANGLE: "angle", SELECT:
 
 COMMUTATIVE = {ca.OP_ADD, ca.OP_MUL, ca.OP_EQ, ca.OP_NE, ca.OP_AND, ca.OP_OR, ca.OP_FMIN,
                ca.OP_FMAX}  # fmt: skip
+SELF_COMPARISON = {ca.OP_LT: 0.0, ca.OP_NE: 0.0, ca.OP_LE: 1.0, ca.OP_EQ: 1.0, ca.OP_FMIN: None,
+                   ca.OP_FMAX: None}  # fmt: skip
 BOOLEAN = {ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE, ca.OP_NOT, ca.OP_AND, ca.OP_OR}
 
 
@@ -152,6 +154,21 @@ def from_function(fun: ca.Function) -> Graph:
                     known[(ca.OP_CONST, inverse)] = len(nodes)
                     nodes.append(Node(ca.OP_CONST, value=inverse, k=-1))
                 op, args = ca.OP_MUL, (args[0], known[(ca.OP_CONST, inverse)])
+            if len(args) == 2 and args[0] == args[1] and op in SELF_COMPARISON:
+                # a value compared with itself (integers: no NaN) is a constant, and a C
+                # compiler refuses the comparison as tautological
+                value = SELF_COMPARISON[op]
+                if value is None:  # fmin(x, x), fmax(x, x): x
+                    slot[out[0]] = args[0]
+                    continue
+                op, args = ca.OP_CONST, ()
+                node = Node(op, value=value, k=k)
+                key = (op, value)
+                if key not in known:
+                    known[key] = len(nodes)
+                    nodes.append(node)
+                slot[out[0]] = known[key]
+                continue
             if op in (ca.OP_HYPOT, ca.OP_ATAN2):  # a projection of one polar node
                 pair = args if op == ca.OP_ATAN2 else (args[1], args[0])
                 if op == ca.OP_HYPOT and (POLAR, pair) not in known:
