@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.jetgen-installed
 OUT    ?= out/demo
 
 .PHONY: setup venv debs demo test lint clean generate check-generated sil sil-all bench count \
-	firmware pil mutate long fuzz
+	firmware pil mutate long fuzz property
 
 setup: venv debs
 
@@ -84,6 +84,11 @@ long: setup
 # (about 15 min on one core); figures in out/fuzz/report.md.  make test runs a short pass.
 fuzz: setup
 	$(PY) -m jetgen.fuzz
+
+# The emitters' property tests (tests/test_emitters.py) with 2000 random graphs each instead of
+# make test's 60, from a fresh seed (about 10 min on 2 cores).
+property: setup
+	JETGEN_PROPERTY_EXAMPLES=2000 $(PY) -m pytest -q -n 2 -p no:cacheprovider tests/test_emitters.py
 
 # The generated C under gcc and clang (-Wpedantic -Wshadow -Wcast-qual -Werror ...), gcc
 # -fanalyzer, the Cortex-M0 stack bound and cppcheck's MISRA addon against docs/MISRA.md, for

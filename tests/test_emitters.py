@@ -1,28 +1,51 @@
 """Property tests of the double and float emitters on random expression graphs.
 
 Hypothesis draws expressions over three inputs with +, -, *, /, sin, cos, atan2, sqrt, hypot,
-floor and if_else, and inputs over several magnitudes.  The emitted C, compiled with the flags
-of the generated controllers, must give:
+floor, if_else and a comparison times a value, and inputs over several magnitudes.  The
+emitted C, compiled with the flags of the generated controllers, must give:
 - double: CasADi's own evaluation of the same Function, to 1e-12 relative (it is one C
   statement per instruction: in practice bit for bit);
 - float: the same algorithm evaluated instruction by instruction in IEEE single precision
   (numpy float32 for + - * / sqrt, this machine's libm float functions for the others), bit
   for bit: the emitter adds no double step and no reordering of its own.
-(The fixed-point emitter is checked against its documented error on the shipped controllers:
-tests/test_fixlib.py, tests/test_sil.py.)"""
+- fixed: where the inputs lie in the ranges the formats were chosen for, the integer code
+  (compiled with UBSan, so no proof of a 32-bit fit can fail silently) lies within the error
+  bound of ``jetgen.codegen.fixerror`` around CasADi's value and raises no flag; anywhere in
+  the input fields' formats it lies within that bound or raises a flag (saturation, division
+  by zero, domain): it is never silently wrong.  Points where a discontinuity lies within
+  the error (ill-conditioned: the bound is infinite) are not judged."""
 
 import ctypes
 import ctypes.util
 import hashlib
+import math
+import os
 import subprocess
 
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
+from jetgen import systems
+from jetgen.codegen import describe
 from jetgen.codegen.emit import DOUBLE, FLOAT, emit_body
+from jetgen.codegen.fixed import render_library
+from jetgen.codegen.fixemit import (
+    HEADROOM,
+    ProvenEmitter,
+    frac_for,
+    frac_for_bound,
+    from_field,
+    observed_ranges,  # fmt: skip
+)
+from jetgen.codegen.fixerror import ErrorBound
+from jetgen.errors import JetgenError
+from jetgen.flatsys import controller_scenarios
+from jetgen.sil import CStep
+from jetgen.sim import prepare, record_inputs
+from jetgen.status import FIXED_BITS
 
 SYMS = [ca.SX.sym(n) for n in ("a", "b", "c")]
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wconversion", "-Werror", "-fPIC", "-shared"]
@@ -35,11 +58,14 @@ UNARY = {"sin": ca.sin, "cos": ca.cos, "sqrt": lambda x: ca.sqrt(ca.fabs(x)), "f
          "neg": lambda x: -x}  # fmt: skip
 BINARY = {"+": lambda x, y: x + y, "-": lambda x, y: x - y, "*": lambda x, y: x * y,
           "/": lambda x, y: x / y, "atan2": ca.atan2, "hypot": ca.hypot,
-          "if_else": lambda x, y: ca.if_else(x < y, x * y, x - y)}  # fmt: skip
+          "if_else": lambda x, y: ca.if_else(x < y, x * y, x - y),
+          "switch": lambda x, y: (x < y) * 0.75 + y}  # fmt: skip
 
 
 def expressions():
-    leaves = st.one_of(st.sampled_from(SYMS),
+    # whole numbers (a floor: a turn counter, a quadrant) are leaves too: their products take
+    # the fixed-point emitter's short forms
+    leaves = st.one_of(st.sampled_from(SYMS), st.sampled_from(SYMS).map(ca.floor),
                        st.sampled_from([0.5, -1.25, 3.0, 1e-3, 7.5e2]).map(ca.SX))  # fmt: skip
 
     def extend(children):
@@ -128,7 +154,9 @@ def _float32(fun: ca.Function, values) -> float:
     return float(result)
 
 
-PROPERTY = settings(max_examples=60, deadline=None, derandomize=True,
+# make property runs many more examples (JETGEN_PROPERTY_EXAMPLES), from another seed
+EXAMPLES = int(os.environ.get("JETGEN_PROPERTY_EXAMPLES", "60"))
+PROPERTY = settings(max_examples=EXAMPLES, deadline=None, derandomize=EXAMPLES == 60, database=None,
                     suppress_health_check=[HealthCheck.function_scoped_fixture,
                                            HealthCheck.too_slow])  # fmt: skip
 
@@ -163,3 +191,234 @@ def test_the_reference_evaluations_are_not_blind():
     assert _float32(plus, [1.0, 2.0, 0.0]) == 3.0 and _float32(minus, [1.0, 2.0, 0.0]) == -1.0
     with pytest.raises(KeyError):  # an op the reference does not know is not silently 0
         _float32(ca.Function("f", [ca.vertcat(*SYMS)], [ca.exp(a)]), [1.0, 0.0, 0.0])
+
+
+# -- the fixed-point emitter -------------------------------------------------------------------
+# a and b are measurements (the step's input 0), c a parameter (input 3): what depends on c
+# alone is computed once by init, as in a controller.
+UBSAN = ["-fsanitize=undefined,signed-integer-overflow,shift", "-fno-sanitize-recover=all"]
+RANGES = st.lists(st.sampled_from([0.75, 4.0, 60.0, 3000.0]), min_size=3, max_size=3)
+
+
+class FixedStep:
+    """The integer code of ``expr`` for formats chosen as a controller's are: the inputs'
+    from their declared ranges, every other value's from the ones seen on ``recording``."""
+
+    def __init__(self, expr, ranges, recording: np.ndarray, tmp, narrow: bool = False):
+        a, b, c = SYMS
+        none = ca.SX(0, 1)
+        self.fun = ca.Function("f", [ca.vertcat(a, b), none, none, c], [expr])
+        assume(all(np.isfinite(self.fun.instruction_constant(k))  # (refused: a test below)
+                   for k in range(self.fun.n_instructions())
+                   if self.fun.instruction_id(k) == ca.OP_CONST))  # fmt: skip
+        # c as an int16_t field (a controller's integer gains are): its products take the
+        # 16-bit and plain 32-bit forms
+        self.bits = [32, 32, 16 if narrow else 32]
+        self.fracs = [frac_for_bound(r, n - 1) for r, n in zip(ranges, self.bits, strict=True)]
+        self.recording = self.quantized(recording)
+        args = self.groups(self.recording.T)
+        seen = np.abs(np.asarray(self.fun.call(args)[0]).ravel())
+        seen = seen[np.isfinite(seen)]
+        f_out = frac_for(float(np.max(seen)) if seen.size else 0.0)
+        input_fracs = [self.fracs[:2], [], [], self.fracs[2:]]
+        observed = observed_ranges(self.fun, args)
+        # a value beyond 2^31 / HEADROOM on the recording has no 32-bit format to be held in
+        # (a controller for such numbers is a float one): not the case under test
+        assume(float(np.max(observed, initial=0.0)) * HEADROOM < 2.0**31)
+        self.emitter = ProvenEmitter(self.fun, "t", observed,
+                                     input_fracs, [[f_out]],
+                                     [self.bits[:2], [], [], self.bits[2:]])  # fmt: skip
+        body = self.emitter.emit([["in[0]", "in[1]"], [], [], ["in[2]"]], [["out[0]"]])
+        self.f_out, self.bound = f_out, ErrorBound(self.emitter)
+        self.lib = self._compile(body, tmp)
+
+    @staticmethod
+    def groups(columns) -> list:
+        columns = np.asarray(columns, float)
+        return [columns[:2], np.zeros((0, columns.shape[1])), np.zeros((0, columns.shape[1])),
+                columns[2:]]  # fmt: skip
+
+    def quantized(self, points: np.ndarray) -> np.ndarray:
+        """The real values the int32 fields nearest to ``points`` hold."""
+        scale = 2.0 ** np.array(self.fracs, float)
+        top = 2.0 ** (np.array(self.bits, float) - 1)
+        return np.clip(np.round(np.asarray(points, float) * scale), -top, top - 1) / scale
+
+    def capacity(self) -> np.ndarray:
+        return 2.0 ** (np.array(self.bits, float) - 1) / 2.0 ** np.array(self.fracs, float)
+
+    def _compile(self, body, tmp):
+        derived = "".join(f"    int32_t {name};\n" for name, _ in body.derived)
+        source = "\n".join([
+            "#include <stdint.h>", '#include "t_fix.h"',
+            f"typedef struct {{\n{derived}    int32_t unused;\n}} t_state_t;",
+            "static uint32_t derive(t_state_t *s, const int32_t *in)", "{",
+            "    t_fix_ctx_t ctx = {0u, 0u, 0u};", "    " + body.init_declaration(),
+            "    (void)s;", "    (void)in;", *("    " + line for line in body.init_lines),
+            "    return ctx.saturations + ctx.div_by_zero + ctx.domain;", "}",
+            "void f(const int32_t *in, int32_t *out, uint32_t *flags)", "{",
+            "    t_state_t state = {0};", "    t_state_t *s = &state;",
+            "    t_fix_ctx_t ctx = {0u, 0u, 0u};", "    uint32_t init_flags = derive(s, in);",
+            "    " + body.declaration(), *("    " + line for line in body.lines),
+            "    flags[0] = init_flags + ctx.saturations + ctx.div_by_zero + ctx.domain;",
+            "}", ""])  # fmt: skip
+        name = hashlib.sha256(source.encode()).hexdigest()[:16]
+        (tmp / "t_fix.h").write_text(render_library("t"))
+        (tmp / f"{name}.c").write_text(source)
+        subprocess.run(["gcc", *CFLAGS, *UBSAN, "-I", str(tmp), str(tmp / f"{name}.c"),
+                        "-o", str(tmp / f"{name}.so")], check=True)  # fmt: skip
+        lib = ctypes.CDLL(str(tmp / f"{name}.so"))
+        lib.f.argtypes = [ctypes.POINTER(ctypes.c_int32)] * 2 + [ctypes.POINTER(ctypes.c_uint32)]
+        lib.f.restype = None
+        return lib
+
+    def __call__(self, point) -> tuple[float, bool]:
+        """The integer code's result at the exact inputs ``point``, and whether it raised a
+        flag."""
+        q = [int(np.clip(round(v * 2.0**f), -(2 ** (bits - 1)), 2 ** (bits - 1) - 1))
+             for v, f, bits in zip(point, self.fracs, self.bits, strict=True)]  # fmt: skip
+        inp, out, flags = (ctypes.c_int32 * 3)(*q), (ctypes.c_int32 * 1)(), (ctypes.c_uint32 * 1)()
+        self.lib.f(inp, out, flags)
+        return out[0] / 2.0**self.f_out, flags[0] != 0
+
+    def judge(self, point) -> tuple[str, float, float, float]:
+        """(verdict, integer result, CasADi's value, bound): verdict is ``within``, ``flagged``,
+        ``outside`` (a defect), or ``ill`` / ``undefined`` (not judged)."""
+        exact = float(self.fun.call(self.groups(np.asarray(point)[:, None]))[0])
+        got, flagged = self(point)
+        bound = self.bound.at([[point[0], point[1]], [], [], [point[2]]])[(0, 0)]
+        if not np.isfinite(exact):
+            return "undefined", got, exact, bound
+        if not np.isfinite(bound):
+            return "ill", got, exact, bound
+        if flagged:
+            return "flagged", got, exact, bound
+        return ("within" if abs(got - exact) <= bound else "outside"), got, exact, bound
+
+
+def _points(rng, scale, n) -> np.ndarray:
+    """n points, each coordinate uniform in [-scale, scale] at one of three magnitudes."""
+    size = np.asarray(scale, float) * rng.choice([1.0, 0.1, 1e-3], size=(n, 3))
+    return rng.uniform(-1.0, 1.0, size=(n, 3)) * size
+
+
+_A, _B, _C = SYMS
+_SMALL = [0.75, 0.75, 0.75]
+
+
+@PROPERTY
+@given(expr=expressions(), ranges=RANGES, narrow=st.booleans(), seed=st.integers(0, 2**16))
+# what longer runs found: a magnitude in format -1 read into Q30 (a shift by 31); a value
+# compared with itself (a tautology the compiler refuses); floor(x / 0.001) of a whole x
+# (a divisor D = round(2^0 / 1000) = 0); a quotient beyond 2^18 (saturated on its own
+# recording); a hypot without its atan2 (an angle set and never read)
+@example(expr=ca.hypot(_C, ca.floor(_C)), ranges=_SMALL, narrow=True, seed=0)
+@example(expr=BINARY["if_else"](_A + ca.floor(_A), _A + ca.floor(_A)), ranges=_SMALL,
+         narrow=False, seed=0)  # fmt: skip
+@example(expr=ca.floor(ca.floor(_A) / 0.001), ranges=_SMALL, narrow=False, seed=0)
+@example(expr=-1.25 / _A, ranges=_SMALL, narrow=False, seed=0)
+@example(expr=ca.hypot(_A, _A), ranges=_SMALL, narrow=False, seed=0)
+def test_the_fixed_emitter_is_within_its_documented_error_where_the_ranges_hold_and_flags_where_not(
+        expr, ranges, narrow, seed, tmp_path):  # fmt: skip
+    rng = np.random.default_rng(seed)
+    step = FixedStep(expr, ranges, _points(rng, ranges, 48), tmp_path, narrow)
+    fresh = step.quantized(_points(rng, ranges, 16))
+    wide = step.quantized(_points(rng, step.capacity(), 16))
+    edges = step.quantized(rng.choice([-1.0, 1.0], size=(4, 3)) * step.capacity())
+    for kind, points in (("recorded", step.recording), ("in range", fresh),
+                         ("beyond the ranges", np.vstack([wide, edges]))):  # fmt: skip
+        for point in points:
+            verdict, got, exact, bound = step.judge(point)
+            assert verdict != "outside", (kind, str(expr), list(point), got, exact, bound)
+            if kind == "recorded":  # where the ranges hold, no flag
+                assert verdict != "flagged", (kind, str(expr), list(point), got, exact, bound)
+
+
+def test_a_whole_number_beside_a_fraction_keeps_the_fraction_in_atan2(tmp_path):
+    """atan2(0.5, floor(c)): the CORDIC reads both in the finest format that holds both, not
+    in Q0, where 0.5 would round to 0 or 1."""
+    step = FixedStep(ca.atan2(0.5, ca.floor(_C)), _SMALL,
+                     np.array([[0.0, 0.0, -0.5], [0.0, 0.0, 0.5]]), tmp_path)  # fmt: skip
+    for c in (-0.5, 0.5):
+        verdict, got, exact, bound = step.judge([0.0, 0.0, c])
+        assert verdict == "within" and bound < 2e-4 and abs(got - exact) < 1e-4, (got, exact)
+
+
+def test_floor_of_a_whole_number_times_a_constant_is_exact(tmp_path):
+    """floor(k 0.7) for whole k is not floor(k / round(1 / 0.7)) = floor(k): a floor division
+    is used only where its divisor stands for 2^fx / c."""
+    step = FixedStep(ca.floor(ca.floor(_A) * 0.7), [60.0, 0.75, 0.75],
+                     np.array([[k, 0.0, 0.0] for k in range(-60, 61, 7)], float), tmp_path)
+    for k in (k for k in range(-60, 61) if k % 10):  # (k 0.7 a whole number: a tie)
+        got, flagged = step([k + 0.5, 0.0, 0.0])
+        assert got == math.floor(k * 0.7) and not flagged, (k, got)
+
+
+def test_the_fixed_emitter_refuses_a_constant_that_is_not_finite_with_a_clear_error():
+    a = SYMS[0]
+    fun = ca.Function("f", [ca.vertcat(a, SYMS[1]), ca.SX(0, 1), ca.SX(0, 1), SYMS[2]],
+                      [ca.SX(np.inf) * a])  # fmt: skip
+    with pytest.raises(JetgenError, match="a constant is inf .* no fixed-point form"):
+        ProvenEmitter(fun, "t", np.ones(fun.n_instructions()), [[30, 30], [], [], [30]], [[30]])
+
+
+# -- the shipped fixed-point steps against the same error model ------------------------------
+# (DFL's formats are chosen on Tables 4.1 and 4.6: Table 4.7 lies beyond its ranges)
+SHIPPED = [("unicycle", "jsc", "table4.9"), ("unicycle", "jsc-switching", "table4.8"),
+           ("unicycle", "dfl", "table4.6"), ("unicycle", "dfl", "table4.7"),
+           ("overhead-crane", "jsc", None), ("spidercrane", "jsc", None)]  # fmt: skip
+
+
+@pytest.mark.parametrize("system_name, controller_name, scenario", SHIPPED,
+                         ids=[f"{s}-{c}-{sc}" for s, c, sc in SHIPPED])  # fmt: skip
+def test_a_shipped_fixed_step_is_within_its_documented_error_at_every_sample_of_a_scenario(
+        system_name, controller_name, scenario):  # fmt: skip
+    """The committed C of the controller, one step from each recorded sample of a closed loop
+    (measurement, reference, controller state), against the Python step at the values the
+    integer fields hold: every command and next state within the bound of fixerror, or the
+    step flags it (SATURATED, DIV_BY_ZERO); on a scenario its formats were chosen on, none
+    is flagged."""
+    system = systems.get(system_name)
+    recorded = [sc.name for sc in controller_scenarios(system, controller_name)]
+    scenario = scenario or recorded[0]
+    run = prepare(system, controller_name, scenario)
+    ctrl = run.controller
+    c = CStep(ctrl, system.period, "euler", run.values, "fixed")
+    model = ErrorBound(describe(system, controller_name, "fixed").body.emitter)
+    fun = ctrl.step(system.period, "euler", integer=True).function
+    X, R, Z = record_inputs(run, samples=400)
+
+    def held(names, values):  # the real values the fields hold
+        return np.array([from_field(c._to_c(n, float(v)), c._frac(n))
+                         for n, v in zip(names, values, strict=True)])  # fmt: skip
+
+    p = held(ctrl.param_names, ctrl.parameter_vector(run.values))
+    flags = FIXED_BITS["SATURATED"] | FIXED_BITS["DIV_BY_ZERO"]
+    verdicts = {"within": 0, "flagged": 0, "ill": 0}
+    worst = 0.0
+    for x, r, z in zip(X, R, Z, strict=True):
+        x, r, z = held(system.states, x), held(ctrl.reference_names, r), held(ctrl.state_names, z)
+        for n, v in zip(ctrl.state_names, z, strict=True):
+            setattr(c.state_c, n, c._to_c(n, v))
+        u_c, status = c.step(x, r)
+        z_c = c.state()
+        u_py, z_py, _ = (np.asarray(v).ravel() for v in fun(x, r, z, p))
+        bound = model.at([x, r, z, p])
+        if int(status) & flags:
+            verdicts["flagged"] += 1
+            continue
+        got = [*u_c, *z_c]
+        want = [*u_py, *z_py]
+        keys = [(0, j) for j in range(len(u_c))] + [(1, j) for j in range(len(z_c))]
+        if not all(np.isfinite(bound[k]) for k in keys):
+            verdicts["ill"] += 1
+            continue
+        for key, g, w in zip(keys, got, want, strict=True):
+            assert abs(g - w) <= bound[key], (key, g, w, bound[key], list(x), list(r), list(z))
+            worst = max(worst, abs(g - w) / bound[key]) if bound[key] else worst
+        verdicts["within"] += 1
+    # the loop's samples are ordinary points: nearly all are judged; where the ranges hold,
+    # none is flagged
+    assert verdicts["within"] + verdicts["flagged"] >= 0.9 * len(X), verdicts
+    if scenario in recorded:
+        assert verdicts["flagged"] == 0, verdicts
