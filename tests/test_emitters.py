@@ -200,6 +200,10 @@ UBSAN = ["-fsanitize=undefined,signed-integer-overflow,shift", "-fno-sanitize-re
 RANGES = st.lists(st.sampled_from([0.75, 4.0, 60.0, 3000.0]), min_size=3, max_size=3)
 
 
+class NotTheCase(Exception):
+    """A graph the fixed-point variant is not meant for."""
+
+
 class FixedStep:
     """The integer code of ``expr`` for formats chosen as a controller's are: the inputs'
     from their declared ranges, every other value's from the ones seen on ``recording``."""
@@ -208,9 +212,10 @@ class FixedStep:
         a, b, c = SYMS
         none = ca.SX(0, 1)
         self.fun = ca.Function("f", [ca.vertcat(a, b), none, none, c], [expr])
-        assume(all(np.isfinite(self.fun.instruction_constant(k))  # (refused: a test below)
+        if not all(np.isfinite(self.fun.instruction_constant(k))  # (refused: a test below)
                    for k in range(self.fun.n_instructions())
-                   if self.fun.instruction_id(k) == ca.OP_CONST))  # fmt: skip
+                   if self.fun.instruction_id(k) == ca.OP_CONST):  # fmt: skip
+            raise NotTheCase("an infinite constant")
         # c as an int16_t field (a controller's integer gains are): its products take the
         # 16-bit and plain 32-bit forms
         self.bits = [32, 32, 16 if narrow else 32]
@@ -224,7 +229,8 @@ class FixedStep:
         observed = observed_ranges(self.fun, args)
         # a value beyond 2^31 / HEADROOM on the recording has no 32-bit format to be held in
         # (a controller for such numbers is a float one): not the case under test
-        assume(float(np.max(observed, initial=0.0)) * HEADROOM < 2.0**31)
+        if float(np.max(observed, initial=0.0)) * HEADROOM >= 2.0**31:
+            raise NotTheCase("a value beyond every 32-bit format")
         self.emitter = ProvenEmitter(self.fun, "t", observed,
                                      input_fracs, [[f_out]],
                                      [self.bits[:2], [], [], self.bits[2:]])  # fmt: skip
@@ -321,7 +327,10 @@ _SMALL = [0.75, 0.75, 0.75]
 def test_the_fixed_emitter_is_within_its_documented_error_where_the_ranges_hold_and_flags_where_not(
         expr, ranges, narrow, seed, tmp_path):  # fmt: skip
     rng = np.random.default_rng(seed)
-    step = FixedStep(expr, ranges, _points(rng, ranges, 48), tmp_path, narrow)
+    try:
+        step = FixedStep(expr, ranges, _points(rng, ranges, 48), tmp_path, narrow)
+    except NotTheCase:
+        assume(False)
     fresh = step.quantized(_points(rng, ranges, 16))
     wide = step.quantized(_points(rng, step.capacity(), 16))
     edges = step.quantized(rng.choice([-1.0, 1.0], size=(4, 3)) * step.capacity())
