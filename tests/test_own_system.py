@@ -159,3 +159,30 @@ def test_a_system_whose_only_scenario_sees_a_root_at_zero_still_generates(capsys
     code, out, err = run_cli(capsys, "compare", path, "--controller", "jsc-switching",
                              "--variant", "fixed", "--root", tmp_path)  # fmt: skip
     assert code == 0 and "OUTSIDE" not in out, err + out
+
+
+def test_the_recorded_ranges_are_kept_by_the_system_files_content_and_the_scenarios_values(
+        tmp_path, monkeypatch):  # fmt: skip
+    """A second generation reuses the recorded closed loops only while nothing they depend on
+    changed: an edit of the system's file or another value records them again, and a system
+    registered at run time is never cached (a test may change it in place)."""
+    from jetgen import systems
+    from jetgen.codegen.fixemit import _source_digest
+    from jetgen.sim import prepare
+
+    path = car_file(tmp_path)
+    run = prepare(systems.load_file(str(path)), "jsc", "circle")
+    first = _source_digest(run)
+    assert first is not None and first == _source_digest(prepare(run.system, "jsc", "circle"))
+    assert _source_digest(prepare(run.system, "jsc", "parking")) != first
+    assert _source_digest(prepare(run.system, "jsc", "circle", {"k1": 2.0})) != first
+    path.write_text(path.read_text() + "\n# an edit\n")
+    assert _source_digest(prepare(systems.load_file(str(path)), "jsc", "circle")) != first
+
+    class Shadow(type(run.system)):
+        name = "car-shadow"
+
+    for table in ("_classes", "_origins", "_instances"):  # a copy of the registry, for now
+        monkeypatch.setattr(systems, table, dict(getattr(systems, table)))
+    systems.register(Shadow)
+    assert _source_digest(prepare(systems.get("car-shadow"), "jsc", "circle")) is None

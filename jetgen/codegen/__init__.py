@@ -10,6 +10,7 @@ replacing the directory atomically so a failure leaves the old one intact.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.resources
 import json
@@ -298,7 +299,10 @@ def describe(system: FlatSystem, controller: str, variant: str,
     )  # fmt: skip
 
 
+@functools.cache
 def _environment() -> jinja2.Environment:
+    """One environment for the process: it keeps every template compiled (compiling them
+    for each controller took a tenth of make generate)."""
     root = importlib.resources.files("jetgen.templates")
     return jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(root)),

@@ -18,9 +18,14 @@ on the Cortex-M0 each costs 40 to 450 instructions.
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 import math
+import os
+import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -417,6 +422,60 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
     return basis, held
 
 
+RECORDINGS = Path(os.environ.get("JETGEN_BUILD", "build")) / "ranges"
+
+
+def _source_digest(run) -> str | None:
+    """A digest of all the code a recording depends on: jetgen's modules and the file of the
+    system's class.  None (nothing cached) for a system registered at run time, which a
+    test may change in place, or where that file cannot be read."""
+    from .. import systems
+
+    try:
+        where = systems.origin(run.system.name)
+    except KeyError:
+        return None
+    if where != "jetgen" and not where.endswith(".py"):
+        return None
+    try:
+        files = sorted(Path(__file__).resolve().parents[1].rglob("*.py"))
+        files.append(Path(inspect.getsourcefile(type(run.system)) or ""))
+        h = hashlib.sha256()
+        for f in files:
+            h.update(f.read_bytes())
+    except (OSError, TypeError):
+        return None
+    values = sorted((k, repr(v)) for k, v in run.values.items())
+    h.update(repr((run.system.name, run.controller.name, sorted(run.options.items()),
+                   run.scenario.name, values, ca.__version__, np.__version__)).encode())
+    return h.hexdigest()[:24]
+
+
+def _recorded(run, record):
+    """The inputs ``record()`` records along a scenario's closed loop, kept in
+    RECORDINGS by a digest of everything they depend on: make generate, the regeneration
+    test and every test that describes a fixed controller simulate each loop once."""
+    key = _source_digest(run)
+    path = RECORDINGS / f"{key}.npz" if key else None
+    if path is not None and path.exists():
+        try:
+            with np.load(path) as data:
+                return data["X"], data["R"], data["Z"]
+        except (OSError, ValueError, KeyError):
+            pass  # unreadable: recorded again
+    X, R, Z = record()
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
+            with os.fdopen(fd, "wb") as f:
+                np.savez(f, X=X, R=R, Z=Z)
+            os.replace(tmp, path)
+        except OSError:
+            pass  # a read-only build directory: nothing cached
+    return X, R, Z
+
+
 def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
                policy: str = "ranges", overrides=None):  # fmt: skip
     """Formats and integer statements of a controller step.
@@ -434,7 +493,7 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
         raise JetgenError(f"{system.name}/{ctrl.name}: no scenario to record ranges on")
     for name in scenarios:
         run = prepare(system, ctrl.name, name, ctrl.options)
-        X, R, Z = record_inputs(run, samples=10**9)
+        X, R, Z = _recorded(run, lambda run=run: record_inputs(run, samples=10**9))
         columns["x"].append(X)
         columns["ref"].append(R)
         columns["z"].append(Z)
