@@ -1,7 +1,8 @@
 """Property tests of the double and float emitters on random expression graphs.
 
 Hypothesis draws expressions over three inputs with +, -, *, /, sin, cos, atan2, sqrt, hypot,
-floor, if_else and a comparison times a value, and inputs over several magnitudes.  The
+floor, fmin, sign, if_else (on a comparison and on a real value) and a comparison times a value,
+and inputs over several magnitudes.  The
 emitted C, compiled with the flags of the generated controllers, must give:
 - double: CasADi's own evaluation of the same Function, to 1e-12 relative (it is one C
   statement per instruction: in practice bit for bit);
@@ -55,18 +56,20 @@ for _name, _n in (("sinf", 1), ("cosf", 1), ("floorf", 1), ("atan2f", 2), ("hypo
     getattr(LIBM, _name).argtypes = [ctypes.c_float] * _n
 
 UNARY = {"sin": ca.sin, "cos": ca.cos, "sqrt": lambda x: ca.sqrt(ca.fabs(x)), "floor": ca.floor,
-         "neg": lambda x: -x}  # fmt: skip
+         "neg": lambda x: -x, "sign": ca.sign}  # fmt: skip
 BINARY = {"+": lambda x, y: x + y, "-": lambda x, y: x - y, "*": lambda x, y: x * y,
           "/": lambda x, y: x / y, "atan2": ca.atan2, "hypot": ca.hypot,
           "if_else": lambda x, y: ca.if_else(x < y, x * y, x - y),
-          "switch": lambda x, y: (x < y) * 0.75 + y}  # fmt: skip
+          "switch": lambda x, y: (x < y) * 0.75 + y, "fmin": ca.fmin,
+          "nonzero": lambda x, y: ca.if_else(x * y, x, -y)}  # a real value as a condition
 
 
 def expressions():
     # whole numbers (a floor: a turn counter, a quadrant) are leaves too: their products take
     # the fixed-point emitter's short forms
     leaves = st.one_of(st.sampled_from(SYMS), st.sampled_from(SYMS).map(ca.floor),
-                       st.sampled_from([0.5, -1.25, 3.0, 1e-3, 7.5e2]).map(ca.SX))  # fmt: skip
+                       st.sampled_from([0.5, -1.25, 3.0, 1e-3, 7.5e2, 0.3, 131071.0])
+                       .map(ca.SX))  # fmt: skip
 
     def extend(children):
         unary = st.tuples(st.sampled_from(sorted(UNARY)), children).map(
@@ -127,6 +130,7 @@ F32_OPS = {
     ca.OP_FLOOR: lambda x: F32(LIBM.floorf(x[0])),
     ca.OP_ATAN2: lambda x: F32(LIBM.atan2f(x[0], x[1])),
     ca.OP_HYPOT: lambda x: F32(LIBM.hypotf(x[0], x[1])),
+    ca.OP_FMIN: lambda x: np.fmin(x[0], x[1]), ca.OP_SIGN: lambda x: np.sign(x[0]),
     ca.OP_LT: lambda x: F32(x[0] < x[1]), ca.OP_LE: lambda x: F32(x[0] <= x[1]),
     ca.OP_NOT: lambda x: F32(x[0] == 0),
     ca.OP_IF_ELSE_ZERO: lambda x: x[1] if x[0] != 0 else F32(0),
@@ -314,11 +318,14 @@ _SMALL = [0.75, 0.75, 0.75]
 
 @PROPERTY
 @given(expr=expressions(), ranges=RANGES, narrow=st.booleans(), seed=st.integers(0, 2**16))
-# what longer runs found: a magnitude in format -1 read into Q30 (a shift by 31); a value
-# compared with itself (a tautology the compiler refuses); floor(x / 0.001) of a whole x
-# (a divisor D = round(2^0 / 1000) = 0); a quotient beyond 2^18 (saturated on its own
-# recording); a hypot without its atan2 (an angle set and never read)
-@example(expr=ca.hypot(_C, ca.floor(_C)), ranges=_SMALL, narrow=True, seed=0)
+# What longer runs and a review found: hypot of whole numbers (its magnitude in format -1,
+# beyond its interval: an overflow); a real value as a condition and a 20-bit constant (the
+# model's own slips); a value compared with itself (a tautology the compiler refuses);
+# floor(x / 0.001) of a whole x (a divisor D = round(2^0 / 1000) = 0); a quotient beyond 2^18
+# (saturated on its own recording); a hypot without its atan2 (an angle never read).
+@example(expr=ca.hypot(ca.floor(_C), ca.floor(_C)), ranges=_SMALL, narrow=True, seed=0)
+@example(expr=ca.if_else(_A * _B, _A, -_A), ranges=_SMALL, narrow=False, seed=0)
+@example(expr=_A * 524289.0, ranges=_SMALL, narrow=False, seed=0)
 @example(expr=BINARY["if_else"](_A + ca.floor(_A), _A + ca.floor(_A)), ranges=_SMALL,
          narrow=False, seed=0)  # fmt: skip
 @example(expr=ca.floor(ca.floor(_A) / 0.001), ranges=_SMALL, narrow=False, seed=0)

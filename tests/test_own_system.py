@@ -186,3 +186,24 @@ def test_the_recorded_ranges_are_kept_by_the_system_files_content_and_the_scenar
         monkeypatch.setattr(systems, table, dict(getattr(systems, table)))
     systems.register(Shadow)
     assert _source_digest(prepare(systems.get("car-shadow"), "jsc", "circle")) is None
+
+
+def test_a_damaged_recording_is_recorded_again(tmp_path, monkeypatch):
+    import numpy as np
+
+    from jetgen import systems
+    from jetgen.codegen import fixemit
+    from jetgen.sim import prepare
+
+    monkeypatch.setattr(fixemit, "RECORDINGS", tmp_path / "ranges")
+    run = prepare(systems.load_file(str(car_file(tmp_path))), "jsc", "circle")
+    path = fixemit.RECORDINGS / f"{fixemit._source_digest(run)}.npz"
+    fresh = (np.ones(2), np.ones(3), np.ones(4))
+    for damage in (b"", b"PK\x03\x04 truncated"):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(damage)
+        got = fixemit._recorded(run, lambda: fresh)
+        assert [len(a) for a in got] == [2, 3, 4]
+        # and kept: the next call reads it instead of recording
+        again = fixemit._recorded(run, lambda: pytest.fail("recorded twice"))
+        assert [len(a) for a in again] == [2, 3, 4]

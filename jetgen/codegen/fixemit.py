@@ -22,6 +22,7 @@ import hashlib
 import inspect
 import math
 import os
+import sys
 import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -442,12 +443,17 @@ def _source_digest(run) -> str | None:
         files.append(Path(inspect.getsourcefile(type(run.system)) or ""))
         h = hashlib.sha256()
         for f in files:
-            h.update(f.read_bytes())
+            data = f.read_bytes()
+            h.update(f"{f.name}\0{len(data)}\0".encode() + data)
     except (OSError, TypeError):
         return None
+    import scipy
+
     values = sorted((k, repr(v)) for k, v in run.values.items())
+    plant = (type(run.plant).__module__, type(run.plant).__qualname__)  # its values: in values
     h.update(repr((run.system.name, run.controller.name, sorted(run.options.items()),
-                   run.scenario.name, values, ca.__version__, np.__version__)).encode())
+                   run.scenario.name, values, plant, ca.__version__, np.__version__,
+                   scipy.__version__, sys.version)).encode())  # fmt: skip
     return h.hexdigest()[:24]
 
 
@@ -461,8 +467,8 @@ def _recorded(run, record):
         try:
             with np.load(path) as data:
                 return data["X"], data["R"], data["Z"]
-        except (OSError, ValueError, KeyError):
-            pass  # unreadable: recorded again
+        except Exception:  # noqa: BLE001 - truncated, empty or foreign: recorded again
+            pass
     X, R, Z = record()
     if path is not None:
         try:
@@ -586,6 +592,7 @@ SLACK = 8  # integer units kept free above a proven bound: the rounding of the n
 DIV_BITS = 18  # quotient bits of a division (its format keeps this many, not 31)
 SQRT_BITS = 20  # result bits a square root aims for (16 + k iterations)
 ATAN2_ERROR = 1e-4  # CORDIC error bound, rad: widens atan2's interval
+MAGNITUDE_RELATIVE = 2e-6  # the CORDIC magnitude's relative error (and 4 units of its format)
 PARAMS = 3  # the step Function's input of parameters
 EXPENSIVE = {ca.OP_MUL, ca.OP_SQ, ca.OP_DIV, ca.OP_INV, ca.OP_SQRT, ca.OP_SIN, ca.OP_COS, POLAR}
 CONST_BITS = 20  # a constant factor folded into one MULS keeps at least this many bits
@@ -684,6 +691,10 @@ class ProvenEmitter:
         m = node.magnitude
         if node.op == ANGLE:
             m += ATAN2_ERROR
+        if node.op == MAGNITUDE:  # the vectoring's own error (fixlib: 4 units, 2e-6 relative)
+            g = self.polar_arguments(self.graph.nodes[node.args[0]].args)[2]
+            m += m * MAGNITUDE_RELATIVE + 8.0 * 2.0**-g
+            node.hi = m
         bits = {ca.OP_DIV: DIV_BITS, ca.OP_INV: DIV_BITS, ca.OP_SQRT: SQRT_BITS}.get(node.op, 31)
         while bits < 31 and self.observed[node.k] * HEADROOM > 2.0**bits - 1 - SLACK:
             bits += 1  # a quotient seen beyond 2^bits / HEADROOM keeps its integer bits (Q0)
@@ -931,7 +942,8 @@ class ProvenEmitter:
         if op == MAGNITUDE:  # half the magnitude, in the polar arguments' common format
             y, x = (self.graph.nodes[j] for j in self.graph.nodes[args[0]].args)
             _, _, g = self.polar_arguments(self.graph.nodes[args[0]].args)
-            bound = math.ceil(math.hypot(y.magnitude, x.magnitude) * 2.0 ** (g - 1)) + 2
+            r = math.hypot(y.magnitude, x.magnitude) * (1 + MAGNITUDE_RELATIVE)
+            bound = math.ceil(r * 2.0 ** (g - 1)) + 8
             return self.conv(f"{a[0]}m", g - 1, fo, bound)
         raise JetgenError(f"fixed point: {name} has no fixed-point spelling yet")
 
@@ -994,10 +1006,13 @@ class ProvenEmitter:
         return any(self.graph.nodes[u].op == MAGNITUDE for u in self.graph.nodes[i].users)
 
     def polar_arguments(self, args) -> tuple[str, str, int]:
-        """y and x of a CORDIC vectoring in their common format g: the finest in which both
-        fit (as for a sum), so that a whole number (Q0) beside a fraction does not round the
-        fraction away."""
-        (jy, jx), g = args, self.width(*args)[0]
+        """y and x of a CORDIC vectoring in their common format g: never coarser than the
+        coarser of theirs, and finer where both still fit, so that whole numbers (Q0) and a
+        fraction beside them keep their bits."""
+        jy, jx = args
+        nodes = self.graph.nodes
+        fits = min(frac_for_bound(nodes[jy].magnitude), frac_for_bound(nodes[jx].magnitude))
+        g = max(min(self.f[jy], self.f[jx]), fits)
         y = self.conv(self.var(jy), self.f[jy], g, self.bound(jy))
         x = self.conv(self.var(jx), self.f[jx], g, self.bound(jx))
         if self.bound(jy) > LIMIT and self.f[jy] == g:  # both are negated: keep INT32_MIN out

@@ -17,9 +17,9 @@ bound on the distance of the integer code's value from it:
   angle arcsin(|d| / r) for a perturbation d of a vector of length r.
 
 Where a discontinuity lies within the error of its argument (a comparison closer than the
-errors, a floor near an integer, a divisor within its error of 0, the branch cut of atan2, a
-root's argument that may be negative in the integer code), the integer code may take the other
-side: the point is *ill-conditioned* there and the bound is infinite.  Wherever the bound is
+errors, a condition, sign or floor within its error of 0 or of an integer, a divisor within
+its error of 0, the branch cut of atan2), the integer code may take the other side: the point
+is *ill-conditioned* there and the bound is infinite.  Wherever the bound is
 finite and the integer code raised no flag (saturation, division by zero, domain), the
 integer result lies within it: ``tests/test_emitters.py`` checks that on random graphs.
 """
@@ -31,20 +31,28 @@ from collections.abc import Sequence
 
 import casadi as ca
 
-from .fixemit import ATAN2_ERROR, RADIANS, SHORT_ERROR, TURNS, ProvenEmitter
+from .fixemit import (
+    ATAN2_ERROR,
+    MAGNITUDE_RELATIVE,
+    RADIANS,
+    SHORT_ERROR,
+    TURNS,
+    ProvenEmitter,
+    sixteen_bits,
+)
 from .fixir import ANGLE, BOOLEAN, MAGNITUDE, POLAR, SELECT
 
 ROUNDING = 4.0  # units of a node's format: its own rounding (as ProvenEmitter._settle widens)
 SIN_ERROR = 5e-6  # the Q30 quarter-wave table, interpolated (fixlib.h: about 4.7e-6)
-MAGNITUDE_ERROR = 2e-6  # relative, the CORDIC magnitude's gain correction (fixlib.h: 1.8e-6)
+MAGNITUDE_ERROR = MAGNITUDE_RELATIVE  # the CORDIC magnitude (fixlib.h: 1.8e-6)
 MAGNITUDE_UNITS = 8.0  # and units of the vectoring's format (4 of its half-scale result)
 TURNS_ERROR = abs(683565276 - 2**32 / (2 * math.pi)) / (2**32 / (2 * math.pi))  # relative
 TURN_UNIT = 2 * math.pi / 2**33  # the binary angle's own rounding, rad
 RADIANS_UNITS = 688  # a binary angle read into radians, Q29 units (fixlib.h)
 INF = math.inf
-# Exactly rounded by the library (sums, mulr, mul16, divr, sqrtr; an integer constant is exact in
-# every form a product reads it in): of exact whole-number arguments, the exact value rounded
-# once, where it fits (-INT32_MIN is held as INT32_MAX).
+# Exactly rounded by the library (sums, mulr, mul16, divr, sqrtr; a whole constant of 16
+# significant bits is exact in every form a product reads it in): of exact whole-number
+# arguments, the exact value rounded once, where it fits (-INT32_MIN is held as INT32_MAX).
 EXACTLY_ROUNDED = {ca.OP_ADD, ca.OP_SUB, ca.OP_NEG, ca.OP_FABS, ca.OP_TWICE, ca.OP_MUL, ca.OP_SQ,
                    ca.OP_DIV, ca.OP_INV, ca.OP_SQRT}  # fmt: skip
 
@@ -117,7 +125,7 @@ class ErrorBound:
         if op == ca.OP_CONST:  # in its own format (a product may read it otherwise: _factors)
             return n.value, abs(n.value - round(n.value * 2.0 ** em.f[i]) * 2.0 ** -em.f[i])
         if op == SELECT or op == ca.OP_IF_ELSE_ZERO:
-            if math.isinf(e[0]):
+            if self._uncertain(a[0], e[0]):
                 return math.nan, INF  # the condition may go either way
             if op == SELECT:
                 k = 1 if a[0] != 0 else 2
@@ -132,7 +140,7 @@ class ErrorBound:
             return math.nan, INF
         if all(x == 0 for x in e) and op in EXACTLY_ROUNDED and all(
                 float(x).is_integer() and x >= (0 if op == ca.OP_SQRT else -INF)
-                for x in a):  # fmt: skip
+                for x in a) and self._short_constants(n):  # fmt: skip
             # whole-number arguments, held exactly: the helper's result is their exact value
             # rounded once (to nearest) to the node's format, or to the sum's common format
             m = min(em.f[i], em.width(*n.args)[0]) if op in (ca.OP_ADD, ca.OP_SUB) else em.f[i]
@@ -161,8 +169,9 @@ class ErrorBound:
                 return q, INF  # the divisor may be 0 in the integer code
             return q, (en + abs(q) * ed) / (abs(den) - ed) + own
         if op == ca.OP_SQRT:
-            if a[0] < 0 or (a[0] - e[0] < 0 and self.graph.nodes[n.args[0]].lo < 0):
-                return math.sqrt(max(a[0], 0.0)), INF  # its integer argument may be negative
+            if a[0] < 0:
+                return math.nan, INF
+            # a negative integer argument gives 0 (and counts a domain error): within the change
             return math.sqrt(a[0]), _sqrt_change(a[0], e[0]) + own
         if op in (ca.OP_SIN, ca.OP_COS):
             angle = abs(a[0]) * TURNS_ERROR + TURN_UNIT
@@ -189,10 +198,18 @@ class ErrorBound:
                 return _EXACT[op](a), INF  # the integer comparison may go the other way
             return _EXACT[op](a), 0.0
         if op == ca.OP_SIGN:
-            return _EXACT[op](a), INF if abs(a[0]) <= e[0] else 0.0
-        if op in BOOLEAN:
+            return _EXACT[op](a), INF if self._uncertain(a[0], e[0]) else 0.0
+        if op in BOOLEAN:  # not, and, or: their arguments are read as != 0
+            if any(self._uncertain(x, err) for x, err in zip(a, e, strict=True)):
+                return _EXACT[op](a), INF
             return _EXACT[op](a), 0.0
         raise NotImplementedError(f"no error model for op {op}")
+
+    @staticmethod
+    def _uncertain(value: float, error: float) -> bool:
+        """Whether a value read as a condition (!= 0) may be 0 in the integer code, or not 0
+        where it is exactly: within its error of 0."""
+        return math.isinf(error) or (error > 0 and abs(value) <= error)
 
     def _alignment(self, j: int, W: int) -> float:
         """The rounding of argument j to the common format W of a comparison: none where W
@@ -203,6 +220,17 @@ class ErrorBound:
         if node.op == ca.OP_CONST and (node.value * 2.0**W).is_integer():
             return 0.0
         return 0.5 * 2.0**-W
+
+    def _short_constants(self, n) -> bool:
+        """Whether every constant argument is exact in 16 significant bits, the fewest a
+        product reads it in."""
+        for j in n.args:
+            node = self.graph.nodes[j]
+            if node.op == ca.OP_CONST and node.value != 0:
+                C, k = sixteen_bits(node.value)
+                if C * 2.0**-k != abs(node.value):
+                    return False
+        return True
 
     def _factors(self, n, e: list[float]) -> list[float]:
         """A product reads a constant factor in the constant's format, or as its 20 (folded
