@@ -130,7 +130,9 @@ F32_OPS = {
     ca.OP_FLOOR: lambda x: F32(LIBM.floorf(x[0])),
     ca.OP_ATAN2: lambda x: F32(LIBM.atan2f(x[0], x[1])),
     ca.OP_HYPOT: lambda x: F32(LIBM.hypotf(x[0], x[1])),
-    ca.OP_FMIN: lambda x: np.fmin(x[0], x[1]), ca.OP_SIGN: lambda x: np.sign(x[0]),
+    ca.OP_FMIN: lambda x: x[1] if x[1] < x[0] else x[0],  # CasADi's (std::min)
+    # CasADi's sign keeps NaN and -0 (numpy's gives +0 for -0)
+    ca.OP_SIGN: lambda x: F32(1) if x[0] > 0 else (F32(-1) if x[0] < 0 else x[0]),
     ca.OP_LT: lambda x: F32(x[0] < x[1]), ca.OP_LE: lambda x: F32(x[0] <= x[1]),
     ca.OP_NOT: lambda x: F32(x[0] == 0),
     ca.OP_IF_ELSE_ZERO: lambda x: x[1] if x[0] != 0 else F32(0),

@@ -105,8 +105,10 @@ _OPS = {
     ca.OP_CONSTPOW: _binary("pow"),
     ca.OP_FMOD: _binary("fmod"),
     ca.OP_REMAINDER: _binary("remainder"),
-    ca.OP_FMIN: _binary("fmin"),
-    ca.OP_FMAX: _binary("fmax"),
+    # as CasADi's (std::min, std::max): fmin(0, -0) is 0 and a NaN first argument stays NaN,
+    # where libm's fmin gives -0 and drops the NaN
+    ca.OP_FMIN: lambda a, x: f"({x[1]} < {x[0]}) ? {x[1]} : {x[0]}",
+    ca.OP_FMAX: lambda a, x: f"({x[0]} < {x[1]}) ? {x[1]} : {x[0]}",
     ca.OP_COPYSIGN: _binary("copysign"),
     ca.OP_HYPOT: _binary("hypot"),
     ca.OP_LT: _cond("{0} < {1}"),
@@ -116,8 +118,9 @@ _OPS = {
     ca.OP_NOT: lambda a, x: f"({x[0]} == {a.zero}) ? {a.one} : {a.zero}",
     ca.OP_AND: lambda a, x: f"({x[0]} != {a.zero} && {x[1]} != {a.zero}) ? {a.one} : {a.zero}",
     ca.OP_OR: lambda a, x: f"({x[0]} != {a.zero} || {x[1]} != {a.zero}) ? {a.one} : {a.zero}",
+    # as CasADi's: a NaN stays NaN (a zero would hide it from the finiteness check), -0 stays
     ca.OP_SIGN: lambda a, x: (
-        f"({x[0]} > {a.zero}) ? {a.one} : (({x[0]} < {a.zero}) ? -{a.one} : {a.zero})"
+        f"({x[0]} > {a.zero}) ? {a.one} : (({x[0]} < {a.zero}) ? -{a.one} : {x[0]})"
     ),
     ca.OP_IF_ELSE_ZERO: lambda a, x: f"({x[0]} != {a.zero}) ? {x[1]} : {a.zero}",
 }

@@ -270,7 +270,7 @@ int overhead_crane_built_dfl_double_step(overhead_crane_built_dfl_double_state_t
     w15 = w15 / w16;
     w17 = w9 * w15;
     w17 = w17 + w7;
-    w18 = (w1 > 0.0) ? 1.0 : ((w1 < 0.0) ? -1.0 : 0.0);
+    w18 = (w1 > 0.0) ? 1.0 : ((w1 < 0.0) ? -1.0 : w1);
     w19 = w13 / w14;
     w19 = w18 - w19;
     w19 = 2.0 * w19;
@@ -282,7 +282,7 @@ int overhead_crane_built_dfl_double_step(overhead_crane_built_dfl_double_state_t
     w20 = w20 - w22;
     w23 = p->l;
     w23 = w1 - w23;
-    w24 = (w23 > 0.0) ? 1.0 : ((w23 < 0.0) ? -1.0 : 0.0);
+    w24 = (w23 > 0.0) ? 1.0 : ((w23 < 0.0) ? -1.0 : w23);
     w25 = p->m1;
     w25 = w10 * w25;
     w26 = 2.0 * w24;
@@ -330,7 +330,7 @@ int overhead_crane_built_dfl_double_step(overhead_crane_built_dfl_double_state_t
     w31 = w22 * w17;
     w30 = w30 - w31;
     w30 = w30 / w25;
-    w1 = (w1 > 0.0) ? 1.0 : ((w1 < 0.0) ? -1.0 : 0.0);
+    w1 = (w1 > 0.0) ? 1.0 : ((w1 < 0.0) ? -1.0 : w1);
     w1 = w1 - w26;
     w31 = w30 * w1;
     w27 = w27 + w31;
@@ -365,7 +365,7 @@ int overhead_crane_built_dfl_double_step(overhead_crane_built_dfl_double_state_t
     w39 = w7 * w38;
     w40 = -w31;
     w41 = 0.1;
-    w40 = fmax(w40, w41);
+    w40 = (w40 < w41) ? w41 : w40;
     w39 = w39 / w40;
     w37 = (w37 != 0.0) ? w39 : 0.0;
     w36 = w36 + w37;
@@ -394,7 +394,7 @@ int overhead_crane_built_dfl_double_step(overhead_crane_built_dfl_double_state_t
     w1 = w37 * w1;
     w15 = w36 * w1;
     w15 = w15 / w7;
-    w23 = (w23 > 0.0) ? 1.0 : ((w23 < 0.0) ? -1.0 : 0.0);
+    w23 = (w23 > 0.0) ? 1.0 : ((w23 < 0.0) ? -1.0 : w23);
     w17 = w30 * w23;
     w17 = w6 * w17;
     w29 = w34 * w23;

@@ -255,14 +255,14 @@ int overhead_crane_built_jsc_float_step(overhead_crane_built_jsc_float_state_t *
     w13 = w2 / w10;
     w14 = w13 * w13;
     w12 = w12 + w14;
-    w14 = (w8 > 0.0e+00f) ? 1.0e+00f : ((w8 < 0.0e+00f) ? -1.0e+00f : 0.0e+00f);
+    w14 = (w8 > 0.0e+00f) ? 1.0e+00f : ((w8 < 0.0e+00f) ? -1.0e+00f : w8);
     w9 = w9 / w10;
     w14 = w14 - w9;
     w9 = w14 * w14;
     w12 = w12 + w9;
     w9 = p->l;
     w10 = w8 - w9;
-    w10 = (w10 > 0.0e+00f) ? 1.0e+00f : ((w10 < 0.0e+00f) ? -1.0e+00f : 0.0e+00f);
+    w10 = (w10 > 0.0e+00f) ? 1.0e+00f : ((w10 < 0.0e+00f) ? -1.0e+00f : w10);
     w15 = w10 * w10;
     w16 = w15 * w12;
     w17 = w10 * w14;
@@ -274,7 +274,7 @@ int overhead_crane_built_jsc_float_step(overhead_crane_built_jsc_float_state_t *
     w20 = 5.0e-01f;
     w21 = p->m2;
     w22 = w20 * w21;
-    w23 = (w8 > 0.0e+00f) ? 1.0e+00f : ((w8 < 0.0e+00f) ? -1.0e+00f : 0.0e+00f);
+    w23 = (w8 > 0.0e+00f) ? 1.0e+00f : ((w8 < 0.0e+00f) ? -1.0e+00f : w8);
     w24 = w18 * w18;
     w25 = w2 * w2;
     w24 = w24 + w25;
@@ -294,7 +294,7 @@ int overhead_crane_built_jsc_float_step(overhead_crane_built_jsc_float_state_t *
     w25 = w23 * w25;
     w25 = w25 - w28;
     w8 = w8 - w9;
-    w8 = (w8 > 0.0e+00f) ? 1.0e+00f : ((w8 < 0.0e+00f) ? -1.0e+00f : 0.0e+00f);
+    w8 = (w8 > 0.0e+00f) ? 1.0e+00f : ((w8 < 0.0e+00f) ? -1.0e+00f : w8);
     w31 = p->m1;
     w31 = w20 * w31;
     w32 = 2.0e+00f * w8;
@@ -496,11 +496,11 @@ int overhead_crane_built_jsc_float_step(overhead_crane_built_jsc_float_state_t *
     w12 = w12 - w13;
     w13 = p->kd;
     w21 = w29 - w9;
-    w21 = (w21 > 0.0e+00f) ? 1.0e+00f : ((w21 < 0.0e+00f) ? -1.0e+00f : 0.0e+00f);
+    w21 = (w21 > 0.0e+00f) ? 1.0e+00f : ((w21 < 0.0e+00f) ? -1.0e+00f : w21);
     w20 = m->dx01;
     w21 = w21 * w20;
     w9 = w34 - w9;
-    w9 = (w9 > 0.0e+00f) ? 1.0e+00f : ((w9 < 0.0e+00f) ? -1.0e+00f : 0.0e+00f);
+    w9 = (w9 > 0.0e+00f) ? 1.0e+00f : ((w9 < 0.0e+00f) ? -1.0e+00f : w9);
     w30 = w8 / w4;
     w4 = w19 / w4;
     w4 = w4 * w33;
@@ -556,7 +556,7 @@ int overhead_crane_built_jsc_float_step(overhead_crane_built_jsc_float_state_t *
     w14 = w14 - w54;
     w17 = w17 * w14;
     w15 = w15 - w17;
-    w17 = (w29 > 0.0e+00f) ? 1.0e+00f : ((w29 < 0.0e+00f) ? -1.0e+00f : 0.0e+00f);
+    w17 = (w29 > 0.0e+00f) ? 1.0e+00f : ((w29 < 0.0e+00f) ? -1.0e+00f : w29);
     w17 = w17 * w20;
     w29 = w1 - w29;
     w14 = 2.0e+00f * w29;
@@ -572,7 +572,7 @@ int overhead_crane_built_jsc_float_step(overhead_crane_built_jsc_float_state_t *
     w29 = 2.0e+00f * w29;
     w14 = w14 / w29;
     w17 = w17 + w14;
-    w14 = (w34 > 0.0e+00f) ? 1.0e+00f : ((w34 < 0.0e+00f) ? -1.0e+00f : 0.0e+00f);
+    w14 = (w34 > 0.0e+00f) ? 1.0e+00f : ((w34 < 0.0e+00f) ? -1.0e+00f : w34);
     w14 = w14 * w30;
     w34 = w1 - w34;
     w29 = 2.0e+00f * w34;

@@ -221,7 +221,7 @@ int overhead_crane_dfl_double_step(overhead_crane_dfl_double_state_t *s, const o
     w12 = m->x2;
     w13 = p->x2_min;
     w14 = -w13;
-    w14 = fmin(w12, w14);
+    w14 = (w14 < w12) ? w14 : w12;
     w11 = w11 / w14;
     w8 = (w8 != 0.0) ? w11 : 0.0;
     w7 = w7 + w8;

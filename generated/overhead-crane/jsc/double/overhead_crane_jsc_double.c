@@ -307,7 +307,7 @@ int overhead_crane_jsc_double_step(overhead_crane_jsc_double_state_t *s, const o
     w25 = m->x2;
     w29 = p->x2_min;
     w20 = -w29;
-    w20 = fmin(w25, w20);
+    w20 = (w20 < w25) ? w20 : w25;
     w22 = w22 / w20;
     w7 = w7 / w22;
     w26 = w2 * w15;

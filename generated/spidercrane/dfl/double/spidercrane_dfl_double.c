@@ -478,7 +478,7 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w12 = 100.0;
     w16 = w7 / w12;
     w16 = w16 * w16;
-    w17 = fmax(w8, w16);
+    w17 = (w8 < w16) ? w16 : w8;
     w18 = sqrt(w17);
     w19 = w10 - w9;
     w20 = w19 * w19;
@@ -489,7 +489,7 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w20 = sqrt(w20);
     w17 = w18 / w20;
     w22 = 0.1;
-    w22 = fmax(w17, w22);
+    w22 = (w17 < w22) ? w22 : w17;
     w6 = w6 / w22;
     w3 = (w3 != 0.0) ? w6 : 0.0;
     w2 = w2 + w3;
@@ -508,7 +508,7 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w26 = w24 + w26;
     w24 = w24 / w26;
     w26 = m->x3;
-    w27 = fmax(w23, w22);
+    w27 = (w23 < w22) ? w22 : w23;
     w27 = sqrt(w27);
     w28 = w26 + w27;
     w29 = 2.0 * w28;
@@ -620,7 +620,7 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w81 = p->m0;
     w82 = w30 * w81;
     w83 = w79 * w76;
-    w84 = fmax(w78, w77);
+    w84 = (w78 < w77) ? w77 : w78;
     w84 = sqrt(w84);
     w85 = 2.0 * w84;
     w83 = w83 / w85;
@@ -1787,7 +1787,7 @@ int spidercrane_dfl_double_step(spidercrane_dfl_double_state_t *s, const spiderc
     w213 = w213 - w215;
     w12 = w7 / w12;
     w12 = w12 * w12;
-    w215 = fmax(w213, w12);
+    w215 = (w213 < w12) ? w12 : w213;
     w215 = sqrt(w215);
     w217 = w26 + w215;
     w218 = 2.0 * w217;

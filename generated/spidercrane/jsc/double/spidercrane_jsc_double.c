@@ -468,7 +468,7 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w9 = 100.0;
     w11 = w6 / w9;
     w11 = w11 * w11;
-    w7 = fmax(w7, w11);
+    w7 = (w7 < w11) ? w11 : w7;
     w7 = sqrt(w7);
     w7 = w5 + w7;
     w11 = w7 * w7;
@@ -501,12 +501,12 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w22 = w22 - w23;
     w23 = w6 / w9;
     w23 = w23 * w23;
-    w24 = fmax(w22, w23);
+    w24 = (w22 < w23) ? w23 : w22;
     w24 = sqrt(w24);
     w25 = w5 + w24;
     w26 = p->z_clear;
     w27 = -w26;
-    w28 = fmin(w25, w27);
+    w28 = (w27 < w25) ? w27 : w25;
     w29 = w28 * w28;
     w19 = w19 + w29;
     w19 = sqrt(w19);
@@ -571,7 +571,7 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w47 = w47 - w43;
     w43 = w6 / w9;
     w43 = w43 * w43;
-    w50 = fmax(w47, w43);
+    w50 = (w47 < w43) ? w43 : w47;
     w50 = sqrt(w50);
     w51 = w5 + w50;
     w52 = 2.0 * w51;
@@ -623,7 +623,7 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w52 = w52 - w49;
     w49 = w6 / w9;
     w49 = w49 * w49;
-    w47 = fmax(w52, w49);
+    w47 = (w52 < w49) ? w49 : w52;
     w47 = sqrt(w47);
     w43 = w5 + w47;
     w55 = 2.0 * w43;
@@ -821,7 +821,7 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w82 = w82 - w83;
     w83 = w6 / w9;
     w83 = w83 * w83;
-    w84 = fmax(w82, w83);
+    w84 = (w82 < w83) ? w83 : w82;
     w84 = sqrt(w84);
     w85 = w5 + w84;
     w86 = 2.0 * w85;
@@ -924,7 +924,7 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w128 = (w126 <= w125) ? 1.0 : 0.0;
     w128 = w127 + w128;
     w127 = w127 / w128;
-    w128 = fmax(w126, w125);
+    w128 = (w126 < w125) ? w125 : w126;
     w128 = sqrt(w128);
     w129 = 2.0 * w128;
     w130 = w110 / w129;
@@ -1948,7 +1948,7 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w71 = w71 - w179;
     w179 = w6 / w9;
     w179 = w179 * w179;
-    w67 = fmax(w71, w179);
+    w67 = (w71 < w179) ? w179 : w71;
     w67 = sqrt(w67);
     w140 = w5 + w67;
     w55 = 2.0 * w140;
@@ -2115,7 +2115,7 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w114 = w60 * w71;
     w52 = w52 + w114;
     w52 = w108 * w52;
-    w114 = fmax(w41, w224);
+    w114 = (w41 < w224) ? w224 : w41;
     w114 = sqrt(w114);
     w193 = 2.0 * w114;
     w52 = w52 / w193;
@@ -2186,7 +2186,7 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w69 = w69 * w52;
     w55 = w55 - w69;
     w105 = w105 * w55;
-    w55 = fmin(w38, w105);
+    w55 = (w105 < w38) ? w105 : w38;
     w55 = w31 * w55;
     w69 = 2.0 * w2;
     w52 = m->dx01;
@@ -2204,7 +2204,7 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w179 = w179 - w100;
     w100 = w6 / w9;
     w100 = w100 * w100;
-    w111 = fmax(w179, w100);
+    w111 = (w179 < w100) ? w100 : w179;
     w111 = sqrt(w111);
     w71 = w5 + w111;
     w60 = 2.0 * w71;
@@ -2441,7 +2441,7 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w65 = w65 * w80;
     w24 = w24 - w65;
     w96 = w96 * w24;
-    w24 = fmin(w12, w96);
+    w24 = (w96 < w12) ? w96 : w12;
     w24 = w31 * w24;
     w59 = w2 - w59;
     w65 = 2.0 * w59;
@@ -2625,7 +2625,7 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w29 = w29 * w57;
     w19 = w19 - w29;
     w88 = w88 * w19;
-    w19 = fmin(w33, w88);
+    w19 = (w88 < w33) ? w88 : w33;
     w31 = w31 * w19;
     w47 = w2 - w47;
     w19 = 2.0 * w47;
@@ -2778,7 +2778,7 @@ int spidercrane_jsc_double_step(spidercrane_jsc_double_state_t *s, const spiderc
     w88 = w88 - w8;
     w6 = w6 / w9;
     w6 = w6 * w6;
-    w88 = fmax(w88, w6);
+    w88 = (w88 < w6) ? w6 : w88;
     w88 = sqrt(w88);
     w5 = w5 + w88;
     w26 = (w26 < w5) ? 1.0 : 0.0;

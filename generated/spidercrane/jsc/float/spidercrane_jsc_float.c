@@ -468,7 +468,7 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w9 = 1.0e+02f;
     w11 = w6 / w9;
     w11 = w11 * w11;
-    w7 = fmaxf(w7, w11);
+    w7 = (w7 < w11) ? w11 : w7;
     w7 = sqrtf(w7);
     w7 = w5 + w7;
     w11 = w7 * w7;
@@ -501,12 +501,12 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w22 = w22 - w23;
     w23 = w6 / w9;
     w23 = w23 * w23;
-    w24 = fmaxf(w22, w23);
+    w24 = (w22 < w23) ? w23 : w22;
     w24 = sqrtf(w24);
     w25 = w5 + w24;
     w26 = p->z_clear;
     w27 = -w26;
-    w28 = fminf(w25, w27);
+    w28 = (w27 < w25) ? w27 : w25;
     w29 = w28 * w28;
     w19 = w19 + w29;
     w19 = sqrtf(w19);
@@ -571,7 +571,7 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w47 = w47 - w43;
     w43 = w6 / w9;
     w43 = w43 * w43;
-    w50 = fmaxf(w47, w43);
+    w50 = (w47 < w43) ? w43 : w47;
     w50 = sqrtf(w50);
     w51 = w5 + w50;
     w52 = 2.0e+00f * w51;
@@ -623,7 +623,7 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w52 = w52 - w49;
     w49 = w6 / w9;
     w49 = w49 * w49;
-    w47 = fmaxf(w52, w49);
+    w47 = (w52 < w49) ? w49 : w52;
     w47 = sqrtf(w47);
     w43 = w5 + w47;
     w55 = 2.0e+00f * w43;
@@ -821,7 +821,7 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w82 = w82 - w83;
     w83 = w6 / w9;
     w83 = w83 * w83;
-    w84 = fmaxf(w82, w83);
+    w84 = (w82 < w83) ? w83 : w82;
     w84 = sqrtf(w84);
     w85 = w5 + w84;
     w86 = 2.0e+00f * w85;
@@ -924,7 +924,7 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w128 = (w126 <= w125) ? 1.0e+00f : 0.0e+00f;
     w128 = w127 + w128;
     w127 = w127 / w128;
-    w128 = fmaxf(w126, w125);
+    w128 = (w126 < w125) ? w125 : w126;
     w128 = sqrtf(w128);
     w129 = 2.0e+00f * w128;
     w130 = w110 / w129;
@@ -1948,7 +1948,7 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w71 = w71 - w179;
     w179 = w6 / w9;
     w179 = w179 * w179;
-    w67 = fmaxf(w71, w179);
+    w67 = (w71 < w179) ? w179 : w71;
     w67 = sqrtf(w67);
     w140 = w5 + w67;
     w55 = 2.0e+00f * w140;
@@ -2115,7 +2115,7 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w114 = w60 * w71;
     w52 = w52 + w114;
     w52 = w108 * w52;
-    w114 = fmaxf(w41, w224);
+    w114 = (w41 < w224) ? w224 : w41;
     w114 = sqrtf(w114);
     w193 = 2.0e+00f * w114;
     w52 = w52 / w193;
@@ -2186,7 +2186,7 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w69 = w69 * w52;
     w55 = w55 - w69;
     w105 = w105 * w55;
-    w55 = fminf(w38, w105);
+    w55 = (w105 < w38) ? w105 : w38;
     w55 = w31 * w55;
     w69 = 2.0e+00f * w2;
     w52 = m->dx01;
@@ -2204,7 +2204,7 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w179 = w179 - w100;
     w100 = w6 / w9;
     w100 = w100 * w100;
-    w111 = fmaxf(w179, w100);
+    w111 = (w179 < w100) ? w100 : w179;
     w111 = sqrtf(w111);
     w71 = w5 + w111;
     w60 = 2.0e+00f * w71;
@@ -2441,7 +2441,7 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w65 = w65 * w80;
     w24 = w24 - w65;
     w96 = w96 * w24;
-    w24 = fminf(w12, w96);
+    w24 = (w96 < w12) ? w96 : w12;
     w24 = w31 * w24;
     w59 = w2 - w59;
     w65 = 2.0e+00f * w59;
@@ -2625,7 +2625,7 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w29 = w29 * w57;
     w19 = w19 - w29;
     w88 = w88 * w19;
-    w19 = fminf(w33, w88);
+    w19 = (w88 < w33) ? w88 : w33;
     w31 = w31 * w19;
     w47 = w2 - w47;
     w19 = 2.0e+00f * w47;
@@ -2778,7 +2778,7 @@ int spidercrane_jsc_float_step(spidercrane_jsc_float_state_t *s, const spidercra
     w88 = w88 - w8;
     w6 = w6 / w9;
     w6 = w6 * w6;
-    w88 = fmaxf(w88, w6);
+    w88 = (w88 < w6) ? w6 : w88;
     w88 = sqrtf(w88);
     w5 = w5 + w88;
     w26 = (w26 < w5) ? 1.0e+00f : 0.0e+00f;

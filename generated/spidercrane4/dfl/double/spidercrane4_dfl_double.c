@@ -461,7 +461,7 @@ int spidercrane4_dfl_double_step(spidercrane4_dfl_double_state_t *s, const spide
     w13 = sqrt(w13);
     w17 = w9 / w13;
     w18 = 0.1;
-    w18 = fmax(w17, w18);
+    w18 = (w17 < w18) ? w18 : w17;
     w6 = w6 / w18;
     w3 = (w3 != 0.0) ? w6 : 0.0;
     w2 = w2 + w3;

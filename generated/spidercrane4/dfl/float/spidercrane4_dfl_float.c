@@ -461,7 +461,7 @@ int spidercrane4_dfl_float_step(spidercrane4_dfl_float_state_t *s, const spiderc
     w13 = sqrtf(w13);
     w17 = w9 / w13;
     w18 = 1.0e-01f;
-    w18 = fmaxf(w17, w18);
+    w18 = (w17 < w18) ? w18 : w17;
     w6 = w6 / w18;
     w3 = (w3 != 0.0e+00f) ? w6 : 0.0e+00f;
     w2 = w2 + w3;

@@ -237,7 +237,7 @@ int unicycle_jsc_switching_double_step(unicycle_jsc_switching_double_state_t *s,
     w13 = p->k1;
     w12 = w12 * w13;
     w11 = w11 + w12;
-    w11 = fmax(w11, w9);
+    w11 = (w11 < w9) ? w9 : w11;
     w11 = sqrt(w11);
     w11 = w10 - w11;
     w12 = 2.0;
@@ -461,7 +461,7 @@ int unicycle_jsc_switching_double_step(unicycle_jsc_switching_double_state_t *s,
     w35 = (w35 != 0.0) ? w3 : 0.0;
     w35 = w35 + w30;
     w3 = 1000.0;
-    w35 = fmin(w35, w3);
+    w35 = (w3 < w35) ? w3 : w35;
     z_[10] = w35;
     w35 = s->switches;
     w35 = w35 + w15;

@@ -237,7 +237,7 @@ int unicycle_jsc_switching_float_step(unicycle_jsc_switching_float_state_t *s, c
     w13 = p->k1;
     w12 = w12 * w13;
     w11 = w11 + w12;
-    w11 = fmaxf(w11, w9);
+    w11 = (w11 < w9) ? w9 : w11;
     w11 = sqrtf(w11);
     w11 = w10 - w11;
     w12 = 2.0e+00f;
@@ -461,7 +461,7 @@ int unicycle_jsc_switching_float_step(unicycle_jsc_switching_float_state_t *s, c
     w35 = (w35 != 0.0e+00f) ? w3 : 0.0e+00f;
     w35 = w35 + w30;
     w3 = 1.0e+03f;
-    w35 = fminf(w35, w3);
+    w35 = (w3 < w35) ? w3 : w35;
     z_[10] = w35;
     w35 = s->switches;
     w35 = w35 + w15;
