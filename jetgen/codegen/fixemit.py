@@ -18,6 +18,7 @@ on the Cortex-M0 each costs 40 to 450 instructions.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import inspect
 import math
@@ -426,6 +427,18 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
 RECORDINGS = Path(os.environ.get("JETGEN_BUILD", "build")) / "ranges"
 
 
+def _file_digest(path: Path) -> str:
+    data = path.read_bytes()
+    return hashlib.sha256(f"{path.name}\0{len(data)}\0".encode() + data).hexdigest()
+
+
+@functools.cache
+def _code_digest() -> str:
+    """jetgen's own modules, once a process."""
+    files = sorted(Path(__file__).resolve().parents[1].rglob("*.py"))
+    return hashlib.sha256("".join(_file_digest(f) for f in files).encode()).hexdigest()
+
+
 def _source_digest(run) -> str | None:
     """A digest of all the code a recording depends on: jetgen's modules and the file of the
     system's class.  None (nothing cached) for a system registered at run time, which a
@@ -439,12 +452,9 @@ def _source_digest(run) -> str | None:
     if where != "jetgen" and not where.endswith(".py"):
         return None
     try:
-        files = sorted(Path(__file__).resolve().parents[1].rglob("*.py"))
-        files.append(Path(inspect.getsourcefile(type(run.system)) or ""))
-        h = hashlib.sha256()
-        for f in files:
-            data = f.read_bytes()
-            h.update(f"{f.name}\0{len(data)}\0".encode() + data)
+        h = hashlib.sha256(_code_digest().encode())
+        system_file = Path(inspect.getsourcefile(type(run.system)) or "")
+        h.update(_file_digest(system_file).encode())  # read each time: its user edits it
     except (OSError, TypeError):
         return None
     import scipy
@@ -692,8 +702,7 @@ class ProvenEmitter:
         if node.op == ANGLE:
             m += ATAN2_ERROR
         if node.op == MAGNITUDE:  # the vectoring's own error (fixlib: 4 units, 2e-6 relative)
-            g = self.polar_arguments(self.graph.nodes[node.args[0]].args)[2]
-            m += m * MAGNITUDE_RELATIVE + 8.0 * 2.0**-g
+            m += self.magnitude_error(m, self.polar_format(self.graph.nodes[node.args[0]].args))
             node.hi = m
         bits = {ca.OP_DIV: DIV_BITS, ca.OP_INV: DIV_BITS, ca.OP_SQRT: SQRT_BITS}.get(node.op, 31)
         while bits < 31 and self.observed[node.k] * HEADROOM > 2.0**bits - 1 - SLACK:
@@ -941,7 +950,7 @@ class ProvenEmitter:
             return self.conv(a[0], 29, fo, ATAN2_BOUND)
         if op == MAGNITUDE:  # half the magnitude, in the polar arguments' common format
             y, x = (self.graph.nodes[j] for j in self.graph.nodes[args[0]].args)
-            _, _, g = self.polar_arguments(self.graph.nodes[args[0]].args)
+            g = self.polar_format(self.graph.nodes[args[0]].args)
             r = math.hypot(y.magnitude, x.magnitude) * (1 + MAGNITUDE_RELATIVE)
             bound = math.ceil(r * 2.0 ** (g - 1)) + 8
             return self.conv(f"{a[0]}m", g - 1, fo, bound)
@@ -1005,14 +1014,24 @@ class ProvenEmitter:
     def has_magnitude(self, i: int) -> bool:
         return any(self.graph.nodes[u].op == MAGNITUDE for u in self.graph.nodes[i].users)
 
+    def polar_format(self, args) -> int:
+        """The common format g in which a CORDIC vectoring reads y and x: never coarser than
+        the coarser of theirs, and finer where both still fit."""
+        jy, jx = args
+        nodes = self.graph.nodes
+        fits = min(frac_for_bound(nodes[jy].magnitude), frac_for_bound(nodes[jx].magnitude))
+        return max(min(self.f[jy], self.f[jx]), fits)
+
+    def magnitude_error(self, r: float, g: int) -> float:
+        """The CORDIC magnitude's own error (fixlib: 4 units of its half-scale format g, and
+        2e-6 relative), for a magnitude r read from arguments in format g."""
+        return r * MAGNITUDE_RELATIVE + 8.0 * 2.0**-g
+
     def polar_arguments(self, args) -> tuple[str, str, int]:
         """y and x of a CORDIC vectoring in their common format g: never coarser than the
         coarser of theirs, and finer where both still fit, so that whole numbers (Q0) and a
         fraction beside them keep their bits."""
-        jy, jx = args
-        nodes = self.graph.nodes
-        fits = min(frac_for_bound(nodes[jy].magnitude), frac_for_bound(nodes[jx].magnitude))
-        g = max(min(self.f[jy], self.f[jx]), fits)
+        (jy, jx), g = args, self.polar_format(args)
         y = self.conv(self.var(jy), self.f[jy], g, self.bound(jy))
         x = self.conv(self.var(jx), self.f[jx], g, self.bound(jx))
         if self.bound(jy) > LIMIT and self.f[jy] == g:  # both are negated: keep INT32_MIN out
@@ -1177,12 +1196,12 @@ class ProvenEmitter:
         step = self._reached([i for _, i in self.graph.outputs], stop=set(hoisted))
         init = self._reached(hoisted, stop=set(), conditions=False)  # all of it, unguarded
         init_order = [i for i in sorted(init) if nodes[i].op != ca.OP_CONST and i not in absorbed]
-        init_lines = [f"(void){self.expression(i)};" if self.magnitude_only(i) and
-                      i not in derived else f"{self.var(i)} = {self.expression(i)};"
-                      for i in init_order]  # fmt: skip
+        # vectorings whose angle nothing reads: a statement, no variable
+        unread = {i for i in self.graph.live() if self.magnitude_only(i)} - set(derived)
+        init_lines = [f"(void){self.expression(i)};" if i in unread else
+                      f"{self.var(i)} = {self.expression(i)};" for i in init_order]  # fmt: skip
         init_lines += [f"s->{derived[i]} = {self.var(i)};" for i in hoisted]
-        init_variables = [self.var(i) for i in init_order
-                          if not (self.magnitude_only(i) and i not in derived)]
+        init_variables = [self.var(i) for i in init_order if i not in unread]
         init_variables += [self.var(i) + "m" for i in init_order
                            if nodes[i].op == POLAR and self.has_magnitude(i)]  # fmt: skip
         lines: list[str] = []
@@ -1202,7 +1221,7 @@ class ProvenEmitter:
             if current != ALWAYS:
                 guarded.add(i)
             value = f"s->{derived[i]}" if i in derived else self.expression(i)
-            if self.magnitude_only(i) and i not in derived:
+            if i in unread:
                 lines.append(f"{indent}(void){value};")  # the angle is not read (MISRA 17.7)
             else:
                 lines.append(f"{indent}{self.var(i)} = {value};")
@@ -1212,7 +1231,7 @@ class ProvenEmitter:
             f_out = self.output_fracs[k][j]
             lines.append(f"{outputs[k][j]} = {self.output(i, f_out)};")
         variables = [self.var(i) + (" = 0" if i in guarded else "") for i in order
-                     if not (self.magnitude_only(i) and i not in derived)]
+                     if i not in unread]
         variables += [self.var(i) + "m" + (" = 0" if i in guarded else "")
                       for i in order if nodes[i].op == POLAR and self.has_magnitude(i)
                       and i not in derived]  # fmt: skip

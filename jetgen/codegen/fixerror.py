@@ -8,7 +8,7 @@ bound on the distance of the integer code's value from it:
 - ``own`` is the node's own error in the format the emitter chose for it: ``ROUNDING`` units
   (the widening ``ProvenEmitter._settle`` gives every interval), plus, where the library says
   so, the helper's error: the sine table (``SIN_ERROR``), the CORDIC arctangent
-  (``ATAN2_ERROR``) and magnitude (``MAGNITUDE_ERROR``, relative), the binary angle of a
+  (``ATAN2_ERROR``) and magnitude (``ProvenEmitter.magnitude_error``), the binary angle of a
   large argument (``TURNS_ERROR``, relative), and a constant's 16 significant bits
   (``SHORT_ERROR``, relative);
 - ``propagated`` is exact interval reasoning around the point, not a linearisation: a sum adds
@@ -33,7 +33,6 @@ import casadi as ca
 
 from .fixemit import (
     ATAN2_ERROR,
-    MAGNITUDE_RELATIVE,
     RADIANS,
     SHORT_ERROR,
     TURNS,
@@ -44,8 +43,6 @@ from .fixir import ANGLE, BOOLEAN, MAGNITUDE, POLAR, SELECT
 
 ROUNDING = 4.0  # units of a node's format: its own rounding (as ProvenEmitter._settle widens)
 SIN_ERROR = 5e-6  # the Q30 quarter-wave table, interpolated (fixlib.h: about 4.7e-6)
-MAGNITUDE_ERROR = MAGNITUDE_RELATIVE  # the CORDIC magnitude (fixlib.h: 1.8e-6)
-MAGNITUDE_UNITS = 8.0  # and units of the vectoring's format (4 of its half-scale result)
 TURNS_ERROR = abs(683565276 - 2**32 / (2 * math.pi)) / (2**32 / (2 * math.pi))  # relative
 TURN_UNIT = 2 * math.pi / 2**33  # the binary angle's own rounding, rad
 RADIANS_UNITS = 688  # a binary angle read into radians, Q29 units (fixlib.h)
@@ -135,7 +132,7 @@ class ErrorBound:
             if n.args[0] not in self.polar:  # an argument's error is unbounded
                 return math.nan, INF
             r, d, g = self.polar[n.args[0]]
-            return r, d + MAGNITUDE_UNITS * 2.0**-g + MAGNITUDE_ERROR * r + own
+            return r, d + em.magnitude_error(r, g) + own
         if any(math.isinf(x) for x in e):
             return math.nan, INF
         if all(x == 0 for x in e) and op in EXACTLY_ROUNDED and all(
@@ -244,7 +241,7 @@ class ErrorBound:
         propagated error; the magnitude's is kept for a MAGNITUDE node."""
         em = self.em
         jy, jx = n.args
-        g = em.polar_arguments(n.args)[2]
+        g = em.polar_format(n.args)
         ey = e[0] + (0.5 * 2.0**-g if em.f[jy] > g else 0.0)
         ex = e[1] + (0.5 * 2.0**-g if em.f[jx] > g else 0.0)
         (y, x), d = a, math.hypot(ey, ex)

@@ -154,21 +154,14 @@ def from_function(fun: ca.Function) -> Graph:
                     known[(ca.OP_CONST, inverse)] = len(nodes)
                     nodes.append(Node(ca.OP_CONST, value=inverse, k=-1))
                 op, args = ca.OP_MUL, (args[0], known[(ca.OP_CONST, inverse)])
+            value = 0.0
             if len(args) == 2 and args[0] == args[1] and op in SELF_COMPARISON:
                 # a value compared with itself (integers: no NaN) is a constant, and a C
                 # compiler refuses the comparison as tautological
-                value = SELF_COMPARISON[op]
-                if value is None:  # fmin(x, x), fmax(x, x): x
+                if SELF_COMPARISON[op] is None:  # fmin(x, x), fmax(x, x): x
                     slot[out[0]] = args[0]
                     continue
-                op, args = ca.OP_CONST, ()
-                node = Node(op, value=value, k=k)
-                key = (op, value)
-                if key not in known:
-                    known[key] = len(nodes)
-                    nodes.append(node)
-                slot[out[0]] = known[key]
-                continue
+                op, args, value = ca.OP_CONST, (), SELF_COMPARISON[op]
             if op in (ca.OP_HYPOT, ca.OP_ATAN2):  # a projection of one polar node
                 pair = args if op == ca.OP_ATAN2 else (args[1], args[0])
                 if op == ca.OP_HYPOT and (POLAR, pair) not in known:
@@ -184,8 +177,8 @@ def from_function(fun: ca.Function) -> Graph:
                     op, args = SELECT, (c0, nodes[yes].args[1], nodes[no].args[1])
             if op in COMMUTATIVE:
                 args = tuple(sorted(args))
-            node = Node(op, args, k=k)
-            key = (op, args)
+            node = Node(op, args, value=value, k=k)
+            key = (op, value) if op == ca.OP_CONST else (op, args)
         if key not in known:
             known[key] = len(nodes)
             nodes.append(node)
