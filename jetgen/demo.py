@@ -6,6 +6,7 @@ it measures and writes one PNG per figure plus the trajectories as CSV.
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -185,8 +186,10 @@ def spidercrane_figures(out: Path) -> None:
         path = out / f"{tag}_spidercrane.png"
         plot_axes(traj, ("x1", "x2", "x3"), path, title, inputs=("u1", "u2", "u3"))
         e = traj["e"]
-        _say(f"  {tag:<13} |e| at the end {e[-1]:.3g} m, largest |e| in the last second "
-             f"{e[traj.t > traj.t[-1] - 1].max():.3g} m, slack samples {traj['slack'][-1]:.0f}")
+        _say(
+            f"  {tag:<13} |e| at the end {e[-1]:.3g} m, largest |e| in the last second "
+            f"{e[traj.t > traj.t[-1] - 1].max():.3g} m, slack samples {traj['slack'][-1]:.0f}"
+        )
         _say(f"  wrote {path}")
 
 
@@ -227,8 +230,9 @@ def c_export(out: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    out = Path(argv[0] if argv else "out/demo")
+    ap = argparse.ArgumentParser(prog="python -m jetgen.demo", description=__doc__.split("\n")[0])
+    ap.add_argument("out", nargs="?", default="out/demo", help="output directory")
+    out = Path(ap.parse_args(argv).out)
     out.mkdir(parents=True, exist_ok=True)
     steps = [
         ("Fig. 3.8 robustness sweep (linear2)", fig_3_8),
