@@ -94,7 +94,8 @@ campaigns: setup
 	$(PY) -m jetgen.campaigns out/campaigns
 
 # The thesis's figures from the project's own runs, and their gallery: docs/figures/*.png and
-# docs/README.md (about a minute on 2 cores).
+# docs/README.md, and docs/REPRODUCTION.md, every claim of chapters 3-5 measured (about two minutes
+# on 2 cores).
 figures: setup
 	$(PY) -m jetgen.figures docs
 

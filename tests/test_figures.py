@@ -14,8 +14,9 @@ def test_the_gallery_shows_exactly_the_committed_figures_each_under_its_thesis_f
     shown = re.findall(r"!\[[^\]]*\]\(figures/([^)]+)\)", text)
     committed = sorted(p.name for p in (DOCS / "figures").glob("*.png"))
     assert sorted(shown) == committed
-    drawn = [name for name, _, _ in figures.DEMO] + [f"{n}.png" for n, _ in figures.SWEPT]
+    drawn = [name for name, _, _ in figures.DEMO + figures.MORE]
+    drawn += [f"{n}.png" for n, _ in figures.SWEPT]
     assert sorted(drawn) == committed
-    for name, figure, _ in figures.DEMO:
+    for name, figure, _ in figures.DEMO + figures.MORE:
         assert f"## {figure}: " in text and (DOCS / "figures" / name).stat().st_size > 10_000
-    assert "## Not reproduced yet" in text
+    assert "## Not runs" in text

@@ -12,6 +12,7 @@ import pytest
 from jetgen import systems
 from jetgen.compare import compare
 from jetgen.cranes import winch_voltage
+from jetgen.reproduction import rms_last_turns, settling
 from jetgen.sim import prepare, reference_jets
 from jetgen.systems import spidercrane as spc
 
@@ -26,14 +27,6 @@ class _Values(dict):
 
 def _run(scenario, duration=None, **values):
     return prepare(CRANE, "jsc", scenario, values).simulate(duration)
-
-
-def _settling(traj, start, within):
-    """Seconds after ``start`` from which the error stays within ``within`` (None: never)."""
-    outside = np.nonzero((traj.t >= start) & (traj["e"] >= within))[0]
-    if len(outside) and outside[-1] == len(traj.t) - 1:
-        return None
-    return float(traj.t[outside[-1] + 1] - start) if len(outside) else 0.0
 
 
 def test_the_chosen_winch_values_reproduce_fig_5_14():
@@ -68,7 +61,7 @@ def test_fig_5_15_without_friction_the_load_settles_in_about_1_5_s():
     before = traj.t < 3.5
     # braked winches: the load swings 8 cm to either side of its rest point, at its height
     assert np.ptp(traj["x1"][before]) > 0.12 and np.ptp(traj["x3"][before]) < 0.02
-    settled = _settling(traj, 3.5, 5e-3)
+    settled = settling(traj, 3.5, 5e-3)
     assert settled is not None and 1.0 < settled < 2.0
     assert traj["e"][-1] < 2e-3  # measured 1.0 mm (cable stretch, inductance)
 
@@ -77,7 +70,7 @@ def test_fig_5_15_with_fig_5_14_friction_and_noise_the_load_stays_centimetres_of
     """Does not reproduce: with 0.43 V of break-away friction (9 N at each cable) the PD's
     80 V/m leaves 5 mm of dead band per cable, and the load stops 1.3 cm off."""
     traj = _run("stabilize")
-    assert _settling(traj, 3.5, 5e-3) is None
+    assert settling(traj, 3.5, 5e-3) is None
     assert traj["e"][-1] == pytest.approx(0.0133, abs=0.003)
     assert traj["e"][-1] < traj["e"][340] / 4  # it still catches the swinging load
 
@@ -102,12 +95,6 @@ def test_fig_5_16_while_blocked_the_voltages_stay_small_and_the_release_does_not
     assert traj["e"][-1] < 0.02  # and back: 1.25 cm off at 7 s (the friction's dead band)
 
 
-def _rms(traj):
-    last = traj.t >= traj.t[-1] - 3 / spc.FREQUENCY  # the last three turns
-    return {n: float(np.sqrt(np.mean((traj[n][last] - traj[f"{n}_ref"][last]) ** 2)))
-            for n in ("x1", "x2", "x3")}  # fmt: skip
-
-
 def test_figs_5_17_5_18_the_circle_is_tracked_in_x1_x2_and_less_well_in_x3():
     """RMS over the last three turns on the laboratory plant: 3.3 / 2.9 / 21.7 mm.  The thesis
     sees x1, x2 'in perfect agreement' and a slight x3 error that changes from turn to turn,
@@ -115,10 +102,10 @@ def test_figs_5_17_5_18_the_circle_is_tracked_in_x1_x2_and_less_well_in_x3():
     own model, most of the x3 error is the Euler step of the scheduler at h = 10 ms (34.8 mm;
     5.2 mm with ZOH); on the plant the winches' friction and dynamics set it (ZOH: 25.7 mm)."""
     traj = _run("circle")
-    rms = _rms(traj)
+    rms = rms_last_turns(traj)
     assert rms["x1"] < 5e-3 and rms["x2"] < 5e-3
     assert rms["x3"] > 4 * max(rms["x1"], rms["x2"])
-    model = {d: _rms(prepare(CRANE, "jsc", "circle", {"plant": "model"}).simulate(
+    model = {d: rms_last_turns(prepare(CRANE, "jsc", "circle", {"plant": "model"}).simulate(
         discretization=d)) for d in ("euler", "zoh")}  # fmt: skip
     assert model["euler"]["x3"] > 4 * model["zoh"]["x3"]
     # the push at 2.7 s: the error jumps and is back to its level within a second
@@ -227,11 +214,11 @@ def test_dfl_is_exact_on_its_own_model_sampled_fast_and_unstable_at_the_laborato
     the samples), hold it at 11 / 12 / 29 mm, where the JSC tracks 3.8 / 3.8 / 34.7 mm."""
     model = {"plant": "model"}
     fast = prepare(CRANE, "dfl", "circle", model).simulate(period=0.002)
-    assert max(_rms(fast).values()) < 2e-3
+    assert max(rms_last_turns(fast).values()) < 2e-3
     away = prepare(CRANE, "dfl", "circle", {**model, "V_max": 1e6}).simulate()
-    assert max(_rms(away).values()) > 1.0
-    held = _rms(prepare(CRANE, "dfl", "circle", model).simulate())
-    jsc = _rms(prepare(CRANE, "jsc", "circle", model).simulate())
+    assert max(rms_last_turns(away).values()) > 1.0
+    held = rms_last_turns(prepare(CRANE, "dfl", "circle", model).simulate())
+    jsc = rms_last_turns(prepare(CRANE, "jsc", "circle", model).simulate())
     assert max(jsc.values()) < 0.05
     assert held["x1"] > 2 * jsc["x1"] and held["x2"] > 2 * jsc["x2"]
 
@@ -250,7 +237,7 @@ def test_under_the_winch_friction_the_jsc_holds_the_load_and_dfl_does_not():
             for c in ("jsc", "dfl") for sc in ("stabilize", "circle")
             for name, v in (("dry", dry), ("slick", slick))}  # fmt: skip
     stab = {k[0::2]: _mean_last_second(r) for k, r in runs.items() if k[1] == "stabilize"}
-    circle = {k[0::2]: _rms(r) for k, r in runs.items() if k[1] == "circle"}
+    circle = {k[0::2]: rms_last_turns(r) for k, r in runs.items() if k[1] == "circle"}
     assert stab[("dfl", "dry")] > 2 * stab[("jsc", "dry")]
     for axis in ("x1", "x2", "x3"):
         assert circle[("dfl", "dry")][axis] > 2 * circle[("jsc", "dry")][axis]
