@@ -51,6 +51,9 @@ CAMPAIGNS = {
     "robot_table4.9_jsc_mc": _c("unicycle", "jsc", "table4.9", (), (),
                                 ["tau_turret=uniform:0:1", *NOISE], samples=200,
                                 what="Table 4.9 on Fouzy, JSC: turret torque and noise"),
+    "robot_table4.9_dfl_mc": _c("unicycle", "dfl", "table4.9", (), (),
+                                ["tau_turret=uniform:0:1", *NOISE], samples=200,
+                                what="Table 4.9 on Fouzy, DFL: turret torque and noise"),
     # The overhead crane: the hoist inertia and the initial chi2 rate (Figs 5.11-5.12), and
     # the trolley's friction for JSC's T2 laws against DFL
     "crane_m2_dchi2": _c("overhead-crane", "jsc", "table5.3", (),

@@ -50,10 +50,16 @@ DEMO = [
     ("fig5.16_spidercrane.png", "Fig. 5.16", "SpiderCrane: the load held off from 1 s to 4 s"),
     ("fig5.17-5.18_spidercrane.png", "Figs 5.17-5.18", "SpiderCrane: circle, a push at 2.7 s"),
 ]  # fmt: skip
-# campaigns drawn as figures: (campaign, thesis figure)
+# every campaign of make campaigns, under the thesis figure or table it stands for
 SWEPT = [("fig3_8_state_feedback", "Fig. 3.8"), ("fig3_8_jsc_kp5", "Fig. 3.8"),
-         ("fig3_8_jsc_kp10", "Fig. 3.8"), ("crane_m2_dchi2", "Figs 5.11-5.12"),
-         ("crane_m2_dchi2_approx", "Figs 5.11-5.12")]  # fmt: skip
+         ("fig3_8_jsc_kp10", "Fig. 3.8"), ("robot_table4.1_jsc_delta", "Table 4.1"),
+         ("robot_table4.1_dfl_delta", "Table 4.1"), ("robot_table4.6_jsc_delta", "Table 4.6"),
+         ("robot_table4.6_dfl_delta", "Table 4.6"), ("robot_table4.9_jsc_mc", "Table 4.9"),
+         ("robot_table4.9_dfl_mc", "Table 4.9"), ("crane_m2_dchi2", "Figs 5.11-5.12"),
+         ("crane_m2_dchi2_approx", "Figs 5.11-5.12"), ("crane_friction_jsc_pd", "Table 5.2"),
+         ("crane_friction_jsc_ff", "Table 5.2"), ("crane_friction_dfl", "Table 5.2"),
+         ("spidercrane_winch_friction_jsc", "Fig. 5.14"),
+         ("spidercrane_winch_friction_dfl", "Fig. 5.14")]  # fmt: skip
 # drawn here from the robot's scenarios (demo draws the others)
 MORE = [
     ("fig4.7-4.8_unicycle.png", "Figs 4.7-4.8", "jsc-direct from (10, 0.1, 50 rad): kp = 10 "
@@ -220,9 +226,11 @@ def main(argv: list[str] | None = None) -> int:
              "1e-6 holds the reference, see tests/test_unicycle.py).", ""]  # fmt: skip
     for name, figure, what in sorted(DEMO + MORE, key=_order):
         lines += [f"## {figure}: {what}", "", f"![{figure}](figures/{name})", ""]
-    lines += ["## Campaigns (`make campaigns`)", ""]
+    lines += ["## Campaigns (`make campaigns`)", "", "Each a `jetgen sweep` campaign "
+              "(jetgen/campaigns.py), run here on every core.", ""]  # fmt: skip
     for name, figure, what, found in swept:
-        lines += [f"### {figure}: {what}", "", *(f"{line.strip()}." for line in found), "",
+        title = what if what.startswith(figure) else f"{what} ({figure})"
+        lines += [f"### {title}", "", *(f"{line.strip()}." for line in found), "",
                   f"![{what}](figures/{name})", ""]  # fmt: skip
     lines += [
         "## Not runs",

@@ -5,6 +5,7 @@ import re
 from pathlib import Path
 
 from jetgen import figures
+from jetgen.campaigns import CAMPAIGNS
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
@@ -20,3 +21,4 @@ def test_the_gallery_shows_exactly_the_committed_figures_each_under_its_thesis_f
     for name, figure, _ in figures.DEMO + figures.MORE:
         assert f"## {figure}: " in text and (DOCS / "figures" / name).stat().st_size > 10_000
     assert "## Not runs" in text
+    assert sorted(n for n, _ in figures.SWEPT) == sorted(CAMPAIGNS)  # every campaign is shown
