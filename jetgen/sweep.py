@@ -11,9 +11,9 @@ What a run reports, from its tracking error e(t) (the distance of the flat outpu
 scenario's reference; from 0 where it has none):
 
 - ``converged``: 1 if the run stayed finite and e either ends within ``tol`` (its largest
-  value over the last tenth of the run) or is still shrinking: its largest value over the
-  last quarter is below 99 % of that over the second quarter (a slow but stable mode counts,
-  a constant offset or a sustained oscillation does not);
+  value over the last tenth of the run) or is still shrinking: its largest value over each
+  of the last two quarters is below 99 % of that over the quarter before (a slow but stable
+  mode counts; an offset that settles, even slowly, or a sustained oscillation does not);
 - ``settling_s``: the time after which e stays within max(tol, 2 % of its peak) (NaN: never);
 - ``final_error``, ``max_error``, ``rms_error``; ``peak_input`` (the largest |u| of any
   input); ``status``: the status bits raised, by name; ``wall_s``; ``error``: why a run
@@ -174,7 +174,8 @@ def metrics(system, traj, tol: float) -> dict:
     last_tenth = e[int(0.9 * n):] if n >= 10 else e[-1:]
     converged = float(np.max(last_tenth)) <= tol
     if not converged and n >= 8:  # too short a run has no quarters to compare: tol alone
-        converged = float(np.max(e[(3 * n) // 4:])) < 0.99 * float(np.max(e[n // 4: n // 2]))
+        m2, m3, m4 = (float(np.max(e[(k * n) // 4: ((k + 1) * n) // 4])) for k in (1, 2, 3))
+        converged = m3 < 0.99 * m2 and m4 < 0.99 * m3
     peak = float(np.max(e))
     band = max(tol, 0.02 * peak)
     outside = np.flatnonzero(e > band)

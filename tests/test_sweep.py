@@ -33,6 +33,19 @@ def test_fig_3_8_the_state_feedback_holds_the_perturbed_plant_exactly_for_0_lt_c
     assert "converged for c in [0.25, 2.75]" in result.summary()[1]
 
 
+def test_a_slow_stable_mode_counts_as_converged_and_an_offset_that_settles_slowly_does_not():
+    """Near c = 0 the state feedback's slow pole (-0.017) leaves the run far from tol, still
+    shrinking to its end; DFL on Table 4.6's circle under delta = 3 keeps 0.225 m of error,
+    shrinking by 1.1 % from the second quarter to the third and by 0.02 % after."""
+    slow = sweep.run_one(_linear2(grids=(sweep.Grid.parse("c=0.05:0.05:1"),)), 0, {"c": 0.05})
+    offset = sweep.run_one(sweep.Campaign(system="unicycle", controller="dfl",
+                                          scenario="table4.6", fixed=(("delta", "3"),)),
+                           0, {})  # fmt: skip
+    assert slow["final_error"] > 1.0 and slow["converged"] == 1
+    assert offset["final_error"] == pytest.approx(0.225, abs=0.002)
+    assert offset["converged"] == 0
+
+
 def test_fig_3_8_the_jsc_with_kp_5_converges_exactly_where_its_closed_loop_poles_are_stable():
     """converged is read off the run; the poles come from the closed loop's Jacobian at the
     origin: the two agree at every point of the grid (kp = 5: stable for c in (-0.5, 3.87))."""
