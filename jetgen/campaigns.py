@@ -33,10 +33,10 @@ NOISE = ("noise_pos=uniform:0:0.002", "noise_head=uniform:0:0.004")
 CAMPAIGNS = {
     # Fig. 3.8: the perturbed linear plant A_p[2,2] = c, static state feedback against JSC
     "fig3_8_state_feedback": _c("linear2", "state-feedback", "nominal", [("k", "1")],
-                                ["c=-1:5:61"], what="Fig. 3.8, state feedback (3.59) over c"),
-    "fig3_8_jsc_kp5": _c("linear2", "jsc", "nominal", [("kp", "5")], ["c=-1:5:61"],
+                                ["c=-4:10:141"], what="Fig. 3.8, state feedback (3.59) over c"),
+    "fig3_8_jsc_kp5": _c("linear2", "jsc", "nominal", [("kp", "5")], ["c=-4:10:141"],
                          what="Fig. 3.8, JSC with kp = 5 over c"),
-    "fig3_8_jsc_kp10": _c("linear2", "jsc", "nominal", [("kp", "10")], ["c=-1:5:61"],
+    "fig3_8_jsc_kp10": _c("linear2", "jsc", "nominal", [("kp", "10")], ["c=-4:10:141"],
                           what="Fig. 3.8, JSC with kp = 10 over c"),
     # The robot under a constant disturbance on its rotation (the delta of (4.25))
     "robot_table4.1_jsc_delta": _c("unicycle", "jsc", "table4.1", (), ["delta=0:3:13"],

@@ -23,10 +23,10 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from scipy.linalg import expm  # noqa: E402
 
 from . import demo, reproduction, systems  # noqa: E402
 from .campaigns import CAMPAIGNS  # noqa: E402
+from .measures import reduced_system_heading  # noqa: E402
 from .plots import plot_trajectories  # noqa: E402
 from .sim import prepare  # noqa: E402
 from .sweep import execute, plot  # noqa: E402
@@ -65,10 +65,11 @@ MORE = [
     ("fig4.7-4.8_unicycle.png", "Figs 4.7-4.8", "jsc-direct from (10, 0.1, 50 rad): kp = 10 "
      "stalls in arctangent jumps, kp = 100 converges"),
     ("fig4.9_unicycle.png", "Fig. 4.9", "jsc-direct from (15, 10, 2) ends at heading -pi"),
-    ("fig4.10_unicycle.png", "Fig. 4.10", "the switching controller from (15, 10, 2): "
-     "backwards from t = 0, heading 0 at the end"),
-    ("fig4.11-4.12_unicycle.png", "Figs 4.11-4.12", "switching from (0, -4, 1): T_beta = 0 "
-     "chatters in place, T_beta = 0.5 s converges"),
+    ("fig4.10_unicycle.png", "Fig. 4.10", "the switching controller from (15, 10, 2) (the "
+     "thesis gives no start): backwards from t = 0, heading 0 at the end"),
+    ("fig4.11-4.12_unicycle.png", "Figs 4.11-4.12", "switching from (0, -4, 1), on the "
+     "switching surface (the thesis gives no start): T_beta = 0 chatters in place, T_beta = "
+     "0.5 s converges"),
     ("fig4.13_unicycle.png", "Fig. 4.13", "circle tracking without disturbance, JSC and DFL"),
     ("fig4.15_reduced_system.png", "Fig. 4.15", "the reduced system (4.86) from x(0) = 0: "
      "the final heading by the sign of chi1(0)"),
@@ -79,11 +80,12 @@ MORE = [
     ("fig4.20-4.21_fouzy.png", "Figs 4.20-4.21", "Table 4.9 on the Fouzy plant: the circle "
      "and the distance to it, without and with measurement noise"),
 ]  # fmt: skip
-# what chapters 3-5 show that is not a run
-NOT_RUNS = ["Fig. 4.16 (a photograph of Fouzy III)",
-            "Fig. 5.10 (a drawing of the crane at the singularity x2 = 0)",
-            "Figs 5.13-5.14 (the SpiderCrane set-up; Fig. 5.14's friction is modelled, see "
-            "tests/test_spidercrane.py)"]  # fmt: skip
+# what chapters 3-5 show that no figure here draws
+NOT_DRAWN = ["Fig. 4.16 (a photograph of Fouzy III)",
+             "Fig. 5.10 (a drawing of the crane at the singularity x2 = 0)",
+             "Fig. 5.13 (the SpiderCrane set-up)",
+             "Fig. 5.14 (the winches' friction measured on the rig: jetgen's winch model is "
+             "chosen to match it, row 5.6-fig5.14 of REPRODUCTION.md)"]  # fmt: skip
 
 
 def _named(traj, label):
@@ -156,25 +158,16 @@ def _circle_figure(path, robot, traj, errors):
     plt.close(fig)
 
 
-def reduced_system_heading(chi1_0, chi2_0, t, k=(-4.0, -4.0, -16.0, -8.0)):
-    """x3 = atan2(chi2, chi1) along (4.86) from x1(0) = x2(0) = 0, by its matrix exponential
-    (Table 4.5's gains: a double pole at -2 for (x1, chi1), at -4 for (x2, chi2))."""
-    k1, k2, k3, k4 = k
-    a = np.array([[0.0, 1.0], [k1, k2]])
-    b = np.array([[0.0, 1.0], [k3, k4]])
-    one = np.array([expm(a * s) @ [0.0, chi1_0] for s in t])
-    two = np.array([expm(b * s) @ [0.0, chi2_0] for s in t])
-    return np.arctan2(two[:, 1], one[:, 1])
-
-
 def _reduced_system(path):
     t = np.linspace(0.0, 6.0, 301)
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for angle in np.linspace(-np.pi, np.pi, 17)[:-1] + np.pi / 32:
         c1, c2 = np.cos(angle), np.sin(angle)
-        ax.plot(t, reduced_system_heading(c1, c2, t), "-" if c1 < 0 else "--", linewidth=1)
+        ax.plot(
+            t, reduced_system_heading((0.0, c1, 0.0, c2), t), "-" if c1 < 0 else "--", linewidth=1
+        )
     for c2 in (1.0, -1.0):
-        ax.plot(t, reduced_system_heading(0.0, c2, t), "k:", linewidth=1.5)
+        ax.plot(t, reduced_system_heading((0.0, 0.0, 0.0, c2), t), "k:", linewidth=1.5)
     ax.set(
         xlabel="t [s]",
         ylabel="x3 = atan2(chi2, chi1) [rad]",
@@ -233,11 +226,11 @@ def main(argv: list[str] | None = None) -> int:
         lines += [f"### {title}", "", *(f"{line.strip()}." for line in found), "",
                   f"![{what}](figures/{name})", ""]  # fmt: skip
     lines += [
-        "## Not runs",
+        "## Not drawn",
         "",
-        "Figures of chapters 3-5 that show no simulation or experiment:",
+        "Figures of chapters 3-5 without a run of their own here:",
         "",
-        *(f"- {m}" for m in NOT_RUNS),
+        *(f"- {m}" for m in NOT_DRAWN),
         "",
     ]
     (docs / "README.md").write_text("\n".join(lines))

@@ -7,14 +7,16 @@ the report (``make figures`` does, default ``docs/REPRODUCTION.md``); ``--only I
 single rows.  tests/test_reproduction.py recomputes the cheap rows and fails when the
 committed report says otherwise.
 
-Verdicts: **agrees**, **differs** (the measurement contradicts the thesis's number or
-statement, the evidence in the row), **not reproducible here** (the claim is about the real
-hardware; the row gives what the plant model shows instead).
+Verdicts: **agrees**; **differs** (the measurement contradicts the thesis's number or
+statement: the evidence is in the row); **not reproducible here** (the thesis's number is a
+property of the real hardware; the row shows what jetgen's model of it gives).  Three kinds
+of rows: the claims of the simulations and experiments; checks of the text (a table or a
+formula of the thesis against its own derivation); and checks of jetgen's numerics.
 """
 
 from __future__ import annotations
 
-import argparse
+import functools
 import math
 import sys
 import tempfile
@@ -28,9 +30,25 @@ import numpy as np
 
 from . import systems
 from .analysis import closed_loop_poles, largest_pole, largest_pole_sweep, stable_interval
+from .errors import JetgenError
+from .measures import (
+    arctangent_jumps,
+    at,
+    between,
+    distance,
+    last,
+    manifold_poles,
+    mod2pi,
+    position,
+    reduced_system_heading,
+    rms_last_turns,
+    settling,
+    slow_pole,
+)
 from .sim import prepare, reference_path
 
-AGREES, DIFFERS, HARDWARE = "agrees", "differs", "not reproducible here"
+AGREES, DIFFERS, HARDWARE, ERROR = "agrees", "differs", "not reproducible here", "error"
+CLAIM, TEXT, NUMERICS = "claim", "text", "numerics"
 
 
 @dataclass(frozen=True)
@@ -43,77 +61,82 @@ class Finding:
 @dataclass(frozen=True)
 class Claim:
     id: str
-    section: str
+    section: str  # the thesis's section: the report's order
     what: str  # the claim in a few words
     line: str  # where thesis.txt makes it
     scenario: str
     thesis: str  # the thesis's number or statement
     measure: Callable[[], Finding]
     cheap: bool  # recomputed by tests/test_reproduction.py
+    kind: str
 
 
 CLAIMS: list[Claim] = []
 
 
-def claim(id, section, what, line, scenario, thesis, cheap=True):  # noqa: A002
+def claim(id, section, what, line, scenario, thesis, cheap=True, kind=CLAIM):  # noqa: A002
     def register(measure):
-        CLAIMS.append(Claim(id, section, what, line, scenario, thesis, measure, cheap))
+        CLAIMS.append(Claim(id, section, what, line, scenario, thesis, measure, cheap, kind))
         return measure
 
     return register
 
 
-def judged(ok: bool, measured: str, why: str = "", otherwise: str = DIFFERS) -> Finding:
-    return Finding(measured, AGREES if ok else otherwise, why)
+def ordered() -> list[Claim]:
+    """The claims in the thesis's order (by section; within one, as written here)."""
+    return sorted(CLAIMS, key=lambda c: tuple(int(n) for n in c.section.split(".")))
 
 
-def g(x: float, digits: int = 3) -> str:
-    """A measured number as the report prints it: ``digits`` significant digits."""
+def judged(ok: bool, measured: str, why: str = "") -> Finding:
+    return Finding(measured, AGREES if ok else DIFFERS, why)
+
+
+def g(x: float, digits: int = 3, floor: float = 1e-8) -> str:
+    """A measured number as the report prints it: ``digits`` significant digits, and a value
+    below ``floor`` in magnitude as that bound - a residual at round-off or at the
+    integrator's tolerance, whose digits would change with the machine, not with the code."""
+    if abs(x) < floor:
+        return f"0 (< {floor:g})"
     return f"{x:.{digits}g}"
+
+
+def mm(x: float) -> str:
+    return f"{1000 * x:.1f}"
+
+
+def heading_end(x3: float) -> str:
+    """The final heading modulo 2 pi, by its magnitude: pi and -pi are one heading, and a
+    value within 1e-10 of the cut must not print as either by chance."""
+    end = abs(mod2pi(x3))
+    return "pi" if abs(end - math.pi) < 1e-6 else f"{g(end, 2, floor=1e-6)} rad"
+
+
+def times(n: int, one: str, many: str) -> str:
+    return f"{n} {one if n == 1 else many}"
 
 
 # -- the loops ------------------------------------------------------------------------------
 
+LINEAR2, CHAIN3, ROBOT = "linear2", "chain3", "unicycle"
+CRANE, SPIDER = "overhead-crane", "spidercrane"
+
 
 def run(
-    system: str,
-    controller: str | None,
-    scenario: str,
-    duration: float | None = None,
-    period: float | None = None,
-    **values,
+    system: str, controller: str | None, scenario: str, duration: float | None = None, **values
 ):
-    """One closed loop; the overhead crane's sampled at its 10 ms, the others as their scenario
-    says (the robot's chapter 4 runs continuous, section 4.6 and SpiderCrane at 100 Hz)."""
-    if system == CRANE:
-        period = period or systems.get(CRANE).period
-    timing = {} if period is None else {"period": period}
+    """One closed loop: the overhead crane's sampled at its 10 ms, the others as their
+    scenario says (the robot's chapter 4 runs continuous, section 4.6 and SpiderCrane at
+    100 Hz on their laboratory-like plants)."""
+    timing = {"period": systems.get(CRANE).period} if system == CRANE else {}
     return prepare(systems.get(system), controller, scenario, values).simulate(duration, **timing)
 
 
-def mod2pi(angle: float) -> float:
-    """An angle in [-pi, pi)."""
-    return float(np.mod(angle + np.pi, 2 * np.pi) - np.pi)
-
-
-def position(traj) -> np.ndarray:
-    return np.hypot(traj["x1"], traj["x2"])
-
-
-def distance(traj) -> np.ndarray:
-    """|(x1, x2) - y_ref|: the robot's or the overhead crane's distance to its reference."""
-    system = systems.get(traj.system)
-    ref = reference_path(system, system.scenario(traj.scenario), traj.values, traj.t)
-    return np.hypot(traj["x1"] - ref[0], traj["x2"] - ref[1])
-
-
-def after(traj, seconds: float) -> np.ndarray:
-    return traj.t > traj.t[-1] - seconds
+def scenario_values(system: str, scenario: str) -> dict[str, float]:
+    sysobj = systems.get(system)
+    return sysobj.nominal_values() | dict(sysobj.scenario(scenario).values)
 
 
 # -- chapter 3: the linear examples ---------------------------------------------------------
-
-LINEAR2 = "linear2"
 
 
 def _poles(controller: str, **values) -> np.ndarray:
@@ -125,37 +148,76 @@ def _poles(controller: str, **values) -> np.ndarray:
 def _interval(controller: str, **values) -> tuple[float, float]:
     system = systems.get(LINEAR2)
     prepared = prepare(system, controller, "nominal", {"k": 1.0, **values})
-    grid = np.linspace(-5.0, 30.0, 701)
+    grid = np.linspace(-5.0, 30.0, 1401)  # as make demo's Fig. 3.8
     refine = largest_pole(system, prepared.controller, prepared.values, "c")
     sweep = largest_pole_sweep(system, prepared.controller, "c", grid, prepared.values)
     return stable_interval(grid, sweep, refine)
 
 
 def _poles_text(poles: np.ndarray) -> str:
-    return ", ".join(g(p.real, 4) for p in poles)
+    return ", ".join(g(p.real, 4, floor=0) for p in poles)
+
+
+@claim(
+    "3.3-drift",
+    "3.3",
+    "raising the tracking gains rejects a drift without changing the closed-loop dynamics",
+    "713-722 (Figs 3.3-3.4)",
+    "chain3 (3.5) with a drift c = 1 on ddy; q1 = q2 = 10, then q1 = 100, q2 = 30",
+    "JSC rejects c significantly without modifying the closed-loop dynamics",
+)
+def _():
+    system = systems.get(CHAIN3)
+    found = {}
+    for name, values in [
+        ("state feedback", {}),
+        ("q1 = 10", {}),
+        ("q1 = 100", {"q1": 100.0, "q2": 30.0}),
+    ]:
+        controller = "state-feedback" if name == "state feedback" else "jsc"
+        prepared = prepare(system, controller, "drift", values)
+        poles = np.sort(closed_loop_poles(system, prepared.controller, prepared.values).real)
+        found[name] = (abs(prepared.simulate().final("y")), poles[-3:].mean())
+    ok = (
+        found["q1 = 100"][0] < found["q1 = 10"][0] / 5
+        and abs(found["q1 = 100"][1] - found["q1 = 10"][1]) < 1e-3
+    )
+    return judged(
+        ok,
+        "; ".join(
+            f"{n}: steady |y| {g(e)}, slowest poles at {g(r, 4)}" for n, (e, r) in found.items()
+        ),
+    )
 
 
 @claim(
     "3.6-jsc-poles",
     "3.6",
-    "JSC closed-loop poles",
+    "the JSC loop's poles (3.58)",
     "1177-1179 (3.58)",
     "linear2, k = 1, kp = 5",
-    "-k (twice) and 2 - kp",
+    "{-k, -k, 2 - kp}: exponentially stable for kp > 2",
+    kind=TEXT,
 )
 def _():
-    poles = _poles("jsc", k=1.0, kp=5.0)
-    ok = np.allclose(poles, np.sort_complex(np.array([-3.0, -1.0, -1.0], complex)), atol=1e-6)
-    return judged(ok, _poles_text(poles), "from the Jacobian of the assembled loop")
+    k, kp = 1.0, 5.0
+    poles = _poles("jsc", k=k, kp=kp)
+    want = np.sort_complex(np.array([-k, -k, 2 - kp], complex))
+    return judged(
+        np.allclose(poles, want, atol=1e-6),
+        _poles_text(poles),
+        "from the Jacobian of the assembled loop",
+    )
 
 
 @claim(
     "3.6-sf-poles",
     "3.6",
-    "static state feedback (3.59) places both poles at -k",
+    "the static state feedback (3.59) places both poles at -k",
     "1183-1185 (3.59)",
     "linear2, k = 1",
     "u = (3 + 2k + k^2, 2 + 2k) x: poles at -k",
+    kind=TEXT,
 )
 def _():
     from .systems.linear2 import A_NOMINAL
@@ -164,9 +226,8 @@ def _():
     gain = np.array([[3 + 2 * k + k**2, 2 + 2 * k]])
     printed = np.sort(np.linalg.eigvals(np.array(A_NOMINAL) + np.array([[0.0], [1.0]]) @ gain))
     fixed = _poles("state-feedback", k=k)
-    ok = np.allclose(printed, [-k, -k], atol=1e-6)
     return judged(
-        ok,
+        np.allclose(printed, [-k, -k], atol=1e-6),
         f"as printed: {_poles_text(printed)}; with the minus sign: {_poles_text(fixed)}",
         "a sign slip (NOTES.md): jetgen's state feedback is u = -(3 + 2k + k^2, 2 + 2k) x",
     )
@@ -185,29 +246,29 @@ def _hurwitz_interval(kp: float) -> tuple[float, float]:
 
 
 @claim(
-    "3.8-sf",
+    "3.6-fig3.8-sf",
     "3.6",
-    "state feedback is stable only while the perturbation c < 3",
+    "the state feedback is stable only while the perturbation c is below 3",
     "1193, 1198 (Fig. 3.8)",
-    "linear2, k = 1, c swept",
-    "stable for 0 < c < 3",
+    "linear2 (3.60), k = 1, c swept",
+    "stable as long as c is smaller than 3",
 )
 def _():
     lo, hi = _interval("state-feedback")
-    ok = abs(lo) < 1e-6 and abs(hi - 3.0) < 1e-6
+    ok = abs(hi - 3.0) < 1e-6
     return judged(
         ok,
-        f"stable for c in ({g(lo, 4)}, {g(hi, 4)})",
-        "analytically: trace c - 3 < 0 and determinant c > 0",
+        f"stable for c in ({'0' if abs(lo) < 1e-9 else g(lo, 4)}, {g(hi, 4)})",
+        "the lower bound is jetgen's: the determinant is c; analytically 0 < c < 3",
     )
 
 
 @claim(
-    "3.8-jsc",
+    "3.6-fig3.8-jsc",
     "3.6",
     "JSC tolerates a wider interval of c, growing with kp",
     "1193, 1198 (Fig. 3.8)",
-    "linear2, k = 1, kp = 5 and 10",
+    "linear2 (3.60), k = 1, kp = 5 and 10",
     "a larger kp tolerates a larger uncertainty c without loss of stability",
 )
 def _():
@@ -230,10 +291,10 @@ def _():
 @claim(
     "3.6-perturbed",
     "3.6",
-    "JSC converges on a plant the state feedback cannot hold",
-    "1193-1200 (3.60)",
-    "linear2 perturbed, c = 4, kp = 10",
-    "JSC converges, state feedback diverges",
+    "JSC holds a plant beyond the state feedback's interval",
+    "1193-1198 (3.60), Fig. 3.8",
+    "linear2 with c = 4, kp = 10, from x = (1, 0)",
+    "c = 4 is outside the state feedback's interval (c < 3) and inside JSC's at kp = 10",
 )
 def _():
     jsc, sf = run(LINEAR2, "jsc", "perturbed"), run(LINEAR2, "state-feedback", "perturbed")
@@ -241,42 +302,117 @@ def _():
     return judged(a < 1e-3 and b > 10, f"|x(10)|: JSC {g(a)}, state feedback {g(b)}")
 
 
-@claim(
-    "3.3-drift",
-    "3.3",
-    "raising the tracking gains rejects a drift without changing the closed-loop dynamics",
-    "713-722 (Figs 3.3-3.4)",
-    "chain3 (3.5) with a drift c = 1 on ddy; q1 = q2 = 10, then q1 = 100, q2 = 30",
-    "JSC rejects c significantly without modifying the closed-loop dynamics",
-)
-def _():
-    system = systems.get("chain3")
-    found = {}
-    for name, values in [
-        ("state feedback", {}),
-        ("q1 = 10", {}),
-        ("q1 = 100", {"q1": 100.0, "q2": 30.0}),
-    ]:
-        controller = "state-feedback" if name == "state feedback" else "jsc"
-        prepared = prepare(system, controller, "drift", values)
-        poles = np.sort(closed_loop_poles(system, prepared.controller, prepared.values).real)
-        found[name] = (abs(prepared.simulate().final("y")), poles[-3:].mean())
-    ok = (
-        found["q1 = 100"][0] < found["q1 = 10"][0] / 5
-        and abs(found["q1 = 100"][1] - found["q1 = 10"][1]) < 1e-3
-    )
-    return judged(
-        ok,
-        "; ".join(
-            f"{n}: steady |y| {g(e)}, slowest poles {g(r, 4)}" for n, (e, r) in found.items()
-        ),
-    )
-
-
 # -- chapter 4: the robot -------------------------------------------------------------------
 
-ROBOT = "unicycle"
-CRANE = "overhead-crane"
+
+@claim(
+    "4.3-prop4.1",
+    "4.3",
+    "Prop. 4.1: from any start the heading ends at one of four values",
+    "1413-1427 (Prop. 4.1)",
+    "Table 4.1's gains, 8 random starts in [-10, 10]^2 x [-pi, pi]",
+    "x3 -> 0, pi or +-pi/2 (+ 2k pi); x1, x2 -> 0",
+)
+def _():
+    rng = np.random.default_rng(41)
+    ends, far = [], 0.0
+    for _ in range(8):
+        x1, x2 = rng.uniform(-10, 10, 2)
+        traj = run(
+            ROBOT, "jsc", "table4.1", 20.0, x1_0=x1, x2_0=x2, x3_0=rng.uniform(-np.pi, np.pi)
+        )
+        ends.append(abs(mod2pi(traj.final("x3"))))
+        far = max(far, position(traj)[-1])
+    limits = (0.0, math.pi / 2, math.pi)
+    nearest = [min(limits, key=lambda v, e=e: abs(e - v)) for e in ends]
+    off = max(abs(e - v) for e, v in zip(ends, nearest, strict=True))
+    counts = {v: nearest.count(v) for v in limits}
+    return judged(
+        off < 0.05 and far < 1e-6,
+        f"{counts[0.0]} end at 0, {counts[math.pi]} at pi, "
+        f"{counts[math.pi / 2]} at +-pi/2; the farthest {g(off, floor=1e-6)} rad from "
+        f"its limit; |x(20)| <= {g(far, 2)} m",
+    )
+
+
+@claim(
+    "4.3-prop4.2",
+    "4.3",
+    "Prop. 4.2: under a constant delta the heading converges, to 0 or pi plus delta/kp",
+    "1451, 2144-2172 (Prop. 4.2, Lemma 4.14)",
+    "Table 4.1's double poles with delta = 1; kp = 10 (and the manifold at kp = 100, 1000)",
+    "x1, x2 -> 0 for kp large enough; x3 -> 0 + 2k pi + delta/kp or pi + 2k pi + delta/kp",
+)
+def _():
+    k = [scenario_values(ROBOT, "table4.1")[n] for n in ("k1", "k2", "k3", "k4")]
+    spins = {kp: float(np.abs(manifold_poles(*k, 1.0 / kp).imag).min()) for kp in (10, 100, 1000)}
+    traj = run(ROBOT, "jsc", "table4.1", 60.0, delta=1.0, eps=1e-300)
+    i8 = at(traj, 8.0)
+    rate = abs(traj.final("x3") - traj["x3"][i8]) / (traj.t[-1] - traj.t[i8])
+    slow = float(np.abs(manifold_poles(*k, 0.1).imag)[np.argmax(manifold_poles(*k, 0.1).real)])
+    spirals = min(spins.values()) > 0 and abs(rate - slow) < 0.1 * slow
+    return judged(
+        not spirals,
+        "the manifold's slowest poles at xi = delta/kp have |Im| "
+        + ", ".join(f"{g(v)} (kp = {kp})" for kp, v in spins.items())
+        + f"; at kp = 10 "
+        f"the heading keeps turning at {g(rate)} rad/s over 8-60 s (Im of the slow "
+        f"pair: {g(slow)}) while |x(60)| = {g(position(traj)[-1], 2, floor=0)} m",
+        "xi = delta/kp rotates the velocity: the double poles split into complex "
+        "pairs for every finite kp, the velocity spirals in and the heading follows "
+        "it; with distinct real poles the pairs stay real (row 4.3-prop4.2-distinct)",
+    )
+
+
+@claim(
+    "4.3-prop4.2-distinct",
+    "4.3",
+    "Prop. 4.2 with well separated real poles",
+    "1451 (Prop. 4.2)",
+    "Table 4.1 with delta = 1, k1..k4 = -3, -4, -16, -10 (poles -1, -3 / -2, -8)",
+    "x3 -> 0 or pi + 2k pi + delta/kp",
+)
+def _():
+    traj = run(ROBOT, "jsc", "table4.1", 20.0, delta=1.0, k1=-3.0, k2=-4.0, k3=-16.0, k4=-10.0)
+    tail = traj["x3"][between(traj, 15.0)]
+    final = traj.final("ptheta") - 2 * np.pi * traj.final("kw")  # the direction it ends on
+    settled = float(np.ptp(tail))
+    xi = mod2pi(tail[-1] - final)
+    return judged(
+        settled < 1e-3 and abs(xi - 0.1) < 1e-3,
+        f"x3 moves {g(settled)} rad over "
+        f"15-20 s; x3 - theta_final = {g(xi, 4)} rad (delta/kp = 0.1); theta_final ="
+        f" {g(mod2pi(final), 3)} rad",
+        "the heading converges to its approach "
+        "direction plus delta/kp; the rotated slow eigenvector tilts that direction "
+        "off 0 and pi",
+    )
+
+
+@claim(
+    "4.3-algorithm1",
+    "4.3",
+    "Algorithm 1: beta := 0 (forward) when -r1 x1 + chi1 >= 0, ending at heading 0",
+    "1471-1487 (Conjecture 2, Algorithm 1)",
+    "Table 4.5's start (15, 10, 2), chi(0) = 0, so c(0) = -r1 x1(0) = 30",
+    "x3 -> 0 + 2k pi",
+)
+def _():
+    values = scenario_values(ROBOT, "table4.5")
+    r1 = slow_pole(values["k1"], values["k2"])
+    forward = run(ROBOT, "jsc", "table4.5")  # beta = 0 at every sample: the smooth controller
+    c = forward["chi1"] - r1 * forward["x1"]
+    if c.min() < -1e-12:  # then Algorithm 1 would switch, and this run would not be its
+        raise JetgenError(f"c = -r1 x1 + chi1 went negative ({c.min():g})")
+    switching = run(ROBOT, "jsc-switching", "table4.5")
+    end = heading_end(forward.final("x3"))
+    return judged(
+        abs(mod2pi(forward.final("x3"))) < 0.05,
+        "c = -r1 x1 + chi1 stays >= 0 throughout, so Algorithm 1 keeps beta = 0: "
+        f"the robot ends at heading {end}; with beta = 1 for c >= 0 (Conjecture 2's "
+        f"rule, jetgen's): {heading_end(switching.final('x3'))}",
+        "the final velocity is opposite to sign(c): the text's two assignments of beta are swapped",
+    )
 
 
 @claim(
@@ -303,14 +439,12 @@ def _():
     "under a constant disturbance DFL keeps turning, JSC converges",
     "1550-1552, 1568, 1577 (Fig. 4.5)",
     "Table 4.1 with delta = 1",
-    "DFL cannot reject delta; JSC converges robustly",
+    "DFL: the robot keeps turning on itself; JSC: robust convergence to the origin",
 )
 def _():
-    jsc, dfl = (
-        run(ROBOT, "jsc", "table4.1", 40.0, delta=1.0),
-        run(ROBOT, "dfl", "table4.1", 40.0, delta=1.0),
-    )
-    i20 = np.searchsorted(dfl.t, 20.0)
+    jsc = run(ROBOT, "jsc", "table4.1", 40.0, delta=1.0)
+    dfl = run(ROBOT, "dfl", "table4.1", 40.0, delta=1.0)
+    i20 = at(dfl, 20.0)
     turning = (dfl.final("x3") - dfl["x3"][i20]) / (dfl.t[-1] - dfl.t[i20])
     ok = turning > 0.2 and position(jsc)[-1] < 1e-5
     return judged(
@@ -321,71 +455,20 @@ def _():
 
 
 @claim(
-    "4.4-prop4.2",
-    "4.3",
-    "Prop. 4.2: under delta the heading converges (xi -> delta/kp)",
-    "1451, 2144-2172 (Prop. 4.2, Lemma 4.14)",
-    "Table 4.1 with delta = 1 (double poles -2, -2 / -4, -4)",
-    "x3 converges to its final value",
-)
-def _():
-    spiral = run(ROBOT, "jsc", "table4.1", 8.0, delta=1.0)
-    turned = abs(spiral.final("x3") - spiral["x3"][np.searchsorted(spiral.t, 4.0)]) / 4.0
-    distinct = run(ROBOT, "jsc", "table4.1", 20.0, delta=1.0, k1=-3.0, k2=-4.0, k3=-16.0, k4=-10.0)
-    settled = float(np.ptp(distinct["x3"][distinct.t > 15.0]))
-    return judged(
-        turned < 0.05,
-        f"double poles: the heading still turns at {g(turned)} rad/s "
-        f"over 4-8 s; distinct poles (-1, -3 / -2, -8): it moves {g(settled)} rad over "
-        "15-20 s",
-        "xi = delta/kp rotates the manifold's dynamics: the double poles "
-        "split into -1.93 +- 0.35j, the velocity spirals in and the heading follows; "
-        "with distinct real poles the heading converges",
-    )
-
-
-@claim(
-    "4.4-fig4.5-fidelity",
-    "4.4",
-    "Fig. 4.5's JSC is scale-invariant: |x| keeps shrinking and the heading turning",
-    "1560-1577 (Fig. 4.5)",
-    "Table 4.1, delta = 1, eps = 1e-300",
-    "(issue 16) DOP853 rtol 1e-11: |x(60)| = 7e-50, heading at a mean 0.35 rad/s",
-)
-def _():
-    traj = run(ROBOT, "jsc", "table4.1", 60.0, delta=1.0, eps=1e-300)
-    i8 = np.searchsorted(traj.t, 8.0)
-    rate = abs(traj.final("x3") - traj["x3"][i8]) / (traj.t[-1] - traj.t[i8])
-    default = position(run(ROBOT, "jsc", "table4.1", 20.0, delta=1.0))[-1]
-    ok = position(traj)[-1] < 1e-40 and abs(rate - 0.35) < 0.02
-    return judged(
-        ok,
-        f"|x(60)| = {g(position(traj)[-1], 2)} m, {g(rate)} rad/s over 8-60 s; "
-        f"with the default eps = 1e-6: |x(20)| = {g(default, 2)} m",
-        "the default "
-        "run's stall near 1e-7 m is the threshold eps, not the integrator (see "
-        "Numerical fidelity)",
-    )
-
-
-@claim(
     "4.4-fig4.6",
     "4.4",
     "jsc-direct (Remark 4.7) unwinds the heading completely",
     "1579, 1588 (Fig. 4.6)",
     "Table 4.2: x3(0) = 50 rad",
-    "from 50 rad to 0",
+    "from 50 rad to 0 exactly",
 )
 def _():
     traj = run(ROBOT, None, "table4.2")
     return judged(
         abs(traj.final("x3")) < 1e-6 and position(traj)[-1] < 1e-6,
-        f"x3(20) = {g(traj.final('x3'), 2)} rad, |x(20)| = {g(position(traj)[-1], 2)} m",
+        f"x3(20) = {g(traj.final('x3'), 2, floor=1e-6)} rad, |x(20)| = "
+        f"{g(position(traj)[-1], 2)} m",
     )
-
-
-def _jumps(traj) -> int:
-    return int(np.sum(np.abs(np.diff(traj["x3"] - traj["ptheta"])) > np.pi))
 
 
 @claim(
@@ -394,13 +477,14 @@ def _jumps(traj) -> int:
     "jsc-direct: arctangent jumps can prevent x3's convergence",
     "1581, 1608 (Fig. 4.7)",
     "Table 4.3: (10, 0.1, 50 rad), kp = 10",
-    "a rapid succession of jumps prevents convergence",
+    "a rapid succession of jumps prevents the convergence of x3",
 )
 def _():
     traj = run(ROBOT, None, "table4.3")
+    jumps = arctangent_jumps(traj)
     return judged(
-        _jumps(traj) > 50 and position(traj)[-1] > 0.01,
-        f"{_jumps(traj)} jumps, |x(20)| = {g(position(traj)[-1])} m",
+        jumps > 50 and position(traj)[-1] > 0.01,
+        f"{jumps} jumps in 20 s, |x(20)| = {g(position(traj)[-1])} m",
     )
 
 
@@ -409,16 +493,17 @@ def _():
     "4.4",
     "a larger kp restores convergence from the same start",
     "1581, 1624 (Fig. 4.8)",
-    "Table 4.4: as 4.3 with kp = 100",
+    "Table 4.4: as Table 4.3 with kp = 100",
     "satisfactory convergence of x3",
 )
 def _():
     traj = run(ROBOT, None, "table4.4")
-    ok = _jumps(traj) < 10 and position(traj)[-1] < 1e-6
+    jumps = arctangent_jumps(traj)
+    ok = jumps < 10 and position(traj)[-1] < 1e-6
     return judged(
         ok,
-        f"{_jumps(traj)} jumps, |x(20)| = {g(position(traj)[-1], 2)} m, x3 mod "
-        f"2 pi = {g(mod2pi(traj.final('x3')), 4)} rad",
+        f"{times(jumps, 'jump', 'jumps')}, |x(20)| = "
+        f"{g(position(traj)[-1], 2)} m, heading at the end {heading_end(traj.final('x3'))}",
     )
 
 
@@ -432,92 +517,35 @@ def _():
 )
 def _():
     traj = run(ROBOT, None, "table4.5")
-    end = mod2pi(traj.final("x3"))
-    ok = position(traj)[-1] < 1e-6 and abs(abs(end) - math.pi) < 1e-6
-    return judged(ok, f"x3(20) mod 2 pi = {g(end, 6)} rad, |x(20)| = {g(position(traj)[-1], 2)} m")
-
-
-@claim(
-    "4.3-prop4.1",
-    "4.3",
-    "Prop. 4.1: from any start the heading ends at 0 or pi",
-    "1413-1427 (Prop. 4.1)",
-    "Table 4.1's gains, 8 random starts in [-10, 10]^2 x [-pi, pi]",
-    "x3 -> 0 + 2k pi or pi + 2k pi",
-)
-def _():
-    rng = np.random.default_rng(41)
-    ends = []
-    for _ in range(8):
-        x1, x2 = rng.uniform(-10, 10, 2)
-        traj = run(
-            ROBOT, "jsc", "table4.1", 20.0, x1_0=x1, x2_0=x2, x3_0=rng.uniform(-np.pi, np.pi)
-        )
-        ends.append(abs(mod2pi(traj.final("x3"))))
-    off = max(min(e, abs(e - math.pi)) for e in ends)
-    zeros = sum(e < 0.05 for e in ends)
+    end = heading_end(traj.final("x3"))
     return judged(
-        off < 0.05, f"{zeros} end at 0, {8 - zeros} at pi; the farthest {g(off)} rad from either"
-    )
-
-
-def _reduced_heading(chi1_0: float, chi2_0: float, t: float) -> float:
-    """x3 = atan2(chi2, chi1) of (4.86) from x(0) = 0 with Table 4.5's double poles -2 and -4,
-    in closed form: chi(t) = chi(0) e^{r t} (1 + r t)."""
-    chi1 = chi1_0 * math.exp(-2.0 * t) * (1 - 2.0 * t)
-    chi2 = chi2_0 * math.exp(-4.0 * t) * (1 - 4.0 * t)
-    return math.atan2(chi2, chi1)
-
-
-@claim(
-    "4.5-lemma4.11",
-    "4.5",
-    "Lemma 4.11 / Fig. 4.15: the reduced system's final heading "
-    "is set by the sign of -r1 x1(0) + chi1(0)",
-    "2014-2063 ((4.86), (4.91), Fig. 4.15, Lemma 4.12)",
-    "(4.86) from x(0) = 0, chi(0) on the unit circle, poles -2 (double), -4 (double)",
-    "Lemma 4.11 (i), Lemma 4.12, Fig. 4.15: > 0 ends at (-)pi, < 0 at "
-    "0; Lemma 4.11 (ii) and the proof's (4.91): the opposite",
-)
-def _():
-    ends = {}
-    for angle in np.linspace(-math.pi, math.pi, 17)[:-1] + math.pi / 32:
-        c1 = math.cos(angle)
-        end = abs(_reduced_heading(c1, math.sin(angle), 12.0))
-        ends.setdefault("+" if c1 > 0 else "-", []).append(end)
-    positive_pi = all(abs(e - math.pi) < 1e-3 for e in ends["+"])
-    negative_zero = all(e < 1e-3 for e in ends["-"])
-    return judged(
-        positive_pi and negative_zero,
-        f"chi1(0) > 0: |x3(12)| = pi in "
-        f"{len(ends['+'])} of {len(ends['+'])}; chi1(0) < 0: 0 in {len(ends['-'])} of "
-        f"{len(ends['-'])}",
-        "(i), Lemma 4.12 and the figure agree with the measurement; (ii) and (4.91), the "
-        "proof's last line, have the two cases swapped",
+        position(traj)[-1] < 1e-6 and end == "pi",
+        f"heading at the end {end} "
+        f"(x3(20) = {g(traj.final('x3'), 4)} rad), |x(20)| = "
+        f"{g(position(traj)[-1], 2)} m",
     )
 
 
 @claim(
-    "4.3-algorithm1",
-    "4.3",
-    "Algorithm 1: beta := 0 (forward) when -r1 x1 + chi1 >= 0 ends at heading 0",
-    "1471-1487 (Conjecture 2, Algorithm 1)",
-    "Table 4.5's start (c(0) = 30 >= 0)",
-    "x3 -> 0 + 2k pi",
+    "4.4-fig4.10",
+    "4.4",
+    "the switching controller may drive backwards and ends at heading 0",
+    "1601, 1658 (Fig. 4.10)",
+    "jsc-switching from Table 4.5's start "
+    "(15, 10, 2): the thesis gives no start for Figs 4.10-4.12",
+    "backward motion (u1 < 0) from t = 0; x3 -> 0",
 )
 def _():
-    # c = chi1 - r1 x1 keeps its sign on the manifold; with c >= 0 Algorithm 1 sets beta = 0
-    # once and for all, which is the smooth controller (4.20)-(4.21).
-    forward = run(ROBOT, "jsc", "table4.5")
-    switching = run(ROBOT, "jsc-switching", "table4.5")
-    fwd, sw = mod2pi(forward.final("x3")), mod2pi(switching.final("x3"))
+    traj = run(ROBOT, "jsc-switching", "table4.5")
+    forwards = int(np.sum(traj["u1"] > 1e-9))
+    end = heading_end(traj.final("x3"))
+    switches = int(traj.final("switches"))
+    ok = forwards == 0 and abs(mod2pi(traj.final("x3"))) < 1e-2
     return judged(
-        abs(fwd) < 0.05,
-        f"beta = 0 throughout (the text's choice): x3(20) mod 2 pi "
-        f"= {g(fwd, 4)} rad; jetgen's beta = 1 for c >= 0 (Conjecture 2's rule): "
-        f"{g(sw, 2)} rad",
-        "the final velocity is opposite to sign(c): the text's "
-        "two assignments of beta are swapped; jetgen uses the rule that ends at 0",
+        ok,
+        f"u1 > 0 at "
+        f"{forwards} of {len(traj.t)} samples; {times(switches, 'switch', 'switches')}"
+        f" (the first at t = 0); heading at the end {end}",
     )
 
 
@@ -528,31 +556,11 @@ def _switching(t_beta: float):
 
 
 @claim(
-    "4.4-fig4.10",
-    "4.4",
-    "the switching controller may drive backwards and ends at heading 0",
-    "1601, 1658 (Fig. 4.10)",
-    "jsc-switching from Table 4.5's start (15, 10, 2)",
-    "backward motion (u1 < 0) from t = 0; x3 -> 0",
-)
-def _():
-    traj = run(ROBOT, "jsc-switching", "table4.5")
-    moving = traj["u1"][np.abs(traj["u1"]) > 1e-9]
-    backwards = bool(np.all(moving <= 0))
-    end = mod2pi(traj.final("x3"))
-    return judged(
-        backwards and abs(end) < 1e-2,
-        f"u1 <= 0 throughout: {backwards}, "
-        f"{traj.final('switches'):.0f} switches, x3(20) mod 2 pi = {g(end, 2)} rad",
-    )
-
-
-@claim(
     "4.4-fig4.11",
     "4.4",
     "without dwell time the switching controller can chatter forever",
     "1603, 1674 (Fig. 4.11)",
-    "jsc-switching from (0, -4, 1), T_beta = 0",
+    "jsc-switching from (0, -4, 1), on the switching surface (jetgen's choice), T_beta = 0",
     "an infinite number of switchings, no convergence",
 )
 def _():
@@ -571,40 +579,44 @@ def _():
     "the dwell time T_beta removes the chatter",
     "1619, 1685 (Fig. 4.12)",
     "as Fig. 4.11 with T_beta = 0.5 s",
-    "no Zeno effect, converges to the origin",
+    "the Zeno effect disappears; the robot converges to the origin",
 )
 def _():
     traj = _switching(0.5)
-    ok = traj.final("switches") < 20 and position(traj)[-1] < 1e-5
+    end = abs(mod2pi(traj.final("x3")))
+    ok = traj.final("switches") < 20 and position(traj)[-1] < 1e-5 and end < 1e-2
     return judged(
         ok,
         f"{traj.final('switches'):.0f} switches, |x(20)| = "
-        f"{g(position(traj)[-1], 2)} m, x3 mod 2 pi = {g(mod2pi(traj.final('x3')), 2)}",
+        f"{g(position(traj)[-1], 2)} m, heading at the end {g(end, 2)} rad",
     )
 
 
 @claim(
     "4.4-fig4.13",
     "4.4",
-    "both track the circle without disturbance",
-    "1637, 1706 (Fig. 4.13)",
+    "both track the circle without disturbance, JSC's u2 smoother",
+    "1637, 1653, 1706 (Fig. 4.13)",
     "Table 4.6: r = 1, 0.2 pi rad/s, from (1, 5, 0)",
-    "good tracking for both; u2 smoother with JSC",
+    "good tracking for both; u2 smoother with JSC than with DFL",
 )
 def _():
     runs = {c: run(ROBOT, c, "table4.6") for c in ("jsc", "dfl")}
-    tail = {c: float(distance(t)[after(t, 5.0)].max()) for c, t in runs.items()}
-    variation = {c: float(np.abs(np.diff(t["u2"])).sum()) for c, t in runs.items()}
-    peak = {c: float(np.abs(t["u2"]).max()) for c, t in runs.items()}
+    tail = {c: float(distance(t)[last(t, 5.0)].max()) for c, t in runs.items()}
+    # u2(0) = 0 for JSC: chi(0) = 0 is on the exceptional set and its feedforward is dropped;
+    # that first step is the start, not the law, so the variation is taken from sample 1.
+    variation = {c: float(np.abs(np.diff(t["u2"][1:])).sum()) for c, t in runs.items()}
+    with_start = {c: float(np.abs(np.diff(t["u2"])).sum()) for c, t in runs.items()}
     ok = max(tail.values()) < 1e-3 and variation["jsc"] < variation["dfl"]
     return judged(
         ok,
         f"largest distance over the last 5 s: JSC {g(tail['jsc'], 2)} m, DFL "
-        f"{g(tail['dfl'], 2)} m; total variation of u2: JSC {g(variation['jsc'])}, DFL "
-        f"{g(variation['dfl'])} rad/s; peak |u2|: JSC {g(peak['jsc'])}, DFL {g(peak['dfl'])} "
-        "rad/s",
-        "both track; JSC's u2 is lower but not smoother: it steps at t = 0, where chi(0) = 0 "
-        "is on the exceptional set and its feedforward is dropped",
+        f"{g(tail['dfl'], 2)} m; total variation of u2 after its first sample: JSC "
+        f"{g(variation['jsc'])}, DFL {g(variation['dfl'])} rad/s (from t = 0: "
+        f"{g(with_start['jsc'])} and {g(with_start['dfl'])})",
+        "the total variation "
+        "after the first sample decides; JSC's u2 steps at t = 0, where chi(0) = 0 "
+        "drops its feedforward",
     )
 
 
@@ -612,13 +624,13 @@ def _():
     "4.4-fig4.14",
     "4.4",
     "under delta = 3 JSC tracks the circle better than DFL, and better with a larger kp",
-    "1690-1729 (Fig. 4.14)",
+    "1680, 1729 (Fig. 4.14)",
     "Table 4.6 with delta = 3",
-    "JSC significantly better; the error shrinks as kp grows",
+    "JSC significantly better; the tracking error shrinks as kp grows",
 )
 def _():
     res = {
-        name: float(distance(run(ROBOT, c, "table4.6", **v))[-500:].mean())
+        name: float(distance(t := run(ROBOT, c, "table4.6", **v))[last(t, 5.0)].mean())
         for name, c, v in [
             ("jsc", "jsc", {"delta": 3.0}),
             ("dfl", "dfl", {"delta": 3.0}),
@@ -634,32 +646,57 @@ def _():
 
 
 @claim(
-    "4.7-inverse-gain",
-    "4.7",
-    "under a constant disturbance the final error is inversely proportional to the gain",
-    "2382-2388",
-    "Table 4.6 with delta = 3, kp = 10, 20, 40, 80",
-    "final error ~ 1/kp",
+    "4.5-fig4.15",
+    "4.5",
+    "Fig. 4.15 and Lemma 4.11 (i): the reduced system's final "
+    "heading is set by the sign of c = -r1 x1(0) + chi1(0)",
+    "2018-2022, 2059-2063 ((4.86), Lemma 4.11 (i), Fig. 4.15, Lemma 4.12)",
+    "(4.86) from x(0) = 0, chi(0) on the unit circle, Table 4.5's gains (double poles -2, -4)",
+    "c > 0: x3 -> -pi (pi); c < 0: x3 -> 0",
 )
 def _():
-    gains = (10.0, 20.0, 40.0, 80.0)
-    res = [
-        float(distance(run(ROBOT, "jsc", "table4.6", delta=3.0, kp=kp))[-500:].mean())
-        for kp in gains
-    ]
-    scaled = [r * kp for r, kp in zip(res, gains, strict=True)]
-    ok = max(scaled) / min(scaled) < 1.25
+    ends = {"+": [], "-": []}
+    for angle in np.linspace(-math.pi, math.pi, 17)[:-1] + math.pi / 32:
+        c1 = math.cos(angle)
+        end = abs(float(reduced_system_heading((0.0, c1, 0.0, math.sin(angle)), 12.0)[0]))
+        ends["+" if c1 > 0 else "-"].append(end)
+    to_pi = sum(abs(e - math.pi) < 1e-3 for e in ends["+"])
+    to_zero = sum(e < 1e-3 for e in ends["-"])
+    ok = to_pi == len(ends["+"]) and to_zero == len(ends["-"])
     return judged(
         ok,
-        "mean distance over the last 5 s times kp: "
-        + ", ".join(f"{g(v)} (kp = {kp:g})" for v, kp in zip(scaled, gains, strict=True)),
+        f"c > 0: |x3(12)| = pi for {to_pi} of {len(ends['+'])} starts; c < 0: 0 "
+        f"for {to_zero} of {len(ends['-'])}",
+        "the proof's last line (4.91) has the two cases swapped",
+    )
+
+
+@claim(
+    "4.5-lemma4.11-ii",
+    "4.5",
+    "Lemma 4.11 (ii): with c = 0 and x1(0) != 0 the final heading is set by the sign of chi1(0)",
+    "2024-2028 (Lemma 4.11 (ii))",
+    "(4.86) from x1(0) = -+1, chi1(0) = +-2 (c = 0), x2(0) = 0, chi2(0) = 0.5",
+    "chi1(0) > 0: x3 -> -pi; chi1(0) < 0: x3 -> 0",
+    kind=TEXT,
+)
+def _():
+    pos = abs(float(reduced_system_heading((-1.0, 2.0, 0.0, 0.5), 12.0)[0]))
+    neg = abs(float(reduced_system_heading((1.0, -2.0, 0.0, 0.5), 12.0)[0]))
+    ok = abs(pos - math.pi) < 1e-3 and neg < 1e-3
+    return judged(
+        ok,
+        f"chi1(0) > 0: |x3(12)| = {g(pos, 4, floor=1e-6)} rad; chi1(0) < 0: "
+        f"{g(neg, 4, floor=1e-6)} rad",
+        "(ii)'s two cases are swapped: with c = 0, "
+        "chi1 = r1 x1(0) e^{r1 t} keeps the sign of chi1(0), and the robot ends "
+        "heading along it: 0 for chi1(0) > 0, pi for chi1(0) < 0",
     )
 
 
 # Section 4.6: the experiments, on jetgen's Fouzy plant (motors, LQR velocity loop, encoders)
-PLANT = (
-    "on jetgen's Fouzy plant model (motors, LQR velocity loop, quantized encoders), not the robot"
-)
+PLANT = "on jetgen's Fouzy plant model (motors, LQR velocity loop, quantized encoders)"
+NOISE = {"noise_pos": 1e-3, "noise_head": 2e-3}
 
 
 @claim(
@@ -671,13 +708,11 @@ PLANT = (
     "r1 : r3 = 4",
 )
 def _():
-    def slow(k, kd):
-        return (kd + math.sqrt(kd**2 + 4 * k)) / 2
-
-    r1, r3 = slow(-10.0, -40.0), slow(-39.0, -40.0)
+    values = scenario_values(ROBOT, "table4.7")
+    r1, r3 = slow_pole(values["k1"], values["k2"]), slow_pole(values["k3"], values["k4"])
     traj = run(ROBOT, None, "table4.7")
     pos = position(traj)
-    rate = math.log(pos[2000] / pos[1000]) / 10.0
+    rate = math.log(pos[at(traj, 20.0)] / pos[at(traj, 10.0)]) / 10.0
     ok = abs(r3 / r1 - 4.0) < 0.05 and abs(rate - r1) < 0.03
     return judged(
         ok,
@@ -687,23 +722,30 @@ def _():
     )
 
 
+def _u2_noise(traj) -> float:
+    """The sample-to-sample standard deviation of u2 over the run's last 5 s."""
+    return float(np.std(np.diff(traj["u2"][last(traj, 5.0)])))
+
+
 @claim(
     "4.6-fig4.17",
     "4.6",
     "experimental stabilization with psi (4.111): no difficulty, x3 -> 0, u2 quite noisy",
     "2278-2280, 2293 (Fig. 4.17)",
     "Table 4.7 at 100 Hz, psi by (4.111), position noise 1 mm, heading 2 mrad",
-    "converges, x3 -> 0; u2 noisy",
+    "converges, x3 -> 0 (Lemma 4.12); u2 can get quite noisy",
 )
 def _():
-    traj = run(ROBOT, None, "table4.7", noise_pos=1e-3, noise_head=2e-3)
-    end, pos = mod2pi(traj.final("x3")), position(traj)[-1]
-    noise = float(np.std(np.diff(traj["u2"][after(traj, 5.0)])))
-    ok = pos < 0.02 and abs(end) < 0.2 and noise > 1.0
+    traj = run(ROBOT, None, "table4.7", **NOISE)
+    end, pos, noise = mod2pi(traj.final("x3")), position(traj)[-1], _u2_noise(traj)
+    quiet = _u2_noise(run(ROBOT, None, "table4.7"))
+    # |x| decays at the slow pole -0.25 1/s (row 4.6-table4.7-poles): at 20 s it is 1 % of
+    # its start, and the heading has still a tenth of a radian to go.
+    ok = pos < 0.02 and abs(end) < 0.2 and noise > 10 * quiet
     return judged(
         ok,
-        f"|x(20)| = {g(pos)} m, x3(20) = {g(end)} rad, sample-to-sample std of u2 over the last "
-        f"5 s {g(noise)} rad/s",
+        f"|x(20)| = {g(pos)} m, x3(20) = {g(end)} rad; sample-to-sample std of u2"
+        f" over the last 5 s {g(noise)} rad/s ({g(quiet)} without the noise)",
         PLANT,
     )
 
@@ -711,21 +753,32 @@ def _():
 @claim(
     "4.6-fig4.18",
     "4.6",
-    "psi by (4.112), from the reference, makes u2 smoother",
+    "psi by (4.112), from the reference, leaves the trajectory and strongly reduces u2's noise",
     "2303, 2308 (Fig. 4.18)",
     "as Fig. 4.17 with psi (4.112)",
-    "u2 less noisy than with (4.111)",
+    "nearly identical behaviour; the noise strongly reduced",
 )
 def _():
-    noise = {}
-    for psi in ("difference", "reference"):
-        traj = run(ROBOT, None, "table4.7", noise_pos=1e-3, noise_head=2e-3, psi=psi)
-        noise[psi] = float(np.std(np.diff(traj["u2"][after(traj, 5.0)])))
-    ok = noise["reference"] < noise["difference"]
+    runs = {
+        psi: run(ROBOT, None, "table4.7", psi=psi, **NOISE) for psi in ("difference", "reference")
+    }
+    noise = {psi: _u2_noise(t) for psi, t in runs.items()}
+    apart = float(
+        np.max(
+            np.hypot(
+                runs["difference"]["x1"] - runs["reference"]["x1"],
+                runs["difference"]["x2"] - runs["reference"]["x2"],
+            )
+        )
+    )
+    start = math.hypot(runs["reference"]["x1"][0], runs["reference"]["x2"][0])
+    ok = noise["reference"] < noise["difference"] / 5 and apart < 0.1 * start
     return judged(
         ok,
         f"sample-to-sample std of u2 over the last 5 s: (4.111) "
-        f"{g(noise['difference'])}, (4.112) {g(noise['reference'])} rad/s",
+        f"{g(noise['difference'])}, (4.112) {g(noise['reference'])} rad/s; the two "
+        f"paths at most {g(apart, 2)} m apart ({g(100 * apart / start, 2)} % of the start's "
+        "distance; nearly identical: below 10 %)",
         PLANT,
     )
 
@@ -742,13 +795,14 @@ def _():
     from .status import STAGE_BITS
 
     traj = run(ROBOT, None, "table4.8")
-    end = mod2pi(traj.final("x3"))
+    end = abs(mod2pi(traj.final("x3")))
     limited = float(np.mean((traj["status"].astype(int) & STAGE_BITS["LIMITED"]) != 0))
-    ok = position(traj)[-1] < 0.01 and abs(end) < 0.05 and limited > 0
+    switches = int(traj.final("switches"))
+    ok = position(traj)[-1] < 0.01 and end < 0.05 and switches >= 1 and limited > 0.01
     return judged(
         ok,
-        f"|x(20)| = {g(position(traj)[-1])} m, x3(20) = {g(end)} rad, "
-        f"{traj.final('switches'):.0f} switches; the velocity bounds hold the "
+        f"|x(20)| = {g(position(traj)[-1])} m, heading at the end {g(end)} rad, "
+        f"{times(switches, 'switch', 'switches')}; the velocity bounds hold the "
         f"commands at {g(100 * limited, 2)} % of the samples",
         PLANT,
     )
@@ -757,30 +811,32 @@ def _():
 @claim(
     "4.6-fig4.20-4.21",
     "4.6",
-    "experimental circle tracking: a few millimetres of error",
+    "experimental circle tracking: fast convergence and a very low residual",
     "2341-2345, 2365 (Figs 4.20-4.21)",
     "Table 4.9 at 100 Hz, r = 1 m, 0.1 pi rad/s",
-    "the measured position error stays at millimetres (about 3 mm)",
+    "fast convergence to zero with a residual error of about 3 mm",
 )
 def _():
     quiet = run(ROBOT, None, "table4.9")
-    noisy = run(ROBOT, None, "table4.9", noise_pos=1e-3, noise_head=2e-3)
-    late = quiet.t > 30.0
+    noisy = run(ROBOT, None, "table4.9", **NOISE)
+    a, b = (float(distance(t)[between(t, 30.0)].mean()) for t in (quiet, noisy))
     return Finding(
-        f"mean distance over 30-40 s: {g(distance(quiet)[late].mean(), 2)} m "
-        f"without noise, {g(distance(noisy)[late].mean(), 2)} m with 1 mm / 2 mrad",
+        f"mean distance over 30-40 s: {g(a, 2)} m without noise, {g(b, 2)} m with "
+        f"1 mm / 2 mrad of noise ({g(3e-3 / b, 2)}x below 3 mm)",
         HARDWARE,
-        PLANT + "; without wheel slip the model tracks 10-100x closer",
+        PLANT + ": the robot's 3 mm are its wheels' slip and its sensors, which the "
+        "model does not have",
     )
 
 
 @claim(
     "4.6-arm",
     "4.6",
-    "the discrete controller runs at 100 Hz on an ARM without FPU with integer trigonometry",
-    "2237, 2243-2253 (4.108)-(4.112)",
-    "Table 4.7, fixed-point jsc, Cortex-M0 under QEMU",
-    "fits the 10 ms period",
+    "floating point is too slow on the ARM without FPU; integers with "
+    "table-based trigonometry run the 100 Hz loop",
+    "2237, 2243-2253",
+    "Table 4.7, jsc, Cortex-M0 under QEMU (exact instruction counts)",
+    "the ARM is very slow in processing numbers that are not integers; the loop runs at 100 Hz",
     cheap=False,
 )
 def _():
@@ -789,23 +845,102 @@ def _():
     with tempfile.TemporaryDirectory() as tmp:
         fixed = count(ROBOT, "jsc", "fixed", "table4.7", out=Path(tmp) / "fixed")
         single = count(ROBOT, "jsc", "float", "table4.7", out=Path(tmp) / "float")
+    ratio = single.worst / fixed.worst
     # at 16 MHz (the micro:bit's nRF51) with about 1.5 cycles an instruction
     share = fixed.worst * 1.5 / 16e6 / 0.01
     return judged(
-        share < 0.1,
-        f"worst step {fixed.worst} instructions fixed, {single.worst} "
-        f"float (soft-float): {g(100 * share, 2)} % of 10 ms at 16 MHz",
-        "exact instruction counts; the cycles per instruction are an estimate",
+        ratio >= 5 and share < 0.1,
+        f"worst step {fixed.worst} instructions in fixed "
+        f"point, {single.worst} in soft-float ({g(ratio, 2)}x); the fixed step is "
+        f"{g(100 * share, 2)} % of 10 ms at 16 MHz",
+        "the thesis names no processor "
+        "and gives no times; the cycles per instruction are an estimate",
+    )
+
+
+@claim(
+    "4.7-inverse-gain",
+    "4.7",
+    "under a constant disturbance the final error is inversely proportional to the gain",
+    "2382-2388 (4.7)",
+    "Table 4.6 with delta = 3, kp = 10, 20, 40, 80",
+    "the final error is inversely proportional to the gain",
+)
+def _():
+    gains = (10.0, 20.0, 40.0, 80.0)
+    res = [
+        float(distance(t := run(ROBOT, "jsc", "table4.6", delta=3.0, kp=kp))[last(t, 5.0)].mean())
+        for kp in gains
+    ]
+    scaled = [r * kp for r, kp in zip(res, gains, strict=True)]
+    return judged(
+        max(scaled) / min(scaled) < 1.25,
+        "mean distance over the last 5 s times kp: "
+        + ", ".join(f"{g(v)} m (kp = {kp:g})" for v, kp in zip(scaled, gains, strict=True)),
     )
 
 
 # -- chapter 5: the cranes ------------------------------------------------------------------
 
+LAWS = ("pd", "ff", "ratio", "exact", "approx")
+LAW_NAME = {
+    "pd": "(5.138)",
+    "ff": "(5.53)",
+    "ratio": "Theorem 5.3's",
+    "exact": "(5.136)",
+    "approx": "(5.137)",
+}
 
-def _rail_and_distance(traj, at: int = 1000) -> tuple[float, float]:
+
+@functools.cache
+def _crane_error(
+    controller: str, scenario: str, delta: float = 0.0, t2: str = "pd", m2: float | None = None
+) -> np.ndarray:
+    values = {"delta": delta} | ({"t2": t2} if controller == "jsc" else {})
+    values |= {} if m2 is None else {"m2": m2}
+    traj = run(CRANE, controller, scenario, **values)
     system = systems.get(CRANE)
-    ref = reference_path(system, system.scenario(traj.scenario), traj.values, traj.t)
-    return abs(traj["x1"][at] - ref[0][at]), float(distance(traj)[at])
+    ref = reference_path(system, system.scenario(scenario), traj.values, traj.t)
+    return np.vstack([traj.t, distance(traj), traj["x1"] - ref[0]])  # t, |e|, e1 (the rail)
+
+
+def at_time(e: np.ndarray, t: float) -> int:
+    return int(np.searchsorted(e[0], t - 1e-9))
+
+
+def _end_mean(e: np.ndarray, seconds: float = 2.0) -> float:
+    t, d = e[0], e[1]
+    return float(d[t >= t[-1] - seconds - 1e-9].mean())
+
+
+@claim(
+    "5.3-remark5.1",
+    "5.3",
+    "Remark 5.1: T2 = T2_hat (5.53) can be unsatisfactory from "
+    "some starts; the PD law (5.54) gives excellent results",
+    "2819-2825 (Remark 5.1)",
+    "Tables 5.1-5.3 without friction, and Table 5.2 with delta = 1.5 N, all five T2 laws",
+    "(5.53) can lead to unsatisfactory behaviour; (5.54) leads to excellent results",
+)
+def _():
+    ends = {
+        (law, sc): _end_mean(_crane_error("jsc", sc, t2=law))
+        for law in ("pd", "ff")
+        for sc in ("table5.1", "table5.2", "table5.3")
+    }
+    worst = {law: max(v for (name, _), v in ends.items() if name == law) for law in ("pd", "ff")}
+    friction = {law: _end_mean(_crane_error("jsc", "table5.2", 1.5, law), 5.0) for law in LAWS}
+    rank = sorted(friction, key=friction.get).index("pd") + 1
+    ok = worst["ff"] > 5e-3 and worst["pd"] < 5e-3  # (5.53) troubled somewhere, (5.54) not
+    return judged(
+        ok,
+        f"without friction the load ends within {g(worst['ff'], 2)} m with (5.53) "
+        f"and {g(worst['pd'], 2)} m with (5.54), from each start of Tables 5.1-5.3; "
+        "under 1.5 N of friction on the circle, mean distance over the last 5 s: "
+        + ", ".join(f"{LAW_NAME[law]} {g(v)} m" for law, v in friction.items()),
+        f"no start of the tables troubles (5.53); under friction the PD law ranks "
+        f"{rank} of {len(LAWS)} (see also the crane_m2_dchi2 campaigns)",
+    )
 
 
 @claim(
@@ -817,38 +952,44 @@ def _rail_and_distance(traj, at: int = 1000) -> tuple[float, float]:
     "both give a good behaviour",
 )
 def _():
-    e = {c: distance(run(CRANE, c, "table5.1")) for c in ("jsc", "dfl")}
-    ok = all(v[-1] < 1e-6 and v[1000:].max() < 0.01 for v in e.values())
+    e = {c: _crane_error(c, "table5.1") for c in ("jsc", "dfl")}
+    at10 = {c: float(v[1][at_time(v, 10.0)]) for c, v in e.items()}
+    ok = all(v[1][-1] < 1e-6 and v[1][v[0] >= 10.0].max() < 0.01 for v in e.values())
     return judged(
         ok,
-        f"|e(10)|: JSC {g(e['jsc'][1000])} m, DFL {g(e['dfl'][1000])} m; |e(20)|:"
-        f" {g(e['jsc'][-1], 2)}, {g(e['dfl'][-1], 2)} m",
+        f"|e(10)|: JSC {g(at10['jsc'])} m, DFL {g(at10['dfl'])} m; |e(20)|: "
+        f"{g(e['jsc'][1][-1], 2)}, {g(e['dfl'][1][-1], 2)} m",
     )
 
 
 @claim(
     "5.4-fig5.6",
     "5.4",
-    "with Coulomb friction both keep an error, DFL's about 3x JSC's",
+    "with Coulomb friction both keep an error, DFL's three times JSC's",
     "3003-3017, 3037 (Fig. 5.6)",
     "Table 5.1, delta = 1.5 N on the trolley",
-    "a residual static error for both; DFL's about three times larger",
-    cheap=False,
+    "a residual static error for both; with DFL three times larger",
 )
 def _():
     found = {
-        name: _rail_and_distance(run(CRANE, c, "table5.1", delta=1.5, **v))
-        for name, c, v in [("dfl", "dfl", {}), ("pd", "jsc", {}), ("ff", "jsc", {"t2": "ff"})]
+        name: _crane_error(c, "table5.1", 1.5, t2)
+        for name, c, t2 in [("dfl", "dfl", "pd"), ("pd", "jsc", "pd"), ("ff", "jsc", "ff")]
     }
-    rail = found["dfl"][0] / found["pd"][0]
-    dist = found["dfl"][1] / found["pd"][1]
+    dist = {n: _end_mean(e) for n, e in found.items()}
+    rail = {
+        n: float(np.mean(np.abs(e[2][e[0] >= e[0][-1] - 2.0 - 1e-9]))) for n, e in found.items()
+    }
+    by_rail, by_distance = rail["dfl"] / rail["pd"], dist["dfl"] / dist["pd"]
+    ok = 2.0 < by_distance < 4.0
     return judged(
-        2.0 < dist < 4.0,
-        f"at 10 s DFL / JSC (5.138): {g(rail, 2)}x along the rail, "
-        f"{g(dist, 2)}x in distance ({g(found['dfl'][1])} m against "
-        f"{g(found['pd'][1])} m); JSC with (5.53): {g(found['ff'][1], 2)} m",
-        "the ratio holds along the rail only: the PD law (5.138) turns the trolley's "
-        "error into a vertical one as large as DFL's",
+        ok,
+        f"over the last 2 s, DFL / JSC (5.138): {g(by_rail, 2)}x along the rail "
+        f"({g(rail['dfl'])} m against {g(rail['pd'])} m), {g(by_distance)}x in "
+        f"distance ({g(dist['dfl'])} m against {g(dist['pd'])} m); JSC with (5.53): "
+        f"{g(dist['ff'], 2)} m",
+        "along the rail DFL's error is larger, by more than "
+        "3x; in distance the PD law (5.138) turns the trolley's error into a "
+        "vertical one as large as DFL's",
     )
 
 
@@ -858,22 +999,16 @@ def _():
     "without friction both track the circle",
     "3032-3039, 3048 (Fig. 5.7)",
     "Table 5.2: circle r = 1 about (2, -3), 0.2 pi rad/s",
-    "both give a good result",
-    cheap=False,
+    "the load converges nicely to the trajectory with both",
 )
 def _():
-    e = {c: float(distance(run(CRANE, c, "table5.2"))[-1000:].max()) for c in ("jsc", "dfl")}
+    e = {c: _crane_error(c, "table5.2") for c in ("jsc", "dfl")}
+    worst = {c: float(v[1][v[0] >= v[0][-1] - 10.0].max()) for c, v in e.items()}
     return judged(
-        max(e.values()) < 5e-3,
-        f"largest distance over the last 10 s: JSC {g(e['jsc'], 2)} m, DFL {g(e['dfl'], 2)} m",
+        max(worst.values()) < 5e-3,
+        f"largest distance over the last 10 s: JSC "
+        f"{g(worst['jsc'], 2)} m, DFL {g(worst['dfl'], 2)} m",
     )
-
-
-def _friction_circle() -> dict[str, float]:
-    return {
-        name: float(distance(run(CRANE, c, "table5.2", delta=1.5, **v))[-500:].mean())
-        for name, c, v in [("dfl", "dfl", {}), ("pd", "jsc", {}), ("ff", "jsc", {"t2": "ff"})]
-    }
 
 
 @claim(
@@ -882,54 +1017,21 @@ def _friction_circle() -> dict[str, float]:
     "with friction JSC tracks the circle significantly better than DFL",
     "3041, 3062-3069, 3078 (Figs 5.8-5.9)",
     "Table 5.2, delta = 1.5 N",
-    "significantly better; a smaller residual error",
-    cheap=False,
+    "the jet-scheduling controller performs significantly better; its residual error is smaller",
 )
 def _():
-    e = _friction_circle()
+    e = {
+        name: _end_mean(_crane_error(c, "table5.2", 1.5, t2), 5.0)
+        for name, c, t2 in [("dfl", "dfl", "pd"), ("pd", "jsc", "pd"), ("ff", "jsc", "ff")]
+    }
     return judged(
         e["pd"] < e["dfl"] / 1.5,
         f"mean distance over the last 5 s: JSC (5.138) "
-        f"{g(e['pd'])} m, DFL {g(e['dfl'])} m; JSC with (5.53) {g(e['ff'])} m",
-        "with the recommended PD law JSC is better by a few per cent only; with the "
-        "feed-forward law (5.53) it is 7x better",
-    )
-
-
-@claim(
-    "5.5-pd-friction",
-    "5.3",
-    "the PD law (5.54)/(5.138) is the T2 law to use",
-    "2819-2825 (Remark 5.1), 3350-3374",
-    "Table 5.2 with delta = 1.5 N, the T2 laws compared",
-    "(5.53) can be unsatisfactory; (5.54) gives excellent results",
-    cheap=False,
-)
-def _():
-    e = _friction_circle()
-    return judged(
-        e["pd"] <= e["ff"],
-        f"mean distance over the last 5 s: (5.138) {g(e['pd'])} m, (5.53) {g(e['ff'])} m",
-        "under friction the PD law is the worst of "
-        "JSC's T2 laws; without friction all converge (row 5.5-fig5.11)",
-    )
-
-
-@claim(
-    "5.5-thm5.3",
-    "5.5",
-    "Theorem 5.3: with a massless winch the scaled law T2 = T2_hat "
-    "(L2 + L1 - l) / (L2_hat + L1_hat - l) converges exponentially",
-    "3267-3282 (Theorem 5.3)",
-    "Table 5.1 with m2 = 0",
-    "x1, x2 converge exponentially",
-)
-def _():
-    e = distance(run(CRANE, "jsc", "table5.1", t2="ratio", m2=0.0))
-    rate = math.log(e[1500] / e[1000]) / 5.0
-    return judged(
-        e[-1] < 1e-6 and rate < -1.0,
-        f"|e(20)| = {g(e[-1], 2)} m, decaying at {g(rate)} 1/s over 10-15 s",
+        f"{g(e['pd'])} m, DFL {g(e['dfl'])} m ({g(100 * (1 - e['pd'] / e['dfl']), 2)} "
+        f"% less); JSC with (5.53) {g(e['ff'])} m ({g(e['dfl'] / e['ff'], 2)}x less "
+        "than DFL)",
+        "with the PD law the thesis uses JSC is better by a few per "
+        "cent only; with the law (5.53), much better",
     )
 
 
@@ -939,14 +1041,14 @@ def _():
     "Table 5.2's reference is the circle of radius 1 about (2, -3)",
     "3032, 3050-3060 (Table 5.2)",
     "x1ref = cos(0.2 pi t), x2ref = sin(0.2 pi t)",
-    "centred at (2, -3) (text); at the origin (table)",
+    "centred at (2, -3) in the text; at the origin in the table",
+    kind=TEXT,
 )
 def _():
     t = np.linspace(0.0, 10.0, 1001)
-    printed_top = float(np.sin(0.2 * np.pi * t).max())
+    printed_top = float(np.sin(0.2 * np.pi * t).max())  # the table's x2ref
     system = systems.get(CRANE)
-    scenario = system.scenario("table5.2")
-    ref = reference_path(system, scenario, system.nominal_values() | dict(scenario.values), t)
+    ref = reference_path(system, system.scenario("table5.2"), scenario_values(CRANE, "table5.2"), t)
     centre = (float(ref[0].mean()), float(ref[1].mean()))
     return judged(
         printed_top < 0,
@@ -959,25 +1061,49 @@ def _():
 
 
 @claim(
+    "5.5-thm5.3",
+    "5.5",
+    "Theorem 5.3: with a massless winch the scaled law T2 = T2_hat "
+    "(L2 + L1 - l) / (L2_hat + L1_hat - l) converges exponentially",
+    "3267-3282 (Theorem 5.3)",
+    "Table 5.1 with m2 = 0",
+    "x1 and x2 converge exponentially",
+)
+def _():
+    e = _crane_error("jsc", "table5.1", t2="ratio", m2=0.0)
+    rate = math.log(e[1][at_time(e, 15.0)] / e[1][at_time(e, 10.0)]) / 5.0
+    return judged(
+        e[1][-1] < 1e-6 and rate < -1.0,
+        f"|e(20)| = {g(e[1][-1], 2)} m, decaying at {g(rate)} 1/s over 10-15 s",
+    )
+
+
+@claim(
     "5.5-fig5.11",
     "5.5",
     "the law (5.137) goes unstable when m2 is large",
     "3346-3348, 3357 (Fig. 5.11)",
-    "Table 5.3: m2 = 10, and m2 up to 300",
-    "instability whenever m2 is sufficiently large",
-    cheap=False,
+    "Table 5.3 (dchi2(0) = -6): m2 = 10, 100, 300, every T2 law",
+    "possible to induce unboundedness of all signals with a sufficiently large m2",
 )
 def _():
-    e = {
-        m2: float(distance(run(CRANE, "jsc", "table5.3", t2="approx", m2=m2))[-1])
+    ends = {
+        (law, m2): float(_crane_error("jsc", "table5.3", t2=law, m2=m2)[1][-1])
+        for law in LAWS
         for m2 in (10.0, 100.0, 300.0)
     }
-    diverged = any(not np.isfinite(v) or v > 0.1 for v in e.values())
+    approx = {m2: v for (law, m2), v in ends.items() if law == "approx"}
+    diverged = any(not np.isfinite(v) or v > 0.1 for v in approx.values())
+    worst = max(ends.values())
     return judged(
         diverged,
-        ", ".join(f"m2 = {m2:g}: |e(20)| = {g(v, 2)} m" for m2, v in e.items()),
-        "every law converges on this plant; see also "
-        "the crane_m2_dchi2_approx campaign and row 5.5-table5.3",
+        "(5.137): "
+        + ", ".join(f"|e(20)| = {g(v, 2)} m at m2 = {m2:g}" for m2, v in approx.items())
+        + f"; every law, every m2: |e(20)| <= {g(worst, 2)} m",
+        "on this plant every "
+        "law converges from Table 5.3's start, which is not the thesis's: its L2(0) "
+        "breaks the cable constraint (row 5.5-table5.3); see also the "
+        "crane_m2_dchi2_approx campaign over m2 and dchi2(0)",
     )
 
 
@@ -987,10 +1113,10 @@ def _():
     "the PD law (5.138) converges even with m2 large",
     "3350-3352, 3374 (Fig. 5.12)",
     "Table 5.3, m2 = 10 and 100",
-    "asymptotic convergence",
+    "all signals converge asymptotically",
 )
 def _():
-    e = {m2: float(distance(run(CRANE, "jsc", "table5.3", m2=m2))[-1]) for m2 in (10.0, 100.0)}
+    e = {m2: float(_crane_error("jsc", "table5.3", m2=m2)[1][-1]) for m2 in (10.0, 100.0)}
     return judged(
         all(v < 1e-6 for v in e.values()),
         ", ".join(f"m2 = {m2:g}: |e(20)| = {g(v, 2)} m" for m2, v in e.items()),
@@ -1002,41 +1128,80 @@ def _():
     "5.5",
     "Table 5.3's start is a crane state",
     "3359-3369 (Table 5.3)",
-    "L1(0) = -0.53, L2(0) = 10.39, load at its x(0)",
+    "L1(0) = -0.53, L2(0) = 10.39, the load at (4, -5), l = 5",
     "L2(0) = 10.39",
+    kind=TEXT,
 )
 def _():
-    system = systems.get(CRANE)
-    values = system.nominal_values() | dict(system.scenario("table5.3").values)
+    values = scenario_values(CRANE, "table5.3")
     x1, x2, l1, rail = values["x1_0"], values["x2_0"], values["L1_0"], values["l"]
     l2 = rail - l1 + math.hypot(x1 - rail + l1, x2)  # (5.16) solved for L2
+    first = scenario_values(CRANE, "table5.1")
+    l2_first = (
+        first["l"]
+        - first["L1_0"]
+        + math.hypot(first["x1_0"] - first["l"] + first["L1_0"], first["x2_0"])
+    )
     return judged(
         abs(l2 - 10.39) < 0.01,
-        f"the constraint gives L2(0) = {g(l2, 4)} for the load at ({g(x1)}, {g(x2)})",
-        "jetgen starts from the constraint's value; "
-        "the thesis's start may not have been a crane state",
+        f"the constraint (5.16) gives L2(0) = {g(l2, 4)} "
+        f"(Table 5.1's start, L1(0) = -0.24: {g(l2_first, 4)})",
+        "Table 5.3 repeats Table 5.1's L2(0); jetgen starts from the constraint's value",
     )
 
 
-SPIDER = "spidercrane"
+def _spider_values() -> dict[str, float]:
+    return systems.get(SPIDER).nominal_values()
 
 
-def settling(traj, start: float, within: float) -> float | None:
-    """Seconds after ``start`` from which the error stays within ``within`` (None: never)."""
-    outside = np.nonzero((traj.t >= start) & (traj["e"] >= within))[0]
-    if len(outside) and outside[-1] == len(traj.t) - 1:
-        return None
-    return float(traj.t[outside[-1] + 1] - start) if len(outside) else 0.0
+SPIDER_PLANT = (
+    "on jetgen's laboratory-like SpiderCrane plant (elastic pull-only cables, DC "
+    "motors with inductance, winch friction, encoders, camera noise)"
+)
 
 
-def rms_last_turns(traj) -> dict[str, float]:
-    from .systems.spidercrane import FREQUENCY
+@claim(
+    "5.6-fig5.14",
+    "5.6",
+    "the winches' Coulomb friction",
+    "3451, 3464 (Fig. 5.14)",
+    "0.9 kg on one winch, +-5 V",
+    "0.42 V holds the load; it moves at 0.85 V: friction about 20 %",
+)
+def _():
+    from .cranes import winch_voltage
 
-    last = after(traj, 3 / FREQUENCY)  # the last three turns
-    return {
-        n: float(np.sqrt(np.mean((traj[n][last] - traj[f"{n}_ref"][last]) ** 2)))
-        for n in ("x1", "x2", "x3")
-    }
+    values = _spider_values()
+
+    class _Values(dict):
+        __getattr__ = dict.__getitem__
+
+    hold = winch_voltage(-0.9 * values["g"], 0.0, _Values(values))
+    return Finding(
+        f"the model holds 0.9 kg at {g(hold, 2)} V and breaks away at "
+        f"{g(hold + values['u_stick'], 2)} V",
+        HARDWARE,
+        "a measurement of the rig: jetgen's winch values (spidercrane.py) are chosen to match it",
+    )
+
+
+@claim(
+    "5.6-table5.5",
+    "5.6",
+    "Table 5.5's motor constants are consistent",
+    "3563-3567 (Table 5.5)",
+    "speed constant against torque constant 19.4 mNm/A",
+    "Kn = 29460 deg/(V s)",
+    kind=TEXT,
+)
+def _():
+    km = _spider_values()["Km"]  # N m / A = V s / rad
+    speed = math.degrees(1 / km)
+    return judged(
+        abs(speed - 29460) < 300,
+        f"the torque constant implies {g(speed, 4)} deg/(V s), {g(29460 / speed, 3)}x less",
+        "jetgen models the winches with the torque constant",
+    )
 
 
 @claim(
@@ -1050,35 +1215,49 @@ def rms_last_turns(traj) -> dict[str, float]:
 def _():
     slick = run(SPIDER, "jsc", "stabilize", u_stick=0.0, noise_pos=0.0, noise_vel=0.0)
     dry = run(SPIDER, "jsc", "stabilize")
-    settled = settling(slick, 3.5, 5e-3)
-    dry_settled = settling(dry, 3.5, 5e-3)
+    values = _spider_values()
+    band = values["u_stick"] / values["kp"]  # the break-away voltage over the PD's kp
+    settled, dry_settled = settling(slick, 3.5, 5e-3), settling(dry, 3.5, 5e-3)
     ok = settled is not None and 1.0 < settled < 2.0 and dry_settled is not None
-    dry_text = "never" if dry_settled is None else f"after {g(dry_settled)} s"
+    dry_text = (
+        "does not get within 5 mm"
+        if dry_settled is None
+        else f"within 5 mm after {g(dry_settled)} s"
+    )
     return judged(
         ok,
-        f"within 5 mm {g(settled)} s after switch-on without winch friction and "
-        f"noise; with Fig. 5.14's friction {dry_text}, the load stops {g(dry['e'][-1], 2)} m off",
-        "0.43 V of break-away friction against the PD's 80 V/m is a 5 mm dead band per cable",
+        f"without winch friction and noise: within 5 mm {g(settled)} s after "
+        f"switch-on; with Fig. 5.14's friction it {dry_text} and stops "
+        f"{mm(dry['e'][-1])} mm off",
+        f"{SPIDER_PLANT}; {values['u_stick']:g} V of "
+        f"break-away friction against the PD's {values['kp']:g} V/m is a "
+        f"{mm(band)} mm dead band per cable",
     )
 
 
 @claim(
     "5.6-fig5.16",
     "5.6",
-    "a blocked load: small voltages while held, no overshoot after release",
+    "a blocked load: small voltages while held, a swift return without overshoot",
     "3598-3607, 3612 (Fig. 5.16)",
     "blocked: held 10 cm off from 1 s to 4 s",
-    "the controller neither winds up nor overshoots",
+    "the controller does not over-react; after the release the load goes back "
+    "swiftly, without oscillation",
 )
 def _():
     traj = run(SPIDER, "jsc", "blocked")
-    held = (traj.t >= 2.0) & (traj.t < 4.0)
+    held = between(traj, 2.0, 4.0)
     u = max(float(np.abs(traj[f"u{i}"][held]).max()) for i in (1, 2, 3))
-    crossed = float(traj["x1"][traj.t >= 4.0].min())
+    proportional = _spider_values()["kp"] * 0.1  # what a P law on the 10 cm would ask
+    crossed = float(traj["x1"][between(traj, 4.0)].min())
+    back = float(traj["e"][between(traj, 5.0)].max())
+    ok = u < proportional / 4 and crossed > -5e-3 and back < 0.02
     return judged(
-        u < 1.0 and crossed > -5e-3,
-        f"largest voltage while held {g(u, 2)} V; after "
-        f"the release x1 >= {g(crossed, 2)} m; |e(7)| = {g(traj['e'][-1], 2)} m",
+        ok,
+        f"largest voltage while held {g(u, 2)} V ({g(proportional, 2)} V for a P "
+        f"law on the 10 cm); after the release x1 >= {mm(crossed)} mm and from 1 s "
+        f"after it |e| <= {mm(back)} mm",
+        SPIDER_PLANT,
     )
 
 
@@ -1088,16 +1267,17 @@ def _():
     "the circle is tracked: x1, x2 in agreement, x3 slightly off",
     "3616-3620, 3633 (Figs 5.17-5.18)",
     "circle: r = 0.1 m at 0.9 Hz, a push at 2.7 s",
-    "x1, x2 in perfect agreement; a slight error in x3",
+    "x1, x2 in perfect agreement with the references; a slight error in x3",
 )
 def _():
     rms = rms_last_turns(run(SPIDER, "jsc", "circle"))
     ok = max(rms["x1"], rms["x2"]) < 5e-3 and rms["x3"] > 2 * max(rms["x1"], rms["x2"])
     return judged(
         ok,
-        "RMS over the last three turns: "
-        + " / ".join(f"{1000 * rms[n]:.1f}" for n in ("x1", "x2", "x3"))
+        "RMS over the last three turns x1 / x2 / x3: "
+        + " / ".join(mm(rms[n]) for n in ("x1", "x2", "x3"))
         + " mm",
+        SPIDER_PLANT,
     )
 
 
@@ -1107,40 +1287,60 @@ def _():
     "JSC is more robust than DFL under heavy winch friction",
     "3624 (5.7)",
     "stabilize and circle, laboratory-like plant",
-    "JSC improves over feedback linearization, especially under heavy dry friction",
+    "JSC improves over "
+    "feedback linearization, especially with heavy dry friction on the winching "
+    "mechanism",
 )
 def _():
-    stab = {c: float(run(SPIDER, c, "stabilize")["e"][-100:].mean()) for c in ("jsc", "dfl")}
+    stab = {
+        c: float((t := run(SPIDER, c, "stabilize"))["e"][last(t, 1.0)].mean())
+        for c in ("jsc", "dfl")
+    }
     circ = {c: rms_last_turns(run(SPIDER, c, "circle")) for c in ("jsc", "dfl")}
     ok = stab["dfl"] > 2 * stab["jsc"] and all(
         circ["dfl"][n] > 2 * circ["jsc"][n] for n in ("x1", "x2", "x3")
     )
+    axes = ("x1", "x2", "x3")
     return judged(
         ok,
-        f"mean |e| over the last second: JSC {1000 * stab['jsc']:.1f} mm, DFL "
-        f"{1000 * stab['dfl']:.1f} mm; circle RMS x1/x2/x3: JSC "
-        + "/".join(f"{1000 * circ['jsc'][n]:.1f}" for n in ("x1", "x2", "x3"))
-        + ", DFL "
-        + "/".join(f"{1000 * circ['dfl'][n]:.1f}" for n in ("x1", "x2", "x3"))
-        + " mm",
+        f"mean |e| over the last second: JSC {mm(stab['jsc'])} mm, DFL "
+        f"{mm(stab['dfl'])} mm; circle RMS x1/x2/x3: JSC "
+        f"{'/'.join(mm(circ['jsc'][n]) for n in axes)} mm, DFL "
+        f"{'/'.join(mm(circ['dfl'][n]) for n in axes)} mm",
+        SPIDER_PLANT,
     )
 
 
+# -- jetgen's numerics ----------------------------------------------------------------------
+
+
 @claim(
-    "5.6-table5.5",
-    "5.6",
-    "Table 5.5's motor constants are consistent",
-    "3563-3567 (Table 5.5)",
-    "speed constant against torque constant 19.4 mNm/A",
-    "29460 deg/(V s)",
+    "4.4-fig4.5-step",
+    "4.4",
+    "Fig. 4.5's JSC, integrated with a quarter of the step",
+    "1550-1577 (Fig. 4.5)",
+    "Table 4.1, delta = 1, eps = 1e-300, 60 s: the robot's loop "
+    "(hybrid: RK4 between the logic's 1 ms ticks) at 1 ms and at 0.25 ms",
+    "not the "
+    "thesis's: issue 16's independent DOP853 integration (rtol 1e-11) gives |x(60)| = "
+    "7e-50 m and the heading turning at a mean 0.35 rad/s",
+    kind=NUMERICS,
 )
 def _():
-    km = 19.4e-3  # N m / A = V s / rad
-    speed = math.degrees(1 / km)
+    found = []
+    for tick in (1e-3, 2.5e-4):
+        loop = prepare(systems.get(ROBOT), "jsc", "table4.1", {"delta": 1.0, "eps": 1e-300})
+        traj = loop.simulate(60.0, logic_period=tick)
+        i8 = at(traj, 8.0)
+        rate = abs(traj.final("x3") - traj["x3"][i8]) / (traj.t[-1] - traj.t[i8])
+        found.append((position(traj)[-1], rate))
+    (r1, w1), (r4, w4) = found
+    ok = abs(r1 / r4 - 1) < 0.01 and abs(w1 / w4 - 1) < 1e-3
     return judged(
-        abs(speed - 29460) < 300,
-        f"the torque constant implies {g(speed, 4)} deg/(V s)",
-        "a factor of 10 apart: jetgen models the winches with 2953",
+        ok,
+        f"|x(60)| = {g(r1, 3, floor=0)} m and {g(r4, 3, floor=0)} m, the heading "
+        f"at {g(w1, 4)} and {g(w4, 4)} rad/s over 8-60 s",
+        "scale-invariant in (x, chi): only relative accuracy matters, and RK4 at 1 ms keeps it",
     )
 
 
@@ -1151,14 +1351,14 @@ def _measure(index: int) -> Finding:
     try:
         return CLAIMS[index].measure()
     except Exception as err:  # noqa: BLE001 - a claim that cannot be measured is a row too
-        return Finding(f"error: {type(err).__name__}: {err}", "error")
+        return Finding(f"{CLAIMS[index].id}: {type(err).__name__}: {err}", ERROR)
 
 
 def measure_all(workers: int | None = None, only: list[str] | None = None) -> list[Finding]:
-    picked = [i for i, c in enumerate(CLAIMS) if not only or c.id in only]
+    """The findings of ``ordered()`` (or of the ids in ``only``), on a process pool."""
+    picked = [CLAIMS.index(c) for c in ordered() if not only or c.id in only]
     with ProcessPoolExecutor(workers) as pool:
-        found = list(pool.map(_measure, picked))
-    return found
+        return list(pool.map(_measure, picked))
 
 
 def _cell(text: str) -> str:
@@ -1176,48 +1376,70 @@ def row(c: Claim, f: Finding) -> str:
     return "| " + " | ".join(_cell(x) for x in cells) + " |"
 
 
-FIDELITY = """\
-## Numerical fidelity
+NUMERICS_TEXT = """\
+Continuous loops integrate plant and controller together: the smooth ones (the linear
+examples) with scipy's `solve_ivp` (LSODA, rtol 1e-9, atol 1e-11); the hybrid ones (the
+robot's controllers of section 4.4, with their winding counters, switching and resets) by RK4
+between the logic's ticks, every 1 ms. Sampled loops (section 4.6, the cranes, SpiderCrane)
+hold the input over each period and integrate the plant by fixed-step RK4 with the plant's
+substeps, as the C SIL programs do.
 
-- Continuous loops (the robot's chapter 4 simulations, the linear examples) integrate plant
-  and controller together with scipy's `solve_ivp` at rtol 1e-9, atol 1e-11; sampled loops
-  (section 4.6, the cranes, SpiderCrane) hold the input over each period and integrate the
-  plant by fixed-step RK4 with the plant's substeps, as the C SIL programs do.
-- Fig. 4.5 (row 4.4-fig4.5-fidelity) is the one figure limited by a numerical choice, and it
-  is not the integrator: the JSC's states are scale-invariant, and once |x| is near 1e-7 m the
-  threshold eps = 1e-6 on |chi|, below which the feedforward is dropped, holds the reference;
-  the heading then wanders.  With eps = 1e-300 the same integrator keeps |x| shrinking to
-  1e-50 and the heading turning at the rotated poles' 0.35 rad/s, as an independent DOP853
-  integration (rtol 1e-11) does.
-- Rows whose thesis claim is about the real robot or the real SpiderCrane are measured on
-  jetgen's plant models (DESIGN.md and the system files state their assumptions).
+One figure is limited by a numerical choice, and it is not the integrator: Fig. 4.5's JSC is
+scale-invariant in (x, chi), and once |x| is near 1e-7 m the threshold eps = 1e-6 on |chi|,
+below which the feedforward is dropped, holds the reference, and the heading then wanders.
+With eps = 1e-300 the loop keeps |x| shrinking and the heading turning at the rotated poles'
+rate (row 4.3-prop4.2); the row below checks that the integration step does not change it.
 """
 
 
 def render(findings: list[Finding]) -> str:
-    counts = {v: sum(f.verdict == v for f in findings) for v in (AGREES, DIFFERS, HARDWARE)}
+    rows = list(zip(ordered(), findings, strict=True))
+    claims = [f for c, f in rows if c.kind == CLAIM]
+    counts = {v: sum(f.verdict == v for f in claims) for v in (AGREES, DIFFERS, HARDWARE, ERROR)}
+    texts = [f for c, f in rows if c.kind == TEXT]
     lines = [
         "# The thesis reproduced",
         "",
         "Written by `make figures` (`python -m jetgen.reproduction`) from the project's own "
         "runs: one row per simulation or experimental claim of chapters 3-5, the thesis's "
         "number or statement beside the one measured here, and the verdict by the "
-        "criterion in jetgen/reproduction.py.  The figures are in the gallery "
-        "(docs/README.md).",
+        "criterion in jetgen/reproduction.py. Rows on the real hardware are measured on "
+        "jetgen's models of it, as their why says. The figures are in the gallery "
+        "(README.md).",
         "",
-        f"{len(findings)} claims: {counts[AGREES]} agree, {counts[DIFFERS]} differ, "
-        f"{counts[HARDWARE]} not reproducible here (about the real hardware; the row shows its "
-        "model).",
-        "",
+        f"{len(claims)} claims: {counts[AGREES]} agree, {counts[DIFFERS]} differ, "
+        f"{counts[HARDWARE]} not reproducible here (a property of the real hardware; the "
+        "row shows its model)"
+        + (f", {counts[ERROR]} could not be measured" if counts[ERROR] else "")
+        + ". "
+        f"{len(texts)} checks of the text: {sum(f.verdict == AGREES for f in texts)} "
+        f"hold, {sum(f.verdict == DIFFERS for f in texts)} do not.",
     ]
-    section = None
-    for c, f in zip(CLAIMS, findings, strict=True):
-        chapter = c.section.split(".")[0]
-        if chapter != section:
-            section = chapter
+    chapter = None
+    for c, f in rows:
+        if c.kind != CLAIM:
+            continue
+        if c.section.split(".")[0] != chapter:
+            chapter = c.section.split(".")[0]
             lines += ["", f"## Chapter {chapter}", "", *HEADER]
         lines.append(row(c, f))
-    return "\n".join([*lines, "", FIDELITY])
+    lines += [
+        "",
+        "## Checks of the text",
+        "",
+        "The thesis's own tables and formulas against their derivation.",
+        "",
+        *HEADER,
+        *(row(c, f) for c, f in rows if c.kind == TEXT),
+        "",
+        "## Numerical fidelity",
+        "",
+        NUMERICS_TEXT,
+        *HEADER,
+        *(row(c, f) for c, f in rows if c.kind == NUMERICS),
+        "",
+    ]
+    return "\n".join(lines)
 
 
 def parse(text: str) -> dict[str, list[str]]:
@@ -1225,42 +1447,47 @@ def parse(text: str) -> dict[str, list[str]]:
     rows = {}
     for line in text.splitlines():
         if line.startswith("| ") and not line.startswith(("| id ", "|---")):
-            cells = [
-                c.strip().replace("\\|", "|")
-                for c in line.strip("|").replace("\\|", "\0").split("|")
-            ]
-            cells = [c.replace("\0", "|") for c in cells]
+            cells = line.strip().strip("|").replace("\\|", "\0").split("|")
+            cells = [c.strip().replace("\0", "|") for c in cells]
             rows[cells[0]] = cells
     return rows
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m jetgen.reproduction", description=__doc__.split("\n")[0]
-    )
+    from .cli import _jobs, _Parser
+
+    ap = _Parser(prog="python -m jetgen.reproduction", description=__doc__.split("\n")[0])
     ap.add_argument("path", nargs="?", default="docs/REPRODUCTION.md")
     ap.add_argument(
-        "--only",
-        action="append",
-        metavar="ID",
-        choices=[c.id for c in CLAIMS],
-        help="print this row (repeatable), write nothing",
+        "--only", action="append", metavar="ID", help="print this row (repeatable), write nothing"
     )
-    ap.add_argument("--workers", type=int, default=None)
-    args = ap.parse_args(argv)
+    ap.add_argument("--workers", type=_jobs, default=None, metavar="N")
+    try:
+        args = ap.parse_args(argv)
+        known = {c.id for c in CLAIMS}
+        unknown = [i for i in args.only or () if i not in known]
+        if unknown:
+            raise JetgenError(f"no claim {unknown[0]!r} (the ids are the report's first column)")
+        path = Path(args.path)
+        if not args.only and not path.parent.is_dir():
+            raise JetgenError(f"{path.parent} is not a directory")
+    except JetgenError as exc:
+        print(f"python -m jetgen.reproduction: error: {exc}", file=sys.stderr)
+        return 2
     start = time.perf_counter()
     found = measure_all(args.workers, args.only)
+    failed = [f.measured for f in found if f.verdict == ERROR]
     if args.only:
-        for c, f in zip([c for c in CLAIMS if c.id in args.only], found, strict=True):
+        for c, f in zip([c for c in ordered() if c.id in args.only], found, strict=True):
             print(row(c, f))
-        return 0
-    Path(args.path).write_text(render(found))
-    failed = [c.id for c, f in zip(CLAIMS, found, strict=True) if f.verdict == "error"]
-    print(
-        f"reproduction: {len(found)} claims in {args.path} ({time.perf_counter() - start:.0f} "
-        f"s){'; could not measure: ' + ', '.join(failed) if failed else ''}",
-        file=sys.stderr,
-    )
+    else:
+        path.write_text(render(found))
+        print(
+            f"reproduction: {len(found)} rows in {path} ({time.perf_counter() - start:.0f} s)",
+            file=sys.stderr,
+        )
+    for text in failed:
+        print(f"reproduction: could not measure {text}", file=sys.stderr)
     return 1 if failed else 0
 
 

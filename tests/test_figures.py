@@ -20,5 +20,5 @@ def test_the_gallery_shows_exactly_the_committed_figures_each_under_its_thesis_f
     assert sorted(drawn) == committed
     for name, figure, _ in figures.DEMO + figures.MORE:
         assert f"## {figure}: " in text and (DOCS / "figures" / name).stat().st_size > 10_000
-    assert "## Not runs" in text
+    assert "## Not drawn" in text
     assert sorted(n for n, _ in figures.SWEPT) == sorted(CAMPAIGNS)  # every campaign is shown

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from jetgen import systems
+from jetgen.measures import distance
 from jetgen.sim import prepare
 from jetgen.systems import fouzy
 
@@ -14,11 +15,6 @@ ROBOT = systems.get("unicycle")
 
 def run(scenario, duration=None, controller=None, **overrides):
     return prepare(ROBOT, controller, scenario, overrides).simulate(duration)
-
-
-def circle_error(traj):
-    w, r = traj.values["w_ref"], traj.values["r_ref"]
-    return np.hypot(traj["x1"] - r * np.cos(w * traj.t), traj["x2"] - r * np.sin(w * traj.t))
 
 
 def test_the_velocity_loop_is_stable_and_much_faster_than_the_scheduler():
@@ -61,9 +57,9 @@ def test_odometry_from_quantized_encoders_stays_close_to_the_true_pose():
 
 def test_table_4_9_circle_tracking_residual_on_fouzy():
     """The real robot reached about 3 mm; the simulated plant without slip reaches less."""
-    quiet = circle_error(run("table4.9"))
+    quiet = distance(run("table4.9"))
     noisy_traj = run("table4.9", noise_pos=1e-3, noise_head=2e-3)
-    noisy = circle_error(noisy_traj)
+    noisy = distance(noisy_traj)
     late = noisy_traj.t > 30.0
     assert quiet[late].mean() < 1e-4  # measured 2.5e-5 m
     assert quiet[late].mean() < noisy[late].mean() < 3e-3  # measured 1.0e-4 m with noise
@@ -76,7 +72,7 @@ def test_the_turret_torque_is_rejected_by_the_velocity_loop():
     wheels (the motor torque difference that balances tau), and the residual stays small."""
     tau = 0.5
     calm_traj, turret_traj = run("table4.9"), run("table4.9", tau_turret=tau)
-    calm, turret = circle_error(calm_traj), circle_error(turret_traj)
+    calm, turret = distance(calm_traj), distance(turret_traj)
     assert turret[-1000:].mean() < 1e-4
     assert calm[-1000:].mean() < 1e-4
     q = turret_traj.values

@@ -12,7 +12,7 @@ import pytest
 from jetgen import systems
 from jetgen.compare import compare
 from jetgen.cranes import winch_voltage
-from jetgen.reproduction import rms_last_turns, settling
+from jetgen.measures import rms_last_turns, settling
 from jetgen.sim import prepare, reference_jets
 from jetgen.systems import spidercrane as spc
 

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from jetgen import systems
+from jetgen.measures import arctangent_jumps, distance, mod2pi, position
 from jetgen.sim import prepare
 
 ROBOT = systems.get("unicycle")
@@ -11,15 +12,6 @@ ROBOT = systems.get("unicycle")
 
 def run(controller, scenario, duration=None, **overrides):
     return prepare(ROBOT, controller, scenario, overrides).simulate(duration)
-
-
-def mod2pi(angle):
-    """Angle in [-pi, pi)."""
-    return float(np.mod(angle + np.pi, 2 * np.pi) - np.pi)
-
-
-def position(traj):
-    return np.hypot(traj["x1"], traj["x2"])
 
 
 def test_fig_4_4_without_disturbance_jsc_and_dfl_reach_the_origin():
@@ -92,16 +84,11 @@ def test_fig_4_6_jsc_direct_unwinds_the_heading_from_50_rad_to_zero():
     assert position(traj)[-1] < 1e-6
 
 
-def _jumps(traj):
-    error = traj["x3"] - traj["ptheta"]
-    return int(np.sum(np.abs(np.diff(error)) > np.pi))
-
-
 def test_figs_4_7_4_8_arctangent_jumps_stall_at_kp_10_and_clear_at_kp_100():
     slow = run(None, "table4.3")
     fast = run(None, "table4.4")
-    assert _jumps(slow) > 50 and position(slow)[-1] > 0.05  # measured: 105 jumps, 0.136 m
-    assert _jumps(fast) < 10 and position(fast)[-1] < 1e-8  # measured: 3 jumps
+    assert arctangent_jumps(slow) > 50 and position(slow)[-1] > 0.05  # measured: 71 jumps, 0.602 m
+    assert arctangent_jumps(fast) < 10 and position(fast)[-1] < 1e-8  # measured: 3 jumps
     assert abs(mod2pi(fast.final("x3"))) == pytest.approx(np.pi, abs=1e-6)
 
 
@@ -139,25 +126,19 @@ def test_figs_4_10_4_12_switching_ends_at_heading_zero_and_dwell_time_removes_ch
         assert mod2pi(traj.final("x3")) == pytest.approx(0.0, abs=1e-2)
 
 
-def _circle_error(traj):
-    w = ROBOT.p.names() and traj.values["w_ref"]
-    r = traj.values["r_ref"]
-    return np.hypot(traj["x1"] - r * np.cos(w * traj.t), traj["x2"] - r * np.sin(w * traj.t))
-
-
 def test_fig_4_13_both_track_the_circle_without_disturbance():
     for controller in ("jsc", "dfl"):
-        err = _circle_error(run(controller, "table4.6"))
+        err = distance(run(controller, "table4.6"))
         assert err[-500:].max() < 1e-3
 
 
 def test_fig_4_14_under_delta_3_jsc_tracks_the_circle_closer_than_dfl():
-    jsc = _circle_error(run("jsc", "table4.6", delta=3.0))
-    dfl = _circle_error(run("dfl", "table4.6", delta=3.0))
+    jsc = distance(run("jsc", "table4.6", delta=3.0))
+    dfl = distance(run("dfl", "table4.6", delta=3.0))
     jsc_res, dfl_res = jsc[-500:].mean(), dfl[-500:].mean()
     assert jsc_res < dfl_res  # measured: 0.147 m against 0.225 m
     # The residual is set by kp, not by the scheduler (practical stability).
-    stiffer = _circle_error(run("jsc", "table4.6", delta=3.0, kp=100.0))[-500:].mean()
+    stiffer = distance(run("jsc", "table4.6", delta=3.0, kp=100.0))[-500:].mean()
     assert stiffer < jsc_res / 5
 
 
