@@ -8,11 +8,10 @@ out/campaigns).
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
-from pathlib import Path
 
+from .errors import JetgenError
 from .sweep import Campaign, Grid, Random, execute, plot
 
 
@@ -81,15 +80,25 @@ CAMPAIGNS = {
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m jetgen.campaigns",
-                                 description=__doc__.split("\n")[0])  # fmt: skip
+    from .cli import module_main
+
+    return module_main("python -m jetgen.campaigns", _main, argv)
+
+
+def _main(argv: list[str] | None) -> int:
+    from .cli import _jobs, _Parser, output_directory
+
+    ap = _Parser(prog="python -m jetgen.campaigns", description=__doc__.split("\n")[0])
     ap.add_argument("out", nargs="?", default="out/campaigns")
-    ap.add_argument("--only", action="append", choices=sorted(CAMPAIGNS))
-    ap.add_argument("--workers", type=int, default=None)
-    ap.add_argument("--dask", default=None)
+    ap.add_argument("--only", action="append", metavar="NAME", help="this campaign only "
+                    "(repeatable)")  # fmt: skip
+    ap.add_argument("--workers", type=_jobs, default=None, metavar="N")
+    ap.add_argument("--dask", default=None, metavar="ADDRESS")
     args = ap.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    unknown = [n for n in args.only or () if n not in CAMPAIGNS]
+    if unknown:
+        raise JetgenError(f"no campaign {unknown[0]!r} (one of {', '.join(CAMPAIGNS)})")
+    out = output_directory(args.out)
     summary = ["# Campaigns", "", f"Written by `make campaigns` on {time.strftime('%Y-%m-%d')}.",
                ""]  # fmt: skip
     for name in args.only or CAMPAIGNS:

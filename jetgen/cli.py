@@ -56,6 +56,27 @@ _count = _integer("a positive integer", 1)
 _seed = _integer("a seed (an integer >= 0)", 0)
 
 
+def output_directory(path: str | Path) -> Path:
+    """``path`` as an output directory, created if missing, else JetgenError (one line)."""
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise JetgenError(f"cannot use {out} as the output directory: "
+                          f"{exc.strerror or exc}") from None  # fmt: skip
+    return out
+
+
+def module_main(prog: str, run, argv: list[str] | None) -> int:
+    """A ``python -m jetgen.X`` entry: ``run(argv)`` with its bad input (JetgenError, as
+    _Parser raises it) reported in one line with exit code 2."""
+    try:
+        return run(argv)
+    except JetgenError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors and exit code 2."""
 

@@ -6,7 +6,6 @@ it measures and writes one PNG per figure plus the trajectories as CSV.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -230,10 +229,17 @@ def c_export(out: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m jetgen.demo", description=__doc__.split("\n")[0])
+    from .cli import module_main
+
+    return module_main("python -m jetgen.demo", _main, argv)
+
+
+def _main(argv: list[str] | None) -> int:
+    from .cli import _Parser, output_directory
+
+    ap = _Parser(prog="python -m jetgen.demo", description=__doc__.split("\n")[0])
     ap.add_argument("out", nargs="?", default="out/demo", help="output directory")
-    out = Path(ap.parse_args(argv).out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_directory(ap.parse_args(argv).out)
     steps = [
         ("Fig. 3.8 robustness sweep (linear2)", fig_3_8),
         ("linear2 on the perturbed plant", linear2_perturbed),

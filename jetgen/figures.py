@@ -11,7 +11,6 @@ measured and judged).
 
 from __future__ import annotations
 
-import argparse
 import shutil
 import sys
 import tempfile
@@ -186,13 +185,18 @@ def _order(entry):
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m jetgen.figures", description=__doc__.split("\n")[0]
-    )
+    from .cli import module_main
+
+    return module_main("python -m jetgen.figures", _main, argv)
+
+
+def _main(argv: list[str] | None) -> int:
+    from .cli import _Parser, output_directory
+
+    ap = _Parser(prog="python -m jetgen.figures", description=__doc__.split("\n")[0])
     ap.add_argument("docs", nargs="?", default="docs", help="where figures/, README.md go")
     docs = Path(ap.parse_args(argv).docs)
-    figures = docs / "figures"
-    figures.mkdir(parents=True, exist_ok=True)
+    figures = output_directory(docs / "figures")
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)

@@ -1454,26 +1454,26 @@ def parse(text: str) -> dict[str, list[str]]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .cli import module_main
+
+    return module_main("python -m jetgen.reproduction", _main, argv)
+
+
+def _main(argv: list[str] | None) -> int:
     from .cli import _jobs, _Parser
 
     ap = _Parser(prog="python -m jetgen.reproduction", description=__doc__.split("\n")[0])
     ap.add_argument("path", nargs="?", default="docs/REPRODUCTION.md")
-    ap.add_argument(
-        "--only", action="append", metavar="ID", help="print this row (repeatable), write nothing"
-    )
+    ap.add_argument("--only", action="append", metavar="ID", help="print this row (repeatable)"
+                    ", write nothing")  # fmt: skip
     ap.add_argument("--workers", type=_jobs, default=None, metavar="N")
-    try:
-        args = ap.parse_args(argv)
-        known = {c.id for c in CLAIMS}
-        unknown = [i for i in args.only or () if i not in known]
-        if unknown:
-            raise JetgenError(f"no claim {unknown[0]!r} (the ids are the report's first column)")
-        path = Path(args.path)
-        if not args.only and not path.parent.is_dir():
-            raise JetgenError(f"{path.parent} is not a directory")
-    except JetgenError as exc:
-        print(f"python -m jetgen.reproduction: error: {exc}", file=sys.stderr)
-        return 2
+    args = ap.parse_args(argv)
+    unknown = [i for i in args.only or () if i not in {c.id for c in CLAIMS}]
+    if unknown:
+        raise JetgenError(f"no claim {unknown[0]!r} (the ids are the report's first column)")
+    path = Path(args.path)
+    if not args.only and not path.parent.is_dir():
+        raise JetgenError(f"{path.parent} is not a directory")
     start = time.perf_counter()
     found = measure_all(args.workers, args.only)
     failed = [f.measured for f in found if f.verdict == ERROR]
@@ -1481,11 +1481,12 @@ def main(argv: list[str] | None = None) -> int:
         for c, f in zip([c for c in ordered() if c.id in args.only], found, strict=True):
             print(row(c, f))
     else:
-        path.write_text(render(found))
-        print(
-            f"reproduction: {len(found)} rows in {path} ({time.perf_counter() - start:.0f} s)",
-            file=sys.stderr,
-        )
+        try:
+            path.write_text(render(found))
+        except OSError as exc:
+            raise JetgenError(f"cannot write {path}: {exc.strerror or exc}") from None
+        print(f"reproduction: {len(found)} rows in {path} ({time.perf_counter() - start:.0f} s)",
+              file=sys.stderr)  # fmt: skip
     for text in failed:
         print(f"reproduction: could not measure {text}", file=sys.stderr)
     return 1 if failed else 0

@@ -477,3 +477,17 @@ def test_generate_refuses_fixed_point_without_a_scenario_before_writing(tmp_path
     finally:
         registry._classes.pop("testbare", None)
         registry._instances.pop("testbare", None)
+
+
+@pytest.mark.parametrize("module", ["demo", "figures", "campaigns", "reproduction"])
+def test_the_make_targets_entries_refuse_an_output_under_a_file_in_one_line(module, tmp_path,
+                                                                            capsys):  # fmt: skip
+    import importlib
+
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    main_of = importlib.import_module(f"jetgen.{module}").main
+    assert main_of([str(blocker / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"python -m jetgen.{module}: error: ")
+    assert not (blocker.parent / "out").exists()
