@@ -182,6 +182,8 @@ def _build_parser() -> argparse.ArgumentParser:
                        help="a build-time option the C was generated with, e.g. t2=ff")
     p_cnt.add_argument("--samples", type=int, default=400,
                        help="closed-loop samples to step over (default 400)")
+    p_cnt.add_argument("--profile", action="store_true",
+                       help="also where the instructions go: per step, by (inlined) function")
 
     p_swp = sub.add_parser("sweep", help="a campaign of runs over parameters (grids, random)",
                            parents=[build, where])
@@ -501,7 +503,7 @@ def _cmd_count(args) -> int:
         raise JetgenError(f"--samples must lie in 1..2000, got {args.samples}")
     options = _build_options(system, _overrides(args))
     c = count(system.name, controller, args.variant, scenario.name, args.samples,
-              root=args.root, options=options)  # fmt: skip
+              root=args.root, options=options, profile=args.profile)  # fmt: skip
     print(f"{system.name}/{controller}/{args.variant} on Cortex-M0 (QEMU microbit, "
           f"{c.samples} samples of {scenario.name}): instructions per step")
     print(f"  jetgen        worst {c.worst:7d}  mean {c.mean:9.1f}")
@@ -511,6 +513,10 @@ def _cmd_count(args) -> int:
               f"{c.mean / c.casadi_mean:9.2f}")  # fmt: skip
     else:
         print("  (CasADi has no fixed-point code generation to count beside it)")
+    if args.profile:
+        print(f"  where a step's {sum(c.functions.values()):.1f} instructions go (mean):")
+        for name, per_step in c.functions.items():
+            print(f"    {per_step:9.1f}  {name}")
     return 0
 
 

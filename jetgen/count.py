@@ -6,14 +6,20 @@ recorded from the scenario's closed loop and reads SysTick, clocked by the
 core, around each call; with ``-icount shift=10`` every instruction advances
 it by 16.384 ticks, so counts are exact and repeat.  CasADi's own codegen of
 the same Function is counted in the same firmware, for the ratio.
+
+``profile=True`` also says where the instructions go: the firmware is built with debug
+information and QEMU logs every instruction it executes (one per translation block); the
+instructions executed from the call of the step to its return are attributed to the
+innermost function they belong to, inlined helpers included (addr2line), per step.
 """
 
 from __future__ import annotations
 
+import collections
 import importlib.resources
 import re
 import subprocess
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +47,8 @@ class Counts:
     casadi_worst: int
     casadi_mean: float
     samples: int
+    # with profile=True: instructions per step by (innermost, inlined) function, most first
+    functions: dict[str, float] = field(default_factory=dict)
 
 
 def _scaled(values: np.ndarray, fracs: list[int], bits: list[int] | None = None) -> np.ndarray:
@@ -65,7 +73,7 @@ def fixed_fields(model, system, ctrl, X, Rf, Z, P):
 
 def count(system_name: str, controller: str, variant: str, scenario: str | None = None,
           samples: int = 400, out: Path | str | None = None, root: Path | str | None = None,
-          options: dict[str, str] | None = None) -> Counts:  # fmt: skip
+          options: dict[str, str] | None = None, profile: bool = False) -> Counts:  # fmt: skip
     system = systems.get(system_name)
     run = prepare(system, controller, scenario, options)
     gen = default_out(system_name, controller, variant, root)
@@ -101,12 +109,15 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
                str(gen / f"{prefix_of(system, controller, variant)}.c"),
                *([str(out / f"{casadi_name}.c")] if casadi_name else []),
                str(FIRMWARE / "startup.c"),
-               str(FIRMWARE / "semihost.c"), "-lm", "-o", str(elf)]  # fmt: skip
+               str(FIRMWARE / "semihost.c"), "-lm", "-o", str(elf),
+               *(["-g"] if profile else [])]  # fmt: skip
     built = subprocess.run(command, capture_output=True, text=True)
     if built.returncode != 0:
         raise JetgenError(f"building the counting firmware failed: {built.stderr.strip()[:300]}")
-    ran = subprocess.run([*QEMU, "-kernel", str(elf)], capture_output=True, text=True,
-                         timeout=600)  # fmt: skip
+    trace = out / "trace.log"
+    tracing = [_one_instruction_per_block(), "-d", "exec,nochain", "-D", str(trace)]
+    ran = subprocess.run([*QEMU, *(tracing if profile else []), "-kernel", str(elf)],
+                         capture_output=True, text=True, timeout=600)  # fmt: skip
     text = ran.stdout + ran.stderr  # semihosting text arrives on stderr
     found = {who: (int(worst), int(total))
              for who, worst, total in REPORT.findall(text)}  # fmt: skip
@@ -115,4 +126,52 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
             f"the counting firmware did not report (exit {ran.returncode}): {text[:200]}"
         )
     (worst, total), (cworst, ctotal) = found["ours"], found.get("casadi", (0, 0))
-    return Counts(worst, total / n, cworst, ctotal / n, n)
+    functions = {}
+    if profile:
+        functions = _attribute(trace, elf, f"{model.prefix}_step", n)
+        trace.unlink()
+    return Counts(worst, total / n, cworst, ctotal / n, n, functions)
+
+
+def _one_instruction_per_block() -> str:
+    """QEMU's switch for one instruction per translation block (renamed in QEMU 8.1)."""
+    version = subprocess.run(["qemu-system-arm", "--version"], capture_output=True, text=True)
+    major, minor = (int(v) for v in re.search(r"(\d+)\.(\d+)", version.stdout).groups())
+    return "-singlestep" if (major, minor) < (8, 1) else "-one-insn-per-tb"
+
+
+TRACED = re.compile(r"\[[0-9a-f]+/([0-9a-f]+)/[0-9a-f]+/[0-9a-f]+\] (\S+)$")
+
+
+def _attribute(trace: Path, elf: Path, step: str, steps: int) -> dict[str, float]:
+    """Instructions per step by innermost function, from QEMU's exec log: every instruction
+    from the firmware's call of ``step`` until it is back in main."""
+    executed: collections.Counter[int] = collections.Counter()
+    names: dict[int, str] = {}
+    inside = False
+    with trace.open() as log:
+        for line in log:
+            hit = TRACED.search(line)
+            if hit is None:
+                continue
+            pc, symbol = int(hit.group(1), 16), hit.group(2)
+            if symbol == step:
+                inside = True
+            elif symbol == "main":
+                inside = False
+            if inside:
+                executed[pc] += 1
+                names[pc] = symbol
+    pcs = sorted(executed)
+    lines = subprocess.run(["arm-none-eabi-addr2line", "-e", str(elf), "-i", "-f", "-a"],
+                           input="\n".join(hex(pc) for pc in pcs), capture_output=True,
+                           text=True, check=True).stdout.splitlines()  # fmt: skip
+    innermost: dict[int, str] = {}
+    for i, line in enumerate(lines):
+        if line.startswith("0x"):  # the function follows its address, innermost first
+            innermost[int(line, 16)] = lines[i + 1]
+    by_function: collections.Counter[str] = collections.Counter()
+    for pc in pcs:
+        name = innermost.get(pc, "??")
+        by_function[names[pc] if name == "??" else name] += executed[pc]
+    return {name: total / steps for name, total in by_function.most_common()}

@@ -21,6 +21,24 @@ def test_fixed_point_counts_repeat_exactly():
     assert first.worst > 0 and first.casadi_worst == 0  # no CasADi fixed point to set beside
 
 
+def test_a_profile_accounts_for_the_step_and_changes_no_count(tmp_path):
+    """Every instruction from the call of the step to its return is attributed to a function
+    (inlined helpers by name), and only the harness's call and SysTick reads are left out."""
+    plain = count("linear2", "jsc", "fixed", "nominal", samples=20, out=tmp_path / "plain")
+    profiled = count("linear2", "jsc", "fixed", "nominal", samples=20, out=tmp_path / "prof",
+                     profile=True)  # fmt: skip
+    assert (profiled.worst, profiled.mean) == (plain.worst, plain.mean) and not plain.functions
+    functions = profiled.functions
+    assert 0 <= plain.mean - sum(functions.values()) <= 8  # measured: 6 (bl, SysTick reads)
+    assert "linear2_jsc_fixed_step" in functions and "linear2_jsc_fixed_mul_words" in functions
+    assert all(name.startswith("linear2_jsc_fixed_") for name in functions)  # no harness
+    assert list(functions.values()) == sorted(functions.values(), reverse=True)
+    assert not (tmp_path / "prof" / "trace.log").exists()
+    soft = count("linear2", "jsc", "float", "nominal", samples=5, out=tmp_path / "soft",
+                 profile=True).functions  # fmt: skip
+    assert "__aeabi_fmul" in soft  # a library routine the step calls is its own row
+
+
 def test_count_command_reports_and_refuses_bad_input(capsys):
     assert main(["count", "linear2", "--controller", "jsc", "--samples", "20"]) == 0
     out = capsys.readouterr().out
