@@ -353,7 +353,7 @@ def _():
     spirals = min(spins.values()) > 0 and abs(rate - slow) < 0.1 * slow
     return judged(
         not spirals,
-        "the manifold's slowest poles at xi = delta/kp have |Im| "
+        "the manifold's poles at xi = delta/kp are all complex, the smallest |Im| "
         + ", ".join(f"{g(v)} (kp = {kp})" for kp, v in spins.items())
         + f"; at kp = 10 "
         f"the heading keeps turning at {g(rate)} rad/s over 8-60 s (Im of the slow "
