@@ -115,10 +115,16 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
     if built.returncode != 0:
         raise JetgenError(f"building the counting firmware failed: {built.stderr.strip()[:300]}")
     trace = out / "trace.log"
-    tracing = [_one_instruction_per_block(), "-d", "exec,nochain", "-D", str(trace)]
-    ran = subprocess.run([*QEMU, *(tracing if profile else []), "-kernel", str(elf)],
-                         capture_output=True, text=True, timeout=600)  # fmt: skip
-    text = ran.stdout + ran.stderr  # semihosting text arrives on stderr
+    tracing = [*_one_instruction_per_block(), "-d", "exec,nochain", "-D", str(trace)] \
+        if profile else []  # fmt: skip
+    try:
+        ran = subprocess.run([*QEMU, *tracing, "-kernel", str(elf)], capture_output=True,
+                             text=True, timeout=600)  # fmt: skip
+        text = ran.stdout + ran.stderr  # semihosting text arrives on stderr
+        functions = _attribute(trace, elf, f"{model.prefix}_step", n) \
+            if profile and ran.returncode == 0 else {}  # fmt: skip
+    finally:
+        trace.unlink(missing_ok=True)
     found = {who: (int(worst), int(total))
              for who, worst, total in REPORT.findall(text)}  # fmt: skip
     if ran.returncode != 0 or "ours" not in found:
@@ -126,18 +132,18 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
             f"the counting firmware did not report (exit {ran.returncode}): {text[:200]}"
         )
     (worst, total), (cworst, ctotal) = found["ours"], found.get("casadi", (0, 0))
-    functions = {}
-    if profile:
-        functions = _attribute(trace, elf, f"{model.prefix}_step", n)
-        trace.unlink()
     return Counts(worst, total / n, cworst, ctotal / n, n, functions)
 
 
-def _one_instruction_per_block() -> str:
-    """QEMU's switch for one instruction per translation block (renamed in QEMU 8.1)."""
+def _one_instruction_per_block() -> list[str]:
+    """QEMU's switch for one instruction per translation block: -singlestep up to 8.0, an
+    accelerator property from 8.1 on (where -singlestep went away)."""
     version = subprocess.run(["qemu-system-arm", "--version"], capture_output=True, text=True)
-    major, minor = (int(v) for v in re.search(r"(\d+)\.(\d+)", version.stdout).groups())
-    return "-singlestep" if (major, minor) < (8, 1) else "-one-insn-per-tb"
+    found = re.search(r"version (\d+)\.(\d+)", version.stdout)
+    if found is None:
+        raise JetgenError(f"cannot tell QEMU's version from {version.stdout.strip()[:80]!r}")
+    major, minor = int(found.group(1)), int(found.group(2))
+    return ["-singlestep"] if (major, minor) < (8, 1) else ["-accel", "tcg,one-insn-per-tb=on"]
 
 
 TRACED = re.compile(r"\[[0-9a-f]+/([0-9a-f]+)/[0-9a-f]+/[0-9a-f]+\] (\S+)$")
@@ -162,10 +168,15 @@ def _attribute(trace: Path, elf: Path, step: str, steps: int) -> dict[str, float
             if inside:
                 executed[pc] += 1
                 names[pc] = symbol
+    if not executed:
+        raise JetgenError(f"the profile found no instruction of {step} in QEMU's log")
     pcs = sorted(executed)
-    lines = subprocess.run(["arm-none-eabi-addr2line", "-e", str(elf), "-i", "-f", "-a"],
-                           input="\n".join(hex(pc) for pc in pcs), capture_output=True,
-                           text=True, check=True).stdout.splitlines()  # fmt: skip
+    resolved = subprocess.run(["arm-none-eabi-addr2line", "-e", str(elf), "-i", "-f", "-a"],
+                              input="\n".join(hex(pc) for pc in pcs), capture_output=True,
+                              text=True)  # fmt: skip
+    if resolved.returncode != 0:
+        raise JetgenError(f"addr2line failed: {resolved.stderr.strip()[:200]}")
+    lines = resolved.stdout.splitlines()
     innermost: dict[int, str] = {}
     for i, line in enumerate(lines):
         if line.startswith("0x"):  # the function follows its address, innermost first

@@ -158,15 +158,21 @@ def _circle_figure(path, robot, traj, errors):
 
 
 def _reduced_system(path):
+    """Fig. 4.15 with Table 4.5's gains (double poles at -2 and -4)."""
+    values = systems.get("unicycle").scenario("table4.5").values
+    gains = tuple(values[n] for n in ("k1", "k2", "k3", "k4"))
     t = np.linspace(0.0, 6.0, 301)
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for angle in np.linspace(-np.pi, np.pi, 17)[:-1] + np.pi / 32:
         c1, c2 = np.cos(angle), np.sin(angle)
         ax.plot(
-            t, reduced_system_heading((0.0, c1, 0.0, c2), t), "-" if c1 < 0 else "--", linewidth=1
+            t,
+            reduced_system_heading((0.0, c1, 0.0, c2), t, gains),
+            "-" if c1 < 0 else "--",
+            linewidth=1,
         )
     for c2 in (1.0, -1.0):
-        ax.plot(t, reduced_system_heading((0.0, 0.0, 0.0, c2), t), "k:", linewidth=1.5)
+        ax.plot(t, reduced_system_heading((0.0, 0.0, 0.0, c2), t, gains), "k:", linewidth=1.5)
     ax.set(
         xlabel="t [s]",
         ylabel="x3 = atan2(chi2, chi1) [rad]",

@@ -44,8 +44,8 @@ def between(traj: Trajectory, start: float, stop: float = math.inf) -> np.ndarra
 
 
 def at(traj: Trajectory, t: float) -> int:
-    """The index of the first sample at or after t."""
-    return int(np.searchsorted(traj.t, t - 1e-9))
+    """The index of the first sample at or after t (the last sample for a t past the end)."""
+    return min(int(np.searchsorted(traj.t, t - 1e-9)), len(traj.t) - 1)
 
 
 def arctangent_jumps(traj: Trajectory) -> int:
@@ -57,7 +57,7 @@ def arctangent_jumps(traj: Trajectory) -> int:
 def settling(traj: Trajectory, start: float, within: float) -> float | None:
     """Seconds after ``start`` from which the error column e stays within ``within``
     (None: it does not by the end of the run)."""
-    outside = np.nonzero((traj.t >= start) & (traj["e"] >= within))[0]
+    outside = np.nonzero((traj.t >= start - 1e-9) & (traj["e"] >= within))[0]
     if len(outside) and outside[-1] == len(traj.t) - 1:
         return None
     return float(traj.t[outside[-1] + 1] - start) if len(outside) else 0.0
@@ -72,10 +72,9 @@ def rms_last_turns(traj: Trajectory, turns: int = 3) -> dict[str, float]:
             for n in ("x1", "x2", "x3")}  # fmt: skip
 
 
-def reduced_system_heading(start, t, k=(-4.0, -4.0, -16.0, -8.0)) -> np.ndarray:
+def reduced_system_heading(start, t, k) -> np.ndarray:
     """x3 = atan2(chi2, chi1) along the reduced system (4.86), from ``start`` = (x1, chi1,
-    x2, chi2) at t = 0, by its matrix exponential (default: Table 4.5's gains, double poles
-    at -2 and -4)."""
+    x2, chi2) at t = 0, with the gains ``k`` = (k1, k2, k3, k4), by its matrix exponential."""
     k1, k2, k3, k4 = k
     one = np.array([[0.0, 1.0], [k1, k2]])
     two = np.array([[0.0, 1.0], [k3, k4]])

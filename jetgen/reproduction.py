@@ -17,12 +17,14 @@ formula of the thesis against its own derivation); and checks of jetgen's numeri
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 import sys
 import tempfile
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,7 +47,7 @@ from .measures import (
     settling,
     slow_pole,
 )
-from .sim import prepare, reference_path
+from .sim import prepare, reference_path, simulate
 
 AGREES, DIFFERS, HARDWARE, ERROR = "agrees", "differs", "not reproducible here", "error"
 CLAIM, TEXT, NUMERICS = "claim", "text", "numerics"
@@ -111,9 +113,18 @@ def heading_end(x3: float) -> str:
     return "pi" if abs(end - math.pi) < 1e-6 else f"{g(end, 2, floor=1e-6)} rad"
 
 
+def _gains() -> tuple[float, ...]:
+    """Table 4.5's k1..k4 (double poles at -2 and -4), those of Fig. 4.15's reduced system."""
+    values = scenario_values(ROBOT, "table4.5")
+    return tuple(values[n] for n in ("k1", "k2", "k3", "k4"))
+
+
 def times(n: int, one: str, many: str) -> str:
     return f"{n} {one if n == 1 else many}"
 
+
+# the hybrid loops' logic period (simulate's default)
+LOGIC_TICK = inspect.signature(simulate).parameters["logic_period"].default
 
 # -- the loops ------------------------------------------------------------------------------
 
@@ -251,15 +262,16 @@ def _hurwitz_interval(kp: float) -> tuple[float, float]:
     "the state feedback is stable only while the perturbation c is below 3",
     "1193, 1198 (Fig. 3.8)",
     "linear2 (3.60), k = 1, c swept",
-    "stable as long as c is smaller than 3",
+    "stability is "
+    "guaranteed as long as c is smaller than 3 (the upper limit; no lower one is given)",
 )
 def _():
     lo, hi = _interval("state-feedback")
-    ok = abs(hi - 3.0) < 1e-6
+    low = "0" if abs(lo) < 1e-9 else g(lo, 4)
     return judged(
-        ok,
-        f"stable for c in ({'0' if abs(lo) < 1e-9 else g(lo, 4)}, {g(hi, 4)})",
-        "the lower bound is jetgen's: the determinant is c; analytically 0 < c < 3",
+        abs(hi - 3.0) < 1e-6,
+        f"stable for c in ({low}, {g(hi, 4)})",
+        "the upper limit is the thesis's; the lower one is jetgen's: the determinant is c",
     )
 
 
@@ -340,52 +352,37 @@ def _():
     "4.3",
     "Prop. 4.2: under a constant delta the heading converges, to 0 or pi plus delta/kp",
     "1451, 2144-2172 (Prop. 4.2, Lemma 4.14)",
-    "Table 4.1's double poles with delta = 1; kp = 10 (and the manifold at kp = 100, 1000)",
+    "Table 4.1's double "
+    "poles with delta = 1, kp = 10, eps = 1e-300 (no hold near the origin), 60 s",
     "x1, x2 -> 0 for kp large enough; x3 -> 0 + 2k pi + delta/kp or pi + 2k pi + delta/kp",
 )
 def _():
-    k = [scenario_values(ROBOT, "table4.1")[n] for n in ("k1", "k2", "k3", "k4")]
-    spins = {kp: float(np.abs(manifold_poles(*k, 1.0 / kp).imag).min()) for kp in (10, 100, 1000)}
-    traj = run(ROBOT, "jsc", "table4.1", 60.0, delta=1.0, eps=1e-300)
-    i8 = at(traj, 8.0)
-    rate = abs(traj.final("x3") - traj["x3"][i8]) / (traj.t[-1] - traj.t[i8])
-    slow = float(np.abs(manifold_poles(*k, 0.1).imag)[np.argmax(manifold_poles(*k, 0.1).real)])
-    spirals = min(spins.values()) > 0 and abs(rate - slow) < 0.1 * slow
+    values = scenario_values(ROBOT, "table4.1")
+    k = [values[n] for n in ("k1", "k2", "k3", "k4")]
+    delta, window = 1.0, (8.0, 60.0)
+    traj = run(ROBOT, "jsc", "table4.1", window[1], delta=delta, eps=1e-300)
+    i0 = at(traj, window[0])
+    rate = abs(traj.final("x3") - traj["x3"][i0]) / (traj.t[-1] - traj.t[i0])
+    ok = rate < 1e-3 and position(traj)[-1] < 1e-6
+    poles = manifold_poles(*k, delta / values["kp"])
+    slow = float(abs(poles[np.argmax(poles.real)].imag))
+    spins = {kp: float(np.abs(manifold_poles(*k, delta / kp).imag).min()) for kp in (10, 100, 1000)}
+    distinct = dict(zip(("k1", "k2", "k3", "k4"), (-3.0, -4.0, -16.0, -10.0), strict=True))
+    real = bool(np.all(manifold_poles(*distinct.values(), delta / values["kp"]).imag == 0))
+    other = run(ROBOT, "jsc", "table4.1", 20.0, delta=delta, **distinct)
+    moved = float(np.ptp(other["x3"][last(other, 5.0)]))
     return judged(
-        not spirals,
-        "the manifold's poles at xi = delta/kp are all complex, the smallest |Im| "
+        ok,
+        f"the heading keeps turning at {g(rate)} rad/s over {window[0]:g}-"
+        f"{window[1]:g} s while |x| shrinks to {g(position(traj)[-1], 2, floor=0)} m; "
+        f"the manifold's poles at xi = delta/kp are complex, the smallest |Im| "
         + ", ".join(f"{g(v)} (kp = {kp})" for kp, v in spins.items())
-        + f"; at kp = 10 "
-        f"the heading keeps turning at {g(rate)} rad/s over 8-60 s (Im of the slow "
-        f"pair: {g(slow)}) while |x(60)| = {g(position(traj)[-1], 2, floor=0)} m",
-        "xi = delta/kp rotates the velocity: the double poles split into complex "
-        "pairs for every finite kp, the velocity spirals in and the heading follows "
-        "it; with distinct real poles the pairs stay real (row 4.3-prop4.2-distinct)",
-    )
-
-
-@claim(
-    "4.3-prop4.2-distinct",
-    "4.3",
-    "Prop. 4.2 with well separated real poles",
-    "1451 (Prop. 4.2)",
-    "Table 4.1 with delta = 1, k1..k4 = -3, -4, -16, -10 (poles -1, -3 / -2, -8)",
-    "x3 -> 0 or pi + 2k pi + delta/kp",
-)
-def _():
-    traj = run(ROBOT, "jsc", "table4.1", 20.0, delta=1.0, k1=-3.0, k2=-4.0, k3=-16.0, k4=-10.0)
-    tail = traj["x3"][between(traj, 15.0)]
-    final = traj.final("ptheta") - 2 * np.pi * traj.final("kw")  # the direction it ends on
-    settled = float(np.ptp(tail))
-    xi = mod2pi(tail[-1] - final)
-    return judged(
-        settled < 1e-3 and abs(xi - 0.1) < 1e-3,
-        f"x3 moves {g(settled)} rad over "
-        f"15-20 s; x3 - theta_final = {g(xi, 4)} rad (delta/kp = 0.1); theta_final ="
-        f" {g(mod2pi(final), 3)} rad",
-        "the heading converges to its approach "
-        "direction plus delta/kp; the rotated slow eigenvector tilts that direction "
-        "off 0 and pi",
+        + f"; the slow pair's Im at kp = {values['kp']:g}: {g(slow)} rad/s",
+        f"xi = delta/kp rotates the velocity: the double poles split into complex "
+        f"pairs, the velocity spirals in at their Im and the heading follows it. "
+        f"With distinct real poles (k = {', '.join(f'{v:g}' for v in distinct.values())})"
+        f" the manifold's poles are {'real' if real else 'complex'} and the heading "
+        f"moves {g(moved)} rad over the last 5 s",
     )
 
 
@@ -438,19 +435,29 @@ def _():
     "4.4",
     "under a constant disturbance DFL keeps turning, JSC converges",
     "1550-1552, 1568, 1577 (Fig. 4.5)",
-    "Table 4.1 with delta = 1",
+    "Table 4.1 with delta = 1, 40 s",
     "DFL: the robot keeps turning on itself; JSC: robust convergence to the origin",
 )
 def _():
-    jsc = run(ROBOT, "jsc", "table4.1", 40.0, delta=1.0)
-    dfl = run(ROBOT, "dfl", "table4.1", 40.0, delta=1.0)
-    i20 = at(dfl, 20.0)
-    turning = (dfl.final("x3") - dfl["x3"][i20]) / (dfl.t[-1] - dfl.t[i20])
-    ok = turning > 0.2 and position(jsc)[-1] < 1e-5
+    start, end = 20.0, 40.0
+    runs = {
+        "dfl": run(ROBOT, "dfl", "table4.1", end, delta=1.0),
+        "jsc": run(ROBOT, "jsc", "table4.1", end, delta=1.0),
+        "jsc, eps = 1e-300": run(ROBOT, "jsc", "table4.1", end, delta=1.0, eps=1e-300),
+    }
+    rate = {c: abs(t.final("x3") - t["x3"][at(t, start)]) / (end - start) for c, t in runs.items()}
+    near = {c: float(position(t)[-1]) for c, t in runs.items()}
+    ok = rate["dfl"] > 0.2 and rate["jsc"] < 0.1 * rate["dfl"] and near["jsc"] < 1e-5
     return judged(
         ok,
-        f"DFL's heading turns at {g(turning)} rad/s over 20-40 s; JSC |x(40)| = "
-        f"{g(position(jsc)[-1])} m",
+        f"heading rate over {start:g}-{end:g} s: DFL {g(rate['dfl'])}, JSC "
+        f"{g(rate['jsc'])}, JSC with eps = 1e-300 {g(rate['jsc, eps = 1e-300'])} rad/s;"
+        f" |x({end:g})|: DFL {g(near['dfl'])}, JSC {g(near['jsc'])}, "
+        f"{g(near['jsc, eps = 1e-300'], 2, floor=0)} m",
+        "both reach the origin and "
+        "both keep turning: JSC's heading spirals with the rotated poles (row "
+        "4.3-prop4.2), and with the default eps = 1e-6 it wanders once |chi| is held "
+        "below eps",
     )
 
 
@@ -538,14 +545,14 @@ def _():
 def _():
     traj = run(ROBOT, "jsc-switching", "table4.5")
     forwards = int(np.sum(traj["u1"] > 1e-9))
-    end = heading_end(traj.final("x3"))
+    first = traj.t[np.argmax(traj["switches"] > 0)] if traj.final("switches") > 0 else math.nan
     switches = int(traj.final("switches"))
     ok = forwards == 0 and abs(mod2pi(traj.final("x3"))) < 1e-2
     return judged(
         ok,
-        f"u1 > 0 at "
-        f"{forwards} of {len(traj.t)} samples; {times(switches, 'switch', 'switches')}"
-        f" (the first at t = 0); heading at the end {end}",
+        f"u1 > 0 at {forwards} of {len(traj.t)} samples; "
+        f"{times(switches, 'switch', 'switches')}, the first at t = {g(first, 2)} s; "
+        f"heading at the end {heading_end(traj.final('x3'))}",
     )
 
 
@@ -565,11 +572,12 @@ def _switching(t_beta: float):
 )
 def _():
     traj = _switching(0.0)
+    ticks = round(traj.t[-1] / LOGIC_TICK)
     ok = traj.final("switches") > 1000 and position(traj)[-1] > 1.0
     return judged(
         ok,
-        f"{traj.final('switches'):.0f} switches in 20 s (one per logic period), "
-        f"|x(20)| = {g(position(traj)[-1])} m",
+        f"{traj.final('switches'):.0f} switches in {traj.t[-1]:g} s, of {ticks} "
+        f"logic ticks; |x({traj.t[-1]:g})| = {g(position(traj)[-1])} m",
     )
 
 
@@ -658,7 +666,7 @@ def _():
     ends = {"+": [], "-": []}
     for angle in np.linspace(-math.pi, math.pi, 17)[:-1] + math.pi / 32:
         c1 = math.cos(angle)
-        end = abs(float(reduced_system_heading((0.0, c1, 0.0, math.sin(angle)), 12.0)[0]))
+        end = abs(float(reduced_system_heading((0.0, c1, 0.0, math.sin(angle)), 12.0, _gains())[0]))
         ends["+" if c1 > 0 else "-"].append(end)
     to_pi = sum(abs(e - math.pi) < 1e-3 for e in ends["+"])
     to_zero = sum(e < 1e-3 for e in ends["-"])
@@ -681,8 +689,8 @@ def _():
     kind=TEXT,
 )
 def _():
-    pos = abs(float(reduced_system_heading((-1.0, 2.0, 0.0, 0.5), 12.0)[0]))
-    neg = abs(float(reduced_system_heading((1.0, -2.0, 0.0, 0.5), 12.0)[0]))
+    pos = abs(float(reduced_system_heading((-1.0, 2.0, 0.0, 0.5), 12.0, _gains())[0]))
+    neg = abs(float(reduced_system_heading((1.0, -2.0, 0.0, 0.5), 12.0, _gains())[0]))
     ok = abs(pos - math.pi) < 1e-3 and neg < 1e-3
     return judged(
         ok,
@@ -819,13 +827,17 @@ def _():
 def _():
     quiet = run(ROBOT, None, "table4.9")
     noisy = run(ROBOT, None, "table4.9", **NOISE)
-    a, b = (float(distance(t)[between(t, 30.0)].mean()) for t in (quiet, noisy))
+    late = 30.0
+    a, b = (float(distance(t)[between(t, late)].mean()) for t in (quiet, noisy))
+    verdict = HARDWARE if max(a, b) <= 3e-3 else DIFFERS
     return Finding(
-        f"mean distance over 30-40 s: {g(a, 2)} m without noise, {g(b, 2)} m with "
-        f"1 mm / 2 mrad of noise ({g(3e-3 / b, 2)}x below 3 mm)",
-        HARDWARE,
-        PLANT + ": the robot's 3 mm are its wheels' slip and its sensors, which the "
-        "model does not have",
+        f"mean distance over {late:g}-{quiet.t[-1]:g} s: {g(a, 2)} m without noise, "
+        f"{g(b, 2)} m with {mm(NOISE['noise_pos'])} mm / {mm(NOISE['noise_head'])} "
+        f"mrad of noise ({g(3e-3 / b, 2)}x below 3 mm)",
+        verdict,
+        PLANT + ": the "
+        "robot's 3 mm are its wheels' slip and its sensors, which the model does "
+        "not have; the model would differ if it tracked worse than 3 mm",
     )
 
 
@@ -846,15 +858,21 @@ def _():
         fixed = count(ROBOT, "jsc", "fixed", "table4.7", out=Path(tmp) / "fixed")
         single = count(ROBOT, "jsc", "float", "table4.7", out=Path(tmp) / "float")
     ratio = single.worst / fixed.worst
-    # at 16 MHz (the micro:bit's nRF51) with about 1.5 cycles an instruction
-    share = fixed.worst * 1.5 / 16e6 / 0.01
+    period = systems.get(ROBOT).scenario("table4.7").period
+    clock, cpi = 16e6, 1.5  # the micro:bit's nRF51, about 1.5 cycles an instruction
+
+    def share(instructions):
+        return f"{g(100 * instructions * cpi / clock / period, 2)} %"
+
     return judged(
-        ratio >= 5 and share < 0.1,
-        f"worst step {fixed.worst} instructions in fixed "
-        f"point, {single.worst} in soft-float ({g(ratio, 2)}x); the fixed step is "
-        f"{g(100 * share, 2)} % of 10 ms at 16 MHz",
-        "the thesis names no processor "
-        "and gives no times; the cycles per instruction are an estimate",
+        ratio >= 5 and fixed.worst * cpi / clock < 0.1 * period,
+        f"worst step "
+        f"{fixed.worst} instructions in fixed point, {single.worst} in soft-float "
+        f"({g(ratio, 2)}x): {share(fixed.worst)} and {share(single.worst)} of "
+        f"{period * 1000:g} ms at {clock / 1e6:g} MHz",
+        "the thesis names no "
+        f"processor and gives no times; the {cpi:g} cycles per instruction are an "
+        "estimate. Floating point is 10x slower; on this core it would still fit",
     )
 
 
@@ -883,6 +901,8 @@ def _():
 # -- chapter 5: the cranes ------------------------------------------------------------------
 
 LAWS = ("pd", "ff", "ratio", "exact", "approx")
+M2_LARGE = (10.0, 100.0, 300.0)  # Table 5.3's winch and heavier ones
+CONVERGED = 5e-3  # m: a load that ends within 5 mm of its reference has converged
 LAW_NAME = {
     "pd": "(5.138)",
     "ff": "(5.53)",
@@ -919,27 +939,30 @@ def _end_mean(e: np.ndarray, seconds: float = 2.0) -> float:
     "Remark 5.1: T2 = T2_hat (5.53) can be unsatisfactory from "
     "some starts; the PD law (5.54) gives excellent results",
     "2819-2825 (Remark 5.1)",
-    "Tables 5.1-5.3 without friction, and Table 5.2 with delta = 1.5 N, all five T2 laws",
+    "Tables 5.1-5.3 without friction, Table 5.3 with m2 = 10, 100, 300; then Table 5.2 with "
+    "delta = 1.5 N, all five T2 laws",
     "(5.53) can lead to unsatisfactory behaviour; (5.54) leads to excellent results",
 )
 def _():
-    ends = {
-        (law, sc): _end_mean(_crane_error("jsc", sc, t2=law))
+    starts = [(sc, None) for sc in ("table5.1", "table5.2", "table5.3")]
+    starts += [("table5.3", m2) for m2 in M2_LARGE]
+    worst = {
+        law: max(_end_mean(_crane_error("jsc", sc, t2=law, m2=m2)) for sc, m2 in starts)
         for law in ("pd", "ff")
-        for sc in ("table5.1", "table5.2", "table5.3")
     }
-    worst = {law: max(v for (name, _), v in ends.items() if name == law) for law in ("pd", "ff")}
     friction = {law: _end_mean(_crane_error("jsc", "table5.2", 1.5, law), 5.0) for law in LAWS}
     rank = sorted(friction, key=friction.get).index("pd") + 1
-    ok = worst["ff"] > 5e-3 and worst["pd"] < 5e-3  # (5.53) troubled somewhere, (5.54) not
+    troubled = worst["ff"] > CONVERGED
+    ok = troubled and worst["pd"] < CONVERGED
     return judged(
         ok,
-        f"without friction the load ends within {g(worst['ff'], 2)} m with (5.53) "
-        f"and {g(worst['pd'], 2)} m with (5.54), from each start of Tables 5.1-5.3; "
+        f"over {len(starts)} starts without friction the load ends within "
+        f"{g(worst['ff'], 2)} m with (5.53) and {g(worst['pd'], 2)} m with the PD law; "
         "under 1.5 N of friction on the circle, mean distance over the last 5 s: "
         + ", ".join(f"{LAW_NAME[law]} {g(v)} m" for law, v in friction.items()),
-        f"no start of the tables troubles (5.53); under friction the PD law ranks "
-        f"{rank} of {len(LAWS)} (see also the crane_m2_dchi2 campaigns)",
+        f"{'a' if troubled else 'no'} start troubles (5.53); under friction the PD law "
+        f"ranks {rank} of {len(LAWS)}. jetgen's PD law is T2 = T2_hat - kp xi - kd "
+        "dxi with positive gains ((5.54) and (5.138) differ in kd's sign; NOTES.md)",
     )
 
 
@@ -975,21 +998,22 @@ def _():
         name: _crane_error(c, "table5.1", 1.5, t2)
         for name, c, t2 in [("dfl", "dfl", "pd"), ("pd", "jsc", "pd"), ("ff", "jsc", "ff")]
     }
-    dist = {n: _end_mean(e) for n, e in found.items()}
+    tail = 2.0
+    dist = {n: _end_mean(e, tail) for n, e in found.items()}
     rail = {
-        n: float(np.mean(np.abs(e[2][e[0] >= e[0][-1] - 2.0 - 1e-9]))) for n, e in found.items()
+        n: float(np.mean(np.abs(e[2][e[0] >= e[0][-1] - tail - 1e-9]))) for n, e in found.items()
     }
     by_rail, by_distance = rail["dfl"] / rail["pd"], dist["dfl"] / dist["pd"]
     ok = 2.0 < by_distance < 4.0
     return judged(
         ok,
-        f"over the last 2 s, DFL / JSC (5.138): {g(by_rail, 2)}x along the rail "
-        f"({g(rail['dfl'])} m against {g(rail['pd'])} m), {g(by_distance)}x in "
+        f"over the last {tail:g} s, DFL / JSC (5.138): {g(by_rail, 2)}x along the "
+        f"rail ({g(rail['dfl'])} m against {g(rail['pd'])} m), {g(by_distance)}x in "
         f"distance ({g(dist['dfl'])} m against {g(dist['pd'])} m); JSC with (5.53): "
         f"{g(dist['ff'], 2)} m",
-        "along the rail DFL's error is larger, by more than "
-        "3x; in distance the PD law (5.138) turns the trolley's error into a "
-        "vertical one as large as DFL's",
+        f"the thesis's ratio is about the distance; along "
+        f"the rail alone DFL's error is {g(by_rail, 2)}x JSC's, and the PD law (5.138) "
+        "turns the trolley's error into a vertical one as large as DFL's",
     )
 
 
@@ -1024,14 +1048,15 @@ def _():
         name: _end_mean(_crane_error(c, "table5.2", 1.5, t2), 5.0)
         for name, c, t2 in [("dfl", "dfl", "pd"), ("pd", "jsc", "pd"), ("ff", "jsc", "ff")]
     }
+    significant = 1.5  # "significantly": DFL's error at least 1.5x JSC's
+    less = 100 * (1 - e["pd"] / e["dfl"])
     return judged(
-        e["pd"] < e["dfl"] / 1.5,
-        f"mean distance over the last 5 s: JSC (5.138) "
-        f"{g(e['pd'])} m, DFL {g(e['dfl'])} m ({g(100 * (1 - e['pd'] / e['dfl']), 2)} "
-        f"% less); JSC with (5.53) {g(e['ff'])} m ({g(e['dfl'] / e['ff'], 2)}x less "
-        "than DFL)",
-        "with the PD law the thesis uses JSC is better by a few per "
-        "cent only; with the law (5.53), much better",
+        e["dfl"] > significant * e["pd"],
+        f"mean distance over the last 5 s: JSC "
+        f"(5.138) {g(e['pd'])} m, DFL {g(e['dfl'])} m ({g(less, 2)} % less); JSC with "
+        f"(5.53) {g(e['ff'])} m ({g(e['dfl'] / e['ff'], 2)}x less than DFL)",
+        f"with the PD law the thesis uses JSC's error is {g(less, 2)} % below DFL's; "
+        f"with the law (5.53) it is {g(e['dfl'] / e['ff'], 2)}x below",
     )
 
 
@@ -1088,22 +1113,22 @@ def _():
 )
 def _():
     ends = {
-        (law, m2): float(_crane_error("jsc", "table5.3", t2=law, m2=m2)[1][-1])
+        (law, m2): _end_mean(_crane_error("jsc", "table5.3", t2=law, m2=m2))
         for law in LAWS
-        for m2 in (10.0, 100.0, 300.0)
+        for m2 in M2_LARGE
     }
     approx = {m2: v for (law, m2), v in ends.items() if law == "approx"}
     diverged = any(not np.isfinite(v) or v > 0.1 for v in approx.values())
-    worst = max(ends.values())
+    converged = [law for law in LAWS if all(ends[law, m2] < CONVERGED for m2 in M2_LARGE)]
     return judged(
         diverged,
         "(5.137): "
-        + ", ".join(f"|e(20)| = {g(v, 2)} m at m2 = {m2:g}" for m2, v in approx.items())
-        + f"; every law, every m2: |e(20)| <= {g(worst, 2)} m",
-        "on this plant every "
-        "law converges from Table 5.3's start, which is not the thesis's: its L2(0) "
-        "breaks the cable constraint (row 5.5-table5.3); see also the "
-        "crane_m2_dchi2_approx campaign over m2 and dchi2(0)",
+        + ", ".join(f"|e| at the end {g(v, 2)} m at m2 = {m2:g}" for m2, v in approx.items())
+        + f"; {len(converged)} of {len(LAWS)} laws end within {g(CONVERGED)} m at every "
+        "m2",
+        "from Table 5.3's start as the constraint makes it, which is not the "
+        "thesis's: its L2(0) breaks the cable constraint (row 5.5-table5.3); see "
+        "also the crane_m2_dchi2_approx campaign over m2 and dchi2(0)",
     )
 
 
@@ -1133,19 +1158,16 @@ def _():
     kind=TEXT,
 )
 def _():
-    values = scenario_values(CRANE, "table5.3")
-    x1, x2, l1, rail = values["x1_0"], values["x2_0"], values["L1_0"], values["l"]
-    l2 = rail - l1 + math.hypot(x1 - rail + l1, x2)  # (5.16) solved for L2
-    first = scenario_values(CRANE, "table5.1")
-    l2_first = (
-        first["l"]
-        - first["L1_0"]
-        + math.hypot(first["x1_0"] - first["l"] + first["L1_0"], first["x2_0"])
-    )
+    def cable(values):  # (5.16) solved for L2
+        rail, l1 = values["l"], values["L1_0"]
+        return rail - l1 + math.hypot(values["x1_0"] - rail + l1, values["x2_0"])
+
+    third, first = scenario_values(CRANE, "table5.3"), scenario_values(CRANE, "table5.1")
+    l2 = cable(third)
     return judged(
         abs(l2 - 10.39) < 0.01,
         f"the constraint (5.16) gives L2(0) = {g(l2, 4)} "
-        f"(Table 5.1's start, L1(0) = -0.24: {g(l2_first, 4)})",
+        f"(Table 5.1's start, L1(0) = {first['L1_0']:g}: {g(cable(first), 4)})",
         "Table 5.3 repeats Table 5.1's L2(0); jetgen starts from the constraint's value",
     )
 
@@ -1177,11 +1199,14 @@ def _():
         __getattr__ = dict.__getitem__
 
     hold = winch_voltage(-0.9 * values["g"], 0.0, _Values(values))
+    moves = hold + values["u_stick"]
+    calibrated = abs(hold - 0.42) < 0.01 and abs(moves - 0.85) < 0.01
     return Finding(
-        f"the model holds 0.9 kg at {g(hold, 2)} V and breaks away at "
-        f"{g(hold + values['u_stick'], 2)} V",
-        HARDWARE,
-        "a measurement of the rig: jetgen's winch values (spidercrane.py) are chosen to match it",
+        f"the model holds 0.9 kg at {g(hold, 2)} V and breaks away at {g(moves, 2)} V",
+        HARDWARE if calibrated else DIFFERS,
+        "a measurement of the rig: "
+        "jetgen's winch values (spidercrane.py) are chosen to match it (the row "
+        "would differ if they did not)",
     )
 
 
@@ -1215,23 +1240,24 @@ def _():
 def _():
     slick = run(SPIDER, "jsc", "stabilize", u_stick=0.0, noise_pos=0.0, noise_vel=0.0)
     dry = run(SPIDER, "jsc", "stabilize")
-    values = _spider_values()
+    values = _spider_values() | scenario_values(SPIDER, "stabilize")
     band = values["u_stick"] / values["kp"]  # the break-away voltage over the PD's kp
-    settled, dry_settled = settling(slick, 3.5, 5e-3), settling(dry, 3.5, 5e-3)
+    on, within = values["t_on"], 5e-3
+    settled, dry_settled = settling(slick, on, within), settling(dry, on, within)
     ok = settled is not None and 1.0 < settled < 2.0 and dry_settled is not None
     dry_text = (
-        "does not get within 5 mm"
+        f"does not get within {mm(within)} mm"
         if dry_settled is None
-        else f"within 5 mm after {g(dry_settled)} s"
+        else f"is within {mm(within)} mm after {g(dry_settled)} s"
     )
     return judged(
         ok,
-        f"without winch friction and noise: within 5 mm {g(settled)} s after "
-        f"switch-on; with Fig. 5.14's friction it {dry_text} and stops "
-        f"{mm(dry['e'][-1])} mm off",
-        f"{SPIDER_PLANT}; {values['u_stick']:g} V of "
-        f"break-away friction against the PD's {values['kp']:g} V/m is a "
-        f"{mm(band)} mm dead band per cable",
+        f"without winch friction and noise: within {mm(within)} mm "
+        f"{g(settled)} s after the switch-on at {on:g} s; with Fig. 5.14's friction it "
+        f"{dry_text} and stops {mm(dry['e'][-1])} mm off",
+        f"{SPIDER_PLANT}; "
+        f"{values['u_stick']:g} V of break-away friction against the PD's "
+        f"{values['kp']:g} V/m is a {mm(band)} mm dead band per cable",
     )
 
 
@@ -1245,18 +1271,20 @@ def _():
     "swiftly, without oscillation",
 )
 def _():
+    values = _spider_values() | scenario_values(SPIDER, "blocked")
+    t0, t1, off = values["block_t0"], values["block_t1"], values["block_x1"]
     traj = run(SPIDER, "jsc", "blocked")
-    held = between(traj, 2.0, 4.0)
+    held = between(traj, t0 + 1.0, t1)  # after the load is pulled off
     u = max(float(np.abs(traj[f"u{i}"][held]).max()) for i in (1, 2, 3))
-    proportional = _spider_values()["kp"] * 0.1  # what a P law on the 10 cm would ask
-    crossed = float(traj["x1"][between(traj, 4.0)].min())
-    back = float(traj["e"][between(traj, 5.0)].max())
+    proportional = values["kp"] * off  # what a P law on the offset would ask
+    crossed = float(traj["x1"][between(traj, t1)].min())
+    back = float(traj["e"][between(traj, t1 + 1.0)].max())
     ok = u < proportional / 4 and crossed > -5e-3 and back < 0.02
     return judged(
         ok,
         f"largest voltage while held {g(u, 2)} V ({g(proportional, 2)} V for a P "
-        f"law on the 10 cm); after the release x1 >= {mm(crossed)} mm and from 1 s "
-        f"after it |e| <= {mm(back)} mm",
+        f"law on the {mm(off)} mm); after the release x1 >= {mm(crossed)} mm and "
+        f"from 1 s after it |e| <= {mm(back)} mm",
         SPIDER_PLANT,
     )
 
@@ -1286,28 +1314,62 @@ def _():
     "5.7",
     "JSC is more robust than DFL under heavy winch friction",
     "3624 (5.7)",
-    "stabilize and circle, laboratory-like plant",
-    "JSC improves over "
-    "feedback linearization, especially with heavy dry friction on the winching "
-    "mechanism",
+    "stabilize and circle, laboratory-like plant, with Fig. 5.14's friction",
+    "JSC improves over feedback linearization",
 )
 def _():
-    stab = {
-        c: float((t := run(SPIDER, c, "stabilize"))["e"][last(t, 1.0)].mean())
-        for c in ("jsc", "dfl")
-    }
-    circ = {c: rms_last_turns(run(SPIDER, c, "circle")) for c in ("jsc", "dfl")}
-    ok = stab["dfl"] > 2 * stab["jsc"] and all(
-        circ["dfl"][n] > 2 * circ["jsc"][n] for n in ("x1", "x2", "x3")
-    )
-    axes = ("x1", "x2", "x3")
+    stab, circ = _spider_comparison(dry=True)
+    ok = stab["dfl"] > 2 * stab["jsc"] and all(circ["dfl"][n] > 2 * circ["jsc"][n] for n in AXES)
     return judged(
         ok,
         f"mean |e| over the last second: JSC {mm(stab['jsc'])} mm, DFL "
         f"{mm(stab['dfl'])} mm; circle RMS x1/x2/x3: JSC "
-        f"{'/'.join(mm(circ['jsc'][n]) for n in axes)} mm, DFL "
-        f"{'/'.join(mm(circ['dfl'][n]) for n in axes)} mm",
+        f"{'/'.join(mm(circ['jsc'][n]) for n in AXES)} mm, DFL "
+        f"{'/'.join(mm(circ['dfl'][n]) for n in AXES)} mm",
         SPIDER_PLANT,
+    )
+
+
+AXES = ("x1", "x2", "x3")
+
+
+@functools.cache
+def _spider_comparison(dry: bool):
+    values = {} if dry else {"u_stick": 0.0}
+    stab = {
+        c: float((t := run(SPIDER, c, "stabilize", **values))["e"][last(t, 1.0)].mean())
+        for c in ("jsc", "dfl")
+    }
+    circ = {c: rms_last_turns(run(SPIDER, c, "circle", **values)) for c in ("jsc", "dfl")}
+    return stab, circ
+
+
+@claim(
+    "5.7-spider-friction",
+    "5.7",
+    "JSC's advantage over DFL is largest under heavy dry friction",
+    "3624 (5.7)",
+    "stabilize and circle, with and without the winches' friction",
+    "improves ..., especially regarding robustness when there is heavy dry "
+    "friction on the ... winching mechanism",
+)
+def _():
+    ratios = {}
+    for dry in (True, False):
+        stab, circ = _spider_comparison(dry)
+        ratios[dry] = (
+            stab["dfl"] / stab["jsc"],
+            min(circ["dfl"][n] / circ["jsc"][n] for n in AXES),
+        )
+    grows = [ratios[True][i] > ratios[False][i] for i in (0, 1)]
+    return judged(
+        all(grows),
+        f"DFL / JSC with friction (without): holding still "
+        f"{g(ratios[True][0], 2)}x ({g(ratios[False][0], 2)}x), on the circle at least "
+        f"{g(ratios[True][1], 2)}x ({g(ratios[False][1], 2)}x) per axis",
+        f"{SPIDER_PLANT}. The advantage grows with the friction "
+        f"{'on the circle' if grows[1] else 'nowhere'}"
+        f"{' and when holding still' if grows[0] else ', not when holding still'}",
     )
 
 
@@ -1335,7 +1397,9 @@ def _():
         rate = abs(traj.final("x3") - traj["x3"][i8]) / (traj.t[-1] - traj.t[i8])
         found.append((position(traj)[-1], rate))
     (r1, w1), (r4, w4) = found
-    ok = abs(r1 / r4 - 1) < 0.01 and abs(w1 / w4 - 1) < 1e-3
+    reference = (7e-50, 0.35)  # issue 16's DOP853 run, to its two digits
+    same = abs(r1 / r4 - 1) < 0.01 and abs(w1 / w4 - 1) < 1e-3
+    ok = same and abs(r1 / reference[0] - 1) < 0.05 and abs(w1 - reference[1]) < 0.01
     return judged(
         ok,
         f"|x(60)| = {g(r1, 3, floor=0)} m and {g(r4, 3, floor=0)} m, the heading "
@@ -1472,15 +1536,22 @@ def _main(argv: list[str] | None) -> int:
     if unknown:
         raise JetgenError(f"no claim {unknown[0]!r} (the ids are the report's first column)")
     path = Path(args.path)
-    if not args.only and not path.parent.is_dir():
-        raise JetgenError(f"{path.parent} is not a directory")
+    if not args.only and (path.is_dir() or not path.parent.is_dir()):
+        raise JetgenError(
+            f"{path if path.is_dir() else path.parent} is a directory, not a file"
+            if path.is_dir()
+            else f"{path.parent} is not a directory"
+        )
     start = time.perf_counter()
-    found = measure_all(args.workers, args.only)
+    try:
+        found = measure_all(args.workers, args.only)
+    except BrokenProcessPool as exc:
+        raise JetgenError(f"a worker process died: {exc}") from None
     failed = [f.measured for f in found if f.verdict == ERROR]
     if args.only:
         for c, f in zip([c for c in ordered() if c.id in args.only], found, strict=True):
             print(row(c, f))
-    else:
+    elif not failed:  # a report with a row that could not be measured is not written
         try:
             path.write_text(render(found))
         except OSError as exc:

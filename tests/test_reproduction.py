@@ -3,6 +3,7 @@ its row, with the thesis's side as the code states it, and the cheap rows, recom
 come out as committed (measured numbers, verdict and why).  After a change that moves a
 number, ``make figures`` rewrites the report, and its diff shows what moved."""
 
+import re
 from pathlib import Path
 
 import pytest
@@ -30,18 +31,48 @@ def test_the_report_keeps_the_claims_that_do_not_reproduce():
             "5.5-table5.3"} <= differ  # fmt: skip
 
 
+NUMBER = re.compile(r"-?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+def _unit(text: str) -> float:
+    """One unit in the last digit a number is printed with: 2.9 -> 0.1, 1.2e-05 -> 1e-06."""
+    mantissa, _, exponent = text.partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    return 10.0 ** (int(exponent or 0) - decimals)
+
+
+def same_text(found: str, committed: str) -> bool:
+    """Equal words, and numbers equal to within one unit of their last printed digit: a value
+    near a rounding boundary (a loop through encoder quantization and stick-slip moves by 1e-9
+    relative between libm or BLAS builds) may print either way, nothing more (a count, too,
+    may move by one)."""
+    if NUMBER.sub("#", found) != NUMBER.sub("#", committed):
+        return False
+    pairs = zip(NUMBER.findall(found), NUMBER.findall(committed), strict=True)
+    return all(abs(float(a) - float(b)) <= 1.01 * max(_unit(a), _unit(b)) for a, b in pairs)
+
+
+def test_the_comparison_allows_a_last_digit_and_nothing_else():
+    assert same_text("2.9 / 3.3 mm, 1.2e-05 m", "3 / 3.3 mm, 1.3e-05 m")
+    assert not same_text("2.9 mm", "3.1 mm") and not same_text("0.0108 m", "0.0118 m")
+    assert not same_text("71 jumps", "71 jump") and not same_text("4 of 8", "4 of 10")
+
+
 @pytest.mark.parametrize("claim", CHEAP, ids=[c.id for c in CHEAP])
 def test_a_cheap_row_recomputed_is_the_committed_row(claim):
     found = claim.measure()
-    assert (found.measured, f"**{found.verdict}**", found.why) == tuple(ROWS[claim.id][5:8]), (
-        "docs/REPRODUCTION.md is out of date: run make figures"
-    )
+    measured, verdict, why = ROWS[claim.id][5:8]
+    stale = "docs/REPRODUCTION.md is out of date: run make figures"
+    assert f"**{found.verdict}**" == verdict, stale
+    assert same_text(found.measured, measured), (found.measured, stale)
+    assert same_text(found.why, why), (found.why, stale)
 
 
 @pytest.mark.parametrize("args, fragment", [
     (["--only", "4.4-fig4.99"], "no claim '4.4-fig4.99'"),
     (["--workers", "0"], "is not a number of processes"),
     (["no/such/dir/REPRODUCTION.md"], "no/such/dir is not a directory"),
+    (["."], "is a directory, not a file"),
 ])  # fmt: skip
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(capsys, tmp_path, args, fragment):
     assert rep.main(args) == 2
