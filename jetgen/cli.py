@@ -67,14 +67,22 @@ def output_directory(path: str | Path) -> Path:
     return out
 
 
-def module_main(prog: str, run, argv: list[str] | None) -> int:
-    """A ``python -m jetgen.X`` entry: ``run(argv)`` with its bad input (JetgenError, as
-    _Parser raises it) reported in one line with exit code 2."""
-    try:
-        return run(argv)
-    except JetgenError as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
+def module_entry(prog: str, description: str):
+    """``python -m jetgen.X``'s main(argv): the decorated run(parser, argv), given a parser
+    that reports bad input as JetgenError, with that error in one line and exit code 2."""
+
+    def wrap(run):
+        def main(argv: list[str] | None = None) -> int:
+            try:
+                return run(_Parser(prog=prog, description=description), argv)
+            except JetgenError as exc:
+                print(f"{prog}: error: {exc}", file=sys.stderr)
+                return 2
+
+        main.__doc__ = run.__doc__
+        return main
+
+    return wrap
 
 
 class _Parser(argparse.ArgumentParser):

@@ -14,6 +14,7 @@ import numpy as np
 
 from . import systems
 from .analysis import closed_loop_poles, largest_pole, largest_pole_sweep, stable_interval
+from .cli import module_entry, output_directory
 from .controller import identifier
 from .plots import plot_axes, plot_curves, plot_pole_sweep, plot_trajectories
 from .sim import prepare, reference_path
@@ -75,16 +76,16 @@ def chain3_drift(out: Path) -> None:
     _say(f"  wrote {path}")
 
 
+def robot_run(controller, scenario, duration=None, **overrides):
+    """A robot run to plot: the scheduled velocity (and DFL's gamma), not the logic's memory."""
+    traj = prepare(systems.get("unicycle"), controller, scenario, overrides).simulate(duration)
+    traj.groups["scheduler"] = [n for n in traj.groups["scheduler"]
+                                if n in ("chi1", "chi2", "gamma")]  # fmt: skip
+    return traj
+
+
 def _robot_runs(scenario, controllers, **overrides):
-    system = systems.get("unicycle")
-    runs = []
-    for name in controllers:
-        traj = prepare(system, name, scenario, overrides).simulate()
-        # Plot the scheduled velocity (and DFL's gamma), not the logic's memory.
-        traj.groups["scheduler"] = [n for n in traj.groups["scheduler"]
-                                    if n in ("chi1", "chi2", "gamma")]  # fmt: skip
-        runs.append(traj)
-    return system, runs
+    return systems.get("unicycle"), [robot_run(c, scenario, **overrides) for c in controllers]
 
 
 def _reference(system, traj):
@@ -228,16 +229,8 @@ def c_export(out: Path) -> None:
         _say(f"  wrote {path}")
 
 
-def main(argv: list[str] | None = None) -> int:
-    from .cli import module_main
-
-    return module_main("python -m jetgen.demo", _main, argv)
-
-
-def _main(argv: list[str] | None) -> int:
-    from .cli import _Parser, output_directory
-
-    ap = _Parser(prog="python -m jetgen.demo", description=__doc__.split("\n")[0])
+@module_entry("python -m jetgen.demo", __doc__.split("\n")[0])
+def main(ap, argv: list[str] | None) -> int:
     ap.add_argument("out", nargs="?", default="out/demo", help="output directory")
     out = output_directory(ap.parse_args(argv).out)
     steps = [

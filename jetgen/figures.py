@@ -25,9 +25,9 @@ import numpy as np  # noqa: E402
 
 from . import demo, reproduction, systems  # noqa: E402
 from .campaigns import CAMPAIGNS  # noqa: E402
+from .cli import module_entry, output_directory
 from .measures import reduced_system_heading  # noqa: E402
 from .plots import plot_trajectories  # noqa: E402
-from .sim import prepare  # noqa: E402
 from .sweep import execute, plot  # noqa: E402
 
 # (file in docs/figures, thesis figure, what it shows): from make demo's functions
@@ -50,15 +50,7 @@ DEMO = [
     ("fig5.17-5.18_spidercrane.png", "Figs 5.17-5.18", "SpiderCrane: circle, a push at 2.7 s"),
 ]  # fmt: skip
 # every campaign of make campaigns, under the thesis figure or table it stands for
-SWEPT = [("fig3_8_state_feedback", "Fig. 3.8"), ("fig3_8_jsc_kp5", "Fig. 3.8"),
-         ("fig3_8_jsc_kp10", "Fig. 3.8"), ("robot_table4.1_jsc_delta", "Table 4.1"),
-         ("robot_table4.1_dfl_delta", "Table 4.1"), ("robot_table4.6_jsc_delta", "Table 4.6"),
-         ("robot_table4.6_dfl_delta", "Table 4.6"), ("robot_table4.9_jsc_mc", "Table 4.9"),
-         ("robot_table4.9_dfl_mc", "Table 4.9"), ("crane_m2_dchi2", "Figs 5.11-5.12"),
-         ("crane_m2_dchi2_approx", "Figs 5.11-5.12"), ("crane_friction_jsc_pd", "Table 5.2"),
-         ("crane_friction_jsc_ff", "Table 5.2"), ("crane_friction_dfl", "Table 5.2"),
-         ("spidercrane_winch_friction_jsc", "Fig. 5.14"),
-         ("spidercrane_winch_friction_dfl", "Fig. 5.14")]  # fmt: skip
+SWEPT = [(name, study.figure) for name, study in CAMPAIGNS.items()]
 # drawn here from the robot's scenarios (demo draws the others)
 MORE = [
     ("fig4.7-4.8_unicycle.png", "Figs 4.7-4.8", "jsc-direct from (10, 0.1, 50 rad): kp = 10 "
@@ -97,9 +89,7 @@ def _robot(work: Path) -> None:
     robot = systems.get("unicycle")
 
     def run(scenario, controller=None, duration=None, label=None, **values):
-        traj = prepare(robot, controller, scenario, values).simulate(duration)
-        traj.groups["scheduler"] = [n for n in traj.groups["scheduler"]
-                                    if n in ("chi1", "chi2", "gamma")]  # fmt: skip
+        traj = demo.robot_run(controller, scenario, duration, **values)
         return _named(traj, label or traj.controller)
 
     switch = {"x1_0": 0.0, "x2_0": -4.0, "x3_0": 1.0}
@@ -190,16 +180,8 @@ def _order(entry):
     return int(numbers[0]), int(numbers[1])
 
 
-def main(argv: list[str] | None = None) -> int:
-    from .cli import module_main
-
-    return module_main("python -m jetgen.figures", _main, argv)
-
-
-def _main(argv: list[str] | None) -> int:
-    from .cli import _Parser, output_directory
-
-    ap = _Parser(prog="python -m jetgen.figures", description=__doc__.split("\n")[0])
+@module_entry("python -m jetgen.figures", __doc__.split("\n")[0])
+def main(ap, argv: list[str] | None) -> int:
     ap.add_argument("docs", nargs="?", default="docs", help="where figures/, README.md go")
     docs = Path(ap.parse_args(argv).docs)
     figures = output_directory(docs / "figures")
@@ -214,7 +196,7 @@ def _main(argv: list[str] | None) -> int:
             shutil.copy(work / name, figures / name)
     swept = []
     for name, figure in SWEPT:
-        what, campaign = CAMPAIGNS[name]
+        what, campaign, _ = CAMPAIGNS[name]
         result = execute(campaign, workers=None, progress=False)
         plot(result, figures / f"{name}.png")
         good = sum(int(r["converged"]) for r in result.rows)

@@ -27,11 +27,13 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
 from . import systems
 from .analysis import closed_loop_poles, largest_pole, largest_pole_sweep, stable_interval
+from .cli import _jobs, module_entry
 from .errors import JetgenError
 from .measures import (
     arctangent_jumps,
@@ -145,6 +147,17 @@ def run(
 def scenario_values(system: str, scenario: str) -> dict[str, float]:
     sysobj = systems.get(system)
     return sysobj.nominal_values() | dict(sysobj.scenario(scenario).values)
+
+
+FIG45_DELTA = 1.0  # Fig. 4.5's disturbance on the rotation
+
+
+@functools.cache
+def _spiral(duration: float, tick: float = LOGIC_TICK):
+    """Fig. 4.5's JSC (Table 4.1, delta = 1) with eps = 1e-300, so that nothing holds its
+    reference near the origin: once per process, read by rows 4.3-prop4.2 and the numerics."""
+    loop = prepare(systems.get(ROBOT), "jsc", "table4.1", {"delta": FIG45_DELTA, "eps": 1e-300})
+    return loop.simulate(duration, logic_period=tick)
 
 
 # -- chapter 3: the linear examples ---------------------------------------------------------
@@ -359,8 +372,8 @@ def _():
 def _():
     values = scenario_values(ROBOT, "table4.1")
     k = [values[n] for n in ("k1", "k2", "k3", "k4")]
-    delta, window = 1.0, (8.0, 60.0)
-    traj = run(ROBOT, "jsc", "table4.1", window[1], delta=delta, eps=1e-300)
+    delta, window = FIG45_DELTA, (8.0, 60.0)
+    traj = _spiral(window[1])
     i0 = at(traj, window[0])
     rate = abs(traj.final("x3") - traj["x3"][i0]) / (traj.t[-1] - traj.t[i0])
     ok = rate < 1e-3 and position(traj)[-1] < 1e-6
@@ -913,24 +926,17 @@ LAW_NAME = {
 
 
 @functools.cache
-def _crane_error(
-    controller: str, scenario: str, delta: float = 0.0, t2: str = "pd", m2: float | None = None
-) -> np.ndarray:
+def _crane(controller: str, scenario: str, delta: float = 0.0, t2: str = "pd",
+           m2: float | None = None):  # fmt: skip
+    """One overhead-crane run, once per process: several rows read the same loops."""
     values = {"delta": delta} | ({"t2": t2} if controller == "jsc" else {})
     values |= {} if m2 is None else {"m2": m2}
-    traj = run(CRANE, controller, scenario, **values)
-    system = systems.get(CRANE)
-    ref = reference_path(system, system.scenario(scenario), traj.values, traj.t)
-    return np.vstack([traj.t, distance(traj), traj["x1"] - ref[0]])  # t, |e|, e1 (the rail)
+    return run(CRANE, controller, scenario, **values)
 
 
-def at_time(e: np.ndarray, t: float) -> int:
-    return int(np.searchsorted(e[0], t - 1e-9))
-
-
-def _end_mean(e: np.ndarray, seconds: float = 2.0) -> float:
-    t, d = e[0], e[1]
-    return float(d[t >= t[-1] - seconds - 1e-9].mean())
+def _end_mean(traj, seconds: float = 2.0) -> float:
+    """The mean distance to the reference over the run's last ``seconds``."""
+    return float(distance(traj)[last(traj, seconds)].mean())
 
 
 @claim(
@@ -947,10 +953,10 @@ def _():
     starts = [(sc, None) for sc in ("table5.1", "table5.2", "table5.3")]
     starts += [("table5.3", m2) for m2 in M2_LARGE]
     worst = {
-        law: max(_end_mean(_crane_error("jsc", sc, t2=law, m2=m2)) for sc, m2 in starts)
+        law: max(_end_mean(_crane("jsc", sc, t2=law, m2=m2)) for sc, m2 in starts)
         for law in ("pd", "ff")
     }
-    friction = {law: _end_mean(_crane_error("jsc", "table5.2", 1.5, law), 5.0) for law in LAWS}
+    friction = {law: _end_mean(_crane("jsc", "table5.2", 1.5, law), 5.0) for law in LAWS}
     rank = sorted(friction, key=friction.get).index("pd") + 1
     troubled = worst["ff"] > CONVERGED
     ok = troubled and worst["pd"] < CONVERGED
@@ -975,13 +981,14 @@ def _():
     "both give a good behaviour",
 )
 def _():
-    e = {c: _crane_error(c, "table5.1") for c in ("jsc", "dfl")}
-    at10 = {c: float(v[1][at_time(v, 10.0)]) for c, v in e.items()}
-    ok = all(v[1][-1] < 1e-6 and v[1][v[0] >= 10.0].max() < 0.01 for v in e.values())
+    runs = {c: _crane(c, "table5.1") for c in ("jsc", "dfl")}
+    e = {c: distance(t) for c, t in runs.items()}
+    at10 = {c: float(e[c][at(t, 10.0)]) for c, t in runs.items()}
+    ok = all(e[c][-1] < 1e-6 and e[c][between(t, 10.0)].max() < 0.01 for c, t in runs.items())
     return judged(
         ok,
         f"|e(10)|: JSC {g(at10['jsc'])} m, DFL {g(at10['dfl'])} m; |e(20)|: "
-        f"{g(e['jsc'][1][-1], 2)}, {g(e['dfl'][1][-1], 2)} m",
+        f"{g(e['jsc'][-1], 2)}, {g(e['dfl'][-1], 2)} m",
     )
 
 
@@ -995,14 +1002,15 @@ def _():
 )
 def _():
     found = {
-        name: _crane_error(c, "table5.1", 1.5, t2)
+        name: _crane(c, "table5.1", 1.5, t2)
         for name, c, t2 in [("dfl", "dfl", "pd"), ("pd", "jsc", "pd"), ("ff", "jsc", "ff")]
     }
     tail = 2.0
-    dist = {n: _end_mean(e, tail) for n, e in found.items()}
-    rail = {
-        n: float(np.mean(np.abs(e[2][e[0] >= e[0][-1] - tail - 1e-9]))) for n, e in found.items()
-    }
+    dist = {n: _end_mean(t, tail) for n, t in found.items()}
+    system = systems.get(CRANE)
+    ref_x1 = reference_path(system, system.scenario("table5.1"), found["pd"].values,
+                            found["pd"].t)[0]  # fmt: skip
+    rail = {n: float(np.mean(np.abs((t["x1"] - ref_x1)[last(t, tail)]))) for n, t in found.items()}
     by_rail, by_distance = rail["dfl"] / rail["pd"], dist["dfl"] / dist["pd"]
     ok = 2.0 < by_distance < 4.0
     return judged(
@@ -1026,8 +1034,8 @@ def _():
     "the load converges nicely to the trajectory with both",
 )
 def _():
-    e = {c: _crane_error(c, "table5.2") for c in ("jsc", "dfl")}
-    worst = {c: float(v[1][v[0] >= v[0][-1] - 10.0].max()) for c, v in e.items()}
+    runs = {c: _crane(c, "table5.2") for c in ("jsc", "dfl")}
+    worst = {c: float(distance(t)[last(t, 10.0)].max()) for c, t in runs.items()}
     return judged(
         max(worst.values()) < 5e-3,
         f"largest distance over the last 10 s: JSC "
@@ -1045,7 +1053,7 @@ def _():
 )
 def _():
     e = {
-        name: _end_mean(_crane_error(c, "table5.2", 1.5, t2), 5.0)
+        name: _end_mean(_crane(c, "table5.2", 1.5, t2), 5.0)
         for name, c, t2 in [("dfl", "dfl", "pd"), ("pd", "jsc", "pd"), ("ff", "jsc", "ff")]
     }
     significant = 1.5  # "significantly": DFL's error at least 1.5x JSC's
@@ -1095,11 +1103,12 @@ def _():
     "x1 and x2 converge exponentially",
 )
 def _():
-    e = _crane_error("jsc", "table5.1", t2="ratio", m2=0.0)
-    rate = math.log(e[1][at_time(e, 15.0)] / e[1][at_time(e, 10.0)]) / 5.0
+    traj = _crane("jsc", "table5.1", t2="ratio", m2=0.0)
+    e = distance(traj)
+    rate = math.log(e[at(traj, 15.0)] / e[at(traj, 10.0)]) / 5.0
     return judged(
-        e[1][-1] < 1e-6 and rate < -1.0,
-        f"|e(20)| = {g(e[1][-1], 2)} m, decaying at {g(rate)} 1/s over 10-15 s",
+        e[-1] < 1e-6 and rate < -1.0,
+        f"|e(20)| = {g(e[-1], 2)} m, decaying at {g(rate)} 1/s over 10-15 s",
     )
 
 
@@ -1113,7 +1122,7 @@ def _():
 )
 def _():
     ends = {
-        (law, m2): _end_mean(_crane_error("jsc", "table5.3", t2=law, m2=m2))
+        (law, m2): _end_mean(_crane("jsc", "table5.3", t2=law, m2=m2))
         for law in LAWS
         for m2 in M2_LARGE
     }
@@ -1141,7 +1150,7 @@ def _():
     "all signals converge asymptotically",
 )
 def _():
-    e = {m2: float(_crane_error("jsc", "table5.3", m2=m2)[1][-1]) for m2 in (10.0, 100.0)}
+    e = {m2: float(distance(_crane("jsc", "table5.3", m2=m2))[-1]) for m2 in (10.0, 100.0)}
     return judged(
         all(v < 1e-6 for v in e.values()),
         ", ".join(f"m2 = {m2:g}: |e(20)| = {g(v, 2)} m" for m2, v in e.items()),
@@ -1194,11 +1203,7 @@ def _():
     from .cranes import winch_voltage
 
     values = _spider_values()
-
-    class _Values(dict):
-        __getattr__ = dict.__getitem__
-
-    hold = winch_voltage(-0.9 * values["g"], 0.0, _Values(values))
+    hold = winch_voltage(-0.9 * values["g"], 0.0, SimpleNamespace(**values))
     moves = hold + values["u_stick"]
     calibrated = abs(hold - 0.42) < 0.01 and abs(moves - 0.85) < 0.01
     return Finding(
@@ -1391,8 +1396,7 @@ def _():
 def _():
     found = []
     for tick in (1e-3, 2.5e-4):
-        loop = prepare(systems.get(ROBOT), "jsc", "table4.1", {"delta": 1.0, "eps": 1e-300})
-        traj = loop.simulate(60.0, logic_period=tick)
+        traj = _spiral(60.0, tick)
         i8 = at(traj, 8.0)
         rate = abs(traj.final("x3") - traj["x3"][i8]) / (traj.t[-1] - traj.t[i8])
         found.append((position(traj)[-1], rate))
@@ -1517,16 +1521,8 @@ def parse(text: str) -> dict[str, list[str]]:
     return rows
 
 
-def main(argv: list[str] | None = None) -> int:
-    from .cli import module_main
-
-    return module_main("python -m jetgen.reproduction", _main, argv)
-
-
-def _main(argv: list[str] | None) -> int:
-    from .cli import _jobs, _Parser
-
-    ap = _Parser(prog="python -m jetgen.reproduction", description=__doc__.split("\n")[0])
+@module_entry("python -m jetgen.reproduction", __doc__.split("\n")[0])
+def main(ap, argv: list[str] | None) -> int:
     ap.add_argument("path", nargs="?", default="docs/REPRODUCTION.md")
     ap.add_argument("--only", action="append", metavar="ID", help="print this row (repeatable)"
                     ", write nothing")  # fmt: skip
