@@ -232,15 +232,16 @@ class FixedStep:
         seen = seen[np.isfinite(seen)]
         f_out = frac_for(float(np.max(seen)) if seen.size else 0.0)
         input_fracs = [self.fracs[:2], [], [], self.fracs[2:]]
-        observed = observed_ranges(self.fun, args)
+        observed, least = observed_ranges(self.fun, args, least=True)
         # a value beyond 2^31 / HEADROOM on the recording has no 32-bit format to be held in
         # (a controller for such numbers is a float one): not the case under test
         if float(np.max(observed, initial=0.0)) * HEADROOM >= 2.0**31:
             raise NotTheCase("a value beyond every 32-bit format")
         self.emitter = ProvenEmitter(self.fun, "t", observed,
                                      input_fracs, [[f_out]],
-                                     [self.bits[:2], [], [], self.bits[2:]])  # fmt: skip
-        body = self.emitter.emit([["in[0]", "in[1]"], [], [], ["in[2]"]], [["out[0]"]])
+                                     [self.bits[:2], [], [], self.bits[2:]],
+                                     least=least)  # fmt: skip
+        self.body = body = self.emitter.emit([["in[0]", "in[1]"], [], [], ["in[2]"]], [["out[0]"]])
         self.f_out, self.bound = f_out, ErrorBound(self.emitter)
         self.lib = self._compile(body, tmp)
 
@@ -358,6 +359,24 @@ def test_the_fixed_emitter_is_within_its_documented_error_where_the_ranges_hold_
             assert verdict != "outside", (kind, str(expr), list(point), got, exact, bound)
             if kind == "recorded":  # where the ranges hold, no flag
                 assert verdict != "flagged", (kind, str(expr), list(point), got, exact, bound)
+
+
+def test_divisions_by_one_divisor_share_its_reciprocal_within_the_documented_error(tmp_path):
+    """a / d, b / d and c / d with d = 2 + a b: one quotient loop (the reciprocal, to 26 bits)
+    and three products, each result within its documented error where the recording holds,
+    and flagged, never wrong, beyond it (d = 0 included: DIV_BY_ZERO)."""
+    d = 2.0 + _A * _B
+    expr = _A / d + _B / d + _C / d
+    rng = np.random.default_rng(5)
+    step = FixedStep(expr, [0.75, 0.75, 60.0], _points(rng, [0.75, 0.75, 60.0], 48), tmp_path)
+    assert "\n".join(step.body.lines).count("_divr(") == 1, step.body.lines
+    assert len(step.emitter.reciprocals) == 1
+    wide = step.quantized(_points(rng, step.capacity(), 64))
+    for point in [*step.recording, *wide, [1.0, -2.0, 3.0]]:
+        verdict, got, exact, bound = step.judge(point)
+        assert verdict != "outside", (list(point), got, exact, bound)
+        if any(np.array_equal(point, r) for r in step.recording):
+            assert verdict == "within" and bound < 1e-4, (list(point), got, exact, bound)
 
 
 def test_a_whole_number_beside_a_fraction_keeps_the_fraction_in_atan2(tmp_path):

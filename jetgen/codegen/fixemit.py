@@ -80,8 +80,9 @@ def _np_ops():
     }
 
 
-def observed_ranges(fun: ca.Function, inputs: Sequence[np.ndarray]) -> np.ndarray:
-    """Largest |value| of every instruction's output over samples (columns of ``inputs``).
+def observed_ranges(fun: ca.Function, inputs: Sequence[np.ndarray], least: bool = False):
+    """Largest |value| of every instruction's output over samples (columns of ``inputs``);
+    with ``least``, also the least nonzero |value| (0 where it was always 0), as a pair.
 
     Non-finite values, which only occur in branches that an if_else discards, are
     left out; they saturate in the integer code.
@@ -90,6 +91,7 @@ def observed_ranges(fun: ca.Function, inputs: Sequence[np.ndarray]) -> np.ndarra
     n = inputs[0].shape[1] if inputs and inputs[0].ndim == 2 else 1
     work: dict[int, np.ndarray] = {}
     largest = np.zeros(fun.n_instructions())
+    smallest = np.zeros(fun.n_instructions())
     with np.errstate(**errstate):
         for k in range(fun.n_instructions()):
             op = fun.instruction_id(k)
@@ -107,7 +109,9 @@ def observed_ranges(fun: ca.Function, inputs: Sequence[np.ndarray]) -> np.ndarra
             work[out[0]] = value
             finite = value[np.isfinite(value)]
             largest[k] = float(np.max(np.abs(finite))) if finite.size else 0.0
-    return largest
+            nonzero = np.abs(finite[finite != 0])
+            smallest[k] = float(np.min(nonzero)) if nonzero.size else 0.0
+    return (largest, smallest) if least else largest
 
 
 def frac_for(magnitude: float, width: int = 32) -> int:
@@ -586,8 +590,9 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
     else:
         widths = [[16 if n in narrow else 32 for n in names[k]] for k in ("x", "ref", "z", "p")]
         integers = {(2, j) for j, n in enumerate(names["z"]) if n in ctrl.integer_states}
-        emitter = ProvenEmitter(fun, prefix, observed_ranges(fun, args), input_fracs,
-                                output_fracs, widths, integers)  # fmt: skip
+        largest, least = observed_ranges(fun, args, least=True)
+        emitter = ProvenEmitter(fun, prefix, largest, input_fracs, output_fracs, widths,
+                                integers, least)  # fmt: skip
         body = emitter.emit(c_inputs, c_outputs)
     report = []
     for n, f in fracs.items():
@@ -603,6 +608,8 @@ LIMIT = 2**31 - 1
 _SIMPLE = re.compile(r"\(*(?:[A-Za-z_]\w*(?:\[\d+\])?(?:->\w+)*|-?\d+)\)*")
 SLACK = 8  # integer units kept free above a proven bound: the rounding of the node itself
 DIV_BITS = 18  # quotient bits of a division (its format keeps this many, not 31)
+RECIP_BITS = 26  # bits of a reciprocal that several divisions share
+SHARED_DIVISIONS = 3  # divisions of one divisor (under one guard) that share its reciprocal
 SQRT_BITS = 20  # result bits a square root aims for (16 + k iterations)
 ATAN2_ERROR = 1e-4  # CORDIC error bound, rad: widens atan2's interval
 MAGNITUDE_RELATIVE = 2e-6  # the CORDIC magnitude's relative error (and 4 units of its format)
@@ -645,7 +652,8 @@ class ProvenEmitter:
     def __init__(self, fun: ca.Function, p: str, observed: np.ndarray,
                  input_fracs: Sequence[Sequence[int]], output_fracs: Sequence[Sequence[int]],
                  widths: Sequence[Sequence[int]] | None = None,
-                 integers: set[tuple[int, int]] = frozenset()):  # fmt: skip
+                 integers: set[tuple[int, int]] = frozenset(),
+                 least: np.ndarray | None = None):  # fmt: skip
         from . import fixir
 
         self.widths = widths or [[32] * len(row) for row in input_fracs]
@@ -661,6 +669,9 @@ class ProvenEmitter:
                 raise JetgenError(f"{fun.name()}: a constant is {node.value} (a division by "
                                   "zero in the model?): it has no fixed-point form")  # fmt: skip
         fixir.assign_guards(self.graph)
+        self.reciprocals: set[int] = set()
+        if least is not None:
+            self._share_reciprocals(least)
         self.integer = fixir.integer_valued(self.graph, integers)
         self.f: dict[int, int] = {}
         self.ops: dict[str, int] = {}
@@ -673,6 +684,43 @@ class ProvenEmitter:
         if cap:
             self.cap, self.f, self.saturating = cap, {}, set()
             fixir.assign_intervals(self.graph, self._input_range, self._unbounded, self._settle)
+
+    def _share_reciprocals(self, least: np.ndarray) -> None:
+        """Divisions by one divisor, SHARED_DIVISIONS or more under one guard, become products
+        with its reciprocal, computed once to RECIP_BITS bits: on the Cortex-M0 a quotient
+        loop of DIV_BITS bits costs about 130 instructions, a 32x32 product about 45.  A
+        division is left alone where the reciprocal's format would cost its quotient bits:
+        where |a| / |d| on the recording reaches beyond 2^(RECIP_BITS - DIV_BITS) times the
+        largest |a / d| (``least``: each instruction's least nonzero |value| recorded)."""
+        from . import fixir
+
+        nodes = self.graph.nodes
+        room = 2.0 ** (RECIP_BITS - DIV_BITS)
+        by_guard: dict[int, dict] = {}
+        for u in sorted(self.graph.live()):
+            n = nodes[u]
+            if n.op != ca.OP_DIV or n.args[0] == n.args[1]:
+                continue
+            a, d = (nodes[j] for j in n.args)
+            if min(a.k, d.k, n.k) < 0 or least[d.k] <= 0 or self.observed[n.k] <= 0:
+                continue
+            if self.observed[a.k] / least[d.k] > room * self.observed[n.k]:
+                continue
+            by_guard.setdefault(n.args[1], {}).setdefault(n.guard, []).append(u)
+        divisions = {d: sorted(u for users in groups.values() if len(users) >= SHARED_DIVISIONS
+                               for u in users)
+                     for d, groups in by_guard.items()}  # fmt: skip
+        divisions = {d: users for d, users in divisions.items() if users}
+        if not divisions:
+            return
+        recorded = {}
+        extra = []
+        for d in sorted(divisions):
+            recorded[d] = len(self.observed) + len(extra)
+            extra.append(1.0 / least[nodes[d].k])
+        self.observed = np.append(self.observed, extra)
+        self.graph, self.reciprocals = fixir.share_reciprocals(self.graph, divisions, recorded)
+        fixir.assign_guards(self.graph)
 
     # -- formats -----------------------------------------------------------------------------
     def _input_range(self, node) -> tuple[float, float]:
@@ -708,6 +756,8 @@ class ProvenEmitter:
             m += self.magnitude_error(m, self.polar_format(self.graph.nodes[node.args[0]].args))
             node.hi = m
         bits = {ca.OP_DIV: DIV_BITS, ca.OP_INV: DIV_BITS, ca.OP_SQRT: SQRT_BITS}.get(node.op, 31)
+        if i in self.reciprocals:
+            bits = RECIP_BITS
         while bits < 31 and self.observed[node.k] * HEADROOM > 2.0**bits - 1 - SLACK:
             bits += 1  # a quotient seen beyond 2^bits / HEADROOM keeps its integer bits (Q0)
         proven = frac_for_bound(m, bits)

@@ -190,6 +190,34 @@ def from_function(fun: ca.Function) -> Graph:
     return graph
 
 
+
+def share_reciprocals(graph: Graph, divisions: dict[int, list[int]],
+                      recorded: dict[int, int]) -> tuple[Graph, set[int]]:  # fmt: skip
+    """The graph with a / d, for each divisor d and the divisions of it listed in
+    ``divisions``, rewritten as a * (1 / d): one reciprocal, placed right after d, and a
+    product for each.  Nodes are renumbered so that arguments still come first; the
+    reciprocal of d takes the instruction index ``recorded[d]`` (its observed range).
+    Returns the new graph and its reciprocal nodes."""
+    nodes: list[Node] = []
+    new: dict[int, int] = {}
+    inverse: dict[int, int] = {}
+    rewritten = {u: d for d, users in divisions.items() for u in users}
+    for i, old in enumerate(graph.nodes):
+        args = tuple(new[a] for a in old.args)
+        op = old.op
+        if i in rewritten:
+            op, args = ca.OP_MUL, tuple(sorted((args[0], inverse[rewritten[i]])))
+        new[i] = len(nodes)
+        nodes.append(Node(op, args, value=old.value, where=old.where, k=old.k))
+        if i in divisions:
+            inverse[i] = len(nodes)
+            nodes.append(Node(ca.OP_INV, (new[i],), k=recorded[i]))
+    shared = Graph(nodes, [(where, new[i]) for where, i in graph.outputs])
+    for i in shared.live():
+        for a in set(nodes[i].args):
+            nodes[a].users.append(i)
+    return shared, set(inverse.values())
+
 def _root(nodes: list[Node], cond: int) -> Literal:
     """A condition as (innermost non-NOT node, truth)."""
     truth = True
