@@ -71,6 +71,10 @@ int32_t w_radians(int32_t); int32_t w_mulc_sat(int32_t, int32_t, int32_t);
 """
 
 
+# undefined behaviour (an overflow, a shift out of range) aborts the run instead of passing
+UBSAN = ["-fsanitize=undefined,signed-integer-overflow,shift", "-fno-sanitize-recover=all"]
+
+
 @pytest.fixture(scope="module")
 def fx(tmp_path_factory):
     import cffi
@@ -81,7 +85,8 @@ def fx(tmp_path_factory):
     ffi.cdef(CDEF)
     ffi.set_source("_tfx", WRAPPERS, include_dirs=[str(work)],
                    extra_compile_args=["-std=c99", "-O2", "-Wall", "-Wextra", "-Wconversion",
-                                       "-Werror"])  # fmt: skip
+                                       "-Werror", *UBSAN],
+                   extra_link_args=UBSAN)  # fmt: skip
     lib_path = ffi.compile(tmpdir=str(work))
     import importlib.util
 
@@ -407,6 +412,27 @@ def test_saturating_32_bit_product_rounds_and_counts_what_does_not_fit(fx):
         before = fx.w_sat()
         assert fx.w_mulr_sat(a, b, s) == want, (a, b, s)
         assert fx.w_sat() == before + (exact != want)
+
+
+def test_products_next_to_the_edge_of_int32_round_and_saturate_exactly(fx):
+    """Products whose rounded result lies within a few units of +-INT32_MAX, at every shift:
+    where random operands almost never land, and where the saturation bounds must be exact."""
+    rng = np.random.default_rng(27)
+    for s in range(1, 63):
+        for target in (2**31 - 1, 2**31, -(2**31) + 1, -(2**31)):
+            for _ in range(12):
+                b = int(rng.integers(2**16, 2**31 - 1)) * int(rng.choice([-1, 1]))
+                centre = round(target * 2**s / b)
+                for a in range(centre - 2, centre + 3):
+                    if not -(2**31) < a < 2**31:
+                        continue
+                    exact = rounded(a * b, s)
+                    want = max(-(2**31) + 1, min(2**31 - 1, exact))
+                    before = fx.w_sat()
+                    assert fx.w_mulr_sat(a, b, s) == want, (a, b, s)
+                    assert fx.w_sat() == before + (exact != want), (a, b, s)
+                    if abs(exact) < 2**31 - 1:
+                        assert fx.w_mulr(a, b, s) == exact, (a, b, s)
 
 
 def test_32_bit_saturating_sums_count_and_never_wrap(fx):

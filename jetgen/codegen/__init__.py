@@ -335,9 +335,10 @@ def render(model: ControllerC) -> dict[str, str]:
         for template, name in artifacts.items()
     }
     if fixed:
-        from .fixed import render_library
+        from .fixed import product_sites, render_library
 
-        files[f"{model.prefix}_fix.h"] = render_library(model.prefix)
+        sites = product_sites([*model.body.lines, *model.body.init_lines])
+        files[f"{model.prefix}_fix.h"] = render_library(model.prefix, sites)
     return files
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 from .. import __version__
 
@@ -30,11 +31,29 @@ def cordic_gain(steps: int = CORDIC_STEPS) -> float:
     return math.prod(math.sqrt(1.0 + 4.0**-i) for i in range(steps))
 
 
-def render_library(prefix: str) -> str:
+# A step with this many 32x32-bit product sites has them inlined (fixlib.h.j2): measured on
+# the M0, 6-9 % fewer instructions in the overhead crane's steps (55 and 93 sites), 0.5 % more
+# in the robot's (7-12 sites, which GCC inlines where it pays), and in SpiderCrane's (545 and
+# 1042 sites) 24 % fewer, but its step's flash would grow from 46 KB to 100 KB (jsc) and
+# from 43 KB to 156 KB (dfl).
+PRODUCT_SITES_INLINED = range(24, 129)
+PRODUCT_CALL = re.compile(r"_(?:mulr|mulr_sat|sqr|sqr_sat)\(")
+
+
+def product_sites(lines) -> int:
+    """The 32x32-bit product calls in these statements."""
+    return sum(len(PRODUCT_CALL.findall(line)) for line in lines)
+
+
+def render_library(prefix: str, products: int = 0) -> str:
+    """The fixed-point library of one controller; ``products``: its step's product sites
+    (inlined where their number is in PRODUCT_SITES_INLINED)."""
     from . import _environment
 
     return _environment().get_template("fixlib.h.j2").render(
-        p=prefix, version=__version__, sin_table=sin_table(), atan_table=atan_table(),
+        inline_products=products in PRODUCT_SITES_INLINED, product_sites=products,
+        product_limit=PRODUCT_SITES_INLINED.stop - 1, p=prefix, version=__version__,
+        sin_table=sin_table(), atan_table=atan_table(),
         atan_q29=atan_q29(), pi_q29=round(math.pi * 2**29),
         half_inverse_gain=round(2**17 / (2 * cordic_gain())), cordic_steps=CORDIC_STEPS,
         residual=math.atan(2.0 ** (1 - CORDIC_STEPS)), gain=cordic_gain(),
