@@ -4,7 +4,10 @@
   of the same step Function (its double C for the fixed variant: there is no CasADi fixed
   point), compiled into one program with the same flags, fed the same inputs recorded from the
   scenario's closed loop and timed in alternation; the median over the repetitions, with the
-  spread (lowest and highest), and the ratio ours / CasADi (below 1: faster).
+  spread (lowest and highest), and the ratio ours / CasADi (below 1: faster); for double and
+  float also the same step rendered without its safety contract (the parameter hash, the
+  finiteness of measurement and result), against CasADi in a run of its own: what the
+  contract costs.
 - **m0**: exact instruction counts on the emulated Cortex-M0 (``jetgen.count``), worst and
   mean over the recorded samples of every scenario a robot or crane controller runs, fixed
   and float, with CasADi's float C of the same step on the same firmware.
@@ -38,7 +41,7 @@ import casadi as ca
 import numpy as np
 
 from . import systems
-from .codegen import _environment, default_out, describe, prefix_of
+from .codegen import _environment, default_out, describe, prefix_of, render
 from .flatsys import controller_scenarios
 from .sim import prepare, record_inputs
 
@@ -101,23 +104,38 @@ def x86(system_name: str, controller: str, variant: str, scenario: str, work: Pa
     main = work / "bench_main.c"
     main.write_text(_environment().get_template("bench_main.c.j2").render(context))
     gen_dir = Path(generated or default_out(system_name, controller, variant))
-    binary = work / "bench"
-    subprocess.run(["cc", *CFLAGS, f"-I{gen_dir}", f"-I{work}", str(main),
-                    str(gen_dir / f"{prefix_of(system, controller, variant)}.c"),
-                    str(work / f"{casadi_name}.c"), "-lm", "-o", str(binary)],
-                   check=True)  # fmt: skip
-    lines = subprocess.run([str(binary)], check=True, capture_output=True,
-                           text=True).stdout.splitlines()  # fmt: skip
-    times = [tuple(float(v) for v in line.split()) for line in lines if not line.startswith("sink")]
+    source = f"{prefix_of(system, controller, variant)}.c"
+
+    def timed(where: Path, binary: Path) -> list[tuple[float, ...]]:
+        subprocess.run(["cc", *CFLAGS, f"-I{where}", f"-I{work}", str(main), str(where / source),
+                        str(work / f"{casadi_name}.c"), "-lm", "-o", str(binary)],
+                       check=True)  # fmt: skip
+        lines = subprocess.run([str(binary)], check=True, capture_output=True,
+                               text=True).stdout.splitlines()  # fmt: skip
+        return [tuple(float(v) for v in line.split()) for line in lines
+                if not line.startswith("sink")]  # fmt: skip
+
+    times = timed(gen_dir, work / "bench")
     ours, theirs = [t[0] for t in times], [t[1] for t in times]
     ratios = [a / b for a, b in times]
-    return {"system": system_name, "controller": controller, "variant": variant,
-            "scenario": scenario, "ours_ns": statistics.median(ours),
-            "ours_spread": [min(ours), max(ours)], "casadi_ns": statistics.median(theirs),
-            "casadi_spread": [min(theirs), max(theirs)], "casadi_variant": casadi_real,
-            "ratio": statistics.median(ratios), "ratio_spread": [min(ratios), max(ratios)],
-            # the fastest repetition of each: on a shared machine, the least disturbed
-            "best_ratio": min(ours) / min(theirs)}
+    row = {"system": system_name, "controller": controller, "variant": variant,
+           "scenario": scenario, "ours_ns": statistics.median(ours),
+           "ours_spread": [min(ours), max(ours)], "casadi_ns": statistics.median(theirs),
+           "casadi_spread": [min(theirs), max(theirs)], "casadi_variant": casadi_real,
+           "ratio": statistics.median(ratios), "ratio_spread": [min(ratios), max(ratios)],
+           # the fastest repetition of each: on a shared machine, the least disturbed
+           "best_ratio": min(ours) / min(theirs)}  # fmt: skip
+    if not fixed:
+        # What the safety contract costs: the same step rendered without it (the parameter
+        # hash, the finiteness of measurement and result), timed against CasADi again.
+        bare = work / "without_contract"
+        bare.mkdir(exist_ok=True)
+        for name, text in render(model, contract=False).items():
+            (bare / name).write_text(text)
+        times = timed(bare, work / "bench_without_contract")
+        row["without_contract_ns"] = statistics.median(t[0] for t in times)
+        row["without_contract_ratio"] = statistics.median(a / b for a, b in times)
+    return row
 
 
 def x86_table(names: list[str], work: Path) -> list[dict]:
@@ -296,15 +314,21 @@ def markdown(report: dict) -> str:
                 "Median of interleaved repetitions, [lowest, highest]; the ratio: the median "
                 "of the repetitions' ratios, and that of the fastest repetitions; CasADi in "
                 "double for the fixed variant.", "",
-                "| controller | variant | ours ns | CasADi ns | ratio | fastest / fastest |",
-                "|---|---|---|---|---|---|"]  # fmt: skip
+                "The last column is the same step without its safety contract (the parameter "
+                "hash, the finiteness of measurement and result), against CasADi in a run of "
+                "its own: what the contract costs.", "",
+                "| controller | variant | ours ns | CasADi ns | ratio | fastest / fastest "
+                "| without the contract |",
+                "|---|---|---|---|---|---|---|"]  # fmt: skip
         for r in report["x86"]:
+            bare = (f"{r['without_contract_ns']:.1f} ns, {r['without_contract_ratio']:.2f}"
+                    if "without_contract_ns" in r else "")  # fmt: skip
             out.append(f"| {r['system']}/{r['controller']} | {r['variant']} | "
                        f"{r['ours_ns']:.1f} [{r['ours_spread'][0]:.1f}, "
                        f"{r['ours_spread'][1]:.1f}] | "
                        f"{r['casadi_ns']:.1f} [{r['casadi_spread'][0]:.1f}, "
                        f"{r['casadi_spread'][1]:.1f}] | {r['ratio']:.2f} | "
-                       f"{r['best_ratio']:.2f} |")  # fmt: skip
+                       f"{r['best_ratio']:.2f} | {bare} |")  # fmt: skip
         out.append("")
     if "m0" in report:
         out += ["## Cortex-M0: exact instructions per step (QEMU, -icount)", "",

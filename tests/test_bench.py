@@ -45,6 +45,28 @@ def test_bench_writes_the_x86_table_of_every_controller_and_variant(tmp_path):
     for r in report["x86"]:
         assert r["ours_ns"] > 0 and r["casadi_ns"] > 0 and r["ratio"] > 0
         assert r["ours_spread"][0] <= r["ours_ns"] <= r["ours_spread"][1]
+        # what the safety contract costs: a double or float step timed without it
+        assert ("without_contract_ns" in r) == (r["variant"] != "fixed")
+        if r["variant"] != "fixed":
+            assert 0 < r["without_contract_ns"] and r["without_contract_ratio"] > 0
     assert report["machine"]["cores"] >= 1
     text = (tmp_path / "report.md").read_text()
     assert "| linear2/jsc | fixed |" in text and "## x86" in text
+
+
+def test_the_step_without_its_contract_is_the_same_step_minus_the_checks():
+    """The measurement build of bench: the committed step with the parameter hash and the
+    finiteness checks taken out, and nothing else."""
+    from jetgen import systems
+    from jetgen.codegen import default_out, describe, render
+
+    model = describe(systems.get("unicycle"), "jsc", "double")
+    name = f"{model.prefix}.c"
+    shipped = render(model)[name]
+    assert shipped == (default_out("unicycle", "jsc", "double") / name).read_text()
+    bare = render(model, contract=False)[name]
+    step = bare[bare.index(f"int {model.prefix}_step("):]
+    assert "_params_hash(p)" in shipped and "_params_hash(p)" not in step
+    assert "BAD_MEASUREMENT" not in step and "BAD_RESULT" not in step
+    body = [line for line in shipped.splitlines() if " = " in line and line.startswith("    w")]
+    assert body and all(line in bare.splitlines() for line in body)

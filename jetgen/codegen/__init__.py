@@ -322,12 +322,15 @@ ARTIFACTS = {
 }
 
 
-def render(model: ControllerC) -> dict[str, str]:
+def render(model: ControllerC, contract: bool = True) -> dict[str, str]:
+    """The files of one controller.  ``contract=False`` leaves out the double and float step's
+    safety contract (the parameter hash, the finiteness of measurement and result): a
+    measurement build for ``jetgen bench``, never written to generated/."""
     env = _environment()
     fixed = model.variant == "fixed"
     # the low byte is the controller's
     bits = {**C_BITS, **FIXED_BITS, **STAGE_BITS} if fixed else {**C_BITS, **STAGE_BITS}
-    context = {"c": model, "status_bits": bits}
+    context = {"c": model, "status_bits": bits, "contract": contract}
     artifacts = {("controller_fixed.c.j2" if fixed and t == "controller.c.j2" else t): n
                  for t, n in ARTIFACTS.items()}  # fmt: skip
     files = {
