@@ -415,8 +415,9 @@ def test_saturating_32_bit_product_rounds_and_counts_what_does_not_fit(fx):
 
 
 def test_products_next_to_the_edge_of_int32_round_and_saturate_exactly(fx):
-    """Products whose rounded result lies within a few units of +-INT32_MAX, at every shift:
-    where random operands almost never land, and where the saturation bounds must be exact."""
+    """Products whose rounded result lies within a few units of +-INT32_MAX, at every shift (and
+    with a 16-bit factor, below 16): where random operands almost never land, and where the
+    saturation bounds must be exact."""
     rng = np.random.default_rng(27)
     for s in range(1, 63):
         for target in (2**31 - 1, 2**31, -(2**31) + 1, -(2**31)):
@@ -433,6 +434,23 @@ def test_products_next_to_the_edge_of_int32_round_and_saturate_exactly(fx):
                     assert fx.w_sat() == before + (exact != want), (a, b, s)
                     if abs(exact) < 2**31 - 1:
                         assert fx.w_mulr(a, b, s) == exact, (a, b, s)
+        if s > 15:
+            continue
+        for target in (2**31 - 1, 2**31, -(2**31) + 1, -(2**31)):  # a 16-bit factor
+            for signed, low, high, short in ((True, -(2**15), 2**15, fx.w_mul16_sat),
+                                             (False, 1, 2**16 - 1, fx.w_mul16u_sat)):  # fmt: skip
+                for _ in range(12):
+                    b = int(rng.integers(max(low, 1), high + 1)) * int(
+                        rng.choice([-1, 1]) if signed else 1)  # fmt: skip
+                    centre = round(target * 2**s / b)
+                    for a in range(centre - 3, centre + 4):
+                        if not -(2**31) <= a < 2**31:
+                            continue
+                        exact = rounded(a * b, s)
+                        want = max(-(2**31) + 1, min(2**31 - 1, exact))
+                        before = fx.w_sat()
+                        assert short(a, b, s) == want, (signed, a, b, s)
+                        assert fx.w_sat() == before + (exact != want), (signed, a, b, s)
 
 
 def test_32_bit_saturating_sums_count_and_never_wrap(fx):
