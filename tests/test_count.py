@@ -30,7 +30,7 @@ def test_a_profile_accounts_for_the_step_and_changes_no_count(tmp_path):
     assert (profiled.worst, profiled.mean) == (plain.worst, plain.mean) and not plain.functions
     functions = profiled.functions
     assert 0 <= plain.mean - sum(functions.values()) <= 8  # measured: 6 (bl, SysTick reads)
-    assert "linear2_jsc_fixed_step" in functions and "linear2_jsc_fixed_mul_words" in functions
+    assert "linear2_jsc_fixed_step" in functions and "linear2_jsc_fixed_mul_top" in functions
     assert all(name.startswith("linear2_jsc_fixed_") for name in functions)  # no harness
     assert list(functions.values()) == sorted(functions.values(), reverse=True)
     assert not (tmp_path / "prof" / "trace.log").exists()
@@ -81,17 +81,42 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
          ("jsc-switching", "table4.8"), ("dfl", "table4.1"), ("dfl", "table4.6")]  # fmt: skip
 
 
+# The worst step each controller may take (issue 15: measured 1241-1349, 1115-1127, 1480-1598
+# and 1050-1085 on its scenarios, from 1266-1371, 1164-1177, 1515-1626 and 1082-1118 before
+# the products kept only the top of their words).  The target of 1000 is not reached.
+ROBOT_BUDGET = {"jsc": 1350, "jsc-direct": 1130, "jsc-switching": 1600, "dfl": 1090}
+
+
 @pytest.mark.parametrize("controller, scenario", ROBOT)
-def test_fixed_point_robot_step_is_within_1650_instructions_and_10x_below_float(
-    controller, scenario
-):
-    """The budget on the Cortex-M0: at most 1650 instructions in the worst step, and at least
-    10x fewer than the float build of the same controller, counted in the same firmware over
+def test_fixed_point_robot_step_is_within_its_budget_and_10x_below_float(controller, scenario):
+    """The budget on the Cortex-M0 (ROBOT_BUDGET) in the worst step, and at least 10x fewer
+    instructions than the float build of the same controller, counted in the same firmware over
     the same recorded inputs.  Issue 5 set 1500; the output stage of issue 14 (the limits on
     u1 and u2 with LIMITED, and INPUT_RANGE on eight measurements) costs 105-133 instructions
-    a step, which takes jsc-switching to 1515 (table4.1) and 1626 (table4.8), every other
-    robot controller staying within 1375.  Issue 15's 1000 is still ahead."""
+    a step; issue 15's cheaper products took 25-50 off again."""
     fixed = count("unicycle", controller, "fixed", scenario, samples=2001)
     single = count("unicycle", controller, "float", scenario, samples=2001)
-    assert fixed.worst <= 1650
+    assert fixed.worst <= ROBOT_BUDGET[controller], fixed.worst
     assert single.worst >= 10 * fixed.worst, (single.worst, fixed.worst)
+
+
+# (system, controller, scenario, samples, budget, times below float): measured 4255 (6.48x),
+# 3602 (5.14x), 42644 (4.83x) and 65754 (4.02x) over these samples; before issue 15's shared
+# reciprocals, inlined and cheaper products: 6610 (4.2x), 5813 (3.2x), 59248 (3.5x) and
+# 102655 (2.6x).  The issue's 10x below float is not reached.
+CRANES = [("overhead-crane", "jsc", "table5.1", 400, 4260, 6.4),
+          ("overhead-crane", "dfl", "table5.1", 400, 3610, 5.1),
+          ("spidercrane", "jsc", "stabilize", 100, 42700, 4.8),
+          ("spidercrane", "dfl", "stabilize", 100, 65800, 4.0)]  # fmt: skip
+
+
+@pytest.mark.parametrize("system_name, controller, scenario, samples, budget, ratio", CRANES,
+                         ids=[f"{s}-{c}" for s, c, *_ in CRANES])  # fmt: skip
+def test_fixed_point_crane_steps_are_within_their_budget_and_below_float(
+        system_name, controller, scenario, samples, budget, ratio):  # fmt: skip
+    """The cranes' fixed-point steps on the Cortex-M0: within their budget, and that many
+    times below the float build of the same step over the same recorded inputs."""
+    fixed = count(system_name, controller, "fixed", scenario, samples=samples)
+    single = count(system_name, controller, "float", scenario, samples=samples)
+    assert fixed.worst <= budget, fixed.worst
+    assert single.worst >= ratio * fixed.worst, (single.worst, fixed.worst)

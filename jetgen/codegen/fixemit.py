@@ -688,7 +688,7 @@ class ProvenEmitter:
     def _share_reciprocals(self, least: np.ndarray) -> None:
         """Divisions by one divisor, SHARED_DIVISIONS or more under one guard, become products
         with its reciprocal, computed once to RECIP_BITS bits: on the Cortex-M0 a quotient
-        loop of DIV_BITS bits costs about 130 instructions, a 32x32 product about 45.  A
+        loop of DIV_BITS bits costs about 130 instructions, a 32x32 product 30 to 45.  A
         division is left alone where the reciprocal's format would cost its quotient bits:
         where |a| / |d| on the recording reaches beyond 2^(RECIP_BITS - DIV_BITS) times the
         largest |a / d| (``least``: each instruction's least nonzero |value| recorded)."""

@@ -109,7 +109,7 @@ static inline int32_t overhead_crane_built_jsc_fixed_to_q(int32_t value, int src
     return (int32_t)v;
 }
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_N_INPUTS 2
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_WORK_SIZE 275 /* int32_t work variables, locals of step() */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_WORK_SIZE 279 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t l; /* position of motor 1 on the rail */

@@ -126,7 +126,7 @@ static inline int32_t spidercrane4_dfl_fixed_to_q(int32_t value, int src, int ds
     return (int32_t)v;
 }
 #define SPIDERCRANE4_DFL_FIXED_N_INPUTS 4
-#define SPIDERCRANE4_DFL_FIXED_WORK_SIZE 1983 /* int32_t work variables, locals of step() */
+#define SPIDERCRANE4_DFL_FIXED_WORK_SIZE 2007 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t m; /* load mass */
@@ -156,11 +156,12 @@ typedef struct {
     int32_t dlam;
     int32_t started;
     int32_t derived_0; /* a function of the parameters alone, Q7.24: set by init and reset */
-    int32_t derived_1; /* a function of the parameters alone, Q2.29: set by init and reset */
+    int32_t derived_1; /* a function of the parameters alone, Q7.24: set by init and reset */
     int32_t derived_2; /* a function of the parameters alone, Q2.29: set by init and reset */
     int32_t derived_3; /* a function of the parameters alone, Q2.29: set by init and reset */
     int32_t derived_4; /* a function of the parameters alone, Q2.29: set by init and reset */
-    int32_t derived_5; /* a function of the parameters alone, Q5.26: set by init and reset */
+    int32_t derived_5; /* a function of the parameters alone, Q2.29: set by init and reset */
+    int32_t derived_6; /* a function of the parameters alone, Q5.26: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
     uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } spidercrane4_dfl_fixed_state_t;

@@ -134,7 +134,7 @@ static inline int32_t spidercrane4_jsc_fixed_to_q(int32_t value, int src, int ds
     return (int32_t)v;
 }
 #define SPIDERCRANE4_JSC_FIXED_N_INPUTS 4
-#define SPIDERCRANE4_JSC_FIXED_WORK_SIZE 1062 /* int32_t work variables, locals of step() */
+#define SPIDERCRANE4_JSC_FIXED_WORK_SIZE 1077 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t m; /* load mass */

@@ -306,6 +306,12 @@ typedef char spidercrane4_jsc_fixed_modular_conversion_check[(int32_t)0xFFFFFFFF
 #define SPIDERCRANE4_JSC_FIXED_OUTLINED static inline
 #endif
 
+/* The 32x32-bit products below (mulr, sqr, mulr_sat, sqr_sat), at 463 sites in this step,
+ * are left to the compiler: forced inline they would cost a step with few
+ * sites (the robot's 7-12) a few instructions in spills, and one with more than 128 its
+ * flash (SpiderCrane's step would take 100 KB instead of 46 KB). */
+#define SPIDERCRANE4_JSC_FIXED_PRODUCT static inline
+
 /* a * c in 32 bits for a constant c, proven to fit by the caller. */
 static inline int32_t spidercrane4_jsc_fixed_mulc(int32_t a, int32_t c)
 {
@@ -399,7 +405,7 @@ static inline int32_t spidercrane4_jsc_fixed_shl_sat(int32_t x, int n, spidercra
 /* The 64-bit two's-complement product a * b as two words, from four 16x16 products of the
  * signed high halves and unsigned low halves (each fits in 32 bits):
  * a b = ah bh 2^32 + (ah bl + al bh) 2^16 + al bl, the middle terms split by floor. */
-static inline void spidercrane4_jsc_fixed_mul_words(int32_t a, int32_t b, uint32_t *hi, uint32_t *lo)
+SPIDERCRANE4_JSC_FIXED_PRODUCT void spidercrane4_jsc_fixed_mul_words(int32_t a, int32_t b, uint32_t *hi, uint32_t *lo)
 {
     int32_t ah = a >> 16, bh = b >> 16;
     uint32_t al = (uint32_t)a & 0xFFFFu, bl = (uint32_t)b & 0xFFFFu;
@@ -415,7 +421,7 @@ static inline void spidercrane4_jsc_fixed_mul_words(int32_t a, int32_t b, uint32
 
 /* a^2 as two words from three 16x16 products: a^2 = ah^2 2^32 + ah al 2^17 + al^2, the
  * middle term split into its words by an arithmetic and a logical shift. */
-static inline void spidercrane4_jsc_fixed_sqr_words(int32_t a, uint32_t *hi, uint32_t *lo)
+SPIDERCRANE4_JSC_FIXED_PRODUCT void spidercrane4_jsc_fixed_sqr_words(int32_t a, uint32_t *hi, uint32_t *lo)
 {
     int32_t ah = a >> 16;
     uint32_t al = (uint32_t)a & 0xFFFFu;
@@ -427,7 +433,7 @@ static inline void spidercrane4_jsc_fixed_sqr_words(int32_t a, uint32_t *hi, uin
 
 /* round(w * 2^-s) of a two-word product w = hi 2^32 + lo, for 1 <= s <= 62, when the caller
  * has proven that it fits. */
-static inline int32_t spidercrane4_jsc_fixed_words_round(uint32_t hi, uint32_t lo, int s)
+SPIDERCRANE4_JSC_FIXED_PRODUCT int32_t spidercrane4_jsc_fixed_words_round(uint32_t hi, uint32_t lo, int s)
 {
     uint32_t half;
     if (s < 32) {
@@ -442,7 +448,7 @@ static inline int32_t spidercrane4_jsc_fixed_words_round(uint32_t hi, uint32_t l
 
 /* The same, saturated to +-INT32_MAX (counted) where the result does not fit: bits s + 31 to
  * 63 of the rounded product must all equal its sign. */
-static inline int32_t spidercrane4_jsc_fixed_words_sat(uint32_t hi, uint32_t lo, int s, spidercrane4_jsc_fixed_fix_ctx_t *ctx)
+SPIDERCRANE4_JSC_FIXED_PRODUCT int32_t spidercrane4_jsc_fixed_words_sat(uint32_t hi, uint32_t lo, int s, spidercrane4_jsc_fixed_fix_ctx_t *ctx)
 {
     uint32_t half;
     int32_t top;
@@ -463,32 +469,109 @@ saturate:
     return (int32_t)hi < 0 ? -INT32_MAX : INT32_MAX;
 }
 
+/* floor(a b 2^-16) as top 2^16 + *low with 0 <= *low < 3 2^16 (|top| < 2^30 + 2^16): the
+ * middle terms of a b = ah bh 2^32 + (ah bl + al bh) 2^16 + al bl split into their high
+ * halves (in top) and low halves (in *low), the low product's low half dropped.  A square
+ * has one middle term, twice ah al: its high part is (ah al) >> 15. */
+SPIDERCRANE4_JSC_FIXED_PRODUCT int32_t spidercrane4_jsc_fixed_mul_top(int32_t a, int32_t b, uint32_t *low)
+{
+    int32_t ah = a >> 16, bh = b >> 16;
+    uint32_t al = (uint32_t)a & 0xFFFFu, bl = (uint32_t)b & 0xFFFFu;
+    int32_t m1, m2;
+    SPIDERCRANE4_JSC_FIXED_OPAQUE(bh);
+    SPIDERCRANE4_JSC_FIXED_OPAQUE(bl);
+    m1 = ah * (int32_t)bl;
+    m2 = (int32_t)al * bh;
+    *low = ((al * bl) >> 16) + ((uint32_t)m1 & 0xFFFFu) + ((uint32_t)m2 & 0xFFFFu);
+    return ah * bh + (m1 >> 16) + (m2 >> 16);
+}
+
+SPIDERCRANE4_JSC_FIXED_PRODUCT int32_t spidercrane4_jsc_fixed_sqr_top(int32_t a, uint32_t *low)
+{
+    int32_t ah = a >> 16;
+    uint32_t al = (uint32_t)a & 0xFFFFu;
+    int32_t m = ah * (int32_t)al;
+    *low = ((al * al) >> 16) + (((uint32_t)m & 0x7FFFu) << 1);
+    return ah * ah + (m >> 15);
+}
+
+/* round(x 2^-s) for x = top 2^16 + low + (bits below 2^0 of the 2^-16 scale), 17 <= s <= 62:
+ * for s >= 17 the dropped bits cannot reach the rounding bit 2^(s-1) (a multiple of 2^16),
+ * so round(x 2^-s) = floor((top 2^16 + low + 2^(s-1)) 2^-s) exactly.  Up to s = 32 that is
+ * top 2^(32-s) + rest, rest = (low + 2^(s-17)) >> (s-16) in [0, 2^17); beyond, the
+ * rounded top + (low >> 16).  From s = 32 on the result always fits. */
+SPIDERCRANE4_JSC_FIXED_PRODUCT int32_t spidercrane4_jsc_fixed_top_round(int32_t top, uint32_t low, int s)
+{
+    if (s <= 32) {
+        uint32_t rest = (low + ((uint32_t)1 << (s - 17))) >> (s - 16);
+        return (int32_t)((uint32_t)top * ((uint32_t)1 << (32 - s)) + rest); /* it fits */
+    }
+    return spidercrane4_jsc_fixed_rnd(top + (int32_t)(low >> 16), s - 32);
+}
+
+/* The same, saturated to +-INT32_MAX (counted) where it does not fit (s < 32 only):
+ * top 2^k + rest fits iff top <= floor((INT32_MAX - rest) 2^-k) and
+ * top >= -floor((INT32_MAX + rest) 2^-k), k = 32 - s in [1, 15], rest < 2^17. */
+SPIDERCRANE4_JSC_FIXED_PRODUCT int32_t spidercrane4_jsc_fixed_top_sat(int32_t top, uint32_t low, int s, spidercrane4_jsc_fixed_fix_ctx_t *ctx)
+{
+    uint32_t rest;
+    int k = 32 - s;
+    if (k <= 0) return spidercrane4_jsc_fixed_top_round(top, low, s);
+    rest = (low + ((uint32_t)1 << (s - 17))) >> (s - 16);
+    if (top > (int32_t)((uint32_t)INT32_MAX - rest) >> k) {
+        ctx->saturations++;
+        return INT32_MAX;
+    }
+    if (top < -(int32_t)(((uint32_t)INT32_MAX + rest) >> k)) {
+        ctx->saturations++;
+        return -INT32_MAX;
+    }
+    return (int32_t)((uint32_t)top * ((uint32_t)1 << k) + rest);
+}
+
 /* round(a * b * 2^-s) for 1 <= s <= 62: proven to fit (mulr), or saturated (mulr_sat); and
- * the same for a^2 (sqr, sqr_sat), one 16x16 product fewer. */
-static inline int32_t spidercrane4_jsc_fixed_mulr(int32_t a, int32_t b, int s)
+ * the same for a^2 (sqr, sqr_sat).  From s = 17 on (the common case) the top of the product
+ * suffices (mul_top); below, both words of it. */
+SPIDERCRANE4_JSC_FIXED_PRODUCT int32_t spidercrane4_jsc_fixed_mulr(int32_t a, int32_t b, int s)
 {
     uint32_t hi, lo;
+    if (s >= 17) {
+        int32_t top = spidercrane4_jsc_fixed_mul_top(a, b, &lo);
+        return spidercrane4_jsc_fixed_top_round(top, lo, s);
+    }
     spidercrane4_jsc_fixed_mul_words(a, b, &hi, &lo);
     return spidercrane4_jsc_fixed_words_round(hi, lo, s);
 }
 
-static inline int32_t spidercrane4_jsc_fixed_mulr_sat(int32_t a, int32_t b, int s, spidercrane4_jsc_fixed_fix_ctx_t *ctx)
+SPIDERCRANE4_JSC_FIXED_PRODUCT int32_t spidercrane4_jsc_fixed_mulr_sat(int32_t a, int32_t b, int s, spidercrane4_jsc_fixed_fix_ctx_t *ctx)
 {
     uint32_t hi, lo;
+    if (s >= 17) {
+        int32_t top = spidercrane4_jsc_fixed_mul_top(a, b, &lo);
+        return spidercrane4_jsc_fixed_top_sat(top, lo, s, ctx);
+    }
     spidercrane4_jsc_fixed_mul_words(a, b, &hi, &lo);
     return spidercrane4_jsc_fixed_words_sat(hi, lo, s, ctx);
 }
 
-static inline int32_t spidercrane4_jsc_fixed_sqr(int32_t a, int s)
+SPIDERCRANE4_JSC_FIXED_PRODUCT int32_t spidercrane4_jsc_fixed_sqr(int32_t a, int s)
 {
     uint32_t hi, lo;
+    if (s >= 17) {
+        int32_t top = spidercrane4_jsc_fixed_sqr_top(a, &lo);
+        return spidercrane4_jsc_fixed_top_round(top, lo, s);
+    }
     spidercrane4_jsc_fixed_sqr_words(a, &hi, &lo);
     return spidercrane4_jsc_fixed_words_round(hi, lo, s);
 }
 
-static inline int32_t spidercrane4_jsc_fixed_sqr_sat(int32_t a, int s, spidercrane4_jsc_fixed_fix_ctx_t *ctx)
+SPIDERCRANE4_JSC_FIXED_PRODUCT int32_t spidercrane4_jsc_fixed_sqr_sat(int32_t a, int s, spidercrane4_jsc_fixed_fix_ctx_t *ctx)
 {
     uint32_t hi, lo;
+    if (s >= 17) {
+        int32_t top = spidercrane4_jsc_fixed_sqr_top(a, &lo);
+        return spidercrane4_jsc_fixed_top_sat(top, lo, s, ctx);
+    }
     spidercrane4_jsc_fixed_sqr_words(a, &hi, &lo);
     return spidercrane4_jsc_fixed_words_sat(hi, lo, s, ctx);
 }
