@@ -6,8 +6,8 @@
   scenario's closed loop and timed in alternation; the median over the repetitions, with the
   spread (lowest and highest), and the ratio ours / CasADi (below 1: faster); for double and
   float also the same step rendered without its safety contract (the parameter hash, the
-  finiteness of measurement and result), against CasADi in a run of its own: what the
-  contract costs.
+  finiteness of measurement and result), timed in the same alternation: what the contract
+  costs.
 - **m0**: exact instruction counts on the emulated Cortex-M0 (``jetgen.count``), worst and
   mean over the recorded samples of every scenario a robot or crane controller runs, fixed
   and float, with CasADi's float C of the same step on the same firmware.
@@ -101,23 +101,34 @@ def x86(system_name: str, controller: str, variant: str, scenario: str, work: Pa
         XQ, RQ, ZQ, PQ = fixed_fields(model, system, ctrl, X, Rf, Z, P)
         context.update(xq=c_rows(XQ), rq=c_rows(RQ), zq=c_rows(ZQ),
                        pq=", ".join(c_literal(v) for v in PQ) or "0")
+    # What the safety contract costs (double and float): the same step rendered without it
+    # (the parameter hash, the finiteness of measurement and result), its symbols renamed,
+    # timed in the same alternation as ours and CasADi's.
+    bare = not fixed
+    context["bare"] = bare
     main = work / "bench_main.c"
     main.write_text(_environment().get_template("bench_main.c.j2").render(context))
     gen_dir = Path(generated or default_out(system_name, controller, variant))
     source = f"{prefix_of(system, controller, variant)}.c"
-
-    def timed(where: Path, binary: Path) -> list[tuple[float, ...]]:
-        subprocess.run(["cc", *CFLAGS, f"-I{where}", f"-I{work}", str(main), str(where / source),
-                        str(work / f"{casadi_name}.c"), "-lm", "-o", str(binary)],
-                       check=True)  # fmt: skip
-        lines = subprocess.run([str(binary)], check=True, capture_output=True,
-                               text=True).stdout.splitlines()  # fmt: skip
-        return [tuple(float(v) for v in line.split()) for line in lines
-                if not line.startswith("sink")]  # fmt: skip
-
-    times = timed(gen_dir, work / "bench")
+    objects = [str(gen_dir / source), str(work / f"{casadi_name}.c")]
+    if bare:
+        where = work / "without_contract"
+        where.mkdir(exist_ok=True)
+        for name, text in render(model, contract=False).items():
+            (where / name).write_text(text)
+        renamed = [f"-D{model.prefix}_{f}=bare_{model.prefix}_{f}" for f in ("init", "reset",
+                                                                             "step")]
+        subprocess.run(["cc", *CFLAGS, *renamed, f"-I{where}", "-c", str(where / source),
+                        "-o", str(work / "without_contract.o")], check=True)  # fmt: skip
+        objects.append(str(work / "without_contract.o"))
+    binary = work / "bench"
+    subprocess.run(["cc", *CFLAGS, f"-I{gen_dir}", f"-I{work}", str(main), *objects, "-lm",
+                    "-o", str(binary)], check=True)  # fmt: skip
+    lines = subprocess.run([str(binary)], check=True, capture_output=True,
+                           text=True).stdout.splitlines()  # fmt: skip
+    times = [tuple(float(v) for v in line.split()) for line in lines if not line.startswith("sink")]
     ours, theirs = [t[0] for t in times], [t[1] for t in times]
-    ratios = [a / b for a, b in times]
+    ratios = [t[0] / t[1] for t in times]
     row = {"system": system_name, "controller": controller, "variant": variant,
            "scenario": scenario, "ours_ns": statistics.median(ours),
            "ours_spread": [min(ours), max(ours)], "casadi_ns": statistics.median(theirs),
@@ -125,16 +136,9 @@ def x86(system_name: str, controller: str, variant: str, scenario: str, work: Pa
            "ratio": statistics.median(ratios), "ratio_spread": [min(ratios), max(ratios)],
            # the fastest repetition of each: on a shared machine, the least disturbed
            "best_ratio": min(ours) / min(theirs)}  # fmt: skip
-    if not fixed:
-        # What the safety contract costs: the same step rendered without it (the parameter
-        # hash, the finiteness of measurement and result), timed against CasADi again.
-        bare = work / "without_contract"
-        bare.mkdir(exist_ok=True)
-        for name, text in render(model, contract=False).items():
-            (bare / name).write_text(text)
-        times = timed(bare, work / "bench_without_contract")
-        row["without_contract_ns"] = statistics.median(t[0] for t in times)
-        row["without_contract_ratio"] = statistics.median(a / b for a, b in times)
+    if bare:
+        row["without_contract_ns"] = statistics.median(t[2] for t in times)
+        row["without_contract_ratio"] = statistics.median(t[2] / t[1] for t in times)
     return row
 
 
@@ -315,8 +319,8 @@ def markdown(report: dict) -> str:
                 "of the repetitions' ratios, and that of the fastest repetitions; CasADi in "
                 "double for the fixed variant.", "",
                 "The last column is the same step without its safety contract (the parameter "
-                "hash, the finiteness of measurement and result), against CasADi in a run of "
-                "its own: what the contract costs.", "",
+                "hash, the finiteness of measurement and result), timed in the same "
+                "alternation, and its ratio to CasADi: what the contract costs.", "",
                 "| controller | variant | ours ns | CasADi ns | ratio | fastest / fastest "
                 "| without the contract |",
                 "|---|---|---|---|---|---|---|"]  # fmt: skip
