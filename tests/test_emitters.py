@@ -362,21 +362,55 @@ def test_the_fixed_emitter_is_within_its_documented_error_where_the_ranges_hold_
 
 
 def test_divisions_by_one_divisor_share_its_reciprocal_within_the_documented_error(tmp_path):
-    """a / d, b / d and c / d with d = 2 + a b: one quotient loop (the reciprocal, to 26 bits)
+    """a / d, b / d and c / d with d = 20 + a b: one quotient loop (the reciprocal, to 26 bits)
     and three products, each result within its documented error where the recording holds,
-    and flagged, never wrong, beyond it (d = 0 included: DIV_BY_ZERO)."""
-    d = 2.0 + _A * _B
+    and flagged, never wrong, beyond it; at d = 0 (a = 4, b = -5, beyond the recording) the
+    step flags the division by zero."""
+    d = 20.0 + _A * _B
     expr = _A / d + _B / d + _C / d
     rng = np.random.default_rng(5)
-    step = FixedStep(expr, [0.75, 0.75, 60.0], _points(rng, [0.75, 0.75, 60.0], 48), tmp_path)
+    ranges = [4.0, 4.0, 60.0]
+    step = FixedStep(expr, ranges, _points(rng, ranges, 48), tmp_path)
     assert "\n".join(step.body.lines).count("_divr(") == 1, step.body.lines
     assert len(step.emitter.reciprocals) == 1
     wide = step.quantized(_points(rng, step.capacity(), 64))
-    for point in [*step.recording, *wide, [1.0, -2.0, 3.0]]:
+    for point in [*step.recording, *wide]:
         verdict, got, exact, bound = step.judge(point)
         assert verdict != "outside", (list(point), got, exact, bound)
         if any(np.array_equal(point, r) for r in step.recording):
             assert verdict == "within" and bound < 1e-4, (list(point), got, exact, bound)
+    zero = [4.0, -5.0, 3.0]
+    assert list(step.quantized(np.array([zero]))[0]) == zero  # held exactly: d is 0
+    assert step(zero)[1], "a division by zero not flagged"
+
+
+def test_a_shared_reciprocal_of_a_parameter_is_the_steps_and_no_floor_reads_a_product(tmp_path):
+    """A divisor of the parameters alone: its reciprocal is computed by the step under the
+    divisions' guard, not by init, which computes what it derives unguarded (c = 0 in a
+    branch not taken must not fail it) and whose saturation is not the step's to flag.  And
+    a quotient that a floor reads stays a division, exactly rounded (a product one unit low
+    would turn a whole quotient's floor)."""
+    rng = np.random.default_rng(6)
+    ranges = [4.0, 4.0, 60.0]
+    recording = _points(rng, ranges, 48)
+    recording[:, 2] = np.where(np.abs(recording[:, 2]) < 1.0, 30.0, recording[:, 2])
+    guarded = ca.if_else(_C > 0.5, _A / _C + _B / _C + _A * _B / _C, _A + _B)
+    step = FixedStep(guarded, ranges, recording, tmp_path)
+    assert len(step.emitter.reciprocals) == 1
+    assert "_divr(" not in "\n".join(step.body.init_lines), step.body.init_lines
+    assert "\n".join(step.body.lines).count("_divr(") == 1, step.body.lines
+    got, flagged = step([1.0, 2.0, 0.0])  # the branch not taken divides by 0
+    assert (got, flagged) == (3.0, False)
+    for point in [*step.recording, [1.0, 2.0, 1e-3]]:  # 1 / 0.001: beyond the recording
+        verdict, got, exact, bound = step.judge(point)
+        assert verdict != "outside", (list(point), got, exact, bound)
+    d = 20.0 + _A * _B
+    floored = FixedStep(ca.floor(_A / d) + ca.floor(_C / d) + ca.floor((_A + _C) / d), ranges,
+                        recording, tmp_path)  # fmt: skip
+    assert not floored.emitter.reciprocals
+    assert "\n".join(floored.body.lines).count("_divr(") == 3, floored.body.lines
+    shared = FixedStep(_A / d + _C / d + (_A + _C) / d, ranges, recording, tmp_path)
+    assert len(shared.emitter.reciprocals) == 1  # the same divisions, read by no floor
 
 
 def test_a_whole_number_beside_a_fraction_keeps_the_fraction_in_atan2(tmp_path):

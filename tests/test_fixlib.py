@@ -425,7 +425,7 @@ def test_products_next_to_the_edge_of_int32_round_and_saturate_exactly(fx):
                 b = int(rng.integers(2**16, 2**31 - 1)) * int(rng.choice([-1, 1]))
                 centre = round(target * 2**s / b)
                 for a in range(centre - 2, centre + 3):
-                    if not -(2**31) < a < 2**31:
+                    if not -(2**31) <= a < 2**31:
                         continue
                     exact = rounded(a * b, s)
                     want = max(-(2**31) + 1, min(2**31 - 1, exact))
@@ -434,6 +434,10 @@ def test_products_next_to_the_edge_of_int32_round_and_saturate_exactly(fx):
                     assert fx.w_sat() == before + (exact != want), (a, b, s)
                     if abs(exact) < 2**31 - 1:
                         assert fx.w_mulr(a, b, s) == exact, (a, b, s)
+        for a in (-(2**31), 2**31 - 1):  # the extremes, against the extremes
+            for b in (-(2**31), -(2**16) - 1, -1, 1, 2**16, 2**31 - 1):
+                exact = rounded(a * b, s)
+                assert fx.w_mulr_sat(a, b, s) == max(-(2**31) + 1, min(2**31 - 1, exact)), (a, b, s)
         if s > 15:
             continue
         for target in (2**31 - 1, 2**31, -(2**31) + 1, -(2**31)):  # a 16-bit factor

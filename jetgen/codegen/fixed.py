@@ -32,10 +32,10 @@ def cordic_gain(steps: int = CORDIC_STEPS) -> float:
 
 
 # A step with this many 32x32-bit product sites has them inlined (fixlib.h.j2): measured on
-# the M0, 6-9 % fewer instructions in the overhead crane's steps (55 and 93 sites), 0.5 % more
+# the M0, 8-9 % fewer instructions in the overhead crane's steps (55 and 37 sites), 0.5 % more
 # in the robot's (7-12 sites, which GCC inlines where it pays), and in SpiderCrane's (545 and
-# 1042 sites) 24 % fewer, but its step's flash would grow from 46 KB to 100 KB (jsc) and
-# from 43 KB to 156 KB (dfl).
+# 938 sites) 23-24 % fewer, but its step's flash would grow from 45 KB to 100 KB (jsc) and
+# from 41 KB to 156 KB (dfl).
 PRODUCT_SITES_INLINED = range(24, 129)
 PRODUCT_CALL = re.compile(r"_(?:mulr|mulr_sat|sqr|sqr_sat)\(")
 

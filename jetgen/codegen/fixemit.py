@@ -610,6 +610,7 @@ SLACK = 8  # integer units kept free above a proven bound: the rounding of the n
 DIV_BITS = 18  # quotient bits of a division (its format keeps this many, not 31)
 RECIP_BITS = 26  # bits of a reciprocal that several divisions share
 SHARED_DIVISIONS = 3  # divisions of one divisor (under one guard) that share its reciprocal
+DISCONTINUOUS = BOOLEAN | {ca.OP_FLOOR, ca.OP_SIGN}  # users that read a value's exact side
 SQRT_BITS = 20  # result bits a square root aims for (16 + k iterations)
 ATAN2_ERROR = 1e-4  # CORDIC error bound, rad: widens atan2's interval
 MAGNITUDE_RELATIVE = 2e-6  # the CORDIC magnitude's relative error (and 4 units of its format)
@@ -689,13 +690,25 @@ class ProvenEmitter:
         """Divisions by one divisor, SHARED_DIVISIONS or more under one guard, become products
         with its reciprocal, computed once to RECIP_BITS bits: on the Cortex-M0 a quotient
         loop of DIV_BITS bits costs about 130 instructions, a 32x32 product 30 to 45.  A
-        division is left alone where the reciprocal's format would cost its quotient bits:
-        where |a| / |d| on the recording reaches beyond 2^(RECIP_BITS - DIV_BITS) times the
-        largest |a / d| (``least``: each instruction's least nonzero |value| recorded)."""
+        division is left alone
+        - where the reciprocal's format would cost its quotient bits: where |a| / |d| on the
+          recording reaches beyond 2^(RECIP_BITS - DIV_BITS) times the largest |a / d|
+          (``least``: each instruction's least nonzero |value| recorded);
+        - where a floor, a comparison or a condition reads it: the product is within its
+          error of the quotient but not exactly rounded, and a whole quotient one unit low
+          turns a floor or a comparison.
+        A reciprocal of the parameters alone is computed by the step, not by init (see
+        ``hoisted``)."""
         from . import fixir
 
         nodes = self.graph.nodes
         room = 2.0 ** (RECIP_BITS - DIV_BITS)
+
+        def read_as_condition(u: int) -> bool:
+            return any(nodes[w].op in DISCONTINUOUS or (
+                nodes[w].op in (SELECT, ca.OP_IF_ELSE_ZERO) and nodes[w].args[0] == u)
+                for w in nodes[u].users)  # fmt: skip
+
         by_guard: dict[int, dict] = {}
         for u in sorted(self.graph.live()):
             n = nodes[u]
@@ -705,6 +718,8 @@ class ProvenEmitter:
             if min(a.k, d.k, n.k) < 0 or least[d.k] <= 0 or self.observed[n.k] <= 0:
                 continue
             if self.observed[a.k] / least[d.k] > room * self.observed[n.k]:
+                continue
+            if read_as_condition(u):
                 continue
             by_guard.setdefault(n.args[1], {}).setdefault(n.guard, []).append(u)
         divisions = {d: sorted(u for users in groups.values() if len(users) >= SHARED_DIVISIONS
@@ -1224,21 +1239,34 @@ class ProvenEmitter:
             raise JetgenError("fixed point: internal error, a square root needs > 28 iterations")
         return f"{p}_sqrtr({u}, {e // 2})"
 
-    def hoisted(self) -> list[int]:
-        """Nodes of the parameters alone (and constants) that the step reads, where computing
-        them costs a product, a quotient, a root or a CORDIC: init computes them once."""
-        nodes, live = self.graph.nodes, self.graph.live()
+    def invariant(self) -> set[int]:
+        """The live nodes of the parameters alone (and constants)."""
+        nodes = self.graph.nodes
         invariant: set[int] = set()
-        for i in sorted(live):
+        for i in sorted(self.graph.live()):
             n = nodes[i]
             if n.op == ca.OP_CONST or (n.op == ca.OP_INPUT and n.where[0] == PARAMS):
                 invariant.add(i)
             elif n.op != ca.OP_INPUT and all(a in invariant for a in n.args):
                 invariant.add(i)
+        return invariant
+
+    def hoisted(self) -> list[int]:
+        """Nodes of the parameters alone (and constants) that the step reads, where computing
+        them costs a product, a quotient, a root or a CORDIC: init computes them once.  Not a
+        shared reciprocal, nor what is computed from one: the divisions it stands for were
+        the step's, under their guard, with their flags (init computes what it derives
+        unguarded, so a zero divisor of a branch not taken would fail it, and a saturation
+        there is not the step's SATURATED)."""
+        nodes, live = self.graph.nodes, self.graph.live()
+        invariant = self.invariant()
         costly: set[int] = set()
+        stepped: set[int] = set()  # a shared reciprocal and what depends on it
         for i in sorted(invariant):
             n = nodes[i]
-            if n.op in EXPENSIVE or any(a in costly for a in n.args):
+            if i in self.reciprocals or any(a in stepped for a in n.args):
+                stepped.add(i)
+            elif n.op in EXPENSIVE or any(a in costly for a in n.args):
                 costly.add(i)
         read = set(self.graph.outputs_of)  # what the step reads: arguments and conditions
         for i in live - invariant:
