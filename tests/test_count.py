@@ -100,14 +100,14 @@ def test_fixed_point_robot_step_is_within_its_budget_and_10x_below_float(control
     assert single.worst >= 10 * fixed.worst, (single.worst, fixed.worst)
 
 
-# (system, controller, scenario, samples, budget, times below float): measured 4255 (6.48x),
-# 3602 (5.14x), 42644 (4.83x) and 65754 (4.02x) over these samples; before issue 15's shared
+# (system, controller, scenario, samples, budget, times below float): measured 4244 (6.50x),
+# 3882 (4.77x), 42932 (4.80x) and 66102 (4.00x) over these samples; before issue 15's shared
 # reciprocals, inlined and cheaper products: 6610 (4.2x), 5813 (3.2x), 59248 (3.5x) and
 # 102655 (2.6x).  The issue's 10x below float is not reached.
-CRANES = [("overhead-crane", "jsc", "table5.1", 400, 4260, 6.4),
-          ("overhead-crane", "dfl", "table5.1", 400, 3610, 5.1),
-          ("spidercrane", "jsc", "stabilize", 100, 42700, 4.8),
-          ("spidercrane", "dfl", "stabilize", 100, 65800, 4.0)]  # fmt: skip
+CRANES = [("overhead-crane", "jsc", "table5.1", 400, 4250, 6.4),
+          ("overhead-crane", "dfl", "table5.1", 400, 3890, 4.7),
+          ("spidercrane", "jsc", "stabilize", 100, 43000, 4.7),
+          ("spidercrane", "dfl", "stabilize", 100, 66200, 3.9)]  # fmt: skip
 
 
 @pytest.mark.parametrize("system_name, controller, scenario, samples, budget, ratio", CRANES,

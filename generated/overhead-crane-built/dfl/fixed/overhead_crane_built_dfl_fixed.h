@@ -129,10 +129,9 @@ typedef struct {
     int32_t lam;
     int32_t dlam;
     int32_t started;
-    int32_t derived_0; /* a function of the parameters alone, Q7.24: set by init and reset */
-    int32_t derived_1; /* a function of the parameters alone, Q2.29: set by init and reset */
-    int32_t derived_2; /* a function of the parameters alone, Q1.30: set by init and reset */
-    int32_t derived_3; /* a function of the parameters alone, Q7.24: set by init and reset */
+    int32_t derived_0; /* a function of the parameters alone, Q2.29: set by init and reset */
+    int32_t derived_1; /* a function of the parameters alone, Q1.30: set by init and reset */
+    int32_t derived_2; /* a function of the parameters alone, Q7.24: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
     uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } overhead_crane_built_dfl_fixed_state_t;

@@ -73,11 +73,8 @@ int overhead_crane_dfl_fixed_init(overhead_crane_dfl_fixed_state_t *s, const ove
     /* the values of the parameters alone that the step reads, computed here once */
     overhead_crane_dfl_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
     int32_t v11;
-    int32_t v12;
     int32_t v13;
     int32_t v14;
-    int32_t v34;
-    int32_t v35;
     if (!overhead_crane_dfl_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
         return OVERHEAD_CRANE_DFL_FIXED_BAD_PARAMS;
@@ -87,14 +84,9 @@ int overhead_crane_dfl_fixed_init(overhead_crane_dfl_fixed_state_t *s, const ove
     s->started = p->started_0;
     s->saturations = 0u;
     v11 = p->m;
-    v12 = overhead_crane_dfl_fixed_divr(1, v11, 36, 33554432, 26, &ctx);
     v13 = p->g;
     v14 = overhead_crane_dfl_fixed_mul16_sat(v13, v11, 13, &ctx);
-    v34 = p->m01;
-    v35 = overhead_crane_dfl_fixed_divr(1, v34, 36, 33554432, 26, &ctx);
-    s->derived_0 = v12;
-    s->derived_1 = v14;
-    s->derived_2 = v35;
+    s->derived_0 = v14;
     s->saturations = ctx.saturations;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
@@ -118,6 +110,7 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     int32_t v2;
     int32_t v3;
     int32_t v4;
+    int32_t v11;
     int32_t v12;
     int32_t v13;
     int32_t v14;
@@ -133,6 +126,7 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     int32_t v30;
     int32_t v31;
     int32_t v32;
+    int32_t v34;
     int32_t v35;
     int32_t v42;
     int32_t v43;
@@ -279,10 +273,6 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     int32_t st_[1];
     int status;
     if (overhead_crane_dfl_fixed_params_hash(p) != s->guard /* a failed init, or p changed since */
-        || s->derived_0 < -33554436 /* what init derived, in the range step relies on */
-        || s->derived_0 > 33554436
-        || s->derived_2 < -33554436 /* what init derived, in the range step relies on */
-        || s->derived_2 > 33554436
         ) {
         out->T1 = 0;
         out->T2 = 0;
@@ -293,9 +283,10 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     v2 = m->dx1;
     v3 = m->dL1;
     v4 = overhead_crane_dfl_fixed_adds(overhead_crane_dfl_fixed_rnd(v2, 2), v3, &ctx);
-    v12 = s->derived_0;
+    v11 = p->m;
+    v12 = overhead_crane_dfl_fixed_divr(1, v11, 36, 33554432, 26, &ctx);
     v13 = p->g;
-    v14 = s->derived_1;
+    v14 = s->derived_0;
     v15 = m->x2;
     v16 = p->x2_min;
     v17 = overhead_crane_dfl_fixed_rnd((v16 == INT32_MIN ? INT32_MAX : -v16), 4);
@@ -308,7 +299,8 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     v30 = overhead_crane_dfl_fixed_adds(overhead_crane_dfl_fixed_rnd(v25, 2), v29, &ctx);
     v31 = overhead_crane_dfl_fixed_shl_sat(overhead_crane_dfl_fixed_subs(v30, ((v23) * 32768), &ctx), 1, &ctx);
     v32 = overhead_crane_dfl_fixed_subs(overhead_crane_dfl_fixed_rnd(v26, 2), v31, &ctx);
-    v35 = s->derived_2;
+    v34 = p->m01;
+    v35 = overhead_crane_dfl_fixed_divr(1, v34, 36, 33554432, 26, &ctx);
     v42 = m->d4x1_ref;
     v43 = p->k1;
     v44 = m->x1_ref;

@@ -89,8 +89,6 @@ int overhead_crane_jsc_fixed_init(overhead_crane_jsc_fixed_state_t *s, const ove
     int32_t v43;
     int32_t v50;
     int32_t v51;
-    int32_t v54;
-    int32_t v55;
     int32_t v86;
     if (!overhead_crane_jsc_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
@@ -106,13 +104,10 @@ int overhead_crane_jsc_fixed_init(overhead_crane_jsc_fixed_state_t *s, const ove
     v43 = overhead_crane_jsc_fixed_divr(1610612736, v42, 13, 196608, 18, &ctx);
     v50 = overhead_crane_jsc_fixed_shl_sat((v29 * v29), 2, &ctx);
     v51 = overhead_crane_jsc_fixed_sqr(v50, 42);
-    v54 = overhead_crane_jsc_fixed_mul16u_sat(v50, 49152u, 15, &ctx);
-    v55 = overhead_crane_jsc_fixed_divr(1, v54, 52, 44739243, 26, &ctx);
     v86 = overhead_crane_jsc_fixed_mul16(357913941, v29, 23);
     s->derived_0 = v43;
     s->derived_1 = v51;
-    s->derived_2 = v55;
-    s->derived_3 = v86;
+    s->derived_2 = v86;
     s->saturations = ctx.saturations;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
@@ -229,8 +224,10 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     int32_t v47 = 0;
     int32_t v48 = 0;
     int32_t v49 = 0;
+    int32_t v50 = 0;
     int32_t v51 = 0;
     int32_t v52 = 0;
+    int32_t v54 = 0;
     int32_t v55 = 0;
     int32_t v56 = 0;
     int32_t v57 = 0;
@@ -380,10 +377,8 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
         || s->derived_0 > 196612
         || s->derived_1 < -4 /* what init derived, in the range step relies on */
         || s->derived_1 > 1048580
-        || s->derived_2 < -44739247 /* what init derived, in the range step relies on */
-        || s->derived_2 > 44739247
-        || s->derived_3 < -1398106 /* what init derived, in the range step relies on */
-        || s->derived_3 > 1398106
+        || s->derived_2 < -1398106 /* what init derived, in the range step relies on */
+        || s->derived_2 > 1398106
         ) {
         out->T1 = 0;
         out->T2 = 0;
@@ -490,9 +485,11 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
         v47 = overhead_crane_jsc_fixed_mul16u(v44, 32768u, 19);
         v48 = overhead_crane_jsc_fixed_sqr_sat(v33, 29, &ctx);
         v49 = overhead_crane_jsc_fixed_sqr_sat(v48, 28, &ctx);
+        v50 = overhead_crane_jsc_fixed_shl_sat((v29 * v29), 2, &ctx);
         v51 = s->derived_1;
         v52 = overhead_crane_jsc_fixed_subs(v49, v51, &ctx);
-        v55 = s->derived_2;
+        v54 = overhead_crane_jsc_fixed_mul16u_sat(v50, 49152u, 15, &ctx);
+        v55 = overhead_crane_jsc_fixed_divr(1, v54, 52, 44739243, 26, &ctx);
         v56 = overhead_crane_jsc_fixed_mulr_sat(v52, v55, 23, &ctx);
         v57 = overhead_crane_jsc_fixed_subs(v47, v56, &ctx);
         v58 = overhead_crane_jsc_fixed_mul16_sat(v32, v29, 13, &ctx);
@@ -504,7 +501,7 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
         v83 = overhead_crane_jsc_fixed_mulr_sat(v81, v82, 28, &ctx);
         v84 = overhead_crane_jsc_fixed_mulr_sat(v83, v55, 23, &ctx);
         v85 = overhead_crane_jsc_fixed_subs(overhead_crane_jsc_fixed_rnd(v32, 5), v84, &ctx);
-        v86 = s->derived_3;
+        v86 = s->derived_2;
         v87 = overhead_crane_jsc_fixed_subs(v85, v86, &ctx);
         v88 = overhead_crane_jsc_fixed_mulr_sat(v87, v43, 16, &ctx);
         v112 = overhead_crane_jsc_fixed_mul16u_sat(v33, 32768u, 15, &ctx);

@@ -114,7 +114,7 @@ static inline int32_t overhead_crane_jsc_fixed_to_q(int32_t value, int src, int 
     return (int32_t)v;
 }
 #define OVERHEAD_CRANE_JSC_FIXED_N_INPUTS 2
-#define OVERHEAD_CRANE_JSC_FIXED_WORK_SIZE 240 /* int32_t work variables, locals of step() */
+#define OVERHEAD_CRANE_JSC_FIXED_WORK_SIZE 242 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t l; /* distance of the trolley's motor from the origin (5.1) */
@@ -145,8 +145,7 @@ typedef struct {
     int32_t dchi2;
     int32_t derived_0; /* a function of the parameters alone, Q15.16: set by init and reset */
     int32_t derived_1; /* a function of the parameters alone, Q17.14: set by init and reset */
-    int32_t derived_2; /* a function of the parameters alone, Q4.27: set by init and reset */
-    int32_t derived_3; /* a function of the parameters alone, Q11.20: set by init and reset */
+    int32_t derived_2; /* a function of the parameters alone, Q11.20: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
     uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } overhead_crane_jsc_fixed_state_t;

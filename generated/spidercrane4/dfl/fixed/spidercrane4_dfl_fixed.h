@@ -156,12 +156,11 @@ typedef struct {
     int32_t dlam;
     int32_t started;
     int32_t derived_0; /* a function of the parameters alone, Q7.24: set by init and reset */
-    int32_t derived_1; /* a function of the parameters alone, Q7.24: set by init and reset */
+    int32_t derived_1; /* a function of the parameters alone, Q2.29: set by init and reset */
     int32_t derived_2; /* a function of the parameters alone, Q2.29: set by init and reset */
     int32_t derived_3; /* a function of the parameters alone, Q2.29: set by init and reset */
     int32_t derived_4; /* a function of the parameters alone, Q2.29: set by init and reset */
-    int32_t derived_5; /* a function of the parameters alone, Q2.29: set by init and reset */
-    int32_t derived_6; /* a function of the parameters alone, Q5.26: set by init and reset */
+    int32_t derived_5; /* a function of the parameters alone, Q5.26: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
     uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } spidercrane4_dfl_fixed_state_t;

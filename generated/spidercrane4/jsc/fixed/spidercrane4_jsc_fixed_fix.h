@@ -309,7 +309,7 @@ typedef char spidercrane4_jsc_fixed_modular_conversion_check[(int32_t)0xFFFFFFFF
 /* The 32x32-bit products below (mulr, sqr, mulr_sat, sqr_sat), at 463 sites in this step,
  * are left to the compiler: forced inline they would cost a step with few
  * sites (the robot's 7-12) a few instructions in spills, and one with more than 128 its
- * flash (SpiderCrane's step would take 100 KB instead of 46 KB). */
+ * flash (SpiderCrane's step would take 100 KB instead of 45 KB). */
 #define SPIDERCRANE4_JSC_FIXED_PRODUCT static inline
 
 /* a * c in 32 bits for a constant c, proven to fit by the caller. */

@@ -309,7 +309,7 @@ typedef char unicycle_jsc_switching_fixed_modular_conversion_check[(int32_t)0xFF
 /* The 32x32-bit products below (mulr, sqr, mulr_sat, sqr_sat), at 12 sites in this step,
  * are left to the compiler: forced inline they would cost a step with few
  * sites (the robot's 7-12) a few instructions in spills, and one with more than 128 its
- * flash (SpiderCrane's step would take 100 KB instead of 46 KB). */
+ * flash (SpiderCrane's step would take 100 KB instead of 45 KB). */
 #define UNICYCLE_JSC_SWITCHING_FIXED_PRODUCT static inline
 
 /* a * c in 32 bits for a constant c, proven to fit by the caller. */
