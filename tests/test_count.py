@@ -87,19 +87,6 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
 ROBOT_BUDGET = {"jsc": 1350, "jsc-direct": 1130, "jsc-switching": 1600, "dfl": 1090}
 
 
-@pytest.mark.parametrize("controller, scenario", ROBOT)
-def test_fixed_point_robot_step_is_within_its_budget_and_10x_below_float(controller, scenario):
-    """The budget on the Cortex-M0 (ROBOT_BUDGET) in the worst step, and at least 10x fewer
-    instructions than the float build of the same controller, counted in the same firmware over
-    the same recorded inputs.  Issue 5 set 1500; the output stage of issue 14 (the limits on
-    u1 and u2 with LIMITED, and INPUT_RANGE on eight measurements) costs 105-133 instructions
-    a step; issue 15's cheaper products took 25-50 off again."""
-    fixed = count("unicycle", controller, "fixed", scenario, samples=2001)
-    single = count("unicycle", controller, "float", scenario, samples=2001)
-    assert fixed.worst <= ROBOT_BUDGET[controller], fixed.worst
-    assert single.worst >= 10 * fixed.worst, (single.worst, fixed.worst)
-
-
 # (system, controller, scenario, samples, budget, times below float): measured 4244 (6.50x),
 # 3882 (4.77x), 42932 (4.80x) and 66102 (4.00x) over these samples; before issue 15's shared
 # reciprocals, inlined and cheaper products: 6610 (4.2x), 5813 (3.2x), 59248 (3.5x) and
@@ -110,12 +97,20 @@ CRANES = [("overhead-crane", "jsc", "table5.1", 400, 4250, 6.4),
           ("spidercrane", "dfl", "stabilize", 100, 66200, 3.9)]  # fmt: skip
 
 
-@pytest.mark.parametrize("system_name, controller, scenario, samples, budget, ratio", CRANES,
-                         ids=[f"{s}-{c}" for s, c, *_ in CRANES])  # fmt: skip
-def test_fixed_point_crane_steps_are_within_their_budget_and_below_float(
+# Every robot row: its controller's budget, at least 10x below float, over 2001 samples.
+BUDGETS = [("unicycle", controller, scenario, 2001, ROBOT_BUDGET[controller], 10)
+           for controller, scenario in ROBOT] + CRANES
+
+
+@pytest.mark.parametrize("system_name, controller, scenario, samples, budget, ratio", BUDGETS,
+                         ids=[f"{s}-{c}-{sc}" for s, c, sc, *_ in BUDGETS])  # fmt: skip
+def test_fixed_point_step_is_within_its_budget_and_below_its_float_build(
         system_name, controller, scenario, samples, budget, ratio):  # fmt: skip
-    """The cranes' fixed-point steps on the Cortex-M0: within their budget, and that many
-    times below the float build of the same step over the same recorded inputs."""
+    """The budget on the Cortex-M0 in the worst step, and that many times fewer instructions
+    than the float build of the same step, counted in the same firmware over the same recorded
+    inputs.  The robot: issue 5 set 1500; the output stage of issue 14 (the limits on u1 and
+    u2 with LIMITED, and INPUT_RANGE on eight measurements) costs 105-133 instructions a step;
+    issue 15's cheaper products took 25-50 off again."""
     fixed = count(system_name, controller, "fixed", scenario, samples=samples)
     single = count(system_name, controller, "float", scenario, samples=samples)
     assert fixed.worst <= budget, fixed.worst

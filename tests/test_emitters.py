@@ -232,7 +232,7 @@ class FixedStep:
         seen = seen[np.isfinite(seen)]
         f_out = frac_for(float(np.max(seen)) if seen.size else 0.0)
         input_fracs = [self.fracs[:2], [], [], self.fracs[2:]]
-        observed, least = observed_ranges(self.fun, args, least=True)
+        observed, least = observed_ranges(self.fun, args)
         # a value beyond 2^31 / HEADROOM on the recording has no 32-bit format to be held in
         # (a controller for such numbers is a float one): not the case under test
         if float(np.max(observed, initial=0.0)) * HEADROOM >= 2.0**31:

@@ -419,42 +419,41 @@ def test_products_next_to_the_edge_of_int32_round_and_saturate_exactly(fx):
     with a 16-bit factor, below 16): where random operands almost never land, and where the
     saturation bounds must be exact."""
     rng = np.random.default_rng(27)
+
+    def saturating(product, a, b, s):  # rounded and saturated to +-INT32_MAX, counted
+        exact = rounded(a * b, s)
+        want = max(-(2**31) + 1, min(2**31 - 1, exact))
+        before = fx.w_sat()
+        assert product(a, b, s) == want, (product, a, b, s)
+        assert fx.w_sat() == before + (exact != want), (product, a, b, s)
+        return exact
+
+    def near(target, b, s, spread):  # the factors a whose product with b lies near target
+        centre = round(target * 2**s / b)
+        return [a for a in range(centre - spread, centre + spread + 1) if -(2**31) <= a < 2**31]
+
+    edges = (2**31 - 1, 2**31, -(2**31) + 1, -(2**31))
     for s in range(1, 63):
-        for target in (2**31 - 1, 2**31, -(2**31) + 1, -(2**31)):
+        for target in edges:
             for _ in range(12):
                 b = int(rng.integers(2**16, 2**31 - 1)) * int(rng.choice([-1, 1]))
-                centre = round(target * 2**s / b)
-                for a in range(centre - 2, centre + 3):
-                    if not -(2**31) <= a < 2**31:
-                        continue
-                    exact = rounded(a * b, s)
-                    want = max(-(2**31) + 1, min(2**31 - 1, exact))
-                    before = fx.w_sat()
-                    assert fx.w_mulr_sat(a, b, s) == want, (a, b, s)
-                    assert fx.w_sat() == before + (exact != want), (a, b, s)
+                for a in near(target, b, s, 2):
+                    exact = saturating(fx.w_mulr_sat, a, b, s)
                     if abs(exact) < 2**31 - 1:
                         assert fx.w_mulr(a, b, s) == exact, (a, b, s)
         for a in (-(2**31), 2**31 - 1):  # the extremes, against the extremes
             for b in (-(2**31), -(2**16) - 1, -1, 1, 2**16, 2**31 - 1):
-                exact = rounded(a * b, s)
-                assert fx.w_mulr_sat(a, b, s) == max(-(2**31) + 1, min(2**31 - 1, exact)), (a, b, s)
+                saturating(fx.w_mulr_sat, a, b, s)
         if s > 15:
             continue
-        for target in (2**31 - 1, 2**31, -(2**31) + 1, -(2**31)):  # a 16-bit factor
+        for target in edges:  # a 16-bit factor
             for signed, low, high, short in ((True, -(2**15), 2**15, fx.w_mul16_sat),
                                              (False, 1, 2**16 - 1, fx.w_mul16u_sat)):  # fmt: skip
                 for _ in range(12):
                     b = int(rng.integers(max(low, 1), high + 1)) * int(
                         rng.choice([-1, 1]) if signed else 1)  # fmt: skip
-                    centre = round(target * 2**s / b)
-                    for a in range(centre - 3, centre + 4):
-                        if not -(2**31) <= a < 2**31:
-                            continue
-                        exact = rounded(a * b, s)
-                        want = max(-(2**31) + 1, min(2**31 - 1, exact))
-                        before = fx.w_sat()
-                        assert short(a, b, s) == want, (signed, a, b, s)
-                        assert fx.w_sat() == before + (exact != want), (signed, a, b, s)
+                    for a in near(target, b, s, 3):
+                        saturating(short, a, b, s)
 
 
 def test_32_bit_saturating_sums_count_and_never_wrap(fx):

@@ -80,9 +80,10 @@ def _np_ops():
     }
 
 
-def observed_ranges(fun: ca.Function, inputs: Sequence[np.ndarray], least: bool = False):
-    """Largest |value| of every instruction's output over samples (columns of ``inputs``);
-    with ``least``, also the least nonzero |value| (0 where it was always 0), as a pair.
+def observed_ranges(fun: ca.Function,
+                    inputs: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Largest |value| of every instruction's output over samples (columns of ``inputs``),
+    and the least nonzero |value| (0 where it was always 0).
 
     Non-finite values, which only occur in branches that an if_else discards, are
     left out; they saturate in the integer code.
@@ -111,7 +112,7 @@ def observed_ranges(fun: ca.Function, inputs: Sequence[np.ndarray], least: bool 
             largest[k] = float(np.max(np.abs(finite))) if finite.size else 0.0
             nonzero = np.abs(finite[finite != 0])
             smallest[k] = float(np.min(nonzero)) if nonzero.size else 0.0
-    return (largest, smallest) if least else largest
+    return largest, smallest
 
 
 def frac_for(magnitude: float, width: int = 32) -> int:
@@ -590,7 +591,7 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
     else:
         widths = [[16 if n in narrow else 32 for n in names[k]] for k in ("x", "ref", "z", "p")]
         integers = {(2, j) for j, n in enumerate(names["z"]) if n in ctrl.integer_states}
-        largest, least = observed_ranges(fun, args, least=True)
+        largest, least = observed_ranges(fun, args)
         emitter = ProvenEmitter(fun, prefix, largest, input_fracs, output_fracs, widths,
                                 integers, least)  # fmt: skip
         body = emitter.emit(c_inputs, c_outputs)
@@ -722,18 +723,17 @@ class ProvenEmitter:
             if read_as_condition(u):
                 continue
             by_guard.setdefault(n.args[1], {}).setdefault(n.guard, []).append(u)
-        divisions = {d: sorted(u for users in groups.values() if len(users) >= SHARED_DIVISIONS
-                               for u in users)
-                     for d, groups in by_guard.items()}  # fmt: skip
-        divisions = {d: users for d, users in divisions.items() if users}
+        divisions = {}
+        for d, groups in sorted(by_guard.items()):
+            users = sorted(u for same in groups.values() if len(same) >= SHARED_DIVISIONS
+                           for u in same)  # fmt: skip
+            if users:
+                divisions[d] = users
         if not divisions:
             return
-        recorded = {}
-        extra = []
-        for d in sorted(divisions):
-            recorded[d] = len(self.observed) + len(extra)
-            extra.append(1.0 / least[nodes[d].k])
-        self.observed = np.append(self.observed, extra)
+        # each reciprocal's observed range, appended to the instructions'
+        recorded = {d: len(self.observed) + j for j, d in enumerate(divisions)}
+        self.observed = np.append(self.observed, [1.0 / least[nodes[d].k] for d in divisions])
         self.graph, self.reciprocals = fixir.share_reciprocals(self.graph, divisions, recorded)
         fixir.assign_guards(self.graph)
 
