@@ -346,7 +346,7 @@ def test_32_bit_square_root_is_exactly_rounded(fx):
         assert fx.w_sqrtr(u, k) == want, (u, k)
 
 
-def test_cordic_atan2_in_radians_within_the_documented_6_1e_5_rad_over_a_dense_sweep(fx):
+def test_cordic_atan2_in_radians_within_the_documented_8_7e_6_rad_over_a_dense_sweep(fx):
     worst = 0.0
     for r in (1, 37, 2**12, 2**20 + 3, 2**29, 2**31 - 2):
         for t in np.linspace(-np.pi, np.pi, 1001):
@@ -356,9 +356,28 @@ def test_cordic_atan2_in_radians_within_the_documented_6_1e_5_rad_over_a_dense_s
             got = fx.w_atan2r(y, x) / 2**29  # no wrap: the result stays in [-pi, pi] + error
             err = abs(got - np.arctan2(y, x))
             worst = max(worst, err if r > 2**10 else 0.0)  # tiny vectors: their own rounding
-    assert worst < 6.15e-5  # README: 6.1e-5 rad, below the 1e-4 asked; measured 6.10e-5
+    assert worst < 9e-6  # README: 8.7e-6 rad, below the 1e-4 asked; measured 8.63e-6
     assert fx.w_atan2r(0, 0) == 0
     assert abs(fx.w_atan2r(0, -5) / 2**29 - np.pi) < 1e-4  # the negative x axis is +pi
+
+
+def test_the_cordic_reciprocal_table_covers_the_shortest_and_the_longest_normalised_vector(fx):
+    """After the normalisation a vector's length lies in [2^28, 2^29.5): the shortest (one
+    component at 2^28, or 2^29 halved) and the longest (both components just below 2^29, at
+    every scale that normalises onto them) index the reciprocal table's lowest and highest
+    bins.  Under UBSan a read beyond the table aborts; the angle stays within its bound."""
+    import cffi
+
+    mag = cffi.FFI().new("int32_t *")
+    edges = [2**28, 2**28 + 1, 2**29, 2**29 - 1, 2**30 - 1, 2**30, 2**31 - 1]
+    worst = 0.0
+    for a in edges:
+        for b in (0, 1, 2**14, a // 2, a - 1, a):
+            for y, x in ((b, a), (a, b), (-b, a), (a, -b), (-a, -b), (-b, -a), (b, -a), (-a, b)):
+                angle = fx.w_polar(y, x, mag)
+                worst = max(worst, abs(angle / 2**29 - np.arctan2(y, x)))
+                assert abs(mag[0] - np.hypot(x, y) / 2) <= 4 + 2e-6 * np.hypot(x, y), (y, x)
+    assert worst < 9e-6
 
 
 def test_polar_gives_atan2_and_half_the_magnitude_from_one_cordic(fx):

@@ -23,7 +23,25 @@ def atan_q29() -> list[int]:
     return [round(math.atan(2.0**-i) * 2**29) for i in range(16)]
 
 
-CORDIC_STEPS = 15  # rotations of the 32-bit atan2: atan(2^-14) = 6.1e-5 rad left, below 1e-4
+# The 32-bit vectoring (fixlib.h.j2): CORDIC_STEPS rotations leave at most atan(2^-8) = 3.9e-3
+# rad, which one product finishes: atan(y / x) ~ y / x, with 1 / x from a table on x's top
+# bits.  After the normalisation and the rotations x lies in [2^28 K cos(7.8e-3), 2^29.5 K)
+# (K the gain below): table entries RECIP_FIRST..RECIP_LAST of 2^RECIP_SHIFT each cover it
+# with a few entries to spare (tests/test_fixlib.py sweeps the edges).  Nine rotations, not
+# eight: K is then within 7.4e-7 of the 16-bit constant the magnitude is scaled by (eight:
+# 8.4e-6).  Measured: 8.7e-6 rad at worst, against 6.1e-5 for the 15 rotations it replaces.
+CORDIC_STEPS = 9
+RECIP_SHIFT, RECIP_SCALE = 21, 44  # entry j: 2^44 / x at the bin [j 2^21, (j + 1) 2^21)
+RECIP_FIRST, RECIP_LAST = 208, 599
+
+
+def cordic_reciprocals() -> list[int]:
+    """2^RECIP_SCALE / x over each bin of x, at the point that halves the largest relative
+    error across it (2 / (lo + hi)): within 2^RECIP_SHIFT / (2 x) = 2.4e-3 of 1 / x there.
+    Every entry is below 2^16."""
+    w = 2**RECIP_SHIFT
+    return [round(2**RECIP_SCALE * 2 / (j * w + (j + 1) * w))
+            for j in range(RECIP_FIRST, RECIP_LAST + 1)]  # fmt: skip
 
 
 def cordic_gain(steps: int = CORDIC_STEPS) -> float:
@@ -57,4 +75,5 @@ def render_library(prefix: str, products: int = 0) -> str:
         atan_q29=atan_q29(), pi_q29=round(math.pi * 2**29),
         half_inverse_gain=round(2**17 / (2 * cordic_gain())), cordic_steps=CORDIC_STEPS,
         residual=math.atan(2.0 ** (1 - CORDIC_STEPS)), gain=cordic_gain(),
+        cordic_recip=cordic_reciprocals(), recip_first=RECIP_FIRST, recip_shift=RECIP_SHIFT,
     )
