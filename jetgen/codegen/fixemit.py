@@ -1015,7 +1015,11 @@ class ProvenEmitter:
         if op == ca.OP_SQRT:
             return self.root(args[0], fo)
         if op in (ca.OP_SIN, ca.OP_COS):
-            turns = f"{p}_turns({a[0]}, {fa[0]})"
+            if self.binary_angle(args[0]):
+                k, j = self.graph.nodes[args[0]].where
+                turns = f"(uint32_t){self.inputs[k][j]}"
+            else:
+                turns = f"{p}_turns({a[0]}, {fa[0]})"
             if op == ca.OP_COS:
                 turns = f"{turns} + 0x40000000u"
             return self.conv(f"{p}_sin32({turns})", 30, fo, 2**30)
@@ -1033,6 +1037,12 @@ class ProvenEmitter:
             bound = math.ceil(r * 2.0 ** (g - 1)) + 8
             return self.conv(f"{a[0]}m", g - 1, fo, bound)
         raise JetgenError(f"fixed point: {name} has no fixed-point spelling yet")
+
+    def binary_angle(self, j: int) -> bool:
+        """Whether node j is a field that holds a binary angle: a sine or cosine of it reads
+        the field as it is, not through its radians and back (a 64-bit product on the M0)."""
+        node = self.graph.nodes[j]
+        return node.op == ca.OP_INPUT and node.where in self.angles
 
     def principal(self, node, fo: int) -> str:
         """remainder(x, 2 pi): x itself where its interval lies in [-pi, pi] (a binary angle
@@ -1285,6 +1295,9 @@ class ProvenEmitter:
         hoisted = self.hoisted()
         derived = {i: f"derived_{k}" for k, i in enumerate(hoisted)}
         step = self._reached([i for _, i in self.graph.outputs], stop=set(hoisted))
+        # and a binary angle that only sines and cosines read is not read into radians
+        absorbed |= {i for i in step if self.binary_angle(i) and all(
+            nodes[u].op in (ca.OP_SIN, ca.OP_COS) for u in nodes[i].users if u in step)}
         init = self._reached(hoisted, stop=set(), conditions=False)  # all of it, unguarded
         init_order = [i for i in sorted(init) if nodes[i].op != ca.OP_CONST and i not in absorbed]
         # vectorings whose angle nothing reads: a statement, no variable

@@ -171,6 +171,8 @@ class ErrorBound:
             # a negative integer argument gives 0 (and counts a domain error): within the change
             return math.sqrt(a[0]), _sqrt_change(a[0], e[0]) + own
         if op in (ca.OP_SIN, ca.OP_COS):
+            if em.binary_angle(n.args[0]):  # the field's own binary angle: the table alone
+                return _EXACT[op](a), SIN_ERROR + own
             angle = abs(a[0]) * TURNS_ERROR + TURN_UNIT
             return _EXACT[op](a), e[0] + angle + SIN_ERROR + own
         if op == POLAR:
