@@ -646,9 +646,10 @@ class ProvenEmitter:
     """Integer statements on formats chosen from interval bounds (``fixir``).
 
     A value's format is the finer of its observed range's (with headroom) and its
-    proven range's; sums, products and shifts proven to fit are plain 32-bit code,
-    the others saturate with a counted check.  The inputs are bounded by their
-    fields' formats.
+    proven range's, or the proven range's where that loses no precision its arguments
+    have (``_no_finer_than_arguments``); sums, products and shifts proven to fit are
+    plain 32-bit code, the others saturate with a counted check.  The inputs are
+    bounded by their fields' formats.
     """
 
     def __init__(self, fun: ca.Function, p: str, observed: np.ndarray,
@@ -752,7 +753,8 @@ class ProvenEmitter:
 
     def _settle(self, i: int, node) -> None:
         """The format of node i: the finer of the observed range's (with headroom) and the
-        proven range's.  Where the proven range exceeds the format, the node saturates."""
+        proven range's, or the proven range's where that costs no precision the arguments
+        have.  Where the proven range exceeds the format, the node saturates."""
         if node.op == ca.OP_INPUT:
             f = self.input_fracs[node.where[0]][node.where[1]]
             self.f[i] = RADIANS if f == TURNS else f
@@ -801,6 +803,14 @@ class ProvenEmitter:
             finest = min(f, self.width(*node.args)[0])  # operands rounded to W first
         err = 4.0 / 2.0**finest  # the node's own rounding, in real units
         capacity = (2.0**bits - 1 - SLACK) / 2.0**f
+        if (m + err) > capacity and i not in self.cap and self._no_finer_than_arguments(
+                i, node, proven):
+            # held in its proven format instead of saturating into the observed one
+            f = finest = proven
+            if node.op in (ca.OP_ADD, ca.OP_SUB, ca.OP_FMIN, ca.OP_FMAX):
+                finest = min(f, self.width(*node.args)[0])
+            err = 4.0 / 2.0**finest
+            capacity = (2.0**bits - 1 - SLACK) / 2.0**f
         if (m + err) > capacity:
             # saturated values reach the limit itself; a saturating sum may be INT32_MIN
             top = 2.0**bits if node.op in (ca.OP_ADD, ca.OP_SUB) else 2.0**bits - 1
@@ -811,6 +821,43 @@ class ProvenEmitter:
             lo, hi = node.lo - err, node.hi + err
         self.f[i] = f
         node.lo, node.hi = lo, hi
+
+    WIDENED = {ca.OP_MUL, ca.OP_SQ, ca.OP_ADD, ca.OP_SUB, ca.OP_NEG, ca.OP_TWICE, ca.OP_FMIN,
+               ca.OP_FMAX}  # nodes that may be held in their proven format
+
+    def _no_finer_than_arguments(self, i: int, node, proven: int) -> bool:
+        """Whether node i, whose proven range exceeds its observed format, may be held in the
+        proven format instead (no saturation check): where that format rounds it no coarser
+        than its least precise argument already is, so that the check would buy no
+        precision.  Constants, whole numbers and parameters are exact and do not count.  A
+        sum compares formats (absolute units); a product significant bits, on the observed
+        magnitudes (|a b| 2^f against |a| 2^fa).  Measured on the M0: the overhead crane's
+        steps take 8 % (jsc) and 6 % (dfl) fewer instructions, SpiderCrane's 10 % and 6 %,
+        every deviation within a few percent of what it was; the robot's steps do not
+        change.  Counting a parameter as inexact (a gain times a tracking error held in
+        the proven format) would save the robot's jsc 9-23 instructions and its dfl 120,
+        and turns the jsc's heading by pi near the origin on Table 4.1."""
+        nodes = self.graph.nodes
+        if node.op not in self.WIDENED:
+            return False
+        inexact = [j for j in node.args if nodes[j].op != ca.OP_CONST and j not in self.integer
+                   and not (nodes[j].op == ca.OP_INPUT and nodes[j].where[0] == PARAMS)]
+        if not inexact:
+            return False
+        if node.op in (ca.OP_MUL, ca.OP_SQ):
+            def bits(j: int, f: int) -> float:
+                return math.log2(max(self.observed[nodes[j].k], 1e-300)) + f
+
+            mine, theirs = bits(i, proven), [bits(j, self.f[j]) for j in inexact]
+        else:
+            mine, theirs = proven, [self.f[j] for j in inexact]
+        if mine < min(theirs):
+            return False
+        # and it fits there with its own rounding (a sum's operands are rounded to W first)
+        finest = proven
+        if node.op in (ca.OP_ADD, ca.OP_SUB, ca.OP_FMIN, ca.OP_FMAX):
+            finest = min(proven, self.width(*node.args)[0])
+        return node.magnitude + 4.0 / 2.0**finest <= (LIMIT - SLACK) / 2.0**proven
 
     def least_nonzero(self, i: int) -> float:
         """The least |value| node i takes when it is not 0, where that is known: 1 for an
