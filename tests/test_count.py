@@ -81,20 +81,23 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
          ("jsc-switching", "table4.8"), ("dfl", "table4.1"), ("dfl", "table4.6")]  # fmt: skip
 
 
-# The worst step each controller may take (issue 15: measured 1241-1349, 1115-1127, 1480-1598
-# and 1050-1085 on its scenarios, from 1266-1371, 1164-1177, 1515-1626 and 1082-1118 before
-# the products kept only the top of their words).  The target of 1000 is not reached.
-ROBOT_BUDGET = {"jsc": 1350, "jsc-direct": 1130, "jsc-switching": 1600, "dfl": 1090}
+# The worst step each controller may take (issue 15: measured 1189-1297, 1066-1078, 1421-1541
+# and 981-1017 on its scenarios; 1241-1349, 1115-1127, 1480-1598 and 1050-1085 before the
+# tabled CORDIC finish, the sines of the binary angle and the packed parameter hash;
+# 1266-1371, 1164-1177, 1515-1626 and 1082-1118 before the products kept only the top of
+# their words).  The target of 1000 is not reached.
+ROBOT_BUDGET = {"jsc": 1300, "jsc-direct": 1080, "jsc-switching": 1545, "dfl": 1020}
 
 
-# (system, controller, scenario, samples, budget, times below float): measured 4244 (6.50x),
-# 3882 (4.77x), 42932 (4.80x) and 66102 (4.00x) over these samples; before issue 15's shared
-# reciprocals, inlined and cheaper products: 6610 (4.2x), 5813 (3.2x), 59248 (3.5x) and
-# 102655 (2.6x).  The issue's 10x below float is not reached.
-CRANES = [("overhead-crane", "jsc", "table5.1", 400, 4250, 6.4),
-          ("overhead-crane", "dfl", "table5.1", 400, 3890, 4.7),
-          ("spidercrane", "jsc", "stabilize", 100, 43000, 4.7),
-          ("spidercrane", "dfl", "stabilize", 100, 66200, 3.9)]  # fmt: skip
+# (system, controller, scenario, samples, budget, times below float): measured 3887 (7.09x),
+# 3647 (5.08x), 38484 (5.35x) and 61856 (4.28x); 4244, 3882, 42932 and 66102 before values
+# were held in their proven formats where saturating bought no precision; before issue 15's
+# shared reciprocals, inlined and cheaper products: 6610 (4.2x), 5813 (3.2x), 59248 (3.5x)
+# and 102655 (2.6x).  The issue's 10x below float is not reached.
+CRANES = [("overhead-crane", "jsc", "table5.1", 400, 3890, 7.0),
+          ("overhead-crane", "dfl", "table5.1", 400, 3650, 5.0),
+          ("spidercrane", "jsc", "stabilize", 100, 38500, 5.3),
+          ("spidercrane", "dfl", "stabilize", 100, 61900, 4.2)]  # fmt: skip
 
 
 # Every robot row: its controller's budget, at least 10x below float, over 2001 samples.
@@ -110,7 +113,8 @@ def test_fixed_point_step_is_within_its_budget_and_below_its_float_build(
     than the float build of the same step, counted in the same firmware over the same recorded
     inputs.  The robot: issue 5 set 1500; the output stage of issue 14 (the limits on u1 and
     u2 with LIMITED, and INPUT_RANGE on eight measurements) costs 105-133 instructions a step;
-    issue 15's cheaper products took 25-50 off again."""
+    issue 15's cheaper products took 25-50 off again, and its cheaper CORDIC, sines and
+    parameter hash 45-70 more."""
     fixed = count(system_name, controller, "fixed", scenario, samples=samples)
     single = count(system_name, controller, "float", scenario, samples=samples)
     assert fixed.worst <= budget, fixed.worst

@@ -356,7 +356,9 @@ def test_cordic_atan2_in_radians_within_the_documented_8_7e_6_rad_over_a_dense_s
             got = fx.w_atan2r(y, x) / 2**29  # no wrap: the result stays in [-pi, pi] + error
             err = abs(got - np.arctan2(y, x))
             worst = max(worst, err if r > 2**10 else 0.0)  # tiny vectors: their own rounding
-    assert worst < 9e-6  # README: 8.7e-6 rad, below the 1e-4 asked; measured 8.63e-6
+    # README: 8.7e-6 rad, below the 1e-4 asked: 4.75e-6 measured here, 8.6e-6 the worst over
+    # 10^5 random vectors and the table's edges (jetgen/codegen/fixed.py)
+    assert worst < 9e-6
     assert fx.w_atan2r(0, 0) == 0
     assert abs(fx.w_atan2r(0, -5) / 2**29 - np.pi) < 1e-4  # the negative x axis is +pi
 
@@ -381,8 +383,8 @@ def test_the_cordic_reciprocal_table_covers_the_shortest_and_the_longest_normali
 
 
 def test_polar_gives_atan2_and_half_the_magnitude_from_one_cordic(fx):
-    """hypot within 2e-6 of itself (the 16-bit inverse gain: 1.8e-6) plus a few units of the
-    last place; the angle is atan2r's, bit for bit."""
+    """hypot within 8e-7 of itself (the 16-bit inverse gain: 7.4e-7; 7.44e-7 measured) plus a
+    few units of the last place; the angle is atan2r's, bit for bit."""
     import cffi
 
     mag = cffi.FFI().new("int32_t *")
@@ -399,7 +401,7 @@ def test_polar_gives_atan2_and_half_the_magnitude_from_one_cordic(fx):
             half = np.hypot(x, y) / 2
             worst_magnitude = max(worst_magnitude, (abs(mag[0] - half) - 4) / half)
     assert worst_angle < 1e-4
-    assert worst_magnitude < 2e-6
+    assert worst_magnitude < 8e-7
     assert fx.w_polar(0, 0, mag) == 0 and mag[0] == 0
 
 

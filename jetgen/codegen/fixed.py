@@ -74,6 +74,7 @@ def render_library(prefix: str, products: int = 0) -> str:
         sin_table=sin_table(), atan_table=atan_table(),
         atan_q29=atan_q29(), pi_q29=round(math.pi * 2**29),
         half_inverse_gain=round(2**17 / (2 * cordic_gain())), cordic_steps=CORDIC_STEPS,
+        inverse_gain_error=abs(round(2**17 / (2 * cordic_gain())) * 2 * cordic_gain() / 2**17 - 1),
         residual=math.atan(2.0 ** (1 - CORDIC_STEPS)), gain=cordic_gain(),
         cordic_recip=cordic_reciprocals(), recip_first=RECIP_FIRST, recip_shift=RECIP_SHIFT,
     )

@@ -684,7 +684,7 @@ static inline int32_t chain3_jsc_fixed_divr(int32_t a, int32_t b, int s, int32_t
         q <<= 1;
         if (r >= d) {
             r -= d;
-            q |= 1u;
+            q += 1u; /* its bit 0 is clear: one ADDS, where |= needs the 1 in a register */
         }
     }
 #if defined(__GNUC__)
@@ -695,7 +695,7 @@ static inline int32_t chain3_jsc_fixed_divr(int32_t a, int32_t b, int s, int32_t
         q <<= 1;
         if (r >= d) {
             r -= d;
-            q |= 1u;
+            q += 1u;
         }
     }
     q += r >= d - r; /* round half up on the magnitude */
@@ -734,15 +734,59 @@ static inline int32_t chain3_jsc_fixed_sqrtr(uint32_t u, int k)
     return (int32_t)(u > root ? root + 1u : root);
 }
 
+/* 2^44 / x for x in [j 2^21, (j + 1) 2^21), j = 208..599: at 2 / (lo + hi), which halves the largest
+ * relative error across the bin (2^21 / (2 x) <= 2.4e-3). */
+static const uint16_t chain3_jsc_fixed_cordic_recip[392] = {
+    40233, 40041, 39851, 39662, 39476, 39291, 39108, 38926, 38746, 38568, 38392, 38217,
+    38044, 37872, 37702, 37533, 37366, 37200, 37036, 36873, 36712, 36552, 36393, 36236,
+    36080, 35926, 35772, 35620, 35470, 35320, 35172, 35026, 34880, 34735, 34592, 34450,
+    34309, 34169, 34031, 33893, 33757, 33622, 33487, 33354, 33222, 33091, 32961, 32832,
+    32704, 32577, 32451, 32326, 32202, 32079, 31957, 31835, 31715, 31596, 31477, 31359,
+    31242, 31127, 31011, 30897, 30784, 30671, 30560, 30449, 30339, 30229, 30121, 30013,
+    29906, 29800, 29694, 29589, 29485, 29382, 29280, 29178, 29077, 28976, 28876, 28777,
+    28679, 28581, 28484, 28388, 28292, 28197, 28103, 28009, 27916, 27823, 27731, 27640,
+    27549, 27459, 27369, 27280, 27192, 27104, 27016, 26930, 26844, 26758, 26673, 26588,
+    26504, 26421, 26338, 26255, 26174, 26092, 26011, 25931, 25851, 25771, 25693, 25614,
+    25536, 25459, 25382, 25305, 25229, 25153, 25078, 25003, 24929, 24855, 24782, 24709,
+    24636, 24564, 24492, 24421, 24350, 24280, 24210, 24140, 24071, 24002, 23933, 23865,
+    23797, 23730, 23663, 23597, 23530, 23465, 23399, 23334, 23269, 23205, 23141, 23077,
+    23014, 22951, 22888, 22826, 22764, 22703, 22641, 22580, 22520, 22459, 22399, 22340,
+    22280, 22221, 22163, 22104, 22046, 21988, 21931, 21874, 21817, 21760, 21704, 21648,
+    21592, 21537, 21482, 21427, 21372, 21318, 21264, 21210, 21157, 21103, 21050, 20998,
+    20945, 20893, 20841, 20790, 20738, 20687, 20636, 20586, 20535, 20485, 20435, 20385,
+    20336, 20287, 20238, 20189, 20141, 20092, 20044, 19997, 19949, 19902, 19855, 19808,
+    19761, 19715, 19668, 19622, 19577, 19531, 19486, 19441, 19396, 19351, 19306, 19262,
+    19218, 19174, 19130, 19087, 19043, 19000, 18957, 18915, 18872, 18830, 18787, 18745,
+    18704, 18662, 18621, 18579, 18538, 18497, 18457, 18416, 18376, 18336, 18296, 18256,
+    18216, 18177, 18138, 18098, 18059, 18021, 17982, 17944, 17905, 17867, 17829, 17791,
+    17754, 17716, 17679, 17642, 17605, 17568, 17531, 17494, 17458, 17422, 17386, 17350,
+    17314, 17278, 17243, 17207, 17172, 17137, 17102, 17067, 17033, 16998, 16964, 16930,
+    16895, 16862, 16828, 16794, 16760, 16727, 16694, 16661, 16628, 16595, 16562, 16529,
+    16497, 16464, 16432, 16400, 16368, 16336, 16304, 16273, 16241, 16210, 16179, 16147,
+    16116, 16086, 16055, 16024, 15994, 15963, 15933, 15903, 15872, 15843, 15813, 15783,
+    15753, 15724, 15694, 15665, 15636, 15607, 15578, 15549, 15520, 15491, 15463, 15434,
+    15406, 15378, 15350, 15322, 15294, 15266, 15238, 15211, 15183, 15156, 15128, 15101,
+    15074, 15047, 15020, 14993, 14966, 14940, 14913, 14887, 14860, 14834, 14808, 14782,
+    14756, 14730, 14704, 14678, 14653, 14627, 14602, 14576, 14551, 14526, 14501, 14476,
+    14451, 14426, 14401, 14376, 14352, 14327, 14303, 14278, 14254, 14230, 14206, 14182,
+    14158, 14134, 14110, 14087, 14063, 14040, 14016, 13993,
+};
+
 /* CORDIC vectoring: atan2(y, x) in radians, Q29 (|result| <= pi + 1e-4), for x and y in one
  * format.  A vector in the left half plane is turned by pi first (z starts at +-pi).  The
  * vector is then scaled to a magnitude in [2^28, 2^29) by a binary search (no CLZ on the M0)
- * and rotated by 15 unrolled CORDIC steps in 32 bits (at most atan(2^-14) = 6.1e-05 rad
- * is left).  The rotated x, K hypot(x, y) 2^shift with K = prod sqrt(1 + 4^-i) = 1.6467603,
- * goes to *rx.  atan2(0, 0) = 0 (and *rx = 0). */
+ * and rotated by 9 unrolled CORDIC steps in 32 bits.  What they leave, |phi| <=
+ * atan(2^-8) = 3.9e-03 rad, is atan(y / x) = t - t^3 / 3 + ... with t = y / x (the cubic
+ * term is below 2e-8 rad): y rounded to 2^-9 (|ys| < 2^14), times 2^44 / x from the table
+ * above (x lies in [2^28 K cos phi, 2^29.5 K), entries within 2.4e-3 of it: 9.4e-6 rad), in
+ * Q29.  Then x becomes the whole vector's length, x / cos phi = x (1 + t^2 / 2 + ...), with
+ * y t / 2 (both of one sign: 0 <= ys (t >> 7) < 2^30).  That x, K hypot(x, y) 2^shift with
+ * K = prod sqrt(1 + 4^-i) = 1.6467561, goes to *rx.  atan2(0, 0) = 0 (and *rx = 0).
+ * Within 8.7e-6 rad of atan2 at worst (4.8e-6 over tests/test_fixlib.py's sweep), against
+ * 6.1e-5 for 15 rotations without the table. */
 static inline int32_t chain3_jsc_fixed_vectoring(int32_t y, int32_t x, int32_t *rx, int *shift)
 {
-    int32_t t, z = 0;
+    int32_t t, ys, z = 0;
     uint32_t m;
     *shift = 0;
     *rx = 0;
@@ -888,72 +932,10 @@ static inline int32_t chain3_jsc_fixed_vectoring(int32_t y, int32_t x, int32_t *
         x = t;
         z -= 2097141;
     }
-    if (y > 0) {
-        t = x + (y >> 9);
-        y -= x >> 9;
-        x = t;
-        z += 1048575;
-    } else {
-        t = x - (y >> 9);
-        y += x >> 9;
-        x = t;
-        z -= 1048575;
-    }
-    if (y > 0) {
-        t = x + (y >> 10);
-        y -= x >> 10;
-        x = t;
-        z += 524288;
-    } else {
-        t = x - (y >> 10);
-        y += x >> 10;
-        x = t;
-        z -= 524288;
-    }
-    if (y > 0) {
-        t = x + (y >> 11);
-        y -= x >> 11;
-        x = t;
-        z += 262144;
-    } else {
-        t = x - (y >> 11);
-        y += x >> 11;
-        x = t;
-        z -= 262144;
-    }
-    if (y > 0) {
-        t = x + (y >> 12);
-        y -= x >> 12;
-        x = t;
-        z += 131072;
-    } else {
-        t = x - (y >> 12);
-        y += x >> 12;
-        x = t;
-        z -= 131072;
-    }
-    if (y > 0) {
-        t = x + (y >> 13);
-        y -= x >> 13;
-        x = t;
-        z += 65536;
-    } else {
-        t = x - (y >> 13);
-        y += x >> 13;
-        x = t;
-        z -= 65536;
-    }
-    if (y > 0) {
-        t = x + (y >> 14);
-        y -= x >> 14;
-        x = t;
-        z += 32768;
-    } else {
-        t = x - (y >> 14);
-        y += x >> 14;
-        x = t;
-        z -= 32768;
-    }
+    ys = (y + 256) >> 9;
+    t = (ys * (int32_t)chain3_jsc_fixed_cordic_recip[((uint32_t)x >> 21) - 208u] + 32) >> 6;
+    z += t;
+    x += (ys * (t >> 7) + 8192) >> 14;
     *rx = x;
     return z;
 }
@@ -967,7 +949,7 @@ static inline int32_t chain3_jsc_fixed_atan2r(int32_t y, int32_t x)
 
 /* atan2(y, x) as chain3_jsc_fixed_atan2r, and the magnitude hypot(x, y) / 2 in the format of x and y
  * (half scale: it always fits) in *mag, from one vectoring: the rotated x / (2 K) is a product
- * with the 16-bit constant round(2^17 / (2 K)) = 39797 (relative error 1.8e-6),
+ * with the 16-bit constant round(2^17 / (2 K)) = 39797 (relative error 7.4e-07),
  * then the scaling of the normalisation is undone, rounded. */
 CHAIN3_JSC_FIXED_OUTLINED int32_t chain3_jsc_fixed_polar(int32_t y, int32_t x, int32_t *mag)
 {

@@ -20,8 +20,9 @@ static uint32_t chain3_state_feedback_fixed_mix(uint32_t h, uint32_t word)
 static uint32_t chain3_state_feedback_fixed_params_hash(const chain3_state_feedback_fixed_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    h = chain3_state_feedback_fixed_mix(h, (uint32_t)(uint16_t)p->k);
     h = chain3_state_feedback_fixed_mix(h, (uint32_t)p->v_max);
+    /* the 16-bit fields two to a word */
+    h = chain3_state_feedback_fixed_mix(h, (uint32_t)(uint16_t)p->k);
     (void)p;
     return h;
 }

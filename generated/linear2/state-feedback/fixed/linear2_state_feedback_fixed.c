@@ -20,8 +20,9 @@ static uint32_t linear2_state_feedback_fixed_mix(uint32_t h, uint32_t word)
 static uint32_t linear2_state_feedback_fixed_params_hash(const linear2_state_feedback_fixed_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    h = linear2_state_feedback_fixed_mix(h, (uint32_t)(uint16_t)p->k);
     h = linear2_state_feedback_fixed_mix(h, (uint32_t)p->u_max);
+    /* the 16-bit fields two to a word */
+    h = linear2_state_feedback_fixed_mix(h, (uint32_t)(uint16_t)p->k);
     (void)p;
     return h;
 }

@@ -20,21 +20,17 @@ static uint32_t overhead_crane_jsc_fixed_mix(uint32_t h, uint32_t word)
 static uint32_t overhead_crane_jsc_fixed_params_hash(const overhead_crane_jsc_fixed_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->l);
-    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m);
-    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m01);
-    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m2);
     h = overhead_crane_jsc_fixed_mix(h, (uint32_t)p->g);
-    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k1);
-    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k2);
-    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k3);
-    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k4);
-    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kp);
-    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kd);
     h = overhead_crane_jsc_fixed_mix(h, (uint32_t)p->x2_min);
-    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->a_min);
     h = overhead_crane_jsc_fixed_mix(h, (uint32_t)p->T1_max);
     h = overhead_crane_jsc_fixed_mix(h, (uint32_t)p->T2_max);
+    /* the 16-bit fields two to a word */
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->l | ((uint32_t)(uint16_t)p->m << 16));
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->m01 | ((uint32_t)(uint16_t)p->m2 << 16));
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k1 | ((uint32_t)(uint16_t)p->k2 << 16));
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k3 | ((uint32_t)(uint16_t)p->k4 << 16));
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->kp | ((uint32_t)(uint16_t)p->kd << 16));
+    h = overhead_crane_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->a_min);
     (void)p;
     return h;
 }
@@ -104,7 +100,7 @@ int overhead_crane_jsc_fixed_init(overhead_crane_jsc_fixed_state_t *s, const ove
     v43 = overhead_crane_jsc_fixed_divr(1610612736, v42, 13, 196608, 18, &ctx);
     v50 = overhead_crane_jsc_fixed_shl_sat((v29 * v29), 2, &ctx);
     v51 = overhead_crane_jsc_fixed_sqr(v50, 42);
-    v86 = overhead_crane_jsc_fixed_mul16(357913941, v29, 23);
+    v86 = overhead_crane_jsc_fixed_mul16(357913941, v29, 26);
     s->derived_0 = v43;
     s->derived_1 = v51;
     s->derived_2 = v86;
@@ -377,8 +373,8 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
         || s->derived_0 > 196612
         || s->derived_1 < -4 /* what init derived, in the range step relies on */
         || s->derived_1 > 1048580
-        || s->derived_2 < -1398106 /* what init derived, in the range step relies on */
-        || s->derived_2 > 1398106
+        || s->derived_2 < -174767 /* what init derived, in the range step relies on */
+        || s->derived_2 > 174767
         ) {
         out->T1 = 0;
         out->T2 = 0;
@@ -482,7 +478,7 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     if (v34 == 0 && v38 == 0) {
         v43 = s->derived_0;
         v44 = overhead_crane_jsc_fixed_sqr_sat(v32, 29, &ctx);
-        v47 = overhead_crane_jsc_fixed_mul16u(v44, 32768u, 19);
+        v47 = overhead_crane_jsc_fixed_mul16u(v44, 32768u, 22);
         v48 = overhead_crane_jsc_fixed_sqr_sat(v33, 29, &ctx);
         v49 = overhead_crane_jsc_fixed_sqr_sat(v48, 28, &ctx);
         v50 = overhead_crane_jsc_fixed_shl_sat((v29 * v29), 2, &ctx);
@@ -490,49 +486,49 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
         v52 = overhead_crane_jsc_fixed_subs(v49, v51, &ctx);
         v54 = overhead_crane_jsc_fixed_mul16u_sat(v50, 49152u, 15, &ctx);
         v55 = overhead_crane_jsc_fixed_divr(1, v54, 52, 44739243, 26, &ctx);
-        v56 = overhead_crane_jsc_fixed_mulr_sat(v52, v55, 23, &ctx);
-        v57 = overhead_crane_jsc_fixed_subs(v47, v56, &ctx);
+        v56 = overhead_crane_jsc_fixed_mulr(v52, v55, 26);
+        v57 = v47 - v56;
         v58 = overhead_crane_jsc_fixed_mul16_sat(v32, v29, 13, &ctx);
-        v60 = overhead_crane_jsc_fixed_mulr(v58, 357913941, 37);
-        v61 = overhead_crane_jsc_fixed_subs(v57, v60, &ctx);
-        v62 = overhead_crane_jsc_fixed_mulr_sat(v61, v43, 16, &ctx);
+        v60 = overhead_crane_jsc_fixed_mulr(v58, 357913941, 40);
+        v61 = v57 - v60;
+        v62 = overhead_crane_jsc_fixed_mulr(v61, v43, 18);
         v81 = v48;
         v82 = v33;
         v83 = overhead_crane_jsc_fixed_mulr_sat(v81, v82, 28, &ctx);
-        v84 = overhead_crane_jsc_fixed_mulr_sat(v83, v55, 23, &ctx);
-        v85 = overhead_crane_jsc_fixed_subs(overhead_crane_jsc_fixed_rnd(v32, 5), v84, &ctx);
+        v84 = overhead_crane_jsc_fixed_mulr(v83, v55, 26);
+        v85 = overhead_crane_jsc_fixed_rnd(v32, 8) - v84;
         v86 = s->derived_2;
-        v87 = overhead_crane_jsc_fixed_subs(v85, v86, &ctx);
-        v88 = overhead_crane_jsc_fixed_mulr_sat(v87, v43, 16, &ctx);
+        v87 = v85 - v86;
+        v88 = overhead_crane_jsc_fixed_mulr(v87, v43, 18);
         v112 = overhead_crane_jsc_fixed_mul16u_sat(v33, 32768u, 15, &ctx);
         v113 = overhead_crane_jsc_fixed_mulr_sat(v82, v112, 29, &ctx);
         v114 = overhead_crane_jsc_fixed_mul16u(v48, 32768u, 16);
         v115 = overhead_crane_jsc_fixed_adds(v113, v114, &ctx);
-        v116 = overhead_crane_jsc_fixed_mulr_sat(v115, v55, 24, &ctx);
+        v116 = overhead_crane_jsc_fixed_mulr(v115, v55, 26);
         v119 = overhead_crane_jsc_fixed_sqr_sat(v92, 28, &ctx);
     }
     if (v34 == 0) {
-        v63 = v39 != 0 ? v62 : 0;
-        v89 = v39 != 0 ? v88 : 0;
+        v63 = v39 != 0 ? overhead_crane_jsc_fixed_shl_sat(v62, 5, &ctx) : 0;
+        v89 = v39 != 0 ? overhead_crane_jsc_fixed_shl_sat(v88, 5, &ctx) : 0;
     }
     v65 = v34 != 0 ? v33 : overhead_crane_jsc_fixed_shl_sat(v63, 7, &ctx);
     v66 = overhead_crane_jsc_fixed_adds(((v29) * 4096), v65, &ctx);
     v67 = overhead_crane_jsc_fixed_mul16_sat(v66, v2, 13, &ctx);
-    v73 = overhead_crane_jsc_fixed_mulr_sat(v67, v72, 23, &ctx);
-    v74 = overhead_crane_jsc_fixed_divr(1, v73, 50, 35935766, 26, &ctx);
-    v75 = overhead_crane_jsc_fixed_mulr_sat(v28, v74, 23, &ctx);
-    v77 = overhead_crane_jsc_fixed_mulr_sat(v76, v74, 23, &ctx);
-    v78 = overhead_crane_jsc_fixed_mulr_sat(v77, v74, 23, &ctx);
-    v96 = overhead_crane_jsc_fixed_mulr_sat(v73, v72, 23, &ctx);
-    v98 = overhead_crane_jsc_fixed_mulr_sat(v97, v96, 27, &ctx);
-    v103 = overhead_crane_jsc_fixed_mulr_sat(v102, v74, 23, &ctx);
-    v104 = overhead_crane_jsc_fixed_mulr_sat(v103, v74, 24, &ctx);
-    v108 = overhead_crane_jsc_fixed_mulr_sat(v104, v74, 25, &ctx);
-    v148 = overhead_crane_jsc_fixed_mulr_sat(v96, v72, 23, &ctx);
+    v73 = overhead_crane_jsc_fixed_mulr(v67, v72, 26);
+    v74 = overhead_crane_jsc_fixed_divr(1, v73, 47, 35935766, 26, &ctx);
+    v75 = overhead_crane_jsc_fixed_mulr(v28, v74, 26);
+    v77 = overhead_crane_jsc_fixed_mulr(v76, v74, 26);
+    v78 = overhead_crane_jsc_fixed_mulr(v77, v74, 25);
+    v96 = overhead_crane_jsc_fixed_mulr(v73, v72, 25);
+    v98 = overhead_crane_jsc_fixed_mulr_sat(v97, v96, 26, &ctx);
+    v103 = overhead_crane_jsc_fixed_mulr(v102, v74, 26);
+    v104 = overhead_crane_jsc_fixed_mulr(v103, v74, 25);
+    v108 = overhead_crane_jsc_fixed_mulr_sat(v104, v74, 21, &ctx);
+    v148 = overhead_crane_jsc_fixed_mulr_sat(v96, v72, 18, &ctx);
     v149 = overhead_crane_jsc_fixed_mulr_sat(v97, v148, 25, &ctx);
     v152 = overhead_crane_jsc_fixed_shl_sat(overhead_crane_jsc_fixed_subs(v66, v31, &ctx), 2, &ctx);
-    v153 = overhead_crane_jsc_fixed_mulr_sat(v152, v96, 26, &ctx);
-    v163 = overhead_crane_jsc_fixed_shl_sat(overhead_crane_jsc_fixed_rnd(v103, 4) + ((v161) * 32768), 1, &ctx);
+    v153 = overhead_crane_jsc_fixed_mulr_sat(v152, v96, 21, &ctx);
+    v163 = overhead_crane_jsc_fixed_shl_sat((((v103) + 1) >> 1) + ((v161) * 32768), 1, &ctx);
     v164 = overhead_crane_jsc_fixed_subs(v163, v5, &ctx);
     v165 = overhead_crane_jsc_fixed_shl_sat(overhead_crane_jsc_fixed_adds(v162, v164, &ctx), 3, &ctx);
     v166 = overhead_crane_jsc_fixed_shl_sat(overhead_crane_jsc_fixed_subs(((v161) * 32768), overhead_crane_jsc_fixed_rnd(v164, 1), &ctx), 1, &ctx);
@@ -543,7 +539,7 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     v172 = overhead_crane_jsc_fixed_adds(overhead_crane_jsc_fixed_rnd(v164, 1), v171, &ctx);
     v173 = overhead_crane_jsc_fixed_shl_sat(overhead_crane_jsc_fixed_subs(v172, ((v161) * 32768), &ctx), 1, &ctx);
     v174 = overhead_crane_jsc_fixed_subs(overhead_crane_jsc_fixed_rnd(v165, 3), v173, &ctx);
-    v175 = overhead_crane_jsc_fixed_mulr_sat(v174, v73, 27, &ctx);
+    v175 = overhead_crane_jsc_fixed_mulr_sat(v174, v73, 24, &ctx);
     v179 = overhead_crane_jsc_fixed_shl_sat(overhead_crane_jsc_fixed_subs(v178, v164, &ctx), 2, &ctx);
     v180 = overhead_crane_jsc_fixed_mul16_sat(v179, v177, 13, &ctx);
     v203 = v165;
@@ -551,30 +547,30 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     v210 = overhead_crane_jsc_fixed_adds(v207, v209, &ctx);
     v212 = ((v170) * 2048);
     v213 = overhead_crane_jsc_fixed_divr(1, v212, 50, 33568078, 26, &ctx);
-    v225 = overhead_crane_jsc_fixed_mulr_sat(v173, v73, 30, &ctx);
+    v225 = overhead_crane_jsc_fixed_mulr_sat(v173, v73, 27, &ctx);
     v228 = overhead_crane_jsc_fixed_shl_sat(overhead_crane_jsc_fixed_subs(v227, v171, &ctx), 3, &ctx);
     v229 = overhead_crane_jsc_fixed_mul16_sat(v228, v177, 14, &ctx);
     v260 = v259 != 0 ? 1073741824 : 0;
     v91 = v34 != 0 ? (((1073741824) + 2) >> 2) : overhead_crane_jsc_fixed_shl_sat(v89, 8, &ctx);
     v93 = overhead_crane_jsc_fixed_mulr_sat(v92, v91, 28, &ctx);
     v94 = overhead_crane_jsc_fixed_mul16_sat(v93, v2, 13, &ctx);
-    v95 = overhead_crane_jsc_fixed_mulr_sat(v94, v72, 22, &ctx);
-    v99 = overhead_crane_jsc_fixed_shl_sat(overhead_crane_jsc_fixed_subs(v95, v98, &ctx), 1, &ctx);
-    v100 = overhead_crane_jsc_fixed_mulr(v99, v78, 32);
-    v101 = overhead_crane_jsc_fixed_subs(v75, v100, &ctx);
-    v105 = overhead_crane_jsc_fixed_mulr_sat(v99, v104, 30, &ctx);
-    v106 = overhead_crane_jsc_fixed_subs(v77, v105, &ctx);
-    v107 = overhead_crane_jsc_fixed_mulr_sat(v106, v74, 23, &ctx);
-    v109 = overhead_crane_jsc_fixed_mulr_sat(v99, v108, 28, &ctx);
-    v110 = overhead_crane_jsc_fixed_subs(v107, v109, &ctx);
-    v111 = overhead_crane_jsc_fixed_mulr_sat(v99, v110, 28, &ctx);
+    v95 = overhead_crane_jsc_fixed_mulr(v94, v72, 26);
+    v99 = overhead_crane_jsc_fixed_shl_sat(overhead_crane_jsc_fixed_subs(v95, v98, &ctx), 5, &ctx);
+    v100 = overhead_crane_jsc_fixed_mulr_sat(v99, v78, 30, &ctx);
+    v101 = overhead_crane_jsc_fixed_shl_sat(overhead_crane_jsc_fixed_subs(v75, v100, &ctx), 3, &ctx);
+    v105 = overhead_crane_jsc_fixed_mulr_sat(v99, v104, 29, &ctx);
+    v106 = overhead_crane_jsc_fixed_shl_sat(overhead_crane_jsc_fixed_subs(v77, v105, &ctx), 3, &ctx);
+    v107 = overhead_crane_jsc_fixed_mulr(v106, v74, 26);
+    v109 = overhead_crane_jsc_fixed_mulr(v99, v108, 33);
+    v110 = (((v107) + 1) >> 1) - ((v109) * 2);
+    v111 = overhead_crane_jsc_fixed_mulr_sat(v99, v110, 24, &ctx);
     v140 = overhead_crane_jsc_fixed_mulr(v139, v91, 36);
-    v144 = overhead_crane_jsc_fixed_mulr_sat(v95, v72, 21, &ctx);
-    v145 = overhead_crane_jsc_fixed_mulr(v97, v144, 33);
-    v147 = overhead_crane_jsc_fixed_mulr_sat(v99, v72, 22, &ctx);
-    v150 = overhead_crane_jsc_fixed_rnd(overhead_crane_jsc_fixed_subs(v147, v149, &ctx), 1);
-    v151 = overhead_crane_jsc_fixed_mulr_sat(v97, v150, 28, &ctx);
-    v154 = overhead_crane_jsc_fixed_rnd(v151, 4) + overhead_crane_jsc_fixed_rnd(v153, 4);
+    v144 = overhead_crane_jsc_fixed_mulr_sat(v95, v72, 17, &ctx);
+    v145 = overhead_crane_jsc_fixed_mulr(v97, v144, 37);
+    v147 = overhead_crane_jsc_fixed_mulr(v99, v72, 26);
+    v150 = v147 - overhead_crane_jsc_fixed_rnd(v149, 4);
+    v151 = overhead_crane_jsc_fixed_mulr_sat(v97, v150, 25, &ctx);
+    v154 = overhead_crane_jsc_fixed_rnd(v151, 8) + overhead_crane_jsc_fixed_rnd(v153, 8);
     v184 = overhead_crane_jsc_fixed_subs(v106, overhead_crane_jsc_fixed_rnd(v11, 1), &ctx);
     v185 = overhead_crane_jsc_fixed_subs(v183, overhead_crane_jsc_fixed_rnd(v184, 1), &ctx);
     v186 = overhead_crane_jsc_fixed_mul16_sat(v185, v182, 13, &ctx);
@@ -582,46 +578,46 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     v202 = overhead_crane_jsc_fixed_mulr_sat(v106, v201, 28, &ctx);
     v215 = overhead_crane_jsc_fixed_mulr_sat(v106, v203, 31, &ctx);
     v217 = overhead_crane_jsc_fixed_adds(v215, v216, &ctx);
-    v218 = overhead_crane_jsc_fixed_mulr_sat(v217, v213, 22, &ctx);
-    v219 = overhead_crane_jsc_fixed_mulr_sat(v218, v213, 22, &ctx);
-    v220 = v218;
-    v221 = overhead_crane_jsc_fixed_mulr_sat(v219, v220, 29, &ctx);
-    v232 = overhead_crane_jsc_fixed_rnd(v218, 2) - overhead_crane_jsc_fixed_rnd(v184, 2);
-    v233 = overhead_crane_jsc_fixed_shl_sat(overhead_crane_jsc_fixed_subs(v231, v232, &ctx), 1, &ctx);
-    v234 = overhead_crane_jsc_fixed_mul16_sat(v233, v182, 14, &ctx);
+    v218 = overhead_crane_jsc_fixed_mulr(v217, v213, 26);
+    v219 = overhead_crane_jsc_fixed_mulr_sat(v218, v213, 18, &ctx);
+    v220 = overhead_crane_jsc_fixed_shl_sat(v218, 4, &ctx);
+    v221 = overhead_crane_jsc_fixed_mulr(v219, v220, 33);
+    v232 = v218 - overhead_crane_jsc_fixed_rnd(v184, 4);
+    v233 = overhead_crane_jsc_fixed_rnd(v231, 2) - v232;
+    v234 = overhead_crane_jsc_fixed_mul16_sat(v233, v182, 11, &ctx);
     v257 = v256 != 0 ? (((1073741824) + 1) >> 1) : 0;
     v261 = (((v257 + v260) + 2048) >> 12);
     if (v34 == 0 && v38 == 0) {
-        v117 = overhead_crane_jsc_fixed_subs((((1073741824) + 256) >> 9), v116, &ctx);
-        v118 = overhead_crane_jsc_fixed_mulr_sat(v117, v43, 15, &ctx);
-        v120 = overhead_crane_jsc_fixed_mulr_sat(v118, v119, 29, &ctx);
+        v117 = (((1073741824) + 1024) >> 11) - v116;
+        v118 = overhead_crane_jsc_fixed_mulr(v117, v43, 18);
+        v120 = overhead_crane_jsc_fixed_mulr_sat(v119, v118, 24, &ctx);
     }
     if (v34 == 0) {
         v121 = v39 != 0 ? overhead_crane_jsc_fixed_rnd(v120, 1) : 0;
     }
     v122 = v36 != 0 ? v121 : 0;
-    v141 = overhead_crane_jsc_fixed_shl_sat(v122 + v140, 8, &ctx);
-    v142 = overhead_crane_jsc_fixed_mul16_sat(v141, v2, 13, &ctx);
-    v143 = overhead_crane_jsc_fixed_mulr_sat(v142, v72, 22, &ctx);
-    v146 = overhead_crane_jsc_fixed_subs(v143, v145, &ctx);
-    v155 = overhead_crane_jsc_fixed_subs(v146, v154, &ctx);
-    v156 = overhead_crane_jsc_fixed_mulr_sat(v155, v104, 25, &ctx);
-    v157 = overhead_crane_jsc_fixed_rnd(v111, 4) + overhead_crane_jsc_fixed_rnd(v156, 4);
-    v158 = overhead_crane_jsc_fixed_subs(v101, v157, &ctx);
-    v159 = overhead_crane_jsc_fixed_subs(v158, overhead_crane_jsc_fixed_rnd(v17, 4), &ctx);
-    v160 = overhead_crane_jsc_fixed_mul16_sat(v159, v1, 13, &ctx);
+    v141 = v122 + v140;
+    v142 = overhead_crane_jsc_fixed_mul16_sat(v141, v2, 5, &ctx);
+    v143 = overhead_crane_jsc_fixed_mulr(v142, v72, 26);
+    v146 = v143 - v145;
+    v155 = v146 - v154;
+    v156 = overhead_crane_jsc_fixed_mulr_sat(v104, v155, 17, &ctx);
+    v157 = overhead_crane_jsc_fixed_rnd(v111, 7) + overhead_crane_jsc_fixed_rnd(v156, 7);
+    v158 = overhead_crane_jsc_fixed_rnd(v101, 1) - ((v157) * 4);
+    v159 = v158 - overhead_crane_jsc_fixed_rnd(v17, 5);
+    v160 = overhead_crane_jsc_fixed_mul16_sat(v159, v1, 12, &ctx);
     v176 = overhead_crane_jsc_fixed_rnd(v160, 3) - overhead_crane_jsc_fixed_rnd(v175, 3);
     v181 = overhead_crane_jsc_fixed_subs(v176, v180, &ctx);
     v187 = overhead_crane_jsc_fixed_subs(v181, v186, &ctx);
     v188 = v0 < overhead_crane_jsc_fixed_rnd(v187, 1);
     v192 = overhead_crane_jsc_fixed_rnd(v187, 2) < v191;
-    v204 = overhead_crane_jsc_fixed_mulr_sat(v158, v203, 27, &ctx);
+    v204 = overhead_crane_jsc_fixed_mulr_sat(v203, v158, 26, &ctx);
     v205 = overhead_crane_jsc_fixed_rnd(overhead_crane_jsc_fixed_adds(v202, v204, &ctx), 1);
     v211 = overhead_crane_jsc_fixed_adds(v205, v210, &ctx);
-    v214 = overhead_crane_jsc_fixed_mulr_sat(v211, v213, 22, &ctx);
-    v222 = overhead_crane_jsc_fixed_rnd(v214, 3) - overhead_crane_jsc_fixed_rnd(v221, 3);
-    v223 = overhead_crane_jsc_fixed_subs(v222, v159, &ctx);
-    v224 = overhead_crane_jsc_fixed_mul16_sat(v223, v200, 12, &ctx);
+    v214 = overhead_crane_jsc_fixed_mulr(v211, v213, 26);
+    v222 = (((v214 - v221) + 2) >> 2);
+    v223 = ((v222) * 2) - (((v159) + 1) >> 1);
+    v224 = overhead_crane_jsc_fixed_mul16_sat(v223, v200, 10, &ctx);
     v226 = overhead_crane_jsc_fixed_rnd(overhead_crane_jsc_fixed_adds(v224, v225, &ctx), 1);
     v230 = overhead_crane_jsc_fixed_subs(v226, v229, &ctx);
     v235 = overhead_crane_jsc_fixed_subs(v230, v234, &ctx);

@@ -145,7 +145,7 @@ typedef struct {
     int32_t dchi2;
     int32_t derived_0; /* a function of the parameters alone, Q15.16: set by init and reset */
     int32_t derived_1; /* a function of the parameters alone, Q17.14: set by init and reset */
-    int32_t derived_2; /* a function of the parameters alone, Q11.20: set by init and reset */
+    int32_t derived_2; /* a function of the parameters alone, Q14.17: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
     uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } overhead_crane_jsc_fixed_state_t;

@@ -20,14 +20,12 @@ static uint32_t unicycle_dfl_fixed_mix(uint32_t h, uint32_t word)
 static uint32_t unicycle_dfl_fixed_params_hash(const unicycle_dfl_fixed_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->k1);
-    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->k2);
-    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->k3);
-    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->k4);
     h = unicycle_dfl_fixed_mix(h, (uint32_t)p->gamma_min);
     h = unicycle_dfl_fixed_mix(h, (uint32_t)p->gamma_reset);
-    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->v_max);
-    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->w_max);
+    /* the 16-bit fields two to a word */
+    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->k1 | ((uint32_t)(uint16_t)p->k2 << 16));
+    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->k3 | ((uint32_t)(uint16_t)p->k4 << 16));
+    h = unicycle_dfl_fixed_mix(h, (uint32_t)(uint16_t)p->v_max | ((uint32_t)(uint16_t)p->w_max << 16));
     (void)p;
     return h;
 }
@@ -88,7 +86,6 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     int32_t v36;
     int32_t v37;
     int32_t v38;
-    int32_t v39;
     int32_t v40;
     int32_t v42;
     int32_t v46;
@@ -161,10 +158,9 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     v36 = unicycle_dfl_fixed_mul16_sat(v35, v32, 13, &ctx);
     v37 = unicycle_dfl_fixed_adds(unicycle_dfl_fixed_rnd(v31, 4), v36, &ctx);
     v38 = p->k4;
-    v39 = unicycle_dfl_fixed_radians(m->x3);
-    v40 = unicycle_dfl_fixed_sin32(unicycle_dfl_fixed_turns(v39, 29));
+    v40 = unicycle_dfl_fixed_sin32((uint32_t)m->x3);
     v42 = m->dx2_ref;
-    v46 = unicycle_dfl_fixed_sin32(unicycle_dfl_fixed_turns(v39, 29) + 0x40000000u);
+    v46 = unicycle_dfl_fixed_sin32((uint32_t)m->x3 + 0x40000000u);
     v48 = m->ddx1_ref;
     v49 = p->k1;
     v50 = m->x1;

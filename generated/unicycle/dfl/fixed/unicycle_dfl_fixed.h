@@ -94,7 +94,7 @@ static inline int32_t unicycle_dfl_fixed_to_q(int32_t value, int src, int dst, i
     return (int32_t)v;
 }
 #define UNICYCLE_DFL_FIXED_N_INPUTS 2
-#define UNICYCLE_DFL_FIXED_WORK_SIZE 63 /* int32_t work variables, locals of step() */
+#define UNICYCLE_DFL_FIXED_WORK_SIZE 62 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t k1; /* scheduler gain on x1 (4.14) */

@@ -20,16 +20,13 @@ static uint32_t unicycle_jsc_switching_fixed_mix(uint32_t h, uint32_t word)
 static uint32_t unicycle_jsc_switching_fixed_params_hash(const unicycle_jsc_switching_fixed_params_t *p)
 {
     uint32_t h = 1u; /* not 0: a zeroed state never matches */
-    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->k1);
-    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->k2);
-    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->k3);
-    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->k4);
-    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->kp);
-    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->T_beta);
     h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)p->eps);
     h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)p->v_max);
-    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->w_max);
-    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->psi);
+    /* the 16-bit fields two to a word */
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->k1 | ((uint32_t)(uint16_t)p->k2 << 16));
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->k3 | ((uint32_t)(uint16_t)p->k4 << 16));
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->kp | ((uint32_t)(uint16_t)p->T_beta << 16));
+    h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->w_max | ((uint32_t)(uint16_t)p->psi << 16));
     h = unicycle_jsc_switching_fixed_mix(h, (uint32_t)(uint16_t)p->wrap);
     (void)p;
     return h;
