@@ -21,6 +21,7 @@ import ctypes.util
 import hashlib
 import math
 import os
+import re
 import subprocess
 
 import casadi as ca
@@ -35,6 +36,7 @@ from jetgen.codegen.emit import DOUBLE, FLOAT, emit_body
 from jetgen.codegen.fixed import render_library
 from jetgen.codegen.fixemit import (
     HEADROOM,
+    TURNS,
     ProvenEmitter,
     frac_for,
     frac_for_bound,
@@ -411,6 +413,35 @@ def test_a_shared_reciprocal_of_a_parameter_is_the_steps_and_no_floor_reads_a_pr
     assert "\n".join(floored.body.lines).count("_divr(") == 3, floored.body.lines
     shared = FixedStep(_A / d + _C / d + (_A + _C) / d, ranges, recording, tmp_path)
     assert len(shared.emitter.reciprocals) == 1  # the same divisions, read by no floor
+
+
+def test_a_sine_reads_a_binary_angle_field_as_it_is_and_an_angle_output_keeps_its_radians():
+    """sin(a) b for a binary-angle field a: the table reads the field, and a is not read into
+    radians where nothing else reads it; where a is also an output, its radians are still
+    computed and declared (an output has no users to keep it)."""
+    a, b = SYMS[0], SYMS[1]
+    none = ca.SX(0, 1)
+    rng = np.random.default_rng(0)
+    points = np.vstack([rng.uniform(-3, 3, 200), rng.uniform(-1, 1, 200)])
+
+    def body(outputs):
+        fun = ca.Function("f", [ca.vertcat(a, b), none, none, none], outputs)
+        args = [points, *(np.zeros((0, 200)),) * 3]
+        observed, least = observed_ranges(fun, args)
+        emitter = ProvenEmitter(fun, "t", observed, [[TURNS, 20], [], [], []],
+                                [[16] * o.numel() for o in outputs], [[32, 32], [], [], []],
+                                least=least)  # fmt: skip
+        return emitter.emit([["in[0]", "in[1]"], [], [], []],
+                            [[f"out[{k}]" for k in range(o.numel())] for o in outputs])
+
+    alone = body([ca.sin(a) * b])
+    assert "t_sin32((uint32_t)in[0])" in "\n".join(alone.lines)
+    assert not any("t_radians" in line for line in alone.lines)
+    both = body([ca.vertcat(ca.sin(a) * b, a)])
+    text = "\n".join(both.lines)
+    radians = re.search(r"(v\d+) = t_radians\(in\[0\]\);", text)
+    assert radians and radians.group(1) in both.declaration(), text
+    assert re.search(rf"out\[1\] = .*{radians.group(1)}", text), text
 
 
 def test_a_whole_number_beside_a_fraction_keeps_the_fraction_in_atan2(tmp_path):

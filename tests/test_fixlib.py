@@ -356,9 +356,9 @@ def test_cordic_atan2_in_radians_within_the_documented_8_7e_6_rad_over_a_dense_s
             got = fx.w_atan2r(y, x) / 2**29  # no wrap: the result stays in [-pi, pi] + error
             err = abs(got - np.arctan2(y, x))
             worst = max(worst, err if r > 2**10 else 0.0)  # tiny vectors: their own rounding
-    # README: 8.7e-6 rad, below the 1e-4 asked: 4.75e-6 measured here, 8.6e-6 the worst over
-    # 10^5 random vectors and the table's edges (jetgen/codegen/fixed.py)
-    assert worst < 9e-6
+    # README: 1.0e-5 rad, below the 1e-4 asked (the table's 9.3e-6 and y's rounding 5.8e-7):
+    # 4.75e-6 measured here; the next test has the worst inputs found
+    assert worst < 1.0e-5
     assert fx.w_atan2r(0, 0) == 0
     assert abs(fx.w_atan2r(0, -5) / 2**29 - np.pi) < 1e-4  # the negative x axis is +pi
 
@@ -373,18 +373,23 @@ def test_the_cordic_reciprocal_table_covers_the_shortest_and_the_longest_normali
     mag = cffi.FFI().new("int32_t *")
     edges = [2**28, 2**28 + 1, 2**29, 2**29 - 1, 2**30 - 1, 2**30, 2**31 - 1]
     worst = 0.0
+    # an adversarial search's worst (a review): x at the low edge of a bin, the angle left
+    # after the rotations near its 3.9e-3 rad
+    for y, x in ((-271189014, 6140470), (-10279338, 268507200)):
+        worst = max(worst, abs(fx.w_polar(y, x, mag) / 2**29 - np.arctan2(y, x)))
+    assert worst > 9.7e-6
     for a in edges:
         for b in (0, 1, 2**14, a // 2, a - 1, a):
             for y, x in ((b, a), (a, b), (-b, a), (a, -b), (-a, -b), (-b, -a), (b, -a), (-a, b)):
                 angle = fx.w_polar(y, x, mag)
                 worst = max(worst, abs(angle / 2**29 - np.arctan2(y, x)))
                 assert abs(mag[0] - np.hypot(x, y) / 2) <= 4 + 2e-6 * np.hypot(x, y), (y, x)
-    assert worst < 9e-6
+    assert worst < 1.0e-5
 
 
 def test_polar_gives_atan2_and_half_the_magnitude_from_one_cordic(fx):
-    """hypot within 8e-7 of itself (the 16-bit inverse gain: 7.4e-7; 7.44e-7 measured) plus a
-    few units of the last place; the angle is atan2r's, bit for bit."""
+    """hypot within 8e-7 of itself (the 16-bit inverse gain: 7.4e-7; 7.44e-7 here, 7.64e-7 over
+    random vectors) plus a few units of the last place; the angle is atan2r's, bit for bit."""
     import cffi
 
     mag = cffi.FFI().new("int32_t *")

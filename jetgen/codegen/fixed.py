@@ -25,11 +25,12 @@ def atan_q29() -> list[int]:
 
 # The 32-bit vectoring (fixlib.h.j2): CORDIC_STEPS rotations leave at most atan(2^-8) = 3.9e-3
 # rad, which one product finishes: atan(y / x) ~ y / x, with 1 / x from a table on x's top
-# bits.  After the normalisation and the rotations x lies in [2^28 K cos(7.8e-3), 2^29.5 K)
+# bits.  After the normalisation and the rotations x lies in [2^28 K cos(3.9e-3), 2^29.5 K)
 # (K the gain below): table entries RECIP_FIRST..RECIP_LAST of 2^RECIP_SHIFT each cover it
 # with a few entries to spare (tests/test_fixlib.py sweeps the edges).  Nine rotations, not
 # eight: K is then within 7.4e-7 of the 16-bit constant the magnitude is scaled by (eight:
-# 8.4e-6).  Measured: 8.7e-6 rad at worst, against 6.1e-5 for the 15 rotations it replaces.
+# 8.4e-6).  Within 1.0e-5 rad (9.8e-6 the worst an adversarial search found), against 6.1e-5
+# for the 15 rotations it replaces.
 CORDIC_STEPS = 9
 RECIP_SHIFT, RECIP_SCALE = 21, 44  # entry j: 2^44 / x at the bin [j 2^21, (j + 1) 2^21)
 RECIP_FIRST, RECIP_LAST = 208, 599

@@ -1342,8 +1342,10 @@ class ProvenEmitter:
         hoisted = self.hoisted()
         derived = {i: f"derived_{k}" for k, i in enumerate(hoisted)}
         step = self._reached([i for _, i in self.graph.outputs], stop=set(hoisted))
-        # and a binary angle that only sines and cosines read is not read into radians
-        absorbed |= {i for i in step if self.binary_angle(i) and all(
+        # and a binary angle that only sines and cosines read (not an output itself) is not
+        # read into radians
+        results = {i for _, i in self.graph.outputs}
+        absorbed |= {i for i in step if self.binary_angle(i) and i not in results and all(
             nodes[u].op in (ca.OP_SIN, ca.OP_COS) for u in nodes[i].users if u in step)}
         init = self._reached(hoisted, stop=set(), conditions=False)  # all of it, unguarded
         init_order = [i for i in sorted(init) if nodes[i].op != ca.OP_CONST and i not in absorbed]

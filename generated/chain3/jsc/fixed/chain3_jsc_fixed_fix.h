@@ -778,11 +778,12 @@ static const uint16_t chain3_jsc_fixed_cordic_recip[392] = {
  * and rotated by 9 unrolled CORDIC steps in 32 bits.  What they leave, |phi| <=
  * atan(2^-8) = 3.9e-03 rad, is atan(y / x) = t - t^3 / 3 + ... with t = y / x (the cubic
  * term is below 2e-8 rad): y rounded to 2^-9 (|ys| < 2^14), times 2^44 / x from the table
- * above (x lies in [2^28 K cos phi, 2^29.5 K), entries within 2.4e-3 of it: 9.4e-6 rad), in
+ * above (x lies in [2^28 K cos phi, 2^29.5 K), entries within 2.4e-3 of it: 9.3e-6 rad), in
  * Q29.  Then x becomes the whole vector's length, x / cos phi = x (1 + t^2 / 2 + ...), with
  * y t / 2 (both of one sign: 0 <= ys (t >> 7) < 2^30).  That x, K hypot(x, y) 2^shift with
  * K = prod sqrt(1 + 4^-i) = 1.6467561, goes to *rx.  atan2(0, 0) = 0 (and *rx = 0).
- * Within 8.7e-6 rad of atan2 at worst (4.8e-6 over tests/test_fixlib.py's sweep), against
+ * Within 1.0e-5 rad of atan2: the table's 9.3e-6, y's rounding 5.8e-7 and the rest below 1e-7
+ * (9.8e-6 found by an adversarial search, 4.8e-6 over tests/test_fixlib.py's sweep), against
  * 6.1e-5 for 15 rotations without the table. */
 static inline int32_t chain3_jsc_fixed_vectoring(int32_t y, int32_t x, int32_t *rx, int *shift)
 {
