@@ -19,6 +19,7 @@ controllers are compared sample by sample, and the status must be identical.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -102,8 +103,35 @@ def compare(run: Run, variant: str, duration: float | None = None, directory=Non
         python = run.simulate(duration, period=h, shadow=implementation, max_wall=max_wall)
         return _deviations(run, variant, python, python.shadow, lockstep=True)
     c = run.simulate(duration, period=h, implementation=implementation, max_wall=max_wall)
-    python = run.simulate(duration, period=h, max_wall=max_wall)
+    python = _python_loop(run, duration, period=h, max_wall=max_wall)
     return _deviations(run, variant, python, c)
+
+
+# The Python closed loops comparisons are held against, kept for the process: the double,
+# float and fixed comparisons of one scenario read the same loop.  Only a system jetgen
+# ships (its instance is built once and never changed in place); the key holds everything
+# else the loop depends on.  A loop cut short by max_wall depends on the clock: not kept.
+_PYTHON_LOOPS: dict[tuple, Trajectory] = {}
+
+
+def _python_loop(run: Run, duration: float | None, **kwargs) -> Trajectory:
+    from . import systems
+
+    system = run.system
+    shipped = systems.origin(system.name) == "jetgen" and systems.get(system.name) is system
+    if not shipped or kwargs.get("max_wall") is not None:
+        return run.simulate(duration, **kwargs)
+    key = (system.name, run.controller.name, run.scenario.name, run.plant.name, duration,
+           tuple(sorted(run.values.items())), tuple(sorted(run.options.items())),
+           tuple(sorted(kwargs.items())))  # fmt: skip
+    if key not in _PYTHON_LOOPS:
+        _PYTHON_LOOPS[key] = run.simulate(duration, **kwargs)
+    kept = _PYTHON_LOOPS[key]
+    # a copy for the caller, who may label it or add columns (the arrays are only read)
+    loop = copy.copy(kept)
+    loop.columns, loop.derived = dict(kept.columns), list(kept.derived)
+    loop.values, loop.groups = dict(kept.values), dict(kept.groups)
+    return loop
 
 
 def compare_sil(run: Run, variant: str, out=None, directory=None,

@@ -222,3 +222,24 @@ def test_outside_the_analysed_range_fixed_point_saturates_counts_and_flags():
     inside = CStep(run.controller, 0.01, "euler", run.values, "fixed")
     _, status = inside.step(np.array([-10.0, 10.0, 0.0]), np.zeros(6))
     assert not int(status) & 0x1000 and inside.saturations == 0
+
+
+def test_the_comparisons_of_one_run_share_its_python_loop_and_a_changed_parameter_does_not():
+    """compare() keeps the Python closed loop for the process: the float comparison of a run
+    reads the loop the double one simulated; the same scenario with another gain is a loop of
+    its own; a caller's label on one comparison's loop does not reach the next."""
+    from jetgen import compare as cmp
+
+    system = systems.get("linear2")
+    run = prepare(system, "jsc", "nominal")
+    first = compare(run, "double")
+    first.python.controller = "labelled by a caller"
+    second = compare(run, "float")
+    assert second.python.controller != "labelled by a caller"
+    assert second.python.columns["x1"] is first.python.columns["x1"]  # one loop, read twice
+    other = compare(prepare(system, "jsc", "nominal", {"k": 2.0}), "double")
+    assert not np.array_equal(other.python.columns["x1"], first.python.columns["x1"])
+    assert other.ok and first.ok and second.ok
+    fresh = run.simulate(period=system.period)
+    assert np.array_equal(fresh.columns["x1"], second.python.columns["x1"])
+    assert len(cmp._PYTHON_LOOPS) >= 2
