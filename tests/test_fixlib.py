@@ -346,7 +346,7 @@ def test_32_bit_square_root_is_exactly_rounded(fx):
         assert fx.w_sqrtr(u, k) == want, (u, k)
 
 
-def test_cordic_atan2_in_radians_within_the_documented_8_7e_6_rad_over_a_dense_sweep(fx):
+def test_cordic_atan2_in_radians_within_the_documented_1e_5_rad_over_a_dense_sweep(fx):
     worst = 0.0
     for r in (1, 37, 2**12, 2**20 + 3, 2**29, 2**31 - 2):
         for t in np.linspace(-np.pi, np.pi, 1001):

@@ -69,13 +69,14 @@ def render_library(prefix: str, products: int = 0) -> str:
     (inlined where their number is in PRODUCT_SITES_INLINED)."""
     from . import _environment
 
+    half_inverse_gain = round(2**17 / (2 * cordic_gain()))  # 16 bits, scaled by 2^-17
     return _environment().get_template("fixlib.h.j2").render(
         inline_products=products in PRODUCT_SITES_INLINED, product_sites=products,
         product_limit=PRODUCT_SITES_INLINED.stop - 1, p=prefix, version=__version__,
         sin_table=sin_table(), atan_table=atan_table(),
         atan_q29=atan_q29(), pi_q29=round(math.pi * 2**29),
-        half_inverse_gain=round(2**17 / (2 * cordic_gain())), cordic_steps=CORDIC_STEPS,
-        inverse_gain_error=abs(round(2**17 / (2 * cordic_gain())) * 2 * cordic_gain() / 2**17 - 1),
+        half_inverse_gain=half_inverse_gain, cordic_steps=CORDIC_STEPS,
+        inverse_gain_error=abs(half_inverse_gain * 2 * cordic_gain() / 2**17 - 1),
         residual=math.atan(2.0 ** (1 - CORDIC_STEPS)), gain=cordic_gain(),
         cordic_recip=cordic_reciprocals(), recip_first=RECIP_FIRST, recip_shift=RECIP_SHIFT,
     )

@@ -798,19 +798,13 @@ class ProvenEmitter:
             # is held in the proven one (a turn counter in Q0) instead of saturating early.
             f = proven
         f = min(f, self.cap.get(i, f))
-        finest = f
-        if node.op in (ca.OP_ADD, ca.OP_SUB, ca.OP_FMIN, ca.OP_FMAX):
-            finest = min(f, self.width(*node.args)[0])  # operands rounded to W first
-        err = 4.0 / 2.0**finest  # the node's own rounding, in real units
+        err = self._own_rounding(node, f)
         capacity = (2.0**bits - 1 - SLACK) / 2.0**f
         if (m + err) > capacity and i not in self.cap and self._no_finer_than_arguments(
                 i, node, proven):
-            # held in its proven format instead of saturating into the observed one
-            f = finest = proven
-            if node.op in (ca.OP_ADD, ca.OP_SUB, ca.OP_FMIN, ca.OP_FMAX):
-                finest = min(f, self.width(*node.args)[0])
-            err = 4.0 / 2.0**finest
-            capacity = (2.0**bits - 1 - SLACK) / 2.0**f
+            held, room = self._own_rounding(node, proven), (2.0**bits - 1 - SLACK) / 2.0**proven
+            if m + held <= room:  # held in its proven format instead of saturating into the seen
+                f, err, capacity = proven, held, room
         if (m + err) > capacity:
             # saturated values reach the limit itself; a saturating sum may be INT32_MIN
             top = 2.0**bits if node.op in (ca.OP_ADD, ca.OP_SUB) else 2.0**bits - 1
@@ -851,13 +845,14 @@ class ProvenEmitter:
             mine, theirs = bits(i, proven), [bits(j, self.f[j]) for j in inexact]
         else:
             mine, theirs = proven, [self.f[j] for j in inexact]
-        if mine < min(theirs):
-            return False
-        # and it fits there with its own rounding (a sum's operands are rounded to W first)
-        finest = proven
+        return mine >= min(theirs)
+
+    def _own_rounding(self, node, f: int) -> float:
+        """A node's own rounding in format f, in real units (4 units; a sum's, min and max's
+        in the common format W its operands are rounded to first, where that is coarser)."""
         if node.op in (ca.OP_ADD, ca.OP_SUB, ca.OP_FMIN, ca.OP_FMAX):
-            finest = min(proven, self.width(*node.args)[0])
-        return node.magnitude + 4.0 / 2.0**finest <= (LIMIT - SLACK) / 2.0**proven
+            f = min(f, self.width(*node.args)[0])
+        return 4.0 / 2.0**f
 
     def least_nonzero(self, i: int) -> float:
         """The least |value| node i takes when it is not 0, where that is known: 1 for an

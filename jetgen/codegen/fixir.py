@@ -190,7 +190,6 @@ def from_function(fun: ca.Function) -> Graph:
     return graph
 
 
-
 def share_reciprocals(graph: Graph, divisions: dict[int, list[int]],
                       recorded: dict[int, int]) -> tuple[Graph, set[int]]:  # fmt: skip
     """The graph with a / d, for each divisor d and the divisions of it listed in
@@ -217,6 +216,7 @@ def share_reciprocals(graph: Graph, divisions: dict[int, list[int]],
         for a in set(nodes[i].args):
             nodes[a].users.append(i)
     return shared, set(inverse.values())
+
 
 def _root(nodes: list[Node], cond: int) -> Literal:
     """A condition as (innermost non-NOT node, truth)."""
