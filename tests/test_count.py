@@ -82,15 +82,16 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
 
 
 # The worst step each controller may take (issue 15: measured 1189-1297, 1066-1078, 1421-1541
-# and 981-1017 on its scenarios; 1241-1349, 1115-1127, 1480-1598 and 1050-1085 before the
-# tabled CORDIC finish, the sines of the binary angle and the packed parameter hash;
+# and 941-948 on its scenarios; DFL took 981-1017 before its gamma reset chose between -c and
+# c instead of multiplying c by a sign; 1241-1349, 1115-1127, 1480-1598 and 1050-1085 before
+# the tabled CORDIC finish, the sines of the binary angle and the packed parameter hash;
 # 1266-1371, 1164-1177, 1515-1626 and 1082-1118 before the products kept only the top of
-# their words).  The target of 1000 is not reached.
-ROBOT_BUDGET = {"jsc": 1300, "jsc-direct": 1080, "jsc-switching": 1545, "dfl": 1020}
+# their words).  The target of 1000 is reached by DFL alone.
+ROBOT_BUDGET = {"jsc": 1300, "jsc-direct": 1080, "jsc-switching": 1545, "dfl": 950}
 
 
-# (system, controller, scenario, samples, budget, times below float): measured 3887 (7.09x),
-# 3647 (5.08x), 38484 (5.35x) and 61856 (4.28x); 4244, 3882, 42932 and 66102 before values
+# (system, controller, scenario, samples, budget, times below float): measured 3886 (7.09x),
+# 3640 (5.09x), 38466 (5.35x) and 61856 (4.28x); 4244, 3882, 42932 and 66102 before values
 # were held in their proven formats where saturating bought no precision; before issue 15's
 # shared reciprocals, inlined and cheaper products: 6610 (4.2x), 5813 (3.2x), 59248 (3.5x)
 # and 102655 (2.6x).  The issue's 10x below float is not reached.

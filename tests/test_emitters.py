@@ -444,6 +444,20 @@ def test_a_sine_reads_a_binary_angle_field_as_it_is_and_an_angle_output_keeps_it
     assert re.search(rf"out\[1\] = .*{radians.group(1)}", text), text
 
 
+def test_a_sign_times_a_value_is_a_choice_of_its_constant_multiples(tmp_path):
+    """if_else(a < 0, -1, 1) c (DFL's gamma reset keeps gamma's sign): no product of two
+    variables, but -c or c, each computed only where chosen, and within its documented error
+    everywhere."""
+    sign = ca.if_else(_A < 0, -1, 1)
+    rng = np.random.default_rng(7)
+    step = FixedStep(sign * _C + 0.25 * _B, _SMALL, _points(rng, _SMALL, 48), tmp_path)
+    text = "\n".join(step.body.lines)
+    assert not re.search(r"_mul(r|16|r_sat|16_sat)\(", text), text
+    for point in [*step.recording, *step.quantized(_points(rng, _SMALL, 64))]:
+        verdict, got, exact, bound = step.judge(point)
+        assert verdict == "within", (list(point), got, exact, bound)
+
+
 def test_a_whole_number_beside_a_fraction_keeps_the_fraction_in_atan2(tmp_path):
     """atan2(0.5, floor(c)): the CORDIC reads both in the finest format that holds both, not
     in Q0, where 0.5 would round to 0 or 1."""

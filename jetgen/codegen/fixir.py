@@ -130,6 +130,13 @@ def from_function(fun: ca.Function) -> Graph:
     slot: dict[int, int] = {}
     known: dict[tuple, int] = {}
     outputs: list[tuple[tuple[int, int], int]] = []
+
+    def intern(node: Node, key: tuple) -> int:
+        if key not in known:
+            known[key] = len(nodes)
+            nodes.append(node)
+        return known[key]
+
     for k in range(fun.n_instructions()):
         op = fun.instruction_id(k)
         out, arg = fun.instruction_output(k), fun.instruction_input(k)
@@ -175,14 +182,22 @@ def from_function(fun: ca.Function) -> Graph:
                 if c0 == c1 and t0 != t1:  # complementary conditions: a choice, not a sum
                     yes, no = (args[0], args[1]) if t0 else (args[1], args[0])
                     op, args = SELECT, (c0, nodes[yes].args[1], nodes[no].args[1])
+            if op == ca.OP_MUL:
+                choice = _choice_of_constants(nodes, args)
+                if choice is not None:
+                    # x * if_else(c, k1, k2) is if_else(c, x k1, x k2): two constant products
+                    # (a MULS or a shift each), one under each branch, instead of a product
+                    # of two variables; a sign times a parameter is the common case.
+                    select, x = choice
+                    c, k1, k2 = nodes[select].args
+                    sides = tuple(intern(Node(ca.OP_MUL, tuple(sorted((x, kj))), k=k),
+                                         (ca.OP_MUL, tuple(sorted((x, kj))))) for kj in (k1, k2))
+                    op, args = SELECT, (c, *sides)
             if op in COMMUTATIVE:
                 args = tuple(sorted(args))
             node = Node(op, args, value=value, k=k)
             key = (op, value) if op == ca.OP_CONST else (op, args)
-        if key not in known:
-            known[key] = len(nodes)
-            nodes.append(node)
-        slot[out[0]] = known[key]
+        slot[out[0]] = intern(node, key)
     graph = Graph(nodes, outputs)
     for i in graph.live():
         for a in set(nodes[i].args):
@@ -216,6 +231,17 @@ def share_reciprocals(graph: Graph, divisions: dict[int, list[int]],
         for a in set(nodes[i].args):
             nodes[a].users.append(i)
     return shared, set(inverse.values())
+
+
+def _choice_of_constants(nodes: list[Node], args: tuple[int, ...]) -> tuple[int, int] | None:
+    """(the SELECT, the other factor) where a product's one factor chooses between two
+    constants and the other is not a constant."""
+    for s, x in (args, args[::-1]):
+        n = nodes[s]
+        if n.op == SELECT and nodes[x].op != ca.OP_CONST and all(
+                nodes[j].op == ca.OP_CONST for j in n.args[1:]):  # fmt: skip
+            return s, x
+    return None
 
 
 def _root(nodes: list[Node], cond: int) -> Literal:

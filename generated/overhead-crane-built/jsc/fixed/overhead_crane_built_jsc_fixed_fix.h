@@ -504,10 +504,15 @@ OVERHEAD_CRANE_BUILT_JSC_FIXED_PRODUCT int32_t overhead_crane_built_jsc_fixed_sq
  * so round(x 2^-s) = floor((top 2^16 + low + 2^(s-1)) 2^-s) exactly.  Up to s = 32 that is
  * top 2^(32-s) + rest, rest = (low + 2^(s-17)) >> (s-16) in [0, 2^17); beyond, the
  * rounded top + (low >> 16).  From s = 32 on the result always fits. */
+static inline uint32_t overhead_crane_built_jsc_fixed_top_rest(uint32_t low, int s)
+{
+    return (low + ((uint32_t)1 << (s - 17))) >> (s - 16);
+}
+
 OVERHEAD_CRANE_BUILT_JSC_FIXED_PRODUCT int32_t overhead_crane_built_jsc_fixed_top_round(int32_t top, uint32_t low, int s)
 {
     if (s <= 32) {
-        uint32_t rest = (low + ((uint32_t)1 << (s - 17))) >> (s - 16);
+        uint32_t rest = overhead_crane_built_jsc_fixed_top_rest(low, s);
         return (int32_t)((uint32_t)top * ((uint32_t)1 << (32 - s)) + rest); /* it fits */
     }
     return overhead_crane_built_jsc_fixed_rnd(top + (int32_t)(low >> 16), s - 32);
@@ -521,7 +526,7 @@ OVERHEAD_CRANE_BUILT_JSC_FIXED_PRODUCT int32_t overhead_crane_built_jsc_fixed_to
     uint32_t rest;
     int k = 32 - s;
     if (k <= 0) return overhead_crane_built_jsc_fixed_top_round(top, low, s);
-    rest = (low + ((uint32_t)1 << (s - 17))) >> (s - 16);
+    rest = overhead_crane_built_jsc_fixed_top_rest(low, s);
     if (top > (int32_t)((uint32_t)INT32_MAX - rest) >> k) {
         ctx->saturations++;
         return INT32_MAX;

@@ -52,12 +52,27 @@ static int unicycle_dfl_fixed_params_ok(const unicycle_dfl_fixed_params_t *p)
 int unicycle_dfl_fixed_init(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fixed_params_t *p)
 {
     uint32_t h = unicycle_dfl_fixed_params_hash(p);
+    /* the values of the parameters alone that the step reads, computed here once */
+    unicycle_dfl_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
+    int32_t v13;
+    int32_t v14;
+    int32_t v15;
     if (!unicycle_dfl_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
         return UNICYCLE_DFL_FIXED_BAD_PARAMS;
     }
     s->gamma = p->gamma_0;
     s->saturations = 0u;
+    v13 = p->gamma_reset;
+    v14 = (-unicycle_dfl_fixed_mul16u_sat(v13, 32768u, 15, &ctx));
+    v15 = unicycle_dfl_fixed_mul16u_sat(v13, 32768u, 15, &ctx);
+    s->derived_0 = v14;
+    s->derived_1 = v15;
+    s->saturations = ctx.saturations;
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
+        s->guard = ~h; /* what init derives from the parameters is not usable */
+        return UNICYCLE_DFL_FIXED_DIV_BY_ZERO;
+    }
     s->guard = h;
     return UNICYCLE_DFL_FIXED_OK;
 }
@@ -76,9 +91,7 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     int32_t v2;
     int32_t v3;
     int32_t v4;
-    int32_t v22;
-    int32_t v30;
-    int32_t v31;
+    int32_t v24;
     int32_t v32;
     int32_t v33;
     int32_t v34;
@@ -86,53 +99,55 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     int32_t v36;
     int32_t v37;
     int32_t v38;
+    int32_t v39;
     int32_t v40;
     int32_t v42;
-    int32_t v46;
+    int32_t v44;
     int32_t v48;
-    int32_t v49;
     int32_t v50;
     int32_t v51;
     int32_t v52;
     int32_t v53;
     int32_t v54;
     int32_t v55;
-    int32_t v57;
-    int32_t v67;
-    int32_t v6 = 0;
-    int32_t v13 = 0;
-    int32_t v12 = 0;
-    int32_t v14 = 0;
-    int32_t v18;
-    int32_t v19;
-    int32_t v23;
-    int32_t v41;
-    int32_t v43;
-    int32_t v44;
-    int32_t v45;
-    int32_t v47;
     int32_t v56;
-    int32_t v58;
+    int32_t v57;
     int32_t v59;
+    int32_t v69;
+    int32_t v6 = 0;
+    int32_t v14 = 0;
+    int32_t v15 = 0;
+    int32_t v16 = 0;
+    int32_t v20;
+    int32_t v21;
+    int32_t v25;
+    int32_t v43;
+    int32_t v45;
+    int32_t v46;
+    int32_t v47;
+    int32_t v49;
+    int32_t v58;
     int32_t v60;
     int32_t v61;
     int32_t v62;
     int32_t v63;
     int32_t v64;
-    int32_t v68;
-    int32_t v76;
-    int32_t v77;
+    int32_t v65;
+    int32_t v66;
+    int32_t v70;
     int32_t v78;
     int32_t v79;
     int32_t v80;
+    int32_t v81;
     int32_t v82;
-    int32_t v83;
     int32_t v84;
     int32_t v85;
-    int32_t v27 = 0;
-    int32_t v29;
-    int32_t v72 = 0;
-    int32_t v74;
+    int32_t v86;
+    int32_t v87;
+    int32_t v29 = 0;
+    int32_t v31;
+    int32_t v74 = 0;
+    int32_t v76;
     int32_t u_[2];
     int32_t z_[1];
     int32_t st_[1];
@@ -148,73 +163,79 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     v2 = (v1 == INT32_MIN ? INT32_MAX : (v1 < 0 ? -v1 : v1));
     v3 = p->gamma_min;
     v4 = v2 < unicycle_dfl_fixed_rnd(v3, 6);
-    v22 = unicycle_dfl_fixed_shl_sat(-v0, 16, &ctx);
-    v30 = p->w_max;
-    v31 = m->ddx2_ref;
-    v32 = p->k3;
-    v33 = m->x2;
-    v34 = m->x2_ref;
-    v35 = unicycle_dfl_fixed_subs(v33, v34, &ctx);
-    v36 = unicycle_dfl_fixed_mul16_sat(v35, v32, 13, &ctx);
-    v37 = unicycle_dfl_fixed_adds(unicycle_dfl_fixed_rnd(v31, 4), v36, &ctx);
-    v38 = p->k4;
-    v40 = unicycle_dfl_fixed_sin32((uint32_t)m->x3);
-    v42 = m->dx2_ref;
-    v46 = unicycle_dfl_fixed_sin32((uint32_t)m->x3 + 0x40000000u);
-    v48 = m->ddx1_ref;
-    v49 = p->k1;
-    v50 = m->x1;
-    v51 = m->x1_ref;
-    v52 = unicycle_dfl_fixed_subs(v50, v51, &ctx);
-    v53 = unicycle_dfl_fixed_mul16_sat(v52, v49, 12, &ctx);
-    v54 = unicycle_dfl_fixed_adds(unicycle_dfl_fixed_rnd(v48, 2), v53, &ctx);
-    v55 = p->k2;
-    v57 = m->dx1_ref;
-    v67 = unicycle_dfl_fixed_shl(-v30, 15);
+    v24 = unicycle_dfl_fixed_shl_sat(-v0, 16, &ctx);
+    v32 = p->w_max;
+    v33 = m->ddx2_ref;
+    v34 = p->k3;
+    v35 = m->x2;
+    v36 = m->x2_ref;
+    v37 = unicycle_dfl_fixed_subs(v35, v36, &ctx);
+    v38 = unicycle_dfl_fixed_mul16_sat(v37, v34, 13, &ctx);
+    v39 = unicycle_dfl_fixed_adds(unicycle_dfl_fixed_rnd(v33, 4), v38, &ctx);
+    v40 = p->k4;
+    v42 = unicycle_dfl_fixed_sin32((uint32_t)m->x3);
+    v44 = m->dx2_ref;
+    v48 = unicycle_dfl_fixed_sin32((uint32_t)m->x3 + 0x40000000u);
+    v50 = m->ddx1_ref;
+    v51 = p->k1;
+    v52 = m->x1;
+    v53 = m->x1_ref;
+    v54 = unicycle_dfl_fixed_subs(v52, v53, &ctx);
+    v55 = unicycle_dfl_fixed_mul16_sat(v54, v51, 12, &ctx);
+    v56 = unicycle_dfl_fixed_adds(unicycle_dfl_fixed_rnd(v50, 2), v55, &ctx);
+    v57 = p->k2;
+    v59 = m->dx1_ref;
+    v69 = unicycle_dfl_fixed_shl(-v32, 15);
     if (v4 != 0) {
         v6 = v1 < 0;
-        v13 = p->gamma_reset;
-        v12 = v6 != 0 ? (-1073741824) : 1073741824;
-        v14 = unicycle_dfl_fixed_mulr(v13, v12, 36);
     }
-    v18 = v4 != 0 ? v14 : v1;
-    v19 = ((v0) * 32768) < unicycle_dfl_fixed_rnd(v18, 3);
-    v23 = unicycle_dfl_fixed_rnd(v18, 2) < v22;
-    v41 = unicycle_dfl_fixed_mulr_sat(v18, v40, 29, &ctx);
-    v43 = unicycle_dfl_fixed_subs(v41, v42, &ctx);
-    v44 = unicycle_dfl_fixed_mul16_sat(v43, v38, 14, &ctx);
-    v45 = unicycle_dfl_fixed_adds(v37, v44, &ctx);
-    v47 = unicycle_dfl_fixed_mulr_sat(v45, v46, 30, &ctx);
-    v56 = unicycle_dfl_fixed_mulr_sat(v18, v46, 29, &ctx);
-    v58 = unicycle_dfl_fixed_shl_sat(unicycle_dfl_fixed_subs(v56, v57, &ctx), 1, &ctx);
-    v59 = unicycle_dfl_fixed_mul16_sat(v58, v55, 13, &ctx);
-    v60 = unicycle_dfl_fixed_adds(v54, v59, &ctx);
-    v61 = unicycle_dfl_fixed_mulr(v60, v40, 32);
-    v62 = unicycle_dfl_fixed_subs(v47, v61, &ctx);
-    v63 = unicycle_dfl_fixed_divr(v62, v18, 11, 163840, 18, &ctx);
-    v64 = ((v30) * 256) < v63;
-    v68 = ((v63) * 128) < v67;
-    v76 = unicycle_dfl_fixed_mulr(v60, v46, 32);
-    v77 = unicycle_dfl_fixed_mulr_sat(v45, v40, 30, &ctx);
-    v78 = unicycle_dfl_fixed_adds(v76, v77, &ctx);
-    v79 = unicycle_dfl_fixed_mul16u(v78, 41943u, 19);
-    v80 = unicycle_dfl_fixed_adds(v18, v79, &ctx);
-    v82 = v19 != 0 || v23 != 0;
-    v83 = v64 != 0 || v68 != 0;
-    v84 = v82 != 0 || v83 != 0;
-    v85 = (((v84 * 1073741824) + 65536) >> 17);
-    if (v19 == 0) {
-        v27 = v23 != 0 ? unicycle_dfl_fixed_shl_sat(v22, 2, &ctx) : v18;
+    if (v4 != 0 && v6 != 0) {
+        v14 = s->derived_0;
     }
-    v29 = v19 != 0 ? ((v0) * 512) : unicycle_dfl_fixed_rnd(v27, 9);
-    if (v64 == 0) {
-        v72 = v68 != 0 ? unicycle_dfl_fixed_shl_sat(v67, 6, &ctx) : ((v63) * 8192);
+    if (v4 != 0 && v6 == 0) {
+        v15 = s->derived_1;
     }
-    v74 = v64 != 0 ? unicycle_dfl_fixed_shl_sat(v30, 21, &ctx) : v72;
-    u_[0] = v29;
-    u_[1] = v74;
-    z_[0] = v80;
-    st_[0] = v85;
+    if (v4 != 0) {
+        v16 = v6 != 0 ? unicycle_dfl_fixed_rnd(v14, 6) : unicycle_dfl_fixed_rnd(v15, 6);
+    }
+    v20 = v4 != 0 ? v16 : v1;
+    v21 = ((v0) * 32768) < unicycle_dfl_fixed_rnd(v20, 3);
+    v25 = unicycle_dfl_fixed_rnd(v20, 2) < v24;
+    v43 = unicycle_dfl_fixed_mulr_sat(v20, v42, 29, &ctx);
+    v45 = unicycle_dfl_fixed_subs(v43, v44, &ctx);
+    v46 = unicycle_dfl_fixed_mul16_sat(v45, v40, 14, &ctx);
+    v47 = unicycle_dfl_fixed_adds(v39, v46, &ctx);
+    v49 = unicycle_dfl_fixed_mulr_sat(v47, v48, 30, &ctx);
+    v58 = unicycle_dfl_fixed_mulr_sat(v20, v48, 29, &ctx);
+    v60 = unicycle_dfl_fixed_shl_sat(unicycle_dfl_fixed_subs(v58, v59, &ctx), 1, &ctx);
+    v61 = unicycle_dfl_fixed_mul16_sat(v60, v57, 13, &ctx);
+    v62 = unicycle_dfl_fixed_adds(v56, v61, &ctx);
+    v63 = unicycle_dfl_fixed_mulr(v62, v42, 32);
+    v64 = unicycle_dfl_fixed_subs(v49, v63, &ctx);
+    v65 = unicycle_dfl_fixed_divr(v64, v20, 11, 163840, 18, &ctx);
+    v66 = ((v32) * 256) < v65;
+    v70 = ((v65) * 128) < v69;
+    v78 = unicycle_dfl_fixed_mulr(v62, v48, 32);
+    v79 = unicycle_dfl_fixed_mulr_sat(v47, v42, 30, &ctx);
+    v80 = unicycle_dfl_fixed_adds(v78, v79, &ctx);
+    v81 = unicycle_dfl_fixed_mul16u(v80, 41943u, 19);
+    v82 = unicycle_dfl_fixed_adds(v20, v81, &ctx);
+    v84 = v21 != 0 || v25 != 0;
+    v85 = v66 != 0 || v70 != 0;
+    v86 = v84 != 0 || v85 != 0;
+    v87 = (((v86 * 1073741824) + 65536) >> 17);
+    if (v21 == 0) {
+        v29 = v25 != 0 ? unicycle_dfl_fixed_shl_sat(v24, 2, &ctx) : v20;
+    }
+    v31 = v21 != 0 ? ((v0) * 512) : unicycle_dfl_fixed_rnd(v29, 9);
+    if (v66 == 0) {
+        v74 = v70 != 0 ? unicycle_dfl_fixed_shl_sat(v69, 6, &ctx) : ((v65) * 8192);
+    }
+    v76 = v66 != 0 ? unicycle_dfl_fixed_shl_sat(v32, 21, &ctx) : v74;
+    u_[0] = v31;
+    u_[1] = v76;
+    z_[0] = v82;
+    st_[0] = v87;
     s->gamma = z_[0];
     out->u1 = u_[0];
     out->u2 = u_[1];

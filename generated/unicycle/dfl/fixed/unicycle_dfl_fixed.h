@@ -110,6 +110,8 @@ typedef struct {
 
 typedef struct {
     int32_t gamma;
+    int32_t derived_0; /* a function of the parameters alone, Q1.30: set by init and reset */
+    int32_t derived_1; /* a function of the parameters alone, Q1.30: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
     uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } unicycle_dfl_fixed_state_t;
