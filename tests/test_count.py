@@ -81,24 +81,30 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
          ("jsc-switching", "table4.8"), ("dfl", "table4.1"), ("dfl", "table4.6")]  # fmt: skip
 
 
-# The worst step each controller may take (issue 15: measured 1189-1297, 1066-1078, 1421-1541
-# and 941-948 on its scenarios; DFL took 981-1017 before its gamma reset chose between -c and
-# c instead of multiplying c by a sign; 1241-1349, 1115-1127, 1480-1598 and 1050-1085 before
-# the tabled CORDIC finish, the sines of the binary angle and the packed parameter hash;
-# 1266-1371, 1164-1177, 1515-1626 and 1082-1118 before the products kept only the top of
-# their words).  The target of 1000 is reached by DFL alone.
-ROBOT_BUDGET = {"jsc": 1300, "jsc-direct": 1080, "jsc-switching": 1545, "dfl": 950}
+# The worst step each controller may take (issue 15: measured 1092-1184, 984-994, 1303-1399
+# and 875-882 on its scenarios; 1189-1297, 1066-1078, 1421-1541 and 941-948 before the
+# saturating products tested the top alone where it is well inside int32, their rests and
+# the vectoring's scaling were made without constants and its angle came from one table;
+# DFL took 981-1017 before its gamma reset chose between -c and c instead of multiplying c
+# by a sign; 1241-1349, 1115-1127, 1480-1598 and 1050-1085 before the tabled CORDIC finish,
+# the sines of the binary angle and the packed parameter hash; 1266-1371, 1164-1177,
+# 1515-1626 and 1082-1118 before the products kept only the top of their words).  The
+# target of 1000 is reached by jsc-direct and DFL.
+ROBOT_BUDGET = {"jsc": 1190, "jsc-direct": 1000, "jsc-switching": 1400, "dfl": 885}
 
 
-# (system, controller, scenario, samples, budget, times below float): measured 3886 (7.09x),
-# 3640 (5.09x), 38466 (5.35x) and 61856 (4.28x); 4244, 3882, 42932 and 66102 before values
-# were held in their proven formats where saturating bought no precision; before issue 15's
-# shared reciprocals, inlined and cheaper products: 6610 (4.2x), 5813 (3.2x), 59248 (3.5x)
-# and 102655 (2.6x).  The issue's 10x below float is not reached.
-CRANES = [("overhead-crane", "jsc", "table5.1", 400, 3890, 7.0),
-          ("overhead-crane", "dfl", "table5.1", 400, 3650, 5.0),
-          ("spidercrane", "jsc", "stabilize", 100, 38500, 5.3),
-          ("spidercrane", "dfl", "stabilize", 100, 61900, 4.2)]  # fmt: skip
+# (system, controller, scenario, samples, budget, times below float): measured 3508 (7.86x),
+# 3325 (5.57x), 37558 (5.48x) and 59737 (4.41x); 3886, 3640, 38466 and 61856 before the
+# saturating products tested the top alone (not where they are left out of line, as
+# SpiderCrane's: there it cost 174 more) and rounded their rests without constants; 4244,
+# 3882, 42932 and 66102 before values were held in their proven formats where saturating
+# bought no precision; before issue 15's shared reciprocals, inlined and cheaper products:
+# 6610 (4.2x), 5813 (3.2x), 59248 (3.5x) and 102655 (2.6x).  The issue's 10x below float is
+# not reached.
+CRANES = [("overhead-crane", "jsc", "table5.1", 400, 3510, 7.8),
+          ("overhead-crane", "dfl", "table5.1", 400, 3330, 5.5),
+          ("spidercrane", "jsc", "stabilize", 100, 37600, 5.4),
+          ("spidercrane", "dfl", "stabilize", 100, 59800, 4.4)]  # fmt: skip
 
 
 # Every robot row: its controller's budget, at least 10x below float, over 2001 samples.

@@ -71,6 +71,21 @@ int32_t w_radians(int32_t); int32_t w_mulc_sat(int32_t, int32_t, int32_t);
 """
 
 
+# join16 and top_sat at each constant shift, as a step inlines them (their quick test of the
+# top alone is made only where the shift is a constant), and at a shift known only at run time
+_JOIN = "int32_t w_join16_{0}(int32_t t, int32_t r) {{ return tfx_join16(t, r, {0}, &ctx); }}\n"
+_TOP = "int32_t w_top_sat_{0}(int32_t t, uint32_t l) {{ return tfx_top_sat(t, l, {0}, &ctx); }}\n"
+WRAPPERS += "".join(_JOIN.format(k) for k in range(1, 16)) + "".join(
+    _TOP.format(s) for s in range(17, 32)
+) + """
+int32_t w_join16(int32_t t, int32_t rest, int k) { return tfx_join16(t, rest, k, &ctx); }
+int32_t w_top_sat(int32_t top, uint32_t low, int s) { return tfx_top_sat(top, low, s, &ctx); }
+"""
+CDEF += "".join(f"int32_t w_join16_{k}(int32_t, int32_t);" for k in range(1, 16)) + "".join(
+    f"int32_t w_top_sat_{s}(int32_t, uint32_t);" for s in range(17, 32)
+) + "int32_t w_join16(int32_t, int32_t, int); int32_t w_top_sat(int32_t, uint32_t, int);"
+
+
 # undefined behaviour (an overflow, a shift out of range) aborts the run instead of passing
 UBSAN = ["-fsanitize=undefined,signed-integer-overflow,shift", "-fno-sanitize-recover=all"]
 
@@ -356,11 +371,29 @@ def test_cordic_atan2_in_radians_within_the_documented_1e_5_rad_over_a_dense_swe
             got = fx.w_atan2r(y, x) / 2**29  # no wrap: the result stays in [-pi, pi] + error
             err = abs(got - np.arctan2(y, x))
             worst = max(worst, err if r > 2**10 else 0.0)  # tiny vectors: their own rounding
-    # README: 1.0e-5 rad, below the 1e-4 asked (the table's 9.3e-6 and y's rounding 5.8e-7):
-    # 4.75e-6 measured here; the next test has the worst inputs found
+    # README: 1.0e-5 rad, below the 1e-4 asked (the reciprocal table's 9.3e-6 and y's rounding
+    # 5.8e-7): 4.75e-6 measured here; the next test has the worst inputs found
     assert worst < 1.0e-5
     assert fx.w_atan2r(0, 0) == 0
     assert abs(fx.w_atan2r(0, -5) / 2**29 - np.pi) < 1e-4  # the negative x axis is +pi
+
+
+def test_the_vectorings_turn_table_holds_each_pattern_of_directions_to_half_a_unit():
+    """Entry m of the table the vectoring reads its angle from: turning step i the other way
+    moves it by 2 atan(2^-i) (Q29, within the two entries' rounding), all steps one way is
+    +-sum atan(2^-i), and each entry is within half a unit of its exact sum."""
+    from jetgen.codegen.fixed import CORDIC_STEPS, cordic_turns
+
+    table = cordic_turns()
+    steps = [math.atan(2.0**-i) * 2**29 for i in range(CORDIC_STEPS)]
+    assert len(table) == 2**CORDIC_STEPS
+    assert abs(table[-1] - sum(steps)) <= 0.5 and abs(table[0] + sum(steps)) <= 0.5
+    for m, angle in enumerate(table):
+        exact = sum(a if m >> i & 1 else -a for i, a in enumerate(steps))
+        assert abs(angle - exact) <= 0.5 + 1e-6, (m, angle, exact)
+        for i, a in enumerate(steps):
+            if not m >> i & 1:
+                assert abs(table[m | 1 << i] - angle - 2 * a) <= 1.0 + 1e-6, (m, i)
 
 
 def test_the_cordic_reciprocal_table_covers_the_shortest_and_the_longest_normalised_vector(fx):
@@ -480,6 +513,45 @@ def test_products_next_to_the_edge_of_int32_round_and_saturate_exactly(fx):
                         rng.choice([-1, 1]) if signed else 1)  # fmt: skip
                     for a in near(target, b, s, 3):
                         saturating(short, a, b, s)
+
+
+def test_a_top_joined_to_its_rounded_rest_fits_or_saturates_exactly_at_every_edge(fx):
+    """t 2^k + rest, as the saturating products finish: where k is a constant, a test of t
+    alone (|t| within 2^(30-k)) decides that it fits, the exact test decides beyond. Every t
+    within 3 of each end of that range, of +-2^(31-k) and of the largest top that fits
+    whatever the rest, with the rests that move the result most, against exact integers, at
+    each constant k and at k known only at run time: the value where it fits, else
+    +-INT32_MAX, counted."""
+    rng = np.random.default_rng(29)
+
+    def check(got, exact):
+        want = max(-(2**31) + 1, min(2**31 - 1, exact))
+        assert got == want, (got, exact)
+        return exact != want
+
+    for k in range(1, 16):  # join16: 0 <= rest <= 2^k
+        constant = getattr(fx, f"w_join16_{k}")
+        for centre in (-(2 ** (31 - k)), -(2 ** (30 - k)), 2 ** (30 - k), 2 ** (31 - k)):
+            for t in range(centre - 3, centre + 4):
+                for rest in (0, 1, 2**k - 1, 2**k):
+                    for join in (constant, lambda t, rest, k=k: fx.w_join16(t, rest, k)):
+                        before = fx.w_sat()
+                        flagged = check(join(t, rest), t * 2**k + rest)
+                        assert fx.w_sat() == before + flagged, (t, rest, k)
+    for s in range(17, 32):  # top_sat: rest = round(low 2^(16-s)) < 2^17, k = 32 - s, where
+        k = 32 - s  # low < 3 2^16 (what mul_top and sqr_top leave)
+        lows = [0, 2 ** (s - 17) - 1, 2 ** (s - 17), 3 * 2**16 - 1,
+                *(int(v) for v in rng.integers(0, 3 * 2**16, 4))]  # fmt: skip
+        for centre in (-(2 ** (31 - k)), -(2 ** (30 - k)), 2 ** (30 - k),
+                       2 ** (31 - k) - 2 ** (17 - k), 2 ** (31 - k)):  # fmt: skip
+            for top in range(centre - 3, centre + 4):
+                for low in lows:
+                    rest = (low + 2 ** (s - 17)) >> (s - 16)
+                    for top_sat in (getattr(fx, f"w_top_sat_{s}"),
+                                    lambda top, low, s=s: fx.w_top_sat(top, low, s)):  # fmt: skip
+                        before = fx.w_sat()
+                        flagged = check(top_sat(top, low), top * 2**k + rest)
+                        assert fx.w_sat() == before + flagged, (top, low, s)
 
 
 def test_32_bit_saturating_sums_count_and_never_wrap(fx):

@@ -45,6 +45,15 @@ def cordic_reciprocals() -> list[int]:
             for j in range(RECIP_FIRST, RECIP_LAST + 1)]  # fmt: skip
 
 
+def cordic_turns(steps: int = CORDIC_STEPS) -> list[int]:
+    """The angle the vectoring's rotations turn by, for each pattern of their directions (bit
+    i set: step i turned by atan(2^-i), else by -atan(2^-i)), in radians, Q29, the sum rounded
+    once."""
+    steps_rad = [math.atan(2.0**-i) for i in range(steps)]
+    return [round(math.fsum(a if m >> i & 1 else -a for i, a in enumerate(steps_rad)) * 2**29)
+            for m in range(2**steps)]  # fmt: skip
+
+
 def cordic_gain(steps: int = CORDIC_STEPS) -> float:
     """The magnitude gain of ``steps`` CORDIC rotations: prod sqrt(1 + 4^-i)."""
     return math.prod(math.sqrt(1.0 + 4.0**-i) for i in range(steps))
@@ -72,6 +81,7 @@ def render_library(prefix: str, products: int = 0) -> str:
     half_inverse_gain = round(2**17 / (2 * cordic_gain()))  # 16 bits, scaled by 2^-17
     return _environment().get_template("fixlib.h.j2").render(
         inline_products=products in PRODUCT_SITES_INLINED, product_sites=products,
+        quick_sat=products < PRODUCT_SITES_INLINED.stop,
         product_limit=PRODUCT_SITES_INLINED.stop - 1, p=prefix, version=__version__,
         sin_table=sin_table(), atan_table=atan_table(),
         atan_q29=atan_q29(), pi_q29=round(math.pi * 2**29),
@@ -79,4 +89,5 @@ def render_library(prefix: str, products: int = 0) -> str:
         inverse_gain_error=abs(half_inverse_gain * 2 * cordic_gain() / 2**17 - 1),
         residual=math.atan(2.0 ** (1 - CORDIC_STEPS)), gain=cordic_gain(),
         cordic_recip=cordic_reciprocals(), recip_first=RECIP_FIRST, recip_shift=RECIP_SHIFT,
+        cordic_turns=cordic_turns(),
     )

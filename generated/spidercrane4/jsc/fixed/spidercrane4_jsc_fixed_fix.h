@@ -298,6 +298,14 @@ typedef char spidercrane4_jsc_fixed_modular_conversion_check[(int32_t)0xFFFFFFFF
 #define SPIDERCRANE4_JSC_FIXED_OPAQUE(x) ((void)0)
 #endif
 
+/* Whether x is a constant once inlined (GCC and Clang; elsewhere taken as not): a test that
+ * is cheap only where its bounds fold to constants is made only there. */
+#if defined(__GNUC__)
+#define SPIDERCRANE4_JSC_FIXED_CONSTANT(x) __builtin_constant_p(x)
+#else
+#define SPIDERCRANE4_JSC_FIXED_CONSTANT(x) 0
+#endif
+
 /* A large helper called once per step is kept out of line: inlined into the step, its
  * registers spill around it (about 25 instructions more on the M0 for the CORDIC). */
 #if defined(__GNUC__)
@@ -502,7 +510,7 @@ SPIDERCRANE4_JSC_FIXED_PRODUCT int32_t spidercrane4_jsc_fixed_sqr_top(int32_t a,
  * rounded top + (low >> 16).  From s = 32 on the result always fits. */
 static inline uint32_t spidercrane4_jsc_fixed_top_rest(uint32_t low, int s)
 {
-    return (low + ((uint32_t)1 << (s - 17))) >> (s - 16);
+    return ((low >> (s - 17)) + 1u) >> 1; /* a floor of a floor: (low + 2^(s-17)) >> (s-16) */
 }
 
 SPIDERCRANE4_JSC_FIXED_PRODUCT int32_t spidercrane4_jsc_fixed_top_round(int32_t top, uint32_t low, int s)
@@ -514,9 +522,13 @@ SPIDERCRANE4_JSC_FIXED_PRODUCT int32_t spidercrane4_jsc_fixed_top_round(int32_t 
     return spidercrane4_jsc_fixed_rnd(top + (int32_t)(low >> 16), s - 32);
 }
 
-/* The same, saturated to +-INT32_MAX (counted) where it does not fit (s < 32 only):
- * top 2^k + rest fits iff top <= floor((INT32_MAX - rest) 2^-k) and
- * top >= -floor((INT32_MAX + rest) 2^-k), k = 32 - s in [1, 15], rest < 2^17. */
+/* The same, saturated to +-INT32_MAX (counted) where it does not fit (s < 32 only), with
+ * k = 32 - s in [1, 15] and rest < 2^17: it fits iff top <= floor((INT32_MAX - rest) 2^-k)
+ * and top >= -floor((INT32_MAX + rest) 2^-k).  For -2^(30-k) <= top < 2^(30-k), that is
+ * top >> (30-k) in {-1, 0}, top 2^k + rest lies in [-2^30, 2^30 + 2^17) and fits: where k is
+ * a constant, that one shift and an unsigned comparison show it first. * Not in this step, whose 463 product sites are left out of line: there the
+ * larger helpers are inlined at fewer sites (measured on SpiderCrane, 174 instructions a step
+ * more). */
 SPIDERCRANE4_JSC_FIXED_PRODUCT int32_t spidercrane4_jsc_fixed_top_sat(int32_t top, uint32_t low, int s, spidercrane4_jsc_fixed_fix_ctx_t *ctx)
 {
     uint32_t rest;
@@ -592,7 +604,10 @@ static inline int32_t spidercrane4_jsc_fixed_mul16(int32_t a, int32_t b, int s)
 }
 
 /* t 2^k + rest (1 <= k <= 15, 0 <= rest <= 2^k), saturated to +-INT32_MAX (counted): it fits
- * iff t <= floor((INT32_MAX - rest) 2^-k) and t >= -floor((INT32_MAX + rest) 2^-k). */
+ * iff t <= floor((INT32_MAX - rest) 2^-k) and t >= -floor((INT32_MAX + rest) 2^-k).  For
+ * t >> (30-k) in {-1, 0} it lies in [-2^30, 2^30 + 2^k) and fits whatever rest is: where k is
+ * a constant, as in top_sat, that shift is tested first (not in this
+ * step: see top_sat). */
 static inline int32_t spidercrane4_jsc_fixed_join16(int32_t t, int32_t rest, int k, spidercrane4_jsc_fixed_fix_ctx_t *ctx)
 {
     if (t > (INT32_MAX - rest) >> k) {
@@ -606,6 +621,14 @@ static inline int32_t spidercrane4_jsc_fixed_join16(int32_t t, int32_t rest, int
     return t * ((int32_t)1 << k) + rest;
 }
 
+/* round((low mod 2^16) 2^-s) for 1 <= s <= 15, as floor((floor(l 2^(1-s)) + 1) / 2) with
+ * l = low mod 2^16: the two shifts that take l 2^(1-s) also drop low's top half, and no
+ * constant 2^(s-1) is needed (on the M0 three instructions to make). */
+static inline uint32_t spidercrane4_jsc_fixed_rest16(uint32_t low, int s)
+{
+    return (((low << 16) >> (15 + s)) + 1u) >> 1;
+}
+
 /* round(a * b * 2^-s) for |b| <= 2^15 and 1 <= s <= 15, saturated to +-INT32_MAX (counted):
  * t = floor(a b 2^-16) as in mul16 (|t| < 2^30), the dropped 16 bits rounded to s bits
  * (rest, 0 <= rest <= 2^(16-s)), and the result t 2^(16-s) + rest where it fits. */
@@ -613,7 +636,7 @@ static inline int32_t spidercrane4_jsc_fixed_mul16_sat(int32_t a, int32_t b, int
 {
     int32_t low = (int32_t)((uint32_t)a & 0xFFFFu) * b;
     int32_t t = (a >> 16) * b + (low >> 16);
-    int32_t rest = (int32_t)((((uint32_t)low & 0xFFFFu) + ((uint32_t)1 << (s - 1))) >> s);
+    int32_t rest = (int32_t)spidercrane4_jsc_fixed_rest16((uint32_t)low, s);
     return spidercrane4_jsc_fixed_join16(t, rest, 16 - s, ctx);
 }
 
@@ -638,7 +661,7 @@ static inline int32_t spidercrane4_jsc_fixed_mul16u_sat(int32_t a, uint32_t b, i
     SPIDERCRANE4_JSC_FIXED_OPAQUE(b);
     low = ((uint32_t)a & 0xFFFFu) * b;
     t = (a >> 16) * (int32_t)b + (int32_t)(low >> 16);
-    int32_t rest = (int32_t)(((low & 0xFFFFu) + ((uint32_t)1 << (s - 1))) >> s);
+    int32_t rest = (int32_t)spidercrane4_jsc_fixed_rest16(low, s);
     return spidercrane4_jsc_fixed_join16(t, rest, 16 - s, ctx);
 }
 
@@ -777,23 +800,94 @@ static const uint16_t spidercrane4_jsc_fixed_cordic_recip[392] = {
     14158, 14134, 14110, 14087, 14063, 14040, 14016, 13993,
 };
 
+/* The angle 9 CORDIC rotations turn by, in radians, Q29, for each pattern of their
+ * directions (bit i set: step i by +atan(2^-i), else by -atan(2^-i)), each sum rounded once:
+ * one load instead of a constant made and added at every step. */
+static const int32_t spidercrane4_jsc_fixed_cordic_turns[512] = {
+    -933822727, -90507871, -435984898, 407329959, -670778891, 172535966, -172941061, 670373795,
+    -800297569, 43017288, -302459739, 540855117, -537253732, 306061124, -39415903, 803898954,
+    -866801040, -23486184, -368963211, 474351645, -603757204, 239557653, -105919374, 737395482,
+    -733275882, 110038975, -235438052, 607876804, -470232045, 373082811, 27605784, 870920641,
+    -900279212, -56964355, -402441382, 440873474, -637235375, 206079482, -139397546, 703917311,
+    -766754053, 76560804, -268916224, 574398633, -503710216, 339604640, -5872387, 837442470,
+    -833257525, 10057332, -335419695, 507895161, -570213688, 273101168, -72375859, 770938998,
+    -699732366, 143582490, -201894537, 641420320, -436688529, 406626327, 61149300, 904464156,
+    -917046876, -73732020, -419209047, 424105809, -654003040, 189311817, -156165210, 687149646,
+    -783521718, 59793139, -285683888, 557630968, -520477881, 322836975, -22640052, 820674805,
+    -850025190, -6710333, -352187360, 491127496, -586981353, 256333504, -89143524, 754171333,
+    -716500031, 126814826, -218662202, 624652655, -453456194, 389858662, 44381635, 887696492,
+    -883503361, -40188504, -385665531, 457649325, -620459524, 222855332, -122621695, 720693162,
+    -749978202, 93336654, -252140373, 591174484, -486934365, 356380491, 10903464, 854218320,
+    -816481674, 26833183, -318643844, 524671012, -553437837, 289877019, -55600008, 787714849,
+    -682956515, 160358341, -185118686, 658196171, -419912679, 423402178, 77925151, 921240007,
+    -925434290, -82119433, -427596461, 415718396, -662390453, 180924403, -164552624, 678762233,
+    -791909131, 51405725, -294071302, 549243555, -528865295, 314449562, -31027465, 812287391,
+    -858412603, -15097747, -360574774, 482740083, -595368767, 247946090, -97530937, 745783919,
+    -724887444, 118427412, -227049615, 616265241, -461843608, 381471249, 35994222, 879309078,
+    -891890774, -48575918, -394052945, 449261912, -628846938, 214467919, -131009108, 712305748,
+    -758365616, 84949241, -260527786, 582787070, -495321779, 347993078, 2516050, 845830907,
+    -824869087, 18445769, -327031258, 516283599, -561825251, 281489606, -63987421, 779327435,
+    -691343929, 151970928, -193506099, 649808757, -428300092, 415014764, 69537737, 912852594,
+    -908658439, -65343583, -410820610, 432494247, -645614603, 197700254, -147776773, 695538083,
+    -775133280, 68181576, -277295451, 566019405, -512089444, 331225413, -14251614, 829063242,
+    -841636752, 1678104, -343798923, 499515934, -578592916, 264721941, -80755086, 762559770,
+    -708111594, 135203263, -210273764, 633041092, -445067757, 398247100, 52770072, 896084929,
+    -875114923, -31800067, -377277094, 466037763, -612071087, 231243770, -114233257, 729081599,
+    -741589765, 101725092, -243751935, 599562921, -478545928, 364768928, 19291901, 862606758,
+    -808093237, 35221620, -310255407, 533059449, -545049400, 298265457, -47211571, 796103286,
+    -674568078, 168746779, -176730248, 666584608, -411524241, 431790615, 86313588, 929628445,
+    -929628445, -86313588, -431790615, 411524241, -666584608, 176730248, -168746779, 674568078,
+    -796103286, 47211571, -298265457, 545049400, -533059449, 310255407, -35221620, 808093237,
+    -862606758, -19291901, -364768928, 478545928, -599562921, 243751935, -101725092, 741589765,
+    -729081599, 114233257, -231243770, 612071087, -466037763, 377277094, 31800067, 875114923,
+    -896084929, -52770072, -398247100, 445067757, -633041092, 210273764, -135203263, 708111594,
+    -762559770, 80755086, -264721941, 578592916, -499515934, 343798923, -1678104, 841636752,
+    -829063242, 14251614, -331225413, 512089444, -566019405, 277295451, -68181576, 775133280,
+    -695538083, 147776773, -197700254, 645614603, -432494247, 410820610, 65343583, 908658439,
+    -912852594, -69537737, -415014764, 428300092, -649808757, 193506099, -151970928, 691343929,
+    -779327435, 63987421, -281489606, 561825251, -516283599, 327031258, -18445769, 824869087,
+    -845830907, -2516050, -347993078, 495321779, -582787070, 260527786, -84949241, 758365616,
+    -712305748, 131009108, -214467919, 628846938, -449261912, 394052945, 48575918, 891890774,
+    -879309078, -35994222, -381471249, 461843608, -616265241, 227049615, -118427412, 724887444,
+    -745783919, 97530937, -247946090, 595368767, -482740083, 360574774, 15097747, 858412603,
+    -812287391, 31027465, -314449562, 528865295, -549243555, 294071302, -51405725, 791909131,
+    -678762233, 164552624, -180924403, 662390453, -415718396, 427596461, 82119433, 925434290,
+    -921240007, -77925151, -423402178, 419912679, -658196171, 185118686, -160358341, 682956515,
+    -787714849, 55600008, -289877019, 553437837, -524671012, 318643844, -26833183, 816481674,
+    -854218320, -10903464, -356380491, 486934365, -591174484, 252140373, -93336654, 749978202,
+    -720693162, 122621695, -222855332, 620459524, -457649325, 385665531, 40188504, 883503361,
+    -887696492, -44381635, -389858662, 453456194, -624652655, 218662202, -126814826, 716500031,
+    -754171333, 89143524, -256333504, 586981353, -491127496, 352187360, 6710333, 850025190,
+    -820674805, 22640052, -322836975, 520477881, -557630968, 285683888, -59793139, 783521718,
+    -687149646, 156165210, -189311817, 654003040, -424105809, 419209047, 73732020, 917046876,
+    -904464156, -61149300, -406626327, 436688529, -641420320, 201894537, -143582490, 699732366,
+    -770938998, 72375859, -273101168, 570213688, -507895161, 335419695, -10057332, 833257525,
+    -837442470, 5872387, -339604640, 503710216, -574398633, 268916224, -76560804, 766754053,
+    -703917311, 139397546, -206079482, 637235375, -440873474, 402441382, 56964355, 900279212,
+    -870920641, -27605784, -373082811, 470232045, -607876804, 235438052, -110038975, 733275882,
+    -737395482, 105919374, -239557653, 603757204, -474351645, 368963211, 23486184, 866801040,
+    -803898954, 39415903, -306061124, 537253732, -540855117, 302459739, -43017288, 800297569,
+    -670373795, 172941061, -172535966, 670778891, -407329959, 435984898, 90507871, 933822727,
+};
+
 /* CORDIC vectoring: atan2(y, x) in radians, Q29 (|result| <= pi + 1e-4), for x and y in one
  * format.  A vector in the left half plane is turned by pi first (z starts at +-pi).  The
  * vector is then scaled to a magnitude in [2^28, 2^29) by a binary search (no CLZ on the M0)
- * and rotated by 9 unrolled CORDIC steps in 32 bits.  What they leave, |phi| <=
+ * and rotated by 9 unrolled CORDIC steps in 32 bits, whose directions index the angle
+ * they turn by in the table above.  What they leave, |phi| <=
  * atan(2^-8) = 3.9e-03 rad, is atan(y / x) = t - t^3 / 3 + ... with t = y / x (the cubic
  * term is below 2e-8 rad): y rounded to 2^-9 (|ys| < 2^14), times 2^44 / x from the table
  * above (x lies in [2^28 K cos phi, 2^29.5 K), entries within 2.4e-3 of it: 9.3e-6 rad), in
  * Q29.  Then x becomes the whole vector's length, x / cos phi = x (1 + t^2 / 2 + ...), with
  * y t / 2 (both of one sign: 0 <= ys (t >> 7) < 2^30).  That x, K hypot(x, y) 2^shift with
  * K = prod sqrt(1 + 4^-i) = 1.6467561, goes to *rx.  atan2(0, 0) = 0 (and *rx = 0).
- * Within 1.0e-5 rad of atan2: the table's 9.3e-6, y's rounding 5.8e-7 and the rest below 1e-7
+ * Within 1.0e-5 rad of atan2: the reciprocals' 9.3e-6, y's rounding 5.8e-7 and the rest below 1e-7
  * (9.8e-6 found by an adversarial search, 4.8e-6 over tests/test_fixlib.py's sweep), against
  * 6.1e-5 for 15 rotations without the table. */
 static inline int32_t spidercrane4_jsc_fixed_vectoring(int32_t y, int32_t x, int32_t *rx, int *shift)
 {
     int32_t t, ys, z = 0;
-    uint32_t m;
+    uint32_t m, turned = 0u;
     *shift = 0;
     *rx = 0;
     if (x == 0 && y == 0) return 0;
@@ -803,37 +897,37 @@ static inline int32_t spidercrane4_jsc_fixed_vectoring(int32_t y, int32_t x, int
         y = -y;
     }
     m = (uint32_t)x | (y < 0 ? 0u - (uint32_t)y : (uint32_t)y);
-    while (m >= (uint32_t)1 << 29) {
+    while ((m >> 29) != 0u) { /* m >= 2^29, tested without making the constant */
         x >>= 1;
         y >>= 1;
         m >>= 1;
         --*shift;
     }
-    if (m < (uint32_t)1 << 13) {
+    if ((m >> 13) == 0u) {
         x *= 65536;
         y *= 65536;
         m <<= 16;
         *shift += 16;
     }
-    if (m < (uint32_t)1 << 21) {
+    if ((m >> 21) == 0u) {
         x *= 256;
         y *= 256;
         m <<= 8;
         *shift += 8;
     }
-    if (m < (uint32_t)1 << 25) {
+    if ((m >> 25) == 0u) {
         x *= 16;
         y *= 16;
         m <<= 4;
         *shift += 4;
     }
-    if (m < (uint32_t)1 << 27) {
+    if ((m >> 27) == 0u) {
         x *= 4;
         y *= 4;
         m <<= 2;
         *shift += 2;
     }
-    if (m < (uint32_t)1 << 28) {
+    if ((m >> 28) == 0u) {
         x *= 2;
         y *= 2;
         m <<= 1;
@@ -843,101 +937,93 @@ static inline int32_t spidercrane4_jsc_fixed_vectoring(int32_t y, int32_t x, int
         t = x + (y >> 0);
         y -= x >> 0;
         x = t;
-        z += 421657428;
+        turned += 1u;
     } else {
         t = x - (y >> 0);
         y += x >> 0;
         x = t;
-        z -= 421657428;
     }
     if (y > 0) {
         t = x + (y >> 1);
         y -= x >> 1;
         x = t;
-        z += 248918915;
+        turned += 2u;
     } else {
         t = x - (y >> 1);
         y += x >> 1;
         x = t;
-        z -= 248918915;
     }
     if (y > 0) {
         t = x + (y >> 2);
         y -= x >> 2;
         x = t;
-        z += 131521918;
+        turned += 4u;
     } else {
         t = x - (y >> 2);
         y += x >> 2;
         x = t;
-        z -= 131521918;
     }
     if (y > 0) {
         t = x + (y >> 3);
         y -= x >> 3;
         x = t;
-        z += 66762579;
+        turned += 8u;
     } else {
         t = x - (y >> 3);
         y += x >> 3;
         x = t;
-        z -= 66762579;
     }
     if (y > 0) {
         t = x + (y >> 4);
         y -= x >> 4;
         x = t;
-        z += 33510843;
+        turned += 16u;
     } else {
         t = x - (y >> 4);
         y += x >> 4;
         x = t;
-        z -= 33510843;
     }
     if (y > 0) {
         t = x + (y >> 5);
         y -= x >> 5;
         x = t;
-        z += 16771758;
+        turned += 32u;
     } else {
         t = x - (y >> 5);
         y += x >> 5;
         x = t;
-        z -= 16771758;
     }
     if (y > 0) {
         t = x + (y >> 6);
         y -= x >> 6;
         x = t;
-        z += 8387925;
+        turned += 64u;
     } else {
         t = x - (y >> 6);
         y += x >> 6;
         x = t;
-        z -= 8387925;
     }
     if (y > 0) {
         t = x + (y >> 7);
         y -= x >> 7;
         x = t;
-        z += 4194219;
+        turned += 128u;
     } else {
         t = x - (y >> 7);
         y += x >> 7;
         x = t;
-        z -= 4194219;
     }
     if (y > 0) {
         t = x + (y >> 8);
         y -= x >> 8;
         x = t;
-        z += 2097141;
+        turned += 256u;
     } else {
         t = x - (y >> 8);
         y += x >> 8;
         x = t;
-        z -= 2097141;
     }
+    z += spidercrane4_jsc_fixed_cordic_turns[turned];
     ys = (y + 256) >> 9;
     t = (ys * (int32_t)spidercrane4_jsc_fixed_cordic_recip[((uint32_t)x >> 21) - 208u] + 32) >> 6;
     z += t;
