@@ -450,10 +450,28 @@ def test_a_sign_times_a_value_is_a_choice_of_its_constant_multiples(tmp_path):
     everywhere."""
     sign = ca.if_else(_A < 0, -1, 1)
     rng = np.random.default_rng(7)
-    step = FixedStep(sign * _C + 0.25 * _B, _SMALL, _points(rng, _SMALL, 48), tmp_path)
-    text = "\n".join(step.body.lines)
-    assert not re.search(r"_mul(r|16|r_sat|16_sat)\(", text), text
-    for point in [*step.recording, *step.quantized(_points(rng, _SMALL, 64))]:
+    for value in (_C, _B):  # a parameter (its multiples from init) and a measured value
+        step = FixedStep(sign * value + 0.25 * _B, _SMALL, _points(rng, _SMALL, 48), tmp_path)
+        text = "\n".join(step.body.lines)
+        assert not re.search(r"_mul(r|16|r_sat|16_sat)\(", text), text
+        for point in [*step.recording, *step.quantized(_points(rng, _SMALL, 64))]:
+            verdict, got, exact, bound = step.judge(point)
+            assert verdict == "within", (str(value), list(point), got, exact, bound)
+
+
+def test_a_choice_of_factors_of_different_sizes_stays_a_product_where_the_sides_were_recorded_apart(
+        tmp_path):  # fmt: skip
+    """a if_else(b > 0, 100, 1) + 100 a on a recording where b > 0 only while |a| is small: a
+    side 100 a sized from the product's recording would be too small for the plain 100 a it
+    merges with, and saturate (a review found 93 of 200 recorded points wrong)."""
+    rng = np.random.default_rng(8)
+    small = np.column_stack([rng.uniform(-0.005, 0.005, 100), rng.uniform(0.1, 0.7, 100),
+                             np.full(100, 0.1)])  # fmt: skip
+    large = np.column_stack([rng.uniform(-0.7, 0.7, 100), rng.uniform(-0.7, -0.1, 100),
+                             np.full(100, 0.1)])  # fmt: skip
+    expr = _A * ca.if_else(_B > 0, 100, 1) + 100 * _A
+    step = FixedStep(expr, _SMALL, np.vstack([small, large]), tmp_path)
+    for point in step.recording:
         verdict, got, exact, bound = step.judge(point)
         assert verdict == "within", (list(point), got, exact, bound)
 

@@ -18,11 +18,6 @@ def atan_table() -> list[str]:
     return [f"{round(math.atan(2.0**-i) * 2**32 / (2 * math.pi))}u" for i in range(16)]
 
 
-def atan_q29() -> list[int]:
-    """atan(2^-i) in radians, Q29, i = 0..15."""
-    return [round(math.atan(2.0**-i) * 2**29) for i in range(16)]
-
-
 # The 32-bit vectoring (fixlib.h.j2): CORDIC_STEPS rotations leave at most atan(2^-8) = 3.9e-3
 # rad, which one product finishes: atan(y / x) ~ y / x, with 1 / x from a table on x's top
 # bits.  After the normalisation and the rotations x lies in [2^28 K cos(3.9e-3), 2^29.5 K)
@@ -84,7 +79,7 @@ def render_library(prefix: str, products: int = 0) -> str:
         quick_sat=products < PRODUCT_SITES_INLINED.stop,
         product_limit=PRODUCT_SITES_INLINED.stop - 1, p=prefix, version=__version__,
         sin_table=sin_table(), atan_table=atan_table(),
-        atan_q29=atan_q29(), pi_q29=round(math.pi * 2**29),
+        pi_q29=round(math.pi * 2**29),
         half_inverse_gain=half_inverse_gain, cordic_steps=CORDIC_STEPS,
         inverse_gain_error=abs(half_inverse_gain * 2 * cordic_gain() / 2**17 - 1),
         residual=math.atan(2.0 ** (1 - CORDIC_STEPS)), gain=cordic_gain(),

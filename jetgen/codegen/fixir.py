@@ -235,11 +235,16 @@ def share_reciprocals(graph: Graph, divisions: dict[int, list[int]],
 
 def _choice_of_constants(nodes: list[Node], args: tuple[int, ...]) -> tuple[int, int] | None:
     """(the SELECT, the other factor) where a product's one factor chooses between two
-    constants and the other is not a constant."""
+    constants of one magnitude (a sign) and the other is not a constant.  Of one magnitude
+    only: each side x k then takes the product's recorded range, |x k| = |x| |k| at every
+    sample whichever side was chosen, which also holds where a side is computed unchosen or
+    merged with another x k of the step.  Sides of different magnitudes would need ranges of
+    their own (x 100 recorded only where |x| was small would saturate where it is not)."""
     for s, x in (args, args[::-1]):
         n = nodes[s]
         if n.op == SELECT and nodes[x].op != ca.OP_CONST and all(
-                nodes[j].op == ca.OP_CONST for j in n.args[1:]):  # fmt: skip
+                nodes[j].op == ca.OP_CONST for j in n.args[1:]) and abs(
+                nodes[n.args[1]].value) == abs(nodes[n.args[2]].value):  # fmt: skip
             return s, x
     return None
 
