@@ -188,8 +188,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p_cnt.add_argument("--variant", choices=VARIANTS, default="float")
     p_cnt.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                        help="a build-time option the C was generated with, e.g. t2=ff")
-    p_cnt.add_argument("--samples", type=int, default=400,
-                       help="closed-loop samples to step over (default 400)")
+    p_cnt.add_argument("--samples", type=_count, default=400,
+                       help="closed-loop samples to step over (default 400; at most the "
+                            "scenario's, and what the board's flash holds beside the step)")
     p_cnt.add_argument("--profile", action="store_true",
                        help="also where the instructions go: per step, by (inlined) function")
 
@@ -507,8 +508,6 @@ def _cmd_count(args) -> int:
     system = systems.load(args.system)
     scenario = system.scenario(args.scenario)
     controller = args.controller or scenario_controllers(system, scenario)[0]
-    if not 1 <= args.samples <= 2000:
-        raise JetgenError(f"--samples must lie in 1..2000, got {args.samples}")
     options = _build_options(system, _overrides(args))
     c = count(system.name, controller, args.variant, scenario.name, args.samples,
               root=args.root, options=options, profile=args.profile)  # fmt: skip

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import collections
 import importlib.resources
+import math
 import re
 import subprocess
 from dataclasses import dataclass, field
@@ -113,6 +114,15 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
                *(["-g"] if profile else [])]  # fmt: skip
     built = subprocess.run(command, capture_output=True, text=True)
     if built.returncode != 0:
+        over = FLASH_OVERFLOW.search(built.stderr)
+        if over:  # the recorded inputs are the firmware's bulk: say how many fit
+            width = 8 if model.ctype == "double" else 4
+            per_sample = width * sum(max(k, 1) for k in X.shape[1:] + Rf.shape[1:] + Z.shape[1:])
+            fits = n - math.ceil(int(over.group(1)) / per_sample)
+            raise JetgenError(
+                f"{n} samples of recorded inputs do not fit the board's flash beside the step "
+                f"({over.group(1)} bytes over): " + (f"give --samples {fits} or fewer"
+                if fits >= 1 else "the step itself is too large for it"))  # fmt: skip
         raise JetgenError(f"building the counting firmware failed: {built.stderr.strip()[:300]}")
     trace = out / "trace.log"
     tracing = [*_one_instruction_per_block(), "-d", "exec,nochain", "-D", str(trace)] \
@@ -146,6 +156,7 @@ def _one_instruction_per_block() -> list[str]:
     return ["-singlestep"] if (major, minor) < (8, 1) else ["-accel", "tcg,one-insn-per-tb=on"]
 
 
+FLASH_OVERFLOW = re.compile(r"region `FLASH' overflowed by (\d+) bytes")
 TRACED = re.compile(r"\[[0-9a-f]+/([0-9a-f]+)/[0-9a-f]+/[0-9a-f]+\] (\S+)$")
 
 

@@ -1,5 +1,7 @@
 """Instruction counts on the emulated Cortex-M0 are exact: they repeat to the instruction."""
 
+import re
+
 import pytest
 
 from jetgen.cli import main
@@ -46,6 +48,21 @@ def test_count_command_reports_and_refuses_bad_input(capsys):
     assert main(["count", "linear2", "--samples", "0"]) == 2
     assert "--samples" in capsys.readouterr().err
     assert main(["count", "linear2", "--controller", "pid"]) == 2
+
+
+def test_samples_beyond_the_boards_flash_are_refused_with_the_number_that_fits(capsys):
+    """The robot's double step over its whole 20 s (2001 samples of 8-byte fields) does not
+    fit the micro:bit's 256 KB beside the step: a one-line error names how many do, and that
+    many count (the initial values of .data are counted against the flash too)."""
+    assert main(["count", "unicycle", "--variant", "double", "--samples", "2001"]) == 2
+    err = capsys.readouterr().err
+    fits = re.search(r"do not fit the board's flash .* give --samples (\d+) or fewer", err)
+    assert fits and len(err.strip().splitlines()) == 1, err
+    n = int(fits.group(1))
+    assert main(["count", "unicycle", "--variant", "double", "--samples", str(n)]) == 0
+    assert f"{n} samples of table4.1" in capsys.readouterr().out
+    assert main(["count", "unicycle", "--variant", "double", "--samples", str(n + 1)]) == 2
+    assert f"give --samples {n} or fewer" in capsys.readouterr().err
 
 
 def test_a_step_across_a_systick_reload_counts_the_same(tmp_path):

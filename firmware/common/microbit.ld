@@ -21,16 +21,18 @@ SECTIONS
     {
         *(.ARM.exidx*)
         . = ALIGN(4);
-        _etext = .;
     } > FLASH
 
-    .data : AT(_etext)
+    /* Run from RAM, loaded from flash after the code: AT > FLASH makes the linker count the
+     * initial values against the flash too (AT(address) alone would let them run past it). */
+    .data :
     {
         _sdata = .;
         *(.data*)
         . = ALIGN(4);
         _edata = .;
-    } > RAM
+    } > RAM AT > FLASH
+    _sidata = LOADADDR(.data);
 
     .bss (NOLOAD) :
     {

@@ -1,7 +1,7 @@
 /* Bare-metal start for the Cortex-M0 of QEMU's microbit: vector table, reset handler. */
 #include <stdint.h>
 
-extern uint32_t _etext, _sdata, _edata, _sbss, _ebss, _estack;
+extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _estack;
 extern int main(void);
 void reset_handler(void);
 void default_handler(void);
@@ -20,7 +20,7 @@ __attribute__((section(".vectors"), used)) static void (*const vectors[16])(void
 
 void reset_handler(void)
 {
-    uint32_t *src = &_etext, *dst = &_sdata;
+    uint32_t *src = &_sidata, *dst = &_sdata;
     while (dst < &_edata) *dst++ = *src++;
     for (dst = &_sbss; dst < &_ebss; ++dst) *dst = 0;
     (void)main();
