@@ -18,6 +18,7 @@ from __future__ import annotations
 import collections
 import importlib.resources
 import math
+import os
 import re
 import subprocess
 from dataclasses import dataclass, field
@@ -112,13 +113,15 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
                str(FIRMWARE / "startup.c"),
                str(FIRMWARE / "semihost.c"), "-lm", "-o", str(elf),
                *(["-g"] if profile else [])]  # fmt: skip
-    built = subprocess.run(command, capture_output=True, text=True)
+    built = subprocess.run(command, capture_output=True, text=True,
+                           env={**os.environ, "LC_ALL": "C"})  # ld's messages untranslated
     if built.returncode != 0:
         over = FLASH_OVERFLOW.search(built.stderr)
         if over:  # the recorded inputs are the firmware's bulk: say how many fit
             width = 8 if model.ctype == "double" else 4
             per_sample = width * sum(max(k, 1) for k in X.shape[1:] + Rf.shape[1:] + Z.shape[1:])
-            fits = n - math.ceil(int(over.group(1)) / per_sample)
+            # up to 7 bytes of alignment fill after the tables can come and go with the count
+            fits = n - math.ceil((int(over.group(1)) + 7) / per_sample)
             raise JetgenError(
                 f"{n} samples of recorded inputs do not fit the board's flash beside the step "
                 f"({over.group(1)} bytes over): " + (f"give --samples {fits} or fewer"
