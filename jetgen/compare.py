@@ -141,7 +141,7 @@ def compare_sil(run: Run, variant: str, out=None, directory=None,
                        out=out, generated=directory, root=root,
                        options=run.options)  # fmt: skip
     names, data, csv_path = run_sil(binary)
-    python = run.simulate(period=run.system.period, noise=False)  # the C plant has none
+    python = _python_loop(run, None, period=run.system.period, noise=False)  # the C plant: none
     written = [n for n in python.names if n not in python.derived]
     if names != written or data.shape[0] != len(python.t):
         raise JetgenError(

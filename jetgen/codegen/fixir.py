@@ -190,8 +190,8 @@ def from_function(fun: ca.Function) -> Graph:
                     # of two variables; a sign times a parameter is the common case.
                     select, x = choice
                     c, k1, k2 = nodes[select].args
-                    sides = tuple(intern(Node(ca.OP_MUL, tuple(sorted((x, kj))), k=k),
-                                         (ca.OP_MUL, tuple(sorted((x, kj))))) for kj in (k1, k2))
+                    pairs = [tuple(sorted((x, kj))) for kj in (k1, k2)]
+                    sides = [intern(Node(ca.OP_MUL, p, k=k), (ca.OP_MUL, p)) for p in pairs]
                     op, args = SELECT, (c, *sides)
             if op in COMMUTATIVE:
                 args = tuple(sorted(args))

@@ -874,10 +874,10 @@ static const int32_t overhead_crane_built_dfl_fixed_cordic_turns[512] = {
  * format.  A vector in the left half plane is turned by pi first (z starts at +-pi).  The
  * vector is then scaled to a magnitude in [2^28, 2^29) by a binary search (no CLZ on the M0)
  * and rotated by 9 unrolled CORDIC steps in 32 bits, whose directions index the angle
- * they turn by in the table above.  What they leave, |phi| <=
+ * they turn by in the turn table.  What they leave, |phi| <=
  * atan(2^-8) = 3.9e-03 rad, is atan(y / x) = t - t^3 / 3 + ... with t = y / x (the cubic
- * term is below 2e-8 rad): y rounded to 2^-9 (|ys| < 2^14), times 2^44 / x from the table
- * above (x lies in [2^28 K cos phi, 2^29.5 K), entries within 2.4e-3 of it: 9.3e-6 rad), in
+ * term is below 2e-8 rad): y rounded to 2^-9 (|ys| < 2^14), times 2^44 / x from the reciprocal
+ * table (x lies in [2^28 K cos phi, 2^29.5 K), entries within 2.4e-3 of it: 9.3e-6 rad), in
  * Q29.  Then x becomes the whole vector's length, x / cos phi = x (1 + t^2 / 2 + ...), with
  * y t / 2 (both of one sign: 0 <= ys (t >> 7) < 2^30).  That x, K hypot(x, y) 2^shift with
  * K = prod sqrt(1 + 4^-i) = 1.6467561, goes to *rx.  atan2(0, 0) = 0 (and *rx = 0).
