@@ -41,6 +41,9 @@ CORPUS = ROOT / "fuzz" / "corpus"
 BUILD = ROOT / "build" / "fuzz"
 SANITIZE = ["-fsanitize=fuzzer,address,undefined,signed-integer-overflow,shift",
             "-fno-sanitize-recover=all"]  # fmt: skip
+# Line tables are what a sanitizer's stack trace prints (file:line); full debug information
+# would double the build of a crane's step and add nothing to a report.
+CLANG_FLAGS = ["-std=c99", "-O1", "-gline-tables-only", *SANITIZE]
 SEEDS = 8  # closed-loop samples per controller in the seed corpus
 DONE = re.compile(r"Done (\d+) runs")
 
@@ -88,12 +91,13 @@ def harness(system_name: str, controller: str, variant: str, root: Path = ROOT) 
 
 
 def build(system_name: str, controller: str, variant: str, root: Path = ROOT) -> Path:
-    """The target's binary, built once per content (harness and the C under ``root``)."""
+    """The target's binary, built once per content (flags, harness and the C under
+    ``root``)."""
     system = systems.get(system_name)
     prefix = prefix_of(system, controller, variant)
     gen = default_out(system_name, controller, variant, root)
     source = harness(system_name, controller, variant, root)
-    digest = hashlib.sha256(source.encode())
+    digest = hashlib.sha256(" ".join(CLANG_FLAGS).encode() + b"\0" + source.encode())
     for path in sorted(gen.iterdir()):
         digest.update(path.read_bytes())
     out = BUILD / f"{prefix}-{digest.hexdigest()[:12]}"
@@ -105,9 +109,9 @@ def build(system_name: str, controller: str, variant: str, root: Path = ROOT) ->
     BUILD.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=f".{prefix}.", dir=BUILD))
     (work / "fuzz_main.c").write_text(source)
-    done = subprocess.run(["clang", "-std=c99", "-O1", "-g", *SANITIZE, f"-I{gen}",
-                           str(work / "fuzz_main.c"), str(gen / f"{prefix}.c"), "-lm",
-                           "-o", str(work / "fuzz")], capture_output=True, text=True)  # fmt: skip
+    done = subprocess.run(["clang", *CLANG_FLAGS, f"-I{gen}", str(work / "fuzz_main.c"),
+                           str(gen / f"{prefix}.c"), "-lm", "-o", str(work / "fuzz")],
+                          capture_output=True, text=True)  # fmt: skip
     if done.returncode != 0:
         shutil.rmtree(work, ignore_errors=True)
         raise JetgenError(f"fuzz: {prefix} does not build: {done.stderr.strip()[:500]}")
