@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import hashlib
 import os
 import re
 import shutil
@@ -90,15 +91,45 @@ def call_errors(variant: str, undefined: list[str]) -> list[str]:
     return []
 
 
+def _warnings(directory: Path) -> list[str]:
+    return WARNINGS + (["-Wdouble-promotion"] if directory.name == "float" else [])
+
+
+def host_object(directory: Path) -> tuple[Path | None, str]:
+    """The controller's host object (gcc -O2 with the strict warnings), compiled once per
+    content of its directory: check_one's compilation, and the object whose symbols
+    tests/test_c_contract.py reads.  (None, gcc's output) where it does not compile."""
+    source = next(directory.glob("*.c"))
+    command = ["gcc", *_warnings(directory), "-O2", "-c"]
+    digest = hashlib.sha256("\0".join(command).encode())
+    for path in sorted(directory.iterdir()):
+        if path.is_file():
+            digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    objects = Path(os.environ.get("JETGEN_BUILD", "build")).resolve() / "objects"
+    obj = objects / f"{source.stem}-{digest.hexdigest()[:16]}.o"
+    if obj.is_file():
+        return obj, ""
+    objects.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=objects) as tmp:  # renamed into place: atomic
+        built = Path(tmp) / obj.name
+        rc, out = _run([*command, source.name, "-o", str(built)], directory)
+        if rc:
+            return None, out or f"exit {rc}"
+        built.replace(obj)
+    return obj, out
+
+
 def check_one(directory: Path, misra: bool = True) -> Result:
     result = Result(directory)
     source = next(directory.glob("*.c"))
     prefix = source.stem
-    extra = ["-Wdouble-promotion"] if directory.name == "float" else []
-    for compiler, mode in (("gcc", ["-O2", "-c", "-o", os.devnull]), ("clang", ["-fsyntax-only"])):
-        rc, out = _run([compiler, *WARNINGS, *extra, *mode, source.name], directory)
-        if rc:
-            result.errors.append(f"{source}: {compiler}: {out.splitlines()[0] if out else rc}")
+    extra = _warnings(directory)[len(WARNINGS):]
+    obj, out = host_object(directory)
+    if obj is None:
+        result.errors.append(f"{source}: gcc: {out.splitlines()[0]}")
+    rc, out = _run(["clang", *WARNINGS, *extra, "-fsyntax-only", source.name], directory)
+    if rc:
+        result.errors.append(f"{source}: clang: {out.splitlines()[0] if out else rc}")
     rc, out = _run(["gcc", "-std=c99", "-O0", "-fanalyzer", "-Werror", "-c", source.name,
                     "-o", os.devnull], directory)  # fmt: skip
     if rc:

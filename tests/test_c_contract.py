@@ -14,7 +14,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from jetgen import systems
+from jetgen import checkc, systems
 from jetgen.codegen import all_targets, default_out, prefix_of
 from jetgen.errors import JetgenError
 from jetgen.flatsys import controller_scenarios
@@ -65,12 +65,9 @@ def _c(system_name, controller_name, variant, **values):
 
 
 @pytest.mark.parametrize("system_name, controller_name, variant", TARGETS, ids=_ids(TARGETS))
-def test_no_heap_no_globals_and_no_call_but_libm(system_name, controller_name, variant, tmp_path):
-    directory = default_out(system_name, controller_name, variant)
-    source = directory / f"{prefix_of(systems.get(system_name), controller_name, variant)}.c"
-    obj = tmp_path / "c.o"
-    subprocess.run(["gcc", "-std=c99", "-O2", "-c", str(source), "-I", str(directory), "-o",
-                    str(obj)], check=True)  # fmt: skip
+def test_no_heap_no_globals_and_no_call_but_libm(system_name, controller_name, variant):
+    obj, out = checkc.host_object(default_out(system_name, controller_name, variant))
+    assert obj is not None, out
     symbols = [line.split() for line in
                subprocess.run(["nm", str(obj)], capture_output=True, text=True,
                               check=True).stdout.splitlines()]  # fmt: skip
