@@ -197,6 +197,33 @@ def _rk4(f, t, x, dt: float, substeps: int):
     return x
 
 
+_ADVANCES: dict[tuple, tuple] = {}  # (ids, h, substeps) -> (system, plant, Function)
+_ADVANCES_KEPT = 32
+
+
+def _advance(system: FlatSystem, plant: Plant, h: float, substeps: int) -> ca.Function:
+    """advance(t, xp, u, pp, w): the plant's state after h with u held (RK4 with substeps).
+
+    Its parameters are arguments, so one Function serves every run of a plant at one period:
+    built once (a crane's 100 substeps take a tenth of a second to build, as long as the
+    short closed loops some tests run hundreds of).  A plant's ``rhs`` is a function of its
+    arguments alone, as ``Plant`` documents it."""
+    key = (id(system), id(plant), h, substeps)
+    kept = _ADVANCES.get(key)
+    if kept is None:  # the entry holds system and plant: their ids stay theirs while it lives
+        pp, w = ca.SX.sym("pp", len(system.param_table)), ca.SX.sym("w", plant.xp.numel())
+        u = ca.SX.sym("u", len(system.inputs))
+        full = system.p.vector(system.p.names())
+        xdot = ca.substitute(ca.SX(plant.rhs(plant.xp, u, system.p, system.t)), full, pp) + w
+        f = ca.Function("plant", [system.t, plant.xp, u, pp, w], [xdot])
+        x_next = _rk4(lambda t, x: f(t, x, u, pp, w), system.t, plant.xp, h, substeps)
+        function = ca.Function("advance", [system.t, plant.xp, u, pp, w], [x_next])
+        if len(_ADVANCES) >= _ADVANCES_KEPT:
+            del _ADVANCES[next(iter(_ADVANCES))]  # the oldest
+        kept = _ADVANCES[key] = (system, plant, function)
+    return kept[2]
+
+
 class ClosedLoop:
     """Plant + controller as CasADi Functions of (t, plant state, controller state).
 
@@ -258,11 +285,7 @@ class ClosedLoop:
             [self._plant_side(meas), self._plant_side(mp_next)],
         )  # fmt: skip
         reference = ca.Function("reference", [s.t, self.pc], [self.ref])
-        f = self._plant_rhs()
-        u = ca.SX.sym("u", len(s.inputs))
-        x_next = _rk4(lambda t, x: f(t, x, u, self.pp, self.w), s.t, plant.xp, h, substeps)
-        advance = ca.Function("advance", [s.t, plant.xp, u, self.pp, self.w], [x_next])
-        return measure, reference, advance
+        return measure, reference, _advance(s, plant, h, substeps)
 
     def hybrid_function(self, dt: float, substeps: int = 1):
         """Continuous flow with the controller's jumps every dt (its logic period)."""
