@@ -205,9 +205,9 @@ def _advance(system: FlatSystem, plant: Plant, h: float, substeps: int) -> ca.Fu
     """advance(t, xp, u, pp, w): the plant's state after h with u held (RK4 with substeps).
 
     Its parameters are arguments, so one Function serves every run of a plant at one period:
-    built once (a crane's 100 substeps take a tenth of a second to build, as long as the
-    short closed loops some tests run hundreds of).  A plant's ``rhs`` is a function of its
-    arguments alone, as ``Plant`` documents it."""
+    built once (the overhead crane's 100 substeps take 0.14-0.18 s to build, longer than the
+    one-second closed loops the ``--set`` test runs a hundred of).  A plant's ``rhs`` is a
+    function of its arguments alone, as ``Plant.rhs`` documents it."""
     key = (id(system), id(plant), h, substeps)
     kept = _ADVANCES.get(key)
     if kept is None:  # the entry holds system and plant: their ids stay theirs while it lives
