@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import functools
 import hashlib
 import os
 import re
@@ -91,31 +92,46 @@ def call_errors(variant: str, undefined: list[str]) -> list[str]:
     return []
 
 
-def _warnings(directory: Path) -> list[str]:
-    return WARNINGS + (["-Wdouble-promotion"] if directory.name == "float" else [])
+def _extra(directory: Path) -> list[str]:
+    """The warnings a variant adds to WARNINGS."""
+    return ["-Wdouble-promotion"] if directory.name == "float" else []
+
+
+@functools.cache
+def compiler_identity(name: str) -> bytes:
+    """Which compiler PATH finds and the first line of its --version: part of the key of a
+    build kept by content, so that another compiler builds (and warns) anew."""
+    found = subprocess.run([name, "--version"], capture_output=True, text=True)
+    first = found.stdout.splitlines()[0] if found.stdout else ""
+    return f"{shutil.which(name)}\0{first}".encode()
 
 
 def host_object(directory: Path) -> tuple[Path | None, str]:
     """The controller's host object (gcc -O2 with the strict warnings), compiled once per
-    content of its directory: check_one's compilation, and the object whose symbols
-    tests/test_c_contract.py reads.  (None, gcc's output) where it does not compile."""
+    content of its directory and compiler: check_one's compilation, and the object whose
+    symbols tests/test_c_contract.py reads.  (None, gcc's output) where it does not compile.
+
+    The files are read once: hashed, then compiled from a copy of those bytes, so that a
+    directory regenerated meanwhile cannot put another content's object under their key."""
     source = next(directory.glob("*.c"))
-    command = ["gcc", *_warnings(directory), "-O2", "-c"]
-    digest = hashlib.sha256("\0".join(command).encode())
-    for path in sorted(directory.iterdir()):
-        if path.is_file():
-            digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    command = ["gcc", *WARNINGS, *_extra(directory), "-O2", "-c"]
+    files = {p.name: p.read_bytes() for p in sorted(directory.iterdir()) if p.is_file()}
+    digest = hashlib.sha256(compiler_identity("gcc") + b"\0" + "\0".join(command).encode())
+    for name, content in files.items():
+        digest.update(f"\0{name}\0{len(content)}\0".encode() + content)
     objects = Path(os.environ.get("JETGEN_BUILD", "build")).resolve() / "objects"
     obj = objects / f"{source.stem}-{digest.hexdigest()[:16]}.o"
     if obj.is_file():
         return obj, ""
     objects.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=objects) as tmp:  # renamed into place: atomic
-        built = Path(tmp) / obj.name
-        rc, out = _run([*command, source.name, "-o", str(built)], directory)
+        work = Path(tmp)
+        for name, content in files.items():
+            (work / name).write_bytes(content)
+        rc, out = _run([*command, source.name, "-o", obj.name], work)
         if rc:
             return None, out or f"exit {rc}"
-        built.replace(obj)
+        (work / obj.name).replace(obj)
     return obj, out
 
 
@@ -123,9 +139,9 @@ def check_one(directory: Path, misra: bool = True) -> Result:
     result = Result(directory)
     source = next(directory.glob("*.c"))
     prefix = source.stem
-    extra = _warnings(directory)[len(WARNINGS):]
-    obj, out = host_object(directory)
-    if obj is None:
+    extra = _extra(directory)
+    host, out = host_object(directory)
+    if host is None:
         result.errors.append(f"{source}: gcc: {out.splitlines()[0]}")
     rc, out = _run(["clang", *WARNINGS, *extra, "-fsyntax-only", source.name], directory)
     if rc:

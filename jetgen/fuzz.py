@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from . import systems
+from .checkc import compiler_identity
 from .codegen import _environment, all_targets, default_out, prefix_of
 from .codegen.fixemit import to_field
 from .controller import identifier
@@ -91,13 +92,14 @@ def harness(system_name: str, controller: str, variant: str, root: Path = ROOT) 
 
 
 def build(system_name: str, controller: str, variant: str, root: Path = ROOT) -> Path:
-    """The target's binary, built once per content (flags, harness and the C under
+    """The target's binary, built once per content (compiler, flags, harness and the C under
     ``root``)."""
     system = systems.get(system_name)
     prefix = prefix_of(system, controller, variant)
     gen = default_out(system_name, controller, variant, root)
     source = harness(system_name, controller, variant, root)
-    digest = hashlib.sha256(" ".join(CLANG_FLAGS).encode() + b"\0" + source.encode())
+    digest = hashlib.sha256(compiler_identity("clang") + b"\0" + " ".join(CLANG_FLAGS).encode()
+                            + b"\0" + source.encode())  # fmt: skip
     for path in sorted(gen.iterdir()):
         digest.update(path.read_bytes())
     out = BUILD / f"{prefix}-{digest.hexdigest()[:12]}"

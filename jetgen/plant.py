@@ -32,8 +32,9 @@ class Plant:
         self.mp = ca.vertcat(*(ca.SX.sym(n) for n in self.memory)) if self.memory else ca.SX(0, 1)
 
     def rhs(self, xp: ca.SX, u: ca.SX, p: Symbols, t: ca.SX) -> ca.SX:
-        """The plant's rates, an expression of its arguments alone (no attribute that a run
-        changes: the simulation builds a plant's RK4 step once per period and reuses it)."""
+        """The plant's rates, an expression of its arguments and of what is fixed when the
+        plant is built (its system, its constants), nothing a run changes: the simulation
+        builds the RK4 step of a (system, plant, period) once and reuses it."""
         raise NotImplementedError
 
     @property

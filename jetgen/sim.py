@@ -197,7 +197,8 @@ def _rk4(f, t, x, dt: float, substeps: int):
     return x
 
 
-_ADVANCES: dict[tuple, tuple] = {}  # (ids, h, substeps) -> (system, plant, Function)
+# (id(system), id(plant), h, substeps) -> (system, plant, Function), the oldest first
+_ADVANCES: dict[tuple, tuple] = {}
 _ADVANCES_KEPT = 32
 
 
@@ -207,7 +208,8 @@ def _advance(system: FlatSystem, plant: Plant, h: float, substeps: int) -> ca.Fu
     Its parameters are arguments, so one Function serves every run of a plant at one period:
     built once (the overhead crane's 100 substeps take 0.14-0.18 s to build, longer than the
     one-second closed loops the ``--set`` test runs a hundred of).  A plant's ``rhs`` is a
-    function of its arguments alone, as ``Plant.rhs`` documents it."""
+    function of its arguments and of what is fixed when the plant is built, as ``Plant.rhs``
+    documents it."""
     key = (id(system), id(plant), h, substeps)
     kept = _ADVANCES.get(key)
     if kept is None:  # the entry holds system and plant: their ids stay theirs while it lives
