@@ -125,7 +125,8 @@ class FlatSystem:
     # ("x1", "dx1", "ddx1": workspace, speeds, accelerations), other states, references
     # ("x1_ref", default: the jet's range).  The fixed-point C sizes its fields from these,
     # so that no format depends on how long a scenario runs; ``jetgen generate --range``
-    # overrides them.  The scheduled jets chi take the range of the jet they schedule.
+    # overrides them.  The scheduled jets chi take the range of the jet they schedule.  A
+    # name that is no field of any controller, nor a jet, is refused when the C is generated.
     ranges: Mapping[str, tuple[float, float]] = {}
     # (controller, scenario) pairs where the fixed-point tolerance is claimed (and tested, and
     # run by sil --all); elsewhere fixed-point deviations are measured, not claimed.

@@ -140,6 +140,31 @@ def test_a_field_too_small_for_the_run_is_reported_by_name_with_its_first_time(
     assert code == 0 and "SATURATED" not in out
 
 
+def test_a_misspelt_range_is_refused_by_name_before_anything_is_written(capsys, tmp_path,
+                                                                       monkeypatch):  # fmt: skip
+    """A range of a name that is no field would leave that field to what the scenarios
+    reach: the car's dx2 written dy2 is one line, exit 2, and no generated/ directory."""
+    monkeypatch.chdir(tmp_path)
+    path = car_file(tmp_path, replace=('"dx2": (-16.0, 16.0)', '"dy2": (-16.0, 16.0)'))
+    code, _, err = run_cli(capsys, "generate", path, "--variant", "fixed")
+    assert code == 2 and "ranges of dy2: neither a field" in err and "dx2" in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "generated").exists()
+    # a state of another controller is a field too: the robot's DFL's gamma, declared, is no
+    # error where jsc-direct is generated, and is the declared basis of DFL's field
+    robot = tmp_path / "robot.py"
+    robot.write_text("from jetgen.systems.unicycle import Unicycle\n\n\n"
+                     "class Robot(Unicycle):\n"
+                     "    name = 'robot'\n"
+                     "    ranges = {**Unicycle.ranges, 'gamma': (-2.0, 2.0)}\n\n\n"
+                     "SYSTEM = Robot\n")  # fmt: skip
+    assert run_cli(capsys, "generate", robot, "--controller", "jsc-direct",
+                   "--variant", "fixed")[0] == 0  # fmt: skip
+    code, out, _ = run_cli(capsys, "generate", robot, "--controller", "dfl", "--variant",
+                           "fixed", "--report")  # fmt: skip
+    assert code == 0 and re.search(r"^\s*gamma .*\[-2, 2\].* declared", out, re.M), out
+
+
 def test_a_system_whose_only_scenario_sees_a_root_at_zero_still_generates(capsys, tmp_path):
     """Table 4.1's double poles make the switching law's fast pole sqrt(k2^2 + 4 k1) = 0 on
     every sample: the root's format may not be finer than the root algorithm delivers."""

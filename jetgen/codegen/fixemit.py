@@ -344,6 +344,25 @@ class FieldRange:
         return f"+-{full:.6g}"
 
 
+def _check_declared(system, ctrl, fields: list[str]) -> None:
+    """Each name of the system's ``ranges`` is a field of some controller (a state, a
+    reference, a parameter, a controller's state) or a jet of the flat output: a misspelt
+    one would leave its field to the ranges a scenario happens to reach."""
+    known = set(fields) | set(system.states) | set(system.plant_states)
+    known |= {q.name for q in system.param_table}
+    stray = [n for n in system.ranges if n not in known and not (
+        n.endswith("_ref") and n[:-4] in known)]  # fmt: skip
+    for other in system.controller_names():  # a state of another controller is a field too
+        if stray and other != ctrl.name:
+            states = set(system.build_controller(other).state_names)
+            stray = [n for n in stray if n not in states]
+    if stray:
+        jets = ", ".join(s.name() for s in ca.vertsplit(system.jet.vector))
+        raise JetgenError(f"{system.name}: ranges of {', '.join(stray)}: neither a field of a "
+                          f"controller nor a jet of the flat output ({jets}; the states "
+                          f"{', '.join(system.states)})")
+
+
 def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
     """Why each field holds what it holds, and the interval where that is known.
 
@@ -370,7 +389,9 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
             if r is not None:
                 basis[n], held[n] = "declared", (float(r[0]), float(r[1]))
     jets = [s.name() for s in ca.vertsplit(system.jet.vector)]
-    valid = [*(n for k in names.values() for n in k), *jets, *system.ranges]
+    fields = [*(n for k in names.values() for n in k), *jets]
+    _check_declared(system, ctrl, fields)
+    valid = [*fields, *system.ranges]
     for n in overrides:
         if n not in valid:
             raise JetgenError(f"--range {n}: neither a field of {system.name}/{ctrl.name} nor "
