@@ -447,6 +447,9 @@ def _cmd_compare(args) -> int:
     result = compare(run, args.variant, args.duration, args.generated, root=args.root,
                      lockstep=args.lockstep, max_wall=args.max_wall)  # fmt: skip
     print(result.report())
+    for who, traj in (("python", result.python), (f"c-{args.variant}", result.c)):
+        for line in traj.diagnostics(run.system):  # each loop's status bits, first times
+            print(f"  {who}: {line}")
     if not result.ok:
         what = "in lockstep give different status" if args.lockstep else (
             "differ beyond the tolerance")

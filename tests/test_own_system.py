@@ -133,6 +133,11 @@ def test_a_field_too_small_for_the_run_is_reported_by_name_with_its_first_time(
     found = re.search(r"SATURATED at (\d+) of 2001 samples from t = ([0-9.]+) s", out)
     assert found, out
     assert int(found.group(1)) > 0 and 0.0 < float(found.group(2)) < 20.0
+    # compare says which loop raised it, and when: the C's, at the same first time
+    code, out, _ = run_cli(capsys, "compare", path, "--scenario", "circle", "--variant",
+                           "fixed", "--duration", "20")  # fmt: skip
+    assert f"  c-fixed: SATURATED at {found.group(1)} of 2001 samples from t = " \
+        f"{found.group(2)} s" in out and "python: SATURATED" not in out, out  # fmt: skip
     # the same run in the declared ranges saturates nowhere
     assert run_cli(capsys, "generate", path, "--variant", "fixed")[0] == 0
     code, out, _ = run_cli(capsys, "simulate", path, "--scenario", "circle",
