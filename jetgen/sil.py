@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .codegen import check_current, default_out, prefix_of
-from .codegen.fixemit import from_field, to_field
+from .codegen.fixemit import TURNS, from_field, to_field
 from .controller import Controller, identifier
 from .errors import JetgenError
 from .status import C_BITS
@@ -108,10 +108,10 @@ class CStep:
         fields = self.ffi.typeof(f"{p}_params_t").fields or []
         self._narrow = {n for n, f in fields if f.type.cname == "int16_t"}  # fixed: int16_t
         for name in controller.param_names:
-            setattr(self.params, name, self._to_c(name, values[name]))
+            setattr(self.params, name, self._parameter(name, values[name]))
         initial = controller.initial_state(values)
         for name, value in zip(controller.state_names, initial, strict=True):
-            setattr(self.params, f"{name}_0", self._to_c(f"{name}_0", float(value)))
+            setattr(self.params, f"{name}_0", self._parameter(f"{name}_0", float(value)))
         self.state_c = self.ffi.new(f"{p}_state_t *")
         self.meas = self.ffi.new(f"{p}_measurement_t *")
         self.out = self.ffi.new(f"{p}_output_t *")
@@ -133,6 +133,22 @@ class CStep:
         if not self.fixed:
             return float(value)
         return to_field(float(value), self._frac(name), 16 if name in self._narrow else 32)
+
+    def _parameter(self, name: str, value: float):
+        """A parameter's (or an initial state's) field.  In fixed point a value beyond what
+        its field holds is refused: saturated, it would be another controller, a gain of 300
+        run as 256, with no status to say so (a measurement saturates, and the step says
+        INPUT_RANGE)."""
+        q = self._to_c(name, value)
+        frac = self._frac(name) if self.fixed else None
+        if self.fixed and frac != TURNS and abs(float(value) * 2.0**frac - q) > 1.0:
+            bits = 16 if name in self._narrow else 32
+            held = 2.0 ** (bits - 1 - frac)
+            raise JetgenError(
+                f"{name} = {float(value):g} does not fit its fixed-point field "
+                f"(int{bits}_t Q{bits - 1 - frac}.{frac}: |{name}| < {held:g}); generate the "
+                f"fixed C with --range {name}=LO:HI holding it")  # fmt: skip
+        return q
 
     def _from_c(self, name: str, value) -> float:
         return from_field(value, self._frac(name)) if self.fixed else float(value)

@@ -170,6 +170,24 @@ def test_a_misspelt_range_is_refused_by_name_before_anything_is_written(capsys, 
     assert code == 0 and re.search(r"^\s*gamma .*\[-2, 2\].* declared", out, re.M), out
 
 
+def test_a_gain_beyond_its_fixed_point_field_is_refused_with_the_range_that_holds_it(
+        capsys, tmp_path, monkeypatch):  # fmt: skip
+    """Saturated, a gain of 500 would run as the largest its field holds: another
+    controller, under status 0.  The C's wrapper refuses it by name, and the field declared
+    wide enough takes it."""
+    monkeypatch.chdir(tmp_path)
+    path = car_file(tmp_path)
+    assert run_cli(capsys, "generate", path, "--variant", "fixed")[0] == 0
+    args = ("compare", path, "--scenario", "parking", "--variant", "fixed", "--duration", "2")
+    code, _, err = run_cli(capsys, *args, "--set", "kp=500")
+    assert code == 2 and re.search(r"kp = 500 does not fit its fixed-point field \(int\d+_t "
+                                   r"Q\d+\.\d+: \|kp\| < \d+\); .* --range kp=", err), err
+    assert run_cli(capsys, *args, "--set", "kp=3")[0] == 0  # within the field: as before
+    assert run_cli(capsys, "generate", path, "--variant", "fixed", "--range", "kp=0:1000")[0] == 0
+    code, _, err = run_cli(capsys, *args, "--set", "kp=500")
+    assert code in (0, 1) and "does not fit" not in err
+
+
 def test_a_system_whose_only_scenario_sees_a_root_at_zero_still_generates(capsys, tmp_path):
     """Table 4.1's double poles make the switching law's fast pole sqrt(k2^2 + 4 k1) = 0 on
     every sample: the root's format may not be finer than the root algorithm delivers."""
