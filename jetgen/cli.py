@@ -316,7 +316,7 @@ def _run_of(args):
     return prepare(systems.load(args.system), args.controller, args.scenario, _overrides(args))
 
 
-def _build_options(system, overrides: dict[str, str]) -> dict[str, str]:
+def _build_options(system, overrides: dict[str, str], command: str) -> dict[str, str]:
     """The build-time options among --set; anything else is refused with the reason."""
     from .params import resolve
 
@@ -325,7 +325,7 @@ def _build_options(system, overrides: dict[str, str]) -> dict[str, str]:
     if stray:
         known = ", ".join(sorted(structural)) or "none"
         raise JetgenError(
-            f"generate --set takes build-time options ({known}); {', '.join(stray)} "
+            f"{command} --set takes build-time options ({known}); {', '.join(stray)} "
             "is set at run time (params struct, or --set of simulate/compare)"
         )
     return resolve([], system.structural_options, overrides)[1]
@@ -391,7 +391,7 @@ def _cmd_generate(args) -> int:
                                   "fields from; give --variant double or float, or declare one")
         if args.out and len(targets) > 1:
             raise JetgenError("--out needs one --controller and one --variant")
-        options = _build_options(system, _overrides(args))
+        options = _build_options(system, _overrides(args), "generate")
     ranges = dict(parse_range(text) for text in args.range)
     jobs = [(name, controller, variant, args.out or default_out(name, controller, variant,
                                                                  args.root))
@@ -485,7 +485,7 @@ def _cmd_sil(args) -> int:
         scenario = system.scenario(args.scenario)
         controller = args.controller or scenario_controllers(system, scenario)[0]
         runs = [(system.name, controller, scenario.name, args.variant)]
-        options = _build_options(system, _overrides(args))
+        options = _build_options(system, _overrides(args), "sil")
     failed = 0
     for k, (name, controller, scenario, variant) in enumerate(runs, 1):
         run = prepare(systems.get(name), controller, scenario, options)
@@ -511,7 +511,7 @@ def _cmd_count(args) -> int:
     system = systems.load(args.system)
     scenario = system.scenario(args.scenario)
     controller = args.controller or scenario_controllers(system, scenario)[0]
-    options = _build_options(system, _overrides(args))
+    options = _build_options(system, _overrides(args), "count")
     c = count(system.name, controller, args.variant, scenario.name, args.samples,
               root=args.root, options=options, profile=args.profile)  # fmt: skip
     print(f"{system.name}/{controller}/{args.variant} on Cortex-M0 (QEMU microbit, "

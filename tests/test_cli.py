@@ -168,6 +168,10 @@ def _check_each_parameter_has_an_effect(system, scenario, cname):
         (["simulate", "linear2", "--duration", "-3"], "--duration: must be positive"),
         (["simulate", "linear2", "--period", "0"], "--period: must be positive"),
         (["generate", "--all", "--jobs", "0"], "'0' is not a number of processes"),
+        # a run-time parameter given where only build-time options are: the command says so
+        (["generate", "linear2", "--set", "kp=2"], "generate --set takes build-time options"),
+        (["count", "linear2", "--set", "kp=2"], "count --set takes build-time options (none)"),
+        (["sil", "linear2", "--set", "kp=2"], "sil --set takes build-time options"),
         # The hardening issue's command lines: each refused with one line, exit 2.
         (["simulate", "linear2", "--duration", "inf"], "'inf' is not a finite number"),
         (["simulate", "linear2", "--duration", "0"], "--duration: must be positive"),
