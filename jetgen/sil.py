@@ -77,7 +77,11 @@ def load(directory: Path | str, prefix: str):
 
 
 class CStep:
-    """A generated C controller as the controller step of the sampled loop."""
+    """A generated C controller as the controller step of the sampled loop.
+
+    In fixed point a parameter its field cannot hold is refused (``_parameter``);
+    ``saturate=True`` gives it the nearest value the field holds instead, for a check that
+    runs the step beyond its formats on purpose."""
 
     def __init__(
         self,
@@ -88,6 +92,7 @@ class CStep:
         variant: str = "double",
         directory: Path | str | None = None,
         root: Path | str | None = None,
+        saturate: bool = False,
     ):
         system = controller.system
         if abs(h - system.period) > 1e-12 or method != "euler":
@@ -103,6 +108,7 @@ class CStep:
         self.controller = controller
         p = self.prefix
         self.fixed = variant == "fixed"
+        self._saturate = saturate
         self._fracs: dict[str, int] = {}
         self.params = self.ffi.new(f"{p}_params_t *")
         fields = self.ffi.typeof(f"{p}_params_t").fields or []
@@ -141,7 +147,8 @@ class CStep:
         INPUT_RANGE)."""
         q = self._to_c(name, value)
         frac = self._frac(name) if self.fixed else None
-        if self.fixed and frac != TURNS and abs(float(value) * 2.0**frac - q) > 1.0:
+        if self.fixed and not self._saturate and frac != TURNS and \
+                abs(float(value) * 2.0**frac - q) > 1.0:  # fmt: skip
             bits = 16 if name in self._narrow else 32
             held = 2.0 ** (bits - 1 - frac)
             raise JetgenError(

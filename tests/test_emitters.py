@@ -525,7 +525,9 @@ def test_a_shipped_fixed_step_is_within_its_documented_error_at_every_sample_of_
     scenario = scenario or recorded[0]
     run = prepare(system, controller_name, scenario)
     ctrl = run.controller
-    c = CStep(ctrl, system.period, "euler", run.values, "fixed")
+    # (beyond its formats on purpose: a gain the field cannot hold is held saturated, on
+    # both sides, as held() below reads it)
+    c = CStep(ctrl, system.period, "euler", run.values, "fixed", saturate=True)
     model = ErrorBound(describe(system, controller_name, "fixed").body.emitter)
     fun = ctrl.step(system.period, "euler", integer=True).function
     X, R, Z = record_inputs(run, samples=400)
