@@ -41,7 +41,7 @@ import casadi as ca
 import numpy as np
 
 from . import systems
-from .codegen import _environment, default_out, describe, prefix_of, render
+from .codegen import _environment, built_ranges, default_out, describe, prefix_of, render
 from .flatsys import controller_scenarios
 from .sim import prepare, record_inputs
 
@@ -79,7 +79,9 @@ def x86(system_name: str, controller: str, variant: str, scenario: str, work: Pa
 
     system = systems.get(system_name)
     run = prepare(system, controller, scenario)
-    model = describe(system, controller, variant)
+    gen_dir = Path(generated or default_out(system_name, controller, variant))
+    model = describe(system, controller, variant,
+                     ranges=built_ranges(gen_dir, prefix_of(system, controller, variant)))
     ctrl = run.controller
     step = ctrl.step(system.period, "euler", run.values)
     X, Rf, Z = record_inputs(run, samples)

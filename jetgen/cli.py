@@ -383,12 +383,14 @@ def _cmd_generate(args) -> int:
         variants = [args.variant] if args.variant else list(VARIANTS)
         targets = [(system.name, c, v) for c in controllers for v in variants]
         if "fixed" in variants:  # refused before anything is written: no partial output
+            from .codegen.fixemit import check_declared_ranges
             from .flatsys import controller_scenarios
 
             bare = [c for c in controllers if not controller_scenarios(system, c)]
             if bare:
                 raise JetgenError(f"{system.name}/{bare[0]}: no scenario to size its fixed-point "
                                   "fields from; give --variant double or float, or declare one")
+            check_declared_ranges(system)
         if args.out and len(targets) > 1:
             raise JetgenError("--out needs one --controller and one --variant")
         options = _build_options(system, _overrides(args), "generate")

@@ -28,7 +28,7 @@ import numpy as np
 
 from . import systems
 from .bench import c_literal, c_rows, casadi_codegen
-from .codegen import _environment, check_current, default_out, describe, prefix_of
+from .codegen import _environment, built_ranges, check_current, default_out, describe, prefix_of
 from .errors import JetgenError
 from .sim import prepare, record_inputs
 
@@ -80,7 +80,8 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
     run = prepare(system, controller, scenario, options)
     gen = default_out(system_name, controller, variant, root)
     check_current(gen, run.controller, variant, root)
-    model = describe(system, controller, variant, run.options)
+    model = describe(system, controller, variant, run.options,
+                     built_ranges(gen, prefix_of(system, controller, variant)))  # fmt: skip
     out = Path(out or Path("build") / "count" / system_name / controller / variant)
     out.mkdir(parents=True, exist_ok=True)
     X, Rf, Z = record_inputs(run, samples)

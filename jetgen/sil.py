@@ -144,18 +144,23 @@ class CStep:
         """A parameter's (or an initial state's) field.  In fixed point a value beyond what
         its field holds is refused: saturated, it would be another controller, a gain of 300
         run as 256, with no status to say so (a measurement saturates, and the step says
-        INPUT_RANGE)."""
-        q = self._to_c(name, value)
-        frac = self._frac(name) if self.fixed else None
-        if self.fixed and not self._saturate and frac != TURNS and \
-                abs(float(value) * 2.0**frac - q) > 1.0:  # fmt: skip
-            bits = 16 if name in self._narrow else 32
-            held = 2.0 ** (bits - 1 - frac)
-            raise JetgenError(
-                f"{name} = {float(value):g} does not fit its fixed-point field "
-                f"(int{bits}_t Q{bits - 1 - frac}.{frac}: |{name}| < {held:g}); generate the "
-                f"fixed C with --range {name}=LO:HI holding it")  # fmt: skip
-        return q
+        INPUT_RANGE).  The refusal names the --range that widens the field: an initial
+        state's field has its state's format."""
+        if not self.fixed or self._frac(name) == TURNS or self._saturate:
+            return self._to_c(name, value)
+        frac, bits = self._frac(name), 16 if name in self._narrow else 32
+        held = 2.0 ** (bits - 1 - frac)
+        scaled = float(value) * 2.0**frac
+        if abs(scaled) <= held * 2.0**frac:  # (False for a NaN; an inf goes on to refusal)
+            q = self._to_c(name, value)
+            if abs(scaled - q) <= 1.0:
+                return q
+        field = name[:-2] if name.endswith("_0") and name[:-2] in self.controller.state_names \
+            else name  # fmt: skip
+        raise JetgenError(
+            f"{name} = {float(value):g} does not fit its fixed-point field "
+            f"(int{bits}_t Q{bits - 1 - frac}.{frac}: |{name}| < {held:g}); generate the "
+            f"fixed C with --range {field}=LO:HI holding it")  # fmt: skip
 
     def _from_c(self, name: str, value) -> float:
         return from_field(value, self._frac(name)) if self.fixed else float(value)
@@ -206,9 +211,10 @@ def _c_double(value: float) -> str:
 
 
 def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
-                substeps: int | None = None,
-                options: dict[str, str] | None = None) -> tuple[dict[str, str], str]:  # fmt: skip
-    """The SIL program's main.c and its file name, for one scenario."""
+                substeps: int | None = None, options: dict[str, str] | None = None,
+                ranges: dict | None = None) -> tuple[dict[str, str], str]:  # fmt: skip
+    """The SIL program's main.c and its file name, for one scenario (``ranges``: the
+    ``--range`` overrides the C was generated with, which its fields' formats follow)."""
     from . import systems
     from .codegen import _environment, describe
     from .codegen.emit import DOUBLE, emit_body
@@ -216,7 +222,7 @@ def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
 
     system = systems.get(system_name)
     run = prepare(system, controller, scenario, options)
-    model = describe(system, controller, variant, run.options)
+    model = describe(system, controller, variant, run.options, ranges)
     loop = ClosedLoop(system, run.controller, run.scenario, run.plant)
     substeps = substeps or run.plant.substeps
     # One RK4 substep, looped over in C: the Python loop's unrolled RK4 in the same order
@@ -265,13 +271,15 @@ def build_sil(system_name: str, controller: str, variant: str, scenario: str,
     import subprocess
 
     from . import systems
-    from .codegen import write_directory
+    from .codegen import built_ranges, write_directory
 
     out = Path(out or Path("build") / "sil" / system_name / controller / variant / scenario)
     gen = Path(generated or default_out(system_name, controller, variant, root))
     ctrl = systems.get(system_name).build_controller(controller, options)
     check_current(gen, ctrl, variant, root)
-    files, prefix = sil_sources(system_name, controller, variant, scenario, options=options)
+    files, prefix = sil_sources(system_name, controller, variant, scenario, options=options,
+                                ranges=built_ranges(gen, prefix_of(ctrl.system, controller,
+                                                                   variant)))  # fmt: skip
     write_directory(out, files)
     main = out / next(iter(files))
     binary = out / main.stem

@@ -151,7 +151,7 @@ def test_a_misspelt_range_is_refused_by_name_before_anything_is_written(capsys, 
     reach: the car's dx2 written dy2 is one line, exit 2, and no generated/ directory."""
     monkeypatch.chdir(tmp_path)
     path = car_file(tmp_path, replace=('"dx2": (-16.0, 16.0)', '"dy2": (-16.0, 16.0)'))
-    code, _, err = run_cli(capsys, "generate", path, "--variant", "fixed")
+    code, _, err = run_cli(capsys, "generate", path)  # every variant: not double, float first
     assert code == 2 and "ranges of dy2: neither a field" in err and "dx2" in err
     assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / "generated").exists()
@@ -183,9 +183,34 @@ def test_a_gain_beyond_its_fixed_point_field_is_refused_with_the_range_that_hold
     assert code == 2 and re.search(r"kp = 500 does not fit its fixed-point field \(int\d+_t "
                                    r"Q\d+\.\d+: \|kp\| < \d+\); .* --range kp=", err), err
     assert run_cli(capsys, *args, "--set", "kp=3")[0] == 0  # within the field: as before
+    code, _, err = run_cli(capsys, *args, "--set", "kp=1e308")  # refused, not a traceback
+    assert code == 2 and "kp = 1e+308 does not fit" in err, err
+    # an initial state's field has its state's format: the --range named is the state's
+    code, _, err = run_cli(capsys, *args, "--set", "chi1_0=1e6")
+    assert code == 2 and "chi1_0 = 1e+06 does not fit" in err and "--range chi1=LO:HI" in err
     assert run_cli(capsys, "generate", path, "--variant", "fixed", "--range", "kp=0:1000")[0] == 0
     code, _, err = run_cli(capsys, *args, "--set", "kp=500")
     assert code in (0, 1) and "does not fit" not in err
+
+
+def test_the_sil_program_and_the_count_size_their_fields_as_the_generated_c_does(
+        capsys, tmp_path, monkeypatch):  # fmt: skip
+    """C generated with --range has other formats than the defaults: the SIL program and the
+    counting firmware read them from the generated header (they took the defaults, and the
+    SIL program saturated on every sample)."""
+    monkeypatch.chdir(tmp_path)
+    path = car_file(tmp_path)
+    assert run_cli(capsys, "generate", path, "--variant", "fixed", "--range", "x1=-2000:2000",
+                   "--range", "x2=-2000:2000")[0] == 0  # fmt: skip
+    code, out, _ = run_cli(capsys, "sil", path, "--variant", "fixed", "--scenario", "parking")
+    assert code == 0 and " ok" in out and "SATURATED" not in out, out
+    from jetgen import systems
+    from jetgen.codegen import built_ranges, describe
+
+    system = systems.load(str(path))
+    wide = describe(system, "jsc", "fixed", ranges=built_ranges(
+        tmp_path / "generated" / "car" / "jsc" / "fixed", "car_jsc_fixed"))  # fmt: skip
+    assert wide.fracs["x1"] < describe(system, "jsc", "fixed").fracs["x1"]
 
 
 def test_a_system_whose_only_scenario_sees_a_root_at_zero_still_generates(capsys, tmp_path):

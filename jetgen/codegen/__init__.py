@@ -209,6 +209,17 @@ _FINGERPRINT = re.compile(r'#define \w+_FINGERPRINT "([0-9a-f]+)"')
 _OPTIONS = re.compile(r'#define \w+_OPTIONS "([^"]*)"')
 
 
+def built_ranges(directory: Path | str, prefix: str) -> dict[str, tuple[float, float]] | None:
+    """The ``--range`` overrides the C in ``directory`` was generated with (its header's
+    _RANGES), None where there is no such header: what a program built beside that C (the
+    SIL program, the counting and bench firmware) must size its fields by."""
+    try:
+        found = _RANGES.search((Path(directory) / f"{prefix}.h").read_text())
+    except OSError:
+        return None
+    return parse_ranges(found.group(1)) if found else None
+
+
 def check_current(directory: Path | str, ctrl: Controller, variant: str, root=None) -> None:
     """Refuse generated C in ``directory`` that was not built from ``ctrl`` as it is now."""
     from .. import systems

@@ -344,23 +344,26 @@ class FieldRange:
         return f"+-{full:.6g}"
 
 
-def _check_declared(system, ctrl, fields: list[str]) -> None:
-    """Each name of the system's ``ranges`` is a field of some controller (a state, a
-    reference, a parameter, a controller's state) or a jet of the flat output: a misspelt
-    one would leave its field to the ranges a scenario happens to reach."""
-    known = set(fields) | set(system.states) | set(system.plant_states)
-    known |= {q.name for q in system.param_table}
+def check_declared_ranges(system, fields: Sequence[str] = ()) -> None:
+    """Each name of the system's ``ranges`` is a field of some controller (a measured state,
+    a reference, a parameter, a controller's state) or a jet of the flat output: a misspelt
+    one would leave its field to the ranges a scenario happens to reach.  ``fields``: names
+    known to be fields already (the controller being generated); the other controllers are
+    built only for a name still unknown."""
+    jets = [s.name() for s in ca.vertsplit(system.jet.vector)]
+    known = set(fields) | set(jets) | set(system.states) | {q.name for q in system.param_table}
     stray = [n for n in system.ranges if n not in known and not (
-        n.endswith("_ref") and n[:-4] in known)]  # fmt: skip
-    for other in system.controller_names():  # a state of another controller is a field too
-        if stray and other != ctrl.name:
-            states = set(system.build_controller(other).state_names)
-            stray = [n for n in stray if n not in states]
+        n.endswith("_ref") and n[:-4] in jets)]  # fmt: skip
+    for name in system.controller_names():
+        if not stray:
+            return
+        other = system.build_controller(name)
+        names = {*other.state_names, *other.reference_names, *other.param_names}
+        stray = [n for n in stray if n not in names]
     if stray:
-        jets = ", ".join(s.name() for s in ca.vertsplit(system.jet.vector))
         raise JetgenError(f"{system.name}: ranges of {', '.join(stray)}: neither a field of a "
-                          f"controller nor a jet of the flat output ({jets}; the states "
-                          f"{', '.join(system.states)})")
+                          f"controller nor a jet of the flat output ({', '.join(jets)}; the "
+                          f"states {', '.join(system.states)})")
 
 
 def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
@@ -390,7 +393,7 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
                 basis[n], held[n] = "declared", (float(r[0]), float(r[1]))
     jets = [s.name() for s in ca.vertsplit(system.jet.vector)]
     fields = [*(n for k in names.values() for n in k), *jets]
-    _check_declared(system, ctrl, fields)
+    check_declared_ranges(system, fields)
     valid = [*fields, *system.ranges]
     for n in overrides:
         if n not in valid:
