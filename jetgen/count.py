@@ -65,12 +65,16 @@ def _scaled(values: np.ndarray, fracs: list[int], bits: list[int] | None = None)
 
 def fixed_fields(model, system, ctrl, X, Rf, Z, P):
     """Recorded measurements, references, states and parameters as the integers of the
-    fixed-point step's fields (the int16_t ones for narrow parameters)."""
+    fixed-point step's fields (the int16_t ones for narrow parameters); a parameter its
+    field cannot hold is refused (``fixemit.parameter_field``), as the SIL wrapper does."""
+    from .codegen.fixemit import parameter_field
+
+    params = np.array([parameter_field(m, float(v), model.fracs[m], 16 if m in model.narrow
+                                       else 32) for m, v in zip(ctrl.param_names, P,
+                                                                strict=True)], dtype=np.int64)
     return (_scaled(X, [model.fracs[m] for m in system.states]),
             _scaled(Rf, [model.fracs[m] for m in ctrl.reference_names]),
-            _scaled(Z, [model.fracs[m] for m in ctrl.state_names]),
-            _scaled(P[None, :], [model.fracs[m] for m in ctrl.param_names],
-                    [16 if m in model.narrow else 32 for m in ctrl.param_names])[0])  # fmt: skip
+            _scaled(Z, [model.fracs[m] for m in ctrl.state_names]), params)  # fmt: skip
 
 
 def count(system_name: str, controller: str, variant: str, scenario: str | None = None,

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .codegen import check_current, default_out, prefix_of
-from .codegen.fixemit import TURNS, from_field, to_field
+from .codegen.fixemit import from_field, parameter_field, to_field
 from .controller import Controller, identifier
 from .errors import JetgenError
 from .status import C_BITS
@@ -141,26 +141,13 @@ class CStep:
         return to_field(float(value), self._frac(name), 16 if name in self._narrow else 32)
 
     def _parameter(self, name: str, value: float):
-        """A parameter's (or an initial state's) field.  In fixed point a value beyond what
-        its field holds is refused: saturated, it would be another controller, a gain of 300
-        run as 256, with no status to say so (a measurement saturates, and the step says
-        INPUT_RANGE).  The refusal names the --range that widens the field: an initial
-        state's field has its state's format."""
-        if not self.fixed or self._frac(name) == TURNS or self._saturate:
+        """A parameter's (or an initial state's) field: in fixed point refused where the field
+        cannot hold it (``fixemit.parameter_field``), unless ``saturate``."""
+        if not self.fixed or self._saturate:
             return self._to_c(name, value)
-        frac, bits = self._frac(name), 16 if name in self._narrow else 32
-        held = 2.0 ** (bits - 1 - frac)
-        scaled = float(value) * 2.0**frac
-        if abs(scaled) <= held * 2.0**frac:  # (False for a NaN; an inf goes on to refusal)
-            q = self._to_c(name, value)
-            if abs(scaled - q) <= 1.0:
-                return q
-        field = name[:-2] if name.endswith("_0") and name[:-2] in self.controller.state_names \
-            else name  # fmt: skip
-        raise JetgenError(
-            f"{name} = {float(value):g} does not fit its fixed-point field "
-            f"(int{bits}_t Q{bits - 1 - frac}.{frac}: |{name}| < {held:g}); generate the "
-            f"fixed C with --range {field}=LO:HI holding it")  # fmt: skip
+        state = name.removesuffix("_0")
+        return parameter_field(name, value, self._frac(name), 16 if name in self._narrow else 32,
+                               state if state in self.controller.state_names else name)
 
     def _from_c(self, name: str, value) -> float:
         return from_field(value, self._frac(name)) if self.fixed else float(value)

@@ -172,6 +172,9 @@ def _check_each_parameter_has_an_effect(system, scenario, cname):
         (["generate", "linear2", "--set", "kp=2"], "generate --set takes build-time options"),
         (["count", "linear2", "--set", "kp=2"], "count --set takes build-time options (none)"),
         (["sil", "linear2", "--set", "kp=2"], "sil --set takes build-time options"),
+        # another controller's scenario, with a gain beyond the fixed build's field
+        (["count", "unicycle", "--controller", "jsc", "--scenario", "table4.4", "--variant",
+          "fixed"], "kp = 100 does not fit its fixed-point field"),
         # The hardening issue's command lines: each refused with one line, exit 2.
         (["simulate", "linear2", "--duration", "inf"], "'inf' is not a finite number"),
         (["simulate", "linear2", "--duration", "0"], "--duration: must be positive"),

@@ -188,6 +188,10 @@ def test_a_gain_beyond_its_fixed_point_field_is_refused_with_the_range_that_hold
     # an initial state's field has its state's format: the --range named is the state's
     code, _, err = run_cli(capsys, *args, "--set", "chi1_0=1e6")
     assert code == 2 and "chi1_0 = 1e+06 does not fit" in err and "--range chi1=LO:HI" in err
+    # a --range that does not hold a scenario's value: the header's initializer would
+    # saturate it, so generate refuses, naming the scenario
+    code, _, err = run_cli(capsys, "generate", path, "--variant", "fixed", "--range", "L=0:1")
+    assert code == 2 and "car/jsc, scenario parking: L = 3 does not fit" in err, err
     assert run_cli(capsys, "generate", path, "--variant", "fixed", "--range", "kp=0:1000")[0] == 0
     code, _, err = run_cli(capsys, *args, "--set", "kp=500")
     assert code in (0, 1) and "does not fit" not in err

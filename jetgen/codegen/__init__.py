@@ -295,6 +295,17 @@ def describe(system: FlatSystem, controller: str, variant: str,
     for sc in controller_scenarios(system, controller):
         run = prepare(system, controller, sc.name, ctrl.options)
         scenarios[identifier(sc.name)] = {n: run.values[n] for n in wanted}
+        if variant == "fixed":  # the header's initializer, refused where a field cannot hold
+            from .fixemit import parameter_field  # it (a --range narrower than the scenario)
+
+            for n in wanted:
+                state = n.removesuffix("_0")
+                try:
+                    parameter_field(n, run.values[n], fracs[n], 16 if n in narrow else 32,
+                                    state if state in ctrl.state_names else n)
+                except JetgenError as refused:
+                    raise JetgenError(f"{system.name}/{controller}, scenario {sc.name}: "
+                                      f"{refused}") from None
     return ControllerC(
         system=system.name, controller=controller, variant=variant,
         prefix=prefix_of(system, controller, variant), arith=arith, h=system.period,

@@ -172,6 +172,27 @@ def to_field(value: float, f: int, bits: int = 32) -> int:
     return quantize(value, f, bits)
 
 
+def parameter_field(name: str, value: float, f: int, bits: int = 32,
+                    widen: str | None = None) -> int:
+    """A parameter's (or an initial state's) field integer, refused where the field cannot
+    hold the value: saturated, it would be another controller (a gain of 300 run as 256)
+    with no status to say so.  A measurement saturates instead, and the step says
+    INPUT_RANGE.  ``widen``: the name whose --range sizes the field (an initial state's is
+    its state's)."""
+    if f == TURNS:
+        return to_field(value, f, bits)
+    held = 2.0 ** (bits - 1 - f)
+    scaled = float(value) * 2.0**f
+    if abs(scaled) <= 2.0 ** (bits - 1):  # (False for a NaN; an inf goes on to the refusal)
+        q = to_field(value, f, bits)
+        if abs(scaled - q) <= 1.0:
+            return q
+    raise JetgenError(
+        f"{name} = {float(value):g} does not fit its fixed-point field "
+        f"(int{bits}_t Q{bits - 1 - f}.{f}: |{name}| < {held:g}); generate the fixed C with "
+        f"--range {widen or name}=LO:HI holding it")  # fmt: skip
+
+
 def from_field(q: float, f: int) -> float:
     """The physical value of a field's integer (a binary angle: in [-pi, pi))."""
     return q * (2 * math.pi / 2.0**32) if f == TURNS else q / 2.0**f
