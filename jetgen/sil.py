@@ -22,7 +22,7 @@ from .codegen import check_current, default_out, prefix_of
 from .codegen.fixemit import from_field, parameter_field, to_field
 from .controller import Controller, identifier
 from .errors import JetgenError
-from .status import C_BITS
+from .status import C_BITS, names_raised
 
 BUILD_ROOT = Path(os.environ.get("JETGEN_BUILD", "build")) / "cffi"
 CFLAGS = ["-std=c99", "-O2"]
@@ -76,6 +76,17 @@ def load(directory: Path | str, prefix: str):
     return module
 
 
+def _init_refusal(status: int) -> str:
+    """Why init refused, in words: the status bits it returned and what to do."""
+    names = names_raised(np.array([status]))
+    text = "|".join(names) if names else f"status {status:#x}"
+    if {"SATURATED", "DIV_BY_ZERO"} & set(names):
+        text += (": a value it derives from the parameters alone (a reciprocal, a product) "
+                 "is beyond its fixed-point format or divides by zero; generate with "
+                 "--range NAME=LO:HI for the parameters it reads")  # fmt: skip
+    return text
+
+
 class CStep:
     """A generated C controller as the controller step of the sampled loop.
 
@@ -124,7 +135,7 @@ class CStep:
         self._step = getattr(self.lib, f"{p}_step")
         status = getattr(self.lib, f"{p}_init")(self.state_c, self.params)
         if status != 0:
-            raise JetgenError(f"{p}_init refused the parameters (status {status:#x})")
+            raise JetgenError(f"{p}_init refused the parameters ({_init_refusal(status)})")
         self.measured_names = list(system.states) + list(controller.reference_names)
         self.last_status = 0
 

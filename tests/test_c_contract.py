@@ -330,6 +330,30 @@ def test_the_step_checks_what_init_derived_where_its_proofs_rely_on_a_range():
     assert pinned <= set(DERIVING)
 
 
+def test_init_refuses_a_mass_whose_reciprocal_the_step_reads_beyond_its_format_or_zero():
+    """Fixed point: the crane's DFL divides by m, m01 and m2 in every step, and init computes
+    their reciprocals once (issue 15).  A hoist inertia m2 of one unit of its field (1/m2
+    beyond the reciprocal's format) is refused by init with SATURATED, m2 = 0 (in its valid
+    range, m2 >= 0) with DIV_BY_ZERO; step then gives BAD_PARAMS and the zero command, as
+    after any failed init, until an init with the nominal m2 succeeds.  The SIL wrapper
+    says why, and how to widen the format."""
+    run, c, inputs = _c("overhead-crane", "dfl", "fixed")
+    meas, ref = inputs[0]
+    init = getattr(c.lib, f"{c.prefix}_init")
+    good = c.params.m2
+    for bad, refusal in ((1, SATURATED), (0, DIV_BY_ZERO)):
+        c.params.m2 = bad
+        assert init(c.state_c, c.params) == refusal, bad
+        u, status = c.step(meas, ref)
+        assert int(status) == BAD_PARAMS and np.all(u == 0.0), bad
+    c.params.m2 = good
+    assert init(c.state_c, c.params) == 0
+    u, status = c.step(meas, ref)
+    assert int(status) & ERRORS == 0 and np.all(np.isfinite(u))
+    with pytest.raises(JetgenError, match=r"init refused the parameters \(SATURATED: .*--range"):
+        CStep(run.controller, run.system.period, "euler", {**run.values, "m2": 0.1}, "fixed")
+
+
 LIMITED_TARGETS = [t for t in TARGETS if systems.get(t[0]).limits]
 
 

@@ -111,7 +111,10 @@ ROBOT_BUDGET = {"jsc": 1195, "jsc-direct": 1000, "jsc-switching": 1410, "dfl": 8
 
 
 # (system, controller, scenario, samples, budget, times below float): measured 3508 (7.86x),
-# 3325 (5.57x), 37558 (5.48x) and 59737 (4.41x); 3886, 3640, 38466 and 61856 before the
+# 2927 (6.32x), 37569 (5.48x) and 59235 (4.45x); 3508, 3325 (5.57x), 37558 and 59737 (4.41x)
+# before init computed the reciprocals of the parameters every step divides by (the crane
+# DFL's 1/m, 1/m01, 1/m2; SpiderCrane's jsc gained nothing from its one: GCC's allocation
+# of its long step cost 11 more); 3886, 3640, 38466 and 61856 before the
 # saturating products tested the top alone (not where they are left out of line, as
 # SpiderCrane's: there it cost 174 more) and rounded their rests without constants; 4244,
 # 3882, 42932 and 66102 before values were held in their proven formats where saturating
@@ -119,9 +122,9 @@ ROBOT_BUDGET = {"jsc": 1195, "jsc-direct": 1000, "jsc-switching": 1410, "dfl": 8
 # 6610 (4.2x), 5813 (3.2x), 59248 (3.5x) and 102655 (2.6x).  The 10x below float is
 # not reached.
 CRANES = [("overhead-crane", "jsc", "table5.1", 400, 3530, 7.8),
-          ("overhead-crane", "dfl", "table5.1", 400, 3345, 5.5),
+          ("overhead-crane", "dfl", "table5.1", 400, 2945, 6.3),
           ("spidercrane", "jsc", "stabilize", 100, 37800, 5.4),
-          ("spidercrane", "dfl", "stabilize", 100, 60000, 4.3)]  # fmt: skip
+          ("spidercrane", "dfl", "stabilize", 100, 59400, 4.4)]  # fmt: skip
 
 
 # Every robot row: its controller's budget, at least 10x below float, over 2001 samples.

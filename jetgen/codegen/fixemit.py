@@ -35,7 +35,7 @@ import numpy as np
 
 from ..errors import JetgenError
 from .emit import op_name
-from .fixir import ANGLE, BOOLEAN, MAGNITUDE, POLAR, PRIVATE_NAMES, SELECT
+from .fixir import ALWAYS, ANGLE, BOOLEAN, MAGNITUDE, POLAR, PRIVATE_NAMES, SELECT
 
 HEADROOM = 4.0  # two bits of margin above the largest magnitude seen
 MAX_FRAC = 30
@@ -736,16 +736,17 @@ class ProvenEmitter:
     def _share_reciprocals(self, least: np.ndarray) -> None:
         """Divisions by one divisor, SHARED_DIVISIONS or more under one guard, become products
         with its reciprocal, computed once to RECIP_BITS bits: on the Cortex-M0 a quotient
-        loop of DIV_BITS bits costs about 130 instructions, a 32x32 product 30 to 45.  A
-        division is left alone
+        loop of DIV_BITS bits costs about 130 instructions, a 32x32 product 30 to 45.  So
+        does a single division by a divisor of the parameters alone that the step divides by
+        on every path: init computes that reciprocal.  A division is left alone
         - where the reciprocal's format would cost its quotient bits: where |a| / |d| on the
           recording reaches beyond 2^(RECIP_BITS - DIV_BITS) times the largest |a / d|
           (``least``: each instruction's least nonzero |value| recorded);
         - where a floor, a comparison or a condition reads it: the product is within its
           error of the quotient but not exactly rounded, and a whole quotient one unit low
           turns a floor or a comparison.
-        A reciprocal of the parameters alone is computed by the step, not by init (see
-        ``hoisted``)."""
+        A reciprocal of the parameters alone is computed by init where the step computes it
+        on every path (see ``hoisted``)."""
         from . import fixir
 
         nodes = self.graph.nodes
@@ -769,10 +770,15 @@ class ProvenEmitter:
             if read_as_condition(u):
                 continue
             by_guard.setdefault(n.args[1], {}).setdefault(n.guard, []).append(u)
+        # A divisor of the parameters alone that the step divides by on every path: init
+        # computes its reciprocal (see ``hoisted``), and one division of the step's is enough
+        # to share it (a quotient of the parameters alone is init's already).
+        invariant = self.invariant()
         divisions = {}
         for d, groups in sorted(by_guard.items()):
-            users = sorted(u for same in groups.values() if len(same) >= SHARED_DIVISIONS
-                           for u in same)  # fmt: skip
+            hoisted = d in invariant and any(u not in invariant for u in groups.get(ALWAYS, []))
+            users = sorted(u for same in groups.values() for u in same
+                           if len(same) >= SHARED_DIVISIONS or (hoisted and u not in invariant))
             if users:
                 divisions[d] = users
         if not divisions:
@@ -1350,18 +1356,21 @@ class ProvenEmitter:
 
     def hoisted(self) -> list[int]:
         """Nodes of the parameters alone (and constants) that the step reads, where computing
-        them costs a product, a quotient, a root or a CORDIC: init computes them once.  Not a
-        shared reciprocal, nor what is computed from one: the divisions it stands for were
-        the step's, under their guard, with their flags (init computes what it derives
-        unguarded, so a zero divisor of a branch not taken would fail it, and a saturation
-        there is not the step's SATURATED)."""
+        them costs a product, a quotient, a root or a CORDIC: init computes them once, and the
+        step reports their saturations as if it had computed them (``derived_saturations``).
+        A shared reciprocal of the parameters is hoisted where the step computes it on every
+        path (unguarded): its zero divisor would then flag every step, and init refuses the
+        parameters instead.  A reciprocal under a guard stays in the step, and so does what is
+        computed from it: its divisions were the step's, taken only on their branch, and init
+        computes what it derives unguarded, so a zero divisor of a branch not taken would fail
+        it."""
         nodes, live = self.graph.nodes, self.graph.live()
         invariant = self.invariant()
         costly: set[int] = set()
-        stepped: set[int] = set()  # a shared reciprocal and what depends on it
+        stepped: set[int] = set()  # a guarded shared reciprocal and what depends on it
         for i in sorted(invariant):
             n = nodes[i]
-            if i in self.reciprocals or any(a in stepped for a in n.args):
+            if (i in self.reciprocals and n.guard != ALWAYS) or any(a in stepped for a in n.args):
                 stepped.add(i)
             elif n.op in EXPENSIVE or any(a in costly for a in n.args):
                 costly.add(i)
@@ -1371,8 +1380,6 @@ class ProvenEmitter:
         return sorted(i for i in costly & read)
 
     def emit(self, inputs: Sequence[Sequence[str]], outputs: Sequence[Sequence[str]]) -> FixedBody:
-        from .fixir import ALWAYS
-
         self.inputs = inputs
         nodes = self.graph.nodes
         order = self.graph.order()

@@ -70,6 +70,7 @@ int overhead_crane_built_dfl_fixed_init(overhead_crane_built_dfl_fixed_state_t *
     /* the values of the parameters alone that the step reads, computed here once */
     overhead_crane_built_dfl_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
     int32_t v11;
+    int32_t v12;
     int32_t v16;
     int32_t v17;
     int32_t v44;
@@ -85,19 +86,24 @@ int overhead_crane_built_dfl_fixed_init(overhead_crane_built_dfl_fixed_state_t *
     s->started = p->started_0;
     s->saturations = 0u;
     v11 = p->m;
+    v12 = overhead_crane_built_dfl_fixed_divr(1, v11, 36, 33554432, 26, &ctx);
     v16 = p->m2;
     v17 = overhead_crane_built_dfl_fixed_mul16_sat(536870912, v16, 14, &ctx);
     v44 = p->m1;
     v45 = overhead_crane_built_dfl_fixed_mul16(536870912, v44, 30);
     v105 = p->g;
     v106 = overhead_crane_built_dfl_fixed_mul16_sat(v105, v11, 13, &ctx);
-    s->derived_0 = v17;
-    s->derived_1 = v45;
-    s->derived_2 = v106;
-    s->saturations = ctx.saturations;
+    s->derived_0 = v12;
+    s->derived_1 = v17;
+    s->derived_2 = v45;
+    s->derived_3 = v106;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return OVERHEAD_CRANE_BUILT_DFL_FIXED_DIV_BY_ZERO;
+    }
+    if (ctx.saturations != 0u) {
+        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
+        return OVERHEAD_CRANE_BUILT_DFL_FIXED_SATURATED;
     }
     s->guard = h;
     return OVERHEAD_CRANE_BUILT_DFL_FIXED_OK;
@@ -521,10 +527,12 @@ int overhead_crane_built_dfl_fixed_step(overhead_crane_built_dfl_fixed_state_t *
     int32_t st_[1];
     int status;
     if (overhead_crane_built_dfl_fixed_params_hash(p) != s->guard /* a failed init, or p changed since */
-        || s->derived_0 < -1073741836 /* what init derived, in the range step relies on */
-        || s->derived_0 > 1073741836
-        || s->derived_1 < -16389 /* what init derived, in the range step relies on */
-        || s->derived_1 > 16389
+        || s->derived_0 < -33554436 /* what init derived, in the range step relies on */
+        || s->derived_0 > 33554436
+        || s->derived_1 < -1073741836 /* what init derived, in the range step relies on */
+        || s->derived_1 > 1073741836
+        || s->derived_2 < -16389 /* what init derived, in the range step relies on */
+        || s->derived_2 > 16389
         ) {
         out->T1 = 0;
         out->T2 = 0;
@@ -542,10 +550,10 @@ int overhead_crane_built_dfl_fixed_step(overhead_crane_built_dfl_fixed_state_t *
     v9 = overhead_crane_built_dfl_fixed_divr(1, v8, 40, 33568707, 26, &ctx);
     v10 = overhead_crane_built_dfl_fixed_mulr(v3, v9, 26);
     v11 = p->m;
-    v12 = overhead_crane_built_dfl_fixed_divr(1, v11, 36, 33554432, 26, &ctx);
+    v12 = s->derived_0;
     v13 = overhead_crane_built_dfl_fixed_mulr_sat(v10, v12, 20, &ctx);
     v14 = v5;
-    v17 = s->derived_0;
+    v17 = s->derived_1;
     v18 = overhead_crane_built_dfl_fixed_shl_sat(overhead_crane_built_dfl_fixed_subs(v2, v1, &ctx), 2, &ctx);
     v19 = overhead_crane_built_dfl_fixed_sqr(v18, 32);
     v20 = overhead_crane_built_dfl_fixed_adds(v6, v19, &ctx);
@@ -572,7 +580,7 @@ int overhead_crane_built_dfl_fixed_step(overhead_crane_built_dfl_fixed_state_t *
     v41 = p->l;
     v42 = overhead_crane_built_dfl_fixed_shl_sat(overhead_crane_built_dfl_fixed_subs(overhead_crane_built_dfl_fixed_rnd(v1, 1), ((v41) * 32768), &ctx), 1, &ctx);
     v43 = v42 > 0 ? 1073741824 : (v42 < 0 ? -1073741824 : 0);
-    v45 = s->derived_1;
+    v45 = s->derived_2;
     v46 = v43;
     v47 = overhead_crane_built_dfl_fixed_mul16(v46, v45, 29);
     v48 = overhead_crane_built_dfl_fixed_mulr(v43, v47, 32);
@@ -630,7 +638,7 @@ int overhead_crane_built_dfl_fixed_step(overhead_crane_built_dfl_fixed_state_t *
     v100 = overhead_crane_built_dfl_fixed_mulr_sat(v13, v99, 30, &ctx);
     v101 = s->started;
     v105 = p->g;
-    v106 = s->derived_2;
+    v106 = s->derived_3;
     v113 = overhead_crane_built_dfl_fixed_mulr_sat(v83, v9, 19, &ctx);
     v114 = v3;
     v115 = overhead_crane_built_dfl_fixed_mulr_sat(v79, v32, 26, &ctx);

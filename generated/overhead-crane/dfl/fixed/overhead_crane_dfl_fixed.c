@@ -70,8 +70,13 @@ int overhead_crane_dfl_fixed_init(overhead_crane_dfl_fixed_state_t *s, const ove
     /* the values of the parameters alone that the step reads, computed here once */
     overhead_crane_dfl_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
     int32_t v11;
+    int32_t v12;
     int32_t v13;
     int32_t v14;
+    int32_t v34;
+    int32_t v35;
+    int32_t v129;
+    int32_t v130;
     if (!overhead_crane_dfl_fixed_params_ok(p)) {
         s->guard = ~h; /* latched: step refuses until an init succeeds */
         return OVERHEAD_CRANE_DFL_FIXED_BAD_PARAMS;
@@ -81,13 +86,24 @@ int overhead_crane_dfl_fixed_init(overhead_crane_dfl_fixed_state_t *s, const ove
     s->started = p->started_0;
     s->saturations = 0u;
     v11 = p->m;
+    v12 = overhead_crane_dfl_fixed_divr(1, v11, 36, 33554432, 26, &ctx);
     v13 = p->g;
     v14 = overhead_crane_dfl_fixed_mul16_sat(v13, v11, 13, &ctx);
-    s->derived_0 = v14;
-    s->saturations = ctx.saturations;
+    v34 = p->m01;
+    v35 = overhead_crane_dfl_fixed_divr(1, v34, 36, 33554432, 26, &ctx);
+    v129 = p->m2;
+    v130 = overhead_crane_dfl_fixed_divr(1, v129, 36, 33554432, 26, &ctx);
+    s->derived_0 = v12;
+    s->derived_1 = v14;
+    s->derived_2 = v35;
+    s->derived_3 = v130;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return OVERHEAD_CRANE_DFL_FIXED_DIV_BY_ZERO;
+    }
+    if (ctx.saturations != 0u) {
+        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
+        return OVERHEAD_CRANE_DFL_FIXED_SATURATED;
     }
     s->guard = h;
     return OVERHEAD_CRANE_DFL_FIXED_OK;
@@ -107,7 +123,6 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     int32_t v2;
     int32_t v3;
     int32_t v4;
-    int32_t v11;
     int32_t v12;
     int32_t v13;
     int32_t v14;
@@ -123,7 +138,6 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     int32_t v30;
     int32_t v31;
     int32_t v32;
-    int32_t v34;
     int32_t v35;
     int32_t v42;
     int32_t v43;
@@ -162,13 +176,12 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     int32_t v126;
     int32_t v127;
     int32_t v128;
-    int32_t v129;
     int32_t v130;
     int32_t v131;
     int32_t v132;
     int32_t v133;
     int32_t v134;
-    int32_t v136;
+    int32_t v135;
     int32_t v137;
     int32_t v138;
     int32_t v139;
@@ -181,23 +194,24 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     int32_t v146;
     int32_t v147;
     int32_t v148;
-    int32_t v151;
-    int32_t v157;
-    int32_t v173;
+    int32_t v149;
+    int32_t v152;
+    int32_t v158;
     int32_t v174;
+    int32_t v175;
     int32_t v5 = 0;
     int32_t v6 = 0;
     int32_t v8 = 0;
     int32_t v60 = 0;
     int32_t v71 = 0;
     int32_t v94 = 0;
-    int32_t v166 = 0;
+    int32_t v167 = 0;
     int32_t v7;
     int32_t v61;
     int32_t v72;
     int32_t v95;
-    int32_t v167;
-    int32_t v169;
+    int32_t v168;
+    int32_t v170;
     int32_t v18 = 0;
     int32_t v19 = 0;
     int32_t v21;
@@ -246,30 +260,36 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     int32_t v110;
     int32_t v111;
     int32_t v115;
-    int32_t v135;
-    int32_t v149;
+    int32_t v136;
     int32_t v150;
-    int32_t v152;
+    int32_t v151;
     int32_t v153;
     int32_t v154;
-    int32_t v158;
-    int32_t v168;
-    int32_t v170;
+    int32_t v155;
+    int32_t v159;
+    int32_t v169;
     int32_t v171;
-    int32_t v176;
+    int32_t v172;
     int32_t v177;
     int32_t v178;
     int32_t v179;
     int32_t v180;
+    int32_t v181;
     int32_t v119 = 0;
     int32_t v121;
-    int32_t v162 = 0;
-    int32_t v164;
+    int32_t v163 = 0;
+    int32_t v165;
     int32_t u_[2];
     int32_t z_[3];
     int32_t st_[1];
     int status;
     if (overhead_crane_dfl_fixed_params_hash(p) != s->guard /* a failed init, or p changed since */
+        || s->derived_0 < -33554436 /* what init derived, in the range step relies on */
+        || s->derived_0 > 33554436
+        || s->derived_2 < -33554436 /* what init derived, in the range step relies on */
+        || s->derived_2 > 33554436
+        || s->derived_3 < -33554436 /* what init derived, in the range step relies on */
+        || s->derived_3 > 33554436
         ) {
         out->T1 = 0;
         out->T2 = 0;
@@ -280,10 +300,9 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     v2 = m->dx1;
     v3 = m->dL1;
     v4 = overhead_crane_dfl_fixed_adds(overhead_crane_dfl_fixed_rnd(v2, 2), v3, &ctx);
-    v11 = p->m;
-    v12 = overhead_crane_dfl_fixed_divr(1, v11, 36, 33554432, 26, &ctx);
+    v12 = s->derived_0;
     v13 = p->g;
-    v14 = s->derived_0;
+    v14 = s->derived_1;
     v15 = m->x2;
     v16 = p->x2_min;
     v17 = overhead_crane_dfl_fixed_rnd((v16 == INT32_MIN ? INT32_MAX : -v16), 4);
@@ -296,8 +315,7 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     v30 = overhead_crane_dfl_fixed_adds(overhead_crane_dfl_fixed_rnd(v25, 2), v29, &ctx);
     v31 = overhead_crane_dfl_fixed_shl_sat(overhead_crane_dfl_fixed_subs(v30, ((v23) * 32768), &ctx), 1, &ctx);
     v32 = overhead_crane_dfl_fixed_subs(overhead_crane_dfl_fixed_rnd(v26, 2), v31, &ctx);
-    v34 = p->m01;
-    v35 = overhead_crane_dfl_fixed_divr(1, v34, 36, 33554432, 26, &ctx);
+    v35 = s->derived_2;
     v42 = m->d4x1_ref;
     v43 = p->k1;
     v44 = m->x1_ref;
@@ -334,30 +352,30 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     v125 = overhead_crane_dfl_fixed_mulr_sat(v15, v103, 25, &ctx);
     v126 = overhead_crane_dfl_fixed_rnd(v124, 2) + overhead_crane_dfl_fixed_rnd(v125, 2);
     v127 = overhead_crane_dfl_fixed_mulr_sat(v32, v123, 26, &ctx);
-    v128 = (((v126) + 2) >> 2) + overhead_crane_dfl_fixed_rnd(v127, 2);
-    v129 = p->m2;
-    v130 = overhead_crane_dfl_fixed_divr(v31, v129, 0, 168804, 18, &ctx);
-    v131 = overhead_crane_dfl_fixed_mulr(v31, v130, 18);
-    v132 = overhead_crane_dfl_fixed_shl_sat(overhead_crane_dfl_fixed_adds(v128, v131, &ctx), 1, &ctx);
-    v133 = overhead_crane_dfl_fixed_divr(1, v132, 49, 53767697, 26, &ctx);
-    v134 = overhead_crane_dfl_fixed_mulr_sat(v123, v133, 20, &ctx);
-    v136 = overhead_crane_dfl_fixed_mulr_sat(v2, v4, 27, &ctx);
-    v137 = overhead_crane_dfl_fixed_sqr_sat(v70, 29, &ctx);
-    v138 = overhead_crane_dfl_fixed_rnd(v136, 4) + overhead_crane_dfl_fixed_rnd(v137, 4);
-    v139 = m->dL2;
-    v140 = overhead_crane_dfl_fixed_shl_sat(overhead_crane_dfl_fixed_adds(v3, v139, &ctx), 1, &ctx);
-    v141 = overhead_crane_dfl_fixed_subs(v4, overhead_crane_dfl_fixed_rnd(v140, 1), &ctx);
-    v142 = overhead_crane_dfl_fixed_mulr_sat(v3, v141, 29, &ctx);
-    v143 = overhead_crane_dfl_fixed_adds(v138, v142, &ctx);
-    v144 = overhead_crane_dfl_fixed_mulr_sat(v139, v140, 30, &ctx);
-    v145 = overhead_crane_dfl_fixed_subs(v143, v144, &ctx);
-    v146 = overhead_crane_dfl_fixed_mulr_sat(v13, v15, 28, &ctx);
-    v147 = overhead_crane_dfl_fixed_rnd(overhead_crane_dfl_fixed_subs(v145, v146, &ctx), 1);
-    v148 = overhead_crane_dfl_fixed_mulr(v147, v133, 26);
-    v151 = overhead_crane_dfl_fixed_mulr(v133, v130, 13);
-    v157 = overhead_crane_dfl_fixed_rnd((v122 == INT32_MIN ? INT32_MAX : -v122), 1);
-    v173 = v17 < v15;
-    v174 = v173 != 0 ? (((1073741824) + 4096) >> 13) : 0;
+    v128 = overhead_crane_dfl_fixed_adds(v126, v127, &ctx);
+    v130 = s->derived_3;
+    v131 = overhead_crane_dfl_fixed_mulr(v31, v130, 26);
+    v132 = overhead_crane_dfl_fixed_mulr_sat(v31, v131, 26, &ctx);
+    v133 = overhead_crane_dfl_fixed_rnd(overhead_crane_dfl_fixed_adds(v128, v132, &ctx), 1);
+    v134 = overhead_crane_dfl_fixed_divr(1, v133, 49, 53767697, 26, &ctx);
+    v135 = overhead_crane_dfl_fixed_mulr_sat(v123, v134, 20, &ctx);
+    v137 = overhead_crane_dfl_fixed_mulr_sat(v2, v4, 27, &ctx);
+    v138 = overhead_crane_dfl_fixed_sqr_sat(v70, 29, &ctx);
+    v139 = overhead_crane_dfl_fixed_rnd(v137, 4) + overhead_crane_dfl_fixed_rnd(v138, 4);
+    v140 = m->dL2;
+    v141 = overhead_crane_dfl_fixed_shl_sat(overhead_crane_dfl_fixed_adds(v3, v140, &ctx), 1, &ctx);
+    v142 = overhead_crane_dfl_fixed_subs(v4, overhead_crane_dfl_fixed_rnd(v141, 1), &ctx);
+    v143 = overhead_crane_dfl_fixed_mulr_sat(v3, v142, 29, &ctx);
+    v144 = overhead_crane_dfl_fixed_adds(v139, v143, &ctx);
+    v145 = overhead_crane_dfl_fixed_mulr_sat(v140, v141, 30, &ctx);
+    v146 = overhead_crane_dfl_fixed_subs(v144, v145, &ctx);
+    v147 = overhead_crane_dfl_fixed_mulr_sat(v13, v15, 28, &ctx);
+    v148 = overhead_crane_dfl_fixed_rnd(overhead_crane_dfl_fixed_subs(v146, v147, &ctx), 1);
+    v149 = overhead_crane_dfl_fixed_mulr(v148, v134, 26);
+    v152 = overhead_crane_dfl_fixed_mulr_sat(v131, v134, 20, &ctx);
+    v158 = overhead_crane_dfl_fixed_rnd((v122 == INT32_MIN ? INT32_MAX : -v122), 1);
+    v174 = v17 < v15;
+    v175 = v174 != 0 ? (((1073741824) + 4096) >> 13) : 0;
     if (v1 != 0) {
         v5 = s->dlam;
         v6 = overhead_crane_dfl_fixed_mulr_sat(v4, v5, 28, &ctx);
@@ -365,14 +383,14 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
         v60 = overhead_crane_dfl_fixed_mulr_sat(v5, v26, 28, &ctx);
         v71 = overhead_crane_dfl_fixed_mulr_sat(v5, v70, 28, &ctx);
         v94 = overhead_crane_dfl_fixed_mulr_sat(v5, v15, 28, &ctx);
-        v166 = overhead_crane_dfl_fixed_mul16u(v5, 41943u, 20);
+        v167 = overhead_crane_dfl_fixed_mul16u(v5, 41943u, 20);
     }
     v7 = v1 != 0 ? overhead_crane_dfl_fixed_rnd(v6, 5) : 0;
     v61 = v1 != 0 ? overhead_crane_dfl_fixed_rnd(v60, 4) : 0;
     v72 = v1 != 0 ? overhead_crane_dfl_fixed_rnd(v71, 2) : 0;
     v95 = v1 != 0 ? v94 : 0;
-    v167 = v1 != 0 ? (((v166) + 16) >> 5) : 0;
-    v169 = v1 != 0 ? v5 : 0;
+    v168 = v1 != 0 ? (((v167) + 16) >> 5) : 0;
+    v170 = v1 != 0 ? v5 : 0;
     if (v1 == 0) {
         v18 = ((v15) < (v17) ? (v15) : (v17));
         v19 = overhead_crane_dfl_fixed_divr(v14, v18, 14, 160810, 18, &ctx);
@@ -423,35 +441,35 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     v110 = overhead_crane_dfl_fixed_shl(-v109, 13);
     v111 = v0 < (((v110) + 8) >> 4);
     v115 = (((v110) + 16) >> 5) < v114;
-    v135 = overhead_crane_dfl_fixed_mulr(v134, v109, 18);
-    v149 = overhead_crane_dfl_fixed_shl_sat(overhead_crane_dfl_fixed_adds(overhead_crane_dfl_fixed_rnd(v21, 2), v148, &ctx), 3, &ctx);
-    v150 = overhead_crane_dfl_fixed_shl_sat(overhead_crane_dfl_fixed_subs(v135, overhead_crane_dfl_fixed_rnd(v149, 3), &ctx), 3, &ctx);
-    v152 = overhead_crane_dfl_fixed_divr(v150, v151, 10, 176690, 18, &ctx);
-    v153 = overhead_crane_dfl_fixed_shl(-v152, 13);
-    v154 = v122 < (((v153) + 2) >> 2);
-    v158 = (((v153) + 4) >> 3) < v157;
-    v168 = overhead_crane_dfl_fixed_adds(v21, v167, &ctx);
-    v170 = overhead_crane_dfl_fixed_mul16u_sat(v104, 41943u, 6, &ctx);
-    v171 = overhead_crane_dfl_fixed_subs(v169, v170, &ctx);
-    v176 = v111 != 0 || v115 != 0;
-    v177 = v154 != 0 || v158 != 0;
-    v178 = v176 != 0 || v177 != 0;
-    v179 = overhead_crane_dfl_fixed_mulc(v178, 1073741824);
-    v180 = (((v174 + v179) + 65536) >> 17);
+    v136 = overhead_crane_dfl_fixed_mulr(v135, v109, 18);
+    v150 = overhead_crane_dfl_fixed_shl_sat(overhead_crane_dfl_fixed_adds(overhead_crane_dfl_fixed_rnd(v21, 2), v149, &ctx), 3, &ctx);
+    v151 = overhead_crane_dfl_fixed_shl_sat(overhead_crane_dfl_fixed_subs(v136, overhead_crane_dfl_fixed_rnd(v150, 3), &ctx), 3, &ctx);
+    v153 = overhead_crane_dfl_fixed_divr(v151, v152, 13, 176690, 18, &ctx);
+    v154 = overhead_crane_dfl_fixed_shl(-v153, 13);
+    v155 = v122 < (((v154) + 2) >> 2);
+    v159 = (((v154) + 4) >> 3) < v158;
+    v169 = overhead_crane_dfl_fixed_adds(v21, v168, &ctx);
+    v171 = overhead_crane_dfl_fixed_mul16u_sat(v104, 41943u, 6, &ctx);
+    v172 = overhead_crane_dfl_fixed_subs(v170, v171, &ctx);
+    v177 = v111 != 0 || v115 != 0;
+    v178 = v155 != 0 || v159 != 0;
+    v179 = v177 != 0 || v178 != 0;
+    v180 = overhead_crane_dfl_fixed_mulc(v179, 1073741824);
+    v181 = (((v175 + v180) + 65536) >> 17);
     if (v111 == 0) {
         v119 = v115 != 0 ? overhead_crane_dfl_fixed_shl_sat(v114, 5, &ctx) : v110;
     }
     v121 = v111 != 0 ? overhead_crane_dfl_fixed_shl_sat(v0, 4, &ctx) : v119;
-    if (v154 == 0) {
-        v162 = v158 != 0 ? overhead_crane_dfl_fixed_shl_sat(v157, 3, &ctx) : v153;
+    if (v155 == 0) {
+        v163 = v159 != 0 ? overhead_crane_dfl_fixed_shl_sat(v158, 3, &ctx) : v154;
     }
-    v164 = v154 != 0 ? overhead_crane_dfl_fixed_shl_sat(v122, 2, &ctx) : v162;
+    v165 = v155 != 0 ? overhead_crane_dfl_fixed_shl_sat(v122, 2, &ctx) : v163;
     u_[0] = v121;
-    u_[1] = v164;
-    z_[0] = v168;
-    z_[1] = v171;
+    u_[1] = v165;
+    z_[0] = v169;
+    z_[1] = v172;
     z_[2] = 1073741824;
-    st_[0] = v180;
+    st_[0] = v181;
     s->lam = z_[0];
     s->dlam = z_[1];
     s->started = z_[2];

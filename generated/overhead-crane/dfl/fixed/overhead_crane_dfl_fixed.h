@@ -109,7 +109,7 @@ static inline int32_t overhead_crane_dfl_fixed_to_q(int32_t value, int src, int 
     return (int32_t)v;
 }
 #define OVERHEAD_CRANE_DFL_FIXED_N_INPUTS 2
-#define OVERHEAD_CRANE_DFL_FIXED_WORK_SIZE 163 /* int32_t work variables, locals of step() */
+#define OVERHEAD_CRANE_DFL_FIXED_WORK_SIZE 161 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int16_t l; /* distance of the trolley's motor from the origin (5.1) */
@@ -134,6 +134,9 @@ typedef struct {
     int32_t dlam;
     int32_t started;
     int32_t derived_0; /* a function of the parameters alone, Q7.24: set by init and reset */
+    int32_t derived_1; /* a function of the parameters alone, Q7.24: set by init and reset */
+    int32_t derived_2; /* a function of the parameters alone, Q8.23: set by init and reset */
+    int32_t derived_3; /* a function of the parameters alone, Q8.23: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
     uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } overhead_crane_dfl_fixed_state_t;
@@ -165,7 +168,10 @@ typedef struct {
 } overhead_crane_dfl_fixed_output_t;
 
 /* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
- * outside its valid range (then step refuses until an init succeeds). */
+ * outside its valid range (then step refuses until an init succeeds).
+ * init also computes the values of the parameters alone that the step reads (derived_k):
+ * DIV_BY_ZERO where one divides by zero, SATURATED where one is beyond its format, and
+ * step refuses as after BAD_PARAMS. */
 int overhead_crane_dfl_fixed_init(overhead_crane_dfl_fixed_state_t *state, const overhead_crane_dfl_fixed_params_t *params);
 
 /* Back to the initial state, as init. */

@@ -314,7 +314,7 @@ typedef char overhead_crane_dfl_fixed_modular_conversion_check[(int32_t)0xFFFFFF
 #define OVERHEAD_CRANE_DFL_FIXED_OUTLINED static inline
 #endif
 
-/* The 32x32-bit products below (mulr, sqr, mulr_sat, sqr_sat), at 37 sites in this step,
+/* The 32x32-bit products below (mulr, sqr, mulr_sat, sqr_sat), at 38 sites in this step,
  * are inlined into each, where their shift s is then a constant: measured on the M0, a
  * called product costs about 44 instructions (s in a register, r8-r10 saved around it), an
  * inlined one about 29, at some 100 bytes of flash a site. */

@@ -84,6 +84,7 @@ int spidercrane_dfl_fixed_init(spidercrane_dfl_fixed_state_t *s, const spidercra
     /* the values of the parameters alone that the step reads, computed here once */
     spidercrane_dfl_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
     int32_t v5;
+    int32_t v6;
     int32_t v7;
     int32_t v8;
     int32_t v9;
@@ -101,6 +102,7 @@ int spidercrane_dfl_fixed_init(spidercrane_dfl_fixed_state_t *s, const spidercra
     int32_t v509;
     int32_t v510;
     int32_t v511;
+    int32_t v512;
     int32_t v513;
     int32_t v514;
     int32_t v1324;
@@ -114,6 +116,7 @@ int spidercrane_dfl_fixed_init(spidercrane_dfl_fixed_state_t *s, const spidercra
     s->started = p->started_0;
     s->saturations = 0u;
     v5 = p->m;
+    v6 = spidercrane_dfl_fixed_divr(1, v5, 52, 34239217, 26, &ctx);
     v7 = p->g;
     v8 = spidercrane_dfl_fixed_mulr_sat(v5, v7, 29, &ctx);
     v9 = p->L0;
@@ -131,24 +134,30 @@ int spidercrane_dfl_fixed_init(spidercrane_dfl_fixed_state_t *s, const spidercra
     v509 = p->Km;
     v510 = p->R_a;
     v511 = p->r_w;
+    v512 = spidercrane_dfl_fixed_divr(1, v511, 44, 61166934, 26, &ctx);
     v513 = spidercrane_dfl_fixed_mulr_sat(v510, v511, 29, &ctx);
     v514 = spidercrane_dfl_fixed_divr(v509, v513, 11, 172477, 18, &ctx);
     v1324 = spidercrane_dfl_fixed_mulr_sat(v7, v123, 25, &ctx);
     v1385 = spidercrane_dfl_fixed_adds(v8, spidercrane_dfl_fixed_rnd(v1324, 4), &ctx);
-    s->derived_0 = v8;
-    s->derived_1 = v10;
-    s->derived_2 = v24;
-    s->derived_3 = v51;
-    s->derived_4 = v81;
-    s->derived_5 = v103;
-    s->derived_6 = v124;
-    s->derived_7 = v514;
-    s->derived_8 = v1324;
-    s->derived_9 = v1385;
-    s->saturations = ctx.saturations;
+    s->derived_0 = v6;
+    s->derived_1 = v8;
+    s->derived_2 = v10;
+    s->derived_3 = v24;
+    s->derived_4 = v51;
+    s->derived_5 = v81;
+    s->derived_6 = v103;
+    s->derived_7 = v124;
+    s->derived_8 = v512;
+    s->derived_9 = v514;
+    s->derived_10 = v1324;
+    s->derived_11 = v1385;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return SPIDERCRANE_DFL_FIXED_DIV_BY_ZERO;
+    }
+    if (ctx.saturations != 0u) {
+        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
+        return SPIDERCRANE_DFL_FIXED_SATURATED;
     }
     s->guard = h;
     return SPIDERCRANE_DFL_FIXED_OK;
@@ -654,7 +663,6 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     int32_t v507;
     int32_t v508;
     int32_t v509;
-    int32_t v511;
     int32_t v512;
     int32_t v514;
     int32_t v515;
@@ -1933,13 +1941,17 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     int32_t st_[1];
     int status;
     if (spidercrane_dfl_fixed_params_hash(p) != s->guard /* a failed init, or p changed since */
-        || s->derived_1 < -4 /* what init derived, in the range step relies on */
+        || s->derived_0 < -34239221 /* what init derived, in the range step relies on */
+        || s->derived_0 > 34239221
         || s->derived_2 < -4 /* what init derived, in the range step relies on */
-        || s->derived_2 > 429502
-        || s->derived_6 < -1073741836 /* what init derived, in the range step relies on */
-        || s->derived_6 > 1073741836
-        || s->derived_7 < -172481 /* what init derived, in the range step relies on */
-        || s->derived_7 > 172481
+        || s->derived_3 < -4 /* what init derived, in the range step relies on */
+        || s->derived_3 > 429502
+        || s->derived_7 < -1073741836 /* what init derived, in the range step relies on */
+        || s->derived_7 > 1073741836
+        || s->derived_8 < -61166938 /* what init derived, in the range step relies on */
+        || s->derived_8 > 61166938
+        || s->derived_9 < -172481 /* what init derived, in the range step relies on */
+        || s->derived_9 > 172481
         ) {
         out->u1 = 0;
         out->u2 = 0;
@@ -1949,10 +1961,10 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     v0 = p->V_max;
     v1 = s->started;
     v5 = p->m;
-    v6 = spidercrane_dfl_fixed_divr(1, v5, 52, 34239217, 26, &ctx);
+    v6 = s->derived_0;
     v7 = p->g;
-    v8 = s->derived_0;
-    v10 = s->derived_1;
+    v8 = s->derived_1;
+    v10 = s->derived_2;
     v11 = m->x1;
     v12 = m->x01;
     v13 = spidercrane_dfl_fixed_subs(v11, v12, &ctx);
@@ -1963,7 +1975,7 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     v18 = spidercrane_dfl_fixed_sqr_sat(v17, 30, &ctx);
     v19 = spidercrane_dfl_fixed_adds(v14, v18, &ctx);
     v20 = spidercrane_dfl_fixed_subs(v10, v19, &ctx);
-    v24 = s->derived_2;
+    v24 = s->derived_3;
     v25 = ((v20) > (v24) ? (v20) : (v24));
     v26 = spidercrane_dfl_fixed_sqrtr((v25 < 0 ? (ctx.domain++, 0u) : (uint32_t)v25), 4);
     v27 = spidercrane_dfl_fixed_subs(v12, v11, &ctx);
@@ -1983,7 +1995,7 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     v46 = m->x3;
     v47 = ((v26) * 512) + spidercrane_dfl_fixed_rnd(v46, 1);
     v48 = spidercrane_dfl_fixed_shl_sat(v47, 3, &ctx);
-    v51 = s->derived_3;
+    v51 = s->derived_4;
     v53 = spidercrane_dfl_fixed_subs(v12, 386547057, &ctx);
     v54 = v53;
     v55 = spidercrane_dfl_fixed_mulr(v41, v45, 18);
@@ -2010,7 +2022,7 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     v77 = spidercrane_dfl_fixed_mulr(v76, v57, 26);
     v78 = spidercrane_dfl_fixed_mulr(v77, v45, 17);
     v79 = spidercrane_dfl_fixed_mulr_sat(v41, v78, 25, &ctx);
-    v81 = s->derived_4;
+    v81 = s->derived_5;
     v83 = spidercrane_dfl_fixed_subs(v12, (-386547057), &ctx);
     v84 = v83;
     v85 = spidercrane_dfl_fixed_rnd(v59, 2) + spidercrane_dfl_fixed_rnd(v84, 1);
@@ -2030,7 +2042,7 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     v99 = spidercrane_dfl_fixed_mulr(v98, v45, 17);
     v100 = spidercrane_dfl_fixed_mulr_sat(v41, v99, 25, &ctx);
     v101 = spidercrane_dfl_fixed_adds(v79, v100, &ctx);
-    v103 = s->derived_5;
+    v103 = s->derived_6;
     v104 = spidercrane_dfl_fixed_shl_sat(v12, 1, &ctx);
     v105 = spidercrane_dfl_fixed_adds(v59, v104, &ctx);
     v106 = spidercrane_dfl_fixed_sqr_sat(v12, 30, &ctx);
@@ -2051,7 +2063,7 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     v121 = spidercrane_dfl_fixed_mulr_sat(v41, v120, 25, &ctx);
     v122 = spidercrane_dfl_fixed_adds(v101, v121, &ctx);
     v123 = p->m0;
-    v124 = s->derived_6;
+    v124 = s->derived_7;
     v125 = spidercrane_dfl_fixed_shl_sat(v58, 4, &ctx);
     v126 = spidercrane_dfl_fixed_mulr_sat(v125, v124, 28, &ctx);
     v127 = spidercrane_dfl_fixed_mulr_sat(v126, v57, 23, &ctx);
@@ -2437,9 +2449,8 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     v507 = spidercrane_dfl_fixed_mulr(v506, v45, 18);
     v508 = spidercrane_dfl_fixed_mulr_sat(v41, v507, 26, &ctx);
     v509 = p->Km;
-    v511 = p->r_w;
-    v512 = spidercrane_dfl_fixed_divr(1, v511, 44, 61166934, 26, &ctx);
-    v514 = s->derived_7;
+    v512 = s->derived_8;
+    v514 = s->derived_9;
     v515 = spidercrane_dfl_fixed_mulr(v508, v514, 18);
     v516 = spidercrane_dfl_fixed_mulr_sat(v505, v515, 21, &ctx);
     v517 = spidercrane_dfl_fixed_mulr_sat(v488, v504, 23, &ctx);
@@ -3115,7 +3126,7 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     v1321 = spidercrane_dfl_fixed_subs(v1316, v1320, &ctx);
     v1322 = spidercrane_dfl_fixed_adds(v1313, v1321, &ctx);
     v1323 = spidercrane_dfl_fixed_adds(v1269, v1322, &ctx);
-    v1324 = s->derived_8;
+    v1324 = s->derived_10;
     v1325 = spidercrane_dfl_fixed_mulr(v1324, v57, 26);
     v1326 = spidercrane_dfl_fixed_mulr(v1325, v45, 17);
     v1327 = spidercrane_dfl_fixed_mulr_sat(v41, v1326, 25, &ctx);
@@ -3176,7 +3187,7 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     v1382 = spidercrane_dfl_fixed_rnd(v1246, 2) + spidercrane_dfl_fixed_rnd(v1381, 1);
     v1383 = spidercrane_dfl_fixed_adds(spidercrane_dfl_fixed_rnd(v1261, 2), v1382, &ctx);
     v1384 = spidercrane_dfl_fixed_rnd(v1383, 2) - spidercrane_dfl_fixed_rnd(v1308, 4);
-    v1385 = s->derived_9;
+    v1385 = s->derived_11;
     v1386 = (((v1384) + 4) >> 3) + spidercrane_dfl_fixed_rnd(v1385, 3);
     v1387 = spidercrane_dfl_fixed_adds(v1380, v1386, &ctx);
     v1388 = spidercrane_dfl_fixed_mulr_sat(v1387, v522, 24, &ctx);

@@ -101,6 +101,7 @@ int spidercrane_jsc_fixed_init(spidercrane_jsc_fixed_state_t *s, const spidercra
     int32_t v35;
     int32_t v64;
     int32_t v65;
+    int32_t v66;
     int32_t v67;
     int32_t v68;
     int32_t v69;
@@ -136,6 +137,7 @@ int spidercrane_jsc_fixed_init(spidercrane_jsc_fixed_state_t *s, const spidercra
     v35 = p->g;
     v64 = p->R_a;
     v65 = p->r_w;
+    v66 = spidercrane_jsc_fixed_divr(1, v65, 44, 61166934, 26, &ctx);
     v67 = spidercrane_jsc_fixed_mulr_sat(v64, v65, 29, &ctx);
     v68 = p->Km;
     v69 = spidercrane_jsc_fixed_divr(v67, v68, 20, 199214, 18, &ctx);
@@ -155,19 +157,23 @@ int spidercrane_jsc_fixed_init(spidercrane_jsc_fixed_state_t *s, const spidercra
     v1228 = spidercrane_jsc_fixed_mulr(v35, 107374182, 30);
     s->derived_0 = v9;
     s->derived_1 = v21;
-    s->derived_2 = v69;
-    s->derived_3 = v70;
-    s->derived_4 = v252;
-    s->derived_5 = v258;
-    s->derived_6 = v265;
-    s->derived_7 = v316;
-    s->derived_8 = v550;
-    s->derived_9 = v552;
-    s->derived_10 = v1228;
-    s->saturations = ctx.saturations;
+    s->derived_2 = v66;
+    s->derived_3 = v69;
+    s->derived_4 = v70;
+    s->derived_5 = v252;
+    s->derived_6 = v258;
+    s->derived_7 = v265;
+    s->derived_8 = v316;
+    s->derived_9 = v550;
+    s->derived_10 = v552;
+    s->derived_11 = v1228;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return SPIDERCRANE_JSC_FIXED_DIV_BY_ZERO;
+    }
+    if (ctx.saturations != 0u) {
+        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
+        return SPIDERCRANE_JSC_FIXED_SATURATED;
     }
     s->guard = h;
     return SPIDERCRANE_JSC_FIXED_OK;
@@ -243,7 +249,6 @@ int spidercrane_jsc_fixed_step(spidercrane_jsc_fixed_state_t *s, const spidercra
     int32_t v61;
     int32_t v62;
     int32_t v63;
-    int32_t v65;
     int32_t v66;
     int32_t v68;
     int32_t v69;
@@ -1404,14 +1409,16 @@ int spidercrane_jsc_fixed_step(spidercrane_jsc_fixed_state_t *s, const spidercra
         || s->derived_0 < -4 /* what init derived, in the range step relies on */
         || s->derived_1 < -4 /* what init derived, in the range step relies on */
         || s->derived_1 > 429502
-        || s->derived_2 < -199218 /* what init derived, in the range step relies on */
-        || s->derived_2 > 199218
-        || s->derived_3 < -172481 /* what init derived, in the range step relies on */
-        || s->derived_3 > 172481
-        || s->derived_7 < -1073741836 /* what init derived, in the range step relies on */
-        || s->derived_7 > 1073741836
-        || s->derived_10 < -214748377 /* what init derived, in the range step relies on */
-        || s->derived_10 > 214748377
+        || s->derived_2 < -61166938 /* what init derived, in the range step relies on */
+        || s->derived_2 > 61166938
+        || s->derived_3 < -199218 /* what init derived, in the range step relies on */
+        || s->derived_3 > 199218
+        || s->derived_4 < -172481 /* what init derived, in the range step relies on */
+        || s->derived_4 > 172481
+        || s->derived_8 < -1073741836 /* what init derived, in the range step relies on */
+        || s->derived_8 > 1073741836
+        || s->derived_11 < -214748377 /* what init derived, in the range step relies on */
+        || s->derived_11 > 214748377
         ) {
         out->u1 = 0;
         out->u2 = 0;
@@ -1479,11 +1486,10 @@ int spidercrane_jsc_fixed_step(spidercrane_jsc_fixed_state_t *s, const spidercra
     v61 = spidercrane_jsc_fixed_sqrtr((v60 < 0 ? (ctx.domain++, 0u) : (uint32_t)v60), 4);
     v62 = spidercrane_jsc_fixed_shl_sat(v27 - v61, 11, &ctx);
     v63 = spidercrane_jsc_fixed_mul16_sat(v62, v1, 12, &ctx);
-    v65 = p->r_w;
-    v66 = spidercrane_jsc_fixed_divr(1, v65, 44, 61166934, 26, &ctx);
+    v66 = s->derived_2;
     v68 = p->Km;
-    v69 = s->derived_2;
-    v70 = s->derived_3;
+    v69 = s->derived_3;
+    v70 = s->derived_4;
     v71 = spidercrane_jsc_fixed_shl_sat(v42, 1, &ctx);
     v72 = m->dx1;
     v73 = s->dchi1;
@@ -1661,20 +1667,20 @@ int spidercrane_jsc_fixed_step(spidercrane_jsc_fixed_state_t *s, const spidercra
     v248 = spidercrane_jsc_fixed_divr(1, v247, 51, 37809524, 26, &ctx);
     v249 = spidercrane_jsc_fixed_mulr(v202, v248, 26);
     v251 = p->m3;
-    v252 = s->derived_4;
+    v252 = s->derived_5;
     v253 = ((v180) * 8192);
     v254 = spidercrane_jsc_fixed_mulr_sat(v252, v253, 29, &ctx);
     v255 = spidercrane_jsc_fixed_mulr(v254, v174, 26);
     v256 = spidercrane_jsc_fixed_mulr_sat(v104, v255, 27, &ctx);
     v257 = p->m2;
-    v258 = s->derived_5;
+    v258 = s->derived_6;
     v259 = ((v154) * 8192);
     v260 = spidercrane_jsc_fixed_mulr_sat(v258, v259, 28, &ctx);
     v261 = spidercrane_jsc_fixed_mulr(v260, v145, 26);
     v262 = spidercrane_jsc_fixed_mulr_sat(v104, v261, 27, &ctx);
     v263 = spidercrane_jsc_fixed_adds(v256, v262, &ctx);
     v264 = p->m1;
-    v265 = s->derived_6;
+    v265 = s->derived_7;
     v266 = ((v208) * 8192);
     v267 = spidercrane_jsc_fixed_mulr_sat(v265, v266, 29, &ctx);
     v268 = spidercrane_jsc_fixed_mulr(v267, v128, 26);
@@ -1725,7 +1731,7 @@ int spidercrane_jsc_fixed_step(spidercrane_jsc_fixed_state_t *s, const spidercra
     v313 = spidercrane_jsc_fixed_mulr(v312, v128, 26);
     v314 = spidercrane_jsc_fixed_mulr_sat(v104, v313, 27, &ctx);
     v315 = spidercrane_jsc_fixed_adds(v310, v314, &ctx);
-    v316 = s->derived_7;
+    v316 = s->derived_8;
     v317 = spidercrane_jsc_fixed_shl_sat(v133, 4, &ctx);
     v318 = spidercrane_jsc_fixed_mulr_sat(v317, v316, 28, &ctx);
     v319 = spidercrane_jsc_fixed_adds(v315, v318, &ctx);
@@ -1959,8 +1965,8 @@ int spidercrane_jsc_fixed_step(spidercrane_jsc_fixed_state_t *s, const spidercra
     v547 = spidercrane_jsc_fixed_rnd(v546, 2);
     v548 = v545 + v547;
     v549 = spidercrane_jsc_fixed_rnd(v528, 1) - (((v548) + 1) >> 1);
-    v550 = s->derived_8;
-    v552 = s->derived_9;
+    v550 = s->derived_9;
+    v552 = s->derived_10;
     v553 = spidercrane_jsc_fixed_adds(v549, v552, &ctx);
     v554 = spidercrane_jsc_fixed_rnd(spidercrane_jsc_fixed_adds(v442, v553, &ctx), 1);
     v555 = spidercrane_jsc_fixed_mulr(v554, v208, 18);
@@ -2608,7 +2614,7 @@ int spidercrane_jsc_fixed_step(spidercrane_jsc_fixed_state_t *s, const spidercra
     v1221 = v1219 != 0 || v1220 != 0;
     v1222 = v1178 < v1166;
     v1223 = v1221 != 0 || v1222 != 0;
-    v1228 = s->derived_10;
+    v1228 = s->derived_11;
     v1229 = v36 < v1228;
     v1233 = v9 <= v16;
     v1237 = v57 < v55;

@@ -131,7 +131,7 @@ static inline int32_t spidercrane_jsc_fixed_to_q(int32_t value, int src, int dst
     return (int32_t)v;
 }
 #define SPIDERCRANE_JSC_FIXED_N_INPUTS 3
-#define SPIDERCRANE_JSC_FIXED_WORK_SIZE 1214 /* int32_t work variables, locals of step() */
+#define SPIDERCRANE_JSC_FIXED_WORK_SIZE 1213 /* int32_t work variables, locals of step() */
 
 typedef struct {
     int32_t L0; /* length of the load's cable under the ring */
@@ -169,15 +169,16 @@ typedef struct {
     int32_t dchi3;
     int32_t derived_0; /* a function of the parameters alone, Q1.30: set by init and reset */
     int32_t derived_1; /* a function of the parameters alone, Q1.30: set by init and reset */
-    int32_t derived_2; /* a function of the parameters alone, Q11.20: set by init and reset */
-    int32_t derived_3; /* a function of the parameters alone, Q20.11: set by init and reset */
-    int32_t derived_4; /* a function of the parameters alone, Q1.30: set by init and reset */
+    int32_t derived_2; /* a function of the parameters alone, Q17.14: set by init and reset */
+    int32_t derived_3; /* a function of the parameters alone, Q11.20: set by init and reset */
+    int32_t derived_4; /* a function of the parameters alone, Q20.11: set by init and reset */
     int32_t derived_5; /* a function of the parameters alone, Q1.30: set by init and reset */
     int32_t derived_6; /* a function of the parameters alone, Q1.30: set by init and reset */
     int32_t derived_7; /* a function of the parameters alone, Q1.30: set by init and reset */
     int32_t derived_8; /* a function of the parameters alone, Q1.30: set by init and reset */
-    int32_t derived_9; /* a function of the parameters alone, Q5.26: set by init and reset */
-    int32_t derived_10; /* a function of the parameters alone, Q6.25: set by init and reset */
+    int32_t derived_9; /* a function of the parameters alone, Q1.30: set by init and reset */
+    int32_t derived_10; /* a function of the parameters alone, Q5.26: set by init and reset */
+    int32_t derived_11; /* a function of the parameters alone, Q6.25: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
     uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } spidercrane_jsc_fixed_state_t;
@@ -217,7 +218,10 @@ typedef struct {
 } spidercrane_jsc_fixed_output_t;
 
 /* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
- * outside its valid range (then step refuses until an init succeeds). */
+ * outside its valid range (then step refuses until an init succeeds).
+ * init also computes the values of the parameters alone that the step reads (derived_k):
+ * DIV_BY_ZERO where one divides by zero, SATURATED where one is beyond its format, and
+ * step refuses as after BAD_PARAMS. */
 int spidercrane_jsc_fixed_init(spidercrane_jsc_fixed_state_t *state, const spidercrane_jsc_fixed_params_t *params);
 
 /* Back to the initial state, as init. */

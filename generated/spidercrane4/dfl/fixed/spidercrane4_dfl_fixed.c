@@ -82,6 +82,7 @@ int spidercrane4_dfl_fixed_init(spidercrane4_dfl_fixed_state_t *s, const spiderc
     /* the values of the parameters alone that the step reads, computed here once */
     spidercrane4_dfl_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
     int32_t v5;
+    int32_t v6;
     int32_t v7;
     int32_t v8;
     int32_t v33;
@@ -103,6 +104,7 @@ int spidercrane4_dfl_fixed_init(spidercrane4_dfl_fixed_state_t *s, const spiderc
     s->started = p->started_0;
     s->saturations = 0u;
     v5 = p->m;
+    v6 = spidercrane4_dfl_fixed_divr(1, v5, 36, 33554432, 26, &ctx);
     v7 = p->g;
     v8 = spidercrane4_dfl_fixed_mul16_sat(v7, v5, 13, &ctx);
     v33 = p->m4;
@@ -115,16 +117,20 @@ int spidercrane4_dfl_fixed_init(spidercrane4_dfl_fixed_state_t *s, const spiderc
     v112 = spidercrane4_dfl_fixed_mul16_sat(536870912, v111, 14, &ctx);
     v126 = p->m0;
     v1635 = spidercrane4_dfl_fixed_mul16_sat(v7, v126, 13, &ctx);
-    s->derived_0 = v8;
-    s->derived_1 = v34;
-    s->derived_2 = v73;
-    s->derived_3 = v92;
-    s->derived_4 = v112;
-    s->derived_5 = v1635;
-    s->saturations = ctx.saturations;
+    s->derived_0 = v6;
+    s->derived_1 = v8;
+    s->derived_2 = v34;
+    s->derived_3 = v73;
+    s->derived_4 = v92;
+    s->derived_5 = v112;
+    s->derived_6 = v1635;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return SPIDERCRANE4_DFL_FIXED_DIV_BY_ZERO;
+    }
+    if (ctx.saturations != 0u) {
+        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
+        return SPIDERCRANE4_DFL_FIXED_SATURATED;
     }
     s->guard = h;
     return SPIDERCRANE4_DFL_FIXED_OK;
@@ -2151,14 +2157,16 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     int32_t st_[1];
     int status;
     if (spidercrane4_dfl_fixed_params_hash(p) != s->guard /* a failed init, or p changed since */
-        || s->derived_1 < -1073741836 /* what init derived, in the range step relies on */
-        || s->derived_1 > 1073741836
+        || s->derived_0 < -33554436 /* what init derived, in the range step relies on */
+        || s->derived_0 > 33554436
         || s->derived_2 < -1073741836 /* what init derived, in the range step relies on */
         || s->derived_2 > 1073741836
         || s->derived_3 < -1073741836 /* what init derived, in the range step relies on */
         || s->derived_3 > 1073741836
         || s->derived_4 < -1073741836 /* what init derived, in the range step relies on */
         || s->derived_4 > 1073741836
+        || s->derived_5 < -1073741836 /* what init derived, in the range step relies on */
+        || s->derived_5 > 1073741836
         ) {
         out->T1 = 0;
         out->T2 = 0;
@@ -2169,9 +2177,9 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     v0 = p->T1_max;
     v1 = s->started;
     v5 = p->m;
-    v6 = spidercrane4_dfl_fixed_divr(1, v5, 36, 33554432, 26, &ctx);
+    v6 = s->derived_0;
     v7 = p->g;
-    v8 = s->derived_0;
+    v8 = s->derived_1;
     v9 = m->x03;
     v10 = m->x3;
     v11 = spidercrane4_dfl_fixed_subs(spidercrane4_dfl_fixed_rnd(v9, 1), v10, &ctx);
@@ -2190,7 +2198,7 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     v24 = spidercrane4_dfl_fixed_divr(1, v23, 41, 33554432, 26, &ctx);
     v25 = spidercrane4_dfl_fixed_mulr(v11, v24, 26);
     v31 = v12;
-    v34 = s->derived_1;
+    v34 = s->derived_2;
     v35 = spidercrane4_dfl_fixed_sqr_sat(v12, 30, &ctx);
     v36 = spidercrane4_dfl_fixed_sqr_sat(v16, 30, &ctx);
     v37 = spidercrane4_dfl_fixed_rnd(v35, 4) + spidercrane4_dfl_fixed_rnd(v36, 4);
@@ -2226,7 +2234,7 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     v68 = spidercrane4_dfl_fixed_subs(v62, v67, &ctx);
     v70 = spidercrane4_dfl_fixed_rnd(v12, 1) - ((((-1073741824)) + 1) >> 1);
     v71 = v70;
-    v73 = s->derived_2;
+    v73 = s->derived_3;
     v74 = spidercrane4_dfl_fixed_sqr(v70, 31);
     v76 = spidercrane4_dfl_fixed_rnd(v16, 1) - ((((-1859775393)) + 1) >> 1);
     v77 = spidercrane4_dfl_fixed_sqr(v76, 31);
@@ -2243,7 +2251,7 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     v88 = spidercrane4_dfl_fixed_mulr(v85, v87, 26);
     v89 = spidercrane4_dfl_fixed_mulr_sat(v88, v71, 27, &ctx);
     v90 = spidercrane4_dfl_fixed_adds(v68, v89, &ctx);
-    v92 = s->derived_3;
+    v92 = s->derived_4;
     v94 = spidercrane4_dfl_fixed_rnd(v16, 1) - (((1859775393) + 1) >> 1);
     v95 = spidercrane4_dfl_fixed_sqr(v94, 31);
     v96 = (((v74) + 1) >> 1) + (((v95) + 1) >> 1);
@@ -2260,7 +2268,7 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     v107 = spidercrane4_dfl_fixed_rnd(spidercrane4_dfl_fixed_adds(v90, v106, &ctx), 1);
     v109 = spidercrane4_dfl_fixed_rnd(v12, 2) - (((1073741824) + 1) >> 1);
     v110 = v109;
-    v112 = s->derived_4;
+    v112 = s->derived_5;
     v113 = spidercrane4_dfl_fixed_sqr(v109, 30);
     v114 = spidercrane4_dfl_fixed_rnd(v36, 4) + v113;
     v115 = spidercrane4_dfl_fixed_adds(v79, v114, &ctx);
@@ -3540,7 +3548,7 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     v1632 = spidercrane4_dfl_fixed_shl_sat(v1631, 1, &ctx);
     v1633 = spidercrane4_dfl_fixed_adds(v1630, v1632, &ctx);
     v1634 = spidercrane4_dfl_fixed_rnd(v1613, 4) - spidercrane4_dfl_fixed_rnd(v1633, 4);
-    v1635 = s->derived_5;
+    v1635 = s->derived_6;
     v1636 = spidercrane4_dfl_fixed_adds(v1634, v1635, &ctx);
     v1637 = spidercrane4_dfl_fixed_mulr_sat(v1636, v704, 26, &ctx);
     v1638 = spidercrane4_dfl_fixed_adds(v1597, v1637, &ctx);

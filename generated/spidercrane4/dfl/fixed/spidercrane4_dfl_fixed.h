@@ -156,11 +156,12 @@ typedef struct {
     int32_t dlam;
     int32_t started;
     int32_t derived_0; /* a function of the parameters alone, Q7.24: set by init and reset */
-    int32_t derived_1; /* a function of the parameters alone, Q2.29: set by init and reset */
+    int32_t derived_1; /* a function of the parameters alone, Q7.24: set by init and reset */
     int32_t derived_2; /* a function of the parameters alone, Q2.29: set by init and reset */
     int32_t derived_3; /* a function of the parameters alone, Q2.29: set by init and reset */
     int32_t derived_4; /* a function of the parameters alone, Q2.29: set by init and reset */
-    int32_t derived_5; /* a function of the parameters alone, Q5.26: set by init and reset */
+    int32_t derived_5; /* a function of the parameters alone, Q2.29: set by init and reset */
+    int32_t derived_6; /* a function of the parameters alone, Q5.26: set by init and reset */
     uint32_t saturations; /* results that saturated since init */
     uint32_t guard; /* the parameters' hash, set by init: step refuses other parameters */
 } spidercrane4_dfl_fixed_state_t;
@@ -206,7 +207,10 @@ typedef struct {
 } spidercrane4_dfl_fixed_output_t;
 
 /* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
- * outside its valid range (then step refuses until an init succeeds). */
+ * outside its valid range (then step refuses until an init succeeds).
+ * init also computes the values of the parameters alone that the step reads (derived_k):
+ * DIV_BY_ZERO where one divides by zero, SATURATED where one is beyond its format, and
+ * step refuses as after BAD_PARAMS. */
 int spidercrane4_dfl_fixed_init(spidercrane4_dfl_fixed_state_t *state, const spidercrane4_dfl_fixed_params_t *params);
 
 /* Back to the initial state, as init. */
