@@ -42,6 +42,7 @@ import numpy as np
 
 from . import systems
 from .codegen import _environment, built_ranges, default_out, describe, prefix_of, render
+from .errors import JetgenError
 from .flatsys import controller_scenarios
 from .sim import prepare, record_inputs
 
@@ -126,8 +127,11 @@ def x86(system_name: str, controller: str, variant: str, scenario: str, work: Pa
     binary = work / "bench"
     subprocess.run(["cc", *CFLAGS, f"-I{gen_dir}", f"-I{work}", str(main), *objects, "-lm",
                     "-o", str(binary)], check=True)  # fmt: skip
-    lines = subprocess.run([str(binary)], check=True, capture_output=True,
-                           text=True).stdout.splitlines()  # fmt: skip
+    ran = subprocess.run([str(binary)], capture_output=True, text=True)
+    if ran.returncode != 0:
+        raise JetgenError(f"{system_name}/{controller}/{variant}: the bench program failed "
+                          f"(exit {ran.returncode}): {ran.stdout.strip()[:200]}")  # fmt: skip
+    lines = ran.stdout.splitlines()
     times = [tuple(float(v) for v in line.split()) for line in lines if not line.startswith("sink")]
     ours, theirs = [t[0] for t in times], [t[1] for t in times]
     ratios = [t[0] / t[1] for t in times]

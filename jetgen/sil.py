@@ -80,10 +80,12 @@ def _init_refusal(status: int) -> str:
     """Why init refused, in words: the status bits it returned and what to do."""
     names = names_raised(np.array([status]))
     text = "|".join(names) if names else f"status {status:#x}"
-    if {"SATURATED", "DIV_BY_ZERO"} & set(names):
-        text += (": a value it derives from the parameters alone (a reciprocal, a product) "
-                 "is beyond its fixed-point format or divides by zero; generate with "
-                 "--range NAME=LO:HI for the parameters it reads")  # fmt: skip
+    if names == ["DIV_BY_ZERO"]:
+        text += ": a value it derives from the parameters alone divides by zero"
+    elif names == ["SATURATED"]:
+        text += (": the reciprocal of a parameter that every step divides by, computed "
+                 "once by init, is beyond its format, which is sized over the controller's "
+                 "scenarios; a scenario with such values in the system's file sizes it")
     return text
 
 

@@ -334,9 +334,9 @@ def test_init_refuses_a_mass_whose_reciprocal_the_step_reads_beyond_its_format_o
     """Fixed point: the crane's DFL divides by m, m01 and m2 in every step, and init computes
     their reciprocals once (issue 15).  A hoist inertia m2 of one unit of its field (1/m2
     beyond the reciprocal's format) is refused by init with SATURATED, m2 = 0 (in its valid
-    range, m2 >= 0) with DIV_BY_ZERO; step then gives BAD_PARAMS and the zero command, as
-    after any failed init, until an init with the nominal m2 succeeds.  The SIL wrapper
-    says why, and how to widen the format."""
+    range, m2 >= 0; Python's DFL diverges there) with DIV_BY_ZERO; step then gives
+    BAD_PARAMS and the zero command, also once the nominal m2 is back, until an init
+    succeeds.  The SIL wrapper says why, and what sizes the format."""
     run, c, inputs = _c("overhead-crane", "dfl", "fixed")
     meas, ref = inputs[0]
     init = getattr(c.lib, f"{c.prefix}_init")
@@ -346,12 +346,27 @@ def test_init_refuses_a_mass_whose_reciprocal_the_step_reads_beyond_its_format_o
         assert init(c.state_c, c.params) == refusal, bad
         u, status = c.step(meas, ref)
         assert int(status) == BAD_PARAMS and np.all(u == 0.0), bad
-    c.params.m2 = good
+        c.params.m2 = good  # the refusal is latched: no step before an init succeeds
+        u, status = c.step(meas, ref)
+        assert int(status) == BAD_PARAMS and np.all(u == 0.0), bad
     assert init(c.state_c, c.params) == 0
     u, status = c.step(meas, ref)
     assert int(status) & ERRORS == 0 and np.all(np.isfinite(u))
-    with pytest.raises(JetgenError, match=r"init refused the parameters \(SATURATED: .*--range"):
+    with pytest.raises(JetgenError, match=r"init refused the parameters \(SATURATED: the "
+                                          r"reciprocal .* a scenario with such values"):
         CStep(run.controller, run.system.period, "euler", {**run.values, "m2": 0.1}, "fixed")
+
+
+def test_a_value_init_derives_for_a_branch_only_saturates_without_refusing_the_parameters():
+    """The crane's JSC floors chi2 + g at a_min and derives values of a_min for that branch
+    alone: a_min = 0.1 (valid, >= 0.01) saturates one of them in init, which counts it and
+    accepts the parameters (only a reciprocal every step divides by refuses), and the loop
+    runs on table5.1 without an error bit."""
+    run, c, inputs = _c("overhead-crane", "jsc", "fixed", a_min=0.1)
+    assert c.state_c.saturations > 0  # what init derived for the floored branch
+    for meas, ref in inputs:
+        u, status = c.step(meas, ref)
+        assert int(status) & ERRORS == 0 and np.all(np.isfinite(u))
 
 
 LIMITED_TARGETS = [t for t in TARGETS if systems.get(t[0]).limits]

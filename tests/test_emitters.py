@@ -268,9 +268,11 @@ class FixedStep:
             "#include <stdint.h>", '#include "t_fix.h"',
             f"typedef struct {{\n{derived}    int32_t unused;\n}} t_state_t;",
             "static uint32_t derive(t_state_t *s, const int32_t *in)", "{",
-            "    t_fix_ctx_t ctx = {0u, 0u, 0u};", "    " + body.init_declaration(),
+            "    t_fix_ctx_t ctx = {0u, 0u, 0u};", "    t_fix_ctx_t rctx = {0u, 0u, 0u};",
+            "    " + body.init_declaration(),
             "    (void)s;", "    (void)in;", *("    " + line for line in body.init_lines),
-            "    return ctx.saturations + ctx.div_by_zero + ctx.domain;", "}",
+            "    return ctx.saturations + ctx.div_by_zero + ctx.domain",
+            "        + rctx.saturations + rctx.div_by_zero + rctx.domain;", "}",
             "void f(const int32_t *in, int32_t *out, uint32_t *flags)", "{",
             "    t_state_t state = {0};", "    t_state_t *s = &state;",
             "    t_fix_ctx_t ctx = {0u, 0u, 0u};", "    uint32_t init_flags = derive(s, in);",
@@ -413,6 +415,36 @@ def test_a_shared_reciprocal_of_a_parameter_is_the_steps_and_no_floor_reads_a_pr
     assert "\n".join(floored.body.lines).count("_divr(") == 3, floored.body.lines
     shared = FixedStep(_A / d + _C / d + (_A + _C) / d, ranges, recording, tmp_path)
     assert len(shared.emitter.reciprocals) == 1  # the same divisions, read by no floor
+
+
+def test_a_reciprocal_of_a_parameter_every_step_divides_by_is_inits_and_its_uses_stay_guarded(
+        tmp_path):  # fmt: skip
+    """a / c + b, one division by the parameter c on every path: init computes 1 / c (in the
+    context whose saturation or zero divisor refuses the parameters) and the step multiplies,
+    within the documented error where the recording holds; c = 0 is flagged.  Beside it
+    2 / c + 3 / c + 5 / c read only where a > 0: those products of the reciprocal stay in the
+    step, under their guard (init, which computes unguarded, would refuse parameters for a
+    branch the step does not take)."""
+    rng = np.random.default_rng(7)
+    ranges = [4.0, 4.0, 60.0]
+    recording = _points(rng, ranges, 48)
+    recording[:, 2] = np.where(np.abs(recording[:, 2]) < 1.0, 30.0, recording[:, 2])
+    step = FixedStep(_A / _C + _B, ranges, recording, tmp_path)
+    init, lines = "\n".join(step.body.init_lines), "\n".join(step.body.lines)
+    assert step.body.init_refuses and init.count("_divr(") == 1 and "&rctx" in init, init
+    assert "_divr(" not in lines, lines
+    for point in step.recording:
+        verdict, got, exact, bound = step.judge(point)
+        assert verdict == "within", (list(point), got, exact, bound)
+    assert step([1.0, 2.0, 0.0])[1], "a zero divisor not flagged by init"
+    guarded = _A / _C + ca.if_else(_A > 0, _B * (2 / _C + 3 / _C + 5 / _C), 0)
+    step = FixedStep(guarded, ranges, recording, tmp_path)
+    init, lines = "\n".join(step.body.init_lines), "\n".join(step.body.lines)
+    assert init.count("_divr(") == 1 and "_mul" not in init, init
+    assert [line for line in step.body.lines if line.startswith("    ") and "_mul" in line]
+    for point in step.recording:
+        verdict, got, exact, bound = step.judge(point)
+        assert verdict == "within", (list(point), got, exact, bound)
 
 
 def test_a_sine_reads_a_binary_angle_field_as_it_is_and_an_angle_output_keeps_its_radians():

@@ -143,6 +143,9 @@ class FixedBody:
     derived_bounds: list[tuple[str, int, int]] = field(default_factory=list)
     init_lines: list[str] = field(default_factory=list)
     init_variables: list[str] = field(default_factory=list)
+    # whether init computes a reciprocal the step divided by (in the context ``rctx``, whose
+    # saturation refuses the parameters; see ProvenEmitter._hoisting)
+    init_refuses: bool = False
     # the emitter, whose graph and formats fixerror.ErrorBound reads (None for uniform Q16.16)
     emitter: ProvenEmitter | None = field(default=None, repr=False, compare=False)
 
@@ -1356,28 +1359,38 @@ class ProvenEmitter:
 
     def hoisted(self) -> list[int]:
         """Nodes of the parameters alone (and constants) that the step reads, where computing
-        them costs a product, a quotient, a root or a CORDIC: init computes them once, and the
-        step reports their saturations as if it had computed them (``derived_saturations``).
-        A shared reciprocal of the parameters is hoisted where the step computes it on every
-        path (unguarded): its zero divisor would then flag every step, and init refuses the
-        parameters instead.  A reciprocal under a guard stays in the step, and so does what is
-        computed from it: its divisions were the step's, taken only on their branch, and init
-        computes what it derives unguarded, so a zero divisor of a branch not taken would fail
-        it."""
+        them costs a product, a quotient, a root or a CORDIC: init computes them once."""
+        return self._hoisting()[0]
+
+    def _hoisting(self) -> tuple[list[int], set[int]]:
+        """The hoisted nodes (see ``hoisted``), and those of them and of what init computes
+        for them that are a shared reciprocal or computed from one (``of_reciprocal``).
+
+        A value init derives that saturates is counted once in ``saturations`` and init
+        accepts it, as the step did not compute it.  A shared reciprocal of the parameters is
+        init's only where the step computed it in every step (unguarded), and so is what is
+        computed from one: there a zero divisor or a saturation was the step's DIV_BY_ZERO or
+        SATURATED in every step, and init refuses those parameters instead (an init that
+        accepted them would make every step silently wrong).  A reciprocal or a value of one
+        under a guard stays in the step: init computes unguarded, and would refuse
+        parameters for a branch the step never takes."""
         nodes, live = self.graph.nodes, self.graph.live()
         invariant = self.invariant()
         costly: set[int] = set()
-        stepped: set[int] = set()  # a guarded shared reciprocal and what depends on it
+        stepped: set[int] = set()  # a reciprocal, or a value of one, that the step computes
+        of_reciprocal: set[int] = set()  # one that init computes
         for i in sorted(invariant):
             n = nodes[i]
-            if (i in self.reciprocals and n.guard != ALWAYS) or any(a in stepped for a in n.args):
+            if any(a in stepped for a in n.args):
                 stepped.add(i)
-            elif n.op in EXPENSIVE or any(a in costly for a in n.args):
+            elif i in self.reciprocals or any(a in of_reciprocal for a in n.args):
+                (of_reciprocal if n.guard == ALWAYS else stepped).add(i)
+            if i not in stepped and (n.op in EXPENSIVE or any(a in costly for a in n.args)):
                 costly.add(i)
         read = set(self.graph.outputs_of)  # what the step reads: arguments and conditions
         for i in live - invariant:
             read |= set(nodes[i].args) | {lit[0] for term in nodes[i].guard for lit in term}
-        return sorted(i for i in costly & read)
+        return sorted(i for i in costly & read), of_reciprocal
 
     def emit(self, inputs: Sequence[Sequence[str]], outputs: Sequence[Sequence[str]]) -> FixedBody:
         self.inputs = inputs
@@ -1386,7 +1399,7 @@ class ProvenEmitter:
         # constants are literals; a product that a floor division takes over is not computed
         absorbed = {nodes[i].args[0] for i in order
                     if nodes[i].op == ca.OP_FLOOR and self.floor_division(i)}
-        hoisted = self.hoisted()
+        hoisted, of_reciprocal = self._hoisting()
         derived = {i: f"derived_{k}" for k, i in enumerate(hoisted)}
         step = self._reached([i for _, i in self.graph.outputs], stop=set(hoisted))
         # and a binary angle that only sines and cosines read (not an output itself) is not
@@ -1398,8 +1411,13 @@ class ProvenEmitter:
         init_order = [i for i in sorted(init) if nodes[i].op != ca.OP_CONST and i not in absorbed]
         # vectorings whose angle nothing reads: a statement, no variable
         unread = {i for i in self.graph.live() if self.magnitude_only(i)} - set(derived)
-        init_lines = [f"(void){self.expression(i)};" if i in unread else
-                      f"{self.var(i)} = {self.expression(i)};" for i in init_order]  # fmt: skip
+        init_lines = []
+        for i in init_order:  # a reciprocal's saturations in their own context: init refuses them
+            self.ctx = "&rctx" if i in of_reciprocal else "&ctx"
+            value = self.expression(i)
+            init_lines.append(f"(void){value};" if i in unread else f"{self.var(i)} = {value};")
+        self.ctx = "&ctx"
+        refuses = any(i in of_reciprocal for i in init_order)
         init_lines += [f"s->{derived[i]} = {self.var(i)};" for i in hoisted]
         init_variables = [self.var(i) for i in init_order if i not in unread]
         init_variables += [self.var(i) + "m" for i in init_order
@@ -1442,7 +1460,7 @@ class ProvenEmitter:
             bounds.append((derived[i], max(lo, -LIMIT), min(hi, LIMIT)))
         return FixedBody(lines, variables, ops=self.ops,
                          derived=[(derived[i], self.f[i]) for i in hoisted],
-                         derived_bounds=bounds, init_lines=init_lines,
+                         derived_bounds=bounds, init_lines=init_lines, init_refuses=refuses,
                          init_variables=init_variables, emitter=self)  # fmt: skip
 
     def _reached(self, roots: Sequence[int], stop: set[int], conditions: bool = True) -> set[int]:

@@ -72,13 +72,10 @@ int chain3_jsc_fixed_init(chain3_jsc_fixed_state_t *s, const chain3_jsc_fixed_pa
     s->derived_0 = v4;
     s->derived_1 = v11;
     s->derived_2 = v17;
+    s->saturations = ctx.saturations;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return CHAIN3_JSC_FIXED_DIV_BY_ZERO;
-    }
-    if (ctx.saturations != 0u) {
-        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
-        return CHAIN3_JSC_FIXED_SATURATED;
     }
     s->guard = h;
     return CHAIN3_JSC_FIXED_OK;

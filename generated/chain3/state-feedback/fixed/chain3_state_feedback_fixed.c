@@ -63,13 +63,10 @@ int chain3_state_feedback_fixed_init(chain3_state_feedback_fixed_state_t *s, con
     s->derived_0 = v3;
     s->derived_1 = v7;
     s->derived_2 = v11;
+    s->saturations = ctx.saturations;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return CHAIN3_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
-    }
-    if (ctx.saturations != 0u) {
-        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
-        return CHAIN3_STATE_FEEDBACK_FIXED_SATURATED;
     }
     s->guard = h;
     return CHAIN3_STATE_FEEDBACK_FIXED_OK;

@@ -62,13 +62,10 @@ int linear2_jsc_fixed_init(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     v10 = linear2_jsc_fixed_mul16_sat((-1073741824), v2, 15, &ctx);
     s->derived_0 = v3;
     s->derived_1 = v10;
+    s->saturations = ctx.saturations;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return LINEAR2_JSC_FIXED_DIV_BY_ZERO;
-    }
-    if (ctx.saturations != 0u) {
-        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
-        return LINEAR2_JSC_FIXED_SATURATED;
     }
     s->guard = h;
     return LINEAR2_JSC_FIXED_OK;

@@ -61,13 +61,10 @@ int linear2_state_feedback_fixed_init(linear2_state_feedback_fixed_state_t *s, c
     v5 = linear2_state_feedback_fixed_shl_sat((v2 * v2), 1, &ctx);
     v6 = (((v4) + 1) >> 1) + linear2_state_feedback_fixed_rnd(v5, 1);
     s->derived_0 = v6;
+    s->saturations = ctx.saturations;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return LINEAR2_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
-    }
-    if (ctx.saturations != 0u) {
-        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
-        return LINEAR2_STATE_FEEDBACK_FIXED_SATURATED;
     }
     s->guard = h;
     return LINEAR2_STATE_FEEDBACK_FIXED_OK;

@@ -69,6 +69,8 @@ int overhead_crane_built_dfl_fixed_init(overhead_crane_built_dfl_fixed_state_t *
     uint32_t h = overhead_crane_built_dfl_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     overhead_crane_built_dfl_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
+    /* the reciprocals the step divides by in every step, and what init computes of them */
+    overhead_crane_built_dfl_fixed_fix_ctx_t rctx = {0u, 0u, 0u};
     int32_t v11;
     int32_t v12;
     int32_t v16;
@@ -86,7 +88,7 @@ int overhead_crane_built_dfl_fixed_init(overhead_crane_built_dfl_fixed_state_t *
     s->started = p->started_0;
     s->saturations = 0u;
     v11 = p->m;
-    v12 = overhead_crane_built_dfl_fixed_divr(1, v11, 36, 33554432, 26, &ctx);
+    v12 = overhead_crane_built_dfl_fixed_divr(1, v11, 36, 33554432, 26, &rctx);
     v16 = p->m2;
     v17 = overhead_crane_built_dfl_fixed_mul16_sat(536870912, v16, 14, &ctx);
     v44 = p->m1;
@@ -97,12 +99,13 @@ int overhead_crane_built_dfl_fixed_init(overhead_crane_built_dfl_fixed_state_t *
     s->derived_1 = v17;
     s->derived_2 = v45;
     s->derived_3 = v106;
-    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
+    s->saturations = ctx.saturations;
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u || rctx.div_by_zero != 0u || rctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return OVERHEAD_CRANE_BUILT_DFL_FIXED_DIV_BY_ZERO;
     }
-    if (ctx.saturations != 0u) {
-        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
+    if (rctx.saturations != 0u) {
+        s->guard = ~h; /* nor a reciprocal beyond its format: every step would saturate */
         return OVERHEAD_CRANE_BUILT_DFL_FIXED_SATURATED;
     }
     s->guard = h;

@@ -104,13 +104,10 @@ int overhead_crane_jsc_fixed_init(overhead_crane_jsc_fixed_state_t *s, const ove
     s->derived_0 = v43;
     s->derived_1 = v51;
     s->derived_2 = v86;
+    s->saturations = ctx.saturations;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return OVERHEAD_CRANE_JSC_FIXED_DIV_BY_ZERO;
-    }
-    if (ctx.saturations != 0u) {
-        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
-        return OVERHEAD_CRANE_JSC_FIXED_SATURATED;
     }
     s->guard = h;
     return OVERHEAD_CRANE_JSC_FIXED_OK;

@@ -83,6 +83,8 @@ int spidercrane_dfl_fixed_init(spidercrane_dfl_fixed_state_t *s, const spidercra
     uint32_t h = spidercrane_dfl_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     spidercrane_dfl_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
+    /* the reciprocals the step divides by in every step, and what init computes of them */
+    spidercrane_dfl_fixed_fix_ctx_t rctx = {0u, 0u, 0u};
     int32_t v5;
     int32_t v6;
     int32_t v7;
@@ -116,7 +118,7 @@ int spidercrane_dfl_fixed_init(spidercrane_dfl_fixed_state_t *s, const spidercra
     s->started = p->started_0;
     s->saturations = 0u;
     v5 = p->m;
-    v6 = spidercrane_dfl_fixed_divr(1, v5, 52, 34239217, 26, &ctx);
+    v6 = spidercrane_dfl_fixed_divr(1, v5, 52, 34239217, 26, &rctx);
     v7 = p->g;
     v8 = spidercrane_dfl_fixed_mulr_sat(v5, v7, 29, &ctx);
     v9 = p->L0;
@@ -134,7 +136,7 @@ int spidercrane_dfl_fixed_init(spidercrane_dfl_fixed_state_t *s, const spidercra
     v509 = p->Km;
     v510 = p->R_a;
     v511 = p->r_w;
-    v512 = spidercrane_dfl_fixed_divr(1, v511, 44, 61166934, 26, &ctx);
+    v512 = spidercrane_dfl_fixed_divr(1, v511, 44, 61166934, 26, &rctx);
     v513 = spidercrane_dfl_fixed_mulr_sat(v510, v511, 29, &ctx);
     v514 = spidercrane_dfl_fixed_divr(v509, v513, 11, 172477, 18, &ctx);
     v1324 = spidercrane_dfl_fixed_mulr_sat(v7, v123, 25, &ctx);
@@ -151,12 +153,13 @@ int spidercrane_dfl_fixed_init(spidercrane_dfl_fixed_state_t *s, const spidercra
     s->derived_9 = v514;
     s->derived_10 = v1324;
     s->derived_11 = v1385;
-    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
+    s->saturations = ctx.saturations;
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u || rctx.div_by_zero != 0u || rctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return SPIDERCRANE_DFL_FIXED_DIV_BY_ZERO;
     }
-    if (ctx.saturations != 0u) {
-        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
+    if (rctx.saturations != 0u) {
+        s->guard = ~h; /* nor a reciprocal beyond its format: every step would saturate */
         return SPIDERCRANE_DFL_FIXED_SATURATED;
     }
     s->guard = h;

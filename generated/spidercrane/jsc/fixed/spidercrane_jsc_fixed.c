@@ -94,6 +94,8 @@ int spidercrane_jsc_fixed_init(spidercrane_jsc_fixed_state_t *s, const spidercra
     uint32_t h = spidercrane_jsc_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     spidercrane_jsc_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
+    /* the reciprocals the step divides by in every step, and what init computes of them */
+    spidercrane_jsc_fixed_fix_ctx_t rctx = {0u, 0u, 0u};
     int32_t v8;
     int32_t v9;
     int32_t v20;
@@ -137,7 +139,7 @@ int spidercrane_jsc_fixed_init(spidercrane_jsc_fixed_state_t *s, const spidercra
     v35 = p->g;
     v64 = p->R_a;
     v65 = p->r_w;
-    v66 = spidercrane_jsc_fixed_divr(1, v65, 44, 61166934, 26, &ctx);
+    v66 = spidercrane_jsc_fixed_divr(1, v65, 44, 61166934, 26, &rctx);
     v67 = spidercrane_jsc_fixed_mulr_sat(v64, v65, 29, &ctx);
     v68 = p->Km;
     v69 = spidercrane_jsc_fixed_divr(v67, v68, 20, 199214, 18, &ctx);
@@ -167,12 +169,13 @@ int spidercrane_jsc_fixed_init(spidercrane_jsc_fixed_state_t *s, const spidercra
     s->derived_9 = v550;
     s->derived_10 = v552;
     s->derived_11 = v1228;
-    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
+    s->saturations = ctx.saturations;
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u || rctx.div_by_zero != 0u || rctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return SPIDERCRANE_JSC_FIXED_DIV_BY_ZERO;
     }
-    if (ctx.saturations != 0u) {
-        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
+    if (rctx.saturations != 0u) {
+        s->guard = ~h; /* nor a reciprocal beyond its format: every step would saturate */
         return SPIDERCRANE_JSC_FIXED_SATURATED;
     }
     s->guard = h;

@@ -81,6 +81,8 @@ int spidercrane4_dfl_fixed_init(spidercrane4_dfl_fixed_state_t *s, const spiderc
     uint32_t h = spidercrane4_dfl_fixed_params_hash(p);
     /* the values of the parameters alone that the step reads, computed here once */
     spidercrane4_dfl_fixed_fix_ctx_t ctx = {0u, 0u, 0u};
+    /* the reciprocals the step divides by in every step, and what init computes of them */
+    spidercrane4_dfl_fixed_fix_ctx_t rctx = {0u, 0u, 0u};
     int32_t v5;
     int32_t v6;
     int32_t v7;
@@ -104,7 +106,7 @@ int spidercrane4_dfl_fixed_init(spidercrane4_dfl_fixed_state_t *s, const spiderc
     s->started = p->started_0;
     s->saturations = 0u;
     v5 = p->m;
-    v6 = spidercrane4_dfl_fixed_divr(1, v5, 36, 33554432, 26, &ctx);
+    v6 = spidercrane4_dfl_fixed_divr(1, v5, 36, 33554432, 26, &rctx);
     v7 = p->g;
     v8 = spidercrane4_dfl_fixed_mul16_sat(v7, v5, 13, &ctx);
     v33 = p->m4;
@@ -124,12 +126,13 @@ int spidercrane4_dfl_fixed_init(spidercrane4_dfl_fixed_state_t *s, const spiderc
     s->derived_4 = v92;
     s->derived_5 = v112;
     s->derived_6 = v1635;
-    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
+    s->saturations = ctx.saturations;
+    if (ctx.div_by_zero != 0u || ctx.domain != 0u || rctx.div_by_zero != 0u || rctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return SPIDERCRANE4_DFL_FIXED_DIV_BY_ZERO;
     }
-    if (ctx.saturations != 0u) {
-        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
+    if (rctx.saturations != 0u) {
+        s->guard = ~h; /* nor a reciprocal beyond its format: every step would saturate */
         return SPIDERCRANE4_DFL_FIXED_SATURATED;
     }
     s->guard = h;

@@ -131,13 +131,10 @@ int spidercrane4_jsc_fixed_init(spidercrane4_jsc_fixed_state_t *s, const spiderc
     s->derived_3 = v155;
     s->derived_4 = v644;
     s->derived_5 = v687;
+    s->saturations = ctx.saturations;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return SPIDERCRANE4_JSC_FIXED_DIV_BY_ZERO;
-    }
-    if (ctx.saturations != 0u) {
-        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
-        return SPIDERCRANE4_JSC_FIXED_SATURATED;
     }
     s->guard = h;
     return SPIDERCRANE4_JSC_FIXED_OK;

@@ -68,13 +68,10 @@ int unicycle_dfl_fixed_init(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     v15 = unicycle_dfl_fixed_mul16u_sat(v13, 32768u, 15, &ctx);
     s->derived_0 = v14;
     s->derived_1 = v15;
+    s->saturations = ctx.saturations;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return UNICYCLE_DFL_FIXED_DIV_BY_ZERO;
-    }
-    if (ctx.saturations != 0u) {
-        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
-        return UNICYCLE_DFL_FIXED_SATURATED;
     }
     s->guard = h;
     return UNICYCLE_DFL_FIXED_OK;

@@ -106,13 +106,10 @@ int unicycle_jsc_switching_fixed_init(unicycle_jsc_switching_fixed_state_t *s, c
     v106 = unicycle_jsc_switching_fixed_sqr(v9, 43);
     s->derived_0 = v25;
     s->derived_1 = v106;
+    s->saturations = ctx.saturations;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return UNICYCLE_JSC_SWITCHING_FIXED_DIV_BY_ZERO;
-    }
-    if (ctx.saturations != 0u) {
-        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
-        return UNICYCLE_JSC_SWITCHING_FIXED_SATURATED;
     }
     s->guard = h;
     return UNICYCLE_JSC_SWITCHING_FIXED_OK;

@@ -80,13 +80,10 @@ int unicycle_jsc_fixed_init(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     v17 = p->eps;
     v80 = unicycle_jsc_fixed_sqr(v17, 32);
     s->derived_0 = v80;
+    s->saturations = ctx.saturations;
     if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
         s->guard = ~h; /* what init derives from the parameters is not usable */
         return UNICYCLE_JSC_FIXED_DIV_BY_ZERO;
-    }
-    if (ctx.saturations != 0u) {
-        s->guard = ~h; /* nor where it is beyond the format the step reads it in */
-        return UNICYCLE_JSC_FIXED_SATURATED;
     }
     s->guard = h;
     return UNICYCLE_JSC_FIXED_OK;
