@@ -84,8 +84,9 @@ def _init_refusal(status: int) -> str:
         text += ": a value it derives from the parameters alone divides by zero"
     elif names == ["SATURATED"]:
         text += (": the reciprocal of a parameter that every step divides by, computed "
-                 "once by init, is beyond its format, which is sized over the controller's "
-                 "scenarios; a scenario with such values in the system's file sizes it")
+                 "once by init (or a value of it), is beyond its format, which is sized over "
+                 "the controller's scenarios; a scenario with such values in the system's "
+                 "file sizes it")
     return text
 
 

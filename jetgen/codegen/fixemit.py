@@ -144,7 +144,7 @@ class FixedBody:
     init_lines: list[str] = field(default_factory=list)
     init_variables: list[str] = field(default_factory=list)
     # whether init computes a reciprocal the step divided by (in the context ``rctx``, whose
-    # saturation refuses the parameters; see ProvenEmitter._hoisting)
+    # saturation refuses the parameters; see ProvenEmitter.hoisted)
     init_refuses: bool = False
     # the emitter, whose graph and formats fixerror.ErrorBound reads (None for uniform Q16.16)
     emitter: ProvenEmitter | None = field(default=None, repr=False, compare=False)
@@ -1357,14 +1357,11 @@ class ProvenEmitter:
                 invariant.add(i)
         return invariant
 
-    def hoisted(self) -> list[int]:
+    def hoisted(self) -> tuple[list[int], set[int]]:
         """Nodes of the parameters alone (and constants) that the step reads, where computing
-        them costs a product, a quotient, a root or a CORDIC: init computes them once."""
-        return self._hoisting()[0]
-
-    def _hoisting(self) -> tuple[list[int], set[int]]:
-        """The hoisted nodes (see ``hoisted``), and those of them and of what init computes
-        for them that are a shared reciprocal or computed from one (``of_reciprocal``).
+        them costs a product, a quotient, a root or a CORDIC: init computes them once.  And
+        those of them and of what init computes for them that are a shared reciprocal or
+        computed from one (``of_reciprocal``).
 
         A value init derives that saturates is counted once in ``saturations`` and init
         accepts it, as the step did not compute it.  A shared reciprocal of the parameters is
@@ -1399,7 +1396,7 @@ class ProvenEmitter:
         # constants are literals; a product that a floor division takes over is not computed
         absorbed = {nodes[i].args[0] for i in order
                     if nodes[i].op == ca.OP_FLOOR and self.floor_division(i)}
-        hoisted, of_reciprocal = self._hoisting()
+        hoisted, of_reciprocal = self.hoisted()
         derived = {i: f"derived_{k}" for k, i in enumerate(hoisted)}
         step = self._reached([i for _, i in self.graph.outputs], stop=set(hoisted))
         # and a binary angle that only sines and cosines read (not an output itself) is not

@@ -117,8 +117,8 @@ typedef struct {
 /* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
  * outside its valid range (then step refuses until an init succeeds).
  * init also computes the values of the parameters alone that the step reads (derived_k):
- * DIV_BY_ZERO where one divides by zero;
- * step then refuses as after BAD_PARAMS.  Another saturation there is counted in saturations. */
+ * DIV_BY_ZERO where one divides by zero, and step then refuses as after BAD_PARAMS; a
+ * saturation there is counted in saturations, and init accepts it. */
 int chain3_jsc_p1_fixed_init(chain3_jsc_p1_fixed_state_t *state, const chain3_jsc_p1_fixed_params_t *params);
 
 /* Back to the initial state, as init. */

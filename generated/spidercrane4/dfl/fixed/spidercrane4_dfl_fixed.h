@@ -209,9 +209,10 @@ typedef struct {
 /* Set the state to the initial values in params; BAD_PARAMS if one is not finite or
  * outside its valid range (then step refuses until an init succeeds).
  * init also computes the values of the parameters alone that the step reads (derived_k):
- * DIV_BY_ZERO where one divides by zero, SATURATED where a reciprocal the step
- * divides by in every step is beyond its format (sized over the recorded scenarios);
- * step then refuses as after BAD_PARAMS.  Another saturation there is counted in saturations. */
+ * DIV_BY_ZERO where one divides by zero, SATURATED where a reciprocal the step divides by
+ * in every step (or what init computes of it) is beyond its format, which is sized over the
+ * recorded scenarios; step then refuses as after BAD_PARAMS.  Any other saturation there is
+ * counted in saturations, and init accepts it. */
 int spidercrane4_dfl_fixed_init(spidercrane4_dfl_fixed_state_t *state, const spidercrane4_dfl_fixed_params_t *params);
 
 /* Back to the initial state, as init. */
