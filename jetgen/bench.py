@@ -111,7 +111,6 @@ def x86(system_name: str, controller: str, variant: str, scenario: str, work: Pa
     context["bare"] = bare
     main = work / "bench_main.c"
     main.write_text(_environment().get_template("bench_main.c.j2").render(context))
-    gen_dir = Path(generated or default_out(system_name, controller, variant))
     source = f"{prefix_of(system, controller, variant)}.c"
     objects = [str(gen_dir / source), str(work / f"{casadi_name}.c")]
     if bare:

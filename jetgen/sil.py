@@ -159,9 +159,8 @@ class CStep:
         cannot hold it (``fixemit.parameter_field``), unless ``saturate``."""
         if not self.fixed or self._saturate:
             return self._to_c(name, value)
-        state = name.removesuffix("_0")
         return parameter_field(name, value, self._frac(name), 16 if name in self._narrow else 32,
-                               state if state in self.controller.state_names else name)
+                               self.controller.state_names)
 
     def _from_c(self, name: str, value) -> float:
         return from_field(value, self._frac(name)) if self.fixed else float(value)

@@ -299,10 +299,9 @@ def describe(system: FlatSystem, controller: str, variant: str,
             from .fixemit import parameter_field  # it (a --range narrower than the scenario)
 
             for n in wanted:
-                state = n.removesuffix("_0")
                 try:
                     parameter_field(n, run.values[n], fracs[n], 16 if n in narrow else 32,
-                                    state if state in ctrl.state_names else n)
+                                    ctrl.state_names)
                 except JetgenError as refused:
                     raise JetgenError(f"{system.name}/{controller}, scenario {sc.name}: "
                                       f"{refused}") from None

@@ -26,7 +26,7 @@ import os
 import re
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -176,12 +176,14 @@ def to_field(value: float, f: int, bits: int = 32) -> int:
 
 
 def parameter_field(name: str, value: float, f: int, bits: int = 32,
-                    widen: str | None = None) -> int:
+                    states: Collection[str] = ()) -> int:
     """A parameter's (or an initial state's) field integer, refused where the field cannot
     hold the value: saturated, it would be another controller (a gain of 300 run as 256)
     with no status to say so.  A measurement saturates instead, and the step says
-    INPUT_RANGE.  ``widen``: the name whose --range sizes the field (an initial state's is
-    its state's)."""
+    INPUT_RANGE.  The refusal names the --range that sizes the field: an initial value's
+    (NAME_0 for NAME in ``states``, the controller's states) is its state's."""
+    state = name.removesuffix("_0")
+    widen = state if state in states else name
     if f == TURNS:
         return to_field(value, f, bits)
     held = 2.0 ** (bits - 1 - f)
@@ -193,7 +195,7 @@ def parameter_field(name: str, value: float, f: int, bits: int = 32,
     raise JetgenError(
         f"{name} = {float(value):g} does not fit its fixed-point field "
         f"(int{bits}_t Q{bits - 1 - f}.{f}: |{name}| < {held:g}); generate the fixed C with "
-        f"--range {widen or name}=LO:HI holding it")  # fmt: skip
+        f"--range {widen}=LO:HI holding it")  # fmt: skip
 
 
 def from_field(q: float, f: int) -> float:
@@ -779,9 +781,9 @@ class ProvenEmitter:
         invariant = self.invariant()
         divisions = {}
         for d, groups in sorted(by_guard.items()):
-            hoisted = d in invariant and any(u not in invariant for u in groups.get(ALWAYS, []))
+            by_init = d in invariant and any(u not in invariant for u in groups.get(ALWAYS, []))
             users = sorted(u for same in groups.values() for u in same
-                           if len(same) >= SHARED_DIVISIONS or (hoisted and u not in invariant))
+                           if len(same) >= SHARED_DIVISIONS or (by_init and u not in invariant))
             if users:
                 divisions[d] = users
         if not divisions:
