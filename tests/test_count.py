@@ -98,8 +98,10 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
          ("jsc-switching", "table4.8"), ("dfl", "table4.1"), ("dfl", "table4.6")]  # fmt: skip
 
 
-# The worst step each controller may take (issue 15: measured 1092-1184, 984-994, 1303-1399
-# and 875-882 on its scenarios; 1189-1297, 1066-1078, 1421-1541 and 941-948 before the
+# The worst step each controller may take (issue 15: measured 1037-1123, 921-928, 1206-1299
+# and 785-792 on its scenarios; 1092-1184, 984-994, 1303-1399 and 875-882 before the
+# saturating sums tested the processor's overflow flag; 1189-1297, 1066-1078, 1421-1541 and
+# 941-948 before the
 # saturating products tested the top alone where it is well inside int32, their rests and
 # the vectoring's scaling were made without constants and its angle came from one table;
 # DFL took 981-1017 before its gamma reset chose between -c and c instead of multiplying c
@@ -107,11 +109,13 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
 # the sines of the binary angle and the packed parameter hash; 1266-1371, 1164-1177,
 # 1515-1626 and 1082-1118 before the products kept only the top of their words).  The
 # target of 1000 is reached by jsc-direct and DFL.
-ROBOT_BUDGET = {"jsc": 1195, "jsc-direct": 1000, "jsc-switching": 1410, "dfl": 890}
+ROBOT_BUDGET = {"jsc": 1130, "jsc-direct": 935, "jsc-switching": 1305, "dfl": 800}
 
 
-# (system, controller, scenario, samples, budget, times below float): measured 3508 (7.86x),
-# 2927 (6.32x), 37569 (5.48x) and 59235 (4.45x); 3508, 3325 (5.57x), 37558 and 59737 (4.41x)
+# (system, controller, scenario, samples, budget, times below float): measured 3311 (8.33x),
+# 2745 (6.74x), 34327 (5.99x) and 53867 (4.89x); 3508 (7.86x), 2927 (6.32x), 37569 (5.48x)
+# and 59235 (4.45x) before the saturating sums tested the overflow flag; 3508, 3325
+# (5.57x), 37558 and 59737 (4.41x)
 # before init computed the reciprocals of the parameters every step divides by (the crane
 # DFL's 1/m, 1/m01, 1/m2; SpiderCrane's jsc gained nothing from its one: GCC's allocation
 # of its long step cost 11 more); 3886, 3640, 38466 and 61856 before the
@@ -121,10 +125,10 @@ ROBOT_BUDGET = {"jsc": 1195, "jsc-direct": 1000, "jsc-switching": 1410, "dfl": 8
 # bought no precision; before issue 15's shared reciprocals, inlined and cheaper products:
 # 6610 (4.2x), 5813 (3.2x), 59248 (3.5x) and 102655 (2.6x).  The issue's 10x below float is
 # not reached.
-CRANES = [("overhead-crane", "jsc", "table5.1", 400, 3530, 7.8),
-          ("overhead-crane", "dfl", "table5.1", 400, 2945, 6.3),
-          ("spidercrane", "jsc", "stabilize", 100, 37800, 5.4),
-          ("spidercrane", "dfl", "stabilize", 100, 59400, 4.4)]  # fmt: skip
+CRANES = [("overhead-crane", "jsc", "table5.1", 400, 3330, 8.3),
+          ("overhead-crane", "dfl", "table5.1", 400, 2760, 6.7),
+          ("spidercrane", "jsc", "stabilize", 100, 34500, 5.9),
+          ("spidercrane", "dfl", "stabilize", 100, 54100, 4.8)]  # fmt: skip
 
 
 # Every robot row: its controller's budget, at least 10x below float, over 2001 samples.

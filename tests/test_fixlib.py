@@ -566,6 +566,104 @@ def test_32_bit_saturating_sums_count_and_never_wrap(fx):
     assert fx.w_adds(-(2**30), -(2**30)) == -(2**31) and fx.w_subs(-(2**30), 2**30) == -(2**31)
 
 
+# The Cortex-M0 takes its own path for these sums (the processor's overflow flag, in inline
+# assembly): the same pairs, run on it under QEMU, against the exact results.
+M0_SUMS = r"""
+#include <stdint.h>
+#include "semihost.h"
+#include "tfx_fix.h"
+typedef char tfx_thumb_path_check[TFX_THUMB_FLAGS == 1 ? 1 : -1]; /* the path under test */
+static const int32_t A[%(n)d] = { %(a)s };
+static const int32_t B[%(n)d] = { %(b)s };
+static const int32_t SUM[%(n)d] = { %(sum)s };
+static const int32_t DIFFERENCE[%(n)d] = { %(difference)s };
+/* bit 0: the sum saturates, bit 1: the difference */
+static const uint8_t SATURATED[%(n)d] = { %(saturated)s };
+int main(void)
+{
+    static tfx_fix_ctx_t ctx;
+    uint32_t k, before, wrong = 0u;
+    int32_t r;
+    for (k = 0u; k < %(n)du; ++k) {
+        before = ctx.saturations;
+        r = tfx_adds(A[k], B[k], &ctx);
+        if (r != SUM[k] || ctx.saturations - before != (SATURATED[k] & 1u)) {
+            sh_write("adds wrong at ");
+            sh_write_u32(k);
+            sh_write("\n");
+            ++wrong;
+        }
+        before = ctx.saturations;
+        r = tfx_subs(A[k], B[k], &ctx);
+        if (r != DIFFERENCE[k] || ctx.saturations - before != (SATURATED[k] >> 1)) {
+            sh_write("subs wrong at ");
+            sh_write_u32(k);
+            sh_write("\n");
+            ++wrong;
+        }
+    }
+    sh_write("wrong ");
+    sh_write_u32(wrong);
+    sh_write(" saturations ");
+    sh_write_u32(ctx.saturations);
+    sh_write("\n");
+    sh_exit(0);
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("optimisation", ["-O2", "-O0"])
+def test_saturating_sums_on_the_cortex_m0_use_the_overflow_flag_and_agree_exactly(
+        tmp_path, optimisation):  # fmt: skip
+    import subprocess
+
+    from jetgen.count import ARM_FLAGS, FIRMWARE, QEMU
+
+    top, bottom = 2**31 - 1, -(2**31)
+
+    def saturated(exact):  # INT32_MIN itself is a result
+        return exact if bottom <= exact <= top else max(bottom + 1, min(top, exact))
+
+    rng = np.random.default_rng(28)
+    a = [int(v) for v in rng.integers(bottom, top, 3000)]
+    b = [int(v) for v in rng.integers(bottom, top, 3000)]
+    edges = [(top, 1), (top, 0), (bottom + 1, -1), (bottom, -1), (bottom, 1), (0, bottom),
+             (-1, bottom), (-(2**30), -(2**30)), (2**30, 2**30), (top, top), (bottom, bottom),
+             (-(2**30), 2**30), (top, -1), (1, top)]  # fmt: skip
+    for x, y in edges:
+        a += [x, y]
+        b += [y, x]
+    sums = [x + y for x, y in zip(a, b, strict=True)]
+    differences = [x - y for x, y in zip(a, b, strict=True)]
+    over = [(not bottom <= s <= top) + 2 * (not bottom <= d <= top)
+            for s, d in zip(sums, differences, strict=True)]  # fmt: skip
+    words = {"n": len(a), "a": ", ".join(map(str, a)), "b": ", ".join(map(str, b)),
+             "sum": ", ".join(str(saturated(s)) for s in sums),
+             "difference": ", ".join(str(saturated(d)) for d in differences),
+             "saturated": ", ".join(map(str, over))}  # fmt: skip
+    # INT32_MIN and -INT32_MAX are written as expressions a C compiler reads as int32
+    source = M0_SUMS % words
+    source = source.replace(str(bottom), "(-2147483647 - 1)")
+    (tmp_path / "tfx_fix.h").write_text(render_library("tfx"))
+    (tmp_path / "main.c").write_text(source)
+    elf = tmp_path / "sums.elf"
+    flags = [f for f in ARM_FLAGS if not f.startswith("-O")]
+    subprocess.run(["arm-none-eabi-gcc", *flags, optimisation, "-Wall", "-Wextra", "-Wconversion",
+                    "-Werror", f"-T{FIRMWARE / 'microbit.ld'}", f"-I{FIRMWARE}", f"-I{tmp_path}",
+                    str(tmp_path / "main.c"), str(FIRMWARE / "startup.c"),
+                    str(FIRMWARE / "semihost.c"), "-o", str(elf)],
+                   check=True, capture_output=True)  # fmt: skip
+    disassembly = subprocess.run(["arm-none-eabi-objdump", "-d", str(elf)], check=True,
+                                 capture_output=True, text=True).stdout  # fmt: skip
+    assert re.search(r"\sbvc(\.n)?\s", disassembly), "the flag test is not in the firmware"
+    ran = subprocess.run([*QEMU, "-kernel", str(elf)], capture_output=True, text=True, timeout=60)
+    text = ran.stdout + ran.stderr
+    assert ran.returncode == 0, text[:300]
+    expected = sum(over[k] & 1 for k in range(len(a))) + sum(over[k] >> 1 for k in range(len(a)))
+    assert f"wrong 0 saturations {expected}\n" in text, text[:500]
+
+
 def test_field_values_round_trip_through_their_physical_values():
     """to_field / from_field, the conversions CStep and the firmware tools use: a binary
     angle holds an angle modulo one turn (2 pi / 2^32 per unit), a Qf field v 2^f."""

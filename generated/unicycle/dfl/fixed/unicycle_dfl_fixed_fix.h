@@ -320,6 +320,42 @@ typedef char unicycle_dfl_fixed_modular_conversion_check[(int32_t)0xFFFFFFFFu ==
  * flash (SpiderCrane's step would take 100 KB instead of 45 KB). */
 #define UNICYCLE_DFL_FIXED_PRODUCT static inline
 
+/* On Thumb, with GCC 9 or later, a saturating sum is tested by the processor's overflow flag:
+ * the ADDS or SUBS and a branch, 2 instructions where the overflow test in C costs 6 on the
+ * M0 (GCC maps neither that test nor __builtin_add_overflow to the flag, and flag outputs of
+ * asm are not available in Thumb-1).  On overflow (V set) the wrapped result r has the
+ * opposite sign of the exact one, so the saturated value is 0x80000001 + 2 (r >> 31):
+ * -INT32_MAX where r >= 0, INT32_MAX where r < 0; the count is incremented in memory.  A
+ * result of exactly INT32_MIN sets no flag, as in the C form.  `asm inline` has GCC weigh
+ * the statement as small when it decides what to inline and unroll (weighed by its lines,
+ * the robot's DFL step took 78 instructions more).  GCC brackets inline assembly by
+ * `.syntax divided`, so the unified mnemonics are asked for; the immediates are operands (a
+ * '#' in the macro would read as the preprocessor's operator to a MISRA checker).  r and t
+ * are early-clobbered: written before the count's address is last read.  tests/test_fixlib.py
+ * runs this path on the M0 under QEMU. */
+#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 9 && defined(__thumb__)
+#define UNICYCLE_DFL_FIXED_THUMB_FLAGS 1
+#define UNICYCLE_DFL_FIXED_SATURATING(insn, r, t, a, b, count) \
+    __asm__ __inline__(".syntax unified\n\t" \
+            insn " %[r], %[a], %[b]\n\t" \
+            "bvc 1f\n\t" \
+            "ldr %[t], %[n]\n\t" \
+            "adds %[t], %[one]\n\t" \
+            "str %[t], %[n]\n\t" \
+            "asrs %[t], %[r], %[sign]\n\t" \
+            "lsls %[t], %[t], %[one]\n\t" \
+            "movs %[r], %[one]\n\t" \
+            "lsls %[r], %[r], %[sign]\n\t" \
+            "adds %[r], %[r], %[one]\n\t" \
+            "adds %[r], %[r], %[t]\n" \
+            "1:\n\t" \
+            ".syntax divided" \
+            : [r] "=&l"(r), [t] "=&l"(t), [n] "+m"(count) \
+            : [a] "l"(a), [b] "l"(b), [one] "i"(1), [sign] "i"(31) : "cc")
+#else
+#define UNICYCLE_DFL_FIXED_THUMB_FLAGS 0
+#endif
+
 /* a * c in 32 bits for a constant c, proven to fit by the caller. */
 static inline int32_t unicycle_dfl_fixed_mulc(int32_t a, int32_t c)
 {
@@ -344,22 +380,34 @@ static inline int32_t unicycle_dfl_fixed_mulc_sat(int32_t a, int32_t c, int32_t 
  * INT32_MIN is returned as it is: the emitter bounds these results by 2^31. */
 static inline int32_t unicycle_dfl_fixed_adds(int32_t a, int32_t b, unicycle_dfl_fixed_fix_ctx_t *ctx)
 {
+#if UNICYCLE_DFL_FIXED_THUMB_FLAGS
+    int32_t r, t;
+    UNICYCLE_DFL_FIXED_SATURATING("adds", r, t, a, b, ctx->saturations);
+    return r;
+#else
     int32_t r = (int32_t)((uint32_t)a + (uint32_t)b);
     if (((a ^ r) & (b ^ r)) < 0) {
         ctx->saturations++;
         return a < 0 ? -INT32_MAX : INT32_MAX;
     }
     return r;
+#endif
 }
 
 static inline int32_t unicycle_dfl_fixed_subs(int32_t a, int32_t b, unicycle_dfl_fixed_fix_ctx_t *ctx)
 {
+#if UNICYCLE_DFL_FIXED_THUMB_FLAGS
+    int32_t r, t;
+    UNICYCLE_DFL_FIXED_SATURATING("subs", r, t, a, b, ctx->saturations);
+    return r;
+#else
     int32_t r = (int32_t)((uint32_t)a - (uint32_t)b);
     if (((a ^ b) & (a ^ r)) < 0) {
         ctx->saturations++;
         return a < 0 ? -INT32_MAX : INT32_MAX;
     }
     return r;
+#endif
 }
 
 /* x limited to [-limit, limit]; a clipped value counts. */
