@@ -229,7 +229,7 @@ def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
     # (t advanced by the same step), in 1/substeps of the code (the cranes' 100 substeps
     # inlined were 1.6 MB of C and 27 s of -O2).  measure and reference do not depend on it.
     substep = system.period / substeps
-    measure, reference, advance = loop.sampled_parts(substep, 1)
+    measure, reference, advance = loop.sampled_parts(substep, 1, native=False)
 
     def arrays(fun, names):
         return [[f"{n}[{j}]" for j in range(fun.nnz_in(i))] for i, n in enumerate(names)]

@@ -29,6 +29,7 @@ from .controller import Controller
 from .errors import JetgenError
 from .evaluate import Evaluator
 from .flatsys import FlatSystem, Scenario
+from .native import compiled
 from .params import Param, resolve
 from .plant import Plant
 from .status import C_BITS
@@ -202,15 +203,20 @@ _ADVANCES: dict[tuple, tuple] = {}
 _ADVANCES_KEPT = 32
 
 
-def _advance(system: FlatSystem, plant: Plant, h: float, substeps: int) -> ca.Function:
+def _advance(system: FlatSystem, plant: Plant, h: float, substeps: int,
+             native: bool = True) -> ca.Function:  # fmt: skip
     """advance(t, xp, u, pp, w): the plant's state after h with u held (RK4 with substeps).
 
     Its parameters are arguments, so one Function serves every run of a plant at one period:
-    built once (the overhead crane's 100 substeps take 0.14-0.18 s to build, longer than the
-    one-second closed loops the ``--set`` test runs a hundred of).  A plant's ``rhs`` is a
-    function of its arguments and of what is fixed when the plant is built, as ``Plant.rhs``
-    documents it."""
-    key = (id(system), id(plant), h, substeps)
+    built once (the overhead crane's 100 substeps took 0.14-0.18 s to build unrolled, longer
+    than the one-second closed loops the ``--set`` test runs a hundred of).  One substep is
+    folded ``substeps`` times: the unrolled RK4's operations in its order (t advanced by the
+    same step), in 1/substeps of the code, which ``native`` compiles (``jetgen.native``: the
+    crane's 100 substeps a sample about ten times faster than in CasADi's virtual machine,
+    bit-identical).  ``native=False`` with one substep is the SX Function itself, which the
+    SIL program's emitter writes as C.  A plant's ``rhs`` is a function of its arguments and
+    of what is fixed when the plant is built, as ``Plant.rhs`` documents it."""
+    key = (id(system), id(plant), h, substeps, native)
     kept = _ADVANCES.get(key)
     if kept is None:  # the entry holds system and plant: their ids stay theirs while it lives
         pp, w = ca.SX.sym("pp", len(system.param_table)), ca.SX.sym("w", plant.xp.numel())
@@ -218,8 +224,18 @@ def _advance(system: FlatSystem, plant: Plant, h: float, substeps: int) -> ca.Fu
         full = system.p.vector(system.p.names())
         xdot = ca.substitute(ca.SX(plant.rhs(plant.xp, u, system.p, system.t)), full, pp) + w
         f = ca.Function("plant", [system.t, plant.xp, u, pp, w], [xdot])
-        x_next = _rk4(lambda t, x: f(t, x, u, pp, w), system.t, plant.xp, h, substeps)
-        function = ca.Function("advance", [system.t, plant.xp, u, pp, w], [x_next])
+        step = h / substeps
+        x_next = _rk4(lambda t, x: f(t, x, u, pp, w), system.t, plant.xp, step, 1)
+        if substeps == 1 and not native:
+            function = ca.Function("advance", [system.t, plant.xp, u, pp, w], [x_next])
+        else:
+            one = ca.Function("substep", [ca.vertcat(system.t, plant.xp), u, pp, w],
+                              [ca.vertcat(system.t + step, x_next)])  # fmt: skip
+            t, xp = ca.MX.sym("t"), ca.MX.sym("xp", plant.xp.numel())
+            um, ppm, wm = (ca.MX.sym(n, v.numel()) for n, v in (("u", u), ("pp", pp), ("w", w)))
+            end = one.fold(substeps)(ca.vertcat(t, xp), um, ppm, wm)
+            function = ca.Function("advance", [t, xp, um, ppm, wm], [end[1:]])
+            function = compiled(function) if native else function
         if len(_ADVANCES) >= _ADVANCES_KEPT:
             del _ADVANCES[next(iter(_ADVANCES))]  # the oldest
         kept = _ADVANCES[key] = (system, plant, function)
@@ -274,11 +290,12 @@ class ClosedLoop:
         xdot = self._plant_side(plant.rhs(plant.xp, u, s.p, s.t)) + self.w
         return ca.Function("plant", [s.t, plant.xp, u, self.pp, self.w], [xdot])
 
-    def sampled_parts(self, h: float, substeps: int):
+    def sampled_parts(self, h: float, substeps: int, native: bool = True):
         """The plant side of one control sample, as three Functions.
 
         measure(xp, mp, pp) -> (measurement, next memory); reference(t, pc) -> ref;
-        advance(t, xp, u, pp, w) -> xp after h with u held (RK4 with substeps).
+        advance(t, xp, u, pp, w) -> xp after h with u held (RK4 with substeps; compiled
+        where ``native``, as ``_advance`` says).
         """
         s, plant = self.system, self.plant
         meas, mp_next = plant.sample(plant.xp, plant.mp, s.p)
@@ -287,7 +304,7 @@ class ClosedLoop:
             [self._plant_side(meas), self._plant_side(mp_next)],
         )  # fmt: skip
         reference = ca.Function("reference", [s.t, self.pc], [self.ref])
-        return measure, reference, _advance(s, plant, h, substeps)
+        return measure, reference, _advance(s, plant, h, substeps, native)
 
     def hybrid_function(self, dt: float, substeps: int = 1):
         """Continuous flow with the controller's jumps every dt (its logic period)."""
@@ -592,7 +609,7 @@ def record_inputs(run, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
     traj = run.simulate(period=system.period)
     n = min(samples, len(traj.t))
     loop = ClosedLoop(system, ctrl, run.scenario, run.plant)
-    measure, reference, _ = map(Evaluator, loop.sampled_parts(system.period, 1))
+    measure, reference, _ = map(Evaluator, loop.sampled_parts(system.period, 1, native=False))
     pc = system.values_vector(run.values)
     X, Rf, Z = [], [], []
     for k in range(n):

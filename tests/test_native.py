@@ -1,0 +1,74 @@
+"""The sampled loop's plant runs as compiled C, bit-identical to CasADi's virtual machine."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from jetgen import native, sim, systems
+from jetgen.evaluate import Evaluator
+
+
+def _unrolled(system, plant, h, substeps):
+    """The plant's advance as it was built before it was folded: every RK4 substep inlined
+    into one SX Function, evaluated by CasADi's virtual machine."""
+    pp, w = ca.SX.sym("pp", len(system.param_table)), ca.SX.sym("w", plant.xp.numel())
+    u = ca.SX.sym("u", len(system.inputs))
+    full = system.p.vector(system.p.names())
+    xdot = ca.substitute(ca.SX(plant.rhs(plant.xp, u, system.p, system.t)), full, pp) + w
+    f = ca.Function("plant", [system.t, plant.xp, u, pp, w], [xdot])
+    x_next = sim._rk4(lambda t, x: f(t, x, u, pp, w), system.t, plant.xp, h, substeps)
+    return ca.Function("advance", [system.t, plant.xp, u, pp, w], [x_next])
+
+
+@pytest.mark.parametrize("name", ["overhead-crane", "spidercrane", "unicycle"])
+def test_the_compiled_advance_is_bit_identical_to_the_unrolled_rk4_in_the_virtual_machine(name):
+    system = systems.get(name)
+    plant = system.default_plant()
+    h, substeps = system.period, plant.substeps
+    advance = sim._advance(system, plant, h, substeps)
+    assert advance.class_name() == "External"  # compiled, not the virtual machine
+    fast, slow = Evaluator(advance), Evaluator(_unrolled(system, plant, h, substeps))
+    run = sim.prepare(system)  # the default scenario: its values, and states along its loop
+    pp = system.values_vector(run.values)
+    traj = run.simulate(period=h, duration=1.0)
+    rng = np.random.default_rng(5)
+    for k in range(0, len(traj.t), 5):
+        xp = np.array([traj[s][k] for s in plant.states])
+        u = np.array([traj[s][k] for s in system.inputs])
+        w = 1e-3 * rng.standard_normal(plant.xp.numel())
+        expected = slow(traj.t[k], xp, u, pp, w)
+        assert np.all(np.isfinite(expected))
+        assert np.array_equal(fast(traj.t[k], xp, u, pp, w), expected)
+
+
+def test_a_library_is_built_once_and_loaded_by_later_calls(tmp_path, monkeypatch):
+    monkeypatch.setenv("JETGEN_BUILD", str(tmp_path))
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("twice", [x], [ca.sin(x) * 2])
+    first = native.compiled(f)
+    (library,) = (tmp_path / "native").glob("twice-*.so")
+    built = library.stat().st_mtime_ns
+    again = native.compiled(f)
+    assert library.stat().st_mtime_ns == built
+    assert list((tmp_path / "native").iterdir()) == [library]
+    for g in (first, again):
+        assert g.class_name() == "External"
+        assert np.array_equal(np.asarray(g([0.5, -1.0])).ravel(), 2 * np.sin([0.5, -1.0]))
+
+
+def test_without_a_c_compiler_the_function_itself_is_evaluated(tmp_path, monkeypatch):
+    monkeypatch.setenv("JETGEN_BUILD", str(tmp_path))
+    monkeypatch.setattr(native.shutil, "which", lambda _: None)
+    x = ca.SX.sym("x")
+    f = ca.Function("square", [x], [x * x])
+    assert native.compiled(f) is f
+    assert not (tmp_path / "native").exists()
+
+
+def test_a_failing_build_leaves_no_library_and_falls_back(tmp_path, monkeypatch):
+    monkeypatch.setenv("JETGEN_BUILD", str(tmp_path))
+    monkeypatch.setattr(native, "CFLAGS", [*native.CFLAGS, "-no-such-flag-for-any-compiler"])
+    x = ca.SX.sym("x")
+    f = ca.Function("cube", [x], [x * x * x])
+    assert native.compiled(f) is f
+    assert list((tmp_path / "native").iterdir()) == []
