@@ -12,10 +12,11 @@ setup: venv debs
 
 venv: $(STAMP)
 
-# Re-installs only when pyproject.toml changes; the package is editable.
+# Re-installs only when pyproject.toml changes; the package is editable.  --no-compile: the
+# modules a run imports are compiled as it imports them (12 of the 39 s the set-up took).
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --disable-pip-version-check -e '.[test]'
+	$(PY) -m pip install -q --disable-pip-version-check --no-compile -e '.[test]'
 	touch $@
 
 debs:
