@@ -198,7 +198,7 @@ def _rk4(f, t, x, dt: float, substeps: int):
     return x
 
 
-# (id(system), id(plant), h, substeps) -> (system, plant, Function), the oldest first
+# (id(system), id(plant), h, substeps, native) -> (system, plant, Function), the oldest first
 _ADVANCES: dict[tuple, tuple] = {}
 _ADVANCES_KEPT = 32
 

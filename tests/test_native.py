@@ -41,34 +41,63 @@ def test_the_compiled_advance_is_bit_identical_to_the_unrolled_rk4_in_the_virtua
         assert np.array_equal(fast(traj.t[k], xp, u, pp, w), expected)
 
 
-def test_a_library_is_built_once_and_loaded_by_later_calls(tmp_path, monkeypatch):
+@pytest.fixture
+def build(tmp_path, monkeypatch):
+    """A build directory of the test's own, and the compiler looked up afresh."""
     monkeypatch.setenv("JETGEN_BUILD", str(tmp_path))
+    native._compiler.cache_clear()
+    yield tmp_path / "native"
+    native._compiler.cache_clear()
+
+
+def test_a_library_is_built_once_and_loaded_by_later_calls(build):
     x = ca.SX.sym("x", 2)
     f = ca.Function("twice", [x], [ca.sin(x) * 2])
     first = native.compiled(f)
-    (library,) = (tmp_path / "native").glob("twice-*.so")
+    (library,) = build.glob("twice-*.so")
     built = library.stat().st_mtime_ns
     again = native.compiled(f)
     assert library.stat().st_mtime_ns == built
-    assert list((tmp_path / "native").iterdir()) == [library]
+    assert list(build.iterdir()) == [library]
     for g in (first, again):
         assert g.class_name() == "External"
         assert np.array_equal(np.asarray(g([0.5, -1.0])).ravel(), 2 * np.sin([0.5, -1.0]))
 
 
-def test_without_a_c_compiler_the_function_itself_is_evaluated(tmp_path, monkeypatch):
-    monkeypatch.setenv("JETGEN_BUILD", str(tmp_path))
+def test_another_compiler_builds_a_library_of_its_own(build, monkeypatch):
+    x = ca.SX.sym("x")
+    f = ca.Function("half", [x], [x / 2])
+    for cc in ("gcc", "clang"):
+        monkeypatch.setenv("CC", cc)
+        assert native.compiled(f).class_name() == "External"
+    assert len(list(build.glob("half-*.so"))) == 2
+
+
+def test_without_a_c_compiler_the_function_itself_is_evaluated(build, monkeypatch):
     monkeypatch.setattr(native.shutil, "which", lambda _: None)
     x = ca.SX.sym("x")
     f = ca.Function("square", [x], [x * x])
-    assert native.compiled(f) is f
-    assert not (tmp_path / "native").exists()
+    with pytest.warns(RuntimeWarning, match="no C compiler found"):
+        assert native.compiled(f) is f
+    assert not build.exists()
 
 
-def test_a_failing_build_leaves_no_library_and_falls_back(tmp_path, monkeypatch):
-    monkeypatch.setenv("JETGEN_BUILD", str(tmp_path))
+def test_a_failing_build_leaves_no_library_and_falls_back(build, monkeypatch):
     monkeypatch.setattr(native, "CFLAGS", [*native.CFLAGS, "-no-such-flag-for-any-compiler"])
     x = ca.SX.sym("x")
     f = ca.Function("cube", [x], [x * x * x])
-    assert native.compiled(f) is f
-    assert list((tmp_path / "native").iterdir()) == []
+    with pytest.warns(RuntimeWarning, match="failed"):
+        assert native.compiled(f) is f
+    assert list(build.iterdir()) == []
+
+
+def test_a_library_that_does_not_load_is_removed_and_built_again(build):
+    x = ca.SX.sym("x")
+    f = ca.Function("negated", [x], [-x])
+    native.compiled(f)
+    (library,) = build.glob("negated-*.so")
+    library.write_bytes(b"")  # what another host's build or a cut-off copy leaves
+    with pytest.warns(RuntimeWarning, match="does not load"):
+        assert native.compiled(f) is f
+    assert not library.exists()
+    assert native.compiled(f).class_name() == "External" and library.is_file()
