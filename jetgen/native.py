@@ -4,8 +4,11 @@ A sampled closed loop of a crane spends its time in the plant: 100 RK4 substeps 
 some 87,000 instructions of CasADi's virtual machine (about 0.6 ms a sample on this project's
 machines, where the controller's step takes microseconds).  The same instructions compiled by
 the host's C compiler run about ten times faster, and in the same order, so the results are
-bit-identical: no fast-math, no contraction of a * b + c, and no builtins (GCC would merge a
-sin and a cos of one angle into one sincos, which a libm need not round alike).
+bit-identical: no fast-math, no contraction of a * b + c.  GCC merges a sin and a cos of one
+angle into one sincos call, which glibc computes as its sin and cos (the SIL program's C plant
+is compiled the same way; tests/test_native.py checks the identity on the host).  Keeping them
+apart (-fno-builtin-sin -fno-builtin-cos) took the crane's cffi loop from 138x to 94x real
+time.
 
 ``compiled(f)`` returns an external Function over a shared library built from CasADi's C of f,
 kept under ``$JETGEN_BUILD/native`` (default ``build/native``) by the hash of that C, the
@@ -31,7 +34,7 @@ from pathlib import Path
 import casadi as ca
 
 # -O1: the loops CasADi writes need no more; -O2 compiled slower and ran no faster.
-CFLAGS = ["-O1", "-fPIC", "-shared", "-ffp-contract=off", "-fno-builtin"]
+CFLAGS = ["-O1", "-fPIC", "-shared", "-ffp-contract=off"]
 
 
 def _directory() -> Path:
