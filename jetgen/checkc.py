@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
-import functools
 import hashlib
 import os
 import re
@@ -37,6 +36,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .buildcache import build_once, compiler_identity
 from .count import ARM_FLAGS
 
 # The nRF51 of the PIL target has 16 KB of RAM; a controller step may take a quarter of it.
@@ -97,15 +97,6 @@ def _extra(directory: Path) -> list[str]:
     return ["-Wdouble-promotion"] if directory.name == "float" else []
 
 
-@functools.cache
-def compiler_identity(name: str) -> bytes:
-    """Which compiler PATH finds and the first line of its --version: part of the key of a
-    build kept by content, so that another compiler builds (and warns) anew."""
-    found = subprocess.run([name, "--version"], capture_output=True, text=True)
-    first = found.stdout.splitlines()[0] if found.stdout else ""
-    return f"{shutil.which(name)}\0{first}".encode()
-
-
 def host_object(directory: Path) -> tuple[Path | None, str]:
     """The controller's host object (gcc -O2 with the strict warnings), compiled once per
     content of its directory and compiler: check_one's compilation, and the object whose
@@ -121,18 +112,7 @@ def host_object(directory: Path) -> tuple[Path | None, str]:
         digest.update(f"\0{name}\0{len(content)}\0".encode() + content)
     objects = Path(os.environ.get("JETGEN_BUILD", "build")).resolve() / "objects"
     obj = objects / f"{source.stem}-{digest.hexdigest()[:16]}.o"
-    if obj.is_file():
-        return obj, ""
-    objects.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=objects) as tmp:  # renamed into place: atomic
-        work = Path(tmp)
-        for name, content in files.items():
-            (work / name).write_bytes(content)
-        rc, out = _run([*command, source.name, "-o", obj.name], work)
-        if rc:
-            return None, out or f"exit {rc}"
-        (work / obj.name).replace(obj)
-    return obj, out
+    return build_once(obj, files, [*command, source.name, "-o", obj.name])
 
 
 def check_one(directory: Path, misra: bool = True) -> Result:

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from . import systems
-from .checkc import compiler_identity
+from .buildcache import compiler_identity
 from .codegen import _environment, all_targets, default_out, prefix_of
 from .codegen.fixemit import to_field
 from .controller import identifier

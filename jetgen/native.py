@@ -12,26 +12,24 @@ time.
 
 ``compiled(f)`` returns an external Function over a shared library built from CasADi's C of f,
 kept under ``$JETGEN_BUILD/native`` (default ``build/native``) by the hash of that C, the
-flags, the compiler (its path, version and target) and the host's machine: a later run,
-another test worker or another process loads it instead of building it again.  A library is
-written beside its name and renamed into place, so workers building the same one at once each
-leave a whole file.  Where no C compiler is found, the build fails or the library does not
-load, f itself is returned, with a warning: the loop is slower, never different.
+flags, the compiler (its path and version) and the host's machine: a later run, another test
+worker or another process loads it instead of building it again (``jetgen.buildcache``).
+Where no C compiler is found, the build fails or the library does not load, f itself is
+returned, with a warning: the loop is slower, never different.
 """
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import os
 import platform
 import shutil
-import subprocess
-import tempfile
 import warnings
 from pathlib import Path
 
 import casadi as ca
+
+from .buildcache import build_once, compiler_identity
 
 # -O1: the loops CasADi writes need no more; -O2 compiled slower and ran no faster.
 CFLAGS = ["-O1", "-fPIC", "-shared", "-ffp-contract=off"]
@@ -39,22 +37,6 @@ CFLAGS = ["-O1", "-fPIC", "-shared", "-ffp-contract=off"]
 
 def _directory() -> Path:
     return Path(os.environ.get("JETGEN_BUILD", "build")) / "native"
-
-
-@functools.cache
-def _compiler(name: str) -> tuple[str, str] | None:
-    """The compiler's path and what identifies its output (version and target), or None."""
-    path = shutil.which(name) or shutil.which("gcc")
-    if path is None:
-        return None
-    try:
-        version = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=30)
-        target = subprocess.run([path, "-dumpmachine"], capture_output=True, text=True,
-                                timeout=30)  # fmt: skip
-    except (OSError, subprocess.SubprocessError):
-        return None
-    first = (version.stdout.splitlines() or [""])[0]
-    return path, f"{first}\0{target.stdout.strip()}"
 
 
 def _fallback(function: ca.Function, why: str) -> ca.Function:
@@ -66,30 +48,23 @@ def _fallback(function: ca.Function, why: str) -> ca.Function:
 def compiled(function: ca.Function) -> ca.Function:
     """``function`` as an external Function of its compiled C, or ``function`` itself where
     the host cannot build or load one."""
-    compiler = _compiler(os.environ.get("CC", "cc"))
+    compiler = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
     if compiler is None:
         return _fallback(function, "no C compiler found (cc, gcc; or $CC)")
-    path, identity = compiler
     name = function.name()
     generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     generator.add(function)
     source = generator.dump()
-    key = "\0".join([*CFLAGS, path, identity, platform.machine(), source])
-    library = _directory() / f"{name}-{hashlib.sha256(key.encode()).hexdigest()[:16]}.so"
-    if not library.is_file():
-        try:
-            library.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
-                work = Path(tmp)
-                (work / f"{name}.c").write_text(source)
-                built = subprocess.run([path, *CFLAGS, f"{name}.c", "-o", library.name, "-lm"],
-                                       cwd=work, capture_output=True, text=True)  # fmt: skip
-                if built.returncode != 0:
-                    first = (built.stderr.strip().splitlines() or [f"exit {built.returncode}"])
-                    return _fallback(function, f"{path} failed: {first[0]}")
-                (work / library.name).replace(library)
-        except OSError as e:
-            return _fallback(function, f"building in {library.parent} failed: {e}")
+    try:
+        key = b"\0".join([compiler_identity(compiler), platform.machine().encode(),
+                          *(f.encode() for f in CFLAGS), source.encode()])  # fmt: skip
+        library = _directory() / f"{name}-{hashlib.sha256(key).hexdigest()[:16]}.so"
+        built, out = build_once(library, {f"{name}.c": source.encode()},
+                                [compiler, *CFLAGS, f"{name}.c", "-o", library.name, "-lm"])
+    except OSError as e:
+        return _fallback(function, f"building with {compiler} failed: {e}")
+    if built is None:
+        return _fallback(function, f"{compiler} failed: {out.splitlines()[0]}")
     try:
         return ca.external(name, str(library.resolve()))
     except RuntimeError as e:  # not a library for this host: built again by the next call

@@ -43,11 +43,9 @@ def test_the_compiled_advance_is_bit_identical_to_the_unrolled_rk4_in_the_virtua
 
 @pytest.fixture
 def build(tmp_path, monkeypatch):
-    """A build directory of the test's own, and the compiler looked up afresh."""
+    """A build directory of the test's own."""
     monkeypatch.setenv("JETGEN_BUILD", str(tmp_path))
-    native._compiler.cache_clear()
-    yield tmp_path / "native"
-    native._compiler.cache_clear()
+    return tmp_path / "native"
 
 
 def test_a_library_is_built_once_and_loaded_by_later_calls(build):

@@ -1,0 +1,46 @@
+"""Builds kept by content: a compiled file named by the hash of what made it.
+
+Several test workers, later runs and other processes share such a file instead of building
+it again (the controllers' host objects of make check-c, the compiled plants of the
+sampled loop).  The caller names the file by its key; ``build_once`` builds it where it is
+missing.
+"""
+
+from __future__ import annotations
+
+import functools
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+
+@functools.cache
+def compiler_identity(name: str) -> bytes:
+    """Which compiler PATH finds and the first line of its --version: part of the key of a
+    build kept by content, so that another compiler builds (and warns) anew."""
+    found = subprocess.run([name, "--version"], capture_output=True, text=True)
+    first = found.stdout.splitlines()[0] if found.stdout else ""
+    return f"{shutil.which(name)}\0{first}".encode()
+
+
+def build_once(target: Path, files: Mapping[str, bytes], command: Sequence[str]
+               ) -> tuple[Path | None, str]:  # fmt: skip
+    """``target``, built unless it exists: ``command`` runs in a temporary directory beside
+    it that holds ``files``, writes ``target.name`` there, and that file is renamed into
+    place (atomic: builders of the same target at once each leave a whole file).  Returns
+    (target, the command's output), or (None, its output) where the command fails."""
+    if target.is_file():
+        return target, ""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        work = Path(tmp)
+        for name, content in files.items():
+            (work / name).write_bytes(content)
+        proc = subprocess.run(list(command), cwd=work, capture_output=True, text=True)
+        out = (proc.stdout + proc.stderr).strip()
+        if proc.returncode:
+            return None, out or f"exit {proc.returncode}"
+        (work / target.name).replace(target)
+    return target, out
