@@ -1422,36 +1422,45 @@ class ProvenEmitter:
         init_variables += [self.var(i) + "m" for i in init_order
                            if nodes[i].op == POLAR and self.has_magnitude(i)]  # fmt: skip
         lines: list[str] = []
-        guarded: set[int] = set()
-        current = ALWAYS
+        current, block = ALWAYS, []  # the guard being written, and what its block assigns
         order = [i for i in order
                  if nodes[i].op != ca.OP_CONST and i not in absorbed and i in step]  # fmt: skip
+
+        def close() -> None:
+            """Ends a guarded block.  Where the guard is false, its variables are set to 0
+            (no path reads them: each reader sits under a guard that implies this one, but
+            the compilers cannot see that).  Set there rather than initialised at their
+            declaration: cppcheck then follows no known value of each through every later
+            block (on the robot's steps its ValueFlow took 3 to 5 times as long)."""
+            if current != ALWAYS:
+                lines.extend(["} else {", *(f"    {v} = 0;" for v in block), "}"] if block
+                             else ["}"])  # fmt: skip
+
         for i in order:
             node = self.graph.nodes[i]
             if node.guard != current:
-                if current != ALWAYS:
-                    lines.append("}")
+                close()
                 if node.guard != ALWAYS:
                     lines.append(f"if ({self.condition(node.guard)}) {{")
-                current = node.guard
+                current, block = node.guard, []
             indent = "    " if current != ALWAYS else ""
-            if current != ALWAYS:
-                guarded.add(i)
             value = f"s->{derived[i]}" if i in derived else self.expression(i)
             if i in unread:
                 lines.append(f"{indent}(void){value};")  # the angle is not read (MISRA 17.7)
             else:
                 lines.append(f"{indent}{self.var(i)} = {value};")
-        if current != ALWAYS:
-            lines.append("}")
+            if current != ALWAYS and i not in unread:
+                block.append(self.var(i))
+            if current != ALWAYS and nodes[i].op == POLAR and self.has_magnitude(i) \
+                    and i not in derived:  # fmt: skip
+                block.append(self.var(i) + "m")
+        close()
         for (k, j), i in self.graph.outputs:
             f_out = self.output_fracs[k][j]
             lines.append(f"{outputs[k][j]} = {self.output(i, f_out)};")
-        variables = [self.var(i) + (" = 0" if i in guarded else "") for i in order
-                     if i not in unread]
-        variables += [self.var(i) + "m" + (" = 0" if i in guarded else "")
-                      for i in order if nodes[i].op == POLAR and self.has_magnitude(i)
-                      and i not in derived]  # fmt: skip
+        variables = [self.var(i) for i in order if i not in unread]
+        variables += [self.var(i) + "m" for i in order
+                      if nodes[i].op == POLAR and self.has_magnitude(i) and i not in derived]
         bounds = []
         for i in hoisted:
             scale = 2.0 ** self.f[i]

@@ -117,7 +117,7 @@ int chain3_jsc_p1_fixed_step(chain3_jsc_p1_fixed_state_t *s, const chain3_jsc_p1
     int32_t v41;
     int32_t v43;
     int32_t v44;
-    int32_t v36 = 0;
+    int32_t v36;
     int32_t v38;
     int32_t u_[1];
     int32_t z_[1];
@@ -165,6 +165,8 @@ int chain3_jsc_p1_fixed_step(chain3_jsc_p1_fixed_state_t *s, const chain3_jsc_p1
     v44 = (((v43 * 1073741824) + 65536) >> 17);
     if (v28 == 0) {
         v36 = v32 != 0 ? chain3_jsc_p1_fixed_shl_sat(v31, 13, &ctx) : v27;
+    } else {
+        v36 = 0;
     }
     v38 = v28 != 0 ? v0 : chain3_jsc_p1_fixed_rnd(v36, 12);
     u_[0] = v38;

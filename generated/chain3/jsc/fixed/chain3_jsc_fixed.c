@@ -129,7 +129,7 @@ int chain3_jsc_fixed_step(chain3_jsc_fixed_state_t *s, const chain3_jsc_fixed_pa
     int32_t v48;
     int32_t v50;
     int32_t v51;
-    int32_t v41 = 0;
+    int32_t v41;
     int32_t v43;
     int32_t u_[1];
     int32_t z_[2];
@@ -184,6 +184,8 @@ int chain3_jsc_fixed_step(chain3_jsc_fixed_state_t *s, const chain3_jsc_fixed_pa
     v51 = (((v50 * 1073741824) + 65536) >> 17);
     if (v33 == 0) {
         v41 = v37 != 0 ? chain3_jsc_fixed_shl_sat(v36, 13, &ctx) : v32;
+    } else {
+        v41 = 0;
     }
     v43 = v33 != 0 ? v0 : chain3_jsc_fixed_rnd(v41, 12);
     u_[0] = v43;

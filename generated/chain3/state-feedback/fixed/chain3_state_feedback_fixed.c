@@ -98,7 +98,7 @@ int chain3_state_feedback_fixed_step(chain3_state_feedback_fixed_state_t *s, con
     int32_t v19;
     int32_t v27;
     int32_t v28;
-    int32_t v23 = 0;
+    int32_t v23;
     int32_t v25;
     int32_t u_[1];
     int32_t st_[1];
@@ -130,6 +130,8 @@ int chain3_state_feedback_fixed_step(chain3_state_feedback_fixed_state_t *s, con
     v28 = (((v27 * 1073741824) + 65536) >> 17);
     if (v15 == 0) {
         v23 = v19 != 0 ? chain3_state_feedback_fixed_shl_sat(v18, 13, &ctx) : v14;
+    } else {
+        v23 = 0;
     }
     v25 = v15 != 0 ? v0 : chain3_state_feedback_fixed_rnd(v23, 12);
     u_[0] = v25;

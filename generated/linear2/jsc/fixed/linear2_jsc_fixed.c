@@ -110,7 +110,7 @@ int linear2_jsc_fixed_step(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     int32_t v38;
     int32_t v40;
     int32_t v41;
-    int32_t v33 = 0;
+    int32_t v33;
     int32_t v35;
     int32_t u_[1];
     int32_t z_[1];
@@ -156,6 +156,8 @@ int linear2_jsc_fixed_step(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     v41 = (((v40 * 1073741824) + 65536) >> 17);
     if (v25 == 0) {
         v33 = v29 != 0 ? linear2_jsc_fixed_shl_sat(v28, 10, &ctx) : v24;
+    } else {
+        v33 = 0;
     }
     v35 = v25 != 0 ? v0 : linear2_jsc_fixed_rnd(v33, 9);
     u_[0] = v35;

@@ -95,7 +95,7 @@ int linear2_state_feedback_fixed_step(linear2_state_feedback_fixed_state_t *s, c
     int32_t v19;
     int32_t v27;
     int32_t v28;
-    int32_t v23 = 0;
+    int32_t v23;
     int32_t v25;
     int32_t u_[1];
     int32_t st_[1];
@@ -125,6 +125,8 @@ int linear2_state_feedback_fixed_step(linear2_state_feedback_fixed_state_t *s, c
     v28 = (((v27 * 1073741824) + 65536) >> 17);
     if (v15 == 0) {
         v23 = v19 != 0 ? linear2_state_feedback_fixed_shl_sat(v18, 3, &ctx) : v14;
+    } else {
+        v23 = 0;
     }
     v25 = v15 != 0 ? linear2_state_feedback_fixed_rnd(v0, 1) : linear2_state_feedback_fixed_rnd(v23, 3);
     u_[0] = v25;

@@ -388,16 +388,16 @@ int overhead_crane_built_dfl_fixed_step(overhead_crane_built_dfl_fixed_state_t *
     int32_t v377;
     int32_t v380;
     int32_t v394;
-    int32_t v102 = 0;
-    int32_t v166 = 0;
-    int32_t v178 = 0;
-    int32_t v283 = 0;
-    int32_t v299 = 0;
-    int32_t v330 = 0;
-    int32_t v403 = 0;
-    int32_t v107 = 0;
-    int32_t v109 = 0;
-    int32_t v110 = 0;
+    int32_t v102;
+    int32_t v166;
+    int32_t v178;
+    int32_t v283;
+    int32_t v299;
+    int32_t v330;
+    int32_t v403;
+    int32_t v107;
+    int32_t v109;
+    int32_t v110;
     int32_t v112;
     int32_t v129;
     int32_t v130;
@@ -521,9 +521,9 @@ int overhead_crane_built_dfl_fixed_step(overhead_crane_built_dfl_fixed_state_t *
     int32_t v423;
     int32_t v424;
     int32_t v425;
-    int32_t v373 = 0;
+    int32_t v373;
     int32_t v375;
-    int32_t v399 = 0;
+    int32_t v399;
     int32_t v401;
     int32_t u_[2];
     int32_t z_[3];
@@ -816,11 +816,23 @@ int overhead_crane_built_dfl_fixed_step(overhead_crane_built_dfl_fixed_state_t *
         v299 = overhead_crane_built_dfl_fixed_mulr_sat(v166, v298, 28, &ctx);
         v330 = overhead_crane_built_dfl_fixed_mulr_sat(v166, v10, 23, &ctx);
         v403 = overhead_crane_built_dfl_fixed_mul16u(v166, 41943u, 18);
+    } else {
+        v102 = 0;
+        v166 = 0;
+        v178 = 0;
+        v283 = 0;
+        v299 = 0;
+        v330 = 0;
+        v403 = 0;
     }
     if (v101 == 0) {
         v107 = -v83;
         v109 = ((v107) > ((((107374182) + 32) >> 6)) ? (v107) : ((((107374182) + 32) >> 6)));
         v110 = overhead_crane_built_dfl_fixed_divr(v106, v109, 11, 165702, 18, &ctx);
+    } else {
+        v107 = 0;
+        v109 = 0;
+        v110 = 0;
     }
     v112 = v101 != 0 ? v102 : ((v110) * 8192);
     v129 = overhead_crane_built_dfl_fixed_mulr_sat(v112, v128, 24, &ctx);
@@ -947,10 +959,14 @@ int overhead_crane_built_dfl_fixed_step(overhead_crane_built_dfl_fixed_state_t *
     v425 = (((v424 * 1073741824) + 65536) >> 17);
     if (v365 == 0) {
         v373 = v369 != 0 ? overhead_crane_built_dfl_fixed_shl_sat(v368, 5, &ctx) : v364;
+    } else {
+        v373 = 0;
     }
     v375 = v365 != 0 ? overhead_crane_built_dfl_fixed_shl_sat(v0, 4, &ctx) : v373;
     if (v391 == 0) {
         v399 = v395 != 0 ? overhead_crane_built_dfl_fixed_shl_sat(v394, 3, &ctx) : v390;
+    } else {
+        v399 = 0;
     }
     v401 = v391 != 0 ? overhead_crane_built_dfl_fixed_shl_sat(v376, 2, &ctx) : v399;
     u_[0] = v375;

@@ -395,9 +395,9 @@ int overhead_crane_built_jsc_fixed_step(overhead_crane_built_jsc_fixed_state_t *
     int32_t v293;
     int32_t v294;
     int32_t v295;
-    int32_t v240 = 0;
+    int32_t v240;
     int32_t v242;
-    int32_t v279 = 0;
+    int32_t v279;
     int32_t v281;
     int32_t u_[2];
     int32_t z_[4];
@@ -690,10 +690,14 @@ int overhead_crane_built_jsc_fixed_step(overhead_crane_built_jsc_fixed_state_t *
     v295 = (((v294 * 1073741824) + 65536) >> 17);
     if (v232 == 0) {
         v240 = v236 != 0 ? overhead_crane_built_jsc_fixed_shl_sat(v235, 3, &ctx) : v231;
+    } else {
+        v240 = 0;
     }
     v242 = v232 != 0 ? overhead_crane_built_jsc_fixed_shl_sat(v0, 2, &ctx) : v240;
     if (v271 == 0) {
         v279 = v275 != 0 ? overhead_crane_built_jsc_fixed_shl_sat(v274, 2, &ctx) : v270;
+    } else {
+        v279 = 0;
     }
     v281 = v271 != 0 ? overhead_crane_built_jsc_fixed_shl_sat(v243, 1, &ctx) : v279;
     u_[0] = v242;

@@ -202,21 +202,21 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     int32_t v158;
     int32_t v174;
     int32_t v175;
-    int32_t v5 = 0;
-    int32_t v6 = 0;
-    int32_t v8 = 0;
-    int32_t v60 = 0;
-    int32_t v71 = 0;
-    int32_t v94 = 0;
-    int32_t v167 = 0;
+    int32_t v5;
+    int32_t v6;
+    int32_t v8;
+    int32_t v60;
+    int32_t v71;
+    int32_t v94;
+    int32_t v167;
     int32_t v7;
     int32_t v61;
     int32_t v72;
     int32_t v95;
     int32_t v168;
     int32_t v170;
-    int32_t v18 = 0;
-    int32_t v19 = 0;
+    int32_t v18;
+    int32_t v19;
     int32_t v21;
     int32_t v27;
     int32_t v28;
@@ -278,9 +278,9 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     int32_t v179;
     int32_t v180;
     int32_t v181;
-    int32_t v119 = 0;
+    int32_t v119;
     int32_t v121;
-    int32_t v163 = 0;
+    int32_t v163;
     int32_t v165;
     int32_t u_[2];
     int32_t z_[3];
@@ -387,6 +387,14 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
         v71 = overhead_crane_dfl_fixed_mulr_sat(v5, v70, 28, &ctx);
         v94 = overhead_crane_dfl_fixed_mulr_sat(v5, v15, 28, &ctx);
         v167 = overhead_crane_dfl_fixed_mul16u(v5, 41943u, 20);
+    } else {
+        v5 = 0;
+        v6 = 0;
+        v8 = 0;
+        v60 = 0;
+        v71 = 0;
+        v94 = 0;
+        v167 = 0;
     }
     v7 = v1 != 0 ? overhead_crane_dfl_fixed_rnd(v6, 5) : 0;
     v61 = v1 != 0 ? overhead_crane_dfl_fixed_rnd(v60, 4) : 0;
@@ -397,6 +405,9 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     if (v1 == 0) {
         v18 = ((v15) < (v17) ? (v15) : (v17));
         v19 = overhead_crane_dfl_fixed_divr(v14, v18, 14, 160810, 18, &ctx);
+    } else {
+        v18 = 0;
+        v19 = 0;
     }
     v21 = v1 != 0 ? v8 : ((v19) * 8192);
     v27 = overhead_crane_dfl_fixed_mulr_sat(v26, v21, 27, &ctx);
@@ -461,10 +472,14 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     v181 = (((v175 + v180) + 65536) >> 17);
     if (v111 == 0) {
         v119 = v115 != 0 ? overhead_crane_dfl_fixed_shl_sat(v114, 5, &ctx) : v110;
+    } else {
+        v119 = 0;
     }
     v121 = v111 != 0 ? overhead_crane_dfl_fixed_shl_sat(v0, 4, &ctx) : v119;
     if (v155 == 0) {
         v163 = v159 != 0 ? overhead_crane_dfl_fixed_shl_sat(v158, 3, &ctx) : v154;
+    } else {
+        v163 = 0;
     }
     v165 = v155 != 0 ? overhead_crane_dfl_fixed_shl_sat(v122, 2, &ctx) : v163;
     u_[0] = v121;

@@ -212,41 +212,41 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     int32_t v256;
     int32_t v258;
     int32_t v259;
-    int32_t v37 = 0;
-    int32_t v38 = 0;
-    int32_t v39 = 0;
-    int32_t v43 = 0;
-    int32_t v44 = 0;
-    int32_t v47 = 0;
-    int32_t v48 = 0;
-    int32_t v49 = 0;
-    int32_t v50 = 0;
-    int32_t v51 = 0;
-    int32_t v52 = 0;
-    int32_t v54 = 0;
-    int32_t v55 = 0;
-    int32_t v56 = 0;
-    int32_t v57 = 0;
-    int32_t v58 = 0;
-    int32_t v60 = 0;
-    int32_t v61 = 0;
-    int32_t v62 = 0;
-    int32_t v81 = 0;
-    int32_t v82 = 0;
-    int32_t v83 = 0;
-    int32_t v84 = 0;
-    int32_t v85 = 0;
-    int32_t v86 = 0;
-    int32_t v87 = 0;
-    int32_t v88 = 0;
-    int32_t v112 = 0;
-    int32_t v113 = 0;
-    int32_t v114 = 0;
-    int32_t v115 = 0;
-    int32_t v116 = 0;
-    int32_t v119 = 0;
-    int32_t v63 = 0;
-    int32_t v89 = 0;
+    int32_t v37;
+    int32_t v38;
+    int32_t v39;
+    int32_t v43;
+    int32_t v44;
+    int32_t v47;
+    int32_t v48;
+    int32_t v49;
+    int32_t v50;
+    int32_t v51;
+    int32_t v52;
+    int32_t v54;
+    int32_t v55;
+    int32_t v56;
+    int32_t v57;
+    int32_t v58;
+    int32_t v60;
+    int32_t v61;
+    int32_t v62;
+    int32_t v81;
+    int32_t v82;
+    int32_t v83;
+    int32_t v84;
+    int32_t v85;
+    int32_t v86;
+    int32_t v87;
+    int32_t v88;
+    int32_t v112;
+    int32_t v113;
+    int32_t v114;
+    int32_t v115;
+    int32_t v116;
+    int32_t v119;
+    int32_t v63;
+    int32_t v89;
     int32_t v65;
     int32_t v66;
     int32_t v67;
@@ -323,10 +323,10 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     int32_t v234;
     int32_t v257;
     int32_t v261;
-    int32_t v117 = 0;
-    int32_t v118 = 0;
-    int32_t v120 = 0;
-    int32_t v121 = 0;
+    int32_t v117;
+    int32_t v118;
+    int32_t v120;
+    int32_t v121;
     int32_t v122;
     int32_t v141;
     int32_t v142;
@@ -360,9 +360,9 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     int32_t v265;
     int32_t v266;
     int32_t v267;
-    int32_t v196 = 0;
+    int32_t v196;
     int32_t v198;
-    int32_t v244 = 0;
+    int32_t v244;
     int32_t v246;
     int32_t u_[2];
     int32_t z_[4];
@@ -474,6 +474,10 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
         v37 = overhead_crane_jsc_fixed_shl(-v29, 12);
         v38 = v33 <= v37;
         v39 = v38 == 0;
+    } else {
+        v37 = 0;
+        v38 = 0;
+        v39 = 0;
     }
     if (v34 == 0 && v38 == 0) {
         v43 = s->derived_0;
@@ -506,10 +510,44 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
         v115 = overhead_crane_jsc_fixed_adds(v113, v114, &ctx);
         v116 = overhead_crane_jsc_fixed_mulr(v115, v55, 26);
         v119 = overhead_crane_jsc_fixed_sqr_sat(v92, 28, &ctx);
+    } else {
+        v43 = 0;
+        v44 = 0;
+        v47 = 0;
+        v48 = 0;
+        v49 = 0;
+        v50 = 0;
+        v51 = 0;
+        v52 = 0;
+        v54 = 0;
+        v55 = 0;
+        v56 = 0;
+        v57 = 0;
+        v58 = 0;
+        v60 = 0;
+        v61 = 0;
+        v62 = 0;
+        v81 = 0;
+        v82 = 0;
+        v83 = 0;
+        v84 = 0;
+        v85 = 0;
+        v86 = 0;
+        v87 = 0;
+        v88 = 0;
+        v112 = 0;
+        v113 = 0;
+        v114 = 0;
+        v115 = 0;
+        v116 = 0;
+        v119 = 0;
     }
     if (v34 == 0) {
         v63 = v39 != 0 ? overhead_crane_jsc_fixed_shl_sat(v62, 5, &ctx) : 0;
         v89 = v39 != 0 ? overhead_crane_jsc_fixed_shl_sat(v88, 5, &ctx) : 0;
+    } else {
+        v63 = 0;
+        v89 = 0;
     }
     v65 = v34 != 0 ? v33 : overhead_crane_jsc_fixed_shl_sat(v63, 7, &ctx);
     v66 = overhead_crane_jsc_fixed_adds(((v29) * 4096), v65, &ctx);
@@ -591,9 +629,15 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
         v117 = (((1073741824) + 1024) >> 11) - v116;
         v118 = overhead_crane_jsc_fixed_mulr(v117, v43, 18);
         v120 = overhead_crane_jsc_fixed_mulr_sat(v119, v118, 24, &ctx);
+    } else {
+        v117 = 0;
+        v118 = 0;
+        v120 = 0;
     }
     if (v34 == 0) {
         v121 = v39 != 0 ? overhead_crane_jsc_fixed_rnd(v120, 1) : 0;
+    } else {
+        v121 = 0;
     }
     v122 = v36 != 0 ? v121 : 0;
     v141 = v122 + v140;
@@ -630,10 +674,14 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     v267 = (((v261 + v266) + 65536) >> 17);
     if (v188 == 0) {
         v196 = v192 != 0 ? overhead_crane_jsc_fixed_shl_sat(v191, 2, &ctx) : v187;
+    } else {
+        v196 = 0;
     }
     v198 = v188 != 0 ? overhead_crane_jsc_fixed_shl_sat(v0, 1, &ctx) : v196;
     if (v236 == 0) {
         v244 = v240 != 0 ? overhead_crane_jsc_fixed_shl_sat(v239, 1, &ctx) : v235;
+    } else {
+        v244 = 0;
     }
     v246 = v236 != 0 ? v199 : v244;
     u_[0] = v198;

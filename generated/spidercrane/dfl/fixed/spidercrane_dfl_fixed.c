@@ -1632,17 +1632,17 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     int32_t v1712;
     int32_t v1721;
     int32_t v1792;
-    int32_t v2 = 0;
-    int32_t v1095 = 0;
-    int32_t v1116 = 0;
-    int32_t v1547 = 0;
-    int32_t v1562 = 0;
-    int32_t v1593 = 0;
-    int32_t v1609 = 0;
-    int32_t v1645 = 0;
-    int32_t v1773 = 0;
-    int32_t v37 = 0;
-    int32_t v38 = 0;
+    int32_t v2;
+    int32_t v1095;
+    int32_t v1116;
+    int32_t v1547;
+    int32_t v1562;
+    int32_t v1593;
+    int32_t v1609;
+    int32_t v1645;
+    int32_t v1773;
+    int32_t v37;
+    int32_t v38;
     int32_t v40;
     int32_t v670;
     int32_t v671;
@@ -1931,11 +1931,11 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     int32_t v1799;
     int32_t v1800;
     int32_t v1801;
-    int32_t v1726 = 0;
+    int32_t v1726;
     int32_t v1728;
-    int32_t v1759 = 0;
+    int32_t v1759;
     int32_t v1761;
-    int32_t v1770 = 0;
+    int32_t v1770;
     int32_t v1772;
     int32_t v1794;
     int32_t v1802;
@@ -3428,10 +3428,23 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
         v1609 = spidercrane_dfl_fixed_mulr_sat(v1095, v1608, 23, &ctx);
         v1645 = spidercrane_dfl_fixed_mulr_sat(v1095, v35, 26, &ctx);
         v1773 = spidercrane_dfl_fixed_mul16u(v1095, 41943u, 18);
+    } else {
+        v2 = 0;
+        v1095 = 0;
+        v1116 = 0;
+        v1547 = 0;
+        v1562 = 0;
+        v1593 = 0;
+        v1609 = 0;
+        v1645 = 0;
+        v1773 = 0;
     }
     if (v1 == 0) {
         v37 = ((v35) > ((((107374182) + 8) >> 4)) ? (v35) : ((((107374182) + 8) >> 4)));
         v38 = spidercrane_dfl_fixed_divr(v8, v37, 13, 196984, 18, &ctx);
+    } else {
+        v37 = 0;
+        v38 = 0;
     }
     v40 = v1 != 0 ? v2 : ((v38) * 8192);
     v670 = spidercrane_dfl_fixed_mulr_sat(v40, v669, 24, &ctx);
@@ -3723,14 +3736,20 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     v1801 = spidercrane_dfl_fixed_mulc(v1800, 1073741824);
     if (v1718 == 0) {
         v1726 = v1722 != 0 ? spidercrane_dfl_fixed_shl_sat(v1721, 1, &ctx) : spidercrane_dfl_fixed_shl_sat(v1717, 3, &ctx);
+    } else {
+        v1726 = 0;
     }
     v1728 = v1718 != 0 ? spidercrane_dfl_fixed_shl_sat(v0, 17, &ctx) : v1726;
     if (v1752 == 0) {
         v1759 = v1755 != 0 ? spidercrane_dfl_fixed_shl_sat(v1721, 1, &ctx) : spidercrane_dfl_fixed_shl_sat(v1751, 2, &ctx);
+    } else {
+        v1759 = 0;
     }
     v1761 = v1752 != 0 ? spidercrane_dfl_fixed_shl_sat(v0, 17, &ctx) : v1759;
     if (v1763 == 0) {
         v1770 = v1766 != 0 ? spidercrane_dfl_fixed_shl_sat(v1721, 2, &ctx) : spidercrane_dfl_fixed_shl_sat(v1762, 3, &ctx);
+    } else {
+        v1770 = 0;
     }
     v1772 = v1763 != 0 ? spidercrane_dfl_fixed_shl_sat(v0, 18, &ctx) : v1770;
     v1794 = v1792 != 0 ? (((1073741824) + 1024) >> 11) : 0;

@@ -1390,11 +1390,11 @@ int spidercrane_jsc_fixed_step(spidercrane_jsc_fixed_state_t *s, const spidercra
     int32_t v1245;
     int32_t v1246;
     int32_t v1247;
-    int32_t v1064 = 0;
+    int32_t v1064;
     int32_t v1066;
-    int32_t v1139 = 0;
+    int32_t v1139;
     int32_t v1141;
-    int32_t v1204 = 0;
+    int32_t v1204;
     int32_t v1206;
     int32_t v1225;
     int32_t v1231;
@@ -2629,14 +2629,20 @@ int spidercrane_jsc_fixed_step(spidercrane_jsc_fixed_state_t *s, const spidercra
     v1247 = spidercrane_jsc_fixed_mulc(v1246, 1073741824);
     if (v1056 == 0) {
         v1064 = v1060 != 0 ? v1059 : spidercrane_jsc_fixed_shl_sat(v1055, 1, &ctx);
+    } else {
+        v1064 = 0;
     }
     v1066 = v1056 != 0 ? spidercrane_jsc_fixed_shl_sat(v0, 16, &ctx) : v1064;
     if (v1132 == 0) {
         v1139 = v1135 != 0 ? spidercrane_jsc_fixed_rnd(v1059, 1) : v1131;
+    } else {
+        v1139 = 0;
     }
     v1141 = v1132 != 0 ? spidercrane_jsc_fixed_shl_sat(v0, 16, &ctx) : spidercrane_jsc_fixed_shl_sat(v1139, 1, &ctx);
     if (v1197 == 0) {
         v1204 = v1200 != 0 ? spidercrane_jsc_fixed_rnd(v1059, 2) : v1196;
+    } else {
+        v1204 = 0;
     }
     v1206 = v1197 != 0 ? spidercrane_jsc_fixed_shl_sat(v0, 16, &ctx) : spidercrane_jsc_fixed_shl_sat(v1204, 2, &ctx);
     v1225 = v1223 != 0 ? (((1073741824) + 1) >> 1) : 0;

@@ -1716,17 +1716,17 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     int32_t v1996;
     int32_t v2004;
     int32_t v2009;
-    int32_t v2 = 0;
-    int32_t v1349 = 0;
-    int32_t v1368 = 0;
-    int32_t v1732 = 0;
-    int32_t v1747 = 0;
-    int32_t v1778 = 0;
-    int32_t v1794 = 0;
-    int32_t v1825 = 0;
-    int32_t v2018 = 0;
-    int32_t v27 = 0;
-    int32_t v28 = 0;
+    int32_t v2;
+    int32_t v1349;
+    int32_t v1368;
+    int32_t v1732;
+    int32_t v1747;
+    int32_t v1778;
+    int32_t v1794;
+    int32_t v1825;
+    int32_t v2018;
+    int32_t v27;
+    int32_t v28;
     int32_t v30;
     int32_t v737;
     int32_t v738;
@@ -2147,13 +2147,13 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     int32_t v2044;
     int32_t v2045;
     int32_t v2046;
-    int32_t v1933 = 0;
+    int32_t v1933;
     int32_t v1935;
-    int32_t v1988 = 0;
+    int32_t v1988;
     int32_t v1990;
-    int32_t v2001 = 0;
+    int32_t v2001;
     int32_t v2003;
-    int32_t v2014 = 0;
+    int32_t v2014;
     int32_t v2016;
     int32_t u_[4];
     int32_t z_[3];
@@ -3755,10 +3755,23 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
         v1794 = spidercrane4_dfl_fixed_mulr_sat(v1349, v1793, 29, &ctx);
         v1825 = spidercrane4_dfl_fixed_mulr_sat(v1349, v25, 25, &ctx);
         v2018 = spidercrane4_dfl_fixed_mul16u(v1349, 41943u, 21);
+    } else {
+        v2 = 0;
+        v1349 = 0;
+        v1368 = 0;
+        v1732 = 0;
+        v1747 = 0;
+        v1778 = 0;
+        v1794 = 0;
+        v1825 = 0;
+        v2018 = 0;
     }
     if (v1 == 0) {
         v27 = ((v25) > ((((107374182) + 16) >> 5)) ? (v25) : ((((107374182) + 16) >> 5)));
         v28 = spidercrane4_dfl_fixed_divr(v8, v27, 12, 162050, 18, &ctx);
+    } else {
+        v27 = 0;
+        v28 = 0;
     }
     v30 = v1 != 0 ? v2 : ((v28) * 8192);
     v737 = spidercrane4_dfl_fixed_mulr_sat(v736, v30, 28, &ctx);
@@ -4182,18 +4195,26 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     v2046 = (((v2045 * 1073741824) + 65536) >> 17);
     if (v1925 == 0) {
         v1933 = v1929 != 0 ? spidercrane4_dfl_fixed_shl_sat(v1928, 5, &ctx) : spidercrane4_dfl_fixed_shl_sat(v1924, 4, &ctx);
+    } else {
+        v1933 = 0;
     }
     v1935 = v1925 != 0 ? spidercrane4_dfl_fixed_shl_sat(v0, 4, &ctx) : v1933;
     if (v1980 == 0) {
         v1988 = v1984 != 0 ? spidercrane4_dfl_fixed_shl_sat(v1983, 6, &ctx) : spidercrane4_dfl_fixed_shl_sat(v1979, 3, &ctx);
+    } else {
+        v1988 = 0;
     }
     v1990 = v1980 != 0 ? spidercrane4_dfl_fixed_shl_sat(v1936, 5, &ctx) : v1988;
     if (v1993 == 0) {
         v2001 = v1997 != 0 ? spidercrane4_dfl_fixed_shl_sat(v1996, 5, &ctx) : spidercrane4_dfl_fixed_shl_sat(v1992, 2, &ctx);
+    } else {
+        v2001 = 0;
     }
     v2003 = v1993 != 0 ? spidercrane4_dfl_fixed_shl_sat(v1991, 4, &ctx) : v2001;
     if (v2006 == 0) {
         v2014 = v2010 != 0 ? spidercrane4_dfl_fixed_shl_sat(v2009, 3, &ctx) : spidercrane4_dfl_fixed_shl_sat(v2005, 2, &ctx);
+    } else {
+        v2014 = 0;
     }
     v2016 = v2006 != 0 ? spidercrane4_dfl_fixed_shl_sat(v2004, 2, &ctx) : v2014;
     u_[0] = v1935;

@@ -1218,13 +1218,13 @@ int spidercrane4_jsc_fixed_step(spidercrane4_jsc_fixed_state_t *s, const spiderc
     int32_t v1110;
     int32_t v1111;
     int32_t v1112;
-    int32_t v978 = 0;
+    int32_t v978;
     int32_t v980;
-    int32_t v1011 = 0;
+    int32_t v1011;
     int32_t v1013;
-    int32_t v1040 = 0;
+    int32_t v1040;
     int32_t v1042;
-    int32_t v1088 = 0;
+    int32_t v1088;
     int32_t v1090;
     int32_t u_[4];
     int32_t z_[6];
@@ -2317,18 +2317,26 @@ int spidercrane4_jsc_fixed_step(spidercrane4_jsc_fixed_state_t *s, const spiderc
     v1112 = (((v1111 * 1073741824) + 65536) >> 17);
     if (v970 == 0) {
         v978 = v974 != 0 ? spidercrane4_jsc_fixed_shl_sat(v973, 3, &ctx) : v969;
+    } else {
+        v978 = 0;
     }
     v980 = v970 != 0 ? spidercrane4_jsc_fixed_shl_sat(v0, 2, &ctx) : v978;
     if (v1003 == 0) {
         v1011 = v1007 != 0 ? spidercrane4_jsc_fixed_shl_sat(v1006, 3, &ctx) : v1002;
+    } else {
+        v1011 = 0;
     }
     v1013 = v1003 != 0 ? spidercrane4_jsc_fixed_shl_sat(v981, 2, &ctx) : v1011;
     if (v1032 == 0) {
         v1040 = v1036 != 0 ? spidercrane4_jsc_fixed_shl_sat(v1035, 5, &ctx) : v1031;
+    } else {
+        v1040 = 0;
     }
     v1042 = v1032 != 0 ? spidercrane4_jsc_fixed_shl_sat(v1014, 4, &ctx) : v1040;
     if (v1080 == 0) {
         v1088 = v1084 != 0 ? spidercrane4_jsc_fixed_shl_sat(v1083, 3, &ctx) : spidercrane4_jsc_fixed_shl_sat(v1079, 2, &ctx);
+    } else {
+        v1088 = 0;
     }
     v1090 = v1080 != 0 ? spidercrane4_jsc_fixed_shl_sat(v1043, 2, &ctx) : v1088;
     u_[0] = v980;

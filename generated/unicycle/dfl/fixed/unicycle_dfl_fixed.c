@@ -114,10 +114,10 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     int32_t v57;
     int32_t v59;
     int32_t v69;
-    int32_t v6 = 0;
-    int32_t v14 = 0;
-    int32_t v15 = 0;
-    int32_t v16 = 0;
+    int32_t v6;
+    int32_t v14;
+    int32_t v15;
+    int32_t v16;
     int32_t v20;
     int32_t v21;
     int32_t v25;
@@ -144,9 +144,9 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     int32_t v85;
     int32_t v86;
     int32_t v87;
-    int32_t v29 = 0;
+    int32_t v29;
     int32_t v31;
-    int32_t v74 = 0;
+    int32_t v74;
     int32_t v76;
     int32_t u_[2];
     int32_t z_[1];
@@ -188,15 +188,23 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     v69 = unicycle_dfl_fixed_shl(-v32, 15);
     if (v4 != 0) {
         v6 = v1 < 0;
+    } else {
+        v6 = 0;
     }
     if (v4 != 0 && v6 != 0) {
         v14 = s->derived_0;
+    } else {
+        v14 = 0;
     }
     if (v4 != 0 && v6 == 0) {
         v15 = s->derived_1;
+    } else {
+        v15 = 0;
     }
     if (v4 != 0) {
         v16 = v6 != 0 ? unicycle_dfl_fixed_rnd(v14, 6) : unicycle_dfl_fixed_rnd(v15, 6);
+    } else {
+        v16 = 0;
     }
     v20 = v4 != 0 ? v16 : v1;
     v21 = ((v0) * 32768) < unicycle_dfl_fixed_rnd(v20, 3);
@@ -226,10 +234,14 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     v87 = (((v86 * 1073741824) + 65536) >> 17);
     if (v21 == 0) {
         v29 = v25 != 0 ? unicycle_dfl_fixed_shl_sat(v24, 2, &ctx) : v20;
+    } else {
+        v29 = 0;
     }
     v31 = v21 != 0 ? ((v0) * 512) : unicycle_dfl_fixed_rnd(v29, 9);
     if (v66 == 0) {
         v74 = v70 != 0 ? unicycle_dfl_fixed_shl_sat(v69, 6, &ctx) : ((v65) * 8192);
+    } else {
+        v74 = 0;
     }
     v76 = v66 != 0 ? unicycle_dfl_fixed_shl_sat(v32, 21, &ctx) : v74;
     u_[0] = v31;

@@ -144,54 +144,54 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     int32_t v141;
     int32_t v142;
     int32_t v144;
-    int32_t v13 = 0;
+    int32_t v13;
     int32_t v15;
-    int32_t v20 = 0;
-    int32_t v22 = 0;
-    int32_t v61 = 0;
-    int32_t v23 = 0;
-    int32_t v24 = 0;
-    int32_t v37 = 0;
-    int32_t v50 = 0;
-    int32_t v51 = 0;
-    int32_t v56 = 0;
-    int32_t v57 = 0;
-    int32_t v58 = 0;
-    int32_t v64 = 0;
-    int32_t v65 = 0;
-    int32_t v66 = 0;
-    int32_t v67 = 0;
-    int32_t v68 = 0;
-    int32_t v69 = 0;
-    int32_t v70 = 0;
-    int32_t v71 = 0;
-    int32_t v75 = 0;
-    int32_t v76 = 0;
-    int32_t v77 = 0;
-    int32_t v80 = 0;
-    int32_t v81 = 0;
-    int32_t v82 = 0;
-    int32_t v83 = 0;
-    int32_t v84 = 0;
-    int32_t v85 = 0;
-    int32_t v86 = 0;
-    int32_t v87 = 0;
-    int32_t v88 = 0;
-    int32_t v89 = 0;
-    int32_t v93 = 0;
-    int32_t v94 = 0;
-    int32_t v95 = 0;
-    int32_t v97 = 0;
-    int32_t v99 = 0;
+    int32_t v20;
+    int32_t v22;
+    int32_t v61;
+    int32_t v23;
+    int32_t v24;
+    int32_t v37;
+    int32_t v50;
+    int32_t v51;
+    int32_t v56;
+    int32_t v57;
+    int32_t v58;
+    int32_t v64;
+    int32_t v65;
+    int32_t v66;
+    int32_t v67;
+    int32_t v68;
+    int32_t v69;
+    int32_t v70;
+    int32_t v71;
+    int32_t v75;
+    int32_t v76;
+    int32_t v77;
+    int32_t v80;
+    int32_t v81;
+    int32_t v82;
+    int32_t v83;
+    int32_t v84;
+    int32_t v85;
+    int32_t v86;
+    int32_t v87;
+    int32_t v88;
+    int32_t v89;
+    int32_t v93;
+    int32_t v94;
+    int32_t v95;
+    int32_t v97;
+    int32_t v99;
     int32_t v100;
-    int32_t v106 = 0;
-    int32_t v109 = 0;
+    int32_t v106;
+    int32_t v109;
     int32_t v111;
     int32_t v112;
-    int32_t v115 = 0;
-    int32_t v118 = 0;
-    int32_t v119 = 0;
-    int32_t v120 = 0;
+    int32_t v115;
+    int32_t v118;
+    int32_t v119;
+    int32_t v120;
     int32_t v124;
     int32_t v125;
     int32_t v126;
@@ -201,7 +201,7 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     int32_t v146;
     int32_t v147;
     int32_t v148;
-    int32_t v135 = 0;
+    int32_t v135;
     int32_t v137;
     int32_t v3m;
     int32_t u_[2];
@@ -267,20 +267,31 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     v144 = v5 != 0 || v9 != 0;
     if (v5 == 0) {
         v13 = v9 != 0 ? unicycle_jsc_direct_fixed_shl_sat(v8, 2, &ctx) : v4;
+    } else {
+        v13 = 0;
     }
     v15 = v5 != 0 ? ((v0) * 32768) : unicycle_jsc_direct_fixed_rnd(v13, 3);
     if (v18 == 0) {
         v20 = p->psi;
         v22 = v20 == 0;
+    } else {
+        v20 = 0;
+        v22 = 0;
     }
     if (v18 == 0 && v22 == 0) {
         v61 = v20 == 4096;
+    } else {
+        v61 = 0;
     }
     if ((v18 == 0 && v22 == 0 && v61 != 0) || (v18 == 0 && v22 != 0)) {
         v23 = unicycle_jsc_direct_fixed_sqr_sat(v4, 28, &ctx);
+    } else {
+        v23 = 0;
     }
     if (v18 == 0 && v22 != 0) {
         v24 = v23 > 0;
+    } else {
+        v24 = 0;
     }
     if (v18 == 0 && v22 != 0 && v24 != 0) {
         v37 = unicycle_jsc_direct_fixed_mulr_sat(v1, v36, 26, &ctx);
@@ -288,14 +299,26 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
         v51 = unicycle_jsc_direct_fixed_subs(v37, v50, &ctx);
         v56 = v24 != 0 ? v23 : (((1073741824) + 512) >> 10);
         v57 = unicycle_jsc_direct_fixed_divr(v51, v56, 15, 172369, 18, &ctx);
+    } else {
+        v37 = 0;
+        v50 = 0;
+        v51 = 0;
+        v56 = 0;
+        v57 = 0;
     }
     if (v18 == 0 && v22 != 0) {
         v58 = v24 != 0 ? ((v57) * 8192) : 0;
+    } else {
+        v58 = 0;
     }
     if (v18 == 0 && v22 == 0 && v61 != 0) {
         v64 = unicycle_jsc_direct_fixed_mul16u(v23, 41943u, 16);
         v65 = v64 > 0;
         v66 = v62 != 0 && v65 != 0;
+    } else {
+        v64 = 0;
+        v65 = 0;
+        v66 = 0;
     }
     if (v18 == 0 && v22 == 0 && v61 != 0 && v66 != 0) {
         v67 = s->pchi1;
@@ -305,9 +328,19 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
         v71 = unicycle_jsc_direct_fixed_shl_sat(unicycle_jsc_direct_fixed_subs(v68, v70, &ctx), 5, &ctx);
         v75 = v66 != 0 ? v64 : (((1073741824) + 8) >> 4);
         v76 = unicycle_jsc_direct_fixed_divr(v71, v75, 15, 173930, 18, &ctx);
+    } else {
+        v67 = 0;
+        v68 = 0;
+        v69 = 0;
+        v70 = 0;
+        v71 = 0;
+        v75 = 0;
+        v76 = 0;
     }
     if (v18 == 0 && v22 == 0 && v61 != 0) {
         v77 = v66 != 0 ? ((v76) * 8192) : 0;
+    } else {
+        v77 = 0;
     }
     if (v18 == 0 && v22 == 0 && v61 == 0) {
         v80 = s->derived_0;
@@ -317,6 +350,14 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
         v84 = v80 < v83;
         v85 = v83 > 0;
         v86 = v84 != 0 && v85 != 0;
+    } else {
+        v80 = 0;
+        v81 = 0;
+        v82 = 0;
+        v83 = 0;
+        v84 = 0;
+        v85 = 0;
+        v86 = 0;
     }
     if (v18 == 0 && v22 == 0 && v61 == 0 && v86 != 0) {
         v87 = unicycle_jsc_direct_fixed_mulr(v25, v46, 32);
@@ -324,22 +365,38 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
         v89 = (((v87) + 1) >> 1) - (((v88) + 1) >> 1);
         v93 = v86 != 0 ? unicycle_jsc_direct_fixed_shl_sat(v83, 11, &ctx) : (((1073741824) + 2) >> 2);
         v94 = unicycle_jsc_direct_fixed_divr(v89, v93, 28, 131072, 18, &ctx);
+    } else {
+        v87 = 0;
+        v88 = 0;
+        v89 = 0;
+        v93 = 0;
+        v94 = 0;
     }
     if (v18 == 0 && v22 == 0 && v61 == 0) {
         v95 = v86 != 0 ? ((v94) * 2048) : 0;
+    } else {
+        v95 = 0;
     }
     if (v18 == 0 && v22 == 0) {
         v97 = v61 != 0 ? v77 : v95;
+    } else {
+        v97 = 0;
     }
     if (v18 == 0) {
         v99 = v22 != 0 ? v58 : v97;
+    } else {
+        v99 = 0;
     }
     v100 = v19 != 0 ? (((v99) + 2048) >> 12) : 0;
     if (v105 != 0) {
         v106 = s->ptheta;
+    } else {
+        v106 = 0;
     }
     if (v105 == 0) {
         v109 = v3;
+    } else {
+        v109 = 0;
     }
     v111 = v105 != 0 ? unicycle_jsc_direct_fixed_rnd(v106, 1) : (((v109) + 1) >> 1);
     v112 = unicycle_jsc_direct_fixed_rnd(v104, 1) - (((v111) + 16) >> 5);
@@ -348,6 +405,11 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
         v118 = unicycle_jsc_direct_fixed_floordiv(v115, 41722u, 41, 52707179);
         v119 = unicycle_jsc_direct_fixed_mulc(v118, 52707179);
         v120 = unicycle_jsc_direct_fixed_subs(v112, v119, &ctx);
+    } else {
+        v115 = 0;
+        v118 = 0;
+        v119 = 0;
+        v120 = 0;
     }
     v124 = v103 != 0 ? v120 : v112;
     v125 = unicycle_jsc_direct_fixed_mul16_sat(v124, v101, 13, &ctx);
@@ -360,6 +422,8 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     v148 = (((v142 + v147) + 65536) >> 17);
     if (v127 == 0) {
         v135 = v131 != 0 ? unicycle_jsc_direct_fixed_shl_sat(v130, 1, &ctx) : v126;
+    } else {
+        v135 = 0;
     }
     v137 = v127 != 0 ? unicycle_jsc_direct_fixed_shl_sat(v16, 16, &ctx) : v135;
     u_[0] = v15;

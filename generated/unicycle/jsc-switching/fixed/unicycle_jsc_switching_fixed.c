@@ -179,11 +179,11 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     int32_t v198;
     int32_t v205;
     int32_t v207;
-    int32_t v25 = 0;
-    int32_t v27 = 0;
-    int32_t v28 = 0;
-    int32_t v29 = 0;
-    int32_t v30 = 0;
+    int32_t v25;
+    int32_t v27;
+    int32_t v28;
+    int32_t v29;
+    int32_t v30;
     int32_t v35;
     int32_t v36;
     int32_t v37;
@@ -198,73 +198,73 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     int32_t v204;
     int32_t v206;
     int32_t v209;
-    int32_t v47 = 0;
+    int32_t v47;
     int32_t v49;
-    int32_t v51 = 0;
-    int32_t v52 = 0;
-    int32_t v87 = 0;
-    int32_t v53 = 0;
-    int32_t v54 = 0;
-    int32_t v67 = 0;
-    int32_t v77 = 0;
-    int32_t v78 = 0;
-    int32_t v82 = 0;
-    int32_t v83 = 0;
-    int32_t v84 = 0;
-    int32_t v90 = 0;
-    int32_t v91 = 0;
-    int32_t v92 = 0;
-    int32_t v93 = 0;
-    int32_t v94 = 0;
-    int32_t v95 = 0;
-    int32_t v96 = 0;
-    int32_t v97 = 0;
-    int32_t v101 = 0;
-    int32_t v102 = 0;
-    int32_t v103 = 0;
-    int32_t v106 = 0;
-    int32_t v107 = 0;
-    int32_t v108 = 0;
-    int32_t v109 = 0;
-    int32_t v110 = 0;
-    int32_t v111 = 0;
-    int32_t v112 = 0;
-    int32_t v113 = 0;
-    int32_t v114 = 0;
-    int32_t v115 = 0;
-    int32_t v119 = 0;
-    int32_t v120 = 0;
-    int32_t v121 = 0;
-    int32_t v123 = 0;
-    int32_t v125 = 0;
+    int32_t v51;
+    int32_t v52;
+    int32_t v87;
+    int32_t v53;
+    int32_t v54;
+    int32_t v67;
+    int32_t v77;
+    int32_t v78;
+    int32_t v82;
+    int32_t v83;
+    int32_t v84;
+    int32_t v90;
+    int32_t v91;
+    int32_t v92;
+    int32_t v93;
+    int32_t v94;
+    int32_t v95;
+    int32_t v96;
+    int32_t v97;
+    int32_t v101;
+    int32_t v102;
+    int32_t v103;
+    int32_t v106;
+    int32_t v107;
+    int32_t v108;
+    int32_t v109;
+    int32_t v110;
+    int32_t v111;
+    int32_t v112;
+    int32_t v113;
+    int32_t v114;
+    int32_t v115;
+    int32_t v119;
+    int32_t v120;
+    int32_t v121;
+    int32_t v123;
+    int32_t v125;
     int32_t v126;
-    int32_t v134 = 0;
-    int32_t v137 = 0;
+    int32_t v134;
+    int32_t v137;
     int32_t v139;
     int32_t v140;
-    int32_t v142 = 0;
-    int32_t v143 = 0;
-    int32_t v145 = 0;
-    int32_t v157 = 0;
-    int32_t v158 = 0;
-    int32_t v149 = 0;
-    int32_t v161 = 0;
-    int32_t v151 = 0;
-    int32_t v153 = 0;
+    int32_t v142;
+    int32_t v143;
+    int32_t v145;
+    int32_t v157;
+    int32_t v158;
+    int32_t v149;
+    int32_t v161;
+    int32_t v151;
+    int32_t v153;
     int32_t v154;
     int32_t v155;
-    int32_t v162 = 0;
-    int32_t v164 = 0;
+    int32_t v162;
+    int32_t v164;
     int32_t v165;
     int32_t v166;
     int32_t v167;
     int32_t v168;
     int32_t v169;
     int32_t v171;
-    int32_t v172 = 0;
-    int32_t v175 = 0;
-    int32_t v176 = 0;
-    int32_t v177 = 0;
+    int32_t v172;
+    int32_t v175;
+    int32_t v176;
+    int32_t v177;
     int32_t v181;
     int32_t v182;
     int32_t v183;
@@ -274,7 +274,7 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     int32_t v211;
     int32_t v212;
     int32_t v213;
-    int32_t v192 = 0;
+    int32_t v192;
     int32_t v194;
     int32_t v7m;
     int32_t u_[2];
@@ -352,6 +352,12 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
         v28 = unicycle_jsc_switching_fixed_subs(unicycle_jsc_switching_fixed_rnd(v5, 1), v27, &ctx);
         v29 = v28 >= 0;
         v30 = v29 != 0 ? (((1073741824) + 2) >> 2) : 0;
+    } else {
+        v25 = 0;
+        v27 = 0;
+        v28 = 0;
+        v29 = 0;
+        v30 = 0;
     }
     v35 = v12 != 0 ? v30 : unicycle_jsc_switching_fixed_rnd(v33, 1);
     v36 = v35;
@@ -369,20 +375,31 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     v209 = v39 != 0 || v43 != 0;
     if (v39 == 0) {
         v47 = v43 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v42, 2, &ctx) : v38;
+    } else {
+        v47 = 0;
     }
     v49 = v39 != 0 ? unicycle_jsc_switching_fixed_rnd(v0, 1) : unicycle_jsc_switching_fixed_rnd(v47, 3);
     if (v10 == 0) {
         v51 = p->psi;
         v52 = v51 == 0;
+    } else {
+        v51 = 0;
+        v52 = 0;
     }
     if (v10 == 0 && v52 == 0) {
         v87 = v51 == 4096;
+    } else {
+        v87 = 0;
     }
     if ((v10 == 0 && v52 == 0 && v87 != 0) || (v10 == 0 && v52 != 0)) {
         v53 = unicycle_jsc_switching_fixed_sqr_sat(v8, 28, &ctx);
+    } else {
+        v53 = 0;
     }
     if (v10 == 0 && v52 != 0) {
         v54 = v53 > 0;
+    } else {
+        v54 = 0;
     }
     if (v10 == 0 && v52 != 0 && v54 != 0) {
         v67 = unicycle_jsc_switching_fixed_mulr_sat(v5, v66, 26, &ctx);
@@ -390,14 +407,26 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
         v78 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v67, v77, &ctx), 1, &ctx);
         v82 = v54 != 0 ? v53 : (((1073741824) + 512) >> 10);
         v83 = unicycle_jsc_switching_fixed_divr(v78, v82, 14, 171720, 18, &ctx);
+    } else {
+        v67 = 0;
+        v77 = 0;
+        v78 = 0;
+        v82 = 0;
+        v83 = 0;
     }
     if (v10 == 0 && v52 != 0) {
         v84 = v54 != 0 ? ((v83) * 8192) : 0;
+    } else {
+        v84 = 0;
     }
     if (v10 == 0 && v52 == 0 && v87 != 0) {
         v90 = unicycle_jsc_switching_fixed_mul16u_sat(v53, 41943u, 15, &ctx);
         v91 = v90 > 0;
         v92 = v88 != 0 && v91 != 0;
+    } else {
+        v90 = 0;
+        v91 = 0;
+        v92 = 0;
     }
     if (v10 == 0 && v52 == 0 && v87 != 0 && v92 != 0) {
         v93 = s->pchi1;
@@ -407,9 +436,19 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
         v97 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v94, v96, &ctx), 6, &ctx);
         v101 = v92 != 0 ? v90 : (((1073741824) + 4) >> 3);
         v102 = unicycle_jsc_switching_fixed_divr(v97, v101, 14, 173930, 18, &ctx);
+    } else {
+        v93 = 0;
+        v94 = 0;
+        v95 = 0;
+        v96 = 0;
+        v97 = 0;
+        v101 = 0;
+        v102 = 0;
     }
     if (v10 == 0 && v52 == 0 && v87 != 0) {
         v103 = v92 != 0 ? ((v102) * 8192) : 0;
+    } else {
+        v103 = 0;
     }
     if (v10 == 0 && v52 == 0 && v87 == 0) {
         v106 = s->derived_1;
@@ -419,6 +458,14 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
         v110 = v106 < v109;
         v111 = v109 > 0;
         v112 = v110 != 0 && v111 != 0;
+    } else {
+        v106 = 0;
+        v107 = 0;
+        v108 = 0;
+        v109 = 0;
+        v110 = 0;
+        v111 = 0;
+        v112 = 0;
     }
     if (v10 == 0 && v52 == 0 && v87 == 0 && v112 != 0) {
         v113 = unicycle_jsc_switching_fixed_mulr(v55, v73, 32);
@@ -426,22 +473,38 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
         v115 = (((v113) + 1) >> 1) - (((v114) + 1) >> 1);
         v119 = v112 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v109, 11, &ctx) : (((1073741824) + 2) >> 2);
         v120 = unicycle_jsc_switching_fixed_divr(v115, v119, 28, 131072, 18, &ctx);
+    } else {
+        v113 = 0;
+        v114 = 0;
+        v115 = 0;
+        v119 = 0;
+        v120 = 0;
     }
     if (v10 == 0 && v52 == 0 && v87 == 0) {
         v121 = v112 != 0 ? ((v120) * 8192) : 0;
+    } else {
+        v121 = 0;
     }
     if (v10 == 0 && v52 == 0) {
         v123 = v87 != 0 ? v103 : (((v121) + 2) >> 2);
+    } else {
+        v123 = 0;
     }
     if (v10 == 0) {
         v125 = v52 != 0 ? v84 : v123;
+    } else {
+        v125 = 0;
     }
     v126 = v11 != 0 ? (((v125) + 4) >> 3) : 0;
     if (v88 != 0 || v133 != 0) {
         v134 = s->ptheta;
+    } else {
+        v134 = 0;
     }
     if (v133 == 0) {
         v137 = v7;
+    } else {
+        v137 = 0;
     }
     v139 = v133 != 0 ? v134 : (((v137) + 2) >> 2);
     v140 = (((v132) + 4) >> 3) - unicycle_jsc_switching_fixed_rnd(v139, 1);
@@ -451,26 +514,44 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
         v145 = v143 < ((((-1686629713)) + 4) >> 3);
         v157 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v139, v134, &ctx), 1, &ctx);
         v158 = v157 < ((((-1686629713)) + 1) >> 1);
+    } else {
+        v142 = 0;
+        v143 = 0;
+        v145 = 0;
+        v157 = 0;
+        v158 = 0;
     }
     if (v88 != 0 && v145 == 0) {
         v149 = (((1686629713) + 4) >> 3) < v143;
+    } else {
+        v149 = 0;
     }
     if (v88 != 0 && v158 == 0) {
         v161 = (((1686629713) + 1) >> 1) < v157;
+    } else {
+        v161 = 0;
     }
     if (v88 != 0 && v145 == 0) {
         v151 = v149 != 0 ? (-1073741824) : 0;
+    } else {
+        v151 = 0;
     }
     if (v88 != 0) {
         v153 = v145 != 0 ? 1073741824 : v151;
+    } else {
+        v153 = 0;
     }
     v154 = v88 != 0 ? (((v153) + 536870912) >> 30) : 0;
     v155 = unicycle_jsc_switching_fixed_adds(v141, v154, &ctx);
     if (v88 != 0 && v158 == 0) {
         v162 = v161 != 0 ? (-1073741824) : 0;
+    } else {
+        v162 = 0;
     }
     if (v88 != 0) {
         v164 = v158 != 0 ? 1073741824 : v162;
+    } else {
+        v164 = 0;
     }
     v165 = v88 != 0 ? (((v164) + 536870912) >> 30) : 0;
     v166 = unicycle_jsc_switching_fixed_subs(v156, v165, &ctx);
@@ -483,6 +564,11 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
         v175 = unicycle_jsc_switching_fixed_floordiv(v172, 41722u, 44, 421657428);
         v176 = unicycle_jsc_switching_fixed_mulc(v175, 421657428);
         v177 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(unicycle_jsc_switching_fixed_rnd(v171, 1), v176, &ctx), 1, &ctx);
+    } else {
+        v172 = 0;
+        v175 = 0;
+        v176 = 0;
+        v177 = 0;
     }
     v181 = v129 != 0 ? v177 : v171;
     v182 = unicycle_jsc_switching_fixed_mul16_sat(v181, v127, 11, &ctx);
@@ -495,6 +581,8 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     v213 = (((v207 + v212) + 65536) >> 17);
     if (v184 == 0) {
         v192 = v188 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v187, 10, &ctx) : v183;
+    } else {
+        v192 = 0;
     }
     v194 = v184 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v50, 25, &ctx) : v192;
     u_[0] = v49;

@@ -150,72 +150,72 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     int32_t v170;
     int32_t v171;
     int32_t v173;
-    int32_t v13 = 0;
+    int32_t v13;
     int32_t v15;
-    int32_t v20 = 0;
-    int32_t v22 = 0;
-    int32_t v61 = 0;
-    int32_t v23 = 0;
-    int32_t v24 = 0;
-    int32_t v37 = 0;
-    int32_t v50 = 0;
-    int32_t v51 = 0;
-    int32_t v56 = 0;
-    int32_t v57 = 0;
-    int32_t v58 = 0;
-    int32_t v64 = 0;
-    int32_t v65 = 0;
-    int32_t v66 = 0;
-    int32_t v67 = 0;
-    int32_t v68 = 0;
-    int32_t v69 = 0;
-    int32_t v70 = 0;
-    int32_t v71 = 0;
-    int32_t v75 = 0;
-    int32_t v76 = 0;
-    int32_t v77 = 0;
-    int32_t v80 = 0;
-    int32_t v81 = 0;
-    int32_t v82 = 0;
-    int32_t v83 = 0;
-    int32_t v84 = 0;
-    int32_t v85 = 0;
-    int32_t v86 = 0;
-    int32_t v87 = 0;
-    int32_t v88 = 0;
-    int32_t v89 = 0;
-    int32_t v93 = 0;
-    int32_t v94 = 0;
-    int32_t v95 = 0;
-    int32_t v97 = 0;
-    int32_t v99 = 0;
+    int32_t v20;
+    int32_t v22;
+    int32_t v61;
+    int32_t v23;
+    int32_t v24;
+    int32_t v37;
+    int32_t v50;
+    int32_t v51;
+    int32_t v56;
+    int32_t v57;
+    int32_t v58;
+    int32_t v64;
+    int32_t v65;
+    int32_t v66;
+    int32_t v67;
+    int32_t v68;
+    int32_t v69;
+    int32_t v70;
+    int32_t v71;
+    int32_t v75;
+    int32_t v76;
+    int32_t v77;
+    int32_t v80;
+    int32_t v81;
+    int32_t v82;
+    int32_t v83;
+    int32_t v84;
+    int32_t v85;
+    int32_t v86;
+    int32_t v87;
+    int32_t v88;
+    int32_t v89;
+    int32_t v93;
+    int32_t v94;
+    int32_t v95;
+    int32_t v97;
+    int32_t v99;
     int32_t v100;
-    int32_t v108 = 0;
-    int32_t v111 = 0;
+    int32_t v108;
+    int32_t v111;
     int32_t v113;
     int32_t v114;
-    int32_t v116 = 0;
-    int32_t v117 = 0;
-    int32_t v119 = 0;
-    int32_t v131 = 0;
-    int32_t v132 = 0;
-    int32_t v123 = 0;
-    int32_t v135 = 0;
-    int32_t v125 = 0;
-    int32_t v127 = 0;
+    int32_t v116;
+    int32_t v117;
+    int32_t v119;
+    int32_t v131;
+    int32_t v132;
+    int32_t v123;
+    int32_t v135;
+    int32_t v125;
+    int32_t v127;
     int32_t v128;
     int32_t v129;
-    int32_t v136 = 0;
-    int32_t v138 = 0;
+    int32_t v136;
+    int32_t v138;
     int32_t v139;
     int32_t v140;
     int32_t v141;
     int32_t v142;
     int32_t v143;
-    int32_t v144 = 0;
-    int32_t v147 = 0;
-    int32_t v148 = 0;
-    int32_t v149 = 0;
+    int32_t v144;
+    int32_t v147;
+    int32_t v148;
+    int32_t v149;
     int32_t v153;
     int32_t v154;
     int32_t v155;
@@ -225,7 +225,7 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     int32_t v175;
     int32_t v176;
     int32_t v177;
-    int32_t v164 = 0;
+    int32_t v164;
     int32_t v166;
     int32_t v3m;
     int32_t u_[2];
@@ -294,20 +294,31 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     v173 = v5 != 0 || v9 != 0;
     if (v5 == 0) {
         v13 = v9 != 0 ? unicycle_jsc_fixed_shl_sat(v8, 2, &ctx) : v4;
+    } else {
+        v13 = 0;
     }
     v15 = v5 != 0 ? unicycle_jsc_fixed_rnd(v0, 1) : unicycle_jsc_fixed_rnd(v13, 3);
     if (v18 == 0) {
         v20 = p->psi;
         v22 = v20 == 0;
+    } else {
+        v20 = 0;
+        v22 = 0;
     }
     if (v18 == 0 && v22 == 0) {
         v61 = v20 == 4096;
+    } else {
+        v61 = 0;
     }
     if ((v18 == 0 && v22 == 0 && v61 != 0) || (v18 == 0 && v22 != 0)) {
         v23 = unicycle_jsc_fixed_sqr_sat(v4, 28, &ctx);
+    } else {
+        v23 = 0;
     }
     if (v18 == 0 && v22 != 0) {
         v24 = v23 > 0;
+    } else {
+        v24 = 0;
     }
     if (v18 == 0 && v22 != 0 && v24 != 0) {
         v37 = unicycle_jsc_fixed_mulr_sat(v1, v36, 26, &ctx);
@@ -315,14 +326,26 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v51 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v37, v50, &ctx), 1, &ctx);
         v56 = v24 != 0 ? v23 : (((1073741824) + 512) >> 10);
         v57 = unicycle_jsc_fixed_divr(v51, v56, 12, 148079, 18, &ctx);
+    } else {
+        v37 = 0;
+        v50 = 0;
+        v51 = 0;
+        v56 = 0;
+        v57 = 0;
     }
     if (v18 == 0 && v22 != 0) {
         v58 = v24 != 0 ? ((v57) * 8192) : 0;
+    } else {
+        v58 = 0;
     }
     if (v18 == 0 && v22 == 0 && v61 != 0) {
         v64 = unicycle_jsc_fixed_mul16u_sat(v23, 41943u, 15, &ctx);
         v65 = v64 > 0;
         v66 = v62 != 0 && v65 != 0;
+    } else {
+        v64 = 0;
+        v65 = 0;
+        v66 = 0;
     }
     if (v18 == 0 && v22 == 0 && v61 != 0 && v66 != 0) {
         v67 = s->pchi1;
@@ -332,9 +355,19 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v71 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(v68, v70, &ctx), 6, &ctx);
         v75 = v66 != 0 ? v64 : (((1073741824) + 4) >> 3);
         v76 = unicycle_jsc_fixed_divr(v71, v75, 12, 148985, 18, &ctx);
+    } else {
+        v67 = 0;
+        v68 = 0;
+        v69 = 0;
+        v70 = 0;
+        v71 = 0;
+        v75 = 0;
+        v76 = 0;
     }
     if (v18 == 0 && v22 == 0 && v61 != 0) {
         v77 = v66 != 0 ? ((v76) * 8192) : 0;
+    } else {
+        v77 = 0;
     }
     if (v18 == 0 && v22 == 0 && v61 == 0) {
         v80 = s->derived_0;
@@ -344,6 +377,14 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v84 = v80 < unicycle_jsc_fixed_rnd(v83, 2);
         v85 = v83 > 0;
         v86 = v84 != 0 && v85 != 0;
+    } else {
+        v80 = 0;
+        v81 = 0;
+        v82 = 0;
+        v83 = 0;
+        v84 = 0;
+        v85 = 0;
+        v86 = 0;
     }
     if (v18 == 0 && v22 == 0 && v61 == 0 && v86 != 0) {
         v87 = unicycle_jsc_fixed_mulr_sat(v25, v46, 20, &ctx);
@@ -351,22 +392,38 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v89 = unicycle_jsc_fixed_subs(v87, v88, &ctx);
         v93 = v86 != 0 ? unicycle_jsc_fixed_rnd(v83, 1) : (((1073741824) + 1) >> 1);
         v94 = unicycle_jsc_fixed_divr(v89, v93, 15, 164710, 18, &ctx);
+    } else {
+        v87 = 0;
+        v88 = 0;
+        v89 = 0;
+        v93 = 0;
+        v94 = 0;
     }
     if (v18 == 0 && v22 == 0 && v61 == 0) {
         v95 = v86 != 0 ? ((v94) * 8192) : 0;
+    } else {
+        v95 = 0;
     }
     if (v18 == 0 && v22 == 0) {
         v97 = v61 != 0 ? unicycle_jsc_fixed_shl_sat(v77, 2, &ctx) : (((v95) + 1) >> 1);
+    } else {
+        v97 = 0;
     }
     if (v18 == 0) {
         v99 = v22 != 0 ? unicycle_jsc_fixed_shl_sat(v58, 2, &ctx) : v97;
+    } else {
+        v99 = 0;
     }
     v100 = v19 != 0 ? unicycle_jsc_fixed_rnd(v99, 3) : 0;
     if (v62 != 0 || v107 != 0) {
         v108 = s->ptheta;
+    } else {
+        v108 = 0;
     }
     if (v107 == 0) {
         v111 = v3;
+    } else {
+        v111 = 0;
     }
     v113 = v107 != 0 ? unicycle_jsc_fixed_rnd(v108, 1) : (((v111) + 1) >> 1);
     v114 = ((((((v106) + 1) >> 1) - v113) + 2) >> 2);
@@ -376,26 +433,44 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v119 = v117 < ((((-1686629713)) + 1) >> 1);
         v131 = (((v113) + 1) >> 1) - unicycle_jsc_fixed_rnd(v108, 2);
         v132 = v131 < ((((-1686629713)) + 2) >> 2);
+    } else {
+        v116 = 0;
+        v117 = 0;
+        v119 = 0;
+        v131 = 0;
+        v132 = 0;
     }
     if (v62 != 0 && v119 == 0) {
         v123 = (((1686629713) + 1) >> 1) < v117;
+    } else {
+        v123 = 0;
     }
     if (v62 != 0 && v132 == 0) {
         v135 = (((1686629713) + 2) >> 2) < v131;
+    } else {
+        v135 = 0;
     }
     if (v62 != 0 && v119 == 0) {
         v125 = v123 != 0 ? (-1073741824) : 0;
+    } else {
+        v125 = 0;
     }
     if (v62 != 0) {
         v127 = v119 != 0 ? 1073741824 : v125;
+    } else {
+        v127 = 0;
     }
     v128 = v62 != 0 ? (((v127) + 536870912) >> 30) : 0;
     v129 = unicycle_jsc_fixed_adds(v115, v128, &ctx);
     if (v62 != 0 && v132 == 0) {
         v136 = v135 != 0 ? (-1073741824) : 0;
+    } else {
+        v136 = 0;
     }
     if (v62 != 0) {
         v138 = v132 != 0 ? 1073741824 : v136;
+    } else {
+        v138 = 0;
     }
     v139 = v62 != 0 ? (((v138) + 536870912) >> 30) : 0;
     v140 = unicycle_jsc_fixed_subs(v130, v139, &ctx);
@@ -407,6 +482,11 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
         v147 = unicycle_jsc_fixed_floordiv(v144, 41722u, 44, 421657428);
         v148 = unicycle_jsc_fixed_mulc(v147, 421657428);
         v149 = unicycle_jsc_fixed_shl_sat(unicycle_jsc_fixed_subs(unicycle_jsc_fixed_rnd(v143, 1), v148, &ctx), 1, &ctx);
+    } else {
+        v144 = 0;
+        v147 = 0;
+        v148 = 0;
+        v149 = 0;
     }
     v153 = v103 != 0 ? v149 : v143;
     v154 = unicycle_jsc_fixed_mul16_sat(v153, v101, 11, &ctx);
@@ -419,6 +499,8 @@ int unicycle_jsc_fixed_step(unicycle_jsc_fixed_state_t *s, const unicycle_jsc_fi
     v177 = (((v171 + v176) + 65536) >> 17);
     if (v156 == 0) {
         v164 = v160 != 0 ? unicycle_jsc_fixed_shl_sat(v159, 10, &ctx) : v155;
+    } else {
+        v164 = 0;
     }
     v166 = v156 != 0 ? unicycle_jsc_fixed_shl_sat(v16, 25, &ctx) : v164;
     u_[0] = v15;
