@@ -25,7 +25,10 @@ from .errors import JetgenError
 from .status import C_BITS, names_raised
 
 BUILD_ROOT = Path(os.environ.get("JETGEN_BUILD", "build")) / "cffi"
-CFLAGS = ["-std=c99", "-O2"]
+# After the interpreter's own flags, which cffi builds with: they include -g, and debug
+# information doubles the build of a crane's fixed step (SpiderCrane4 DFL 4.5 s -> 2.3 s)
+# for a module nothing debugs.
+CFLAGS = ["-std=c99", "-O2", "-g0"]
 
 
 def _module_name(directory: Path, prefix: str) -> tuple[str, str, str]:

@@ -79,7 +79,9 @@ def test_the_fixed_c_has_no_undefined_behaviour_on_any_input(system_name, contro
     main = tmp_path / "main.c"
     main.write_text(harness(system, controller, STEPS))
     binary = tmp_path / "fuzz"
-    subprocess.run(["gcc", "-std=c99", "-O1", "-g", *SANITIZE, f"-I{gen}", str(main),
+    # No -g: UBSan's report names file, line and column from its own data, and debug
+    # information would double the build of a crane's step.
+    subprocess.run(["gcc", "-std=c99", "-O1", *SANITIZE, f"-I{gen}", str(main),
                     str(gen / f"{prefix_of(system, controller, 'fixed')}.c"), "-o", str(binary)],
                    check=True)  # fmt: skip
     ran = subprocess.run([str(binary)], capture_output=True, text=True)
