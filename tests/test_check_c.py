@@ -3,8 +3,8 @@ arm-none-eabi-gcc with -Wall -Wextra -Wpedantic -Wconversion -Wshadow -Wcast-qua
 -fanalyzer, the Cortex-M0 stack of step and init within its bound, and what the Cortex-M0
 object calls (a fixed build nothing, a float build nothing in double); cppcheck's MISRA
 findings as the deviation record docs/MISRA.md lists them, for one controller of each kind in
-every variant (all of them: make check-c, about 12 minutes on 2 cores, the cranes' long steps
-taking cppcheck minutes)."""
+every variant (all of them: make check-c, about 16 minutes on 2 cores, SpiderCrane's long fixed
+steps taking cppcheck minutes)."""
 
 import functools
 import shutil
