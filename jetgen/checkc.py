@@ -43,6 +43,10 @@ from .count import ARM_FLAGS
 STACK_BOUND = 4096
 WARNINGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wshadow",
             "-Wcast-qual", "-Werror"]  # fmt: skip
+# clang's path-insensitive test that every variable is set on every path to a read: the fixed
+# steps set a guarded block's variables in its else (GCC's -Wmaybe-uninitialized and
+# -fanalyzer both miss a missing one there).
+CLANG_WARNINGS = ["-Wconditional-uninitialized"]
 RECORD = Path("docs") / "MISRA.md"
 _ROW = re.compile(r"^\|\s*(\d+\.\d+)\s*\|\s*(\d+)\s*\|(.*)\|\s*$")
 
@@ -123,7 +127,8 @@ def check_one(directory: Path, misra: bool = True) -> Result:
     host, out = host_object(directory)
     if host is None:
         result.errors.append(f"{source}: gcc: {out.splitlines()[0]}")
-    rc, out = _run(["clang", *WARNINGS, *extra, "-fsyntax-only", source.name], directory)
+    rc, out = _run(["clang", *WARNINGS, *CLANG_WARNINGS, *extra, "-fsyntax-only", source.name],
+                   directory)  # fmt: skip
     if rc:
         result.errors.append(f"{source}: clang: {out.splitlines()[0] if out else rc}")
     rc, out = _run(["gcc", "-std=c99", "-O0", "-fanalyzer", "-Werror", "-c", source.name,

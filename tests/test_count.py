@@ -98,8 +98,9 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
          ("jsc-switching", "table4.8"), ("dfl", "table4.1"), ("dfl", "table4.6")]  # fmt: skip
 
 
-# The worst step each controller may take (issue 15: measured 1037-1123, 921-928, 1206-1299
-# and 785-792 on its scenarios; 1092-1184, 984-994, 1303-1399 and 875-882 before the
+# The worst step each controller may take (issue 15: measured 1033-1122, 917-924, 1207-1301
+# and 785-792 on its scenarios; 1037-1123, 921-928, 1206-1299 and 785-792 before a guarded
+# block's variables were set in its else; 1092-1184, 984-994, 1303-1399 and 875-882 before the
 # saturating sums tested the processor's overflow flag; 1189-1297, 1066-1078, 1421-1541 and
 # 941-948 before the
 # saturating products tested the top alone where it is well inside int32, their rests and

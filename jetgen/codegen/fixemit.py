@@ -1431,7 +1431,7 @@ class ProvenEmitter:
             (no path reads them: each reader sits under a guard that implies this one, but
             the compilers cannot see that).  Set there rather than initialised at their
             declaration: cppcheck then follows no known value of each through every later
-            block (on the robot's steps its ValueFlow took 3 to 5 times as long)."""
+            block (on the robot's steps its ValueFlow took 2 to 3 times as long)."""
             if current != ALWAYS:
                 lines.extend(["} else {", *(f"    {v} = 0;" for v in block), "}"] if block
                              else ["}"])  # fmt: skip
