@@ -1426,6 +1426,13 @@ class ProvenEmitter:
         order = [i for i in order
                  if nodes[i].op != ca.OP_CONST and i not in absorbed and i in step]  # fmt: skip
 
+        def magnitude(i: int) -> bool:  # a vectoring that writes its magnitude to var(i) + m
+            return nodes[i].op == POLAR and self.has_magnitude(i) and i not in derived
+
+        def written(i: int) -> list[str]:
+            return ([] if i in unread else [self.var(i)]) + \
+                ([self.var(i) + "m"] if magnitude(i) else [])  # fmt: skip
+
         def close() -> None:
             """Ends a guarded block.  Where the guard is false, its variables are set to 0
             (no path reads them: each reader sits under a guard that implies this one, but
@@ -1449,18 +1456,14 @@ class ProvenEmitter:
                 lines.append(f"{indent}(void){value};")  # the angle is not read (MISRA 17.7)
             else:
                 lines.append(f"{indent}{self.var(i)} = {value};")
-            if current != ALWAYS and i not in unread:
-                block.append(self.var(i))
-            if current != ALWAYS and nodes[i].op == POLAR and self.has_magnitude(i) \
-                    and i not in derived:  # fmt: skip
-                block.append(self.var(i) + "m")
+            if current != ALWAYS:
+                block += written(i)
         close()
         for (k, j), i in self.graph.outputs:
             f_out = self.output_fracs[k][j]
             lines.append(f"{outputs[k][j]} = {self.output(i, f_out)};")
         variables = [self.var(i) for i in order if i not in unread]
-        variables += [self.var(i) + "m" for i in order
-                      if nodes[i].op == POLAR and self.has_magnitude(i) and i not in derived]
+        variables += [self.var(i) + "m" for i in order if magnitude(i)]
         bounds = []
         for i in hoisted:
             scale = 2.0 ** self.f[i]
