@@ -98,8 +98,10 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
          ("jsc-switching", "table4.8"), ("dfl", "table4.1"), ("dfl", "table4.6")]  # fmt: skip
 
 
-# The worst step each controller may take (issue 15: measured 1033-1122, 917-924, 1207-1301
-# and 785-792 on its scenarios; 1037-1123, 921-928, 1206-1299 and 785-792 before a guarded
+# The worst step each controller may take (issue 15: measured 1024-1113, 906-914, 1197-1292
+# and 783-790 on its scenarios; 1033-1122, 917-924, 1207-1301 and 785-792 before the
+# division's quotient bits past the numerator's came from the carry (Thumb assembly);
+# 1037-1123, 921-928, 1206-1299 and 785-792 before a guarded
 # block's variables were set in its else; 1092-1184, 984-994, 1303-1399 and 875-882 before the
 # saturating sums tested the processor's overflow flag; 1189-1297, 1066-1078, 1421-1541 and
 # 941-948 before the
@@ -110,11 +112,13 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
 # the sines of the binary angle and the packed parameter hash; 1266-1371, 1164-1177,
 # 1515-1626 and 1082-1118 before the products kept only the top of their words).  The
 # target of 1000 is reached by jsc-direct and DFL.
-ROBOT_BUDGET = {"jsc": 1130, "jsc-direct": 935, "jsc-switching": 1305, "dfl": 800}
+ROBOT_BUDGET = {"jsc": 1120, "jsc-direct": 920, "jsc-switching": 1300, "dfl": 795}
 
 
-# (system, controller, scenario, samples, budget, times below float): measured 3311 (8.33x),
-# 2745 (6.74x), 34327 (5.99x) and 53867 (4.89x); 3508 (7.86x), 2927 (6.32x), 37569 (5.48x)
+# (system, controller, scenario, samples, budget, times below float): measured 3264 (8.45x),
+# 2669 (6.94x), 34050 (6.04x) and 53715 (4.90x); 3311 (8.33x), 2745 (6.74x), 34327 (5.99x)
+# and 53867 (4.89x) before the division's quotient bits past the numerator's came from the
+# carry; 3508 (7.86x), 2927 (6.32x), 37569 (5.48x)
 # and 59235 (4.45x) before the saturating sums tested the overflow flag; 3508, 3325
 # (5.57x), 37558 and 59737 (4.41x)
 # before init computed the reciprocals of the parameters every step divides by (the crane
@@ -126,10 +130,10 @@ ROBOT_BUDGET = {"jsc": 1130, "jsc-direct": 935, "jsc-switching": 1305, "dfl": 80
 # bought no precision; before issue 15's shared reciprocals, inlined and cheaper products:
 # 6610 (4.2x), 5813 (3.2x), 59248 (3.5x) and 102655 (2.6x).  The issue's 10x below float is
 # not reached.
-CRANES = [("overhead-crane", "jsc", "table5.1", 400, 3330, 8.3),
-          ("overhead-crane", "dfl", "table5.1", 400, 2760, 6.7),
-          ("spidercrane", "jsc", "stabilize", 100, 34500, 5.9),
-          ("spidercrane", "dfl", "stabilize", 100, 54100, 4.8)]  # fmt: skip
+CRANES = [("overhead-crane", "jsc", "table5.1", 400, 3280, 8.4),
+          ("overhead-crane", "dfl", "table5.1", 400, 2680, 6.9),
+          ("spidercrane", "jsc", "stabilize", 100, 34100, 6.0),
+          ("spidercrane", "dfl", "stabilize", 100, 53800, 4.9)]  # fmt: skip
 
 
 # Every robot row: its controller's budget, at least 10x below float, over 2001 samples.

@@ -566,6 +566,33 @@ def test_32_bit_saturating_sums_count_and_never_wrap(fx):
     assert fx.w_adds(-(2**30), -(2**30)) == -(2**31) and fx.w_subs(-(2**30), 2**30) == -(2**31)
 
 
+def _run_on_the_m0(tmp_path, source, optimisation, mark):
+    """Build ``source`` with the library as firmware at ``optimisation``, check that its
+    disassembly holds the Thumb path (``mark``), run it under QEMU and give what it wrote."""
+    import subprocess
+
+    from jetgen.count import ARM_FLAGS, FIRMWARE, QEMU
+
+    # INT32_MIN is written as an expression a C compiler reads as int32
+    source = source.replace(str(-(2**31)), "(-2147483647 - 1)")
+    (tmp_path / "tfx_fix.h").write_text(render_library("tfx"))
+    (tmp_path / "main.c").write_text(source)
+    elf = tmp_path / "main.elf"
+    flags = [f for f in ARM_FLAGS if not f.startswith("-O")]
+    subprocess.run(["arm-none-eabi-gcc", *flags, optimisation, "-Wall", "-Wextra", "-Wconversion",
+                    "-Werror", f"-T{FIRMWARE / 'microbit.ld'}", f"-I{FIRMWARE}", f"-I{tmp_path}",
+                    str(tmp_path / "main.c"), str(FIRMWARE / "startup.c"),
+                    str(FIRMWARE / "semihost.c"), "-o", str(elf)],
+                   check=True, capture_output=True)  # fmt: skip
+    disassembly = subprocess.run(["arm-none-eabi-objdump", "-d", str(elf)], check=True,
+                                 capture_output=True, text=True).stdout  # fmt: skip
+    assert re.search(mark, disassembly), "the Thumb path is not in the firmware"
+    ran = subprocess.run([*QEMU, "-kernel", str(elf)], capture_output=True, text=True, timeout=60)
+    text = ran.stdout + ran.stderr  # semihosting text arrives on stderr
+    assert ran.returncode == 0, text[:300]
+    return text
+
+
 # The Cortex-M0 takes its own path for these sums (the processor's overflow flag, in inline
 # assembly): the same pairs, run on it under QEMU, against the exact results.
 M0_SUMS = r"""
@@ -616,10 +643,6 @@ int main(void)
 @pytest.mark.parametrize("optimisation", ["-O2", "-O0"])
 def test_saturating_sums_on_the_cortex_m0_use_the_overflow_flag_and_agree_exactly(
         tmp_path, optimisation):  # fmt: skip
-    import subprocess
-
-    from jetgen.count import ARM_FLAGS, FIRMWARE, QEMU
-
     top, bottom = 2**31 - 1, -(2**31)
 
     def saturated(exact):  # INT32_MIN itself is a result
@@ -642,26 +665,97 @@ def test_saturating_sums_on_the_cortex_m0_use_the_overflow_flag_and_agree_exactl
              "sum": ", ".join(str(saturated(s)) for s in sums),
              "difference": ", ".join(str(saturated(d)) for d in differences),
              "saturated": ", ".join(map(str, over))}  # fmt: skip
-    # INT32_MIN and -INT32_MAX are written as expressions a C compiler reads as int32
-    source = M0_SUMS % words
-    source = source.replace(str(bottom), "(-2147483647 - 1)")
-    (tmp_path / "tfx_fix.h").write_text(render_library("tfx"))
-    (tmp_path / "main.c").write_text(source)
-    elf = tmp_path / "sums.elf"
-    flags = [f for f in ARM_FLAGS if not f.startswith("-O")]
-    subprocess.run(["arm-none-eabi-gcc", *flags, optimisation, "-Wall", "-Wextra", "-Wconversion",
-                    "-Werror", f"-T{FIRMWARE / 'microbit.ld'}", f"-I{FIRMWARE}", f"-I{tmp_path}",
-                    str(tmp_path / "main.c"), str(FIRMWARE / "startup.c"),
-                    str(FIRMWARE / "semihost.c"), "-o", str(elf)],
-                   check=True, capture_output=True)  # fmt: skip
-    disassembly = subprocess.run(["arm-none-eabi-objdump", "-d", str(elf)], check=True,
-                                 capture_output=True, text=True).stdout  # fmt: skip
-    assert re.search(r"\sbvc(\.n)?\s", disassembly), "the flag test is not in the firmware"
-    ran = subprocess.run([*QEMU, "-kernel", str(elf)], capture_output=True, text=True, timeout=60)
-    text = ran.stdout + ran.stderr
-    assert ran.returncode == 0, text[:300]
+    text = _run_on_the_m0(tmp_path, M0_SUMS % words, optimisation, r"\sbvc(\.n)?\s")
     expected = sum(over[k] & 1 for k in range(len(a))) + sum(over[k] >> 1 for k in range(len(a)))
     assert f"wrong 0 saturations {expected}\n" in text, text[:500]
+
+
+# The division's quotient bits past the numerator's come from the carry on the M0 (inline
+# assembly): quotients with the shift, limit and width as arguments, and as the constants a
+# step inlines (the robot's 18-bit quotients, a crane's 26-bit reciprocals), against the
+# exact ones.
+M0_DIVISIONS = r"""
+#include <stdint.h>
+#include "semihost.h"
+#include "tfx_fix.h"
+typedef char tfx_thumb_path_check[TFX_THUMB_FLAGS == 1 ? 1 : -1]; /* the path under test */
+static const int32_t A[%(n)d] = { %(a)s };
+static const int32_t B[%(n)d] = { %(b)s };
+static const int8_t S[%(n)d] = { %(s)s };
+static const int8_t BITS[%(n)d] = { %(bits)s };
+static const int32_t LIMIT[%(n)d] = { %(limit)s };
+static const int32_t QUOTIENT[%(n)d] = { %(quotient)s };
+static const int32_t ROBOT[%(n)d] = { %(robot)s };
+static const int32_t RECIPROCAL[%(n)d] = { %(reciprocal)s };
+static void check(uint32_t k, int32_t got, int32_t want, const char *what)
+{
+    if (got != want) {
+        sh_write(what);
+        sh_write(" wrong at ");
+        sh_write_u32(k);
+        sh_write("\n");
+    }
+}
+int main(void)
+{
+    static tfx_fix_ctx_t ctx;
+    uint32_t k;
+    for (k = 0u; k < %(n)du; ++k) {
+        check(k, tfx_divr(A[k], B[k], S[k], LIMIT[k], BITS[k], &ctx), QUOTIENT[k], "divr");
+        check(k, tfx_divr(A[k], B[k], 12, 148079, 18, &ctx), ROBOT[k], "robot");
+        check(k, tfx_divr(1, B[k], 36, 33554432, 26, &ctx), RECIPROCAL[k], "reciprocal");
+    }
+    sh_write("saturations ");
+    sh_write_u32(ctx.saturations);
+    sh_write(" divisions by zero ");
+    sh_write_u32(ctx.div_by_zero);
+    sh_write("\n");
+    sh_exit(0);
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("optimisation", ["-O2", "-O0"])
+def test_division_on_the_cortex_m0_takes_its_quotient_bits_from_the_carry_and_agrees_exactly(
+        tmp_path, optimisation):  # fmt: skip
+    def divided(a, b, s, limit):  # round half up on the magnitude, saturated and counted
+        if b == 0:
+            return (limit if a > 0 else -limit if a < 0 else 0), 0
+        magnitude = (abs(a) * 2**s + abs(b) // 2) // abs(b)
+        q = min(magnitude, limit)
+        return (-q if (a < 0) != (b < 0) else q), int(magnitude > limit)
+
+    rng = np.random.default_rng(29)
+    n = 1500
+    a = [int(v) for v in rng.integers(-(2**31) + 1, 2**31 - 1, n)]
+    b = [int(v) >> int(k) for v, k in zip(rng.integers(-(2**31) + 1, 2**31 - 1, n),
+                                          rng.integers(0, 31, n), strict=True)]  # fmt: skip
+    b[:6] = [0, 1, -1, 2**31 - 1, -(2**31), 3]  # INT32_MIN: |b| = 2^31
+    # small numerators over small divisors times powers of two: among their quotients the
+    # ones that end within the bits, where the remainder reaches the divisor (r == d)
+    small = [int(v) for v in rng.integers(-1000, 1000, 300)]
+    a[6:306] = small
+    b[6:306] = [x * 2 ** int(j) or 1 for x, j in zip(small[::-1], rng.integers(0, 12, 300),
+                                                     strict=True)]  # fmt: skip
+    bits = [int(v) for v in rng.integers(8, 32, n)]
+    limit = [int(rng.integers(1, 2**w)) if w < 31 else 2**31 - 1 for w in bits]
+    s = [int(rng.integers(0, min(62, w + 31))) for w in bits]
+    s[:3] = [0, bits[1] + 5, bits[2] - 1]
+    results = [divided(*args) for args in zip(a, b, s, limit, strict=True)]
+    robot = [divided(x, y, 12, 148079) for x, y in zip(a, b, strict=True)]
+    reciprocal = [divided(1, y, 36, 33554432) for y in b]
+    words = {"n": n, "a": ", ".join(map(str, a)), "b": ", ".join(map(str, b)),
+             "s": ", ".join(map(str, s)), "bits": ", ".join(map(str, bits)),
+             "limit": ", ".join(map(str, limit)),
+             "quotient": ", ".join(str(q) for q, _ in results),
+             "robot": ", ".join(str(q) for q, _ in robot),
+             "reciprocal": ", ".join(str(q) for q, _ in reciprocal)}  # fmt: skip
+    text = _run_on_the_m0(tmp_path, M0_DIVISIONS % words, optimisation,
+                          r"\sadcs\s+(r\d), \1\n")  # fmt: skip
+    assert "wrong" not in text, text[:500]
+    saturations = sum(c for group in (results, robot, reciprocal) for _, c in group)
+    assert f"saturations {saturations} divisions by zero {3 * b.count(0)}\n" in text, text[:500]
 
 
 def test_field_values_round_trip_through_their_physical_values():

@@ -774,12 +774,29 @@ static inline int32_t overhead_crane_jsc_fixed_divr(int32_t a, int32_t b, int s,
 #pragma GCC unroll 32
 #endif
     for (; j >= 0; --j) { /* then zeros; unrolled where the count is a constant */
+#if OVERHEAD_CRANE_JSC_FIXED_THUMB_FLAGS
+        /* On the M0 the quotient bit is the carry: CMP sets it iff r >= d, and SUBS of a
+         * d <= r leaves it set, so ADCS shifts it into q (4 or 5 instructions a bit, where
+         * GCC's form of the C below takes 5 or 6).  r < d <= 2^31: r << 1 loses no bit.  For
+         * the numerator's bits above, assembly measured worse (GCC folds their shifts there).
+         * tests/test_fixlib.py runs this path on the M0 under QEMU. */
+        __asm__ __inline__(".syntax unified\n\t"
+                "lsls %[r], %[r], %[one]\n\t"
+                "cmp %[r], %[d]\n\t"
+                "bcc 1f\n\t"
+                "subs %[r], %[r], %[d]\n"
+                "1:\n\t"
+                "adcs %[q], %[q], %[q]\n\t"
+                ".syntax divided"
+                : [r] "+l"(r), [q] "+l"(q) : [d] "l"(d), [one] "i"(1) : "cc");
+#else
         r <<= 1;
         q <<= 1;
         if (r >= d) {
             r -= d;
             q += 1u;
         }
+#endif
     }
     q += r >= d - r; /* round half up on the magnitude */
     if (q > (uint32_t)limit) goto saturate;
