@@ -116,9 +116,10 @@ ROBOT_BUDGET = {"jsc": 1120, "jsc-direct": 920, "jsc-switching": 1300, "dfl": 79
 
 
 # (system, controller, scenario, samples, budget, times below float): measured 3264 (8.45x),
-# 2669 (6.94x), 34050 (6.04x) and 53715 (4.90x); 3311 (8.33x), 2745 (6.74x), 34327 (5.99x)
-# and 53867 (4.89x) before the division's quotient bits past the numerator's came from the
-# carry; 3508 (7.86x), 2927 (6.32x), 37569 (5.48x)
+# 2669 (6.94x), 28842 (7.13x) and 44369 (5.94x); SpiderCrane's 34050 (6.04x) and 53715
+# (4.90x) before its step called one function per product and shift; 3311 (8.33x), 2745
+# (6.74x), 34327 (5.99x) and 53867 (4.89x) before the division's quotient bits past the
+# numerator's came from the carry; 3508 (7.86x), 2927 (6.32x), 37569 (5.48x)
 # and 59235 (4.45x) before the saturating sums tested the overflow flag; 3508, 3325
 # (5.57x), 37558 and 59737 (4.41x)
 # before init computed the reciprocals of the parameters every step divides by (the crane
@@ -132,8 +133,8 @@ ROBOT_BUDGET = {"jsc": 1120, "jsc-direct": 920, "jsc-switching": 1300, "dfl": 79
 # not reached.
 CRANES = [("overhead-crane", "jsc", "table5.1", 400, 3280, 8.4),
           ("overhead-crane", "dfl", "table5.1", 400, 2680, 6.9),
-          ("spidercrane", "jsc", "stabilize", 100, 34100, 6.0),
-          ("spidercrane", "dfl", "stabilize", 100, 53800, 4.9)]  # fmt: skip
+          ("spidercrane", "jsc", "stabilize", 100, 28900, 7.1),
+          ("spidercrane", "dfl", "stabilize", 100, 44450, 5.9)]  # fmt: skip
 
 
 # Every robot row: its controller's budget, at least 10x below float, over 2001 samples.

@@ -10,6 +10,7 @@ replacing the directory atomically so a failure leaves the old one intact.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import importlib.resources
@@ -349,6 +350,18 @@ def render(model: ControllerC, contract: bool = True) -> dict[str, str]:
     measurement build for ``jetgen bench``, never written to generated/."""
     env = _environment()
     fixed = model.variant == "fixed"
+    by_shift: set[tuple[str, int]] = set()
+    if fixed:
+        from .fixed import PRODUCT_SITES_INLINED, call_by_shift, product_sites
+
+        sites = product_sites([*model.body.lines, *model.body.init_lines])
+        if sites >= PRODUCT_SITES_INLINED.stop:  # one function per product and shift
+            body = dataclasses.replace(
+                model.body,
+                lines=[call_by_shift(line, model.prefix, by_shift) for line in model.body.lines],
+                init_lines=[call_by_shift(line, model.prefix, by_shift)
+                            for line in model.body.init_lines])  # fmt: skip
+            model = dataclasses.replace(model, body=body)
     # the low byte is the controller's
     bits = {**C_BITS, **FIXED_BITS, **STAGE_BITS} if fixed else {**C_BITS, **STAGE_BITS}
     context = {"c": model, "status_bits": bits, "contract": contract}
@@ -359,10 +372,9 @@ def render(model: ControllerC, contract: bool = True) -> dict[str, str]:
         for template, name in artifacts.items()
     }
     if fixed:
-        from .fixed import product_sites, render_library
+        from .fixed import render_library
 
-        sites = product_sites([*model.body.lines, *model.body.init_lines])
-        files[f"{model.prefix}_fix.h"] = render_library(model.prefix, sites)
+        files[f"{model.prefix}_fix.h"] = render_library(model.prefix, sites, sorted(by_shift))
     return files
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 
 from .. import __version__
 
@@ -58,8 +59,13 @@ def cordic_gain(steps: int = CORDIC_STEPS) -> float:
 # the M0, 8-9 % fewer instructions in the overhead crane's steps (55 and 37 sites), 0.5 % more
 # in the robot's (7-12 sites, which GCC inlines where it pays), and in SpiderCrane's (545 and
 # 938 sites) 23-24 % fewer, but its step's flash would grow from 45 KB to 100 KB (jsc) and
-# from 41 KB to 156 KB (dfl).
+# from 41 KB to 156 KB (dfl).  A step with more calls one function per product and shift
+# instead (call_by_shift), into which the product is inlined with its shift a constant: the
+# five such steps (SpiderCrane's, the general crane's DFL) took 15-18 % fewer instructions
+# than with one product function called at every site, in 2 KB less flash (jsc) to 5 KB
+# more (the four-cable dfl); the overhead crane's inlined steps 3-4 % more so.
 PRODUCT_SITES_INLINED = range(24, 129)
+PRODUCTS = ("mulr_sat", "sqr_sat", "mulr", "sqr")  # (a, [b,] s[, ctx]): s, a literal, last but ctx
 PRODUCT_CALL = re.compile(r"_(?:mulr|mulr_sat|sqr|sqr_sat)\(")
 
 
@@ -68,15 +74,52 @@ def product_sites(lines) -> int:
     return sum(len(PRODUCT_CALL.findall(line)) for line in lines)
 
 
-def render_library(prefix: str, products: int = 0) -> str:
+def _arguments(text: str, start: int) -> tuple[list[str], int]:
+    """The comma-separated arguments of the call whose '(' ends at ``start``, and the index
+    just past its ')'."""
+    depth, begin, arguments = 0, start, []
+    for k in range(start, len(text)):
+        if text[k] == "(":
+            depth += 1
+        elif text[k] == "," and depth == 0:
+            arguments.append(text[begin:k].strip())
+            begin = k + 1
+        elif text[k] == ")":
+            if depth == 0:
+                arguments.append(text[begin:k].strip())
+                return arguments, k + 1
+            depth -= 1
+    raise ValueError(f"unbalanced call in {text!r}")
+
+
+def call_by_shift(line: str, prefix: str, used: set[tuple[str, int]]) -> str:
+    """``line`` with each product call PREFIX_op(a, [b,] s[, ctx]) made PREFIX_op_s(a, [b,]
+    [ctx]), the (op, s) pairs added to ``used``."""
+    call = re.compile(rf"\b{prefix}_({'|'.join(PRODUCTS)})\(")
+    out, pos = [], 0
+    while found := call.search(line, pos):
+        op = found.group(1)
+        arguments, end = _arguments(line, found.end())
+        arguments = [call_by_shift(a, prefix, used) for a in arguments]
+        k = len(arguments) - (2 if op.endswith("_sat") else 1)
+        shift = int(arguments.pop(k))
+        used.add((op, shift))
+        out.append(f"{line[pos:found.start()]}{prefix}_{op}_{shift}({', '.join(arguments)})")
+        pos = end
+    return "".join(out) + line[pos:]
+
+
+def render_library(prefix: str, products: int = 0,
+                   by_shift: Sequence[tuple[str, int]] = ()) -> str:  # fmt: skip
     """The fixed-point library of one controller; ``products``: its step's product sites
-    (inlined where their number is in PRODUCT_SITES_INLINED)."""
+    (inlined where their number is in PRODUCT_SITES_INLINED); ``by_shift``: the (product,
+    shift) functions a step with more calls (call_by_shift)."""
     from . import _environment
 
     half_inverse_gain = round(2**17 / (2 * cordic_gain()))  # 16 bits, scaled by 2^-17
     return _environment().get_template("fixlib.h.j2").render(
-        inline_products=products in PRODUCT_SITES_INLINED, product_sites=products,
-        quick_sat=products < PRODUCT_SITES_INLINED.stop,
+        inline_products=products in PRODUCT_SITES_INLINED or bool(by_shift),
+        product_sites=products, by_shift=sorted(by_shift),
         product_limit=PRODUCT_SITES_INLINED.stop - 1, p=prefix, version=__version__,
         sin_table=sin_table(), atan_table=atan_table(),
         pi_q29=round(math.pi * 2**29),

@@ -315,10 +315,15 @@ typedef char spidercrane4_dfl_fixed_modular_conversion_check[(int32_t)0xFFFFFFFF
 #endif
 
 /* The 32x32-bit products below (mulr, sqr, mulr_sat, sqr_sat), at 1042 sites in this step,
- * are left to the compiler: forced inline they would cost a step with few
- * sites (the robot's 7-12) a few instructions in spills, and one with more than 128 its
- * flash (SpiderCrane's step would take 100 KB instead of 45 KB). */
+ * are called as one function for each product and shift this step uses (38, at the
+ * end of the products), into which the product is inlined with its shift a constant: more
+ * than 128 sites inlined would take the step's flash (SpiderCrane's 100 KB instead of
+ * 45 KB), and the same product called at every site costs 14-18 % more instructions a step. */
+#if defined(__GNUC__)
+#define SPIDERCRANE4_DFL_FIXED_PRODUCT __attribute__((always_inline, unused)) static inline
+#else
 #define SPIDERCRANE4_DFL_FIXED_PRODUCT static inline
+#endif
 
 /* On Thumb, with GCC 9 or later, a saturating sum is tested by the processor's overflow flag:
  * the ADDS or SUBS and a branch, 2 instructions where the overflow test in C costs 6 on the
@@ -574,15 +579,16 @@ SPIDERCRANE4_DFL_FIXED_PRODUCT int32_t spidercrane4_dfl_fixed_top_round(int32_t 
  * k = 32 - s in [1, 15] and rest < 2^17: it fits iff top <= floor((INT32_MAX - rest) 2^-k)
  * and top >= -floor((INT32_MAX + rest) 2^-k).  For -2^(30-k) <= top < 2^(30-k), that is
  * top >> (30-k) in {-1, 0}, top 2^k + rest lies in [-2^30, 2^30 + 2^17) and fits: where k is
- * a constant, that one shift and an unsigned comparison show it first. * Not in this step, whose 1042 product sites are left out of line: there the
- * larger helpers are inlined at fewer sites (measured on SpiderCrane, 174 instructions a step
- * more). */
+ * a constant, that one shift and an unsigned comparison show it first. */
 SPIDERCRANE4_DFL_FIXED_PRODUCT int32_t spidercrane4_dfl_fixed_top_sat(int32_t top, uint32_t low, int s, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
 {
     uint32_t rest;
     int k = 32 - s;
     if (k <= 0) return spidercrane4_dfl_fixed_top_round(top, low, s);
     rest = spidercrane4_dfl_fixed_top_rest(low, s);
+    if (SPIDERCRANE4_DFL_FIXED_CONSTANT(k) && (uint32_t)(top >> (30 - k)) + 1u <= 1u) {
+        return (int32_t)((uint32_t)top * ((uint32_t)1 << k) + rest);
+    }
     if (top > (int32_t)((uint32_t)INT32_MAX - rest) >> k) {
         ctx->saturations++;
         return INT32_MAX;
@@ -641,6 +647,161 @@ SPIDERCRANE4_DFL_FIXED_PRODUCT int32_t spidercrane4_dfl_fixed_sqr_sat(int32_t a,
     return spidercrane4_dfl_fixed_words_sat(hi, lo, s, ctx);
 }
 
+/* The products this step calls, one function for each product and shift (its shift a
+ * constant, the product inlined into it), out of line. */
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_25(int32_t a, int32_t b)
+{
+    return spidercrane4_dfl_fixed_mulr(a, b, 25);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_26(int32_t a, int32_t b)
+{
+    return spidercrane4_dfl_fixed_mulr(a, b, 26);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_27(int32_t a, int32_t b)
+{
+    return spidercrane4_dfl_fixed_mulr(a, b, 27);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_30(int32_t a, int32_t b)
+{
+    return spidercrane4_dfl_fixed_mulr(a, b, 30);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_31(int32_t a, int32_t b)
+{
+    return spidercrane4_dfl_fixed_mulr(a, b, 31);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_32(int32_t a, int32_t b)
+{
+    return spidercrane4_dfl_fixed_mulr(a, b, 32);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_33(int32_t a, int32_t b)
+{
+    return spidercrane4_dfl_fixed_mulr(a, b, 33);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_34(int32_t a, int32_t b)
+{
+    return spidercrane4_dfl_fixed_mulr(a, b, 34);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_35(int32_t a, int32_t b)
+{
+    return spidercrane4_dfl_fixed_mulr(a, b, 35);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_36(int32_t a, int32_t b)
+{
+    return spidercrane4_dfl_fixed_mulr(a, b, 36);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_18(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_mulr_sat(a, b, 18, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_19(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_mulr_sat(a, b, 19, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_20(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_mulr_sat(a, b, 20, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_21(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_mulr_sat(a, b, 21, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_22(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_mulr_sat(a, b, 22, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_23(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_mulr_sat(a, b, 23, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_24(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_mulr_sat(a, b, 24, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_25(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_mulr_sat(a, b, 25, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_26(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_mulr_sat(a, b, 26, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_27(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_mulr_sat(a, b, 27, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_28(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_mulr_sat(a, b, 28, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_29(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_mulr_sat(a, b, 29, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_30(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_mulr_sat(a, b, 30, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_31(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_mulr_sat(a, b, 31, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_30(int32_t a)
+{
+    return spidercrane4_dfl_fixed_sqr(a, 30);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_31(int32_t a)
+{
+    return spidercrane4_dfl_fixed_sqr(a, 31);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_32(int32_t a)
+{
+    return spidercrane4_dfl_fixed_sqr(a, 32);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_33(int32_t a)
+{
+    return spidercrane4_dfl_fixed_sqr(a, 33);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_34(int32_t a)
+{
+    return spidercrane4_dfl_fixed_sqr(a, 34);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_35(int32_t a)
+{
+    return spidercrane4_dfl_fixed_sqr(a, 35);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_sat_18(int32_t a, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_sqr_sat(a, 18, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_sat_20(int32_t a, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_sqr_sat(a, 20, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_sat_22(int32_t a, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_sqr_sat(a, 22, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_sat_24(int32_t a, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_sqr_sat(a, 24, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_sat_26(int32_t a, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_sqr_sat(a, 26, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_sat_28(int32_t a, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_sqr_sat(a, 28, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_sat_29(int32_t a, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_sqr_sat(a, 29, ctx);
+}
+SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_sat_30(int32_t a, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
+{
+    return spidercrane4_dfl_fixed_sqr_sat(a, 30, ctx);
+}
+
 /* round(a * b * 2^-s) for |b| <= 2^15 and 16 <= s <= 46 (it always fits: below 2^30 in size):
  * a = ah 2^16 + al with al in [0, 2^16) makes two 32-bit products. */
 static inline int32_t spidercrane4_dfl_fixed_mul16(int32_t a, int32_t b, int s)
@@ -654,10 +815,12 @@ static inline int32_t spidercrane4_dfl_fixed_mul16(int32_t a, int32_t b, int s)
 /* t 2^k + rest (1 <= k <= 15, 0 <= rest <= 2^k), saturated to +-INT32_MAX (counted): it fits
  * iff t <= floor((INT32_MAX - rest) 2^-k) and t >= -floor((INT32_MAX + rest) 2^-k).  For
  * t >> (30-k) in {-1, 0} it lies in [-2^30, 2^30 + 2^k) and fits whatever rest is: where k is
- * a constant, as in top_sat, that shift is tested first (not in this
- * step: see top_sat). */
+ * a constant, as in top_sat, that shift is tested first. */
 static inline int32_t spidercrane4_dfl_fixed_join16(int32_t t, int32_t rest, int k, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
 {
+    if (SPIDERCRANE4_DFL_FIXED_CONSTANT(k) && (uint32_t)(t >> (30 - k)) + 1u <= 1u) {
+        return t * ((int32_t)1 << k) + rest;
+    }
     if (t > (INT32_MAX - rest) >> k) {
         ctx->saturations++;
         return INT32_MAX;
