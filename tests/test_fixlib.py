@@ -758,11 +758,11 @@ def test_division_on_the_cortex_m0_takes_its_quotient_bits_from_the_carry_and_ag
     assert f"saturations {saturations} divisions by zero {3 * b.count(0)}\n" in text, text[:500]
 
 
-
 def test_a_step_with_many_products_calls_one_function_per_product_and_shift():
     """Past PRODUCT_SITES_INLINED a product's literal shift moves into the name of the
-    function called (nested calls included, mul16 left alone), and each step's header
-    defines exactly the ones its step calls; a step with fewer sites keeps the generic calls."""
+    function called (nested calls included, mul16 left alone, anything but a literal shift
+    refused), and each step's header defines exactly the ones its step calls; a step with
+    fewer sites keeps the generic calls."""
     from pathlib import Path
 
     from jetgen.codegen.fixed import PRODUCT_SITES_INLINED, call_by_shift, product_sites
@@ -770,26 +770,30 @@ def test_a_step_with_many_products_calls_one_function_per_product_and_shift():
     used = set()
     line = ("v3 = p_mulr_sat(v1, p_sqr((v2 == INT32_MIN ? -INT32_MAX : v2), 20), 28, &ctx)"
             " + p_mul16(v4, v5, 20) + p_sqr_sat(v6, 31, &rctx) - p_mulr(v7, v8, 17);")  # fmt: skip
+    assert product_sites([line], "p") == 4
     assert call_by_shift(line, "p", used) == (
         "v3 = p_mulr_sat_28(v1, p_sqr_20((v2 == INT32_MIN ? -INT32_MAX : v2)), &ctx)"
         " + p_mul16(v4, v5, 20) + p_sqr_sat_31(v6, &rctx) - p_mulr_17(v7, v8);")  # fmt: skip
     assert used == {("mulr_sat", 28), ("sqr", 20), ("sqr_sat", 31), ("mulr", 17)}
-    assert call_by_shift("x = top_mulr(a, b, 3);", "p", used) == "x = top_mulr(a, b, 3);"
+    other = "x = top_mulr(a, b, 3) + q_sqr(c, 2);"
+    assert call_by_shift(other, "p", used) == other and product_sites([other], "p") == 0
+    for wrong in ("p_mulr(a, b, s)", "p_sqr(a, -1)", "p_sqr_sat(a, 3)", "p_mulr(a, b, 1_0)"):
+        with pytest.raises(ValueError, match="literal shift"):
+            call_by_shift(wrong, "p", used)
 
     generated = Path(__file__).resolve().parents[1] / "generated"
     called = re.compile(r"\b(\w+_(?:mulr_sat|sqr_sat|mulr|sqr))(_\d+)?\(")
-    for directory, many in (("spidercrane/jsc/fixed", True), ("unicycle/jsc/fixed", False),
-                            ("overhead-crane/jsc/fixed", False)):  # fmt: skip
-        c = next((generated / directory).glob("*[a-z].c")).read_text()
-        header = next((generated / directory).glob("*_fix.h")).read_text()
-        calls = {(name, shift) for name, shift in called.findall(c)}
-        assert calls and all(bool(shift) == many for _, shift in calls), directory
-        if many:
-            defined = set(re.findall(r"_OUTLINED int32_t (\w+_\d+)\(", header))
-            assert defined == {name + shift for name, shift in calls}, directory
-        else:
-            sites = product_sites(c.splitlines())
-            assert sites < PRODUCT_SITES_INLINED.stop and not re.search(r"_\d+\(int32_t a", header)
+    kinds = set()
+    for directory in sorted(generated.glob("*/*/fixed")):
+        c = next(directory.glob("*[a-z].c")).read_text()
+        header = next(directory.glob("*_fix.h")).read_text()
+        sites = called.findall(c)
+        many = len(sites) >= PRODUCT_SITES_INLINED.stop
+        kinds.add(many)
+        assert all(bool(shift) == many for _, shift in sites), directory
+        defined = set(re.findall(r"_OUTLINED int32_t (\w+_\d+)\(", header))
+        assert defined == ({name + shift for name, shift in sites} if many else set()), directory
+    assert kinds == {True, False}
 
 
 def test_field_values_round_trip_through_their_physical_values():

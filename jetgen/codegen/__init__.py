@@ -354,7 +354,7 @@ def render(model: ControllerC, contract: bool = True) -> dict[str, str]:
     if fixed:
         from .fixed import PRODUCT_SITES_INLINED, call_by_shift, product_sites
 
-        sites = product_sites([*model.body.lines, *model.body.init_lines])
+        sites = product_sites([*model.body.lines, *model.body.init_lines], model.prefix)
         if sites >= PRODUCT_SITES_INLINED.stop:  # one function per product and shift
             body = dataclasses.replace(
                 model.body,

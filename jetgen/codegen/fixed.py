@@ -65,13 +65,17 @@ def cordic_gain(steps: int = CORDIC_STEPS) -> float:
 # than with one product function called at every site, in 2 KB less flash (jsc) to 5 KB
 # more (the four-cable dfl); the overhead crane's inlined steps 3-4 % more so.
 PRODUCT_SITES_INLINED = range(24, 129)
-PRODUCTS = ("mulr_sat", "sqr_sat", "mulr", "sqr")  # (a, [b,] s[, ctx]): s, a literal, last but ctx
-PRODUCT_CALL = re.compile(r"_(?:mulr|mulr_sat|sqr|sqr_sat)\(")
+PRODUCTS = {"mulr_sat": 4, "sqr_sat": 3, "mulr": 3, "sqr": 2}  # (a, [b,] s[, ctx]): arity
 
 
-def product_sites(lines) -> int:
-    """The 32x32-bit product calls in these statements."""
-    return sum(len(PRODUCT_CALL.findall(line)) for line in lines)
+def _product_call(prefix: str) -> re.Pattern:
+    return re.compile(rf"\b{prefix}_({'|'.join(PRODUCTS)})\(")
+
+
+def product_sites(lines, prefix: str) -> int:
+    """The 32x32-bit product calls PREFIX_op( in these statements."""
+    call = _product_call(prefix)
+    return sum(len(call.findall(line)) for line in lines)
 
 
 def _arguments(text: str, start: int) -> tuple[list[str], int]:
@@ -94,14 +98,18 @@ def _arguments(text: str, start: int) -> tuple[list[str], int]:
 
 def call_by_shift(line: str, prefix: str, used: set[tuple[str, int]]) -> str:
     """``line`` with each product call PREFIX_op(a, [b,] s[, ctx]) made PREFIX_op_s(a, [b,]
-    [ctx]), the (op, s) pairs added to ``used``."""
-    call = re.compile(rf"\b{prefix}_({'|'.join(PRODUCTS)})\(")
+    [ctx]), the (op, s) pairs added to ``used``.  The emitter writes s as a decimal literal;
+    anything else is refused."""
+    call = _product_call(prefix)
     out, pos = [], 0
     while found := call.search(line, pos):
         op = found.group(1)
         arguments, end = _arguments(line, found.end())
         arguments = [call_by_shift(a, prefix, used) for a in arguments]
         k = len(arguments) - (2 if op.endswith("_sat") else 1)
+        if len(arguments) != PRODUCTS[op] or not re.fullmatch(r"[0-9]+", arguments[k]):
+            raise ValueError(f"{prefix}_{op} wants {PRODUCTS[op]} arguments with a literal "
+                             f"shift: {line[found.start():end]!r}")  # fmt: skip
         shift = int(arguments.pop(k))
         used.add((op, shift))
         out.append(f"{line[pos:found.start()]}{prefix}_{op}_{shift}({', '.join(arguments)})")
@@ -113,13 +121,13 @@ def render_library(prefix: str, products: int = 0,
                    by_shift: Sequence[tuple[str, int]] = ()) -> str:  # fmt: skip
     """The fixed-point library of one controller; ``products``: its step's product sites
     (inlined where their number is in PRODUCT_SITES_INLINED); ``by_shift``: the (product,
-    shift) functions a step with more calls (call_by_shift)."""
+    shift) functions, in order, a step with more calls (call_by_shift)."""
     from . import _environment
 
     half_inverse_gain = round(2**17 / (2 * cordic_gain()))  # 16 bits, scaled by 2^-17
     return _environment().get_template("fixlib.h.j2").render(
         inline_products=products in PRODUCT_SITES_INLINED or bool(by_shift),
-        product_sites=products, by_shift=sorted(by_shift),
+        product_sites=products, by_shift=by_shift,
         product_limit=PRODUCT_SITES_INLINED.stop - 1, p=prefix, version=__version__,
         sin_table=sin_table(), atan_table=atan_table(),
         pi_q29=round(math.pi * 2**29),

@@ -318,7 +318,7 @@ typedef char spidercrane4_dfl_fixed_modular_conversion_check[(int32_t)0xFFFFFFFF
  * are called as one function for each product and shift this step uses (38, at the
  * end of the products), into which the product is inlined with its shift a constant: more
  * than 128 sites inlined would take the step's flash (SpiderCrane's 100 KB instead of
- * 45 KB), and the same product called at every site costs 14-18 % more instructions a step. */
+ * 45 KB), and the same product called at every site costs 17-22 % more instructions a step. */
 #if defined(__GNUC__)
 #define SPIDERCRANE4_DFL_FIXED_PRODUCT __attribute__((always_inline, unused)) static inline
 #else
