@@ -102,14 +102,15 @@ def _extra(directory: Path) -> list[str]:
 
 
 def host_object(directory: Path) -> tuple[Path | None, str]:
-    """The controller's host object (gcc -O2 with the strict warnings), compiled once per
-    content of its directory and compiler: check_one's compilation, and the object whose
-    symbols tests/test_c_contract.py reads.  (None, gcc's output) where it does not compile.
+    """The controller's host object (gcc -O2 -fPIC with the strict warnings), compiled once
+    per content of its directory and compiler: check_one's compilation, the object whose
+    symbols tests/test_c_contract.py reads, and the one the cffi module links (sil.load).
+    (None, gcc's output) where it does not compile.
 
     The files are read once: hashed, then compiled from a copy of those bytes, so that a
     directory regenerated meanwhile cannot put another content's object under their key."""
     source = next(directory.glob("*.c"))
-    command = ["gcc", *WARNINGS, *_extra(directory), "-O2", "-c"]
+    command = ["gcc", *WARNINGS, *_extra(directory), "-O2", "-fPIC", "-c"]
     files = {p.name: p.read_bytes() for p in sorted(directory.iterdir()) if p.is_file()}
     digest = hashlib.sha256(compiler_identity("gcc") + b"\0" + "\0".join(command).encode())
     for name, content in files.items():

@@ -3,7 +3,11 @@
 ``load`` compiles a generated controller directory into a cffi extension
 module (API mode) under ``build/cffi``, named and cached by the hash of its
 sources and flags, so a regenerated controller is rebuilt and an unchanged
-one is not.  ``CStep`` makes it a drop-in for the CasADi controller step of
+one is not.  The module links the controller's host object that make check-c
+compiles once by content (``checkc.host_object``): a crane's fixed step is then
+compiled once a test run, not twice.  Where that strict build fails (a compiler
+that warns where ours does not), the module compiles the source itself.
+``CStep`` makes it a drop-in for the CasADi controller step of
 ``jetgen.sim.simulate``: same loop, same plant, only the controller differs.
 """
 
@@ -31,7 +35,7 @@ BUILD_ROOT = Path(os.environ.get("JETGEN_BUILD", "build")) / "cffi"
 CFLAGS = ["-std=c99", "-O2", "-g0"]
 
 
-def _module_name(directory: Path, prefix: str) -> tuple[str, str, str]:
+def _module_name(directory: Path, prefix: str, linked: str = "") -> tuple[str, str, str]:
     try:
         header = (directory / f"{prefix}.h").read_text()
         source = (directory / f"{prefix}.c").read_text()
@@ -43,7 +47,7 @@ def _module_name(directory: Path, prefix: str) -> tuple[str, str, str]:
             f"no generated controller in {directory} ({exc.strerror}); run jetgen generate"
         ) from None
     digest = hashlib.sha256(
-        "\0".join([header, source, cdef, *headers, " ".join(CFLAGS), sys.version]).encode()
+        "\0".join([header, source, cdef, *headers, " ".join(CFLAGS), sys.version, linked]).encode()
     ).hexdigest()[:16]
     return f"_jetgen_{prefix}_{digest}", cdef, str((directory / f"{prefix}.c").resolve())
 
@@ -52,8 +56,14 @@ def load(directory: Path | str, prefix: str):
     """The cffi module of the controller generated in ``directory`` (built once)."""
     import cffi
 
+    from .checkc import host_object
+
     directory = Path(directory)
-    name, cdef, source = _module_name(directory, prefix)
+    if not (directory / f"{prefix}.c").is_file():
+        _module_name(directory, prefix)  # says what is missing
+    obj, _ = host_object(directory)
+    # the object's name holds the hash of its sources, flags and compiler
+    name, cdef, source = _module_name(directory, prefix, obj.name if obj else "")
     target = BUILD_ROOT / name
     built = sorted(target.glob(f"{name}*.so")) if target.exists() else []
     if not built:
@@ -61,7 +71,8 @@ def load(directory: Path | str, prefix: str):
         staging = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=target.parent))
         ffi = cffi.FFI()
         ffi.cdef(cdef)
-        ffi.set_source(name, f'#include "{prefix}.h"', sources=[source],
+        ffi.set_source(name, f'#include "{prefix}.h"', sources=[] if obj else [source],
+                       extra_objects=[str(obj)] if obj else [],
                        include_dirs=[str(directory.resolve())], extra_compile_args=CFLAGS,
                        libraries=["m"])  # fmt: skip
         try:

@@ -80,6 +80,50 @@ def _c_robot(values=None):
     return run, CStep(run.controller, 0.01, "euler", run.values, "double")
 
 
+def test_the_cffi_module_links_check_c_s_object_and_compiles_the_source_where_that_fails(
+        tmp_path, monkeypatch):
+    """sil.load links the host object that make check-c compiles once by content, so a
+    controller is compiled once a run, not twice; a source the strict build refuses (an
+    unused function under -Werror) still loads, compiled by cffi itself, and steps alike."""
+    import shutil
+    import subprocess
+
+    from jetgen import checkc, sil
+
+    monkeypatch.setenv("JETGEN_BUILD", str(tmp_path / "build"))  # built here, not taken
+    monkeypatch.setattr(sil, "BUILD_ROOT", tmp_path / "build" / "cffi")
+    generated = Path(__file__).resolve().parents[1] / "generated" / "unicycle" / "jsc" / "double"
+    copy = tmp_path / "double"
+    shutil.copytree(generated, copy)
+    c = copy / "unicycle_jsc_double.c"
+    c.write_text(c.read_text() + "static int unicycle_jsc_double_unused(void) { return 0; }\n")
+    assert checkc.host_object(generated)[0] is not None and checkc.host_object(copy)[0] is None
+
+    def built(module):
+        objects = sorted(Path(module.__file__).parent.rglob("*.o"))
+        wrapper = [o for o in objects if o.stem == module.__name__]
+        symbols = subprocess.run(["nm", str(*wrapper)], capture_output=True, text=True).stdout
+        assert re.search(r"\bU unicycle_jsc_double_step\b", symbols)  # the wrapper calls it
+        return len(objects)
+
+    linked, compiled = (sil.load(d, "unicycle_jsc_double") for d in (generated, copy))
+    assert (built(linked), built(compiled)) == (1, 2)
+    _, robot = _c_robot()  # Table 4.1's parameters, as the closed loop sets them
+    values = bytes(robot.ffi.buffer(robot.params))
+    outputs = []
+    for module in (linked, compiled):
+        ffi, lib, p = module.ffi, module.lib, "unicycle_jsc_double"
+        params, state = ffi.new(f"{p}_params_t *"), ffi.new(f"{p}_state_t *")
+        meas, out = ffi.new(f"{p}_measurement_t *"), ffi.new(f"{p}_output_t *")
+        ffi.buffer(params)[:] = values
+        assert lib.unicycle_jsc_double_init(state, params) == 0
+        meas.x1, meas.x2, meas.x3 = -10.0, 10.0, 0.5
+        statuses = [lib.unicycle_jsc_double_step(state, params, meas, out) for _ in range(5)]
+        assert all(status < 0x100 for status in statuses) and out.u1 != 0.0  # no refusal
+        outputs.append((statuses, bytes(ffi.buffer(out)), bytes(ffi.buffer(state))))
+    assert outputs[0] == outputs[1]
+
+
 def test_c_step_refuses_a_nan_measurement_with_a_safe_output_and_unchanged_state():
     run, c = _c_robot()
     c.step(np.array([-10.0, 10.0, 0.0]), np.zeros(6))
