@@ -61,7 +61,10 @@ def load(directory: Path | str, prefix: str):
     directory = Path(directory)
     if not (directory / f"{prefix}.c").is_file():
         _module_name(directory, prefix)  # says what is missing
-    obj, _ = host_object(directory)
+    try:
+        obj, _ = host_object(directory)
+    except OSError:  # no gcc on PATH: cffi's compiler builds it all
+        obj = None
     # the object's name holds the hash of its sources, flags and compiler
     name, cdef, source = _module_name(directory, prefix, obj.name if obj else "")
     target = BUILD_ROOT / name
