@@ -35,6 +35,7 @@ import tempfile
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 from .buildcache import build_once, compiler_identity
 from .count import ARM_FLAGS
@@ -101,6 +102,28 @@ def _extra(directory: Path) -> list[str]:
     return ["-Wdouble-promotion"] if directory.name == "float" else []
 
 
+class HostBuild(NamedTuple):
+    """How a controller's host object is built: its path (named by the hash of the rest),
+    the bytes of its directory's files, and the gcc command."""
+
+    target: Path
+    files: dict[str, bytes]
+    command: list[str]
+
+
+def host_build(directory: Path, source: Path | None = None) -> HostBuild:
+    """The build of ``host_object``, without running it (OSError where gcc is missing)."""
+    source = source or next(directory.glob("*.c"))
+    command = ["gcc", *WARNINGS, *_extra(directory), "-O2", "-fPIC", "-c"]
+    files = {p.name: p.read_bytes() for p in sorted(directory.iterdir()) if p.is_file()}
+    digest = hashlib.sha256(compiler_identity("gcc") + b"\0" + "\0".join(command).encode())
+    for name, content in files.items():
+        digest.update(f"\0{name}\0{len(content)}\0".encode() + content)
+    objects = Path(os.environ.get("JETGEN_BUILD", "build")).resolve() / "objects"
+    obj = objects / f"{source.stem}-{digest.hexdigest()[:16]}.o"
+    return HostBuild(obj, files, [*command, source.name, "-o", obj.name])
+
+
 def host_object(directory: Path) -> tuple[Path | None, str]:
     """The controller's host object (gcc -O2 -fPIC with the strict warnings), compiled once
     per content of its directory and compiler: check_one's compilation, the object whose
@@ -109,15 +132,7 @@ def host_object(directory: Path) -> tuple[Path | None, str]:
 
     The files are read once: hashed, then compiled from a copy of those bytes, so that a
     directory regenerated meanwhile cannot put another content's object under their key."""
-    source = next(directory.glob("*.c"))
-    command = ["gcc", *WARNINGS, *_extra(directory), "-O2", "-fPIC", "-c"]
-    files = {p.name: p.read_bytes() for p in sorted(directory.iterdir()) if p.is_file()}
-    digest = hashlib.sha256(compiler_identity("gcc") + b"\0" + "\0".join(command).encode())
-    for name, content in files.items():
-        digest.update(f"\0{name}\0{len(content)}\0".encode() + content)
-    objects = Path(os.environ.get("JETGEN_BUILD", "build")).resolve() / "objects"
-    obj = objects / f"{source.stem}-{digest.hexdigest()[:16]}.o"
-    return build_once(obj, files, [*command, source.name, "-o", obj.name])
+    return build_once(*host_build(directory))
 
 
 def check_one(directory: Path, misra: bool = True) -> Result:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import os
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -29,7 +30,8 @@ from .errors import JetgenError
 from .status import C_BITS, names_raised
 
 BUILD_ROOT = Path(os.environ.get("JETGEN_BUILD", "build")) / "cffi"
-# After the interpreter's own flags, which cffi builds with: they include -g, and debug
+# After the interpreter's own flags, which cffi builds with the module's wrapper (and the
+# controller, where it does not link the host object): they include -g, and debug
 # information doubles the build of a crane's fixed step (SpiderCrane4 DFL 4.5 s -> 2.3 s)
 # for a module nothing debugs.
 CFLAGS = ["-std=c99", "-O2", "-g0"]
@@ -54,43 +56,61 @@ def _module_name(directory: Path, prefix: str, linked: str = "") -> tuple[str, s
 
 def load(directory: Path | str, prefix: str):
     """The cffi module of the controller generated in ``directory`` (built once)."""
-    import cffi
-
-    from .checkc import host_object
+    from .buildcache import build_once
+    from .checkc import host_build
 
     directory = Path(directory)
     if not (directory / f"{prefix}.c").is_file():
         _module_name(directory, prefix)  # says what is missing
     try:
-        obj, _ = host_object(directory)
+        host = host_build(directory, directory / f"{prefix}.c")
     except OSError:  # no gcc on PATH: cffi's compiler builds it all
-        obj = None
+        host = None
     # the object's name holds the hash of its sources, flags and compiler
-    name, cdef, source = _module_name(directory, prefix, obj.name if obj else "")
+    name, cdef, source = _module_name(directory, prefix, host.target.name if host else "")
     target = BUILD_ROOT / name
     built = sorted(target.glob(f"{name}*.so")) if target.exists() else []
     if not built:
+        obj = build_once(*host)[0] if host else None
         target.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=target.parent))
-        ffi = cffi.FFI()
-        ffi.cdef(cdef)
-        ffi.set_source(name, f'#include "{prefix}.h"', sources=[] if obj else [source],
-                       extra_objects=[str(obj)] if obj else [],
-                       include_dirs=[str(directory.resolve())], extra_compile_args=CFLAGS,
-                       libraries=["m"])  # fmt: skip
         try:
-            ffi.compile(tmpdir=str(staging), verbose=False)
-        except (cffi.VerificationError, OSError) as exc:
-            raise JetgenError(f"building the cffi module of {prefix} failed: {exc}") from None
+            _compile(name, cdef, prefix, directory, staging, obj=obj,
+                     source=None if obj else source)  # fmt: skip
+        except JetgenError:
+            if obj is None:
+                raise
+            # an object the interpreter's compiler cannot link: compile the source too
+            shutil.rmtree(staging)
+            staging.mkdir()
+            _compile(name, cdef, prefix, directory, staging, source=source)
         try:
             os.replace(staging, target)
         except OSError:  # built concurrently by another process: use theirs
-            pass
+            shutil.rmtree(staging, ignore_errors=True)
         built = sorted(target.glob(f"{name}*.so"))
     spec = importlib.util.spec_from_file_location(name, built[0])
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def _compile(name: str, cdef: str, prefix: str, directory: Path, staging: Path,
+             obj: Path | None = None, source: str | None = None) -> None:  # fmt: skip
+    """Build the module ``name`` in ``staging``: the wrapper, linked with ``obj`` or compiled
+    with ``source``."""
+    import cffi
+
+    ffi = cffi.FFI()
+    ffi.cdef(cdef)
+    ffi.set_source(name, f'#include "{prefix}.h"', sources=[source] if source else [],
+                   extra_objects=[str(obj)] if obj else [],
+                   include_dirs=[str(directory.resolve())], extra_compile_args=CFLAGS,
+                   libraries=["m"])  # fmt: skip
+    try:
+        ffi.compile(tmpdir=str(staging), verbose=False)
+    except (cffi.VerificationError, OSError) as exc:
+        raise JetgenError(f"building the cffi module of {prefix} failed: {exc}") from None
 
 
 def _init_refusal(status: int) -> str:

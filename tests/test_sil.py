@@ -84,7 +84,8 @@ def test_the_cffi_module_links_check_c_s_object_and_compiles_the_source_where_th
         tmp_path, monkeypatch):
     """sil.load links the host object that make check-c compiles once by content, so a
     controller is compiled once a run, not twice; a source the strict build refuses (an
-    unused function under -Werror) still loads, compiled by cffi itself, and steps alike."""
+    unused function under -Werror), or any without gcc, still loads, compiled by cffi itself,
+    and steps alike; a module once built is loaded without building anything."""
     import shutil
     import subprocess
 
@@ -108,10 +109,27 @@ def test_the_cffi_module_links_check_c_s_object_and_compiles_the_source_where_th
 
     linked, compiled = (sil.load(d, "unicycle_jsc_double") for d in (generated, copy))
     assert (built(linked), built(compiled)) == (1, 2)
+
+    def unbuilt(*args):
+        raise AssertionError(f"built again: {args[0]}")
+
+    # a module once built is taken as it is: no strict build run again, not even a failing one
+    with monkeypatch.context() as patched:
+        patched.setattr("jetgen.buildcache.build_once", unbuilt)
+        again = [sil.load(d, "unicycle_jsc_double").__name__ for d in (generated, copy)]
+    assert again == [linked.__name__, compiled.__name__]
+
+    def no_gcc(*args):
+        raise FileNotFoundError(2, "No such file or directory", "gcc")
+
+    monkeypatch.setattr(sil, "BUILD_ROOT", tmp_path / "build" / "cffi-without-gcc")
+    monkeypatch.setattr("jetgen.checkc.host_build", no_gcc)
+    without_gcc = sil.load(generated, "unicycle_jsc_double")
+    assert built(without_gcc) == 2
     _, robot = _c_robot()  # Table 4.1's parameters, as the closed loop sets them
     values = bytes(robot.ffi.buffer(robot.params))
     outputs = []
-    for module in (linked, compiled):
+    for module in (linked, compiled, without_gcc):
         ffi, lib, p = module.ffi, module.lib, "unicycle_jsc_double"
         params, state = ffi.new(f"{p}_params_t *"), ffi.new(f"{p}_state_t *")
         meas, out = ffi.new(f"{p}_measurement_t *"), ffi.new(f"{p}_output_t *")
@@ -121,7 +139,7 @@ def test_the_cffi_module_links_check_c_s_object_and_compiles_the_source_where_th
         statuses = [lib.unicycle_jsc_double_step(state, params, meas, out) for _ in range(5)]
         assert all(status < 0x100 for status in statuses) and out.u1 != 0.0  # no refusal
         outputs.append((statuses, bytes(ffi.buffer(out)), bytes(ffi.buffer(state))))
-    assert outputs[0] == outputs[1]
+    assert outputs[0] == outputs[1] == outputs[2]
 
 
 def test_c_step_refuses_a_nan_measurement_with_a_safe_output_and_unchanged_state():
