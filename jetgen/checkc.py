@@ -112,7 +112,10 @@ class HostBuild(NamedTuple):
 
 
 def host_build(directory: Path, source: Path | None = None) -> HostBuild:
-    """The build of ``host_object``, without running it (OSError where gcc is missing)."""
+    """The build of ``host_object``, without running it (OSError where gcc is missing).
+
+    The files are read once: hashed, then compiled from a copy of those bytes, so that a
+    directory regenerated meanwhile cannot put another content's object under their key."""
     source = source or next(directory.glob("*.c"))
     command = ["gcc", *WARNINGS, *_extra(directory), "-O2", "-fPIC", "-c"]
     files = {p.name: p.read_bytes() for p in sorted(directory.iterdir()) if p.is_file()}
@@ -128,10 +131,7 @@ def host_object(directory: Path) -> tuple[Path | None, str]:
     """The controller's host object (gcc -O2 -fPIC with the strict warnings), compiled once
     per content of its directory and compiler: check_one's compilation, the object whose
     symbols tests/test_c_contract.py reads, and the one the cffi module links (sil.load).
-    (None, gcc's output) where it does not compile.
-
-    The files are read once: hashed, then compiled from a copy of those bytes, so that a
-    directory regenerated meanwhile cannot put another content's object under their key."""
+    (None, gcc's output) where it does not compile."""
     return build_once(*host_build(directory))
 
 

@@ -60,11 +60,9 @@ def load(directory: Path | str, prefix: str):
     from .checkc import host_build
 
     directory = Path(directory)
-    if not (directory / f"{prefix}.c").is_file():
-        _module_name(directory, prefix)  # says what is missing
     try:
         host = host_build(directory, directory / f"{prefix}.c")
-    except OSError:  # no gcc on PATH: cffi's compiler builds it all
+    except OSError:  # no gcc on PATH: cffi's compiler builds it all (no directory: see below)
         host = None
     # the object's name holds the hash of its sources, flags and compiler
     name, cdef, source = _module_name(directory, prefix, host.target.name if host else "")

@@ -350,18 +350,11 @@ def render(model: ControllerC, contract: bool = True) -> dict[str, str]:
     measurement build for ``jetgen bench``, never written to generated/."""
     env = _environment()
     fixed = model.variant == "fixed"
-    by_shift: set[tuple[str, int]] = set()
     if fixed:
-        from .fixed import PRODUCT_SITES_INLINED, call_by_shift, product_sites
+        from .fixed import products_by_shift
 
-        sites = product_sites([*model.body.lines, *model.body.init_lines], model.prefix)
-        if sites >= PRODUCT_SITES_INLINED.stop:  # one function per product and shift
-            body = dataclasses.replace(
-                model.body,
-                lines=[call_by_shift(line, model.prefix, by_shift) for line in model.body.lines],
-                init_lines=[call_by_shift(line, model.prefix, by_shift)
-                            for line in model.body.init_lines])  # fmt: skip
-            model = dataclasses.replace(model, body=body)
+        body, sites, by_shift = products_by_shift(model.body, model.prefix)
+        model = dataclasses.replace(model, body=body)
     # the low byte is the controller's
     bits = {**C_BITS, **FIXED_BITS, **STAGE_BITS} if fixed else {**C_BITS, **STAGE_BITS}
     context = {"c": model, "status_bits": bits, "contract": contract}
@@ -374,7 +367,7 @@ def render(model: ControllerC, contract: bool = True) -> dict[str, str]:
     if fixed:
         from .fixed import render_library
 
-        files[f"{model.prefix}_fix.h"] = render_library(model.prefix, sites, sorted(by_shift))
+        files[f"{model.prefix}_fix.h"] = render_library(model.prefix, sites, by_shift)
     return files
 
 

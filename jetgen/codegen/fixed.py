@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 import re
 from collections.abc import Sequence
@@ -68,6 +70,7 @@ PRODUCT_SITES_INLINED = range(24, 129)
 PRODUCTS = {"mulr_sat": 4, "sqr_sat": 3, "mulr": 3, "sqr": 2}  # (a, [b,] s[, ctx]): arity
 
 
+@functools.cache
 def _product_call(prefix: str) -> re.Pattern:
     return re.compile(rf"\b{prefix}_({'|'.join(PRODUCTS)})\(")
 
@@ -115,6 +118,19 @@ def call_by_shift(line: str, prefix: str, used: set[tuple[str, int]]) -> str:
         out.append(f"{line[pos:found.start()]}{prefix}_{op}_{shift}({', '.join(arguments)})")
         pos = end
     return "".join(out) + line[pos:]
+
+
+def products_by_shift(body, prefix: str):
+    """The fixed step's ``body``, its product sites (step and init), and the (product, shift)
+    functions it calls, in order: past PRODUCT_SITES_INLINED each call made PREFIX_op_s
+    (call_by_shift), below it the body as it is and none."""
+    sites = product_sites([*body.lines, *body.init_lines], prefix)
+    used: set[tuple[str, int]] = set()
+    if sites >= PRODUCT_SITES_INLINED.stop:
+        body = dataclasses.replace(
+            body, lines=[call_by_shift(line, prefix, used) for line in body.lines],
+            init_lines=[call_by_shift(line, prefix, used) for line in body.init_lines])
+    return body, sites, sorted(used)
 
 
 def render_library(prefix: str, products: int = 0,
