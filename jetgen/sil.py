@@ -3,7 +3,7 @@
 ``load`` compiles a generated controller directory into a cffi extension
 module (API mode) under ``build/cffi``, named and cached by the hash of its
 sources and flags, so a regenerated controller is rebuilt and an unchanged
-one is not.  The module links the controller's host object that make check-c
+one is not; it is compiled from a copy of the bytes it was named by.  The module links the controller's host object that make check-c
 compiles once by content (``checkc.host_object``): a crane's fixed step is then
 compiled once a test run, not twice.  Where that strict build fails (a compiler
 that warns where ours does not), the module compiles the source itself.
@@ -37,21 +37,30 @@ BUILD_ROOT = Path(os.environ.get("JETGEN_BUILD", "build")) / "cffi"
 CFLAGS = ["-std=c99", "-O2", "-g0"]
 
 
-def _module_name(directory: Path, prefix: str, linked: str = "") -> tuple[str, str, str]:
-    try:
-        header = (directory / f"{prefix}.h").read_text()
-        source = (directory / f"{prefix}.c").read_text()
-        cdef = (directory / f"{prefix}.cdef").read_text()
-        # every header the source includes (the fixed variant's library is one of them)
-        headers = [h.read_text() for h in sorted(directory.glob(f"{prefix}*.h"))]
-    except OSError as exc:
-        raise JetgenError(
-            f"no generated controller in {directory} ({exc.strerror}); run jetgen generate"
-        ) from None
-    digest = hashlib.sha256(
-        "\0".join([header, source, cdef, *headers, " ".join(CFLAGS), sys.version, linked]).encode()
-    ).hexdigest()[:16]
-    return f"_jetgen_{prefix}_{digest}", cdef, str((directory / f"{prefix}.c").resolve())
+def _snapshot(directory: Path, prefix: str, read: dict[str, bytes] | None = None):
+    """The bytes of the controller's generated files, read once (or taken from ``read``, the
+    files its host object was compiled from): the module is keyed by them and compiled from
+    a copy of them, so a directory regenerated meanwhile cannot put another content's module
+    under their key."""
+    if read is None:
+        read = {p.name: p.read_bytes() for p in sorted(directory.glob(f"{prefix}*"))
+                if p.is_file()}  # fmt: skip
+    files = {name: content for name, content in read.items() if name.startswith(prefix)}
+    missing = [f"{prefix}{suffix}" for suffix in (".h", ".c", ".cdef")
+               if f"{prefix}{suffix}" not in files]  # fmt: skip
+    if missing:
+        raise JetgenError(f"no generated controller in {directory} (no {missing[0]}); "
+                          "run jetgen generate")  # fmt: skip
+    return files
+
+
+def _module_name(files: dict[str, bytes], prefix: str, linked: str = "") -> str:
+    """The module's name: the hash of the files it is compiled from (every header the source
+    includes among them), the flags, the interpreter and the object it links."""
+    digest = hashlib.sha256("\0".join([" ".join(CFLAGS), sys.version, linked]).encode())
+    for name, content in files.items():
+        digest.update(f"\0{name}\0{len(content)}\0".encode() + content)
+    return f"_jetgen_{prefix}_{digest.hexdigest()[:16]}"
 
 
 def load(directory: Path | str, prefix: str):
@@ -64,8 +73,10 @@ def load(directory: Path | str, prefix: str):
         host = host_build(directory, directory / f"{prefix}.c")
     except OSError:  # no gcc on PATH: cffi's compiler builds it all (no directory: see below)
         host = None
+    # the bytes the object is compiled from, where there is one: module and object agree
+    files = _snapshot(directory, prefix, host.files if host else None)
     # the object's name holds the hash of its sources, flags and compiler
-    name, cdef, source = _module_name(directory, prefix, host.target.name if host else "")
+    name = _module_name(files, prefix, host.target.name if host else "")
     target = BUILD_ROOT / name
     built = sorted(target.glob(f"{name}*.so")) if target.exists() else []
     if not built:
@@ -73,15 +84,14 @@ def load(directory: Path | str, prefix: str):
         target.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=target.parent))
         try:
-            _compile(name, cdef, prefix, directory, staging, obj=obj,
-                     source=None if obj else source)  # fmt: skip
+            _compile(name, files, prefix, staging, obj=obj)
         except JetgenError:
             if obj is None:
                 raise
             # an object the interpreter's compiler cannot link: compile the source too
             shutil.rmtree(staging)
             staging.mkdir()
-            _compile(name, cdef, prefix, directory, staging, source=source)
+            _compile(name, files, prefix, staging)
         try:
             os.replace(staging, target)
         except OSError:  # built concurrently by another process: use theirs
@@ -93,17 +103,22 @@ def load(directory: Path | str, prefix: str):
     return module
 
 
-def _compile(name: str, cdef: str, prefix: str, directory: Path, staging: Path,
-             obj: Path | None = None, source: str | None = None) -> None:  # fmt: skip
-    """Build the module ``name`` in ``staging``: the wrapper, linked with ``obj`` or compiled
-    with ``source``."""
+def _compile(name: str, files: dict[str, bytes], prefix: str, staging: Path,
+             obj: Path | None = None) -> None:  # fmt: skip
+    """Build the module ``name`` in ``staging`` from the copy of ``files`` written there:
+    the wrapper, linked with ``obj``, or compiled with the controller's source."""
     import cffi
 
+    sources = staging / "src"
+    sources.mkdir()
+    for file, content in files.items():
+        (sources / file).write_bytes(content)
     ffi = cffi.FFI()
-    ffi.cdef(cdef)
-    ffi.set_source(name, f'#include "{prefix}.h"', sources=[source] if source else [],
+    ffi.cdef(files[f"{prefix}.cdef"].decode())
+    ffi.set_source(name, f'#include "{prefix}.h"',
+                   sources=[] if obj else [str(sources / f"{prefix}.c")],
                    extra_objects=[str(obj)] if obj else [],
-                   include_dirs=[str(directory.resolve())], extra_compile_args=CFLAGS,
+                   include_dirs=[str(sources.resolve())], extra_compile_args=CFLAGS,
                    libraries=["m"])  # fmt: skip
     try:
         ffi.compile(tmpdir=str(staging), verbose=False)

@@ -142,6 +142,49 @@ def test_the_cffi_module_links_check_c_s_object_and_compiles_the_source_where_th
     assert outputs[0] == outputs[1] == outputs[2]
 
 
+def test_a_directory_regenerated_while_its_module_builds_cannot_change_what_is_built(
+        tmp_path, monkeypatch):
+    """The module is compiled from the bytes its name was hashed from and its object was
+    compiled from: a header rewritten after they were read, as a regeneration would, changes
+    neither the module built under that name nor how it steps."""
+    import shutil
+
+    from jetgen import checkc, sil
+
+    monkeypatch.setenv("JETGEN_BUILD", str(tmp_path / "build"))
+    monkeypatch.setattr(sil, "BUILD_ROOT", tmp_path / "build" / "cffi")
+    generated = Path(__file__).resolve().parents[1] / "generated" / "unicycle" / "jsc" / "double"
+    copy = tmp_path / "double"
+    shutil.copytree(generated, copy)
+    header = copy / "unicycle_jsc_double.h"
+    host_build = checkc.host_build
+
+    def regenerated_meanwhile(*args, **kwargs):
+        planned = host_build(*args, **kwargs)  # the files read, hashed and to be compiled
+        header.write_text("#error regenerated after the module was named\n")
+        return planned
+
+    with monkeypatch.context() as patched:
+        patched.setattr(checkc, "host_build", regenerated_meanwhile)
+        racing = sil.load(copy, "unicycle_jsc_double")
+    monkeypatch.setattr(sil, "BUILD_ROOT", tmp_path / "build" / "cffi-plain")
+    plain = sil.load(generated, "unicycle_jsc_double")
+    assert racing.__name__ == plain.__name__  # named by the bytes it was built from
+    _, robot = _c_robot()
+    values = bytes(robot.ffi.buffer(robot.params))
+    outputs = []
+    for module in (racing, plain):
+        ffi, lib, p = module.ffi, module.lib, "unicycle_jsc_double"
+        params, state = ffi.new(f"{p}_params_t *"), ffi.new(f"{p}_state_t *")
+        meas, out = ffi.new(f"{p}_measurement_t *"), ffi.new(f"{p}_output_t *")
+        ffi.buffer(params)[:] = values
+        assert lib.unicycle_jsc_double_init(state, params) == 0
+        meas.x1, meas.x2, meas.x3 = -10.0, 10.0, 0.5
+        statuses = [lib.unicycle_jsc_double_step(state, params, meas, out) for _ in range(3)]
+        outputs.append((statuses, bytes(ffi.buffer(out)), bytes(ffi.buffer(state))))
+    assert outputs[0] == outputs[1] and outputs[0][1] != bytes(len(outputs[0][1]))
+
+
 def test_c_step_refuses_a_nan_measurement_with_a_safe_output_and_unchanged_state():
     run, c = _c_robot()
     c.step(np.array([-10.0, 10.0, 0.0]), np.zeros(6))
