@@ -179,6 +179,9 @@ def _build_parser() -> argparse.ArgumentParser:
                        help="every system x controller x variant x scenario meant for it")
     p_sil.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                        help="a build-time option the C was generated with, e.g. t2=ff")
+    p_sil.add_argument("--duration", type=_seconds,
+                       help=f"seconds (default: each scenario's); at most {MAX_SAMPLES:.0e} "
+                            "periods")
 
     p_cnt = sub.add_parser("count", help="exact instructions per step on the emulated Cortex-M0",
                            parents=[build, where])
@@ -491,7 +494,8 @@ def _cmd_sil(args) -> int:
     failed = 0
     for k, (name, controller, scenario, variant) in enumerate(runs, 1):
         run = prepare(systems.get(name), controller, scenario, options)
-        result, csv_path = compare_sil(run, variant, out=args.out, root=args.root)
+        result, csv_path = compare_sil(run, variant, out=args.out, root=args.root,
+                                       duration=args.duration)  # fmt: skip
         worst = max((d for d in result.deviations if d.tolerance is not None),
                     key=lambda d: d.largest / d.tolerance)  # fmt: skip
         verdict = "ok" if result.ok else "OUTSIDE TOLERANCE"

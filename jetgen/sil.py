@@ -3,10 +3,11 @@
 ``load`` compiles a generated controller directory into a cffi extension
 module (API mode) under ``build/cffi``, named and cached by the hash of its
 sources and flags, so a regenerated controller is rebuilt and an unchanged
-one is not; it is compiled from a copy of the bytes it was named by.  The module links the controller's host object that make check-c
-compiles once by content (``checkc.host_object``): a crane's fixed step is then
-compiled once a test run, not twice.  Where that strict build fails (a compiler
-that warns where ours does not), the module compiles the source itself.
+one is not; it is compiled from a copy of the bytes it was named by.  The
+module links the controller's host object that make check-c compiles once by
+content (``checkc.host_object``): a crane's fixed step is then compiled once a
+test run, not twice.  Where that strict build fails (a compiler that warns
+where ours does not), the module compiles the source itself.
 ``CStep`` makes it a drop-in for the CasADi controller step of
 ``jetgen.sim.simulate``: same loop, same plant, only the controller differs.
 """
@@ -262,9 +263,11 @@ def _c_double(value: float) -> str:
 
 def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
                 substeps: int | None = None, options: dict[str, str] | None = None,
-                ranges: dict | None = None) -> tuple[dict[str, str], str]:  # fmt: skip
-    """The SIL program's main.c and its file name, for one scenario (``ranges``: the
-    ``--range`` overrides the C was generated with, which its fields' formats follow)."""
+                ranges: dict | None = None,
+                duration: float | None = None) -> tuple[dict[str, str], str]:  # fmt: skip
+    """The SIL program's main.c and its file name, for one scenario, over its duration or
+    ``duration`` seconds (``ranges``: the ``--range`` overrides the C was generated with,
+    which its fields' formats follow)."""
     from . import systems
     from .codegen import _environment, describe
     from .codegen.emit import DOUBLE, emit_body
@@ -298,7 +301,7 @@ def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
     xp0 = list(run.plant.initial_state(values))
     mp0 = run.plant.initial_memory(xp0, values)
     columns = ["t", *written_columns(system, run.plant, run.controller)]
-    steps = int(round(run.scenario.duration / system.period))
+    steps = int(round((duration or run.scenario.duration) / system.period))
     context = {
         "c": model, "status_bits": {}, "plant": run.plant.name, "scenario": scenario,
         "scenario_id": identifier(scenario), "substeps": substeps, "functions": functions,
@@ -316,7 +319,8 @@ def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
 def build_sil(system_name: str, controller: str, variant: str, scenario: str,
               out: Path | str | None = None, generated: Path | str | None = None,
               cc: str = "cc", root: Path | str | None = None,
-              options: dict[str, str] | None = None) -> Path:  # fmt: skip
+              options: dict[str, str] | None = None,
+              duration: float | None = None) -> Path:  # fmt: skip
     """Write and compile the SIL program into ``out`` (build/sil/...); return the binary."""
     import subprocess
 
@@ -329,7 +333,8 @@ def build_sil(system_name: str, controller: str, variant: str, scenario: str,
     check_current(gen, ctrl, variant, root)
     files, prefix = sil_sources(system_name, controller, variant, scenario, options=options,
                                 ranges=built_ranges(gen, prefix_of(ctrl.system, controller,
-                                                                   variant)))  # fmt: skip
+                                                                   variant)),
+                                duration=duration)  # fmt: skip
     write_directory(out, files)
     main = out / next(iter(files))
     binary = out / main.stem

@@ -361,11 +361,29 @@ def test_a_scenario_missing_a_required_parameter_exits_2(capsys):
         (["sil", "linear2", "--scenario", "x"], "no scenario 'x'"),
         (["sil", "linear2", "--variant", "quad"], "invalid choice"),
         (["sil"], "needs a SYSTEM or --all"),
+        (["sil", "linear2", "--duration", "0"], "--duration: must be positive"),
+        (["sil", "linear2", "--duration", "1e10"], "1e+12 samples; at most 1e+07"),
     ],
 )
 def test_bad_compare_and_sil_input_exits_2_with_one_line(capsys, args, fragment):
     code, _, err = run_cli(capsys, *args)
     assert code == 2 and err.count("\n") == 1 and fragment in err
+
+
+def test_sil_runs_the_c_program_for_a_duration_of_its_own(tmp_path, capsys):
+    """jetgen sil --duration: the SIL program (C controller and C plant) runs that long,
+    here three times the scenario in fixed point, and is checked against Python as long;
+    a duration refused leaves no program behind."""
+    out = tmp_path / "sil"
+    code, stdout, _ = run_cli(capsys, "sil", "linear2", "--variant", "fixed", "--duration",
+                              "30", "--out", str(out))  # fmt: skip
+    assert code == 0 and " ok" in stdout
+    with open(next(out.glob("*.csv"))) as handle:
+        rows = list(csv.reader(handle))
+    assert len(rows) == 1 + 3001 and float(rows[-1][0]) == pytest.approx(30.0)
+    refused = tmp_path / "refused"
+    code, _, err = run_cli(capsys, "sil", "linear2", "--duration", "1e10", "--out", str(refused))
+    assert code == 2 and "at most 1e+07" in err and not refused.exists()
 
 
 def _report_rows(capsys, *args):
