@@ -138,12 +138,11 @@ def compare_sil(run: Run, variant: str, out=None, directory=None, root=None,
                 duration: float | None = None) -> tuple[Comparison, Path]:  # fmt: skip
     """The SIL program (C controller, C plant) against the Python closed loop, over the
     scenario or ``duration`` seconds."""
-    # the Python loop first: it refuses a duration beyond its bounds before anything is built
-    python = _python_loop(run, duration, period=run.system.period, noise=False)  # the C plant: none
     binary = build_sil(run.system.name, run.controller.name, variant, run.scenario.name,
                        out=out, generated=directory, root=root,
                        options=run.options, duration=duration)  # fmt: skip
     names, data, csv_path = run_sil(binary)
+    python = _python_loop(run, duration, period=run.system.period, noise=False)  # the C plant: none
     written = [n for n in python.names if n not in python.derived]
     if names != written or data.shape[0] != len(python.t):
         raise JetgenError(

@@ -44,8 +44,12 @@ def _snapshot(directory: Path, prefix: str, read: dict[str, bytes] | None = None
     a copy of them, so a directory regenerated meanwhile cannot put another content's module
     under their key."""
     if read is None:
-        read = {p.name: p.read_bytes() for p in sorted(directory.glob(f"{prefix}*"))
-                if p.is_file()}  # fmt: skip
+        try:
+            read = {p.name: p.read_bytes() for p in sorted(directory.glob(f"{prefix}*"))
+                    if p.is_file()}  # fmt: skip
+        except OSError as exc:
+            raise JetgenError(f"cannot read the generated controller in {directory} "
+                              f"({exc.strerror}: {exc.filename})") from None  # fmt: skip
     files = {name: content for name, content in read.items() if name.startswith(prefix)}
     missing = [f"{prefix}{suffix}" for suffix in (".h", ".c", ".cdef")
                if f"{prefix}{suffix}" not in files]  # fmt: skip
@@ -271,10 +275,12 @@ def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
     from . import systems
     from .codegen import _environment, describe
     from .codegen.emit import DOUBLE, emit_body
-    from .sim import ClosedLoop, prepare, written_columns
+    from .sim import ClosedLoop, check_run_length, prepare, written_columns
 
     system = systems.get(system_name)
     run = prepare(system, controller, scenario, options)
+    duration = duration or run.scenario.duration
+    check_run_length(duration, system.period)  # before a program of that many steps is made
     model = describe(system, controller, variant, run.options, ranges)
     loop = ClosedLoop(system, run.controller, run.scenario, run.plant)
     substeps = substeps or run.plant.substeps
@@ -301,7 +307,7 @@ def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
     xp0 = list(run.plant.initial_state(values))
     mp0 = run.plant.initial_memory(xp0, values)
     columns = ["t", *written_columns(system, run.plant, run.controller)]
-    steps = int(round((duration or run.scenario.duration) / system.period))
+    steps = int(round(duration / system.period))
     context = {
         "c": model, "status_bits": {}, "plant": run.plant.name, "scenario": scenario,
         "scenario_id": identifier(scenario), "substeps": substeps, "functions": functions,
@@ -321,13 +327,15 @@ def build_sil(system_name: str, controller: str, variant: str, scenario: str,
               cc: str = "cc", root: Path | str | None = None,
               options: dict[str, str] | None = None,
               duration: float | None = None) -> Path:  # fmt: skip
-    """Write and compile the SIL program into ``out`` (build/sil/...); return the binary."""
+    """Write and compile the SIL program into ``out`` (build/sil/.../SCENARIO, or
+    SCENARIO-<duration>s for a duration of its own); return the binary."""
     import subprocess
 
     from . import systems
     from .codegen import built_ranges, write_directory
 
-    out = Path(out or Path("build") / "sil" / system_name / controller / variant / scenario)
+    run_name = scenario if duration is None else f"{scenario}-{duration:g}s"
+    out = Path(out or Path("build") / "sil" / system_name / controller / variant / run_name)
     gen = Path(generated or default_out(system_name, controller, variant, root))
     ctrl = systems.get(system_name).build_controller(controller, options)
     check_current(gen, ctrl, variant, root)

@@ -42,6 +42,23 @@ Disturbance = Callable[[float, np.ndarray], np.ndarray]
 MAX_SAMPLES = 10**7
 
 
+def check_run_length(duration: float, period: float | None, dt_out: float | None = None):
+    """Refuse a run that is not positive and finite, shorter than its period, or of more
+    than MAX_SAMPLES samples (periods, or output points dt_out apart, 0.01 s by default)."""
+    if not (duration > 0 and math.isfinite(duration)):
+        raise JetgenError(f"duration must be positive and finite, got {duration:g} s")
+    if period is not None:
+        if not (period > 0 and math.isfinite(period)):
+            raise JetgenError(f"--period must be positive and finite, got {period:g} s")
+        if period > duration:
+            raise JetgenError(f"the period {period:g} s is longer than the run ({duration:g} s)")
+    samples = duration / (period if period is not None else (dt_out or 0.01))
+    if samples > MAX_SAMPLES:
+        raise JetgenError(f"{duration:g} s at {duration / samples:g} s a sample is {samples:.3g} "
+                          f"samples; at most {MAX_SAMPLES:.0e} (a longer period or a shorter "
+                          "duration)")  # fmt: skip
+
+
 @dataclass
 class Trajectory:
     """Sampled signals of one closed-loop run, column names as in DESIGN.md."""
@@ -399,18 +416,7 @@ def simulate(
     The work is bounded: at most MAX_SAMPLES samples, and ``max_wall`` seconds of wall time
     (None: no limit), else JetgenError.
     """
-    if not (duration > 0 and math.isfinite(duration)):
-        raise JetgenError(f"duration must be positive and finite, got {duration:g} s")
-    if period is not None:
-        if not (period > 0 and math.isfinite(period)):
-            raise JetgenError(f"--period must be positive and finite, got {period:g} s")
-        if period > duration:
-            raise JetgenError(f"the period {period:g} s is longer than the run ({duration:g} s)")
-    samples = duration / (period if period is not None else (dt_out or 0.01))
-    if samples > MAX_SAMPLES:
-        raise JetgenError(f"{duration:g} s at {duration / samples:g} s a sample is {samples:.3g} "
-                          f"samples; at most {MAX_SAMPLES:.0e} (a longer period or a shorter "
-                          "duration)")  # fmt: skip
+    check_run_length(duration, period, dt_out)
     deadline = None if max_wall is None else time.monotonic() + max_wall
 
     def in_time(t):

@@ -12,6 +12,8 @@ import pytest
 
 from jetgen import systems
 from jetgen.cli import main
+from jetgen.errors import JetgenError
+from jetgen.sil import sil_sources
 from jetgen.sim import prepare
 
 BIN = Path(sys.executable).parent
@@ -381,6 +383,9 @@ def test_sil_runs_the_c_program_for_a_duration_of_its_own(tmp_path, capsys):
     with open(next(out.glob("*.csv"))) as handle:
         rows = list(csv.reader(handle))
     assert len(rows) == 1 + 3001 and float(rows[-1][0]) == pytest.approx(30.0)
+    # the program itself is bounded, whoever asks for it: not one of 10^12 steps is written
+    with pytest.raises(JetgenError, match="at most 1e"):
+        sil_sources("linear2", "jsc", "fixed", "nominal", duration=1e10)
     refused = tmp_path / "refused"
     code, _, err = run_cli(capsys, "sil", "linear2", "--duration", "1e10", "--out", str(refused))
     assert code == 2 and "at most 1e+07" in err and not refused.exists()
