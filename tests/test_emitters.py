@@ -365,34 +365,6 @@ def test_the_fixed_emitter_is_within_its_documented_error_where_the_ranges_hold_
                 assert verdict != "flagged", (kind, str(expr), list(point), got, exact, bound)
 
 
-def test_a_value_too_small_for_q30_keeps_its_significant_bits(tmp_path, monkeypatch):
-    """(a b)^2 10^7 with a, b up to 0.01 (a flow in m^3/s squared, brought back by a large
-    factor, as in a two-tank model): (a b)^2 is at most 10^-8, 10 units of Q30.  Held in a
-    finer format it keeps its bits and the result is within 1e-6 of CasADi's (7e-8 on these
-    points; in Q30 2.2e-3, for results up to 0.014).  (That a value Q30 holds with 16 bits
-    or more keeps its format, the committed tree shows: 49 of its 51 controllers did not
-    change, test_codegen's regeneration.)"""
-    from jetgen.codegen import fixemit
-
-    expr = (_A * _B) ** 2 * 1e7 + _A
-    ranges = [0.01, 0.01, 0.75]
-    rng = np.random.default_rng(3)
-    recording = _points(rng, ranges, 48)
-    points = _points(rng, ranges, 64)
-
-    def worst(step):
-        errors = [abs(step(p)[0] - float(step.fun.call(step.groups(np.asarray(p)[:, None]))[0]))
-                  for p in step.quantized(points)]  # fmt: skip
-        return max(errors)
-
-    fine = FixedStep(expr, ranges, recording, tmp_path)
-    square = next(i for i, n in enumerate(fine.emitter.graph.nodes) if n.op == ca.OP_SQ)
-    assert fine.emitter.f[square] > fixemit.MAX_FRAC
-    assert worst(fine) < 1e-6
-    monkeypatch.setattr(fixemit, "SMALL_FRAC", fixemit.MAX_FRAC)  # as before: Q30 at most
-    assert worst(FixedStep(expr, ranges, recording, tmp_path)) > 1e-4
-
-
 def test_divisions_by_one_divisor_share_its_reciprocal_within_the_documented_error(tmp_path):
     """a / d, b / d and c / d with d = 20 + a b: one quotient loop (the reciprocal, to 26 bits)
     and three products, each result within its documented error where the recording holds,

@@ -38,14 +38,7 @@ from .emit import op_name
 from .fixir import ALWAYS, ANGLE, BOOLEAN, MAGNITUDE, POLAR, PRIVATE_NAMES, SELECT
 
 HEADROOM = 4.0  # two bits of margin above the largest magnitude seen
-MAX_FRAC = 30  # the finest format of a field, and of a value that keeps SMALL_BITS in it
-# A value seen so small that Q30 holds fewer than SMALL_BITS of it (below 2^(SMALL_BITS - 30),
-# 6.1e-5: a flow in m^3/s squared, a product of two small gains) may take a format up to
-# SMALL_FRAC instead: in Q30 a level of 4e-8 is 43 units, and the tanks of a user's trial
-# multiplied it by 2e7 (their fixed build 2.5 cm off; 8e-6 m with it).  A value seen only below
-# 2^-MAX_FRAC is still taken as unexcited (round-off) and sized by its proven range.
-SMALL_BITS = 16
-SMALL_FRAC = 46
+MAX_FRAC = 30
 # The format of a field that holds an angle as a binary angle: round(x 2^32 / (2 pi)) modulo
 # 2^32, read as int32 (one turn has 32 fraction bits).  Wrapping is free, so the field
 # never saturates however far the angle winds.
@@ -122,13 +115,12 @@ def observed_ranges(fun: ca.Function,
     return largest, smallest
 
 
-def frac_for(magnitude: float, width: int = 32, finest: int = MAX_FRAC) -> int:
-    """The largest fraction f <= finest such that magnitude * HEADROOM fits in a signed
-    width-bit Q-f."""
+def frac_for(magnitude: float, width: int = 32) -> int:
+    """The largest fraction f such that magnitude * HEADROOM fits in a signed width-bit Q-f."""
     if magnitude <= 0:
-        return finest
+        return MAX_FRAC
     bits = math.ceil(math.log2(magnitude * HEADROOM))  # integer bits needed
-    return max(0, min(finest, width - 1 - bits))
+    return max(0, min(MAX_FRAC, width - 1 - bits))
 
 
 def exact_in(values: np.ndarray, f: int) -> bool:
@@ -690,11 +682,11 @@ def _domain(helper: str, s: int, lo: int, hi: int) -> int:
     return s
 
 
-def frac_for_bound(magnitude: float, bits: int = 31, finest: int = MAX_FRAC) -> int:
-    """The largest f <= finest with magnitude * 2^f + SLACK < 2^bits (at least 0)."""
+def frac_for_bound(magnitude: float, bits: int = 31) -> int:
+    """The largest f <= MAX_FRAC with magnitude * 2^f + SLACK < 2^bits (at least 0)."""
     if magnitude <= 0:
-        return finest
-    f = finest
+        return MAX_FRAC
+    f = MAX_FRAC
     while f > 0 and magnitude * 2.0**f + SLACK > 2.0**bits - 1:
         f -= 1
     return f
@@ -841,19 +833,17 @@ class ProvenEmitter:
             bits = RECIP_BITS
         while bits < 31 and self.observed[node.k] * HEADROOM > 2.0**bits - 1 - SLACK:
             bits += 1  # a quotient seen beyond 2^bits / HEADROOM keeps its integer bits (Q0)
-        seen = m if node.op == ca.OP_CONST else max(self.observed[node.k], self.least_nonzero(i))
-        finest = SMALL_FRAC if 0 < seen * 2.0**MAX_FRAC < 2.0**SMALL_BITS else MAX_FRAC
-        proven = frac_for_bound(m, bits, finest)
+        proven = frac_for_bound(m, bits)
         if node.op == ca.OP_CONST:
             f = proven
         else:
-            # A value seen only below one unit of Q30 (0, or double round-off: a term the
-            # scenarios never excite) has no magnitude to size it from; in integer code it is
-            # the round-off of its operands, which the finest format would flag as
+            seen = max(self.observed[node.k], self.least_nonzero(i))
+            # A value seen only below one unit of the finest format (0, or double round-off:
+            # a term the scenarios never excite) has no magnitude to size it from; in integer
+            # code it is the round-off of its operands, which the finest format would flag as
             # saturation.  Its proven range sizes it.
             f = proven if seen * 2.0**MAX_FRAC < 1 else max(
-                proven, min(frac_for(seen, finest=finest),
-                            frac_for_bound(seen * HEADROOM, bits, finest)))  # fmt: skip
+                proven, min(frac_for(seen), frac_for_bound(seen * HEADROOM, bits)))
         if node.op == ca.OP_SQRT:
             # The digit-by-digit root computes at most 12 bits beyond its argument's half
             # format (root: 2 fo - fa <= 25): a finer format, as a root seen only at 0

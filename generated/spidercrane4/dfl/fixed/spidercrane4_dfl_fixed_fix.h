@@ -315,7 +315,7 @@ typedef char spidercrane4_dfl_fixed_modular_conversion_check[(int32_t)0xFFFFFFFF
 #endif
 
 /* The 32x32-bit products below (mulr, sqr, mulr_sat, sqr_sat), at 1042 sites in this step,
- * are called as one function for each product and shift this step uses (43, at the
+ * are called as one function for each product and shift this step uses (38, at the
  * end of the products), into which the product is inlined with its shift a constant: more
  * than 128 sites inlined would take the step's flash (SpiderCrane's 100 KB instead of
  * 45 KB), and the same product called at every site costs 17-22 % more instructions a step. */
@@ -689,18 +689,6 @@ SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_36(int32_t a
 {
     return spidercrane4_dfl_fixed_mulr(a, b, 36);
 }
-SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_14(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
-{
-    return spidercrane4_dfl_fixed_mulr_sat(a, b, 14, ctx);
-}
-SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_15(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
-{
-    return spidercrane4_dfl_fixed_mulr_sat(a, b, 15, ctx);
-}
-SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_16(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
-{
-    return spidercrane4_dfl_fixed_mulr_sat(a, b, 16, ctx);
-}
 SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_mulr_sat_18(int32_t a, int32_t b, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
 {
     return spidercrane4_dfl_fixed_mulr_sat(a, b, 18, ctx);
@@ -780,14 +768,6 @@ SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_34(int32_t a)
 SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_35(int32_t a)
 {
     return spidercrane4_dfl_fixed_sqr(a, 35);
-}
-SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_sat_14(int32_t a, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
-{
-    return spidercrane4_dfl_fixed_sqr_sat(a, 14, ctx);
-}
-SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_sat_15(int32_t a, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
-{
-    return spidercrane4_dfl_fixed_sqr_sat(a, 15, ctx);
 }
 SPIDERCRANE4_DFL_FIXED_OUTLINED int32_t spidercrane4_dfl_fixed_sqr_sat_18(int32_t a, spidercrane4_dfl_fixed_fix_ctx_t *ctx)
 {

@@ -1815,9 +1815,9 @@ int spidercrane4_jsc_fixed_step(spidercrane4_jsc_fixed_state_t *s, const spiderc
     v576 = spidercrane4_jsc_fixed_adds(v530, v575, &ctx);
     v577 = spidercrane4_jsc_fixed_mulr_sat_29(v576, v28, &ctx);
     v578 = spidercrane4_jsc_fixed_rnd(spidercrane4_jsc_fixed_adds(v499, v577, &ctx), 1);
-    v579 = spidercrane4_jsc_fixed_mulr_sat_17(v10, v301, &ctx);
-    v580 = spidercrane4_jsc_fixed_mulr_sat_17(v17, v521, &ctx);
-    v581 = spidercrane4_jsc_fixed_rnd(v579, 13) + spidercrane4_jsc_fixed_rnd(v580, 13);
+    v579 = spidercrane4_jsc_fixed_mulr_sat_30(v10, v301, &ctx);
+    v580 = spidercrane4_jsc_fixed_mulr_sat_30(v17, v521, &ctx);
+    v581 = spidercrane4_jsc_fixed_adds(v579, v580, &ctx);
     v582 = spidercrane4_jsc_fixed_mulr_sat_26(v124, v300, &ctx);
     v583 = spidercrane4_jsc_fixed_mulr_sat_30(v5, v582, &ctx);
     v584 = spidercrane4_jsc_fixed_adds(v581, v583, &ctx);

@@ -315,7 +315,7 @@ typedef char spidercrane4_jsc_fixed_modular_conversion_check[(int32_t)0xFFFFFFFF
 #endif
 
 /* The 32x32-bit products below (mulr, sqr, mulr_sat, sqr_sat), at 463 sites in this step,
- * are called as one function for each product and shift this step uses (28, at the
+ * are called as one function for each product and shift this step uses (27, at the
  * end of the products), into which the product is inlined with its shift a constant: more
  * than 128 sites inlined would take the step's flash (SpiderCrane's 100 KB instead of
  * 45 KB), and the same product called at every site costs 17-22 % more instructions a step. */
@@ -672,10 +672,6 @@ SPIDERCRANE4_JSC_FIXED_OUTLINED int32_t spidercrane4_jsc_fixed_mulr_31(int32_t a
 SPIDERCRANE4_JSC_FIXED_OUTLINED int32_t spidercrane4_jsc_fixed_mulr_33(int32_t a, int32_t b)
 {
     return spidercrane4_jsc_fixed_mulr(a, b, 33);
-}
-SPIDERCRANE4_JSC_FIXED_OUTLINED int32_t spidercrane4_jsc_fixed_mulr_sat_17(int32_t a, int32_t b, spidercrane4_jsc_fixed_fix_ctx_t *ctx)
-{
-    return spidercrane4_jsc_fixed_mulr_sat(a, b, 17, ctx);
 }
 SPIDERCRANE4_JSC_FIXED_OUTLINED int32_t spidercrane4_jsc_fixed_mulr_sat_22(int32_t a, int32_t b, spidercrane4_jsc_fixed_fix_ctx_t *ctx)
 {
