@@ -9,6 +9,7 @@ missing.
 from __future__ import annotations
 
 import functools
+import hashlib
 import shutil
 import subprocess
 import tempfile
@@ -23,6 +24,15 @@ def compiler_identity(name: str) -> bytes:
     found = subprocess.run([name, "--version"], capture_output=True, text=True)
     first = found.stdout.splitlines()[0] if found.stdout else ""
     return f"{shutil.which(name)}\0{first}".encode()
+
+
+def content_digest(head: bytes, files: Mapping[str, bytes]) -> str:
+    """The hex SHA-256 of ``head`` and of each file's name, length and bytes, in order: the
+    key of what is built from ``files``."""
+    digest = hashlib.sha256(head)
+    for name, content in files.items():
+        digest.update(f"\0{name}\0{len(content)}\0".encode() + content)
+    return digest.hexdigest()
 
 
 def build_once(target: Path, files: Mapping[str, bytes], command: Sequence[str]

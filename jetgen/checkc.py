@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
-import hashlib
 import os
 import re
 import shutil
@@ -37,7 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
-from .buildcache import build_once, compiler_identity
+from .buildcache import build_once, compiler_identity, content_digest
 from .count import ARM_FLAGS
 
 # The nRF51 of the PIL target has 16 KB of RAM; a controller step may take a quarter of it.
@@ -119,11 +118,10 @@ def host_build(directory: Path, source: Path | None = None) -> HostBuild:
     source = source or next(directory.glob("*.c"))
     command = ["gcc", *WARNINGS, *_extra(directory), "-O2", "-fPIC", "-c"]
     files = {p.name: p.read_bytes() for p in sorted(directory.iterdir()) if p.is_file()}
-    digest = hashlib.sha256(compiler_identity("gcc") + b"\0" + "\0".join(command).encode())
-    for name, content in files.items():
-        digest.update(f"\0{name}\0{len(content)}\0".encode() + content)
+    digest = content_digest(compiler_identity("gcc") + b"\0" + "\0".join(command).encode(),
+                            files)  # fmt: skip
     objects = Path(os.environ.get("JETGEN_BUILD", "build")).resolve() / "objects"
-    obj = objects / f"{source.stem}-{digest.hexdigest()[:16]}.o"
+    obj = objects / f"{source.stem}-{digest[:16]}.o"
     return HostBuild(obj, files, [*command, source.name, "-o", obj.name])
 
 

@@ -14,7 +14,6 @@ where ours does not), the module compiles the source itself.
 
 from __future__ import annotations
 
-import hashlib
 import importlib.util
 import os
 import shutil
@@ -24,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .buildcache import build_once, content_digest
 from .codegen import check_current, default_out, prefix_of
 from .codegen.fixemit import from_field, parameter_field, to_field
 from .controller import Controller, identifier
@@ -62,15 +62,12 @@ def _snapshot(directory: Path, prefix: str, read: dict[str, bytes] | None = None
 def _module_name(files: dict[str, bytes], prefix: str, linked: str = "") -> str:
     """The module's name: the hash of the files it is compiled from (every header the source
     includes among them), the flags, the interpreter and the object it links."""
-    digest = hashlib.sha256("\0".join([" ".join(CFLAGS), sys.version, linked]).encode())
-    for name, content in files.items():
-        digest.update(f"\0{name}\0{len(content)}\0".encode() + content)
-    return f"_jetgen_{prefix}_{digest.hexdigest()[:16]}"
+    head = "\0".join([" ".join(CFLAGS), sys.version, linked]).encode()
+    return f"_jetgen_{prefix}_{content_digest(head, files)[:16]}"
 
 
 def load(directory: Path | str, prefix: str):
     """The cffi module of the controller generated in ``directory`` (built once)."""
-    from .buildcache import build_once
     from .checkc import host_build
 
     directory = Path(directory)

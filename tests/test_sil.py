@@ -81,6 +81,21 @@ def _c_robot(values=None):
     return run, CStep(run.controller, 0.01, "euler", run.values, "double")
 
 
+def _robot_steps(module, steps: int):
+    """``steps`` steps of a cffi module of unicycle/jsc/double from init with Table 4.1's
+    parameters, at the measurement (-10, 10, 0.5): ((statuses, output bytes, state bytes),
+    u1), after asserting that init succeeds."""
+    _, robot = _c_robot()  # Table 4.1's parameters, as the closed loop sets them
+    ffi, lib, p = module.ffi, module.lib, "unicycle_jsc_double"
+    params, state = ffi.new(f"{p}_params_t *"), ffi.new(f"{p}_state_t *")
+    meas, out = ffi.new(f"{p}_measurement_t *"), ffi.new(f"{p}_output_t *")
+    ffi.buffer(params)[:] = bytes(robot.ffi.buffer(robot.params))
+    assert lib.unicycle_jsc_double_init(state, params) == 0
+    meas.x1, meas.x2, meas.x3 = -10.0, 10.0, 0.5
+    statuses = [lib.unicycle_jsc_double_step(state, params, meas, out) for _ in range(steps)]
+    return (statuses, bytes(ffi.buffer(out)), bytes(ffi.buffer(state))), out.u1
+
+
 def test_the_cffi_module_links_check_c_s_object_and_compiles_the_source_where_that_fails(
         tmp_path, monkeypatch):
     """sil.load links the host object that make check-c compiles once by content, so a
@@ -127,19 +142,11 @@ def test_the_cffi_module_links_check_c_s_object_and_compiles_the_source_where_th
     monkeypatch.setattr("jetgen.checkc.host_build", no_gcc)
     without_gcc = sil.load(generated, "unicycle_jsc_double")
     assert built(without_gcc) == 2
-    _, robot = _c_robot()  # Table 4.1's parameters, as the closed loop sets them
-    values = bytes(robot.ffi.buffer(robot.params))
     outputs = []
     for module in (linked, compiled, without_gcc):
-        ffi, lib, p = module.ffi, module.lib, "unicycle_jsc_double"
-        params, state = ffi.new(f"{p}_params_t *"), ffi.new(f"{p}_state_t *")
-        meas, out = ffi.new(f"{p}_measurement_t *"), ffi.new(f"{p}_output_t *")
-        ffi.buffer(params)[:] = values
-        assert lib.unicycle_jsc_double_init(state, params) == 0
-        meas.x1, meas.x2, meas.x3 = -10.0, 10.0, 0.5
-        statuses = [lib.unicycle_jsc_double_step(state, params, meas, out) for _ in range(5)]
-        assert all(status < 0x100 for status in statuses) and out.u1 != 0.0  # no refusal
-        outputs.append((statuses, bytes(ffi.buffer(out)), bytes(ffi.buffer(state))))
+        stepped, u1 = _robot_steps(module, 5)
+        assert all(status < 0x100 for status in stepped[0]) and u1 != 0.0  # no refusal
+        outputs.append(stepped)
     assert outputs[0] == outputs[1] == outputs[2]
 
 
@@ -174,18 +181,7 @@ def test_a_directory_regenerated_while_its_module_builds_cannot_change_what_is_b
     monkeypatch.setattr(sil, "BUILD_ROOT", tmp_path / "build" / "cffi-plain")
     plain = sil.load(generated, "unicycle_jsc_double")
     assert racing.__name__ == plain.__name__  # named by the bytes it was built from
-    _, robot = _c_robot()
-    values = bytes(robot.ffi.buffer(robot.params))
-    outputs = []
-    for module in (racing, plain):
-        ffi, lib, p = module.ffi, module.lib, "unicycle_jsc_double"
-        params, state = ffi.new(f"{p}_params_t *"), ffi.new(f"{p}_state_t *")
-        meas, out = ffi.new(f"{p}_measurement_t *"), ffi.new(f"{p}_output_t *")
-        ffi.buffer(params)[:] = values
-        assert lib.unicycle_jsc_double_init(state, params) == 0
-        meas.x1, meas.x2, meas.x3 = -10.0, 10.0, 0.5
-        statuses = [lib.unicycle_jsc_double_step(state, params, meas, out) for _ in range(3)]
-        outputs.append((statuses, bytes(ffi.buffer(out)), bytes(ffi.buffer(state))))
+    outputs = [_robot_steps(module, 3)[0] for module in (racing, plain)]
     assert outputs[0] == outputs[1] and outputs[0][1] != bytes(len(outputs[0][1]))
 
 
