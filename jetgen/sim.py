@@ -23,7 +23,6 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .controller import Controller
 from .errors import JetgenError
@@ -452,6 +451,9 @@ def simulate(
 
         def jac(t, X):
             return loop_jac(t, X, pc, pp, w_at(t, X[:nw]))
+
+        # imported here: only a continuous simulation pays for scipy.integrate's import
+        from scipy.integrate import solve_ivp
 
         sol = solve_ivp(
             rhs, (0.0, duration), np.concatenate([xp0, z0]), method="LSODA",

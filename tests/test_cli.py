@@ -300,6 +300,19 @@ def test_console_script_and_module_entry_point_agree():
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
 
 
+def test_the_command_line_starts_without_the_scipy_modules_only_some_runs_need():
+    """scipy.integrate (the continuous loop) and scipy.linalg (the Fouzy plant's LQR) made
+    `jetgen list` take 2.0-2.9 s instead of 0.8 s: they are imported where they are used, as
+    scipy.optimize is (analysis.py: the demo and the reproduction alone)."""
+    probe = ("import contextlib, io, sys\nfrom jetgen.cli import main\n"
+             "with contextlib.redirect_stdout(io.StringIO()):\n    code = main(['list'])\n"
+             "print(code, sorted(m for m in sys.modules if m.startswith(('scipy.integrate', "
+             "'scipy.linalg', 'scipy.optimize'))))")  # fmt: skip
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "0 []"
+
+
 def test_a_scenario_missing_a_required_parameter_exits_2(capsys):
     """A parameter without default (a model the user must size) must come from the scenario."""
     import casadi as ca

@@ -28,7 +28,6 @@ import math
 
 import casadi as ca
 import numpy as np
-from scipy.linalg import solve_continuous_are
 
 from ..params import Param
 from ..plant import Plant
@@ -95,6 +94,9 @@ def lqr_gain(q: dict[str, float]) -> np.ndarray:
     B = np.vstack([B2, np.zeros((2, 2))])
     Q = np.diag([1e3, 1e2, 3e4, 3e3])  # weights: speed errors and their integrals
     R = np.eye(2)  # per volt squared
+    # imported here: only a run with the Fouzy plant pays for scipy.linalg's import
+    from scipy.linalg import solve_continuous_are
+
     P = solve_continuous_are(A, B, Q, R)
     return np.linalg.solve(R, B.T @ P)
 
