@@ -498,6 +498,10 @@ def simulate(
         if shadow is not None:
             Z_sh, U_sh, S_sh = np.zeros((rows, nz)), np.zeros_like(U_arr), np.zeros(rows)
         xp, z = xp0, z0
+        if period is not None:
+            # The controller's state as it holds it (a fixed-point C: its fields, quantized);
+            # after each step it is read once, for the row and for the next period.
+            z = np.array(impl.state(), dtype=float)
         for k in range(steps + 1):
             tk = k * h
             if k % 256 == 0:
@@ -510,7 +514,6 @@ def simulate(
                     name = plant.states[int(np.argmax(~np.isfinite(xp)))]
                     raise JetgenError(f"the closed loop diverged: {name} is not finite "
                                       f"from t = {tk:.4g} s")  # fmt: skip
-                z = np.array(impl.state(), dtype=float)
                 meas, mn = measure(xp, mp, pp)
                 if std is not None:
                     meas = meas + std * rng.standard_normal(n_meas)
@@ -521,7 +524,7 @@ def simulate(
                     U_sh[k], S_sh[k] = np.asarray(u_sh).ravel(), float(st_sh)
                 u, st = impl.step(meas, ref_k)
                 xn = advance(tk, xp, u, pp, w_at(tk, xp))
-                zn, mn = impl.state(), np.asarray(mn).ravel()
+                zn, mn = np.array(impl.state(), dtype=float), np.asarray(mn).ravel()
             if k % every == 0:
                 r = k // every
                 # The plant memory as measured at t_k (odometry updated with the counts at t_k).

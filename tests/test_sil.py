@@ -379,3 +379,18 @@ def test_the_comparisons_of_one_run_share_its_python_loop_and_a_changed_paramete
     fresh = run.simulate(period=system.period)
     assert np.array_equal(fresh.columns["x1"], second.python.columns["x1"])
     assert len(cmp._PYTHON_LOOPS) >= 2
+
+
+def test_a_c_loop_logs_the_state_the_c_holds_from_its_first_row():
+    """The loop reads the C's state once a period, after its step, for the row and for the
+    next period (a row of the state after the step fails the SIL comparisons); the first row
+    is read from the C as well: in fixed point the quantized initial state (the crane's
+    lam_0 = -3.924 is not on its field's grid)."""
+    from jetgen.sil import c_implementation
+
+    run = prepare(systems.get("overhead-crane"), "dfl", "table5.1")
+    h, impl, names = run.system.period, c_implementation("fixed"), run.controller.state_names
+    traj = run.simulate(duration=3 * h, period=h, implementation=impl)
+    held = impl(run.controller, h, "euler", run.values)
+    assert [traj[n][0] for n in names] == list(held.state())
+    assert list(held.state()) != list(run.controller.initial_state(run.values))
