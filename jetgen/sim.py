@@ -500,7 +500,8 @@ def simulate(
         xp, z = xp0, z0
         if period is not None:
             # The controller's state as it holds it (a fixed-point C: its fields, quantized);
-            # after each step it is read once, for the row and for the next period.
+            # after each step it is read once: the next period's state and its row's.  A copy:
+            # the row is written after the next step, which may change what state() returned.
             z = np.array(impl.state(), dtype=float)
         for k in range(steps + 1):
             tk = k * h

@@ -382,11 +382,13 @@ def test_the_comparisons_of_one_run_share_its_python_loop_and_a_changed_paramete
 
 
 def test_a_c_loop_logs_the_state_the_c_holds_from_its_first_row():
-    """The loop reads the C's state once a period, after its step, for the row and for the
-    next period (a row of the state after the step fails the SIL comparisons); the first row
-    is read from the C as well: in fixed point the quantized initial state (the crane's
-    lam_0 = -3.924 is not on its field's grid)."""
+    """The loop reads the C's state once a period, after its step: that read is the next
+    row's state and the next period's.  The first row is read from the C as well: in fixed
+    point the quantized initial state (the crane's lam_0 = -3.924 is not on its field's
+    grid).  Every row is the state before that row's step: the same as a Python controller's
+    stepped in lockstep on the same measurements (in double, to round-off)."""
     from jetgen.sil import c_implementation
+    from jetgen.sim import PythonStep
 
     run = prepare(systems.get("overhead-crane"), "dfl", "table5.1")
     h, impl, names = run.system.period, c_implementation("fixed"), run.controller.state_names
@@ -394,3 +396,8 @@ def test_a_c_loop_logs_the_state_the_c_holds_from_its_first_row():
     held = impl(run.controller, h, "euler", run.values)
     assert [traj[n][0] for n in names] == list(held.state())
     assert list(held.state()) != list(run.controller.initial_state(run.values))
+    double = run.simulate(duration=0.5, period=h, implementation=c_implementation("double"),
+                          shadow=PythonStep)  # fmt: skip
+    for n in names:
+        scale = 1 + np.max(np.abs(double[n]))
+        assert np.max(np.abs(double[n] - double.shadow[n])) <= 1e-12 * scale, n
