@@ -193,6 +193,26 @@ class CStep:
             raise JetgenError(f"{p}_init refused the parameters ({_init_refusal(status)})")
         self.measured_names = list(system.states) + list(controller.reference_names)
         self.last_status = 0
+        # In double and float the measurement and the output are structs of one real type in
+        # the order of their names: numpy arrays over their memory write and read them whole.
+        self._meas_view = self._view("measurement", self.measured_names)
+        self._out_view = self._view("output", list(system.inputs))
+
+    def _view(self, kind: str, names: list[str]) -> np.ndarray | None:
+        """A numpy array over the ``kind`` struct's memory, where its fields are ``names``,
+        one real type, packed; None for the fixed variant or any other layout."""
+        if self.fixed or not names:
+            return None
+        struct = getattr(self, "meas" if kind == "measurement" else "out")
+        ctype = self.ffi.typeof(f"{self.prefix}_{kind}_t")
+        dtype = {"double": np.float64, "float": np.float32}.get(ctype.fields[0][1].type.cname)
+        if dtype is None or self.ffi.sizeof(ctype) != len(names) * np.dtype(dtype).itemsize:
+            return None
+        packed = [(n, f.type.cname, f.offset) for n, f in ctype.fields]
+        size = np.dtype(dtype).itemsize
+        if packed != [(n, ctype.fields[0][1].type.cname, i * size) for i, n in enumerate(names)]:
+            return None
+        return np.frombuffer(self.ffi.buffer(struct), dtype=dtype)
 
     def _frac(self, name: str) -> int:
         frac = self._fracs.get(name)
@@ -224,10 +244,16 @@ class CStep:
             # non-finite measurement (BAD_MEASUREMENT, the safe zero output, no state change).
             self.last_status = C_BITS["BAD_MEASUREMENT"]
             return np.zeros(len(self.controller.system.inputs)), float(self.last_status)
-        for name, value in zip(self.measured_names, values, strict=True):
-            setattr(self.meas, name, self._to_c(name, value))
+        if self._meas_view is not None:
+            with np.errstate(over="ignore"):  # float: beyond its range is inf, as a C cast gives
+                self._meas_view[:] = values
+        else:
+            for name, value in zip(self.measured_names, values, strict=True):
+                setattr(self.meas, name, self._to_c(name, value))
         status = self._step(self.state_c, self.params, self.meas, self.out)
         self.last_status = status
+        if self._out_view is not None:
+            return self._out_view.astype(float), float(status)
         u = np.array([self._from_c(n, getattr(self.out, n))
                       for n in self.controller.system.inputs], dtype=float)  # fmt: skip
         return u, float(status)
