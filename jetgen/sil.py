@@ -245,7 +245,7 @@ class CStep:
             self.last_status = C_BITS["BAD_MEASUREMENT"]
             return np.zeros(len(self.controller.system.inputs)), float(self.last_status)
         if self._meas_view is not None:
-            with np.errstate(over="ignore"):  # float: beyond its range is inf, as a C cast gives
+            with np.errstate(over="ignore"):  # float: beyond its range is inf, as cffi gives
                 self._meas_view[:] = values
         else:
             for name, value in zip(self.measured_names, values, strict=True):
