@@ -194,7 +194,8 @@ class CStep:
         self.measured_names = list(system.states) + list(controller.reference_names)
         self.last_status = 0
         # In double and float the measurement and the output are structs of one real type in
-        # the order of their names: numpy arrays over their memory write and read them whole.
+        # the order of their names (checked): numpy arrays over their memory write and read
+        # them whole.
         self._meas_view = self._view("measurement", self.measured_names)
         self._out_view = self._view("output", list(system.inputs))
 
@@ -245,7 +246,13 @@ class CStep:
             self.last_status = C_BITS["BAD_MEASUREMENT"]
             return np.zeros(len(self.controller.system.inputs)), float(self.last_status)
         if self._meas_view is not None:
-            with np.errstate(over="ignore"):  # float: beyond its range is inf, as cffi gives
+            if values.shape != self._meas_view.shape:  # (zip(strict=True) below refuses it too)
+                raise ValueError(f"{values.size} measured values for the "
+                                 f"{self._meas_view.size} fields of {self.prefix}")  # fmt: skip
+            if self._meas_view.dtype == np.float32:
+                with np.errstate(over="ignore"):  # beyond float's range is inf, as cffi gives
+                    self._meas_view[:] = values
+            else:
                 self._meas_view[:] = values
         else:
             for name, value in zip(self.measured_names, values, strict=True):

@@ -401,3 +401,28 @@ def test_a_c_loop_logs_the_state_the_c_holds_from_its_first_row():
     for n in names:
         scale = 1 + np.max(np.abs(double[n]))
         assert np.max(np.abs(double[n] - double.shadow[n])) <= 1e-12 * scale, n
+
+
+@pytest.mark.parametrize("variant", ["double", "float"])
+def test_a_real_wrapper_writes_the_measurement_whole_as_its_fields_would(variant):
+    """The double and float wrappers write the measurement and read the command through one
+    array over each struct; the struct then holds what a field at a time would, the command
+    is the same, and a measurement of the wrong length is refused as before."""
+    from jetgen.sil import c_implementation
+
+    run = prepare(systems.get("unicycle"), "jsc", "table4.9")
+    make = c_implementation(variant)
+    whole, fields = (make(run.controller, run.system.period, "euler", run.values)
+                     for _ in range(2))  # fmt: skip
+    assert whole._meas_view is not None and whole._out_view is not None
+    fields._meas_view = fields._out_view = None  # the field-by-field path
+    rng = np.random.default_rng(3)
+    n_x, n_ref = len(run.system.states), len(run.controller.reference_names)
+    for _ in range(20):
+        meas, ref = rng.normal(size=n_x) * 3, rng.normal(size=n_ref)
+        meas[rng.integers(n_x)] = rng.choice([1e300, -0.0, 1e-320])
+        (u_whole, st_whole), (u_fields, st_fields) = whole.step(meas, ref), fields.step(meas, ref)
+        assert bytes(whole.ffi.buffer(whole.meas)) == bytes(fields.ffi.buffer(fields.meas))
+        assert u_whole.tobytes() == u_fields.tobytes() and st_whole == st_fields
+    with pytest.raises(ValueError):
+        whole.step(np.array([1.0]), np.zeros(0))
