@@ -196,22 +196,23 @@ class CStep:
         # In double and float the measurement and the output are structs of one real type in
         # the order of their names (checked): numpy arrays over their memory write and read
         # them whole.
-        self._meas_view = self._view("measurement", self.measured_names)
-        self._out_view = self._view("output", list(system.inputs))
+        self._meas_view = self._view(self.meas, self.measured_names)
+        self._out_view = self._view(self.out, list(system.inputs))
 
-    def _view(self, kind: str, names: list[str]) -> np.ndarray | None:
-        """A numpy array over the ``kind`` struct's memory, where its fields are ``names``,
-        one real type, packed; None for the fixed variant or any other layout."""
+    def _view(self, struct, names: list[str]) -> np.ndarray | None:
+        """A numpy array over the memory of ``struct`` (a cdata pointer), where its fields are
+        ``names``, one real type, packed; None for the fixed variant or any other layout."""
         if self.fixed or not names:
             return None
-        struct = getattr(self, "meas" if kind == "measurement" else "out")
-        ctype = self.ffi.typeof(f"{self.prefix}_{kind}_t")
-        dtype = {"double": np.float64, "float": np.float32}.get(ctype.fields[0][1].type.cname)
-        if dtype is None or self.ffi.sizeof(ctype) != len(names) * np.dtype(dtype).itemsize:
+        fields = self.ffi.typeof(struct).item.fields
+        real = fields[0][1].type.cname
+        dtype = {"double": np.float64, "float": np.float32}.get(real)
+        if dtype is None:
             return None
-        packed = [(n, f.type.cname, f.offset) for n, f in ctype.fields]
         size = np.dtype(dtype).itemsize
-        if packed != [(n, ctype.fields[0][1].type.cname, i * size) for i, n in enumerate(names)]:
+        packed = [(n, f.type.cname, f.offset) for n, f in fields]
+        if packed != [(n, real, i * size) for i, n in enumerate(names)] \
+                or self.ffi.sizeof(struct[0]) != len(names) * size:  # fmt: skip
             return None
         return np.frombuffer(self.ffi.buffer(struct), dtype=dtype)
 

@@ -16,8 +16,8 @@ from jetgen.errors import JetgenError
 from jetgen.flatsys import FlatSystem, Scenario, controller, scenario_controllers
 from jetgen.params import Param
 from jetgen.scheduler import Chain, JetScheduler, binomial_gains
-from jetgen.sil import CStep
-from jetgen.sim import prepare
+from jetgen.sil import CStep, c_implementation
+from jetgen.sim import PythonStep, prepare
 
 
 def _matrix():
@@ -387,9 +387,6 @@ def test_a_c_loop_logs_the_state_the_c_holds_from_its_first_row():
     point the quantized initial state (the crane's lam_0 = -3.924 is not on its field's
     grid).  Every row is the state before that row's step: the same as a Python controller's
     stepped in lockstep on the same measurements (in double, to round-off)."""
-    from jetgen.sil import c_implementation
-    from jetgen.sim import PythonStep
-
     run = prepare(systems.get("overhead-crane"), "dfl", "table5.1")
     h, impl, names = run.system.period, c_implementation("fixed"), run.controller.state_names
     traj = run.simulate(duration=3 * h, period=h, implementation=impl)
@@ -408,8 +405,6 @@ def test_a_real_wrapper_writes_the_measurement_whole_as_its_fields_would(variant
     """The double and float wrappers write the measurement and read the command through one
     array over each struct; the struct then holds what a field at a time would, the command
     is the same, and a measurement of the wrong length is refused as before."""
-    from jetgen.sil import c_implementation
-
     run = prepare(systems.get("unicycle"), "jsc", "table4.9")
     make = c_implementation(variant)
     whole, fields = (make(run.controller, run.system.period, "euler", run.values)
