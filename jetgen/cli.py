@@ -251,6 +251,20 @@ def _writable(path: Path) -> Path:
     return directory
 
 
+def _plottable(path: Path) -> None:
+    """A figure's path, refused now if it cannot be written or matplotlib has no such format
+    (no suffix: matplotlib's default, PNG)."""
+    _writable(path)
+    suffix = path.suffix.lower().removeprefix(".")
+    if suffix:
+        from matplotlib.backend_bases import FigureCanvasBase
+
+        formats = FigureCanvasBase.get_supported_filetypes()
+        if suffix not in formats:
+            raise JetgenError(f"cannot plot to {path}: matplotlib writes "
+                              f"{', '.join(sorted(formats))}, not .{suffix}")  # fmt: skip
+
+
 def _atomic_write_all(writers: dict[Path, object]) -> None:
     """Write every file through a temporary one beside it; rename them only when all are
     written, so that the files appear together or not at all (each rename is atomic).  A
@@ -328,6 +342,11 @@ def _build_options(system, overrides: dict[str, str], command: str) -> dict[str,
     stray = sorted(set(overrides) - structural)
     if stray:
         known = ", ".join(sorted(structural)) or "none"
+        runtime = {q.name for q in system.param_table} | {f"{x}_0" for x in system.states}
+        unknown = [n for n in stray if n not in runtime]
+        if unknown:
+            raise JetgenError(f"{system.name} has no option {', '.join(unknown)}; {command} "
+                              f"--set takes its build-time options ({known})")  # fmt: skip
         raise JetgenError(
             f"{command} --set takes build-time options ({known}); {', '.join(stray)} "
             "is set at run time (params struct, or --set of simulate/compare)"
@@ -347,9 +366,10 @@ def _cmd_simulate(args) -> int:
 
         implementation = c_implementation(args.backend.removeprefix("c-"), root=args.root)
         period = system.period  # the generated C runs at the system's period
-    for path in (args.csv, args.plot):
-        if path is not None:
-            _writable(path)  # before the run, which may be long
+    if args.csv is not None:  # before the run, which may be long
+        _writable(args.csv)
+    if args.plot is not None:
+        _plottable(args.plot)
     traj = run.simulate(args.duration, period=period, discretization=args.discretization,
                         implementation=implementation, max_wall=args.max_wall)  # fmt: skip
     writers = {}
@@ -590,9 +610,10 @@ def _cmd_sweep(args) -> int:
     system = systems.load(args.system)
     first = {k: sweep._as_override(v) for k, v in runs[0].items()}
     prepare(system, args.controller, args.scenario, {**dict(campaign.fixed), **first})
-    for path in (args.csv, args.plot):
-        if path is not None:
-            _writable(path)
+    if args.csv is not None:
+        _writable(args.csv)
+    if args.plot is not None:
+        _plottable(args.plot)
     result = sweep.execute(campaign, workers=args.workers, dask=args.dask, csv_path=args.csv,
                            resume=args.resume, progress=sys.stderr.isatty())  # fmt: skip
     for line in result.summary():

@@ -199,6 +199,11 @@ def _check_each_parameter_has_an_effect(system, scenario, cname):
         (["simulate", "linear2", "--duration", "1_0"], "'1_0' is not a finite number"),
         (["compare", "linear2", "--variant", "double", "--duration", "nan"], "not a finite"),
         (["simulate", "linear2", "--csv", "/nonexistent/dir/x.csv"], "does not exist"),
+        (["simulate", "linear2", "--plot", "run.txt"], "cannot plot to run.txt: matplotlib"),
+        (["sweep", "linear2", "--grid", "kp=1:2:2", "--plot", "s.docx"], "not .docx"),
+        (["generate", "linear2", "--set", "t2=ff"], "linear2 has no option t2; generate --set"),
+        (["generate", "unicycle", "--variant", "fixed", "--range", "x1=-1e12:1e12"],
+         "both within +-1e9"),
         (["simulate", "linear2", "--backend", "fortran"], "invalid choice"),
         (["frobnicate"], "invalid choice"),
         ([], "required"),
@@ -520,6 +525,37 @@ def test_generate_refuses_fixed_point_without_a_scenario_before_writing(tmp_path
     finally:
         registry._classes.pop("testbare", None)
         registry._instances.pop("testbare", None)
+
+
+def test_generate_replaces_only_a_directory_jetgen_wrote(tmp_path, capsys, monkeypatch):
+    """--out names a directory the C replaces whole: one jetgen wrote before (what was built
+    in it goes too), an empty one, or a new one; never a file (a user's system file), a
+    directory of the user's, or the current directory.  A refusal leaves all as it was."""
+    monkeypatch.chdir(tmp_path)
+    generate = ["generate", "linear2", "--controller", "jsc", "--variant", "double", "--out"]
+    mine = tmp_path / "mine.py"
+    mine.write_text("SYSTEM = None\n")
+    notes = tmp_path / "notes"
+    notes.mkdir()
+    (notes / "todo.txt").write_text("tune kp\n")
+    before = sorted(str(p) for p in tmp_path.rglob("*"))
+    for out, fragment in [(mine, "mine.py exists and is not a directory"),
+                          (notes, "notes holds files jetgen did not write (todo.txt)"),
+                          (".", ". is the current directory"),
+                          (tmp_path, "is the current directory or holds it")]:  # fmt: skip
+        code, _, err = run_cli(capsys, *generate, str(out))
+        assert code == 2 and err.count("\n") == 1 and fragment in err, err
+        assert sorted(str(p) for p in tmp_path.rglob("*")) == before  # nothing staged is left
+    assert mine.read_text() == "SYSTEM = None\n" and (notes / "todo.txt").exists()
+    assert run_cli(capsys, *generate, "c")[0] == 0
+    written = sorted(p.name for p in (tmp_path / "c").iterdir())
+    (tmp_path / "c" / "linear2_jsc_double.o").write_bytes(b"\x7fELF")  # built beside the C
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    for out in ("c", "empty"):
+        assert run_cli(capsys, *generate, out)[0] == 0
+        assert sorted(p.name for p in (tmp_path / out).iterdir()) == written
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c", "empty", "mine.py", "notes"]
 
 
 @pytest.mark.parametrize("module", ["demo", "figures", "campaigns", "reproduction"])
