@@ -285,21 +285,35 @@ class FlatSystem:
     def structural_options(self) -> list[Option]:
         return [o for o in self.options if not o.runtime]
 
+    def _column(self, method: str, value: object, names: Sequence[str]) -> ca.SX:
+        """What a system file's ``method`` returned, as a column with one row per name."""
+        rows = f"{len(names)} row{'s' if len(names) != 1 else ''} ({', '.join(names)})"
+        try:
+            column = ca.vertcat(*value) if isinstance(value, (list, tuple)) else ca.SX(value)
+            column = ca.SX(column)
+        except Exception:  # None, a string, a dict: say what was expected
+            raise JetgenError(f"{self.name}: {method} returns {type(value).__name__}, not a "
+                              f"CasADi expression of {rows}") from None  # fmt: skip
+        if column.shape != (len(names), 1):
+            raise JetgenError(f"{self.name}: {method} returns {column.shape[0]}x{column.shape[1]}, "
+                              f"expected a column of {rows}")  # fmt: skip
+        return column
+
     @cached_property
     def f(self) -> ca.SX:
-        return ca.SX(self.model(self.x, self.u, self.p))
+        return self._column("model", self.model(self.x, self.u, self.p), self.states)
 
     @cached_property
     def y(self) -> ca.SX:
-        return ca.SX(self.flat_output(self.x, self.p))
+        return self._column("flat_output", self.flat_output(self.x, self.p), self.outputs)
 
     @cached_property
     def x_of_jet(self) -> ca.SX:
-        return ca.SX(self.phi_x(self.jet, self.p))
+        return self._column("phi_x", self.phi_x(self.jet, self.p), self.states)
 
     @cached_property
     def u_of_jet(self) -> ca.SX:
-        return ca.SX(self.phi_u(self.jet, self.p))
+        return self._column("phi_u", self.phi_u(self.jet, self.p), self.inputs)
 
     def measured_jet(self, levels: Sequence[int]) -> dict[tuple[int, int], ca.SX]:
         """y_i^(j)(x) for j <= p_i: Lie derivatives of the flat output along the model.

@@ -80,6 +80,58 @@ def test_a_slip_in_a_flat_map_is_refused_when_the_controller_is_first_built(caps
     assert code == 0, err  # the escape: the author knows better
 
 
+@pytest.mark.parametrize("old, new, message", [
+    ("return ca.vertcat(jet[0, 0], jet[1, 0], ca.atan2(jet[1, 1], jet[0, 1]))",
+     "return ca.vertcat(jet[0, 0], jet[1, 0])",
+     "car: phi_x returns 2x1, expected a column of 3 rows (x1, x2, x3)"),
+    ("return ca.vertcat(speed, ca.atan(", "return ca.horzcat(speed, ca.atan(",
+     "car: phi_u returns 1x2, expected a column of 2 rows (u1, u2)"),
+    ("u[0] * ca.tan(u[1]) / p.L)", "u[0] * ca.tan(u[1]) / p.L, u[1])",
+     "car: model returns 4x1, expected a column of 3 rows (x1, x2, x3)"),
+    ("return x[0:2]", "return x[0:3]",
+     "car: flat_output returns 3x1, expected a column of 2 rows (x1, x2)"),
+    ("return x[0:2]", "return None",
+     "car: flat_output returns NoneType, not a CasADi expression of 2 rows (x1, x2)"),
+])  # fmt: skip
+def test_a_map_of_the_wrong_size_is_refused_by_name_with_the_size_it_must_have(
+        capsys, tmp_path, old, new, message):  # fmt: skip
+    path = car_file(tmp_path, replace=(old, new))
+    # Not the consistency check's finding: with it off, a map the run reads is refused alike
+    # (the car's law reads neither phi_x nor phi_u: with the check off, their sizes do not
+    # matter; the plant reads the model, the measured jet the flat output).
+    read_by_the_run = "model" in message or "flat_output" in message
+    for check in ([], ["--no-check"]) if read_by_the_run else ([],):
+        code, _, err = run_cli(capsys, "simulate", path, *check, "--duration", "1")
+        assert code == 2 and err.count("\n") == 1, err
+        assert message in err and "Traceback" not in err
+
+
+def test_a_map_given_as_a_list_of_rows_is_taken_as_its_column(capsys, tmp_path):
+    path = car_file(tmp_path, replace=(
+        "return ca.vertcat(jet[0, 0], jet[1, 0], ca.atan2(jet[1, 1], jet[0, 1]))",
+        "return [jet[0, 0], jet[1, 0], ca.atan2(jet[1, 1], jet[0, 1])]"))
+    assert run_cli(capsys, "simulate", path, "--duration", "1")[0] == 0
+
+
+@pytest.mark.parametrize("name", ["../../escape", "my car", "", "3car", "car/jsc"])
+def test_a_system_name_that_is_not_a_plain_name_is_refused_before_anything_is_written(
+        capsys, tmp_path, monkeypatch, name):  # fmt: skip
+    """The names become directories: generated/SYSTEM/CONTROLLER/VARIANT, never elsewhere."""
+    monkeypatch.chdir(tmp_path)
+    path = car_file(tmp_path, replace=('name = "car"', f"name = {name!r}"))
+    code, _, err = run_cli(capsys, "generate", path, "--variant", "double")
+    assert code == 2 and err.count("\n") == 1
+    assert ("not a plain name" in err) if name else ("has no name" in err)
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["car.py"]
+    assert not (tmp_path.parent / "escape").exists()
+
+
+def test_a_controller_name_that_is_not_a_plain_name_is_refused(capsys, tmp_path):
+    path = car_file(tmp_path, replace=('@controller("jsc"', '@controller("../jsc"'))
+    code, _, err = run_cli(capsys, "list", path)
+    assert code == 2 and "controller name '../jsc' is not a plain name" in err
+
+
 def test_c_generated_before_the_law_changed_is_refused_with_the_command_that_refreshes_it(
         capsys, tmp_path, monkeypatch):  # fmt: skip
     monkeypatch.chdir(tmp_path)

@@ -18,6 +18,7 @@ import importlib
 import importlib.metadata
 import importlib.util
 import pkgutil
+import re
 import sys
 import traceback
 from pathlib import Path
@@ -27,6 +28,7 @@ from ..errors import JetgenError
 from ..flatsys import FlatSystem
 
 ENTRY_POINT_GROUP = "jetgen.systems"
+_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")
 
 _classes: dict[str, type[FlatSystem]] = {}
 _origins: dict[str, str] = {}
@@ -144,6 +146,12 @@ def load(spec: str) -> FlatSystem:
 def register(cls: type[FlatSystem], origin: str = "registered") -> type[FlatSystem]:
     if not cls.name:
         raise JetgenError(f"{cls.__name__} has no name")
+    # The names become directories (generated/SYSTEM/CONTROLLER) and C prefixes.
+    for kind, name in [("system name", cls.name),
+                       *(("controller name", c) for c in cls.controller_names())]:  # fmt: skip
+        if not isinstance(name, str) or not _NAME.fullmatch(name):
+            raise JetgenError(f"{origin}: {kind} {name!r} is not a plain name: a letter, then "
+                              "letters, digits, '_' or '-'")  # fmt: skip
     _classes[cls.name] = cls
     _origins[cls.name] = origin
     _instances.pop(cls.name, None)
