@@ -421,6 +421,9 @@ def _cmd_generate(args) -> int:
             check_declared_ranges(system)
         if args.out and len(targets) > 1:
             raise JetgenError("--out needs one --controller and one --variant")
+        if args.range and "fixed" not in variants:
+            raise JetgenError(f"--range sizes the fixed-point C only; --variant {variants[0]} "
+                              "has no fields to size")  # fmt: skip
         options = _build_options(system, _overrides(args), "generate")
     ranges = dict(parse_range(text) for text in args.range)
     jobs = [(name, controller, variant, args.out or default_out(name, controller, variant,
@@ -441,9 +444,21 @@ def _cmd_generate(args) -> int:
             raise
         pool.shutdown()
         lines = [line for k in range(len(jobs)) for line in done[k]]
-    else:
+    elif args.all:
         lines = [line for job in jobs
                  for line in _generate_one((*job, options, ranges, args.report))]  # fmt: skip
+    else:
+        # One system's targets: every one rendered before any is written, so that a refusal
+        # (a --range name no field has, a scenario the fixed point cannot record) leaves no
+        # double and float C behind it.
+        from .codegen import build, write_directory
+
+        built = [(out, *build(name, controller, variant, options, ranges))
+                 for name, controller, variant, out in jobs]  # fmt: skip
+        lines = []
+        for out, files, model in built:
+            write_directory(out, files)
+            lines += _generated_lines(out, model, args.report)
     for line in lines:
         print(line)
     return 0
@@ -456,6 +471,11 @@ def _generate_one(job) -> list[str]:
     name, controller, variant, out, options, ranges, report = job
     path, model = generate(name, controller, variant, out, with_model=True, options=options,
                            ranges=ranges)  # fmt: skip
+    return _generated_lines(path, model, report)
+
+
+def _generated_lines(path, model, report: bool) -> list[str]:
+    """What generate prints for a target written to ``path`` (--report: its formats)."""
     lines = [f"generated {path}"]
     if report and model.fracs:
         lines += [f"  {model.fixed_policy}",
@@ -607,13 +627,26 @@ def _cmd_sweep(args) -> int:
         fixed=tuple(sorted(_overrides(args).items())), grids=grids, randoms=randoms,
         samples=args.samples or 100, seed=args.seed, duration=args.duration, tol=args.tol,
     )  # fmt: skip
-    # Refuse a bad name or value now, from the first run's values, not in every worker.
+    # Refuse a bad name or value now, not as a failed row in every worker: the first run's
+    # values, then each grid's every value beside them; the run's length; the C it runs.
     runs = campaign.runs()
-    from .sim import prepare
+    from .sim import check_run_length, prepare
 
     system = systems.load(args.system)
     first = {k: sweep._as_override(v) for k, v in runs[0].items()}
-    prepare(system, args.controller, args.scenario, {**dict(campaign.fixed), **first})
+    run = prepare(system, args.controller, args.scenario, {**dict(campaign.fixed), **first})
+    for grid in grids:
+        for value in dict.fromkeys(grid.values):
+            prepare(system, args.controller, args.scenario,
+                    {**dict(campaign.fixed), **first, grid.name: sweep._as_override(value)})
+    period = system.period if args.backend != "python" else run.scenario.period
+    check_run_length(args.duration or run.scenario.duration, period)
+    if args.backend != "python":
+        from .codegen import check_current, default_out
+
+        variant = args.backend.removeprefix("c-")
+        check_current(default_out(system.name, run.controller.name, variant, args.root),
+                      run.controller, variant, args.root)  # fmt: skip
     if args.csv is not None:
         _writable(args.csv)
     if args.plot is not None:

@@ -222,6 +222,22 @@ def test_a_misspelt_range_is_refused_by_name_before_anything_is_written(capsys, 
     assert code == 0 and re.search(r"^\s*gamma .*\[-2, 2\].* declared", out, re.M), out
 
 
+def test_a_refused_generate_of_every_variant_leaves_no_variant_behind(capsys, tmp_path,
+                                                                      monkeypatch):  # fmt: skip
+    """The --range names are known only once the fixed point is built, after double and
+    float: every variant is rendered before one is written.  And a --range where no fixed
+    variant is generated is refused, not dropped."""
+    monkeypatch.chdir(tmp_path)
+    path = car_file(tmp_path)
+    code, _, err = run_cli(capsys, "generate", path, "--controller", "jsc", "--range", "zz=-1:1")
+    assert code == 2 and "--range zz: neither a field" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "generated").exists()
+    code, _, err = run_cli(capsys, "generate", path, "--variant", "double", "--range",
+                           "x1=-1:1")  # fmt: skip
+    assert code == 2 and "--range sizes the fixed-point C only" in err
+    assert not (tmp_path / "generated").exists()
+
+
 def test_a_gain_beyond_its_fixed_point_field_is_refused_with_the_range_that_holds_it(
         capsys, tmp_path, monkeypatch):  # fmt: skip
     """Saturated, a gain of 500 would run as the largest its field holds: another

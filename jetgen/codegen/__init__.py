@@ -445,9 +445,9 @@ def write_directory(target: Path, files: dict[str, str]) -> None:
                 shutil.rmtree(leftover, ignore_errors=True)
 
 
-def generate(system: str, controller: str, variant: str, out: Path | str | None = None,
-             with_model: bool = False, options: dict[str, str] | None = None,
-             ranges: dict | None = None):  # fmt: skip
+def build(system: str, controller: str, variant: str, options: dict[str, str] | None = None,
+          ranges: dict | None = None) -> tuple[dict[str, str], ControllerC]:  # fmt: skip
+    """The files of one controller and what they were rendered from, nothing written."""
     sys_obj = systems.get(system)
     if controller not in sys_obj.controller_names():
         raise JetgenError(
@@ -457,8 +457,15 @@ def generate(system: str, controller: str, variant: str, out: Path | str | None 
     if ranges and variant != "fixed":
         ranges = None  # the field ranges shape the fixed-point C only
     model = describe(sys_obj, controller, variant, options, ranges)
+    return render(model), model
+
+
+def generate(system: str, controller: str, variant: str, out: Path | str | None = None,
+             with_model: bool = False, options: dict[str, str] | None = None,
+             ranges: dict | None = None):  # fmt: skip
+    files, model = build(system, controller, variant, options, ranges)
     target = Path(out) if out is not None else default_out(system, controller, variant)
-    write_directory(target, render(model))
+    write_directory(target, files)
     return (target, model) if with_model else target
 
 
