@@ -20,6 +20,7 @@ import importlib.resources
 import math
 import os
 import re
+import shutil
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,7 +30,7 @@ import numpy as np
 from . import systems
 from .bench import c_literal, c_rows, casadi_codegen
 from .codegen import _environment, built_ranges, check_current, default_out, describe, prefix_of
-from .errors import JetgenError
+from .errors import JetgenError, compiler_message
 from .sim import prepare, record_inputs
 
 FIRMWARE = Path(str(importlib.resources.files("jetgen.firmware") / "common"))
@@ -86,6 +87,7 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
     check_current(gen, run.controller, variant, root)
     model = describe(system, controller, variant, run.options,
                      built_ranges(gen, prefix_of(system, controller, variant)))  # fmt: skip
+    own_directory = out is None
     out = Path(out or Path("build") / "count" / system_name / controller / variant)
     out.mkdir(parents=True, exist_ok=True)
     X, Rf, Z = record_inputs(run, samples)
@@ -121,6 +123,8 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
     built = subprocess.run(command, capture_output=True, text=True,
                            env={**os.environ, "LC_ALL": "C"})  # ld's messages untranslated
     if built.returncode != 0:
+        if own_directory:  # nothing half-built is left behind to count from
+            shutil.rmtree(out, ignore_errors=True)
         over = FLASH_OVERFLOW.search(built.stderr)
         if over:  # the recorded inputs are the firmware's bulk: say how many fit
             width = 8 if model.ctype == "double" else 4
@@ -131,7 +135,8 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
                 f"{n} samples of recorded inputs do not fit the board's flash beside the step "
                 f"({over.group(1)} bytes over): " + (f"give --samples {fits} or fewer"
                 if fits >= 1 else "the step itself is too large for it"))  # fmt: skip
-        raise JetgenError(f"building the counting firmware failed: {built.stderr.strip()[:300]}")
+        raise JetgenError(f"building the counting firmware failed: "
+                          f"{compiler_message(built.stderr)}")  # fmt: skip
     trace = out / "trace.log"
     tracing = [*_one_instruction_per_block(), "-d", "exec,nochain", "-D", str(trace)] \
         if profile else []  # fmt: skip

@@ -11,3 +11,12 @@ class ToleranceError(JetgenError):
     """A comparison fell outside its tolerance: exit code 1."""
 
     exit_code = 1
+
+
+def compiler_message(output: str, limit: int = 240) -> str:
+    """The line of a compiler's output that says what failed (its first 'error' line, else its
+    first line), shortened to ``limit`` characters: one line for a one-line message."""
+    lines = [line.strip() for line in output.splitlines() if line.strip()]
+    errors = [line for line in lines if "error" in line.lower()]
+    line = (errors or lines or ["(no output)"])[0]
+    return line if len(line) <= limit else line[: limit - 3] + "..."

@@ -50,6 +50,9 @@ def gains_from_poles(poles: Sequence[complex]) -> list[float]:
 def chain_poles(gains: Sequence[float]) -> np.ndarray:
     """Roots of s^(r+1) - k_r s^r - ... - k_0."""
     coeffs = np.concatenate(([1.0], -np.asarray(gains, dtype=float)[::-1]))
+    if not np.all(np.isfinite(coeffs)):  # a parameter so large that a gain overflowed
+        raise JetgenError(f"the scheduler's gains {', '.join(f'{g:g}' for g in gains)} are not "
+                          "all finite: a parameter they are made of is too large")  # fmt: skip
     return np.roots(coeffs)
 
 

@@ -27,7 +27,7 @@ from .buildcache import build_once, content_digest
 from .codegen import check_current, default_out, prefix_of
 from .codegen.fixemit import from_field, parameter_field, to_field
 from .controller import Controller, identifier
-from .errors import JetgenError
+from .errors import JetgenError, compiler_message
 from .status import C_BITS, names_raised
 
 BUILD_ROOT = Path(os.environ.get("JETGEN_BUILD", "build")) / "cffi"
@@ -86,14 +86,18 @@ def load(directory: Path | str, prefix: str):
         target.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=target.parent))
         try:
-            _compile(name, files, prefix, staging, obj=obj)
-        except JetgenError:
-            if obj is None:
-                raise
-            # an object the interpreter's compiler cannot link: compile the source too
-            shutil.rmtree(staging)
-            staging.mkdir()
-            _compile(name, files, prefix, staging)
+            try:
+                _compile(name, files, prefix, staging, obj=obj)
+            except JetgenError:
+                if obj is None:
+                    raise
+                # an object the interpreter's compiler cannot link: compile the source too
+                shutil.rmtree(staging)
+                staging.mkdir()
+                _compile(name, files, prefix, staging)
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
         try:
             os.replace(staging, target)
         except OSError:  # built concurrently by another process: use theirs
@@ -122,10 +126,23 @@ def _compile(name: str, files: dict[str, bytes], prefix: str, staging: Path,
                    extra_objects=[str(obj)] if obj else [],
                    include_dirs=[str(sources.resolve())], extra_compile_args=CFLAGS,
                    libraries=["m"])  # fmt: skip
-    try:
-        ffi.compile(tmpdir=str(staging), verbose=False)
-    except (cffi.VerificationError, OSError) as exc:
-        raise JetgenError(f"building the cffi module of {prefix} failed: {exc}") from None
+    # The compiler writes to the process's own stderr: kept in a file, for one line of it.
+    with tempfile.TemporaryFile("w+") as log:
+        saved = os.dup(2)
+        try:
+            sys.stderr.flush()
+            os.dup2(log.fileno(), 2)
+            try:
+                ffi.compile(tmpdir=str(staging), verbose=False)
+            finally:
+                os.dup2(saved, 2)
+        except (cffi.VerificationError, OSError) as exc:
+            log.seek(0)
+            said = log.read().strip() or str(exc)
+            raise JetgenError(f"building the cffi module of {prefix} failed: "
+                              f"{compiler_message(said)}") from None  # fmt: skip
+        finally:
+            os.close(saved)
 
 
 def _init_refusal(status: int) -> str:
@@ -381,8 +398,9 @@ def build_sil(system_name: str, controller: str, variant: str, scenario: str,
                "-o", str(binary)]  # fmt: skip
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
-        first = (result.stderr.strip().splitlines() or ["?"])[0]
-        raise JetgenError(f"compiling the SIL program failed: {first}")
+        shutil.rmtree(out, ignore_errors=True)  # no program directory without its program
+        raise JetgenError(f"compiling the SIL program failed: "
+                          f"{compiler_message(result.stderr)}")  # fmt: skip
     return binary
 
 

@@ -453,14 +453,22 @@ def simulate(
             return loop_jac(t, X, pc, pp, w_at(t, X[:nw]))
 
         # imported here: only a continuous simulation pays for scipy.integrate's import
+        import warnings
+
         from scipy.integrate import solve_ivp
 
-        sol = solve_ivp(
-            rhs, (0.0, duration), np.concatenate([xp0, z0]), method="LSODA",
-            t_eval=grid, rtol=rtol, atol=atol, jac=jac,
-        )  # fmt: skip
+        with warnings.catch_warnings(record=True) as said:  # LSODA's own words, kept for a
+            warnings.simplefilter("always")                 # failure's one-line message
+            sol = solve_ivp(
+                rhs, (0.0, duration), np.concatenate([xp0, z0]), method="LSODA",
+                t_eval=grid, rtol=rtol, atol=atol, jac=jac,
+            )  # fmt: skip
         if not sol.success:
-            raise JetgenError(f"integration failed: {sol.message}")
+            why = f" ({str(said[0].message).splitlines()[0].strip()})" if said else ""
+            raise JetgenError(f"integration failed: {sol.message}{why}")
+        for warning in said:  # a run that succeeded shows them as they came
+            warnings.showwarning(warning.message, warning.category, warning.filename,
+                                 warning.lineno)  # fmt: skip
         t, X = sol.t, sol.y.T.copy()
         X[0] = np.concatenate([xp0, z0])  # dense output at t0 is the initial state up to ulp
         U, S = [], []

@@ -40,6 +40,8 @@ from .errors import JetgenError
 METRICS = ("converged", "settling_s", "final_error", "max_error", "rms_error", "peak_input",
            "status", "wall_s", "error")  # fmt: skip
 DISTRIBUTIONS = ("uniform", "normal")
+# A campaign's runs are listed before any is run: 10^6 of them is days of a machine's time.
+MAX_RUNS = 10**6
 
 
 @dataclass(frozen=True)
@@ -61,6 +63,8 @@ class Grid:
             if not (parts[2].isascii() and parts[2].isdigit() and int(parts[2]) >= 1):
                 raise JetgenError(f"--grid {text!r}: N must be a positive integer")
             n = int(parts[2])
+            if n > MAX_RUNS:
+                raise JetgenError(f"--grid {text!r}: at most {MAX_RUNS:.0e} values")
             values = tuple(float(v) for v in np.linspace(lo, hi, n)) if n > 1 else (lo,)
             return cls(name, values)
         items = [s.strip() for s in spec.split(",") if s.strip()]
@@ -134,9 +138,13 @@ class Campaign:
         return [g.name for g in self.grids] + [r.name for r in self.randoms]
 
     def runs(self) -> list[dict]:
-        """Every run's swept values, by index."""
-        points = list(itertools.product(*(g.values for g in self.grids))) or [()]
+        """Every run's swept values, by index (at most MAX_RUNS of them)."""
         draws = self.samples if self.randoms else 1
+        size = math.prod(len(g.values) for g in self.grids) * draws
+        if size > MAX_RUNS:
+            raise JetgenError(f"the campaign has {size:.3g} runs; at most {MAX_RUNS:.0e} (fewer "
+                              "grid points or --samples, or several campaigns)")  # fmt: skip
+        points = list(itertools.product(*(g.values for g in self.grids))) or [()]
         runs = []
         for point in points:
             for _ in range(draws):

@@ -204,6 +204,20 @@ def _check_each_parameter_has_an_effect(system, scenario, cname):
         (["generate", "linear2", "--set", "t2=ff"], "linear2 has no option t2; generate --set"),
         (["generate", "unicycle", "--variant", "fixed", "--range", "x1=-1e12:1e12"],
          "both within +-1e9"),
+        # a gain that overflows where the scheduler's is made of it; LSODA giving up
+        (["simulate", "linear2", "--controller", "jsc", "--set", "k=1e160"],
+         "gains -inf, -2e+160 are not all finite"),
+        (["simulate", "chain3", "--controller", "jsc", "--set", "q1=1e308"],
+         "integration failed: Unexpected istate in LSODA. (lsoda: Repeated convergence"),
+        # a campaign refused before its first run: its size, any value of it, its length
+        (["sweep", "linear2", "--grid", "kp=1:5:100000000000"], "at most 1e+06 values"),
+        (["sweep", "linear2", "--grid", "kp=1:5:1000000", "--grid", "k=1:2:1000"],
+         "the campaign has 1e+09 runs; at most 1e+06"),
+        (["sweep", "linear2", "--random", "kp=uniform:1:2", "--samples", "100000000000"],
+         "1e+11 runs"),
+        (["sweep", "linear2", "--grid", "kp=1,abc"], "parameter kp: 'abc' is not a number"),
+        (["sweep", "linear2", "--grid", "kp=1,-2"], "kp = -2 is outside its valid range"),
+        (["sweep", "linear2", "--grid", "kp=1:5:3", "--duration", "1e300"], "at most 1e+07"),
         (["simulate", "linear2", "--backend", "fortran"], "invalid choice"),
         (["frobnicate"], "invalid choice"),
         ([], "required"),
@@ -556,6 +570,39 @@ def test_generate_replaces_only_a_directory_jetgen_wrote(tmp_path, capsys, monke
         assert run_cli(capsys, *generate, out)[0] == 0
         assert sorted(p.name for p in (tmp_path / out).iterdir()) == written
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c", "empty", "mine.py", "notes"]
+
+
+def test_c_that_does_not_compile_is_one_line_and_leaves_no_build_behind(tmp_path, capsys,
+                                                                         monkeypatch):  # fmt: skip
+    """A generated C file broken after generation (its header intact, so that it reads as
+    current): the cffi loop, the SIL program and the count each say so in one line (the
+    compiler's first error), and leave no module staging, no program directory and no
+    firmware build behind."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("JETGEN_BUILD", str(tmp_path / "build"))
+    import jetgen.checkc as checkc
+    import jetgen.sil as sil
+
+    monkeypatch.setattr(sil, "BUILD_ROOT", tmp_path / "build" / "cffi")
+    assert main(["generate", "linear2", "--controller", "jsc", "--variant", "double"]) == 0
+    source = tmp_path / "generated" / "linear2" / "jsc" / "double" / "linear2_jsc_double.c"
+    source.write_text(source.read_text() + "\nint broken = ;\n")
+    assert checkc.host_object(source.parent)[0] is None  # really broken for gcc
+    capsys.readouterr()
+    for command, said in [
+        (["simulate", "linear2", "--controller", "jsc", "--backend", "c-double"],
+         "building the cffi module of linear2_jsc_double failed: "),
+        (["sil", "linear2", "--controller", "jsc", "--out", "sil"],
+         "compiling the SIL program failed: "),
+        (["count", "linear2", "--controller", "jsc", "--variant", "double", "--samples", "5"],
+         "building the counting firmware failed: "),
+    ]:  # fmt: skip
+        code, _, err = run_cli(capsys, *command)
+        assert code == 2 and err.count("\n") == 1 and said in err, err
+        assert "error: expected expression before" in err
+    assert not (tmp_path / "sil").exists()
+    assert not (tmp_path / "build" / "count" / "linear2" / "jsc" / "double").exists()
+    assert not list((tmp_path / "build" / "cffi").glob(".*")), "a module's staging is left"
 
 
 @pytest.mark.parametrize("module", ["demo", "figures", "campaigns", "reproduction"])
