@@ -298,7 +298,8 @@ def _atomic_write_all(writers: dict[Path, object]) -> None:
 
 def _cmd_list(args) -> int:
     names = systems.names()
-    shown = [systems.load(args.system)] if args.system else [systems.get(n) for n in names]
+    named = args.system is not None  # '' is a name too, and an unknown one
+    shown = [systems.load(args.system)] if named else [systems.get(n) for n in names]
     for s in shown:
         print(f"{s.name}: {s.title}")
         print(f"  from: {systems.origin(s.name)}")
@@ -308,7 +309,7 @@ def _cmd_list(args) -> int:
         print("  scenarios:")
         for sc in s.scenarios:
             print(f"    {sc.name:<16} {sc.description}")
-        if args.system:
+        if named:
             print("  parameters (--set NAME=VALUE; also NAME_0 for every state):")
             for q in s.params:
                 default = "required" if q.default is None else f"{q.default:g}"

@@ -207,7 +207,8 @@ class CStep:
         self._step = getattr(self.lib, f"{p}_step")
         status = getattr(self.lib, f"{p}_init")(self.state_c, self.params)
         if status != 0:
-            raise JetgenError(f"{p}_init refused the parameters ({_init_refusal(status)})")
+            raise JetgenError(f"{p}_init refused the parameters ({_init_refusal(status)})"
+                              f"{self._held_outside(values) if self.fixed else ''}")  # fmt: skip
         self.measured_names = list(system.states) + list(controller.reference_names)
         self.last_status = 0
         # In double and float the measurement and the output are structs of one real type in
@@ -252,6 +253,18 @@ class CStep:
             return self._to_c(name, value)
         return parameter_field(name, value, self._frac(name), 16 if name in self._narrow else 32,
                                self.controller.state_names)
+
+    def _held_outside(self, values) -> str:
+        """': NAME = V is W in its field ...' for the first parameter whose fixed-point field holds
+        a value outside its valid range (a gain of 1e-30 is 0 there), else ''."""
+        for q in self.controller.system.param_table:
+            if q.name not in self.controller.param_names or q.bounds is None:
+                continue
+            held = self._from_c(q.name, getattr(self.params, q.name))
+            if held not in q.bounds:
+                return (f": {q.name} = {values[q.name]:g} is {held:g} in its field "
+                        f"(Q{self._frac(q.name)}), outside its valid range {q.bounds}")
+        return ""
 
     def _from_c(self, name: str, value) -> float:
         return from_field(value, self._frac(name)) if self.fixed else float(value)

@@ -39,6 +39,7 @@ Disturbance = Callable[[float, np.ndarray], np.ndarray]
 # The most samples one run may take (a sampled loop's periods, a continuous loop's output
 # points): 10^7 is 28 hours at 10 ms, and about 1 GB of trajectory for a 12-column system.
 MAX_SAMPLES = 10**7
+MIN_DURATION = 1e-9  # s: below it a run shows nothing, and the integrator may not end
 
 
 def check_run_length(duration: float, period: float | None, dt_out: float | None = None):
@@ -46,6 +47,8 @@ def check_run_length(duration: float, period: float | None, dt_out: float | None
     than MAX_SAMPLES samples (periods, or output points dt_out apart, 0.01 s by default)."""
     if not (duration > 0 and math.isfinite(duration)):
         raise JetgenError(f"duration must be positive and finite, got {duration:g} s")
+    if duration < MIN_DURATION:  # LSODA never ends an interval below about 1e-150 s
+        raise JetgenError(f"a run of {duration:g} s is shorter than {MIN_DURATION:g} s")
     if period is not None:
         if not (period > 0 and math.isfinite(period)):
             raise JetgenError(f"--period must be positive and finite, got {period:g} s")

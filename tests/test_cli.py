@@ -180,6 +180,8 @@ def _check_each_parameter_has_an_effect(system, scenario, cname):
         # The hardening issue's command lines: each refused with one line, exit 2.
         (["simulate", "linear2", "--duration", "inf"], "'inf' is not a finite number"),
         (["simulate", "linear2", "--duration", "0"], "--duration: must be positive"),
+        (["simulate", "linear2", "--duration", "1e-300"], "shorter than 1e-09 s"),
+        (["simulate", "linear2", "--duration", "5e-324"], "shorter than 1e-09 s"),
         (["simulate", "linear2", "--duration", "1e10"], "1e+12 samples; at most 1e+07"),
         (["simulate", "linear2", "--period", "1e-300"], "samples; at most 1e+07"),
         (["simulate", "linear2", "--period", "1e308"], "longer than the run (10 s)"),
@@ -220,6 +222,10 @@ def _check_each_parameter_has_an_effect(system, scenario, cname):
         (["sweep", "linear2", "--grid", "kp=1:5:3", "--duration", "1e300"], "at most 1e+07"),
         (["simulate", "linear2", "--backend", "fortran"], "invalid choice"),
         (["frobnicate"], "invalid choice"),
+        (["list", ""], "unknown system ''; valid: chain3"),
+        # valid in Python, 0 in its fixed-point field: init's refusal names it
+        (["simulate", "linear2", "--controller", "jsc", "--backend", "c-fixed", "--set",
+          "k=1e-30"], "(BAD_PARAMS): k = 1e-30 is 0 in its field (Q13), outside its valid"),
         ([], "required"),
     ],
 )

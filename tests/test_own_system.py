@@ -68,6 +68,17 @@ def test_a_file_without_a_system_is_exit_2(capsys, tmp_path):
     assert code == 2 and "defines no system" in err and str(path.name) in err
 
 
+def test_what_is_not_a_system_file_says_what_it_is(capsys, tmp_path):
+    folder = tmp_path / "robot.py"
+    folder.mkdir()
+    code, _, err = run_cli(capsys, "list", folder)
+    assert code == 2 and f"{folder}: a directory, not a Python file" in err
+    path = tmp_path / "plain.py"
+    path.write_text("class Car:\n    pass\n\n\nSYSTEM = Car\n")
+    code, _, err = run_cli(capsys, "list", path)
+    assert code == 2 and err.strip().endswith("plain.py: class Car is not a FlatSystem subclass")
+
+
 def test_a_slip_in_a_flat_map_is_refused_when_the_controller_is_first_built(capsys, tmp_path):
     # the steering map with the wrong sign of the curvature
     path = car_file(tmp_path, replace=("dy1 * ddy2 - dy2 * ddy1) / speed**3",

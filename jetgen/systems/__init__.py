@@ -74,7 +74,9 @@ def _system_of(target: object, origin: str, class_name: str | None = None) -> ty
                 "or name the class as FILE.py:ClassName"
             )
     if not (isinstance(target, type) and issubclass(target, FlatSystem)):
-        raise JetgenError(f"{origin}: {target!r} is not a FlatSystem subclass")
+        what = f"class {target.__qualname__}" if isinstance(target, type) else \
+            f"{type(target).__name__} {target!r}"  # fmt: skip
+        raise JetgenError(f"{origin}: {what} is not a FlatSystem subclass")
     if not target.name:
         raise JetgenError(f"{origin}: {target.__name__} has no name (set name = '...')")
     return target
@@ -107,6 +109,8 @@ def load_file(spec: str) -> FlatSystem:
     """Import ``path.py`` (or ``path.py:Class``) and register the system it defines."""
     path_text, class_name = (spec.rsplit(":", 1) if ".py:" in spec else (spec, None))
     path = Path(path_text).expanduser().resolve()
+    if path.is_dir():
+        raise JetgenError(f"{path_text}: a directory, not a Python file")
     if not path.is_file():
         raise JetgenError(f"{path_text}: no such file")
     digest = hashlib.sha256(str(path).encode()).hexdigest()[:12]
