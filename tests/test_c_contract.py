@@ -191,14 +191,21 @@ def test_the_crane_at_the_rail_divides_by_nothing_and_x2_min_0_is_refused_by_ini
     """The crane's flat maps divide by min(x2, -x2_min): x2_min = 0 with the load at the
     rail's height would divide by zero.  Its valid range (>= 1 mm) makes init refuse it.
     With x2_min valid the JSC at the rail divides by nothing; DFL's decoupling matrix is
-    singular there (the load's cable horizontal): DIV_BY_ZERO, flagged, and no trap."""
+    singular there (the load's cable horizontal): DIV_BY_ZERO, no trap, and as double's
+    BAD_RESULT there, the safe output with the state left as it was."""
     run, c, inputs = _c("overhead-crane", controller_name, "fixed")
     meas, ref = inputs[0]
     meas = meas.copy()
     meas[1] = 0.0
+    before = c.state()
     u, status = c.step(meas, ref)
-    assert bool(int(status) & DIV_BY_ZERO) == (controller_name == "dfl")
-    assert np.all(np.isfinite(u))
+    if controller_name == "dfl":
+        assert int(status) == DIV_BY_ZERO and np.all(u == 0.0)
+        assert np.array_equal(c.state(), before)
+        double = _c("overhead-crane", controller_name, "double")[1]
+        assert int(double.step(meas, ref)[1]) & BAD_RESULT
+    else:
+        assert not int(status) & DIV_BY_ZERO and np.all(np.isfinite(u))
     c.params.x2_min = 0
     assert getattr(c.lib, f"{c.prefix}_reset")(c.state_c, c.params) == BAD_PARAMS
 

@@ -98,8 +98,10 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
          ("jsc-switching", "table4.8"), ("dfl", "table4.1"), ("dfl", "table4.6")]  # fmt: skip
 
 
-# The worst step each controller may take (issue 15: measured 1024-1113, 906-914, 1197-1292
-# and 783-790 on its scenarios; 1033-1122, 917-924, 1207-1301 and 785-792 before the
+# The worst step each controller may take (issue 15: measured 1023-1113, 904-912, 1191-1286
+# and 783-790 on its scenarios, with the fixed step's DIV_BY_ZERO refusal (GCC's allocation
+# moved: as two tests of the counts, DFL took 839); 1024-1113, 906-914, 1197-1292 and
+# 783-790 before it; 1033-1122, 917-924, 1207-1301 and 785-792 before the
 # division's quotient bits past the numerator's came from the carry (Thumb assembly);
 # 1037-1123, 921-928, 1206-1299 and 785-792 before a guarded
 # block's variables were set in its else; 1092-1184, 984-994, 1303-1399 and 875-882 before the
@@ -115,8 +117,9 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
 ROBOT_BUDGET = {"jsc": 1120, "jsc-direct": 920, "jsc-switching": 1300, "dfl": 795}
 
 
-# (system, controller, scenario, samples, budget, times below float): measured 3264 (8.45x),
-# 2669 (6.94x), 28842 (7.13x) and 44369 (5.94x); SpiderCrane's 34050 (6.04x) and 53715
+# (system, controller, scenario, samples, budget, times below float): measured 3264, 2666,
+# 28844 and 44370 with the fixed step's DIV_BY_ZERO refusal; 3264 (8.45x),
+# 2669 (6.94x), 28842 (7.13x) and 44369 (5.94x) before it; SpiderCrane's 34050 (6.04x) and 53715
 # (4.90x) before its step called one function per product and shift; 3311 (8.33x), 2745
 # (6.74x), 34327 (5.99x) and 53867 (4.89x) before the division's quotient bits past the
 # numerator's came from the carry; 3508 (7.86x), 2927 (6.32x), 37569 (5.48x)

@@ -19,7 +19,7 @@ static uint32_t chain3_jsc_p1_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t chain3_jsc_p1_fixed_params_hash(const chain3_jsc_p1_fixed_params_t *p)
 {
-    uint32_t h = 1u; /* not 0: a zeroed state never matches */
+    uint32_t h = 1u; /* not 0: a zeroed state matches only parameters whose hash is 0 */
     h = chain3_jsc_p1_fixed_mix(h, (uint32_t)p->v_max);
     /* the 16-bit fields two to a word */
     h = chain3_jsc_p1_fixed_mix(h, (uint32_t)(uint16_t)p->k | ((uint32_t)(uint16_t)p->q1 << 16));
@@ -172,6 +172,13 @@ int chain3_jsc_p1_fixed_step(chain3_jsc_p1_fixed_state_t *s, const chain3_jsc_p1
     u_[0] = v38;
     z_[0] = v41;
     st_[0] = v44;
+    if ((ctx.div_by_zero | ctx.domain) != 0u) {
+        /* a quotient of nothing or a root of a negative number: what the step computed
+         * means nothing (in real arithmetic, an infinity or a NaN: BAD_RESULT there).  One
+         * test of both counts: as two, GCC took the robot's DFL 49 instructions more. */
+        out->v = 0;
+        return CHAIN3_JSC_P1_FIXED_DIV_BY_ZERO;
+    }
     s->chi1 = z_[0];
     out->v = u_[0];
     status = st_[0] >= 0 && st_[0] <= 65535 ? (int)st_[0] : 0;
@@ -186,9 +193,6 @@ int chain3_jsc_p1_fixed_step(chain3_jsc_p1_fixed_state_t *s, const chain3_jsc_p1
         || (uint32_t)m->ddy_ref + 0x80000001u <= 2u
         || (uint32_t)m->dddy_ref + 0x80000001u <= 2u) {
         status |= CHAIN3_JSC_P1_FIXED_INPUT_RANGE;
-    }
-    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
-        status |= CHAIN3_JSC_P1_FIXED_DIV_BY_ZERO;
     }
     if (ctx.saturations != 0u) {
         status |= CHAIN3_JSC_P1_FIXED_SATURATED;

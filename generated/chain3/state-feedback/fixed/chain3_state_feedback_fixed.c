@@ -19,7 +19,7 @@ static uint32_t chain3_state_feedback_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t chain3_state_feedback_fixed_params_hash(const chain3_state_feedback_fixed_params_t *p)
 {
-    uint32_t h = 1u; /* not 0: a zeroed state never matches */
+    uint32_t h = 1u; /* not 0: a zeroed state matches only parameters whose hash is 0 */
     h = chain3_state_feedback_fixed_mix(h, (uint32_t)p->v_max);
     /* the 16-bit fields two to a word */
     h = chain3_state_feedback_fixed_mix(h, (uint32_t)(uint16_t)p->k);
@@ -136,6 +136,13 @@ int chain3_state_feedback_fixed_step(chain3_state_feedback_fixed_state_t *s, con
     v25 = v15 != 0 ? v0 : chain3_state_feedback_fixed_rnd(v23, 12);
     u_[0] = v25;
     st_[0] = v28;
+    if ((ctx.div_by_zero | ctx.domain) != 0u) {
+        /* a quotient of nothing or a root of a negative number: what the step computed
+         * means nothing (in real arithmetic, an infinity or a NaN: BAD_RESULT there).  One
+         * test of both counts: as two, GCC took the robot's DFL 49 instructions more. */
+        out->v = 0;
+        return CHAIN3_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
+    }
     out->v = u_[0];
     status = st_[0] >= 0 && st_[0] <= 65535 ? (int)st_[0] : 0;
     /* A measurement at the edge of its format (INT32_MIN, -INT32_MAX or INT32_MAX: what a
@@ -145,9 +152,6 @@ int chain3_state_feedback_fixed_step(chain3_state_feedback_fixed_state_t *s, con
         || (uint32_t)m->dy + 0x80000001u <= 2u
         || (uint32_t)m->ddy + 0x80000001u <= 2u) {
         status |= CHAIN3_STATE_FEEDBACK_FIXED_INPUT_RANGE;
-    }
-    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
-        status |= CHAIN3_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
     }
     if (ctx.saturations != 0u) {
         status |= CHAIN3_STATE_FEEDBACK_FIXED_SATURATED;

@@ -19,7 +19,7 @@ static uint32_t linear2_jsc_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t linear2_jsc_fixed_params_hash(const linear2_jsc_fixed_params_t *p)
 {
-    uint32_t h = 1u; /* not 0: a zeroed state never matches */
+    uint32_t h = 1u; /* not 0: a zeroed state matches only parameters whose hash is 0 */
     h = linear2_jsc_fixed_mix(h, (uint32_t)p->u_max);
     /* the 16-bit fields two to a word */
     h = linear2_jsc_fixed_mix(h, (uint32_t)(uint16_t)p->k | ((uint32_t)(uint16_t)p->kp << 16));
@@ -163,6 +163,13 @@ int linear2_jsc_fixed_step(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
     u_[0] = v35;
     z_[0] = v38;
     st_[0] = v41;
+    if ((ctx.div_by_zero | ctx.domain) != 0u) {
+        /* a quotient of nothing or a root of a negative number: what the step computed
+         * means nothing (in real arithmetic, an infinity or a NaN: BAD_RESULT there).  One
+         * test of both counts: as two, GCC took the robot's DFL 49 instructions more. */
+        out->u = 0;
+        return LINEAR2_JSC_FIXED_DIV_BY_ZERO;
+    }
     s->chi1 = z_[0];
     out->u = u_[0];
     status = st_[0] >= 0 && st_[0] <= 65535 ? (int)st_[0] : 0;
@@ -175,9 +182,6 @@ int linear2_jsc_fixed_step(linear2_jsc_fixed_state_t *s, const linear2_jsc_fixed
         || (uint32_t)m->dy_ref + 0x80000001u <= 2u
         || (uint32_t)m->ddy_ref + 0x80000001u <= 2u) {
         status |= LINEAR2_JSC_FIXED_INPUT_RANGE;
-    }
-    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
-        status |= LINEAR2_JSC_FIXED_DIV_BY_ZERO;
     }
     if (ctx.saturations != 0u) {
         status |= LINEAR2_JSC_FIXED_SATURATED;

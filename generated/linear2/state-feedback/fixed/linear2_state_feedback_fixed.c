@@ -19,7 +19,7 @@ static uint32_t linear2_state_feedback_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t linear2_state_feedback_fixed_params_hash(const linear2_state_feedback_fixed_params_t *p)
 {
-    uint32_t h = 1u; /* not 0: a zeroed state never matches */
+    uint32_t h = 1u; /* not 0: a zeroed state matches only parameters whose hash is 0 */
     h = linear2_state_feedback_fixed_mix(h, (uint32_t)p->u_max);
     /* the 16-bit fields two to a word */
     h = linear2_state_feedback_fixed_mix(h, (uint32_t)(uint16_t)p->k);
@@ -131,6 +131,13 @@ int linear2_state_feedback_fixed_step(linear2_state_feedback_fixed_state_t *s, c
     v25 = v15 != 0 ? linear2_state_feedback_fixed_rnd(v0, 1) : linear2_state_feedback_fixed_rnd(v23, 3);
     u_[0] = v25;
     st_[0] = v28;
+    if ((ctx.div_by_zero | ctx.domain) != 0u) {
+        /* a quotient of nothing or a root of a negative number: what the step computed
+         * means nothing (in real arithmetic, an infinity or a NaN: BAD_RESULT there).  One
+         * test of both counts: as two, GCC took the robot's DFL 49 instructions more. */
+        out->u = 0;
+        return LINEAR2_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
+    }
     out->u = u_[0];
     status = st_[0] >= 0 && st_[0] <= 65535 ? (int)st_[0] : 0;
     /* A measurement at the edge of its format (INT32_MIN, -INT32_MAX or INT32_MAX: what a
@@ -139,9 +146,6 @@ int linear2_state_feedback_fixed_step(linear2_state_feedback_fixed_state_t *s, c
     if ((uint32_t)m->x1 + 0x80000001u <= 2u
         || (uint32_t)m->x2 + 0x80000001u <= 2u) {
         status |= LINEAR2_STATE_FEEDBACK_FIXED_INPUT_RANGE;
-    }
-    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
-        status |= LINEAR2_STATE_FEEDBACK_FIXED_DIV_BY_ZERO;
     }
     if (ctx.saturations != 0u) {
         status |= LINEAR2_STATE_FEEDBACK_FIXED_SATURATED;

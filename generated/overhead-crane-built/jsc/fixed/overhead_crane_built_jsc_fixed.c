@@ -19,7 +19,7 @@ static uint32_t overhead_crane_built_jsc_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t overhead_crane_built_jsc_fixed_params_hash(const overhead_crane_built_jsc_fixed_params_t *p)
 {
-    uint32_t h = 1u; /* not 0: a zeroed state never matches */
+    uint32_t h = 1u; /* not 0: a zeroed state matches only parameters whose hash is 0 */
     h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)p->g);
     h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)p->T1_max);
     h = overhead_crane_built_jsc_fixed_mix(h, (uint32_t)p->T2_max);
@@ -707,6 +707,14 @@ int overhead_crane_built_jsc_fixed_step(overhead_crane_built_jsc_fixed_state_t *
     z_[2] = v288;
     z_[3] = v290;
     st_[0] = v295;
+    if ((ctx.div_by_zero | ctx.domain) != 0u) {
+        /* a quotient of nothing or a root of a negative number: what the step computed
+         * means nothing (in real arithmetic, an infinity or a NaN: BAD_RESULT there).  One
+         * test of both counts: as two, GCC took the robot's DFL 49 instructions more. */
+        out->T1 = 0;
+        out->T2 = 0;
+        return OVERHEAD_CRANE_BUILT_JSC_FIXED_DIV_BY_ZERO;
+    }
     s->chi1 = z_[0];
     s->dchi1 = z_[1];
     s->chi2 = z_[2];
@@ -734,9 +742,6 @@ int overhead_crane_built_jsc_fixed_step(overhead_crane_built_jsc_fixed_state_t *
         || (uint32_t)m->dddx2_ref + 0x80000001u <= 2u
         || (uint32_t)m->d4x2_ref + 0x80000001u <= 2u) {
         status |= OVERHEAD_CRANE_BUILT_JSC_FIXED_INPUT_RANGE;
-    }
-    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
-        status |= OVERHEAD_CRANE_BUILT_JSC_FIXED_DIV_BY_ZERO;
     }
     if (ctx.saturations != 0u) {
         status |= OVERHEAD_CRANE_BUILT_JSC_FIXED_SATURATED;

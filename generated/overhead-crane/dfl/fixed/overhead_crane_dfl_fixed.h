@@ -5,13 +5,16 @@
  *
  * Contract: C99, no heap, no globals; all state lives in the caller's
  * overhead_crane_dfl_fixed_state_t.  step() returns a status: 0, or the controller's own
- * bits (low byte) and the error bits below.  On an error bit the output is
- * zero (the safe command) and the state is left unchanged: a NaN or infinite
- * measurement gives BAD_MEASUREMENT, any non-finite result BAD_RESULT (so a
- * corrupted parameter can never reach the output).  init and reset check the
- * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
- * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
- * not those of the last successful init, and after a failed init.
+ * bits (low byte) and the bits below.  On BAD_MEASUREMENT, BAD_PARAMS, BAD_RESULT or
+ * DIV_BY_ZERO the output is zero (the safe command) and the state is left unchanged: a NaN
+ * or infinite measurement gives BAD_MEASUREMENT, any non-finite result BAD_RESULT (so a
+ * corrupted parameter can never reach the output), a division by zero or a root of a
+ * negative number DIV_BY_ZERO (where real arithmetic gives an infinity or a NaN, and
+ * BAD_RESULT).  SATURATED and INPUT_RANGE (below) report: the command is the computed one.
+ * init and reset check the parameters (finite, in their valid ranges: BAD_PARAMS); call
+ * reset after changing them: step hashes the parameters and refuses (BAD_PARAMS, safe
+ * output) any whose hash is not that of the last successful init (any one changed 32-bit
+ * word is caught: a hash, not a copy), and after a failed init.
  * Output limits: a command beyond |T1| <= T1_max, |T2| <= T2_max
  * is clamped to its limit and LIMITED raised (the clamped command is the output; the
  * clamp is part of the controller's step, as in the Python reference).

@@ -19,7 +19,7 @@ static uint32_t spidercrane_dfl_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t spidercrane_dfl_fixed_params_hash(const spidercrane_dfl_fixed_params_t *p)
 {
-    uint32_t h = 1u; /* not 0: a zeroed state never matches */
+    uint32_t h = 1u; /* not 0: a zeroed state matches only parameters whose hash is 0 */
     h = spidercrane_dfl_fixed_mix(h, (uint32_t)p->L0);
     h = spidercrane_dfl_fixed_mix(h, (uint32_t)p->m);
     h = spidercrane_dfl_fixed_mix(h, (uint32_t)p->m0);
@@ -3761,6 +3761,15 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     z_[1] = v1790;
     z_[2] = (((1073741824) + 1) >> 1);
     st_[0] = v1802;
+    if ((ctx.div_by_zero | ctx.domain) != 0u) {
+        /* a quotient of nothing or a root of a negative number: what the step computed
+         * means nothing (in real arithmetic, an infinity or a NaN: BAD_RESULT there).  One
+         * test of both counts: as two, GCC took the robot's DFL 49 instructions more. */
+        out->u1 = 0;
+        out->u2 = 0;
+        out->u3 = 0;
+        return SPIDERCRANE_DFL_FIXED_DIV_BY_ZERO;
+    }
     s->lam = z_[0];
     s->dlam = z_[1];
     s->started = z_[2];
@@ -3797,9 +3806,6 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
         || (uint32_t)m->dddx3_ref + 0x80000001u <= 2u
         || (uint32_t)m->d4x3_ref + 0x80000001u <= 2u) {
         status |= SPIDERCRANE_DFL_FIXED_INPUT_RANGE;
-    }
-    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
-        status |= SPIDERCRANE_DFL_FIXED_DIV_BY_ZERO;
     }
     if (ctx.saturations != 0u) {
         status |= SPIDERCRANE_DFL_FIXED_SATURATED;

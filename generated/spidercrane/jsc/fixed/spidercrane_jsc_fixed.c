@@ -19,7 +19,7 @@ static uint32_t spidercrane_jsc_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t spidercrane_jsc_fixed_params_hash(const spidercrane_jsc_fixed_params_t *p)
 {
-    uint32_t h = 1u; /* not 0: a zeroed state never matches */
+    uint32_t h = 1u; /* not 0: a zeroed state matches only parameters whose hash is 0 */
     h = spidercrane_jsc_fixed_mix(h, (uint32_t)p->L0);
     h = spidercrane_jsc_fixed_mix(h, (uint32_t)p->m);
     h = spidercrane_jsc_fixed_mix(h, (uint32_t)p->m0);
@@ -2663,6 +2663,15 @@ int spidercrane_jsc_fixed_step(spidercrane_jsc_fixed_state_t *s, const spidercra
     z_[4] = v1216;
     z_[5] = v1218;
     st_[0] = v1248;
+    if ((ctx.div_by_zero | ctx.domain) != 0u) {
+        /* a quotient of nothing or a root of a negative number: what the step computed
+         * means nothing (in real arithmetic, an infinity or a NaN: BAD_RESULT there).  One
+         * test of both counts: as two, GCC took the robot's DFL 49 instructions more. */
+        out->u1 = 0;
+        out->u2 = 0;
+        out->u3 = 0;
+        return SPIDERCRANE_JSC_FIXED_DIV_BY_ZERO;
+    }
     s->chi1 = z_[0];
     s->dchi1 = z_[1];
     s->chi2 = z_[2];
@@ -2702,9 +2711,6 @@ int spidercrane_jsc_fixed_step(spidercrane_jsc_fixed_state_t *s, const spidercra
         || (uint32_t)m->dddx3_ref + 0x80000001u <= 2u
         || (uint32_t)m->d4x3_ref + 0x80000001u <= 2u) {
         status |= SPIDERCRANE_JSC_FIXED_INPUT_RANGE;
-    }
-    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
-        status |= SPIDERCRANE_JSC_FIXED_DIV_BY_ZERO;
     }
     if (ctx.saturations != 0u) {
         status |= SPIDERCRANE_JSC_FIXED_SATURATED;

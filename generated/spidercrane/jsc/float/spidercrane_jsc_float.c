@@ -17,7 +17,7 @@ static uint32_t spidercrane_jsc_float_mix(uint32_t h, uint32_t word)
 
 static uint32_t spidercrane_jsc_float_params_hash(const spidercrane_jsc_float_params_t *p)
 {
-    uint32_t h = 1u; /* not 0: a zeroed state never matches */
+    uint32_t h = 1u; /* not 0: a zeroed state matches only parameters whose hash is 0 */
     /* a parameter's bits: a union (MISRA 19.2, advisory, deviated), not memcpy between
      * types (21.15, required) */
     union { float value; uint32_t bits; } word;

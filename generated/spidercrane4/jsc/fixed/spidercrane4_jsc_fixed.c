@@ -19,7 +19,7 @@ static uint32_t spidercrane4_jsc_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t spidercrane4_jsc_fixed_params_hash(const spidercrane4_jsc_fixed_params_t *p)
 {
-    uint32_t h = 1u; /* not 0: a zeroed state never matches */
+    uint32_t h = 1u; /* not 0: a zeroed state matches only parameters whose hash is 0 */
     h = spidercrane4_jsc_fixed_mix(h, (uint32_t)p->g);
     h = spidercrane4_jsc_fixed_mix(h, (uint32_t)p->T1_max);
     h = spidercrane4_jsc_fixed_mix(h, (uint32_t)p->T2_max);
@@ -2350,6 +2350,16 @@ int spidercrane4_jsc_fixed_step(spidercrane4_jsc_fixed_state_t *s, const spiderc
     z_[4] = v1101;
     z_[5] = v1103;
     st_[0] = v1112;
+    if ((ctx.div_by_zero | ctx.domain) != 0u) {
+        /* a quotient of nothing or a root of a negative number: what the step computed
+         * means nothing (in real arithmetic, an infinity or a NaN: BAD_RESULT there).  One
+         * test of both counts: as two, GCC took the robot's DFL 49 instructions more. */
+        out->T1 = 0;
+        out->T2 = 0;
+        out->T3 = 0;
+        out->T4 = 0;
+        return SPIDERCRANE4_JSC_FIXED_DIV_BY_ZERO;
+    }
     s->chi1 = z_[0];
     s->dchi1 = z_[1];
     s->chi2 = z_[2];
@@ -2395,9 +2405,6 @@ int spidercrane4_jsc_fixed_step(spidercrane4_jsc_fixed_state_t *s, const spiderc
         || (uint32_t)m->dx03_ref + 0x80000001u <= 2u
         || (uint32_t)m->ddx03_ref + 0x80000001u <= 2u) {
         status |= SPIDERCRANE4_JSC_FIXED_INPUT_RANGE;
-    }
-    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
-        status |= SPIDERCRANE4_JSC_FIXED_DIV_BY_ZERO;
     }
     if (ctx.saturations != 0u) {
         status |= SPIDERCRANE4_JSC_FIXED_SATURATED;

@@ -19,7 +19,7 @@ static uint32_t unicycle_dfl_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t unicycle_dfl_fixed_params_hash(const unicycle_dfl_fixed_params_t *p)
 {
-    uint32_t h = 1u; /* not 0: a zeroed state never matches */
+    uint32_t h = 1u; /* not 0: a zeroed state matches only parameters whose hash is 0 */
     h = unicycle_dfl_fixed_mix(h, (uint32_t)p->gamma_min);
     h = unicycle_dfl_fixed_mix(h, (uint32_t)p->gamma_reset);
     /* the 16-bit fields two to a word */
@@ -248,6 +248,14 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     u_[1] = v76;
     z_[0] = v82;
     st_[0] = v87;
+    if ((ctx.div_by_zero | ctx.domain) != 0u) {
+        /* a quotient of nothing or a root of a negative number: what the step computed
+         * means nothing (in real arithmetic, an infinity or a NaN: BAD_RESULT there).  One
+         * test of both counts: as two, GCC took the robot's DFL 49 instructions more. */
+        out->u1 = 0;
+        out->u2 = 0;
+        return UNICYCLE_DFL_FIXED_DIV_BY_ZERO;
+    }
     s->gamma = z_[0];
     out->u1 = u_[0];
     out->u2 = u_[1];
@@ -264,9 +272,6 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
         || (uint32_t)m->dx2_ref + 0x80000001u <= 2u
         || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u) {
         status |= UNICYCLE_DFL_FIXED_INPUT_RANGE;
-    }
-    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
-        status |= UNICYCLE_DFL_FIXED_DIV_BY_ZERO;
     }
     if (ctx.saturations != 0u) {
         status |= UNICYCLE_DFL_FIXED_SATURATED;

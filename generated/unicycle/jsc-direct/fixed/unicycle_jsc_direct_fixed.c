@@ -19,7 +19,7 @@ static uint32_t unicycle_jsc_direct_fixed_mix(uint32_t h, uint32_t word)
 
 static uint32_t unicycle_jsc_direct_fixed_params_hash(const unicycle_jsc_direct_fixed_params_t *p)
 {
-    uint32_t h = 1u; /* not 0: a zeroed state never matches */
+    uint32_t h = 1u; /* not 0: a zeroed state matches only parameters whose hash is 0 */
     h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)p->eps);
     /* the 16-bit fields two to a word */
     h = unicycle_jsc_direct_fixed_mix(h, (uint32_t)(uint16_t)p->k1 | ((uint32_t)(uint16_t)p->k2 << 16));
@@ -435,6 +435,14 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
     z_[4] = v1;
     z_[5] = v2;
     st_[0] = v148;
+    if ((ctx.div_by_zero | ctx.domain) != 0u) {
+        /* a quotient of nothing or a root of a negative number: what the step computed
+         * means nothing (in real arithmetic, an infinity or a NaN: BAD_RESULT there).  One
+         * test of both counts: as two, GCC took the robot's DFL 49 instructions more. */
+        out->u1 = 0;
+        out->u2 = 0;
+        return UNICYCLE_JSC_DIRECT_FIXED_DIV_BY_ZERO;
+    }
     s->chi1 = z_[0];
     s->chi2 = z_[1];
     s->started = z_[2];
@@ -457,9 +465,6 @@ int unicycle_jsc_direct_fixed_step(unicycle_jsc_direct_fixed_state_t *s, const u
         || (uint32_t)m->dx2_ref + 0x80000001u <= 2u
         || (uint32_t)m->ddx2_ref + 0x80000001u <= 2u) {
         status |= UNICYCLE_JSC_DIRECT_FIXED_INPUT_RANGE;
-    }
-    if (ctx.div_by_zero != 0u || ctx.domain != 0u) {
-        status |= UNICYCLE_JSC_DIRECT_FIXED_DIV_BY_ZERO;
     }
     if (ctx.saturations != 0u) {
         status |= UNICYCLE_JSC_DIRECT_FIXED_SATURATED;

@@ -5,13 +5,15 @@
  *
  * Contract: C99, no heap, no globals; all state lives in the caller's
  * unicycle_jsc_switching_float_state_t.  step() returns a status: 0, or the controller's own
- * bits (low byte) and the error bits below.  On an error bit the output is
- * zero (the safe command) and the state is left unchanged: a NaN or infinite
- * measurement gives BAD_MEASUREMENT, any non-finite result BAD_RESULT (so a
- * corrupted parameter can never reach the output).  init and reset check the
- * parameters (finite, in their valid ranges: BAD_PARAMS); call reset after changing
- * them: step hashes the parameters and refuses (BAD_PARAMS, safe output) any that are
- * not those of the last successful init, and after a failed init.
+ * bits (low byte) and the bits below.  On BAD_MEASUREMENT, BAD_PARAMS or BAD_RESULT the
+ * output is zero (the safe command) and the state is left unchanged: a NaN or infinite
+ * measurement gives BAD_MEASUREMENT, any non-finite result BAD_RESULT (so a corrupted
+ * parameter can never reach the output).  The arithmetic is IEEE 754 (C99 Annex F), as
+ * on every target jetgen builds for: a division by zero is an infinity, not a trap.
+ * init and reset check the parameters (finite, in their valid ranges: BAD_PARAMS); call
+ * reset after changing them: step hashes the parameters and refuses (BAD_PARAMS, safe
+ * output) any whose hash is not that of the last successful init (any one changed 32-bit
+ * word is caught: a hash, not a copy), and after a failed init.
  * Output limits: a command beyond |u1| <= v_max, |u2| <= w_max
  * is clamped to its limit and LIMITED raised (the clamped command is the output; the
  * clamp is part of the controller's step, as in the Python reference).
