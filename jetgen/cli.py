@@ -452,10 +452,12 @@ def _cmd_generate(args) -> int:
         # One system's targets: every one rendered before any is written, so that a refusal
         # (a --range name no field has, a scenario the fixed point cannot record) leaves no
         # double and float C behind it.
-        from .codegen import build, write_directory
+        from .codegen import build, check_replaceable, write_directory
 
         built = [(out, *build(name, controller, variant, options, ranges))
                  for name, controller, variant, out in jobs]  # fmt: skip
+        for out, _, _ in built:  # every place refused before any is written
+            check_replaceable(out, out)
         lines = []
         for out, files, model in built:
             write_directory(out, files)
@@ -627,31 +629,41 @@ def _cmd_sweep(args) -> int:
         system=spec, controller=args.controller, scenario=args.scenario, backend=args.backend,
         fixed=tuple(sorted(_overrides(args).items())), grids=grids, randoms=randoms,
         samples=args.samples or 100, seed=args.seed, duration=args.duration, tol=args.tol,
+        root=str(args.root.resolve()) if args.root is not None else None,
     )  # fmt: skip
     # Refuse a bad name or value now, not as a failed row in every worker: the first run's
     # values, then each grid's every value beside them; the run's length; the C it runs.
     runs = campaign.runs()
-    from .sim import check_run_length, prepare
+    from .params import resolve
+    from .sim import check_run_length, initial_params, prepare
 
+    if args.csv is not None:
+        _writable(args.csv)
+    if args.plot is not None:
+        _plottable(args.plot)
     system = systems.load(args.system)
     first = {k: sweep._as_override(v) for k, v in runs[0].items()}
     run = prepare(system, args.controller, args.scenario, {**dict(campaign.fixed), **first})
+    # each grid's values beside the first run's: a build-time option's (few) by building its
+    # controller, a number by its parameter's valid range (milliseconds for 10^5 of them)
+    numeric = [*system.params, *initial_params(run.plant, run.controller)]
+    runtime = [o for o in system.options if o.runtime]
+    built = {o.name for o in system.structural_options} | {"plant"}
     for grid in grids:
         for value in dict.fromkeys(grid.values):
-            prepare(system, args.controller, args.scenario,
-                    {**dict(campaign.fixed), **first, grid.name: sweep._as_override(value)})
+            if grid.name in built:
+                prepare(system, args.controller, args.scenario,
+                        {**dict(campaign.fixed), **first, grid.name: sweep._as_override(value)})
+            else:
+                resolve(numeric, runtime, {grid.name: sweep._as_override(value)})
     period = system.period if args.backend != "python" else run.scenario.period
     check_run_length(args.duration or run.scenario.duration, period)
     if args.backend != "python":
         from .codegen import check_current, default_out
 
         variant = args.backend.removeprefix("c-")
-        check_current(default_out(system.name, run.controller.name, variant, args.root),
-                      run.controller, variant, args.root)  # fmt: skip
-    if args.csv is not None:
-        _writable(args.csv)
-    if args.plot is not None:
-        _plottable(args.plot)
+        check_current(default_out(system.name, run.controller.name, variant, campaign.root),
+                      run.controller, variant, campaign.root)  # fmt: skip
     result = sweep.execute(campaign, workers=args.workers, dask=args.dask, csv_path=args.csv,
                            resume=args.resume, progress=sys.stderr.isatty())  # fmt: skip
     for line in result.summary():

@@ -14,9 +14,11 @@ class ToleranceError(JetgenError):
 
 
 def compiler_message(output: str, limit: int = 240) -> str:
-    """The line of a compiler's output that says what failed (its first 'error' line, else its
-    first line), shortened to ``limit`` characters: one line for a one-line message."""
+    """The line of a compiler's output that says what failed (its first ': error:' line, else
+    the linker's first undefined reference, else its first line), shortened to ``limit``
+    characters: one line for a one-line message."""
     lines = [line.strip() for line in output.splitlines() if line.strip()]
-    errors = [line for line in lines if "error" in line.lower()]
-    line = (errors or lines or ["(no output)"])[0]
+    said = [line for line in lines if ": error:" in line or ": fatal error:" in line]
+    linker = [line for line in lines if "undefined reference" in line]
+    line = (said or linker or lines or ["(no output)"])[0]
     return line if len(line) <= limit else line[: limit - 3] + "..."

@@ -19,6 +19,7 @@ import os
 import shutil
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,7 @@ from .errors import JetgenError, compiler_message
 from .status import C_BITS, names_raised
 
 BUILD_ROOT = Path(os.environ.get("JETGEN_BUILD", "build")) / "cffi"
+_STDERR_SWAP = threading.Lock()
 # After the interpreter's own flags, which cffi builds with the module's wrapper (and the
 # controller, where it does not link the host object): they include -g, and debug
 # information doubles the build of a crane's fixed step (SpiderCrane4 DFL 4.5 s -> 2.3 s)
@@ -127,10 +129,13 @@ def _compile(name: str, files: dict[str, bytes], prefix: str, staging: Path,
                    include_dirs=[str(sources.resolve())], extra_compile_args=CFLAGS,
                    libraries=["m"])  # fmt: skip
     # The compiler writes to the process's own stderr: kept in a file, for one line of it.
-    with tempfile.TemporaryFile("w+") as log:
+    # File descriptor 2 is the process's: one build at a time swaps it (a Dask worker's
+    # threads may build at once).
+    with _STDERR_SWAP, tempfile.TemporaryFile("w+", errors="replace") as log:
         saved = os.dup(2)
         try:
-            sys.stderr.flush()
+            if sys.stderr is not None:
+                sys.stderr.flush()
             os.dup2(log.fileno(), 2)
             try:
                 ffi.compile(tmpdir=str(staging), verbose=False)

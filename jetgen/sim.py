@@ -467,11 +467,12 @@ def simulate(
                 t_eval=grid, rtol=rtol, atol=atol, jac=jac,
             )  # fmt: skip
         if not sol.success:
-            why = f" ({str(said[0].message).splitlines()[0].strip()})" if said else ""
+            lsoda = [str(w.message) for w in said if "lsoda" in str(w.message).lower()]
+            why = f" ({lsoda[0].splitlines()[0].strip()})" if lsoda else ""
             raise JetgenError(f"integration failed: {sol.message}{why}")
-        for warning in said:  # a run that succeeded shows them as they came
-            warnings.showwarning(warning.message, warning.category, warning.filename,
-                                 warning.lineno)  # fmt: skip
+        for warning in said:  # a run that succeeded: as they came, under the caller's filters
+            warnings.warn_explicit(warning.message, warning.category, warning.filename,
+                                   warning.lineno)  # fmt: skip
         t, X = sol.t, sol.y.T.copy()
         X[0] = np.concatenate([xp0, z0])  # dense output at t0 is the initial state up to ulp
         U, S = [], []

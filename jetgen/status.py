@@ -23,7 +23,7 @@ C_BITS = {
 }
 # Status bits of the fixed-point step.
 FIXED_BITS = {
-    "DIV_BY_ZERO": 0x800,  # a division by zero (or sqrt of a negative) saturated
+    "DIV_BY_ZERO": 0x800,  # a division by zero (or sqrt of a negative): the zero command
     "SATURATED": 0x1000,  # a result saturated; state.saturations counts them
     "INPUT_RANGE": 0x4000,  # a measurement is at the edge of its field's format (clipped)
 }

@@ -132,6 +132,7 @@ class Campaign:
     seed: int = 0
     duration: float | None = None
     tol: float = 1e-3
+    root: str | None = None  # where a C backend's generated/ lives (None: the working directory)
 
     @property
     def swept(self) -> list[str]:
@@ -226,7 +227,8 @@ def run_one(campaign: Campaign, index: int, values: dict) -> dict:
         if campaign.backend != "python":
             from .sil import c_implementation
 
-            implementation = c_implementation(campaign.backend.removeprefix("c-"))
+            implementation = c_implementation(campaign.backend.removeprefix("c-"),
+                                              root=campaign.root)  # fmt: skip
             period = system.period
         traj = run.simulate(campaign.duration, period=period, implementation=implementation,
                             seed=noise_seed(campaign.seed, index))  # fmt: skip
@@ -297,7 +299,9 @@ def description(campaign: Campaign) -> str:
     """What a campaign is, as the file beside its CSV records it (``--resume`` compares)."""
     import dataclasses
 
-    return json.dumps(dataclasses.asdict(campaign), indent=1, sort_keys=True) + "\n"
+    what = dataclasses.asdict(campaign)
+    what.pop("root")  # where its C lives: not what the campaign is
+    return json.dumps(what, indent=1, sort_keys=True) + "\n"
 
 
 def sidecar(path: Path) -> Path:

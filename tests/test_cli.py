@@ -560,7 +560,7 @@ def test_generate_replaces_only_a_directory_jetgen_wrote(tmp_path, capsys, monke
     (notes / "todo.txt").write_text("tune kp\n")
     before = sorted(str(p) for p in tmp_path.rglob("*"))
     for out, fragment in [(mine, "mine.py exists and is not a directory"),
-                          (notes, "notes holds files jetgen did not write (todo.txt)"),
+                          (notes, "notes holds what jetgen did not write (todo.txt)"),
                           (".", ". is the current directory"),
                           (tmp_path, "is the current directory or holds it")]:  # fmt: skip
         code, _, err = run_cli(capsys, *generate, str(out))
@@ -576,6 +576,22 @@ def test_generate_replaces_only_a_directory_jetgen_wrote(tmp_path, capsys, monke
         assert run_cli(capsys, *generate, out)[0] == 0
         assert sorted(p.name for p in (tmp_path / out).iterdir()) == written
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c", "empty", "mine.py", "notes"]
+    # one of jetgen's headers copied among the user's sources does not make them jetgen's
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "main.c").write_text("int main(void) { return 0; }\n")
+    header = "linear2_jsc_double.h"
+    (src / header).write_bytes((tmp_path / "c" / header).read_bytes())
+    code, _, err = run_cli(capsys, *generate, "src")
+    assert code == 2 and "src holds what jetgen did not write (main.c)" in err
+    assert (src / "main.c").exists()
+    # every variant's place is refused before any variant is written
+    theirs = tmp_path / "generated" / "linear2" / "jsc" / "fixed"
+    theirs.mkdir(parents=True)
+    (theirs / "notes.txt").write_text("")
+    code, _, err = run_cli(capsys, "generate", "linear2", "--controller", "jsc")
+    assert code == 2 and "fixed holds what jetgen did not write (notes.txt)" in err
+    assert sorted(p.name for p in theirs.parent.iterdir()) == ["fixed"]
 
 
 def test_c_that_does_not_compile_is_one_line_and_leaves_no_build_behind(tmp_path, capsys,
@@ -609,6 +625,20 @@ def test_c_that_does_not_compile_is_one_line_and_leaves_no_build_behind(tmp_path
     assert not (tmp_path / "sil").exists()
     assert not (tmp_path / "build" / "count" / "linear2" / "jsc" / "double").exists()
     assert not list((tmp_path / "build" / "cffi").glob(".*")), "a module's staging is left"
+
+
+def test_a_sweep_on_the_c_runs_the_c_its_root_names(tmp_path, capsys, monkeypatch):
+    """--root is where the sweep's check looks for the C and where every run takes it from
+    (the runs used to look in ./generated, and failed, with exit 0)."""
+    assert main(["generate", "linear2", "--controller", "state-feedback", "--variant", "double",
+                 "--root", str(tmp_path / "R")]) == 0  # fmt: skip
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    capsys.readouterr()
+    code, out, _ = run_cli(capsys, "sweep", "linear2", "--controller", "state-feedback",
+                           "--scenario", "nominal", "--backend", "c-double", "--root", "../R",
+                           "--grid", "k=1:2:2", "--workers", "1")  # fmt: skip
+    assert code == 0 and "2 runs, 2 converged, 0 failed" in out, out
 
 
 @pytest.mark.parametrize("module", ["demo", "figures", "campaigns", "reproduction"])

@@ -77,11 +77,13 @@ def test_bad_generate_input_exits_2_and_leaves_previous_output_intact(tmp_path, 
 
 
 def test_generation_replaces_a_directory_whole(tmp_path):
+    """What was built from the C goes with it; a file of the user's is refused, not lost
+    (tests/test_cli.py: generate --out)."""
     target = tmp_path / "gen"
     generate("linear2", "jsc", "double", target)
-    (target / "stale.txt").write_text("left over")
+    (target / "linear2_jsc_double.o").write_text("left over")
     generate("linear2", "jsc", "double", target)
-    assert not (target / "stale.txt").exists()
+    assert not (target / "linear2_jsc_double.o").exists()
     assert sorted(p.name for p in target.iterdir()) == sorted(
         p.name for p in (GENERATED / "linear2" / "jsc" / "double").iterdir()
     )

@@ -395,10 +395,13 @@ def _written_by_jetgen(path: Path) -> bool:
     return _WRITTEN_BY_JETGEN in " ".join(opening.decode("utf-8", "replace").lower().split())
 
 
-def _check_replaceable(target: Path, shown: Path) -> None:
+def check_replaceable(target: Path | str, shown: Path | str | None = None) -> None:
     """Refuse a ``target`` whose replacement would take what jetgen did not write: a file,
-    the current directory (or one holding it), or a directory with files but none of jetgen's
-    (a directory jetgen wrote is replaced whole, what was built into it included)."""
+    the current directory (or one holding it), or a directory holding anything but files
+    jetgen wrote and what was built from them (a file of the same stem: the SIL program and
+    its CSV beside its main.c, an object beside its C)."""
+    target = Path(os.path.abspath(target))
+    shown = Path(shown if shown is not None else target)
     if not target.exists():
         return
     if not target.is_dir():
@@ -409,18 +412,20 @@ def _check_replaceable(target: Path, shown: Path) -> None:
         entries = sorted(target.iterdir())
     except OSError as exc:
         raise JetgenError(f"cannot read {shown}: {exc.strerror or exc}") from None
-    if entries and not any(e.is_file() and _written_by_jetgen(e) for e in entries):
-        names = ", ".join(e.name for e in entries[:3]) + (", ..." if len(entries) > 3 else "")
-        raise JetgenError(f"{shown} holds files jetgen did not write ({names}); "
-                          "name a new or empty directory")  # fmt: skip
+    ours = {e.name.split(".")[0] for e in entries if e.is_file() and _written_by_jetgen(e)}
+    foreign = [e for e in entries if not (e.is_file() and e.name.split(".")[0] in ours)]
+    if foreign:
+        names = ", ".join(e.name for e in foreign[:3]) + (", ..." if len(foreign) > 3 else "")
+        raise JetgenError(f"{shown} holds what jetgen did not write ({names}); "
+                          "name a new or empty directory, or one jetgen wrote")  # fmt: skip
 
 
 def write_directory(target: Path, files: dict[str, str]) -> None:
     """Replace ``target`` by a directory holding exactly ``files``, all or nothing.  Only a
-    directory jetgen wrote before (or an empty one) is replaced (``_check_replaceable``)."""
+    directory jetgen wrote before (or an empty one) is replaced (``check_replaceable``)."""
     shown = Path(target)
     target = Path(os.path.abspath(target))  # '.' and 'a/..' have no name to stage beside
-    _check_replaceable(target, shown)
+    check_replaceable(target, shown)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
