@@ -269,6 +269,14 @@ def _plottable(path: Path) -> None:
                               f"{', '.join(sorted(formats))}, not .{suffix}")  # fmt: skip
 
 
+def _outputs_writable(args) -> None:
+    """--csv and --plot refused now, before a run that may be long."""
+    if args.csv is not None:
+        _writable(args.csv)
+    if args.plot is not None:
+        _plottable(args.plot)
+
+
 def _atomic_write_all(writers: dict[Path, object]) -> None:
     """Write every file through a temporary one beside it; rename them only when all are
     written, so that the files appear together or not at all (each rename is atomic).  A
@@ -371,10 +379,7 @@ def _cmd_simulate(args) -> int:
 
         implementation = c_implementation(args.backend.removeprefix("c-"), root=args.root)
         period = system.period  # the generated C runs at the system's period
-    if args.csv is not None:  # before the run, which may be long
-        _writable(args.csv)
-    if args.plot is not None:
-        _plottable(args.plot)
+    _outputs_writable(args)
     traj = run.simulate(args.duration, period=period, discretization=args.discretization,
                         implementation=implementation, max_wall=args.max_wall)  # fmt: skip
     writers = {}
@@ -457,7 +462,7 @@ def _cmd_generate(args) -> int:
         built = [(out, *build(name, controller, variant, options, ranges))
                  for name, controller, variant, out in jobs]  # fmt: skip
         for out, _, _ in built:  # every place refused before any is written
-            check_replaceable(out, out)
+            check_replaceable(out)
         lines = []
         for out, files, model in built:
             write_directory(out, files)
@@ -637,10 +642,7 @@ def _cmd_sweep(args) -> int:
     from .params import resolve
     from .sim import check_run_length, initial_params, prepare
 
-    if args.csv is not None:
-        _writable(args.csv)
-    if args.plot is not None:
-        _plottable(args.plot)
+    _outputs_writable(args)
     system = systems.load(args.system)
     first = {k: sweep._as_override(v) for k, v in runs[0].items()}
     run = prepare(system, args.controller, args.scenario, {**dict(campaign.fixed), **first})
@@ -656,8 +658,8 @@ def _cmd_sweep(args) -> int:
                         {**dict(campaign.fixed), **first, grid.name: sweep._as_override(value)})
             else:
                 resolve(numeric, runtime, {grid.name: sweep._as_override(value)})
-    period = system.period if args.backend != "python" else run.scenario.period
-    check_run_length(args.duration or run.scenario.duration, period)
+    check_run_length(args.duration or run.scenario.duration,
+                     sweep.loop_period(campaign.backend, run))  # fmt: skip
     if args.backend != "python":
         from .codegen import check_current, default_out
 

@@ -289,8 +289,7 @@ class FlatSystem:
         """What a system file's ``method`` returned, as a column with one row per name."""
         rows = f"{len(names)} row{'s' if len(names) != 1 else ''} ({', '.join(names)})"
         try:
-            column = ca.vertcat(*value) if isinstance(value, (list, tuple)) else ca.SX(value)
-            column = ca.SX(column)
+            column = ca.SX(ca.vertcat(*value) if isinstance(value, (list, tuple)) else value)
         except Exception:  # None, a string, a dict: say what was expected
             raise JetgenError(f"{self.name}: {method} returns {type(value).__name__}, not a "
                               f"CasADi expression of {rows}") from None  # fmt: skip

@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import math
 import time
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -456,8 +457,6 @@ def simulate(
             return loop_jac(t, X, pc, pp, w_at(t, X[:nw]))
 
         # imported here: only a continuous simulation pays for scipy.integrate's import
-        import warnings
-
         from scipy.integrate import solve_ivp
 
         with warnings.catch_warnings(record=True) as said:  # LSODA's own words, kept for a

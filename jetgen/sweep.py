@@ -222,14 +222,13 @@ def run_one(campaign: Campaign, index: int, values: dict) -> dict:
             system = _SYSTEMS[campaign.system] = systems.load(campaign.system)
         overrides = {**dict(campaign.fixed), **{k: _as_override(v) for k, v in values.items()}}
         run = prepare(system, campaign.controller, campaign.scenario, overrides)
-        period = run.scenario.period
+        period = loop_period(campaign.backend, run)
         implementation = None
         if campaign.backend != "python":
             from .sil import c_implementation
 
             implementation = c_implementation(campaign.backend.removeprefix("c-"),
                                               root=campaign.root)  # fmt: skip
-            period = system.period
         traj = run.simulate(campaign.duration, period=period, implementation=implementation,
                             seed=noise_seed(campaign.seed, index))  # fmt: skip
         row.update(metrics(system, traj, campaign.tol))
@@ -239,6 +238,12 @@ def run_one(campaign: Campaign, index: int, values: dict) -> dict:
         row.update({"converged": 0, "error": f"{type(exc).__name__}: {exc}"})
     row["wall_s"] = time.perf_counter() - start
     return row
+
+
+def loop_period(backend: str, run) -> float | None:
+    """The period a campaign's run is sampled at: the scenario's own on the python backend
+    (None: continuous), the system's, as the generated C runs, on a C backend."""
+    return run.scenario.period if backend == "python" else run.system.period
 
 
 def _as_override(value):

@@ -395,13 +395,12 @@ def _written_by_jetgen(path: Path) -> bool:
     return _WRITTEN_BY_JETGEN in " ".join(opening.decode("utf-8", "replace").lower().split())
 
 
-def check_replaceable(target: Path | str, shown: Path | str | None = None) -> None:
+def check_replaceable(target: Path | str) -> None:
     """Refuse a ``target`` whose replacement would take what jetgen did not write: a file,
     the current directory (or one holding it), or a directory holding anything but files
     jetgen wrote and what was built from them (a file of the same stem: the SIL program and
     its CSV beside its main.c, an object beside its C)."""
-    target = Path(os.path.abspath(target))
-    shown = Path(shown if shown is not None else target)
+    shown, target = Path(target), Path(os.path.abspath(target))
     if not target.exists():
         return
     if not target.is_dir():
@@ -423,9 +422,9 @@ def check_replaceable(target: Path | str, shown: Path | str | None = None) -> No
 def write_directory(target: Path, files: dict[str, str]) -> None:
     """Replace ``target`` by a directory holding exactly ``files``, all or nothing.  Only a
     directory jetgen wrote before (or an empty one) is replaced (``check_replaceable``)."""
+    check_replaceable(target)
     shown = Path(target)
     target = Path(os.path.abspath(target))  # '.' and 'a/..' have no name to stage beside
-    check_replaceable(target, shown)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
