@@ -128,6 +128,11 @@ class FlatSystem:
     # overrides them.  The scheduled jets chi take the range of the jet they schedule.  A
     # name that is no field of any controller, nor a jet, is refused when the C is generated.
     ranges: Mapping[str, tuple[float, float]] = {}
+    # Where the flat maps hold, by jet name ("h2": (1, 80), "dh2": (-0.1, 1)): a map with a
+    # square root or a branch may hold on part of the jet space only (a tank cannot drain
+    # faster than its orifice lets it).  The consistency check draws these jets uniformly
+    # from their intervals and the others from a standard normal; empty, all are normal.
+    domain: Mapping[str, tuple[float, float]] = {}
     # (controller, scenario) pairs where the fixed-point tolerance is claimed (and tested, and
     # run by sil --all); elsewhere fixed-point deviations are measured, not claimed.
     fixed_claims: tuple[tuple[str, str], ...] = ()
@@ -211,6 +216,26 @@ class FlatSystem:
         self._maps_checked = False
         # Two orders above r: phi_u uses y^(r+1), and hat derivatives one more.
         self.jet = Jet(self.outputs, [r + 2 for r in self.orders])
+        self._domain = self._checked_domain()
+
+    def _checked_domain(self) -> dict[int, tuple[float, float]]:
+        """The declared domain by position in the jet vector, each bound checked."""
+        names = [s.name() for s in ca.vertsplit(self.jet.vector)]
+        stray = [n for n in self.domain if n not in names]
+        if stray:
+            raise JetgenError(f"{self.name}: domain of {', '.join(map(str, stray))}, which is no "
+                              f"jet; jets: {', '.join(names)}")  # fmt: skip
+        domain = {}
+        for name, bounds in self.domain.items():
+            try:
+                lo, hi = (float(b) for b in bounds)
+            except (TypeError, ValueError):
+                lo = hi = math.nan
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise JetgenError(f"{self.name}: domain of {name} must be two finite numbers "
+                                  f"lo < hi, got {bounds!r}")  # fmt: skip
+            domain[names.index(name)] = (lo, hi)
+        return domain
 
     def _limit_params(self) -> list[Param]:
         stray = sorted(set(self.limits) - set(self.inputs))
@@ -446,6 +471,8 @@ class FlatSystem:
             if used == samples:
                 break
             point = scale * rng.standard_normal(self.jet.vector.numel())
+            for k, (lo, hi) in self._domain.items():
+                point[k] = rng.uniform(lo, hi)
             r_model, r_output = (np.asarray(v).ravel() for v in fun(point, pnum))
             if not (np.all(np.isfinite(r_model)) and np.all(np.isfinite(r_output))):
                 continue  # a random jet may land on a singular configuration
@@ -456,7 +483,10 @@ class FlatSystem:
             if both.size and both.max() > worst:
                 worst, worst_map, worst_point = float(both.max()), maps[int(both.argmax())], point
         if used < samples:
-            raise JetgenError(f"{self.name}: too many random jets hit singular configurations")
+            hint = (" in the declared domain" if self._domain else
+                    "; declare the domain of the jets where the maps hold")  # fmt: skip
+            raise JetgenError(f"{self.name}: too many random jets hit singular "
+                              f"configurations{hint}")  # fmt: skip
         names = [s.name() for s in ca.vertsplit(self.jet.vector)]
         report = ConsistencyReport(used, worst_model, worst_output, worst_map,
                                    tuple(zip(names, map(float, worst_point), strict=True)))
@@ -464,6 +494,9 @@ class FlatSystem:
             raise JetgenError(
                 f"{self.name}: flat maps inconsistent with the model: relative residual "
                 f"{worst:.3g} "
-                f"> {tol:g}, {report.where()}; fix phi_x/phi_u (or skip with --no-check)"
+                f"> {tol:g}, {report.where()}; " + (
+                    "fix phi_x/phi_u, declare the domain of the jets where they hold, or skip "
+                    "with --no-check" if not self._domain else
+                    "inside the declared domain: fix phi_x/phi_u (or skip with --no-check)")
             )
         return report

@@ -91,6 +91,96 @@ def test_a_slip_in_a_flat_map_is_refused_when_the_controller_is_first_built(caps
     assert code == 0, err  # the escape: the author knows better
 
 
+TANKS = """\
+import casadi as ca
+
+from jetgen import Chain, Controller, FlatSystem, JetScheduler, Param, Scenario, Scheduled
+from jetgen import controller
+from jetgen.scheduler import binomial_gains
+
+
+class Tanks(FlatSystem):
+    name = "tanks"
+    states = ("h1", "h2")
+    inputs = ("u",)
+    outputs = ("h2",)
+    orders = (1,)
+    params = (Param("k", 0.1, "pole"), Param("kp", 0.5, "P gain"), Param("A", 154.0, "area"),
+              Param("a", 0.5, "orifice"), Param("g", 981.0, "gravity"))
+    scenarios = (Scenario("hold", "at 10 cm", {"h1_0": 10.0, "h2_0": 10.0}, duration=2.0,
+                          reference=lambda t, p: 10.0 + 0 * t),)
+
+    def model(self, x, u, p):
+        q1, q2 = p.a * ca.sqrt(2 * p.g * x[0]), p.a * ca.sqrt(2 * p.g * x[1])
+        return ca.vertcat((u - q1) / p.A, (q1 - q2) / p.A)
+
+    def flat_output(self, x, p):
+        return x[1]
+
+    def _h1(self, jet, p):  # the upper outflow q1 = A dh2 + q2, as a level: q1 >= 0 only
+        return (p.A * jet[0, 1] + p.a * ca.sqrt(2 * p.g * jet[0, 0]))**2 / (2 * p.g * p.a**2)
+
+    def phi_x(self, jet, p):
+        return ca.vertcat(self._h1(jet, p), jet[0, 0])
+
+    def phi_u(self, jet, p):
+        return p.A * jet.d(self._h1(jet, p)) + p.a * ca.sqrt(2 * p.g * self._h1(jet, p))
+
+    @controller("jsc", "JSC on h2, P on h1")
+    def jsc(self, p, options):
+        sched = JetScheduler(self.outputs, [Chain(1, 0, binomial_gains(p.k, 1))])
+        sj = Scheduled(self, sched)
+        return Controller(self, "jsc", sj.u_hat - p.kp * p.A * (self.x[0] - sj.x_hat[0]), sched)
+
+
+SYSTEM = Tanks
+"""
+DOMAIN = '    domain = {"h2": (1.0, 80.0), "dh2": (-0.1, 1.0)}\n'
+
+
+def tanks_file(tmp_path, domain="", replace=None):
+    text = TANKS.replace('    orders = (1,)\n', '    orders = (1,)\n' + domain)
+    if replace:
+        assert replace[0] in text
+        text = text.replace(*replace)
+    path = tmp_path / "tanks.py"
+    path.write_text(text)
+    return path
+
+
+def test_maps_that_hold_on_part_of_the_jets_are_checked_in_the_domain_the_file_declares(
+        capsys, tmp_path):  # fmt: skip
+    """The lower tank cannot drain faster than its orifice lets it: where A dh2 + q2 < 0
+    the map of h1 squares a negative outflow.  Without a domain the check refuses the maps
+    and says what to declare; in the declared domain they pass, and a slip there is still
+    refused."""
+    code, _, err = run_cli(capsys, "simulate", tanks_file(tmp_path))
+    assert code == 2 and "flat maps inconsistent with the model" in err
+    assert "declare the domain of the jets where they hold" in err
+    code, out, err = run_cli(capsys, "simulate", tanks_file(tmp_path, DOMAIN))
+    assert code == 0 and "h2=10," in out, err
+    slip = tanks_file(tmp_path, DOMAIN, ("return p.A * jet.d(", "return -p.A * jet.d("))
+    code, _, err = run_cli(capsys, "simulate", slip)
+    assert code == 2 and "inconsistent" in err and "inside the declared domain" in err
+    assert "d/dt phi_x[h1] - f[h1]" in err
+
+
+@pytest.mark.parametrize("domain, message", [
+    ('    domain = {"dh3": (0.0, 1.0)}\n',
+     "tanks: domain of dh3, which is no jet; jets: h2, dh2, ddh2, dddh2"),
+    ('    domain = {"dh2": (1.0, -1.0)}\n',
+     "tanks: domain of dh2 must be two finite numbers lo < hi, got (1.0, -1.0)"),
+    ('    domain = {"dh2": (0.0, float("inf"))}\n',
+     "tanks: domain of dh2 must be two finite numbers lo < hi, got (0.0, inf)"),
+    ('    domain = {"dh2": 1.0}\n',
+     "tanks: domain of dh2 must be two finite numbers lo < hi, got 1.0"),
+])  # fmt: skip
+def test_a_domain_that_is_no_interval_of_a_jet_is_refused_by_name(capsys, tmp_path, domain,
+                                                                  message):  # fmt: skip
+    code, _, err = run_cli(capsys, "list", tanks_file(tmp_path, domain))
+    assert code == 2 and err.strip() == f"jetgen: error: {message}"
+
+
 @pytest.mark.parametrize("old, new, message", [
     ("return ca.vertcat(jet[0, 0], jet[1, 0], ca.atan2(jet[1, 1], jet[0, 1]))",
      "return ca.vertcat(jet[0, 0], jet[1, 0])",
