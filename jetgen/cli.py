@@ -715,6 +715,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except JetgenError as exc:
         print(f"jetgen: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except KeyboardInterrupt:  # Ctrl-C: outputs are renamed into place whole, or not at all
+        print("jetgen: interrupted", file=sys.stderr)
+        return 130  # what a shell reports for a tool that SIGINT ended (128 + 2)
     except BrokenPipeError:
         if not _stdout_is_gone():
             raise  # another pipe (a subprocess's): a failure, not a reader that left

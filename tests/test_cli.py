@@ -594,6 +594,37 @@ def test_generate_replaces_only_a_directory_jetgen_wrote(tmp_path, capsys, monke
     assert sorted(p.name for p in theirs.parent.iterdir()) == ["fixed"]
 
 
+@pytest.mark.parametrize("fault", [OSError(28, "No space left on device"), KeyboardInterrupt()])
+def test_a_regeneration_stopped_between_its_renames_leaves_the_previous_c_in_place(
+        tmp_path, capsys, monkeypatch, fault):  # fmt: skip
+    """The previous C is moved aside before the new one takes its place: a failed rename
+    (one line, exit 2) or a Ctrl-C between the two (exit 130, no traceback) puts it back, and
+    nothing staged stays."""
+    import jetgen.codegen as codegen
+
+    monkeypatch.chdir(tmp_path)
+    generate = ["generate", "linear2", "--controller", "jsc", "--variant", "double", "--out", "c"]
+    assert run_cli(capsys, *generate)[0] == 0
+    before = {p.name: p.read_bytes() for p in (tmp_path / "c").iterdir()}
+    renames, real_replace = [], os.replace
+
+    def replace(src, dst):
+        renames.append(Path(src).name)
+        if len(renames) == 2:  # the staged directory onto the target
+            raise fault
+        real_replace(src, dst)
+
+    monkeypatch.setattr(codegen.os, "replace", replace)
+    code, _, err = run_cli(capsys, *generate)
+    if isinstance(fault, OSError):
+        assert code == 2 and err.strip() == "jetgen: error: cannot write c: No space left on device"
+    else:
+        assert code == 130 and err.strip() == "jetgen: interrupted"
+    assert renames[0] == "c" and renames[2].startswith(".c.old.")  # aside, refused, back
+    assert {p.name: p.read_bytes() for p in (tmp_path / "c").iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c"]
+
+
 def test_c_that_does_not_compile_is_one_line_and_leaves_no_build_behind(tmp_path, capsys,
                                                                          monkeypatch):  # fmt: skip
     """A generated C file broken after generation (its header intact, so that it reads as

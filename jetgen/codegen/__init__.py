@@ -439,10 +439,12 @@ def write_directory(target: Path, files: dict[str, str]) -> None:
             old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
             os.replace(target, old)
         os.replace(staging, target)
-    except OSError as exc:
+    except BaseException as exc:  # an OSError, or Ctrl-C between the two renames
         if old is not None and not target.exists():
             os.replace(old, target)  # the previous output stays where it was
-        raise JetgenError(f"cannot write {shown}: {exc.strerror or exc}") from None
+        if isinstance(exc, OSError):
+            raise JetgenError(f"cannot write {shown}: {exc.strerror or exc}") from None
+        raise
     finally:
         for leftover in (staging, old):
             if leftover is not None and leftover.exists():
