@@ -22,12 +22,13 @@ scenario's reference; from 0 where it has none):
 
 from __future__ import annotations
 
-import concurrent.futures
 import csv
 import itertools
 import json
 import math
+import multiprocessing
 import os
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -430,15 +431,19 @@ def _results(campaign: Campaign, runs: list[dict], todo: list[int], workers: int
         for i in todo:
             yield run_one(campaign, i, runs[i])
         return
-    pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers)
-    try:
-        futures = [pool.submit(run_one, campaign, i, runs[i]) for i in todo]
-        for future in concurrent.futures.as_completed(futures):
-            yield future.result()
-    except BaseException:  # Ctrl-C: what has arrived is logged; the rest is not waited for
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown()
+    # Ctrl-C reaches every process of the terminal's group: the workers ignore it, and
+    # leaving this block (the interrupt, or a reader that stops) terminates them, runs in
+    # flight included - what has arrived is logged, and --resume takes up the rest.
+    with multiprocessing.Pool(workers, initializer=_ignore_interrupts) as pool:
+        yield from pool.imap_unordered(_run_task, [(campaign, i, runs[i]) for i in todo])
+
+
+def _ignore_interrupts() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _run_task(task: tuple[Campaign, int, dict]) -> dict:
+    return run_one(*task)
 
 
 def _on_dask(campaign: Campaign, runs: list[dict], todo: list[int], workers: int | None,

@@ -1,8 +1,14 @@
 """jetgen sweep: campaigns that read as the thesis's robustness claims, the same results
 whatever runs them, and failures and interruptions that lose nothing."""
 
+import contextlib
 import csv
 import math
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -102,6 +108,34 @@ def test_an_interrupted_campaign_resumes_from_its_csv_and_runs_only_what_is_miss
         rows = list(csv.DictReader(handle))
     assert [int(r["index"]) for r in rows] == list(range(7))
     assert float(rows[0]["c"]) == 0.0 and math.isnan(float(rows[0]["settling_s"]))
+
+
+def test_ctrl_c_stops_a_parallel_campaign_at_once_with_its_runs_in_flight(tmp_path):
+    """A terminal's Ctrl-C reaches the whole process group: the sweep exits 130 with one
+    line, its workers end with it (runs of minutes each are not waited for), and the CSV
+    keeps its header for --resume."""
+    path = tmp_path / "c.csv"
+    command = [sys.executable, "-m", "jetgen", "sweep", "unicycle", "--grid", "kp=1:5:8",
+               "--duration", "20000", "--workers", "2", "--csv", str(path)]  # fmt: skip
+    sweeping = subprocess.Popen(command, cwd=tmp_path, start_new_session=True, text=True,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.monotonic() + 120
+        while not (path.exists() and path.read_text()) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(1.0)  # the pool is up, both workers inside a run
+        os.killpg(sweeping.pid, signal.SIGINT)
+        _, err = sweeping.communicate(timeout=60)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(sweeping.pid, signal.SIGKILL)
+        sweeping.wait()
+    assert sweeping.returncode == 130 and err.strip().splitlines()[-1] == "jetgen: interrupted"
+    assert "Traceback" not in err
+    with pytest.raises(ProcessLookupError):  # no worker left in the group
+        os.killpg(sweeping.pid, 0)
+    assert path.read_text().splitlines()[0].startswith("index,kp,converged")
 
 
 def test_resume_refuses_another_campaign_and_reruns_a_row_cut_short(tmp_path):
