@@ -227,6 +227,28 @@ def test_c_step_refuses_a_nan_measurement_with_a_safe_output_and_unchanged_state
     assert int(status) == 0x100 and np.all(u == 0.0)
 
 
+def test_float_is_given_the_heading_modulo_2_pi_so_lap_57_steers_as_the_first():
+    """The law reads x3 modulo 2 pi (``wraps``), and a float holds 358 rad - 57 turns, an hour
+    on Table 4.9's circle - to 3e-5 rad only: the float controller is given the heading's
+    principal value, so that after 57 turns it commands, bit for bit, what it commands on its
+    first lap (the counters winding as the heading passes pi on the way)."""
+    run = prepare(systems.get("unicycle"), "jsc", "table4.9")
+    make = c_implementation("float")
+    first, later = (make(run.controller, run.system.period, "euler", run.values)
+                    for _ in range(2))  # fmt: skip
+    radius, rate = 1.0, 0.5
+    for k in range(1500):
+        wt = rate * 0.01 * k
+        c, s = math.cos(wt), math.sin(wt)
+        ref = np.array([radius * c, -radius * rate * s, -radius * rate**2 * c,
+                        radius * s, radius * rate * c, -radius * rate**2 * s])  # fmt: skip
+        meas = np.array([ref[0] + 0.02, ref[3] - 0.01, wt + math.pi / 2 + 0.05])
+        u_first, st_first = first.step(meas, ref)
+        u_later, st_later = later.step(meas + [0.0, 0.0, 114 * math.pi], ref)
+        assert u_first.tobytes() == u_later.tobytes() and st_first == st_later, k
+    assert abs(first.state()[run.controller.state_names.index("n3")]) >= 1  # it wound
+
+
 def test_c_init_refuses_non_finite_parameters_and_step_never_outputs_them():
     run, c = _c_robot()
     c.params.kp = math.inf
@@ -296,6 +318,35 @@ def test_a_system_file_is_all_it_takes_to_generate_compare_and_sil(tmp_path, mon
     finally:
         registry._classes.pop("testpendulum", None)
         registry._instances.pop("testpendulum", None)
+
+
+def test_the_float_sil_program_gives_the_heading_modulo_2_pi_as_the_cffi_loop_does(tmp_path):
+    """The SIL program's plant integrates the heading unwrapped: started 57 turns up, its
+    float controller steers as from the first lap (given 358 rad as a float, its deviation
+    from Python grew 140-fold: 7.1e-5 m against 4.9e-7 m)."""
+    from jetgen import systems as registry
+    from jetgen.systems.unicycle import TABLE_4_1, Unicycle
+
+    class Robot57(Unicycle):
+        name = "testrobot57"
+        scenarios = tuple(Scenario(name, "Table 4.1 from another heading",
+                                   {**TABLE_4_1, "x3_0": x3_0}, duration=10.0)
+                          for name, x3_0 in (("lap1", 0.3), ("lap57", 0.3 + 114 * math.pi)))
+        fixed_claims = ()
+
+    registry.register(Robot57)
+    try:
+        directory = generate("testrobot57", "jsc", "float", tmp_path / "float")
+        largest = {}
+        for name in ("lap1", "lap57"):
+            run = prepare(registry.get("testrobot57"), "jsc", name)
+            result, _ = compare_sil(run, "float", out=tmp_path / name, directory=directory)
+            assert result.ok, result.report()
+            largest[name] = max(d.largest for d in result.deviations if d.tolerance is not None)
+        assert largest["lap57"] <= 2 * largest["lap1"], largest
+    finally:
+        registry._classes.pop("testrobot57", None)
+        registry._instances.pop("testrobot57", None)
 
 
 def _documented_tolerances(text: str) -> dict[str, dict[str, float]]:

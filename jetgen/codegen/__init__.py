@@ -77,6 +77,7 @@ class ControllerC:
     choices: dict[str, int] = field(default_factory=dict)  # runtime option -> its choices
     # (input, the parameter bounding its magnitude) for each limited input
     limits: list[tuple[str, str]] = field(default_factory=list)
+    wraps: tuple[str, ...] = ()  # measured angles the law reads modulo 2 pi
 
     @property
     def param_checks(self) -> list[str]:
@@ -270,9 +271,16 @@ def describe(system: FlatSystem, controller: str, variant: str,
     params = [Field(n, docs.get(n, "")) for n in ctrl.param_names]
     initials = [Field(f"{n}_0", f"initial value of {n}") for n in ctrl.state_names]
     states = [Field(n) for n in ctrl.state_names]
-    measurements = [Field(n, "measured") for n in system.states] + [
+    read_modulo = {  # how a board gives an angle the law reads modulo 2 pi
+        "double": "measured, any angle: read modulo 2 pi",
+        "float": "measured, read modulo 2 pi: give it in [-pi, pi] (360 rad, an hour of "
+                 "circling, is 3e-5 rad coarse)",
+        "fixed": "measured, any angle: a binary angle",
+    }
+    measurements = [Field(n, read_modulo[variant] if n in ctrl.wraps else "measured")
+                    for n in system.states] + [
         Field(n, "reference jet") for n in ctrl.reference_names
-    ]
+    ]  # fmt: skip
     inputs = [Field(n) for n in system.inputs]
     c_inputs = [
         [f"m->{n}" for n in system.states],
@@ -323,6 +331,7 @@ def describe(system: FlatSystem, controller: str, variant: str,
         valid={q.name: q.bounds for q in system.param_table if q.bounds is not None},
         choices={o.name: len(o.choices) for o in system.options if o.runtime},
         limits=[(u, system.limit_param(u)) for u in system.inputs if u in system.limits],
+        wraps=tuple(ctrl.wraps),
     )  # fmt: skip
 
 

@@ -61,7 +61,7 @@ typedef struct {
 typedef struct {
     double x1; /* measured */
     double x2; /* measured */
-    double x3; /* measured */
+    double x3; /* measured, any angle: read modulo 2 pi */
     double x1_ref; /* reference jet */
     double dx1_ref; /* reference jet */
     double ddx1_ref; /* reference jet */

@@ -172,7 +172,7 @@ typedef struct {
 typedef struct {
     int32_t x1; /* measured */
     int32_t x2; /* measured */
-    int32_t x3; /* measured */
+    int32_t x3; /* measured, any angle: a binary angle */
     int32_t x1_ref; /* reference jet */
     int32_t dx1_ref; /* reference jet */
     int32_t ddx1_ref; /* reference jet */
