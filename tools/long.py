@@ -11,7 +11,12 @@ for minutes, with the figures written to out/long/report.md.
   - the same with friction, reported: stick-slip decides at each sample whether a winch
     moves, and two loops whose commands differ by round-off part (float parts as well).
 
-Usage: python tools/long.py [--minutes M]
+- An hour on a circle in fixed point and float (issue 12: no format may depend on how long a
+  run lasts): the robot's jsc on Table 4.9 and the example car's (examples/car.py, its C
+  generated into out/long), C against Python closed loops on the same plant, held to the
+  tolerance table (1 mm, 1e-3 rad).
+
+Usage: python tools/long.py [--minutes M] [--hours H]
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import time
 from pathlib import Path
 
 from jetgen import systems
+from jetgen.codegen import generate
 from jetgen.compare import compare
 from jetgen.errors import JetgenError
 from jetgen.sim import prepare
@@ -71,13 +77,47 @@ def spidercrane_circle(minutes: float) -> list[str]:
         failed |= not ok and "reported" not in label
     return rows, failed
 
+def hour_on_a_circle(hours: float) -> tuple[list[str], bool]:
+    seconds = 3600.0 * hours
+    car = Path(__file__).resolve().parents[1] / "examples" / "car.py"
+    cases = [("unicycle", "jsc", "table4.9", variant) for variant in ("fixed", "float")]
+    cases += [(str(car), "jsc", "circle", variant) for variant in ("fixed", "float")]
+    rows, failed = [], False
+    for spec, controller, scenario, variant in cases:
+        system = systems.load(spec)
+        root = None
+        if systems.origin(system.name) != "jetgen":  # a user's file: its C is generated here
+            root = OUT / "root"
+            generate(system.name, controller, variant,
+                     out=root / "generated" / system.name / controller / variant)  # fmt: skip
+        start = time.perf_counter()
+        result = compare(prepare(system, controller, scenario), variant, seconds, root=root)
+        wall = time.perf_counter() - start
+        held = [d for d in result.deviations if d.tolerance is not None]
+        figure = ", ".join(f"{d.signal} {d.largest:.2g}" for d in held)
+        c_status, py_status = result.c.columns.get("status"), result.python.columns.get("status")
+        same = c_status is None or bool((c_status == py_status).all())
+        figure += "; status " + ("identical" if same else "differs")
+        line = (f"| {system.name}/{controller}/{scenario} {seconds:g} s | closed loops | "
+                f"c-{variant} | largest {figure} | {'ok' if result.ok else 'OUTSIDE'} | "
+                f"{wall:.0f} s |")  # fmt: skip
+        print(line, flush=True)
+        rows.append(line)
+        failed |= not result.ok
+    return rows, failed
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--minutes", type=float, default=10.0)
+    parser.add_argument("--minutes", type=float, default=10.0, help="SpiderCrane's circle")
+    parser.add_argument("--hours", type=float, default=1.0, help="the robot's and the car's")
     args = parser.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
     header = ["| run | loop | variant | figure | verdict | wall |", "|---|---|---|---|---|---|"]
     rows, failed = spidercrane_circle(args.minutes)
+    more, failed_too = hour_on_a_circle(args.hours)
+    rows += more
+    failed |= failed_too
     report = OUT / "report.md"
     report.write_text("# make long\n\n" + "\n".join(header + rows) + "\n")
     print(f"wrote {report}")
