@@ -381,7 +381,8 @@ def _cmd_simulate(args) -> int:
         period = system.period  # the generated C runs at the system's period
     _outputs_writable(args)
     traj = run.simulate(args.duration, period=period, discretization=args.discretization,
-                        implementation=implementation, max_wall=args.max_wall)  # fmt: skip
+                        implementation=implementation, max_wall=args.max_wall,
+                        progress=sys.stderr.isatty())  # fmt: skip
     writers = {}
     if args.csv:
         writers[args.csv] = traj.to_csv
@@ -503,7 +504,8 @@ def _cmd_compare(args) -> int:
 
     run = _run_of(args)
     result = compare(run, args.variant, args.duration, args.generated, root=args.root,
-                     lockstep=args.lockstep, max_wall=args.max_wall)  # fmt: skip
+                     lockstep=args.lockstep, max_wall=args.max_wall,
+                     progress=sys.stderr.isatty())  # fmt: skip
     print(result.report())
     for who, traj in (("python", result.python), (f"c-{args.variant}", result.c)):
         for line in traj.diagnostics(run.system):  # each loop's status bits, first times
@@ -548,7 +550,8 @@ def _cmd_sil(args) -> int:
     for k, (name, controller, scenario, variant) in enumerate(runs, 1):
         run = prepare(systems.get(name), controller, scenario, options)
         result, csv_path = compare_sil(run, variant, out=args.out, root=args.root,
-                                       duration=args.duration)  # fmt: skip
+                                       duration=args.duration,
+                                       progress=sys.stderr.isatty())  # fmt: skip
         worst = max((d for d in result.deviations if d.tolerance is not None),
                     key=lambda d: d.largest / d.tolerance)  # fmt: skip
         verdict = "ok" if result.ok else "OUTSIDE TOLERANCE"

@@ -93,17 +93,20 @@ def tolerance_of(system: FlatSystem, signal: str, variant: str) -> float | None:
 
 def compare(run: Run, variant: str, duration: float | None = None, directory=None,
             root=None, lockstep: bool = False,
-            max_wall: float | None = None) -> Comparison:  # fmt: skip
+            max_wall: float | None = None, progress: bool = False) -> Comparison:  # fmt: skip
     """Run the scenario with the Python and the C controller; same plant, same period
-    (``lockstep``: one loop, the C controller beside the Python one, module doc)."""
+    (``lockstep``: one loop, the C controller beside the Python one, module doc).
+    ``progress``: each loop's bar on stderr where it runs long."""
     system = run.system
     h = system.period
     implementation = c_implementation(variant, directory, root)
     if lockstep:
-        python = run.simulate(duration, period=h, shadow=implementation, max_wall=max_wall)
+        python = run.simulate(duration, period=h, shadow=implementation, max_wall=max_wall,
+                              progress=progress)  # fmt: skip
         return _deviations(run, variant, python, python.shadow, lockstep=True)
-    c = run.simulate(duration, period=h, implementation=implementation, max_wall=max_wall)
-    python = _python_loop(run, duration, period=h, max_wall=max_wall)
+    c = run.simulate(duration, period=h, implementation=implementation, max_wall=max_wall,
+                     progress=progress)  # fmt: skip
+    python = _python_loop(run, duration, period=h, max_wall=max_wall, progress=progress)
     return _deviations(run, variant, python, c)
 
 
@@ -123,7 +126,7 @@ def _python_loop(run: Run, duration: float | None, **kwargs) -> Trajectory:
         return run.simulate(duration, **kwargs)
     key = (system.name, run.controller.name, run.scenario.name, run.plant.name, duration,
            tuple(sorted(run.values.items())), tuple(sorted(run.options.items())),
-           tuple(sorted(kwargs.items())))  # fmt: skip
+           tuple(sorted((k, v) for k, v in kwargs.items() if k != "progress")))  # fmt: skip
     if key not in _PYTHON_LOOPS:
         _PYTHON_LOOPS[key] = run.simulate(duration, **kwargs)
     kept = _PYTHON_LOOPS[key]
@@ -135,14 +138,16 @@ def _python_loop(run: Run, duration: float | None, **kwargs) -> Trajectory:
 
 
 def compare_sil(run: Run, variant: str, out=None, directory=None, root=None,
-                duration: float | None = None) -> tuple[Comparison, Path]:  # fmt: skip
+                duration: float | None = None,
+                progress: bool = False) -> tuple[Comparison, Path]:  # fmt: skip
     """The SIL program (C controller, C plant) against the Python closed loop, over the
     scenario or ``duration`` seconds."""
     binary = build_sil(run.system.name, run.controller.name, variant, run.scenario.name,
                        out=out, generated=directory, root=root,
                        options=run.options, duration=duration)  # fmt: skip
     names, data, csv_path = run_sil(binary)
-    python = _python_loop(run, duration, period=run.system.period, noise=False)  # the C plant: none
+    python = _python_loop(run, duration, period=run.system.period, noise=False,  # the C plant:
+                          progress=progress)  # no noise  # fmt: skip
     written = [n for n in python.names if n not in python.derived]
     if names != written or data.shape[0] != len(python.t):
         raise JetgenError(

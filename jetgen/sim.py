@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import math
+import sys
 import time
 import warnings
 from collections.abc import Callable, Mapping
@@ -401,6 +402,7 @@ def simulate(
     atol: float = 1e-11,
     shadow=None,
     max_wall: float | None = None,
+    progress: bool = False,
 ) -> Trajectory:
     """Run the closed loop from the ``*_0`` initial values in ``values``.
 
@@ -417,12 +419,59 @@ def simulate(
     and references the driving controller sees, and its commands, status and states are
     returned as ``traj.shadow`` (a trajectory with the same plant columns); it never acts.
     The work is bounded: at most MAX_SAMPLES samples, and ``max_wall`` seconds of wall time
-    (None: no limit), else JetgenError.
+    (None: no limit), else JetgenError.  ``progress``: a bar of simulated seconds on stderr
+    for a run that takes more than PROGRESS_DELAY seconds.
     """
     check_run_length(duration, period, dt_out)
+    with _Progress(duration, progress) as bar:
+        return _closed_loop(system, controller, values, duration, scenario, period,
+                            discretization, substeps, dt_out, plant, plant_values, disturbance,
+                            logic_period, seed, implementation, noise, rtol, atol, shadow,
+                            max_wall, bar)  # fmt: skip
+
+
+PROGRESS_DELAY = 2.0  # s of wall time before a run's progress bar appears
+PROGRESS_INTERVAL = 0.5  # s of wall time between its redraws at most
+
+
+class _Progress:
+    """Simulated seconds against the run's duration, on stderr (tqdm; nothing if disabled).
+    A continuous solver steps back and forth: the bar shows the furthest time reached."""
+
+    def __init__(self, duration: float, enabled: bool):
+        self.duration, self.enabled, self.bar, self.label = duration, enabled, None, "python"
+
+    def __enter__(self) -> _Progress:
+        return self
+
+    def at(self, t: float) -> None:
+        if not self.enabled:
+            return
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=self.duration, desc=self.label, unit="s", file=sys.stderr,
+                            delay=PROGRESS_DELAY, mininterval=PROGRESS_INTERVAL,
+                            dynamic_ncols=True,
+                            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:g} s "
+                                       "simulated [{elapsed}<{remaining}]")  # fmt: skip
+        if t > self.bar.n:
+            self.bar.update(min(t, self.duration) - self.bar.n)
+
+    def __exit__(self, kind, *_) -> None:
+        if self.bar is not None:
+            if kind is None:  # run to its end (the last sample shown may be a little before)
+                self.bar.update(self.duration - self.bar.n)
+            self.bar.close()
+
+
+def _closed_loop(system, controller, values, duration, scenario, period, discretization,
+                 substeps, dt_out, plant, plant_values, disturbance, logic_period, seed,
+                 implementation, noise, rtol, atol, shadow, max_wall, bar) -> Trajectory:
     deadline = None if max_wall is None else time.monotonic() + max_wall
 
     def in_time(t):
+        bar.at(t)
         if deadline is not None and time.monotonic() > deadline:
             raise JetgenError(f"the run took longer than {max_wall:g} s of wall time (at "
                               f"t = {t:.4g} s of {duration:g}); raise --max-wall to go on")
@@ -492,6 +541,7 @@ def simulate(
             every, h = 1, period
             measure, reference, advance = map(Evaluator, loop.sampled_parts(period, substeps))
             impl = (implementation or PythonStep)(controller, period, discretization, values)
+            bar.label = getattr(impl, "name", "python")
             twin = None if shadow is None else shadow(controller, period, discretization, values)
             mode = f"sampled h={period:g} {discretization}"
             if implementation is not None:

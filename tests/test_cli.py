@@ -594,6 +594,32 @@ def test_generate_replaces_only_a_directory_jetgen_wrote(tmp_path, capsys, monke
     assert sorted(p.name for p in theirs.parent.iterdir()) == ["fixed"]
 
 
+@pytest.mark.parametrize("command", [
+    ["simulate", "unicycle", "--scenario", "table4.9", "--duration", "40"],
+    ["simulate", "linear2", "--duration", "40"],  # continuous
+    ["compare", "unicycle", "--scenario", "table4.9", "--variant", "fixed", "--duration", "40"],
+])  # fmt: skip
+def test_a_run_shows_its_simulated_seconds_on_a_terminal_and_nothing_elsewhere(
+        capsys, monkeypatch, command):  # fmt: skip
+    """A bar of simulated seconds on stderr, for a run longer than PROGRESS_DELAY (set to 0
+    here), only where stderr is a terminal; the results are the same with it."""
+    import jetgen.sim as sim
+
+    monkeypatch.setattr(sim, "PROGRESS_DELAY", 0.0)
+    monkeypatch.setattr(sim, "PROGRESS_INTERVAL", 0.0)
+    code, quiet, err = run_cli(capsys, *command)
+    assert code == 0 and err == ""
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    code, shown, err = run_cli(capsys, *command)
+    assert code == 0 and shown == quiet
+    bars = [line.strip() for line in err.replace("\r", "\n").splitlines() if line.strip()]
+    finals = [line for line in bars if "40/40 s simulated" in line]
+    loops = {line.split(":")[0] for line in finals}
+    assert loops == ({"c-fixed", "python"} if command[0] == "compare" else {"python"}), bars
+    between = {line.split("|")[-1].split("/")[0].strip() for line in bars} - {"0", "40"}
+    assert len(between) >= 3, bars  # it moves along the run
+
+
 @pytest.mark.parametrize("fault", [OSError(28, "No space left on device"), KeyboardInterrupt()])
 def test_a_regeneration_stopped_between_its_renames_leaves_the_previous_c_in_place(
         tmp_path, capsys, monkeypatch, fault):  # fmt: skip
