@@ -79,8 +79,9 @@ count: setup
 mutate: setup
 	$(PY) tools/mutate.py
 
-# Long closed loops (about 8 min): SpiderCrane's 10-minute fixed-point circle, in lockstep
-# and as two closed loops; figures in out/long/report.md.
+# Long closed loops (about 3 min): SpiderCrane's 10-minute fixed-point circle, in lockstep
+# and as two closed loops, and an hour on a circle for the robot's jsc and the example car
+# in fixed point and float; figures in out/long/report.md.
 long: setup
 	$(PY) tools/long.py
 
