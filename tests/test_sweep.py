@@ -5,10 +5,12 @@ import contextlib
 import csv
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -125,6 +127,12 @@ def test_ctrl_c_stops_a_parallel_campaign_at_once_with_its_runs_in_flight(tmp_pa
         while not (path.exists() and path.read_text()) and time.monotonic() < deadline:
             time.sleep(0.1)
         time.sleep(1.0)  # the pool is up, both workers inside a run
+        workers = Path(f"/proc/{sweeping.pid}/task/{sweeping.pid}/children").read_text().split()
+        assert len(workers) == 2
+        for pid in workers:  # each ignores SIGINT: its traceback would race the terminate
+            ignored = re.search(r"^SigIgn:\s*([0-9a-f]+)$",
+                                Path(f"/proc/{pid}/status").read_text(), flags=re.M)  # fmt: skip
+            assert int(ignored.group(1), 16) & (1 << (signal.SIGINT - 1)), pid
         os.killpg(sweeping.pid, signal.SIGINT)
         _, err = sweeping.communicate(timeout=60)
     finally:

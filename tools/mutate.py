@@ -192,7 +192,8 @@ MUTANTS = [
            "    if (0 && !{{ c.prefix }}_measurement_ok(m)) {",
            CONTRACT, ALL),
     Mutant("C double/float: the result guard misses the state", "templates/controller.c.j2",
-           "    for (i = 0; i < {{ c.states | length }}; ++i) acc += z_[i] - z_[i];",
+           "    for (i = 0; i < {{ c.states | length }}; ++i) {\n"
+           "        acc += z_[i] - z_[i];\n    }",
            "    (void)z_;",
            CONTRACT, ALL),
     Mutant("C double/float: reset does not re-initialize", "templates/controller.c.j2",
@@ -201,7 +202,8 @@ MUTANTS = [
            "{{ c.prefix | upper }}_BAD_PARAMS;\n}",
            CONTRACT, ALL),
     Mutant("C double/float: the result guard misses the commands", "templates/controller.c.j2",
-           "    for (i = 0; i < {{ c.inputs | length }}; ++i) acc += u_[i] - u_[i];",
+           "    for (i = 0; i < {{ c.inputs | length }}; ++i) {\n"
+           "        acc += u_[i] - u_[i];\n    }",
            "    (void)u_;",
            CONTRACT, ALL),
     Mutant("C fixed: saturation is counted but not flagged", "templates/controller_fixed.c.j2",
@@ -241,6 +243,26 @@ MUTANTS = [
            "    return q * (2 * math.pi / 2.0**32) if f == TURNS else q / 2.0**f",
            "    return q * (math.pi / 2.0**32) if f == TURNS else q / 2.0**f",
            _t("test_fixlib.py", "test_sil.py", "test_codegen.py"), ALL),
+    # -- a user's system, the loops around the C, the command line ---------------------------
+    Mutant("flatsys: the declared domain is not drawn from", "jetgen/flatsys.py",
+           "                point[k] = rng.uniform(lo, hi)", "                pass",
+           _t("test_own_system.py")),
+    Mutant("sil: float is given the raw heading", "jetgen/sil.py",
+           "                values[i] = math.remainder(values[i], 2.0 * math.pi)",
+           "                values[i] = values[i]",
+           _t("test_sil.py")),
+    Mutant("sil program: float is given the raw heading", "templates/sil_main.c.j2",
+           "(float)remainder({{ src }}, 6.283185307179586)", "(float)({{ src }})",
+           _t("test_sil.py")),
+    Mutant("codegen: an interrupted regeneration loses the previous C",
+           "jetgen/codegen/__init__.py",
+           "    except BaseException as exc:  # an OSError, or Ctrl-C between the two renames",
+           "    except OSError as exc:  # an OSError, or Ctrl-C between the two renames",
+           _t("test_cli.py")),
+    Mutant("sweep: the workers take Ctrl-C themselves", "jetgen/sweep.py",
+           "multiprocessing.Pool(workers, initializer=_ignore_interrupts)",
+           "multiprocessing.Pool(workers)",
+           _t("test_sweep.py")),
 ]
 
 
