@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import os
+import signal
 import sys
 import tempfile
 from collections.abc import Sequence
@@ -669,8 +670,15 @@ def _cmd_sweep(args) -> int:
         variant = args.backend.removeprefix("c-")
         check_current(default_out(system.name, run.controller.name, variant, campaign.root),
                       run.controller, variant, campaign.root)  # fmt: skip
-    result = sweep.execute(campaign, workers=args.workers, dask=args.dask, csv_path=args.csv,
-                           resume=args.resume, progress=sys.stderr.isatty())  # fmt: skip
+    try:
+        result = sweep.execute(campaign, workers=args.workers, dask=args.dask,
+                               csv_path=args.csv, resume=args.resume,
+                               progress=sys.stderr.isatty())  # fmt: skip
+    except KeyboardInterrupt:
+        if args.csv is not None:
+            print(f"jetgen: the rows that arrived are in {args.csv}; the same command with "
+                  "--resume runs the rest", file=sys.stderr)  # fmt: skip
+        raise
     for line in result.summary():
         print(line)
     if args.plot:
@@ -710,6 +718,13 @@ def _stdout_is_gone() -> bool:
     return True
 
 
+def _end_by_sigint() -> None:
+    sys.stdout.flush()
+    sys.stderr.flush()
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    os.kill(os.getpid(), signal.SIGINT)  # (where that does not end it: exit status 130)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = _build_parser().parse_args(argv)
@@ -720,6 +735,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.exit_code
     except KeyboardInterrupt:  # Ctrl-C: outputs are renamed into place whole, or not at all
         print("jetgen: interrupted", file=sys.stderr)
+        if argv is None:  # the program itself: end as SIGINT ends one, so that a shell's loop
+            _end_by_sigint()  # around it stops too (an exit status of 130 would not)
         return 130  # what a shell reports for a tool that SIGINT ended (128 + 2)
     except BrokenPipeError:
         if not _stdout_is_gone():

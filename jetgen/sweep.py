@@ -22,11 +22,12 @@ scenario's reference; from 0 where it has none):
 
 from __future__ import annotations
 
+import concurrent.futures
+import concurrent.futures.process
 import csv
 import itertools
 import json
 import math
-import multiprocessing
 import os
 import signal
 import sys
@@ -396,8 +397,9 @@ def execute(campaign: Campaign, workers: int | None = None, dask: str | None = N
         log = open(csv_path, "a", newline="")  # noqa: SIM115 - closed in finally
     bar = _bar(len(runs), len(done), progress)
     failed = sum(1 for r in rows if r.get("error"))
+    results = _results(campaign, runs, todo, workers, dask)
     try:
-        for row in _results(campaign, runs, todo, workers, dask):
+        for row in results:
             rows.append(row)
             if log is not None:
                 csv.writer(log).writerow(_cells(campaign, row))
@@ -406,6 +408,9 @@ def execute(campaign: Campaign, workers: int | None = None, dask: str | None = N
             bar.update(1)
             bar.set_postfix(failed=failed, refresh=False)
     finally:
+        # Stop the workers now: a Ctrl-C here, between two rows, leaves the generator alive
+        # in the interrupt's traceback, and the process may end (by SIGINT) before it goes.
+        results.close()
         bar.close()
         if log is not None:
             log.close()
@@ -431,19 +436,68 @@ def _results(campaign: Campaign, runs: list[dict], todo: list[int], workers: int
         for i in todo:
             yield run_one(campaign, i, runs[i])
         return
-    # Ctrl-C reaches every process of the terminal's group: the workers ignore it, and
-    # leaving this block (the interrupt, or a reader that stops) terminates them, runs in
-    # flight included - what has arrived is logged, and --resume takes up the rest.
-    with multiprocessing.Pool(workers, initializer=_ignore_interrupts) as pool:
-        yield from pool.imap_unordered(_run_task, [(campaign, i, runs[i]) for i in todo])
+    # Ctrl-C reaches every process of the terminal's group.  The workers take it as nothing
+    # (a handler, not SIG_IGN: a compiler they start gets the default and stops), and this
+    # process stops them (SIGTERM: each unwinds its run, removing what it was building) -
+    # what has arrived is logged, and --resume takes up the rest.
+    # SIGINT is held while the workers start: a Ctrl-C then would reach a worker before its
+    # handler, or this process before it knows the worker's pid (which would outlive it).
+    pool = None
+    try:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers,
+                                                          initializer=_worker_signals)
+            futures = [pool.submit(_run_task, campaign, i, runs[i]) for i in todo]
+        finally:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # (a Ctrl-C: now)
+        for future in concurrent.futures.as_completed(futures):
+            yield future.result()
+    except concurrent.futures.process.BrokenProcessPool:
+        raise JetgenError("a sweep worker died (killed, out of memory, or a crash in the C it "
+                          "ran); the rows that arrived are kept: --resume runs the rest") from None
+    except BaseException:  # Ctrl-C, or a reader that stops
+        if pool is not None:
+            _stop_workers(pool)
+        raise
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _ignore_interrupts() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+_STOPPING = False  # a worker told to stop: it starts no further run
 
 
-def _run_task(task: tuple[Campaign, int, dict]) -> dict:
-    return run_one(*task)
+def _worker_signals() -> None:
+    signal.signal(signal.SIGINT, lambda signum, frame: None)
+    signal.signal(signal.SIGTERM, _stop_here)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # held since the fork
+
+
+def _stop_here(signum, frame) -> None:
+    global _STOPPING
+    _STOPPING = True
+    raise SystemExit(1)  # the run unwinds: its temporary files go, its compiler is killed
+
+
+def _run_task(campaign: Campaign, index: int, values: dict) -> dict:
+    if _STOPPING:  # a run the pool had queued before the stop
+        os._exit(1)
+    return run_one(campaign, index, values)
+
+
+def _stop_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:
+    """SIGTERM to every worker, a few seconds for each to unwind its run (its handler runs
+    between two Python instructions), then SIGKILL to any still there."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        process.terminate()
+    deadline = time.monotonic() + 5.0
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():
+            process.kill()
+            process.join(1.0)
 
 
 def _on_dask(campaign: Campaign, runs: list[dict], todo: list[int], workers: int | None,

@@ -112,38 +112,74 @@ def test_an_interrupted_campaign_resumes_from_its_csv_and_runs_only_what_is_miss
     assert float(rows[0]["c"]) == 0.0 and math.isnan(float(rows[0]["settling_s"]))
 
 
-def test_ctrl_c_stops_a_parallel_campaign_at_once_with_its_runs_in_flight(tmp_path):
-    """A terminal's Ctrl-C reaches the whole process group: the sweep exits 130 with one
-    line, its workers end with it (runs of minutes each are not waited for), and the CSV
-    keeps its header for --resume."""
-    path = tmp_path / "c.csv"
+def _sweep_in_its_own_group(tmp_path, *args):
+    """``jetgen sweep`` as a terminal starts it: its own process group, SIGINT by default."""
     command = [sys.executable, "-m", "jetgen", "sweep", "unicycle", "--grid", "kp=1:5:8",
-               "--duration", "20000", "--workers", "2", "--csv", str(path)]  # fmt: skip
-    sweeping = subprocess.Popen(command, cwd=tmp_path, start_new_session=True, text=True,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+               "--duration", "20000", "--workers", "2", *args]  # fmt: skip
+    return subprocess.Popen(command, cwd=tmp_path, start_new_session=True, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+def _workers_once_running(sweeping, path):
+    deadline = time.monotonic() + 120
+    while not (path.exists() and path.read_text()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(1.0)  # the pool is up, both workers inside a run
+    workers = Path(f"/proc/{sweeping.pid}/task/{sweeping.pid}/children").read_text().split()
+    assert len(workers) == 2
+    return [int(pid) for pid in workers]
+
+
+def _signal_mask(pid: int, field: str) -> int:
+    status = Path(f"/proc/{pid}/status").read_text()
+    return int(re.search(rf"^{field}:\s*([0-9a-f]+)$", status, flags=re.M).group(1), 16)
+
+
+def test_ctrl_c_stops_a_parallel_campaign_at_once_with_its_runs_in_flight(tmp_path):
+    """A terminal's Ctrl-C reaches the whole process group: the sweep says where its rows are
+    and ends by SIGINT (so that a shell loop around it stops too), its workers end with it
+    (runs of minutes each are not waited for), and the CSV keeps its header for --resume.
+    The workers catch SIGINT rather than ignore it: a compiler one starts stops with it."""
+    path = tmp_path / "c.csv"
+    sweeping = _sweep_in_its_own_group(tmp_path, "--csv", str(path))
     try:
-        deadline = time.monotonic() + 120
-        while not (path.exists() and path.read_text()) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        time.sleep(1.0)  # the pool is up, both workers inside a run
-        workers = Path(f"/proc/{sweeping.pid}/task/{sweeping.pid}/children").read_text().split()
-        assert len(workers) == 2
-        for pid in workers:  # each ignores SIGINT: its traceback would race the terminate
-            ignored = re.search(r"^SigIgn:\s*([0-9a-f]+)$",
-                                Path(f"/proc/{pid}/status").read_text(), flags=re.M)  # fmt: skip
-            assert int(ignored.group(1), 16) & (1 << (signal.SIGINT - 1)), pid
+        for pid in _workers_once_running(sweeping, path):
+            sigint = 1 << (signal.SIGINT - 1)
+            assert _signal_mask(pid, "SigCgt") & sigint and not _signal_mask(pid, "SigIgn") & sigint
         os.killpg(sweeping.pid, signal.SIGINT)
         _, err = sweeping.communicate(timeout=60)
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(sweeping.pid, signal.SIGKILL)
         sweeping.wait()
-    assert sweeping.returncode == 130 and err.strip().splitlines()[-1] == "jetgen: interrupted"
+    assert sweeping.returncode == -signal.SIGINT, err
+    assert err.strip().splitlines()[-2:] == [
+        f"jetgen: the rows that arrived are in {path}; the same command with --resume runs "
+        "the rest", "jetgen: interrupted"]  # fmt: skip
     assert "Traceback" not in err
     with pytest.raises(ProcessLookupError):  # no worker left in the group
         os.killpg(sweeping.pid, 0)
     assert path.read_text().splitlines()[0].startswith("index,kp,converged")
+
+
+def test_a_worker_that_dies_ends_the_sweep_with_one_line_instead_of_waiting_for_it(tmp_path):
+    """A worker killed (the OOM killer, a crash in the C it runs) loses its run: the sweep
+    says so in one line, exit 2, and keeps what arrived for --resume."""
+    path = tmp_path / "c.csv"
+    sweeping = _sweep_in_its_own_group(tmp_path, "--csv", str(path))
+    try:
+        os.kill(_workers_once_running(sweeping, path)[0], signal.SIGKILL)
+        _, err = sweeping.communicate(timeout=60)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(sweeping.pid, signal.SIGKILL)
+        sweeping.wait()
+    assert sweeping.returncode == 2 and err.strip().splitlines()[-1] == (
+        "jetgen: error: a sweep worker died (killed, out of memory, or a crash in the C it "
+        "ran); the rows that arrived are kept: --resume runs the rest")  # fmt: skip
+    with pytest.raises(ProcessLookupError):
+        os.killpg(sweeping.pid, 0)
 
 
 def test_resume_refuses_another_campaign_and_reruns_a_row_cut_short(tmp_path):
