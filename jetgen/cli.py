@@ -15,7 +15,7 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import flatsys, systems
+from . import flatsys, interrupts, systems
 from .controller import DISCRETIZATIONS
 from .errors import JetgenError
 from .params import parse_assignment, parse_number
@@ -295,8 +295,9 @@ def _atomic_write_all(writers: dict[Path, object]) -> None:
             write(tmp)  # type: ignore[operator]
             mode = (os.stat(path).st_mode & 0o7777) if path.exists() else (0o666 & ~umask)
             os.chmod(tmp, mode)
-        for tmp, path in staged:
-            os.replace(tmp, path)
+        with interrupts.held():  # all of them or none, whenever Ctrl-C comes
+            for tmp, path in staged:
+                os.replace(tmp, path)
     except OSError as exc:
         raise JetgenError(f"cannot write {path}: {exc.strerror or exc}") from None
     finally:

@@ -436,9 +436,16 @@ def run_sil(binary: Path, csv_path: Path | None = None):
     import subprocess
 
     csv_path = Path(csv_path or binary.with_suffix(".csv"))
-    result = subprocess.run([str(binary), str(csv_path)], capture_output=True, text=True)
-    if result.returncode != 0:
-        raise JetgenError(f"the SIL program failed: {result.stderr.strip()}")
+    # written beside it under another name and renamed when whole: a program stopped
+    # (Ctrl-C, a crash) leaves no CSV cut off in the middle of a row
+    partial = csv_path.with_name(f".{csv_path.name}.part")
+    try:
+        result = subprocess.run([str(binary), str(partial)], capture_output=True, text=True)
+        if result.returncode != 0:
+            raise JetgenError(f"the SIL program failed: {result.stderr.strip()}")
+        partial.replace(csv_path)
+    finally:
+        partial.unlink(missing_ok=True)
     with open(csv_path) as handle:
         names = handle.readline().strip().split(",")
     return names, np.loadtxt(csv_path, delimiter=",", skiprows=1, ndmin=2), csv_path

@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import interrupts
 from .errors import JetgenError
 
 METRICS = ("converged", "settling_s", "final_error", "max_error", "rms_error", "peak_input",
@@ -444,13 +445,10 @@ def _results(campaign: Campaign, runs: list[dict], todo: list[int], workers: int
     # handler, or this process before it knows the worker's pid (which would outlive it).
     pool = None
     try:
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        try:
+        with interrupts.held():
             pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers,
                                                           initializer=_worker_signals)
             futures = [pool.submit(_run_task, campaign, i, runs[i]) for i in todo]
-        finally:
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # (a Ctrl-C: now)
         for future in concurrent.futures.as_completed(futures):
             yield future.result()
     except concurrent.futures.process.BrokenProcessPool:

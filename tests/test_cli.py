@@ -620,6 +620,37 @@ def test_a_run_shows_its_simulated_seconds_on_a_terminal_and_nothing_elsewhere(
     assert len(between) >= 3, bars  # it moves along the run
 
 
+def test_ctrl_c_during_the_renames_of_csv_and_figure_comes_after_both(tmp_path, capsys,
+                                                                       monkeypatch):  # fmt: skip
+    """The CSV and the figure are renamed into place together: a SIGINT that arrives
+    between the two renames is held until both are done (then exit 130, no traceback)."""
+    import signal
+
+    monkeypatch.chdir(tmp_path)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    csv_path, png = tmp_path / "a.csv", tmp_path / "a.png"
+    csv_path.write_text("old\n")
+    png.write_bytes(b"old")
+    real_replace, renames = os.replace, []
+
+    def replace(src, dst):
+        real_replace(src, dst)
+        renames.append(Path(dst).name)
+        if len(renames) == 1:
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C between the CSV and the figure
+
+    monkeypatch.setattr(os, "replace", replace)
+    try:
+        code, _, err = run_cli(capsys, "simulate", "linear2", "--duration", "1",
+                               "--csv", str(csv_path), "--plot", str(png))  # fmt: skip
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert code == 130 and err.strip() == "jetgen: interrupted"
+    assert sorted(renames) == ["a.csv", "a.png"]
+    assert csv_path.read_text() != "old\n" and png.read_bytes()[:4] == b"\x89PNG"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "a.png"]
+
+
 @pytest.mark.parametrize("fault", [OSError(28, "No space left on device"), KeyboardInterrupt()])
 def test_a_regeneration_stopped_between_its_renames_leaves_the_previous_c_in_place(
         tmp_path, capsys, monkeypatch, fault):  # fmt: skip

@@ -349,6 +349,27 @@ def test_the_float_sil_program_gives_the_heading_modulo_2_pi_as_the_cffi_loop_do
         registry._instances.pop("testrobot57", None)
 
 
+def test_a_sil_program_that_stops_midway_leaves_no_csv_cut_off_in_a_row(tmp_path):
+    """The program writes its CSV under another name, renamed when it ends well: stopped
+    (Ctrl-C, a crash: here an exit after half a row) it leaves neither file behind."""
+    from jetgen.sil import run_sil
+
+    program = tmp_path / "sil"
+    for body, ok in (("printf 't,x\\n0,1\\n0.01,' > \"$1\"; exit 3", False),
+                     ("printf 't,x\\n0,1\\n0.01,2\\n' > \"$1\"", True)):
+        program.write_text(f"#!/bin/sh\n{body}\n")
+        program.chmod(0o755)
+        if ok:
+            names, data, path = run_sil(program)
+            assert names == ["t", "x"] and data.tolist() == [[0.0, 1.0], [0.01, 2.0]]
+            assert path.read_text().endswith("0.01,2\n")
+        else:
+            with pytest.raises(JetgenError, match="the SIL program failed"):
+                run_sil(program)
+        assert sorted(p.name for p in tmp_path.iterdir()) == (["sil", "sil.csv"] if ok
+                                                              else ["sil"])  # fmt: skip
+
+
 def _documented_tolerances(text: str) -> dict[str, dict[str, float]]:
     """The | variant | positions | angles | table of a Markdown text, as numbers."""
     rows = re.findall(r"^\|\s*(double|float|fixed)\s*\|\s*([0-9.e-]+)[^|]*\|\s*([0-9.e-]+)",

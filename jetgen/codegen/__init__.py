@@ -26,7 +26,7 @@ from pathlib import Path
 import casadi as ca
 import jinja2
 
-from .. import __version__, systems
+from .. import __version__, interrupts, systems
 from ..controller import Controller, identifier
 from ..errors import JetgenError
 from ..flatsys import FlatSystem, controller_scenarios
@@ -444,11 +444,12 @@ def write_directory(target: Path, files: dict[str, str]) -> None:
         for name, text in files.items():
             (staging / name).write_text(text)
         os.chmod(staging, 0o755)
-        if target.exists():  # moved aside (onto an empty directory of its own), then removed
-            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
-            os.replace(target, old)
-        os.replace(staging, target)
-    except BaseException as exc:  # an OSError, or Ctrl-C between the two renames
+        with interrupts.held():  # Ctrl-C comes before the two renames, or after them
+            if target.exists():  # moved aside (onto an empty directory of its own), removed
+                old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
+                os.replace(target, old)
+            os.replace(staging, target)
+    except BaseException as exc:  # an OSError, or an interrupt where it cannot be held
         if old is not None and not target.exists():
             os.replace(old, target)  # the previous output stays where it was
         if isinstance(exc, OSError):
