@@ -442,7 +442,8 @@ def _results(campaign: Campaign, runs: list[dict], todo: list[int], workers: int
     # process stops them (SIGTERM: each unwinds its run, removing what it was building) -
     # what has arrived is logged, and --resume takes up the rest.
     # SIGINT is held while the workers start: a Ctrl-C then would reach a worker before its
-    # handler, or this process before it knows the worker's pid (which would outlive it).
+    # handler (a traceback), or this process before it knows the worker's pid (which would
+    # outlive it).
     pool = None
     try:
         with interrupts.held():
@@ -469,7 +470,6 @@ _STOPPING = False  # a worker told to stop: it starts no further run
 def _worker_signals() -> None:
     signal.signal(signal.SIGINT, lambda signum, frame: None)
     signal.signal(signal.SIGTERM, _stop_here)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # held since the fork
 
 
 def _stop_here(signum, frame) -> None:
