@@ -19,6 +19,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from numbers import Real
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -220,6 +221,9 @@ class FlatSystem:
 
     def _checked_domain(self) -> dict[int, tuple[float, float]]:
         """The declared domain by position in the jet vector, each bound checked."""
+        if not isinstance(self.domain, Mapping):
+            raise JetgenError(f"{self.name}: domain must be a dict of jet names to (lo, hi), "
+                              f"got {type(self.domain).__name__}")  # fmt: skip
         names = [s.name() for s in ca.vertsplit(self.jet.vector)]
         stray = [n for n in self.domain if n not in names]
         if stray:
@@ -227,13 +231,15 @@ class FlatSystem:
                               f"jet; jets: {', '.join(names)}")  # fmt: skip
         domain = {}
         for name, bounds in self.domain.items():
-            try:
-                lo, hi = (float(b) for b in bounds)
-            except (TypeError, ValueError):
-                lo = hi = math.nan
+            pair = bounds if isinstance(bounds, (tuple, list)) and len(bounds) == 2 else ()
+            given = [b for b in pair if isinstance(b, Real) and not isinstance(b, bool)]
+            lo, hi = (float(b) for b in given) if len(given) == 2 else (math.nan, math.nan)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
                 raise JetgenError(f"{self.name}: domain of {name} must be two finite numbers "
                                   f"lo < hi, got {bounds!r}")  # fmt: skip
+            if not math.isfinite(hi - lo):  # uniform draws need the width as a float
+                raise JetgenError(f"{self.name}: domain of {name} is too wide to draw from: "
+                                  f"{hi:g} - ({lo:g}) overflows")  # fmt: skip
             domain[names.index(name)] = (lo, hi)
         return domain
 
@@ -495,8 +501,8 @@ class FlatSystem:
                 f"{self.name}: flat maps inconsistent with the model: relative residual "
                 f"{worst:.3g} "
                 f"> {tol:g}, {report.where()}; " + (
-                    "fix phi_x/phi_u, declare the domain of the jets where they hold, or skip "
-                    "with --no-check" if not self._domain else
+                    "fix phi_x/phi_u (or, where they hold on part of the jets only, declare "
+                    "that domain), or skip with --no-check" if not self._domain else
                     "inside the declared domain: fix phi_x/phi_u (or skip with --no-check)")
             )
         return report

@@ -10,6 +10,7 @@ import re
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from jetgen.cli import main
@@ -156,13 +157,26 @@ def test_maps_that_hold_on_part_of_the_jets_are_checked_in_the_domain_the_file_d
     refused."""
     code, _, err = run_cli(capsys, "simulate", tanks_file(tmp_path))
     assert code == 2 and "flat maps inconsistent with the model" in err
-    assert "declare the domain of the jets where they hold" in err
+    assert "where they hold on part of the jets only, declare that domain" in err
     code, out, err = run_cli(capsys, "simulate", tanks_file(tmp_path, DOMAIN))
     assert code == 0 and "h2=10," in out, err
     slip = tanks_file(tmp_path, DOMAIN, ("return p.A * jet.d(", "return -p.A * jet.d("))
     code, _, err = run_cli(capsys, "simulate", slip)
     assert code == 2 and "inconsistent" in err and "inside the declared domain" in err
     assert "d/dt phi_x[h1] - f[h1]" in err
+
+
+def test_a_system_without_a_domain_is_checked_on_the_standard_normal_jets_as_before():
+    """The domain draws after the normal ones, so a system that declares none is checked at
+    the very jets it was before: its worst jet is one of seed 0's standard-normal draws."""
+    from jetgen import systems
+
+    car = systems.load(str(CAR))
+    report = car.check_consistency()
+    n = len(report.worst_point)
+    rng = np.random.default_rng(0)
+    draws = [tuple(rng.standard_normal(n)) for _ in range(4 * report.samples)]
+    assert tuple(v for _, v in report.worst_point) in draws
 
 
 @pytest.mark.parametrize("domain, message", [
@@ -174,6 +188,12 @@ def test_maps_that_hold_on_part_of_the_jets_are_checked_in_the_domain_the_file_d
      "tanks: domain of dh2 must be two finite numbers lo < hi, got (0.0, inf)"),
     ('    domain = {"dh2": 1.0}\n',
      "tanks: domain of dh2 must be two finite numbers lo < hi, got 1.0"),
+    ('    domain = {"dh2": "12"}\n',
+     "tanks: domain of dh2 must be two finite numbers lo < hi, got '12'"),
+    ('    domain = {"dh2": (-1e308, 1e308)}\n',
+     "tanks: domain of dh2 is too wide to draw from: 1e+308 - (-1e+308) overflows"),
+    ('    domain = None\n',
+     "tanks: domain must be a dict of jet names to (lo, hi), got NoneType"),
 ])  # fmt: skip
 def test_a_domain_that_is_no_interval_of_a_jet_is_refused_by_name(capsys, tmp_path, domain,
                                                                   message):  # fmt: skip
