@@ -85,7 +85,7 @@ def x86(system_name: str, controller: str, variant: str, scenario: str, work: Pa
                      ranges=built_ranges(gen_dir, prefix_of(system, controller, variant)))
     ctrl = run.controller
     step = ctrl.step(system.period, "euler", run.values)
-    X, Rf, Z = record_inputs(run, samples)
+    X, Rf, Z = record_inputs(run, samples, variant)
     n = X.shape[0]
     P = ctrl.parameter_vector(run.values)
     fixed = variant == "fixed"

@@ -90,7 +90,7 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
     own_directory = out is None
     out = Path(out or Path("build") / "count" / system_name / controller / variant)
     out.mkdir(parents=True, exist_ok=True)
-    X, Rf, Z = record_inputs(run, samples)
+    X, Rf, Z = record_inputs(run, samples, variant)
     n = X.shape[0]
     P = run.controller.parameter_vector(run.values)
     fixed = variant == "fixed"

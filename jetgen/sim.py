@@ -676,8 +676,11 @@ def prepare(
     return Run(system, ctrl, sc, values, options, plant)
 
 
-def record_inputs(run, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Measurements, reference jets and controller states along the scenario's sampled loop."""
+def record_inputs(run, samples: int, variant: str | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """Measurements, reference jets and controller states along the scenario's sampled loop
+    (for ``variant`` float, an angle the law reads modulo 2 pi as its principal value: what
+    the float C's header asks for, and what jetgen's own loops give it)."""
     system, ctrl = run.system, run.controller
     traj = run.simulate(period=system.period)
     n = min(samples, len(traj.t))
@@ -691,4 +694,9 @@ def record_inputs(run, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
         X.append(measure(xp, mp, pc)[0])
         Rf.append(reference(traj.t[k], pc))
         Z.append(np.array([traj[s][k] for s in ctrl.state_names]))
-    return np.array(X), np.array(Rf).reshape(n, -1), np.array(Z).reshape(n, -1)
+    X = np.array(X)
+    if variant == "float":
+        for i, name in enumerate(system.states):
+            if name in ctrl.wraps:
+                X[:, i] = [math.remainder(v, 2.0 * math.pi) for v in X[:, i]]
+    return X, np.array(Rf).reshape(n, -1), np.array(Z).reshape(n, -1)

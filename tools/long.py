@@ -14,7 +14,7 @@ for minutes, with the figures written to out/long/report.md.
 - An hour on a circle in fixed point and float (issue 12: no format may depend on how long a
   run lasts): the robot's jsc on Table 4.9 and the example car's (examples/car.py, its C
   generated into out/long), C against Python closed loops on the same plant, held to the
-  tolerance table (1 mm, 1e-3 rad).
+  tolerance table (fixed point 1e-3, float 1e-4, in m and rad).
 
 Usage: python tools/long.py [--minutes M] [--hours H]
 """

@@ -273,8 +273,8 @@ def describe(system: FlatSystem, controller: str, variant: str,
     states = [Field(n) for n in ctrl.state_names]
     read_modulo = {  # how a board gives an angle the law reads modulo 2 pi
         "double": "measured, any angle: read modulo 2 pi",
-        "float": "measured, read modulo 2 pi: give it in [-pi, pi] (360 rad, an hour of "
-                 "circling, is 3e-5 rad coarse)",
+        "float": "measured, read modulo 2 pi: give it in [-pi, pi] (a float holds 360 rad "
+                 "to 3e-5 rad only)",
         "fixed": "measured, any angle: a binary angle",
     }
     measurements = [Field(n, read_modulo[variant] if n in ctrl.wraps else "measured")

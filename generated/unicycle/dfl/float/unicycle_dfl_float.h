@@ -61,7 +61,7 @@ typedef struct {
 typedef struct {
     float x1; /* measured */
     float x2; /* measured */
-    float x3; /* measured, read modulo 2 pi: give it in [-pi, pi] (360 rad, an hour of circling, is 3e-5 rad coarse) */
+    float x3; /* measured, read modulo 2 pi: give it in [-pi, pi] (a float holds 360 rad to 3e-5 rad only) */
     float x1_ref; /* reference jet */
     float dx1_ref; /* reference jet */
     float ddx1_ref; /* reference jet */
