@@ -676,7 +676,7 @@ def _cmd_sweep(args) -> int:
                                csv_path=args.csv, resume=args.resume,
                                progress=sys.stderr.isatty())  # fmt: skip
     except KeyboardInterrupt:
-        if args.csv is not None:
+        if args.csv is not None and args.csv.exists():
             print(f"jetgen: the rows that arrived are in {args.csv}; the same command with "
                   "--resume runs the rest", file=sys.stderr)  # fmt: skip
         raise
@@ -720,8 +720,11 @@ def _stdout_is_gone() -> bool:
 
 
 def _end_by_sigint() -> None:
-    sys.stdout.flush()
-    sys.stderr.flush()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a reader gone, a stream closed: nothing to keep
+            pass
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     os.kill(os.getpid(), signal.SIGINT)  # (where that does not end it: exit status 130)
 

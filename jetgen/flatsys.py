@@ -231,7 +231,8 @@ class FlatSystem:
                               f"jet; jets: {', '.join(names)}")  # fmt: skip
         domain = {}
         for name, bounds in self.domain.items():
-            pair = bounds if isinstance(bounds, (tuple, list)) and len(bounds) == 2 else ()
+            pair = (tuple(bounds) if isinstance(bounds, (tuple, list, np.ndarray))
+                    and np.shape(bounds) == (2,) else ())  # fmt: skip
             given = [b for b in pair if isinstance(b, Real) and not isinstance(b, bool)]
             lo, hi = (float(b) for b in given) if len(given) == 2 else (math.nan, math.nan)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):

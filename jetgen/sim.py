@@ -698,5 +698,6 @@ def record_inputs(run, samples: int, variant: str | None = None
     if variant == "float":
         for i, name in enumerate(system.states):
             if name in ctrl.wraps:
-                X[:, i] = [math.remainder(v, 2.0 * math.pi) for v in X[:, i]]
+                X[:, i] = [math.remainder(v, 2.0 * math.pi) if math.isfinite(v) else v
+                           for v in X[:, i]]  # fmt: skip
     return X, np.array(Rf).reshape(n, -1), np.array(Z).reshape(n, -1)

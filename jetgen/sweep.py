@@ -28,6 +28,7 @@ import csv
 import itertools
 import json
 import math
+import multiprocessing
 import os
 import signal
 import sys
@@ -438,26 +439,31 @@ def _results(campaign: Campaign, runs: list[dict], todo: list[int], workers: int
             yield run_one(campaign, i, runs[i])
         return
     # Ctrl-C reaches every process of the terminal's group.  The workers take it as nothing
-    # (a handler, not SIG_IGN: a compiler they start gets the default and stops), and this
-    # process stops them (SIGTERM: each unwinds its run, removing what it was building) -
-    # what has arrived is logged, and --resume takes up the rest.
-    # SIGINT is held while the workers start: a Ctrl-C then would reach a worker before its
-    # handler (a traceback), or this process before it knows the worker's pid (which would
-    # outlive it).
+    # (a handler, not SIG_IGN, which a compiler they start would keep - unless jetgen itself
+    # was started with it ignored), and this process stops them with SIGTERM: each unwinds
+    # its run, removing what it was building, and exits.  What has arrived is logged, and
+    # --resume takes up the rest.  SIGINT is held while the workers start (all of them at
+    # the first submit, by fork): a Ctrl-C then would reach a worker before its handler (a
+    # traceback), or this process before it knows the worker's pid (which would outlive it).
+    ignored = signal.getsignal(signal.SIGINT) == signal.SIG_IGN
     pool = None
     try:
         with interrupts.held():
-            pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers,
-                                                          initializer=_worker_signals)
-            futures = [pool.submit(_run_task, campaign, i, runs[i]) for i in todo]
+            pool = concurrent.futures.ProcessPoolExecutor(
+                max_workers=workers, mp_context=multiprocessing.get_context("fork"),
+                initializer=_worker_signals, initargs=(ignored,))  # fmt: skip
+            futures = [pool.submit(_run_task, campaign, todo[0], runs[todo[0]])]
+        futures += [pool.submit(_run_task, campaign, i, runs[i]) for i in todo[1:]]
         for future in concurrent.futures.as_completed(futures):
             yield future.result()
     except concurrent.futures.process.BrokenProcessPool:
+        pool.shutdown(wait=True)  # (its threads joined: none writes to a closed pipe at exit)
         raise JetgenError("a sweep worker died (killed, out of memory, or a crash in the C it "
                           "ran); the rows that arrived are kept: --resume runs the rest") from None
     except BaseException:  # Ctrl-C, or a reader that stops
         if pool is not None:
-            _stop_workers(pool)
+            with interrupts.held():  # a second Ctrl-C waits until they are stopped
+                _stop_workers(pool)
         raise
     finally:
         if pool is not None:
@@ -467,13 +473,16 @@ def _results(campaign: Campaign, runs: list[dict], todo: list[int], workers: int
 _STOPPING = False  # a worker told to stop: it starts no further run
 
 
-def _worker_signals() -> None:
-    signal.signal(signal.SIGINT, lambda signum, frame: None)
+def _worker_signals(sigint_ignored: bool) -> None:
+    if not sigint_ignored:
+        signal.signal(signal.SIGINT, lambda signum, frame: None)
     signal.signal(signal.SIGTERM, _stop_here)
 
 
 def _stop_here(signum, frame) -> None:
     global _STOPPING
+    if _STOPPING:  # a second SIGTERM (the pool's own, once broken): the first one unwinds
+        return
     _STOPPING = True
     raise SystemExit(1)  # the run unwinds: its temporary files go, its compiler is killed
 
@@ -481,7 +490,10 @@ def _stop_here(signum, frame) -> None:
 def _run_task(campaign: Campaign, index: int, values: dict) -> dict:
     if _STOPPING:  # a run the pool had queued before the stop
         os._exit(1)
-    return run_one(campaign, index, values)
+    try:
+        return run_one(campaign, index, values)
+    except SystemExit:  # stopped, and unwound: the executor would send this back and wait
+        os._exit(1)  # for the next run, so the worker ends here
 
 
 def _stop_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:

@@ -112,9 +112,9 @@ def test_an_interrupted_campaign_resumes_from_its_csv_and_runs_only_what_is_miss
     assert float(rows[0]["c"]) == 0.0 and math.isnan(float(rows[0]["settling_s"]))
 
 
-def _sweep_in_its_own_group(tmp_path, *args):
+def _sweep_in_its_own_group(tmp_path, *args, runs=8):
     """``jetgen sweep`` as a terminal starts it: its own process group, SIGINT by default."""
-    command = [sys.executable, "-m", "jetgen", "sweep", "unicycle", "--grid", "kp=1:5:8",
+    command = [sys.executable, "-m", "jetgen", "sweep", "unicycle", "--grid", f"kp=1:5:{runs}",
                "--duration", "20000", "--workers", "2", *args]  # fmt: skip
     return subprocess.Popen(command, cwd=tmp_path, start_new_session=True, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -136,19 +136,23 @@ def _signal_mask(pid: int, field: str) -> int:
     return int(re.search(rf"^{field}:\s*([0-9a-f]+)$", status, flags=re.M).group(1), 16)
 
 
-def test_ctrl_c_stops_a_parallel_campaign_at_once_with_its_runs_in_flight(tmp_path):
+@pytest.mark.parametrize("runs", [8, 2])  # runs queued behind the two in flight, or none
+def test_ctrl_c_stops_a_parallel_campaign_at_once_with_its_runs_in_flight(tmp_path, runs):
     """A terminal's Ctrl-C reaches the whole process group: the sweep says where its rows are
     and ends by SIGINT (so that a shell loop around it stops too), its workers end with it
-    (runs of minutes each are not waited for), and the CSV keeps its header for --resume.
-    The workers catch SIGINT rather than ignore it: a compiler one starts stops with it."""
+    (runs of minutes each are not waited for, nor the 5 s before a worker still there is
+    killed), and the CSV keeps its header for --resume.  The workers catch SIGINT rather
+    than ignore it: a compiler one starts stops with it."""
     path = tmp_path / "c.csv"
-    sweeping = _sweep_in_its_own_group(tmp_path, "--csv", str(path))
+    sweeping = _sweep_in_its_own_group(tmp_path, "--csv", str(path), runs=runs)
     try:
         for pid in _workers_once_running(sweeping, path):
             sigint = 1 << (signal.SIGINT - 1)
             assert _signal_mask(pid, "SigCgt") & sigint and not _signal_mask(pid, "SigIgn") & sigint
         os.killpg(sweeping.pid, signal.SIGINT)
+        asked = time.monotonic()
         _, err = sweeping.communicate(timeout=60)
+        assert time.monotonic() - asked < 4.0  # each worker unwound and exited itself
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(sweeping.pid, signal.SIGKILL)
@@ -161,6 +165,31 @@ def test_ctrl_c_stops_a_parallel_campaign_at_once_with_its_runs_in_flight(tmp_pa
     with pytest.raises(ProcessLookupError):  # no worker left in the group
         os.killpg(sweeping.pid, 0)
     assert path.read_text().splitlines()[0].startswith("index,kp,converged")
+
+
+def test_a_sigterm_to_the_group_ends_every_worker_with_the_sweep(tmp_path):
+    """timeout(1), a CI's cancel or systemd stop the whole group with SIGTERM: no worker may
+    stay behind (blocked on the pool's pipe, holding the caller's stdout open)."""
+    path = tmp_path / "c.csv"
+    sweeping = _sweep_in_its_own_group(tmp_path, "--csv", str(path))
+    try:
+        _workers_once_running(sweeping, path)
+        os.killpg(sweeping.pid, signal.SIGTERM)
+        sweeping.communicate(timeout=60)  # returns once the last holder of its pipes is gone
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(sweeping.pid, signal.SIGKILL)
+        sweeping.wait()
+    assert sweeping.returncode == -signal.SIGTERM
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(sweeping.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail("a worker outlived the sweep")
 
 
 def test_a_worker_that_dies_ends_the_sweep_with_one_line_instead_of_waiting_for_it(tmp_path):
