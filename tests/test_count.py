@@ -8,6 +8,27 @@ from jetgen.cli import main
 from jetgen.count import count
 
 
+def test_the_float_build_is_counted_on_the_heading_its_header_asks_for():
+    """count and bench record the measurements once; the float build reads a heading the law
+    takes modulo 2 pi as its principal value (Table 4.6's robot turns past 7.8 rad), the
+    others as measured, and jsc-direct, which reads the heading itself, always as measured."""
+    import math
+
+    import numpy as np
+
+    from jetgen import systems
+    from jetgen.sim import prepare, record_inputs
+
+    run = prepare(systems.get("unicycle"), "dfl", "table4.6")
+    raw, _, _ = record_inputs(run, 2001)
+    principal, _, _ = record_inputs(run, 2001, "float")
+    assert np.max(np.abs(raw[:, 2])) > 7.0 and np.max(np.abs(principal[:, 2])) <= math.pi
+    assert np.allclose(np.remainder(raw[:, 2] - principal[:, 2] + math.pi, 2 * math.pi), math.pi)
+    assert np.array_equal(raw[:, :2], principal[:, :2])
+    direct = prepare(systems.get("unicycle"), "jsc-direct", "table4.2")
+    assert np.array_equal(record_inputs(direct, 400)[0], record_inputs(direct, 400, "float")[0])
+
+
 def test_counts_repeat_exactly_and_float_is_cheaper_than_double():
     first = count("unicycle", "jsc", "float", "table4.1", samples=60)
     again = count("unicycle", "jsc", "float", "table4.1", samples=60)
