@@ -197,8 +197,11 @@ def test_a_system_without_a_domain_is_checked_on_the_standard_normal_jets_as_bef
 ])  # fmt: skip
 def test_a_domain_that_is_no_interval_of_a_jet_is_refused_by_name(capsys, tmp_path, domain,
                                                                   message):  # fmt: skip
-    code, _, err = run_cli(capsys, "list", tanks_file(tmp_path, domain))
-    assert code == 2 and err.strip() == f"jetgen: error: {message}"
+    path = tanks_file(tmp_path, domain)
+    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1)
+                if text.startswith("class Tanks"))  # fmt: skip
+    code, _, err = run_cli(capsys, "list", path)
+    assert code == 2 and err.strip() == f"jetgen: error: {path}:{line}: {message}"
 
 
 @pytest.mark.parametrize("old, new, message", [

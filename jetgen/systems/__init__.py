@@ -17,6 +17,7 @@ import hashlib
 import importlib
 import importlib.metadata
 import importlib.util
+import inspect
 import pkgutil
 import re
 import sys
@@ -137,7 +138,14 @@ def load_file(spec: str) -> FlatSystem:
             f"{path_text}: system name {cls.name!r} is taken by jetgen's own; choose another name"
         )
     register(cls, origin=str(path))
-    return get(cls.name)
+    try:
+        return get(cls.name)
+    except JetgenError as exc:  # what the class declares (orders, limits, domain): its line
+        try:
+            line = inspect.getsourcelines(cls)[1]
+        except (OSError, TypeError):
+            raise exc from None
+        raise JetgenError(f"{path_text}:{line}: {exc}") from None
 
 
 def load(spec: str) -> FlatSystem:
