@@ -457,6 +457,8 @@ def _results(campaign: Campaign, runs: list[dict], todo: list[int], workers: int
         for future in concurrent.futures.as_completed(futures):
             yield future.result()
     except concurrent.futures.process.BrokenProcessPool:
+        with interrupts.held():
+            _stop_workers(pool)  # the pool's own SIGTERM may have been lost (see _stop_here)
         pool.shutdown(wait=True)  # (its threads joined: none writes to a closed pipe at exit)
         raise JetgenError("a sweep worker died (killed, out of memory, or a crash in the C it "
                           "ran); the rows that arrived are kept: --resume runs the rest") from None
@@ -473,10 +475,20 @@ def _results(campaign: Campaign, runs: list[dict], todo: list[int], workers: int
 _STOPPING = False  # a worker told to stop: it starts no further run
 
 
+STOP_GRACE = 2.0  # s a stopped worker has to unwind its run before it exits regardless
+
+
 def _worker_signals(sigint_ignored: bool) -> None:
-    if not sigint_ignored:
-        signal.signal(signal.SIGINT, lambda signum, frame: None)
+    # (forked inside interrupts.held(): SIGINT has the recording handler until set here)
+    signal.signal(signal.SIGINT, signal.SIG_IGN if sigint_ignored
+                  else (lambda signum, frame: None))  # fmt: skip
     signal.signal(signal.SIGTERM, _stop_here)
+    try:  # Linux: SIGTERM too when the sweep itself dies (SIGKILL, a lost SystemExit there)
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 def _stop_here(signum, frame) -> None:
@@ -484,6 +496,13 @@ def _stop_here(signum, frame) -> None:
     if _STOPPING:  # a second SIGTERM (the pool's own, once broken): the first one unwinds
         return
     _STOPPING = True
+    # The SystemExit may be lost: CasADi's conversions swallow an exception raised while
+    # they call back into Python.  The timer ends the worker whatever becomes of it.
+    import threading
+
+    timer = threading.Timer(STOP_GRACE, os._exit, args=(1,))
+    timer.daemon = True
+    timer.start()
     raise SystemExit(1)  # the run unwinds: its temporary files go, its compiler is killed
 
 

@@ -112,13 +112,14 @@ def test_an_interrupted_campaign_resumes_from_its_csv_and_runs_only_what_is_miss
     assert float(rows[0]["c"]) == 0.0 and math.isnan(float(rows[0]["settling_s"]))
 
 
-def _sweep_in_its_own_group(tmp_path, *args, runs=8):
-    """``jetgen sweep`` as a terminal starts it: its own process group, SIGINT by default."""
+def _sweep_in_its_own_group(tmp_path, *args, runs=8, sigint=signal.SIG_DFL):
+    """``jetgen sweep`` as a terminal starts it: its own process group, SIGINT by default
+    (or ignored, as a script's background job or nohup starts it)."""
     command = [sys.executable, "-m", "jetgen", "sweep", "unicycle", "--grid", f"kp=1:5:{runs}",
                "--duration", "20000", "--workers", "2", *args]  # fmt: skip
     return subprocess.Popen(command, cwd=tmp_path, start_new_session=True, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, sigint))
 
 
 def _workers_once_running(sweeping, path):
@@ -190,6 +191,50 @@ def test_a_sigterm_to_the_group_ends_every_worker_with_the_sweep(tmp_path):
         time.sleep(0.1)
     else:
         pytest.fail("a worker outlived the sweep")
+
+
+def test_a_sweep_started_with_sigint_ignored_keeps_it_ignored_in_its_workers(tmp_path):
+    """Under nohup or as a script's background job SIGINT is ignored: the workers (and the
+    compilers and SIL programs they start) keep it so, and the foreground's Ctrl-C spares
+    them."""
+    path = tmp_path / "c.csv"
+    sweeping = _sweep_in_its_own_group(tmp_path, "--csv", str(path), sigint=signal.SIG_IGN)
+    try:
+        for pid in _workers_once_running(sweeping, path):
+            assert _signal_mask(pid, "SigIgn") & (1 << (signal.SIGINT - 1)), pid
+    finally:
+        os.killpg(sweeping.pid, signal.SIGKILL)
+        sweeping.communicate()
+
+
+def _swallowing_worker(ready):
+    """A worker whose run swallows the SystemExit of its stop, as CasADi's conversions do
+    when the signal lands while they call back into Python."""
+    sweep._worker_signals(False)
+    ready.set()
+    while True:
+        try:
+            time.sleep(0.01)
+        except SystemExit:
+            pass
+
+
+def test_a_stopped_worker_exits_even_where_its_run_swallows_the_stop():
+    import multiprocessing
+
+    context = multiprocessing.get_context("fork")
+    ready = context.Event()
+    worker = context.Process(target=_swallowing_worker, args=(ready,))
+    worker.start()
+    try:
+        assert ready.wait(30)
+        os.kill(worker.pid, signal.SIGTERM)
+        worker.join(sweep.STOP_GRACE + 10)
+        assert worker.exitcode == 1, worker.exitcode
+    finally:
+        if worker.is_alive():
+            worker.kill()
+            worker.join()
 
 
 def test_a_worker_that_dies_ends_the_sweep_with_one_line_instead_of_waiting_for_it(tmp_path):
