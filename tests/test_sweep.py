@@ -211,10 +211,11 @@ def _swallowing_worker(ready):
     """A worker whose run swallows the SystemExit of its stop, as CasADi's conversions do
     when the signal lands while they call back into Python."""
     sweep._worker_signals(False)
-    ready.set()
     while True:
-        try:
-            time.sleep(0.01)
+        try:  # (ready is set inside: the one SystemExit of the stop lands here, whenever)
+            ready.set()
+            while True:
+                time.sleep(0.01)
         except SystemExit:
             pass
 
