@@ -22,6 +22,8 @@ from .params import parse_assignment, parse_number
 from .sim import MAX_SAMPLES
 
 BACKENDS = ("python", "c-double", "c-float", "c-fixed")
+BACKEND_HELP = ("python: the scenario's own loop (continuous where it has no period); c-*: "
+                "the generated C, sampled at the system's period")
 VARIANTS = ("double", "float", "fixed")
 SYSTEM_HELP = "a system name (jetgen list), or a file path/to/system.py[:ClassName]"
 
@@ -116,8 +118,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p_sim.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                        help="any parameter by its thesis name, e.g. kp=10 or x3_0=50")
     p_sim.add_argument("--backend", choices=BACKENDS, default="python",
-                       help="python: the scenario's own loop (continuous where it has no "
-                            "period); c-*: the generated C, sampled at the system's period")
+                       help=BACKEND_HELP)
     p_sim.add_argument("--duration", type=_seconds,
                        help=f"seconds (default: the scenario's); at most {MAX_SAMPLES:.0e} "
                             "samples (periods, or output points of a continuous run)")
@@ -207,8 +208,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p_swp.add_argument("--controller", help="default: the scenario's, else the first")
     p_swp.add_argument("--scenario", help="default: the system's first scenario")
     p_swp.add_argument("--backend", choices=BACKENDS, default="python",
-                       help="python: the scenario's own loop (continuous where it has no "
-                            "period); c-*: the generated C, sampled at the system's period")
+                       help=BACKEND_HELP)
     p_swp.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                        help="a value every run shares")
     p_swp.add_argument("--grid", action="append", default=[], metavar="NAME=LO:HI:N",

@@ -15,7 +15,6 @@ where ours does not), the module compiles the source itself.
 from __future__ import annotations
 
 import importlib.util
-import math
 import os
 import shutil
 import sys
@@ -30,6 +29,7 @@ from .codegen import check_current, default_out, prefix_of
 from .codegen.fixemit import from_field, parameter_field, to_field
 from .controller import Controller, identifier
 from .errors import JetgenError, compiler_message
+from .sim import principal_angle, principal_fields
 from .status import C_BITS, names_raised
 
 BUILD_ROOT = Path(os.environ.get("JETGEN_BUILD", "build")) / "cffi"
@@ -216,11 +216,7 @@ class CStep:
             raise JetgenError(f"{p}_init refused the parameters ({_init_refusal(status)})"
                               f"{self._held_outside(values) if self.fixed else ''}")  # fmt: skip
         self.measured_names = list(system.states) + list(controller.reference_names)
-        # Float reads an angle the law takes modulo 2 pi (``wraps``) as given: after an hour
-        # of circling, 360 rad, held to 3e-5 rad.  Its principal value keeps float's 1e-7 rad,
-        # as a board's driver must give it (the header says so); double and fixed take any.
-        self._principal = [i for i, n in enumerate(self.measured_names)
-                           if n in controller.wraps and variant == "float"]  # fmt: skip
+        self._principal = principal_fields(self.measured_names, controller, variant)
         self.last_status = 0
         # In double and float the measurement and the output are structs of one real type in
         # the order of their names (checked): numpy arrays over their memory write and read
@@ -282,9 +278,9 @@ class CStep:
 
     def step(self, meas: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, float]:
         values = np.concatenate([meas, ref])
-        for i in self._principal:  # (a NaN or inf stays one: BAD_MEASUREMENT; a wrong
-            if i < values.size and math.isfinite(values[i]):  # length is refused below)
-                values[i] = math.remainder(values[i], 2.0 * math.pi)
+        for i in self._principal:  # as a board's driver gives them (the header says so)
+            if i < values.size:  # (a wrong length is refused below)
+                values[i] = principal_angle(values[i])
         if self.fixed and not np.all(np.isfinite(values)):
             # An integer field has no NaN: the wrapper answers as the float C does to a
             # non-finite measurement (BAD_MEASUREMENT, the safe zero output, no state change).

@@ -19,7 +19,7 @@ import math
 import sys
 import time
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -695,9 +695,20 @@ def record_inputs(run, samples: int, variant: str | None = None
         Rf.append(reference(traj.t[k], pc))
         Z.append(np.array([traj[s][k] for s in ctrl.state_names]))
     X = np.array(X)
-    if variant == "float":
-        for i, name in enumerate(system.states):
-            if name in ctrl.wraps:
-                X[:, i] = [math.remainder(v, 2.0 * math.pi) if math.isfinite(v) else v
-                           for v in X[:, i]]  # fmt: skip
+    for i in principal_fields(system.states, ctrl, variant):
+        X[:, i] = [principal_angle(v) for v in X[:, i]]
     return X, np.array(Rf).reshape(n, -1), np.array(Z).reshape(n, -1)
+
+
+def principal_fields(names: Sequence[str], controller: Controller,
+                     variant: str | None) -> list[int]:  # fmt: skip
+    """Which of the measured ``names`` the ``variant`` C is given as principal values: in
+    float, the angles the law reads modulo 2 pi (``wraps``).  A float holds an hour of
+    circling, 360 rad, to 3e-5 rad; its principal value to 1e-7 rad.  Double and fixed
+    point take any angle (fixed point as a binary angle)."""
+    return [i for i, n in enumerate(names) if variant == "float" and n in controller.wraps]
+
+
+def principal_angle(angle: float) -> float:
+    """``angle`` in [-pi, pi]; a NaN or an infinity as it is (a bad measurement still)."""
+    return math.remainder(angle, 2.0 * math.pi) if math.isfinite(angle) else angle

@@ -32,6 +32,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -457,15 +458,13 @@ def _results(campaign: Campaign, runs: list[dict], todo: list[int], workers: int
         for future in concurrent.futures.as_completed(futures):
             yield future.result()
     except concurrent.futures.process.BrokenProcessPool:
-        with interrupts.held():
-            _stop_workers(pool)  # the pool's own SIGTERM may have been lost (see _stop_here)
+        _stop_workers(pool)  # the pool's own SIGTERM may have been lost (see _stop_here)
         pool.shutdown(wait=True)  # (its threads joined: none writes to a closed pipe at exit)
         raise JetgenError("a sweep worker died (killed, out of memory, or a crash in the C it "
                           "ran); the rows that arrived are kept: --resume runs the rest") from None
     except BaseException:  # Ctrl-C, or a reader that stops
         if pool is not None:
-            with interrupts.held():  # a second Ctrl-C waits until they are stopped
-                _stop_workers(pool)
+            _stop_workers(pool)
         raise
     finally:
         if pool is not None:
@@ -473,8 +472,6 @@ def _results(campaign: Campaign, runs: list[dict], todo: list[int], workers: int
 
 
 _STOPPING = False  # a worker told to stop: it starts no further run
-
-
 STOP_GRACE = 2.0  # s a stopped worker has to unwind its run before it exits regardless
 
 
@@ -498,8 +495,6 @@ def _stop_here(signum, frame) -> None:
     _STOPPING = True
     # The SystemExit may be lost: CasADi's conversions swallow an exception raised while
     # they call back into Python.  The timer ends the worker whatever becomes of it.
-    import threading
-
     timer = threading.Timer(STOP_GRACE, os._exit, args=(1,))
     timer.daemon = True
     timer.start()
@@ -516,17 +511,18 @@ def _run_task(campaign: Campaign, index: int, values: dict) -> dict:
 
 
 def _stop_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:
-    """SIGTERM to every worker, a few seconds for each to unwind its run (its handler runs
-    between two Python instructions), then SIGKILL to any still there."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    for process in processes:
-        process.terminate()
-    deadline = time.monotonic() + 5.0
-    for process in processes:
-        process.join(max(0.0, deadline - time.monotonic()))
-        if process.is_alive():
-            process.kill()
-            process.join(1.0)
+    """SIGTERM to every worker, its grace (and a little) to unwind its run and exit, then
+    SIGKILL to any still there; a second Ctrl-C meanwhile waits until they are stopped."""
+    with interrupts.held():
+        processes = list((getattr(pool, "_processes", None) or {}).values())
+        for process in processes:
+            process.terminate()
+        deadline = time.monotonic() + STOP_GRACE + 3.0
+        for process in processes:
+            process.join(max(0.0, deadline - time.monotonic()))
+            if process.is_alive():
+                process.kill()
+                process.join(1.0)
 
 
 def _on_dask(campaign: Campaign, runs: list[dict], todo: list[int], workers: int | None,
