@@ -119,8 +119,10 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
          ("jsc-switching", "table4.8"), ("dfl", "table4.1"), ("dfl", "table4.6")]  # fmt: skip
 
 
-# The worst step each controller may take (issue 15: measured 1023-1113, 904-912, 1191-1286
-# and 783-790 on its scenarios, with the fixed step's DIV_BY_ZERO refusal (GCC's allocation
+# The worst step each controller may take (issue 15: measured 1025-1115, 904-912, 1193-1288
+# and 783-790 on its scenarios, with binary angles read into radians never beyond pi in size
+# (a shift more: 2 instructions for jsc and jsc-switching); 1023-1113, 904-912, 1191-1286
+# and 783-790 with the fixed step's DIV_BY_ZERO refusal (GCC's allocation
 # moved: as two tests of the counts, DFL took 839); 1024-1113, 906-914, 1197-1292 and
 # 783-790 before it; 1033-1122, 917-924, 1207-1301 and 785-792 before the
 # division's quotient bits past the numerator's came from the carry (Thumb assembly);

@@ -268,15 +268,31 @@ def test_16_bit_factor_products_round_exactly_and_saturate_where_they_do_not_fit
     assert fx.w_mulc(-3, 715827882) == -2147483646  # a constant factor stays one product
 
 
-def test_a_binary_angle_reads_into_radians_within_its_documented_688_units(fx):
-    """a pi/4 (Q29 radians of a binary angle) from two MULS: within 688 units, 1.3e-6 rad,
-    over every int32 edge and a dense sweep; the bound is nearly reached at the ends."""
+def test_a_binary_angle_reads_into_radians_within_its_documented_339_units(fx):
+    """a pi/4 (Q29 radians of a binary angle) from two MULS and a shift: within 339 units,
+    6.3e-7 rad, over every int32 edge and a dense sweep; the bound is nearly reached at the
+    ends."""
     rng = np.random.default_rng(31)
     angles = [-(2**31), -(2**31) + 1, -1, 0, 1, 2**31 - 1, 2**30, -(2**30)]
     angles += [int(a) for a in rng.integers(-(2**31), 2**31, 200000)]
     worst = max(abs(fx.w_radians(a) - a * math.pi / 4) for a in angles)
-    assert worst <= 688
-    assert worst > 600  # the documented figure is the real one, not a loose bound
+    assert worst <= 339
+    assert worst > 300  # the documented figure is the real one, not a loose bound
+
+
+def test_a_binary_angle_reads_into_radians_never_beyond_pi_so_the_wrap_keeps_it(fx):
+    """Every binary angle, [-pi, pi), reads into [-PI, PI) with PI = round(pi 2^29): the
+    heading error's wrap keeps it where it is.  (The angle -pi once read as -pi - 1.3e-6,
+    which the wrap turned into +pi: the robot started on the cut, Tables 4.7 and 4.8, turned
+    the other way than the Python controller.)  Checked over the 2^20 angles next to each
+    end, where the error is largest, and a sweep."""
+    pi29 = round(math.pi * 2**29)
+    rng = np.random.default_rng(33)
+    ends = [*range(-(2**31), -(2**31) + 2**20, 97), *range(2**31 - 2**20, 2**31, 89),
+            -(2**31), 2**31 - 1]
+    for a in ends + [int(a) for a in rng.integers(-(2**31), 2**31, 20000)]:
+        assert -pi29 <= fx.w_radians(a) < pi29, a
+    assert fx.w_radians(-(2**31)) > -pi29  # inside, as -pi in double (math.pi < pi)
 
 
 def test_an_integer_times_a_constant_is_exact_or_saturates_counted(fx):

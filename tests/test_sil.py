@@ -399,6 +399,20 @@ def test_fixed_point_closed_loop_is_within_1_mm_and_1e_3_rad(system, controller_
     assert result.ok, result.report()
 
 
+@pytest.mark.parametrize("controller_name, scenario",
+                         [("jsc", "table4.7"), ("jsc-switching", "table4.8")])
+def test_a_robot_started_on_the_heading_cut_turns_in_fixed_point_as_in_python(
+        controller_name, scenario):  # fmt: skip
+    """Tables 4.7 and 4.8 start at x3 = -pi, on the cut of the heading error's wrap: the
+    first command turns at the limit, and the fixed C must turn the same way (it once read
+    -pi as -pi - 1.3e-6, which the wrap made +pi: u2 = -4 where Python gives +4)."""
+    run = prepare(systems.get("unicycle"), controller_name, scenario)
+    python = run.simulate(0.03, period=run.system.period, shadow=c_implementation("fixed"))
+    u2, c_u2 = python["u2"][0], python.shadow["u2"][0]
+    assert abs(u2) == run.values["w_max"]  # the cut's full turn, at the limit
+    assert c_u2 == pytest.approx(u2, abs=1e-3)
+
+
 def _one_per_system(scope):
     seen = {}
     for system, controller_name, scenario in scope:

@@ -45,7 +45,7 @@ ROUNDING = 4.0  # units of a node's format: its own rounding (as ProvenEmitter._
 SIN_ERROR = 5e-6  # the Q30 quarter-wave table, interpolated (fixlib.h: about 4.7e-6)
 TURNS_ERROR = abs(683565276 - 2**32 / (2 * math.pi)) / (2**32 / (2 * math.pi))  # relative
 TURN_UNIT = 2 * math.pi / 2**33  # the binary angle's own rounding, rad
-RADIANS_UNITS = 688  # a binary angle read into radians, Q29 units (fixlib.h)
+RADIANS_UNITS = 339  # a binary angle read into radians, Q29 units (fixlib.h)
 INF = math.inf
 # Exactly rounded by the library (sums, mulr, mul16, divr, sqrtr; a whole constant of 16
 # significant bits is exact in every form a product reads it in): of exact whole-number

@@ -71,8 +71,11 @@ TABLE_4_1 = {**KINEMATIC, "x1_0": -10.0, "x2_0": 10.0, "x3_0": 0.0, "kp": 10.0,
 class Unicycle(FlatSystem):
     name = "unicycle"
     # Where the fixed-point tolerance is claimed; switching and DFL flip discrete decisions
-    # or divide near their singularity under quantization: measured, not claimed.
-    fixed_claims = (("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"))
+    # or divide near their singularity under quantization: measured, not claimed.  Table
+    # 4.7 starts on the heading's cut (x3 = -pi), which the fixed C reads as -pi since its
+    # binary angles read into radians never beyond pi in size.
+    fixed_claims = (("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.7"),
+                    ("jsc", "table4.9"))
     title = "nonholonomic mobile robot Fouzy III (4.2)-(4.4), disturbance delta (4.25)"
     states = ("x1", "x2", "x3")
     inputs = ("u1", "u2")

@@ -1238,12 +1238,17 @@ SPIDERCRANE4_JSC_FIXED_OUTLINED int32_t spidercrane4_jsc_fixed_polar(int32_t y, 
 }
 
 /* A binary angle (2^32 = one turn, read as int32: [-pi, pi)) in radians, Q29: a pi/4 as
- * a 3/4 + a (pi/4 - 3/4), the second factor as 37118 2^-20 (within 3.2e-7 of it), so two
- * MULS instead of four; within 688 units (1.3e-6 rad) of the exact value.  Every partial
- * result fits: |a - a/4| <= 3 2^29, |a 37118 2^-20| < 2^27. */
+ * a 3/4 + a (pi/4 - 3/4), the second factor as 37118 2^-20 - 2^-21 (within 1.6e-7 of it, and
+ * below it), so two MULS and a shift instead of four MULS; within 339 units (6.3e-7 rad) of
+ * the exact value, and never beyond it in size.  Every result lies in [-PI, PI) for PI =
+ * round(pi 2^29), where the wrap of a heading error keeps it: with 37118 2^-20 alone (688
+ * units, above the factor) the binary angle of -pi read as -pi - 1.3e-6, which the wrap
+ * turned into +pi, and a robot started on the cut (Tables 4.7 and 4.8) turned the other way
+ * than the Python controller.  Every partial result fits: |a - a/4| <= 3 2^29,
+ * |a 37118 2^-20| < 2^27, |a 2^-21| <= 2^10. */
 static inline int32_t spidercrane4_jsc_fixed_radians(int32_t a)
 {
-    return a - spidercrane4_jsc_fixed_rnd(a, 2) + spidercrane4_jsc_fixed_mul16u(a, 37118u, 20);
+    return a - spidercrane4_jsc_fixed_rnd(a, 2) + spidercrane4_jsc_fixed_mul16u(a, 37118u, 20) - (a >> 21);
 }
 
 /* The binary angle of a (radians, format fa, 0 <= fa <= 31): round(a 2^32 / (2 pi) 2^-fa)
