@@ -43,6 +43,8 @@ class Scenario:
     values: Mapping[str, float | str] = field(default_factory=dict)
     duration: float = 10.0
     controller: str | None = None
+    # The sampled Python loop's period: the system's (that of its generated C), or None for
+    # a continuous loop.
     period: float | None = None
     plant: str | None = None
     # The controllers the thesis runs this scenario with (default: its controller, else all).
@@ -218,6 +220,62 @@ class FlatSystem:
         # Two orders above r: phi_u uses y^(r+1), and hat derivatives one more.
         self.jet = Jet(self.outputs, [r + 2 for r in self.orders])
         self._domain = self._checked_domain()
+        self._check_period_and_scenarios()
+
+    def _check_period_and_scenarios(self) -> None:
+        """The control period and each scenario's declaration, each refused in one line.
+
+        A scenario's period is that of the sampled Python loop; the generated C steps at the
+        system's period, so a scenario sampled otherwise would run its C at another rate
+        than its Python loop without a word."""
+        def seconds(value) -> bool:
+            return (isinstance(value, Real) and not isinstance(value, bool)
+                    and math.isfinite(value) and value > 0)  # fmt: skip
+
+        if not seconds(self.period):
+            raise JetgenError(f"{self.name}: period (the control period of the generated C) must "
+                              f"be a positive number of seconds, got {self.period!r}")  # fmt: skip
+        seen = set()
+        for sc in self.scenarios:
+            if not isinstance(sc, Scenario):
+                raise JetgenError(f"{self.name}: scenarios must be Scenario(...) entries, got "
+                                  f"{type(sc).__name__}")  # fmt: skip
+            where = f"{self.name}: scenario {sc.name!r}"
+            if not isinstance(sc.name, str) or not sc.name:
+                raise JetgenError(f"{self.name}: a scenario's name must be a non-empty string, "
+                                  f"got {sc.name!r}")  # fmt: skip
+            if sc.name in seen:
+                raise JetgenError(f"{where} is declared twice")
+            seen.add(sc.name)
+            if not seconds(sc.duration):
+                raise JetgenError(f"{where}: duration must be a positive number of seconds, "
+                                  f"got {sc.duration!r}")  # fmt: skip
+            if sc.period is not None and not seconds(sc.period):
+                raise JetgenError(f"{where}: period must be a positive number of seconds or "
+                                  f"None (continuous), got {sc.period!r}")  # fmt: skip
+            if sc.period is not None and sc.period != self.period:
+                raise JetgenError(f"{where} samples at {sc.period:g} s, but the generated C steps "
+                                  f"at the system's period, {self.period:g} s; declare "
+                                  f"period = {sc.period:g} in the class, or leave the scenario's "
+                                  "out (continuous)")  # fmt: skip
+            if sc.duration < (sc.period or 0.0):
+                raise JetgenError(f"{where}: duration {sc.duration:g} s is shorter than its "
+                                  f"period {sc.period:g} s")  # fmt: skip
+            if not isinstance(sc.values, Mapping):
+                raise JetgenError(f"{where}: values must be a dict of names to values, got "
+                                  f"{type(sc.values).__name__}")  # fmt: skip
+            if isinstance(sc.controllers, str) or not isinstance(sc.controllers, Sequence):
+                raise JetgenError(f"{where}: controllers must be a tuple of controller names, "
+                                  f"got {sc.controllers!r}")  # fmt: skip
+            named = ([sc.controller] if sc.controller is not None else []) + list(sc.controllers)
+            stray = [c for c in named if c not in self._controller_methods]
+            if stray:
+                raise JetgenError(f"{where} names no controller of {self.name}: "
+                                  f"{', '.join(map(repr, stray))}; controllers: "
+                                  f"{', '.join(self._controller_methods)}")  # fmt: skip
+            if sc.reference is not None and not callable(sc.reference):
+                raise JetgenError(f"{where}: reference must be a function y_ref(t, p), got "
+                                  f"{type(sc.reference).__name__}")  # fmt: skip
 
     def _checked_domain(self) -> dict[int, tuple[float, float]]:
         """The declared domain by position in the jet vector, each bound checked."""

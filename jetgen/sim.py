@@ -649,6 +649,9 @@ def prepare(
 ) -> Run:
     """Resolve controller, scenario and parameters: defaults < scenario < overrides."""
     sc = system.scenario(scenario)
+    if sc.plant is not None and sc.plant not in system.plants():
+        raise JetgenError(f"{system.name}: scenario {sc.name!r} runs on plant {sc.plant!r}, which "
+                          f"{system.name} does not make; plants: {', '.join(system.plants())}")
     if controller is not None:
         name = controller  # '' is a name too, and an unknown one: refused by build_controller
     else:

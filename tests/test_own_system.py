@@ -204,6 +204,65 @@ def test_a_domain_that_is_no_interval_of_a_jet_is_refused_by_name(capsys, tmp_pa
     assert code == 2 and err.strip() == f"jetgen: error: {path}:{line}: {message}"
 
 
+HOLD = 'Scenario("hold", "at 10 cm", {"h1_0": 10.0, "h2_0": 10.0}, duration=2.0,'
+
+
+@pytest.mark.parametrize("declared, message", [
+    # the control period of the generated C
+    ("    period = 0.0\n", "tanks: period (the control period of the generated C) must be a "
+     "positive number of seconds, got 0.0"),
+    ("    period = '0.01'\n", "tanks: period (the control period of the generated C) must be a "
+     "positive number of seconds, got '0.01'"),
+    ("    period = float('nan')\n", "tanks: period (the control period of the generated C) must "
+     "be a positive number of seconds, got nan"),
+    # a scenario sampled at another period than the C's runs its C at another rate
+    (("duration=2.0,", "duration=2.0, period=0.005,"),
+     "tanks: scenario 'hold' samples at 0.005 s, but the generated C steps at the system's "
+     "period, 0.01 s; declare period = 0.005 in the class, or leave the scenario's out "
+     "(continuous)"),
+    (("duration=2.0,", "duration=2.0, period=-0.01,"),
+     "tanks: scenario 'hold': period must be a positive number of seconds or None "
+     "(continuous), got -0.01"),
+    (("duration=2.0,", "duration='2',"),
+     "tanks: scenario 'hold': duration must be a positive number of seconds, got '2'"),
+    (("duration=2.0,", "duration=0.001, period=0.01,"),
+     "tanks: scenario 'hold': duration 0.001 s is shorter than its period 0.01 s"),
+    (("duration=2.0,", "duration=2.0, controller='pi',"),
+     "tanks: scenario 'hold' names no controller of tanks: 'pi'; controllers: jsc"),
+    (("duration=2.0,", "duration=2.0, controllers='jsc',"),
+     "tanks: scenario 'hold': controllers must be a tuple of controller names, got 'jsc'"),
+    (("reference=lambda t, p: 10.0 + 0 * t),)", "reference=10.0),)"),
+     "tanks: scenario 'hold': reference must be a function y_ref(t, p), got float"),
+    (("reference=lambda t, p: 10.0 + 0 * t),)",
+      "reference=lambda t, p: 10.0 + 0 * t), " + HOLD + " reference=None))"),
+     "tanks: scenario 'hold' is declared twice"),
+])  # fmt: skip
+def test_a_control_period_or_scenario_that_cannot_run_is_refused_by_name(
+        capsys, tmp_path, declared, message):  # fmt: skip
+    """Refused when the system is built, naming the class's line, instead of a traceback at
+    the first run (a duration as a string) or a C that steps at another rate than the
+    scenario's Python loop without a word."""
+    if isinstance(declared, tuple):
+        path = tanks_file(tmp_path, replace=declared)
+    else:
+        path = tanks_file(tmp_path, declared)
+    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1)
+                if text.startswith("class Tanks"))  # fmt: skip
+    code, _, err = run_cli(capsys, "list", path)
+    assert code == 2 and err.strip() == f"jetgen: error: {path}:{line}: {message}"
+
+
+def test_a_scenario_on_a_plant_the_system_does_not_make_is_refused_by_name(capsys, tmp_path):
+    path = tanks_file(tmp_path, replace=("duration=2.0,", "duration=2.0, plant='rig',"))
+    code, _, err = run_cli(capsys, "simulate", path, "--scenario", "hold")
+    assert code == 2 and err.strip() == ("jetgen: error: tanks: scenario 'hold' runs on plant "
+                                         "'rig', which tanks does not make; plants: model")
+    path = tanks_file(tmp_path, DOMAIN + "    period = 0.005\n",
+                      replace=("duration=2.0,", "duration=2.0, period=0.005,"))
+    code, out, _ = run_cli(capsys, "simulate", path, "--scenario", "hold")  # both at 5 ms: runs
+    assert code == 0 and "sampled h=0.005" in out
+
+
 @pytest.mark.parametrize("old, new, message", [
     ("return ca.vertcat(jet[0, 0], jet[1, 0], ca.atan2(jet[1, 1], jet[0, 1]))",
      "return ca.vertcat(jet[0, 0], jet[1, 0])",
