@@ -238,9 +238,20 @@ def _build_parser() -> argparse.ArgumentParser:
     p_fw = sub.add_parser("firmware", help="build the robot's Cortex-M0 firmware (fixed jsc)")
     p_fw.add_argument("--scenario", default="table4.9", help="the parameters compiled in")
 
-    p_pil = sub.add_parser("pil", help="the robot firmware under QEMU in lockstep with the plant")
-    p_pil.add_argument("--scenario", default="table4.9")
-    p_pil.add_argument("--duration", type=_seconds)
+    p_pil = sub.add_parser("pil", parents=[build, where],
+                           help="a fixed controller on the emulated Cortex-M0 in lockstep with "
+                                "the plant (default: the robot firmware)")
+    p_pil.add_argument("system", nargs="?",
+                       help=f"{SYSTEM_HELP}; without it, the robot's firmware (firmware/robot, "
+                            "unicycle/jsc with its scenario's parameters compiled in)")
+    p_pil.add_argument("--controller", help="default: the scenario's, else the first")
+    p_pil.add_argument("--scenario", help="default: table4.9 for the robot firmware, else the "
+                                          "system's first")
+    p_pil.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                       help="any parameter by its thesis name (with SYSTEM)")
+    p_pil.add_argument("--duration", type=_seconds,
+                       help=f"seconds (default: the scenario's); at most {MAX_SAMPLES:.0e} "
+                            "periods")
     return parser  # fmt: skip
 
 
@@ -608,9 +619,13 @@ def _cmd_pil(args) -> int:
 
     from .pil import run_pil
 
-    traj, pil, fw = run_pil(args.scenario, args.duration)
+    if args.system is None and args.root is not None:
+        raise JetgenError("--root needs a SYSTEM: the robot firmware builds from ./generated")
+    traj, pil, fw = run_pil(args.scenario, args.duration, args.system, args.controller,
+                            _overrides(args), args.root)  # fmt: skip
     counts = np.array(pil.instructions)
-    print(f"PIL unicycle/jsc/fixed on QEMU microbit, {args.scenario}: {len(counts)} periods")
+    what = f"{traj.system}/{traj.controller}/fixed"
+    print(f"PIL {what} on QEMU microbit, {traj.scenario}: {len(counts)} periods")
     print(f"  commands bit-identical to the host fixed C: "
           f"{'yes' if pil.mismatches == 0 else f'NO ({pil.mismatches} periods differ)'}")
     print(f"  instructions per step: worst {counts.max()}, mean {counts.mean():.1f}")

@@ -1,13 +1,16 @@
-"""The robot firmware and processor-in-the-loop on the emulated Cortex-M0.
+"""Firmware and processor-in-the-loop on the emulated Cortex-M0.
 
 ``build_firmware`` compiles ``firmware/robot`` (the 100 Hz loop, its HAL over
 semihosting, the generated fixed-point unicycle/jsc) for QEMU's microbit board,
 reports its size and the controller's stack, and refuses a controller object
-that references a soft-float helper.  ``PILStep`` runs that firmware in lockstep
-with the Python plant: every period the measurement goes to QEMU's standard
-input as int32 fields, the command comes back on its standard error with the
-step's exact instruction count; the host-compiled fixed C steps on the same
-inputs, and the two commands must agree bit for bit.
+that references a soft-float helper.  ``build_program`` does the same for any
+system's fixed controller with a PIL program rendered for it
+(``templates/pil_main.c.j2``), which takes its parameters from the host.
+``PILStep`` runs either in lockstep with the Python plant: every period the
+measurement goes to QEMU's standard input as the bytes of its struct, the command
+comes back on its standard error with the step's exact instruction count; the
+host-compiled fixed C steps on the same inputs, and the two commands must agree
+bit for bit.
 """
 
 from __future__ import annotations
@@ -22,11 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from . import systems
-from .codegen import default_out, prefix_of
+from .codegen import _environment, check_current, default_out, prefix_of
 from .controller import identifier
 from .count import ARM_FLAGS, FIRMWARE, QEMU
 from .errors import JetgenError
-from .sil import CStep
+from .sil import CStep, load
 
 ROBOT = Path(str(importlib.resources.files("jetgen.firmware") / "robot"))
 SYSTEM, CONTROLLER, VARIANT = "unicycle", "jsc", "fixed"
@@ -50,25 +53,63 @@ def build_firmware(scenario: str = "table4.9", out: Path | str | None = None) ->
     if not (gen / f"{prefix}.c").exists():
         raise JetgenError(f"no generated controller in {gen}; run jetgen generate")
     out = Path(out or Path("build") / "firmware" / "robot" / scenario)
-    out.mkdir(parents=True, exist_ok=True)
     define = f"-DSCENARIO_PARAMS={prefix.upper()}_PARAMS_{identifier(scenario).upper()}"
-    includes = [f"-I{FIRMWARE}", f"-I{gen}", f"-I{ROBOT}"]
     sources = {
         "controller": gen / f"{prefix}.c", "main": ROBOT / "main.c",
         "hal": ROBOT / "hal_pil.c", "startup": FIRMWARE / "startup.c",
         "semihost": FIRMWARE / "semihost.c",
     }  # fmt: skip
+    return _cross_build(sources, [define, f"-I{FIRMWARE}", f"-I{gen}", f"-I{ROBOT}"], out,
+                        "robot", prefix)  # fmt: skip
+
+
+def build_program(run, root: Path | str | None = None, out: Path | str | None = None) -> Firmware:
+    """The PIL program of ``run``'s fixed controller (any system), for QEMU's microbit."""
+    system, ctrl = run.system, run.controller
+    prefix = prefix_of(system, ctrl.name, VARIANT)
+    gen = default_out(system.name, ctrl.name, VARIANT, root)
+    check_current(gen, ctrl, VARIANT, root)
+    ffi = load(gen, prefix).ffi
+    out = Path(out or Path("build") / "pil" / system.name / ctrl.name)
+    out.mkdir(parents=True, exist_ok=True)
+    context = {
+        "prefix": prefix, "system": system.name, "controller": ctrl.name,
+        "version": _version(),
+        "params": [n for n, _ in ffi.typeof(f"{prefix}_params_t").fields or []],
+        "measurements": [n for n, _ in ffi.typeof(f"{prefix}_measurement_t").fields or []],
+        "outputs": [n for n, _ in ffi.typeof(f"{prefix}_output_t").fields or []],
+    }  # fmt: skip
+    main = out / "pil_main.c"
+    main.write_text(_environment().get_template("pil_main.c.j2").render(context))
+    sources = {
+        "controller": gen / f"{prefix}.c", "main": main, "startup": FIRMWARE / "startup.c",
+        "semihost": FIRMWARE / "semihost.c",
+    }  # fmt: skip
+    return _cross_build(sources, [f"-I{FIRMWARE}", f"-I{gen}"], out, "pil", prefix)
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+def _cross_build(sources: dict[str, Path], flags: list[str], out: Path, name: str,
+                 prefix: str) -> Firmware:  # fmt: skip
+    """Compile and link ``sources`` for the M0; the controller's object may reference no
+    soft-float helper."""
+    out.mkdir(parents=True, exist_ok=True)
     objects = []
-    for name, source in sources.items():
-        obj = out / f"{name}.o"
-        _run(["arm-none-eabi-gcc", *ARM_FLAGS, *WARNINGS, "-fstack-usage", define, *includes,
+    for what, source in sources.items():
+        obj = out / f"{what}.o"
+        _run(["arm-none-eabi-gcc", *ARM_FLAGS, *WARNINGS, "-fstack-usage", *flags,
               "-c", str(source), "-o", str(obj)], f"compiling {source.name}")  # fmt: skip
         objects.append(obj)
     undefined = _run(["arm-none-eabi-nm", "-u", str(out / "controller.o")], "nm").split()
     soft = sorted(s for s in undefined if s.startswith(("__aeabi_f", "__aeabi_d")))
     if soft:
         raise JetgenError(f"the controller object calls soft-float helpers: {', '.join(soft)}")
-    elf = out / "robot.elf"
+    elf = out / f"{name}.elf"
     _run(["arm-none-eabi-gcc", *ARM_FLAGS, f"-T{FIRMWARE / 'microbit.ld'}",
           *map(str, objects), "-o", str(elf)], "linking")  # fmt: skip
     size = _run(["arm-none-eabi-size", str(elf)], "size").splitlines()[1].split()
@@ -87,42 +128,81 @@ def _run(command: list[str], what: str) -> str:
     return result.stdout
 
 
-LINE = re.compile(r"^(-?\d+) (-?\d+) (-?\d+) (\d+)$")
-
-
 @dataclass
 class PILStep:
-    """The firmware under QEMU as the controller of the sampled loop, checked against host C."""
+    """The firmware under QEMU as the controller of the sampled loop, checked against host C.
+
+    ``program``: the PIL program of ``build_program``, which first checks the struct layout
+    and takes the host's parameters; else the robot firmware, whose are compiled in."""
 
     controller: object
     h: float
     method: str
     values: dict
     elf: Path
+    program: bool = False
+    root: Path | str | None = None
     name: str = "pil"
     instructions: list[int] = field(default_factory=list)
     mismatches: int = 0
 
     def __post_init__(self):
-        self.host = CStep(self.controller, self.h, self.method, self.values, VARIANT)
+        self.host = CStep(self.controller, self.h, self.method, self.values, VARIANT,
+                          root=self.root)  # fmt: skip
         self.process = subprocess.Popen([*QEMU, "-kernel", str(self.elf)],
                                         stdin=subprocess.PIPE, stderr=subprocess.PIPE,
                                         stdout=subprocess.DEVNULL)  # fmt: skip
         self.fields = self.host.measured_names
+        self.outputs = list(self.controller.system.inputs)
+        if self.program:
+            try:
+                self._start()
+            except BaseException:
+                self.close()
+                raise
+
+    def _start(self) -> None:
+        ffi, p = self.host.ffi, self.host.prefix
+        for what, names in (("params", [n for n, _ in ffi.typeof(f"{p}_params_t").fields]),
+                            ("measurement", self.fields)):  # fmt: skip
+            ctype = f"{p}_{what}_t"
+            host = [what, ffi.sizeof(ctype), *(ffi.offsetof(ctype, n) for n in names)]
+            words = self._line().split()
+            if words != [str(v) for v in host]:
+                raise JetgenError(f"the Cortex-M0 lays out {ctype} otherwise than the host "
+                                  f"({' '.join(words[1:])} against "
+                                  f"{' '.join(map(str, host[1:]))})")  # fmt: skip
+        self.process.stdin.write(ffi.buffer(self.host.params)[:])
+        self.process.stdin.flush()
+        words = self._line().split()
+        if words != ["init", "0"]:
+            raise JetgenError(f"init on the Cortex-M0 answered {' '.join(words)!r} where the "
+                              "host's accepted the parameters")  # fmt: skip
+
+    def _line(self) -> str:
+        line = self.process.stderr.readline().decode(errors="replace").strip()
+        if not line:
+            self.close()
+            raise JetgenError(f"the firmware stopped (QEMU exit {self.process.poll()})")
+        return line
 
     def step(self, meas: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, float]:
         u, status = self.host.step(meas, ref)  # host fixed C on the same inputs
-        host_raw = [int(getattr(self.host.out, n)) for n in self.controller.system.inputs]
-        values = [getattr(self.host.meas, n) for n in self.fields]
-        self.process.stdin.write(struct.pack(f"<{len(values)}i", *values))
+        host_raw = [int(getattr(self.host.out, n)) for n in self.outputs]
+        if self.program:
+            self.process.stdin.write(self.host.ffi.buffer(self.host.meas)[:])
+        else:  # the robot's HAL reads int32 fields in the struct's order
+            values = [getattr(self.host.meas, n) for n in self.fields]
+            self.process.stdin.write(struct.pack(f"<{len(values)}i", *values))
         self.process.stdin.flush()
-        line = self.process.stderr.readline().decode().strip()
-        match = LINE.match(line)
-        if not match:
+        line = self._line()
+        words = line.split()
+        if len(words) != len(self.outputs) + 2 or not all(re.fullmatch(r"-?\d+", w)
+                                                          for w in words):  # fmt: skip
             self.close()
             raise JetgenError(f"the firmware answered {line!r}")
-        u1, u2, fw_status, count = (int(g) for g in match.groups())
-        if [u1, u2] != host_raw or fw_status != int(status):
+        *commands, fw_status, count = (int(w) for w in words)
+        if commands != host_raw or fw_status != int(status):
             self.mismatches += 1
         self.instructions.append(count)
         return u, status
@@ -139,16 +219,30 @@ class PILStep:
                 self.process.kill()
 
 
-def run_pil(scenario: str = "table4.9", duration: float | None = None):
-    """Lockstep PIL of the robot scenario; returns (trajectory, PILStep, firmware)."""
+def run_pil(scenario: str | None = "table4.9", duration: float | None = None,
+            system: str | None = None, controller: str | None = None,
+            overrides: dict | None = None, root: Path | str | None = None):  # fmt: skip
+    """Lockstep PIL; returns (trajectory, PILStep, firmware).  Without ``system``: the robot
+    firmware on one of its scenarios (its parameters compiled in); with one: the PIL program
+    of that system's fixed ``controller``, with the scenario's parameters and ``overrides``."""
     from .sim import prepare
 
-    firmware = build_firmware(scenario)
-    run = prepare(systems.get(SYSTEM), CONTROLLER, scenario)
+    if system is None:
+        if controller is not None or overrides:
+            raise JetgenError("the robot firmware runs unicycle/jsc with its scenario's "
+                              "parameters compiled in; name a SYSTEM for another controller "
+                              "or --set")  # fmt: skip
+        scenario = scenario or "table4.9"
+        firmware = build_firmware(scenario)
+        run = prepare(systems.get(SYSTEM), CONTROLLER, scenario)
+    else:
+        run = prepare(systems.load(system), controller, scenario, overrides)
+        firmware = build_program(run, root)
     steps: list[PILStep] = []
 
     def factory(controller, h, method, values):
-        steps.append(PILStep(controller, h, method, values, firmware.elf))
+        steps.append(PILStep(controller, h, method, values, firmware.elf,
+                             program=system is not None, root=root))  # fmt: skip
         return steps[-1]
 
     try:

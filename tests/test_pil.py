@@ -1,10 +1,16 @@
-"""The robot firmware on the emulated Cortex-M0, in lockstep with the Python plant."""
+"""Fixed controllers on the emulated Cortex-M0, in lockstep with the Python plant: the robot
+firmware, and the PIL program of any system's controller (a user's own among them)."""
+
+import shutil
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 from jetgen.cli import main
 from jetgen.compare import tolerance_of
-from jetgen.pil import build_firmware, run_pil
+from jetgen.errors import JetgenError
+from jetgen.pil import PILStep, build_firmware, run_pil
 from jetgen.sim import prepare
 
 
@@ -44,3 +50,73 @@ def traj_system():
     from jetgen import systems
 
     return systems.get("unicycle")
+
+
+# -- any system's fixed controller: the PIL program ------------------------------------------
+CAR = Path(__file__).resolve().parents[1] / "examples" / "car.py"
+
+
+@pytest.fixture(scope="module")
+def car_root(tmp_path_factory):
+    """examples/car.py with its fixed C generated beside it, as a user would have it."""
+    root = tmp_path_factory.mktemp("car")
+    shutil.copy(CAR, root / "car.py")
+    assert main(["generate", str(root / "car.py"), "--variant", "fixed", "--root", str(root)]) == 0
+    return root
+
+
+def test_a_users_own_system_runs_on_the_m0_in_lockstep_bit_identical_to_the_host_c(car_root):
+    """The car of examples/car.py: the PIL program takes the host's parameters (a gain the
+    scenario does not set among them), and every command is the host fixed C's, bit for bit;
+    the counts repeat exactly."""
+    car = str(car_root / "car.py")
+    traj, pil, program = run_pil("parking", 1.5, car, None, {"kp": 2.5}, car_root)
+    assert len(pil.instructions) == len(traj.t) == 151 and pil.mismatches == 0
+    assert 0 < min(pil.instructions) and max(pil.instructions) < 2000
+    assert 0 < program.stack < 1024 and program.text < 256 * 1024
+    _, again, _ = run_pil("parking", 1.5, car, None, {"kp": 2.5}, car_root)
+    assert again.instructions == pil.instructions
+
+
+def test_pil_finds_a_firmware_that_computes_otherwise_than_the_host(car_root, monkeypatch):
+    """The check can fail: the firmware is given other parameters than the host steps with
+    (kp 2.5 against 2), and the periods where the commands part are counted."""
+    real = PILStep._start
+
+    def other_gain(self):
+        wanted = self.host.params.kp
+        self.host.params.kp = self.host._parameter("kp", 2.5)
+        real(self)  # the firmware takes kp = 2.5 ...
+        self.host.params.kp = wanted  # ... the host steps with 2
+
+    monkeypatch.setattr(PILStep, "_start", other_gain)
+    _, pil, _ = run_pil("parking", 1.0, str(car_root / "car.py"), None, None, car_root)
+    assert pil.mismatches > 50
+
+
+def test_a_struct_laid_out_otherwise_on_the_m0_is_refused(car_root, monkeypatch):
+    real = PILStep._line
+    calls = []
+
+    def shifted(self):
+        line = real(self)
+        calls.append(line)
+        return line + " 0" if line.startswith("measurement") else line
+
+    monkeypatch.setattr(PILStep, "_line", shifted)
+    with pytest.raises(JetgenError, match="lays out car_jsc_fixed_measurement_t otherwise"):
+        run_pil("parking", 1.0, str(car_root / "car.py"), None, None, car_root)
+    assert calls[0].startswith("params ")
+
+
+def test_pil_of_a_users_system_from_the_command_line(capsys, car_root):
+    car = str(car_root / "car.py")
+    assert main(["pil", car, "--root", str(car_root), "--scenario", "circle", "--duration",
+                 "1"]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    assert "PIL car/jsc/fixed on QEMU microbit, circle: 101 periods" in out
+    assert "bit-identical to the host fixed C: yes" in out
+    # the robot firmware compiles its parameters in: no --set, no other controller
+    for args in (["--set", "kp=3"], ["--controller", "dfl"], ["--root", str(car_root)]):
+        assert main(["pil", *args]) == 2
+        assert "SYSTEM" in capsys.readouterr().err

@@ -54,3 +54,5 @@ def test_every_command_of_the_tutorial_runs_as_written_outside_the_repository(tm
         if command.startswith("jetgen count"):
             worst = int(re.search(r"jetgen\s+worst\s+(\d+)", out).group(1))
             assert 0 < worst < 3000, out
+        if command.startswith("jetgen pil"):
+            assert "commands bit-identical to the host fixed C: yes" in out, out
