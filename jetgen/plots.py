@@ -27,7 +27,9 @@ def plot_trajectories(
 
     With ``plane`` (two state names, e.g. the robot's x1, x2) the path in the
     plane is drawn on the left, as the thesis's robot and crane figures show
-    it; ``reference`` adds the reference path there.
+    it; ``reference`` adds the reference path there.  Without a plane, a state
+    that is a flat output with a reference (``<name>_ref``) has it dashed beside
+    it, in its colour (the first run's: the runs share a scenario).
     """
     groups = [g for g in ("states", "scheduler", "inputs") if any(r.groups.get(g) for r in runs)]
     rows = len(groups)
@@ -46,7 +48,10 @@ def plot_trajectories(
         for k, run in enumerate(runs):
             for name in run.groups.get(group, []):
                 label = name if len(runs) == 1 else f"{name} ({run.controller})"
-                ax.plot(run.t, run[name], styles[k % len(styles)], label=label)
+                (line,) = ax.plot(run.t, run[name], styles[k % len(styles)], label=label)
+                if group == "states" and not plane and k == 0 and f"{name}_ref" in run.columns:
+                    ax.plot(run.t, run[f"{name}_ref"], "--", color=line.get_color(),
+                            alpha=0.6, label=f"{name}_ref")  # fmt: skip
         ax.set_ylabel(GROUP_TITLES[group])
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small", ncol=2)

@@ -1,8 +1,10 @@
 """The committed gallery (make figures): every figure it shows is committed, every committed
-figure is shown, and each is the one jetgen/figures.py draws."""
+figure is shown, and each is the one jetgen/figures.py draws; and what a run's figure draws."""
 
 import re
 from pathlib import Path
+
+import numpy as np
 
 from jetgen import figures
 from jetgen.campaigns import CAMPAIGNS
@@ -22,3 +24,24 @@ def test_the_gallery_shows_exactly_the_committed_figures_each_under_its_thesis_f
         assert f"## {figure}: " in text and (DOCS / "figures" / name).stat().st_size > 10_000
     assert "## Not drawn" in text
     assert sorted(n for n, _ in figures.SWEPT) == sorted(CAMPAIGNS)  # every campaign is shown
+
+
+def test_a_flat_output_without_a_plane_is_drawn_with_its_reference_dashed(tmp_path, monkeypatch):
+    """simulate --plot of a system without a plane (a pendulum's angle, a tank's level): the
+    state that has a reference column gets it dashed in its colour; the others none."""
+    from jetgen import plots
+    from jetgen.sim import Trajectory
+
+    t = np.linspace(0.0, 1.0, 11)
+    run = Trajectory(t, {"th": t**2, "w": 2 * t, "th_ref": t, "tau": -t}, "pendulum", "jsc",
+                     "swingup", groups={"states": ["th", "w"], "inputs": ["tau"]})  # fmt: skip
+    figures = []
+    monkeypatch.setattr(plots.plt, "close", figures.append)
+    plots.plot_trajectories([run], tmp_path / "run.png")
+    states = figures[0].axes[0]
+    lines = {line.get_label(): line for line in states.get_lines()}
+    assert set(lines) == {"th", "th_ref", "w"}
+    assert np.array_equal(lines["th_ref"].get_ydata(), t)
+    assert lines["th_ref"].get_linestyle() == "--"
+    assert lines["th_ref"].get_color() == lines["th"].get_color()
+    assert (tmp_path / "run.png").stat().st_size > 0
