@@ -535,3 +535,61 @@ def test_a_damaged_recording_is_recorded_again(tmp_path, monkeypatch):
         # and kept: the next call reads it instead of recording
         again = fixemit._recorded(run, lambda: pytest.fail("recorded twice"))
         assert [len(a) for a in again] == [2, 3, 4]
+
+
+PENDULUM = '''"""A torque-driven pendulum; flat output th, r = 1: w = th'."""
+import casadi as ca
+
+from jetgen import Chain, Controller, FlatSystem, JetScheduler, Param, Scenario, Scheduled
+from jetgen import binomial_gains, controller
+
+
+class Pendulum(FlatSystem):
+    name = "pendulum"
+    states = ("th", "w")
+    inputs = ("tau",)
+    outputs = ("th",)
+    orders = (1,)
+    ranges = {"th": (-8.0, 8.0), "dth": (-8.0, 8.0), "ddth": (-16.0, 16.0)}
+    params = (Param("k", 4.0, "scheduler poles"), Param("kp", 30.0, "gain on w"),
+              Param("g", 9.81, "gravity"))
+    scenarios = (Scenario("swing", "a slow half turn", {"th_0": 0.0, "w_0": 0.0},
+                          duration=3.0, reference=lambda t, p: AMPLITUDE * ca.sin(t)),)
+
+    def model(self, x, u, p):
+        return ca.vertcat(x[1], -p.g * ca.sin(x[0]) + u[0])
+
+    def flat_output(self, x, p):
+        return x[0]
+
+    def phi_x(self, jet, p):
+        return ca.vertcat(jet[0, 0], jet[0, 1])
+
+    def phi_u(self, jet, p):
+        return jet[0, 2] + p.g * ca.sin(jet[0, 0])
+
+    @controller("jsc", "jet scheduler on th, P on w")
+    def jsc(self, p, options):
+        scheduler = JetScheduler(self.outputs, [Chain(1, 0, binomial_gains(p.k, 1))])
+        sj = Scheduled(self, scheduler)
+        return Controller(self, "jsc", sj.u_hat - p.kp * (self.x[1] - sj.x_hat[1]), scheduler)
+
+
+SYSTEM = Pendulum
+'''
+
+
+@pytest.mark.parametrize("amplitude", ["0.1", "3.0"])
+def test_a_state_the_declared_jets_give_holds_their_range_whatever_the_scenario_swings(
+        capsys, tmp_path, amplitude):  # fmt: skip
+    """The pendulum declares th and its derivatives, not its rate w; w = th' by phi_x, so w
+    holds dth's declared range, proven by interval arithmetic through phi_x, in the same format
+    for a swing of 0.1 rad as of 3 rad (recorded, it was sized by the swing: Q1.30 for the
+    small one, and saturated beyond 2 rad/s in a longer run)."""
+    path = tmp_path / "pendulum.py"
+    path.write_text(PENDULUM.replace("AMPLITUDE", amplitude))
+    code, out, _ = run_cli(capsys, "generate", path, "--variant", "fixed", "--report",
+                           "--root", tmp_path)  # fmt: skip
+    assert code == 0
+    row = next(line.split() for line in out.splitlines() if line.split()[:1] == ["w"])
+    assert row[2:] == ["Q4.27", "[-8,", "8]", row[5], "proven"], row

@@ -392,14 +392,44 @@ def check_declared_ranges(system, fields: Sequence[str] = ()) -> None:
                           f"states {', '.join(system.states)})")
 
 
+def states_of_declared_jets(system, overrides) -> dict[str, tuple[float, float]]:
+    """The states x = phi_x(jet) bounded by interval arithmetic where every jet and parameter
+    phi_x reads for them has a declared range (a pendulum's rate from its angle's declared
+    derivative): a state of the real system is phi_x of its flat output's jets, which the
+    declaration bounds.  A state whose interval is unbounded or beyond 2^20 is left out."""
+    from . import fixir
+
+    rows = ca.vertsplit(system.x_of_jet)
+    found = {}
+    for n, expr in zip(system.states, rows, strict=True):
+        symbols = ca.symvar(expr)
+        ranges = [system.field_range(s.name(), None, overrides) for s in symbols]
+        if not symbols or any(r is None for r in ranges):
+            continue
+        graph = fixir.from_function(ca.Function("phi_x_row", [ca.vertcat(*symbols)], [expr]))
+
+        def declared(node, ranges=ranges):
+            return tuple(map(float, ranges[node.where[1]]))
+
+        fixir.assign_intervals(graph, declared, lambda node: (-math.inf, math.inf),
+                               lambda i, node: None)  # fmt: skip
+        (_, i), = graph.outputs
+        lo, hi = graph.nodes[i].lo, graph.nodes[i].hi
+        if math.isfinite(lo) and math.isfinite(hi) and max(-lo, hi) <= 2.0**20:
+            found[n] = (lo, hi)
+    return found
+
+
 def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
     """Why each field holds what it holds, and the interval where that is known.
 
     - ``wraps``: a measured angle the step reads modulo 2 pi: a binary angle;
     - ``integer``: a counter or flag: whole numbers, Q0;
     - ``declared``: the system's declared range (or --range);
-    - ``proven``: a memory whose next value stays in an interval that interval arithmetic
-      proves invariant from the other fields' ranges, or an output proven bounded;
+    - ``proven``: a measured state that phi_x gives from jets (and parameters) whose ranges
+      are declared, in the interval interval arithmetic gives it; a memory whose next value
+      stays in an interval that interval arithmetic proves invariant from the other fields'
+      ranges, or an output proven bounded;
     - else ``recorded`` (seen on the scenarios, with headroom), ``values`` for parameters.
     """
     from . import fixir
@@ -417,6 +447,9 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
             r = system.field_range(n, ctrl, overrides)
             if r is not None:
                 basis[n], held[n] = "declared", (float(r[0]), float(r[1]))
+    for n, r in states_of_declared_jets(system, overrides).items():
+        if n in names["x"] and n not in basis:
+            basis[n], held[n] = "proven", r
     jets = [s.name() for s in ca.vertsplit(system.jet.vector)]
     fields = [*(n for k in names.values() for n in k), *jets]
     check_declared_ranges(system, fields)
