@@ -253,10 +253,14 @@ class FlatSystem:
             if sc.period is not None and not seconds(sc.period):
                 raise JetgenError(f"{where}: period must be a positive number of seconds or "
                                   f"None (continuous), got {sc.period!r}")  # fmt: skip
-            if sc.period is not None and sc.period != self.period:
-                raise JetgenError(f"{where} samples at {sc.period:g} s, but the generated C steps "
-                                  f"at the system's period, {self.period:g} s; declare "
-                                  f"period = {sc.period:g} in the class, or leave the scenario's "
+            # as the C's loop takes a period (CStep: within 1e-12 s of the system's)
+            if sc.period is not None and abs(sc.period - self.period) > 1e-12:
+                given, own = f"{sc.period:g}", f"{self.period:g}"
+                if given == own:  # apart by less than %g shows
+                    given, own = repr(float(sc.period)), repr(float(self.period))
+                raise JetgenError(f"{where} samples at {given} s, but the generated C steps "
+                                  f"at the system's period, {own} s; declare "
+                                  f"period = {given} in the class, or leave the scenario's "
                                   "out (continuous)")  # fmt: skip
             if sc.duration < (sc.period or 0.0):
                 raise JetgenError(f"{where}: duration {sc.duration:g} s is shorter than its "

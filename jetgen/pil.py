@@ -16,9 +16,12 @@ bit for bit.
 from __future__ import annotations
 
 import importlib.resources
+import os
 import re
+import select
 import struct
 import subprocess
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,6 +37,7 @@ from .sil import CStep, load
 ROBOT = Path(str(importlib.resources.files("jetgen.firmware") / "robot"))
 SYSTEM, CONTROLLER, VARIANT = "unicycle", "jsc", "fixed"
 WARNINGS = ["-Wall", "-Wextra", "-Wconversion", "-Werror"]
+ANSWER_WITHIN = 60.0  # s: the longest a period's answer may take (a step is milliseconds)
 
 
 @dataclass
@@ -121,7 +125,11 @@ def _cross_build(sources: dict[str, Path], flags: list[str], out: Path, name: st
 
 
 def _run(command: list[str], what: str) -> str:
-    result = subprocess.run(command, capture_output=True, text=True)
+    try:
+        result = subprocess.run(command, capture_output=True, text=True)
+    except OSError as exc:  # the cross tools not installed, say
+        raise JetgenError(f"{what}: cannot run {command[0]} ({exc.strerror}); make setup "
+                          "installs it") from None  # fmt: skip
     if result.returncode != 0:
         first = (result.stderr.strip().splitlines() or ["?"])[0]
         raise JetgenError(f"{what} failed: {first}")
@@ -149,9 +157,15 @@ class PILStep:
     def __post_init__(self):
         self.host = CStep(self.controller, self.h, self.method, self.values, VARIANT,
                           root=self.root)  # fmt: skip
-        self.process = subprocess.Popen([*QEMU, "-kernel", str(self.elf)],
-                                        stdin=subprocess.PIPE, stderr=subprocess.PIPE,
-                                        stdout=subprocess.DEVNULL)  # fmt: skip
+        try:
+            self.process = subprocess.Popen([*QEMU, "-kernel", str(self.elf)],
+                                            stdin=subprocess.PIPE, stderr=subprocess.PIPE,
+                                            stdout=subprocess.DEVNULL)  # fmt: skip
+        except OSError as exc:
+            raise JetgenError(f"cannot run {QEMU[0]} ({exc.strerror}); make setup installs "
+                              "it") from None  # fmt: skip
+        self._pending = b""
+        self._other: list[str] = []  # what QEMU itself wrote
         self.fields = self.host.measured_names
         self.outputs = list(self.controller.system.inputs)
         if self.program:
@@ -172,29 +186,65 @@ class PILStep:
                 raise JetgenError(f"the Cortex-M0 lays out {ctype} otherwise than the host "
                                   f"({' '.join(words[1:])} against "
                                   f"{' '.join(map(str, host[1:]))})")  # fmt: skip
-        self.process.stdin.write(ffi.buffer(self.host.params)[:])
-        self.process.stdin.flush()
+        self._send(ffi.buffer(self.host.params)[:])
         words = self._line().split()
         if words != ["init", "0"]:
             raise JetgenError(f"init on the Cortex-M0 answered {' '.join(words)!r} where the "
                               "host's accepted the parameters")  # fmt: skip
 
     def _line(self) -> str:
-        line = self.process.stderr.readline().decode(errors="replace").strip()
-        if not line:
-            self.close()
-            raise JetgenError(f"the firmware stopped (QEMU exit {self.process.poll()})")
-        return line
+        """The firmware's next line; the PIL program's without its "pil " tag, other lines
+        (QEMU's own) kept for the error message.  Within ANSWER_WITHIN seconds: a firmware
+        that faults spins in its handler and would never answer."""
+        while True:
+            line = self._raw_line()
+            if not self.program:
+                return line
+            if line.startswith("pil "):
+                return line[4:]
+            self._other.append(line)
+
+    def _raw_line(self) -> str:
+        deadline = time.monotonic() + ANSWER_WITHIN
+        fd = self.process.stderr.fileno()
+        while b"\n" not in self._pending:
+            left = deadline - time.monotonic()
+            ready = select.select([fd], [], [], max(left, 0.0))[0] if left > 0 else []
+            if not ready:
+                self.process.kill()  # hung: it would not end with its input either
+                self.close()
+                raise JetgenError(f"the firmware did not answer within {ANSWER_WITHIN:g} s "
+                                  f"(a fault on the Cortex-M0?){self._said()}")  # fmt: skip
+            chunk = os.read(fd, 4096)
+            if not chunk:
+                status = self.close()
+                raise JetgenError(f"the firmware stopped (QEMU exit {status}){self._said()}")
+            self._pending += chunk
+        line, self._pending = self._pending.split(b"\n", 1)
+        return line.decode(errors="replace").strip()
+
+    def _send(self, data: bytes) -> None:
+        try:
+            self.process.stdin.write(data)
+            self.process.stdin.flush()
+        except BrokenPipeError:  # QEMU ended: what it said is on its stderr
+            self._other += [line.strip() for line in self.process.stderr.read().decode(
+                errors="replace").splitlines() if line.strip()]  # fmt: skip
+            status = self.close()
+            raise JetgenError(f"the firmware stopped (QEMU exit {status}){self._said()}") \
+                from None
+
+    def _said(self) -> str:
+        return f": {' / '.join(self._other[-3:])}" if self._other else ""
 
     def step(self, meas: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, float]:
         u, status = self.host.step(meas, ref)  # host fixed C on the same inputs
         host_raw = [int(getattr(self.host.out, n)) for n in self.outputs]
         if self.program:
-            self.process.stdin.write(self.host.ffi.buffer(self.host.meas)[:])
+            self._send(self.host.ffi.buffer(self.host.meas)[:])
         else:  # the robot's HAL reads int32 fields in the struct's order
             values = [getattr(self.host.meas, n) for n in self.fields]
-            self.process.stdin.write(struct.pack(f"<{len(values)}i", *values))
-        self.process.stdin.flush()
+            self._send(struct.pack(f"<{len(values)}i", *values))
         line = self._line()
         words = line.split()
         if len(words) != len(self.outputs) + 2 or not all(re.fullmatch(r"-?\d+", w)
@@ -210,13 +260,24 @@ class PILStep:
     def state(self) -> np.ndarray:
         return self.host.state()
 
-    def close(self) -> None:
+    def close(self) -> int | None:
+        """End QEMU (it ends when its input does) and close both pipes; its exit status."""
         if self.process.poll() is None:
-            self.process.stdin.close()
+            try:
+                self.process.stdin.close()
+            except OSError:  # it went away while the pipe still held a record
+                pass
             try:
                 self.process.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 self.process.kill()
+                self.process.wait()
+        for pipe in (self.process.stdin, self.process.stderr):
+            try:
+                pipe.close()
+            except OSError:
+                pass
+        return self.process.returncode
 
 
 def run_pil(scenario: str | None = "table4.9", duration: float | None = None,

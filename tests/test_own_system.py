@@ -220,6 +220,10 @@ HOLD = 'Scenario("hold", "at 10 cm", {"h1_0": 10.0, "h2_0": 10.0}, duration=2.0,
      "tanks: scenario 'hold' samples at 0.005 s, but the generated C steps at the system's "
      "period, 0.01 s; declare period = 0.005 in the class, or leave the scenario's out "
      "(continuous)"),
+    (("duration=2.0,", "duration=2.0, period=0.01 + 1e-9,"),  # apart by less than %g shows
+     "tanks: scenario 'hold' samples at 0.010000001 s, but the generated C steps at the "
+     "system's period, 0.01 s; declare period = 0.010000001 in the class, or leave the "
+     "scenario's out (continuous)"),
     (("duration=2.0,", "duration=2.0, period=-0.01,"),
      "tanks: scenario 'hold': period must be a positive number of seconds or None "
      "(continuous), got -0.01"),
@@ -261,6 +265,11 @@ def test_a_scenario_on_a_plant_the_system_does_not_make_is_refused_by_name(capsy
                       replace=("duration=2.0,", "duration=2.0, period=0.005,"))
     code, out, _ = run_cli(capsys, "simulate", path, "--scenario", "hold")  # both at 5 ms: runs
     assert code == 0 and "sampled h=0.005" in out
+    # the C's own period written otherwise (0.1 * 0.1 is 0.010000000000000002) is that period
+    path = tanks_file(tmp_path, DOMAIN,
+                      replace=("duration=2.0,", "duration=2.0, period=0.1 * 0.1,"))
+    code, out, _ = run_cli(capsys, "simulate", path, "--scenario", "hold")
+    assert code == 0 and "sampled h=0.01" in out
 
 
 @pytest.mark.parametrize("old, new, message", [

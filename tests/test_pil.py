@@ -120,3 +120,48 @@ def test_pil_of_a_users_system_from_the_command_line(capsys, car_root):
     for args in (["--set", "kp=3"], ["--controller", "dfl"], ["--root", str(car_root)]):
         assert main(["pil", *args]) == 2
         assert "SYSTEM" in capsys.readouterr().err
+
+
+def _fake_qemu(tmp_path, body: str) -> list[str]:
+    script = tmp_path / "qemu"
+    script.write_text("#!/bin/sh\n" + body + "\n")
+    script.chmod(0o755)
+    return [str(script)]
+
+
+def test_what_qemu_itself_writes_beside_the_program_is_not_read_as_its_answer(
+        car_root, tmp_path, monkeypatch):  # fmt: skip
+    """QEMU's own warnings share the stream with the program's semihosting output; the
+    program tags its lines and the others are passed over."""
+    import jetgen.pil
+
+    real = " ".join(jetgen.pil.QEMU)
+    monkeypatch.setattr(jetgen.pil, "QEMU", _fake_qemu(
+        tmp_path, f'echo "qemu: warning: host does not support a feature" >&2\nexec {real} "$@"'))
+    _, pil, _ = run_pil("parking", 0.5, str(car_root / "car.py"), None, None, car_root)
+    assert pil.mismatches == 0 and len(pil.instructions) == 51
+
+
+@pytest.mark.parametrize("body, message", [
+    ("echo 'qemu: could not load kernel' >&2\nexit 1",
+     r"the firmware stopped \(QEMU exit 1\): qemu: could not load kernel"),
+    ("sleep 30", r"did not answer within 0.5 s \(a fault on the Cortex-M0\?\)"),
+])  # fmt: skip
+def test_a_firmware_that_stops_or_never_answers_is_one_line(car_root, tmp_path, monkeypatch,
+                                                            body, message):  # fmt: skip
+    import jetgen.pil
+
+    monkeypatch.setattr(jetgen.pil, "QEMU", _fake_qemu(tmp_path, body))
+    monkeypatch.setattr(jetgen.pil, "ANSWER_WITHIN", 0.5)
+    with pytest.raises(JetgenError, match=message):
+        run_pil("parking", 0.5, str(car_root / "car.py"), None, None, car_root)
+
+
+def test_a_missing_emulator_is_one_line(car_root, monkeypatch, capsys):
+    import jetgen.pil
+
+    monkeypatch.setattr(jetgen.pil, "QEMU", ["/nonexistent/qemu-system-arm"])
+    assert main(["pil", str(car_root / "car.py"), "--root", str(car_root), "--duration",
+                 "0.5"]) == 2  # fmt: skip
+    assert capsys.readouterr().err.startswith(
+        "jetgen: error: cannot run /nonexistent/qemu-system-arm (No such file or directory)")

@@ -289,7 +289,7 @@ MUTANTS = [
            " + {{ p }}_mul16u(a, 37118u, 20) - (a >> 21);", " + {{ p }}_mul16u(a, 37118u, 20);",
            _t("test_fixlib.py", "test_sil.py"), ("unicycle",)),
     Mutant("flatsys: a scenario sampled otherwise than its C runs", "jetgen/flatsys.py",
-           "            if sc.period is not None and sc.period != self.period:",
+           "            if sc.period is not None and abs(sc.period - self.period) > 1e-12:",
            "            if False:", _t("test_own_system.py")),
     Mutant("pil: commands that part from the host's go uncounted", "jetgen/pil.py",
            "        if commands != host_raw or fw_status != int(status):",

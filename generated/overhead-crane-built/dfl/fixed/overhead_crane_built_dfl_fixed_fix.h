@@ -1244,7 +1244,7 @@ OVERHEAD_CRANE_BUILT_DFL_FIXED_OUTLINED int32_t overhead_crane_built_dfl_fixed_p
 /* A binary angle (2^32 = one turn, read as int32: [-pi, pi)) in radians, Q29: a pi/4 as
  * a 3/4 + a (pi/4 - 3/4), the second factor as 37118 2^-20 - 2^-21 (within 1.6e-7 of it, and
  * below it), so two MULS and a shift instead of four MULS; within 339 units (6.3e-7 rad) of
- * the exact value, and never beyond it in size.  Every result lies in [-PI, PI) for PI =
+ * the exact value (checked over all 2^32 angles).  Every result lies in [-PI, PI) for PI =
  * round(pi 2^29), where the wrap of a heading error keeps it: with 37118 2^-20 alone (688
  * units, above the factor) the binary angle of -pi read as -pi - 1.3e-6, which the wrap
  * turned into +pi, and a robot started on the cut (Tables 4.7 and 4.8) turned the other way
