@@ -79,9 +79,10 @@ count: setup
 mutate: setup
 	$(PY) tools/mutate.py
 
-# Long closed loops (about 3 min): SpiderCrane's 10-minute fixed-point circle, in lockstep
-# and as two closed loops, and an hour on a circle for the robot's jsc and the example car
-# in fixed point and float; figures in out/long/report.md.
+# Long closed loops (about 4 min): SpiderCrane's 10-minute fixed-point circle, in lockstep
+# and as two closed loops, an hour on a circle for the robot's jsc and the example car in
+# fixed point and float, and the car's hour on the emulated Cortex-M0 in lockstep (jetgen
+# pil); figures in out/long/report.md.
 long: setup
 	$(PY) tools/long.py
 

@@ -16,6 +16,10 @@ for minutes, with the figures written to out/long/report.md.
   generated into out/long), C against Python closed loops on the same plant, held to the
   tolerance table (fixed point 1e-3, float 1e-4, in m and rad).
 
+- The car's hour on the emulated Cortex-M0 (``jetgen pil``): its fixed C on the board, in
+  lockstep with the plant, every command bit-identical to the host's fixed C, and the exact
+  worst step over the hour.
+
 Usage: python tools/long.py [--minutes M] [--hours H]
 """
 
@@ -107,6 +111,28 @@ def hour_on_a_circle(hours: float) -> tuple[list[str], bool]:
     return rows, failed
 
 
+def hour_on_the_board(hours: float) -> tuple[list[str], bool]:
+    from jetgen.pil import run_pil
+
+    seconds = 3600.0 * hours
+    car = str(Path(__file__).resolve().parents[1] / "examples" / "car.py")
+    root = OUT / "root"
+    name = systems.load(car).name
+    generate(name, "jsc", "fixed", out=root / "generated" / name / "jsc" / "fixed")
+    start = time.perf_counter()
+    traj, pil, _ = run_pil("circle", seconds, car, "jsc", None, root)
+    wall = time.perf_counter() - start
+    counts = pil.instructions
+    ok = pil.mismatches == 0 and len(counts) == len(traj.t)
+    figure = (f"{len(counts)} periods, commands bit-identical to the host's: "
+              f"{'yes' if pil.mismatches == 0 else f'{pil.mismatches} differ'}; worst step "
+              f"{max(counts)} instructions, mean {sum(counts) / len(counts):.1f}")  # fmt: skip
+    line = (f"| car/jsc/circle {seconds:g} s | PIL, Cortex-M0 under QEMU | c-fixed | {figure} | "
+            f"{'ok' if ok else 'DIFFERS'} | {wall:.0f} s |")  # fmt: skip
+    print(line, flush=True)
+    return [line], not ok
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--minutes", type=float, default=10.0, help="SpiderCrane's circle")
@@ -115,9 +141,10 @@ def main(argv=None) -> int:
     OUT.mkdir(parents=True, exist_ok=True)
     header = ["| run | loop | variant | figure | verdict | wall |", "|---|---|---|---|---|---|"]
     rows, failed = spidercrane_circle(args.minutes)
-    more, failed_too = hour_on_a_circle(args.hours)
-    rows += more
-    failed |= failed_too
+    for part in (hour_on_a_circle, hour_on_the_board):
+        more, failed_too = part(args.hours)
+        rows += more
+        failed |= failed_too
     report = OUT / "report.md"
     report.write_text("# make long\n\n" + "\n".join(header + rows) + "\n")
     print(f"wrote {report}")
