@@ -255,9 +255,9 @@ class FlatSystem:
                                   f"None (continuous), got {sc.period!r}")  # fmt: skip
             # as the C's loop takes a period (CStep: within 1e-12 s of the system's)
             if sc.period is not None and abs(sc.period - self.period) > 1e-12:
-                given, own = f"{sc.period:g}", f"{self.period:g}"
-                if given == own:  # apart by less than %g shows
-                    given, own = repr(float(sc.period)), repr(float(self.period))
+                # in full where %g would not read back as the same number (1/300)
+                given, own = (f"{v:g}" if float(f"{v:g}") == v else repr(float(v))
+                              for v in (sc.period, self.period))  # fmt: skip
                 raise JetgenError(f"{where} samples at {given} s, but the generated C steps "
                                   f"at the system's period, {own} s; declare "
                                   f"period = {given} in the class, or leave the scenario's "

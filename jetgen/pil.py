@@ -217,6 +217,7 @@ class PILStep:
                                   f"(a fault on the Cortex-M0?){self._said()}")  # fmt: skip
             chunk = os.read(fd, 4096)
             if not chunk:
+                self._keep(b"")
                 status = self.close()
                 raise JetgenError(f"the firmware stopped (QEMU exit {status}){self._said()}")
             self._pending += chunk
@@ -228,11 +229,18 @@ class PILStep:
             self.process.stdin.write(data)
             self.process.stdin.flush()
         except BrokenPipeError:  # QEMU ended: what it said is on its stderr
-            self._other += [line.strip() for line in self.process.stderr.read().decode(
-                errors="replace").splitlines() if line.strip()]  # fmt: skip
+            self._keep(self.process.stderr.read())
             status = self.close()
             raise JetgenError(f"the firmware stopped (QEMU exit {status}){self._said()}") \
                 from None
+
+    def _keep(self, rest: bytes) -> None:
+        """What QEMU wrote that no answer took (the lines read ahead, and ``rest``), for the
+        error message; the program's tagged lines are not its message."""
+        text = (self._pending + rest).decode(errors="replace")
+        self._pending = b""
+        self._other += [line.strip() for line in text.splitlines()
+                        if line.strip() and not line.startswith("pil ")]  # fmt: skip
 
     def _said(self) -> str:
         return f": {' / '.join(self._other[-3:])}" if self._other else ""

@@ -224,6 +224,10 @@ HOLD = 'Scenario("hold", "at 10 cm", {"h1_0": 10.0, "h2_0": 10.0}, duration=2.0,
      "tanks: scenario 'hold' samples at 0.010000001 s, but the generated C steps at the "
      "system's period, 0.01 s; declare period = 0.010000001 in the class, or leave the "
      "scenario's out (continuous)"),
+    (("duration=2.0,", "duration=2.0, period=1 / 300,"),  # advice that reads back as given
+     "tanks: scenario 'hold' samples at 0.0033333333333333335 s, but the generated C steps at "
+     "the system's period, 0.01 s; declare period = 0.0033333333333333335 in the class, or "
+     "leave the scenario's out (continuous)"),
     (("duration=2.0,", "duration=2.0, period=-0.01,"),
      "tanks: scenario 'hold': period must be a positive number of seconds or None "
      "(continuous), got -0.01"),
@@ -602,3 +606,45 @@ def test_a_state_the_declared_jets_give_holds_their_range_whatever_the_scenario_
     assert code == 0
     row = next(line.split() for line in out.splitlines() if line.split()[:1] == ["w"])
     assert row[2:] == ["Q4.27", "[-8,", "8]", row[5], "proven"], row
+
+
+@pytest.mark.parametrize("case", ["heading through atan2", "angle through asin"])
+def test_a_state_phi_x_gives_only_up_to_a_branch_is_not_bounded_by_it(capsys, tmp_path,
+                                                                      case):  # fmt: skip
+    """The car's heading x3 = atan2(dy2, dy1) is the principal value: the real heading winds
+    on (13.6 rad on the circle), so a controller that does not read it modulo 2 pi (no
+    ``wraps``) must not have it proven in [-pi, pi] - it saturated and the car left the
+    circle (e 20 m).  A flat output y = sin(th) gives th = asin(y), which interval arithmetic
+    has no rule for: the system generates as before (it was refused), th recorded, and its
+    rate w = y' / sqrt(1 - y^2) proven from y's and y''s declared ranges."""
+    if case == "heading through atan2":
+        path = car_file(tmp_path, replace=("\n                          wraps=error.wraps)",
+                                           ")"))  # fmt: skip
+        state, extra = "x3", ["--scenario", "circle"]
+    else:
+        text = (PENDULUM.replace("AMPLITUDE", "0.5")
+                .replace("return x[0]", "return ca.sin(x[0])")
+                .replace("return ca.vertcat(jet[0, 0], jet[0, 1])",
+                         "return ca.vertcat(ca.asin(jet[0, 0]), "
+                         "jet[0, 1] / ca.sqrt(1 - jet[0, 0]**2))")
+                .replace('outputs = ("th",)', 'outputs = ("y",)')
+                .replace('ranges = {"th": (-8.0, 8.0), "dth": (-8.0, 8.0), "ddth": (-16.0, 16.0)}',
+                         'ranges = {"y": (-0.9, 0.9), "dy": (-8.0, 8.0)}')
+                .replace("return jet[0, 2] + p.g * ca.sin(jet[0, 0])",
+                         "return jet.d(jet[0, 1] / ca.sqrt(1 - jet[0, 0]**2)) + p.g * jet[0, 0]")
+                .replace("ca.sin(t)", "ca.sin(t) * 0.5"))  # fmt: skip
+        path = tmp_path / "sinp.py"
+        path.write_text(text)
+        state, extra = "th", []
+    code, out, err = run_cli(capsys, "generate", path, "--variant", "fixed", "--report",
+                             "--root", tmp_path)  # fmt: skip
+    assert code == 0, err
+    row = next(line.split() for line in out.splitlines() if line.split()[:1] == [state])
+    assert row[-1] == "recorded", row
+    if case == "angle through asin":
+        rate = next(line.split() for line in out.splitlines() if line.split()[:1] == ["w"])
+        assert rate[-1] == "proven", rate
+    if case == "heading through atan2":
+        code, out, _ = run_cli(capsys, "compare", path, "--variant", "fixed", "--root",
+                               tmp_path, *extra)  # fmt: skip
+        assert code == 0 and "OUTSIDE" not in out, out

@@ -165,3 +165,35 @@ def test_a_missing_emulator_is_one_line(car_root, monkeypatch, capsys):
                  "0.5"]) == 2  # fmt: skip
     assert capsys.readouterr().err.startswith(
         "jetgen: error: cannot run /nonexistent/qemu-system-arm (No such file or directory)")
+
+
+def _layout_lines(car_root) -> str:
+    """The two layout lines the car's PIL program writes, as the host expects them."""
+    from jetgen.sil import load
+
+    prefix = "car_jsc_fixed"
+    ffi = load(car_root / "generated" / "car" / "jsc" / "fixed", prefix).ffi
+    lines = []
+    for what in ("params", "measurement"):
+        ctype = f"{prefix}_{what}_t"
+        offsets = [ffi.offsetof(ctype, n) for n, _ in ffi.typeof(ctype).fields]
+        lines.append(" ".join(map(str, ["pil", what, ffi.sizeof(ctype), *offsets])))
+    return "\\n".join(lines) + "\\n"
+
+
+@pytest.mark.parametrize("case, said", [
+    ("its last words without a newline", "qemu: could not load kernel"),
+    ("read ahead before the host's write found the pipe closed", "qemu: fatal: Lockup"),
+])  # fmt: skip
+def test_what_qemu_said_last_is_in_the_message_however_it_ended(
+        car_root, tmp_path, monkeypatch, case, said):  # fmt: skip
+    import jetgen.pil
+
+    if case.startswith("its last words"):
+        body = "printf 'qemu: could not load kernel' >&2\nexit 1"
+    else:  # the layout as expected, its input closed, then a fault, all in one write
+        body = f"exec 0<&-\nprintf '{_layout_lines(car_root)}qemu: fatal: Lockup\\n' >&2\nexit 3"
+    monkeypatch.setattr(jetgen.pil, "QEMU", _fake_qemu(tmp_path, body))
+    with pytest.raises(JetgenError, match="the firmware stopped") as stopped:
+        run_pil("parking", 0.5, str(car_root / "car.py"), None, None, car_root)
+    assert said in str(stopped.value)

@@ -392,11 +392,19 @@ def check_declared_ranges(system, fields: Sequence[str] = ()) -> None:
                           f"states {', '.join(system.states)})")
 
 
-def states_of_declared_jets(system, overrides) -> dict[str, tuple[float, float]]:
+# What makes phi_x give a state only up to a branch or a period (the heading atan2(dy2, dy1)
+# of a robot whose real heading winds on): such a row bounds the principal value, not the state.
+_BRANCHED = {ca.OP_ATAN2, ca.OP_ATAN, ca.OP_ASIN, ca.OP_ACOS, ca.OP_REMAINDER, ca.OP_FMOD}
+
+
+def states_of_declared_jets(system, overrides, mags) -> dict[str, tuple[float, float]]:
     """The states x = phi_x(jet) bounded by interval arithmetic where every jet and parameter
     phi_x reads for them has a declared range (a pendulum's rate from its angle's declared
     derivative): a state of the real system is phi_x of its flat output's jets, which the
-    declaration bounds.  A state whose interval is unbounded or beyond 2^20 is left out."""
+    declaration bounds.  Left out: an angle (``angles``), a row through an inverse
+    trigonometric function or a remainder (it gives the state up to a branch), a row interval
+    arithmetic cannot follow, an interval unbounded or beyond 2^20, and one that the
+    scenarios' recorded magnitude ``mags`` exceeds (a bound the run itself disproves)."""
     from . import fixir
 
     rows = ca.vertsplit(system.x_of_jet)
@@ -404,19 +412,28 @@ def states_of_declared_jets(system, overrides) -> dict[str, tuple[float, float]]
     for n, expr in zip(system.states, rows, strict=True):
         symbols = ca.symvar(expr)
         ranges = [system.field_range(s.name(), None, overrides) for s in symbols]
-        if not symbols or any(r is None for r in ranges):
+        if n in system.angles or not symbols or any(r is None for r in ranges):
             continue
-        graph = fixir.from_function(ca.Function("phi_x_row", [ca.vertcat(*symbols)], [expr]))
+        try:
+            graph = fixir.from_function(
+                ca.Function("phi_x_row", [ca.vertcat(*symbols)], [expr]))
+            if any(graph.nodes[i].op in _BRANCHED for i in graph.live()):
+                continue
 
-        def declared(node, ranges=ranges):
-            return tuple(map(float, ranges[node.where[1]]))
+            def declared(node, ranges=ranges):
+                return tuple(map(float, ranges[node.where[1]]))
 
-        fixir.assign_intervals(graph, declared, lambda node: (-math.inf, math.inf),
-                               lambda i, node: None)  # fmt: skip
+            fixir.assign_intervals(graph, declared, lambda node: (-math.inf, math.inf),
+                                   lambda i, node: None)  # fmt: skip
+        except JetgenError:  # an operation the fixed-point analysis has no rule for
+            continue
         (_, i), = graph.outputs
         lo, hi = graph.nodes[i].lo, graph.nodes[i].hi
-        if math.isfinite(lo) and math.isfinite(hi) and max(-lo, hi) <= 2.0**20:
-            found[n] = (lo, hi)
+        if not (math.isfinite(lo) and math.isfinite(hi) and max(-lo, hi) <= 2.0**20):
+            continue
+        if mags.get(n, 0.0) > max(-lo, hi) * (1 + 1e-9):
+            continue
+        found[n] = (lo, hi)
     return found
 
 
@@ -447,7 +464,7 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
             r = system.field_range(n, ctrl, overrides)
             if r is not None:
                 basis[n], held[n] = "declared", (float(r[0]), float(r[1]))
-    for n, r in states_of_declared_jets(system, overrides).items():
+    for n, r in states_of_declared_jets(system, overrides, mags).items():
         if n in names["x"] and n not in basis:
             basis[n], held[n] = "proven", r
     jets = [s.name() for s in ca.vertsplit(system.jet.vector)]
@@ -564,7 +581,8 @@ def _recorded(run, record):
     path = RECORDINGS / f"{key}.npz" if key else None
     if path is not None and path.exists():
         try:
-            with np.load(path) as data:
+            # the file opened here: np.load leaves its own open where it raises
+            with open(path, "rb") as f, np.load(f) as data:
                 return data["X"], data["R"], data["Z"]
         except Exception:  # noqa: BLE001 - truncated, empty or foreign: recorded again
             pass
