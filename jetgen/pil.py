@@ -198,10 +198,10 @@ class PILStep:
         that faults spins in its handler and would never answer."""
         while True:
             line = self._raw_line()
-            if not self.program:
-                return line
-            if line.startswith("pil "):
+            if self.program and line.startswith("pil "):
                 return line[4:]
+            if not self.program and re.fullmatch(r"-?\d+( -?\d+)*", line):
+                return line  # the robot firmware's lines are numbers alone
             self._other.append(line)
 
     def _raw_line(self) -> str:

@@ -197,3 +197,13 @@ def test_what_qemu_said_last_is_in_the_message_however_it_ended(
     with pytest.raises(JetgenError, match="the firmware stopped") as stopped:
         run_pil("parking", 0.5, str(car_root / "car.py"), None, None, car_root)
     assert said in str(stopped.value)
+
+
+def test_the_robot_firmware_too_passes_over_what_qemu_itself_writes(tmp_path, monkeypatch):
+    import jetgen.pil
+
+    real = " ".join(jetgen.pil.QEMU)
+    monkeypatch.setattr(jetgen.pil, "QEMU", _fake_qemu(
+        tmp_path, f'echo "qemu: warning: host does not support a feature" >&2\nexec {real} "$@"'))
+    traj, pil, _ = run_pil("table4.9", duration=0.5)
+    assert pil.mismatches == 0 and len(pil.instructions) == len(traj.t) == 51
