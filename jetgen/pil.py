@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import systems
+from . import __version__, systems
 from .codegen import _environment, check_current, default_out, prefix_of
 from .controller import identifier
 from .count import ARM_FLAGS, FIRMWARE, QEMU
@@ -38,6 +38,7 @@ ROBOT = Path(str(importlib.resources.files("jetgen.firmware") / "robot"))
 SYSTEM, CONTROLLER, VARIANT = "unicycle", "jsc", "fixed"
 WARNINGS = ["-Wall", "-Wextra", "-Wconversion", "-Werror"]
 ANSWER_WITHIN = 60.0  # s: the longest a period's answer may take (a step is milliseconds)
+NUMBERS = re.compile(r"-?\d+( -?\d+)*")  # an answer: the outputs, the status, the count
 
 
 @dataclass
@@ -78,10 +79,9 @@ def build_program(run, root: Path | str | None = None, out: Path | str | None = 
     out.mkdir(parents=True, exist_ok=True)
     context = {
         "prefix": prefix, "system": system.name, "controller": ctrl.name,
-        "version": _version(),
-        "params": [n for n, _ in ffi.typeof(f"{prefix}_params_t").fields or []],
-        "measurements": [n for n, _ in ffi.typeof(f"{prefix}_measurement_t").fields or []],
-        "outputs": [n for n, _ in ffi.typeof(f"{prefix}_output_t").fields or []],
+        "version": __version__, "params": _fields(ffi, f"{prefix}_params_t"),
+        "measurements": _fields(ffi, f"{prefix}_measurement_t"),
+        "outputs": _fields(ffi, f"{prefix}_output_t"),
     }  # fmt: skip
     main = out / "pil_main.c"
     main.write_text(_environment().get_template("pil_main.c.j2").render(context))
@@ -92,10 +92,9 @@ def build_program(run, root: Path | str | None = None, out: Path | str | None = 
     return _cross_build(sources, [f"-I{FIRMWARE}", f"-I{gen}"], out, "pil", prefix)
 
 
-def _version() -> str:
-    from . import __version__
-
-    return __version__
+def _fields(ffi, ctype: str) -> list[str]:
+    """The field names of a generated struct, in its order."""
+    return [n for n, _ in ffi.typeof(ctype).fields or []]
 
 
 def _cross_build(sources: dict[str, Path], flags: list[str], out: Path, name: str,
@@ -177,10 +176,9 @@ class PILStep:
 
     def _start(self) -> None:
         ffi, p = self.host.ffi, self.host.prefix
-        for what, names in (("params", [n for n, _ in ffi.typeof(f"{p}_params_t").fields]),
-                            ("measurement", self.fields)):  # fmt: skip
+        for what in ("params", "measurement"):  # as the program lists them: every field
             ctype = f"{p}_{what}_t"
-            host = [what, ffi.sizeof(ctype), *(ffi.offsetof(ctype, n) for n in names)]
+            host = [what, ffi.sizeof(ctype), *(ffi.offsetof(ctype, n) for n in _fields(ffi, ctype))]
             words = self._line().split()
             if words != [str(v) for v in host]:
                 raise JetgenError(f"the Cortex-M0 lays out {ctype} otherwise than the host "
@@ -200,7 +198,7 @@ class PILStep:
             line = self._raw_line()
             if self.program and line.startswith("pil "):
                 return line[4:]
-            if not self.program and re.fullmatch(r"-?\d+( -?\d+)*", line):
+            if not self.program and NUMBERS.fullmatch(line):
                 return line  # the robot firmware's lines are numbers alone
             self._other.append(line)
 
@@ -209,7 +207,7 @@ class PILStep:
         fd = self.process.stderr.fileno()
         while b"\n" not in self._pending:
             left = deadline - time.monotonic()
-            ready = select.select([fd], [], [], max(left, 0.0))[0] if left > 0 else []
+            ready = select.select([fd], [], [], left)[0] if left > 0 else []
             if not ready:
                 self.process.kill()  # hung: it would not end with its input either
                 self.close()
@@ -255,8 +253,7 @@ class PILStep:
             self._send(struct.pack(f"<{len(values)}i", *values))
         line = self._line()
         words = line.split()
-        if len(words) != len(self.outputs) + 2 or not all(re.fullmatch(r"-?\d+", w)
-                                                          for w in words):  # fmt: skip
+        if len(words) != len(self.outputs) + 2 or not NUMBERS.fullmatch(line):
             self.close()
             raise JetgenError(f"the firmware answered {line!r}")
         *commands, fw_status, count = (int(w) for w in words)

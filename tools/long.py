@@ -81,6 +81,17 @@ def spidercrane_circle(minutes: float) -> list[str]:
         failed |= not ok and "reported" not in label
     return rows, failed
 
+def _generated_here(system, controller: str, variant: str) -> Path | None:
+    """The root of the C a run reads: a user's file has its C generated under OUT (None:
+    jetgen's own systems, whose C is the committed generated/)."""
+    if systems.origin(system.name) == "jetgen":
+        return None
+    root = OUT / "root"
+    generate(system.name, controller, variant,
+             out=root / "generated" / system.name / controller / variant)  # fmt: skip
+    return root
+
+
 def hour_on_a_circle(hours: float) -> tuple[list[str], bool]:
     seconds = 3600.0 * hours
     car = Path(__file__).resolve().parents[1] / "examples" / "car.py"
@@ -89,11 +100,7 @@ def hour_on_a_circle(hours: float) -> tuple[list[str], bool]:
     rows, failed = [], False
     for spec, controller, scenario, variant in cases:
         system = systems.load(spec)
-        root = None
-        if systems.origin(system.name) != "jetgen":  # a user's file: its C is generated here
-            root = OUT / "root"
-            generate(system.name, controller, variant,
-                     out=root / "generated" / system.name / controller / variant)  # fmt: skip
+        root = _generated_here(system, controller, variant)
         start = time.perf_counter()
         result = compare(prepare(system, controller, scenario), variant, seconds, root=root)
         wall = time.perf_counter() - start
@@ -116,9 +123,7 @@ def hour_on_the_board(hours: float) -> tuple[list[str], bool]:
 
     seconds = 3600.0 * hours
     car = str(Path(__file__).resolve().parents[1] / "examples" / "car.py")
-    root = OUT / "root"
-    name = systems.load(car).name
-    generate(name, "jsc", "fixed", out=root / "generated" / name / "jsc" / "fixed")
+    root = _generated_here(systems.load(car), "jsc", "fixed")
     start = time.perf_counter()
     traj, pil, _ = run_pil("circle", seconds, car, "jsc", None, root)
     wall = time.perf_counter() - start
