@@ -8,8 +8,11 @@ missing.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
+import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -54,3 +57,20 @@ def build_once(target: Path, files: Mapping[str, bytes], command: Sequence[str]
             return None, out or f"exit {proc.returncode}"
         (work / target.name).replace(target)
     return target, out
+
+
+def build_directory(kind: str) -> Path:
+    """Where builds of ``kind`` go: ``$JETGEN_BUILD/kind`` (default ``build/kind``)."""
+    return Path(os.environ.get("JETGEN_BUILD", "build")) / kind
+
+
+@contextlib.contextmanager
+def private_build(kind: str, name: str):
+    """A directory of this run's own under ``build_directory(kind)``, named after ``name``
+    and removed on leaving: builds that run at once (test workers, a user's two shells, two
+    systems of one name) never compile or read in one another's files."""
+    base = build_directory(kind)
+    base.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=base, prefix=re.sub(r"[^\w.-]", "_", name) + "-"
+                                     ) as work:  # fmt: skip
+        yield Path(work)

@@ -20,7 +20,6 @@ import importlib.resources
 import math
 import os
 import re
-import shutil
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +28,7 @@ import numpy as np
 
 from . import systems
 from .bench import c_literal, c_rows, casadi_codegen
+from .buildcache import private_build
 from .codegen import _environment, built_ranges, check_current, default_out, describe, prefix_of
 from .errors import JetgenError, compiler_message
 from .sim import prepare, record_inputs
@@ -81,14 +81,26 @@ def fixed_fields(model, system, ctrl, X, Rf, Z, P):
 def count(system_name: str, controller: str, variant: str, scenario: str | None = None,
           samples: int = 400, out: Path | str | None = None, root: Path | str | None = None,
           options: dict[str, str] | None = None, profile: bool = False) -> Counts:  # fmt: skip
+    """The exact counts of ``controller``'s step on ``scenario``'s first ``samples`` inputs.
+    The firmware is built in ``out``; without it, in a directory of this run's own under
+    build/count (``private_build``), removed afterwards."""
+    if out is not None:
+        return _count(system_name, controller, variant, scenario, samples, Path(out), root,
+                      options, profile)  # fmt: skip
+    with private_build("count", f"{system_name}-{controller}-{variant}") as work:
+        return _count(system_name, controller, variant, scenario, samples, Path(work), root,
+                      options, profile)  # fmt: skip
+
+
+def _count(system_name: str, controller: str, variant: str, scenario: str | None,
+           samples: int, out: Path, root: Path | str | None, options: dict[str, str] | None,
+           profile: bool) -> Counts:  # fmt: skip
     system = systems.get(system_name)
     run = prepare(system, controller, scenario, options)
     gen = default_out(system_name, controller, variant, root)
     check_current(gen, run.controller, variant, root)
     model = describe(system, controller, variant, run.options,
                      built_ranges(gen, prefix_of(system, controller, variant)))  # fmt: skip
-    own_directory = out is None
-    out = Path(out or Path("build") / "count" / system_name / controller / variant)
     out.mkdir(parents=True, exist_ok=True)
     X, Rf, Z = record_inputs(run, samples, variant)
     n = X.shape[0]
@@ -123,8 +135,6 @@ def count(system_name: str, controller: str, variant: str, scenario: str | None 
     built = subprocess.run(command, capture_output=True, text=True,
                            env={**os.environ, "LC_ALL": "C"})  # ld's messages untranslated
     if built.returncode != 0:
-        if own_directory:  # nothing half-built is left behind to count from
-            shutil.rmtree(out, ignore_errors=True)
         over = FLASH_OVERFLOW.search(built.stderr)
         if over:  # the recorded inputs are the firmware's bulk: say how many fit
             width = 8 if model.ctype == "double" else 4

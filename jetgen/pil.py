@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, systems
+from .buildcache import private_build
 from .codegen import _environment, check_current, default_out, prefix_of
 from .controller import identifier
 from .count import ARM_FLAGS, FIRMWARE, QEMU
@@ -68,14 +69,15 @@ def build_firmware(scenario: str = "table4.9", out: Path | str | None = None) ->
                         "robot", prefix)  # fmt: skip
 
 
-def build_program(run, root: Path | str | None = None, out: Path | str | None = None) -> Firmware:
-    """The PIL program of ``run``'s fixed controller (any system), for QEMU's microbit."""
+def build_program(run, root: Path | str | None, out: Path | str) -> Firmware:
+    """The PIL program of ``run``'s fixed controller (any system), for QEMU's microbit,
+    built in ``out``."""
     system, ctrl = run.system, run.controller
     prefix = prefix_of(system, ctrl.name, VARIANT)
     gen = default_out(system.name, ctrl.name, VARIANT, root)
     check_current(gen, ctrl, VARIANT, root)
     ffi = load(gen, prefix).ffi
-    out = Path(out or Path("build") / "pil" / system.name / ctrl.name)
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     context = {
         "prefix": prefix, "system": system.name, "controller": ctrl.name,
@@ -288,9 +290,10 @@ class PILStep:
 def run_pil(scenario: str | None = "table4.9", duration: float | None = None,
             system: str | None = None, controller: str | None = None,
             overrides: dict | None = None, root: Path | str | None = None):  # fmt: skip
-    """Lockstep PIL; returns (trajectory, PILStep, firmware).  Without ``system``: the robot
-    firmware on one of its scenarios (its parameters compiled in); with one: the PIL program
-    of that system's fixed ``controller``, with the scenario's parameters and ``overrides``."""
+    """Lockstep PIL; returns (trajectory, PILStep, firmware: its sizes; its build is removed
+    after the run).  Without ``system``: the robot firmware on one of its scenarios (its
+    parameters compiled in); with one: the PIL program of that system's fixed
+    ``controller``, with the scenario's parameters and ``overrides``."""
     from .sim import prepare
 
     if system is None:
@@ -299,21 +302,24 @@ def run_pil(scenario: str | None = "table4.9", duration: float | None = None,
                               "parameters compiled in; name a SYSTEM for another controller "
                               "or --set")  # fmt: skip
         scenario = scenario or "table4.9"
-        firmware = build_firmware(scenario)
         run = prepare(systems.get(SYSTEM), CONTROLLER, scenario)
     else:
         run = prepare(systems.load(system), controller, scenario, overrides)
-        firmware = build_program(run, root)
-    steps: list[PILStep] = []
+    # built in a directory of this run's own, removed after it: two runs at once, or two
+    # systems of one name, never build in one another's files
+    with private_build("pil", f"{run.system.name}-{run.controller.name}") as work:
+        firmware = build_firmware(scenario, work) if system is None \
+            else build_program(run, root, work)  # fmt: skip
+        steps: list[PILStep] = []
 
-    def factory(controller, h, method, values):
-        steps.append(PILStep(controller, h, method, values, firmware.elf,
-                             program=system is not None, root=root))  # fmt: skip
-        return steps[-1]
+        def factory(controller, h, method, values):
+            steps.append(PILStep(controller, h, method, values, firmware.elf,
+                                 program=system is not None, root=root))  # fmt: skip
+            return steps[-1]
 
-    try:
-        traj = run.simulate(duration, period=run.system.period, implementation=factory)
-    finally:
-        for s in steps:
-            s.close()
+        try:
+            traj = run.simulate(duration, period=run.system.period, implementation=factory)
+        finally:
+            for s in steps:
+                s.close()
     return traj, steps[0], firmware

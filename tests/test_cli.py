@@ -711,7 +711,7 @@ def test_c_that_does_not_compile_is_one_line_and_leaves_no_build_behind(tmp_path
         assert code == 2 and err.count("\n") == 1 and said in err, err
         assert "error: expected expression before" in err
     assert not (tmp_path / "sil").exists()
-    assert not (tmp_path / "build" / "count" / "linear2" / "jsc" / "double").exists()
+    assert not any((tmp_path / "build" / "count").iterdir())
     assert not list((tmp_path / "build" / "cffi").glob(".*")), "a module's staging is left"
 
 

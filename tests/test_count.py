@@ -44,6 +44,32 @@ def test_fixed_point_counts_repeat_exactly():
     assert first.worst > 0 and first.casadi_worst == 0  # no CasADi fixed point to set beside
 
 
+def test_two_counts_at_once_each_count_their_own_firmware(tmp_path, monkeypatch):
+    """A count started while another one builds (a second test worker, a user's second shell)
+    counts its own scenario: each builds in a directory of its own, and none is left.  (With
+    one build directory per controller, the inner count's firmware replaced the outer one's
+    before QEMU ran it, and the outer count reported the inner scenario's figures.)"""
+    import subprocess
+
+    import jetgen.count as counting
+
+    monkeypatch.setenv("JETGEN_BUILD", str(tmp_path / "build"))
+    alone = count("unicycle", "dfl", "fixed", "table4.1", samples=5)
+    real, inner = subprocess.run, []
+
+    def meanwhile(command, *args, **kwargs):
+        if command[0] == counting.QEMU[0] and not inner:  # the outer firmware is built
+            inner.append(None)
+            inner[0] = count("unicycle", "dfl", "fixed", "table4.6", samples=5)
+        return real(command, *args, **kwargs)
+
+    monkeypatch.setattr(counting.subprocess, "run", meanwhile)
+    outer = count("unicycle", "dfl", "fixed", "table4.1", samples=5)
+    assert inner and inner[0] != alone  # the two scenarios count differently
+    assert outer == alone
+    assert not any((tmp_path / "build" / "count").iterdir())
+
+
 def test_a_profile_accounts_for_the_step_and_changes_no_count(tmp_path):
     """Every instruction from the call of the step to its return is attributed to a function
     (inlined helpers by name), and only the harness's call and SysTick reads are left out."""

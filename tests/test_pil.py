@@ -94,6 +94,36 @@ def test_pil_finds_a_firmware_that_computes_otherwise_than_the_host(car_root, mo
     assert pil.mismatches > 50
 
 
+def test_two_systems_of_one_name_run_at_once_each_on_its_own_program(car_root, tmp_path,
+                                                                     monkeypatch):  # fmt: skip
+    """Another user's car (the same name, x1 held in another format) runs while this one's
+    program is built: each run builds in a directory of its own, and each firmware is bit for
+    bit its own host C.  (With one build directory per system name, the second car's program
+    replaced the first's before QEMU started it: every command differed.)"""
+    other = tmp_path / "other"
+    other.mkdir()
+    source = (car_root / "car.py").read_text()
+    wider = source.replace('"x1": (-100.0, 100.0)', '"x1": (-1000.0, 1000.0)')
+    assert wider != source
+    (other / "car.py").write_text(wider)
+    assert main(["generate", str(other / "car.py"), "--variant", "fixed", "--root",
+                 str(other)]) == 0  # fmt: skip
+    monkeypatch.setenv("JETGEN_BUILD", str(tmp_path / "build"))
+    real, inner = PILStep.__post_init__, []
+
+    def meanwhile(self):
+        if not inner:  # the first program is built, its QEMU not yet started
+            inner.append(None)
+            inner[0] = run_pil("parking", 0.5, str(other / "car.py"), None, None, other)[1]
+        real(self)
+
+    monkeypatch.setattr(PILStep, "__post_init__", meanwhile)
+    _, outer, _ = run_pil("parking", 0.5, str(car_root / "car.py"), None, None, car_root)
+    assert inner[0].mismatches == 0 and outer.mismatches == 0
+    assert len(outer.instructions) == 51
+    assert not any((tmp_path / "build" / "pil").iterdir())
+
+
 def test_a_struct_laid_out_otherwise_on_the_m0_is_refused(car_root, monkeypatch):
     real = PILStep._line
     calls = []
