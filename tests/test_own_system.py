@@ -346,6 +346,25 @@ def test_c_generated_before_the_law_changed_is_refused_with_the_command_that_ref
         assert code == 2 and "stale" in err, command
 
 
+@pytest.mark.parametrize("variant, edit", [
+    ("fixed", ('"x1": (-100.0, 100.0)', '"x1": (-1000.0, 1000.0)')),  # x1's format
+    ("double", ('Param("k1", -1.0,', 'Param("k1", -1.5,')),  # a default the C holds
+])  # fmt: skip
+def test_c_generated_before_a_declaration_changed_is_refused_too(capsys, tmp_path, monkeypatch,
+                                                                  variant, edit):  # fmt: skip
+    """An edited range or default changes the C that generate writes, though not the law:
+    the old C is stale as well (it was taken as current: the fingerprint held the law)."""
+    monkeypatch.chdir(tmp_path)
+    path = car_file(tmp_path)
+    assert run_cli(capsys, "generate", path, "--variant", variant)[0] == 0
+    source = path.read_text()
+    assert edit[0] in source
+    path.write_text(source.replace(*edit))
+    code, _, err = run_cli(capsys, "count", path, "--variant", variant, "--samples", "5")
+    assert code == 2 and err.count("\n") == 1 and "stale" in err, err
+    assert f"jetgen generate car.py --controller jsc --variant {variant}" in err
+
+
 def test_compare_with_a_build_time_option_the_c_was_not_built_with_is_refused(capsys, tmp_path):
     root = tmp_path / "root"
     (root / "generated" / "overhead-crane").mkdir(parents=True)

@@ -171,17 +171,32 @@ def options_text(options: dict[str, str]) -> str:
 
 def fingerprint(ctrl: Controller, variant: str, ranges: dict | None = None,
                 function: ca.Function | None = None) -> str:
-    """What the generated C was built from: the step Function, the options, jetgen's version.
+    """What the generated C was built from: the step Function, the options, the system's
+    declarations (``declarations``), the --range overrides, jetgen's version.
 
     The same controller built the same way gives the same fingerprint in every process, so
     a consumer of generated C can tell whether it is current without generating it again.
+    (The fixed formats sized from the scenarios' closed loops are not in it: telling those
+    would mean running the loops.)
     """
     function = function or ctrl.step(ctrl.system.period, "euler",
                                       integer=variant == "fixed").function
     text = "\0".join([function.serialize(), json.dumps(ctrl.options, sort_keys=True),
-                      json.dumps(sorted((ranges or {}).items())), variant,
-                      __version__])  # fmt: skip
+                      declarations(ctrl.system), json.dumps(sorted((ranges or {}).items())),
+                      variant, __version__])  # fmt: skip
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def declarations(system: FlatSystem) -> str:
+    """What a system declares beside its maps that the generated C is written from: its
+    parameters (defaults, ranges, valid values), the ranges, angles and limits of its fields,
+    its status bits, its period and its scenarios' values.  An edited range or default makes
+    the C stale, as an edited map does."""
+    scenarios = [(sc.name, sc.description, sorted((k, repr(v)) for k, v in sc.values.items()),
+                  repr(sc.duration), repr(sc.period)) for sc in system.scenarios]  # fmt: skip
+    return repr((system.param_table, sorted(system.ranges.items()), tuple(system.angles),
+                 sorted((k, repr(v)) for k, v in system.limits.items()),
+                 tuple(system.status_bits), repr(system.period), scenarios))  # fmt: skip
 
 
 def ranges_text(ranges: dict) -> str:
@@ -255,7 +270,8 @@ def check_current(directory: Path | str, ctrl: Controller, variant: str, root=No
         reason = (f"it was built with options '{built_with.group(1) or 'the defaults'}', "
                   f"this run asks for '{wanted or 'the defaults'}'")  # fmt: skip
     else:
-        reason = "the controller changed since it was generated"
+        reason = ("the controller changed since it was generated (its maps, or what the "
+                  "system declares: parameters, ranges, scenarios)")  # fmt: skip
     raise JetgenError(f"the C in {directory} is stale: {reason}; refresh it: {refresh}")
 
 

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_P1_DOUBLE_FINGERPRINT "3abed60f523a9fe3"
+#define CHAIN3_JSC_P1_DOUBLE_FINGERPRINT "4e57ce6e9353644b"
 #define CHAIN3_JSC_P1_DOUBLE_OPTIONS ""
 
 #define CHAIN3_JSC_P1_DOUBLE_OK 0

@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_P1_FIXED_FINGERPRINT "201d0761253e217e"
+#define CHAIN3_JSC_P1_FIXED_FINGERPRINT "caf2dc0053324bc5"
 #define CHAIN3_JSC_P1_FIXED_OPTIONS ""
 
 #define CHAIN3_JSC_P1_FIXED_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_P1_FLOAT_FINGERPRINT "8eab8216c00ab001"
+#define CHAIN3_JSC_P1_FLOAT_FINGERPRINT "93923636233adee0"
 #define CHAIN3_JSC_P1_FLOAT_OPTIONS ""
 
 #define CHAIN3_JSC_P1_FLOAT_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_DOUBLE_FINGERPRINT "9b41d5e964c306e6"
+#define CHAIN3_JSC_DOUBLE_FINGERPRINT "30c2e22901246f9a"
 #define CHAIN3_JSC_DOUBLE_OPTIONS ""
 
 #define CHAIN3_JSC_DOUBLE_OK 0

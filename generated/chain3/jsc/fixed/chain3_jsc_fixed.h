@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_FIXED_FINGERPRINT "ce755ad68afad304"
+#define CHAIN3_JSC_FIXED_FINGERPRINT "b1928092d268a9e0"
 #define CHAIN3_JSC_FIXED_OPTIONS ""
 
 #define CHAIN3_JSC_FIXED_OK 0

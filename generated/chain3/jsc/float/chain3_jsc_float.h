@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_FLOAT_FINGERPRINT "0c262fd256c3932c"
+#define CHAIN3_JSC_FLOAT_FINGERPRINT "f8946ed13081776c"
 #define CHAIN3_JSC_FLOAT_OPTIONS ""
 
 #define CHAIN3_JSC_FLOAT_OK 0

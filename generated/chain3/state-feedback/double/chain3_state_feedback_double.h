@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_STATE_FEEDBACK_DOUBLE_FINGERPRINT "dc523f17e4a2c78e"
+#define CHAIN3_STATE_FEEDBACK_DOUBLE_FINGERPRINT "ba47d933940d4d8f"
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_OPTIONS ""
 
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_OK 0

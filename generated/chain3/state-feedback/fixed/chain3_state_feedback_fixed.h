@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_STATE_FEEDBACK_FIXED_FINGERPRINT "e8e4d0452328e546"
+#define CHAIN3_STATE_FEEDBACK_FIXED_FINGERPRINT "340f46f004cc10d1"
 #define CHAIN3_STATE_FEEDBACK_FIXED_OPTIONS ""
 
 #define CHAIN3_STATE_FEEDBACK_FIXED_OK 0

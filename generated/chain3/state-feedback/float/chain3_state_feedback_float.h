@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_STATE_FEEDBACK_FLOAT_FINGERPRINT "e30da45e617c2e53"
+#define CHAIN3_STATE_FEEDBACK_FLOAT_FINGERPRINT "2d9490cedce9bf5e"
 #define CHAIN3_STATE_FEEDBACK_FLOAT_OPTIONS ""
 
 #define CHAIN3_STATE_FEEDBACK_FLOAT_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_JSC_DOUBLE_FINGERPRINT "118f67c75b55cc14"
+#define LINEAR2_JSC_DOUBLE_FINGERPRINT "1664cf9dc6f53bb3"
 #define LINEAR2_JSC_DOUBLE_OPTIONS ""
 
 #define LINEAR2_JSC_DOUBLE_OK 0

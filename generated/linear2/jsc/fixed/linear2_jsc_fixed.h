@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_JSC_FIXED_FINGERPRINT "33c4850c7b05d27f"
+#define LINEAR2_JSC_FIXED_FINGERPRINT "59e573a445e0aa6f"
 #define LINEAR2_JSC_FIXED_OPTIONS ""
 
 #define LINEAR2_JSC_FIXED_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_JSC_FLOAT_FINGERPRINT "0212569c61e5e0f2"
+#define LINEAR2_JSC_FLOAT_FINGERPRINT "6e90d6fac87c945c"
 #define LINEAR2_JSC_FLOAT_OPTIONS ""
 
 #define LINEAR2_JSC_FLOAT_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_STATE_FEEDBACK_DOUBLE_FINGERPRINT "0fbf5f3268ea1bd7"
+#define LINEAR2_STATE_FEEDBACK_DOUBLE_FINGERPRINT "dc40651240b48c57"
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_OPTIONS ""
 
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_OK 0

@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_STATE_FEEDBACK_FIXED_FINGERPRINT "9ceaa2c88f96ebe3"
+#define LINEAR2_STATE_FEEDBACK_FIXED_FINGERPRINT "d49fee9bc6ab75a9"
 #define LINEAR2_STATE_FEEDBACK_FIXED_OPTIONS ""
 
 #define LINEAR2_STATE_FEEDBACK_FIXED_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_STATE_FEEDBACK_FLOAT_FINGERPRINT "b8bcf7cff23b7f3f"
+#define LINEAR2_STATE_FEEDBACK_FLOAT_FINGERPRINT "a60ac0a987e33804"
 #define LINEAR2_STATE_FEEDBACK_FLOAT_OPTIONS ""
 
 #define LINEAR2_STATE_FEEDBACK_FLOAT_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_DFL_DOUBLE_FINGERPRINT "3cdb9974e39e3c01"
+#define OVERHEAD_CRANE_BUILT_DFL_DOUBLE_FINGERPRINT "21352e6de52480a3"
 #define OVERHEAD_CRANE_BUILT_DFL_DOUBLE_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_DFL_DOUBLE_OK 0

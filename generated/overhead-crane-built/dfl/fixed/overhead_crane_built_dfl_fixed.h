@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_DFL_FIXED_FINGERPRINT "3099cad730a4530a"
+#define OVERHEAD_CRANE_BUILT_DFL_FIXED_FINGERPRINT "c40a1767b2fcb01a"
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_DFL_FLOAT_FINGERPRINT "cb65a8c3fa4761c6"
+#define OVERHEAD_CRANE_BUILT_DFL_FLOAT_FINGERPRINT "f9ea0e3c8544a72c"
 #define OVERHEAD_CRANE_BUILT_DFL_FLOAT_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_DFL_FLOAT_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_FINGERPRINT "30da866925ee874a"
+#define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_FINGERPRINT "40eb91641bf6479c"
 #define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_OK 0

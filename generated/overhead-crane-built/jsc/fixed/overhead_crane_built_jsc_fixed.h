@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_FINGERPRINT "5557dc8655056882"
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_FINGERPRINT "8087a53d9b0f093b"
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_JSC_FLOAT_FINGERPRINT "08d1a130fac6e526"
+#define OVERHEAD_CRANE_BUILT_JSC_FLOAT_FINGERPRINT "fc5a8e0fb68ece2e"
 #define OVERHEAD_CRANE_BUILT_JSC_FLOAT_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_JSC_FLOAT_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_DFL_DOUBLE_FINGERPRINT "0e154100ccf185b1"
+#define OVERHEAD_CRANE_DFL_DOUBLE_FINGERPRINT "6a5458ff2d03e8a0"
 #define OVERHEAD_CRANE_DFL_DOUBLE_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_DFL_DOUBLE_OK 0

@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_DFL_FIXED_FINGERPRINT "22c6adbb8c96cc39"
+#define OVERHEAD_CRANE_DFL_FIXED_FINGERPRINT "74420ef83db8b770"
 #define OVERHEAD_CRANE_DFL_FIXED_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_DFL_FIXED_OK 0

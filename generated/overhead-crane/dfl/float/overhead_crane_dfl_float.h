@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_DFL_FLOAT_FINGERPRINT "30ad0bb9bd663370"
+#define OVERHEAD_CRANE_DFL_FLOAT_FINGERPRINT "6a8f00e7f3dc9938"
 #define OVERHEAD_CRANE_DFL_FLOAT_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_DFL_FLOAT_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_JSC_DOUBLE_FINGERPRINT "5025f2ea884bea6f"
+#define OVERHEAD_CRANE_JSC_DOUBLE_FINGERPRINT "30f076ebc0edd9c2"
 #define OVERHEAD_CRANE_JSC_DOUBLE_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_JSC_DOUBLE_OK 0

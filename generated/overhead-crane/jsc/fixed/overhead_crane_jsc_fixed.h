@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_JSC_FIXED_FINGERPRINT "4d1cb65bf6f46d61"
+#define OVERHEAD_CRANE_JSC_FIXED_FINGERPRINT "cd269b4fde959b3c"
 #define OVERHEAD_CRANE_JSC_FIXED_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_JSC_FIXED_OK 0

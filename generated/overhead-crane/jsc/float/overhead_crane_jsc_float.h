@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_JSC_FLOAT_FINGERPRINT "f2439f592d42a0fb"
+#define OVERHEAD_CRANE_JSC_FLOAT_FINGERPRINT "761377843aacd72d"
 #define OVERHEAD_CRANE_JSC_FLOAT_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_JSC_FLOAT_OK 0

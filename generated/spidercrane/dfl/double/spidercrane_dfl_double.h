@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_DFL_DOUBLE_FINGERPRINT "8e94981044caa708"
+#define SPIDERCRANE_DFL_DOUBLE_FINGERPRINT "a75dae1220d39b5a"
 #define SPIDERCRANE_DFL_DOUBLE_OPTIONS ""
 
 #define SPIDERCRANE_DFL_DOUBLE_OK 0

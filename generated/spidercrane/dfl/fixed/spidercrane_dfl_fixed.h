@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_DFL_FIXED_FINGERPRINT "628a4839a49b8b96"
+#define SPIDERCRANE_DFL_FIXED_FINGERPRINT "92ff603cc978ac4d"
 #define SPIDERCRANE_DFL_FIXED_OPTIONS ""
 
 #define SPIDERCRANE_DFL_FIXED_OK 0

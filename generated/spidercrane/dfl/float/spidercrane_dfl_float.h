@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_DFL_FLOAT_FINGERPRINT "3309fc676facb8fc"
+#define SPIDERCRANE_DFL_FLOAT_FINGERPRINT "4c4e31995dc83978"
 #define SPIDERCRANE_DFL_FLOAT_OPTIONS ""
 
 #define SPIDERCRANE_DFL_FLOAT_OK 0

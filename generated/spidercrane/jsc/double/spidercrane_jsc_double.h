@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_JSC_DOUBLE_FINGERPRINT "fc3ecd04ec2d7ccc"
+#define SPIDERCRANE_JSC_DOUBLE_FINGERPRINT "dec481bec6b96e17"
 #define SPIDERCRANE_JSC_DOUBLE_OPTIONS ""
 
 #define SPIDERCRANE_JSC_DOUBLE_OK 0

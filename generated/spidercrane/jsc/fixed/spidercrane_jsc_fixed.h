@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_JSC_FIXED_FINGERPRINT "b1346e7e721250c3"
+#define SPIDERCRANE_JSC_FIXED_FINGERPRINT "496db763dd24a6b2"
 #define SPIDERCRANE_JSC_FIXED_OPTIONS ""
 
 #define SPIDERCRANE_JSC_FIXED_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_JSC_FLOAT_FINGERPRINT "68f66daf0fe9de73"
+#define SPIDERCRANE_JSC_FLOAT_FINGERPRINT "aad8798f0287a08f"
 #define SPIDERCRANE_JSC_FLOAT_OPTIONS ""
 
 #define SPIDERCRANE_JSC_FLOAT_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_DFL_DOUBLE_FINGERPRINT "61982d5fab69b85e"
+#define SPIDERCRANE4_DFL_DOUBLE_FINGERPRINT "7096a5f66a22604a"
 #define SPIDERCRANE4_DFL_DOUBLE_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_DFL_DOUBLE_OK 0

@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_DFL_FIXED_FINGERPRINT "60764ec2b1b64702"
+#define SPIDERCRANE4_DFL_FIXED_FINGERPRINT "fcf2d0a9e3041612"
 #define SPIDERCRANE4_DFL_FIXED_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_DFL_FIXED_OK 0

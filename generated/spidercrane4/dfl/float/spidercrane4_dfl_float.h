@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_DFL_FLOAT_FINGERPRINT "225a4438826a4606"
+#define SPIDERCRANE4_DFL_FLOAT_FINGERPRINT "1dd63c29e08fa115"
 #define SPIDERCRANE4_DFL_FLOAT_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_DFL_FLOAT_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_JSC_DOUBLE_FINGERPRINT "75e8d3a1b3b3bece"
+#define SPIDERCRANE4_JSC_DOUBLE_FINGERPRINT "190b0f56141f18f6"
 #define SPIDERCRANE4_JSC_DOUBLE_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_JSC_DOUBLE_OK 0

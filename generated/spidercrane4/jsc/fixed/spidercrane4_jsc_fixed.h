@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_JSC_FIXED_FINGERPRINT "252c8e4ad4b72622"
+#define SPIDERCRANE4_JSC_FIXED_FINGERPRINT "37433aa14842b859"
 #define SPIDERCRANE4_JSC_FIXED_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_JSC_FIXED_OK 0

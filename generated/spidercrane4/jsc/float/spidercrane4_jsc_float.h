@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_JSC_FLOAT_FINGERPRINT "866eb57a5330eb1d"
+#define SPIDERCRANE4_JSC_FLOAT_FINGERPRINT "001764833194bf01"
 #define SPIDERCRANE4_JSC_FLOAT_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_JSC_FLOAT_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_DFL_DOUBLE_FINGERPRINT "7c37024f1b78402a"
+#define UNICYCLE_DFL_DOUBLE_FINGERPRINT "098f397642c836d0"
 #define UNICYCLE_DFL_DOUBLE_OPTIONS ""
 
 #define UNICYCLE_DFL_DOUBLE_OK 0

@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_DFL_FIXED_FINGERPRINT "b2bde3a5b2b5a4cc"
+#define UNICYCLE_DFL_FIXED_FINGERPRINT "29bf04bf655155d2"
 #define UNICYCLE_DFL_FIXED_OPTIONS ""
 
 #define UNICYCLE_DFL_FIXED_OK 0

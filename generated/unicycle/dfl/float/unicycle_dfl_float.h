@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_DFL_FLOAT_FINGERPRINT "0a2c7a57fa70295f"
+#define UNICYCLE_DFL_FLOAT_FINGERPRINT "877c46f916e55e45"
 #define UNICYCLE_DFL_FLOAT_OPTIONS ""
 
 #define UNICYCLE_DFL_FLOAT_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DIRECT_DOUBLE_FINGERPRINT "98c246865bba0852"
+#define UNICYCLE_JSC_DIRECT_DOUBLE_FINGERPRINT "836549245fed60ca"
 #define UNICYCLE_JSC_DIRECT_DOUBLE_OPTIONS ""
 
 #define UNICYCLE_JSC_DIRECT_DOUBLE_OK 0

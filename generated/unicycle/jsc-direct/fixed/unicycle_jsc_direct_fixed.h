@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DIRECT_FIXED_FINGERPRINT "0312a2fd00a4eb96"
+#define UNICYCLE_JSC_DIRECT_FIXED_FINGERPRINT "cef91396d54b9c40"
 #define UNICYCLE_JSC_DIRECT_FIXED_OPTIONS ""
 
 #define UNICYCLE_JSC_DIRECT_FIXED_OK 0

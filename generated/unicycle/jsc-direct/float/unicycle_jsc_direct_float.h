@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DIRECT_FLOAT_FINGERPRINT "421ce27b861f4b67"
+#define UNICYCLE_JSC_DIRECT_FLOAT_FINGERPRINT "4ade8cd9e396b78a"
 #define UNICYCLE_JSC_DIRECT_FLOAT_OPTIONS ""
 
 #define UNICYCLE_JSC_DIRECT_FLOAT_OK 0

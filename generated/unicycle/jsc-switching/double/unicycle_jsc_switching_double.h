@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_SWITCHING_DOUBLE_FINGERPRINT "5dd448ed30a52b76"
+#define UNICYCLE_JSC_SWITCHING_DOUBLE_FINGERPRINT "30120d733501b72b"
 #define UNICYCLE_JSC_SWITCHING_DOUBLE_OPTIONS ""
 
 #define UNICYCLE_JSC_SWITCHING_DOUBLE_OK 0

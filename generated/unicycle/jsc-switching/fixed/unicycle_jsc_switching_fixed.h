@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_SWITCHING_FIXED_FINGERPRINT "130574b72a7ef8e7"
+#define UNICYCLE_JSC_SWITCHING_FIXED_FINGERPRINT "4bb708b32edbdf97"
 #define UNICYCLE_JSC_SWITCHING_FIXED_OPTIONS ""
 
 #define UNICYCLE_JSC_SWITCHING_FIXED_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_SWITCHING_FLOAT_FINGERPRINT "51c8d39dde6f3911"
+#define UNICYCLE_JSC_SWITCHING_FLOAT_FINGERPRINT "fa29337e1f62afab"
 #define UNICYCLE_JSC_SWITCHING_FLOAT_OPTIONS ""
 
 #define UNICYCLE_JSC_SWITCHING_FLOAT_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DOUBLE_FINGERPRINT "2f3d0c5e04c69cfa"
+#define UNICYCLE_JSC_DOUBLE_FINGERPRINT "c22044c238faca26"
 #define UNICYCLE_JSC_DOUBLE_OPTIONS ""
 
 #define UNICYCLE_JSC_DOUBLE_OK 0

@@ -32,7 +32,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_FIXED_FINGERPRINT "4da097c2904bf47a"
+#define UNICYCLE_JSC_FIXED_FINGERPRINT "dd055e89d372c78e"
 #define UNICYCLE_JSC_FIXED_OPTIONS ""
 
 #define UNICYCLE_JSC_FIXED_OK 0

@@ -29,7 +29,7 @@ extern "C" {
 
 /* What this C was built from (the step Function, the options, jetgen's version): jetgen's
  * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_FLOAT_FINGERPRINT "021bb9c9f19f418f"
+#define UNICYCLE_JSC_FLOAT_FINGERPRINT "3611418ee1b75d64"
 #define UNICYCLE_JSC_FLOAT_OPTIONS ""
 
 #define UNICYCLE_JSC_FLOAT_OK 0
