@@ -26,11 +26,11 @@ import numpy as np
 
 from .buildcache import build_once, content_digest
 from .codegen import check_current, default_out, prefix_of
-from .codegen.fixemit import from_field, parameter_field, to_field
+from .codegen.fixemit import TURNS, from_field, parameter_field, to_field
 from .controller import Controller, identifier
 from .errors import JetgenError, compiler_message
 from .sim import principal_angle, principal_fields
-from .status import C_BITS, names_raised
+from .status import C_BITS, FIXED_BITS, names_raised
 
 BUILD_ROOT = Path(os.environ.get("JETGEN_BUILD", "build")) / "cffi"
 _STDERR_SWAP = threading.Lock()
@@ -165,6 +165,11 @@ def _init_refusal(status: int) -> str:
     return text
 
 
+# What the fixed C reads as a measurement at the edge of its format (INPUT_RANGE): the values
+# a saturating conversion gives for one beyond it.
+EDGES = (-(2**31), -(2**31 - 1), 2**31 - 1)
+
+
 class CStep:
     """A generated C controller as the controller step of the sampled loop.
 
@@ -218,6 +223,11 @@ class CStep:
         self.measured_names = list(system.states) + list(controller.reference_names)
         self._principal = principal_fields(self.measured_names, controller, variant)
         self.last_status = 0
+        self.h = h
+        self._steps = 0
+        # fixed point: the measured fields that reached the edge of their format (INPUT_RANGE),
+        # each with the time and the value it first did at
+        self.edges: dict[str, tuple[float, float]] = {}
         # In double and float the measurement and the output are structs of one real type in
         # the order of their names (checked): numpy arrays over their memory write and read
         # them whole.
@@ -300,11 +310,38 @@ class CStep:
                 setattr(self.meas, name, self._to_c(name, value))
         status = self._step(self.state_c, self.params, self.meas, self.out)
         self.last_status = status
+        if self.fixed and status & FIXED_BITS["INPUT_RANGE"]:
+            self._note_edges(values)
+        self._steps += 1
         if self._out_view is not None:
             return self._out_view.astype(float), float(status)
         u = np.array([self._from_c(n, getattr(self.out, n))
                       for n in self.controller.system.inputs], dtype=float)  # fmt: skip
         return u, float(status)
+
+    def _note_edges(self, values: np.ndarray) -> None:
+        """The fields the C checks (``ControllerC.edge_fields``: not the binary angles, whose
+        every value is an angle) that are at an edge of their format now."""
+        for name, value in zip(self.measured_names, values, strict=True):
+            if name not in self.edges and self._frac(name) != TURNS \
+                    and getattr(self.meas, name) in EDGES:  # fmt: skip
+                self.edges[name] = (self._steps * self.h, float(value))
+
+    def notes(self) -> list[str]:
+        """What the run's status bits do not say: which measured fields reached the edge of
+        their format (INPUT_RANGE names none), with the --range that widens each."""
+        lines = []
+        for name, (t, value) in sorted(self.edges.items(), key=lambda item: item[1][0]):
+            bound = 2.0 ** (31 - self._frac(name))
+            lines.append(f"INPUT_RANGE: {name} = {value:.6g} at t = {t:.2f} s is beyond its "
+                         f"format's +-{bound:g}; generate --range {name}=LO:HI sizes it "
+                         "(or the system's ranges)")  # fmt: skip
+        if self.saturations:
+            lines.append(f"SATURATED: {self.saturations} results beyond their formats, which "
+                         "the declared ranges and the scenarios' runs size (generate --report "
+                         "gives each field's): a scenario that runs these values sizes "
+                         "them")  # fmt: skip
+        return lines
 
     def state(self) -> np.ndarray:
         return np.array([self._from_c(n, getattr(self.state_c, n))

@@ -80,6 +80,9 @@ class Trajectory:
     derived: list[str] = field(default_factory=list)
     # A controller stepped in lockstep with this run's (simulate's ``shadow``), if any.
     shadow: Trajectory | None = None
+    # What the controller's implementation says of the run beyond its status bits (a fixed
+    # C's measured fields beyond their formats: ``CStep.notes``).
+    notes: list[str] = field(default_factory=list)
 
     @property
     def names(self) -> list[str]:
@@ -98,8 +101,8 @@ class Trajectory:
         from .status import raised
 
         if "status" not in self.columns:
-            return []
-        return raised(self.t, self.columns["status"], system.status_bits)
+            return list(self.notes)
+        return raised(self.t, self.columns["status"], system.status_bits) + self.notes
 
     def to_csv(self, path: str | Path) -> None:
         data = np.column_stack([self.t, *self.columns.values()])
@@ -608,6 +611,8 @@ def _closed_loop(system, controller, values, duration, scenario, period, discret
         scenario=scenario.name if scenario else None, mode=mode, values=values, groups=groups,
     )  # fmt: skip
     traj = add_derived_columns(system, plant, scenario, traj, values, pp)
+    if period is not None and hasattr(impl, "notes"):
+        traj.notes = impl.notes()
     if shadow is not None:
         data = np.column_stack([X[:, :nw], M, Z_sh, U_sh, *([S_sh] if status else [])])
         names = written_columns(system, plant, controller)

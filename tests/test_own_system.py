@@ -6,6 +6,7 @@ build-time options, is refused with the command that refreshes it; and a fixed-p
 too small for the run is reported by name with the time it first saturated.
 """
 
+import math
 import re
 import shutil
 from pathlib import Path
@@ -410,6 +411,31 @@ def test_a_field_too_small_for_the_run_is_reported_by_name_with_its_first_time(
     code, out, _ = run_cli(capsys, "simulate", path, "--scenario", "circle",
                            "--backend", "c-fixed", "--duration", "20")  # fmt: skip
     assert code == 0 and "SATURATED" not in out
+
+
+def test_a_measurement_beyond_its_format_is_named_with_the_range_that_sizes_it(
+        capsys, tmp_path, monkeypatch):  # fmt: skip
+    """INPUT_RANGE says that some measurement was at the edge of its format, not which: the
+    run names each field that was, with the value and time it first was, and the --range."""
+    monkeypatch.chdir(tmp_path)
+    path = car_file(tmp_path)
+    code, out, _ = run_cli(capsys, "generate", path, "--variant", "fixed", "--report")
+    held = re.search(r"\n  x1_ref +int32_t +Q(\d+)\.\d+ ", out)
+    assert code == 0 and held, out
+    edge = 2.0 ** int(held.group(1))  # Q7.24: +-128, for the declared +-100
+    # a circle of 150 m about the origin: x1_ref reaches 150 at t = 0; the car starts
+    # heading at -pi, its binary angle's INT32_MIN (an angle, not an edge)
+    code, out, _ = run_cli(capsys, "simulate", path, "--scenario", "circle", "--backend",
+                           "c-fixed", "--duration", "1", "--set", "r_ref=150", "--set",
+                           f"x3_0={-math.pi!r}")  # fmt: skip
+    assert code == 0 and "INPUT_RANGE at 101 of 101 samples from t = 0.00 s" in out, out
+    assert (f"INPUT_RANGE: x1_ref = 150 at t = 0.00 s is beyond its format's +-{edge:g}; "
+            "generate --range x1_ref=LO:HI sizes it") in out, out
+    assert "INPUT_RANGE: x2_ref" not in out  # x2_ref = 150 sin(0.1 t) stays within
+    assert "INPUT_RANGE: x3" not in out
+    code, out, _ = run_cli(capsys, "simulate", path, "--scenario", "circle", "--backend",
+                           "c-fixed", "--duration", "1")  # fmt: skip
+    assert code == 0 and "INPUT_RANGE" not in out
 
 
 def test_a_misspelt_range_is_refused_by_name_before_anything_is_written(capsys, tmp_path,
