@@ -264,13 +264,15 @@ class Result:
     def failures(self) -> int:
         return sum(1 for r in self.rows if r.get("error"))
 
-    def summary(self) -> list[str]:
+    def summary(self, what: str | None = None) -> list[str]:
+        """The campaign in a few lines; ``what``: the SYSTEM/CONTROLLER/SCENARIO it ran
+        (default: as the campaign names them, which may leave the last two to the system)."""
         c = self.campaign
         n = len(self.rows)
         good = sum(int(r.get("converged", 0)) for r in self.rows)
         system = Path(c.system.split(".py:")[0]).name if ".py" in c.system else c.system
-        what = "/".join([system, c.controller or "(its controller)",
-                         c.scenario or "(its first scenario)"])  # fmt: skip
+        what = what or "/".join([system, c.controller or "(its controller)",
+                                 c.scenario or "(its first scenario)"])  # fmt: skip
         lines = [f"{what} on {c.backend}: {n} runs, {good} converged, {self.failures()} "
                  f"failed, {self.wall_s:.1f} s"]
         for g in c.grids:

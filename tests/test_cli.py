@@ -729,6 +729,11 @@ def test_a_sweep_on_the_c_runs_the_c_its_root_names(tmp_path, capsys, monkeypatc
     assert code == 0 and "2 runs, 2 converged, 0 failed" in out, out
 
 
+def test_a_sweep_says_which_controller_and_scenario_it_ran_where_none_was_named(capsys):
+    code, out, _ = run_cli(capsys, "sweep", "linear2", "--grid", "k=1:2:2", "--workers", "1")
+    assert code == 0 and out.startswith("linear2/jsc/nominal on python: 2 runs"), out
+
+
 @pytest.mark.parametrize("module", ["demo", "figures", "campaigns", "reproduction"])
 def test_the_make_targets_entries_refuse_an_output_under_a_file_in_one_line(module, tmp_path,
                                                                             capsys):  # fmt: skip
