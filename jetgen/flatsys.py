@@ -16,6 +16,7 @@ coordinates) to add disturbances or an independent formulation.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -32,6 +33,32 @@ from .plant import ModelPlant, Plant
 
 if TYPE_CHECKING:
     from .controller import Controller
+
+# The names of states, inputs, parameters and controller states become C struct fields,
+# cffi declarations and Q-format macros: C identifiers (no leading '_': reserved to C),
+# and none of the words a C or C++ compiler reads otherwise where the header is included,
+# nor a name <stdint.h> or <math.h> defines as a type or an object-like macro.
+C_IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+C_RESERVED = frozenset("""
+    auto break case char const continue default do double else enum extern float for goto if
+    inline int long register restrict return short signed sizeof static struct switch typedef
+    union unsigned void volatile while
+    alignas alignof and and_eq asm bitand bitor bool catch char16_t char32_t char8_t class
+    compl concept consteval constexpr constinit const_cast co_await co_return co_yield
+    decltype delete dynamic_cast explicit export false friend mutable namespace new noexcept
+    not not_eq nullptr operator or or_eq private protected public reinterpret_cast requires
+    static_assert static_cast template this thread_local throw true try typeid typename using
+    virtual wchar_t xor xor_eq
+    int8_t int16_t int32_t int64_t uint8_t uint16_t uint32_t uint64_t intptr_t uintptr_t
+    intmax_t uintmax_t size_t ptrdiff_t NULL errno float_t double_t
+    INT8_MIN INT16_MIN INT32_MIN INT64_MIN INT8_MAX INT16_MAX INT32_MAX INT64_MAX UINT8_MAX
+    UINT16_MAX UINT32_MAX UINT64_MAX INTPTR_MIN INTPTR_MAX UINTPTR_MAX INTMAX_MIN INTMAX_MAX
+    UINTMAX_MAX PTRDIFF_MIN PTRDIFF_MAX SIZE_MAX
+    HUGE_VAL HUGE_VALF HUGE_VALL INFINITY NAN FP_INFINITE FP_NAN FP_NORMAL FP_SUBNORMAL
+    FP_ZERO FP_ILOGB0 FP_ILOGBNAN MATH_ERRNO MATH_ERREXCEPT math_errhandling EDOM ERANGE
+""".split())
+# Columns every trajectory (CSV) has beside the states and inputs.
+COLUMNS = ("t", "status", "e")
 
 
 @dataclass(frozen=True)
@@ -210,6 +237,7 @@ class FlatSystem:
         if len(self.orders) != len(self.outputs):
             raise JetgenError(f"{self.name}: one order r_i per flat output")
         self.params = (*type(self).params, *self._limit_params())
+        self._check_names()
         self.x = ca.vertcat(*(ca.SX.sym(n) for n in self.states))
         self.u = ca.vertcat(*(ca.SX.sym(n) for n in self.inputs))
         self.t = ca.SX.sym("t")
@@ -221,6 +249,35 @@ class FlatSystem:
         self.jet = Jet(self.outputs, [r + 2 for r in self.orders])
         self._domain = self._checked_domain()
         self._check_period_and_scenarios()
+
+    def _check_names(self) -> None:
+        """Each name a C identifier that no C or C++ compiler reads otherwise, and no two
+        alike: a parameter named as a state shared its fixed-point format, and one named
+        th_0 was the initial value of th as well."""
+        declared = [("state", n) for n in self.states] + [("input", n) for n in self.inputs] \
+            + [("flat output", n) for n in self.outputs] \
+            + [("parameter", q.name) for q in self.param_table] \
+            + [("option", o.name) for o in self.options if not o.runtime]  # fmt: skip
+        for kind, n in declared:
+            check_c_name(self.name, kind, n)
+        taken: dict[str, str] = {"plant": "option picking the simulated plant (--set plant=)"}
+        for kind, n in declared:
+            if kind == "flat output":  # an output is often a state; its jets are named apart
+                continue
+            if n in taken:
+                article = "an" if taken[n][0] in "aeiou" else "a"
+                which = "it" if n == "plant" else "one"
+                raise JetgenError(f"{self.name}: {kind} {n!r} is also the name of {article} "
+                                  f"{taken[n]}; rename {which}")  # fmt: skip
+            taken[n] = kind
+        for n in self.states:
+            if f"{n}_0" in taken:
+                raise JetgenError(f"{self.name}: {taken[n + '_0']} {n}_0 is the name of the "
+                                  f"initial value of state {n}; rename it")  # fmt: skip
+        for n in (*self.states, *self.inputs):
+            if n in COLUMNS or any(n == f"{y}_ref" for y in self.outputs):
+                raise JetgenError(f"{self.name}: state or input {n!r} is the name of a column "
+                                  "every trajectory has; rename it")  # fmt: skip
 
     def _check_period_and_scenarios(self) -> None:
         """The control period and each scenario's declaration, each refused in one line.
@@ -483,7 +540,26 @@ class FlatSystem:
         method = getattr(self, self._controller_methods[name][0])
         result: Controller = method(self.p, chosen)
         result.options = {o.name: chosen[o.name] for o in self.structural_options}
+        self._check_controller_names(result)
         return result
+
+    def _check_controller_names(self, ctrl: Controller) -> None:
+        """The controller's states (chi1, ...) and references (y_ref, dy_ref, ...) are fields
+        beside the system's: C identifiers, named apart from its states, inputs, parameters
+        and the initial values of the states."""
+        taken = {n: "state" for n in self.states} | {n: "input" for n in self.inputs}
+        taken |= {q.name: "parameter" for q in self.param_table}
+        taken |= {f"{n}_0": f"initial value of state {n}" for n in self.states}
+        for kind, names in (("controller state", ctrl.state_names),
+                            ("reference", ctrl.reference_names)):  # fmt: skip
+            for n in names:
+                check_c_name(f"{self.name}/{ctrl.name}", kind, n)
+                if kind == "controller state" and n in self.states:
+                    continue  # a state the controller holds as its own (a memory of it)
+                if n in taken or (kind == "controller state" and f"{n}_0" in taken):
+                    clash = n if n in taken else f"{n}_0"
+                    raise JetgenError(f"{self.name}/{ctrl.name}: {kind} {n!r} is named as "
+                                      f"the {taken[clash]} {clash}; rename one")  # fmt: skip
 
     def scenario(self, name: str | None = None) -> Scenario:
         if not self.scenarios:
@@ -569,3 +645,13 @@ class FlatSystem:
                     "inside the declared domain: fix phi_x/phi_u (or skip with --no-check)")
             )
         return report
+
+
+def check_c_name(owner: str, kind: str, name: object) -> None:
+    """Refuse a ``name`` that cannot be a field of the generated C (``C_RESERVED``)."""
+    if not isinstance(name, str) or not C_IDENTIFIER.fullmatch(name):
+        raise JetgenError(f"{owner}: {kind} {name!r} is not a C identifier: a letter, then "
+                          "letters, digits or '_'")  # fmt: skip
+    if name in C_RESERVED:
+        raise JetgenError(f"{owner}: {kind} {name!r} is a word of C or C++ (or a name "
+                          "<stdint.h> or <math.h> defines); rename it")  # fmt: skip

@@ -323,6 +323,49 @@ def test_a_system_name_that_is_not_a_plain_name_is_refused_before_anything_is_wr
     assert not (tmp_path.parent / "escape").exists()
 
 
+ADDED = 'Param("k1", -1.0,'
+
+
+@pytest.mark.parametrize("replace, said", [
+    (('states = ("x1", "x2", "x3")', 'states = ("x1", "x2", "for")'),
+     "state 'for' is a word of C or C++"),  # a struct field no compiler takes
+    (('states = ("x1", "x2", "x3")', 'states = ("x1", "int32_t", "x3")'),
+     "state 'int32_t' is a word of C"),  # a type the header's <stdint.h> defines
+    (('states = ("x1", "x2", "x3")', 'states = ("x1", "x2", "_x3")'),
+     "state '_x3' is not a C identifier"),
+    ((ADDED, 'Param("x3", 1.0, "a clash"), ' + ADDED),
+     "parameter 'x3' is also the name of a state; rename one"),  # one fixed-point format
+    ((ADDED, 'Param("u2", 1.0, "a clash"), ' + ADDED),
+     "parameter 'u2' is also the name of an input; rename one"),
+    ((ADDED, 'Param("x1_0", 1.0, "a clash"), ' + ADDED),
+     "parameter x1_0 is the name of the initial value of state x1; rename it"),
+    ((ADDED, 'Param("plant", 1.0, "a clash"), ' + ADDED),
+     "parameter 'plant' is also the name of an option picking the simulated plant"),
+    (('states = ("x1", "x2", "x3")', 'states = ("x1", "x2", "status")'),
+     "state or input 'status' is the name of a column every trajectory has"),
+])  # fmt: skip
+def test_a_name_the_c_cannot_hold_or_that_another_has_is_refused_with_its_line(
+        capsys, tmp_path, replace, said):  # fmt: skip
+    """Names become C struct fields and Q-format macros: a C keyword made C that cffi and
+    the compilers refused after generate had written it; a parameter named as a state
+    shared its fixed-point format (the motor's fixed C left its tolerance), and one named
+    x1_0 was the initial value of x1 as well, without a word."""
+    path = car_file(tmp_path, replace=replace)
+    code, _, err = run_cli(capsys, "list", path)
+    assert code == 2 and err.count("\n") == 1 and said in err, err
+    assert re.search(r"car\.py:\d+: car: ", err), err
+
+
+def test_a_parameter_named_as_a_controller_state_is_refused_when_it_is_built(
+        capsys, tmp_path, monkeypatch):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    path = car_file(tmp_path, replace=(ADDED, 'Param("chi1", 1.0, "a clash"), ' + ADDED))
+    code, _, err = run_cli(capsys, "generate", path, "--variant", "double")
+    assert code == 2 and err.count("\n") == 1, err
+    assert "car/jsc: controller state 'chi1' is named as the parameter chi1; rename one" in err
+    assert not (tmp_path / "generated").exists()
+
+
 def test_a_controller_name_that_is_not_a_plain_name_is_refused(capsys, tmp_path):
     path = car_file(tmp_path, replace=('@controller("jsc"', '@controller("../jsc"'))
     code, _, err = run_cli(capsys, "list", path)
