@@ -236,8 +236,14 @@ class FlatSystem:
     def __init__(self):
         if len(self.orders) != len(self.outputs):
             raise JetgenError(f"{self.name}: one order r_i per flat output")
+        bad = [r for r in self.orders if isinstance(r, bool) or not isinstance(r, int) or r < 0]
+        if bad:
+            raise JetgenError(f"{self.name}: orders are whole numbers r_i >= 0 (a flat "
+                              "output's relative degree less one), got "
+                              f"{tuple(self.orders)!r}")  # fmt: skip
         self.params = (*type(self).params, *self._limit_params())
         self._check_names()
+        self._check_declarations()
         self.x = ca.vertcat(*(ca.SX.sym(n) for n in self.states))
         self.u = ca.vertcat(*(ca.SX.sym(n) for n in self.inputs))
         self.t = ca.SX.sym("t")
@@ -278,6 +284,36 @@ class FlatSystem:
             if n in COLUMNS or any(n == f"{y}_ref" for y in self.outputs):
                 raise JetgenError(f"{self.name}: state or input {n!r} is the name of a column "
                                   "every trajectory has; rename it")  # fmt: skip
+
+    def _check_declarations(self) -> None:
+        """The parameters' defaults and ranges, the fields' ranges, the angles and the fixed
+        claims: what would otherwise size a format from nothing, or claim nothing."""
+        for q in self.param_table:
+            if q.default is not None and (isinstance(q.default, bool)
+                                          or not isinstance(q.default, Real)
+                                          or not math.isfinite(q.default)):  # fmt: skip
+                raise JetgenError(f"{self.name}: parameter {q.name}'s default must be a finite "
+                                  f"number (or None), got {q.default!r}")  # fmt: skip
+            if q.range is not None:
+                interval(f"{self.name}: range of parameter {q.name}", q.range, RANGE_BOUND)
+        if not isinstance(self.ranges, Mapping):
+            raise JetgenError(f"{self.name}: ranges must be a dict of names to (lo, hi), got "
+                              f"{type(self.ranges).__name__}")  # fmt: skip
+        for name, bounds in self.ranges.items():
+            interval(f"{self.name}: range of {name}", bounds, RANGE_BOUND)
+        stray = [a for a in self.angles if a not in self.states]
+        if stray:
+            raise JetgenError(f"{self.name}: angles {', '.join(map(repr, stray))} are no "
+                              f"states; states: {', '.join(self.states)}")  # fmt: skip
+        names = {sc.name for sc in self.scenarios}
+        for claim in self.fixed_claims:
+            pair = tuple(claim) if isinstance(claim, (tuple, list)) else ()
+            if len(pair) != 2 or pair[0] not in self._controller_methods \
+                    or pair[1] not in names:  # fmt: skip
+                raise JetgenError(f"{self.name}: fixed_claims holds (controller, scenario) "
+                                  f"pairs of its own; {claim!r} is none (controllers: "
+                                  f"{', '.join(self._controller_methods)}; scenarios: "
+                                  f"{', '.join(sorted(names))})")  # fmt: skip
 
     def _check_period_and_scenarios(self) -> None:
         """The control period and each scenario's declaration, each refused in one line.
@@ -350,13 +386,7 @@ class FlatSystem:
                               f"jet; jets: {', '.join(names)}")  # fmt: skip
         domain = {}
         for name, bounds in self.domain.items():
-            pair = (tuple(bounds) if isinstance(bounds, (tuple, list, np.ndarray))
-                    and np.shape(bounds) == (2,) else ())  # fmt: skip
-            given = [b for b in pair if isinstance(b, Real) and not isinstance(b, bool)]
-            lo, hi = (float(b) for b in given) if len(given) == 2 else (math.nan, math.nan)
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-                raise JetgenError(f"{self.name}: domain of {name} must be two finite numbers "
-                                  f"lo < hi, got {bounds!r}")  # fmt: skip
+            lo, hi = interval(f"{self.name}: domain of {name}", bounds)
             if not math.isfinite(hi - lo):  # uniform draws need the width as a float
                 raise JetgenError(f"{self.name}: domain of {name} is too wide to draw from: "
                                   f"{hi:g} - ({lo:g}) overflows")  # fmt: skip
@@ -655,3 +685,22 @@ def check_c_name(owner: str, kind: str, name: object) -> None:
     if name in C_RESERVED:
         raise JetgenError(f"{owner}: {kind} {name!r} is a word of C or C++ (or a name "
                           "<stdint.h> or <math.h> defines); rename it")  # fmt: skip
+
+
+# The largest bound a declared range may have: that of ``generate --range`` (an int32 field
+# holds about 2.1e9 whole units).
+RANGE_BOUND = 1e9
+
+
+def interval(what: str, bounds: object, bound: float = math.inf) -> tuple[float, float]:
+    """(lo, hi) from a declared pair of finite numbers lo < hi within +-``bound``; refused
+    in one line (``what`` must be ...) otherwise."""
+    pair = (tuple(bounds) if isinstance(bounds, (tuple, list, np.ndarray))
+            and np.shape(bounds) == (2,) else ())  # fmt: skip
+    given = [b for b in pair if isinstance(b, Real) and not isinstance(b, bool)]
+    lo, hi = (float(b) for b in given) if len(given) == 2 else (math.nan, math.nan)
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise JetgenError(f"{what} must be two finite numbers lo < hi, got {bounds!r}")
+    if max(-lo, hi) > bound:
+        raise JetgenError(f"{what} must lie within +-{bound:g}, got {bounds!r}")
+    return lo, hi

@@ -205,6 +205,102 @@ def test_a_domain_that_is_no_interval_of_a_jet_is_refused_by_name(capsys, tmp_pa
     assert code == 2 and err.strip() == f"jetgen: error: {path}:{line}: {message}"
 
 
+RANGES = '"x1": (-100.0, 100.0), '
+
+
+@pytest.mark.parametrize("replace, message", [
+    # a field's range sizes its format: each a finite interval an int32 field can hold
+    ((RANGES, '"x1": (100.0, -100.0), '),
+     "car: range of x1 must be two finite numbers lo < hi, got (100.0, -100.0)"),
+    ((RANGES, '"x1": (-float("inf"), 100.0), '),
+     "car: range of x1 must be two finite numbers lo < hi, got (-inf, 100.0)"),
+    ((RANGES, '"x1": "wide", '), "car: range of x1 must be two finite numbers lo < hi, got "
+     "'wide'"),  # a traceback before  # fmt: skip
+    ((RANGES, '"x1": (-1e12, 1e12), '),
+     "car: range of x1 must lie within +-1e+09, got (-1000000000000.0, 1000000000000.0)"),
+    (('Param("L", 3.0, "wheelbase", "m")', 'Param("L", float("nan"), "wheelbase", "m")'),
+     "car: parameter L's default must be a finite number (or None), got nan"),
+    (('Param("L", 3.0, "wheelbase", "m")', 'Param("L", 3.0, "wheelbase", "m", range=(5, 1))'),
+     "car: range of parameter L must be two finite numbers lo < hi, got (5, 1)"),
+    (("orders = (1, 1)", "orders = (1, -1)"), "car: orders are whole numbers r_i >= 0 (a flat "
+     "output's relative degree less one), got (1, -1)"),
+    (("orders = (1, 1)", "orders = (1, 1.0)"), "car: orders are whole numbers r_i >= 0"),
+    (('angles = ("x3",)', 'angles = ("theta",)'),
+     "car: angles 'theta' are no states; states: x1, x2, x3"),
+    (('("jsc", "circle"))', '("jsc", "cirlce"))'), "car: fixed_claims holds (controller, "
+     "scenario) pairs of its own; ('jsc', 'cirlce') is none (controllers: jsc; scenarios: "
+     "circle, parking)"),
+])  # fmt: skip
+def test_a_declaration_that_would_size_or_claim_nothing_is_refused_with_the_class_line(
+        capsys, tmp_path, replace, message):  # fmt: skip
+    """Each was taken before: a range (100, -100), infinite or of 1e12 sized a format from
+    it, one written as a string was a traceback; a NaN default failed as singular jets; a
+    misspelt angle or claim was never compared."""
+    path = car_file(tmp_path, replace=replace)
+    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1)
+                if text.startswith("class Car"))  # fmt: skip
+    code, _, err = run_cli(capsys, "list", path)
+    assert code == 2 and err.startswith(f"jetgen: error: {path}:{line}: {message}"), err
+    assert err.count("\n") == 1
+
+
+ONE_TANK = '''
+import casadi as ca
+from jetgen import (Chain, Controller, FlatSystem, JetScheduler, Param, Scenario, Scheduled,
+                    controller)
+
+
+def fill(t, p):
+    s = ca.fmin(t / 5, 1)
+    return 1 + s * s * (3 - 2 * s)
+
+
+class Tank(FlatSystem):
+    name = "tank1"
+    states = ("h",)
+    inputs = ("u",)
+    outputs = ("h",)
+    orders = (0,)
+    ranges = {"h": (0.0, 8.0), "dh": (-2.0, 2.0)}
+    params = (Param("A", 1.0, "area"), Param("a", 0.1, "orifice"), Param("k", 2.0, "pole"))
+    scenarios = (Scenario("fill", "1 to 2 m", {"h_0": 1.0}, duration=10.0, reference=fill),)
+    domain = {"h": (0.5, 5.0)}
+
+    def model(self, x, u, p):
+        return (u[0] - p.a * ca.sqrt(x[0])) / p.A
+
+    def flat_output(self, x, p):
+        return x[0]
+
+    def phi_x(self, jet, p):
+        return jet[0, 0]
+
+    def phi_u(self, jet, p):
+        return p.A * jet[0, 1] + p.a * ca.sqrt(jet[0, 0])
+
+    @controller("jsc", "r = 0: dh scheduled from h, no filter state")
+    def jsc(self, p, options):
+        scheduler = JetScheduler(self.outputs, [Chain(0, 0, [-p.k])])
+        return Controller(self, "jsc", Scheduled(self, scheduler).u_hat, scheduler)
+
+
+SYSTEM = Tank
+'''
+
+
+def test_a_first_order_system_has_order_zero_and_runs_in_fixed_point(capsys, tmp_path,
+                                                                      monkeypatch):  # fmt: skip
+    """r = 0 (relative degree 1: u from y and dy) is an order too: a tank filled through its
+    inflow, from Python to the fixed C."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "tank.py").write_text(ONE_TANK)
+    code, out, _ = run_cli(capsys, "simulate", "tank.py")
+    assert code == 0 and re.search(r"t=10 s: h=2(\.0+\d?)?, ", out), out
+    assert run_cli(capsys, "generate", "tank.py", "--variant", "fixed")[0] == 0
+    code, out, _ = run_cli(capsys, "compare", "tank.py", "--variant", "fixed")
+    assert code == 0 and re.search(r"\n  h +max \|C - Python\| = \S+ +tolerance \S+ +ok", out)
+
+
 HOLD = 'Scenario("hold", "at 10 cm", {"h1_0": 10.0, "h2_0": 10.0}, duration=2.0,'
 
 
