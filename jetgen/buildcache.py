@@ -19,6 +19,8 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from .errors import JetgenError
+
 
 @functools.cache
 def compiler_identity(name: str) -> bytes:
@@ -70,7 +72,11 @@ def private_build(kind: str, name: str):
     and removed on leaving: builds that run at once (test workers, a user's two shells, two
     systems of one name) never compile or read in one another's files."""
     base = build_directory(kind)
-    base.mkdir(parents=True, exist_ok=True)
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a file named build, a read-only directory
+        raise JetgenError(f"cannot make the build directory {base}: "
+                          f"{exc.strerror or exc}") from None  # fmt: skip
     with tempfile.TemporaryDirectory(dir=base, prefix=re.sub(r"[^\w.-]", "_", name) + "-"
                                      ) as work:  # fmt: skip
         yield Path(work)

@@ -20,7 +20,7 @@ import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from numbers import Real
+from numbers import Integral, Real
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -57,8 +57,10 @@ C_RESERVED = frozenset("""
     HUGE_VAL HUGE_VALF HUGE_VALL INFINITY NAN FP_INFINITE FP_NAN FP_NORMAL FP_SUBNORMAL
     FP_ZERO FP_ILOGB0 FP_ILOGBNAN MATH_ERRNO MATH_ERREXCEPT math_errhandling EDOM ERANGE
 """.split())
-# Columns every trajectory (CSV) has beside the states and inputs.
+# Columns of the trajectories (CSV) beside the states and inputs (e: where a scenario has a
+# reference), and fields the generated C adds to a controller's state struct.
 COLUMNS = ("t", "status", "e")
+C_STATE_FIELDS = ("guard", "saturations")
 
 
 @dataclass(frozen=True)
@@ -236,7 +238,8 @@ class FlatSystem:
     def __init__(self):
         if len(self.orders) != len(self.outputs):
             raise JetgenError(f"{self.name}: one order r_i per flat output")
-        bad = [r for r in self.orders if isinstance(r, bool) or not isinstance(r, int) or r < 0]
+        bad = [r for r in self.orders if isinstance(r, bool) or not isinstance(r, Integral)
+               or r < 0]  # fmt: skip
         if bad:
             raise JetgenError(f"{self.name}: orders are whole numbers r_i >= 0 (a flat "
                               "output's relative degree less one), got "
@@ -260,12 +263,15 @@ class FlatSystem:
         """Each name a C identifier that no C or C++ compiler reads otherwise, and no two
         alike: a parameter named as a state shared its fixed-point format, and one named
         th_0 was the initial value of th as well."""
+        runtime = {o.name for o in self.options if o.runtime}
         declared = [("state", n) for n in self.states] + [("input", n) for n in self.inputs] \
             + [("flat output", n) for n in self.outputs] \
-            + [("parameter", q.name) for q in self.param_table] \
+            + [("option" if q.name in runtime else "parameter", q.name)
+               for q in self.param_table] \
             + [("option", o.name) for o in self.options if not o.runtime]  # fmt: skip
         for kind, n in declared:
-            check_c_name(self.name, kind, n)
+            if kind != "option" or n in runtime:  # (a structural option is no field)
+                check_c_name(self.name, kind, n)
         taken: dict[str, str] = {"plant": "option picking the simulated plant (--set plant=)"}
         for kind, n in declared:
             if kind == "flat output":  # an output is often a state; its jets are named apart
@@ -282,8 +288,9 @@ class FlatSystem:
                                   f"initial value of state {n}; rename it")  # fmt: skip
         for n in (*self.states, *self.inputs):
             if n in COLUMNS or any(n == f"{y}_ref" for y in self.outputs):
-                raise JetgenError(f"{self.name}: state or input {n!r} is the name of a column "
-                                  "every trajectory has; rename it")  # fmt: skip
+                raise JetgenError(f"{self.name}: state or input {n!r} is the name of a "
+                                  "column of the trajectories (t, status, e, y_ref); rename "
+                                  "it")  # fmt: skip
 
     def _check_declarations(self) -> None:
         """The parameters' defaults and ranges, the fields' ranges, the angles and the fixed
@@ -295,12 +302,18 @@ class FlatSystem:
                 raise JetgenError(f"{self.name}: parameter {q.name}'s default must be a finite "
                                   f"number (or None), got {q.default!r}")  # fmt: skip
             if q.range is not None:
-                interval(f"{self.name}: range of parameter {q.name}", q.range, RANGE_BOUND)
+                interval(f"{self.name}: range of parameter {q.name}", q.range)
         if not isinstance(self.ranges, Mapping):
             raise JetgenError(f"{self.name}: ranges must be a dict of names to (lo, hi), got "
                               f"{type(self.ranges).__name__}")  # fmt: skip
         for name, bounds in self.ranges.items():
-            interval(f"{self.name}: range of {name}", bounds, RANGE_BOUND)
+            if not isinstance(name, str):
+                raise JetgenError(f"{self.name}: ranges are by field or jet name, got "
+                                  f"{name!r}")  # fmt: skip
+            interval(f"{self.name}: range of {name}", bounds)
+        if not isinstance(self.angles, (tuple, list)):
+            raise JetgenError(f"{self.name}: angles must be a tuple of state names, got "
+                              f"{self.angles!r}")  # fmt: skip
         stray = [a for a in self.angles if a not in self.states]
         if stray:
             raise JetgenError(f"{self.name}: angles {', '.join(map(repr, stray))} are no "
@@ -577,19 +590,27 @@ class FlatSystem:
         """The controller's states (chi1, ...) and references (y_ref, dy_ref, ...) are fields
         beside the system's: C identifiers, named apart from its states, inputs, parameters
         and the initial values of the states."""
+        owner = f"{self.name}/{ctrl.name}"
         taken = {n: "state" for n in self.states} | {n: "input" for n in self.inputs}
         taken |= {q.name: "parameter" for q in self.param_table}
         taken |= {f"{n}_0": f"initial value of state {n}" for n in self.states}
-        for kind, names in (("controller state", ctrl.state_names),
-                            ("reference", ctrl.reference_names)):  # fmt: skip
-            for n in names:
-                check_c_name(f"{self.name}/{ctrl.name}", kind, n)
-                if kind == "controller state" and n in self.states:
-                    continue  # a state the controller holds as its own (a memory of it)
-                if n in taken or (kind == "controller state" and f"{n}_0" in taken):
-                    clash = n if n in taken else f"{n}_0"
-                    raise JetgenError(f"{self.name}/{ctrl.name}: {kind} {n!r} is named as "
-                                      f"the {taken[clash]} {clash}; rename one")  # fmt: skip
+        taken |= {n: "column of the trajectories" for n in COLUMNS}
+        for n in ctrl.reference_names:
+            check_c_name(owner, "reference", n)
+            if n in taken:
+                raise JetgenError(f"{owner}: reference {n!r} is named as the {taken[n]} {n}; "
+                                  "rename that")  # fmt: skip
+        for n in ctrl.state_names:
+            check_c_name(owner, "controller state", n)
+            if n in C_STATE_FIELDS or re.fullmatch(r"derived_\d+", n):
+                raise JetgenError(f"{owner}: controller state {n!r} is the name of a field "
+                                  "the generated C adds to the state; rename it")  # fmt: skip
+            if n in taken:  # the controller's states are mostly named by its blocks
+                raise JetgenError(f"{owner}: controller state {n!r} is named as the "
+                                  f"{taken[n]} {n}; rename that")  # fmt: skip
+            if f"{n}_0" in taken:
+                raise JetgenError(f"{owner}: the {taken[n + '_0']} {n}_0 is named as the "
+                                  f"initial value of controller state {n}; rename it")  # fmt: skip
 
     def scenario(self, name: str | None = None) -> Scenario:
         if not self.scenarios:
@@ -687,8 +708,8 @@ def check_c_name(owner: str, kind: str, name: object) -> None:
                           "<stdint.h> or <math.h> defines); rename it")  # fmt: skip
 
 
-# The largest bound a declared range may have: that of ``generate --range`` (an int32 field
-# holds about 2.1e9 whole units).
+# A fixed-point field's declared range lies below this in size, as ``generate --range``'s
+# (an int32 field holds about 2.1e9 whole units); double and float take any finite range.
 RANGE_BOUND = 1e9
 
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, systems
-from .buildcache import private_build
+from .buildcache import build_directory, private_build
 from .codegen import _environment, check_current, default_out, prefix_of
 from .controller import identifier
 from .count import ARM_FLAGS, FIRMWARE, QEMU
@@ -58,7 +58,7 @@ def build_firmware(scenario: str = "table4.9", out: Path | str | None = None) ->
     gen = default_out(SYSTEM, CONTROLLER, VARIANT)
     if not (gen / f"{prefix}.c").exists():
         raise JetgenError(f"no generated controller in {gen}; run jetgen generate")
-    out = Path(out or Path("build") / "firmware" / "robot" / scenario)
+    out = Path(out or build_directory("firmware") / "robot" / scenario)
     define = f"-DSCENARIO_PARAMS={prefix.upper()}_PARAMS_{identifier(scenario).upper()}"
     sources = {
         "controller": gen / f"{prefix}.c", "main": ROBOT / "main.c",

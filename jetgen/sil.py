@@ -287,6 +287,7 @@ class CStep:
         return from_field(value, self._frac(name)) if self.fixed else float(value)
 
     def step(self, meas: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, float]:
+        k, self._steps = self._steps, self._steps + 1  # this step's index, whatever it answers
         values = np.concatenate([meas, ref])
         for i in self._principal:  # as a board's driver gives them (the header says so)
             if i < values.size:  # (a wrong length is refused below)
@@ -311,21 +312,20 @@ class CStep:
         status = self._step(self.state_c, self.params, self.meas, self.out)
         self.last_status = status
         if self.fixed and status & FIXED_BITS["INPUT_RANGE"]:
-            self._note_edges(values)
-        self._steps += 1
+            self._note_edges(values, k * self.h)
         if self._out_view is not None:
             return self._out_view.astype(float), float(status)
         u = np.array([self._from_c(n, getattr(self.out, n))
                       for n in self.controller.system.inputs], dtype=float)  # fmt: skip
         return u, float(status)
 
-    def _note_edges(self, values: np.ndarray) -> None:
+    def _note_edges(self, values: np.ndarray, t: float) -> None:
         """The fields the C checks (``ControllerC.edge_fields``: not the binary angles, whose
         every value is an angle) that are at an edge of their format now."""
         for name, value in zip(self.measured_names, values, strict=True):
             if name not in self.edges and self._frac(name) != TURNS \
                     and getattr(self.meas, name) in EDGES:  # fmt: skip
-                self.edges[name] = (self._steps * self.h, float(value))
+                self.edges[name] = (t, float(value))
 
     def notes(self) -> list[str]:
         """What the run's status bits do not say: which measured fields reached the edge of

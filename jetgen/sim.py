@@ -622,6 +622,8 @@ def _closed_loop(system, controller, values, duration, scenario, period, discret
             mode=f"{mode}, lockstep {twin.name}", values=values, groups=groups,
         )  # fmt: skip
         traj.shadow = add_derived_columns(system, plant, scenario, twin_traj, values, pp)
+        if hasattr(twin, "notes"):
+            traj.shadow.notes = twin.notes()
     return traj
 
 
@@ -671,6 +673,7 @@ def prepare(
     ctrl = system.build_controller(name, options)
     runtime = [o for o in system.options if o.runtime]
     numeric = list(system.params) + initial_params(plant, ctrl)
+    _check_unique(system, ctrl, plant, [q.name for q in numeric] + [o.name for o in runtime])
     valid = {q.name for q in numeric} | option_names | {o.name for o in runtime}
     for layer in layers:
         for k in layer:
@@ -682,6 +685,24 @@ def prepare(
     num_layers = [{k: v for k, v in layer.items() if k not in option_names} for layer in layers]
     values, _ = resolve(numeric, runtime, *num_layers)
     return Run(system, ctrl, sc, values, options, plant)
+
+
+def _check_unique(system: FlatSystem, ctrl, plant: Plant, numeric: list[str]) -> None:
+    """A loop's columns and its parameters (the initial values of the plant's and the
+    controller's states among them) each named once: a CSV column or a --set name that two
+    things share is one of them lost."""
+    columns = ["t", *written_columns(system, plant, ctrl),
+               *(n for n in system.states if n not in plant.states),
+               *(f"{y}_ref" for y in system.outputs), "e"]  # fmt: skip
+    where = f"{system.name}/{ctrl.name} on plant {plant.name}"
+    for what, names in (("column", columns), ("parameter", numeric)):
+        seen: set[str] = set()
+        for n in names:
+            if n in seen:
+                raise JetgenError(f"{where}: two {what}s are named {n!r} (the plant's states, "
+                                  "the controller's, the inputs and their initial values "
+                                  "are named apart); rename one")  # fmt: skip
+            seen.add(n)
 
 
 def record_inputs(run, samples: int, variant: str | None = None

@@ -474,7 +474,8 @@ def _results(campaign: Campaign, runs: list[dict], todo: list[int], workers: int
 
 
 _STOPPING = False  # a worker told to stop: it starts no further run
-STOP_GRACE = 2.0  # s a stopped worker has to unwind its run before it exits regardless
+# s a stopped worker has to unwind its run before it exits regardless ($JETGEN_STOP_GRACE)
+STOP_GRACE = float(os.environ.get("JETGEN_STOP_GRACE", "2.0"))
 
 
 def _worker_signals(sigint_ignored: bool) -> None:

@@ -216,8 +216,6 @@ RANGES = '"x1": (-100.0, 100.0), '
      "car: range of x1 must be two finite numbers lo < hi, got (-inf, 100.0)"),
     ((RANGES, '"x1": "wide", '), "car: range of x1 must be two finite numbers lo < hi, got "
      "'wide'"),  # a traceback before  # fmt: skip
-    ((RANGES, '"x1": (-1e12, 1e12), '),
-     "car: range of x1 must lie within +-1e+09, got (-1000000000000.0, 1000000000000.0)"),
     (('Param("L", 3.0, "wheelbase", "m")', 'Param("L", float("nan"), "wheelbase", "m")'),
      "car: parameter L's default must be a finite number (or None), got nan"),
     (('Param("L", 3.0, "wheelbase", "m")', 'Param("L", 3.0, "wheelbase", "m", range=(5, 1))'),
@@ -227,6 +225,9 @@ RANGES = '"x1": (-100.0, 100.0), '
     (("orders = (1, 1)", "orders = (1, 1.0)"), "car: orders are whole numbers r_i >= 0"),
     (('angles = ("x3",)', 'angles = ("theta",)'),
      "car: angles 'theta' are no states; states: x1, x2, x3"),
+    (('angles = ("x3",)', 'angles = "x3"'), "car: angles must be a tuple of state names, got "
+     "'x3'"),  # not the states 'x' and '3'  # fmt: skip
+    ((RANGES, '1: (-100.0, 100.0), '), "car: ranges are by field or jet name, got 1"),
     (('("jsc", "circle"))', '("jsc", "cirlce"))'), "car: fixed_claims holds (controller, "
      "scenario) pairs of its own; ('jsc', 'cirlce') is none (controllers: jsc; scenarios: "
      "circle, parking)"),
@@ -286,6 +287,54 @@ class Tank(FlatSystem):
 
 SYSTEM = Tank
 '''
+
+
+def test_a_range_no_fixed_point_field_holds_is_refused_by_the_fixed_point_alone(
+        capsys, tmp_path, monkeypatch):  # fmt: skip
+    """A Young modulus of 2e11 Pa is a range double and float hold; a fixed-point field
+    (int32) cannot, and generate says so instead of sizing a format that cannot."""
+    monkeypatch.chdir(tmp_path)
+    path = car_file(tmp_path, replace=(RANGES, '"x1": (-1e12, 1e12), '))
+    assert run_cli(capsys, "generate", path, "--variant", "double")[0] == 0
+    code, _, err = run_cli(capsys, "generate", path, "--variant", "fixed")
+    assert code == 2 and err.count("\n") == 1, err
+    assert "car: the range of x1, (-1000000000000.0, 1000000000000.0), is more than a " \
+        "fixed-point field holds, which is within +-1e9" in err, err  # fmt: skip
+    assert not (tmp_path / "generated" / "car" / "jsc" / "fixed").exists()
+
+
+def test_numpy_numbers_declare_as_python_numbers_do_and_fingerprint_alike(tmp_path):
+    """An order, a default or a range computed with numpy is as good as one written out, and
+    the fingerprint does not depend on how numpy prints it (np.float64(3.0) under numpy 2)."""
+    from jetgen import systems
+    from jetgen.codegen import declarations
+
+    plain = systems.load(str(car_file(tmp_path, "plain.py")))
+    text = car_file(tmp_path, "numpy.py", replace=("orders = (1, 1)",
+                                                    "orders = (np.int64(1), 1)")).read_text()
+    text = "import numpy as np\n" + text.replace('Param("L", 3.0,', 'Param("L", np.float64(3),')
+    (tmp_path / "numpy.py").write_text(text.replace(RANGES, '"x1": np.array([-100.0, 100]), '))
+    numpy = systems.load(str(tmp_path / "numpy.py"))
+    assert declarations(numpy) == declarations(plain)
+
+
+def test_a_controller_memory_named_as_a_field_the_c_adds_is_refused(capsys, tmp_path,
+                                                                    monkeypatch):  # fmt: skip
+    """The state struct holds guard and saturations beside the controller's own states:
+    a Memory named guard made C that cffi refused (a duplicate member)."""
+    monkeypatch.chdir(tmp_path)
+    path = tanks_file(tmp_path, DOMAIN, replace=(
+        '        return Controller(self, "jsc", sj.u_hat - p.kp * p.A * (self.x[0] - sj.x_hat[0]), '
+        'sched)',
+        '        from jetgen import Memory\n'
+        '        guard = ca.SX.sym("guard")\n'
+        '        return Controller(self, "jsc", sj.u_hat - p.kp * p.A * (self.x[0] - sj.x_hat[0]) '
+        '+ 0 * guard, sched, memory=[Memory(guard, guard + 1)])'))
+    code, _, err = run_cli(capsys, "generate", path, "--variant", "double")
+    assert code == 2 and err.count("\n") == 1, err
+    assert "tanks/jsc: controller state 'guard' is the name of a field the generated C adds " \
+        "to the state; rename it" in err, err  # fmt: skip
+    assert not (tmp_path / "generated").exists()
 
 
 def test_a_first_order_system_has_order_zero_and_runs_in_fixed_point(capsys, tmp_path,
@@ -438,7 +487,8 @@ ADDED = 'Param("k1", -1.0,'
     ((ADDED, 'Param("plant", 1.0, "a clash"), ' + ADDED),
      "parameter 'plant' is also the name of an option picking the simulated plant"),
     (('states = ("x1", "x2", "x3")', 'states = ("x1", "x2", "status")'),
-     "state or input 'status' is the name of a column every trajectory has"),
+     "state or input 'status' is the name of a column of the trajectories (t, status, e, "
+     "y_ref)"),
 ])  # fmt: skip
 def test_a_name_the_c_cannot_hold_or_that_another_has_is_refused_with_its_line(
         capsys, tmp_path, replace, said):  # fmt: skip
@@ -458,7 +508,7 @@ def test_a_parameter_named_as_a_controller_state_is_refused_when_it_is_built(
     path = car_file(tmp_path, replace=(ADDED, 'Param("chi1", 1.0, "a clash"), ' + ADDED))
     code, _, err = run_cli(capsys, "generate", path, "--variant", "double")
     assert code == 2 and err.count("\n") == 1, err
-    assert "car/jsc: controller state 'chi1' is named as the parameter chi1; rename one" in err
+    assert "car/jsc: controller state 'chi1' is named as the parameter chi1; rename that" in err
     assert not (tmp_path / "generated").exists()
 
 
@@ -488,7 +538,7 @@ def test_c_generated_before_the_law_changed_is_refused_with_the_command_that_ref
 
 @pytest.mark.parametrize("variant, edit", [
     ("fixed", ('"x1": (-100.0, 100.0)', '"x1": (-1000.0, 1000.0)')),  # x1's format
-    ("double", ('Param("k1", -1.0,', 'Param("k1", -1.5,')),  # a default the C holds
+    ("double", ('Param("L", 3.0,', 'Param("L", 2.5,')),  # in the scenarios' initializers
 ])  # fmt: skip
 def test_c_generated_before_a_declaration_changed_is_refused_too(capsys, tmp_path, monkeypatch,
                                                                   variant, edit):  # fmt: skip
@@ -572,9 +622,26 @@ def test_a_measurement_beyond_its_format_is_named_with_the_range_that_sizes_it(
             "generate --range x1_ref=LO:HI sizes it") in out, out
     assert "INPUT_RANGE: x2_ref" not in out  # x2_ref = 150 sin(0.1 t) stays within
     assert "INPUT_RANGE: x3" not in out
+    # in lockstep the C runs beside the Python controller: its notes are the C loop's
+    code, out, _ = run_cli(capsys, "compare", path, "--scenario", "circle", "--variant", "fixed",
+                           "--duration", "1", "--set", "r_ref=150", "--lockstep")  # fmt: skip
+    assert "  c-fixed: INPUT_RANGE: x1_ref = 150 at t = 0.00 s" in out, out
     code, out, _ = run_cli(capsys, "simulate", path, "--scenario", "circle", "--backend",
                            "c-fixed", "--duration", "1")  # fmt: skip
     assert code == 0 and "INPUT_RANGE" not in out
+    # the time is the step's, counted also where a measurement was no number
+    from jetgen import systems
+    from jetgen.sil import CStep
+    from jetgen.sim import prepare
+
+    run = prepare(systems.load(str(path)), "jsc", "circle")
+    step = CStep(run.controller, 0.01, "euler", run.values, "fixed", root=tmp_path)
+    meas, ref = np.zeros(3), np.zeros(len(run.controller.reference_names))
+    step.step(meas + np.nan, ref)
+    step.step(meas, ref)
+    ref[run.controller.reference_names.index("x1_ref")] = 150.0
+    step.step(meas, ref)
+    assert step.notes()[0].startswith("INPUT_RANGE: x1_ref = 150 at t = 0.02 s"), step.notes()
 
 
 def test_a_misspelt_range_is_refused_by_name_before_anything_is_written(capsys, tmp_path,

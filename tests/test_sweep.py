@@ -112,13 +112,15 @@ def test_an_interrupted_campaign_resumes_from_its_csv_and_runs_only_what_is_miss
     assert float(rows[0]["c"]) == 0.0 and math.isnan(float(rows[0]["settling_s"]))
 
 
-def _sweep_in_its_own_group(tmp_path, *args, runs=8, sigint=signal.SIG_DFL):
+def _sweep_in_its_own_group(tmp_path, *args, runs=8, sigint=signal.SIG_DFL, grace=None):
     """``jetgen sweep`` as a terminal starts it: its own process group, SIGINT by default
-    (or ignored, as a script's background job or nohup starts it)."""
+    (or ignored, as a script's background job or nohup starts it); ``grace``: the seconds a
+    stopped worker has before its timer ends it regardless."""
     command = [sys.executable, "-m", "jetgen", "sweep", "unicycle", "--grid", f"kp=1:5:{runs}",
                "--duration", "20000", "--workers", "2", *args]  # fmt: skip
+    env = {**os.environ, **({"JETGEN_STOP_GRACE": str(grace)} if grace else {})}
     return subprocess.Popen(command, cwd=tmp_path, start_new_session=True, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, sigint))
 
 
@@ -145,7 +147,8 @@ def test_ctrl_c_stops_a_parallel_campaign_at_once_with_its_runs_in_flight(tmp_pa
     killed), and the CSV keeps its header for --resume.  The workers catch SIGINT rather
     than ignore it: a compiler one starts stops with it."""
     path = tmp_path / "c.csv"
-    sweeping = _sweep_in_its_own_group(tmp_path, "--csv", str(path), runs=runs)
+    # a grace of 60 s: only a worker that ends itself when its run unwinds ends in time
+    sweeping = _sweep_in_its_own_group(tmp_path, "--csv", str(path), runs=runs, grace=60)
     try:
         for pid in _workers_once_running(sweeping, path):
             sigint = 1 << (signal.SIGINT - 1)

@@ -20,16 +20,19 @@ import os
 import re
 import shutil
 import tempfile
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from numbers import Real
 from pathlib import Path
 
 import casadi as ca
 import jinja2
+import numpy as np
 
 from .. import __version__, interrupts, systems
 from ..controller import Controller, identifier
 from ..errors import JetgenError
-from ..flatsys import FlatSystem, controller_scenarios
+from ..flatsys import RANGE_BOUND, FlatSystem, controller_scenarios
 from ..sim import prepare
 from ..status import C_BITS, FIXED_BITS, STAGE_BITS
 from .emit import DOUBLE, FLOAT, Arith, Body, emit_body
@@ -190,13 +193,28 @@ def fingerprint(ctrl: Controller, variant: str, ranges: dict | None = None,
 def declarations(system: FlatSystem) -> str:
     """What a system declares beside its maps that the generated C is written from: its
     parameters (defaults, ranges, valid values), the ranges, angles and limits of its fields,
-    its status bits, its period and its scenarios' values.  An edited range or default makes
-    the C stale, as an edited map does."""
-    scenarios = [(sc.name, sc.description, sorted((k, repr(v)) for k, v in sc.values.items()),
-                  repr(sc.duration), repr(sc.period)) for sc in system.scenarios]  # fmt: skip
-    return repr((system.param_table, sorted(system.ranges.items()), tuple(system.angles),
-                 sorted((k, repr(v)) for k, v in system.limits.items()),
-                 tuple(system.status_bits), repr(system.period), scenarios))  # fmt: skip
+    its status bits, its period and its scenarios' values, as text that is the same in every
+    process (numbers as floats, whatever numpy prints; sets and dicts in order).  An edited
+    range or default makes the C stale, as an edited map does (a default every scenario
+    overrides too: the fingerprint errs on the side of regenerating)."""
+    params = [(q.name, _plain(q.default), _plain(q.range), q.valid) for q in system.param_table]
+    scenarios = [(sc.name, _plain(dict(sc.values)), _plain(sc.duration), _plain(sc.period))
+                 for sc in system.scenarios]  # fmt: skip
+    return json.dumps([params, _plain(dict(system.ranges)), sorted(system.angles),
+                       _plain(dict(system.limits)), _plain(list(system.status_bits)),
+                       _plain(system.period), scenarios])  # fmt: skip
+
+
+def _plain(value):
+    """``value`` in JSON's terms: a number as the hex of its float (numpy's or Python's
+    alike), a mapping as its items sorted by name, a sequence as a list."""
+    if isinstance(value, Mapping):
+        return sorted((str(k), _plain(v)) for k, v in value.items())
+    if isinstance(value, (tuple, list, np.ndarray)):
+        return [_plain(v) for v in value]
+    if isinstance(value, Real) and not isinstance(value, bool):
+        return float(value).hex()
+    return value if value is None or isinstance(value, (str, bool)) else repr(value)
 
 
 def ranges_text(ranges: dict) -> str:
@@ -212,7 +230,7 @@ def parse_range(text: str) -> tuple[str, tuple[float, float]]:
     except ValueError:
         bounds = None
     if not sep or not colon or bounds is None or not bounds[0] < bounds[1] \
-            or not all(abs(b) < 1e9 for b in bounds):
+            or not all(abs(b) < RANGE_BOUND for b in bounds):
         raise JetgenError(f"--range expects NAME=LO:HI with LO < HI, both within +-1e9, "
                           f"got {text!r}")  # fmt: skip
     return name.strip(), bounds

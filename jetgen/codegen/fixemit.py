@@ -34,6 +34,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import JetgenError
+from ..flatsys import RANGE_BOUND
 from .emit import op_name
 from .fixir import ALWAYS, ANGLE, BOOLEAN, MAGNITUDE, POLAR, PRIVATE_NAMES, SELECT
 
@@ -463,6 +464,10 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
                 continue
             r = system.field_range(n, ctrl, overrides)
             if r is not None:
+                if max(-float(r[0]), float(r[1])) >= RANGE_BOUND:  # (double and float hold it)
+                    raise JetgenError(f"{system.name}: the range of {n}, {tuple(r)!r}, is more "
+                                      "than a fixed-point field holds, which is within +-1e9 "
+                                      f"(generate --range {n}=LO:HI overrides it)")  # fmt: skip
                 basis[n], held[n] = "declared", (float(r[0]), float(r[1]))
     for n, r in states_of_declared_jets(system, overrides, mags).items():
         if n in names["x"] and n not in basis:

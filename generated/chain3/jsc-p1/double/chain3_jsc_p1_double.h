@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_P1_DOUBLE_FINGERPRINT "4e57ce6e9353644b"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define CHAIN3_JSC_P1_DOUBLE_FINGERPRINT "5118835b1235289a"
 #define CHAIN3_JSC_P1_DOUBLE_OPTIONS ""
 
 #define CHAIN3_JSC_P1_DOUBLE_OK 0

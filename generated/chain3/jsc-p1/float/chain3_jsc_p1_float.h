@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_P1_FLOAT_FINGERPRINT "93923636233adee0"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define CHAIN3_JSC_P1_FLOAT_FINGERPRINT "3a3dc7240902857a"
 #define CHAIN3_JSC_P1_FLOAT_OPTIONS ""
 
 #define CHAIN3_JSC_P1_FLOAT_OK 0

@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_DOUBLE_FINGERPRINT "30c2e22901246f9a"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define CHAIN3_JSC_DOUBLE_FINGERPRINT "cb84e1dc5aade530"
 #define CHAIN3_JSC_DOUBLE_OPTIONS ""
 
 #define CHAIN3_JSC_DOUBLE_OK 0

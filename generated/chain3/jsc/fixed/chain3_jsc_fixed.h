@@ -30,9 +30,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_FIXED_FINGERPRINT "b1928092d268a9e0"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define CHAIN3_JSC_FIXED_FINGERPRINT "e602abb4cfb5a6dd"
 #define CHAIN3_JSC_FIXED_OPTIONS ""
 
 #define CHAIN3_JSC_FIXED_OK 0

@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_FLOAT_FINGERPRINT "f8946ed13081776c"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define CHAIN3_JSC_FLOAT_FINGERPRINT "274dae6813c5f2ca"
 #define CHAIN3_JSC_FLOAT_OPTIONS ""
 
 #define CHAIN3_JSC_FLOAT_OK 0

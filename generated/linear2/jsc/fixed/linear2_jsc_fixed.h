@@ -30,9 +30,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_JSC_FIXED_FINGERPRINT "59e573a445e0aa6f"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define LINEAR2_JSC_FIXED_FINGERPRINT "c268d98642584ab0"
 #define LINEAR2_JSC_FIXED_OPTIONS ""
 
 #define LINEAR2_JSC_FIXED_OK 0

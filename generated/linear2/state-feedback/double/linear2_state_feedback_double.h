@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_STATE_FEEDBACK_DOUBLE_FINGERPRINT "dc40651240b48c57"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define LINEAR2_STATE_FEEDBACK_DOUBLE_FINGERPRINT "9d99c5edb7ee55de"
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_OPTIONS ""
 
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_OK 0

@@ -30,9 +30,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_STATE_FEEDBACK_FIXED_FINGERPRINT "d49fee9bc6ab75a9"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define LINEAR2_STATE_FEEDBACK_FIXED_FINGERPRINT "f3641a7630ee1b00"
 #define LINEAR2_STATE_FEEDBACK_FIXED_OPTIONS ""
 
 #define LINEAR2_STATE_FEEDBACK_FIXED_OK 0

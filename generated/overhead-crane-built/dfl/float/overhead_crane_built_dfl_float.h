@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_DFL_FLOAT_FINGERPRINT "f9ea0e3c8544a72c"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define OVERHEAD_CRANE_BUILT_DFL_FLOAT_FINGERPRINT "3909d9afbd9e93ee"
 #define OVERHEAD_CRANE_BUILT_DFL_FLOAT_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_DFL_FLOAT_OK 0

@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_DFL_DOUBLE_FINGERPRINT "6a5458ff2d03e8a0"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define OVERHEAD_CRANE_DFL_DOUBLE_FINGERPRINT "71e542642a2f5308"
 #define OVERHEAD_CRANE_DFL_DOUBLE_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_DFL_DOUBLE_OK 0

@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_DFL_FLOAT_FINGERPRINT "6a8f00e7f3dc9938"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define OVERHEAD_CRANE_DFL_FLOAT_FINGERPRINT "726e710b3742024a"
 #define OVERHEAD_CRANE_DFL_FLOAT_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_DFL_FLOAT_OK 0

@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_JSC_DOUBLE_FINGERPRINT "30f076ebc0edd9c2"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define OVERHEAD_CRANE_JSC_DOUBLE_FINGERPRINT "40ff3ff2bb776e39"
 #define OVERHEAD_CRANE_JSC_DOUBLE_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_JSC_DOUBLE_OK 0

@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_JSC_DOUBLE_FINGERPRINT "dec481bec6b96e17"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define SPIDERCRANE_JSC_DOUBLE_FINGERPRINT "54a34c7c2992812a"
 #define SPIDERCRANE_JSC_DOUBLE_OPTIONS ""
 
 #define SPIDERCRANE_JSC_DOUBLE_OK 0

@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_JSC_FLOAT_FINGERPRINT "aad8798f0287a08f"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define SPIDERCRANE_JSC_FLOAT_FINGERPRINT "a3bd403ca39ab60e"
 #define SPIDERCRANE_JSC_FLOAT_OPTIONS ""
 
 #define SPIDERCRANE_JSC_FLOAT_OK 0

@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_DFL_DOUBLE_FINGERPRINT "7096a5f66a22604a"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define SPIDERCRANE4_DFL_DOUBLE_FINGERPRINT "a01e86bafa6d5deb"
 #define SPIDERCRANE4_DFL_DOUBLE_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_DFL_DOUBLE_OK 0

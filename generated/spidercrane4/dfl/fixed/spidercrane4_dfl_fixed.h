@@ -30,9 +30,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_DFL_FIXED_FINGERPRINT "fcf2d0a9e3041612"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define SPIDERCRANE4_DFL_FIXED_FINGERPRINT "86f241dd2078eb80"
 #define SPIDERCRANE4_DFL_FIXED_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_DFL_FIXED_OK 0

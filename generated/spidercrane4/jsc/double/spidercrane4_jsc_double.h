@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_JSC_DOUBLE_FINGERPRINT "190b0f56141f18f6"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define SPIDERCRANE4_JSC_DOUBLE_FINGERPRINT "2966c1e5b8e6c60c"
 #define SPIDERCRANE4_JSC_DOUBLE_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_JSC_DOUBLE_OK 0

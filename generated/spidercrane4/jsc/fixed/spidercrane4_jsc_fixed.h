@@ -30,9 +30,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_JSC_FIXED_FINGERPRINT "37433aa14842b859"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define SPIDERCRANE4_JSC_FIXED_FINGERPRINT "ce848bf32c402260"
 #define SPIDERCRANE4_JSC_FIXED_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_JSC_FIXED_OK 0

@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_JSC_FLOAT_FINGERPRINT "001764833194bf01"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define SPIDERCRANE4_JSC_FLOAT_FINGERPRINT "b5e33bf87969acf3"
 #define SPIDERCRANE4_JSC_FLOAT_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_JSC_FLOAT_OK 0

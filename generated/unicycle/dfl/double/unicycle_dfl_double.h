@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_DFL_DOUBLE_FINGERPRINT "098f397642c836d0"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define UNICYCLE_DFL_DOUBLE_FINGERPRINT "c1da20b190ac1857"
 #define UNICYCLE_DFL_DOUBLE_OPTIONS ""
 
 #define UNICYCLE_DFL_DOUBLE_OK 0

@@ -30,9 +30,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_DFL_FIXED_FINGERPRINT "29bf04bf655155d2"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define UNICYCLE_DFL_FIXED_FINGERPRINT "c4f24409f3cc8930"
 #define UNICYCLE_DFL_FIXED_OPTIONS ""
 
 #define UNICYCLE_DFL_FIXED_OK 0

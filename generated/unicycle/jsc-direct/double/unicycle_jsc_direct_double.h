@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DIRECT_DOUBLE_FINGERPRINT "836549245fed60ca"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define UNICYCLE_JSC_DIRECT_DOUBLE_FINGERPRINT "96ce1439f8f58dbd"
 #define UNICYCLE_JSC_DIRECT_DOUBLE_OPTIONS ""
 
 #define UNICYCLE_JSC_DIRECT_DOUBLE_OK 0

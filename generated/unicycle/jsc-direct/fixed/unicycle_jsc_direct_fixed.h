@@ -30,9 +30,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DIRECT_FIXED_FINGERPRINT "cef91396d54b9c40"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define UNICYCLE_JSC_DIRECT_FIXED_FINGERPRINT "e9c966052d96a5b9"
 #define UNICYCLE_JSC_DIRECT_FIXED_OPTIONS ""
 
 #define UNICYCLE_JSC_DIRECT_FIXED_OK 0

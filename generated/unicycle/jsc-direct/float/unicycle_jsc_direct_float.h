@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DIRECT_FLOAT_FINGERPRINT "4ade8cd9e396b78a"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define UNICYCLE_JSC_DIRECT_FLOAT_FINGERPRINT "19007be549725670"
 #define UNICYCLE_JSC_DIRECT_FLOAT_OPTIONS ""
 
 #define UNICYCLE_JSC_DIRECT_FLOAT_OK 0

@@ -27,9 +27,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_SWITCHING_FLOAT_FINGERPRINT "fa29337e1f62afab"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define UNICYCLE_JSC_SWITCHING_FLOAT_FINGERPRINT "05b06026f3cb2854"
 #define UNICYCLE_JSC_SWITCHING_FLOAT_OPTIONS ""
 
 #define UNICYCLE_JSC_SWITCHING_FLOAT_OK 0

@@ -30,9 +30,10 @@
 extern "C" {
 #endif
 
-/* What this C was built from (the step Function, the options, jetgen's version): jetgen's
- * consumers refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_FIXED_FINGERPRINT "dd055e89d372c78e"
+/* What this C was built from (the step Function, the options, what the system declares:
+ * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
+ * refuse C whose fingerprint is not that of the controller they run. */
+#define UNICYCLE_JSC_FIXED_FINGERPRINT "db3874caf97a177b"
 #define UNICYCLE_JSC_FIXED_OPTIONS ""
 
 #define UNICYCLE_JSC_FIXED_OK 0
