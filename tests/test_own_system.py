@@ -337,6 +337,37 @@ def test_a_controller_memory_named_as_a_field_the_c_adds_is_refused(capsys, tmp_
     assert not (tmp_path / "generated").exists()
 
 
+def test_a_plant_whose_names_the_loop_already_has_is_refused_when_the_run_is_prepared(
+        tmp_path):  # fmt: skip
+    """A plant of the system's own (in its coordinates, with memory) adds columns and *_0
+    parameters: a memory named u would be the input's column as well."""
+    from jetgen import systems
+    from jetgen.errors import JetgenError
+    from jetgen.sim import prepare
+
+    path = tanks_file(tmp_path, DOMAIN, replace=("SYSTEM = Tanks", """\
+from jetgen.plant import ModelPlant
+
+
+class Odometer(ModelPlant):
+    memory = ("u",)
+
+
+class Counted(Tanks):
+    name = "tanks-counted"
+
+    def make_plants(self):
+        return [ModelPlant(self), Odometer(self, "odometer")]
+
+
+SYSTEM = Counted"""))
+    system = systems.load(str(path))
+    assert prepare(system, "jsc", "hold").plant.name == "model"
+    with pytest.raises(JetgenError, match="tanks-counted/jsc on plant odometer: two columns "
+                                          "are named 'u'"):  # fmt: skip
+        prepare(system, "jsc", "hold", {"plant": "odometer"})
+
+
 def test_a_first_order_system_has_order_zero_and_runs_in_fixed_point(capsys, tmp_path,
                                                                       monkeypatch):  # fmt: skip
     """r = 0 (relative degree 1: u from y and dy) is an order too: a tank filled through its
