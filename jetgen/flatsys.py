@@ -269,9 +269,8 @@ class FlatSystem:
             + [("option" if q.name in runtime else "parameter", q.name)
                for q in self.param_table] \
             + [("option", o.name) for o in self.options if not o.runtime]  # fmt: skip
-        for kind, n in declared:
-            if kind != "option" or n in runtime:  # (a structural option is no field)
-                check_c_name(self.name, kind, n)
+        for kind, n in declared:  # (a structural option's name is in the header's OPTIONS)
+            check_c_name(self.name, kind, n)
         taken: dict[str, str] = {"plant": "option picking the simulated plant (--set plant=)"}
         for kind, n in declared:
             if kind == "flat output":  # an output is often a state; its jets are named apart
@@ -594,20 +593,20 @@ class FlatSystem:
         taken = {n: "state" for n in self.states} | {n: "input" for n in self.inputs}
         taken |= {q.name: "parameter" for q in self.param_table}
         taken |= {f"{n}_0": f"initial value of state {n}" for n in self.states}
-        taken |= {n: "column of the trajectories" for n in COLUMNS}
+        taken |= {n: "trajectories' column" for n in COLUMNS}
         for n in ctrl.reference_names:
             check_c_name(owner, "reference", n)
             if n in taken:
                 raise JetgenError(f"{owner}: reference {n!r} is named as the {taken[n]} {n}; "
-                                  "rename that")  # fmt: skip
+                                  "rename one of them")  # fmt: skip
         for n in ctrl.state_names:
             check_c_name(owner, "controller state", n)
             if n in C_STATE_FIELDS or re.fullmatch(r"derived_\d+", n):
                 raise JetgenError(f"{owner}: controller state {n!r} is the name of a field "
                                   "the generated C adds to the state; rename it")  # fmt: skip
-            if n in taken:  # the controller's states are mostly named by its blocks
+            if n in taken:  # (the controller's states are mostly named by its blocks)
                 raise JetgenError(f"{owner}: controller state {n!r} is named as the "
-                                  f"{taken[n]} {n}; rename that")  # fmt: skip
+                                  f"{taken[n]} {n}; rename one of them")  # fmt: skip
             if f"{n}_0" in taken:
                 raise JetgenError(f"{owner}: the {taken[n + '_0']} {n}_0 is named as the "
                                   f"initial value of controller state {n}; rename it")  # fmt: skip
@@ -713,15 +712,13 @@ def check_c_name(owner: str, kind: str, name: object) -> None:
 RANGE_BOUND = 1e9
 
 
-def interval(what: str, bounds: object, bound: float = math.inf) -> tuple[float, float]:
-    """(lo, hi) from a declared pair of finite numbers lo < hi within +-``bound``; refused
-    in one line (``what`` must be ...) otherwise."""
+def interval(what: str, bounds: object) -> tuple[float, float]:
+    """(lo, hi) from a declared pair of finite numbers lo < hi; refused in one line (``what``
+    must be ...) otherwise."""
     pair = (tuple(bounds) if isinstance(bounds, (tuple, list, np.ndarray))
             and np.shape(bounds) == (2,) else ())  # fmt: skip
     given = [b for b in pair if isinstance(b, Real) and not isinstance(b, bool)]
     lo, hi = (float(b) for b in given) if len(given) == 2 else (math.nan, math.nan)
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
         raise JetgenError(f"{what} must be two finite numbers lo < hi, got {bounds!r}")
-    if max(-lo, hi) > bound:
-        raise JetgenError(f"{what} must lie within +-{bound:g}, got {bounds!r}")
     return lo, hi

@@ -103,7 +103,11 @@ def _cross_build(sources: dict[str, Path], flags: list[str], out: Path, name: st
                  prefix: str) -> Firmware:  # fmt: skip
     """Compile and link ``sources`` for the M0; the controller's object may reference no
     soft-float helper."""
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise JetgenError(f"cannot make the build directory {out}: "
+                          f"{exc.strerror or exc}") from None  # fmt: skip
     objects = []
     for what, source in sources.items():
         obj = out / f"{what}.o"

@@ -691,9 +691,10 @@ def _check_unique(system: FlatSystem, ctrl, plant: Plant, numeric: list[str]) ->
     """A loop's columns and its parameters (the initial values of the plant's and the
     controller's states among them) each named once: a CSV column or a --set name that two
     things share is one of them lost."""
-    columns = ["t", *written_columns(system, plant, ctrl),
-               *(n for n in system.states if n not in plant.states),
-               *(f"{y}_ref" for y in system.outputs), "e"]  # fmt: skip
+    written = written_columns(system, plant, ctrl)
+    model = [] if plant.memory else [n for n in system.states if n not in written]  # (as
+    # add_model_columns adds them)
+    columns = ["t", *written, *model, *(f"{y}_ref" for y in system.outputs), "e"]
     where = f"{system.name}/{ctrl.name} on plant {plant.name}"
     for what, names in (("column", columns), ("parameter", numeric)):
         seen: set[str] = set()

@@ -474,8 +474,17 @@ def _results(campaign: Campaign, runs: list[dict], todo: list[int], workers: int
 
 
 _STOPPING = False  # a worker told to stop: it starts no further run
-# s a stopped worker has to unwind its run before it exits regardless ($JETGEN_STOP_GRACE)
-STOP_GRACE = float(os.environ.get("JETGEN_STOP_GRACE", "2.0"))
+def _grace(text: str | None, default: float = 2.0) -> float:
+    try:
+        value = float(text) if text else default
+    except ValueError:
+        return default
+    return value if math.isfinite(value) and value > 0 else default
+
+
+# s a stopped worker has to unwind its run before it exits regardless ($JETGEN_STOP_GRACE, a
+# positive number of seconds; the tests lengthen it)
+STOP_GRACE = _grace(os.environ.get("JETGEN_STOP_GRACE"))
 
 
 def _worker_signals(sigint_ignored: bool) -> None:

@@ -318,23 +318,39 @@ def test_numpy_numbers_declare_as_python_numbers_do_and_fingerprint_alike(tmp_pa
     assert declarations(numpy) == declarations(plain)
 
 
-def test_a_controller_memory_named_as_a_field_the_c_adds_is_refused(capsys, tmp_path,
-                                                                    monkeypatch):  # fmt: skip
-    """The state struct holds guard and saturations beside the controller's own states:
-    a Memory named guard made C that cffi refused (a duplicate member)."""
+@pytest.mark.parametrize("name, said", [
+    ("guard", "controller state 'guard' is the name of a field the generated C adds to the "
+     "state; rename it"),  # cffi refused the duplicate member
+    ("derived_0", "controller state 'derived_0' is the name of a field the generated C adds"),
+    ("e", "controller state 'e' is named as the trajectories' column e"),  # e overwrote it
+    ("h1", "controller state 'h1' is named as the state h1"),
+])  # fmt: skip
+def test_a_controller_memory_named_as_a_field_the_c_adds_is_refused(
+        capsys, tmp_path, monkeypatch, name, said):  # fmt: skip
+    """The state struct holds guard, saturations and derived_k beside the controller's own
+    states, and a trajectory has t, status and e beside them."""
     monkeypatch.chdir(tmp_path)
     path = tanks_file(tmp_path, DOMAIN, replace=(
         '        return Controller(self, "jsc", sj.u_hat - p.kp * p.A * (self.x[0] - sj.x_hat[0]), '
         'sched)',
         '        from jetgen import Memory\n'
-        '        guard = ca.SX.sym("guard")\n'
+        f'        held = ca.SX.sym("{name}")\n'
         '        return Controller(self, "jsc", sj.u_hat - p.kp * p.A * (self.x[0] - sj.x_hat[0]) '
-        '+ 0 * guard, sched, memory=[Memory(guard, guard + 1)])'))
+        '+ 0 * held, sched, memory=[Memory(held, held + 1)])'))
     code, _, err = run_cli(capsys, "generate", path, "--variant", "double")
     assert code == 2 and err.count("\n") == 1, err
-    assert "tanks/jsc: controller state 'guard' is the name of a field the generated C adds " \
-        "to the state; rename it" in err, err  # fmt: skip
+    assert f"tanks/jsc: {said}" in err, err
     assert not (tmp_path / "generated").exists()
+
+
+def test_an_option_name_the_header_cannot_spell_is_refused(capsys, tmp_path):
+    """A structural option's name is in the header's OPTIONS string: a quote in it made a
+    header gcc refused."""
+    path = car_file(tmp_path, replace=("class Car(FlatSystem):", 'class Car(FlatSystem):\n'
+                                       '    options = (Option(\'te"st\', "a", ("a", "b"), "x"),)'))
+    path.write_text("from jetgen import Option\n" + path.read_text())
+    code, _, err = run_cli(capsys, "list", path)
+    assert code == 2 and "option 'te\"st' is not a C identifier" in err, err
 
 
 def test_a_plant_whose_names_the_loop_already_has_is_refused_when_the_run_is_prepared(
@@ -366,6 +382,51 @@ SYSTEM = Counted"""))
     with pytest.raises(JetgenError, match="tanks-counted/jsc on plant odometer: two columns "
                                           "are named 'u'"):  # fmt: skip
         prepare(system, "jsc", "hold", {"plant": "odometer"})
+
+
+def test_a_plant_with_its_own_coordinates_and_memory_named_as_the_model_states_runs(tmp_path):
+    """A plant whose memory is the sampled model state writes those columns itself: the model
+    states are no second column of them (the check refused such a plant at first)."""
+    from jetgen import systems
+    from jetgen.errors import JetgenError
+    from jetgen.sim import prepare
+
+    path = tanks_file(tmp_path, DOMAIN, replace=("SYSTEM = Tanks", """\
+from jetgen.plant import ModelPlant
+
+
+class Sampled(ModelPlant):
+    memory = ("h1", "h2")
+    states = ("l1", "l2")
+
+    def __init__(self, system, name="sampled"):
+        super().__init__(system, name)
+        self.states = ("l1", "l2")
+        self.xp = ca.vertcat(*(ca.SX.sym(n) for n in self.states))
+
+    @property
+    def initial_names(self):
+        return ("h1", "h2")
+
+
+class Twice(ModelPlant):
+    @property
+    def initial_names(self):
+        return ("h1", "h2", "h1")
+
+
+class Own(Tanks):
+    name = "tanks-own"
+
+    def make_plants(self):
+        return [ModelPlant(self), Sampled(self), Twice(self, "twice")]
+
+
+SYSTEM = Own"""))
+    system = systems.load(str(path))
+    assert prepare(system, "jsc", "hold", {"plant": "sampled"}).plant.name == "sampled"
+    with pytest.raises(JetgenError, match="on plant twice: two parameters are named 'h1_0'"):
+        prepare(system, "jsc", "hold", {"plant": "twice"})
 
 
 def test_a_first_order_system_has_order_zero_and_runs_in_fixed_point(capsys, tmp_path,
@@ -539,7 +600,8 @@ def test_a_parameter_named_as_a_controller_state_is_refused_when_it_is_built(
     path = car_file(tmp_path, replace=(ADDED, 'Param("chi1", 1.0, "a clash"), ' + ADDED))
     code, _, err = run_cli(capsys, "generate", path, "--variant", "double")
     assert code == 2 and err.count("\n") == 1, err
-    assert "car/jsc: controller state 'chi1' is named as the parameter chi1; rename that" in err
+    assert "car/jsc: controller state 'chi1' is named as the parameter chi1; rename one of " \
+        "them" in err  # fmt: skip
     assert not (tmp_path / "generated").exists()
 
 

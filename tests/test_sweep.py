@@ -143,7 +143,7 @@ def _signal_mask(pid: int, field: str) -> int:
 def test_ctrl_c_stops_a_parallel_campaign_at_once_with_its_runs_in_flight(tmp_path, runs):
     """A terminal's Ctrl-C reaches the whole process group: the sweep says where its rows are
     and ends by SIGINT (so that a shell loop around it stops too), its workers end with it
-    (runs of minutes each are not waited for, nor the 5 s before a worker still there is
+    (runs of minutes each are not waited for, nor the grace before a worker still there is
     killed), and the CSV keeps its header for --resume.  The workers catch SIGINT rather
     than ignore it: a compiler one starts stops with it."""
     path = tmp_path / "c.csv"

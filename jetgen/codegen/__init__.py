@@ -198,8 +198,8 @@ def declarations(system: FlatSystem) -> str:
     range or default makes the C stale, as an edited map does (a default every scenario
     overrides too: the fingerprint errs on the side of regenerating)."""
     params = [(q.name, _plain(q.default), _plain(q.range), q.valid) for q in system.param_table]
-    scenarios = [(sc.name, _plain(dict(sc.values)), _plain(sc.duration), _plain(sc.period))
-                 for sc in system.scenarios]  # fmt: skip
+    scenarios = [(sc.name, _plain(dict(sc.values)), _plain(sc.duration), _plain(sc.period),
+                  sc.controller, list(sc.controllers)) for sc in system.scenarios]  # fmt: skip
     return json.dumps([params, _plain(dict(system.ranges)), sorted(system.angles),
                        _plain(dict(system.limits)), _plain(list(system.status_bits)),
                        _plain(system.period), scenarios])  # fmt: skip
@@ -210,11 +210,17 @@ def _plain(value):
     alike), a mapping as its items sorted by name, a sequence as a list."""
     if isinstance(value, Mapping):
         return sorted((str(k), _plain(v)) for k, v in value.items())
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
+    if isinstance(value, (set, frozenset)):
+        return sorted((_plain(v) for v in value), key=json.dumps)
     if isinstance(value, (tuple, list, np.ndarray)):
         return [_plain(v) for v in value]
-    if isinstance(value, Real) and not isinstance(value, bool):
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, Real):
         return float(value).hex()
-    return value if value is None or isinstance(value, (str, bool)) else repr(value)
+    return value if value is None or isinstance(value, str) else repr(value)
 
 
 def ranges_text(ranges: dict) -> str:
