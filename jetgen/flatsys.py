@@ -530,21 +530,30 @@ class FlatSystem:
                     overrides: Mapping[str, tuple[float, float]] | None = None
                     ) -> tuple[float, float] | None:  # fmt: skip
         """The declared range of interface field ``name`` (None: not declared)."""
+        found = self.declared_range(name, ctrl, overrides)
+        return None if found is None else found[1]
+
+    def declared_range(self, name: str, ctrl: Controller | None = None,
+                       overrides: Mapping[str, tuple[float, float]] | None = None
+                       ) -> tuple[str, tuple[float, float]] | None:  # fmt: skip
+        """(the name it is declared by, the range) of interface field ``name``: its own, the
+        flat output's jet for a reference (x1_ref: x1) or a scheduled jet (chi1: dx1), a
+        parameter's; None where none is declared."""
         declared = {**self.ranges, **(overrides or {})}
         if name in declared:
-            return tuple(declared[name])  # type: ignore[return-value]
+            return name, tuple(declared[name])  # type: ignore[return-value]
         if name.endswith("_ref") and name[:-4] in declared:  # a reference of the flat output
-            return tuple(declared[name[:-4]])  # type: ignore[return-value]
+            return name[:-4], tuple(declared[name[:-4]])  # type: ignore[return-value]
         if ctrl is not None and ctrl.scheduler is not None:  # a scheduled jet
             for i, (chain, chis) in enumerate(zip(ctrl.scheduler.chains, ctrl.scheduler.chi,
                                                   strict=True)):  # fmt: skip
                 for j, chi in enumerate(chis):
                     if chi.name() == name:
                         jet = self.jet[i, chain.level + 1 + j].name()
-                        return self.field_range(jet, None, overrides)
+                        return self.declared_range(jet, None, overrides)
         for q in self.param_table:
             if q.name == name and q.range is not None:
-                return q.range
+                return name, q.range
         return None
 
     def values_vector(self, values: Mapping[str, float]) -> np.ndarray:

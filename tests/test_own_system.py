@@ -298,9 +298,14 @@ def test_a_range_no_fixed_point_field_holds_is_refused_by_the_fixed_point_alone(
     assert run_cli(capsys, "generate", path, "--variant", "double")[0] == 0
     code, _, err = run_cli(capsys, "generate", path, "--variant", "fixed")
     assert code == 2 and err.count("\n") == 1, err
-    assert "car: the range of x1, (-1000000000000.0, 1000000000000.0), is more than a " \
-        "fixed-point field holds, which is within +-1e9" in err, err  # fmt: skip
+    assert "car: the range of x1, (-1e+12, 1e+12), is more than a fixed-point field holds, " \
+        "which is within +-1e9 (generate --range x1=LO:HI overrides it)" in err, err  # fmt: skip
     assert not (tmp_path / "generated" / "car" / "jsc" / "fixed").exists()
+    # a speed the reference and the scheduler inherit: the declaration is named
+    path = car_file(tmp_path, replace=('"dx1": (-16.0, 16.0)', '"dx1": (-1e12, 1e12)'))
+    code, _, err = run_cli(capsys, "generate", path, "--variant", "fixed")
+    assert code == 2 and "car: the range of dx1 (field dx1_ref), (-1e+12, 1e+12)" in err, err
+    assert "--range dx1=LO:HI" in err
 
 
 def test_numpy_numbers_declare_as_python_numbers_do_and_fingerprint_alike(tmp_path):

@@ -462,13 +462,17 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
         for n in names[key]:
             if n in basis:
                 continue
-            r = system.field_range(n, ctrl, overrides)
-            if r is not None:
-                if max(-float(r[0]), float(r[1])) >= RANGE_BOUND:  # (double and float hold it)
-                    raise JetgenError(f"{system.name}: the range of {n}, {tuple(r)!r}, is more "
-                                      "than a fixed-point field holds, which is within +-1e9 "
-                                      f"(generate --range {n}=LO:HI overrides it)")  # fmt: skip
-                basis[n], held[n] = "declared", (float(r[0]), float(r[1]))
+            found = system.declared_range(n, ctrl, overrides)
+            if found is not None:
+                by, r = found
+                lo, hi = float(r[0]), float(r[1])
+                if max(-lo, hi) >= RANGE_BOUND:  # (double and float hold it)
+                    field = "" if by == n else f" (field {n})"
+                    raise JetgenError(f"{system.name}: the range of {by}{field}, ({lo:g}, "
+                                      f"{hi:g}), is more than a fixed-point field holds, which "
+                                      f"is within +-1e9 (generate --range {by}=LO:HI overrides "
+                                      "it)")  # fmt: skip
+                basis[n], held[n] = "declared", (lo, hi)
     for n, r in states_of_declared_jets(system, overrides, mags).items():
         if n in names["x"] and n not in basis:
             basis[n], held[n] = "proven", r
