@@ -66,17 +66,23 @@ def build_directory(kind: str) -> Path:
     return Path(os.environ.get("JETGEN_BUILD", "build")) / kind
 
 
+def make_directory(path: Path) -> Path:
+    """``path`` made with its parents where missing; one line where it cannot be (a file
+    named build, a read-only directory)."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise JetgenError(f"cannot make the build directory {path}: "
+                          f"{exc.strerror or exc}") from None  # fmt: skip
+    return path
+
+
 @contextlib.contextmanager
 def private_build(kind: str, name: str):
     """A directory of this run's own under ``build_directory(kind)``, named after ``name``
     and removed on leaving: builds that run at once (test workers, a user's two shells, two
     systems of one name) never compile or read in one another's files."""
-    base = build_directory(kind)
-    try:
-        base.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:  # a file named build, a read-only directory
-        raise JetgenError(f"cannot make the build directory {base}: "
-                          f"{exc.strerror or exc}") from None  # fmt: skip
+    base = make_directory(build_directory(kind))
     with tempfile.TemporaryDirectory(dir=base, prefix=re.sub(r"[^\w.-]", "_", name) + "-"
                                      ) as work:  # fmt: skip
         yield Path(work)

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, systems
-from .buildcache import build_directory, private_build
+from .buildcache import build_directory, make_directory, private_build
 from .codegen import _environment, check_current, default_out, prefix_of
 from .controller import identifier
 from .count import ARM_FLAGS, FIRMWARE, QEMU
@@ -103,11 +103,7 @@ def _cross_build(sources: dict[str, Path], flags: list[str], out: Path, name: st
                  prefix: str) -> Firmware:  # fmt: skip
     """Compile and link ``sources`` for the M0; the controller's object may reference no
     soft-float helper."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise JetgenError(f"cannot make the build directory {out}: "
-                          f"{exc.strerror or exc}") from None  # fmt: skip
+    make_directory(out)
     objects = []
     for what, source in sources.items():
         obj = out / f"{what}.o"
