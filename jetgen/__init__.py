@@ -20,13 +20,14 @@ from .controller import Controller, Memory, Scheduled, State
 from .errors import JetgenError
 from .flatsys import FlatSystem, Scenario, controller
 from .jets import Jet
+from .mechanics import Mechanism
 from .params import Option, Param, select
 from .scheduler import Chain, JetScheduler, binomial_gains, gains_from_poles
 
-# Everything a system file needs (examples/car.py uses nothing else).
+# Everything a system file needs (examples/car.py and examples/arm.py use nothing else).
 __all__ = [
     "Chain", "Controller", "FlatSystem", "HeadingError", "Jet", "JetScheduler", "JetgenError",
-    "Memory", "Option", "Param", "PlanarHeading", "Scenario", "Scheduled", "State",
+    "Mechanism", "Memory", "Option", "Param", "PlanarHeading", "Scenario", "Scheduled", "State",
     "atan2_inversion", "binomial_gains", "controller", "gains_from_poles", "pd_track",
     "planar_heading", "principal", "quotient", "select", "wrap_angle",
 ]  # fmt: skip

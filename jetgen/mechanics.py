@@ -72,6 +72,50 @@ class Mechanism:
         self.potential = self.potential + m * self.g * position[self.vertical]
         return self
 
+    def point_mass_on_links(self, m, links, base=(0, 0)) -> Mechanism:
+        """A mass m at ``base + sum_k l_k (cos th_k, sin th_k)`` in a vertical plane.
+
+        The plane's axes are (horizontal, up), whatever ``vertical`` says; ``links`` is a
+        sequence of (l_k, th_k), th_k the direction of link k from the horizontal,
+        counterclockwise; ``base`` (a moving cart, say), every l_k (a cable that winds) and
+        every th_k are expressions of q.  It is the mass ``point_mass`` would add at that
+        position, with the kinetic energy written as the identity cos^2 + sin^2 = 1 leaves
+        it, which CasADi's expansion of |d position|^2 does not find: with
+        e_k = (cos th_k, sin th_k) and r_k = l_k e_k,
+
+            dr_j . dr_k = (dl_j dl_k + l_j l_k dth_j dth_k) cos(th_j - th_k)
+                          + (dl_j l_k dth_k - l_j dth_j dl_k) sin(th_j - th_k),
+
+        and |v|^2 = |d base|^2 + 2 d base . sum_k dr_k + sum_jk dr_j . dr_k.  A two-link arm's
+        torques M(q) ddq + b(q, dq) from it take a third of the operations (and its fixed-point
+        step on a Cortex-M0 0.36 of the instructions: examples/arm.py) that they take from
+        ``point_mass``.
+        """
+        if len(links) == 0:
+            raise JetgenError("a point mass on links needs at least one link (l, th)")
+        base = base if isinstance(base, ca.SX) else ca.vertcat(*(ca.SX(c) for c in base))
+        if base.numel() != 2:
+            raise JetgenError("the base of a planar linkage is (horizontal, up)")
+        # (l, th, dl, dth) of each link
+        rods = [(ca.SX(length), ca.SX(angle), self.velocity(length), self.velocity(angle))
+                for length, angle in links]  # fmt: skip
+        d_base = self.velocity(base)
+        d_links = ca.SX.zeros(2)
+        v2 = ca.dot(d_base, d_base)
+        for j, (lj, thj, dlj, dthj) in enumerate(rods):
+            c, s = ca.cos(thj), ca.sin(thj)
+            d_links += ca.vertcat(dlj * c - lj * dthj * s, dlj * s + lj * dthj * c)
+            v2 += dlj**2 + (lj * dthj) ** 2
+            for lk, thk, dlk, dthk in rods[j + 1:]:
+                relative = thj - thk
+                v2 += 2 * ((dlj * dlk + lj * lk * dthj * dthk) * ca.cos(relative)
+                           + (dlj * lk * dthk - lj * dthj * dlk) * ca.sin(relative))  # fmt: skip
+        v2 += 2 * ca.dot(d_base, d_links)
+        height = base[1] + sum(length * ca.sin(angle) for length, angle, _, _ in rods)
+        self.kinetic = self.kinetic + m * v2 / 2
+        self.potential = self.potential + m * self.g * height
+        return self
+
     def inertia(self, m, coordinate) -> Mechanism:
         """An equivalent mass m moving with ``coordinate(q)`` (a winch on its cable), no weight."""
         v = self.velocity(coordinate)

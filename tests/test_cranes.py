@@ -60,6 +60,66 @@ def test_a_pendulum_constrained_in_cartesian_coordinates_swings_as_in_its_angle(
     assert abs(C) < 1e-10 and abs(dC) < 1e-9
 
 
+def _on_links(planar: bool) -> ca.Function:
+    """A cart (x) carrying a winding cable (L, direction a) with a second link (length
+    0.7 + 0.1 L, relative angle b) on its end: every kind of term a planar linkage has."""
+    mechanism = Mechanism.with_coordinates(["x", "L", "a", "b"], g=9.81, vertical=1)
+    x, L, a, b = (mechanism.q[i] for i in range(4))
+    base = ca.vertcat(x, 0.3 * x)  # the cart runs up a slope
+    masses = ((1.0, [(L, a)]), (0.5, [(L, a), (0.7 + 0.1 * L, a + b)]))
+    mechanism.point_mass(2.0, base)
+    for mass, links in masses:
+        if planar:
+            mechanism.point_mass_on_links(mass, links, base)
+        else:
+            ends = [length * ca.vertcat(ca.cos(angle), ca.sin(angle)) for length, angle in links]
+            mechanism.point_mass(mass, base + sum(ends, ca.SX.zeros(2)))
+    ddq = ca.SX.sym("ddq", 4)
+    return ca.Function("f", [mechanism.q, mechanism.dq, ddq],
+                       [mechanism.generalized_force(ddq), mechanism.M, mechanism.rhs()])
+
+
+def _arm_torques(planar: bool) -> ca.Function:
+    mechanism = Mechanism.with_coordinates(["q1", "q2"], g=9.81)
+    upper, forearm = (0.4, mechanism.q[0]), (0.3, mechanism.q[0] + mechanism.q[1])
+    if planar:
+        mechanism.point_mass_on_links(1.0, [upper]).point_mass_on_links(0.5, [upper, forearm])
+    else:
+        elbow = 0.4 * ca.vertcat(ca.cos(upper[1]), ca.sin(upper[1]))
+        hand = elbow + 0.3 * ca.vertcat(ca.cos(forearm[1]), ca.sin(forearm[1]))
+        mechanism.point_mass(1.0, elbow).point_mass(0.5, hand)
+    ddq = ca.SX.sym("ddq", 2)
+    return ca.Function("f", [mechanism.q, mechanism.dq, ddq],
+                       [mechanism.generalized_force(ddq)])  # fmt: skip
+
+
+def test_a_mass_on_links_is_the_point_mass_at_their_end_in_a_third_of_the_operations():
+    """The same M(q), b(q, dq) and motion as point_mass at the end of the links, moving base
+    and winding cable included; a two-link arm's torques in 59 operations instead of 177 (the
+    example arm's fixed step on the M0: 1579 instructions instead of 4342)."""
+    planar, point = _on_links(True), _on_links(False)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        q, dq, ddq = rng.normal(size=4), rng.normal(size=4), rng.normal(size=4)
+        for a, b in zip(planar(q, dq, ddq), point(q, dq, ddq), strict=True):
+            assert np.asarray(a) == pytest.approx(np.asarray(b), rel=1e-10, abs=1e-10)
+    arm, arm_point = _arm_torques(True), _arm_torques(False)
+    for _ in range(20):
+        q, dq, ddq = rng.normal(size=2), rng.normal(size=2), rng.normal(size=2)
+        assert np.asarray(arm(q, dq, ddq)) == pytest.approx(np.asarray(arm_point(q, dq, ddq)),
+                                                            rel=1e-12, abs=1e-12)  # fmt: skip
+    assert arm.n_instructions() < 0.4 * arm_point.n_instructions()
+
+
+@pytest.mark.parametrize("links, base, message", [
+    ([], (0, 0), "at least one link"),
+    ([(1.0, 0.0)], (0, 0, 0), "base of a planar linkage is"),
+])  # fmt: skip
+def test_a_mass_on_no_link_or_on_a_base_off_the_plane_is_refused(links, base, message):
+    with pytest.raises(JetgenError, match=message):
+        Mechanism.with_coordinates(["q"]).point_mass_on_links(1.0, links, base)
+
+
 def test_the_built_overhead_crane_has_the_hand_described_dynamics():
     fb, fh = _fun(BUILT, BUILT.f, BUILT.x, BUILT.u), _fun(HAND, HAND.f, HAND.x, HAND.u)
     pb, ph = _pvec(BUILT), _pvec(HAND)
