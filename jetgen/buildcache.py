@@ -48,7 +48,7 @@ def build_once(target: Path, files: Mapping[str, bytes], command: Sequence[str]
     (target, the command's output), or (None, its output) where the command fails."""
     if target.is_file():
         return target, ""
-    target.parent.mkdir(parents=True, exist_ok=True)
+    make_directory(target.parent)
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
         work = Path(tmp)
         for name, content in files.items():
@@ -62,8 +62,14 @@ def build_once(target: Path, files: Mapping[str, bytes], command: Sequence[str]
 
 
 def build_directory(kind: str) -> Path:
-    """Where builds of ``kind`` go: ``$JETGEN_BUILD/kind`` (default ``build/kind``)."""
-    return Path(os.environ.get("JETGEN_BUILD", "build")) / kind
+    """Where builds of ``kind`` go: ``$JETGEN_BUILD/kind`` (default ``build/kind``), read at
+    each call.  A build root that is a file is one line, before anything is built there."""
+    root = Path(os.environ.get("JETGEN_BUILD", "build"))
+    if root.exists() and not root.is_dir():
+        named = "JETGEN_BUILD" if "JETGEN_BUILD" in os.environ else "the default JETGEN_BUILD"
+        raise JetgenError(f"the build directory {root} ({named}) is a file, not a directory; "
+                          "set JETGEN_BUILD to a directory")  # fmt: skip
+    return root / kind
 
 
 def make_directory(path: Path) -> Path:

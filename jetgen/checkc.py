@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
-from .buildcache import build_once, compiler_identity, content_digest
+from .buildcache import build_directory, build_once, compiler_identity, content_digest
 from .count import ARM_FLAGS
 
 # The nRF51 of the PIL target has 16 KB of RAM; a controller step may take a quarter of it.
@@ -120,7 +120,7 @@ def host_build(directory: Path, source: Path | None = None) -> HostBuild:
     files = {p.name: p.read_bytes() for p in sorted(directory.iterdir()) if p.is_file()}
     digest = content_digest(compiler_identity("gcc") + b"\0" + "\0".join(command).encode(),
                             files)  # fmt: skip
-    objects = Path(os.environ.get("JETGEN_BUILD", "build")).resolve() / "objects"
+    objects = build_directory("objects").resolve()
     obj = objects / f"{source.stem}-{digest[:16]}.o"
     return HostBuild(obj, files, [*command, source.name, "-o", obj.name])
 

@@ -178,8 +178,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p_sil.add_argument("--scenario")
     p_sil.add_argument("--variant", choices=VARIANTS, default="double")
     p_sil.add_argument("--out", type=Path,
-                       help="default: build/sil/SYSTEM/CONTROLLER/VARIANT/SCENARIO "
-                            "(SCENARIO-<duration>s with --duration)")
+                       help="default: $JETGEN_BUILD/sil/SYSTEM/CONTROLLER/VARIANT/SCENARIO "
+                            "(JETGEN_BUILD defaults to build; SCENARIO-<duration>s with "
+                            "--duration)")
     p_sil.add_argument("--all", action="store_true",
                        help="every system x controller x variant x scenario meant for it")
     p_sil.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",

@@ -29,14 +29,14 @@ from pathlib import Path
 
 import casadi as ca
 
-from .buildcache import build_once, compiler_identity
+from .buildcache import build_directory, build_once, compiler_identity
 
 # -O1: the loops CasADi writes need no more; -O2 compiled slower and ran no faster.
 CFLAGS = ["-O1", "-fPIC", "-shared", "-ffp-contract=off"]
 
 
 def _directory() -> Path:
-    return Path(os.environ.get("JETGEN_BUILD", "build")) / "native"
+    return build_directory("native")
 
 
 def _fallback(function: ca.Function, why: str) -> ca.Function:

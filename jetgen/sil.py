@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .buildcache import build_once, content_digest
+from .buildcache import build_directory, build_once, content_digest, make_directory
 from .codegen import check_current, default_out, prefix_of
 from .codegen.fixemit import TURNS, from_field, parameter_field, to_field
 from .controller import Controller, identifier
@@ -32,7 +32,7 @@ from .errors import JetgenError, compiler_message
 from .sim import principal_angle, principal_fields
 from .status import C_BITS, FIXED_BITS, names_raised
 
-BUILD_ROOT = Path(os.environ.get("JETGEN_BUILD", "build")) / "cffi"
+BUILD_ROOT: Path | None = None  # where the cffi modules go; None: $JETGEN_BUILD/cffi
 _STDERR_SWAP = threading.Lock()
 # After the interpreter's own flags, which cffi builds with the module's wrapper (and the
 # controller, where it does not link the host object): they include -g, and debug
@@ -82,11 +82,11 @@ def load(directory: Path | str, prefix: str):
     files = _snapshot(directory, prefix, host.files if host else None)
     # the object's name holds the hash of its sources, flags and compiler
     name = _module_name(files, prefix, host.target.name if host else "")
-    target = BUILD_ROOT / name
+    target = (BUILD_ROOT or build_directory("cffi")) / name
     built = sorted(target.glob(f"{name}*.so")) if target.exists() else []
     if not built:
         obj = build_once(*host)[0] if host else None
-        target.parent.mkdir(parents=True, exist_ok=True)
+        make_directory(target.parent)
         staging = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=target.parent))
         try:
             try:
@@ -435,7 +435,7 @@ def build_sil(system_name: str, controller: str, variant: str, scenario: str,
               cc: str = "cc", root: Path | str | None = None,
               options: dict[str, str] | None = None,
               duration: float | None = None) -> Path:  # fmt: skip
-    """Write and compile the SIL program into ``out`` (build/sil/.../SCENARIO, or
+    """Write and compile the SIL program into ``out`` ($JETGEN_BUILD/sil/.../SCENARIO, or
     SCENARIO-<duration>s for a duration of its own); return the binary."""
     import subprocess
 
@@ -443,7 +443,7 @@ def build_sil(system_name: str, controller: str, variant: str, scenario: str,
     from .codegen import built_ranges, write_directory
 
     run_name = scenario if duration is None else f"{scenario}-{duration:g}s"
-    out = Path(out or Path("build") / "sil" / system_name / controller / variant / run_name)
+    out = Path(out or build_directory("sil") / system_name / controller / variant / run_name)
     gen = Path(generated or default_out(system_name, controller, variant, root))
     ctrl = systems.get(system_name).build_controller(controller, options)
     check_current(gen, ctrl, variant, root)

@@ -161,10 +161,13 @@ def add_model_columns(system: FlatSystem, plant: Plant, traj: Trajectory,
                       pp: np.ndarray) -> Trajectory:  # fmt: skip
     """Add the model's states (thesis names) when the plant has coordinates of its own.
 
-    They are the plant's noise-free measurement of its state, marked ``derived``.
+    They are the plant's noise-free measurement of its state, marked ``derived``; a plant
+    whose memory estimates the model state (odometry) names that memory after the model
+    states and writes them itself, and one whose memory holds something else (encoder
+    counts) gets them from its continuous state too.
     """
     missing = [n for n in system.states if n not in traj.columns]
-    if not missing or plant.memory:
+    if not missing:
         return traj
     pvec = system.p.vector(system.p.names())
     fun = ca.Function("model_state", [plant.xp, pvec], [plant.measure(plant.xp, system.p)])

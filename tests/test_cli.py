@@ -691,9 +691,7 @@ def test_c_that_does_not_compile_is_one_line_and_leaves_no_build_behind(tmp_path
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("JETGEN_BUILD", str(tmp_path / "build"))
     import jetgen.checkc as checkc
-    import jetgen.sil as sil
 
-    monkeypatch.setattr(sil, "BUILD_ROOT", tmp_path / "build" / "cffi")
     assert main(["generate", "linear2", "--controller", "jsc", "--variant", "double"]) == 0
     source = tmp_path / "generated" / "linear2" / "jsc" / "double" / "linear2_jsc_double.c"
     source.write_text(source.read_text() + "\nint broken = ;\n")
@@ -713,6 +711,29 @@ def test_c_that_does_not_compile_is_one_line_and_leaves_no_build_behind(tmp_path
     assert not (tmp_path / "sil").exists()
     assert not any((tmp_path / "build" / "count").iterdir())
     assert not list((tmp_path / "build" / "cffi").glob(".*")), "a module's staging is left"
+
+
+def test_a_build_directory_that_is_a_file_is_one_line_for_every_command_that_builds(
+        tmp_path, capsys, monkeypatch):  # fmt: skip
+    """JETGEN_BUILD naming a file: the cffi loop, compare, the SIL program, count and pil
+    each say so in one line, exit 2 (simulate and compare were a traceback, the sampled
+    loop's plant warned and ran ten times slower, and the SIL program went to ./build)."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["generate", "linear2", "--controller", "jsc", "--variant", "fixed"]) == 0
+    (tmp_path / "afile").write_text("")
+    before = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*"))
+    monkeypatch.setenv("JETGEN_BUILD", "afile")
+    capsys.readouterr()
+    said = ("jetgen: error: the build directory afile (JETGEN_BUILD) is a file, not a "
+            "directory; set JETGEN_BUILD to a directory\n")  # fmt: skip
+    for command in (["simulate", "linear2", "--controller", "jsc", "--backend", "c-fixed"],
+                    ["compare", "linear2", "--controller", "jsc", "--variant", "fixed"],
+                    ["sil", "linear2", "--controller", "jsc", "--variant", "fixed"],
+                    ["count", "linear2", "--controller", "jsc", "--variant", "fixed"],
+                    ["pil", "linear2", "--controller", "jsc", "--duration", "0.1"]):  # fmt: skip
+        code, _, err = run_cli(capsys, *command)
+        assert (code, err) == (2, said), command
+    assert sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")) == before
 
 
 def test_a_sweep_on_the_c_runs_the_c_its_root_names(tmp_path, capsys, monkeypatch):

@@ -434,6 +434,61 @@ SYSTEM = Own"""))
         prepare(system, "jsc", "hold", {"plant": "twice"})
 
 
+def test_a_plant_in_its_own_coordinates_with_a_memory_of_its_own_has_the_model_columns(
+        capsys, tmp_path):  # fmt: skip
+    """Levels in mm and a count of samples as memory: the model states, which neither its
+    states nor its memory name, come from its measurement of its state, and the flat output's
+    error from them (they were a KeyError traceback)."""
+    path = tanks_file(tmp_path, DOMAIN, replace=("SYSTEM = Tanks", """\
+from jetgen.plant import ModelPlant
+
+
+class Millimetres(ModelPlant):
+    memory = ("samples",)
+
+    def __init__(self, system, name="mm"):
+        super().__init__(system, name)
+        self.states = ("l1", "l2")
+        self.xp = ca.vertcat(*(ca.SX.sym(n) for n in self.states))
+
+    @property
+    def initial_names(self):
+        return ("h1", "h2")
+
+    def initial_state(self, values):
+        return 10 * super().initial_state({"l1_0": values["h1_0"], "l2_0": values["h2_0"]})
+
+    def rhs(self, xp, u, p, t):
+        return 10 * self.system.plant(xp / 10, u, p, t)
+
+    def measure(self, xp, p):
+        return xp / 10
+
+    def sample(self, xp, mp, p):
+        return self.measure(xp, p), mp + 1
+
+
+class Own(Tanks):
+    name = "tanks-mm"
+
+    def make_plants(self):
+        return [ModelPlant(self), Millimetres(self)]
+
+
+SYSTEM = Own"""))
+    common = ["simulate", path, "--scenario", "hold", "--period", "0.01", "--set", "h2_0=12"]
+    runs = []
+    for extra in ([], ["--set", "plant=mm"]):
+        code, _, err = run_cli(capsys, *common, *extra, "--csv", tmp_path / "run.csv")
+        assert code == 0, err
+        runs.append(np.genfromtxt(tmp_path / "run.csv", delimiter=",", names=True))
+    model, mm = runs
+    # the memory written at t is the one after the sample at t: 201 samples in 2 s
+    assert np.allclose(mm["h2"], mm["l2"] / 10) and mm["samples"][-1] == 201
+    assert np.allclose(mm["h2"], model["h2"]) and np.allclose(mm["e"], model["e"])
+    assert model["h2"][0] == 12.0 and 10.0 < model["h2"][-1] < 11.95  # on its way to 10 cm
+
+
 def test_a_first_order_system_has_order_zero_and_runs_in_fixed_point(capsys, tmp_path,
                                                                       monkeypatch):  # fmt: skip
     """r = 0 (relative degree 1: u from y and dy) is an order too: a tank filled through its

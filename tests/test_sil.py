@@ -108,7 +108,6 @@ def test_the_cffi_module_links_check_c_s_object_and_compiles_the_source_where_th
     from jetgen import checkc, sil
 
     monkeypatch.setenv("JETGEN_BUILD", str(tmp_path / "build"))  # built here, not taken
-    monkeypatch.setattr(sil, "BUILD_ROOT", tmp_path / "build" / "cffi")
     generated = Path(__file__).resolve().parents[1] / "generated" / "unicycle" / "jsc" / "double"
     copy = tmp_path / "double"
     shutil.copytree(generated, copy)
@@ -160,7 +159,6 @@ def test_a_directory_regenerated_while_its_module_builds_cannot_change_what_is_b
     from jetgen import checkc, sil
 
     monkeypatch.setenv("JETGEN_BUILD", str(tmp_path / "build"))
-    monkeypatch.setattr(sil, "BUILD_ROOT", tmp_path / "build" / "cffi")
     generated = Path(__file__).resolve().parents[1] / "generated" / "unicycle" / "jsc" / "double"
     copy = tmp_path / "double"
     shutil.copytree(generated, copy)
