@@ -293,9 +293,16 @@ def test_a_range_no_fixed_point_field_holds_is_refused_by_the_fixed_point_alone(
         capsys, tmp_path, monkeypatch):  # fmt: skip
     """A Young modulus of 2e11 Pa is a range double and float hold; a fixed-point field
     (int32) cannot, and generate says so instead of sizing a format that cannot."""
+    from jetgen.codegen import fixemit
+
     monkeypatch.chdir(tmp_path)
     path = car_file(tmp_path, replace=(RANGES, '"x1": (-1e12, 1e12), '))
     assert run_cli(capsys, "generate", path, "--variant", "double")[0] == 0
+
+    def recorded(*_):  # said before a closed loop is recorded, which can take long
+        raise AssertionError("a closed loop was recorded before the range was refused")
+
+    monkeypatch.setattr(fixemit, "_recorded", recorded)
     code, _, err = run_cli(capsys, "generate", path, "--variant", "fixed")
     assert code == 2 and err.count("\n") == 1, err
     assert "car: the range of x1, (-1e+12, 1e+12), is more than a fixed-point field holds, " \

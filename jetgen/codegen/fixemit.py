@@ -438,6 +438,23 @@ def states_of_declared_jets(system, overrides, mags) -> dict[str, tuple[float, f
     return found
 
 
+def check_range_bounds(system, ctrl, names, overrides) -> None:
+    """Every declared range a field takes is within what an int32 field holds (+-1e9; double
+    and float hold more): said before the closed loops are recorded, which can take long."""
+    exempt = {*ctrl.wraps, *ctrl.unbounded_states}  # binary angles and whole numbers
+    for key in ("x", "ref", "z", "p"):
+        for n in names[key]:
+            found = None if n in exempt else system.declared_range(n, ctrl, overrides)
+            if found is None:
+                continue
+            by, (lo, hi) = found[0], (float(found[1][0]), float(found[1][1]))
+            if max(-lo, hi) >= RANGE_BOUND:
+                field = "" if by == n else f" (field {n})"
+                raise JetgenError(f"{system.name}: the range of {by}{field}, ({lo:g}, {hi:g}), "
+                                  "is more than a fixed-point field holds, which is within "
+                                  f"+-1e9 (generate --range {by}=LO:HI overrides it)")  # fmt: skip
+
+
 def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
     """Why each field holds what it holds, and the interval where that is known.
 
@@ -464,15 +481,7 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
                 continue
             found = system.declared_range(n, ctrl, overrides)
             if found is not None:
-                by, r = found
-                lo, hi = float(r[0]), float(r[1])
-                if max(-lo, hi) >= RANGE_BOUND:  # (double and float hold it)
-                    field = "" if by == n else f" (field {n})"
-                    raise JetgenError(f"{system.name}: the range of {by}{field}, ({lo:g}, "
-                                      f"{hi:g}), is more than a fixed-point field holds, which "
-                                      f"is within +-1e9 (generate --range {by}=LO:HI overrides "
-                                      "it)")  # fmt: skip
-                basis[n], held[n] = "declared", (lo, hi)
+                basis[n], held[n] = "declared", (float(found[1][0]), float(found[1][1]))
     for n, r in states_of_declared_jets(system, overrides, mags).items():
         if n in names["x"] and n not in basis:
             basis[n], held[n] = "proven", r
@@ -619,6 +628,12 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
     from ..flatsys import controller_scenarios
     from ..sim import prepare, record_inputs
 
+    names = {
+        "x": list(system.states), "ref": list(ctrl.reference_names),
+        "z": list(ctrl.state_names), "p": list(ctrl.param_names),
+    }  # fmt: skip
+    if policy == "ranges":
+        check_range_bounds(system, ctrl, names, overrides or {})
     columns = {"x": [], "ref": [], "z": [], "p": []}
     scenarios = [sc.name for sc in controller_scenarios(system, ctrl.name)]
     if not scenarios:
@@ -633,10 +648,6 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
     data = {k: np.vstack(v).T for k, v in columns.items()}  # one column per sample
     args = [data["x"], data["ref"], data["z"], data["p"]]
     u, z_next, _ = (np.asarray(v) for v in fun(*args))
-    names = {
-        "x": list(system.states), "ref": list(ctrl.reference_names),
-        "z": list(ctrl.state_names), "p": list(ctrl.param_names),
-    }  # fmt: skip
 
     def magnitude(rows: np.ndarray, i: int) -> float:
         values = rows[i][np.isfinite(rows[i])] if rows.size else np.zeros(0)
