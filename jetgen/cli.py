@@ -696,10 +696,11 @@ def _cmd_sweep(args) -> int:
             print(f"jetgen: the rows that arrived are in {args.csv}; the same command with "
                   "--resume runs the rest", file=sys.stderr)  # fmt: skip
         raise
-    for line in result.summary(f"{system.name}/{run.controller.name}/{run.scenario.name}"):
+    what = f"{system.name}/{run.controller.name}/{run.scenario.name}"
+    for line in result.summary(what):
         print(line)
     if args.plot:
-        _atomic_write_all({args.plot: lambda tmp: sweep.plot(result, Path(tmp))})
+        _atomic_write_all({args.plot: lambda tmp: sweep.plot(result, Path(tmp), what)})
     return 0
 
 

@@ -264,16 +264,20 @@ class Result:
     def failures(self) -> int:
         return sum(1 for r in self.rows if r.get("error"))
 
+    def what(self, what: str | None = None) -> str:
+        """``what`` (the SYSTEM/CONTROLLER/SCENARIO it ran), or as the campaign names them,
+        which may leave the last two to the system."""
+        c = self.campaign
+        system = Path(c.system.split(".py:")[0]).name if ".py" in c.system else c.system
+        return what or "/".join([system, c.controller or "(its controller)",
+                                 c.scenario or "(its first scenario)"])  # fmt: skip
+
     def summary(self, what: str | None = None) -> list[str]:
-        """The campaign in a few lines; ``what``: the SYSTEM/CONTROLLER/SCENARIO it ran
-        (default: as the campaign names them, which may leave the last two to the system)."""
+        """The campaign in a few lines, headed by ``what`` it ran (``Result.what``)."""
         c = self.campaign
         n = len(self.rows)
         good = sum(int(r.get("converged", 0)) for r in self.rows)
-        system = Path(c.system.split(".py:")[0]).name if ".py" in c.system else c.system
-        what = what or "/".join([system, c.controller or "(its controller)",
-                                 c.scenario or "(its first scenario)"])  # fmt: skip
-        lines = [f"{what} on {c.backend}: {n} runs, {good} converged, {self.failures()} "
+        lines = [f"{self.what(what)} on {c.backend}: {n} runs, {good} converged, {self.failures()} "
                  f"failed, {self.wall_s:.1f} s"]
         for g in c.grids:
             if len(c.grids) == 1 and not c.randoms and all(isinstance(v, float)
@@ -561,16 +565,17 @@ def _on_dask(campaign: Campaign, runs: list[dict], todo: list[int], workers: int
             cluster.close()
 
 
-def plot(result: Result, path: Path) -> None:
+def plot(result: Result, path: Path, what: str | None = None) -> None:
     """Fig. 3.8 style: converged and final error over one swept parameter, the converged
-    region over two, or histograms of the metrics for a random campaign."""
+    region over two, or histograms of the metrics for a random campaign; titled by ``what``
+    it ran, as the summary is."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     c, rows = result.campaign, result.rows
-    title = f"{c.system}/{c.controller or ''} {c.scenario or ''}: {len(rows)} runs"
+    title = f"{result.what(what)} on {c.backend}: {len(rows)} runs"
     numeric = [g for g in c.grids if all(isinstance(v, float) for v in g.values)]
     if len(c.grids) == 1 and numeric and not c.randoms:
         g = c.grids[0]

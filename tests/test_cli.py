@@ -750,9 +750,23 @@ def test_a_sweep_on_the_c_runs_the_c_its_root_names(tmp_path, capsys, monkeypatc
     assert code == 0 and "2 runs, 2 converged, 0 failed" in out, out
 
 
-def test_a_sweep_says_which_controller_and_scenario_it_ran_where_none_was_named(capsys):
-    code, out, _ = run_cli(capsys, "sweep", "linear2", "--grid", "k=1:2:2", "--workers", "1")
+def test_a_sweep_says_which_controller_and_scenario_it_ran_where_none_was_named(
+        capsys, tmp_path, monkeypatch):  # fmt: skip
+    """In its summary and in its figure's title (which said 'linear2/ : 2 runs', and a
+    user's file by its whole path)."""
+    import matplotlib.figure
+
+    titles, save = [], matplotlib.figure.Figure.savefig
+
+    def savefig(figure, *args, **kwargs):
+        titles.append(figure.get_suptitle())
+        return save(figure, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", savefig)
+    code, out, _ = run_cli(capsys, "sweep", "linear2", "--grid", "k=1:2:2", "--workers", "1",
+                           "--plot", str(tmp_path / "k.png"))  # fmt: skip
     assert code == 0 and out.startswith("linear2/jsc/nominal on python: 2 runs"), out
+    assert titles == ["linear2/jsc/nominal on python: 2 runs"]
 
 
 @pytest.mark.parametrize("module", ["demo", "figures", "campaigns", "reproduction"])
