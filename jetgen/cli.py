@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import os
-import signal
 import sys
 import tempfile
 from collections.abc import Sequence
@@ -17,6 +16,7 @@ from pathlib import Path
 
 from . import flatsys, interrupts, systems
 from .controller import DISCRETIZATIONS
+from .entry import end_by_sigint
 from .errors import JetgenError
 from .params import parse_assignment, parse_number
 from .sim import MAX_SAMPLES
@@ -736,16 +736,6 @@ def _stdout_is_gone() -> bool:
     return True
 
 
-def _end_by_sigint() -> None:
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):  # a reader gone, a stream closed: nothing to keep
-            pass
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-    os.kill(os.getpid(), signal.SIGINT)  # (where that does not end it: exit status 130)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = _build_parser().parse_args(argv)
@@ -756,8 +746,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.exit_code
     except KeyboardInterrupt:  # Ctrl-C: outputs are renamed into place whole, or not at all
         print("jetgen: interrupted", file=sys.stderr)
-        if argv is None:  # the program itself: end as SIGINT ends one, so that a shell's loop
-            _end_by_sigint()  # around it stops too (an exit status of 130 would not)
+        if argv is None:  # the program itself: end as SIGINT ends one
+            end_by_sigint()
         return 130  # what a shell reports for a tool that SIGINT ended (128 + 2)
     except BrokenPipeError:
         if not _stdout_is_gone():

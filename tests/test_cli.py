@@ -713,6 +713,32 @@ def test_c_that_does_not_compile_is_one_line_and_leaves_no_build_behind(tmp_path
     assert not list((tmp_path / "build" / "cffi").glob(".*")), "a module's staging is left"
 
 
+def test_a_ctrl_c_while_the_program_starts_is_one_line_and_ends_by_sigint(tmp_path):
+    """The program imports CasADi and numpy first, half a second in which a Ctrl-C was a
+    traceback; here the import of casadi raises the KeyboardInterrupt a Ctrl-C would, in the
+    console script and in python -m jetgen alike."""
+    import signal
+
+    (tmp_path / "sitecustomize.py").write_text(
+        "import sys\n\n\n"
+        "class CtrlC:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'casadi':\n"
+        "            raise KeyboardInterrupt\n\n\n"
+        "sys.meta_path.insert(0, CtrlC())\n")  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    script = Path(sys.executable).parent / "jetgen"
+    for program in ([str(script)], [sys.executable, "-m", "jetgen"]):
+        done = subprocess.run([*program, "list"], env=env, capture_output=True, text=True)
+        assert (done.returncode, done.stderr) == (-signal.SIGINT, "jetgen: interrupted\n"), \
+            (program, done.stderr[-300:])  # fmt: skip
+    # and the package itself loads what a system file asks of it when it asks
+    done = subprocess.run([sys.executable, "-c", "import sys, jetgen; print('casadi' in "
+                           "sys.modules, jetgen.controller.__module__, jetgen.Mechanism)"],
+                          capture_output=True, text=True)  # fmt: skip
+    assert done.stdout == "False jetgen.flatsys <class 'jetgen.mechanics.Mechanism'>\n", done
+
+
 def test_a_build_directory_that_is_a_file_is_one_line_for_every_command_that_builds(
         tmp_path, capsys, monkeypatch):  # fmt: skip
     """JETGEN_BUILD naming a file: the cffi loop, compare, the SIL program, count and pil
