@@ -91,9 +91,15 @@ class Mechanism:
         step on a Cortex-M0 0.36 of the instructions: examples/arm.py) that they take from
         ``point_mass``.
         """
+        links = list(links)
         if len(links) == 0:
             raise JetgenError("a point mass on links needs at least one link (l, th)")
-        base = base if isinstance(base, ca.SX) else ca.vertcat(*(ca.SX(c) for c in base))
+        for link in links:
+            if not (isinstance(link, (tuple, list)) and len(link) == 2):
+                raise JetgenError("each link of a point mass on links is a pair (l, th), "
+                                  f"got {link!r}")  # fmt: skip
+        base = ca.vertcat(*(ca.SX(c) for c in base)) if isinstance(base, (tuple, list)) \
+            else ca.vec(ca.SX(base))  # fmt: skip
         if base.numel() != 2:
             raise JetgenError("the base of a planar linkage is (horizontal, up)")
         # (l, th, dl, dth) of each link

@@ -14,8 +14,9 @@ time.
 kept under ``$JETGEN_BUILD/native`` (default ``build/native``) by the hash of that C, the
 flags, the compiler (its path and version) and the host's machine: a later run, another test
 worker or another process loads it instead of building it again (``jetgen.buildcache``).
-Where no C compiler is found, the build fails or the library does not load, f itself is
-returned, with a warning: the loop is slower, never different.
+Where no C compiler is found, the build (or its directory) fails or the library does not
+load, f itself is returned, with a warning: the loop is slower, never different.  A build
+root that is a file is an error (``buildcache.build_directory``).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from pathlib import Path
 import casadi as ca
 
 from .buildcache import build_directory, build_once, compiler_identity
+from .errors import JetgenError
 
 # -O1: the loops CasADi writes need no more; -O2 compiled slower and ran no faster.
 CFLAGS = ["-O1", "-fPIC", "-shared", "-ffp-contract=off"]
@@ -55,13 +57,14 @@ def compiled(function: ca.Function) -> ca.Function:
     generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     generator.add(function)
     source = generator.dump()
+    directory = _directory()  # a build root that is a file is an error of the set-up: one line
     try:
         key = b"\0".join([compiler_identity(compiler), platform.machine().encode(),
                           *(f.encode() for f in CFLAGS), source.encode()])  # fmt: skip
-        library = _directory() / f"{name}-{hashlib.sha256(key).hexdigest()[:16]}.so"
+        library = directory / f"{name}-{hashlib.sha256(key).hexdigest()[:16]}.so"
         built, out = build_once(library, {f"{name}.c": source.encode()},
                                 [compiler, *CFLAGS, f"{name}.c", "-o", library.name, "-lm"])
-    except OSError as e:
+    except (OSError, JetgenError) as e:  # a directory it cannot make (read-only) among them
         return _fallback(function, f"building with {compiler} failed: {e}")
     if built is None:
         return _fallback(function, f"{compiler} failed: {out.splitlines()[0]}")

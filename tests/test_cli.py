@@ -726,17 +726,48 @@ def test_a_ctrl_c_while_the_program_starts_is_one_line_and_ends_by_sigint(tmp_pa
         "        if name == 'casadi':\n"
         "            raise KeyboardInterrupt\n\n\n"
         "sys.meta_path.insert(0, CtrlC())\n")  # fmt: skip
-    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
-    script = Path(sys.executable).parent / "jetgen"
-    for program in ([str(script)], [sys.executable, "-m", "jetgen"]):
-        done = subprocess.run([*program, "list"], env=env, capture_output=True, text=True)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
+    # what the console script runs (pyproject.toml's entry point), and python -m jetgen
+    script = "import sys; from jetgen.entry import main; sys.exit(main())"
+    assert 'jetgen = "jetgen.entry:main"' in (ROOT / "pyproject.toml").read_text()
+    for program in ([sys.executable, "-c", script], [sys.executable, "-m", "jetgen"]):
+        done = subprocess.run([*program, "list"], env=env, capture_output=True, text=True,
+                              cwd=tmp_path)  # fmt: skip
         assert (done.returncode, done.stderr) == (-signal.SIGINT, "jetgen: interrupted\n"), \
             (program, done.stderr[-300:])  # fmt: skip
     # and the package itself loads what a system file asks of it when it asks
     done = subprocess.run([sys.executable, "-c", "import sys, jetgen; print('casadi' in "
                            "sys.modules, jetgen.controller.__module__, jetgen.Mechanism)"],
-                          capture_output=True, text=True)  # fmt: skip
+                          env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True,
+                          text=True, cwd=tmp_path)  # fmt: skip
     assert done.stdout == "False jetgen.flatsys <class 'jetgen.mechanics.Mechanism'>\n", done
+
+
+def test_the_package_keeps_controller_the_decorator_and_its_submodules_attributes(
+        monkeypatch):  # fmt: skip
+    """jetgen.controller is the decorator system files import, though jetgen/controller.py
+    is a submodule; a patch of it stands until it is undone; and a submodule is an attribute
+    of the package after import jetgen alone, as it was while the package imported them all."""
+    import importlib
+    import unittest.mock
+
+    import jetgen
+    import jetgen.controller  # the submodule, bound on its package by the import
+    from jetgen import flatsys
+
+    assert jetgen.controller is flatsys.controller
+    assert sys.modules["jetgen.controller"].Controller is jetgen.Controller
+    with unittest.mock.patch.object(jetgen, "controller", "patched"):
+        assert jetgen.controller == "patched"
+    assert jetgen.controller is flatsys.controller
+    monkeypatch.setattr(jetgen, "controller", "patched again")
+    assert jetgen.controller == "patched again"
+    monkeypatch.undo()
+    assert jetgen.controller is flatsys.controller
+    assert importlib.import_module("jetgen").mechanics is sys.modules["jetgen.mechanics"]
+    with pytest.raises(AttributeError, match="no attribute 'no_such_name'"):
+        jetgen.no_such_name  # noqa: B018
+    assert set(jetgen.__all__) <= set(dir(jetgen)) and "annotations" not in dir(jetgen)
 
 
 def test_a_build_directory_that_is_a_file_is_one_line_for_every_command_that_builds(

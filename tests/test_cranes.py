@@ -113,11 +113,36 @@ def test_a_mass_on_links_is_the_point_mass_at_their_end_in_a_third_of_the_operat
 
 @pytest.mark.parametrize("links, base, message", [
     ([], (0, 0), "at least one link"),
+    (iter([]), (0, 0), "at least one link"),
     ([(1.0, 0.0)], (0, 0, 0), "base of a planar linkage is"),
+    ([(1.0, 0.0)], ca.DM([1, 2, 3]), "base of a planar linkage is"),
+    ((1.0, 0.0), (0, 0), r"each link .* is a pair \(l, th\), got 1.0"),
+    ([(1.0, 0.0, 2.0)], (0, 0), r"is a pair \(l, th\), got \(1.0, 0.0, 2.0\)"),
 ])  # fmt: skip
 def test_a_mass_on_no_link_or_on_a_base_off_the_plane_is_refused(links, base, message):
     with pytest.raises(JetgenError, match=message):
         Mechanism.with_coordinates(["q"]).point_mass_on_links(1.0, links, base)
+
+
+@pytest.mark.parametrize("base", [(0.5, 0.2), [0.5, 0.2], np.array([0.5, 0.2]),
+                                  ca.DM([0.5, 0.2]), ca.DM([[0.5, 0.2]]),
+                                  ca.SX([[0.5, 0.2]])])  # fmt: skip
+def test_a_fixed_base_of_a_linkage_may_be_written_in_any_of_the_forms_a_vector_takes(base):
+    """Numbers, a numpy or CasADi column or row: the same pendulum on links as at its end."""
+    forms = []
+    for planar in (True, False):
+        mechanism = Mechanism.with_coordinates(["th"])
+        th = mechanism.q[0]
+        if planar:
+            mechanism.point_mass_on_links(2.0, (link for link in [(0.7, th)]), base)
+        else:
+            mechanism.point_mass(2.0, ca.vertcat(0.5 + 0.7 * ca.cos(th), 0.2 + 0.7 * ca.sin(th)))
+        forms.append(ca.Function("f", [mechanism.q, mechanism.dq],
+                                 [mechanism.rhs(), mechanism.potential]))  # fmt: skip
+    for q, dq in ((0.3, -1.2), (2.0, 0.4)):
+        (rhs, potential), (rhs_end, potential_end) = forms[0](q, dq), forms[1](q, dq)
+        assert np.asarray(rhs) == pytest.approx(np.asarray(rhs_end), rel=1e-12)
+        assert float(potential) == pytest.approx(float(potential_end), rel=1e-12)  # its height
 
 
 def test_the_built_overhead_crane_has_the_hand_described_dynamics():

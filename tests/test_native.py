@@ -89,6 +89,35 @@ def test_a_failing_build_leaves_no_library_and_falls_back(build, monkeypatch):
     assert list(build.iterdir()) == []
 
 
+def test_a_build_directory_it_cannot_make_falls_back_and_a_file_as_the_root_is_one_line(
+        build, monkeypatch, tmp_path):  # fmt: skip
+    """A read-only build directory makes the loop slower, never stops it (as before the
+    build directories said in one line why they cannot be made); a build root that is a
+    file is a set-up to correct, and says so."""
+    from pathlib import Path
+
+    from jetgen.errors import JetgenError
+
+    real = Path.mkdir
+
+    def read_only(path, *args, **kwargs):
+        if path.name == "native":
+            raise PermissionError(13, "Permission denied", str(path))
+        return real(path, *args, **kwargs)
+
+    x = ca.SX.sym("x")
+    f = ca.Function("halved", [x], [x / 2])
+    with monkeypatch.context() as patched:
+        patched.setattr(Path, "mkdir", read_only)
+        with pytest.warns(RuntimeWarning, match="cannot make the build directory .*native: "
+                                                "Permission denied"):  # fmt: skip
+            assert native.compiled(f) is f
+    (tmp_path / "afile").write_text("")
+    monkeypatch.setenv("JETGEN_BUILD", str(tmp_path / "afile"))
+    with pytest.raises(JetgenError, match="is a file, not a directory"):
+        native.compiled(f)
+
+
 def test_a_library_that_does_not_load_is_removed_and_built_again(build):
     x = ca.SX.sym("x")
     f = ca.Function("negated", [x], [-x])

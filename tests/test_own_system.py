@@ -296,6 +296,12 @@ def test_a_range_no_fixed_point_field_holds_is_refused_by_the_fixed_point_alone(
     from jetgen.codegen import fixemit
 
     monkeypatch.chdir(tmp_path)
+    # a heading read modulo 2 pi is a binary angle: a range declared for it sizes nothing
+    wound = car_file(tmp_path, "wound.py", replace=(RANGES, RANGES + '"x3": (-1e12, 1e12), '))
+    code, out, err = run_cli(capsys, "generate", wound, "--variant", "fixed", "--report",
+                             "--out", tmp_path / "wound")  # fmt: skip
+    assert code == 0, err
+    assert re.search(r"\n  x3 +int32_t +turns +any angle \(wraps\) ", out), out
     path = car_file(tmp_path, replace=(RANGES, '"x1": (-1e12, 1e12), '))
     assert run_cli(capsys, "generate", path, "--variant", "double")[0] == 0
 
@@ -938,6 +944,22 @@ def test_the_recorded_ranges_are_kept_by_the_system_files_content_and_the_scenar
         monkeypatch.setattr(systems, table, dict(getattr(systems, table)))
     systems.register(Shadow)
     assert _source_digest(prepare(systems.get("car-shadow"), "jsc", "circle")) is None
+
+
+def test_the_recordings_are_kept_where_jetgen_build_says_when_they_are_made(tmp_path,
+                                                                         monkeypatch):  # fmt: skip
+    """JETGEN_BUILD is read when a recording is kept, not when jetgen was imported."""
+    import numpy as np
+
+    from jetgen import systems
+    from jetgen.codegen import fixemit
+    from jetgen.sim import prepare
+
+    monkeypatch.setenv("JETGEN_BUILD", str(tmp_path / "elsewhere"))
+    run = prepare(systems.load_file(str(car_file(tmp_path))), "jsc", "circle")
+    fixemit._recorded(run, lambda: (np.ones(2), np.ones(3), np.ones(4)))
+    kept = tmp_path / "elsewhere" / "ranges" / f"{fixemit._source_digest(run)}.npz"
+    assert kept.is_file()
 
 
 def test_a_damaged_recording_is_recorded_again(tmp_path, monkeypatch):

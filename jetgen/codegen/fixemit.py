@@ -33,6 +33,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ..buildcache import build_directory
 from ..errors import JetgenError
 from ..flatsys import RANGE_BOUND
 from .emit import op_name
@@ -548,7 +549,7 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
     return basis, held
 
 
-RECORDINGS = Path(os.environ.get("JETGEN_BUILD", "build")) / "ranges"
+RECORDINGS: Path | None = None  # where the recordings are kept; None: $JETGEN_BUILD/ranges
 
 
 def _file_digest(path: Path) -> str:
@@ -592,11 +593,12 @@ def _source_digest(run) -> str | None:
 
 
 def _recorded(run, record):
-    """The inputs ``record()`` records along a scenario's closed loop, kept in
-    RECORDINGS by a digest of everything they depend on: make generate, the regeneration
-    test and every test that describes a fixed controller simulate each loop once."""
+    """The inputs ``record()`` records along a scenario's closed loop, kept in RECORDINGS
+    ($JETGEN_BUILD/ranges) by a digest of everything they depend on: make generate, the
+    regeneration test and every test that describes a fixed controller simulate each loop
+    once."""
     key = _source_digest(run)
-    path = RECORDINGS / f"{key}.npz" if key else None
+    path = (RECORDINGS or build_directory("ranges")) / f"{key}.npz" if key else None
     if path is not None and path.exists():
         try:
             # the file opened here: np.load leaves its own open where it raises
