@@ -41,6 +41,29 @@ def test_regeneration_is_byte_identical_to_the_committed_tree(tmp_path):
         assert not mismatch and not errors, f"generated/{s}/{c}/{v} is stale: make generate"
 
 
+def test_a_clamped_fixed_command_holds_every_value_its_limit_may_be_given():
+    """A command clamped to a limit whose range is declared (a numeric limit: [0, 2 x it])
+    holds that whole range, not the range its scenarios ran: the overhead crane's DFL held
+    T1 within 128 N of the 1000 N it declares, and a heavier load or a stronger gust than the
+    scenarios' saturated it there."""
+    checked = []
+    for name, controller, variant in all_targets():
+        system = systems.get(name)
+        if variant != "fixed" or not system.limits:
+            continue
+        prefix = prefix_of(system, controller, variant)
+        header = (default_out(name, controller, variant, ROOT) / f"{prefix}.h").read_text()
+        ctrl = system.build_controller(controller)
+        for u in system.limits:
+            declared = system.declared_range(system.limit_param(u), ctrl)
+            if declared is None:  # a limit parameter of recorded values (the robot's w_max)
+                continue
+            q = int(re.search(rf"#define \w+_Q_{u} (\d+) ", header).group(1))
+            assert 2.0 ** (31 - q) >= declared[1][1], (name, controller, u, q, declared)
+            checked.append((name, controller, u))
+    assert ("overhead-crane", "dfl", "T1") in checked and len(checked) >= 10, checked
+
+
 def test_the_float_variant_is_float_all_the_way():
     for s, c, _ in all_targets():
         text = (default_out(s, c, "float", ROOT)

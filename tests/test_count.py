@@ -166,7 +166,8 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
 ROBOT_BUDGET = {"jsc": 1120, "jsc-direct": 920, "jsc-switching": 1300, "dfl": 795}
 
 
-# (system, controller, scenario, samples, budget, times below float): measured 3264, 2666,
+# (system, controller, scenario, samples, budget, times below float): measured 3260 and
+# 2679 since the crane's T1 and T2 hold their limits' whole range (+-2000 N); 3264, 2666,
 # 28844 and 44370 with the fixed step's DIV_BY_ZERO refusal; 3264 (8.45x),
 # 2669 (6.94x), 28842 (7.13x) and 44369 (5.94x) before it; SpiderCrane's 34050 (6.04x) and 53715
 # (4.90x) before its step called one function per product and shift; 3311 (8.33x), 2745

@@ -544,6 +544,10 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
     out = intervals()
     for j, n in enumerate(system.inputs):
         lo, hi = out[(0, j)]
+        limit = system.limit_param(n)
+        if basis.get(limit) == "declared":  # clamped to +-its limit, whose range is declared
+            bound = max(-held[limit][0], held[limit][1])
+            lo, hi = max(lo, -bound), min(hi, bound)
         if math.isfinite(lo) and math.isfinite(hi) and max(-lo, hi) <= 2.0**20:
             basis[n], held[n] = "proven", (lo, hi)
     return basis, held

@@ -128,7 +128,7 @@ int linear2_state_feedback_fixed_step(linear2_state_feedback_fixed_state_t *s, c
     } else {
         v23 = 0;
     }
-    v25 = v15 != 0 ? linear2_state_feedback_fixed_rnd(v0, 1) : linear2_state_feedback_fixed_rnd(v23, 3);
+    v25 = v15 != 0 ? v0 : linear2_state_feedback_fixed_rnd(v23, 2);
     u_[0] = v25;
     st_[0] = v28;
     if ((ctx.div_by_zero | ctx.domain) != 0u) {

@@ -51,7 +51,7 @@ extern "C" {
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_x2 21 /* |x2| < 1024 */
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_k 13 /* |k| < 4 */
 #define LINEAR2_STATE_FEEDBACK_FIXED_Q_u_max 16 /* |u_max| < 32768 */
-#define LINEAR2_STATE_FEEDBACK_FIXED_Q_u 15 /* |u| < 65536 */
+#define LINEAR2_STATE_FEEDBACK_FIXED_Q_u 16 /* |u| < 32768 */
 
 /* A value from a source with src fractional bits (a sensor's or a bus's own scale, an
  * int32_t holding round(value 2^src)) as a field of format Qdst, 0 <= src, dst <= 31:

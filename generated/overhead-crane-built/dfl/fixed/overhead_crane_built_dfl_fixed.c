@@ -962,13 +962,13 @@ int overhead_crane_built_dfl_fixed_step(overhead_crane_built_dfl_fixed_state_t *
     } else {
         v373 = 0;
     }
-    v375 = v365 != 0 ? overhead_crane_built_dfl_fixed_shl_sat(v0, 4, &ctx) : v373;
+    v375 = v365 != 0 ? v0 : overhead_crane_built_dfl_fixed_rnd(v373, 4);
     if (v391 == 0) {
         v399 = v395 != 0 ? overhead_crane_built_dfl_fixed_shl_sat(v394, 3, &ctx) : v390;
     } else {
         v399 = 0;
     }
-    v401 = v391 != 0 ? overhead_crane_built_dfl_fixed_shl_sat(v376, 2, &ctx) : v399;
+    v401 = v391 != 0 ? v376 : overhead_crane_built_dfl_fixed_rnd(v399, 2);
     u_[0] = v375;
     u_[1] = v401;
     z_[0] = v405;

@@ -78,8 +78,8 @@ extern "C" {
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_lam 24 /* |lam| < 128 */
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_dlam 26 /* |dlam| < 32 */
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_started 29 /* |started| < 4 */
-#define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_T1 24 /* |T1| < 128 */
-#define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_T2 22 /* |T2| < 512 */
+#define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_T1 20 /* |T1| < 2048 */
+#define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_T2 20 /* |T2| < 2048 */
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_lam_0 24 /* |lam_0| < 128 */
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_dlam_0 26 /* |dlam_0| < 32 */
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_started_0 29 /* |started_0| < 4 */

@@ -693,13 +693,13 @@ int overhead_crane_built_jsc_fixed_step(overhead_crane_built_jsc_fixed_state_t *
     } else {
         v240 = 0;
     }
-    v242 = v232 != 0 ? overhead_crane_built_jsc_fixed_shl_sat(v0, 2, &ctx) : v240;
+    v242 = v232 != 0 ? v0 : overhead_crane_built_jsc_fixed_rnd(v240, 2);
     if (v271 == 0) {
         v279 = v275 != 0 ? overhead_crane_built_jsc_fixed_shl_sat(v274, 2, &ctx) : v270;
     } else {
         v279 = 0;
     }
-    v281 = v271 != 0 ? overhead_crane_built_jsc_fixed_shl_sat(v243, 1, &ctx) : v279;
+    v281 = v271 != 0 ? v243 : overhead_crane_built_jsc_fixed_rnd(v279, 1);
     u_[0] = v242;
     u_[1] = v281;
     z_[0] = v284;

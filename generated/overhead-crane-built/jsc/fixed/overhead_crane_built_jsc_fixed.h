@@ -81,8 +81,8 @@ extern "C" {
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dchi1 26 /* |dchi1| < 32 */
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_chi2 29 /* |chi2| < 4 */
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dchi2 28 /* |dchi2| < 8 */
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_T1 22 /* |T1| < 512 */
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_T2 21 /* |T2| < 1024 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_T1 20 /* |T1| < 2048 */
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_T2 20 /* |T2| < 2048 */
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_chi1_0 28 /* |chi1_0| < 8 */
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_dchi1_0 26 /* |dchi1_0| < 32 */
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_Q_chi2_0 29 /* |chi2_0| < 4 */

@@ -475,13 +475,13 @@ int overhead_crane_dfl_fixed_step(overhead_crane_dfl_fixed_state_t *s, const ove
     } else {
         v119 = 0;
     }
-    v121 = v111 != 0 ? overhead_crane_dfl_fixed_shl_sat(v0, 4, &ctx) : v119;
+    v121 = v111 != 0 ? v0 : overhead_crane_dfl_fixed_rnd(v119, 4);
     if (v155 == 0) {
         v163 = v159 != 0 ? overhead_crane_dfl_fixed_shl_sat(v158, 3, &ctx) : v154;
     } else {
         v163 = 0;
     }
-    v165 = v155 != 0 ? overhead_crane_dfl_fixed_shl_sat(v122, 2, &ctx) : v163;
+    v165 = v155 != 0 ? v122 : overhead_crane_dfl_fixed_rnd(v163, 2);
     u_[0] = v121;
     u_[1] = v165;
     z_[0] = v169;

@@ -82,8 +82,8 @@ extern "C" {
 #define OVERHEAD_CRANE_DFL_FIXED_Q_lam 25 /* |lam| < 64 */
 #define OVERHEAD_CRANE_DFL_FIXED_Q_dlam 28 /* |dlam| < 8 */
 #define OVERHEAD_CRANE_DFL_FIXED_Q_started 30 /* |started| < 2 */
-#define OVERHEAD_CRANE_DFL_FIXED_Q_T1 24 /* |T1| < 128 */
-#define OVERHEAD_CRANE_DFL_FIXED_Q_T2 22 /* |T2| < 512 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_T1 20 /* |T1| < 2048 */
+#define OVERHEAD_CRANE_DFL_FIXED_Q_T2 20 /* |T2| < 2048 */
 #define OVERHEAD_CRANE_DFL_FIXED_Q_lam_0 25 /* |lam_0| < 64 */
 #define OVERHEAD_CRANE_DFL_FIXED_Q_dlam_0 28 /* |dlam_0| < 8 */
 #define OVERHEAD_CRANE_DFL_FIXED_Q_started_0 30 /* |started_0| < 2 */

@@ -677,7 +677,7 @@ int overhead_crane_jsc_fixed_step(overhead_crane_jsc_fixed_state_t *s, const ove
     } else {
         v196 = 0;
     }
-    v198 = v188 != 0 ? overhead_crane_jsc_fixed_shl_sat(v0, 1, &ctx) : v196;
+    v198 = v188 != 0 ? v0 : overhead_crane_jsc_fixed_rnd(v196, 1);
     if (v236 == 0) {
         v244 = v240 != 0 ? overhead_crane_jsc_fixed_shl_sat(v239, 1, &ctx) : v235;
     } else {

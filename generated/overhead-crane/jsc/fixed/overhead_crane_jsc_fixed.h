@@ -86,7 +86,7 @@ extern "C" {
 #define OVERHEAD_CRANE_JSC_FIXED_Q_dchi1 26 /* |dchi1| < 32 */
 #define OVERHEAD_CRANE_JSC_FIXED_Q_chi2 27 /* |chi2| < 16 */
 #define OVERHEAD_CRANE_JSC_FIXED_Q_dchi2 25 /* |dchi2| < 64 */
-#define OVERHEAD_CRANE_JSC_FIXED_Q_T1 21 /* |T1| < 1024 */
+#define OVERHEAD_CRANE_JSC_FIXED_Q_T1 20 /* |T1| < 2048 */
 #define OVERHEAD_CRANE_JSC_FIXED_Q_T2 20 /* |T2| < 2048 */
 #define OVERHEAD_CRANE_JSC_FIXED_Q_chi1_0 28 /* |chi1_0| < 8 */
 #define OVERHEAD_CRANE_JSC_FIXED_Q_dchi1_0 26 /* |dchi1_0| < 32 */

@@ -4198,25 +4198,25 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     } else {
         v1933 = 0;
     }
-    v1935 = v1925 != 0 ? spidercrane4_dfl_fixed_shl_sat(v0, 4, &ctx) : v1933;
+    v1935 = v1925 != 0 ? v0 : spidercrane4_dfl_fixed_rnd(v1933, 4);
     if (v1980 == 0) {
         v1988 = v1984 != 0 ? spidercrane4_dfl_fixed_shl_sat(v1983, 6, &ctx) : spidercrane4_dfl_fixed_shl_sat(v1979, 3, &ctx);
     } else {
         v1988 = 0;
     }
-    v1990 = v1980 != 0 ? spidercrane4_dfl_fixed_shl_sat(v1936, 5, &ctx) : v1988;
+    v1990 = v1980 != 0 ? v1936 : spidercrane4_dfl_fixed_rnd(v1988, 5);
     if (v1993 == 0) {
         v2001 = v1997 != 0 ? spidercrane4_dfl_fixed_shl_sat(v1996, 5, &ctx) : spidercrane4_dfl_fixed_shl_sat(v1992, 2, &ctx);
     } else {
         v2001 = 0;
     }
-    v2003 = v1993 != 0 ? spidercrane4_dfl_fixed_shl_sat(v1991, 4, &ctx) : v2001;
+    v2003 = v1993 != 0 ? v1991 : spidercrane4_dfl_fixed_rnd(v2001, 4);
     if (v2006 == 0) {
         v2014 = v2010 != 0 ? spidercrane4_dfl_fixed_shl_sat(v2009, 3, &ctx) : spidercrane4_dfl_fixed_shl_sat(v2005, 2, &ctx);
     } else {
         v2014 = 0;
     }
-    v2016 = v2006 != 0 ? spidercrane4_dfl_fixed_shl_sat(v2004, 2, &ctx) : v2014;
+    v2016 = v2006 != 0 ? v2004 : spidercrane4_dfl_fixed_rnd(v2014, 2);
     u_[0] = v1935;
     u_[1] = v1990;
     u_[2] = v2003;

@@ -97,10 +97,10 @@ extern "C" {
 #define SPIDERCRANE4_DFL_FIXED_Q_lam 24 /* |lam| < 128 */
 #define SPIDERCRANE4_DFL_FIXED_Q_dlam 29 /* |dlam| < 4 */
 #define SPIDERCRANE4_DFL_FIXED_Q_started 29 /* |started| < 4 */
-#define SPIDERCRANE4_DFL_FIXED_Q_T1 26 /* |T1| < 32 */
-#define SPIDERCRANE4_DFL_FIXED_Q_T2 27 /* |T2| < 16 */
-#define SPIDERCRANE4_DFL_FIXED_Q_T3 26 /* |T3| < 32 */
-#define SPIDERCRANE4_DFL_FIXED_Q_T4 24 /* |T4| < 128 */
+#define SPIDERCRANE4_DFL_FIXED_Q_T1 22 /* |T1| < 512 */
+#define SPIDERCRANE4_DFL_FIXED_Q_T2 22 /* |T2| < 512 */
+#define SPIDERCRANE4_DFL_FIXED_Q_T3 22 /* |T3| < 512 */
+#define SPIDERCRANE4_DFL_FIXED_Q_T4 22 /* |T4| < 512 */
 #define SPIDERCRANE4_DFL_FIXED_Q_lam_0 24 /* |lam_0| < 128 */
 #define SPIDERCRANE4_DFL_FIXED_Q_dlam_0 29 /* |dlam_0| < 4 */
 #define SPIDERCRANE4_DFL_FIXED_Q_started_0 29 /* |started_0| < 4 */

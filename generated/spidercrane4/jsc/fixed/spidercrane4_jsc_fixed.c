@@ -2320,25 +2320,25 @@ int spidercrane4_jsc_fixed_step(spidercrane4_jsc_fixed_state_t *s, const spiderc
     } else {
         v978 = 0;
     }
-    v980 = v970 != 0 ? spidercrane4_jsc_fixed_shl_sat(v0, 2, &ctx) : v978;
+    v980 = v970 != 0 ? v0 : spidercrane4_jsc_fixed_rnd(v978, 2);
     if (v1003 == 0) {
         v1011 = v1007 != 0 ? spidercrane4_jsc_fixed_shl_sat(v1006, 3, &ctx) : v1002;
     } else {
         v1011 = 0;
     }
-    v1013 = v1003 != 0 ? spidercrane4_jsc_fixed_shl_sat(v981, 2, &ctx) : v1011;
+    v1013 = v1003 != 0 ? v981 : spidercrane4_jsc_fixed_rnd(v1011, 2);
     if (v1032 == 0) {
         v1040 = v1036 != 0 ? spidercrane4_jsc_fixed_shl_sat(v1035, 5, &ctx) : v1031;
     } else {
         v1040 = 0;
     }
-    v1042 = v1032 != 0 ? spidercrane4_jsc_fixed_shl_sat(v1014, 4, &ctx) : v1040;
+    v1042 = v1032 != 0 ? v1014 : spidercrane4_jsc_fixed_rnd(v1040, 4);
     if (v1080 == 0) {
         v1088 = v1084 != 0 ? spidercrane4_jsc_fixed_shl_sat(v1083, 3, &ctx) : spidercrane4_jsc_fixed_shl_sat(v1079, 2, &ctx);
     } else {
         v1088 = 0;
     }
-    v1090 = v1080 != 0 ? spidercrane4_jsc_fixed_shl_sat(v1043, 2, &ctx) : v1088;
+    v1090 = v1080 != 0 ? v1043 : spidercrane4_jsc_fixed_rnd(v1088, 2);
     u_[0] = v980;
     u_[1] = v1013;
     u_[2] = v1042;

@@ -102,10 +102,10 @@ extern "C" {
 #define SPIDERCRANE4_JSC_FIXED_Q_dchi2 30 /* |dchi2| < 2 */
 #define SPIDERCRANE4_JSC_FIXED_Q_chi3 30 /* |chi3| < 2 */
 #define SPIDERCRANE4_JSC_FIXED_Q_dchi3 29 /* |dchi3| < 4 */
-#define SPIDERCRANE4_JSC_FIXED_Q_T1 24 /* |T1| < 128 */
-#define SPIDERCRANE4_JSC_FIXED_Q_T2 24 /* |T2| < 128 */
-#define SPIDERCRANE4_JSC_FIXED_Q_T3 26 /* |T3| < 32 */
-#define SPIDERCRANE4_JSC_FIXED_Q_T4 24 /* |T4| < 128 */
+#define SPIDERCRANE4_JSC_FIXED_Q_T1 22 /* |T1| < 512 */
+#define SPIDERCRANE4_JSC_FIXED_Q_T2 22 /* |T2| < 512 */
+#define SPIDERCRANE4_JSC_FIXED_Q_T3 22 /* |T3| < 512 */
+#define SPIDERCRANE4_JSC_FIXED_Q_T4 22 /* |T4| < 512 */
 #define SPIDERCRANE4_JSC_FIXED_Q_chi1_0 30 /* |chi1_0| < 2 */
 #define SPIDERCRANE4_JSC_FIXED_Q_dchi1_0 30 /* |dchi1_0| < 2 */
 #define SPIDERCRANE4_JSC_FIXED_Q_chi2_0 30 /* |chi2_0| < 2 */
