@@ -498,8 +498,32 @@ def _generate_one(job) -> list[str]:
 
 
 def _generated_lines(path, model, report: bool) -> list[str]:
-    """What generate prints for a target written to ``path`` (--report: its formats)."""
+    """What generate prints for a target written to ``path`` (--report: its formats), and
+    which of a fixed controller's fields its scenarios alone size (a run beyond them
+    saturates there, hours later perhaps), with what would size them."""
     lines = [f"generated {path}"]
+    rows = {row.name: row for row in model.ranges} if model.fracs else {}
+    recorded = [n for n, row in rows.items() if row.basis == "recorded"
+                and not (n.endswith("_0") and n[:-2] in rows)]  # (an initial value: its state's)
+    inputs = {f.name for f in model.inputs}
+    limit_of = dict(model.limits)
+    commands = [n for n in recorded if n in inputs and n not in limit_of]
+    limited = [n for n in recorded if n in inputs and n in limit_of]
+    fields = [n for n in recorded if n not in inputs]
+    def some(names: list[str]) -> str:
+        more = f" and {len(names) - 8} more (--report)" if len(names) > 8 else ""
+        return ", ".join(names[:8]) + more
+
+    if recorded:
+        advice = [f"{some(fields)} (declare their ranges, or --range NAME=LO:HI)"] \
+            if fields else []  # fmt: skip
+        advice += [f"{some(commands)} (declare a limit)"] if commands else []
+        for limit in dict.fromkeys(limit_of[n] for n in limited):  # by limit, in order
+            bounded = [n for n in limited if limit_of[n] == limit]
+            advice.append(f"{', '.join(bounded)} (the range of {limit}, the limit, is not "
+                          "declared: Param(..., range=(LO, HI)))")  # fmt: skip
+        lines.append("  sized by its scenarios' runs alone (x4), beyond which they saturate: "
+                     + "; ".join(advice))
     if report and model.fracs:
         lines += [f"  {model.fixed_policy}",
                   f"  {'signal':<14} {'type':>8} {'format':>8} {'range held':>22} "

@@ -502,6 +502,29 @@ SYSTEM = Own"""))
     assert model["h2"][0] == 12.0 and 10.0 < model["h2"][-1] < 11.95  # on its way to 10 cm
 
 
+def test_generate_names_the_fixed_fields_only_the_scenarios_size_with_what_would_size_them(
+        capsys, tmp_path, monkeypatch):  # fmt: skip
+    """A field sized by the scenarios' runs alone saturates on a run beyond them, an hour
+    into it perhaps: generate says which, and what sizes each (a range, a limit); a system
+    that declares them all hears nothing of it (the car)."""
+    monkeypatch.chdir(tmp_path)
+    path = tanks_file(tmp_path, DOMAIN)
+    code, out, err = run_cli(capsys, "generate", path, "--variant", "fixed")
+    assert code == 0, err
+    assert out.splitlines()[1] == (
+        "  sized by its scenarios' runs alone (x4), beyond which they saturate: h1, h2, "
+        "h2_ref, dh2_ref, ddh2_ref, chi1 (declare their ranges, or --range NAME=LO:HI); u "
+        "(declare a limit)")  # fmt: skip
+    declared = tanks_file(tmp_path, DOMAIN, replace=('    orders = (1,)\n', (
+        '    orders = (1,)\n    limits = {"u": 500.0}\n    ranges = {"h1": (0.0, 80.0), "h2": '
+        '(0.0, 80.0), "dh2": (-5.0, 5.0), "ddh2": (-5.0, 5.0)}\n')))  # fmt: skip
+    code, out, err = run_cli(capsys, "generate", declared, "--variant", "fixed", "--out",
+                             tmp_path / "declared")  # fmt: skip
+    assert code == 0 and out.splitlines() == [f"generated {tmp_path / 'declared'}"], out + err
+    code, out, _ = run_cli(capsys, "generate", car_file(tmp_path), "--variant", "fixed")
+    assert code == 0 and len(out.splitlines()) == 1 and "sized by" not in out, out
+
+
 def test_a_first_order_system_has_order_zero_and_runs_in_fixed_point(capsys, tmp_path,
                                                                       monkeypatch):  # fmt: skip
     """r = 0 (relative degree 1: u from y and dy) is an order too: a tank filled through its
