@@ -145,8 +145,10 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
          ("jsc-switching", "table4.8"), ("dfl", "table4.1"), ("dfl", "table4.6")]  # fmt: skip
 
 
-# The worst step each controller may take (issue 15: measured 1025-1115, 904-912, 1193-1288
-# and 783-790 on its scenarios, with binary angles read into radians never beyond pi in size
+# The worst step each controller may take (issue 15: measured 1025-1115, 904-912, 1171-1264
+# and 776-784 on its scenarios since a memory that grows without bound (the count of switches,
+# DFL's gamma) no longer leaves the others unproven; 1193-1288 and 783-790 before, with
+# binary angles read into radians never beyond pi in size
 # (a shift more: 2 instructions for jsc and jsc-switching); 1023-1113, 904-912, 1191-1286
 # and 783-790 with the fixed step's DIV_BY_ZERO refusal (GCC's allocation
 # moved: as two tests of the counts, DFL took 839); 1024-1113, 906-914, 1197-1292 and
@@ -163,7 +165,7 @@ ROBOT = [("jsc", "table4.1"), ("jsc", "table4.6"), ("jsc", "table4.9"), ("jsc", 
 # the sines of the binary angle and the packed parameter hash; 1266-1371, 1164-1177,
 # 1515-1626 and 1082-1118 before the products kept only the top of their words).  The
 # target of 1000 is reached by jsc-direct and DFL.
-ROBOT_BUDGET = {"jsc": 1120, "jsc-direct": 920, "jsc-switching": 1300, "dfl": 795}
+ROBOT_BUDGET = {"jsc": 1120, "jsc-direct": 920, "jsc-switching": 1270, "dfl": 790}
 
 
 # (system, controller, scenario, samples, budget, times below float): measured 3260 and

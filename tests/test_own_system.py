@@ -525,6 +525,28 @@ def test_generate_names_the_fixed_fields_only_the_scenarios_size_with_what_would
     assert code == 0 and len(out.splitlines()) == 1 and "sized by" not in out, out
 
 
+def test_a_memory_that_grows_without_bound_leaves_the_others_proven_bounded(
+        capsys, tmp_path, monkeypatch):  # fmt: skip
+    """A count of samples (n + 1 from any interval) is not provably bounded; the previous
+    sample of the declared h2 is.  The count used to leave every memory of its controller
+    recorded from the scenarios (the robot's jsc-switching: its held heading, previous chi and
+    dwell timer, by its count of switches)."""
+    monkeypatch.chdir(tmp_path)
+    law = ('        return Controller(self, "jsc", sj.u_hat - p.kp * p.A * (self.x[0] - '
+           'sj.x_hat[0]), sched)')
+    counted = ("        from jetgen import Memory\n\n"
+               '        n, previous = ca.SX.sym("n"), ca.SX.sym("previous")\n'
+               "        memory = [Memory(n, n + 1, integer=True), Memory(previous, self.x[1])]\n"
+               '        return Controller(self, "jsc", sj.u_hat - p.kp * p.A * (self.x[0] - '
+               "sj.x_hat[0]),\n                          sched, memory=memory)")  # fmt: skip
+    path = tanks_file(tmp_path, DOMAIN + '    ranges = {"h2": (0.0, 80.0)}\n',
+                      replace=(law, counted))  # fmt: skip
+    code, out, err = run_cli(capsys, "generate", path, "--variant", "fixed", "--report")
+    assert code == 0, err
+    assert re.search(r"\n  previous +int32_t +\S+ +\[-10, 80\] +\S+ proven", out), out
+    assert re.search(r"\n  n +int32_t +\S+ +\S+ +\S+ recorded", out), out
+
+
 def test_a_first_order_system_has_order_zero_and_runs_in_fixed_point(capsys, tmp_path,
                                                                       monkeypatch):  # fmt: skip
     """r = 0 (relative degree 1: u from y and dy) is an order too: a tank filled through its

@@ -521,7 +521,11 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
         fixir.assign_intervals(graph, input_range, unbounded, lambda i, node: None)
         return {(k, j): (graph.nodes[i].lo, graph.nodes[i].hi) for (k, j), i in graph.outputs}
 
-    for _ in range(12):  # widen the candidates to their hull until they are invariant
+    # Widen the candidates to their hull until they are invariant.  One that still grows
+    # after WIDENINGS widenings (a counter: n + 1 from any interval) is not provably bounded:
+    # it is recorded, and the others are tried again without it (it left them unproven all).
+    widened = dict.fromkeys(candidate, 0)
+    for _ in range(WIDENINGS * (len(candidate) + 1) + 1):
         if not candidate:
             break
         out = intervals()
@@ -531,11 +535,13 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
                 continue
             lo, hi = out[(1, j)]
             c_lo, c_hi = candidate[n]
-            if not (math.isfinite(lo) and math.isfinite(hi)) or max(-lo, hi) > 2.0**20:
+            if not (math.isfinite(lo) and math.isfinite(hi)) or max(-lo, hi) > 2.0**20 \
+                    or widened[n] >= WIDENINGS:  # fmt: skip
                 del candidate[n]  # not provably bounded: recorded
                 grown = True
             elif lo < c_lo or hi > c_hi:
                 candidate[n] = (min(lo, c_lo), max(hi, c_hi))
+                widened[n] += 1
                 grown = True
         if not grown:
             for n, r in candidate.items():
@@ -737,6 +743,7 @@ _SIMPLE = re.compile(r"\(*(?:[A-Za-z_]\w*(?:\[\d+\])?(?:->\w+)*|-?\d+)\)*")
 SLACK = 8  # integer units kept free above a proven bound: the rounding of the node itself
 DIV_BITS = 18  # quotient bits of a division (its format keeps this many, not 31)
 RECIP_BITS = 26  # bits of a reciprocal that several divisions share
+WIDENINGS = 11  # widenings of a memory's interval before it counts as not bounded
 SHARED_DIVISIONS = 3  # divisions of one divisor (under one guard) that share its reciprocal
 DISCONTINUOUS = BOOLEAN | {ca.OP_FLOOR, ca.OP_SIGN}  # users that read a value's exact side
 SQRT_BITS = 20  # result bits a square root aims for (16 + k iterations)

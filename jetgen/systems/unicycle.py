@@ -228,7 +228,7 @@ class Unicycle(FlatSystem):
             # bounded timer keeps its resolution however long the robot runs.
             memory += [Memory(beta, integer=True),
                        Memory(tb, ca.fmin(tb + self.h, DWELL_MAX), default=DWELL_MAX),
-                       Memory(nsw, integer=True)]  # fmt: skip
+                       Memory(nsw, integer=True, unbounded=True)]  # fmt: skip
             direction = 1 - 2 * beta
             error = error + math.pi * beta
 

@@ -973,7 +973,7 @@ int overhead_crane_built_dfl_fixed_step(overhead_crane_built_dfl_fixed_state_t *
     u_[1] = v401;
     z_[0] = v405;
     z_[1] = v419;
-    z_[2] = (((1073741824) + 1) >> 1);
+    z_[2] = 1073741824;
     st_[0] = v425;
     if ((ctx.div_by_zero | ctx.domain) != 0u) {
         /* a quotient of nothing or a root of a negative number: what the step computed

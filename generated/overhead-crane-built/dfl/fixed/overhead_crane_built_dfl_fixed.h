@@ -77,12 +77,12 @@ extern "C" {
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_T2_max 20 /* |T2_max| < 2048 */
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_lam 24 /* |lam| < 128 */
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_dlam 26 /* |dlam| < 32 */
-#define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_started 29 /* |started| < 4 */
+#define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_started 30 /* |started| < 2 */
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_T1 20 /* |T1| < 2048 */
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_T2 20 /* |T2| < 2048 */
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_lam_0 24 /* |lam_0| < 128 */
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_dlam_0 26 /* |dlam_0| < 32 */
-#define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_started_0 29 /* |started_0| < 4 */
+#define OVERHEAD_CRANE_BUILT_DFL_FIXED_Q_started_0 30 /* |started_0| < 2 */
 
 /* A value from a source with src fractional bits (a sensor's or a bus's own scale, an
  * int32_t holding round(value 2^src)) as a field of format Qdst, 0 <= src, dst <= 31:

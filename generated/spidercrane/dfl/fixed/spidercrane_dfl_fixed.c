@@ -3759,7 +3759,7 @@ int spidercrane_dfl_fixed_step(spidercrane_dfl_fixed_state_t *s, const spidercra
     u_[2] = v1772;
     z_[0] = v1775;
     z_[1] = v1790;
-    z_[2] = (((1073741824) + 1) >> 1);
+    z_[2] = 1073741824;
     st_[0] = v1802;
     if ((ctx.div_by_zero | ctx.domain) != 0u) {
         /* a quotient of nothing or a root of a negative number: what the step computed

@@ -93,13 +93,13 @@ extern "C" {
 #define SPIDERCRANE_DFL_FIXED_Q_r_w 30 /* |r_w| < 2 */
 #define SPIDERCRANE_DFL_FIXED_Q_lam 26 /* |lam| < 32 */
 #define SPIDERCRANE_DFL_FIXED_Q_dlam 26 /* |dlam| < 32 */
-#define SPIDERCRANE_DFL_FIXED_Q_started 29 /* |started| < 4 */
+#define SPIDERCRANE_DFL_FIXED_Q_started 30 /* |started| < 2 */
 #define SPIDERCRANE_DFL_FIXED_Q_u1 27 /* |u1| < 16 */
 #define SPIDERCRANE_DFL_FIXED_Q_u2 27 /* |u2| < 16 */
 #define SPIDERCRANE_DFL_FIXED_Q_u3 28 /* |u3| < 8 */
 #define SPIDERCRANE_DFL_FIXED_Q_lam_0 26 /* |lam_0| < 32 */
 #define SPIDERCRANE_DFL_FIXED_Q_dlam_0 26 /* |dlam_0| < 32 */
-#define SPIDERCRANE_DFL_FIXED_Q_started_0 29 /* |started_0| < 4 */
+#define SPIDERCRANE_DFL_FIXED_Q_started_0 30 /* |started_0| < 2 */
 
 /* A value from a source with src fractional bits (a sensor's or a bus's own scale, an
  * int32_t holding round(value 2^src)) as a field of format Qdst, 0 <= src, dst <= 31:

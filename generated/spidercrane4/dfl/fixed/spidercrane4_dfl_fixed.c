@@ -4223,7 +4223,7 @@ int spidercrane4_dfl_fixed_step(spidercrane4_dfl_fixed_state_t *s, const spiderc
     u_[3] = v2016;
     z_[0] = v2020;
     z_[1] = v2037;
-    z_[2] = (((1073741824) + 1) >> 1);
+    z_[2] = 1073741824;
     st_[0] = v2046;
     if ((ctx.div_by_zero | ctx.domain) != 0u) {
         /* a quotient of nothing or a root of a negative number: what the step computed

@@ -96,14 +96,14 @@ extern "C" {
 #define SPIDERCRANE4_DFL_FIXED_Q_T4_max 22 /* |T4_max| < 512 */
 #define SPIDERCRANE4_DFL_FIXED_Q_lam 24 /* |lam| < 128 */
 #define SPIDERCRANE4_DFL_FIXED_Q_dlam 29 /* |dlam| < 4 */
-#define SPIDERCRANE4_DFL_FIXED_Q_started 29 /* |started| < 4 */
+#define SPIDERCRANE4_DFL_FIXED_Q_started 30 /* |started| < 2 */
 #define SPIDERCRANE4_DFL_FIXED_Q_T1 22 /* |T1| < 512 */
 #define SPIDERCRANE4_DFL_FIXED_Q_T2 22 /* |T2| < 512 */
 #define SPIDERCRANE4_DFL_FIXED_Q_T3 22 /* |T3| < 512 */
 #define SPIDERCRANE4_DFL_FIXED_Q_T4 22 /* |T4| < 512 */
 #define SPIDERCRANE4_DFL_FIXED_Q_lam_0 24 /* |lam_0| < 128 */
 #define SPIDERCRANE4_DFL_FIXED_Q_dlam_0 29 /* |dlam_0| < 4 */
-#define SPIDERCRANE4_DFL_FIXED_Q_started_0 29 /* |started_0| < 4 */
+#define SPIDERCRANE4_DFL_FIXED_Q_started_0 30 /* |started_0| < 2 */
 
 /* A value from a source with src fractional bits (a sensor's or a bus's own scale, an
  * int32_t holding round(value 2^src)) as a field of format Qdst, 0 <= src, dst <= 31:

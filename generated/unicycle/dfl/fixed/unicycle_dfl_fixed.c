@@ -237,7 +237,7 @@ int unicycle_dfl_fixed_step(unicycle_dfl_fixed_state_t *s, const unicycle_dfl_fi
     } else {
         v29 = 0;
     }
-    v31 = v21 != 0 ? ((v0) * 512) : unicycle_dfl_fixed_rnd(v29, 9);
+    v31 = v21 != 0 ? ((v0) * 32768) : unicycle_dfl_fixed_rnd(v29, 3);
     if (v66 == 0) {
         v74 = v70 != 0 ? unicycle_dfl_fixed_shl_sat(v69, 6, &ctx) : ((v65) * 8192);
     } else {

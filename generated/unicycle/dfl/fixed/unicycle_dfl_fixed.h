@@ -69,7 +69,7 @@ extern "C" {
 #define UNICYCLE_DFL_FIXED_Q_v_max 6 /* |v_max| < 512 */
 #define UNICYCLE_DFL_FIXED_Q_w_max 0 /* |w_max| < 32768 */
 #define UNICYCLE_DFL_FIXED_Q_gamma 24 /* |gamma| < 128 */
-#define UNICYCLE_DFL_FIXED_Q_u1 15 /* |u1| < 65536 */
+#define UNICYCLE_DFL_FIXED_Q_u1 21 /* |u1| < 1024 */
 #define UNICYCLE_DFL_FIXED_Q_u2 21 /* |u2| < 1024 */
 #define UNICYCLE_DFL_FIXED_Q_gamma_0 24 /* |gamma_0| < 128 */
 

@@ -294,7 +294,7 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     v0 = p->v_max;
     v2 = p->T_beta;
     v3 = s->tb;
-    v4 = ((v2) * 32) < v3;
+    v4 = ((v2) * 128) < v3;
     v5 = s->chi1;
     v6 = s->chi2;
     v7 = unicycle_jsc_switching_fixed_polar((v6 == INT32_MIN ? -INT32_MAX : v6), (v5 == INT32_MIN ? -INT32_MAX : v5), &v7m);
@@ -351,7 +351,7 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
         v27 = unicycle_jsc_switching_fixed_mulr_sat(v26, v25, 24, &ctx);
         v28 = unicycle_jsc_switching_fixed_subs(unicycle_jsc_switching_fixed_rnd(v5, 1), v27, &ctx);
         v29 = v28 >= 0;
-        v30 = v29 != 0 ? (((1073741824) + 2) >> 2) : 0;
+        v30 = v29 != 0 ? (((1073741824) + 1) >> 1) : 0;
     } else {
         v25 = 0;
         v27 = 0;
@@ -361,17 +361,17 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     }
     v35 = v12 != 0 ? v30 : unicycle_jsc_switching_fixed_rnd(v33, 1);
     v36 = v35;
-    v37 = (((1073741824) + 4) >> 3) - v36;
-    v38 = unicycle_jsc_switching_fixed_mulr_sat(v8, v37, 27, &ctx);
+    v37 = (((1073741824) + 2) >> 2) - v36;
+    v38 = unicycle_jsc_switching_fixed_mulr_sat(v8, v37, 28, &ctx);
     v39 = v0 < unicycle_jsc_switching_fixed_rnd(v38, 2);
     v43 = unicycle_jsc_switching_fixed_rnd(v38, 2) < v42;
-    v170 = unicycle_jsc_switching_fixed_mulc((v35 >> 28), 421657428);
+    v170 = unicycle_jsc_switching_fixed_mulc((v35 >> 29), 421657428);
     v199 = unicycle_jsc_switching_fixed_rnd(v33, 1) != v35;
     v200 = v199 == 0;
-    v201 = v200 != 0 ? v3 : 0;
-    v202 = unicycle_jsc_switching_fixed_adds((((10737418) + 1024) >> 11), v201, &ctx);
-    v204 = ((v202) < ((((2097152000) + 2) >> 2)) ? (v202) : ((((2097152000) + 2) >> 2)));
-    v206 = ((v199) * 268435456) + unicycle_jsc_switching_fixed_rnd(v205, 1);
+    v201 = v200 != 0 ? unicycle_jsc_switching_fixed_rnd(v3, 1) : 0;
+    v202 = (((10737418) + 512) >> 10) + v201;
+    v204 = unicycle_jsc_switching_fixed_shl(((v202) < ((((2097152000) + 1) >> 1)) ? (v202) : ((((2097152000) + 1) >> 1))), 1);
+    v206 = unicycle_jsc_switching_fixed_adds(v199, v205, &ctx);
     v209 = v39 != 0 || v43 != 0;
     if (v39 == 0) {
         v47 = v43 != 0 ? unicycle_jsc_switching_fixed_shl_sat(v42, 2, &ctx) : v38;
@@ -430,7 +430,7 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     }
     if (v10 == 0 && v52 == 0 && v87 != 0 && v92 != 0) {
         v93 = s->pchi1;
-        v94 = unicycle_jsc_switching_fixed_mulr_sat(v6, v93, 29, &ctx);
+        v94 = unicycle_jsc_switching_fixed_mulr_sat(v6, v93, 28, &ctx);
         v95 = s->pchi2;
         v96 = unicycle_jsc_switching_fixed_mulr_sat(v5, v95, 28, &ctx);
         v97 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v94, v96, &ctx), 6, &ctx);
@@ -506,13 +506,13 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     } else {
         v137 = 0;
     }
-    v139 = v133 != 0 ? v134 : (((v137) + 2) >> 2);
-    v140 = (((v132) + 4) >> 3) - unicycle_jsc_switching_fixed_rnd(v139, 1);
+    v139 = v133 != 0 ? unicycle_jsc_switching_fixed_rnd(v134, 1) : (((v137) + 1) >> 1);
+    v140 = ((((((v132) + 1) >> 1) - v139) + 2) >> 2);
     if (v88 != 0) {
         v142 = s->pa3;
-        v143 = (((v132) + 4) >> 3) - unicycle_jsc_switching_fixed_rnd(v142, 1);
-        v145 = v143 < ((((-1686629713)) + 4) >> 3);
-        v157 = unicycle_jsc_switching_fixed_shl_sat(unicycle_jsc_switching_fixed_subs(v139, v134, &ctx), 1, &ctx);
+        v143 = (((v132) + 1) >> 1) - unicycle_jsc_switching_fixed_rnd(v142, 1);
+        v145 = v143 < ((((-1686629713)) + 1) >> 1);
+        v157 = unicycle_jsc_switching_fixed_subs(v139, unicycle_jsc_switching_fixed_rnd(v134, 1), &ctx);
         v158 = v157 < ((((-1686629713)) + 1) >> 1);
     } else {
         v142 = 0;
@@ -522,7 +522,7 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
         v158 = 0;
     }
     if (v88 != 0 && v145 == 0) {
-        v149 = (((1686629713) + 4) >> 3) < v143;
+        v149 = (((1686629713) + 1) >> 1) < v143;
     } else {
         v149 = 0;
     }
@@ -589,16 +589,16 @@ int unicycle_jsc_switching_fixed_step(unicycle_jsc_switching_fixed_state_t *s, c
     u_[1] = v194;
     z_[0] = v196;
     z_[1] = v198;
-    z_[2] = (((1073741824) + 1) >> 1);
-    z_[3] = v139;
-    z_[4] = unicycle_jsc_switching_fixed_shl_sat(v5, 1, &ctx);
+    z_[2] = 1073741824;
+    z_[3] = unicycle_jsc_switching_fixed_shl_sat(v139, 1, &ctx);
+    z_[4] = v5;
     z_[5] = v6;
     z_[6] = v166;
     z_[7] = v155;
-    z_[8] = (((v132) + 2) >> 2);
+    z_[8] = v132;
     z_[9] = unicycle_jsc_switching_fixed_shl_sat(v35, 1, &ctx);
     z_[10] = v204;
-    z_[11] = unicycle_jsc_switching_fixed_shl_sat(v206, 1, &ctx);
+    z_[11] = v206;
     st_[0] = v213;
     if ((ctx.div_by_zero | ctx.domain) != 0u) {
         /* a quotient of nothing or a root of a negative number: what the step computed

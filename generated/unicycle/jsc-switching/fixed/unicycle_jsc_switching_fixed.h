@@ -73,30 +73,30 @@ extern "C" {
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_wrap 13 /* |wrap| < 4 */
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_chi1 25 /* |chi1| < 64 */
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_chi2 25 /* |chi2| < 64 */
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_started 29 /* |started| < 4 */
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_ptheta 27 /* |ptheta| < 16 */
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi1 26 /* |pchi1| < 32 */
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_started 30 /* |started| < 2 */
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_ptheta 29 /* |ptheta| < 4 */
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi1 25 /* |pchi1| < 64 */
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi2 25 /* |pchi2| < 64 */
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_kw 0 /* |kw| < 2.14748e+09 */
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_n3 0 /* |n3| < 2.14748e+09 */
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pa3 27 /* |pa3| < 16 */
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_beta 29 /* |beta| < 4 */
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_tb 19 /* |tb| < 4096 */
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_switches 29 /* |switches| < 4 */
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pa3 29 /* |pa3| < 4 */
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_beta 30 /* |beta| < 2 */
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_tb 21 /* |tb| < 1024 */
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_switches 0 /* |switches| < 2.14748e+09 */
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_u1 21 /* |u1| < 1024 */
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_u2 25 /* |u2| < 64 */
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_chi1_0 25 /* |chi1_0| < 64 */
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_chi2_0 25 /* |chi2_0| < 64 */
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_started_0 29 /* |started_0| < 4 */
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_ptheta_0 27 /* |ptheta_0| < 16 */
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi1_0 26 /* |pchi1_0| < 32 */
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_started_0 30 /* |started_0| < 2 */
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_ptheta_0 29 /* |ptheta_0| < 4 */
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi1_0 25 /* |pchi1_0| < 64 */
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_pchi2_0 25 /* |pchi2_0| < 64 */
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_kw_0 0 /* |kw_0| < 2.14748e+09 */
 #define UNICYCLE_JSC_SWITCHING_FIXED_Q_n3_0 0 /* |n3_0| < 2.14748e+09 */
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pa3_0 27 /* |pa3_0| < 16 */
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_beta_0 29 /* |beta_0| < 4 */
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_tb_0 19 /* |tb_0| < 4096 */
-#define UNICYCLE_JSC_SWITCHING_FIXED_Q_switches_0 29 /* |switches_0| < 4 */
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_pa3_0 29 /* |pa3_0| < 4 */
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_beta_0 30 /* |beta_0| < 2 */
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_tb_0 21 /* |tb_0| < 1024 */
+#define UNICYCLE_JSC_SWITCHING_FIXED_Q_switches_0 0 /* |switches_0| < 2.14748e+09 */
 
 /* A value from a source with src fractional bits (a sensor's or a bus's own scale, an
  * int32_t holding round(value 2^src)) as a field of format Qdst, 0 <= src, dst <= 31:
