@@ -38,7 +38,7 @@ from jetgen import (
 def arm(q, dq, p) -> Mechanism:
     """The two masses on their links.  ``point_mass_on_links`` keeps cos^2 + sin^2 = 1 out of
     the kinetic energy: the fixed-point step takes 0.36 of the instructions it takes with the
-    masses' positions given to ``point_mass`` (1579 against 4342 on the M0)."""
+    masses' positions given to ``point_mass`` (1578 against 4342 on the M0)."""
     upper, forearm = (p.l1, q[0]), (p.l2, q[0] + q[1])
     mechanism = Mechanism(q, dq, p.g)
     mechanism.point_mass_on_links(p.m1, [upper])

@@ -20,7 +20,7 @@ def test_the_arm_from_its_masses_runs_in_fixed_point_within_tolerance_in_1600_in
         capsys, tmp_path, monkeypatch):  # fmt: skip
     """Its flat maps are checked against the model (both from one Mechanism) when the law is
     built; the fixed C follows Python to the tolerance the file claims on both scenarios; and
-    its step on the M0 is 1579 instructions where the masses' positions given to point_mass
+    its step on the M0 is 1578 instructions where the masses' positions given to point_mass
     take 4342 (cos^2 + sin^2 left in the kinetic energy)."""
     monkeypatch.chdir(tmp_path)
     shutil.copy(ARM, tmp_path / "arm.py")

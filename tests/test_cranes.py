@@ -96,7 +96,7 @@ def _arm_torques(planar: bool) -> ca.Function:
 def test_a_mass_on_links_is_the_point_mass_at_their_end_in_a_third_of_the_operations():
     """The same M(q), b(q, dq) and motion as point_mass at the end of the links, moving base
     and winding cable included; a two-link arm's torques in 59 operations instead of 177 (the
-    example arm's fixed step on the M0: 1579 instructions instead of 4342)."""
+    example arm's fixed step on the M0: 1578 instructions instead of 4342)."""
     planar, point = _on_links(True), _on_links(False)
     rng = np.random.default_rng(3)
     for _ in range(50):
