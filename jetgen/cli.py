@@ -508,7 +508,8 @@ def _generated_lines(path, model, report: bool) -> list[str]:
     inputs = {f.name for f in model.inputs}
     limit_of = dict(model.limits)
     commands = [n for n in recorded if n in inputs and n not in limit_of]
-    limited = [n for n in recorded if n in inputs and n in limit_of]
+    limited = [n for n in recorded if n in inputs and n in limit_of
+               and rows[limit_of[n]].basis != "declared"]  # fmt: skip
     fields = [n for n in recorded if n not in inputs]
     def some(names: list[str]) -> str:
         more = f" and {len(names) - 8} more (--report)" if len(names) > 8 else ""
@@ -521,9 +522,11 @@ def _generated_lines(path, model, report: bool) -> list[str]:
         for limit in dict.fromkeys(limit_of[n] for n in limited):  # by limit, in order
             bounded = [n for n in limited if limit_of[n] == limit]
             advice.append(f"{', '.join(bounded)} (the range of {limit}, the limit, is not "
-                          "declared: Param(..., range=(LO, HI)))")  # fmt: skip
-        lines.append("  sized by its scenarios' runs alone (x4), beyond which they saturate: "
-                     + "; ".join(advice))
+                          f"declared: Param(..., range=(LO, HI)), or --range {limit}=LO:HI)")
+        from .codegen.fixemit import HEADROOM
+
+        lines.append(f"  sized by its scenarios' runs alone (x{HEADROOM:g}), beyond which they "
+                     "saturate: " + "; ".join(advice))  # fmt: skip
     if report and model.fracs:
         lines += [f"  {model.fixed_policy}",
                   f"  {'signal':<14} {'type':>8} {'format':>8} {'range held':>22} "

@@ -59,7 +59,10 @@ def test_a_clamped_fixed_command_holds_every_value_its_limit_may_be_given():
             if declared is None:  # a limit parameter of recorded values (the robot's w_max)
                 continue
             q = int(re.search(rf"#define \w+_Q_{u} (\d+) ", header).group(1))
+            q_limit = int(re.search(rf"#define \w+_Q_{system.limit_param(u)} (\d+) ",
+                                    header).group(1))  # fmt: skip
             assert 2.0 ** (31 - q) >= declared[1][1], (name, controller, u, q, declared)
+            assert q <= q_limit, (name, controller, u, q, q_limit)  # holds what the field may
             checked.append((name, controller, u))
     assert ("overhead-crane", "dfl", "T1") in checked and len(checked) >= 10, checked
 

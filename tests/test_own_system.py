@@ -523,6 +523,18 @@ def test_generate_names_the_fixed_fields_only_the_scenarios_size_with_what_would
     assert code == 0 and out.splitlines() == [f"generated {tmp_path / 'declared'}"], out + err
     code, out, _ = run_cli(capsys, "generate", car_file(tmp_path), "--variant", "fixed")
     assert code == 0 and len(out.splitlines()) == 1 and "sized by" not in out, out
+    # a limit given as a parameter of recorded values: its range is what would size it
+    code, out, _ = run_cli(capsys, "generate", "unicycle", "--controller", "jsc", "--variant",
+                           "fixed", "--out", tmp_path / "robot")  # fmt: skip
+    assert code == 0 and out.splitlines()[1].endswith(
+        ": u2 (the range of w_max, the limit, is not declared: Param(..., range=(LO, HI)), or "
+        "--range w_max=LO:HI)"), out  # fmt: skip
+    # a declared limit beyond 2^20 holds its command too (it was left to the scenarios)
+    big = car_file(tmp_path, "big.py", replace=('"u1": 20.0', '"u1": 1e6'))
+    code, out, _ = run_cli(capsys, "generate", big, "--variant", "fixed", "--report", "--out",
+                           tmp_path / "big")  # fmt: skip
+    assert code == 0 and "sized by" not in out, out
+    assert re.search(r"\n  u1 +int32_t +\S+ +\[-2e\+06, 2e\+06\] +\S+ proven", out), out
 
 
 def test_a_memory_that_grows_without_bound_leaves_the_others_proven_bounded(

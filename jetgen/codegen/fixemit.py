@@ -525,7 +525,7 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
     # after WIDENINGS widenings (a counter: n + 1 from any interval) is not provably bounded:
     # it is recorded, and the others are tried again without it (it left them unproven all).
     widened = dict.fromkeys(candidate, 0)
-    for _ in range(WIDENINGS * (len(candidate) + 1) + 1):
+    for _ in range((WIDENINGS + 1) * (len(candidate) + 1) + 1):  # a widening or a drop a round
         if not candidate:
             break
         out = intervals()
@@ -535,13 +535,15 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
                 continue
             lo, hi = out[(1, j)]
             c_lo, c_hi = candidate[n]
-            if not (math.isfinite(lo) and math.isfinite(hi)) or max(-lo, hi) > 2.0**20 \
-                    or widened[n] >= WIDENINGS:  # fmt: skip
+            if not (math.isfinite(lo) and math.isfinite(hi)) or max(-lo, hi) > 2.0**20:
                 del candidate[n]  # not provably bounded: recorded
                 grown = True
             elif lo < c_lo or hi > c_hi:
-                candidate[n] = (min(lo, c_lo), max(hi, c_hi))
-                widened[n] += 1
+                if widened[n] >= WIDENINGS:  # still growing: not provably bounded
+                    del candidate[n]
+                else:
+                    candidate[n] = (min(lo, c_lo), max(hi, c_hi))
+                    widened[n] += 1
                 grown = True
         if not grown:
             for n, r in candidate.items():
@@ -550,11 +552,11 @@ def field_bases(system, ctrl, fun: ca.Function, names, mags, overrides):
     out = intervals()
     for j, n in enumerate(system.inputs):
         lo, hi = out[(0, j)]
-        limit = system.limit_param(n)
+        limit, largest = system.limit_param(n), 2.0**20
         if basis.get(limit) == "declared":  # clamped to +-its limit, whose range is declared
-            bound = max(-held[limit][0], held[limit][1])
-            lo, hi = max(lo, -bound), min(hi, bound)
-        if math.isfinite(lo) and math.isfinite(hi) and max(-lo, hi) <= 2.0**20:
+            bound = max(-held[limit][0], held[limit][1])  # (within +-1e9: check_range_bounds)
+            lo, hi, largest = max(lo, -bound), min(hi, bound), max(largest, bound)
+        if math.isfinite(lo) and math.isfinite(hi) and max(-lo, hi) <= largest:
             basis[n], held[n] = "proven", (lo, hi)
     return basis, held
 
