@@ -72,14 +72,14 @@ def build_directory(kind: str) -> Path:
     return root / kind
 
 
-def make_directory(path: Path) -> Path:
-    """``path`` made with its parents where missing; one line where it cannot be (a file
-    named build, a read-only directory)."""
+def make_directory(path: Path, refusal: str = "cannot make the build directory {path}"
+                   ) -> Path:  # fmt: skip
+    """``path`` made with its parents where missing; where it cannot be (a file named build,
+    a read-only directory), ``refusal`` (formatted with the path) and why, in one line."""
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise JetgenError(f"cannot make the build directory {path}: "
-                          f"{exc.strerror or exc}") from None  # fmt: skip
+        raise JetgenError(f"{refusal.format(path=path)}: {exc.strerror or exc}") from None
     return path
 
 

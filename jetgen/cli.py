@@ -61,13 +61,9 @@ _seed = _integer("a seed (an integer >= 0)", 0)
 
 def output_directory(path: str | Path) -> Path:
     """``path`` as an output directory, created if missing, else JetgenError (one line)."""
-    out = Path(path)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise JetgenError(f"cannot use {out} as the output directory: "
-                          f"{exc.strerror or exc}") from None  # fmt: skip
-    return out
+    from .buildcache import make_directory
+
+    return make_directory(Path(path), "cannot use {path} as the output directory")
 
 
 def module_entry(prog: str, description: str):
@@ -511,6 +507,7 @@ def _generated_lines(path, model, report: bool) -> list[str]:
     limited = [n for n in recorded if n in inputs and n in limit_of
                and rows[limit_of[n]].basis != "declared"]  # fmt: skip
     fields = [n for n in recorded if n not in inputs]
+
     def some(names: list[str]) -> str:
         more = f" and {len(names) - 8} more (--report)" if len(names) > 8 else ""
         return ", ".join(names[:8]) + more

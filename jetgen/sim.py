@@ -157,6 +157,12 @@ def flat_outputs(system: FlatSystem, traj: Trajectory, values: Mapping[str, floa
     return np.asarray(output.map(len(traj.t))(X, pc))
 
 
+def model_columns(system: FlatSystem, written) -> list[str]:
+    """The model states a loop adds as columns: those its plant's states and memory are not
+    named as (a plant in coordinates of its own)."""
+    return [n for n in system.states if n not in written]
+
+
 def add_model_columns(system: FlatSystem, plant: Plant, traj: Trajectory,
                       pp: np.ndarray) -> Trajectory:  # fmt: skip
     """Add the model's states (thesis names) when the plant has coordinates of its own.
@@ -166,7 +172,7 @@ def add_model_columns(system: FlatSystem, plant: Plant, traj: Trajectory,
     states and writes them itself, and one whose memory holds something else (encoder
     counts) gets them from its continuous state too.
     """
-    missing = [n for n in system.states if n not in traj.columns]
+    missing = model_columns(system, traj.columns)
     if not missing:
         return traj
     pvec = system.p.vector(system.p.names())
@@ -695,9 +701,8 @@ def _check_unique(system: FlatSystem, ctrl, plant: Plant, numeric: list[str]) ->
     controller's states among them) each named once: a CSV column or a --set name that two
     things share is one of them lost."""
     written = written_columns(system, plant, ctrl)
-    model = [] if plant.memory else [n for n in system.states if n not in written]  # (as
-    # add_model_columns adds them)
-    columns = ["t", *written, *model, *(f"{y}_ref" for y in system.outputs), "e"]
+    columns = ["t", *written, *model_columns(system, written),
+               *(f"{y}_ref" for y in system.outputs), "e"]  # fmt: skip
     where = f"{system.name}/{ctrl.name} on plant {plant.name}"
     for what, names in (("column", columns), ("parameter", numeric)):
         seen: set[str] = set()

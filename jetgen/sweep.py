@@ -478,6 +478,8 @@ def _results(campaign: Campaign, runs: list[dict], todo: list[int], workers: int
 
 
 _STOPPING = False  # a worker told to stop: it starts no further run
+
+
 def _grace(text: str | None, default: float = 2.0) -> float:
     try:
         value = float(text) if text else default
