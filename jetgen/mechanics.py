@@ -72,15 +72,18 @@ class Mechanism:
         self.potential = self.potential + m * self.g * position[self.vertical]
         return self
 
-    def point_mass_on_links(self, m, links, base=(0, 0)) -> Mechanism:
+    def point_mass_on_links(self, m, links, base=(0, 0), up: int | None = None) -> Mechanism:
         """A mass m at ``base + sum_k l_k (cos th_k, sin th_k)`` in a vertical plane.
 
-        The plane's axes are (horizontal, up), whatever ``vertical`` says; ``links`` is a
-        sequence of (l_k, th_k), th_k the direction of link k from the horizontal,
-        counterclockwise; ``base`` (a moving cart, say), every l_k (a cable that winds) and
-        every th_k are expressions of q.  It is the mass ``point_mass`` would add at that
-        position, with the kinetic energy written as the identity cos^2 + sin^2 = 1 leaves
-        it, which CasADi's expansion of |d position|^2 does not find: with
+        ``links`` is a sequence of (l_k, th_k), th_k the direction of link k from the
+        horizontal toward up; ``base`` (a moving cart, say), every l_k (a cable that winds)
+        and every th_k are expressions of q.  ``base`` is a point of the plane in the axis
+        order of the positions ``point_mass`` takes: its up axis is ``up``, by default the
+        mechanism's ``vertical`` where that names one of two axes (0 or 1, -2 or -1), else 1
+        (a plane of a three-dimensional mechanism is then given as (horizontal, up)).
+        It is the mass ``point_mass`` would add at that position, with the kinetic energy
+        written as the identity cos^2 + sin^2 = 1 leaves it, which CasADi's expansion of
+        |d position|^2 does not find: with
         e_k = (cos th_k, sin th_k) and r_k = l_k e_k,
 
             dr_j . dr_k = (dl_j dl_k + l_j l_k dth_j dth_k) cos(th_j - th_k)
@@ -98,10 +101,17 @@ class Mechanism:
             if not (isinstance(link, (tuple, list)) and len(link) == 2):
                 raise JetgenError("each link of a point mass on links is a pair (l, th), "
                                   f"got {link!r}")  # fmt: skip
+        if up is None:
+            up = self.vertical if -2 <= self.vertical <= 1 else 1
+        if isinstance(up, bool) or not isinstance(up, int) or up not in (-2, -1, 0, 1):
+            raise JetgenError(f"the up axis of a planar linkage is 0 or 1 (or -2, -1), got {up!r}")
+        up %= 2
+        order = "(up, horizontal)" if up == 0 else "(horizontal, up)"
         base = ca.vertcat(*(ca.SX(c) for c in base)) if isinstance(base, (tuple, list)) \
             else ca.vec(ca.SX(base))  # fmt: skip
         if base.numel() != 2:
-            raise JetgenError("the base of a planar linkage is (horizontal, up)")
+            raise JetgenError(f"the base of a planar linkage is {order}")
+        base = ca.vertcat(base[1 - up], base[up])  # (horizontal, up) from here on
         # (l, th, dl, dth) of each link
         rods = [(ca.SX(length), ca.SX(angle), self.velocity(length), self.velocity(angle))
                 for length, angle in links]  # fmt: skip

@@ -145,6 +145,47 @@ def test_a_fixed_base_of_a_linkage_may_be_written_in_any_of_the_forms_a_vector_t
         assert float(potential) == pytest.approx(float(potential_end), rel=1e-12)  # its height
 
 
+def _pendulum(vertical: int, planar: bool, up: int | None = None) -> ca.Function:
+    """A 2 kg pendulum of 0.7 m hung at the point 0.5 m across and 0.2 m up, in a mechanism
+    whose positions are (horizontal, up) for vertical = 1 and (up, horizontal) for 0."""
+    mechanism = Mechanism.with_coordinates(["th"], vertical=vertical)
+    th = mechanism.q[0]
+    across, height = 0.5 + 0.7 * ca.cos(th), 0.2 + 0.7 * ca.sin(th)
+    in_order = (lambda h, v: (v, h)) if vertical % 2 == 0 else (lambda h, v: (h, v))
+    if planar:
+        mechanism.point_mass_on_links(2.0, [(0.7, th)], in_order(0.5, 0.2), up=up)
+    else:
+        mechanism.point_mass(2.0, ca.vertcat(*in_order(across, height)))
+    return ca.Function("f", [mechanism.q, mechanism.dq], [mechanism.rhs(), mechanism.potential])
+
+
+@pytest.mark.parametrize("vertical", [0, -2, 1, -1])
+def test_a_linkage_base_is_read_in_the_axis_order_of_its_mechanism(vertical):
+    """A user whose positions put the up axis first (vertical = 0) gives the base so too:
+    the same motion and weight as point_mass at the end of the link, not the base's axes
+    swapped (before, the base was (horizontal, up) whatever vertical said)."""
+    planar, point = _pendulum(vertical, True), _pendulum(vertical, False)
+    for q, dq in ((0.3, -1.2), (2.0, 0.4)):
+        (rhs, potential), (rhs_end, potential_end) = planar(q, dq), point(q, dq)
+        assert np.asarray(rhs) == pytest.approx(np.asarray(rhs_end), rel=1e-12)
+        assert float(potential) == pytest.approx(float(potential_end), rel=1e-12)
+    assert float(planar(0.0, 0.0)[1]) == pytest.approx(2.0 * 9.81 * 0.2)  # hung 0.2 m up
+
+
+def test_a_linkage_base_may_name_its_up_axis_and_a_wrong_one_is_refused():
+    """up= overrides the mechanism's vertical (a plane of a 3-D mechanism, say)."""
+    mechanism = Mechanism.with_coordinates(["th"], vertical=2)  # three axes: (x, y, up)
+    th = mechanism.q[0]
+    mechanism.point_mass_on_links(2.0, [(0.7, th)], (0.2, 0.5), up=0)
+    assert float(ca.Function("V", [mechanism.q], [mechanism.potential])(0.0)) == \
+        pytest.approx(2.0 * 9.81 * 0.2)  # fmt: skip
+    for up in (2, 1.0, True, "up"):
+        with pytest.raises(JetgenError, match="up axis of a planar linkage is 0 or 1"):
+            Mechanism.with_coordinates(["q"]).point_mass_on_links(1.0, [(1.0, 0.0)], up=up)
+    with pytest.raises(JetgenError, match=r"base of a planar linkage is \(up, horizontal\)"):
+        Mechanism.with_coordinates(["q"], vertical=0).point_mass_on_links(
+            1.0, [(1.0, 0.0)], (0, 0, 0))
+
 def test_the_built_overhead_crane_has_the_hand_described_dynamics():
     fb, fh = _fun(BUILT, BUILT.f, BUILT.x, BUILT.u), _fun(HAND, HAND.f, HAND.x, HAND.u)
     pb, ph = _pvec(BUILT), _pvec(HAND)
