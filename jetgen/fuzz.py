@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from . import systems
-from .buildcache import compiler_identity
+from .buildcache import build_directory, compiler_identity, make_directory
 from .codegen import _environment, all_targets, default_out, prefix_of
 from .codegen.fixemit import to_field
 from .controller import identifier
@@ -39,7 +39,6 @@ from .sim import prepare, record_inputs
 
 ROOT = Path(__file__).resolve().parents[1]
 CORPUS = ROOT / "fuzz" / "corpus"
-BUILD = ROOT / "build" / "fuzz"
 SANITIZE = ["-fsanitize=fuzzer,address,undefined,signed-integer-overflow,shift",
             "-fno-sanitize-recover=all"]  # fmt: skip
 # Line tables are what a sanitizer's stack trace prints (file:line); full debug information
@@ -102,14 +101,15 @@ def build(system_name: str, controller: str, variant: str, root: Path = ROOT) ->
                             + b"\0" + source.encode())  # fmt: skip
     for path in sorted(gen.iterdir()):
         digest.update(path.read_bytes())
-    out = BUILD / f"{prefix}-{digest.hexdigest()[:12]}"
+    builds = build_directory("fuzz")  # $JETGEN_BUILD/fuzz, as every other build
+    out = builds / f"{prefix}-{digest.hexdigest()[:12]}"
     binary = out / "fuzz"
     if binary.is_file():
         return binary
     if shutil.which("clang") is None:
         raise JetgenError("fuzz: clang is missing (make setup installs it)")
-    BUILD.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".{prefix}.", dir=BUILD))
+    make_directory(builds)
+    work = Path(tempfile.mkdtemp(prefix=f".{prefix}.", dir=builds))
     (work / "fuzz_main.c").write_text(source)
     done = subprocess.run(["clang", *CLANG_FLAGS, f"-I{gen}", str(work / "fuzz_main.c"),
                            str(gen / f"{prefix}.c"), "-lm", "-o", str(work / "fuzz")],

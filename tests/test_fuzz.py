@@ -10,7 +10,8 @@ import shutil
 import pytest
 
 from jetgen.codegen import all_targets, default_out
-from jetgen.fuzz import ROOT, fuzz
+from jetgen.errors import JetgenError
+from jetgen.fuzz import ROOT, build, fuzz
 
 RUNS = 2000
 TARGETS = all_targets()
@@ -39,3 +40,15 @@ def test_the_fuzzer_reports_a_step_that_lets_nan_through_with_an_ok_status(tmp_p
     c.write_text(text)
     result = fuzz("unicycle", "jsc", "double", runs=200000, root=tmp_path)
     assert not result.ok and "deadly signal" in result.report
+
+
+def test_the_fuzz_targets_are_built_where_jetgen_build_says(tmp_path, monkeypatch):
+    """Under $JETGEN_BUILD/fuzz like every other build (they went to the package's own
+    build/fuzz whatever it said), and a build root that is a file is refused in one line."""
+    monkeypatch.setenv("JETGEN_BUILD", str(tmp_path / "builds"))
+    binary = build("linear2", "state-feedback", "double")
+    assert binary.is_file() and binary.parent.parent == tmp_path / "builds" / "fuzz"
+    (tmp_path / "a-file").write_text("")
+    monkeypatch.setenv("JETGEN_BUILD", str(tmp_path / "a-file"))
+    with pytest.raises(JetgenError, match="is a file, not a directory"):
+        build("linear2", "state-feedback", "float")
