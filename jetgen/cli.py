@@ -24,7 +24,7 @@ from .sim import MAX_SAMPLES
 BACKENDS = ("python", "c-double", "c-float", "c-fixed")
 BACKEND_HELP = ("python: the scenario's own loop (continuous where it has no period); c-*: "
                 "the generated C, sampled at the system's period")
-VARIANTS = ("double", "float", "fixed")
+VARIANTS = flatsys.VARIANTS
 SYSTEM_HELP = "a system name (jetgen list), or a file path/to/system.py[:ClassName]"
 
 
@@ -337,6 +337,13 @@ def _cmd_list(args) -> int:
                 print(f"    {o.name:<16} {o.default:<10} {'|'.join(o.choices)} ({when}): {o.doc}")
             plants = ", ".join(f"{n} ({pl.doc})" for n, pl in s.plants().items())
             print(f"    {'plant':<16} {s.default_plant().name:<10} {plants}")
+            if s.tolerances:
+                from .compare import tolerance_of
+
+                print("  tolerances, |C - Python| (its own where declared, else the table's):")
+                for variant in VARIANTS:
+                    held = ", ".join(f"{n} {tolerance_of(s, n, variant):g}" for n in s.compared)
+                    print(f"    {variant:<16} {held}")
         else:
             params = ", ".join(
                 f"{q.name}=" + ("required" if q.default is None else f"{q.default:g}")

@@ -8,6 +8,7 @@ The tolerance table (also in the README) is enforced here and in the tests:
 | float   | 1e-4 m                     | 1e-4 rad |
 | fixed   | 1e-3 m                     | 1e-3 rad |
 
+A system whose scale the table does not fit declares its own (``FlatSystem.tolerances``).
 Angles are compared modulo 2 pi: two headings a turn apart are the same heading.
 
 ``lockstep``: one closed loop, driven by the Python controller, with the C controller
@@ -85,8 +86,13 @@ def fixed_scope() -> list[tuple[str, str, str]]:
 
 
 def tolerance_of(system: FlatSystem, signal: str, variant: str) -> float | None:
+    """The tolerance a compared state is held to: the system's own (``tolerances``) where it
+    declares one, else the table's for its kind; None for a signal only reported."""
     if signal not in system.compared:
         return None
+    own = system.tolerance(signal, variant)
+    if own is not None:
+        return own
     kind = "angle" if signal in system.angles else "position"
     return TOLERANCES[variant][kind]
 

@@ -60,6 +60,7 @@ C_RESERVED = frozenset("""
 # Columns of the trajectories (CSV) beside the states and inputs (e: where a scenario has a
 # reference), and fields the generated C adds to a controller's state struct.
 COLUMNS = ("t", "status", "e")
+VARIANTS = ("double", "float", "fixed")  # of the generated C
 C_STATE_FIELDS = ("guard", "saturations")
 
 
@@ -165,6 +166,11 @@ class FlatSystem:
     # faster than its orifice lets it).  The consistency check draws these jets uniformly
     # from their intervals and the others from a standard normal; empty, all are normal.
     domain: Mapping[str, tuple[float, float]] = {}
+    # The largest |C - Python| a comparison accepts, where the table's (double 1e-9, float
+    # 1e-4, fixed 1e-3, in each state's own unit) does not fit the system's scale (a gap of
+    # 10 mm, a temperature in K): by variant, one number for every compared state or a dict
+    # by state, e.g. {"fixed": {"z": 1e-5, "dz": 1e-4}}; what it leaves out, the table gives.
+    tolerances: Mapping[str, float | Mapping[str, float]] = {}
     # (controller, scenario) pairs where the fixed-point tolerance is claimed (and tested, and
     # run by sil --all); elsewhere fixed-point deviations are measured, not claimed.
     fixed_claims: tuple[tuple[str, str], ...] = ()
@@ -317,6 +323,7 @@ class FlatSystem:
         if stray:
             raise JetgenError(f"{self.name}: angles {', '.join(map(repr, stray))} are no "
                               f"states; states: {', '.join(self.states)}")  # fmt: skip
+        self._check_tolerances()
         names = {sc.name for sc in self.scenarios}
         for claim in self.fixed_claims:
             pair = tuple(claim) if isinstance(claim, (tuple, list)) else ()
@@ -326,6 +333,37 @@ class FlatSystem:
                                   f"pairs of its own; {claim!r} is none (controllers: "
                                   f"{', '.join(self._controller_methods)}; scenarios: "
                                   f"{', '.join(sorted(names))})")  # fmt: skip
+
+    def _check_tolerances(self) -> None:
+        """``tolerances``: known variants, compared states, positive finite numbers."""
+        def amount(value) -> bool:
+            return (isinstance(value, Real) and not isinstance(value, bool)
+                    and math.isfinite(value) and value > 0)  # fmt: skip
+
+        if not isinstance(self.tolerances, Mapping):
+            raise JetgenError(f"{self.name}: tolerances must be a dict by variant (double, "
+                              f"float, fixed), got {type(self.tolerances).__name__}")  # fmt: skip
+        for variant, given in self.tolerances.items():
+            if variant not in VARIANTS:
+                raise JetgenError(f"{self.name}: tolerances are by variant ({', '.join(VARIANTS)}"
+                                  f"), got {variant!r}")  # fmt: skip
+            by_state = given if isinstance(given, Mapping) else {None: given}
+            for state, value in by_state.items():
+                if state is not None and state not in self.compared:
+                    raise JetgenError(f"{self.name}: tolerances[{variant!r}] names {state!r}, "
+                                      "which is no compared state; compared: "
+                                      f"{', '.join(self.compared)}")  # fmt: skip
+                if not amount(value):
+                    where = f"[{state!r}]" if state is not None else ""
+                    raise JetgenError(f"{self.name}: tolerances[{variant!r}]{where} must be a "
+                                      f"positive finite number, got {value!r}")  # fmt: skip
+
+    def tolerance(self, state: str, variant: str) -> float | None:
+        """What ``tolerances`` declares for ``state`` in ``variant`` (None: the table's)."""
+        given = self.tolerances.get(variant)
+        if isinstance(given, Mapping):
+            given = given.get(state)
+        return None if given is None else float(given)
 
     def _check_period_and_scenarios(self) -> None:
         """The control period and each scenario's declaration, each refused in one line.

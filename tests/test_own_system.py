@@ -206,6 +206,7 @@ def test_a_domain_that_is_no_interval_of_a_jet_is_refused_by_name(capsys, tmp_pa
 
 
 RANGES = '"x1": (-100.0, 100.0), '
+CLAIMS = "fixed_claims = "
 
 
 @pytest.mark.parametrize("replace, message", [
@@ -228,6 +229,17 @@ RANGES = '"x1": (-100.0, 100.0), '
     (('angles = ("x3",)', 'angles = "x3"'), "car: angles must be a tuple of state names, got "
      "'x3'"),  # not the states 'x' and '3'  # fmt: skip
     ((RANGES, '1: (-100.0, 100.0), '), "car: ranges are by field or jet name, got 1"),
+    # a tolerance of its own: by variant, for compared states, a positive number
+    ((CLAIMS, 'tolerances = {"fixd": 1e-5}\n    ' + CLAIMS),
+     "car: tolerances are by variant (double, float, fixed), got 'fixd'"),
+    ((CLAIMS, 'tolerances = {"fixed": {"x4": 1e-5}}\n    ' + CLAIMS),
+     "car: tolerances['fixed'] names 'x4', which is no compared state; compared: x1, x2, x3"),
+    ((CLAIMS, 'tolerances = {"fixed": {"x1": -1e-5}}\n    ' + CLAIMS),
+     "car: tolerances['fixed']['x1'] must be a positive finite number, got -1e-05"),
+    ((CLAIMS, 'tolerances = {"float": "1e-5"}\n    ' + CLAIMS),
+     "car: tolerances['float'] must be a positive finite number, got '1e-5'"),
+    ((CLAIMS, 'tolerances = 1e-5\n    ' + CLAIMS),
+     "car: tolerances must be a dict by variant (double, float, fixed), got float"),
     (('("jsc", "circle"))', '("jsc", "cirlce"))'), "car: fixed_claims holds (controller, "
      "scenario) pairs of its own; ('jsc', 'cirlce') is none (controllers: jsc; scenarios: "
      "circle, parking)"),
@@ -570,6 +582,28 @@ def test_a_first_order_system_has_order_zero_and_runs_in_fixed_point(capsys, tmp
     assert run_cli(capsys, "generate", "tank.py", "--variant", "fixed")[0] == 0
     code, out, _ = run_cli(capsys, "compare", "tank.py", "--variant", "fixed")
     assert code == 0 and re.search(r"\n  h +max \|C - Python\| = \S+ +tolerance \S+ +ok", out)
+
+
+def test_a_system_holds_its_comparisons_to_the_tolerances_it_declares(capsys, tmp_path,
+                                                                     monkeypatch):  # fmt: skip
+    """A tank of a size the table does not fit declares its own: compare holds h to it (and
+    fails outside it, exit 1), list shows it; what it leaves out is the table's."""
+    monkeypatch.chdir(tmp_path)
+    own = ONE_TANK.replace('    domain = ', '    tolerances = {"fixed": {"h": 1e-15}, '
+                           '"float": 3e-2}\n    domain = ')  # fmt: skip
+    (tmp_path / "tank.py").write_text(own)
+    assert run_cli(capsys, "generate", "tank.py")[0] == 0
+    code, out, _ = run_cli(capsys, "compare", "tank.py", "--variant", "fixed")
+    assert code == 1 and re.search(r"\n  h +max \|C - Python\| = \S+ +tolerance 1e-15 +OUTSIDE",
+                                   out), out  # fmt: skip
+    code, out, _ = run_cli(capsys, "compare", "tank.py", "--variant", "float")
+    assert code == 0 and re.search(r"\n  h +max .* tolerance 3e-02 +ok", out), out
+    code, out, _ = run_cli(capsys, "compare", "tank.py", "--variant", "double")
+    assert code == 0 and re.search(r"\n  h +max .* tolerance 1e-09 +ok", out), out  # the table's
+    code, out, _ = run_cli(capsys, "list", "tank.py")
+    assert out.endswith("  tolerances, |C - Python| (its own where declared, else the "
+                        "table's):\n    double           h 1e-09\n    float            h 0.03\n"
+                        "    fixed            h 1e-15\n"), out  # fmt: skip
 
 
 HOLD = 'Scenario("hold", "at 10 cm", {"h1_0": 10.0, "h2_0": 10.0}, duration=2.0,'
