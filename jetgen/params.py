@@ -8,6 +8,7 @@ and is fixed when the controller is built.
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 from collections.abc import Iterable, Mapping, Sequence
@@ -121,13 +122,25 @@ class Symbols:
         self._sym: dict[str, ca.SX] = {q.name: ca.SX.sym(q.name) for q in params}
 
     def __getattr__(self, name: str) -> ca.SX:
+        if name.startswith("_"):  # copy's and pickle's probes, and _sym before __init__
+            raise AttributeError(name)
         try:
             return self._sym[name]
         except KeyError:
-            raise AttributeError(name) from None
+            raise AttributeError(self._unknown(name)) from None
 
     def __getitem__(self, name: str) -> ca.SX:
-        return self._sym[name]
+        try:
+            return self._sym[name]
+        except KeyError:
+            raise KeyError(self._unknown(name)) from None
+
+    def _unknown(self, name: str) -> str:
+        """What a file's author reads where p.name names no parameter (a misspelt rate)."""
+        close = difflib.get_close_matches(name, self._sym, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        return (f"p.{name}: no parameter {name!r}{hint} (parameters: "
+                f"{', '.join(self._sym) or 'none'})")
 
     def __contains__(self, name: str) -> bool:
         return name in self._sym

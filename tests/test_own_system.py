@@ -63,6 +63,19 @@ def test_an_error_in_the_users_law_names_its_line_when_it_is_built(capsys, tmp_p
     assert f"{path}:{line}: AttributeError" in err
 
 
+def test_a_misspelt_parameter_is_named_with_the_one_meant_and_the_table(capsys, tmp_path):
+    """p.kpp was 'AttributeError: kpp' on the law's line; now it says what p holds."""
+    path = car_file(tmp_path, replace=("yaw_rate = psi - p.kp * error.error",
+                                       "yaw_rate = psi - p.kpp * error.error"))
+    code, _, err = run_cli(capsys, "simulate", path)
+    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1)
+                if "p.kpp" in text)  # fmt: skip
+    assert code == 2 and err.count("\n") == 1
+    assert err.startswith(f"jetgen: error: {path}:{line}: AttributeError: p.kpp: no parameter "
+                          "'kpp'; did you mean 'kp'? (parameters: k1, k2, k3, k4, kp, eps, L, "
+                          "r_ref, w_ref, u1_max, u2_max)"), err  # fmt: skip
+
+
 def test_a_file_without_a_system_is_exit_2(capsys, tmp_path):
     path = tmp_path / "empty.py"
     path.write_text("X = 1\n")
