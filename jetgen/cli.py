@@ -531,6 +531,12 @@ def _generated_lines(path, model, report: bool) -> list[str]:
 
         lines.append(f"  sized by its scenarios' runs alone (x{HEADROOM:g}), beyond which they "
                      "saturate: " + "; ".join(advice))  # fmt: skip
+    coarse = [row for row in rows.values() if row.coarse is not None]
+    if coarse:
+        named = ", ".join(f"{row.name} = {row.coarse[0]:g} ({row.format}: "
+                          f"{100 * row.coarse[1]:.2g} % off)" for row in coarse)  # fmt: skip
+        lines.append(f"  held coarsely by their fixed-point fields: {named}; Q30 is the finest "
+                     "format, so give such a parameter in a smaller unit")  # fmt: skip
     if report and model.fracs:
         lines += [f"  {model.fixed_policy}",
                   f"  {'signal':<14} {'type':>8} {'format':>8} {'range held':>22} "

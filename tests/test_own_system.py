@@ -619,6 +619,23 @@ def test_a_system_holds_its_comparisons_to_the_tolerances_it_declares(capsys, tm
                         "    fixed            h 1e-15\n"), out  # fmt: skip
 
 
+def test_generate_names_a_parameter_its_field_holds_coarsely(capsys, tmp_path, monkeypatch):
+    """A small quantity in SI units (an orifice of 3e-8 m^2) keeps 5 significant bits in Q30,
+    the finest format: the fixed C would run another tank without a word.  generate names
+    it, with how far off its field holds it; the tank as it was hears nothing of it."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "tank.py").write_text(ONE_TANK.replace('Param("a", 0.1, "orifice")',
+                                                       'Param("a", 3e-8, "orifice")'))
+    code, out, _ = run_cli(capsys, "generate", "tank.py", "--variant", "fixed")
+    off = abs(round(3e-8 * 2**30) / 2**30 - 3e-8) / 3e-8
+    assert code == 0 and out.splitlines()[1:] == [
+        f"  held coarsely by their fixed-point fields: a = 3e-08 (Q1.30: {100 * off:.2g} % off); "
+        "Q30 is the finest format, so give such a parameter in a smaller unit"], out
+    (tmp_path / "tank.py").write_text(ONE_TANK)
+    code, out, _ = run_cli(capsys, "generate", "tank.py", "--variant", "fixed")
+    assert code == 0 and "coarsely" not in out, out
+
+
 HOLD = 'Scenario("hold", "at 10 cm", {"h1_0": 10.0, "h2_0": 10.0}, duration=2.0,'
 
 

@@ -350,6 +350,9 @@ class FieldRange:
     seen: float  # the largest |value| recorded on the scenarios
     basis: str  # declared | proven | wraps | integer | values | recorded
     bounds: tuple[float, float] | None = None
+    # A parameter's value (default or a scenario's) its field holds least well: (value, the
+    # field's relative rounding of it), where that exceeds COARSE; else None.
+    coarse: tuple[float, float] | None = None
 
     @property
     def ctype(self) -> str:
@@ -731,11 +734,33 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
                                 integers, least)  # fmt: skip
         body = emitter.emit(c_inputs, c_outputs)
     report = []
+    params = {n: data["p"][i] for i, n in enumerate(names["p"])}
     for n, f in fracs.items():
         report.append(FieldRange(n, f, 16 if n in narrow else 32, mags.get(n, 0.0),
                                  basis.get(owner[n], "values" if n in names["p"] else "recorded"),
-                                 held.get(owner[n])))  # fmt: skip
+                                 held.get(owner[n]),
+                                 coarsest(params[n], f) if n in params else None))  # fmt: skip
     return body, fracs, report, description, narrow
+
+
+COARSE = 1e-3  # a parameter value its field rounds by more than this (relative) is named
+
+
+def coarsest(values: np.ndarray, f: int) -> tuple[float, float] | None:
+    """The value its field of format f rounds worst, relative to itself, and by how much,
+    where that is more than COARSE: a small quantity in SI units (a magnet constant of
+    1e-8 N m^2/A^2 keeps 4 significant bits in Q30, the finest format), which the fixed C
+    would take for another.  Binary angles and zero are exact enough."""
+    if f == TURNS:
+        return None
+    worst = None
+    for v in np.unique(np.asarray(values, float)):
+        if v == 0 or not math.isfinite(v):
+            continue
+        off = abs(quantize(v, f) / 2.0**f - v) / abs(v)
+        if off > COARSE and (worst is None or off > worst[1]):
+            worst = (float(v), off)
+    return worst
 
 
 # -- formats from proven ranges: 32-bit code -------------------------------------------------
