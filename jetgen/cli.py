@@ -531,12 +531,9 @@ def _generated_lines(path, model, report: bool) -> list[str]:
 
         lines.append(f"  sized by its scenarios' runs alone (x{HEADROOM:g}), beyond which they "
                      "saturate: " + "; ".join(advice))  # fmt: skip
-    coarse = [row for row in rows.values() if row.coarse is not None]
+    coarse = [_coarse(row) for row in rows.values() if row.coarse is not None]
     if coarse:
-        named = ", ".join(f"{row.name} = {row.coarse[0]:g} ({row.format}: "
-                          f"{100 * row.coarse[1]:.2g} % off)" for row in coarse)  # fmt: skip
-        lines.append(f"  held coarsely by their fixed-point fields: {named}; Q30 is the finest "
-                     "format, so give such a parameter in a smaller unit")  # fmt: skip
+        lines.append(f"  held coarsely by their fixed-point fields: {', '.join(coarse)}")
     if report and model.fracs:
         lines += [f"  {model.fixed_policy}",
                   f"  {'signal':<14} {'type':>8} {'format':>8} {'range held':>22} "
@@ -548,6 +545,22 @@ def _generated_lines(path, model, report: bool) -> list[str]:
             lines.append(f"  {field:<14} {'int32_t':>8} "
                          f"{'Q' + str(31 - frac) + '.' + str(frac):>8} {'(init)':>22}")
     return lines
+
+
+def _coarse(row) -> str:
+    """A parameter value its field rounds by more than fixemit.COARSE, with what sizes the
+    field: Q30, the finest format (a smaller unit helps), a declared range (a narrower one
+    helps), or the parameter's largest value, which the field must hold too."""
+    from .codegen.fixemit import MAX_FRAC
+
+    value, off = row.coarse
+    if row.frac == MAX_FRAC:
+        why, advice = "the finest format", "; give it in a smaller unit"
+    elif row.basis == "declared":
+        why, advice = "sized by its declared range", "; narrow the range"
+    else:
+        why, advice = f"which holds its largest value, {row.seen:g}", ""
+    return f"{row.name} = {value:g} ({row.format}, {why}: {100 * off:.2g} % off{advice})"
 
 
 def _cmd_compare(args) -> int:
@@ -574,7 +587,7 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_sil(args) -> int:
-    from .compare import compare_sil
+    from .compare import compare_sil, tolerance_text
     from .flatsys import scenario_controllers
     from .sim import prepare
 
@@ -607,7 +620,8 @@ def _cmd_sil(args) -> int:
                     key=lambda d: d.largest / d.tolerance)  # fmt: skip
         verdict = "ok" if result.ok else "OUTSIDE TOLERANCE"
         print(f"[{k}/{len(runs)}] {name}/{controller}/{scenario} c-{variant}: {csv_path}; "
-              f"largest {worst.signal} {worst.largest:.2e} (tol {worst.tolerance:.0e}) {verdict}")
+              f"largest {worst.signal} {worst.largest:.2e} (tol {tolerance_text(worst.tolerance)}) "
+              f"{verdict}")
         for line in result.c.diagnostics(run.system):
             print(f"  {line}")
         failed += not result.ok

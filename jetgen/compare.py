@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,7 +72,7 @@ class Comparison:
         lines = [f"{self.system}/{self.controller}/{self.scenario}: c-{self.variant} vs "
                  f"python{how}, {len(self.python.t)} samples at h = {h:g} s"]
         for d in self.deviations:
-            tol = f"{d.tolerance:.0e}" if d.tolerance is not None else "(not enforced)"
+            tol = tolerance_text(d.tolerance) if d.tolerance is not None else "(not enforced)"
             mark = "ok" if d.ok else "OUTSIDE"
             lines.append(f"  {d.signal:<10} max |C - Python| = {d.largest:.3e}  tolerance {tol}"
                          f"  {mark if d.tolerance is not None else ''}".rstrip())  # fmt: skip
@@ -85,14 +86,22 @@ def fixed_scope() -> list[tuple[str, str, str]]:
     return [(name, c, sc) for name in systems.names() for c, sc in systems.get(name).fixed_scope()]
 
 
+def tolerance_text(tolerance: float) -> str:
+    """A tolerance as compare prints it: the table's as 1e-03, a declared 1.5e-3 whole."""
+    short = f"{tolerance:.0e}"
+    return short if float(short) == tolerance else f"{tolerance:.3g}"
+
+
 def tolerance_of(system: FlatSystem, signal: str, variant: str) -> float | None:
     """The tolerance a compared state is held to: the system's own (``tolerances``) where it
     declares one, else the table's for its kind; None for a signal only reported."""
     if signal not in system.compared:
         return None
-    own = system.tolerance(signal, variant)
+    own = system.tolerances.get(variant)
+    if isinstance(own, Mapping):
+        own = own.get(signal)
     if own is not None:
-        return own
+        return float(own)
     kind = "angle" if signal in system.angles else "position"
     return TOLERANCES[variant][kind]
 

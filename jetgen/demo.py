@@ -196,7 +196,7 @@ def spidercrane_figures(out: Path) -> None:
 def c_export(out: Path) -> None:
     """Generate the C of every controller, run SIL programs, overlay C on Python."""
     from .codegen import all_targets, generate
-    from .compare import compare_sil
+    from .compare import compare_sil, tolerance_text
 
     targets = all_targets()
     for name, controller, variant in targets:
@@ -214,7 +214,8 @@ def c_export(out: Path) -> None:
             worst = max((d for d in result.deviations if d.tolerance is not None),
                         key=lambda d: d.largest)  # fmt: skip
             _say(f"  SIL {name}/{controller}/{scenario} c-{variant}: largest deviation "
-                 f"{worst.signal} {worst.largest:.2e} (tolerance {worst.tolerance:.0e}) "
+                 f"{worst.signal} {worst.largest:.2e} (tolerance "
+                 f"{tolerance_text(worst.tolerance)}) "
                  f"{'ok' if result.ok else 'OUTSIDE'}")  # fmt: skip
             result.c.controller = f"{controller} c-{variant}"
             result.c.groups = {"states": list(system.states), "inputs": list(system.inputs)}

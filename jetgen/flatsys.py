@@ -151,8 +151,8 @@ class FlatSystem:
     period: float = 0.01
     # Named bits of the controllers' own status output, for the generated C.
     status_bits: tuple[tuple[str, int], ...] = ()
-    # The states C-vs-Python comparisons hold to the tolerance table (None: all states);
-    # the others are reported.
+    # The states C-vs-Python comparisons hold to a tolerance (the table's, or ``tolerances``;
+    # None: all states); the others are reported.
     compared_states: tuple[str, ...] | None = None
     # The physical ranges the interface holds, by field name: the flat outputs' jets
     # ("x1", "dx1", "ddx1": workspace, speeds, accelerations), other states, references
@@ -347,23 +347,16 @@ class FlatSystem:
             if variant not in VARIANTS:
                 raise JetgenError(f"{self.name}: tolerances are by variant ({', '.join(VARIANTS)}"
                                   f"), got {variant!r}")  # fmt: skip
-            by_state = given if isinstance(given, Mapping) else {None: given}
-            for state, value in by_state.items():
-                if state is not None and state not in self.compared:
+            by_state = given.items() if isinstance(given, Mapping) else [(None, given)]
+            for state, value in by_state:
+                if isinstance(given, Mapping) and state not in self.compared:
                     raise JetgenError(f"{self.name}: tolerances[{variant!r}] names {state!r}, "
                                       "which is no compared state; compared: "
                                       f"{', '.join(self.compared)}")  # fmt: skip
                 if not amount(value):
-                    where = f"[{state!r}]" if state is not None else ""
+                    where = f"[{state!r}]" if isinstance(given, Mapping) else ""
                     raise JetgenError(f"{self.name}: tolerances[{variant!r}]{where} must be a "
                                       f"positive finite number, got {value!r}")  # fmt: skip
-
-    def tolerance(self, state: str, variant: str) -> float | None:
-        """What ``tolerances`` declares for ``state`` in ``variant`` (None: the table's)."""
-        given = self.tolerances.get(variant)
-        if isinstance(given, Mapping):
-            given = given.get(state)
-        return None if given is None else float(given)
 
     def _check_period_and_scenarios(self) -> None:
         """The control period and each scenario's declaration, each refused in one line.

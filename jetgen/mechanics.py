@@ -26,6 +26,7 @@ reports |C| and |dC| along a trajectory.
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -79,7 +80,7 @@ class Mechanism:
         horizontal toward up; ``base`` (a moving cart, say), every l_k (a cable that winds)
         and every th_k are expressions of q.  ``base`` is a point of the plane in the axis
         order of the positions ``point_mass`` takes: its up axis is ``up``, by default the
-        mechanism's ``vertical`` where that names one of two axes (0 or 1, -2 or -1), else 1
+        mechanism's ``vertical`` where that names one of two axes (0 or 1, or -1), else 1
         (a plane of a three-dimensional mechanism is then given as (horizontal, up)).
         It is the mass ``point_mass`` would add at that position, with the kinetic energy
         written as the identity cos^2 + sin^2 = 1 leaves it, which CasADi's expansion of
@@ -101,11 +102,7 @@ class Mechanism:
             if not (isinstance(link, (tuple, list)) and len(link) == 2):
                 raise JetgenError("each link of a point mass on links is a pair (l, th), "
                                   f"got {link!r}")  # fmt: skip
-        if up is None:
-            up = self.vertical if -2 <= self.vertical <= 1 else 1
-        if isinstance(up, bool) or not isinstance(up, int) or up not in (-2, -1, 0, 1):
-            raise JetgenError(f"the up axis of a planar linkage is 0 or 1 (or -2, -1), got {up!r}")
-        up %= 2
+        up = self._plane_up(up)
         order = "(up, horizontal)" if up == 0 else "(horizontal, up)"
         base = ca.vertcat(*(ca.SX(c) for c in base)) if isinstance(base, (tuple, list)) \
             else ca.vec(ca.SX(base))  # fmt: skip
@@ -131,6 +128,34 @@ class Mechanism:
         self.kinetic = self.kinetic + m * v2 / 2
         self.potential = self.potential + m * self.g * height
         return self
+
+    def _plane_up(self, up) -> int:
+        """The index (0 or 1) of the up axis in a linkage's base: ``up`` where given (0, 1,
+        -2 or -1), else from ``vertical``: 0 for 0, 1 for 1 and -1 (the last of two axes,
+        and a plane of three given as (horizontal, up)), 1 for an axis of three (2 or -3).
+        vertical = -2 is the first of two axes but the second of three: it asks for up."""
+        def whole(value) -> int | None:
+            if isinstance(value, bool):
+                return None
+            try:
+                return operator.index(value)  # int, numpy integers
+            except TypeError:
+                return None
+
+        if up is not None:
+            index = whole(up)
+            if index is None or index not in (-2, -1, 0, 1):
+                raise JetgenError("the up axis of a planar linkage is 0 or 1 (or -2, -1), "
+                                  f"got up={up!r}")  # fmt: skip
+            return index % 2
+        vertical = whole(self.vertical)
+        if vertical is None:
+            raise JetgenError(f"a mechanism's vertical is the index of its up axis, got "
+                              f"{self.vertical!r}")  # fmt: skip
+        if vertical == -2:
+            raise JetgenError("vertical = -2 is the up axis of a plane's base (0) or of three "
+                              "axes (1): give point_mass_on_links up=0 or up=1")  # fmt: skip
+        return 0 if vertical == 0 else 1
 
     def inertia(self, m, coordinate) -> Mechanism:
         """An equivalent mass m moving with ``coordinate(q)`` (a winch on its cable), no weight."""

@@ -127,20 +127,20 @@ class Symbols:
         try:
             return self._sym[name]
         except KeyError:
-            raise AttributeError(self._unknown(name)) from None
+            raise AttributeError(self._unknown(f"p.{name}", name)) from None
 
     def __getitem__(self, name: str) -> ca.SX:
         try:
             return self._sym[name]
-        except KeyError:
-            raise KeyError(self._unknown(name)) from None
+        except (KeyError, TypeError):  # a name that is no key, or cannot be one (a list)
+            raise KeyError(self._unknown(f"p[{name!r}]", name)) from None
 
-    def _unknown(self, name: str) -> str:
+    def _unknown(self, written: str, name) -> str:
         """What a file's author reads where p.name names no parameter (a misspelt rate)."""
-        close = difflib.get_close_matches(name, self._sym, n=1)
+        close = difflib.get_close_matches(name, self._sym, n=1) if isinstance(name, str) else []
         hint = f"; did you mean {close[0]!r}?" if close else ""
-        return (f"p.{name}: no parameter {name!r}{hint} (parameters: "
-                f"{', '.join(self._sym) or 'none'})")
+        return (f"{written}: no parameter {name!r}{hint} (parameters: "
+                f"{', '.join(self._sym) or 'none'})")  # fmt: skip
 
     def __contains__(self, name: str) -> bool:
         return name in self._sym

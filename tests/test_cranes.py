@@ -159,7 +159,7 @@ def _pendulum(vertical: int, planar: bool, up: int | None = None) -> ca.Function
     return ca.Function("f", [mechanism.q, mechanism.dq], [mechanism.rhs(), mechanism.potential])
 
 
-@pytest.mark.parametrize("vertical", [0, -2, 1, -1])
+@pytest.mark.parametrize("vertical", [0, 1, -1])
 def test_a_linkage_base_is_read_in_the_axis_order_of_its_mechanism(vertical):
     """A user whose positions put the up axis first (vertical = 0) gives the base so too:
     the same motion and weight as point_mass at the end of the link, not the base's axes
@@ -172,19 +172,33 @@ def test_a_linkage_base_is_read_in_the_axis_order_of_its_mechanism(vertical):
     assert float(planar(0.0, 0.0)[1]) == pytest.approx(2.0 * 9.81 * 0.2)  # hung 0.2 m up
 
 
+def _height_of_base(vertical, base, up=None) -> float:
+    """The potential of 2 kg hung on 0.7 m from ``base``, its link level (th = 0)."""
+    mechanism = Mechanism.with_coordinates(["th"], vertical=vertical)
+    mechanism.point_mass_on_links(2.0, [(0.7, mechanism.q[0])], base, up=up)
+    return float(ca.Function("V", [mechanism.q], [mechanism.potential])(0.0)) / (2.0 * 9.81)
+
+
 def test_a_linkage_base_may_name_its_up_axis_and_a_wrong_one_is_refused():
-    """up= overrides the mechanism's vertical (a plane of a 3-D mechanism, say)."""
-    mechanism = Mechanism.with_coordinates(["th"], vertical=2)  # three axes: (x, y, up)
-    th = mechanism.q[0]
-    mechanism.point_mass_on_links(2.0, [(0.7, th)], (0.2, 0.5), up=0)
-    assert float(ca.Function("V", [mechanism.q], [mechanism.potential])(0.0)) == \
-        pytest.approx(2.0 * 9.81 * 0.2)  # fmt: skip
+    """up= overrides the mechanism's vertical; a plane of a 3-D mechanism (vertical 2) is
+    (horizontal, up) unless up says otherwise; a numpy integer is an index too; -2, the
+    first of two axes but the second of three, asks for up."""
+    assert _height_of_base(2, (0.2, 0.5), up=0) == pytest.approx(0.2)
+    assert _height_of_base(2, (0.2, 0.5)) == pytest.approx(0.5)
+    assert _height_of_base(np.int64(0), (0.2, 0.5)) == pytest.approx(0.2)
+    assert _height_of_base(np.int64(1), (0.2, 0.5), up=np.int64(-2)) == pytest.approx(0.2)
+    assert _height_of_base(-2, (0.2, 0.5), up=1) == pytest.approx(0.5)
     for up in (2, 1.0, True, "up"):
-        with pytest.raises(JetgenError, match="up axis of a planar linkage is 0 or 1"):
-            Mechanism.with_coordinates(["q"]).point_mass_on_links(1.0, [(1.0, 0.0)], up=up)
+        with pytest.raises(JetgenError, match=r"up axis of a planar linkage is 0 or 1 .*, got "
+                           rf"up={up!r}$"):  # fmt: skip
+            _height_of_base(-1, (0, 0), up=up)
+    with pytest.raises(JetgenError, match="vertical = -2 is the up axis of a plane's base"):
+        _height_of_base(-2, (0, 0))
+    with pytest.raises(JetgenError, match=r"a mechanism's vertical is the index of its up "
+                       r"axis, got 1.0"):  # fmt: skip
+        _height_of_base(1.0, (0, 0))
     with pytest.raises(JetgenError, match=r"base of a planar linkage is \(up, horizontal\)"):
-        Mechanism.with_coordinates(["q"], vertical=0).point_mass_on_links(
-            1.0, [(1.0, 0.0)], (0, 0, 0))
+        _height_of_base(0, (0, 0, 0))
 
 def test_the_built_overhead_crane_has_the_hand_described_dynamics():
     fb, fh = _fun(BUILT, BUILT.f, BUILT.x, BUILT.u), _fun(HAND, HAND.f, HAND.x, HAND.u)

@@ -76,6 +76,29 @@ def test_a_misspelt_parameter_is_named_with_the_one_meant_and_the_table(capsys, 
                           "r_ref, w_ref, u1_max, u2_max)"), err  # fmt: skip
 
 
+def test_a_class_attribute_named_as_no_declaration_is_the_users_own(capsys, tmp_path):
+    """An attribute jetgen does not read (tolerance, singular) is left alone: before, it
+    shadowed a method of that name and compare was a traceback."""
+    path = car_file(tmp_path, replace=(CLAIMS, "tolerance = 1e-5\n    " + CLAIMS))
+    assert run_cli(capsys, "generate", path, "--variant", "double")[0] == 0
+    code, out, err = run_cli(capsys, "compare", path, "--variant", "double", "--duration", "0.1")
+    assert code == 0 and not err and "tolerance 1e-09  ok" in out, err
+
+
+def test_a_parameter_by_a_name_that_is_none_says_what_p_holds():
+    from jetgen.params import Param, Symbols
+
+    p = Symbols([Param("kp", 1.0, "gain"), Param("kd", 0.1, "gain")])
+    for key, message in (("kpp", "p['kpp']: no parameter 'kpp'; did you mean 'kp'? "
+                                 "(parameters: kp, kd)"),
+                         (0, "p[0]: no parameter 0 (parameters: kp, kd)"),
+                         ([1], "p[[1]]: no parameter [1] (parameters: kp, kd)")):  # fmt: skip
+        with pytest.raises(KeyError) as raised:
+            p[key]
+        assert raised.value.args == (message,)
+    assert p["kd"] is p.kd and not hasattr(p, "ki")
+
+
 def test_a_file_without_a_system_is_exit_2(capsys, tmp_path):
     path = tmp_path / "empty.py"
     path.write_text("X = 1\n")
@@ -253,6 +276,14 @@ CLAIMS = "fixed_claims = "
      "car: tolerances['float'] must be a positive finite number, got '1e-5'"),
     ((CLAIMS, 'tolerances = 1e-5\n    ' + CLAIMS),
      "car: tolerances must be a dict by variant (double, float, fixed), got float"),
+    ((CLAIMS, 'tolerances = {"fixed": {None: 1e-5}}\n    ' + CLAIMS),
+     "car: tolerances['fixed'] names None, which is no compared state; compared: x1, x2, x3"),
+    ((CLAIMS, 'tolerances = {"fixed": True}\n    ' + CLAIMS),
+     "car: tolerances['fixed'] must be a positive finite number, got True"),
+    ((CLAIMS, 'tolerances = {"fixed": {"x2": float("nan")}}\n    ' + CLAIMS),
+     "car: tolerances['fixed']['x2'] must be a positive finite number, got nan"),
+    ((CLAIMS, 'tolerances = {"double": float("inf")}\n    ' + CLAIMS),
+     "car: tolerances['double'] must be a positive finite number, got inf"),
     (('("jsc", "circle"))', '("jsc", "cirlce"))'), "car: fixed_claims holds (controller, "
      "scenario) pairs of its own; ('jsc', 'cirlce') is none (controllers: jsc; scenarios: "
      "circle, parking)"),
@@ -613,24 +644,50 @@ def test_a_system_holds_its_comparisons_to_the_tolerances_it_declares(capsys, tm
     assert code == 0 and re.search(r"\n  h +max .* tolerance 3e-02 +ok", out), out
     code, out, _ = run_cli(capsys, "compare", "tank.py", "--variant", "double")
     assert code == 0 and re.search(r"\n  h +max .* tolerance 1e-09 +ok", out), out  # the table's
+    (tmp_path / "tank.py").write_text(own.replace('"float": 3e-2', '"float": 1.5e-3'))
+    code, out, _ = run_cli(capsys, "compare", "tank.py", "--variant", "float")
+    assert code == 0 and re.search(r"\n  h +max .* tolerance 0\.0015 +ok", out), out  # whole
+    (tmp_path / "tank.py").write_text(own)
     code, out, _ = run_cli(capsys, "list", "tank.py")
     assert out.endswith("  tolerances, |C - Python| (its own where declared, else the "
                         "table's):\n    double           h 1e-09\n    float            h 0.03\n"
                         "    fixed            h 1e-15\n"), out  # fmt: skip
 
 
-def test_generate_names_a_parameter_its_field_holds_coarsely(capsys, tmp_path, monkeypatch):
+SMALL_ORIFICE = ('Param("a", 0.1, "orifice")', 'Param("a", 3e-8, "orifice")')
+FILL = 'duration=10.0, reference=fill),)'
+
+
+@pytest.mark.parametrize("edits, named", [
+    # Q30 is the finest format: a smaller unit helps
+    ([SMALL_ORIFICE], "a = 3e-08 (Q1.30, the finest format: {off:.2g} % off; give it in a "
+     "smaller unit)"),
+    # a declared range sizes the field: a narrower one helps
+    ([('Param("a", 0.1, "orifice")', 'Param("a", 1e-5, "orifice", range=(0, 1000))')],
+     "a = 1e-05 (Q10.21, sized by its declared range: {off:.2g} % off; narrow the range)"),
+    # another scenario's value sizes it: the field holds both
+    ([SMALL_ORIFICE, (FILL, FILL[:-2] + ', Scenario("wide", "a wide orifice", {"h_0": 1.0, '
+      '"a": 2.0}, duration=1.0, reference=fill),)')],
+     "a = 3e-08 (Q3.28, which holds its largest value, 2: {off:.2g} % off)"),
+])  # fmt: skip
+def test_generate_names_a_parameter_its_field_holds_coarsely(capsys, tmp_path, monkeypatch,
+                                                             edits, named):  # fmt: skip
     """A small quantity in SI units (an orifice of 3e-8 m^2) keeps 5 significant bits in Q30,
     the finest format: the fixed C would run another tank without a word.  generate names
-    it, with how far off its field holds it; the tank as it was hears nothing of it."""
+    it, with how far off its field holds it and what sizes the field; the tank as it was
+    hears nothing of it."""
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "tank.py").write_text(ONE_TANK.replace('Param("a", 0.1, "orifice")',
-                                                       'Param("a", 3e-8, "orifice")'))
+    text = ONE_TANK
+    for old, new in edits:
+        assert old in text
+        text = text.replace(old, new)
+    (tmp_path / "tank.py").write_text(text)
     code, out, _ = run_cli(capsys, "generate", "tank.py", "--variant", "fixed")
-    off = abs(round(3e-8 * 2**30) / 2**30 - 3e-8) / 3e-8
+    value, f = re.search(r"a = (\S+) \(Q\d+\.(\d+)", out).groups() if code == 0 else (0, 0)
+    value, f = float(value), int(f)
+    off = 100 * abs(round(value * 2**f) / 2**f - value) / value
     assert code == 0 and out.splitlines()[1:] == [
-        f"  held coarsely by their fixed-point fields: a = 3e-08 (Q1.30: {100 * off:.2g} % off); "
-        "Q30 is the finest format, so give such a parameter in a smaller unit"], out
+        "  held coarsely by their fixed-point fields: " + named.format(off=off)], out
     (tmp_path / "tank.py").write_text(ONE_TANK)
     code, out, _ = run_cli(capsys, "generate", "tank.py", "--variant", "fixed")
     assert code == 0 and "coarsely" not in out, out
