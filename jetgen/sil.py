@@ -118,7 +118,7 @@ def _compile(name: str, files: dict[str, bytes], prefix: str, staging: Path,
     the wrapper, linked with ``obj``, or compiled with the controller's source."""
     import cffi
 
-    sources = staging / "src"
+    sources = (staging / "src").resolve()  # cffi's compiler runs in another directory
     sources.mkdir()
     for file, content in files.items():
         (sources / file).write_bytes(content)
@@ -127,7 +127,7 @@ def _compile(name: str, files: dict[str, bytes], prefix: str, staging: Path,
     ffi.set_source(name, f'#include "{prefix}.h"',
                    sources=[] if obj else [str(sources / f"{prefix}.c")],
                    extra_objects=[str(obj)] if obj else [],
-                   include_dirs=[str(sources.resolve())], extra_compile_args=CFLAGS,
+                   include_dirs=[str(sources)], extra_compile_args=CFLAGS,
                    libraries=["m"])  # fmt: skip
     # The compiler writes to the process's own stderr: kept in a file, for one line of it.
     # File descriptor 2 is the process's: one build at a time swaps it (a Dask worker's

@@ -149,6 +149,29 @@ def test_the_cffi_module_links_check_c_s_object_and_compiles_the_source_where_th
     assert outputs[0] == outputs[1] == outputs[2]
 
 
+def test_a_module_compiled_from_its_source_builds_under_a_relative_build_root(tmp_path,
+                                                                             monkeypatch):
+    """JETGEN_BUILD's default, build, is relative: the fallback that compiles the source with
+    cffi (where the strict host object does not compile) gave cffi a relative path, which
+    its compiler, run in another directory, did not find ('cc1: fatal error: build/cffi/...
+    No such file or directory' in place of the module)."""
+    import shutil
+
+    from jetgen import sil
+
+    generated = Path(__file__).resolve().parents[1] / "generated" / "unicycle" / "jsc" / "double"
+    copy = tmp_path / "double"
+    shutil.copytree(generated, copy)
+    c = copy / "unicycle_jsc_double.c"
+    c.write_text(c.read_text() + "static int unicycle_jsc_double_unused(void) { return 0; }\n")
+    with monkeypatch.context() as there:
+        there.chdir(tmp_path)
+        there.setenv("JETGEN_BUILD", "build")
+        module = sil.load(copy, "unicycle_jsc_double")
+        assert Path(module.__file__).resolve().is_relative_to(tmp_path / "build" / "cffi")
+    assert _robot_steps(module, 3)[1] != 0.0
+
+
 def test_a_directory_regenerated_while_its_module_builds_cannot_change_what_is_built(
         tmp_path, monkeypatch):
     """The module is compiled from the bytes its name was hashed from and its object was
