@@ -549,12 +549,12 @@ def _generated_lines(path, model, report: bool) -> list[str]:
 
 def _coarse(row) -> str:
     """A parameter value its field rounds by more than fixemit.COARSE, with what sizes the
-    field: Q30, the finest format (a smaller unit helps), a declared range (a narrower one
-    helps), or the parameter's largest value, which the field must hold too."""
-    from .codegen.fixemit import MAX_FRAC
+    field: the finest format a parameter takes (a smaller unit helps), a declared range (a
+    narrower one helps), or the parameter's largest value, which the field must hold too."""
+    from .codegen.fixemit import PARAM_FRAC
 
     value, off = row.coarse
-    if row.frac == MAX_FRAC:
+    if row.frac == PARAM_FRAC:
         why, advice = "the finest format", "; give it in a smaller unit"
     elif row.basis == "declared":
         why, advice = "sized by its declared range", "; narrow the range"

@@ -655,12 +655,13 @@ def test_a_system_holds_its_comparisons_to_the_tolerances_it_declares(capsys, tm
 
 
 SMALL_ORIFICE = ('Param("a", 0.1, "orifice")', 'Param("a", 3e-8, "orifice")')
+TINY_ORIFICE = ('Param("a", 0.1, "orifice")', 'Param("a", 3e-12, "orifice")')
 FILL = 'duration=10.0, reference=fill),)'
 
 
 @pytest.mark.parametrize("edits, named", [
-    # Q30 is the finest format: a smaller unit helps
-    ([SMALL_ORIFICE], "a = 3e-08 (Q1.30, the finest format: {off:.2g} % off; give it in a "
+    # Q40 is the finest format a parameter takes: a smaller unit helps
+    ([TINY_ORIFICE], "a = 3e-12 (Q-9.40, the finest format: {off:.2g} % off; give it in a "
      "smaller unit)"),
     # a declared range sizes the field: a narrower one helps
     ([('Param("a", 0.1, "orifice")', 'Param("a", 1e-5, "orifice", range=(0, 1000))')],
@@ -672,10 +673,9 @@ FILL = 'duration=10.0, reference=fill),)'
 ])  # fmt: skip
 def test_generate_names_a_parameter_its_field_holds_coarsely(capsys, tmp_path, monkeypatch,
                                                              edits, named):  # fmt: skip
-    """A small quantity in SI units (an orifice of 3e-8 m^2) keeps 5 significant bits in Q30,
-    the finest format: the fixed C would run another tank without a word.  generate names
-    it, with how far off its field holds it and what sizes the field; the tank as it was
-    hears nothing of it."""
+    """A quantity too small even for Q40 (an orifice of 3e-12 m^2: 2 significant bits) would
+    run another tank without a word.  generate names it, with how far off its field holds it
+    and what sizes the field; the tank as it was hears nothing of it."""
     monkeypatch.chdir(tmp_path)
     text = ONE_TANK
     for old, new in edits:
@@ -683,7 +683,7 @@ def test_generate_names_a_parameter_its_field_holds_coarsely(capsys, tmp_path, m
         text = text.replace(old, new)
     (tmp_path / "tank.py").write_text(text)
     code, out, _ = run_cli(capsys, "generate", "tank.py", "--variant", "fixed")
-    value, f = re.search(r"a = (\S+) \(Q\d+\.(\d+)", out).groups() if code == 0 else (0, 0)
+    value, f = re.search(r"a = (\S+) \(Q-?\d+\.(\d+)", out).groups() if code == 0 else (0, 0)
     value, f = float(value), int(f)
     off = 100 * abs(round(value * 2**f) / 2**f - value) / value
     assert code == 0 and out.splitlines()[1:] == [
@@ -691,6 +691,20 @@ def test_generate_names_a_parameter_its_field_holds_coarsely(capsys, tmp_path, m
     (tmp_path / "tank.py").write_text(ONE_TANK)
     code, out, _ = run_cli(capsys, "generate", "tank.py", "--variant", "fixed")
     assert code == 0 and "coarsely" not in out, out
+
+
+def test_a_parameter_q30_holds_coarsely_takes_a_finer_format(capsys, tmp_path, monkeypatch):
+    """An orifice of 3e-8 m^2 keeps 5 significant bits in Q30 (0.6 % off): its field is Q40,
+    where it keeps 15, and generate has nothing to name; the tank's other parameters keep
+    their formats (and every field of the shipped systems its own: none is that small)."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "tank.py").write_text(ONE_TANK.replace(*SMALL_ORIFICE))
+    code, out, _ = run_cli(capsys, "generate", "tank.py", "--variant", "fixed", "--report")
+    rows = {line.split()[0]: line.split() for line in out.splitlines()[3:]}
+    assert code == 0 and "coarsely" not in out, out
+    assert rows["a"][2] == "Q-9.40" and rows["A"][2] == "Q2.13", out
+    code, out, _ = run_cli(capsys, "compare", "tank.py", "--variant", "fixed")
+    assert code == 0, out
 
 
 HOLD = 'Scenario("hold", "at 10 cm", {"h1_0": 10.0, "h2_0": 10.0}, duration=2.0,'

@@ -41,6 +41,9 @@ from .fixir import ALWAYS, ANGLE, BOOLEAN, MAGNITUDE, POLAR, PRIVATE_NAMES, SELE
 
 HEADROOM = 4.0  # two bits of margin above the largest magnitude seen
 MAX_FRAC = 30
+# A parameter whose values Q30 holds coarsely (by more than COARSE: a magnet constant of
+# 1e-8 keeps 4 bits there) takes a finer format, down to this: 14 bits of 1e-8 in Q40.
+PARAM_FRAC = 40
 # The format of a field that holds an angle as a binary angle: round(x 2^32 / (2 pi)) modulo
 # 2^32, read as int32 (one turn has 32 fraction bits).  Wrapping is free, so the field
 # never saturates however far the angle winds.
@@ -117,12 +120,13 @@ def observed_ranges(fun: ca.Function,
     return largest, smallest
 
 
-def frac_for(magnitude: float, width: int = 32) -> int:
-    """The largest fraction f such that magnitude * HEADROOM fits in a signed width-bit Q-f."""
+def frac_for(magnitude: float, width: int = 32, finest: int = MAX_FRAC) -> int:
+    """The largest fraction f <= finest such that magnitude * HEADROOM fits in a signed
+    width-bit Q-f."""
     if magnitude <= 0:
-        return MAX_FRAC
+        return finest
     bits = math.ceil(math.log2(magnitude * HEADROOM))  # integer bits needed
-    return max(0, min(MAX_FRAC, width - 1 - bits))
+    return max(0, min(finest, width - 1 - bits))
 
 
 def exact_in(values: np.ndarray, f: int) -> bool:
@@ -705,6 +709,8 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
                 fracs[n] = frac_for_bound(max(abs(lo), abs(hi)))
             else:
                 fracs[n] = frac_for(m)
+                if n in names["p"] and coarsest(data["p"][names["p"].index(n)], fracs[n]):
+                    fracs[n] = frac_for(m, finest=PARAM_FRAC)  # a small value, held finer
         # A parameter is an int16_t field where every analysed value is exact in 16 bits (the
         # thesis's gains are integers): its products then take two MULS instead of four.
         for i, n in enumerate(names["p"]):
@@ -749,8 +755,8 @@ COARSE = 1e-3  # a parameter value its field rounds by more than this (relative)
 def coarsest(values: np.ndarray, f: int) -> tuple[float, float] | None:
     """The value its field of format f rounds worst, relative to itself, and by how much,
     where that is more than COARSE: a small quantity in SI units (a magnet constant of
-    1e-8 N m^2/A^2 keeps 4 significant bits in Q30, the finest format), which the fixed C
-    would take for another.  Binary angles and zero are exact enough."""
+    1e-8 N m^2/A^2 keeps 4 significant bits in Q30), which the fixed C would take for
+    another.  Binary angles and zero are exact enough."""
     if f == TURNS:
         return None
     worst = None
