@@ -80,8 +80,9 @@ def test_a_class_attribute_named_as_no_declaration_is_the_users_own(capsys, tmp_
     """An attribute jetgen does not read (tolerance, singular) is left alone: before, it
     shadowed a method of that name and compare was a traceback."""
     path = car_file(tmp_path, replace=(CLAIMS, "tolerance = 1e-5\n    " + CLAIMS))
-    assert run_cli(capsys, "generate", path, "--variant", "double")[0] == 0
-    code, out, err = run_cli(capsys, "compare", path, "--variant", "double", "--duration", "0.1")
+    assert run_cli(capsys, "generate", path, "--variant", "double", "--root", tmp_path)[0] == 0
+    code, out, err = run_cli(capsys, "compare", path, "--variant", "double", "--duration", "0.1",
+                             "--root", tmp_path)  # fmt: skip
     assert code == 0 and not err and "tolerance 1e-09  ok" in out, err
 
 
