@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import math
 import os
 import sys
 import tempfile
@@ -531,7 +532,8 @@ def _generated_lines(path, model, report: bool) -> list[str]:
 
         lines.append(f"  sized by its scenarios' runs alone (x{HEADROOM:g}), beyond which they "
                      "saturate: " + "; ".join(advice))  # fmt: skip
-    coarse = [_coarse(row) for row in rows.values() if row.coarse is not None]
+    coarse = [_coarse(row) for row in rows.values()
+              if row.coarse is not None or row.computed is not None]
     if coarse:
         lines.append(f"  held coarsely by their fixed-point fields: {', '.join(coarse)}")
     if report and model.fracs:
@@ -553,6 +555,11 @@ def _coarse(row) -> str:
     narrower one helps), or the parameter's largest value, which the field must hold too."""
     from .codegen.fixemit import PARAM_FRAC
 
+    if row.coarse is None:  # held finely, but what the step computes from it is not
+        seen, f = row.computed
+        return (f"{row.name} (in {row.format}, but a value computed from it, {seen:.2g}, keeps "
+                f"{max(1, math.floor(math.log2(seen * 2.0**f)) + 1)} significant bits in "
+                f"Q{31 - f}.{f}, the finest a computed value takes; give it in a smaller unit)")
     value, off = row.coarse
     if row.frac == PARAM_FRAC:
         why, advice = "the finest format", "; give it in a smaller unit"

@@ -657,6 +657,10 @@ def test_a_system_holds_its_comparisons_to_the_tolerances_it_declares(capsys, tm
 
 SMALL_ORIFICE = ('Param("a", 0.1, "orifice")', 'Param("a", 3e-8, "orifice")')
 TINY_ORIFICE = ('Param("a", 0.1, "orifice")', 'Param("a", 3e-12, "orifice")')
+SCALED_MODEL = ("return (u[0] - p.a * ca.sqrt(x[0])) / p.A",
+                "return (u[0] - p.a * ca.sqrt(x[0]) * 1e6) / p.A")
+SCALED_MAP = ("return p.A * jet[0, 1] + p.a * ca.sqrt(jet[0, 0])",
+              "return p.A * jet[0, 1] + p.a * ca.sqrt(jet[0, 0]) * 1e6")
 FILL = 'duration=10.0, reference=fill),)'
 
 
@@ -671,6 +675,11 @@ FILL = 'duration=10.0, reference=fill),)'
     ([SMALL_ORIFICE, (FILL, FILL[:-2] + ', Scenario("wide", "a wide orifice", {"h_0": 1.0, '
       '"a": 2.0}, duration=1.0, reference=fill),)')],
      "a = 3e-08 (Q3.28, which holds its largest value, 2: {off:.2g} % off)"),
+    # held finely itself, but a value the step computes from it (a sqrt(h), about 4e-8) is
+    # sized at Q30 at most
+    ([SMALL_ORIFICE, SCALED_MODEL, SCALED_MAP],
+     "a (in Q-9.40, but a value computed from it, 4.2e-08, keeps 6 significant bits in Q1.30, "
+     "the finest a computed value takes; give it in a smaller unit)"),
 ])  # fmt: skip
 def test_generate_names_a_parameter_its_field_holds_coarsely(capsys, tmp_path, monkeypatch,
                                                              edits, named):  # fmt: skip
@@ -684,26 +693,43 @@ def test_generate_names_a_parameter_its_field_holds_coarsely(capsys, tmp_path, m
         text = text.replace(old, new)
     (tmp_path / "tank.py").write_text(text)
     code, out, _ = run_cli(capsys, "generate", "tank.py", "--variant", "fixed")
-    value, f = re.search(r"a = (\S+) \(Q-?\d+\.(\d+)", out).groups() if code == 0 else (0, 0)
-    value, f = float(value), int(f)
+    held = re.search(r"a = (\S+) \(Q-?\d+\.(\d+)", out)
+    value, f = (float(held.group(1)), int(held.group(2))) if held else (1.0, 0)
     off = 100 * abs(round(value * 2**f) / 2**f - value) / value
-    assert code == 0 and out.splitlines()[1:] == [
+    said = [line for line in out.splitlines() if "coarsely" in line]
+    assert code == 0 and said == [
         "  held coarsely by their fixed-point fields: " + named.format(off=off)], out
     (tmp_path / "tank.py").write_text(ONE_TANK)
     code, out, _ = run_cli(capsys, "generate", "tank.py", "--variant", "fixed")
     assert code == 0 and "coarsely" not in out, out
 
 
-def test_a_parameter_q30_holds_coarsely_takes_a_finer_format(capsys, tmp_path, monkeypatch):
+@pytest.mark.parametrize("edits, held", [
+    ([], "Q1.30"),  # 0.1: Q30 holds it to 31 bits, and it stays there
+    ([SMALL_ORIFICE], "Q-9.40"),  # 3e-8: 5 bits in Q30, 15 in Q40
+    # a declared range of its size: Q40 too (Q30 before, whatever the range)
+    ([('Param("a", 0.1, "orifice")', 'Param("a", 3e-8, "orifice", range=(0, 1e-6))')],
+     "Q-9.40"),
+    # values 1e-9 and 0.1: the largest sizes it, Q-1.32, which would be the binary angles'
+    # TURNS; Q0.31 instead
+    ([(FILL, FILL[:-2] + ', Scenario("tiny", "a tiny orifice", {"h_0": 1.0, "a": 1e-9}, '
+      'duration=1.0, reference=fill),)')], "Q0.31"),
+])  # fmt: skip
+def test_a_parameter_q30_holds_coarsely_takes_a_finer_format(capsys, tmp_path, monkeypatch,
+                                                             edits, held):  # fmt: skip
     """An orifice of 3e-8 m^2 keeps 5 significant bits in Q30 (0.6 % off): its field is Q40,
-    where it keeps 15, and generate has nothing to name; the tank's other parameters keep
-    their formats (and every field of the shipped systems its own: none is that small)."""
+    where it keeps 15; the tank's other parameters keep their formats (and every field of the
+    shipped systems its own: none is that small), and the fixed C follows Python."""
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "tank.py").write_text(ONE_TANK.replace(*SMALL_ORIFICE))
+    text = ONE_TANK
+    for old, new in edits:
+        text = text.replace(old, new)
+    (tmp_path / "tank.py").write_text(text)
     code, out, _ = run_cli(capsys, "generate", "tank.py", "--variant", "fixed", "--report")
-    rows = {line.split()[0]: line.split() for line in out.splitlines()[3:]}
-    assert code == 0 and "coarsely" not in out, out
-    assert rows["a"][2] == "Q-9.40" and rows["A"][2] == "Q2.13", out
+    rows = {line.split()[0]: line.split() for line in out.splitlines() if line.startswith("  ")}
+    assert code == 0 and rows["a"][2] == held and rows["A"][2] == "Q2.13", out
+    header = (tmp_path / "generated" / "tank1" / "jsc" / "fixed" / "tank1_jsc_fixed.h").read_text()
+    assert re.search(rf"_Q_a {held.split('.')[1]} /\* \|a\| < \S+ \*/", header)  # its range
     code, out, _ = run_cli(capsys, "compare", "tank.py", "--variant", "fixed")
     assert code == 0, out
 

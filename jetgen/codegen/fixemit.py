@@ -26,7 +26,7 @@ import os
 import re
 import sys
 import tempfile
-from collections.abc import Collection, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,6 +44,7 @@ MAX_FRAC = 30
 # A parameter whose values Q30 holds coarsely (by more than COARSE: a magnet constant of
 # 1e-8 keeps 4 bits there) takes a finer format, down to this: 14 bits of 1e-8 in Q40.
 PARAM_FRAC = 40
+NOISE_FLOOR = 2.0**-30  # a value seen only below this has no magnitude (0, or round-off)
 # The format of a field that holds an angle as a binary angle: round(x 2^32 / (2 pi)) modulo
 # 2^32, read as int32 (one turn has 32 fraction bits).  Wrapping is free, so the field
 # never saturates however far the angle winds.
@@ -357,6 +358,9 @@ class FieldRange:
     # A parameter's value (default or a scenario's) its field holds least well: (value, the
     # field's relative rounding of it), where that exceeds COARSE; else None.
     coarse: tuple[float, float] | None = None
+    # A parameter held finer than Q30: the value computed from it that its own format holds
+    # coarsest, (largest |value|, format), where that keeps fewer than 1 / COARSE units.
+    computed: tuple[float, int] | None = None
 
     @property
     def ctype(self) -> str:
@@ -707,10 +711,13 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
             elif kind in ("declared", "proven"):
                 lo, hi = held[owner[n]]
                 fracs[n] = frac_for_bound(max(abs(lo), abs(hi)))
+                if n in names["p"] and coarsest(data["p"][names["p"].index(n)], fracs[n]):
+                    fracs[n] = _not_turns(frac_for_bound(max(abs(lo), abs(hi)),
+                                                         finest=PARAM_FRAC))  # fmt: skip
             else:
                 fracs[n] = frac_for(m)
                 if n in names["p"] and coarsest(data["p"][names["p"].index(n)], fracs[n]):
-                    fracs[n] = frac_for(m, finest=PARAM_FRAC)  # a small value, held finer
+                    fracs[n] = _not_turns(frac_for(m, finest=PARAM_FRAC))  # held finer
         # A parameter is an int16_t field where every analysed value is exact in 16 bits (the
         # thesis's gains are integers): its products then take two MULS instead of four.
         for i, n in enumerate(names["p"]):
@@ -741,12 +748,49 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
         body = emitter.emit(c_inputs, c_outputs)
     report = []
     params = {n: data["p"][i] for i, n in enumerate(names["p"])}
+    fine = {j: n for j, n in enumerate(names["p"]) if MAX_FRAC < fracs[n] != TURNS}
+    computed = computed_coarsely(body.emitter, fine) if fine and policy == "ranges" else {}
     for n, f in fracs.items():
         report.append(FieldRange(n, f, 16 if n in narrow else 32, mags.get(n, 0.0),
                                  basis.get(owner[n], "values" if n in names["p"] else "recorded"),
                                  held.get(owner[n]),
-                                 coarsest(params[n], f) if n in params else None))  # fmt: skip
+                                 coarsest(params[n], f) if n in params else None,
+                                 computed.get(n)))  # fmt: skip
     return body, fracs, report, description, narrow
+
+
+def _not_turns(f: int) -> int:
+    """A format finer than Q30, as a parameter takes: TURNS (32) names binary angles, so a
+    field that would be Q-1.32 is Q0.31."""
+    return 31 if f == TURNS else f
+
+
+def computed_coarsely(emitter, fine: Mapping[int, str]) -> dict[str, tuple[float, int]]:
+    """For each parameter held finer than Q30 (``fine``: its index in the step's parameters),
+    the value computed from it that its format holds coarsest, (largest |value| seen, its
+    format), where that is fewer than 1 / COARSE units: the step's values are sized from the
+    scenarios at Q30 at most, so a product as small as the parameter (a sqrt(h) of 3e-8)
+    keeps what the parameter's own field kept in Q30."""
+    nodes, origin = emitter.graph.nodes, {}
+    worst: dict[str, tuple[float, int]] = {}
+    for i in emitter.graph.order():
+        node = nodes[i]
+        if node.op == ca.OP_INPUT:
+            here = {fine[node.where[1]]} if node.where[0] == PARAMS and node.where[1] in fine \
+                else set()  # fmt: skip
+        else:
+            here = set().union(*(origin.get(a, set()) for a in node.args))
+        origin[i] = here
+        f = emitter.f.get(i)
+        if not here or node.op in BOOLEAN or node.op in (ca.OP_INPUT, ca.OP_CONST) \
+                or f is None or f == TURNS or i in emitter.integer:  # fmt: skip
+            continue
+        seen = float(emitter.observed[node.k])
+        if NOISE_FLOOR <= seen and seen * 2.0**f * COARSE < 1:
+            for n in here:
+                if n not in worst or seen * 2.0**f < worst[n][0] * 2.0 ** worst[n][1]:
+                    worst[n] = (seen, f)
+    return worst
 
 
 COARSE = 1e-3  # a parameter value its field rounds by more than this (relative) is named
@@ -799,11 +843,11 @@ def _domain(helper: str, s: int, lo: int, hi: int) -> int:
     return s
 
 
-def frac_for_bound(magnitude: float, bits: int = 31) -> int:
-    """The largest f <= MAX_FRAC with magnitude * 2^f + SLACK < 2^bits (at least 0)."""
+def frac_for_bound(magnitude: float, bits: int = 31, finest: int = MAX_FRAC) -> int:
+    """The largest f <= finest with magnitude * 2^f + SLACK < 2^bits (at least 0)."""
     if magnitude <= 0:
-        return MAX_FRAC
-    f = MAX_FRAC
+        return finest
+    f = finest
     while f > 0 and magnitude * 2.0**f + SLACK > 2.0**bits - 1:
         f -= 1
     return f
