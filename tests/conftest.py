@@ -1,9 +1,45 @@
+import subprocess
+from pathlib import Path
+
 import pytest
 
 from jetgen import systems
+
+REPOSITORY = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(params=systems.names())
 def any_system(request):
     """Every system jetgen ships."""
     return systems.get(request.param)
+
+
+def _changed() -> set[str] | None:
+    """The working tree's files that git sees changed or new (ignored ones aside: build/,
+    out/), or None outside a git checkout."""
+    try:
+        done = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"],
+                              cwd=REPOSITORY, capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return set(done.stdout.splitlines()) if done.returncode == 0 else None
+
+
+def pytest_sessionstart(session):
+    session.config._jetgen_tree = _changed()
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """A test writes under its tmp_path or the build directory, never into the repository:
+    one that generated a user's C into the current directory (the repository's root, where
+    pytest runs) put generated/car into a commit.  Checked once, by the process that started
+    the run (not by each xdist worker)."""
+    if hasattr(session.config, "workerinput"):
+        return
+    before, after = session.config._jetgen_tree, _changed()
+    if before is None or after is None or after <= before:
+        return
+    written = sorted(after - before)
+    session.config.get_terminal_writer().line(
+        "the test run wrote into the repository: " + ", ".join(written), red=True)
+    session.exitstatus = pytest.ExitCode.TESTS_FAILED
