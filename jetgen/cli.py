@@ -533,7 +533,7 @@ def _generated_lines(path, model, report: bool) -> list[str]:
         lines.append(f"  sized by its scenarios' runs alone (x{HEADROOM:g}), beyond which they "
                      "saturate: " + "; ".join(advice))  # fmt: skip
     coarse = [_coarse(row) for row in rows.values()
-              if row.coarse is not None or row.computed is not None]
+              if row.coarse is not None or row.computed is not None or row.thin is not None]
     if coarse:
         lines.append(f"  held coarsely by their fixed-point fields: {', '.join(coarse)}")
     if report and model.fracs:
@@ -555,11 +555,17 @@ def _coarse(row) -> str:
     narrower one helps), or the parameter's largest value, which the field must hold too."""
     from .codegen.fixemit import PARAM_FRAC
 
+    if row.thin is not None:  # a value of the loop's, seen small
+        why = {"declared": ", sized by its declared range",
+               "proven": ", sized by the range proven from the fields it is computed from",
+               }.get(row.basis, ", the finest a value seen on the scenarios takes")  # fmt: skip
+        return (f"{row.name} (seen up to {row.seen:.2g}: {row.thin} significant bits in "
+                f"{row.format}{why}; give it in a smaller unit)")  # fmt: skip
     if row.coarse is None:  # held finely, but what the step computes from it is not
         seen, f = row.computed
         return (f"{row.name} (in {row.format}, but a value computed from it, {seen:.2g}, keeps "
                 f"{max(1, math.floor(math.log2(seen * 2.0**f)) + 1)} significant bits in "
-                f"Q{31 - f}.{f}, the finest a computed value takes; give it in a smaller unit)")
+                f"Q{31 - f}.{f}; give it in a smaller unit)")  # fmt: skip
     value, off = row.coarse
     if row.frac == PARAM_FRAC:
         why, advice = "the finest format", "; give it in a smaller unit"

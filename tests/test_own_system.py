@@ -678,8 +678,14 @@ FILL = 'duration=10.0, reference=fill),)'
     # held finely itself, but a value the step computes from it (a sqrt(h), about 4e-8) is
     # sized at Q30 at most
     ([SMALL_ORIFICE, SCALED_MODEL, SCALED_MAP],
-     "a (in Q-9.40, but a value computed from it, 4.2e-08, keeps 6 significant bits in Q1.30, "
-     "the finest a computed value takes; give it in a smaller unit)"),
+     "a (in Q-9.40, but a value computed from it, 4.2e-08, keeps 6 significant bits in Q1.30; "
+     "give it in a smaller unit)"),
+    # a command of 3e-7 (an area of 1e-6 m^2): its format is sized by the range proven from
+    # the fields it is computed from
+    ([SMALL_ORIFICE, ('Param("A", 1.0, "area")', 'Param("A", 1e-6, "area")')],
+     "a (in Q-9.40, but a value computed from it, 3.4e-07, keeps 2 significant bits in Q8.23; "
+     "give it in a smaller unit), u (seen up to 3.4e-07: 2 significant bits in Q8.23, sized by "
+     "the range proven from the fields it is computed from; give it in a smaller unit)"),
 ])  # fmt: skip
 def test_generate_names_a_parameter_its_field_holds_coarsely(capsys, tmp_path, monkeypatch,
                                                              edits, named):  # fmt: skip

@@ -361,6 +361,9 @@ class FieldRange:
     # A parameter held finer than Q30: the value computed from it that its own format holds
     # coarsest, (largest |value|, format), where that keeps fewer than 1 / COARSE units.
     computed: tuple[float, int] | None = None
+    # A measurement, reference, command or memory whose largest |value| seen keeps fewer than
+    # 1 / COARSE units of its format (a command of 1e-7 m^3/s in Q30: 7 bits): those bits.
+    thin: int | None = None
 
     @property
     def ctype(self) -> str:
@@ -751,11 +754,15 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
     fine = {j: n for j, n in enumerate(names["p"]) if MAX_FRAC < fracs[n] != TURNS}
     computed = computed_coarsely(body.emitter, fine) if fine and policy == "ranges" else {}
     for n, f in fracs.items():
-        report.append(FieldRange(n, f, 16 if n in narrow else 32, mags.get(n, 0.0),
-                                 basis.get(owner[n], "values" if n in names["p"] else "recorded"),
-                                 held.get(owner[n]),
+        kind = basis.get(owner[n], "values" if n in names["p"] else "recorded")
+        seen = mags.get(n, 0.0)
+        thin = None
+        if n not in params and owner[n] == n and kind not in ("integer", "wraps") \
+                and policy == "ranges" and NOISE_FLOOR <= seen and seen * 2.0**f * COARSE < 1:
+            thin = max(1, math.floor(math.log2(seen * 2.0**f)) + 1)  # fmt: skip
+        report.append(FieldRange(n, f, 16 if n in narrow else 32, seen, kind, held.get(owner[n]),
                                  coarsest(params[n], f) if n in params else None,
-                                 computed.get(n)))  # fmt: skip
+                                 computed.get(n), thin))  # fmt: skip
     return body, fracs, report, description, narrow
 
 
