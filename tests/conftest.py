@@ -15,14 +15,18 @@ def any_system(request):
 
 
 def _changed() -> set[str] | None:
-    """The working tree's files that git sees changed or new (ignored ones aside: build/,
-    out/), or None outside a git checkout."""
+    """The working tree's files that git sees new (ignored ones aside: build/, out/) and those
+    it sees changed under generated/, or None outside a git checkout.  (A file of the tree
+    edited while the tests run is the developer's, not a test's.)"""
     try:
         done = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"],
                               cwd=REPOSITORY, capture_output=True, text=True, timeout=60)
     except (OSError, subprocess.TimeoutExpired):
         return None
-    return set(done.stdout.splitlines()) if done.returncode == 0 else None
+    if done.returncode != 0:
+        return None
+    return {line for line in done.stdout.splitlines()
+            if line.startswith("??") or line[3:].startswith("generated/")}
 
 
 def pytest_sessionstart(session):
