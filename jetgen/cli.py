@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
-import math
 import os
 import sys
 import tempfile
@@ -549,23 +548,30 @@ def _generated_lines(path, model, report: bool) -> list[str]:
     return lines
 
 
+def _bits(n: int) -> str:
+    return "no significant bit" if n == 0 else f"{n} significant bit{'s' if n > 1 else ''}"
+
+
 def _coarse(row) -> str:
     """A parameter value its field rounds by more than fixemit.COARSE, with what sizes the
     field: the finest format a parameter takes (a smaller unit helps), a declared range (a
     narrower one helps), or the parameter's largest value, which the field must hold too."""
-    from .codegen.fixemit import PARAM_FRAC
+    from .codegen.fixemit import PARAM_FRAC, significant_bits
 
     if row.thin is not None:  # a value of the loop's, seen small
-        why = {"declared": ", sized by its declared range",
-               "proven": ", sized by the range proven from the fields it is computed from",
-               }.get(row.basis, ", the finest a value seen on the scenarios takes")  # fmt: skip
-        return (f"{row.name} (seen up to {row.seen:.2g}: {row.thin} significant bits in "
-                f"{row.format}{why}; give it in a smaller unit)")  # fmt: skip
+        why, advice = {
+            "declared": (", sized by its declared range", "narrow the range"),
+            "proven": (", sized by the range proven from the fields it is computed from",
+                       "give it in a smaller unit"),
+        }.get(row.basis, (", the finest a value seen on the scenarios takes",
+                          "give it in a smaller unit"))  # fmt: skip
+        return (f"{row.name} (seen up to {row.seen:.2g}: {_bits(row.thin)} in "
+                f"{row.format}{why}; {advice})")  # fmt: skip
     if row.coarse is None:  # held finely, but what the step computes from it is not
         seen, f = row.computed
         return (f"{row.name} (in {row.format}, but a value computed from it, {seen:.2g}, keeps "
-                f"{max(1, math.floor(math.log2(seen * 2.0**f)) + 1)} significant bits in "
-                f"Q{31 - f}.{f}; give it in a smaller unit)")  # fmt: skip
+                f"{_bits(significant_bits(seen * 2.0**f))} in Q{31 - f}.{f}; give it in a "
+                "smaller unit)")  # fmt: skip
     value, off = row.coarse
     if row.frac == PARAM_FRAC:
         why, advice = "the finest format", "; give it in a smaller unit"

@@ -27,11 +27,14 @@ def test_generate_all_covers_every_controller_of_every_system_in_both_variants()
             assert (GENERATED / s / c / v / name).is_file(), f"{s}/{c}/{v}/{name} not committed"
 
 
-def test_regeneration_is_byte_identical_to_the_committed_tree(tmp_path):
+def test_regeneration_is_byte_identical_to_the_committed_tree(tmp_path, capsys):
     """One fresh generation, in this process, against the tree committed from another: equal
     bytes are both "current" and "deterministic across processes" (no hash-order or
-    address dependence).  make check-generated is the same check with a friendlier message."""
+    address dependence).  make check-generated is the same check with a friendlier message.
+    No shipped system has a field or parameter its fixed-point format holds coarsely."""
     assert main(["generate", "--all", "--root", str(tmp_path)]) == 0
+    said = capsys.readouterr().out
+    assert said.count("generated ") >= len(all_targets()) and "held coarsely" not in said, said
     for s, c, v in all_targets():
         fresh = default_out(s, c, v, tmp_path)
         committed = GENERATED / s / c / v

@@ -683,9 +683,16 @@ FILL = 'duration=10.0, reference=fill),)'
     # a command of 3e-7 (an area of 1e-6 m^2): its format is sized by the range proven from
     # the fields it is computed from
     ([SMALL_ORIFICE, ('Param("A", 1.0, "area")', 'Param("A", 1e-6, "area")')],
-     "a (in Q-9.40, but a value computed from it, 3.4e-07, keeps 2 significant bits in Q8.23; "
-     "give it in a smaller unit), u (seen up to 3.4e-07: 2 significant bits in Q8.23, sized by "
-     "the range proven from the fields it is computed from; give it in a smaller unit)"),
+     "A (in Q1.30, but a value computed from it, 3.4e-07, keeps 2 significant bits in Q8.23; "
+     "give it in a smaller unit), a (in Q-9.40, but a value computed from it, 3.4e-07, keeps 2 "
+     "significant bits in Q8.23; give it in a smaller unit), u (seen up to 3.4e-07: 2 "
+     "significant bits in Q8.23, sized by the range proven from the fields it is computed "
+     "from; give it in a smaller unit)"),
+    # a command of 3e-10, below one unit of its format: lost entirely (h 1.0 off), named
+    ([('Param("A", 1.0, "area")', 'Param("A", 1e-9, "area")'),
+      ('Param("a", 0.1, "orifice")', 'Param("a", 0.0, "orifice")')],
+     "u (seen up to 3e-10: no significant bit in Q8.23, sized by the range proven from the "
+     "fields it is computed from; give it in a smaller unit)"),
 ])  # fmt: skip
 def test_generate_names_a_parameter_its_field_holds_coarsely(capsys, tmp_path, monkeypatch,
                                                              edits, named):  # fmt: skip

@@ -45,6 +45,11 @@ MAX_FRAC = 30
 # 1e-8 keeps 4 bits there) takes a finer format, down to this: 14 bits of 1e-8 in Q40.
 PARAM_FRAC = 40
 NOISE_FLOOR = 2.0**-30  # a value seen only below this has no magnitude (0, or round-off)
+# A field's value seen above this is no double round-off of a zero: the generate line names
+# it where its format holds it coarsely (a command of 3e-10 lost in Q8.23 included).  Values
+# inside the step are named from NOISE_FLOOR up: below, they are round-off of terms that
+# cancel (SpiderCrane's 1.3e-13) or as harmless as the robot's eps^2 of 1e-12.
+ROUND_OFF = 1e-14
 # The format of a field that holds an angle as a binary angle: round(x 2^32 / (2 pi)) modulo
 # 2^32, read as int32 (one turn has 32 fraction bits).  Wrapping is free, so the field
 # never saturates however far the angle winds.
@@ -751,19 +756,24 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
         body = emitter.emit(c_inputs, c_outputs)
     report = []
     params = {n: data["p"][i] for i, n in enumerate(names["p"])}
-    fine = {j: n for j, n in enumerate(names["p"]) if MAX_FRAC < fracs[n] != TURNS}
+    fine = {j: n for j, n in enumerate(names["p"]) if MAX_FRAC <= fracs[n] != TURNS}
     computed = computed_coarsely(body.emitter, fine) if fine and policy == "ranges" else {}
     for n, f in fracs.items():
         kind = basis.get(owner[n], "values" if n in names["p"] else "recorded")
         seen = mags.get(n, 0.0)
         thin = None
         if n not in params and owner[n] == n and kind not in ("integer", "wraps") \
-                and policy == "ranges" and NOISE_FLOOR <= seen and seen * 2.0**f * COARSE < 1:
-            thin = max(1, math.floor(math.log2(seen * 2.0**f)) + 1)  # fmt: skip
+                and policy == "ranges" and ROUND_OFF <= seen and seen * 2.0**f * COARSE < 1:
+            thin = significant_bits(seen * 2.0**f)  # fmt: skip
         report.append(FieldRange(n, f, 16 if n in narrow else 32, seen, kind, held.get(owner[n]),
                                  coarsest(params[n], f) if n in params else None,
                                  computed.get(n), thin))  # fmt: skip
     return body, fracs, report, description, narrow
+
+
+def significant_bits(units: float) -> int:
+    """The bits a value of ``units`` units of its format keeps (0 below one unit)."""
+    return math.floor(math.log2(units)) + 1 if units >= 1 else 0
 
 
 def _not_turns(f: int) -> int:
@@ -791,6 +801,8 @@ def computed_coarsely(emitter, fine: Mapping[int, str]) -> dict[str, tuple[float
         f = emitter.f.get(i)
         if not here or node.op in BOOLEAN or node.op in (ca.OP_INPUT, ca.OP_CONST) \
                 or f is None or f == TURNS or i in emitter.integer:  # fmt: skip
+            continue
+        if node.k < 0:  # a node the emitter made (a vectoring): no observed range of its own
             continue
         seen = float(emitter.observed[node.k])
         if NOISE_FLOOR <= seen and seen * 2.0**f * COARSE < 1:
