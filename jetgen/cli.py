@@ -553,9 +553,10 @@ def _bits(n: int) -> str:
 
 
 def _coarse(row) -> str:
-    """A parameter value its field rounds by more than fixemit.COARSE, with what sizes the
-    field: the finest format a parameter takes (a smaller unit helps), a declared range (a
-    narrower one helps), or the parameter's largest value, which the field must hold too."""
+    """What generate says of a field held coarsely (fixemit.FieldRange): a field of the loop
+    seen too small for its format (``thin``), a parameter held finely whose computed value
+    is not (``computed``), or a parameter value its field rounds by more than
+    fixemit.COARSE (``coarse``), each with what sizes the field and what would help."""
     from .codegen.fixemit import PARAM_FRAC, significant_bits
 
     if row.thin is not None:  # a value of the loop's, seen small

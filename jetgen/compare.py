@@ -87,7 +87,7 @@ def fixed_scope() -> list[tuple[str, str, str]]:
 
 
 def tolerance_text(tolerance: float) -> str:
-    """A tolerance as compare prints it: the table's as 1e-03, a declared 1.5e-3 whole."""
+    """A tolerance as compare prints it: the table's as 1e-03, a declared 1.5e-3 as 0.0015."""
     short = f"{tolerance:.0e}"
     return short if float(short) == tolerance else f"{tolerance:g}"
 

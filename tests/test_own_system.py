@@ -79,7 +79,7 @@ def test_a_misspelt_parameter_is_named_with_the_one_meant_and_the_table(capsys, 
 def test_a_class_attribute_named_as_no_declaration_is_the_users_own(capsys, tmp_path):
     """An attribute jetgen does not read (tolerance, singular) is left alone: before, it
     shadowed a method of that name and compare was a traceback."""
-    path = car_file(tmp_path, replace=(CLAIMS, "tolerance = 1e-5\n    " + CLAIMS))
+    path = car_file(tmp_path, replace=declared("tolerance = 1e-5"))
     assert run_cli(capsys, "generate", path, "--variant", "double", "--root", tmp_path)[0] == 0
     code, out, err = run_cli(capsys, "compare", path, "--variant", "double", "--duration", "0.1",
                              "--root", tmp_path)  # fmt: skip
@@ -246,6 +246,11 @@ RANGES = '"x1": (-100.0, 100.0), '
 CLAIMS = "fixed_claims = "
 
 
+def declared(line: str) -> tuple[str, str]:
+    """The replacement that declares ``line`` in the car's class (before its fixed claims)."""
+    return CLAIMS, f"{line}\n    {CLAIMS}"
+
+
 @pytest.mark.parametrize("replace, message", [
     # a field's range sizes its format: each a finite interval an int32 field can hold
     ((RANGES, '"x1": (100.0, -100.0), '),
@@ -267,23 +272,23 @@ CLAIMS = "fixed_claims = "
      "'x3'"),  # not the states 'x' and '3'  # fmt: skip
     ((RANGES, '1: (-100.0, 100.0), '), "car: ranges are by field or jet name, got 1"),
     # a tolerance of its own: by variant, for compared states, a positive number
-    ((CLAIMS, 'tolerances = {"fixd": 1e-5}\n    ' + CLAIMS),
+    (declared('tolerances = {"fixd": 1e-5}'),
      "car: tolerances are by variant (double, float, fixed), got 'fixd'"),
-    ((CLAIMS, 'tolerances = {"fixed": {"x4": 1e-5}}\n    ' + CLAIMS),
+    (declared('tolerances = {"fixed": {"x4": 1e-5}}'),
      "car: tolerances['fixed'] names 'x4', which is no compared state; compared: x1, x2, x3"),
-    ((CLAIMS, 'tolerances = {"fixed": {"x1": -1e-5}}\n    ' + CLAIMS),
+    (declared('tolerances = {"fixed": {"x1": -1e-5}}'),
      "car: tolerances['fixed']['x1'] must be a positive finite number, got -1e-05"),
-    ((CLAIMS, 'tolerances = {"float": "1e-5"}\n    ' + CLAIMS),
+    (declared('tolerances = {"float": "1e-5"}'),
      "car: tolerances['float'] must be a positive finite number, got '1e-5'"),
-    ((CLAIMS, 'tolerances = 1e-5\n    ' + CLAIMS),
+    (declared('tolerances = 1e-5'),
      "car: tolerances must be a dict by variant (double, float, fixed), got float"),
-    ((CLAIMS, 'tolerances = {"fixed": {None: 1e-5}}\n    ' + CLAIMS),
+    (declared('tolerances = {"fixed": {None: 1e-5}}'),
      "car: tolerances['fixed'] names None, which is no compared state; compared: x1, x2, x3"),
-    ((CLAIMS, 'tolerances = {"fixed": True}\n    ' + CLAIMS),
+    (declared('tolerances = {"fixed": True}'),
      "car: tolerances['fixed'] must be a positive finite number, got True"),
-    ((CLAIMS, 'tolerances = {"fixed": {"x2": float("nan")}}\n    ' + CLAIMS),
+    (declared('tolerances = {"fixed": {"x2": float("nan")}}'),
      "car: tolerances['fixed']['x2'] must be a positive finite number, got nan"),
-    ((CLAIMS, 'tolerances = {"double": float("inf")}\n    ' + CLAIMS),
+    (declared('tolerances = {"double": float("inf")}'),
      "car: tolerances['double'] must be a positive finite number, got inf"),
     (('("jsc", "circle"))', '("jsc", "cirlce"))'), "car: fixed_claims holds (controller, "
      "scenario) pairs of its own; ('jsc', 'cirlce') is none (controllers: jsc; scenarios: "
@@ -655,6 +660,14 @@ def test_a_system_holds_its_comparisons_to_the_tolerances_it_declares(capsys, tm
                         "    fixed            h 1e-15\n"), out  # fmt: skip
 
 
+def edited(text: str, edits) -> str:
+    """``text`` with each (old, new) of ``edits`` replaced, every old one found."""
+    for old, new in edits:
+        assert old in text, old
+        text = text.replace(old, new)
+    return text
+
+
 SMALL_ORIFICE = ('Param("a", 0.1, "orifice")', 'Param("a", 3e-8, "orifice")')
 TINY_ORIFICE = ('Param("a", 0.1, "orifice")', 'Param("a", 3e-12, "orifice")')
 SCALED_MODEL = ("return (u[0] - p.a * ca.sqrt(x[0])) / p.A",
@@ -700,11 +713,7 @@ def test_generate_names_a_parameter_its_field_holds_coarsely(capsys, tmp_path, m
     run another tank without a word.  generate names it, with how far off its field holds it
     and what sizes the field; the tank as it was hears nothing of it."""
     monkeypatch.chdir(tmp_path)
-    text = ONE_TANK
-    for old, new in edits:
-        assert old in text
-        text = text.replace(old, new)
-    (tmp_path / "tank.py").write_text(text)
+    (tmp_path / "tank.py").write_text(edited(ONE_TANK, edits))
     code, out, _ = run_cli(capsys, "generate", "tank.py", "--variant", "fixed")
     held = re.search(r"a = (\S+) \(Q-?\d+\.(\d+)", out)
     value, f = (float(held.group(1)), int(held.group(2))) if held else (1.0, 0)
@@ -734,10 +743,7 @@ def test_a_parameter_q30_holds_coarsely_takes_a_finer_format(capsys, tmp_path, m
     where it keeps 15; the tank's other parameters keep their formats (and every field of the
     shipped systems its own: none is that small), and the fixed C follows Python."""
     monkeypatch.chdir(tmp_path)
-    text = ONE_TANK
-    for old, new in edits:
-        text = text.replace(old, new)
-    (tmp_path / "tank.py").write_text(text)
+    (tmp_path / "tank.py").write_text(edited(ONE_TANK, edits))
     code, out, _ = run_cli(capsys, "generate", "tank.py", "--variant", "fixed", "--report")
     rows = {line.split()[0]: line.split() for line in out.splitlines() if line.startswith("  ")}
     assert code == 0 and rows["a"][2] == held and rows["A"][2] == "Q2.13", out

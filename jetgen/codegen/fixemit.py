@@ -44,7 +44,8 @@ MAX_FRAC = 30
 # A parameter whose values Q30 holds coarsely (by more than COARSE: a magnet constant of
 # 1e-8 keeps 4 bits there) takes a finer format, down to this: 14 bits of 1e-8 in Q40.
 PARAM_FRAC = 40
-NOISE_FLOOR = 2.0**-30  # a value seen only below this has no magnitude (0, or round-off)
+# A value seen only below one unit of the finest format has no magnitude (0, or round-off).
+NOISE_FLOOR = 2.0**-MAX_FRAC
 # A field's value seen above this is no double round-off of a zero: the generate line names
 # it where its format holds it coarsely (a command of 3e-10 lost in Q8.23 included).  Values
 # inside the step are named from NOISE_FLOOR up: below, they are round-off of terms that
@@ -700,6 +701,7 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
     for n in ctrl.state_names:
         mags[f"{n}_0"] = mags[n]
     narrow: set[str] = set()
+    params = {n: data["p"][i] for i, n in enumerate(names["p"])}  # each one's analysed values
     # The field whose format a field shares: a state's initial value, its state's.
     owner = {n: n[:-2] if n.endswith("_0") and n[:-2] in ctrl.state_names else n for n in mags}
     basis: dict[str, str] = {}
@@ -714,18 +716,18 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
             kind = basis.get(owner[n], "recorded")
             if kind == "wraps":
                 fracs[n] = TURNS
-            elif kind == "integer":
+                continue
+            if kind == "integer":
                 fracs[n] = 0
-            elif kind in ("declared", "proven"):
-                lo, hi = held[owner[n]]
-                fracs[n] = frac_for_bound(max(abs(lo), abs(hi)))
-                if n in names["p"] and coarsest(data["p"][names["p"].index(n)], fracs[n]):
-                    fracs[n] = _not_turns(frac_for_bound(max(abs(lo), abs(hi)),
-                                                         finest=PARAM_FRAC))  # fmt: skip
+                continue
+            if kind in ("declared", "proven"):
+                bound = max(abs(held[owner[n]][0]), abs(held[owner[n]][1]))
+                sized = functools.partial(frac_for_bound, bound)
             else:
-                fracs[n] = frac_for(m)
-                if n in names["p"] and coarsest(data["p"][names["p"].index(n)], fracs[n]):
-                    fracs[n] = _not_turns(frac_for(m, finest=PARAM_FRAC))  # held finer
+                sized = functools.partial(frac_for, m)
+            fracs[n] = sized(finest=MAX_FRAC)
+            if n in params and coarsest(params[n], fracs[n]):  # a small value, held finer
+                fracs[n] = _not_turns(sized(finest=PARAM_FRAC))
         # A parameter is an int16_t field where every analysed value is exact in 16 bits (the
         # thesis's gains are integers): its products then take two MULS instead of four.
         for i, n in enumerate(names["p"]):
@@ -755,7 +757,6 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
                                 integers, least)  # fmt: skip
         body = emitter.emit(c_inputs, c_outputs)
     report = []
-    params = {n: data["p"][i] for i, n in enumerate(names["p"])}
     fine = {j: n for j, n in enumerate(names["p"]) if MAX_FRAC <= fracs[n] != TURNS}
     computed = computed_coarsely(body.emitter, fine) if fine and policy == "ranges" else {}
     for n, f in fracs.items():
@@ -984,7 +985,7 @@ class ProvenEmitter:
 
     def _unbounded(self, node) -> tuple[float, float]:
         m = self.observed[node.k] * HEADROOM
-        m = m if m * 2.0**MAX_FRAC >= 1 else 1.0  # seen only as 0 (or round-off): unit range
+        m = m if m >= NOISE_FLOOR else 1.0  # seen only as 0 (or round-off): unit range
         return -m, m
 
     def _settle(self, i: int, node) -> None:
@@ -1022,7 +1023,7 @@ class ProvenEmitter:
             # a term the scenarios never excite) has no magnitude to size it from; in integer
             # code it is the round-off of its operands, which the finest format would flag as
             # saturation.  Its proven range sizes it.
-            f = proven if seen * 2.0**MAX_FRAC < 1 else max(
+            f = proven if seen < NOISE_FLOOR else max(
                 proven, min(frac_for(seen), frac_for_bound(seen * HEADROOM, bits)))
         if node.op == ca.OP_SQRT:
             # The digit-by-digit root computes at most 12 bits beyond its argument's half
