@@ -477,6 +477,16 @@ class _Progress:
             self.bar.close()
 
 
+def _singular_command(inputs, u, t: float) -> JetgenError:
+    """A command that is not finite while the loop's state still is: the law (or the flat
+    maps it reads) is singular there, which names the place to look, not the plant."""
+    bad = [name for name, value in zip(inputs, u, strict=True) if not np.isfinite(value)]
+    return JetgenError(f"the closed loop diverged: the command {', '.join(bad)} is not finite "
+                       f"at t = {t:.4g} s, where the loop's state is: the law divides by zero or "
+                       "leaves a function's domain there (sampled, as its C, it raises a status "
+                       "and gives a safe output)")
+
+
 def _closed_loop(system, controller, values, duration, scenario, period, discretization,
                  substeps, dt_out, plant, plant_values, disturbance, logic_period, seed,
                  implementation, noise, rtol, atol, shadow, max_wall, bar) -> Trajectory:
@@ -585,6 +595,8 @@ def _closed_loop(system, controller, values, duration, scenario, period, discret
                 xn, zn, mn = end[:nw], end[nw:], mp
             else:
                 if not np.all(np.isfinite(xp)):
+                    if k > 0 and not np.all(np.isfinite(u)):  # the last command made it so
+                        raise _singular_command(system.inputs, np.asarray(u).ravel(), tk - h)
                     name = plant.states[int(np.argmax(~np.isfinite(xp)))]
                     raise JetgenError(f"the closed loop diverged: {name} is not finite "
                                       f"from t = {tk:.4g} s")  # fmt: skip
@@ -607,6 +619,9 @@ def _closed_loop(system, controller, values, duration, scenario, period, discret
             xp, z, mp = xn, zn, mn
     if not np.all(np.isfinite(X)):
         row, col = np.argwhere(~np.isfinite(X))[0]
+        bad_u = np.argwhere(~np.isfinite(U_arr[: row + 1]))
+        if len(bad_u):
+            raise _singular_command(system.inputs, U_arr[bad_u[0][0]], float(t[bad_u[0][0]]))
         names = [*plant.states, *controller.state_names]
         raise JetgenError(f"the closed loop diverged: {names[col]} is not finite "
                           f"from t = {float(t[row]):.4g} s")  # fmt: skip

@@ -634,6 +634,37 @@ def test_a_first_order_system_has_order_zero_and_runs_in_fixed_point(capsys, tmp
     assert code == 0 and re.search(r"\n  h +max \|C - Python\| = \S+ +tolerance \S+ +ok", out)
 
 
+def test_a_command_that_is_not_finite_is_named_before_the_state_it_makes_so(
+        capsys, tmp_path, monkeypatch):  # fmt: skip
+    """A tank started below empty: the law's sqrt(h) of -1 m is no number.  The loop is named
+    by the command that left the law's domain, where the state still was finite, not by the
+    level it made non-finite one sample later (a planar drone in free fall said "x is not
+    finite from t = 0.005 s" of a torque that was NaN at t = 0); sampled, the step's safe
+    output leaves the plant's own sqrt to fail, and that is said of the level."""
+    from jetgen import systems
+    from jetgen.errors import JetgenError
+    from jetgen.sim import PythonStep, prepare
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "tank.py").write_text(ONE_TANK)
+    code, _, err = run_cli(capsys, "simulate", "tank.py", "--set", "h_0=-1")
+    assert code == 2 and err.startswith("jetgen: error: the closed loop diverged: the command u "
+                                        "is not finite at t = 0 s, where the loop's state is:"), err
+    assert err.count("\n") == 1
+    code, _, err = run_cli(capsys, "simulate", "tank.py", "--set", "h_0=-1", "--period", "0.01")
+    assert code == 2 and err == ("jetgen: error: the closed loop diverged: h is not finite from "
+                                 "t = 0.01 s\n"), err
+
+    class Unguarded(PythonStep):  # a step without the C's safe output
+        def step(self, meas, ref):
+            u, _, st = self._evaluate(meas, ref, self.z, self.p)
+            return np.asarray(u).ravel(), float(st[0])
+
+    run = prepare(systems.load("tank.py"), "jsc", "fill", {"h_0": -1.0})
+    with pytest.raises(JetgenError, match=r"the command u is not finite at t = 0 s, where"):
+        run.simulate(duration=0.1, period=0.01, implementation=Unguarded)
+
+
 def test_a_system_holds_its_comparisons_to_the_tolerances_it_declares(capsys, tmp_path,
                                                                      monkeypatch):  # fmt: skip
     """A tank of a size the table does not fit declares its own: compare holds h to it (and
