@@ -406,7 +406,8 @@ def _cmd_simulate(args) -> int:
     if args.plot:
         from .plots import plot_trajectories
 
-        writers[args.plot] = lambda p: plot_trajectories([traj], p, plane=system.plane)
+        writers[args.plot] = lambda p: plot_trajectories([traj], p, plane=system.plane,
+                                                           by_scale=True)
     _atomic_write_all(writers)
     final = ", ".join(f"{n}={traj.final(n):.6g}" for n in traj.columns)
     print(f"{system.name}/{run.controller.name}/{run.scenario.name} ({traj.mode}), "

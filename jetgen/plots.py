@@ -14,6 +14,11 @@ import numpy as np  # noqa: E402
 from .sim import Trajectory  # noqa: E402
 
 GROUP_TITLES = {"states": "states", "scheduler": "scheduled jets", "inputs": "inputs"}
+# by_scale: a signal whose largest |value| is below a tenth of its panel's largest is drawn in a
+# panel of its own scale (a drone's thrust of 5 N beside its torque of 0.008 N m drew the torque
+# as a line at 0); at most three panels a group, the smallest signals sharing the last.
+SCALE_STEP = 10.0
+PANELS_PER_GROUP = 3
 
 
 def plot_trajectories(
@@ -22,8 +27,13 @@ def plot_trajectories(
     title: str | None = None,
     plane: tuple[str, str] | None = None,
     reference: Sequence[np.ndarray] | None = None,
+    by_scale: bool = False,
 ) -> None:
     """States, scheduled jets and inputs over time; several runs overlay by label.
+
+    With ``by_scale`` (``simulate --plot``) a group's signals of very different sizes are
+    drawn in panels of their own scales (``SCALE_STEP``); without it (the thesis's figures),
+    one panel a group.
 
     With ``plane`` (two state names, e.g. the robot's x1, x2) the path in the
     plane is drawn on the left, as the thesis's robot and crane figures show
@@ -32,7 +42,15 @@ def plot_trajectories(
     it, in its colour (the first run's: the runs share a scenario).
     """
     groups = [g for g in ("states", "scheduler", "inputs") if any(r.groups.get(g) for r in runs)]
-    rows = len(groups)
+    panels = []  # (group, the names drawn in the panel)
+    for group in groups:
+        names = list(dict.fromkeys(n for r in runs for n in r.groups.get(group, [])))
+        if by_scale:
+            with_ref = group == "states" and not plane
+            panels += [(group, part) for part in _by_scale(runs, names, with_ref)]
+        else:
+            panels.append((group, names))
+    rows = len(panels)
     if plane:
         fig = plt.figure(figsize=(13, 2.6 * rows + 0.4))
         grid = fig.add_gridspec(rows, 2, width_ratios=[1, 1.5])
@@ -44,9 +62,9 @@ def plot_trajectories(
         fig, axes = plt.subplots(rows, 1, figsize=(8, 2.6 * rows), sharex=True)
         axes = list(np.atleast_1d(axes))
     styles = ["-", "--", ":", "-."]
-    for ax, group in zip(axes, groups, strict=True):
+    for ax, (group, names) in zip(axes, panels, strict=True):
         for k, run in enumerate(runs):
-            for name in run.groups.get(group, []):
+            for name in (n for n in run.groups.get(group, []) if n in names):
                 label = name if len(runs) == 1 else f"{name} ({run.controller})"
                 (line,) = ax.plot(run.t, run[name], styles[k % len(styles)], label=label)
                 if group == "states" and not plane and k == 0 and f"{name}_ref" in run.columns:
@@ -78,6 +96,31 @@ def plot_trajectories(
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _by_scale(runs: Sequence[Trajectory], names: Sequence[str], with_ref: bool) -> list[list[str]]:
+    """``names`` split into panels by their largest |value| over the runs (a state's dashed
+    reference counted with it where drawn): from the largest down, a signal joins the last
+    panel if it is at least 1/SCALE_STEP of that panel's largest (or is all zero, or the
+    group has its PANELS_PER_GROUP), else starts one; each panel keeps the group's order."""
+
+    def peak(name: str) -> float:
+        columns = [name, f"{name}_ref"] if with_ref else [name]
+        values = [np.abs(np.asarray(r[c], dtype=float)) for r in runs for c in columns
+                  if c in r.columns]  # fmt: skip
+        finite = np.concatenate(values)
+        finite = finite[np.isfinite(finite)]
+        return float(finite.max()) if finite.size else 0.0
+
+    peaks = {name: peak(name) for name in names}
+    tops: list[float] = []
+    panel_of = {}
+    for name in sorted(names, key=lambda n: -peaks[n]):
+        if not tops or (peaks[name] < tops[-1] / SCALE_STEP and peaks[name] > 0
+                        and len(tops) < PANELS_PER_GROUP):  # fmt: skip
+            tops.append(peaks[name])
+        panel_of[name] = len(tops) - 1
+    return [[n for n in names if panel_of[n] == i] for i in range(len(tops))]
 
 
 def plot_curves(

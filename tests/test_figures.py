@@ -45,3 +45,43 @@ def test_a_flat_output_without_a_plane_is_drawn_with_its_reference_dashed(tmp_pa
     assert lines["th_ref"].get_linestyle() == "--"
     assert lines["th_ref"].get_color() == lines["th"].get_color()
     assert (tmp_path / "run.png").stat().st_size > 0
+
+
+def test_signals_of_very_different_sizes_get_panels_of_their_own_scale(tmp_path, monkeypatch):
+    """A planar drone's thrust (about 5 N) beside its torque (below 0.01 N m) drew the torque
+    as a line at 0: with by_scale (simulate --plot) a signal below a tenth of its panel's
+    largest starts a panel of its own, a state's reference counts with it, a signal that is
+    all zero joins the last panel, a group takes three panels at most; the thesis's figures
+    keep one panel a group."""
+    from jetgen import plots
+    from jetgen.sim import Trajectory
+
+    t = np.linspace(0.0, 1.0, 11)
+    columns = {"x": 0.05 * t, "x_ref": 3 + 0 * t, "th": 0.1 * np.sin(t), "dth": 0.02 * t,
+               "f": 0 * t, "T": 5 + t, "tau": 0.008 * t, "a": 1e-3 * t, "b": 1e-5 * t,
+               "c": 1e-7 * t}  # fmt: skip
+    run = Trajectory(t, columns, "drone", "jsc", "circle",
+                     groups={"states": ["x", "th", "dth", "f"],
+                             "inputs": ["T", "tau", "a", "b", "c"]})  # fmt: skip
+    figures = []
+    monkeypatch.setattr(plots.plt, "close", figures.append)
+
+    def panels():
+        figure = figures.pop()
+        return [sorted(line.get_label() for line in ax.get_lines()) for ax in figure.axes]
+
+    plots.plot_trajectories([run], tmp_path / "run.png", by_scale=True)
+    assert panels() == [["x", "x_ref"], ["dth", "f", "th"], ["T"], ["a", "tau"], ["b", "c"]]
+    plots.plot_trajectories([run], tmp_path / "run.png")
+    assert panels() == [["dth", "f", "th", "x", "x_ref"], ["T", "a", "b", "c", "tau"]]
+
+
+def test_simulate_plots_by_scale(capsys, tmp_path, monkeypatch):
+    from jetgen import plots
+    from jetgen.cli import main
+
+    asked = []
+    monkeypatch.setattr(plots, "plot_trajectories", lambda *a, **k: asked.append(k))
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", "linear2", "--duration", "0.1", "--plot", "run.png"]) == 0
+    assert asked and asked[0]["by_scale"] is True
