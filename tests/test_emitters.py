@@ -528,6 +528,18 @@ def test_floor_of_a_whole_number_times_a_constant_is_exact(tmp_path):
         assert got == math.floor(k * 0.7) and not flagged, (k, got)
 
 
+def test_a_floor_proven_0_times_a_constant_keeps_the_constant_an_int32(tmp_path):
+    """floor(0.5 + 0.1 a^2) 2 pi + b: the floor is proven 0, so the product's format is the
+    finest, where 2 pi is no int32 (6746518852 in Q30): the constant is taken in a coarser
+    format, as for any factor whose product would not fit (it was an internal error)."""
+    rng = np.random.default_rng(1)
+    step = FixedStep(ca.floor(0.5 + 0.1 * _A * _A) * (2 * math.pi) + _B, _SMALL,
+                     _points(rng, _SMALL, 32), tmp_path)  # fmt: skip
+    for point in step.recording:
+        verdict, got, exact, bound = step.judge(point)
+        assert verdict == "within", (list(point), got, exact, bound)
+
+
 def test_the_fixed_emitter_refuses_a_constant_that_is_not_finite_with_a_clear_error():
     a = SYMS[0]
     fun = ca.Function("f", [ca.vertcat(a, SYMS[1]), ca.SX(0, 1), ca.SX(0, 1), SYMS[2]],

@@ -907,6 +907,7 @@ class ProvenEmitter:
         if least is not None:
             self._share_reciprocals(least)
         self.integer = fixir.integer_valued(self.graph, integers)
+        self.of_angles = self._of_angles()
         self.f: dict[int, int] = {}
         self.ops: dict[str, int] = {}
         self.saturating: set[int] = set()  # nodes whose proven range exceeds their format
@@ -918,6 +919,23 @@ class ProvenEmitter:
         if cap:
             self.cap, self.f, self.saturating = cap, {}, set()
             fixir.assign_intervals(self.graph, self._input_range, self._unbounded, self._settle)
+
+    def _of_angles(self) -> set[int]:
+        """The nodes computed from binary-angle fields (and constants) alone: their values
+        are sized by interval arithmetic, not by the scenarios.  An angle minus another (a
+        shaft's and its winding reference's) is the tracking error on a recording where both
+        pass pi in one sample, and 2 pi off it where one passes first: sized by the recording,
+        it saturated there instead of wrapping."""
+        nodes, found = self.graph.nodes, set()
+        for i in sorted(self.graph.live()):
+            n = nodes[i]
+            if n.op == ca.OP_INPUT:
+                if n.where in self.angles:
+                    found.add(i)
+            elif n.op != ca.OP_CONST and n.args and all(
+                    j in found or nodes[j].op == ca.OP_CONST for j in n.args):  # fmt: skip
+                found.add(i)
+        return found
 
     def _share_reciprocals(self, least: np.ndarray) -> None:
         """Divisions by one divisor, SHARED_DIVISIONS or more under one guard, become products
@@ -1015,7 +1033,7 @@ class ProvenEmitter:
         while bits < 31 and self.observed[node.k] * HEADROOM > 2.0**bits - 1 - SLACK:
             bits += 1  # a quotient seen beyond 2^bits / HEADROOM keeps its integer bits (Q0)
         proven = frac_for_bound(m, bits)
-        if node.op == ca.OP_CONST:
+        if node.op == ca.OP_CONST or i in self.of_angles:
             f = proven
         else:
             seen = max(self.observed[node.k], self.least_nonzero(i))
@@ -1465,10 +1483,12 @@ class ProvenEmitter:
                 limit = LIMIT // abs(C)
                 return f"{self.p}_mulc_sat({a}, {C if C >= 0 else f'({C})'}, {limit}, {self.ctx})"
         f = fo
-        while f > fa - 31 and ba * abs(round(c * 2.0 ** (f - fa))) > LIMIT:
+        # max(ba, 1): the constant itself is an int32 literal, also where a is proven 0 (a
+        # floor of a value its format saturates, seen only at 0)
+        while f > fa - 31 and max(ba, 1) * abs(round(c * 2.0 ** (f - fa))) > LIMIT:
             f -= 1
         C = round(c * 2.0 ** (f - fa))
-        if abs(C) < 2**CONST_BITS or ba * abs(C) > LIMIT:
+        if abs(C) < 2**CONST_BITS or max(ba, 1) * abs(C) > LIMIT:
             return None
         _domain("mulc", abs(C), 0, LIMIT)  # the constant is an int32 literal
         expr = f"{self.p}_mulc({a}, {C if C >= 0 else f'({C})'})"
