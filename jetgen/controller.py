@@ -204,19 +204,28 @@ class Controller:
         self.jump = ca.vertcat(*(ca.SX(jump.get(n, s)) for n, s in zip(
             self.state_names, syms, strict=True))) if syms else ca.SX(0, 1)  # fmt: skip
         self.is_hybrid = bool(jump) or bool(memory)
-        # Measured states the controller reads modulo 2 pi (its step is 2 pi-periodic in
-        # them): the fixed-point C takes them as binary angles.
-        stray = sorted(set(wraps) - set(system.states))
+        # Measured states and references the controller reads modulo 2 pi (its step is
+        # 2 pi-periodic in them, which build_controller checks): the fixed-point C takes them
+        # as binary angles.  The scheduler's angle outputs and their references are among
+        # them: it reads their difference modulo 2 pi.
+        if isinstance(wraps, str):
+            raise JetgenError(f"{system.name}/{name}: wraps is a tuple of names, got {wraps!r}")
+        angular = []
+        if scheduler is not None:
+            angular = [n for n in scheduler.angles if n in system.states]
+            angular += scheduler.angle_references
+        references = [r[0].name() for r in scheduler.ref] if scheduler is not None else []
+        stray = sorted(set(wraps) - set(system.states) - set(references))
         if stray:
-            raise JetgenError(f"{system.name}/{name}: wraps {', '.join(stray)}, not a state")
-        self.wraps = tuple(wraps)
+            raise JetgenError(f"{system.name}/{name}: wraps {', '.join(stray)}: neither a state "
+                              "nor the reference of a flat output")  # fmt: skip
+        self.wraps = tuple(dict.fromkeys([*wraps, *angular]))
         # The output stage: the law's commands clamped to the system's output limits, and the
         # status word (the controller's own low byte, LIMITED above it), all in the graph.
         self.u_law = self.u
         self.u, beyond = system.limit(self.u_law)
         self.u_integer, _ = system.limit(self.u_law, finite=False)  # for integer arithmetic
         own = ca.SX(status) if status is not None else ca.SX(0)
-        self.has_status = status is not None or bool(system.limits)
         self.status = own + STAGE_BITS["LIMITED"] * beyond if system.limits else own
         outputs = [self.u, self.dz, self.status, self.jump, self.latch]
         self.param_names = system.p.used_by(*outputs)
@@ -256,6 +265,55 @@ class Controller:
             [values.get(f"{n}_0", self.defaults.get(n, 0.0)) for n in self.state_names],
             dtype=float,
         )
+
+    def check_periodic(self, values: Mapping[str, float], points: int = 16) -> None:
+        """Refuse a law that is not 2 pi-periodic in a field it wraps: the fixed-point C reads
+        that field as a binary angle, so a law that reads it otherwise (x3 - theta without
+        wrap_angle) would follow Python only within [-pi, pi).  At ``points`` random states,
+        references and controller states (whole numbers where the state is), each wrapped
+        field is moved by a few turns; the flow, the jump and the latch must not change
+        (within 1e-6 relative: more than round-off, far less than a law that reads the
+        angle).  A point where both are not finite agrees; half the points disagreeing
+        refuses, naming the first."""
+        if not self.wraps:
+            return
+        rng = np.random.default_rng(0)
+        args = [self.system.x, self.ref, self.z, self.p, self.system.h]
+        fun = ca.Function("periodic", args, [ca.vertcat(self.u, self.dz, self.status,
+                                                        self.jump, self.latch)])  # fmt: skip
+        labels = [*self.system.inputs, *(f"the rate of {n}" for n in self.state_names),
+                  "the status", *(f"{n} after the jump" for n in self.state_names),
+                  *(f"{n} latched" for n in self.state_names)]  # fmt: skip
+        names = [*self.system.states, *self.reference_names]
+        where = {n: i for i, n in enumerate(names)}
+        p = self.parameter_vector(dict(values))
+        integer = np.array([n in self.integer_states for n in self.state_names], dtype=bool)
+        for angle in self.wraps:
+            found = []
+            for _ in range(points):
+                xr = rng.standard_normal(len(names))
+                z = rng.standard_normal(len(self.state_names))
+                z[integer] = np.round(3 * z[integer])
+                turns = int(rng.choice([-3, -2, -1, 1, 2, 3]))
+                moved = xr.copy()
+                moved[where[angle]] += 2 * math.pi * turns
+                nx = len(self.system.states)
+                a, b = (np.asarray(fun(v[:nx], v[nx:], z, p, self.system.period)).ravel()
+                        for v in (xr, moved))  # fmt: skip
+                with np.errstate(invalid="ignore"):
+                    bad = ~((np.abs(a - b) <= 1e-6 * (1 + np.abs(a)))
+                            | (~np.isfinite(a) & ~np.isfinite(b)))  # fmt: skip
+                if bad.any():
+                    k = int(np.argmax(bad))
+                    found.append((labels[k], a[k], b[k], xr[where[angle]], turns))
+            if 2 * len(found) >= points:
+                what, a, b, at, turns = found[0]
+                raise JetgenError(
+                    f"{self.system.name}/{self.name}: the law is not 2 pi-periodic in {angle}, "
+                    f"which it wraps (a binary angle in fixed point): {what} is {a:.6g} at "
+                    f"{angle} = {at:.6g} and {b:.6g} at {angle} = {at:.6g} "
+                    f"{'+' if turns > 0 else '-'} {2 * abs(turns)} pi (read {angle} through "
+                    "wrap_angle, principal, sin or cos, or leave it out of wraps)")
 
     def check(self, values: dict[str, float]) -> None:
         """Refuse parameter values that make the scheduler unstable."""

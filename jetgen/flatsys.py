@@ -623,7 +623,17 @@ class FlatSystem:
         result: Controller = method(self.p, chosen)
         result.options = {o.name: chosen[o.name] for o in self.structural_options}
         self._check_controller_names(result)
+        if CHECK_MAPS:
+            result.check_periodic(self._check_values(name))
         return result
+
+    def _check_values(self, controller: str) -> dict[str, float]:
+        """Parameter values to check a law at: the defaults, a parameter without one from
+        the first scenario of ``controller`` that gives it (else 1)."""
+        given = [sc.values for sc in controller_scenarios(self, controller)]
+        return {q.name: float(q.default) if q.default is not None
+                else float(next((v[q.name] for v in given if q.name in v), 1.0))
+                for q in self.param_table}  # fmt: skip
 
     def _check_controller_names(self, ctrl: Controller) -> None:
         """The controller's states (chi1, ...) and references (y_ref, dy_ref, ...) are fields

@@ -13,6 +13,11 @@ y^(r+1) = sum_j k_j y^(j), so its characteristic polynomial is
 s^(r+1) - k_r s^r - ... - k_0 and a stable scheduler has negative k_j.
 With p_i = r_i the chain has no state and the scheduler is the linear
 feedback of dynamic feedback linearization (section 3.5).
+
+An output that is an angle (a shaft, a heading) may be named in ``angles``: its error
+y_i - y_ref is read modulo 2 pi (in [-pi, pi)), so that the filter takes the short way to
+the reference and its step is 2 pi-periodic in y_i and in y_ref: a reference that winds
+(a shaft turning for hours) is then a binary angle in fixed point, as a measured heading is.
 """
 
 from __future__ import annotations
@@ -82,11 +87,20 @@ class Chain:
 class JetScheduler:
     """The filter (3.13) in tracking form (5.69) over m chains."""
 
-    def __init__(self, outputs: Sequence[str], chains: Sequence[Chain], symbol: str = "chi"):
+    def __init__(self, outputs: Sequence[str], chains: Sequence[Chain], symbol: str = "chi",
+                 angles: Sequence[str] = ()):  # fmt: skip
         if len(outputs) != len(chains):
             raise JetgenError("one scheduler chain per flat output")
         self.outputs = list(outputs)
         self.chains = list(chains)
+        if isinstance(angles, str) or not all(isinstance(a, str) for a in angles):
+            raise JetgenError(f"the scheduler's angles are a tuple of output names, got "
+                              f"{angles!r}")  # fmt: skip
+        stray = [a for a in angles if a not in self.outputs]
+        if stray:
+            raise JetgenError(f"the scheduler's angles {', '.join(map(repr, stray))} are no "
+                              f"flat output; outputs: {', '.join(self.outputs)}")  # fmt: skip
+        self.angles = tuple(angles)
         self.chi = [
             [ca.SX.sym(derivative_name(f"{symbol}{i + 1}", j)) for j in range(c.size)]
             for i, c in enumerate(self.chains)
@@ -118,15 +132,26 @@ class JetScheduler:
     # -- the filter --------------------------------------------------------------------------
     def top(self, measured: Mapping[tuple[int, int], ca.SX]) -> list[ca.SX]:
         """chi_i^(r_i-p_i) of (5.69) given the measured jets y_i^(j), j <= p_i."""
+        from .blocks import wrap_angle
+
         tops = []
         for i, c in enumerate(self.chains):
             ref = self.ref[i]
             total = ref[c.order + 1]
             for j in range(c.order + 1):
                 current = measured[(i, j)] if j <= c.level else self.chi[i][j - c.level - 1]
-                total = total + c.gains[j] * (current - ref[j])
+                error = current - ref[j]
+                if j == 0 and self.outputs[i] in self.angles:
+                    error = wrap_angle(error)
+                total = total + c.gains[j] * error
             tops.append(total)
         return tops
+
+    @property
+    def angle_references(self) -> list[str]:
+        """The references y_ref of the angle outputs: the filter reads them modulo 2 pi."""
+        return [self.ref[i][0].name() for i, name in enumerate(self.outputs)
+                if name in self.angles]  # fmt: skip
 
     def rates(self, measured: Mapping[tuple[int, int], ca.SX]) -> ca.SX:
         """Time derivative of the filter state."""

@@ -424,7 +424,6 @@ def sil_sources(system_name: str, controller: str, variant: str, scenario: str,
         "xp0": [_c_double(v) for v in xp0], "mp0": [_c_double(v) for v in mp0],
         "nx": len(run.plant.states), "nm": len(run.plant.memory), "nmeas": len(system.states),
         "nref": len(run.controller.reference_names), "columns": columns, "steps": steps,
-        "has_status": run.controller.has_status,
     }  # fmt: skip
     text = _environment().get_template("sil_main.c.j2").render(context)
     return {f"{model.prefix}_sil_{identifier(scenario)}.c": text}, model.prefix

@@ -125,8 +125,7 @@ def written_columns(system: FlatSystem, plant: Plant, controller: Controller) ->
     """The columns a closed loop writes after t, in order: plant states and memory,
     controller states, inputs, status.  The Python loop, the cffi loop and the SIL program
     all write these; ``add_derived_columns`` computes the rest from them."""
-    return [*plant.states, *plant.memory, *controller.state_names, *system.inputs,
-            *(["status"] if controller.has_status else [])]  # fmt: skip
+    return [*plant.states, *plant.memory, *controller.state_names, *system.inputs, "status"]
 
 
 def add_derived_columns(system: FlatSystem, plant: Plant, scenario: Scenario | None,
@@ -625,8 +624,7 @@ def _closed_loop(system, controller, values, duration, scenario, period, discret
         names = [*plant.states, *controller.state_names]
         raise JetgenError(f"the closed loop diverged: {names[col]} is not finite "
                           f"from t = {float(t[row]):.4g} s")  # fmt: skip
-    status = [S_arr] if controller.has_status else []
-    data = np.column_stack([X[:, :nw], M, X[:, nw:], U_arr, *status])
+    data = np.column_stack([X[:, :nw], M, X[:, nw:], U_arr, S_arr])
     columns = {n: data[:, i] for i, n in enumerate(written_columns(system, plant, controller))}
     groups = {"states": list(system.states), "scheduler": list(controller.state_names),
               "inputs": list(system.inputs)}  # fmt: skip
@@ -638,7 +636,7 @@ def _closed_loop(system, controller, values, duration, scenario, period, discret
     if period is not None and hasattr(impl, "notes"):
         traj.notes = impl.notes()
     if shadow is not None:
-        data = np.column_stack([X[:, :nw], M, Z_sh, U_sh, *([S_sh] if status else [])])
+        data = np.column_stack([X[:, :nw], M, Z_sh, U_sh, S_sh])
         names = written_columns(system, plant, controller)
         twin_traj = Trajectory(
             t=np.asarray(t), columns={n: data[:, i] for i, n in enumerate(names)},

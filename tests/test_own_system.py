@@ -1350,3 +1350,125 @@ def test_a_state_phi_x_gives_only_up_to_a_branch_is_not_bounded_by_it(capsys, tm
         code, out, _ = run_cli(capsys, "compare", path, "--variant", "fixed", "--root",
                                tmp_path, *extra)  # fmt: skip
         assert code == 0 and "OUTSIDE" not in out, out
+
+
+SHAFT = '''
+import casadi as ca
+from jetgen import (Chain, Controller, FlatSystem, JetScheduler, Param, Scenario, Scheduled,
+                    binomial_gains, controller)
+
+
+def turning(t, p):
+    return p.W * t
+
+
+class Shaft(FlatSystem):
+    name = "shaft"
+    states = ("th", "w")
+    inputs = ("tau",)
+    outputs = ("th",)
+    orders = (1,)
+    angles = ("th",)
+    ranges = {"w": (-50.0, 50.0), "dth": (-50.0, 50.0), "ddth": (-200.0, 200.0)}
+    params = (Param("J", 0.01, "inertia"), Param("k", 5.0, "poles"), Param("kd", 0.5, "D gain"),
+              Param("W", 10.0, "reference rate"))
+    scenarios = (Scenario("turn", "from rest onto the turning reference", {"th_0": 0.5},
+                          duration=10.0, reference=turning),)
+
+    def model(self, x, u, p):
+        return ca.vertcat(x[1], u[0] / p.J)
+
+    def flat_output(self, x, p):
+        return x[0]
+
+    def phi_x(self, jet, p):
+        return ca.vertcat(jet[0, 0], jet[0, 1])
+
+    def phi_u(self, jet, p):
+        return p.J * jet[0, 2]
+
+    @controller("jsc", "speed scheduled from the angle, a D loop on it")
+    def jsc(self, p, options):
+        scheduler = JetScheduler(self.outputs, [Chain(1, 0, binomial_gains(p.k, 1))],
+                                 angles=("th",))
+        sj = Scheduled(self, scheduler)
+        u = sj.u_hat - p.kd * (self.x[1] - sj.x_hat[1])
+        return Controller(self, "jsc", u, scheduler)
+
+
+SYSTEM = Shaft
+'''
+WHOLE = ('angles=("th",))', "angles=())")  # the scheduler reads the angle whole
+
+
+def test_a_shaft_follows_a_reference_that_winds_far_beyond_its_scenario_in_fixed_point(
+        capsys, tmp_path, monkeypatch):  # fmt: skip
+    """A shaft turning at 10 rad/s for 10 minutes: 6000 rad, where its scenario winds 100.
+    An angle output the scheduler reads modulo 2 pi makes the angle and its reference binary
+    angles in fixed point, and the fixed C follows Python for the whole run, every value in
+    its format.  Read whole, both leave their formats at 512 rad (the scenario's 100, x4, to
+    a power of two), which the C reports (INPUT_RANGE; a controller without limits or status
+    bits of its own had no status column, and the SIL program said nothing); saturated alike,
+    their difference happens to stay right.  (An omnidirectional robot's trial spinning for
+    an hour: 7.9e-7 rad/s from Python; the difference of the two angles, sized by its
+    recording where both pass pi in one sample, first made the fixed emitter fail on 2 pi
+    times a floor proven 0.)"""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "shaft.py").write_text(SHAFT)
+    assert run_cli(capsys, "generate", "shaft.py", "--variant", "fixed")[0] == 0
+    header = (tmp_path / "generated/shaft/jsc/fixed/shaft_jsc_fixed.h").read_text()
+    assert "Binary angles (Q_NAME 32): th, th_ref hold" in header
+    assert "int32_t th_ref; /* reference jet, any angle: a binary angle */" in header
+    code, out, _ = run_cli(capsys, "sil", "shaft.py", "--variant", "fixed", "--duration", "600")
+    assert code == 0 and re.search(r"turn c-fixed: .* \(tol 1e-03\) ok\n$", out), out
+    (tmp_path / "shaft.py").write_text(edited(SHAFT, [WHOLE]))
+    assert run_cli(capsys, "generate", "shaft.py", "--variant", "fixed")[0] == 0
+    code, out, _ = run_cli(capsys, "sil", "shaft.py", "--variant", "fixed", "--duration", "600")
+    assert code == 0 and "\n  INPUT_RANGE at 54881 of 60001 samples from t = 51.20 s\n" in out, out
+
+
+def test_the_scheduler_takes_the_short_way_to_an_angle_reference(capsys, tmp_path, monkeypatch):
+    """Three turns and 0.1 rad from its reference, the shaft turns back 0.1 rad, not 18.95."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "shaft.py").write_text(SHAFT)
+    (tmp_path / "whole.py").write_text(edited(SHAFT, [WHOLE]))
+    start = 6 * math.pi + 0.1
+    for name, end in (("shaft.py", 6 * math.pi), ("whole.py", 0.0)):
+        code, out, _ = run_cli(capsys, "simulate", name, "--set", "W=0", "--set",
+                               f"th_0={start!r}")  # fmt: skip
+        final = float(re.search(r"t=10 s: th=(\S+),", out).group(1))
+        assert code == 0 and abs(final - end) < 1e-3, (name, out)
+
+
+WRAPS_X3 = ("wraps=error.wraps)", 'wraps=("x3",))')
+NO_COUNTER = ("HeadingError(self.x[2], heading)", "HeadingError(self.x[2], heading, counter=False)")
+
+
+@pytest.mark.parametrize("edits, message", [
+    ([WRAPS_X3], None),  # the car's own law, periodic in x3: accepted
+    ([WRAPS_X3, NO_COUNTER],
+     "car/jsc: the law is not 2 pi-periodic in x3, which it wraps (a binary angle in fixed "
+     "point): u2 is "),
+    ([("wraps=error.wraps)", 'wraps=("x3", "x1"))')],
+     "car/jsc: the law is not 2 pi-periodic in x1, which it wraps"),
+    ([("wraps=error.wraps)", 'wraps=("x9",))')],
+     "car/jsc: wraps x9: neither a state nor the reference of a flat output"),
+    ([("wraps=error.wraps)", 'wraps="x3")')], "car/jsc: wraps is a tuple of names, got 'x3'"),
+    ([("Chain(1, 0, [p.k3, p.k4])])", "Chain(1, 0, [p.k3, p.k4])], angles=('x3',))")],
+     "the scheduler's angles 'x3' are no flat output; outputs: x1, x2"),
+])  # fmt: skip
+def test_a_field_the_law_wraps_is_one_it_reads_modulo_2_pi(capsys, tmp_path, edits, message):
+    """The fixed C reads a wrapped field as a binary angle: a law that reads it otherwise
+    (the heading error without its counters, or a position) is refused when it is built,
+    with what moved; --no-check builds it as it is."""
+    path = tmp_path / "car.py"
+    path.write_text(edited(CAR.read_text(), edits))
+    code, _, err = run_cli(capsys, "generate", path, "--variant", "double", "--root", tmp_path)
+    if message is None:
+        assert code == 0, err
+        return
+    assert code == 2 and err.startswith(f"jetgen: error: {message}"), err
+    assert err.count("\n") == 1
+    if "periodic" in message:
+        assert run_cli(capsys, "generate", path, "--variant", "double", "--root", tmp_path,
+                       "--no-check")[0] == 0  # fmt: skip

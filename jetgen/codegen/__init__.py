@@ -319,7 +319,9 @@ def describe(system: FlatSystem, controller: str, variant: str,
     }
     measurements = [Field(n, read_modulo[variant] if n in ctrl.wraps else "measured")
                     for n in system.states] + [
-        Field(n, "reference jet") for n in ctrl.reference_names
+        Field(n, "reference jet" + (read_modulo[variant].removeprefix("measured")
+                                    if n in ctrl.wraps else ""))
+        for n in ctrl.reference_names
     ]  # fmt: skip
     inputs = [Field(n) for n in system.inputs]
     c_inputs = [
