@@ -514,7 +514,9 @@ def _generated_lines(path, model, report: bool) -> list[str]:
     commands = [n for n in recorded if n in inputs and n not in limit_of]
     limited = [n for n in recorded if n in inputs and n in limit_of
                and rows[limit_of[n]].basis != "declared"]  # fmt: skip
-    fields = [n for n in recorded if n not in inputs]
+    whole = model.whole_angles
+    fields = [n for n in recorded if n not in inputs and n not in whole]
+    angles = [n for n in recorded if n in whole]
 
     def some(names: list[str]) -> str:
         more = f" and {len(names) - 8} more (--report)" if len(names) > 8 else ""
@@ -524,6 +526,10 @@ def _generated_lines(path, model, report: bool) -> list[str]:
         advice = [f"{some(fields)} (declare their ranges, or --range NAME=LO:HI)"] \
             if fields else []  # fmt: skip
         advice += [f"{some(commands)} (declare a limit)"] if commands else []
+        if angles:
+            outputs = ", ".join(repr(n) for n in dict.fromkeys(whole[n] for n in angles))
+            advice.append(f"{', '.join(angles)} (angles the scheduler reads whole: "
+                          f"JetScheduler(..., angles=({outputs},)) reads them modulo 2 pi)")
         for limit in dict.fromkeys(limit_of[n] for n in limited):  # by limit, in order
             bounded = [n for n in limited if limit_of[n] == limit]
             advice.append(f"{', '.join(bounded)} (the range of {limit}, the limit, is not "

@@ -1422,7 +1422,11 @@ def test_a_shaft_follows_a_reference_that_winds_far_beyond_its_scenario_in_fixed
     code, out, _ = run_cli(capsys, "sil", "shaft.py", "--variant", "fixed", "--duration", "600")
     assert code == 0 and re.search(r"turn c-fixed: .* \(tol 1e-03\) ok\n$", out), out
     (tmp_path / "shaft.py").write_text(edited(SHAFT, [WHOLE]))
-    assert run_cli(capsys, "generate", "shaft.py", "--variant", "fixed")[0] == 0
+    code, out, _ = run_cli(capsys, "generate", "shaft.py", "--variant", "fixed")
+    assert code == 0 and out.endswith(
+        "saturate: tau (declare a limit); th, th_ref (angles the scheduler reads whole: "
+        "JetScheduler(..., "
+        "angles=('th',)) reads them modulo 2 pi)\n"), out  # fmt: skip
     code, out, _ = run_cli(capsys, "sil", "shaft.py", "--variant", "fixed", "--duration", "600")
     assert code == 0 and "\n  INPUT_RANGE at 54881 of 60001 samples from t = 51.20 s\n" in out, out
 

@@ -81,6 +81,8 @@ class ControllerC:
     # (input, the parameter bounding its magnitude) for each limited input
     limits: list[tuple[str, str]] = field(default_factory=list)
     wraps: tuple[str, ...] = ()  # measured angles the law reads modulo 2 pi
+    # flat outputs that are angles (and their references) which the scheduler reads whole
+    whole_angles: dict[str, str] = field(default_factory=dict)  # field -> its output
 
     @property
     def param_checks(self) -> list[str]:
@@ -374,7 +376,22 @@ def describe(system: FlatSystem, controller: str, variant: str,
         choices={o.name: len(o.choices) for o in system.options if o.runtime},
         limits=[(u, system.limit_param(u)) for u in system.inputs if u in system.limits],
         wraps=tuple(ctrl.wraps),
+        whole_angles=_whole_angles(system, ctrl),
     )  # fmt: skip
+
+
+def _whole_angles(system: FlatSystem, ctrl: Controller) -> dict[str, str]:
+    """Each field of an angle output (its state and its reference) that the law reads whole,
+    by the output: a reference that winds leaves its fixed-point format there."""
+    if ctrl.scheduler is None:
+        return {}
+    found = {}
+    for name, ref in zip(ctrl.scheduler.outputs, ctrl.scheduler.ref, strict=True):
+        if name in system.angles and name not in ctrl.scheduler.angles:
+            for field_name in (name, ref[0].name()):
+                if field_name not in ctrl.wraps:
+                    found[field_name] = name
+    return found
 
 
 @functools.cache
