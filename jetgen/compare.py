@@ -171,8 +171,10 @@ def compare_sil(run: Run, variant: str, out=None, directory=None, root=None,
     c = Trajectory(t=data[:, 0], columns={n: data[:, i + 1] for i, n in enumerate(names[1:])},
                    system=python.system, controller=python.controller, scenario=python.scenario,
                    mode=f"sil c-{variant}")  # fmt: skip
+    scheduler = run.controller.scheduler
     c = add_derived_columns(run.system, run.plant, run.scenario, c, run.values,
-                            run.system.values_vector(run.values))
+                            run.system.values_vector(run.values),
+                            scheduler.angles if scheduler is not None else ())  # fmt: skip
     return _deviations(run, variant, python, c), csv_path
 
 

@@ -219,7 +219,8 @@ class Controller:
         if stray:
             raise JetgenError(f"{system.name}/{name}: wraps {', '.join(stray)}: neither a state "
                               "nor the reference of a flat output")  # fmt: skip
-        self.wraps = tuple(dict.fromkeys([*wraps, *angular]))
+        self._declared_wraps = tuple(wraps)
+        self.wraps = tuple(dict.fromkeys([*wraps, *angular]))  # settled by settle_wraps
         # The output stage: the law's commands clamped to the system's output limits, and the
         # status word (the controller's own low byte, LIMITED above it), all in the graph.
         self.u_law = self.u
@@ -266,17 +267,44 @@ class Controller:
             dtype=float,
         )
 
-    def check_periodic(self, values: Mapping[str, float], points: int = 16) -> None:
-        """Refuse a law that is not 2 pi-periodic in a field it wraps: the fixed-point C reads
-        that field as a binary angle, so a law that reads it otherwise (x3 - theta without
-        wrap_angle) would follow Python only within [-pi, pi).  At ``points`` random states,
-        references and controller states (whole numbers where the state is), each wrapped
-        field is moved by a few turns; the flow, the jump and the latch must not change
-        (within 1e-6 relative: more than round-off, far less than a law that reads the
-        angle).  A point where both are not finite agrees; half the points disagreeing
-        refuses, naming the first."""
+    def settle_wraps(self, values: Mapping[str, float], check: bool = True,
+                     points: int = 64) -> None:  # fmt: skip
+        """Keep in ``wraps`` the fields the law is 2 pi-periodic in: the fixed-point C reads a
+        wrapped field as a binary angle, so a law that reads it otherwise (x3 - theta without
+        wrap_angle) would follow Python only within [-pi, pi).  A field the scheduler's angles
+        proposed (an angle output and its reference) is dropped where the law reads it whole
+        (a shaft on a torsional spring: its angle stays a field of its range); one the law
+        declared is refused where ``check`` (the flat maps' check, which --no-check skips).
+
+        At ``points`` random states, references, controller states (whole numbers where the
+        state is) and parameters (each around its value, a runtime option at any of its
+        choices), the field is moved by a few turns; the flow, the jump and the latch must
+        not change (within 1e-6 relative: more than round-off, far less than a law that reads
+        the angle; a point where neither is finite agrees).  Two points that differ (of 64: a
+        law that reads the angle whole in a part of its states) make it aperiodic."""
         if not self.wraps:
             return
+        declared = set(self._declared_wraps)
+        kept = []
+        for angle in self.wraps:
+            moved = self._moved(angle, values, points)
+            if moved is None:
+                kept.append(angle)
+            elif angle in declared and check:
+                what, a, b, at, turns = moved
+                raise JetgenError(
+                    f"{self.system.name}/{self.name}: the law is not 2 pi-periodic in {angle}, "
+                    f"which it wraps (a binary angle in fixed point): {what} is {a:.6g} at "
+                    f"{angle} = {at:.6g} and {b:.6g} at {angle} = {at:.6g} "
+                    f"{'+' if turns > 0 else '-'} {2 * abs(turns)} pi (read {angle} through "
+                    "wrap_angle, principal, sin or cos, or leave it out of wraps)")
+            elif angle in declared:
+                kept.append(angle)  # unchecked, as the user declared it
+        self.wraps = tuple(kept)
+
+    def _moved(self, angle: str, values: Mapping[str, float], points: int):
+        """None where the law is 2 pi-periodic in ``angle`` (see ``settle_wraps``), else the
+        first difference: (what, value, value a few turns away, where, turns)."""
         rng = np.random.default_rng(0)
         args = [self.system.x, self.ref, self.z, self.p, self.system.h]
         fun = ca.Function("periodic", args, [ca.vertcat(self.u, self.dz, self.status,
@@ -285,35 +313,33 @@ class Controller:
                   "the status", *(f"{n} after the jump" for n in self.state_names),
                   *(f"{n} latched" for n in self.state_names)]  # fmt: skip
         names = [*self.system.states, *self.reference_names]
-        where = {n: i for i, n in enumerate(names)}
-        p = self.parameter_vector(dict(values))
+        nx, at = len(self.system.states), names.index(angle)
+        nominal = self.parameter_vector(dict(values))
+        choices = {o.name: len(o.choices) for o in self.system.options if o.runtime}
+        options = [choices.get(n, 0) for n in self.param_names]
         integer = np.array([n in self.integer_states for n in self.state_names], dtype=bool)
-        for angle in self.wraps:
-            found = []
-            for _ in range(points):
-                xr = rng.standard_normal(len(names))
-                z = rng.standard_normal(len(self.state_names))
-                z[integer] = np.round(3 * z[integer])
-                turns = int(rng.choice([-3, -2, -1, 1, 2, 3]))
-                moved = xr.copy()
-                moved[where[angle]] += 2 * math.pi * turns
-                nx = len(self.system.states)
-                a, b = (np.asarray(fun(v[:nx], v[nx:], z, p, self.system.period)).ravel()
-                        for v in (xr, moved))  # fmt: skip
-                with np.errstate(invalid="ignore"):
-                    bad = ~((np.abs(a - b) <= 1e-6 * (1 + np.abs(a)))
-                            | (~np.isfinite(a) & ~np.isfinite(b)))  # fmt: skip
-                if bad.any():
-                    k = int(np.argmax(bad))
-                    found.append((labels[k], a[k], b[k], xr[where[angle]], turns))
-            if 2 * len(found) >= points:
-                what, a, b, at, turns = found[0]
-                raise JetgenError(
-                    f"{self.system.name}/{self.name}: the law is not 2 pi-periodic in {angle}, "
-                    f"which it wraps (a binary angle in fixed point): {what} is {a:.6g} at "
-                    f"{angle} = {at:.6g} and {b:.6g} at {angle} = {at:.6g} "
-                    f"{'+' if turns > 0 else '-'} {2 * abs(turns)} pi (read {angle} through "
-                    "wrap_angle, principal, sin or cos, or leave it out of wraps)")
+        found = []
+        for _ in range(points):
+            xr = rng.standard_normal(len(names))
+            z = rng.standard_normal(len(self.state_names))
+            z[integer] = np.round(3 * z[integer])
+            p = nominal * np.exp(0.3 * rng.standard_normal(nominal.size)) \
+                + 0.1 * rng.standard_normal(nominal.size)  # fmt: skip
+            for k, count in enumerate(options):
+                if count:
+                    p[k] = float(rng.integers(count))
+            turns = int(rng.choice([-3, -2, -1, 1, 2, 3]))
+            moved = xr.copy()
+            moved[at] += 2 * math.pi * turns
+            a, b = (np.asarray(fun(v[:nx], v[nx:], z, p, self.system.period)).ravel()
+                    for v in (xr, moved))  # fmt: skip
+            with np.errstate(invalid="ignore"):
+                bad = ~((np.abs(a - b) <= 1e-6 * (1 + np.abs(a)))
+                        | (~np.isfinite(a) & ~np.isfinite(b)))  # fmt: skip
+            if bad.any():
+                k = int(np.argmax(bad))
+                found.append((labels[k], a[k], b[k], xr[at], turns))
+        return found[0] if len(found) >= 2 else None
 
     def check(self, values: dict[str, float]) -> None:
         """Refuse parameter values that make the scheduler unstable."""

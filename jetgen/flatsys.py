@@ -623,8 +623,7 @@ class FlatSystem:
         result: Controller = method(self.p, chosen)
         result.options = {o.name: chosen[o.name] for o in self.structural_options}
         self._check_controller_names(result)
-        if CHECK_MAPS:
-            result.check_periodic(self._check_values(name))
+        result.settle_wraps(self._check_values(name), check=CHECK_MAPS)
         return result
 
     def _check_values(self, controller: str) -> dict[str, float]:

@@ -108,7 +108,7 @@ def _by_scale(runs: Sequence[Trajectory], names: Sequence[str], with_ref: bool) 
         columns = [name, f"{name}_ref"] if with_ref else [name]
         values = [np.abs(np.asarray(r[c], dtype=float)) for r in runs for c in columns
                   if c in r.columns]  # fmt: skip
-        finite = np.concatenate(values)
+        finite = np.concatenate(values) if values else np.zeros(0)
         finite = finite[np.isfinite(finite)]
         return float(finite.max()) if finite.size else 0.0
 

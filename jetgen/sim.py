@@ -129,11 +129,12 @@ def written_columns(system: FlatSystem, plant: Plant, controller: Controller) ->
 
 
 def add_derived_columns(system: FlatSystem, plant: Plant, scenario: Scenario | None,
-                        traj: Trajectory, values: Mapping[str, float],
-                        pp: np.ndarray) -> Trajectory:  # fmt: skip
+                        traj: Trajectory, values: Mapping[str, float], pp: np.ndarray,
+                        angles: Sequence[str] = ()) -> Trajectory:  # fmt: skip
     """The columns computed from the written ones: the model state (of a plant in its own
     coordinates), and where the scenario has a reference, ``<output>_ref`` and ``e``, the
-    distance of the flat output from it."""
+    distance of the flat output from it (of an output in ``angles``, the scheduler's, modulo
+    2 pi: a shaft a turn from its reference is on it)."""
     traj = add_model_columns(system, plant, traj, pp)
     if scenario is None or scenario.reference is None:
         return traj
@@ -142,7 +143,11 @@ def add_derived_columns(system: FlatSystem, plant: Plant, scenario: Scenario | N
     for i, name in enumerate(system.outputs):
         traj.columns[f"{name}_ref"] = ref[i]
         traj.derived.append(f"{name}_ref")
-    traj.columns["e"] = np.sqrt(np.sum((Y - ref) ** 2, axis=0))
+    gap = Y - ref
+    for i, name in enumerate(system.outputs):
+        if name in angles:
+            gap[i] = np.remainder(gap[i] + math.pi, 2 * math.pi) - math.pi
+    traj.columns["e"] = np.sqrt(np.sum(gap**2, axis=0))
     traj.derived.append("e")
     return traj
 
@@ -481,9 +486,9 @@ def _singular_command(inputs, u, t: float) -> JetgenError:
     maps it reads) is singular there, which names the place to look, not the plant."""
     bad = [name for name, value in zip(inputs, u, strict=True) if not np.isfinite(value)]
     return JetgenError(f"the closed loop diverged: the command {', '.join(bad)} is not finite "
-                       f"at t = {t:.4g} s, where the loop's state is: the law divides by zero or "
-                       "leaves a function's domain there (sampled, as its C, it raises a status "
-                       "and gives a safe output)")
+                       f"at t = {t:.4g} s, where the loop's state is still finite: the law "
+                       "divides by zero or leaves a function's domain there (sampled, as its C, "
+                       "it raises a status and gives a safe output)")
 
 
 def _closed_loop(system, controller, values, duration, scenario, period, discretization,
@@ -618,7 +623,7 @@ def _closed_loop(system, controller, values, duration, scenario, period, discret
             xp, z, mp = xn, zn, mn
     if not np.all(np.isfinite(X)):
         row, col = np.argwhere(~np.isfinite(X))[0]
-        bad_u = np.argwhere(~np.isfinite(U_arr[: row + 1]))
+        bad_u = np.argwhere(~np.isfinite(U_arr[:row]))  # (at row: of the state's making)
         if len(bad_u):
             raise _singular_command(system.inputs, U_arr[bad_u[0][0]], float(t[bad_u[0][0]]))
         names = [*plant.states, *controller.state_names]
@@ -632,7 +637,8 @@ def _closed_loop(system, controller, values, duration, scenario, period, discret
         t=np.asarray(t), columns=columns, system=system.name, controller=controller.name,
         scenario=scenario.name if scenario else None, mode=mode, values=values, groups=groups,
     )  # fmt: skip
-    traj = add_derived_columns(system, plant, scenario, traj, values, pp)
+    angles = controller.scheduler.angles if controller.scheduler is not None else ()
+    traj = add_derived_columns(system, plant, scenario, traj, values, pp, angles)
     if period is not None and hasattr(impl, "notes"):
         traj.notes = impl.notes()
     if shadow is not None:
@@ -643,7 +649,8 @@ def _closed_loop(system, controller, values, duration, scenario, period, discret
             system=system.name, controller=controller.name, scenario=traj.scenario,
             mode=f"{mode}, lockstep {twin.name}", values=values, groups=groups,
         )  # fmt: skip
-        traj.shadow = add_derived_columns(system, plant, scenario, twin_traj, values, pp)
+        traj.shadow = add_derived_columns(system, plant, scenario, twin_traj, values, pp,
+                                          angles)
         if hasattr(twin, "notes"):
             traj.shadow.notes = twin.notes()
     return traj
@@ -745,10 +752,11 @@ def record_inputs(run, samples: int, variant: str | None = None
         X.append(measure(xp, mp, pc)[0])
         Rf.append(reference(traj.t[k], pc))
         Z.append(np.array([traj[s][k] for s in ctrl.state_names]))
-    X = np.array(X)
-    for i in principal_fields(system.states, ctrl, variant):
-        X[:, i] = [principal_angle(v) for v in X[:, i]]
-    return X, np.array(Rf).reshape(n, -1), np.array(Z).reshape(n, -1)
+    X, Rf = np.array(X), np.array(Rf).reshape(n, -1)
+    for values, names in ((X, system.states), (Rf, ctrl.reference_names)):
+        for i in principal_fields(names, ctrl, variant):
+            values[:, i] = [principal_angle(v) for v in values[:, i]]
+    return X, Rf, np.array(Z).reshape(n, -1)
 
 
 def principal_fields(names: Sequence[str], controller: Controller,

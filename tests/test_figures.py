@@ -74,6 +74,18 @@ def test_signals_of_very_different_sizes_get_panels_of_their_own_scale(tmp_path,
     assert panels() == [["x", "x_ref"], ["dth", "f", "th"], ["T"], ["a", "tau"], ["b", "c"]]
     plots.plot_trajectories([run], tmp_path / "run.png")
     assert panels() == [["dth", "f", "th", "x", "x_ref"], ["T", "a", "b", "c", "tau"]]
+    # a run that diverged (its values not finite from some time on) and a second run that is
+    # larger: the largest finite value of either sizes a signal; the runs share the panels
+    diverged = Trajectory(t, {**columns, "tau": np.where(t > 0.5, np.nan, 0.008 * t),
+                              "T": np.full_like(t, np.inf)}, "drone", "pd", "circle",
+                          groups=run.groups)  # fmt: skip
+    larger = Trajectory(t, {**columns, "th": 3 * np.sin(t)}, "drone", "lqr", "circle",
+                        groups=run.groups)  # fmt: skip
+    plots.plot_trajectories([diverged, larger], tmp_path / "run.png", by_scale=True)
+    assert panels() == [["th (lqr)", "th (pd)", "x (lqr)", "x (pd)", "x_ref"],
+                        ["dth (lqr)", "dth (pd)", "f (lqr)", "f (pd)"], ["T (lqr)", "T (pd)"],
+                        ["a (lqr)", "a (pd)", "tau (lqr)", "tau (pd)"],
+                        ["b (lqr)", "b (pd)", "c (lqr)", "c (pd)"]]  # fmt: skip
 
 
 def test_simulate_plots_by_scale(capsys, tmp_path, monkeypatch):

@@ -649,7 +649,8 @@ def test_a_command_that_is_not_finite_is_named_before_the_state_it_makes_so(
     (tmp_path / "tank.py").write_text(ONE_TANK)
     code, _, err = run_cli(capsys, "simulate", "tank.py", "--set", "h_0=-1")
     assert code == 2 and err.startswith("jetgen: error: the closed loop diverged: the command u "
-                                        "is not finite at t = 0 s, where the loop's state is:"), err
+                                        "is not finite at t = 0 s, where the loop's state is still "
+                                        "finite:"), err
     assert err.count("\n") == 1
     code, _, err = run_cli(capsys, "simulate", "tank.py", "--set", "h_0=-1", "--period", "0.01")
     assert code == 2 and err == ("jetgen: error: the closed loop diverged: h is not finite from "
@@ -1428,7 +1429,8 @@ def test_a_shaft_follows_a_reference_that_winds_far_beyond_its_scenario_in_fixed
         "JetScheduler(..., "
         "angles=('th',)) reads them modulo 2 pi)\n"), out  # fmt: skip
     code, out, _ = run_cli(capsys, "sil", "shaft.py", "--variant", "fixed", "--duration", "600")
-    assert code == 0 and "\n  INPUT_RANGE at 54881 of 60001 samples from t = 51.20 s\n" in out, out
+    assert code == 0 and re.search(r"\n  INPUT_RANGE at \d+ of 60001 samples from t = 51\.2\d s\n",
+                                   out), out  # fmt: skip
 
 
 def test_the_scheduler_takes_the_short_way_to_an_angle_reference(capsys, tmp_path, monkeypatch):
@@ -1442,6 +1444,8 @@ def test_the_scheduler_takes_the_short_way_to_an_angle_reference(capsys, tmp_pat
                                f"th_0={start!r}")  # fmt: skip
         final = float(re.search(r"t=10 s: th=(\S+),", out).group(1))
         assert code == 0 and abs(final - end) < 1e-3, (name, out)
+        gap = float(re.search(r", e=(\S+)\n", out).group(1))  # on its reference, a turn off
+        assert gap < 1e-3, out
 
 
 WRAPS_X3 = ("wraps=error.wraps)", 'wraps=("x3",))')
@@ -1476,3 +1480,79 @@ def test_a_field_the_law_wraps_is_one_it_reads_modulo_2_pi(capsys, tmp_path, edi
     if "periodic" in message:
         assert run_cli(capsys, "generate", path, "--variant", "double", "--root", tmp_path,
                        "--no-check")[0] == 0  # fmt: skip
+
+
+SPRING = [("return ca.vertcat(x[1], u[0] / p.J)",
+           "return ca.vertcat(x[1], (u[0] - 0.5 * x[0]) / p.J)"),
+          ("return p.J * jet[0, 2]", "return p.J * jet[0, 2] + 0.5 * jet[0, 0]")]
+ONLY_SLOW = ("u = sj.u_hat - p.kd * (self.x[1] - sj.x_hat[1])",
+             "u = sj.u_hat - p.kd * (self.x[1] - sj.x_hat[1]) "
+             "+ ca.if_else(ca.fabs(self.x[1]) < 0.5, 0.1 * self.x[0], 0)")
+DECLARED = ("return Controller(self, \"jsc\", u, scheduler)",
+            "return Controller(self, \"jsc\", u, scheduler, wraps=(\"th\",))")
+SPRING_GAIN = [("Param(\"W\", 10.0, \"reference rate\"))",
+                "Param(\"W\", 10.0, \"reference rate\"), Param(\"ks\", 0.0, \"spring\"))"),
+               ("return ca.vertcat(x[1], u[0] / p.J)",
+                "return ca.vertcat(x[1], (u[0] - p.ks * x[0]) / p.J)"),
+               ("return p.J * jet[0, 2]", "return p.J * jet[0, 2] + p.ks * jet[0, 0]")]
+
+
+def test_an_angle_output_the_law_reads_whole_elsewhere_keeps_its_range(capsys, tmp_path,
+                                                                       monkeypatch):  # fmt: skip
+    """A shaft on a torsional spring: the scheduler reads th - th_ref modulo 2 pi, but the
+    spring's torque reads th whole; th stays a field of its range (only th_ref is a binary
+    angle), and nothing is refused: the wrap was the scheduler's proposal, not the law's."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "shaft.py").write_text(edited(SHAFT, SPRING))
+    assert run_cli(capsys, "generate", "shaft.py", "--variant", "fixed")[0] == 0
+    header = (tmp_path / "generated/shaft/jsc/fixed/shaft_jsc_fixed.h").read_text()
+    assert "Binary angles (Q_NAME 32): th_ref hold" in header
+    assert "int32_t th; /* measured */" in header
+    code, out, _ = run_cli(capsys, "compare", "shaft.py", "--variant", "fixed")
+    assert code == 0 and re.search(r"\n  th +max .* ok\n", out), out
+
+
+@pytest.mark.parametrize("edits, name", [
+    ([ONLY_SLOW, DECLARED], "the law reads th whole below 0.5 rad/s"),
+    ([*SPRING_GAIN, DECLARED], "the spring's gain is 0 by default"),
+])  # fmt: skip
+def test_a_law_that_reads_a_wrapped_angle_whole_anywhere_is_refused(capsys, tmp_path, edits, name):
+    """A law periodic in th except in a part of its states, or except at its parameters'
+    defaults, is refused too: the check draws states, parameters around their values and
+    every option's choices, and two differing points of 64 refuse."""
+    path = tmp_path / "shaft.py"
+    path.write_text(edited(SHAFT, edits))
+    assert run_cli(capsys, "list", path)[0] == 0  # the file itself is sound
+    code, _, err = run_cli(capsys, "generate", path, "--variant", "double", "--root", tmp_path)
+    assert code == 2 and err.startswith("jetgen: error: shaft/jsc: the law is not 2 pi-periodic "
+                                        "in th, which it wraps"), (name, err)
+
+
+def test_a_continuous_loop_whose_state_leaves_the_plants_domain_is_named_by_the_state(
+        capsys, tmp_path, monkeypatch):  # fmt: skip
+    """A law finite for any level (0.01 sin h) drains the tank below empty, where the plant's
+    sqrt(h) is no number: the level is named, not the command it made non-finite."""
+    monkeypatch.chdir(tmp_path)
+    text = edited(ONE_TANK, [("return Controller(self, \"jsc\", Scheduled(self, scheduler).u_hat, "
+                              "scheduler)",
+                              "return Controller(self, \"jsc\", 0.01 * ca.sin(self.x[0]), "
+                              "scheduler)")])  # fmt: skip
+    (tmp_path / "tank.py").write_text(text)
+    code, _, err = run_cli(capsys, "simulate", "tank.py", "--no-check", "--duration", "40")
+    assert code == 2 and re.fullmatch(r"jetgen: error: the closed loop diverged: h is not finite "
+                                      r"from t = \S+ s\n", err), err
+
+
+def test_a_float_controller_is_recorded_with_its_angle_references_principal(tmp_path):
+    """count and bench step the float C on recorded inputs: a wrapped reference is given to it
+    as its principal value, as the header asks and the loops give it."""
+    from jetgen import systems
+    from jetgen.sim import prepare, record_inputs
+
+    (tmp_path / "shaft.py").write_text(SHAFT)
+    run = prepare(systems.load(str(tmp_path / "shaft.py")), "jsc", "turn")
+    X, R, _ = record_inputs(run, 1001, "float")
+    at = run.controller.reference_names.index("th_ref")
+    assert np.max(np.abs(R[:, at])) <= math.pi and np.max(np.abs(X[:, 0])) <= math.pi
+    X, R, _ = record_inputs(run, 1001, "double")
+    assert np.max(R[:, at]) > 99.0

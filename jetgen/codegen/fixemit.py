@@ -660,7 +660,7 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
     Returns (body, field formats, report rows, policy description).
     """
     from ..flatsys import controller_scenarios
-    from ..sim import prepare, record_inputs
+    from ..sim import prepare, principal_angle, record_inputs
 
     names = {
         "x": list(system.states), "ref": list(ctrl.reference_names),
@@ -680,6 +680,14 @@ def fixed_body(system, ctrl, fun: ca.Function, c_inputs, c_outputs, prefix: str,
         columns["z"].append(Z)
         columns["p"].append(np.tile(ctrl.parameter_vector(run.values), (X.shape[0], 1)))
     data = {k: np.vstack(v).T for k, v in columns.items()}  # one column per sample
+    # A field the law reads modulo 2 pi is a binary angle, which the step reads in [-pi, pi):
+    # the step's values are recorded as the C computes them (a shaft on a spring reads its
+    # angle whole and its winding reference modulo 2 pi: their difference, recorded from the
+    # reference read whole, was the tracking error, and saturated in the C).
+    for key in ("x", "ref"):
+        for i, n in enumerate(names[key]):
+            if n in ctrl.wraps:
+                data[key][i] = [principal_angle(v) for v in data[key][i]]
     args = [data["x"], data["ref"], data["z"], data["p"]]
     u, z_next, _ = (np.asarray(v) for v in fun(*args))
 
