@@ -538,6 +538,10 @@ def _generated_lines(path, model, report: bool) -> list[str]:
 
         lines.append(f"  sized by its scenarios' runs alone (x{HEADROOM:g}), beyond which they "
                      "saturate: " + "; ".join(advice))  # fmt: skip
+    if model.fracs and model.read_whole:
+        lines.append(f"  {', '.join(model.read_whole)}: read whole by the law beside the "
+                     "scheduler's wrap of the error (not 2 pi-periodic in it): held in its "
+                     "range, not as a binary angle")  # fmt: skip
     coarse = [_coarse(row) for row in rows.values()
               if row.coarse is not None or row.computed is not None or row.thin is not None]
     if coarse:

@@ -277,11 +277,13 @@ class Controller:
         declared is refused where ``check`` (the flat maps' check, which --no-check skips).
 
         At ``points`` random states, references, controller states (whole numbers where the
-        state is) and parameters (each around its value, a runtime option at any of its
-        choices), the field is moved by a few turns; the flow, the jump and the latch must
-        not change (within 1e-6 relative: more than round-off, far less than a law that reads
-        the angle; a point where neither is finite agrees).  Two points that differ (of 64: a
-        law that reads the angle whole in a part of its states) make it aperiodic."""
+        state is) and parameters (a runtime option at any of its choices), half near unit
+        scale and the parameters near their values, half over the declared ranges (else ten
+        times wider, the parameters off by their own size), the field is moved by a few
+        turns; the flow, the jump and the latch must not change (within 1e-6 relative: more
+        than round-off; a law that reads the angle so weakly that three turns move it less,
+        1e-9 th, passes; a point where neither is finite agrees).  Two points that differ (of
+        64: a law that reads the angle whole in a part of its states) make it aperiodic."""
         if not self.wraps:
             return
         declared = set(self._declared_wraps)
@@ -318,13 +320,40 @@ class Controller:
         choices = {o.name: len(o.choices) for o in self.system.options if o.runtime}
         options = [choices.get(n, 0) for n in self.param_names]
         integer = np.array([n in self.integer_states for n in self.state_names], dtype=bool)
+
+        def declared(field_names):  # (lo, hi) of each declared field, else None
+            found = [None if n in self.wraps else self.system.declared_range(n, self)
+                     for n in field_names]  # (a wrapped angle's range bounds nothing: a
+            # heading declared +-1e12 would move by round-off there, not by a turn)
+            return [None if f is None else (float(f[1][0]), float(f[1][1])) for f in found]
+
+        spans = {"xr": declared(names), "z": declared(self.state_names),
+                 "p": [next((q.range for q in self.system.param_table if q.name == n), None)
+                       for n in self.param_names]}  # fmt: skip
+
+        def draw(key: str, wide: bool, center: np.ndarray | None = None) -> np.ndarray:
+            """Half the points near unit scale (parameters near their values), half over
+            the declared ranges (else ten times wider, parameters off by their size)."""
+            n = len(spans[key])
+            if key == "p":
+                near = center * np.exp(0.3 * rng.standard_normal(n)) + 0.1 * rng.standard_normal(n)
+                far = center + (np.abs(center) + 1) * rng.standard_normal(n)
+            else:
+                near, far = rng.standard_normal(n), 10 * rng.standard_normal(n)
+                if key == "xr":
+                    far[at] = near[at]  # the angle moved: where a few turns are exact
+            if not wide:
+                return near
+            for k, span in enumerate(spans[key]):
+                if span is not None:
+                    far[k] = rng.uniform(float(span[0]), float(span[1]))
+            return far
+
         found = []
-        for _ in range(points):
-            xr = rng.standard_normal(len(names))
-            z = rng.standard_normal(len(self.state_names))
+        for point in range(points):
+            wide = point % 2 == 1
+            xr, z, p = draw("xr", wide), draw("z", wide), draw("p", wide, nominal)
             z[integer] = np.round(3 * z[integer])
-            p = nominal * np.exp(0.3 * rng.standard_normal(nominal.size)) \
-                + 0.1 * rng.standard_normal(nominal.size)  # fmt: skip
             for k, count in enumerate(options):
                 if count:
                     p[k] = float(rng.integers(count))

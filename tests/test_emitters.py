@@ -476,36 +476,44 @@ def test_a_sine_reads_a_binary_angle_field_as_it_is_and_an_angle_output_keeps_it
     assert re.search(rf"out\[1\] = .*{radians.group(1)}", text), text
 
 
-def test_the_difference_of_two_binary_angles_wraps_where_its_recording_never_did(tmp_path):
-    """wrap_angle(a - b) of two binary-angle fields (a shaft's angle and its winding
-    reference), on a recording where both pass pi in one sample: the difference seen is the
-    tracking error alone.  Sized by it, the difference saturated where one passes first; it
-    is a value of the binary angles alone, sized by its proven interval, and wraps."""
+@pytest.mark.parametrize("tracked", ["a binary angle", "an atan2"])
+def test_the_difference_of_two_angles_wraps_where_its_recording_never_did(tmp_path, tracked):
+    """wrap_angle(a - b) of a binary-angle field a (a shaft's angle) and another angle b
+    (its winding reference, a binary angle too; or an atan2 it tracks), on a recording where
+    both pass pi in one sample: the difference seen is the tracking error alone.  Sized by
+    it, the difference saturated where one passes first; it is a value of angles alone,
+    sized by its proven interval, and wraps."""
     from jetgen.blocks import wrap_angle
 
     a, b = SYMS[0], SYMS[1]
     none = ca.SX(0, 1)
-    fun = ca.Function("f", [ca.vertcat(a, b), none, none, none], [3.0 * wrap_angle(a - b)])
+    other = b if tracked == "a binary angle" else ca.atan2(ca.sin(b), ca.cos(b))
+    fun = ca.Function("f", [ca.vertcat(a, b), none, none, none], [3.0 * wrap_angle(a - other)])
     rng = np.random.default_rng(3)
     base = rng.uniform(-3.0, 3.0, 200)
     points = np.vstack([base + 1e-4, base])
     observed, least = observed_ranges(fun, [points, *(np.zeros((0, 200)),) * 3])
-    emitter = ProvenEmitter(fun, "t", observed, [[TURNS, TURNS], [], [], []], [[26]],
+    fb = TURNS if tracked == "a binary angle" else 28
+    emitter = ProvenEmitter(fun, "t", observed, [[TURNS, fb], [], [], []], [[26]],
                             [[32, 32], [], [], []], least=least)  # fmt: skip
     body = emitter.emit([["in[0]", "in[1]"], [], [], []], [["out[0]"]])
     lib = FixedStep._compile(None, body, tmp_path)
 
-    def turns(v: float) -> int:
+    def field(v: float, f: int) -> int:
+        if f != TURNS:
+            return round(v * 2.0**f)
         return int((round(v * 2.0**32 / (2 * math.pi)) + 2**31) % 2**32 - 2**31)
 
     for x, y in ((math.pi - 0.01, -math.pi + 0.01), (-math.pi + 0.02, math.pi - 0.01),
                  (1.0, 1.0 - 1e-4), (0.5, -2.5)):  # fmt: skip
-        inp, out, flags = (ctypes.c_int32 * 3)(turns(x), turns(y), 0), (ctypes.c_int32 * 1)(), \
-            (ctypes.c_uint32 * 1)()  # fmt: skip
+        inp, out, flags = (ctypes.c_int32 * 3)(field(x, TURNS), field(y, fb), 0), \
+            (ctypes.c_int32 * 1)(), (ctypes.c_uint32 * 1)()  # fmt: skip
         lib.f(inp, out, flags)
         exact = 3.0 * (math.remainder(x - y, 2 * math.pi))
-        # each angle read into radians within 339 units of Q29 (fixlib), the output rounded
-        bound = 3.0 * 2 * 339 / 2.0**29 + 2.0**-26
+        # each angle in radians within 339 units of Q29 (fixlib's binary angle; the CORDIC's
+        # atan2 within 3e-5 rad), the output rounded
+        error = 339 / 2.0**29 + (339 / 2.0**29 if tracked == "a binary angle" else 3e-5)
+        bound = 3.0 * error + 2.0**-26
         assert abs(out[0] / 2.0**26 - exact) <= bound and flags[0] == 0, (x, y, out[0] / 2**26)
 
 

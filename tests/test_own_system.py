@@ -975,6 +975,8 @@ def test_c_generated_before_the_law_changed_is_refused_with_the_command_that_ref
 @pytest.mark.parametrize("variant, edit", [
     ("fixed", ('"x1": (-100.0, 100.0)', '"x1": (-1000.0, 1000.0)')),  # x1's format
     ("double", ('Param("L", 3.0,', 'Param("L", 2.5,')),  # in the scenarios' initializers
+    # x3 no longer a binary angle (the step is the same graph): the old C ran 78.7 m off
+    ("fixed", ("\n                          wraps=error.wraps)", ")")),
 ])  # fmt: skip
 def test_c_generated_before_a_declaration_changed_is_refused_too(capsys, tmp_path, monkeypatch,
                                                                   variant, edit):  # fmt: skip
@@ -1504,7 +1506,9 @@ def test_an_angle_output_the_law_reads_whole_elsewhere_keeps_its_range(capsys, t
     angle), and nothing is refused: the wrap was the scheduler's proposal, not the law's."""
     monkeypatch.chdir(tmp_path)
     (tmp_path / "shaft.py").write_text(edited(SHAFT, SPRING))
-    assert run_cli(capsys, "generate", "shaft.py", "--variant", "fixed")[0] == 0
+    code, out, _ = run_cli(capsys, "generate", "shaft.py", "--variant", "fixed")
+    assert code == 0 and "\n  th: read whole by the law beside the scheduler's wrap of the " \
+        "error (not 2 pi-periodic in it): held in its range, not as a binary angle\n" in out, out
     header = (tmp_path / "generated/shaft/jsc/fixed/shaft_jsc_fixed.h").read_text()
     assert "Binary angles (Q_NAME 32): th_ref hold" in header
     assert "int32_t th; /* measured */" in header
@@ -1512,9 +1516,18 @@ def test_an_angle_output_the_law_reads_whole_elsewhere_keeps_its_range(capsys, t
     assert code == 0 and re.search(r"\n  th +max .* ok\n", out), out
 
 
+ONLY_FAST = (ONLY_SLOW[0],
+             ONLY_SLOW[1].replace("ca.fabs(self.x[1]) < 0.5", "ca.fabs(self.x[1]) > 3"))
+FLAG = [("Param(\"W\", 10.0, \"reference rate\"))",
+         "Param(\"W\", 10.0, \"reference rate\"), Param(\"on\", 0.0, \"a flag\"))"),
+        (ONLY_SLOW[0], ONLY_SLOW[0] + " + ca.if_else(p.on > 0.5, 0.1 * self.x[0], 0)")]
+
+
 @pytest.mark.parametrize("edits, name", [
     ([ONLY_SLOW, DECLARED], "the law reads th whole below 0.5 rad/s"),
+    ([ONLY_FAST, DECLARED], "above 3 rad/s, within w's declared +-50"),
     ([*SPRING_GAIN, DECLARED], "the spring's gain is 0 by default"),
+    ([*FLAG, DECLARED], "where a flag, 0 by default, is set"),
 ])  # fmt: skip
 def test_a_law_that_reads_a_wrapped_angle_whole_anywhere_is_refused(capsys, tmp_path, edits, name):
     """A law periodic in th except in a part of its states, or except at its parameters'

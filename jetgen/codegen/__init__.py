@@ -83,6 +83,8 @@ class ControllerC:
     wraps: tuple[str, ...] = ()  # measured angles the law reads modulo 2 pi
     # flat outputs that are angles (and their references) which the scheduler reads whole
     whole_angles: dict[str, str] = field(default_factory=dict)  # field -> its output
+    # angle outputs the scheduler wraps that the law reads whole elsewhere (not binary angles)
+    read_whole: tuple[str, ...] = ()
 
     @property
     def param_checks(self) -> list[str]:
@@ -177,7 +179,9 @@ def options_text(options: dict[str, str]) -> str:
 def fingerprint(ctrl: Controller, variant: str, ranges: dict | None = None,
                 function: ca.Function | None = None) -> str:
     """What the generated C was built from: the step Function, the options, the system's
-    declarations (``declarations``), the --range overrides, jetgen's version.
+    declarations (``declarations``), the fields it reads modulo 2 pi (binary angles in
+    fixed point: decided beside the step, by ``Controller.settle_wraps``), the --range
+    overrides, jetgen's version.
 
     The same controller built the same way gives the same fingerprint in every process, so
     a consumer of generated C can tell whether it is current without generating it again.
@@ -187,8 +191,9 @@ def fingerprint(ctrl: Controller, variant: str, ranges: dict | None = None,
     function = function or ctrl.step(ctrl.system.period, "euler",
                                       integer=variant == "fixed").function
     text = "\0".join([function.serialize(), json.dumps(ctrl.options, sort_keys=True),
-                      declarations(ctrl.system), json.dumps(sorted((ranges or {}).items())),
-                      variant, __version__])  # fmt: skip
+                      declarations(ctrl.system), json.dumps(list(ctrl.wraps)),
+                      json.dumps(sorted((ranges or {}).items())), variant,
+                      __version__])  # fmt: skip
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -377,6 +382,8 @@ def describe(system: FlatSystem, controller: str, variant: str,
         limits=[(u, system.limit_param(u)) for u in system.inputs if u in system.limits],
         wraps=tuple(ctrl.wraps),
         whole_angles=_whole_angles(system, ctrl),
+        read_whole=tuple(n for n in (ctrl.scheduler.angles if ctrl.scheduler else ())
+                         if n in system.states and n not in ctrl.wraps),
     )  # fmt: skip
 
 

@@ -929,17 +929,20 @@ class ProvenEmitter:
             fixir.assign_intervals(self.graph, self._input_range, self._unbounded, self._settle)
 
     def _of_angles(self) -> set[int]:
-        """The nodes computed from binary-angle fields (and constants) alone: their values
-        are sized by interval arithmetic, not by the scenarios.  An angle minus another (a
-        shaft's and its winding reference's) is the tracking error on a recording where both
-        pass pi in one sample, and 2 pi off it where one passes first: sized by the recording,
-        it saturated there instead of wrapping."""
+        """The nodes computed from angles alone (binary-angle fields, arctangents) and
+        constants: their values are sized by interval arithmetic, not by the scenarios.  An
+        angle minus another (a shaft's and its winding reference's; a measured heading and
+        the atan2 it tracks) is the tracking error on a recording where both pass pi in one
+        sample, and 2 pi off it where one passes first: sized by the recording, it saturated
+        there instead of wrapping."""
         nodes, found = self.graph.nodes, set()
         for i in sorted(self.graph.live()):
             n = nodes[i]
             if n.op == ca.OP_INPUT:
                 if n.where in self.angles:
                     found.add(i)
+            elif n.op in (ca.OP_ATAN2, ANGLE):  # in [-pi, pi] whatever their arguments (not
+                found.add(i)  # POLAR, the vectoring whose MAGNITUDE is no angle)
             elif n.op != ca.OP_CONST and n.args and all(
                     j in found or nodes[j].op == ca.OP_CONST for j in n.args):  # fmt: skip
                 found.add(i)

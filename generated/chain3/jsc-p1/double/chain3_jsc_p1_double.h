@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_P1_DOUBLE_FINGERPRINT "c058c0f17c40af98"
+#define CHAIN3_JSC_P1_DOUBLE_FINGERPRINT "5c6b47667f77fe9e"
 #define CHAIN3_JSC_P1_DOUBLE_OPTIONS ""
 
 #define CHAIN3_JSC_P1_DOUBLE_OK 0

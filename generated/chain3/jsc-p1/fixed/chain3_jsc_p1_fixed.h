@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_P1_FIXED_FINGERPRINT "277987d62937d4ae"
+#define CHAIN3_JSC_P1_FIXED_FINGERPRINT "a07be6e9fe68143f"
 #define CHAIN3_JSC_P1_FIXED_OPTIONS ""
 
 #define CHAIN3_JSC_P1_FIXED_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_P1_FLOAT_FINGERPRINT "82b273b0f4f571cb"
+#define CHAIN3_JSC_P1_FLOAT_FINGERPRINT "053b7d19ebe760f5"
 #define CHAIN3_JSC_P1_FLOAT_OPTIONS ""
 
 #define CHAIN3_JSC_P1_FLOAT_OK 0

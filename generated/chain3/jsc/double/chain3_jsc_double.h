@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_DOUBLE_FINGERPRINT "14c90fb96027d787"
+#define CHAIN3_JSC_DOUBLE_FINGERPRINT "dd6a1f64574b0118"
 #define CHAIN3_JSC_DOUBLE_OPTIONS ""
 
 #define CHAIN3_JSC_DOUBLE_OK 0

@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_FIXED_FINGERPRINT "f8b88f620978cfb5"
+#define CHAIN3_JSC_FIXED_FINGERPRINT "b3c374d8452ff3b8"
 #define CHAIN3_JSC_FIXED_OPTIONS ""
 
 #define CHAIN3_JSC_FIXED_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_JSC_FLOAT_FINGERPRINT "091b1382cf9472ef"
+#define CHAIN3_JSC_FLOAT_FINGERPRINT "ca8f3ebd78122ffa"
 #define CHAIN3_JSC_FLOAT_OPTIONS ""
 
 #define CHAIN3_JSC_FLOAT_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_STATE_FEEDBACK_DOUBLE_FINGERPRINT "65607021d4cef527"
+#define CHAIN3_STATE_FEEDBACK_DOUBLE_FINGERPRINT "114b9232e89d0599"
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_OPTIONS ""
 
 #define CHAIN3_STATE_FEEDBACK_DOUBLE_OK 0

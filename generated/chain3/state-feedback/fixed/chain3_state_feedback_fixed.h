@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_STATE_FEEDBACK_FIXED_FINGERPRINT "fe22975a207b1175"
+#define CHAIN3_STATE_FEEDBACK_FIXED_FINGERPRINT "f075af1fb74a7fa2"
 #define CHAIN3_STATE_FEEDBACK_FIXED_OPTIONS ""
 
 #define CHAIN3_STATE_FEEDBACK_FIXED_OK 0

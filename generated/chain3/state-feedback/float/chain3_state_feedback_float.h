@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define CHAIN3_STATE_FEEDBACK_FLOAT_FINGERPRINT "f6319d122c72d14e"
+#define CHAIN3_STATE_FEEDBACK_FLOAT_FINGERPRINT "194d2b2e48007390"
 #define CHAIN3_STATE_FEEDBACK_FLOAT_OPTIONS ""
 
 #define CHAIN3_STATE_FEEDBACK_FLOAT_OK 0

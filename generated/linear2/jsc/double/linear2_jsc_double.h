@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_JSC_DOUBLE_FINGERPRINT "6f40541a79a7f438"
+#define LINEAR2_JSC_DOUBLE_FINGERPRINT "191956b86458973f"
 #define LINEAR2_JSC_DOUBLE_OPTIONS ""
 
 #define LINEAR2_JSC_DOUBLE_OK 0

@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_JSC_FIXED_FINGERPRINT "638b03e0d56819ce"
+#define LINEAR2_JSC_FIXED_FINGERPRINT "15f88f716bd6191e"
 #define LINEAR2_JSC_FIXED_OPTIONS ""
 
 #define LINEAR2_JSC_FIXED_OK 0

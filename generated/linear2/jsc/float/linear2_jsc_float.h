@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_JSC_FLOAT_FINGERPRINT "693790e6d7670054"
+#define LINEAR2_JSC_FLOAT_FINGERPRINT "c6f4600867a8a9cc"
 #define LINEAR2_JSC_FLOAT_OPTIONS ""
 
 #define LINEAR2_JSC_FLOAT_OK 0

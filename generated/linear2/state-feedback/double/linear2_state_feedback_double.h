@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_STATE_FEEDBACK_DOUBLE_FINGERPRINT "0243f603721f823e"
+#define LINEAR2_STATE_FEEDBACK_DOUBLE_FINGERPRINT "6567cad160c46fb6"
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_OPTIONS ""
 
 #define LINEAR2_STATE_FEEDBACK_DOUBLE_OK 0

@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_STATE_FEEDBACK_FIXED_FINGERPRINT "bd91c244a09fb6f1"
+#define LINEAR2_STATE_FEEDBACK_FIXED_FINGERPRINT "a809aced0df280a6"
 #define LINEAR2_STATE_FEEDBACK_FIXED_OPTIONS ""
 
 #define LINEAR2_STATE_FEEDBACK_FIXED_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define LINEAR2_STATE_FEEDBACK_FLOAT_FINGERPRINT "4892e15c06be815c"
+#define LINEAR2_STATE_FEEDBACK_FLOAT_FINGERPRINT "a2e8f68383688ff7"
 #define LINEAR2_STATE_FEEDBACK_FLOAT_OPTIONS ""
 
 #define LINEAR2_STATE_FEEDBACK_FLOAT_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_DFL_DOUBLE_FINGERPRINT "427f3d14c38dbf1e"
+#define OVERHEAD_CRANE_BUILT_DFL_DOUBLE_FINGERPRINT "058bae59df1816a8"
 #define OVERHEAD_CRANE_BUILT_DFL_DOUBLE_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_DFL_DOUBLE_OK 0

@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_DFL_FIXED_FINGERPRINT "eab4f96cc230d16a"
+#define OVERHEAD_CRANE_BUILT_DFL_FIXED_FINGERPRINT "a28d5a807c688fdd"
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_DFL_FIXED_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_DFL_FLOAT_FINGERPRINT "7a69168ef1d47728"
+#define OVERHEAD_CRANE_BUILT_DFL_FLOAT_FINGERPRINT "4f8aaa3759485b3a"
 #define OVERHEAD_CRANE_BUILT_DFL_FLOAT_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_DFL_FLOAT_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_FINGERPRINT "da8aeba855fa31e5"
+#define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_FINGERPRINT "031dca0f78e5500f"
 #define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_JSC_DOUBLE_OK 0

@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_JSC_FIXED_FINGERPRINT "bcf81138c9b78362"
+#define OVERHEAD_CRANE_BUILT_JSC_FIXED_FINGERPRINT "f547434d198b8df5"
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_JSC_FIXED_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_BUILT_JSC_FLOAT_FINGERPRINT "97440e58efc4aec0"
+#define OVERHEAD_CRANE_BUILT_JSC_FLOAT_FINGERPRINT "2b9f6e26c69aec9f"
 #define OVERHEAD_CRANE_BUILT_JSC_FLOAT_OPTIONS "t2=pd"
 
 #define OVERHEAD_CRANE_BUILT_JSC_FLOAT_OK 0

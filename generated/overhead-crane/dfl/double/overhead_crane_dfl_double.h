@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_DFL_DOUBLE_FINGERPRINT "2a303bc2ba79802a"
+#define OVERHEAD_CRANE_DFL_DOUBLE_FINGERPRINT "72d99d9595bb9a2a"
 #define OVERHEAD_CRANE_DFL_DOUBLE_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_DFL_DOUBLE_OK 0

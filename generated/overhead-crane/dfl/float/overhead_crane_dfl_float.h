@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_DFL_FLOAT_FINGERPRINT "d1da9ba8e327e51d"
+#define OVERHEAD_CRANE_DFL_FLOAT_FINGERPRINT "182264bbff351f64"
 #define OVERHEAD_CRANE_DFL_FLOAT_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_DFL_FLOAT_OK 0

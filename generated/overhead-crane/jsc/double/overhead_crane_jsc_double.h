@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_JSC_DOUBLE_FINGERPRINT "3030e8b5991d6e52"
+#define OVERHEAD_CRANE_JSC_DOUBLE_FINGERPRINT "840be4e241af3861"
 #define OVERHEAD_CRANE_JSC_DOUBLE_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_JSC_DOUBLE_OK 0

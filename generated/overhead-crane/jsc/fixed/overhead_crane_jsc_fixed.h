@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_JSC_FIXED_FINGERPRINT "3cc54ec7cf0fce43"
+#define OVERHEAD_CRANE_JSC_FIXED_FINGERPRINT "df094485cd53d2fb"
 #define OVERHEAD_CRANE_JSC_FIXED_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_JSC_FIXED_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define OVERHEAD_CRANE_JSC_FLOAT_FINGERPRINT "8589d70b074a9d7e"
+#define OVERHEAD_CRANE_JSC_FLOAT_FINGERPRINT "f97b12d7e6c7701f"
 #define OVERHEAD_CRANE_JSC_FLOAT_OPTIONS "t1=simple t2=pd"
 
 #define OVERHEAD_CRANE_JSC_FLOAT_OK 0

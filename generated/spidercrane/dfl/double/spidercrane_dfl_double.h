@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_DFL_DOUBLE_FINGERPRINT "77619f9aa28caa9c"
+#define SPIDERCRANE_DFL_DOUBLE_FINGERPRINT "00ef04bb305b87bd"
 #define SPIDERCRANE_DFL_DOUBLE_OPTIONS ""
 
 #define SPIDERCRANE_DFL_DOUBLE_OK 0

@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_DFL_FIXED_FINGERPRINT "44a94a04105d62ac"
+#define SPIDERCRANE_DFL_FIXED_FINGERPRINT "55ddec60b08d28de"
 #define SPIDERCRANE_DFL_FIXED_OPTIONS ""
 
 #define SPIDERCRANE_DFL_FIXED_OK 0

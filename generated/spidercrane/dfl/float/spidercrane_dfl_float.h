@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_DFL_FLOAT_FINGERPRINT "b8233e93ff17c17c"
+#define SPIDERCRANE_DFL_FLOAT_FINGERPRINT "e6559890045dcd8e"
 #define SPIDERCRANE_DFL_FLOAT_OPTIONS ""
 
 #define SPIDERCRANE_DFL_FLOAT_OK 0

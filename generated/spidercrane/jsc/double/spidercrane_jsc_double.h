@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_JSC_DOUBLE_FINGERPRINT "517b1b9fd4e1f90d"
+#define SPIDERCRANE_JSC_DOUBLE_FINGERPRINT "5ca0273cceb307f6"
 #define SPIDERCRANE_JSC_DOUBLE_OPTIONS ""
 
 #define SPIDERCRANE_JSC_DOUBLE_OK 0

@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_JSC_FIXED_FINGERPRINT "68de9353920966d9"
+#define SPIDERCRANE_JSC_FIXED_FINGERPRINT "c5bc02f91a051e1b"
 #define SPIDERCRANE_JSC_FIXED_OPTIONS ""
 
 #define SPIDERCRANE_JSC_FIXED_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE_JSC_FLOAT_FINGERPRINT "4a5390de6acb32e8"
+#define SPIDERCRANE_JSC_FLOAT_FINGERPRINT "86840b6fab7263eb"
 #define SPIDERCRANE_JSC_FLOAT_OPTIONS ""
 
 #define SPIDERCRANE_JSC_FLOAT_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_DFL_DOUBLE_FINGERPRINT "c326a04b88c4437b"
+#define SPIDERCRANE4_DFL_DOUBLE_FINGERPRINT "9c8cbb0ba85977b1"
 #define SPIDERCRANE4_DFL_DOUBLE_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_DFL_DOUBLE_OK 0

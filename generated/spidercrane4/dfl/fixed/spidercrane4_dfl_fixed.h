@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_DFL_FIXED_FINGERPRINT "822e74d160cffa2a"
+#define SPIDERCRANE4_DFL_FIXED_FINGERPRINT "5307764537c6f3ea"
 #define SPIDERCRANE4_DFL_FIXED_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_DFL_FIXED_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_DFL_FLOAT_FINGERPRINT "3ec6511d6eddfbef"
+#define SPIDERCRANE4_DFL_FLOAT_FINGERPRINT "6ac65acb747540ea"
 #define SPIDERCRANE4_DFL_FLOAT_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_DFL_FLOAT_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_JSC_DOUBLE_FINGERPRINT "2d5af2c10452acd5"
+#define SPIDERCRANE4_JSC_DOUBLE_FINGERPRINT "e2ec512aa83a2875"
 #define SPIDERCRANE4_JSC_DOUBLE_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_JSC_DOUBLE_OK 0

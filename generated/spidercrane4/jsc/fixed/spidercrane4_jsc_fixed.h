@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_JSC_FIXED_FINGERPRINT "2697837dc4be28d1"
+#define SPIDERCRANE4_JSC_FIXED_FINGERPRINT "18f03868694813f0"
 #define SPIDERCRANE4_JSC_FIXED_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_JSC_FIXED_OK 0

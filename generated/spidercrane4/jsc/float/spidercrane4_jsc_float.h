@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define SPIDERCRANE4_JSC_FLOAT_FINGERPRINT "562c8f8ef5ff42ad"
+#define SPIDERCRANE4_JSC_FLOAT_FINGERPRINT "f766e927a3109dc0"
 #define SPIDERCRANE4_JSC_FLOAT_OPTIONS "t2=pd"
 
 #define SPIDERCRANE4_JSC_FLOAT_OK 0

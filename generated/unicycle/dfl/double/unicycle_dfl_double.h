@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_DFL_DOUBLE_FINGERPRINT "b3c720df4a10b74b"
+#define UNICYCLE_DFL_DOUBLE_FINGERPRINT "dec7b7eedcb7dd35"
 #define UNICYCLE_DFL_DOUBLE_OPTIONS ""
 
 #define UNICYCLE_DFL_DOUBLE_OK 0

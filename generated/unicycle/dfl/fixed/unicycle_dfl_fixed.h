@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_DFL_FIXED_FINGERPRINT "e6279e968fabb932"
+#define UNICYCLE_DFL_FIXED_FINGERPRINT "7ea8051e4c7a1c66"
 #define UNICYCLE_DFL_FIXED_OPTIONS ""
 
 #define UNICYCLE_DFL_FIXED_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_DFL_FLOAT_FINGERPRINT "12ced38870e32bc6"
+#define UNICYCLE_DFL_FLOAT_FINGERPRINT "8688028653c24b24"
 #define UNICYCLE_DFL_FLOAT_OPTIONS ""
 
 #define UNICYCLE_DFL_FLOAT_OK 0

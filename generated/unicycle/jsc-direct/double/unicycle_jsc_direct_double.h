@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DIRECT_DOUBLE_FINGERPRINT "187e283fb3ab9256"
+#define UNICYCLE_JSC_DIRECT_DOUBLE_FINGERPRINT "f27ce74aa5544d07"
 #define UNICYCLE_JSC_DIRECT_DOUBLE_OPTIONS ""
 
 #define UNICYCLE_JSC_DIRECT_DOUBLE_OK 0

@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DIRECT_FIXED_FINGERPRINT "7bceeb553f051053"
+#define UNICYCLE_JSC_DIRECT_FIXED_FINGERPRINT "64ea9eede29bbc6a"
 #define UNICYCLE_JSC_DIRECT_FIXED_OPTIONS ""
 
 #define UNICYCLE_JSC_DIRECT_FIXED_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DIRECT_FLOAT_FINGERPRINT "3358b8ed86e116f6"
+#define UNICYCLE_JSC_DIRECT_FLOAT_FINGERPRINT "efbeeb275907f235"
 #define UNICYCLE_JSC_DIRECT_FLOAT_OPTIONS ""
 
 #define UNICYCLE_JSC_DIRECT_FLOAT_OK 0

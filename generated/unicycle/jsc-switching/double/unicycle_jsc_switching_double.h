@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_SWITCHING_DOUBLE_FINGERPRINT "70c1f3fdc2acaaee"
+#define UNICYCLE_JSC_SWITCHING_DOUBLE_FINGERPRINT "a52d0a70c4781ce7"
 #define UNICYCLE_JSC_SWITCHING_DOUBLE_OPTIONS ""
 
 #define UNICYCLE_JSC_SWITCHING_DOUBLE_OK 0

@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_SWITCHING_FIXED_FINGERPRINT "be65edfa3a336e55"
+#define UNICYCLE_JSC_SWITCHING_FIXED_FINGERPRINT "1910d694b9acc897"
 #define UNICYCLE_JSC_SWITCHING_FIXED_OPTIONS ""
 
 #define UNICYCLE_JSC_SWITCHING_FIXED_OK 0

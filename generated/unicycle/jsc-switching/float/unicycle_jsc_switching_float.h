@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_SWITCHING_FLOAT_FINGERPRINT "06fe2c95739855a0"
+#define UNICYCLE_JSC_SWITCHING_FLOAT_FINGERPRINT "634a99e77c84bf87"
 #define UNICYCLE_JSC_SWITCHING_FLOAT_OPTIONS ""
 
 #define UNICYCLE_JSC_SWITCHING_FLOAT_OK 0

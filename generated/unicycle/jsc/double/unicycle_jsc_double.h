@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_DOUBLE_FINGERPRINT "ee43ab6aece0902f"
+#define UNICYCLE_JSC_DOUBLE_FINGERPRINT "bc10d751476d2274"
 #define UNICYCLE_JSC_DOUBLE_OPTIONS ""
 
 #define UNICYCLE_JSC_DOUBLE_OK 0

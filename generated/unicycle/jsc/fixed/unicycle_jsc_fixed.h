@@ -33,7 +33,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_FIXED_FINGERPRINT "5508998072ff1542"
+#define UNICYCLE_JSC_FIXED_FINGERPRINT "a5a9ffaa80b21923"
 #define UNICYCLE_JSC_FIXED_OPTIONS ""
 
 #define UNICYCLE_JSC_FIXED_OK 0

@@ -30,7 +30,7 @@ extern "C" {
 /* What this C was built from (the step Function, the options, what the system declares:
  * parameters, ranges, limits, scenarios' values; jetgen's version): jetgen's consumers
  * refuse C whose fingerprint is not that of the controller they run. */
-#define UNICYCLE_JSC_FLOAT_FINGERPRINT "d866bb125a4ecfbd"
+#define UNICYCLE_JSC_FLOAT_FINGERPRINT "decaa1030d6d2285"
 #define UNICYCLE_JSC_FLOAT_OPTIONS ""
 
 #define UNICYCLE_JSC_FLOAT_OK 0
