@@ -406,7 +406,8 @@ def _cmd_simulate(args) -> int:
     if args.plot:
         from .plots import plot_trajectories
 
-        writers[args.plot] = lambda p: plot_trajectories([traj], p, plane=system.plane,
+        drawn = _with_flat_outputs(system, traj)
+        writers[args.plot] = lambda p: plot_trajectories([drawn], p, plane=system.plane,
                                                            by_scale=True)
     _atomic_write_all(writers)
     final = ", ".join(f"{n}={traj.final(n):.6g}" for n in traj.columns)
@@ -415,6 +416,21 @@ def _cmd_simulate(args) -> int:
     for line in traj.diagnostics(system):
         print(f"  {line}")
     return 0
+
+
+def _with_flat_outputs(system, traj):
+    """``traj`` with the flat outputs that are no states beside it (group ``outputs``), for
+    its figure to draw each with its reference: a copy, the CSV keeps its columns."""
+    import dataclasses
+
+    from .sim import flat_outputs
+
+    hidden = [n for n in system.outputs if n not in traj.columns]
+    if not hidden:
+        return traj
+    Y = flat_outputs(system, traj, traj.values)
+    columns = {**traj.columns, **{n: Y[system.outputs.index(n)] for n in hidden}}
+    return dataclasses.replace(traj, columns=columns, groups={"outputs": hidden, **traj.groups})
 
 
 def _cmd_generate(args) -> int:

@@ -13,7 +13,8 @@ import numpy as np  # noqa: E402
 
 from .sim import Trajectory  # noqa: E402
 
-GROUP_TITLES = {"states": "states", "scheduler": "scheduled jets", "inputs": "inputs"}
+GROUP_TITLES = {"outputs": "flat outputs", "states": "states", "scheduler": "scheduled jets",
+                "inputs": "inputs"}  # fmt: skip
 # by_scale: a signal whose largest |value| is below a tenth of its panel's largest is drawn in a
 # panel of its own scale (a drone's thrust of 5 N beside its torque of 0.008 N m drew the torque
 # as a line at 0); at most three panels a group, the smallest signals sharing the last.
@@ -31,6 +32,9 @@ def plot_trajectories(
 ) -> None:
     """States, scheduled jets and inputs over time; several runs overlay by label.
 
+    A group ``outputs`` (``simulate --plot`` of a system whose flat outputs are not states:
+    the PVTOL's centre of oscillation) is drawn first, each output with its reference.
+
     With ``by_scale`` (``simulate --plot``) a group's signals of very different sizes are
     drawn in panels of their own scales (``SCALE_STEP``); without it (the thesis's figures),
     one panel a group.
@@ -41,12 +45,12 @@ def plot_trajectories(
     that is a flat output with a reference (``<name>_ref``) has it dashed beside
     it, in its colour (the first run's: the runs share a scenario).
     """
-    groups = [g for g in ("states", "scheduler", "inputs") if any(r.groups.get(g) for r in runs)]
+    groups = [g for g in GROUP_TITLES if any(r.groups.get(g) for r in runs)]
     panels = []  # (group, the names drawn in the panel)
     for group in groups:
         names = list(dict.fromkeys(n for r in runs for n in r.groups.get(group, [])))
         if by_scale:
-            with_ref = group == "states" and not plane
+            with_ref = group == "outputs" or (group == "states" and not plane)
             panels += [(group, part) for part in _by_scale(runs, names, with_ref)]
         else:
             panels.append((group, names))
@@ -67,7 +71,8 @@ def plot_trajectories(
             for name in (n for n in run.groups.get(group, []) if n in names):
                 label = name if len(runs) == 1 else f"{name} ({run.controller})"
                 (line,) = ax.plot(run.t, run[name], styles[k % len(styles)], label=label)
-                if group == "states" and not plane and k == 0 and f"{name}_ref" in run.columns:
+                dashed = group == "outputs" or (group == "states" and not plane)
+                if dashed and k == 0 and f"{name}_ref" in run.columns:
                     ax.plot(run.t, run[f"{name}_ref"], "--", color=line.get_color(),
                             alpha=0.6, label=f"{name}_ref")  # fmt: skip
         ax.set_ylabel(GROUP_TITLES[group])

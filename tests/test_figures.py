@@ -88,12 +88,33 @@ def test_signals_of_very_different_sizes_get_panels_of_their_own_scale(tmp_path,
                         ["b (lqr)", "b (pd)", "c (lqr)", "c (pd)"]]  # fmt: skip
 
 
-def test_simulate_plots_by_scale(capsys, tmp_path, monkeypatch):
-    from jetgen import plots
+def test_simulate_plots_by_scale_with_the_flat_outputs_that_are_no_states(capsys, tmp_path,
+                                                                          monkeypatch):  # fmt: skip
+    """linear2's flat output y is no state (nor the PVTOL's centre of oscillation): its figure
+    draws y, with its reference where the scenario has one, in a first panel (neither was
+    drawn: the dashed references are the states'); the CSV keeps its columns."""
+    from jetgen import plots, systems
     from jetgen.cli import main
+    from jetgen.sim import Trajectory, flat_outputs
 
     asked = []
-    monkeypatch.setattr(plots, "plot_trajectories", lambda *a, **k: asked.append(k))
+    monkeypatch.setattr(plots, "plot_trajectories", lambda *a, **k: asked.append((a, k)))
     monkeypatch.chdir(tmp_path)
-    assert main(["simulate", "linear2", "--duration", "0.1", "--plot", "run.png"]) == 0
-    assert asked and asked[0]["by_scale"] is True
+    assert main(["simulate", "linear2", "--duration", "1", "--plot", "run.png", "--csv",
+                 "run.csv"]) == 0  # fmt: skip
+    (runs, _), kwargs = asked[0]
+    drawn = runs[0]
+    assert kwargs["by_scale"] is True and drawn.groups["outputs"] == ["y"]
+    system = systems.get("linear2")
+    assert np.array_equal(drawn["y"], flat_outputs(system, drawn, drawn.values)[0])
+    assert "y" not in (tmp_path / "run.csv").read_text().splitlines()[0].split(",")
+    monkeypatch.undo()
+    t = np.linspace(0.0, 1.0, 11)
+    run = Trajectory(t, {"y1": t, "y1_ref": 0 * t + 1, "x": 2 * t, "u": -t}, "pvtol", "jsc",
+                     "hover", groups={"outputs": ["y1"], "states": ["x"], "inputs": ["u"]})
+    figures = []
+    monkeypatch.setattr(plots.plt, "close", figures.append)
+    plots.plot_trajectories([run], tmp_path / "run.png", by_scale=True)
+    first = figures[0].axes[0]
+    assert first.get_ylabel() == "flat outputs"
+    assert sorted(line.get_label() for line in first.get_lines()) == ["y1", "y1_ref"]
