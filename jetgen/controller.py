@@ -345,15 +345,16 @@ class Controller:
             if not wide:
                 return near
             for k, span in enumerate(spans[key]):
-                if span is not None:
-                    far[k] = rng.uniform(float(span[0]), float(span[1]))
+                if span is not None:  # (by halves: +-1e308 is a range, its width no number)
+                    lo, hi = float(span[0]) / 2, float(span[1]) / 2
+                    far[k] = lo + hi + (hi - lo) * rng.uniform(-1.0, 1.0)
             return far
 
         found = []
         for point in range(points):
             wide = point % 2 == 1
             xr, z, p = draw("xr", wide), draw("z", wide), draw("p", wide, nominal)
-            z[integer] = np.round(3 * z[integer])
+            z[integer] = np.round(z[integer] if wide else 3 * z[integer])  # (within its span)
             for k, count in enumerate(options):
                 if count:
                     p[k] = float(rng.integers(count))

@@ -1569,3 +1569,13 @@ def test_a_float_controller_is_recorded_with_its_angle_references_principal(tmp_
     assert np.max(np.abs(R[:, at])) <= math.pi and np.max(np.abs(X[:, 0])) <= math.pi
     X, R, _ = record_inputs(run, 1001, "double")
     assert np.max(R[:, at]) > 99.0
+
+
+def test_a_range_as_wide_as_a_double_holds_is_drawn_from_by_the_periodicity_check(capsys,
+                                                                                  tmp_path):
+    """The check draws the car's states over their declared ranges: x1 declared +-1e308
+    (a range whose width is no double) ran into numpy's OverflowError, a traceback for every
+    command that builds the controller."""
+    path = car_file(tmp_path, replace=(RANGES, '"x1": (-1e308, 1e308), '))
+    code, _, err = run_cli(capsys, "simulate", path, "--scenario", "parking", "--duration", "1")
+    assert code == 0, err
