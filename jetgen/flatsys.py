@@ -287,6 +287,12 @@ class FlatSystem:
                 raise JetgenError(f"{self.name}: {kind} {n!r} is also the name of {article} "
                                   f"{taken[n]}; rename {which}")  # fmt: skip
             taken[n] = kind
+        for n in self.outputs:  # one that is no state is a signal of its own (drawn, named)
+            if n not in self.states and (n in taken or n in COLUMNS):
+                what = taken.get(n, "column of the trajectories (t, status, e)")
+                article = "an" if what[0] in "aeiou" else "a"
+                raise JetgenError(f"{self.name}: flat output {n!r}, no state, is also the name "
+                                  f"of {article} {what}; rename one")  # fmt: skip
         for n in self.states:
             if f"{n}_0" in taken:
                 raise JetgenError(f"{self.name}: {taken[n + '_0']} {n}_0 is the name of the "

@@ -924,6 +924,14 @@ ADDED = 'Param("k1", -1.0,'
     (('states = ("x1", "x2", "x3")', 'states = ("x1", "x2", "status")'),
      "state or input 'status' is the name of a column of the trajectories (t, status, e, "
      "y_ref)"),
+    # a flat output that is no state is a signal of its own (a PVTOL's centre of oscillation,
+    # drawn beside the states): named as an input it was not drawn at all
+    (('outputs = ("x1", "x2")', 'outputs = ("x1", "u1")'),
+     "flat output 'u1', no state, is also the name of an input; rename one"),
+    (('outputs = ("x1", "x2")', 'outputs = ("x1", "L")'),
+     "flat output 'L', no state, is also the name of a parameter; rename one"),
+    (('outputs = ("x1", "x2")', 'outputs = ("e", "x2")'),
+     "flat output 'e', no state, is also the name of a column of the trajectories"),
 ])  # fmt: skip
 def test_a_name_the_c_cannot_hold_or_that_another_has_is_refused_with_its_line(
         capsys, tmp_path, replace, said):  # fmt: skip
