@@ -1363,52 +1363,7 @@ def test_a_state_phi_x_gives_only_up_to_a_branch_is_not_bounded_by_it(capsys, tm
         assert code == 0 and "OUTSIDE" not in out, out
 
 
-SHAFT = '''
-import casadi as ca
-from jetgen import (Chain, Controller, FlatSystem, JetScheduler, Param, Scenario, Scheduled,
-                    binomial_gains, controller)
-
-
-def turning(t, p):
-    return p.W * t
-
-
-class Shaft(FlatSystem):
-    name = "shaft"
-    states = ("th", "w")
-    inputs = ("tau",)
-    outputs = ("th",)
-    orders = (1,)
-    angles = ("th",)
-    ranges = {"w": (-50.0, 50.0), "dth": (-50.0, 50.0), "ddth": (-200.0, 200.0)}
-    params = (Param("J", 0.01, "inertia"), Param("k", 5.0, "poles"), Param("kd", 0.5, "D gain"),
-              Param("W", 10.0, "reference rate"))
-    scenarios = (Scenario("turn", "from rest onto the turning reference", {"th_0": 0.5},
-                          duration=10.0, reference=turning),)
-
-    def model(self, x, u, p):
-        return ca.vertcat(x[1], u[0] / p.J)
-
-    def flat_output(self, x, p):
-        return x[0]
-
-    def phi_x(self, jet, p):
-        return ca.vertcat(jet[0, 0], jet[0, 1])
-
-    def phi_u(self, jet, p):
-        return p.J * jet[0, 2]
-
-    @controller("jsc", "speed scheduled from the angle, a D loop on it")
-    def jsc(self, p, options):
-        scheduler = JetScheduler(self.outputs, [Chain(1, 0, binomial_gains(p.k, 1))],
-                                 angles=("th",))
-        sj = Scheduled(self, scheduler)
-        u = sj.u_hat - p.kd * (self.x[1] - sj.x_hat[1])
-        return Controller(self, "jsc", u, scheduler)
-
-
-SYSTEM = Shaft
-'''
+SHAFT = (Path(__file__).resolve().parents[1] / "examples" / "shaft.py").read_text()
 WHOLE = ('angles=("th",))', "angles=())")  # the scheduler reads the angle whole
 
 
