@@ -14,7 +14,8 @@ for minutes, with the figures written to out/long/report.md.
 - An hour on a circle in fixed point and float (issue 12: no format may depend on how long a
   run lasts): the robot's jsc on Table 4.9 and the example car's (examples/car.py, its C
   generated into out/long), C against Python closed loops on the same plant, held to the
-  tolerance table (fixed point 1e-3, float 1e-4, in m and rad).
+  tolerance table (fixed point 1e-3, float 1e-4, in m and rad); and the example shaft's
+  (examples/shaft.py), an angle output whose reference winds 36000 rad in the hour.
 
 - The car's hour on the emulated Cortex-M0 (``jetgen pil``): its fixed C on the board, in
   lockstep with the plant, every command bit-identical to the host's fixed C, and the exact
@@ -97,6 +98,8 @@ def hour_on_a_circle(hours: float) -> tuple[list[str], bool]:
     car = Path(__file__).resolve().parents[1] / "examples" / "car.py"
     cases = [("unicycle", "jsc", "table4.9", variant) for variant in ("fixed", "float")]
     cases += [(str(car), "jsc", "circle", variant) for variant in ("fixed", "float")]
+    shaft = car.with_name("shaft.py")  # an angle output: its reference winds for the hour
+    cases += [(str(shaft), "jsc", "turn", variant) for variant in ("fixed", "float")]
     rows, failed = [], False
     for spec, controller, scenario, variant in cases:
         system = systems.load(spec)
