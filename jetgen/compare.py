@@ -21,7 +21,6 @@ controllers are compared sample by sample, and the status must be identical.
 from __future__ import annotations
 
 import copy
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +30,7 @@ import numpy as np
 from .errors import JetgenError
 from .flatsys import FlatSystem
 from .sil import build_sil, c_implementation, run_sil
-from .sim import Run, Trajectory, add_derived_columns
+from .sim import Run, Trajectory, add_derived_columns, angle_gap
 
 TOLERANCES = {
     "double": {"position": 1e-9, "angle": 1e-9},
@@ -171,10 +170,8 @@ def compare_sil(run: Run, variant: str, out=None, directory=None, root=None,
     c = Trajectory(t=data[:, 0], columns={n: data[:, i + 1] for i, n in enumerate(names[1:])},
                    system=python.system, controller=python.controller, scenario=python.scenario,
                    mode=f"sil c-{variant}")  # fmt: skip
-    scheduler = run.controller.scheduler
     c = add_derived_columns(run.system, run.plant, run.scenario, c, run.values,
-                            run.system.values_vector(run.values),
-                            scheduler.angles if scheduler is not None else ())  # fmt: skip
+                            run.system.values_vector(run.values), run.controller.angle_outputs)
     return _deviations(run, variant, python, c), csv_path
 
 
@@ -188,7 +185,7 @@ def _deviations(run: Run, variant: str, python: Trajectory, c: Trajectory,
             continue  # the plant's columns: one run, identical by construction
         difference = python[name] - c[name]
         if name in system.angles:
-            difference = np.remainder(difference + math.pi, 2 * math.pi) - math.pi
+            difference = angle_gap(difference)
         largest = float(np.max(np.abs(difference)))
         if lockstep:
             tolerance = 0.0 if name == "status" else None

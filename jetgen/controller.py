@@ -210,10 +210,8 @@ class Controller:
         # them: it reads their difference modulo 2 pi.
         if isinstance(wraps, str):
             raise JetgenError(f"{system.name}/{name}: wraps is a tuple of names, got {wraps!r}")
-        angular = []
-        if scheduler is not None:
-            angular = [n for n in scheduler.angles if n in system.states]
-            angular += scheduler.angle_references
+        angular = [n for n in self.angle_outputs if n in system.states]
+        angular += scheduler.angle_references if scheduler is not None else []
         references = [r[0].name() for r in scheduler.ref] if scheduler is not None else []
         stray = sorted(set(wraps) - set(system.states) - set(references))
         if stray:
@@ -267,6 +265,11 @@ class Controller:
             dtype=float,
         )
 
+    @property
+    def angle_outputs(self) -> tuple[str, ...]:
+        """The flat outputs its scheduler reads modulo 2 pi (``JetScheduler(angles=...)``)."""
+        return self.scheduler.angles if self.scheduler is not None else ()
+
     def settle_wraps(self, values: Mapping[str, float], check: bool = True,
                      points: int = 64) -> None:  # fmt: skip
         """Keep in ``wraps`` the fields the law is 2 pi-periodic in: the fixed-point C reads a
@@ -287,9 +290,12 @@ class Controller:
         if not self.wraps:
             return
         declared = set(self._declared_wraps)
+        args = [self.system.x, self.ref, self.z, self.p, self.system.h]
+        law = ca.Function("periodic", args, [ca.vertcat(self.u, self.dz, self.status,
+                                                        self.jump, self.latch)])  # fmt: skip
         kept = []
         for angle in self.wraps:
-            moved = self._moved(angle, values, points)
+            moved = self._moved(law, angle, values, points)
             if moved is None:
                 kept.append(angle)
             elif angle in declared and check:
@@ -304,13 +310,11 @@ class Controller:
                 kept.append(angle)  # unchecked, as the user declared it
         self.wraps = tuple(kept)
 
-    def _moved(self, angle: str, values: Mapping[str, float], points: int):
-        """None where the law is 2 pi-periodic in ``angle`` (see ``settle_wraps``), else the
-        first difference: (what, value, value a few turns away, where, turns)."""
+    def _moved(self, law: ca.Function, angle: str, values: Mapping[str, float], points: int):
+        """None where ``law`` (the flow, the status, the jump and the latch) is 2 pi-periodic
+        in ``angle`` (see ``settle_wraps``), else the first difference: (what, value, value a
+        few turns away, where, turns)."""
         rng = np.random.default_rng(0)
-        args = [self.system.x, self.ref, self.z, self.p, self.system.h]
-        fun = ca.Function("periodic", args, [ca.vertcat(self.u, self.dz, self.status,
-                                                        self.jump, self.latch)])  # fmt: skip
         labels = [*self.system.inputs, *(f"the rate of {n}" for n in self.state_names),
                   "the status", *(f"{n} after the jump" for n in self.state_names),
                   *(f"{n} latched" for n in self.state_names)]  # fmt: skip
@@ -361,7 +365,7 @@ class Controller:
             turns = int(rng.choice([-3, -2, -1, 1, 2, 3]))
             moved = xr.copy()
             moved[at] += 2 * math.pi * turns
-            a, b = (np.asarray(fun(v[:nx], v[nx:], z, p, self.system.period)).ravel()
+            a, b = (np.asarray(law(v[:nx], v[nx:], z, p, self.system.period)).ravel()
                     for v in (xr, moved))  # fmt: skip
             with np.errstate(invalid="ignore"):
                 bad = ~((np.abs(a - b) <= 1e-6 * (1 + np.abs(a)))

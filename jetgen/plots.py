@@ -50,8 +50,7 @@ def plot_trajectories(
     for group in groups:
         names = list(dict.fromkeys(n for r in runs for n in r.groups.get(group, [])))
         if by_scale:
-            with_ref = group == "outputs" or (group == "states" and not plane)
-            panels += [(group, part) for part in _by_scale(runs, names, with_ref)]
+            panels += [(group, part) for part in _by_scale(runs, names, _dashed(group, plane))]
         else:
             panels.append((group, names))
     rows = len(panels)
@@ -71,8 +70,7 @@ def plot_trajectories(
             for name in (n for n in run.groups.get(group, []) if n in names):
                 label = name if len(runs) == 1 else f"{name} ({run.controller})"
                 (line,) = ax.plot(run.t, run[name], styles[k % len(styles)], label=label)
-                dashed = group == "outputs" or (group == "states" and not plane)
-                if dashed and k == 0 and f"{name}_ref" in run.columns:
+                if _dashed(group, plane) and k == 0 and f"{name}_ref" in run.columns:
                     ax.plot(run.t, run[f"{name}_ref"], "--", color=line.get_color(),
                             alpha=0.6, label=f"{name}_ref")  # fmt: skip
         ax.set_ylabel(GROUP_TITLES[group])
@@ -101,6 +99,12 @@ def plot_trajectories(
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _dashed(group: str, plane) -> bool:
+    """Whether a group's signals have their references (``<name>_ref``) dashed beside them:
+    the flat outputs' always, the states' where no plane draws the reference path."""
+    return group == "outputs" or (group == "states" and not plane)
 
 
 def _by_scale(runs: Sequence[Trajectory], names: Sequence[str], with_ref: bool) -> list[list[str]]:

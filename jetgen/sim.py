@@ -146,7 +146,7 @@ def add_derived_columns(system: FlatSystem, plant: Plant, scenario: Scenario | N
     gap = Y - ref
     for i, name in enumerate(system.outputs):
         if name in angles:
-            gap[i] = np.remainder(gap[i] + math.pi, 2 * math.pi) - math.pi
+            gap[i] = angle_gap(gap[i])
     traj.columns["e"] = np.sqrt(np.sum(gap**2, axis=0))
     traj.derived.append("e")
     return traj
@@ -637,7 +637,7 @@ def _closed_loop(system, controller, values, duration, scenario, period, discret
         t=np.asarray(t), columns=columns, system=system.name, controller=controller.name,
         scenario=scenario.name if scenario else None, mode=mode, values=values, groups=groups,
     )  # fmt: skip
-    angles = controller.scheduler.angles if controller.scheduler is not None else ()
+    angles = controller.angle_outputs
     traj = add_derived_columns(system, plant, scenario, traj, values, pp, angles)
     if period is not None and hasattr(impl, "notes"):
         traj.notes = impl.notes()
@@ -766,6 +766,11 @@ def principal_fields(names: Sequence[str], controller: Controller,
     circling, 360 rad, to 3e-5 rad; its principal value to 1e-7 rad.  Double and fixed
     point take any angle (fixed point as a binary angle)."""
     return [i for i, n in enumerate(names) if variant == "float" and n in controller.wraps]
+
+
+def angle_gap(difference: np.ndarray) -> np.ndarray:
+    """Differences of angles in [-pi, pi): two headings a turn apart are the same heading."""
+    return np.remainder(difference + math.pi, 2 * math.pi) - math.pi
 
 
 def principal_angle(angle: float) -> float:

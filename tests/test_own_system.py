@@ -53,23 +53,26 @@ def test_a_file_with_an_error_is_exit_2_naming_the_file_and_the_line(capsys, tmp
     assert f"{path}:{line}:" in err and cause in err
 
 
-def test_an_error_in_the_users_law_names_its_line_when_it_is_built(capsys, tmp_path):
-    path = car_file(tmp_path, replace=("yaw_rate = psi - p.kp * error.error",
-                                       "yaw_rate = psi - p.kp * error.no_such_field"))
+def simulated_with_law(capsys, tmp_path, law: str, marker: str):
+    """simulate of the car with its yaw-rate law replaced by ``law``: (exit code, stderr, the
+    file, the line of ``marker`` in it)."""
+    path = car_file(tmp_path, replace=("yaw_rate = psi - p.kp * error.error", law))
     code, _, err = run_cli(capsys, "simulate", path)
-    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1)
-                if "no_such_field" in text)  # fmt: skip
+    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1) if marker in text)
+    return code, err, path, line
+
+
+def test_an_error_in_the_users_law_names_its_line_when_it_is_built(capsys, tmp_path):
+    code, err, path, line = simulated_with_law(
+        capsys, tmp_path, "yaw_rate = psi - p.kp * error.no_such_field", "no_such_field")
     assert code == 2 and err.count("\n") == 1
     assert f"{path}:{line}: AttributeError" in err
 
 
 def test_a_misspelt_parameter_is_named_with_the_one_meant_and_the_table(capsys, tmp_path):
     """p.kpp was 'AttributeError: kpp' on the law's line; now it says what p holds."""
-    path = car_file(tmp_path, replace=("yaw_rate = psi - p.kp * error.error",
-                                       "yaw_rate = psi - p.kpp * error.error"))
-    code, _, err = run_cli(capsys, "simulate", path)
-    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1)
-                if "p.kpp" in text)  # fmt: skip
+    code, err, path, line = simulated_with_law(
+        capsys, tmp_path, "yaw_rate = psi - p.kpp * error.error", "p.kpp")
     assert code == 2 and err.count("\n") == 1
     assert err.startswith(f"jetgen: error: {path}:{line}: AttributeError: p.kpp: no parameter "
                           "'kpp'; did you mean 'kp'? (parameters: k1, k2, k3, k4, kp, eps, L, "

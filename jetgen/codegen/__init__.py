@@ -382,7 +382,7 @@ def describe(system: FlatSystem, controller: str, variant: str,
         limits=[(u, system.limit_param(u)) for u in system.inputs if u in system.limits],
         wraps=tuple(ctrl.wraps),
         whole_angles=_whole_angles(system, ctrl),
-        read_whole=tuple(n for n in (ctrl.scheduler.angles if ctrl.scheduler else ())
+        read_whole=tuple(n for n in ctrl.angle_outputs
                          if n in system.states and n not in ctrl.wraps),
     )  # fmt: skip
 
@@ -394,7 +394,7 @@ def _whole_angles(system: FlatSystem, ctrl: Controller) -> dict[str, str]:
         return {}
     found = {}
     for name, ref in zip(ctrl.scheduler.outputs, ctrl.scheduler.ref, strict=True):
-        if name in system.angles and name not in ctrl.scheduler.angles:
+        if name in system.angles and name not in ctrl.angle_outputs:
             for field_name in (name, ref[0].name()):
                 if field_name not in ctrl.wraps:
                     found[field_name] = name

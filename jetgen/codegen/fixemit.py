@@ -935,18 +935,12 @@ class ProvenEmitter:
         the atan2 it tracks) is the tracking error on a recording where both pass pi in one
         sample, and 2 pi off it where one passes first: sized by the recording, it saturated
         there instead of wrapping."""
-        nodes, found = self.graph.nodes, set()
-        for i in sorted(self.graph.live()):
-            n = nodes[i]
-            if n.op == ca.OP_INPUT:
-                if n.where in self.angles:
-                    found.add(i)
-            elif n.op in (ca.OP_ATAN2, ANGLE):  # in [-pi, pi] whatever their arguments (not
-                found.add(i)  # POLAR, the vectoring whose MAGNITUDE is no angle)
-            elif n.op != ca.OP_CONST and n.args and all(
-                    j in found or nodes[j].op == ca.OP_CONST for j in n.args):  # fmt: skip
-                found.add(i)
-        return found
+        from . import fixir
+
+        # an arctangent is in [-pi, pi] whatever its arguments (not POLAR, the vectoring whose
+        # MAGNITUDE is no angle)
+        return fixir.computed_from(self.graph, lambda n: n.op in (ca.OP_ATAN2, ANGLE) or (
+            n.op == ca.OP_INPUT and n.where in self.angles))
 
     def _share_reciprocals(self, least: np.ndarray) -> None:
         """Divisions by one divisor, SHARED_DIVISIONS or more under one guard, become products
@@ -1561,15 +1555,10 @@ class ProvenEmitter:
 
     def invariant(self) -> set[int]:
         """The live nodes of the parameters alone (and constants)."""
-        nodes = self.graph.nodes
-        invariant: set[int] = set()
-        for i in sorted(self.graph.live()):
-            n = nodes[i]
-            if n.op == ca.OP_CONST or (n.op == ca.OP_INPUT and n.where[0] == PARAMS):
-                invariant.add(i)
-            elif n.op != ca.OP_INPUT and all(a in invariant for a in n.args):
-                invariant.add(i)
-        return invariant
+        from . import fixir
+
+        return fixir.computed_from(self.graph,
+                                   lambda n: n.op == ca.OP_INPUT and n.where[0] == PARAMS)
 
     def hoisted(self) -> tuple[list[int], set[int]]:
         """Nodes of the parameters alone (and constants) that the step reads, where computing

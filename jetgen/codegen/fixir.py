@@ -344,6 +344,18 @@ INTEGER_CLOSED = {ca.OP_ADD, ca.OP_SUB, ca.OP_MUL, ca.OP_NEG, ca.OP_TWICE, ca.OP
                   ca.OP_FMIN, ca.OP_FMAX, ca.OP_SIGN}  # fmt: skip
 
 
+def computed_from(graph: Graph, seed) -> set[int]:
+    """The live nodes computed from the nodes ``seed`` takes (a predicate of a node) and
+    constants alone: those nodes, constants, and every other node whose arguments all are."""
+    found: set[int] = set()
+    for i in sorted(graph.live()):
+        n = graph.nodes[i]
+        if n.op == ca.OP_CONST or seed(n) or (
+                n.op != ca.OP_INPUT and n.args and all(a in found for a in n.args)):  # fmt: skip
+            found.add(i)
+    return found
+
+
 def integer_valued(graph: Graph, inputs: set[tuple[int, int]]) -> set[int]:
     """The live nodes whose value is always an integer: the given inputs, integer constants,
     conditions and floors, and sums, products and choices of integers."""
